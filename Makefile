@@ -1,0 +1,33 @@
+# tether_sim: `make demo` and `make test` work on a fresh machine (Python 3.11 + network to PyPI).
+PYTHON ?= python3.11
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+# Loopback-only DDS discovery and a domain of this run's own, for every ROS run started from here.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
+export PYTHONDONTWRITEBYTECODE :=
+
+.PHONY: venv demo test bench clean reference-bag plots
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt requirements-test.txt setup.py
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (the ROS 2 Kilted wheels are built for Python 3.11)"; exit 2; }
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet -r requirements-test.txt
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $(STAMP)
+
+demo: venv
+	$(BIN)/python -m tether_sim.demo
+
+test: venv
+	$(BIN)/python -m pytest -ra
+
+bench: venv
+	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+clean:
+	rm -rf $(VENV) build install log .pytest_cache

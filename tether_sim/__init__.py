@@ -1,0 +1,8 @@
+"""tether_sim: libration of a tethered subsatellite driven by the day/night atmospheric density.
+
+The physics core (:mod:`~tether_sim.physics`, :mod:`~tether_sim.density`,
+:mod:`~tether_sim.kernels`, :mod:`~tether_sim.simulation`) has no ROS
+import; the ROS 2 nodes live in :mod:`tether_sim.nodes`.
+"""
+
+__version__ = "0.1.0"

@@ -1,0 +1,3 @@
+"""Subcommands of ``tether-sim``; each module registers itself with :func:`tether_sim.cli.register`."""
+
+from . import resonance, simulate  # noqa: F401

@@ -1,0 +1,84 @@
+"""``tether-sim simulate``: one library run of Eq. (1), summary as text or JSON, samples as CSV."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+import numpy as np
+
+from ..cli import add_param_options, dump_json, params_from_args, register
+from ..schema import ParameterError
+from ..simulation import SimResult, Simulation
+
+__all__ = ["report", "write_csv"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_param_options(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    parser.add_argument("--csv", metavar="FILE", help="write every step (psi, orbit, time, theta, rate) to FILE")
+
+
+def write_csv(path: str, result: SimResult) -> None:
+    """Every sample of ``result`` as CSV with a unit in every column name."""
+    table = np.column_stack([result.psi, result.orbit, result.time_s, result.theta, result.theta_rate])
+    try:
+        np.savetxt(path, table, delimiter=",", fmt="%.17g",
+                   header="psi_rad,orbit,time_s,theta_rad,theta_rate_rad_s", comments="")
+    except OSError as exc:
+        raise ParameterError("--csv", f"cannot write {path}: {exc.strerror}") from None
+
+
+def report(sim: Simulation, result: SimResult) -> dict:
+    """The JSON-able summary of a run."""
+    first = result.first_crossing
+    return {
+        "parameters": sim.params,
+        "derived": sim.summary(),
+        "samples": int(result.psi.size),
+        "first_crossing": first.as_dict() if first else None,
+        "crossings": [c.as_dict() for c in result.crossings],
+        "final": {"orbit": float(result.orbit[-1]), "theta_rad": float(result.theta[-1]),
+                  "theta_rate_rad_s": float(result.theta_rate[-1])},
+        "max_abs_theta_deg": float(np.degrees(np.max(np.abs(result.theta)))),
+    }
+
+
+def text_report(rep: dict) -> str:
+    d, p = rep["derived"], rep["parameters"]
+    lines = [
+        f"Orbit: h = {p['altitude_km']:g} km, R = {d['orbit_radius_m'] / 1e3:.1f} km, period "
+        f"{d['period_s']:.1f} s; day arc Psi1 = {d['psi1_deg']:.2f} deg, night arc Psi2 = {d['psi2_deg']:.2f} deg",
+        f"Density ({d['model']}): day rho1 = {d['rho_day_kg_m3']:.4e}, night rho2 = {d['rho_night_kg_m3']:.4e} kg/m^3",
+        f"Drag parameter (Eq. 2): C1 = {d['C_day']:.5f}, C2 = {d['C_night']:.5f}",
+        f"Steady state (Eq. 4): theta01 = {d['theta0_day_deg']:.3f} deg, theta02 = {d['theta0_night_deg']:.3f} deg",
+        f"Libration frequency (Eq. 6): p1 = {d['p_day']:.5f}, p2 = {d['p_night']:.5f} (x orbital rate)",
+        f"Resonance (Eq. 10, n = 1): C_D A/(m l) = {d['ballistic']:.4e}; required 2 sqrt(6)/[rho2 R^2] = "
+        f"{d['required_ballistic_night']:.4e} (night), {d['required_ballistic_day']:.4e} (day)",
+    ]
+    f = rep["first_crossing"]
+    if f is None:
+        lines.append(f"No crossing of the local horizontal in {p['orbits']:g} orbits "
+                     f"(max |theta| = {rep['max_abs_theta_deg']:.2f} deg).")
+    else:
+        lines.append(f"First crossing of the local horizontal: orbit {f['orbit']:.4f} (during orbit "
+                     f"{f['orbit_number']}), t = {f['time_s']:.1f} s, Psi = {f['psi_rad']:.5f} rad, "
+                     f"theta = {math.degrees(f['theta_rad']):+.0f} deg")
+        lines.append(f"Crossings in {p['orbits']:g} orbits: {len(rep['crossings'])}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    sim = Simulation(params_from_args(args))
+    result = sim.run()
+    if args.csv:
+        write_csv(args.csv, result)
+    rep = report(sim, result)
+    print(dump_json(rep) if args.json else text_report(rep))
+    return 0
+
+
+register("simulate", "Integrate Eq. (1) for one configuration and report the crossings of the horizontal",
+         add_arguments, run)

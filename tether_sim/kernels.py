@@ -1,0 +1,271 @@
+"""Compiled kernels of the libration integrator (numba, no ROS).
+
+Eq. (1) with Psi = omega t as the independent variable and ' = d/dPsi::
+
+    theta'' = cos(theta) * (C - 3 sin(theta))
+
+is integrated by a Taylor-series method: on each step the series of theta,
+sin(theta) and cos(theta) are built by the standard recurrences for sin and
+cos of a series, so one step is exact to the truncation order (chosen from
+the step so the truncation term is below 1e-17 for a convergence radius of
+0.8 rad, below the separatrix value of this pendulum) and the step's
+polynomial is a dense output: the crossings of the local horizontal
+(cos theta = 0) are roots of it, found by bisection and Newton on the
+polynomial itself.
+
+Steps never straddle a day/night switch: every arc between switches is cut
+into equal steps no longer than the requested step, and the density of a
+step is the density at its start (exact for the two-level models, whose
+density is constant on an arc).  A Psi within SNAP of a switch belongs to
+the arc that starts there (the paper's half-open intervals).
+
+Every function here is also callable from plain Python (the ROS simulator
+steps with :func:`series` / :func:`poly` and :func:`next_switch`, so a ROS
+run and a library run make the same arithmetic).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+TWO_PI = 2.0 * math.pi
+HALF_PI = 0.5 * math.pi
+SNAP = 1e-9  # rad; see module docstring
+ORDER_MIN = 6
+ORDER_MAX = 36
+TRUNCATION_TOL = 1e-17
+RADIUS_RAD = 0.8  # assumed radius of convergence of theta(Psi); near-separatrix value is ~pi/(2 sqrt 3)
+MAX_CROSSINGS_BATCH = 4
+_SAMPLES = 16  # interior samples of a step's polynomial near the horizontal (to catch a touch-and-return)
+
+
+@njit(cache=True)
+def order_for(h: float) -> int:
+    """Taylor order whose truncation term (h / RADIUS)^n is below TRUNCATION_TOL."""
+    r = abs(h) / RADIUS_RAD
+    if r <= 1e-300:
+        return ORDER_MIN
+    if r >= 0.9:
+        return ORDER_MAX
+    n = int(math.ceil(math.log(TRUNCATION_TOL) / math.log(r)))
+    return min(max(n, ORDER_MIN), ORDER_MAX)
+
+
+@njit(cache=True)
+def series(theta: float, w: float, c: float, n: int, u: np.ndarray, s: np.ndarray, co: np.ndarray) -> None:
+    """Fill u[0..n] with the Taylor coefficients of theta(Psi) about the current Psi.
+
+    Uses k s_k = sum_j j u_j c_{k-j}, k c_k = -sum_j j u_j s_{k-j} for the
+    series of sin/cos(theta), and u_{k+2} = (C c_k - 3 (s*c)_k) / ((k+1)(k+2)).
+    """
+    u[0] = theta
+    u[1] = w
+    s[0] = math.sin(theta)
+    co[0] = math.cos(theta)
+    for k in range(n - 1):
+        if k > 0:
+            ss = 0.0
+            cc = 0.0
+            for j in range(1, k + 1):
+                ju = j * u[j]
+                ss += ju * co[k - j]
+                cc -= ju * s[k - j]
+            s[k] = ss / k
+            co[k] = cc / k
+        pp = 0.0
+        for j in range(k + 1):
+            pp += s[j] * co[k - j]
+        u[k + 2] = (c * co[k] - 3.0 * pp) / ((k + 1) * (k + 2))
+
+
+@njit(cache=True)
+def poly(u: np.ndarray, n: int, x: float):
+    """theta and theta' = dtheta/dPsi at offset x from the series' origin (Horner)."""
+    th = u[n]
+    dth = n * u[n]
+    for k in range(n - 1, 0, -1):
+        th = th * x + u[k]
+        dth = dth * x + k * u[k]
+    th = th * x + u[0]
+    return th, dth
+
+
+@njit(cache=True)
+def day_weight(psi: float, psi1: float, width: float) -> float:
+    """Weight of the day density at ``psi`` (1 = day, 0 = night).
+
+    ``width == 0``: the paper's step, day on ``[-psi1, psi1)``.  ``width > 0``:
+    a raised-cosine blend of total angular width ``width`` (rad) centred on
+    each switch, C^1 and symmetric, so the switch angles stay the midpoints.
+    """
+    x = (psi + psi1) % TWO_PI  # 0 at the start of day, 2 psi1 at the start of night
+    if width <= 0.0:
+        if x > TWO_PI - SNAP:
+            return 1.0
+        return 1.0 if x < 2.0 * psi1 - SNAP else 0.0
+    a = 0.5 * width
+    d_dusk = x - 2.0 * psi1  # > 0 into the night
+    d_dawn = x if x < math.pi else x - TWO_PI  # > 0 into the day
+    if abs(d_dusk) < a:
+        return 0.5 * (1.0 - math.sin(HALF_PI * d_dusk / a))
+    if abs(d_dawn) < a:
+        return 0.5 * (1.0 + math.sin(HALF_PI * d_dawn / a))
+    return 1.0 if x < 2.0 * psi1 else 0.0
+
+
+@njit(cache=True)
+def next_switch(psi: float, psi1: float) -> float:
+    """The first day/night switch angle after ``psi`` (a switch within SNAP counts as passed)."""
+    x = (psi + psi1) % TWO_PI
+    if x > TWO_PI - SNAP:  # on the start of day (from below)
+        x -= TWO_PI
+    if x < 2.0 * psi1 - SNAP:
+        return psi - x + 2.0 * psi1
+    return psi - x + TWO_PI
+
+
+@njit(cache=True)
+def arc_steps(psi: float, psi_end: float, psi1: float, step: float):
+    """End of the current arc (capped at ``psi_end``) and its equal step count."""
+    b = min(next_switch(psi, psi1), psi_end)
+    n = int(math.ceil((b - psi) / step * (1.0 - 1e-12)))
+    return b, max(n, 1)
+
+
+@njit(cache=True)
+def _horizontal_index(theta: float) -> float:
+    """floor((theta - pi/2) / pi): changes by one at every local horizontal."""
+    return math.floor((theta - HALF_PI) / math.pi)
+
+
+@njit(cache=True)
+def _root(u: np.ndarray, n: int, lo: float, hi: float, target: float) -> float:
+    """Root of theta(x) = target on [lo, hi] (bracketed): bisection, then Newton polish."""
+    flo = poly(u, n, lo)[0] - target
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        fm = poly(u, n, mid)[0] - target
+        if (fm > 0.0) == (flo > 0.0):
+            lo, flo = mid, fm
+        else:
+            hi = mid
+        if hi - lo < 1e-6 * (abs(hi) + 1e-3):
+            break
+    x = 0.5 * (lo + hi)
+    for _ in range(3):
+        th, dth = poly(u, n, x)
+        if dth == 0.0:
+            break
+        x -= (th - target) / dth
+    return min(max(x, lo), hi) if lo <= x <= hi else 0.5 * (lo + hi)
+
+
+@njit(cache=True)
+def step_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_x: np.ndarray,
+                   out_th: np.ndarray, out_w: np.ndarray) -> int:
+    """Crossings of the local horizontal (theta = pi/2 + k pi) inside one step.
+
+    Roots of the step polynomial, not of samples; returns how many were
+    written to ``out_*`` (offset from the step start, theta, theta').
+    """
+    k0 = _horizontal_index(th0)
+    k1 = _horizontal_index(th1)
+    near = min(abs(math.cos(th0)), abs(math.cos(th1))) < 0.5
+    if k0 == k1 and not near:
+        return 0
+    m = 0
+    prev_x = 0.0
+    prev_k = k0
+    for i in range(1, _SAMPLES + 1):
+        x = h * i / _SAMPLES
+        th = th1 if i == _SAMPLES else poly(u, n, x)[0]
+        k = _horizontal_index(th)
+        if k != prev_k and m < out_x.shape[0]:
+            # crossing the horizontal between the two indices (one per sample interval)
+            target = HALF_PI + math.pi * max(k, prev_k)
+            xr = _root(u, n, prev_x, x, target)
+            out_x[m] = xr
+            out_th[m] = target
+            out_w[m] = poly(u, n, xr)[1]
+            m += 1
+        prev_x = x
+        prev_k = k
+    return m
+
+
+@njit(cache=True)
+def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day: float, c_night: float,
+        width: float, step: float, record: bool, out_psi: np.ndarray, out_theta: np.ndarray,
+        out_w: np.ndarray, x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray):
+    """Integrate one trajectory from ``psi0`` to ``psi_end`` (rad).
+
+    Writes every step end to ``out_*`` when ``record`` (index 0 is the
+    initial state) and up to ``len(x_psi)`` horizontal crossings to ``x_*``.
+    Returns (samples written, crossings found, theta, theta', max |theta|).
+    """
+    u = np.empty(ORDER_MAX + 2)
+    s = np.empty(ORDER_MAX + 2)
+    co = np.empty(ORDER_MAX + 2)
+    cx = np.empty(2)
+    cth = np.empty(2)
+    cw = np.empty(2)
+    i = 0
+    if record:
+        out_psi[0] = psi0
+        out_theta[0] = theta
+        out_w[0] = w
+    i = 1
+    nx = 0
+    max_abs = abs(theta)
+    psi = psi0
+    while psi < psi_end - SNAP:
+        b, nsteps = arc_steps(psi, psi_end, psi1, step)
+        h = (b - psi) / nsteps
+        n = order_for(h)
+        a = psi
+        for j in range(nsteps):
+            psi_a = a + j * h
+            c = c_night + (c_day - c_night) * day_weight(psi_a, psi1, width)
+            series(theta, w, c, n, u, s, co)
+            th1, w1 = poly(u, n, h)
+            m = step_crossings(u, n, h, theta, th1, cx, cth, cw)
+            for q in range(m):
+                if nx < x_psi.shape[0]:
+                    x_psi[nx] = psi_a + cx[q]
+                    x_theta[nx] = cth[q]
+                    x_w[nx] = cw[q]
+                nx += 1
+            theta = th1
+            w = w1
+            if abs(theta) > max_abs:
+                max_abs = abs(theta)
+            if record:
+                out_psi[i] = a + (j + 1) * h if j + 1 < nsteps else b
+                out_theta[i] = theta
+                out_w[i] = w
+                i += 1
+        psi = b
+    return i, nx, theta, w, max_abs
+
+
+@njit(cache=True)
+def run_batch(theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray, psi1: np.ndarray,
+              c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray, step: np.ndarray,
+              first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray,
+              max_abs: np.ndarray) -> None:
+    """:func:`run` over many parameter sets (no sample recording); results into the out arrays."""
+    dummy = np.empty(1)
+    x_psi = np.empty(MAX_CROSSINGS_BATCH)
+    x_theta = np.empty(MAX_CROSSINGS_BATCH)
+    x_w = np.empty(MAX_CROSSINGS_BATCH)
+    for k in range(theta0.shape[0]):
+        _, nx, th, w, mx = run(theta0[k], w0[k], psi0[k], psi_end[k], psi1[k], c_day[k], c_night[k], width[k],
+                               step[k], False, dummy, dummy, dummy, x_psi, x_theta, x_w)
+        first_psi[k] = x_psi[0] if nx > 0 else np.nan
+        n_cross[k] = nx
+        theta_end[k] = th
+        w_end[k] = w
+        max_abs[k] = mx

@@ -1,0 +1,286 @@
+"""The one parameter schema of tether_sim.
+
+Every knob of a run is declared here once: its name (ROS parameter naming,
+unit in the name where it has one), type, default, unit, allowed range and a
+description.  The CLI builds its options from it, the YAML files in
+``msg_configs/`` are checked against it and the ROS nodes declare their
+parameters (with descriptors) from it, so the three can never disagree.
+
+A scenario file is a ROS 2 parameter file, so the same file works for
+``tether-sim simulate --scenario FILE`` and for
+``ros2 run tether_sim simulator --ros-args --params-file FILE``::
+
+    /**:
+      ros__parameters:
+        altitude_km: 160.0
+        rho_night_kg_m3: 1.04e-9
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import yaml
+
+__all__ = [
+    "ParameterError",
+    "Param",
+    "PARAMS",
+    "PARAM_BY_NAME",
+    "DENSITY_MODELS",
+    "defaults",
+    "validate",
+    "load_yaml",
+    "scenario_path",
+    "list_scenarios",
+    "load_scenario",
+    "dump_yaml",
+]
+
+
+class ParameterError(ValueError):
+    """A parameter value, file or scenario that tether_sim cannot use.
+
+    The message is one line that names the field and what is allowed; the CLI
+    prints it and exits with status 2, the nodes reject the parameter with it.
+    """
+
+    def __init__(self, field_name: str, message: str):
+        self.field = field_name
+        super().__init__(f"{field_name}: {message}")
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: name, type, default, unit, range and description.
+
+    ``minimum``/``maximum`` are inclusive unless ``exclusive_min`` /
+    ``exclusive_max`` is set; ``choices`` restricts a string.
+    """
+
+    name: str
+    type: type
+    default: Any
+    unit: str
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    exclusive_min: bool = False
+    exclusive_max: bool = False
+    choices: tuple[str, ...] = ()
+    group: str = "physics"
+    cli: bool = True
+
+    def range_text(self) -> str:
+        """The allowed values in words, e.g. ``> 0`` or ``[0, 2000]``."""
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        lo, hi = self.minimum, self.maximum
+        if lo is not None and hi is not None:
+            return f"{'(' if self.exclusive_min else '['}{lo:g}, {hi:g}{')' if self.exclusive_max else ']'}"
+        if lo is not None:
+            return f"{'>' if self.exclusive_min else '>='} {lo:g}"
+        if hi is not None:
+            return f"{'<' if self.exclusive_max else '<='} {hi:g}"
+        return "any"
+
+    def check(self, value: Any) -> Any:
+        """Return ``value`` coerced to the parameter's type, or raise ParameterError."""
+        unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
+        if self.type is bool:
+            if not isinstance(value, bool):
+                raise ParameterError(self.name, f"must be true or false, got {value!r}")
+            return value
+        if self.type is str:
+            if not isinstance(value, str):
+                raise ParameterError(self.name, f"must be a string, got {value!r}")
+            if self.choices and value not in self.choices:
+                raise ParameterError(self.name, f"must be {self.range_text()}, got {value!r}")
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(self.name, f"must be a number ({self.range_text()}{unit}), got {value!r}")
+        if self.type is int:
+            if float(value) != int(value):
+                raise ParameterError(self.name, f"must be a whole number, got {value!r}")
+            value = int(value)
+        else:
+            value = float(value)
+        if not math.isfinite(value):
+            raise ParameterError(self.name, f"must be finite ({self.range_text()}{unit}), got {value!r}")
+        lo, hi = self.minimum, self.maximum
+        bad = (
+            (lo is not None and (value <= lo if self.exclusive_min else value < lo))
+            or (hi is not None and (value >= hi if self.exclusive_max else value > hi))
+        )
+        if bad:
+            raise ParameterError(self.name, f"must be {self.range_text()}{unit}, got {value:g}")
+        return value
+
+
+DENSITY_MODELS = ("two_level", "nrlmsis", "smooth")
+
+PARAMS: tuple[Param, ...] = (
+    # --- orbit and tether (paper, Nomenclature and Eqs. 2-3) ---
+    Param("earth_radius_km", float, 6378.0, "km", "Earth radius R_E (paper: 6378 km)", 1000.0, 100000.0),
+    Param("altitude_km", float, 160.0, "km", "Circular-orbit altitude h; R = R_E + h (Eq. 3)", 0.0, 100000.0),
+    Param("gravitational_parameter_m3_s2", float, 3.986004418e14, "m^3/s^2",
+          "Earth gravitational parameter mu; omega = sqrt(mu / R^3)", 0.0, None, exclusive_min=True),
+    Param("drag_coefficient", float, 2.2, "1", "Aerodynamic drag coefficient C_D", 0.0, None, exclusive_min=True),
+    Param("area_m2", float, 1.0, "m^2", "Subsatellite area A normal to its velocity", 0.0, None, exclusive_min=True),
+    Param("mass_kg", float, 20.0, "kg", "Subsatellite mass m", 0.0, None, exclusive_min=True),
+    Param("tether_length_m", float, 1000.0, "m", "Tether length l", 0.0, None, exclusive_min=True),
+    # --- atmosphere ---
+    Param("density_model", str, "two_level", "", "Density model: two_level (paper), nrlmsis (NRLMSIS 2.1), "
+          "smooth (two levels blended over transition_width_deg)", choices=DENSITY_MODELS, group="atmosphere"),
+    Param("rho_day_kg_m3", float, 1.1177e-9, "kg/m^3", "Day density rho_1 (two_level and smooth models)",
+          0.0, None, group="atmosphere"),
+    Param("rho_night_kg_m3", float, 1.04e-9, "kg/m^3", "Night (Earth-shadow) density rho_2 (two_level and smooth)",
+          0.0, None, group="atmosphere"),
+    Param("transition_width_deg", float, 5.0, "deg", "Angular width of the smooth day/night transition",
+          0.0, 90.0, exclusive_min=True, group="atmosphere"),
+    Param("f107_sfu", float, 150.0, "sfu", "NRLMSIS daily F10.7 solar flux (always explicit: nothing is downloaded)",
+          0.0, 1000.0, exclusive_min=True, group="atmosphere"),
+    Param("f107a_sfu", float, 150.0, "sfu", "NRLMSIS 81-day mean F10.7", 0.0, 1000.0, exclusive_min=True,
+          group="atmosphere"),
+    Param("ap", float, 4.0, "1", "NRLMSIS daily geomagnetic Ap index", 0.0, 400.0, group="atmosphere"),
+    Param("msis_epoch", str, "2000-03-20T12:00:00", "UTC", "NRLMSIS date and time (ISO 8601, UTC); fixes the "
+          "subsolar point and season", group="atmosphere"),
+    # --- initial condition (paper Fig. 4: Psi = -Psi1, theta = theta_01, theta' = 0) ---
+    Param("initial_psi_deg", float, float("nan"), "deg", "Initial true anomaly Psi; NaN = -Psi1 (start of day, "
+          "as in the paper)", -360.0, 360.0, group="initial"),
+    Param("initial_theta_deg", float, float("nan"), "deg", "Initial libration angle theta; NaN = theta_0 of the "
+          "initial arc (the paper's theta_01)", -180.0, 180.0, group="initial"),
+    Param("initial_theta_rate_rad_s", float, 0.0, "rad/s", "Initial libration rate dtheta/dt", -1.0, 1.0,
+          group="initial"),
+    # --- integration ---
+    Param("orbits", float, 12.0, "orbit", "Length of the run in orbits", 0.0, 100000.0, exclusive_min=True,
+          group="integration"),
+    Param("step_deg", float, 2.0, "deg", "Integration step in true anomaly Psi (steps also end at every day/night "
+          "switch, so a step may be shorter)", 0.0, 30.0, exclusive_min=True, group="integration"),
+    # --- ROS runtime (simulator node) ---
+    Param("realtime_factor", float, 0.0, "1", "Simulated seconds per wall-clock second; 0 = as fast as possible",
+          0.0, 1e9, group="runtime", cli=False),
+    Param("publish_every", int, 1, "step", "Publish the state every N integration steps", 1, 1000000,
+          group="runtime", cli=False),
+    Param("density_timeout_s", float, 2.0, "s", "Wall-clock wait for a density before the simulator warns "
+          "that the density source is gone (it holds until one returns)", 0.0, 3600.0, exclusive_min=True,
+          group="runtime", cli=False),
+    Param("autostart", bool, True, "", "Start stepping as soon as the node is up (false: wait for resume)",
+          group="runtime", cli=False),
+    Param("warn_angle_deg", float, 75.0, "deg", "Monitor: |theta| above which /diagnostics turns WARN",
+          0.0, 90.0, group="runtime", cli=False),
+)
+
+PARAM_BY_NAME: dict[str, Param] = {p.name: p for p in PARAMS}
+
+
+def defaults(names: Iterable[str] | None = None) -> dict[str, Any]:
+    """Default values of the named parameters (all when ``names`` is None)."""
+    names = PARAM_BY_NAME if names is None else names
+    return {n: PARAM_BY_NAME[n].default for n in names}
+
+
+def validate(values: Mapping[str, Any], *, partial: bool = False) -> dict[str, Any]:
+    """Check and coerce ``values`` against the schema.
+
+    Unknown keys are an error.  With ``partial`` the result holds only the
+    given keys; otherwise missing keys take their defaults.  Cross-field rules
+    that need the physics (e.g. C_i < 3) live in :func:`tether_sim.physics.TetherConfig.check`.
+    """
+    out: dict[str, Any] = {} if partial else defaults()
+    for key, value in values.items():
+        if key not in PARAM_BY_NAME:
+            raise ParameterError(str(key), "unknown parameter (known: " + ", ".join(PARAM_BY_NAME) + ")")
+        p = PARAM_BY_NAME[key]
+        if p.type is float and isinstance(value, float) and math.isnan(value) and math.isnan(p.default):
+            out[key] = value  # NaN means "derive it", allowed where the default is NaN
+            continue
+        out[key] = p.check(value)
+    return out
+
+
+def _params_block(data: Any, source: str) -> dict[str, Any]:
+    """The ``ros__parameters`` mapping of a ROS 2 parameter file."""
+    if not isinstance(data, dict) or not data:
+        raise ParameterError(source, "not a ROS 2 parameter file (expected '<node or /**>: ros__parameters: {...}')")
+    merged: dict[str, Any] = {}
+    for node_name, block in data.items():
+        if not isinstance(block, dict) or set(block) != {"ros__parameters"} or not isinstance(
+                block["ros__parameters"], dict):
+            raise ParameterError(f"{source}: {node_name}", "must hold exactly one key 'ros__parameters' mapping "
+                                 "parameter names to values")
+        merged.update(block["ros__parameters"])
+    return merged
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read and validate a scenario / ROS parameter YAML file (partial: only the keys it sets)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ParameterError(str(path), f"cannot read scenario file ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        where = getattr(exc, "problem_mark", None)
+        loc = f" at line {where.line + 1}" if where is not None else ""
+        raise ParameterError(str(path), f"malformed YAML{loc}: {getattr(exc, 'problem', exc)}") from None
+    values = _params_block(data, str(path))
+    try:
+        return validate(values, partial=True)
+    except ParameterError as exc:
+        raise ParameterError(f"{path.name}: {exc.field}", str(exc).split(": ", 1)[1]) from None
+
+
+def scenario_dir() -> Path:
+    """Where the packaged scenario files live (installed share/ or the source tree)."""
+    here = Path(__file__).resolve().parent
+    candidates = [here.parent / "msg_configs"]
+    try:  # an ament install: share/tether_sim/msg_configs
+        from ament_index_python.packages import get_package_share_directory
+
+        candidates.append(Path(get_package_share_directory("tether_sim")) / "msg_configs")
+    except Exception:  # not installed in an ament index: the source tree is enough
+        pass
+    for c in candidates:
+        if c.is_dir():
+            return c
+    return candidates[0]
+
+
+def list_scenarios() -> list[str]:
+    """Names of the packaged scenarios (msg_configs/*.yaml)."""
+    return sorted(p.stem for p in scenario_dir().glob("*.yaml"))
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """Resolve a scenario name (``paper_fig4``) or a path to its YAML file."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        return p
+    candidate = scenario_dir() / f"{name_or_path}.yaml"
+    if not candidate.exists():
+        raise ParameterError("scenario", f"unknown scenario {name_or_path!r} (known: {', '.join(list_scenarios())})")
+    return candidate
+
+
+def load_scenario(name_or_path: str | None, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Full validated parameter set: defaults, then the scenario file, then ``overrides``."""
+    values = defaults()
+    if name_or_path:
+        values.update(load_yaml(scenario_path(name_or_path)))
+    if overrides:
+        values.update(validate({k: v for k, v in overrides.items() if v is not None}, partial=True))
+    return values
+
+
+def dump_yaml(values: Mapping[str, Any], node: str = "/**") -> str:
+    """A ROS 2 parameter file holding ``values``."""
+    clean = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in values.items()}
+    clean = {k: v for k, v in clean.items() if v is not None}
+    return yaml.safe_dump({node: {"ros__parameters": clean}}, sort_keys=False)
+
