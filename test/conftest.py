@@ -1,0 +1,99 @@
+"""Shared test set-up: loopback-only DDS, a ROS domain of each test's own, condition waits.
+
+Imported by pytest before any test module, so ROS_AUTOMATIC_DISCOVERY_RANGE is
+set before rclpy (and Fast DDS) is ever loaded in this process.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import pytest
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_STATIC_PEERS", None)
+# This pytest process's base domain; every test that starts ROS nodes takes its own next to it.
+_BASE = 100 + (os.getpid() % 60) * 2
+_COUNTER = itertools.count()
+os.environ["ROS_DOMAIN_ID"] = str(_BASE)
+
+REPO = Path(__file__).resolve().parent.parent
+SCENARIOS = REPO / "msg_configs"
+
+
+def next_domain_id() -> int:
+    """A ROS domain id (1..230) not used by another test of this session."""
+    return 1 + (_BASE + next(_COUNTER)) % 230
+
+
+def wait_for(cond: Callable[[], bool], timeout: float, what: str, poll: Callable[[], None] | None = None) -> None:
+    """Wait until ``cond()`` holds; ``poll()`` (e.g. an executor spin_once) runs between checks."""
+    deadline = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
+        if poll is not None:
+            poll()
+        else:
+            time.sleep(0.02)
+
+
+@pytest.fixture
+def domain_id() -> int:
+    """A fresh ROS domain id for this test (processes and in-process contexts)."""
+    return next_domain_id()
+
+
+@pytest.fixture
+def ros_env(domain_id: int) -> dict[str, str]:
+    """Environment for ROS child processes of this test: loopback discovery, the test's own domain."""
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+class Processes:
+    """Child processes of a test; all are ended (TERM, then KILL) when the test ends."""
+
+    def __init__(self, env: dict[str, str]):
+        self.env = env
+        self.procs: list[subprocess.Popen] = []
+
+    def start(self, *args: str, **kw) -> subprocess.Popen:
+        kw.setdefault("stdout", subprocess.PIPE)
+        kw.setdefault("stderr", subprocess.STDOUT)
+        kw.setdefault("text", True)
+        p = subprocess.Popen(list(args), env=kw.pop("env", self.env), **kw)
+        self.procs.append(p)
+        return p
+
+    def module(self, module: str, *args: str, **kw) -> subprocess.Popen:
+        """``python -m module args...`` with this interpreter."""
+        return self.start(sys.executable, "-m", module, *args, **kw)
+
+    def close(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                p.terminate()
+        for p in self.procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=10)
+
+
+@pytest.fixture
+def procs(ros_env: dict[str, str]):
+    """Start child processes with :class:`Processes`; they are cleaned up after the test."""
+    p = Processes(ros_env)
+    yield p
+    p.close()
