@@ -118,4 +118,8 @@ def dump_json(obj: Any) -> str:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run as ``python -m tether_sim.cli`` this file is ``__main__``, while the subcommand modules
+    # register into the importable ``tether_sim.cli``: call that module's main, not this copy's.
+    from tether_sim.cli import main as _main
+
+    sys.exit(_main())
