@@ -19,7 +19,10 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["plot_libration", "night_intervals", "new_figure", "save_figure"]
+    from .sweep import SweepResult
+
+__all__ = ["plot_libration", "plot_sweep", "plot_floquet", "plot_density", "plot_sensitivity", "night_intervals",
+           "new_figure", "save_figure"]
 
 TWO_PI = 2.0 * math.pi
 NIGHT_COLOR = "0.82"
@@ -133,3 +136,188 @@ def plot_libration(orbit: np.ndarray, theta_rad: np.ndarray, *, psi_start: float
     fig.tight_layout()
     return save_figure(fig, out)
 
+
+
+def _log_edges(values: np.ndarray) -> np.ndarray:
+    """Cell edges of a log-spaced (or single-valued) grid axis."""
+    v = np.asarray(values, dtype=float)
+    if v.size == 1:
+        return np.array([v[0] / 1.1, v[0] * 1.1])
+    lv = np.log(v)
+    mid = 0.5 * (lv[1:] + lv[:-1])
+    return np.exp(np.concatenate([[2 * lv[0] - mid[0]], mid, [2 * lv[-1] - mid[-1]]]))
+
+
+def _lin_edges(values: np.ndarray) -> np.ndarray:
+    v = np.asarray(values, dtype=float)
+    if v.size == 1:
+        return np.array([v[0] - 1.0, v[0] + 1.0])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+
+def plot_sweep(result: "SweepResult", *, out: str | Path, title: str = "", floquet_overlay: bool = True) -> Path:
+    """Resonance map: orbits to the first horizontal crossing over (altitude, C_D A/(m l)).
+
+    Colour: the crossing orbit (the run length where there is none); hatched grey: C_i >= 3 (no steady
+    state).  Lines: Eq. (10) for the night (solid) and day (dashed) density; with ``floquet_overlay`` the
+    Floquet condition of the whole orbit (libration phase per orbit = 2 pi, dotted) and the parametric
+    instability region |tr M| > 2 (outlined).
+    """
+    from matplotlib.colors import ListedColormap
+
+    from .floquet import floquet, orbit_phase
+    from .sweep import STATUS_NO_STEADY_STATE
+
+    fig, ax = new_figure(8.4, 5.2)
+    h, b = result.altitude_km, result.ballistic
+    he, be = _lin_edges(h), _log_edges(b)
+    z = result.orbits_to_crossing.T  # (ballistic, altitude) for pcolormesh
+    mesh = ax.pcolormesh(he, be, np.ma.masked_invalid(z), cmap="magma", vmin=0.0, vmax=result.orbits,
+                         shading="flat")
+    cb = fig.colorbar(mesh, ax=ax, pad=0.02)
+    cb.set_label(f"orbits to first horizontal crossing (= {result.orbits:g}: none)")
+    bad = (result.status == STATUS_NO_STEADY_STATE).T.astype(float)
+    if bad.any():
+        ax.pcolormesh(he, be, np.ma.masked_equal(bad, 0.0), cmap=ListedColormap(["0.6"]), shading="flat")
+        if min(bad.shape) > 1:
+            ax.contourf(h, b, bad, levels=[0.5, 1.5], colors="none", hatches=["//"])
+        ax.plot([], [], "s", color="0.6", label=r"$C_i \geq 3$: no steady state")
+    ax.plot(h, result.resonance_ballistic(day=False), color="cyan", lw=1.8, label=r"Eq. (10), night: $p_2 = 1$")
+    ax.plot(h, result.resonance_ballistic(day=True), color="cyan", lw=1.4, ls="--", label=r"Eq. (10), day: $p_1 = 1$")
+    if floquet_overlay and min(result.shape) > 1:
+        psi1 = np.broadcast_to(result.psi1[:, None], result.shape)
+        fl = floquet(result.c_day, result.c_night, psi1)
+        phase = orbit_phase(result.c_day, result.c_night, psi1) / (2 * math.pi)
+        ax.contour(h, b, phase.T, levels=[0.5, 1.0, 1.5], colors="lime", linestyles=":", linewidths=1.4)
+        ax.plot([], [], color="lime", ls=":", label=r"Floquet: phase/orbit $= 2\pi \cdot$ (1/2, 1, 3/2)")
+        unstable = np.where(np.isfinite(fl.trace), np.abs(fl.trace) - 2.0, np.nan).T
+        if np.nanmax(unstable) > 0:
+            ax.contour(h, b, unstable, levels=[0.0], colors="white", linewidths=1.0)
+            ax.plot([], [], color="white", label=r"$|\mathrm{tr}\,M| = 2$ (parametric instability inside)")
+    ax.set_yscale("log")
+    ax.set_xlim(he[0], he[-1])
+    ax.set_ylim(be[0], be[-1])
+    ax.set_xlabel("altitude h [km]")
+    ax.set_ylabel(r"$C_D A / (m \ell)$ [m$^2$ kg$^{-1}$ m$^{-1}$]")
+    ax.set_title(title or f"first horizontal crossing in {result.orbits:g} orbits "
+                 f"({result.params.get('density_model')})", fontsize=10)
+    ax.legend(loc="lower left", fontsize=7, framealpha=0.85)
+    fig.tight_layout()
+    return save_figure(fig, out)
+
+
+def plot_floquet(result: "SweepResult", *, out: str | Path, title: str = "") -> Path:
+    """Floquet map beside the simulation: linear forced amplitude / instability and simulated crossings.
+
+    Left: log10 of the sustained linear libration amplitude 2 |x*|_theta + |theta_01 - theta_02| (deg), with
+    the region |tr M| > 2 outlined and the contour where the linear motion reaches the horizontal within
+    the run.  Right: the simulated crossing orbit with the same contours, so agreement is read off directly.
+    """
+    from .floquet import floquet, linear_crossing_orbit
+
+    from matplotlib.figure import Figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = Figure(figsize=(11.0, 4.6), dpi=DPI)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2, sharey=True)
+    h, b = result.altitude_km, result.ballistic
+    he, be = _lin_edges(h), _log_edges(b)
+    psi1 = np.broadcast_to(result.psi1[:, None], result.shape)
+    fl = floquet(result.c_day, result.c_night, psi1)
+    lin = linear_crossing_orbit(result.c_day, result.c_night, psi1, result.orbits)
+    lin_cross = np.where(np.isfinite(result.c_day) & (result.status != 2), np.isfinite(lin).astype(float), np.nan)
+    sim_cross = np.where(result.status == 2, np.nan, (result.status == 1).astype(float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        amp = np.degrees(2 * fl.forced_amplitude + np.abs(np.arcsin(result.c_day / 3) - np.arcsin(result.c_night / 3)))
+    m0 = axes[0].pcolormesh(he, be, np.ma.masked_invalid(np.log10(amp)).T, cmap="viridis", vmin=-1, vmax=2.5)
+    cb0 = fig.colorbar(m0, ax=axes[0], pad=0.02)
+    cb0.set_label(r"log$_{10}$ linear forced amplitude [deg]")
+    m1 = axes[1].pcolormesh(he, be, np.ma.masked_invalid(result.orbits_to_crossing).T, cmap="magma", vmin=0,
+                            vmax=result.orbits)
+    cb1 = fig.colorbar(m1, ax=axes[1], pad=0.02)
+    cb1.set_label("simulated orbits to crossing")
+    for ax in axes:
+        if min(result.shape) > 1:
+            unstable = np.where(np.isfinite(fl.trace), np.abs(fl.trace) - 2.0, np.nan).T
+            if np.nanmax(unstable) > 0:
+                ax.contour(h, b, unstable, levels=[0.0], colors="white", linewidths=1.0)
+            if np.nanmax(lin_cross) > 0 and np.nanmin(lin_cross) < 1:
+                ax.contour(h, b, lin_cross.T, levels=[0.5], colors="cyan", linewidths=1.2)
+            if np.nanmax(sim_cross) > 0 and np.nanmin(sim_cross) < 1:
+                ax.contour(h, b, sim_cross.T, levels=[0.5], colors="red", linewidths=1.0, linestyles="--")
+        ax.plot(h, result.resonance_ballistic(day=False), color="orange", lw=1.2)
+        ax.set_yscale("log")
+        ax.set_xlim(he[0], he[-1])
+        ax.set_ylim(be[0], be[-1])
+        ax.set_xlabel("altitude h [km]")
+    axes[0].plot([], [], color="white", label=r"$|\mathrm{tr}\,M| = 2$")
+    axes[0].plot([], [], color="cyan", label=f"linear motion crosses in {result.orbits:g} orbits")
+    axes[0].plot([], [], color="red", ls="--", label=f"simulation crosses in {result.orbits:g} orbits")
+    axes[0].plot([], [], color="orange", label=r"Eq. (10), $p_2 = 1$")
+    axes[0].legend(loc="lower left", fontsize=7, framealpha=0.85)
+    axes[0].set_ylabel(r"$C_D A / (m \ell)$ [m$^2$ kg$^{-1}$ m$^{-1}$]")
+    axes[0].set_title("Floquet (linearized, one-orbit affine map)", fontsize=10)
+    axes[1].set_title(title or "simulation (Eq. 1, nonlinear)", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, out)
+
+
+def plot_density(altitude_km: np.ndarray, curves: Sequence[tuple[str, np.ndarray, str, str]], *, out: str | Path,
+                 title: str = "", mark_km: float | None = None, mark_rho: float | None = None) -> Path:
+    """Density against altitude (Fig. 1 analogue): log density on x, altitude on y, like the paper.
+
+    ``curves`` holds ``(label, rho_kg_m3, colour, linestyle)``; ``mark_km``/``mark_rho`` mark one point
+    (the paper's 160 km, rho_2 = 1.04e-9 kg/m^3).
+    """
+    fig, ax = new_figure(6.4, 5.2)
+    for label, rho, color, ls in curves:
+        ax.plot(np.asarray(rho, float), altitude_km, color=color, ls=ls, lw=1.6, label=label)
+    if mark_km is not None and mark_rho is not None:
+        ax.plot([mark_rho], [mark_km], "k*", ms=10, label=f"paper: h = {mark_km:g} km, " + r"$\rho_2$" +
+                f" = {mark_rho:.3g}")
+    ax.set_xscale("log")
+    ax.set_xlabel(r"density $\rho$ [kg/m$^3$]")
+    ax.set_ylabel("altitude h [km]")
+    ax.set_ylim(float(np.min(altitude_km)), float(np.max(altitude_km)))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    if title:
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, out)
+
+
+def plot_sensitivity(rho_day: np.ndarray, crossing_orbit: np.ndarray, *, orbits: float, out: str | Path,
+                     reference_rho: float | None = None, rho_night: float | None = None,
+                     band: tuple[float, float] = (8.0, 9.0), title: str = "") -> Path:
+    """First-crossing orbit against the day density rho_1, with the paper's ninth-orbit band marked.
+
+    ``crossing_orbit`` is NaN where the run of ``orbits`` orbits has no crossing (drawn at the top, open).
+    """
+    rho_day = np.asarray(rho_day, float)
+    y = np.asarray(crossing_orbit, float)
+    fig, ax = new_figure(8.0, 4.4)
+    ax.axhspan(band[0], band[1], color="C2", alpha=0.2, lw=0, label=f"crossing during orbit {int(band[1])} "
+               "(paper: 'in nine orbits')")
+    inband = (y >= band[0]) & (y < band[1])
+    ax.plot(rho_day, y, ".", color="C0", ms=3, label="first crossing (simulation)")
+    ax.plot(rho_day[inband], y[inband], ".", color="C2", ms=4)
+    none = ~np.isfinite(y)
+    if none.any():
+        ax.plot(rho_day[none], np.full(none.sum(), orbits), "|", color="0.5", ms=6,
+                label=f"no crossing in {orbits:g} orbits")
+    if reference_rho is not None:
+        ax.axvline(reference_rho, color="C3", ls="--", lw=1.0, label=r"paper_fig4 $\rho_1$" + f" = {reference_rho:.5g}")
+    if rho_night is not None and rho_day.min() <= rho_night <= rho_day.max():
+        ax.axvline(rho_night, color="0.3", ls=":", lw=1.0, label=r"$\rho_1 = \rho_2$ (no forcing)")
+    ax.set_xlabel(r"day density $\rho_1$ [kg/m$^3$]")
+    ax.set_ylabel("orbits to the first horizontal crossing")
+    ax.set_ylim(0, orbits * 1.04)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="lower left", framealpha=0.9)
+    if title:
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, out)

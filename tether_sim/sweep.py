@@ -1,0 +1,392 @@
+"""Resonance maps: the libration over a grid of altitude and ballistic parameter C_D A/(m l).
+
+Every grid point is one run of Eq. (1) from the paper's initial condition
+(Psi = -Psi1, theta = theta_01, theta' = 0) for ``orbits`` orbits, on the
+compiled batch core (:func:`tether_sim.simulation.simulate_batch`).  The
+points are cut into chunks that run in this process, in local worker
+processes (``workers``) or on a dask.distributed cluster
+(``dask_scheduler``); every point is independent, so the numbers do not
+depend on how the grid is split.
+
+Densities
+---------
+``nrlmsis``: NRLMSIS 2.1 at the subsolar (day) and antisolar (night) point
+at every grid altitude, for the given F10.7, F10.7a, Ap and epoch.
+
+``two_level`` / ``smooth``: the scenario's rho_day and rho_night hold at its
+``altitude_km`` and both scale with altitude as ``exp(-(h - h0) / H)``
+(``scale_height_km`` H, default 22 km, the NRLMSIS scale height near 160 km
+and the same altitude model as ``tether-sim resonance``); so the day/night
+ratio is the scenario's at every altitude.  ``scale_height_km = 0`` keeps
+the two densities constant at every altitude instead.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .physics import drag_parameter, required_ballistic, shadow_angles
+from .schema import ParameterError, validate
+from .simulation import simulate_batch
+
+__all__ = ["SweepSpec", "SweepResult", "grid_densities", "run_sweep", "run_chunk", "check_memory",
+           "STATUS_NO_CROSSING", "STATUS_CROSSED", "STATUS_NO_STEADY_STATE", "DEFAULT_SCALE_HEIGHT_KM"]
+
+STATUS_NO_CROSSING = 0
+STATUS_CROSSED = 1
+STATUS_NO_STEADY_STATE = 2  # C_day or C_night >= 3: drag beats the gravity gradient, nothing to simulate
+STATUS_NAMES = {STATUS_NO_CROSSING: "no_crossing", STATUS_CROSSED: "crossed",
+                STATUS_NO_STEADY_STATE: "no_steady_state"}
+DEFAULT_SCALE_HEIGHT_KM = 22.0
+# Bytes held per grid point: ~16 float64 result/input columns plus the CSV/plot copies.
+BYTES_PER_POINT = 400
+MAX_POINTS = 50_000_000  # beyond this a map is neither plottable nor a CSV anyone reads
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What to map: the grid, the atmosphere and the run length.
+
+    Parameters
+    ----------
+    altitude_km : ndarray
+        Grid altitudes, km (1-D, ascending).
+    ballistic : ndarray
+        Grid values of C_D A/(m l), m^2/(kg m) (1-D, ascending).
+    params : mapping
+        Schema values (density model and its inputs, Earth radius, orbits, step_deg).
+    scale_height_km : float
+        Altitude scaling of the two-level densities (see the module docstring); 0 = constant.
+    """
+
+    altitude_km: np.ndarray
+    ballistic: np.ndarray
+    params: Mapping[str, Any]
+    scale_height_km: float = DEFAULT_SCALE_HEIGHT_KM
+
+    @classmethod
+    def from_ranges(cls, params: Mapping[str, Any], altitude_km: tuple[float, float, int],
+                    ballistic: tuple[float, float, int], scale_height_km: float = DEFAULT_SCALE_HEIGHT_KM
+                    ) -> "SweepSpec":
+        """Linear altitude grid and log-spaced ballistic grid from (min, max, points); checks every input."""
+        h_lo, h_hi, nh = altitude_km
+        b_lo, b_hi, nb = ballistic
+        _check_range("altitude-km", h_lo, h_hi, nh, minimum=0.0, unit="km")
+        _check_range("ballistic", b_lo, b_hi, nb, minimum=0.0, exclusive=True, unit="m^2/(kg m)")
+        if h_hi > 1000.0:
+            raise ParameterError("--altitude-km-max", f"must be <= 1000 km (NRLMSIS and the drag model), got {h_hi:g}")
+        if not (scale_height_km >= 0.0 and math.isfinite(scale_height_km)):
+            raise ParameterError("--scale-height-km", f"must be >= 0 km (0: constant densities), got {scale_height_km!r}")
+        check_memory(nh, nb)
+        p = validate(params)
+        return cls(np.linspace(h_lo, h_hi, nh), np.geomspace(b_lo, b_hi, nb), p, float(scale_height_km))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(altitude points, ballistic points)."""
+        return (self.altitude_km.size, self.ballistic.size)
+
+
+def _check_range(name: str, lo: float, hi: float, n: int, *, minimum: float, exclusive: bool = False,
+                 unit: str) -> None:
+    for which, v in (("min", lo), ("max", hi)):
+        if not math.isfinite(v):
+            raise ParameterError(f"--{name}-{which}", f"must be a finite number, got {v!r}")
+        if v < minimum or (exclusive and v == minimum):
+            raise ParameterError(f"--{name}-{which}", f"must be {'>' if exclusive else '>='} {minimum:g} {unit}, "
+                                 f"got {v:g}")
+    if int(n) != n or n < 1:
+        raise ParameterError(f"--{name}-points", f"must be a whole number >= 1, got {n!r}")
+    if hi < lo:
+        raise ParameterError(f"--{name}-min", f"empty range: min {lo:g} > max {hi:g} {unit}")
+    if n > 1 and hi == lo:
+        raise ParameterError(f"--{name}-max", f"empty range: min = max = {lo:g} {unit} with {n} points "
+                             "(use --" + name + "-points 1 or widen the range)")
+
+
+def _available_memory_bytes() -> int:
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):  # not POSIX: assume a modest machine
+        return 4 << 30
+
+
+def check_memory(n_altitude: int, n_ballistic: int) -> None:
+    """Refuse a grid whose results would not fit in half the free memory (before any work)."""
+    n = int(n_altitude) * int(n_ballistic)
+    need = n * BYTES_PER_POINT
+    free = _available_memory_bytes()
+    if n > MAX_POINTS or need > free // 2:
+        raise ParameterError("--altitude-points", f"grid of {n_altitude} x {n_ballistic} = {n:.3g} points is too "
+                             f"large: needs ~{need / 2**30:.3g} GiB, limit {min(MAX_POINTS * BYTES_PER_POINT, free // 2) / 2**30:.3g}"
+                             f" GiB (at most {MAX_POINTS:.0e} points and half the free memory); use fewer points")
+
+
+def grid_densities(spec: SweepSpec) -> tuple[np.ndarray, np.ndarray]:
+    """(rho_day, rho_night) at every grid altitude, kg/m^3."""
+    p = spec.params
+    h = spec.altitude_km
+    if p["density_model"] == "nrlmsis":
+        from .density import msis_density
+
+        args = (p["msis_epoch"], p["f107_sfu"], p["f107a_sfu"], p["ap"])
+        return msis_density(h, *args, night=False), msis_density(h, *args, night=True)
+    scale = np.ones_like(h) if spec.scale_height_km == 0 else np.exp(-(h - p["altitude_km"]) / spec.scale_height_km)
+    return p["rho_day_kg_m3"] * scale, p["rho_night_kg_m3"] * scale
+
+
+def run_chunk(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orbits: float, step_rad: float,
+              width_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    """One chunk of points on the batch core: (first_crossing_orbit, max_abs_theta) (module level: picklable)."""
+    r = simulate_batch(psi1, c_day, c_night, orbits, step_rad, width_rad=width_rad)
+    return r.first_crossing_orbit, r.max_abs_theta
+
+
+@dataclass
+class SweepResult:
+    """The map: 1-D grid axes and 2-D (altitude x ballistic) fields."""
+
+    altitude_km: np.ndarray
+    ballistic: np.ndarray
+    rho_day: np.ndarray
+    rho_night: np.ndarray
+    psi1: np.ndarray
+    c_day: np.ndarray
+    c_night: np.ndarray
+    first_crossing_orbit: np.ndarray
+    """Orbits from the start to the first horizontal crossing; NaN: none in the run or no steady state."""
+    max_abs_theta: np.ndarray
+    """Largest |theta| over the run, rad (NaN where there is no steady state)."""
+    status: np.ndarray
+    orbits: float
+    params: dict[str, Any] = field(default_factory=dict)
+    scale_height_km: float = DEFAULT_SCALE_HEIGHT_KM
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.c_day.shape
+
+    @property
+    def orbits_to_crossing(self) -> np.ndarray:
+        """First-crossing orbit capped at the run length (NaN only where there is no steady state)."""
+        out = np.where(np.isnan(self.first_crossing_orbit), self.orbits, self.first_crossing_orbit)
+        return np.where(self.status == STATUS_NO_STEADY_STATE, np.nan, out)
+
+    def resonance_ballistic(self, day: bool = False) -> np.ndarray:
+        """Eq. (10), n = 1, at every grid altitude: 2 sqrt(6) / (rho_i R^2)."""
+        r_e = self.params["earth_radius_km"] * 1e3
+        rho = self.rho_day if day else self.rho_night
+        return required_ballistic(rho, r_e, self.altitude_km * 1e3, 1)
+
+    def table(self) -> tuple[list[str], np.ndarray]:
+        """Column names and one row per grid point (altitude-major)."""
+        nh, nb = self.shape
+        hh = np.repeat(self.altitude_km, nb)
+        bb = np.tile(self.ballistic, nh)
+        with np.errstate(invalid="ignore"):
+            p1 = np.sqrt(3.0 - self.c_day**2 / 3.0)
+            p2 = np.sqrt(3.0 - self.c_night**2 / 3.0)
+        cols = {
+            "altitude_km": hh,
+            "ballistic_m2_kg_m": bb,
+            "rho_day_kg_m3": np.repeat(self.rho_day, nb),
+            "rho_night_kg_m3": np.repeat(self.rho_night, nb),
+            "psi1_rad": np.repeat(self.psi1, nb),
+            "C_day": self.c_day.ravel(),
+            "C_night": self.c_night.ravel(),
+            "p_day": p1.ravel(),
+            "p_night": p2.ravel(),
+            "first_crossing_orbit": self.first_crossing_orbit.ravel(),
+            "orbits_to_crossing_capped": self.orbits_to_crossing.ravel(),
+            "max_abs_theta_deg": np.degrees(self.max_abs_theta).ravel(),
+            "status": self.status.ravel().astype(float),
+        }
+        return list(cols), np.column_stack(list(cols.values()))
+
+    def write_csv(self, path: str | Path) -> Path:
+        """Every point as CSV (status: 0 no crossing, 1 crossed, 2 no steady state; NaN: not applicable)."""
+        names, data = self.table()
+        path = Path(path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            np.savetxt(path, data, delimiter=",", fmt="%.10g", header=",".join(names), comments="")
+        except OSError as exc:
+            raise ParameterError("--csv", f"cannot write {path}: {exc.strerror or exc}") from None
+        return path
+
+    def write_npz(self, path: str | Path) -> Path:
+        """Grid axes and 2-D fields as a compressed NPZ."""
+        path = Path(path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            np.savez_compressed(path, altitude_km=self.altitude_km, ballistic=self.ballistic,
+                                rho_day=self.rho_day, rho_night=self.rho_night, psi1=self.psi1, c_day=self.c_day,
+                                c_night=self.c_night, first_crossing_orbit=self.first_crossing_orbit,
+                                max_abs_theta=self.max_abs_theta, status=self.status, orbits=self.orbits)
+        except OSError as exc:
+            raise ParameterError("--npz", f"cannot write {path}: {exc.strerror or exc}") from None
+        return path
+
+    def summary(self) -> dict[str, Any]:
+        """Counts, the fastest crossing and the Eq. (10) range, for --json."""
+        st = self.status
+        fc = self.first_crossing_orbit
+        out: dict[str, Any] = {
+            "grid": {"altitude_km": [float(self.altitude_km[0]), float(self.altitude_km[-1]), int(self.shape[0])],
+                     "ballistic": [float(self.ballistic[0]), float(self.ballistic[-1]), int(self.shape[1])]},
+            "density_model": self.params.get("density_model"),
+            "orbits": self.orbits,
+            "step_deg": self.params.get("step_deg"),
+            "points": int(st.size),
+            "crossed": int(np.sum(st == STATUS_CROSSED)),
+            "no_crossing": int(np.sum(st == STATUS_NO_CROSSING)),
+            "no_steady_state": int(np.sum(st == STATUS_NO_STEADY_STATE)),
+            "fastest_crossing": None,
+        }
+        if self.params.get("density_model") != "nrlmsis":
+            out["scale_height_km"] = self.scale_height_km
+        if np.any(st == STATUS_CROSSED):
+            i, j = np.unravel_index(np.nanargmin(fc), fc.shape)
+            out["fastest_crossing"] = {"orbit": float(fc[i, j]), "altitude_km": float(self.altitude_km[i]),
+                                       "ballistic": float(self.ballistic[j])}
+        b_res = self.resonance_ballistic()
+        out["eq10_night_ballistic"] = {"at_min_altitude": float(b_res[0]), "at_max_altitude": float(b_res[-1])}
+        return out
+
+
+def _chunks(n: int, chunk: int) -> list[slice]:
+    return [slice(a, min(a + chunk, n)) for a in range(0, n, chunk)]
+
+
+def _progress(total: int, enabled: bool | None) -> Any:
+    """A tqdm bar on a terminal (stderr), else a no-op with the same update()/close()."""
+    import sys
+
+    if enabled is None:
+        enabled = sys.stderr.isatty()
+    if enabled:
+        from tqdm import tqdm
+
+        return tqdm(total=total, unit="pt", desc="sweep", file=sys.stderr, smoothing=0.1)
+
+    class _Null:
+        def update(self, _n: int) -> None:
+            pass
+
+        def close(self) -> None:
+            pass
+
+    return _Null()
+
+
+def _execute(tasks: Sequence[tuple], sizes: Sequence[int], workers: int, dask_scheduler: str | Any | None,
+             bar: Any) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Run ``run_chunk(*task)`` for every task: here, on local processes or on a dask cluster."""
+    results: list[Any] = [None] * len(tasks)
+    if dask_scheduler is not None:
+        try:
+            from distributed import Client, as_completed
+        except ImportError:  # pragma: no cover - dask is a declared dependency
+            raise ParameterError("--dask-scheduler", "needs dask[distributed] installed") from None
+        if isinstance(dask_scheduler, Client):
+            client, own = dask_scheduler, False
+        else:
+            try:
+                client, own = Client(dask_scheduler, timeout="10s"), True
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise ParameterError("--dask-scheduler", f"cannot connect to {dask_scheduler!r}: {exc}") from None
+        try:
+            futures = [client.submit(run_chunk, *t, pure=False) for t in tasks]
+            index = {f.key: i for i, f in enumerate(futures)}
+            for fut in as_completed(futures):
+                i = index[fut.key]
+                results[i] = fut.result()
+                bar.update(sizes[i])
+        finally:
+            if own:
+                client.close()
+        return results
+    if workers > 1 and len(tasks) > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed as cf_completed
+
+        with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
+            futs = {pool.submit(run_chunk, *t): i for i, t in enumerate(tasks)}
+            for fut in cf_completed(futs):
+                i = futs[fut]
+                results[i] = fut.result()
+                bar.update(sizes[i])
+        return results
+    for i, t in enumerate(tasks):
+        results[i] = run_chunk(*t)
+        bar.update(sizes[i])
+    return results
+
+
+def run_sweep(spec: SweepSpec, *, workers: int = 1, dask_scheduler: str | Any | None = None,
+              chunk_points: int | None = None, progress: bool | None = None) -> SweepResult:
+    """Simulate every grid point of ``spec``.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The grid, the atmosphere and the run (``params['orbits']``, ``params['step_deg']``).
+    workers : int
+        Local worker processes (1: run in this process).
+    dask_scheduler : str or distributed.Client, optional
+        Address of a running dask.distributed scheduler (or a Client) to run the chunks on.
+    chunk_points : int, optional
+        Points per chunk (default: about 8 chunks per worker, 256 to 20000 points each).
+    progress : bool, optional
+        Show a tqdm bar; default: when stderr is a terminal.
+    """
+    if int(workers) != workers or workers < 1:
+        raise ParameterError("--workers", f"must be a whole number >= 1, got {workers!r}")
+    p = spec.params
+    r_e = p["earth_radius_km"] * 1e3
+    radius = r_e + spec.altitude_km * 1e3
+    psi1, psi2 = shadow_angles(r_e, radius)
+    psi1 = np.atleast_1d(psi1)
+    psi2 = np.atleast_1d(psi2)
+    width = math.radians(p["transition_width_deg"]) if p["density_model"] == "smooth" else 0.0
+    if width > 0 and width >= float(np.min(np.minimum(psi2, 2 * psi1))):
+        raise ParameterError("transition_width_deg", f"must be < {math.degrees(float(np.min(psi2))):.1f} deg "
+                             "(narrower than the shortest night arc of the grid)")
+    rho_day, rho_night = grid_densities(spec)
+    b = spec.ballistic[None, :]
+    c_day = drag_parameter(b, rho_day[:, None], radius[:, None])
+    c_night = drag_parameter(b, rho_night[:, None], radius[:, None])
+    shape = c_day.shape
+    psi1_grid = np.broadcast_to(psi1[:, None], shape)
+    ok = (c_day < 3.0) & (c_night < 3.0)
+    idx = np.flatnonzero(ok.ravel())
+    n = idx.size
+    if chunk_points is None:
+        slots = max(1, workers) * 8 if dask_scheduler is None or workers > 1 else 32
+        chunk_points = int(min(max(math.ceil(n / slots), 256), 20000))
+    slices = _chunks(n, max(1, int(chunk_points)))
+    orbits = float(p["orbits"])
+    step = math.radians(p["step_deg"])
+    flat = [a.ravel()[idx] for a in (psi1_grid, c_day, c_night)]
+    tasks = [(flat[0][s].copy(), flat[1][s].copy(), flat[2][s].copy(), orbits, step, width) for s in slices]
+    sizes = [s.stop - s.start for s in slices]
+    bar = _progress(n, progress)
+    try:
+        parts = _execute(tasks, sizes, int(workers), dask_scheduler, bar)
+    finally:
+        bar.close()
+    first = np.full(shape[0] * shape[1], np.nan)
+    mx = np.full(shape[0] * shape[1], np.nan)
+    for s, (f, m) in zip(slices, parts):
+        first[idx[s]] = f
+        mx[idx[s]] = m
+    first = first.reshape(shape)
+    mx = mx.reshape(shape)
+    status = np.where(~ok, STATUS_NO_STEADY_STATE, np.where(np.isnan(first), STATUS_NO_CROSSING, STATUS_CROSSED))
+    return SweepResult(spec.altitude_km.copy(), spec.ballistic.copy(), rho_day, rho_night, psi1, c_day, c_night,
+                       first, mx, status.astype(np.int8), orbits, dict(p), spec.scale_height_km)
