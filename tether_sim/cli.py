@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from typing import Any, Callable, Sequence
 
@@ -68,7 +69,16 @@ def params_from_args(args: argparse.Namespace) -> dict[str, Any]:
     return load_scenario(args.scenario, overrides)
 
 
+# A negative number, scientific notation included (argparse before 3.13 takes "-1e-9" for an option and
+# says "expected one argument" instead of letting the schema name the allowed range).
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
     def error(self, message: str):  # one line, exit 2 (argparse's own convention too)
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
