@@ -37,7 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["segment_matrix", "monodromy", "FloquetResult", "floquet", "orbit_phase", "linear_crossing_orbit"]
+__all__ = ["segment_matrix", "monodromy", "FloquetResult", "floquet", "orbit_phase", "linear_response",
+           "linear_crossing_orbit"]
 
 TWO_PI = 2.0 * math.pi
 
@@ -138,14 +139,15 @@ def floquet(c_day: np.ndarray | float, c_night: np.ndarray | float, psi1: np.nda
     return FloquetResult(tr, lam, x)
 
 
-def linear_crossing_orbit(c_day: np.ndarray | float, c_night: np.ndarray | float, psi1: np.ndarray | float,
-                          orbits: float, samples: int = 64) -> np.ndarray:
-    """Orbit of the first |theta| = 90 deg of the *linearized* motion from the paper's initial state.
+def linear_response(c_day: np.ndarray | float, c_night: np.ndarray | float, psi1: np.ndarray | float,
+                    orbits: float, samples: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """The *linearized* motion from the paper's initial state: (first |theta| = 90 deg orbit, max |theta|).
 
     The linear solution is exact on each segment (theta = theta_0i + x cos(p s) + x'/p sin(p s)), so it is
-    sampled at ``samples`` points per segment and the crossing interpolated linearly; NaN: none in
-    ``orbits`` orbits (or no steady state).  Comparing this with the simulated crossing orbit shows where
-    the linear analysis predicts the nonlinear map.
+    sampled at ``samples`` points per segment and the crossing interpolated linearly.  The crossing orbit
+    is NaN where there is none in ``orbits`` orbits; both are NaN where there is no steady state.  Both are
+    directly comparable with the simulated :class:`~tether_sim.sweep.SweepResult` fields, which shows where
+    the linear analysis predicts the nonlinear motion and where it does not.
     """
     c1, c2, psi1 = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (c_day, c_night, psi1)))
     shape = c1.shape
@@ -154,21 +156,26 @@ def linear_crossing_orbit(c_day: np.ndarray | float, c_night: np.ndarray | float
     with np.errstate(invalid="ignore"):
         t01, t02 = np.arcsin(c1 / 3.0), np.arcsin(c2 / 3.0)
     psi2 = 2.0 * (math.pi - psi1)
-    segs = ((p1, 2.0 * psi1, t01, t02, 0.0), (p2, psi2, t02, t01, 2.0 * psi1))
+    segs = ((p1, 2.0 * psi1, t01, t02, np.zeros_like(psi1)), (p2, psi2, t02, t01, 2.0 * psi1))
     x = np.zeros(c1.size)
     v = np.zeros(c1.size)  # paper: theta = theta_01, theta' = 0 at dawn
-    out = np.full(c1.size, np.nan)
+    cross = np.full(c1.size, np.nan)
+    peak = np.abs(t01)
     frac = np.linspace(0.0, 1.0, samples + 1)
-    for k in range(int(math.ceil(orbits))):
+    n_orbits = int(math.ceil(orbits))
+    for k in range(n_orbits):
         for p, length, t0, t_next, offset in segs:
             s = length[:, None] * frac[None, :]
             ps = p[:, None] * s
             with np.errstate(divide="ignore", invalid="ignore"):
                 th = t0[:, None] + x[:, None] * np.cos(ps) + (v / p)[:, None] * np.sin(ps)
+            if k == n_orbits - 1:  # the last orbit may be partial: only up to Psi_start + 2 pi orbits
+                th = np.where(k + (offset[:, None] + s) / TWO_PI <= orbits, th, np.nan)
+            peak = np.fmax(peak, np.nanmax(np.abs(th), axis=1, initial=0.0))
             g = np.abs(th) - 0.5 * math.pi  # >= 0: at or past the horizontal
             hit = g >= 0.0
             first = np.where(hit.any(axis=1), hit.argmax(axis=1), -1)
-            new = (first >= 0) & np.isnan(out)
+            new = (first >= 0) & np.isnan(cross)
             if np.any(new):
                 r = np.flatnonzero(new)
                 j = first[r]
@@ -176,10 +183,19 @@ def linear_crossing_orbit(c_day: np.ndarray | float, c_night: np.ndarray | float
                 g0, g1 = g[r, jp], g[r, j]
                 w = np.where(j > 0, -g0 / np.where(g1 - g0 == 0, 1.0, g1 - g0), 0.0)
                 s_hit = s[r, jp] + w * (s[r, j] - s[r, jp])
-                out[r] = k + (np.broadcast_to(offset, c1.shape)[r] + s_hit) / TWO_PI
-            # end of segment, then change reference to the next arc's equilibrium
+                cross[r] = k + (offset[r] + s_hit) / TWO_PI
+            # end of segment, then change reference to the next arc's equilibrium (theta is continuous)
             pl = p * length
-            x, v = x * np.cos(pl) + v / p * np.sin(pl), -x * p * np.sin(pl) + v * np.cos(pl)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x, v = x * np.cos(pl) + v / p * np.sin(pl), -x * p * np.sin(pl) + v * np.cos(pl)
             x = x + (t0 - t_next)
-    out[out > orbits] = np.nan
-    return out.reshape(shape)
+    bad = ~(np.isfinite(p1) & np.isfinite(p2))
+    peak[bad] = np.nan
+    cross[bad] = np.nan
+    return cross.reshape(shape), peak.reshape(shape)
+
+
+def linear_crossing_orbit(c_day: np.ndarray | float, c_night: np.ndarray | float, psi1: np.ndarray | float,
+                          orbits: float, samples: int = 64) -> np.ndarray:
+    """Orbit of the first |theta| = 90 deg of the linearized motion (NaN: none); see :func:`linear_response`."""
+    return linear_response(c_day, c_night, psi1, orbits, samples)[0]

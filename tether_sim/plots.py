@@ -208,59 +208,57 @@ def plot_sweep(result: "SweepResult", *, out: str | Path, title: str = "", floqu
 
 
 def plot_floquet(result: "SweepResult", *, out: str | Path, title: str = "") -> Path:
-    """Floquet map beside the simulation: linear forced amplitude / instability and simulated crossings.
+    """Floquet map beside the simulation: the largest |theta| of the linearized and of the simulated motion.
 
-    Left: log10 of the sustained linear libration amplitude 2 |x*|_theta + |theta_01 - theta_02| (deg), with
-    the region |tr M| > 2 outlined and the contour where the linear motion reaches the horizontal within
-    the run.  Right: the simulated crossing orbit with the same contours, so agreement is read off directly.
+    Both panels show max |theta| over the run (deg, same colour scale), the region |tr M| > 2 (white), the
+    boundary of the points whose linearized motion reaches the horizontal within the run (cyan), the same
+    boundary for the simulation (red, dashed) and Eq. (10) for the night density (orange), so the agreement
+    of the linear analysis and the nonlinear map is read off directly.
     """
-    from .floquet import floquet, linear_crossing_orbit
-
-    from matplotlib.figure import Figure
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(11.0, 4.6), dpi=DPI)
+    from .floquet import floquet, linear_response
+    from .sweep import STATUS_CROSSED, STATUS_NO_STEADY_STATE
+
+    fig = Figure(figsize=(11.0, 4.6), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2, sharey=True)
     h, b = result.altitude_km, result.ballistic
     he, be = _lin_edges(h), _log_edges(b)
     psi1 = np.broadcast_to(result.psi1[:, None], result.shape)
     fl = floquet(result.c_day, result.c_night, psi1)
-    lin = linear_crossing_orbit(result.c_day, result.c_night, psi1, result.orbits)
-    lin_cross = np.where(np.isfinite(result.c_day) & (result.status != 2), np.isfinite(lin).astype(float), np.nan)
-    sim_cross = np.where(result.status == 2, np.nan, (result.status == 1).astype(float))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        amp = np.degrees(2 * fl.forced_amplitude + np.abs(np.arcsin(result.c_day / 3) - np.arcsin(result.c_night / 3)))
-    m0 = axes[0].pcolormesh(he, be, np.ma.masked_invalid(np.log10(amp)).T, cmap="viridis", vmin=-1, vmax=2.5)
-    cb0 = fig.colorbar(m0, ax=axes[0], pad=0.02)
-    cb0.set_label(r"log$_{10}$ linear forced amplitude [deg]")
-    m1 = axes[1].pcolormesh(he, be, np.ma.masked_invalid(result.orbits_to_crossing).T, cmap="magma", vmin=0,
-                            vmax=result.orbits)
-    cb1 = fig.colorbar(m1, ax=axes[1], pad=0.02)
-    cb1.set_label("simulated orbits to crossing")
-    for ax in axes:
+    lin_cross, lin_peak = linear_response(result.c_day, result.c_night, psi1, result.orbits, samples=32)
+    bad = result.status == STATUS_NO_STEADY_STATE
+    lin_hit = np.where(bad, np.nan, np.isfinite(lin_cross).astype(float))
+    sim_hit = np.where(bad, np.nan, (result.status == STATUS_CROSSED).astype(float))
+    fields = (np.degrees(lin_peak), np.degrees(result.max_abs_theta))
+    for ax, z, name in zip(axes, fields, ("linearized (Floquet map)", "simulation (Eq. 1)")):
+        mesh = ax.pcolormesh(he, be, np.ma.masked_invalid(np.minimum(z, 180.0)).T, cmap="viridis", vmin=0,
+                             vmax=180)
         if min(result.shape) > 1:
             unstable = np.where(np.isfinite(fl.trace), np.abs(fl.trace) - 2.0, np.nan).T
             if np.nanmax(unstable) > 0:
                 ax.contour(h, b, unstable, levels=[0.0], colors="white", linewidths=1.0)
-            if np.nanmax(lin_cross) > 0 and np.nanmin(lin_cross) < 1:
-                ax.contour(h, b, lin_cross.T, levels=[0.5], colors="cyan", linewidths=1.2)
-            if np.nanmax(sim_cross) > 0 and np.nanmin(sim_cross) < 1:
-                ax.contour(h, b, sim_cross.T, levels=[0.5], colors="red", linewidths=1.0, linestyles="--")
+            for hit, color, ls in ((lin_hit, "cyan", "-"), (sim_hit, "red", "--")):
+                if np.nanmax(hit) > 0 and np.nanmin(hit) < 1:
+                    ax.contour(h, b, hit.T, levels=[0.5], colors=color, linewidths=1.2, linestyles=ls)
         ax.plot(h, result.resonance_ballistic(day=False), color="orange", lw=1.2)
         ax.set_yscale("log")
         ax.set_xlim(he[0], he[-1])
         ax.set_ylim(be[0], be[-1])
         ax.set_xlabel("altitude h [km]")
+        ax.set_title(f"max |theta| in {result.orbits:g} orbits: {name}", fontsize=9)
+    cb = fig.colorbar(mesh, ax=list(axes), pad=0.01, fraction=0.04)
+    cb.set_label(r"max $|\theta|$ [deg] (grey/blank: $C_i \geq 3$)")
     axes[0].plot([], [], color="white", label=r"$|\mathrm{tr}\,M| = 2$")
-    axes[0].plot([], [], color="cyan", label=f"linear motion crosses in {result.orbits:g} orbits")
-    axes[0].plot([], [], color="red", ls="--", label=f"simulation crosses in {result.orbits:g} orbits")
+    axes[0].plot([], [], color="cyan", label="linear motion reaches the horizontal")
+    axes[0].plot([], [], color="red", ls="--", label="simulation reaches the horizontal")
     axes[0].plot([], [], color="orange", label=r"Eq. (10), $p_2 = 1$")
     axes[0].legend(loc="lower left", fontsize=7, framealpha=0.85)
     axes[0].set_ylabel(r"$C_D A / (m \ell)$ [m$^2$ kg$^{-1}$ m$^{-1}$]")
-    axes[0].set_title("Floquet (linearized, one-orbit affine map)", fontsize=10)
-    axes[1].set_title(title or "simulation (Eq. 1, nonlinear)", fontsize=10)
-    fig.tight_layout()
+    if title:
+        fig.suptitle(title, fontsize=10)
     return save_figure(fig, out)
 
 

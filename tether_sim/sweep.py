@@ -77,8 +77,9 @@ class SweepSpec:
         """Linear altitude grid and log-spaced ballistic grid from (min, max, points); checks every input."""
         h_lo, h_hi, nh = altitude_km
         b_lo, b_hi, nb = ballistic
-        _check_range("altitude-km", h_lo, h_hi, nh, minimum=0.0, unit="km")
-        _check_range("ballistic", b_lo, b_hi, nb, minimum=0.0, exclusive=True, unit="m^2/(kg m)")
+        _check_range("altitude-km", "altitude-points", h_lo, h_hi, nh, minimum=0.0, unit="km")
+        _check_range("ballistic", "ballistic-points", b_lo, b_hi, nb, minimum=0.0, exclusive=True,
+                     unit="m^2/(kg m)")
         if h_hi > 1000.0:
             raise ParameterError("--altitude-km-max", f"must be <= 1000 km (NRLMSIS and the drag model), got {h_hi:g}")
         if not (scale_height_km >= 0.0 and math.isfinite(scale_height_km)):
@@ -93,8 +94,9 @@ class SweepSpec:
         return (self.altitude_km.size, self.ballistic.size)
 
 
-def _check_range(name: str, lo: float, hi: float, n: int, *, minimum: float, exclusive: bool = False,
-                 unit: str) -> None:
+def _check_range(name: str, points_name: str, lo: float, hi: float, n: int, *, minimum: float,
+                 exclusive: bool = False, unit: str) -> None:
+    """``--NAME-min``/``--NAME-max``/``--POINTS_NAME``: finite, above ``minimum``, a non-empty range."""
     for which, v in (("min", lo), ("max", hi)):
         if not math.isfinite(v):
             raise ParameterError(f"--{name}-{which}", f"must be a finite number, got {v!r}")
@@ -102,12 +104,12 @@ def _check_range(name: str, lo: float, hi: float, n: int, *, minimum: float, exc
             raise ParameterError(f"--{name}-{which}", f"must be {'>' if exclusive else '>='} {minimum:g} {unit}, "
                                  f"got {v:g}")
     if int(n) != n or n < 1:
-        raise ParameterError(f"--{name}-points", f"must be a whole number >= 1, got {n!r}")
+        raise ParameterError(f"--{points_name}", f"must be a whole number >= 1, got {n!r}")
     if hi < lo:
         raise ParameterError(f"--{name}-min", f"empty range: min {lo:g} > max {hi:g} {unit}")
     if n > 1 and hi == lo:
         raise ParameterError(f"--{name}-max", f"empty range: min = max = {lo:g} {unit} with {n} points "
-                             "(use --" + name + "-points 1 or widen the range)")
+                             f"(use --{points_name} 1 or widen the range)")
 
 
 def _available_memory_bytes() -> int:
@@ -286,7 +288,7 @@ def _progress(total: int, enabled: bool | None) -> Any:
 
 
 def _execute(tasks: Sequence[tuple], sizes: Sequence[int], workers: int, dask_scheduler: str | Any | None,
-             bar: Any) -> list[tuple[np.ndarray, np.ndarray]]:
+             bar: Any, dask_timeout_s: float = 10.0) -> list[tuple[np.ndarray, np.ndarray]]:
     """Run ``run_chunk(*task)`` for every task: here, on local processes or on a dask cluster."""
     results: list[Any] = [None] * len(tasks)
     if dask_scheduler is not None:
@@ -298,7 +300,7 @@ def _execute(tasks: Sequence[tuple], sizes: Sequence[int], workers: int, dask_sc
             client, own = dask_scheduler, False
         else:
             try:
-                client, own = Client(dask_scheduler, timeout="10s"), True
+                client, own = Client(dask_scheduler, timeout=f"{dask_timeout_s}s"), True
             except (OSError, TimeoutError, ValueError) as exc:
                 raise ParameterError("--dask-scheduler", f"cannot connect to {dask_scheduler!r}: {exc}") from None
         try:
@@ -329,7 +331,8 @@ def _execute(tasks: Sequence[tuple], sizes: Sequence[int], workers: int, dask_sc
 
 
 def run_sweep(spec: SweepSpec, *, workers: int = 1, dask_scheduler: str | Any | None = None,
-              chunk_points: int | None = None, progress: bool | None = None) -> SweepResult:
+              chunk_points: int | None = None, progress: bool | None = None,
+              dask_timeout_s: float = 10.0) -> SweepResult:
     """Simulate every grid point of ``spec``.
 
     Parameters
@@ -344,6 +347,8 @@ def run_sweep(spec: SweepSpec, *, workers: int = 1, dask_scheduler: str | Any | 
         Points per chunk (default: about 8 chunks per worker, 256 to 20000 points each).
     progress : bool, optional
         Show a tqdm bar; default: when stderr is a terminal.
+    dask_timeout_s : float
+        How long to try to reach ``dask_scheduler`` before giving up (ParameterError).
     """
     if int(workers) != workers or workers < 1:
         raise ParameterError("--workers", f"must be a whole number >= 1, got {workers!r}")
@@ -377,7 +382,7 @@ def run_sweep(spec: SweepSpec, *, workers: int = 1, dask_scheduler: str | Any | 
     sizes = [s.stop - s.start for s in slices]
     bar = _progress(n, progress)
     try:
-        parts = _execute(tasks, sizes, int(workers), dask_scheduler, bar)
+        parts = _execute(tasks, sizes, int(workers), dask_scheduler, bar, dask_timeout_s)
     finally:
         bar.close()
     first = np.full(shape[0] * shape[1], np.nan)

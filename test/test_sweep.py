@@ -1,0 +1,154 @@
+"""tether-sim sweep: grid points equal single runs; local, process and dask execution agree; bad input exits 2."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tether_sim.cli import main
+from tether_sim.schema import ParameterError, load_scenario
+from tether_sim.simulation import Simulation
+from tether_sim.sweep import (STATUS_CROSSED, STATUS_NO_CROSSING, STATUS_NO_STEADY_STATE, SweepSpec, check_memory,
+                              run_sweep)
+
+# A small grid around the paper's point that holds all three statuses (checked below).
+ALT = (140.0, 190.0, 6)
+BAL = (3e-5, 4e-4, 7)
+
+
+@pytest.fixture(scope="module")
+def params() -> dict:
+    return load_scenario("paper_fig4", {"orbits": 10.0, "step_deg": 5.0})
+
+
+@pytest.fixture(scope="module")
+def local(params):
+    return run_sweep(SweepSpec.from_ranges(params, ALT, BAL), workers=1, progress=False)
+
+
+def test_grid_holds_every_status(local):
+    st = set(np.unique(local.status).tolist())
+    assert st == {STATUS_NO_CROSSING, STATUS_CROSSED, STATUS_NO_STEADY_STATE}
+    bad = local.status == STATUS_NO_STEADY_STATE
+    assert np.all((local.c_day >= 3) | (local.c_night >= 3) == bad)
+    assert np.all(np.isnan(local.first_crossing_orbit[bad])) and np.all(np.isnan(local.max_abs_theta[bad]))
+    # capped value: the run length where there is no crossing
+    assert np.all(local.orbits_to_crossing[local.status == STATUS_NO_CROSSING] == local.orbits)
+
+
+def test_points_equal_single_simulation_runs(params, local):
+    """Every steady-state point (crossed or not) is exactly a Simulation at those parameters."""
+    ok = np.argwhere(local.status != STATUS_NO_STEADY_STATE)
+    assert len(ok) >= 10
+    h0, scale = params["altitude_km"], local.scale_height_km
+    for i, j in ok[:: max(1, len(ok) // 12)]:
+        h, b = float(local.altitude_km[i]), float(local.ballistic[j])
+        f = math.exp(-(h - h0) / scale)  # the documented two-level altitude scaling
+        # C_D A/(m l) = b with C_D = 2.2, A = 1, l = 1000: choose the mass
+        sim = Simulation({**params, "altitude_km": h, "mass_kg": 2.2 / (1000.0 * b),
+                          "rho_day_kg_m3": params["rho_day_kg_m3"] * f,
+                          "rho_night_kg_m3": params["rho_night_kg_m3"] * f})
+        assert sim.c_day == pytest.approx(local.c_day[i, j], rel=1e-12)
+        res = sim.run()
+        fc = res.first_crossing.orbit if res.first_crossing else math.nan
+        if math.isnan(fc):
+            assert local.status[i, j] == STATUS_NO_CROSSING
+        else:
+            assert local.first_crossing_orbit[i, j] == pytest.approx(fc, abs=1e-9)
+        assert local.max_abs_theta[i, j] == pytest.approx(np.max(np.abs(res.theta)), abs=1e-9)
+
+
+def test_workers_2_equals_workers_1(params, local):
+    spec = SweepSpec.from_ranges(params, ALT, BAL)
+    two = run_sweep(spec, workers=2, chunk_points=5, progress=False)
+    np.testing.assert_array_equal(two.status, local.status)
+    np.testing.assert_array_equal(two.first_crossing_orbit, local.first_crossing_orbit)
+    np.testing.assert_array_equal(two.max_abs_theta, local.max_abs_theta)
+
+
+def test_dask_local_cluster_equals_local(params, local, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    spec = SweepSpec.from_ranges(params, ALT, BAL)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp", host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        # by address, as --dask-scheduler does
+        res = run_sweep(spec, dask_scheduler=cluster.scheduler_address, chunk_points=6, progress=False)
+        npz = tmp_path / "dask.npz"
+        rc = main(["sweep", "--altitude-km-min", str(ALT[0]), "--altitude-km-max", str(ALT[1]), "--altitude-points",
+                   str(ALT[2]), "--ballistic-min", str(BAL[0]), "--ballistic-max", str(BAL[1]), "--ballistic-points",
+                   str(BAL[2]), "--orbits", "10", "--step-deg", "5", "--dask-scheduler", cluster.scheduler_address,
+                   "--out", str(tmp_path / "dask.png"), "--npz", str(npz), "--progress", "off"])
+        assert rc == 0
+    np.testing.assert_array_equal(res.status, local.status)
+    np.testing.assert_array_equal(res.first_crossing_orbit, local.first_crossing_orbit)
+    np.testing.assert_array_equal(res.max_abs_theta, local.max_abs_theta)
+    with np.load(npz) as z:  # the CLI's --dask-scheduler path too
+        np.testing.assert_array_equal(z["first_crossing_orbit"], local.first_crossing_orbit)
+        np.testing.assert_array_equal(z["status"], local.status)
+
+
+def test_unreachable_scheduler_is_a_parameter_error(params):
+    spec = SweepSpec.from_ranges(params, (160.0, 160.0, 1), (1e-4, 1e-4, 1))
+    with pytest.raises(ParameterError, match="--dask-scheduler"):
+        run_sweep(spec, dask_scheduler="tcp://127.0.0.1:1", progress=False, dask_timeout_s=1.0)
+
+
+def test_no_progress_bar_when_not_a_tty(capsys):
+    from tether_sim.sweep import _progress
+
+    bar = _progress(10, None)  # pytest captures stderr: not a terminal
+    assert not hasattr(bar, "format_dict")
+    bar = _progress(10, True)
+    assert hasattr(bar, "format_dict")
+    bar.close()
+
+
+def test_nrlmsis_densities_per_altitude(params):
+    p = {**params, "density_model": "nrlmsis", "f107_sfu": 70.0, "f107a_sfu": 70.0}
+    res = run_sweep(SweepSpec.from_ranges(p, (150.0, 200.0, 3), (1e-4, 1e-4, 1)), progress=False)
+    assert np.all(np.diff(res.rho_night) < 0) and np.all(res.rho_day > res.rho_night)
+
+
+def test_cli_writes_png_csv_and_json(tmp_path, capsys):
+    out, csv = tmp_path / "map.png", tmp_path / "map.csv"
+    rc = main(["sweep", "--altitude-km-min", "140", "--altitude-km-max", "190", "--altitude-points", "4",
+               "--ballistic-min", "3e-5", "--ballistic-max", "4e-4", "--ballistic-points", "5", "--orbits", "6",
+               "--step-deg", "5", "--out", str(out), "--csv", str(csv), "--json", "--progress", "off"])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["points"] == 20 and summary["crossed"] + summary["no_crossing"] + summary["no_steady_state"] == 20
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rows = np.genfromtxt(csv, delimiter=",", names=True)
+    assert rows.size == 20 and "status" in rows.dtype.names
+    assert int(np.sum(rows["status"] == STATUS_CROSSED)) == summary["crossed"]
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--altitude-km-min", "200", "--altitude-km-max", "100"], "empty range"),
+    (["--altitude-km-min", "-10"], "--altitude-km-min: must be >= 0"),
+    (["--ballistic-min", "1e-4", "--ballistic-max", "1e-4", "--ballistic-points", "5"], "empty range"),
+    (["--ballistic-min", "0"], "--ballistic-min: must be > 0"),
+    (["--altitude-points", "0"], "--altitude-points"),
+    (["--altitude-points", "100000", "--ballistic-points", "100000"], "too large"),
+    (["--workers", "0"], "--workers"),
+    (["--f107-sfu", "-3"], "f107_sfu"),
+])
+def test_bad_input_is_one_line_exit_2(argv, needle, tmp_path):
+    out = tmp_path / "never.png"
+    p = subprocess.run([sys.executable, "-m", "tether_sim.cli", "sweep", *argv, "--out", str(out)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], p.stderr
+    assert not out.exists()  # rejected before any work
+
+
+def test_memory_guard_direct():
+    with pytest.raises(ParameterError, match="too large"):
+        check_memory(10**5, 10**5)
+    check_memory(100, 100)
