@@ -1,0 +1,90 @@
+"""``bringup``: simulator, density model and monitor in one process, on one executor.
+
+::
+
+    python -m tether_sim.nodes.bringup --ros-args --params-file msg_configs/paper_fig4.yaml
+    python -m tether_sim.nodes.bringup --record bags/run --ros-args --params-file msg_configs/paper_fig4.yaml
+
+``--record DIR`` adds the MCAP recorder (:mod:`tether_sim.nodes.recorder`, imported
+only then) to the same executor.  ``--exit-when-done`` ends the process once the
+run is complete (for scripts and benchmarks).  The parameter file's ``/**``
+block reaches every node; each node takes the schema parameters it needs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
+
+from ..schema import ParameterError
+from .density_model import DensityModelNode
+from .monitor import MonitorNode
+from .simulator import SimulatorNode
+
+__all__ = ["build_parser", "make_nodes", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--record", metavar="DIR", help="also record every topic to an MCAP bag in DIR")
+    parser.add_argument("--no-monitor", action="store_true", help="run without the monitor node")
+    parser.add_argument("--no-density", action="store_true",
+                        help="run without the density model (another density source answers the requests)")
+    parser.add_argument("--exit-when-done", action="store_true", help="exit once the run is complete")
+    return parser
+
+
+def make_nodes(args: argparse.Namespace, **node_kwargs) -> list[Node]:
+    """The nodes of one bringup (the simulator first)."""
+    nodes: list[Node] = [SimulatorNode(**node_kwargs)]
+    if not args.no_density:
+        nodes.append(DensityModelNode(**node_kwargs))
+    if not args.no_monitor:
+        nodes.append(MonitorNode(**node_kwargs))
+    if args.record:
+        from .recorder import Recorder  # the recorder (and MCAP) only when asked for
+
+        nodes.append(Recorder(output=args.record, **node_kwargs))
+    return nodes
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``bringup``."""
+    argv = list(sys.argv if argv is None else argv)
+    args = build_parser().parse_args(remove_ros_args(argv)[1:])
+    rclpy.init(args=argv)
+    nodes: list[Node] = []
+    try:
+        nodes = make_nodes(args)
+        executor = SingleThreadedExecutor()
+        for n in nodes:
+            executor.add_node(n)
+        sim = nodes[0]
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.5)
+            if args.exit_when_done and sim.done:
+                break
+    except ParameterError as exc:
+        print(f"bringup: invalid parameter: {exc}", file=sys.stderr, flush=True)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for n in reversed(nodes):
+            close = getattr(n, "close", None)
+            if callable(close):
+                close()
+            n.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

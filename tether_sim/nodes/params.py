@@ -1,0 +1,164 @@
+"""Declare a node's ROS parameters from :mod:`tether_sim.schema` and validate them the same way as the CLI.
+
+Every node uses :func:`declare_schema_parameters` at start (bad values raise
+:class:`~tether_sim.schema.ParameterError`, which :func:`run_node` turns into
+one error line and exit status 2) and :func:`check_update` in its
+on-set-parameters callback (bad values: ``SetParametersResult(successful=False)``
+and nothing changes).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ..schema import PARAMS, Param, ParameterError, validate
+
+__all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
+           "use_sim_time_by_default", "run_node"]
+
+GROUPS = ("physics", "atmosphere", "initial", "integration", "runtime")
+
+_ROS_TYPE = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
+             bool: ParameterType.PARAMETER_BOOL, str: ParameterType.PARAMETER_STRING}
+
+
+def schema_params(groups: Iterable[str], names: Iterable[str] = ()) -> list[Param]:
+    """The schema parameters of ``groups`` plus those named in ``names``, in schema order."""
+    groups, names = set(groups), set(names)
+    unknown = groups - set(GROUPS)
+    if unknown:
+        raise ValueError(f"unknown parameter groups {sorted(unknown)}")
+    return [p for p in PARAMS if p.group in groups or p.name in names]
+
+
+def descriptor(p: Param) -> ParameterDescriptor:
+    """ROS descriptor of one schema parameter: type, range (inclusive), description with unit and range.
+
+    ROS ranges are inclusive and need both ends, so an open end is +-inf and an
+    exclusive bound is enforced by the schema check; parameters whose default
+    is NaN ("derive it") get no ROS range, since NaN is outside every range.
+    """
+    unit = f" [{p.unit}]" if p.unit else ""
+    d = ParameterDescriptor(name=p.name, type=_ROS_TYPE[p.type],
+                            description=f"{p.description}{unit}; allowed: {p.range_text()}")
+    if p.choices:
+        d.additional_constraints = "one of: " + ", ".join(p.choices)
+    has_range = p.minimum is not None or p.maximum is not None
+    if p.type is float and has_range and not (isinstance(p.default, float) and math.isnan(p.default)):
+        lo = -math.inf if p.minimum is None else float(p.minimum)
+        hi = math.inf if p.maximum is None else float(p.maximum)
+        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    elif p.type is int and has_range:
+        lo = -(2**63) if p.minimum is None else int(p.minimum)
+        hi = 2**63 - 1 if p.maximum is None else int(p.maximum)
+        d.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=1)]
+    return d
+
+
+def declare_schema_parameters(node: Node, groups: Iterable[str], names: Iterable[str] = (),
+                              build: Callable[[dict[str, Any]], Any] | None = None) -> dict[str, Any]:
+    """Declare the parameters of ``groups`` on ``node`` and return their validated values.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node (overrides from ``--ros-args --params-file`` apply here).
+    groups : iterable of str
+        Schema groups to declare (see :data:`GROUPS`).
+    names : iterable of str
+        Single parameters to declare besides the groups.
+    build : callable, optional
+        Cross-field check on the full value set, e.g. ``Simulation``; raises ParameterError.
+
+    Raises
+    ------
+    ParameterError
+        One line naming the parameter and what is allowed.
+    """
+    values: dict[str, Any] = {}
+    for p in schema_params(groups, names):
+        try:
+            values[p.name] = node.declare_parameter(p.name, p.default, descriptor(p)).value
+        except InvalidParameterTypeException as exc:
+            raise ParameterError(p.name, f"must be of type {p.type.__name__} (e.g. {p.default!r}); "
+                                 f"{_first_line(exc)}") from None
+        except InvalidParameterValueException:
+            # rclpy rejected the override against the descriptor range: let the schema say it in its words
+            raw = node._parameter_overrides.get(p.name)  # noqa: SLF001 (the value rclpy refused)
+            p.check(raw.value if raw is not None else p.default)
+            raise ParameterError(p.name, f"must be {p.range_text()}") from None
+    values = validate(values, partial=True)
+    if build is not None:
+        build(values)
+    return values
+
+
+def check_update(current: Mapping[str, Any], params: Sequence[Parameter],
+                 build: Callable[[dict[str, Any]], Any] | None = None) -> dict[str, Any]:
+    """The value set after applying ``params`` to ``current``; raises ParameterError when it is not valid.
+
+    Parameters this node did not take from the schema (``use_sim_time`` ...) are passed through untouched.
+    """
+    new = dict(current)
+    for prm in params:
+        if prm.name not in current:
+            continue
+        value = prm.value
+        if prm.type_ == Parameter.Type.NOT_SET:
+            raise ParameterError(prm.name, "cannot be undeclared")
+        new[prm.name] = value
+    new = validate(new, partial=True)
+    if build is not None:
+        build(new)
+    return new
+
+
+def json_safe(values: Mapping[str, Any]) -> dict[str, Any]:
+    """``values`` with NaN/inf floats as None, so ``json.dumps`` gives strict JSON."""
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            v = None
+        elif isinstance(v, Mapping):
+            v = json_safe(v)
+        out[k] = v
+    return out
+
+
+def use_sim_time_by_default(node: Node) -> None:
+    """Follow /clock (the simulator is the time authority) unless ``use_sim_time`` was given explicitly."""
+    if "use_sim_time" not in node._parameter_overrides:  # noqa: SLF001 (explicit overrides win)
+        node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+
+
+def _first_line(exc: BaseException) -> str:
+    return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+
+
+def run_node(make: Callable[..., Node], name: str, argv: list[str] | None = None) -> int:
+    """``main()`` of a node: init, build, spin; an invalid parameter is one error line and exit status 2."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = make()
+        rclpy.spin(node)
+    except ParameterError as exc:
+        print(f"{name}: invalid parameter: {exc}", file=sys.stderr, flush=True)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
