@@ -1,0 +1,350 @@
+"""``recorder``: record every tether_sim topic, /clock and /diagnostics to a rosbag2 MCAP bag.
+
+Usable alone (``recorder -o bags/run``, or ``python -m tether_sim.nodes.recorder``) or as a node in
+another process's executor::
+
+    from tether_sim.nodes.recorder import Recorder
+    rec = Recorder(output="bags/run", context=ctx)   # BagError at once if the path cannot be written
+    executor.add_node(rec)
+    ...
+    rec.close()                                      # writes the summary; also on destroy_node()
+
+Messages are taken serialized (``raw=True``) and written as received.  Each
+subscription matches its publishers' QoS the way rosbag2 adapts its
+request (reliable when every publisher is reliable, transient local when
+every publisher is, so latched events still arrive), with KEEP_ALL history
+so a burst is queued, not dropped.  Log time is the simulated time of the
+last /clock message, publish time the message's header stamp where it has
+one.  "The last /clock message" is the one its publisher sent last before
+the message (by the DDS source timestamps), so the log time does not depend
+on the order in which the executor serves the subscriptions.  The open chunk is written out every ``flush_interval_s`` (and
+metadata.yaml rewritten), so a SIGKILL loses at most that much; SIGINT and
+SIGTERM close the bag cleanly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import bisect
+import signal
+import sys
+import threading
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import rclpy
+import rclpy.executors
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ..bagio import BagError, BagWriter, clock_ns, get_message_class, has_leading_stamp, qos_to_dict
+
+__all__ = ["Recorder", "TOPICS", "main"]
+
+try:  # the nodes' one table of topic names and types
+    from .qos import TOPICS as _CONTRACT
+    TOPICS: dict[str, str] = {name: t for name, (t, _q) in _CONTRACT.items()}
+except ImportError:  # pragma: no cover - the nodes are not installed
+    TOPICS = {
+        "/clock": "rosgraph_msgs/msg/Clock",
+        "/tether/theta": "std_msgs/msg/Float64",
+        "/tether/theta_rate": "std_msgs/msg/Float64",
+        "/tether/psi": "std_msgs/msg/Float64",
+        "/tether/drag": "geometry_msgs/msg/Vector3Stamped",
+        "/atmosphere/density": "std_msgs/msg/Float64",
+        "/atmosphere/is_day": "std_msgs/msg/Bool",
+        "/tether/horizontal_crossing": "geometry_msgs/msg/PointStamped",
+        "/tether/scenario": "std_msgs/msg/String",
+        "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    }
+TOPICS.setdefault("/clock", "rosgraph_msgs/msg/Clock")
+TOPICS.setdefault("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
+"""The topic contract of the tether_sim nodes (name -> type); all are recorded by default."""
+
+LATCHED = {"/tether/horizontal_crossing", "/tether/scenario"}
+"""Topics the contract publishes transient local (subscribed transient local before any publisher is seen)."""
+
+PREFIXES = ("/tether/", "/atmosphere/")
+"""Topics under these namespaces that appear later are recorded too (with the type the graph reports)."""
+
+
+def _request_qos(durability: DurabilityPolicy, reliability: ReliabilityPolicy) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000, reliability=reliability, durability=durability)
+
+
+def adapt_request(offers: Sequence[Any], topic: str) -> tuple[DurabilityPolicy, ReliabilityPolicy]:
+    """rosbag2's Rosbag2QoS::adapt_request_to_offers: the request that connects to every publisher."""
+    if not offers:
+        return (DurabilityPolicy.TRANSIENT_LOCAL if topic in LATCHED else DurabilityPolicy.VOLATILE,
+                ReliabilityPolicy.RELIABLE)
+    rel = ReliabilityPolicy.RELIABLE if all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers) \
+        else ReliabilityPolicy.BEST_EFFORT
+    dur = DurabilityPolicy.TRANSIENT_LOCAL if all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                                  for o in offers) else DurabilityPolicy.VOLATILE
+    return dur, rel
+
+
+class Recorder(Node):
+    """A node that records ``topics`` (default: :data:`TOPICS` plus new /tether/*, /atmosphere/*) to ``output``.
+
+    Parameters
+    ----------
+    output : str or Path
+        Bag directory to create (``<output>/<name>_0.mcap`` + ``metadata.yaml``) or a ``.mcap`` path.
+    topics : iterable of str, optional
+        Only these topics (types from :data:`TOPICS` or from the graph); default all.
+    node_name : str
+        ROS node name (default ``recorder``).
+    chunk_size, flush_interval_s, compression :
+        Passed to :class:`~tether_sim.bagio.BagWriter`.
+    on_error : callable, optional
+        Called with the :class:`BagError` when writing fails (disk full); recording then stops.
+    **node_kwargs :
+        Passed to :class:`rclpy.node.Node` (``context=``, ``namespace=``, ``cli_args=``, ...).
+
+    Raises :class:`~tether_sim.bagio.BagError` when ``output`` cannot be created.
+    """
+
+    def __init__(self, output: str | Path, *, topics: Iterable[str] | None = None, node_name: str = "recorder",
+                 chunk_size: int = 512 * 1024, flush_interval_s: float = 1.0, compression: str = "zstd",
+                 on_error: Callable[[BagError], None] | None = None, **node_kwargs: Any):
+        self.writer = BagWriter(output, chunk_size=chunk_size, flush_interval_s=0, compression=compression)
+        super().__init__(node_name, **node_kwargs)
+        self.output = Path(output)
+        self._explicit = list(topics) if topics is not None else None
+        self._wanted: dict[str, str | None] = ({t: TOPICS.get(t) for t in self._explicit}
+                                               if self._explicit is not None else dict(TOPICS))
+        self._subs: dict[str, Any] = {}
+        self._sub_qos: dict[str, tuple[DurabilityPolicy, ReliabilityPolicy]] = {}
+        self._clock_src: list[int] = []  # wall-clock publish times of the /clock messages, ns
+        self._clock_sim: list[int] = []  # their simulated times, ns
+        self._lock = threading.Lock()
+        self.error: BagError | None = None
+        self._on_error = on_error
+        self.closed = False
+        self._flushed_count = 0
+        self._discover()
+        self._discovery_timer = self.create_timer(0.1, self._discover)
+        self._flush_timer = self.create_timer(flush_interval_s, self._flush) if flush_interval_s > 0 else None
+        self.get_logger().info(f"recording to {self.writer.mcap_path}")
+
+    # -- state ----------------------------------------------------------------------------------------------
+    @property
+    def message_count(self) -> int:
+        return self.writer.message_count
+
+    def counts(self) -> dict[str, int]:
+        """Messages written so far, per topic."""
+        return {t.name: t.message_count for t in self.writer.topics.values()}
+
+    # -- subscriptions --------------------------------------------------------------------------------------
+    def _discover(self) -> None:
+        if self.error is not None or self.closed:
+            return
+        if self._explicit is None:
+            for name, types in self.get_topic_names_and_types():
+                if name.startswith(PREFIXES) and name not in self._wanted and len(types) == 1:
+                    self._wanted[name] = types[0]
+        for topic, type_name in list(self._wanted.items()):
+            infos = self.get_publishers_info_by_topic(topic)
+            if type_name is None:
+                if not infos:
+                    continue
+                type_name = self._wanted[topic] = infos[0].topic_type
+            want = adapt_request([i.qos_profile for i in infos], topic)
+            if self._sub_qos.get(topic) == want:
+                continue
+            if topic in self._subs:
+                if not infos:
+                    continue  # publishers gone: keep the subscription for when they return
+                self.destroy_subscription(self._subs.pop(topic))
+            try:
+                cls = get_message_class(type_name)
+            except BagError as exc:
+                self.get_logger().warning(f"not recording {topic}: {exc}")
+                self._wanted.pop(topic)
+                continue
+            self._sub_qos[topic] = want
+            self._subs[topic] = self.create_subscription(cls, topic, self._callback(topic, type_name),
+                                                         _request_qos(*want), raw=True)
+
+    def _register(self, topic: str, type_name: str) -> None:
+        infos = self.get_publishers_info_by_topic(topic)
+        offered = [qos_to_dict(i.qos_profile) for i in infos]
+        hashes = {str(i.topic_type_hash) for i in infos if i.topic_type == type_name}
+        type_hash = hashes.pop() if len(hashes) == 1 else ""
+        self.writer.add_topic(topic, type_name, offered, type_hash if type_hash.startswith("RIHS") else "")
+
+    def _sim_time_at(self, source_ns: int) -> int:
+        """Simulated time of the last /clock message published at or before wall time ``source_ns``."""
+        if not self._clock_src or source_ns > self._clock_src[-1]:
+            self._drain_clock()  # a newer /clock may be queued
+        i = bisect.bisect_right(self._clock_src, source_ns)
+        return self._clock_sim[i - 1] if i else (self._clock_sim[0] if self._clock_sim else 0)
+
+    def _drain_clock(self) -> None:
+        sub = self._subs.get("/clock")
+        if sub is not None and sub is not self._in_clock:
+            self._in_clock = sub
+            try:
+                self._drain(sub, "/clock", self._clock_writer, 1 << 30)
+            finally:
+                self._in_clock = None
+
+    _in_clock = None
+
+    @staticmethod
+    def _drain(sub: Any, topic: str, handle: Callable[[bytes, int], None], limit: int) -> None:
+        """Take what is already queued on ``sub`` (one executor wake-up serves a whole burst)."""
+        for _ in range(limit):
+            with sub.handle:
+                got = sub.handle.take_message(sub.msg_type, True)
+            if got is None:
+                return
+            handle(got[0], got[1].get("source_timestamp", 0))
+
+    def _clock_writer(self, data: bytes, source_ns: int) -> None:
+        if "/clock" not in self.writer.topics:
+            self._register("/clock", self._wanted.get("/clock") or "rosgraph_msgs/msg/Clock")
+        sim = clock_ns(data)
+        if source_ns >= (self._clock_src[-1] if self._clock_src else -1):
+            self._clock_src.append(source_ns)
+            self._clock_sim.append(sim)
+        self.writer.write("/clock", data, sim, sim)
+
+    def _callback(self, topic: str, type_name: str) -> Callable[[bytes, Any], None]:
+        stamped = has_leading_stamp(type_name)
+        writer = self.writer
+
+        if topic == "/clock":
+            def handle(data: bytes, source_ns: int) -> None:
+                self._clock_writer(data, source_ns)
+        else:
+            def handle(data: bytes, source_ns: int) -> None:
+                log = self._sim_time_at(source_ns)
+                writer.write(topic, data, log, clock_ns(data) if stamped else log)
+
+        def on_message(data: bytes, info: Any) -> None:
+            if self.error is not None or self.closed:
+                return
+            try:
+                if topic not in writer.topics:
+                    self._register(topic, type_name)
+                handle(data, info["source_timestamp"])
+                sub = self._subs.get(topic)
+                if sub is not None:
+                    self._drain(sub, topic, handle, 10000)
+            except BagError as exc:
+                self._fail(exc)
+
+        return on_message
+
+    def _fail(self, exc: BagError) -> None:
+        self.error = exc
+        self.get_logger().error(str(exc))
+        for sub in self._subs.values():
+            self.destroy_subscription(sub)
+        self._subs.clear()
+        if self._on_error is not None:
+            self._on_error(exc)
+
+    def _flush(self) -> None:
+        if self.error is None and not self.closed and self.writer.message_count != self._flushed_count:
+            try:
+                self.writer.flush()
+                self._flushed_count = self.writer.message_count
+            except BagError as exc:
+                self._fail(exc)
+
+    # -- shutdown -------------------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Stop recording and close the bag (summary, indexes, metadata.yaml).  Idempotent."""
+        if self.closed:
+            return
+        self.closed = True
+        for sub in self._subs.values():
+            self.destroy_subscription(sub)
+        self._subs.clear()
+        try:
+            self.writer.close()
+        except BagError as exc:
+            if self.error is None:
+                self.error = exc
+        self.get_logger().info(f"closed {self.writer.mcap_path}: {self.writer.message_count} messages")
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+
+def _default_output() -> str:
+    return str(Path("bags") / datetime.now().strftime("run_%Y_%m_%d-%H_%M_%S"))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="recorder", description="Record the tether_sim topics, /clock and "
+                                "/diagnostics to a rosbag2 bag (MCAP, ros2 profile).")
+    p.add_argument("-o", "--output", default=None, help="bag directory to create, or a .mcap file "
+                   "(default bags/run_<date-time>)")
+    p.add_argument("--topics", nargs="+", default=None, help="record only these topics")
+    p.add_argument("--chunk-size", type=int, default=512 * 1024, help="uncompressed chunk size, bytes")
+    p.add_argument("--flush-interval", type=float, default=1.0,
+                   help="write the open chunk out at least this often, s (what a crash can lose)")
+    p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from rclpy.utilities import remove_ros_args
+    from rclpy.signals import SignalHandlerOptions
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(remove_ros_args(["recorder"] + argv)[1:])
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    rclpy.init(args=["recorder"] + argv, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        try:
+            rec = Recorder(args.output or _default_output(), topics=args.topics, chunk_size=args.chunk_size,
+                           flush_interval_s=args.flush_interval, compression=args.compression,
+                           on_error=lambda exc: stop.set())
+        except BagError as exc:
+            print(f"recorder: error: {exc}", file=sys.stderr)
+            return 2
+        executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(rec)
+        print(f"recorder: recording to {rec.writer.mcap_path}", flush=True)
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        # Take what is already queued before closing.
+        last, quiet, deadline = -1, 0, time.monotonic() + 2.0
+        while rec.error is None and quiet < 3 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+            quiet = quiet + 1 if rec.message_count == last else 0
+            last = rec.message_count
+        err = rec.error
+        rec.close()
+        err = err or rec.error
+        counts = rec.counts()
+        executor.remove_node(rec)
+        rec.destroy_node()
+        if err is not None:
+            print(f"recorder: error: {err}", file=sys.stderr)
+            return 1
+        print(f"recorder: wrote {sum(counts.values())} messages on {len(counts)} topics to {rec.writer.path}",
+              flush=True)
+        return 0
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,190 @@
+"""``replay``: play a recorded bag back onto its topics, with /clock from the bag.
+
+``replay <bag dir or .mcap> [--rate R] [--loop] [--topics T ...] [--start-offset S]``
+
+Every message is published serialized, as stored, on its original topic with
+its original type and the QoS its publishers offered (from the channel's
+``offered_qos_profiles``: reliability and durability as recorded, so
+transient-local topics stay transient local).  DDS does not tell a recorder
+the publishers' history depth (rosbag2 stores ``history: unknown, depth: 0``
+too), so the player keeps the last ``max(depth, --depth)`` messages, and all
+messages of a transient-local topic, for late subscribers.
+
+Time: messages go out in log-time order, paced by log time / ``--rate``
+(0 = as fast as possible).  /clock is republished from the bag when it was
+recorded (the recorder's /clock log times are the simulated times);
+otherwise one /clock message is synthesized from the log time whenever it
+advances.  A missing, empty, truncated, corrupt or non-ROS 2 file is one
+line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+from ..bagio import BagError, BagReader, get_message_class, qos_from_dict
+
+__all__ = ["Player", "main"]
+
+EXIT_BAD_FILE = 2
+
+
+class Player:
+    """Publish the messages of ``reader`` from ``node``; :meth:`play` runs one pass."""
+
+    def __init__(self, node: Any, reader: BagReader, *, topics: Sequence[str] | None = None, depth: int = 1000,
+                 clock: bool = True):
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        self.node = node
+        self.reader = reader
+        names = list(reader.topics) if not topics else [t for t in topics if t in reader.topics]
+        missing = [t for t in (topics or []) if t not in reader.topics]
+        if missing:
+            raise BagError(f"{reader.path} has no topic {', '.join(missing)} (it has {', '.join(sorted(reader.topics))})")
+        self.topics = names
+        self.publishers: dict[str, Any] = {}
+        for name in names:
+            info = reader.topics[name]
+            offered = info.offered_qos_profiles[0] if info.offered_qos_profiles else {}
+            qos = qos_from_dict(offered, min_depth=depth)
+            if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+                qos.depth = max(qos.depth, info.message_count, 1)
+            self.publishers[name] = node.create_publisher(get_message_class(info.type), name, qos)
+        self.clock_pub = None
+        if clock and "/clock" not in names:
+            self.clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(
+                depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
+            self._clock_msg = Clock()
+        self.published = 0
+        self.stop = threading.Event()
+
+    def _publish_clock(self, ns: int) -> None:
+        self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = divmod(ns, 1_000_000_000)
+        self.clock_pub.publish(self._clock_msg)
+
+    def play(self, rate: float = 1.0, start_offset_s: float = 0.0) -> int:
+        """One pass through the bag; returns the number of messages published."""
+        start = self.reader.start_ns + int(start_offset_s * 1e9)
+        t0 = time.monotonic()
+        first = None
+        last_clock = None
+        n = 0
+        pubs = self.publishers
+        for m in self.reader.messages(self.topics, start_ns=start):
+            if self.stop.is_set():
+                break
+            if first is None:
+                first = m.log_time_ns
+            if rate > 0:
+                delay = t0 + (m.log_time_ns - first) * 1e-9 / rate - time.monotonic()
+                if delay > 0 and self.stop.wait(delay):
+                    break
+            if self.clock_pub is not None and m.log_time_ns != last_clock:
+                self._publish_clock(m.log_time_ns)
+                last_clock = m.log_time_ns
+            pubs[m.topic].publish(m.data)
+            n += 1
+        self.published += n
+        return n
+
+    def wait_for_acks(self, timeout_s: float = 5.0) -> bool:
+        """Wait until reliable subscribers have acknowledged everything (or the timeout)."""
+        from rclpy.duration import Duration
+
+        ok = True
+        deadline = time.monotonic() + timeout_s
+        for pub in list(self.publishers.values()) + ([self.clock_pub] if self.clock_pub else []):
+            left = max(deadline - time.monotonic(), 0.0)
+            ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
+        return ok
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="replay", description="Republish a recorded bag (rosbag2 MCAP) on its "
+                                "topics with their QoS, /clock from the bag.")
+    p.add_argument("bag", help="bag directory (metadata.yaml + .mcap) or .mcap file")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed x simulated time of the bag "
+                   "(0 = as fast as possible; default 1)")
+    p.add_argument("--loop", action="store_true", help="play again from the start when the end is reached")
+    p.add_argument("--topics", nargs="+", default=None, help="play only these topics")
+    p.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+                   help="skip the first S seconds of the bag (log time)")
+    p.add_argument("--recover", action="store_true",
+                   help="play a bag whose recording did not finish (recorder killed): its complete chunks")
+    p.add_argument("--depth", type=int, default=1000, help="publisher history depth (volatile topics)")
+    p.add_argument("--wait-for-subscribers", nargs="*", default=None, metavar="TOPIC",
+                   help="before playing, wait until these topics (no names: every played topic) have a subscriber")
+    p.add_argument("--wait-timeout", type=float, default=10.0, help="seconds for --wait-for-subscribers")
+    p.add_argument("--no-clock", action="store_true", help="do not synthesize /clock (when the bag has none)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.utilities import remove_ros_args
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(remove_ros_args(["replay"] + argv)[1:])
+    if args.rate < 0:
+        parser.exit(EXIT_BAD_FILE, "replay: error: --rate must be >= 0\n")
+    try:
+        reader = BagReader(args.bag, recover=args.recover)
+    except BagError as exc:
+        print(f"replay: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_FILE
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    rclpy.init(args=["replay"] + argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("replay")
+    try:
+        try:
+            player = Player(node, reader, topics=args.topics, depth=args.depth, clock=not args.no_clock)
+        except BagError as exc:
+            print(f"replay: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_FILE
+        player.stop = stop
+        if args.wait_for_subscribers is not None:
+            wait = args.wait_for_subscribers or player.topics
+            deadline = time.monotonic() + args.wait_timeout
+            while not stop.is_set() and any(player.publishers[t].get_subscription_count() == 0
+                                            for t in wait if t in player.publishers):
+                if time.monotonic() > deadline:
+                    print(f"replay: error: no subscriber on {', '.join(wait)} within {args.wait_timeout:g} s",
+                          file=sys.stderr)
+                    return 1
+                stop.wait(0.02)
+        print(f"replay: playing {reader.path} ({reader.message_count} messages, {reader.duration_ns / 1e9:.3f} s "
+              f"of log time) at rate {args.rate:g}", flush=True)
+        t = time.monotonic()
+        try:
+            while True:
+                player.play(args.rate, args.start_offset)
+                if not args.loop or stop.is_set():
+                    break
+        except BagError as exc:
+            print(f"replay: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_FILE
+        dt = time.monotonic() - t
+        player.wait_for_acks(5.0)
+        print(f"replay: published {player.published} messages in {dt:.3f} s "
+              f"({player.published / dt if dt > 0 else 0:.0f} msg/s)", flush=True)
+        return 0
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
