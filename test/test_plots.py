@@ -1,0 +1,118 @@
+"""Plots: PNGs are written, the Fig. 4 shading covers the night arcs, the plot subcommands work and fail cleanly."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tether_sim.cli import main
+from tether_sim.plots import night_intervals, plot_floquet, plot_libration, plot_sweep
+from tether_sim.schema import ParameterError, load_scenario
+from tether_sim.simulation import Simulation
+from tether_sim.sweep import SweepSpec, run_sweep
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def read_png(path: Path) -> np.ndarray:
+    from matplotlib.image import imread
+
+    assert path.read_bytes()[:8] == PNG_MAGIC
+    return imread(path)
+
+
+def test_night_intervals_follow_the_shadow_geometry():
+    sim = Simulation.from_scenario("paper_fig4")
+    iv = night_intervals(sim.psi_start, sim.psi1, 0.0, 3.0)
+    assert len(iv) == 3
+    first = (sim.psi1 - sim.psi_start) / (2 * math.pi)  # dusk of the first orbit
+    assert iv[0][0] == pytest.approx(first)
+    for a, b in iv:
+        assert b - a == pytest.approx(sim.psi2 / (2 * math.pi))
+    # clipped at the ends of the window
+    assert night_intervals(sim.psi_start, sim.psi1, 0.7, 0.8) == [(0.7, 0.8)]
+    assert night_intervals(sim.psi_start, sim.psi1, 0.0, 0.5) == []
+
+
+def test_plot_libration_shades_the_night_fraction(tmp_path):
+    sim = Simulation.from_scenario("paper_fig4")
+    res = sim.run()
+    out = plot_libration(res.orbit, res.theta, psi_start=sim.psi_start, psi1=sim.psi1,
+                         crossings_orbit=[c.orbit for c in res.crossings], out=tmp_path / "fig4.png", title="t")
+    img = read_png(out)[..., :3]
+    shade = np.all(np.abs(img - 0.82) < 0.01, axis=-1)  # NIGHT_COLOR "0.82"
+    cols = shade.mean(axis=0)
+    plot_cols = cols > 0.5  # a night column is shaded over most of the axes' height
+    # plot area spans the columns where any shading or data is; night is Psi2 / 2 pi of every orbit
+    x_any = np.flatnonzero(cols > 0.05)
+    frac = plot_cols.sum() / (x_any.max() - x_any.min() + 1)
+    expected = sim.psi2 / (2 * math.pi) * 12 / (12 - (2 * sim.psi1) / (2 * math.pi))  # first shade starts at dusk
+    assert frac == pytest.approx(expected, abs=0.02)
+    # 12 separate night arcs
+    edges = np.flatnonzero(np.diff(plot_cols.astype(int)) == 1)
+    assert len(edges) == 12
+
+
+def test_plot_libration_rejects_bad_arrays(tmp_path):
+    with pytest.raises(ParameterError, match="theta"):
+        plot_libration(np.arange(3.0), np.arange(4.0), psi_start=0.0, psi1=2.0, out=tmp_path / "x.png")
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(ParameterError, match="cannot write"):
+        plot_libration(np.arange(3.0), np.arange(3.0), psi_start=0.0, psi1=2.0, out=blocker / "x.png")
+
+
+def test_sweep_and_floquet_maps(tmp_path):
+    p = load_scenario("paper_fig4", {"orbits": 6.0, "step_deg": 5.0})
+    res = run_sweep(SweepSpec.from_ranges(p, (130.0, 200.0, 8), (2e-5, 5e-4, 9)), progress=False)
+    a = read_png(plot_sweep(res, out=tmp_path / "map.png"))
+    b = read_png(plot_floquet(res, out=tmp_path / "floquet.png"))
+    for img in (a, b):
+        assert img.shape[0] > 300 and img.shape[1] > 500
+        assert img[..., :3].std() > 0.1  # not a blank canvas
+
+
+@pytest.mark.parametrize("kind, extra, key", [
+    ("fig4", [], "first_crossing_orbit"),
+    ("sensitivity", ["--points", "41", "--span", "0.05"], "ninth_orbit_points"),
+    ("density", [], "density_kg_m3"),
+])
+def test_plot_subcommands_write_png(kind, extra, key, tmp_path, capsys):
+    out = tmp_path / f"{kind}.png"
+    assert main(["plot", kind, "--out", str(out), "--json", *extra]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["out"] == str(out) and key in rep
+    img = read_png(out)
+    assert img[..., :3].std() > 0.05
+    if kind == "fig4":
+        assert 8.0 <= rep["first_crossing_orbit"] < 9.0  # the paper: crosses in the ninth orbit
+    if kind == "density":
+        d = rep["density_kg_m3"]
+        assert d["high_day_at_160km"] > d["high_night_at_160km"] and d["low_day_at_160km"] > d["low_night_at_160km"]
+        assert d["high_night_at_160km"] > d["low_night_at_160km"]
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["plot", "sensitivity", "--span", "2"], "--span"),
+    (["plot", "sensitivity", "--density-model", "nrlmsis"], "density_model"),
+    (["plot", "density", "--altitude-km-min", "500", "--altitude-km-max", "100"], "--altitude-km-min"),
+    (["plot", "fig4", "--rho-day", "1e-6"], "rho_day_kg_m3"),
+    (["plot", "nonsense"], "invalid choice"),
+])
+def test_plot_bad_input_is_one_line_exit_2(argv, needle, tmp_path):
+    out = tmp_path / "never.png"
+    extra = ["--out", str(out)] if argv[1] != "nonsense" else []
+    p = subprocess.run([sys.executable, "-m", "tether_sim.cli", *argv, *extra], capture_output=True, text=True,
+                       timeout=60)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert needle in lines[-1], p.stderr
+    if argv[1] != "nonsense":  # argparse's own usage errors print the usage line first
+        assert len(lines) == 1, p.stderr
+    assert not out.exists()
