@@ -117,6 +117,7 @@ class Recorder(Node):
         self._wanted: dict[str, str | None] = ({t: TOPICS.get(t) for t in self._explicit}
                                                if self._explicit is not None else dict(TOPICS))
         self._subs: dict[str, Any] = {}
+        self._handles: dict[str, Callable[[bytes, int], None]] = {}
         self._sub_qos: dict[str, tuple[DurabilityPolicy, ReliabilityPolicy]] = {}
         self._clock_src: list[int] = []  # wall-clock publish times of the /clock messages, ns
         self._clock_sim: list[int] = []  # their simulated times, ns
@@ -214,7 +215,12 @@ class Recorder(Node):
             self._clock_sim.append(sim)
         self.writer.write("/clock", data, sim, sim)
 
-    def _callback(self, topic: str, type_name: str) -> Callable[[bytes, Any], None]:
+    def _callback_handle(self, topic: str) -> Callable[[bytes, int], None]:
+        """Write one message of ``topic`` given its bytes and DDS source timestamp."""
+        h = self._handles.get(topic)
+        if h is not None:
+            return h
+        type_name = self._wanted.get(topic) or ""
         stamped = has_leading_stamp(type_name)
         writer = self.writer
 
@@ -223,8 +229,17 @@ class Recorder(Node):
                 self._clock_writer(data, source_ns)
         else:
             def handle(data: bytes, source_ns: int) -> None:
+                if topic not in writer.topics:
+                    self._register(topic, type_name)
                 log = self._sim_time_at(source_ns)
                 writer.write(topic, data, log, clock_ns(data) if stamped else log)
+
+        self._handles[topic] = handle
+        return handle
+
+    def _callback(self, topic: str, type_name: str) -> Callable[[bytes, Any], None]:
+        writer = self.writer
+        handle = self._callback_handle(topic)
 
         def on_message(data: bytes, info: Any) -> None:
             if self.error is not None or self.closed:
@@ -259,10 +274,25 @@ class Recorder(Node):
                 self._fail(exc)
 
     # -- shutdown -------------------------------------------------------------------------------------------
+    def drain(self) -> int:
+        """Write every message already queued on the subscriptions (without the executor); returns how many."""
+        if self.error is not None or self.closed:
+            return 0
+        before = self.writer.message_count
+        try:
+            self._drain_clock()
+            for topic, sub in list(self._subs.items()):
+                if topic != "/clock":
+                    self._drain(sub, topic, self._callback_handle(topic), 1 << 30)
+        except BagError as exc:
+            self._fail(exc)
+        return self.writer.message_count - before
+
     def close(self) -> None:
         """Stop recording and close the bag (summary, indexes, metadata.yaml).  Idempotent."""
         if self.closed:
             return
+        self.drain()
         self.closed = True
         for sub in self._subs.values():
             self.destroy_subscription(sub)
