@@ -141,3 +141,29 @@ def test_linear_crossing_orbit_against_dense_scipy_integration():
     assert got == pytest.approx(found, abs=2e-3)
     # and the nonlinear simulation crosses much later: the linear beat overestimates the growth
     assert sim.run().first_crossing.orbit > got + 3.0
+
+
+def test_floquet_resonance_line_is_eq10_for_equal_densities():
+    from tether_sim.floquet import resonance_ballistic
+    from tether_sim.physics import required_ballistic
+
+    r = 6378e3 + np.array([130e3, 160e3, 240e3])
+    psi1, _ = shadow_angles(6378e3, r)
+    rho = np.array([5e-9, 1.04e-9, 6e-11])
+    np.testing.assert_allclose(resonance_ballistic(rho, rho, r, psi1), required_ballistic(rho, 6378e3, r - 6378e3),
+                               rtol=1e-12)
+    # a denser day moves the whole-orbit resonance below the night line of Eq. (10), above the day line
+    b = resonance_ballistic(1.1177e-9, 1.04e-9, 6538e3, PSI1)
+    assert required_ballistic(1.1177e-9, 6378e3, 160e3) < b < required_ballistic(1.04e-9, 6378e3, 160e3)
+
+
+def test_sweep_floquet_comparison_small_amplitudes_agree():
+    """Far from resonance (small libration) the linear max |theta| is the simulated one."""
+    from tether_sim.schema import load_scenario
+    from tether_sim.sweep import SweepSpec, run_sweep
+
+    p = load_scenario("paper_fig4", {"orbits": 8.0, "step_deg": 5.0})
+    res = run_sweep(SweepSpec.from_ranges(p, (150.0, 170.0, 3), (1e-5, 3e-5, 6)), progress=False)
+    cmp = res.floquet_comparison()
+    assert cmp["simulated_points"] == 18 and cmp["crossing_agreement"] == 1.0
+    assert cmp["quiet_points_max_abs_theta_error_deg"]["p90"] < 0.05

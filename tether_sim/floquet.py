@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["segment_matrix", "monodromy", "FloquetResult", "floquet", "orbit_phase", "linear_response",
+__all__ = ["segment_matrix", "monodromy", "FloquetResult", "floquet", "orbit_phase", "linear_response", "resonance_ballistic",
            "linear_crossing_orbit"]
 
 TWO_PI = 2.0 * math.pi
@@ -199,3 +199,29 @@ def linear_crossing_orbit(c_day: np.ndarray | float, c_night: np.ndarray | float
                           orbits: float, samples: int = 64) -> np.ndarray:
     """Orbit of the first |theta| = 90 deg of the linearized motion (NaN: none); see :func:`linear_response`."""
     return linear_response(c_day, c_night, psi1, orbits, samples)[0]
+
+
+def resonance_ballistic(rho_day: np.ndarray | float, rho_night: np.ndarray | float, orbit_radius_m: np.ndarray | float,
+                        psi1: np.ndarray | float, phase_turns: float = 1.0) -> np.ndarray:
+    """C_D A/(m l) at which the libration phase per orbit is ``phase_turns`` * 2 pi (NaN: none below C_i = 3).
+
+    The whole-orbit counterpart of Eq. (10): ``p(C1) 2 Psi1 + p(C2) Psi2 = 2 pi n`` with
+    ``C_i = b rho_i R^2 / 2``, solved for b by bisection (the phase falls monotonically as b grows).
+    """
+    rho1, rho2, r, psi1 = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in
+                                                (rho_day, rho_night, orbit_radius_m, psi1)))
+    k = 0.5 * r * r
+    hi = 3.0 / (k * np.maximum(rho1, rho2))  # the larger C reaches 3 here
+    lo = np.zeros_like(hi)
+    target = TWO_PI * phase_turns
+
+    def phase(b: np.ndarray) -> np.ndarray:
+        return orbit_phase(np.minimum(b * k * rho1, 3.0), np.minimum(b * k * rho2, 3.0), psi1)
+
+    ok = (phase(lo) >= target) & (phase(hi) <= target)
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        above = phase(mid) > target
+        lo = np.where(above, mid, lo)
+        hi = np.where(above, hi, mid)
+    return np.where(ok, 0.5 * (lo + hi), np.nan)

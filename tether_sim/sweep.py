@@ -235,6 +235,93 @@ class SweepResult:
             raise ParameterError("--npz", f"cannot write {path}: {exc.strerror or exc}") from None
         return path
 
+    def floquet_comparison(self) -> dict[str, Any]:
+        """Where the linear analysis and the simple condition agree with the simulated map (numbers).
+
+        * ``crossing_agreement``: fraction of simulated points where "the linearized motion reaches the
+          horizontal within the run" (:func:`tether_sim.floquet.linear_response`) equals the simulation's
+          verdict, with the confusion counts.
+        * per-altitude lines, as ratios to Eq. (10) with the night density (median, min, max over
+          altitude): the Floquet resonance (phase per orbit = 2 pi), Eq. (10) with the day density, the
+          C_i = 3 limit and the lowest ballistic parameter that crosses in the simulation and in the
+          linear motion (the lower edge of the danger band).
+        """
+        from .floquet import floquet, linear_response, resonance_ballistic
+
+        psi1 = np.broadcast_to(self.psi1[:, None], self.shape)
+        sim_ok = self.status != STATUS_NO_STEADY_STATE
+        lin_cross, lin_peak = linear_response(self.c_day, self.c_night, psi1, self.orbits, samples=32)
+        fl = floquet(self.c_day, self.c_night, psi1)
+        sim_hit = self.status == STATUS_CROSSED
+        lin_hit = np.isfinite(lin_cross)
+        n = int(sim_ok.sum())
+        both = int(np.sum(sim_hit & lin_hit & sim_ok))
+        only_sim = int(np.sum(sim_hit & ~lin_hit & sim_ok))
+        only_lin = int(np.sum(~sim_hit & lin_hit & sim_ok))
+        r = (self.params["earth_radius_km"] + self.altitude_km) * 1e3
+        eq10 = self.resonance_ballistic(day=False)
+
+        def ratio_stats(b: np.ndarray) -> dict[str, float] | None:
+            q = b / eq10
+            q = q[np.isfinite(q)]
+            if not q.size:
+                return None
+            return {"median": float(np.median(q)), "min": float(q.min()), "max": float(q.max()), "altitudes": int(q.size)}
+
+        def lowest(hit: np.ndarray) -> np.ndarray:
+            out = np.full(self.shape[0], np.nan)
+            for i in range(self.shape[0]):
+                j = np.flatnonzero(hit[i] & sim_ok[i])
+                if j.size:
+                    out[i] = self.ballistic[j[0]]
+            return out
+
+        def tethers_on(b: np.ndarray) -> dict[str, Any]:
+            """Simulate the tether b(h) at every grid altitude: does the line predict a crossing?"""
+            c1 = 0.5 * b * self.rho_day * r * r
+            c2 = 0.5 * b * self.rho_night * r * r
+            good = np.isfinite(b) & (c1 < 3.0) & (c2 < 3.0)
+            out: dict[str, Any] = {"altitudes": int(b.size), "no_steady_state": int(np.sum(~good)),
+                                   "crossed": 0, "no_crossing": 0, "median_crossing_orbit": None}
+            if good.any():
+                fc, _ = run_chunk(self.psi1[good], c1[good], c2[good], self.orbits,
+                                  math.radians(self.params["step_deg"]), 0.0)
+                out["crossed"] = int(np.sum(np.isfinite(fc)))
+                out["no_crossing"] = int(np.sum(~np.isfinite(fc)))
+                if np.isfinite(fc).any():
+                    out["median_crossing_orbit"] = float(np.nanmedian(fc))
+            return out
+
+        b_floquet = resonance_ballistic(self.rho_day, self.rho_night, r, self.psi1)
+        both_cross = sim_hit & lin_hit & sim_ok
+        lag = (self.first_crossing_orbit - lin_cross)[both_cross]
+        quiet = sim_ok & ~sim_hit & ~lin_hit
+        dpk = np.degrees(np.abs(lin_peak - self.max_abs_theta))[quiet]
+        return {
+            "simulated_points": n,
+            "crossing_agreement": (n - only_sim - only_lin) / n if n else None,
+            "both_cross": both, "only_simulation_crosses": only_sim, "only_linear_crosses": only_lin,
+            "crossing_orbit_sim_minus_linear": ({"median": float(np.median(lag)), "max": float(lag.max()),
+                                                 "min": float(lag.min())} if lag.size else None),
+            "quiet_points_max_abs_theta_error_deg": ({"median": float(np.median(dpk)),
+                                                      "p90": float(np.quantile(dpk, 0.9))} if dpk.size else None),
+            "parametric_unstable_points": int(np.sum(fl.parametric_unstable & sim_ok)),
+            "parametric_unstable_crossed": int(np.sum(fl.parametric_unstable & sim_ok & sim_hit)),
+            "tethers_on_eq10_night": tethers_on(eq10),
+            "tethers_on_eq10_day": tethers_on(self.resonance_ballistic(day=True)),
+            "tethers_on_floquet_phase_2pi": tethers_on(b_floquet),
+            "ratio_to_eq10_night": {
+                "floquet_phase_2pi": ratio_stats(b_floquet),
+                "floquet_phase_pi": ratio_stats(resonance_ballistic(self.rho_day, self.rho_night, r, self.psi1, 0.5)),
+                "floquet_phase_3pi": ratio_stats(resonance_ballistic(self.rho_day, self.rho_night, r, self.psi1,
+                                                                     1.5)),
+                "eq10_day": ratio_stats(self.resonance_ballistic(day=True)),
+                "c_max_3": ratio_stats(3.0 / (0.5 * np.maximum(self.rho_day, self.rho_night) * r * r)),
+                "lowest_crossing_simulation": ratio_stats(lowest(sim_hit)),
+                "lowest_crossing_linear": ratio_stats(lowest(lin_hit)),
+            },
+        }
+
     def summary(self) -> dict[str, Any]:
         """Counts, the fastest crossing and the Eq. (10) range, for --json."""
         st = self.status

@@ -48,6 +48,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     x.add_argument("--npz", metavar="FILE", default=None, help="grid and fields as NPZ")
     x.add_argument("--floquet-out", metavar="PNG", default=None, help="also write the Floquet-vs-simulation map")
     x.add_argument("--no-floquet-overlay", action="store_true", help="map without the Floquet lines")
+    x.add_argument("--no-floquet-summary", action="store_true", help="leave the Floquet-vs-simulation numbers "
+                   "out of the summary (they cost one more short batch run)")
     x.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
                    help="progress bar on stderr (auto: when it is a terminal)")
     x.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -76,6 +78,18 @@ def _text(summary: dict) -> str:
     if f:
         lines.append(f"Fastest crossing: orbit {f['orbit']:.3f} at h = {f['altitude_km']:.1f} km, "
                      f"C_D A/(m l) = {f['ballistic']:.4g}")
+    fc = summary.get("floquet_comparison")
+    if fc and fc["crossing_agreement"] is not None:
+        rat = fc["ratio_to_eq10_night"]
+        lines.append(f"Linear (Floquet) vs simulation: same crossing verdict at {100 * fc['crossing_agreement']:.1f}% of "
+                     f"points; only the simulation crosses at {fc['only_simulation_crosses']}, only the linear motion "
+                     f"at {fc['only_linear_crosses']}")
+        if rat["floquet_phase_2pi"]:
+            lines.append(f"Floquet resonance (phase 2 pi per orbit) at {rat['floquet_phase_2pi']['median']:.3f} x "
+                         "Eq. (10) (median over altitude)")
+        t = fc["tethers_on_eq10_night"]
+        lines.append(f"Tethers on Eq. (10) (night): {t['crossed']} of {t['altitudes']} altitudes cross, "
+                     f"{t['no_crossing']} do not, {t['no_steady_state']} have no steady state (C1 >= 3)")
     lines.append(f"Wall time {summary['wall_time_s']:.2f} s; wrote {', '.join(summary['outputs'])}")
     return "\n".join(lines)
 
@@ -97,6 +111,8 @@ def run(args: argparse.Namespace) -> int:
     if args.npz:
         outputs.append(str(result.write_npz(args.npz)))
     summary = result.summary()
+    if not args.no_floquet_summary:
+        summary["floquet_comparison"] = result.floquet_comparison()
     summary["wall_time_s"] = wall
     summary["points_per_s"] = summary["points"] / wall if wall > 0 else math.inf
     summary["workers"] = args.workers
