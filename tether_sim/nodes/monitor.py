@@ -176,7 +176,7 @@ class MonitorNode(Node):
         self._pub_cross.publish(ev)
         self._crossings += 1
         self.crossings.append((orbit, target, direction, t))
-        self.get_logger().warn(
+        self.get_logger().warning(
             f"tether crossed the local horizontal (theta = {math.degrees(target):+.0f} deg, "
             f"{'increasing' if direction > 0 else 'decreasing'}) at orbit {orbit:.4f} "
             f"(during orbit {math.floor(orbit) + 1}), t = {t:.1f} s")

@@ -184,7 +184,7 @@ class SimulatorNode(Node):
             return  # nobody asked: a free-running source between steps, or a late duplicate
         rho = msg.data
         if not math.isfinite(rho) or rho < 0.0:
-            self.get_logger().warn(f"ignoring density {rho!r} kg/m^3 on {qos.DENSITY}: need a finite value >= 0",
+            self.get_logger().warning(f"ignoring density {rho!r} kg/m^3 on {qos.DENSITY}: need a finite value >= 0",
                                    throttle_duration_sec=1.0)
             return
         if self._warned:
@@ -250,7 +250,7 @@ class SimulatorNode(Node):
         if waited >= timeout and now - self._last_warn >= timeout:
             self._last_warn = now
             self._warned = True
-            self.get_logger().warn(
+            self.get_logger().warning(
                 f"no density on {qos.DENSITY} for step {self._stepper.steps + 1} (Psi = {self._open.point.x:.6f} "
                 f"rad) for {waited:.1f} s: holding until a density source answers "
                 f"({self.count_publishers(qos.DENSITY)} publishers)")

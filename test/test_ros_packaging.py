@@ -1,0 +1,101 @@
+"""ROS packaging: colcon build into a temporary directory, the ament index, the launch file, the descriptors."""
+
+from __future__ import annotations
+
+import ast
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO
+from tether_sim.schema import PARAMS
+
+COLCON = Path(sys.executable).with_name("colcon")
+EXECUTABLES = ("simulator", "density_model", "monitor", "bringup")
+
+
+@pytest.fixture(scope="module")
+def colcon_install(tmp_path_factory) -> Path:
+    """``colcon build`` of a copy of the package; returns the install base."""
+    if not COLCON.exists():
+        pytest.skip("colcon is not installed next to this Python")
+    tmp = tmp_path_factory.mktemp("colcon")
+    src = tmp / "src" / "tether_sim"
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    for name in ("setup.py", "setup.cfg", "package.xml"):
+        (src / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(REPO / name, src / name)
+    for name in ("tether_sim", "resource", "msg_configs", "launch"):
+        shutil.copytree(REPO / name, src / name, ignore=ignore)
+    env = dict(os.environ, PATH=f"{COLCON.parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    cmd = [str(COLCON), "--log-base", str(tmp / "log"), "build", "--base-paths", str(tmp / "src"),
+           "--build-base", str(tmp / "build"), "--install-base", str(tmp / "install")]
+    done = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return tmp / "install"
+
+
+def test_colcon_layout_and_ament_index(colcon_install, monkeypatch):
+    from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+    prefix = colcon_install / "tether_sim"
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
+    assert Path(get_package_prefix("tether_sim")) == prefix
+    share = Path(get_package_share_directory("tether_sim"))
+    assert (share / "package.xml").is_file()
+    assert (share / "msg_configs" / "paper_fig4.yaml").is_file()
+    assert (share / "launch" / "tether_sim.launch.py").is_file()
+    for exe in EXECUTABLES:
+        path = prefix / "lib" / "tether_sim" / exe
+        assert path.is_file() and os.access(path, os.X_OK), path
+
+
+def test_installed_executable_runs(colcon_install, ros_env):
+    """The installed ``simulator`` script runs from the install tree (here: rejects a bad parameter)."""
+    prefix = colcon_install / "tether_sim"
+    site = next(prefix.glob("lib/python3*/site-packages"))
+    env = dict(ros_env, AMENT_PREFIX_PATH=str(prefix), PYTHONPATH=str(site))
+    done = subprocess.run([str(prefix / "lib" / "tether_sim" / "simulator"), "--ros-args", "-p", "orbits:=-1.0"],
+                          env=env, capture_output=True, text=True, timeout=60, cwd=prefix)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert "orbits" in done.stderr
+
+
+def test_launch_file_compiles():
+    """launch_ros is not installed here: the launch file must at least compile and name every executable."""
+    path = REPO / "launch" / "tether_sim.launch.py"
+    text = path.read_text()
+    tree = ast.parse(text, filename=str(path))
+    compile(tree, str(path), "exec")
+    funcs = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+    assert "generate_launch_description" in funcs
+    strings = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)}
+    assert set(EXECUTABLES) <= strings
+
+
+def test_descriptors_from_schema():
+    """Every schema parameter gets a typed descriptor with its unit and (where ROS can say it) its range."""
+    from rcl_interfaces.msg import ParameterType
+
+    from tether_sim.nodes.params import descriptor
+
+    for p in PARAMS:
+        d = descriptor(p)
+        assert d.name == p.name and p.description in d.description
+        if p.unit:
+            assert f"[{p.unit}]" in d.description
+        want = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
+                bool: ParameterType.PARAMETER_BOOL, str: ParameterType.PARAMETER_STRING}[p.type]
+        assert d.type == want
+        nan_default = isinstance(p.default, float) and math.isnan(p.default)
+        if p.type is float and p.minimum is not None and not nan_default:
+            assert d.floating_point_range[0].from_value == p.minimum
+        if p.type is float and p.maximum is not None and not nan_default:
+            assert d.floating_point_range[0].to_value == p.maximum
+        if p.type is int:
+            assert d.integer_range[0].from_value == p.minimum
