@@ -83,13 +83,14 @@ def main() -> None:
 
     table = np.round(np.arange(1.080e-9, 1.14001e-9, 0.002e-9), 15)
     table = np.unique(np.concatenate([table, np.round(np.arange(1.1160e-9, 1.12001e-9, 0.0005e-9), 16),
-                                      [lo_in, hi_in, chosen]]))
+                                      [lo_in, hi_in, chosen, 1.0999e-9, 1.1137e-9, 1.1183e-9, 1.1229e-9]]))
     to = crossing_orbits(sim, table)
     print("\n| rho_1 (kg/m^3) | rho_1/rho_2 | first crossing orbit |")
     print("|---|---|---|")
     for r, x in zip(table, to):
-        cell = f"none in {ORBITS:g}" if np.isnan(x) else f"{x:.3f}"
-        print(f"| {r:.5e} | {r / sim.model.rho_night:.4f} | {cell} |")
+        cell = f"none in {ORBITS:g}" if np.isnan(x) else f"{x:.4f}"
+        note = " (band edge)" if r in (lo_in, hi_in) else " (paper_fig4)" if r == chosen else ""
+        print(f"| {r:.8g}{note} | {r / sim.model.rho_night:.5f} | {cell} |")
 
 
 if __name__ == "__main__":
