@@ -82,6 +82,7 @@ def test_sweep_and_floquet_maps(tmp_path):
     ("fig4", [], "first_crossing_orbit"),
     ("sensitivity", ["--points", "41", "--span", "0.05"], "ninth_orbit_points"),
     ("density", [], "density_kg_m3"),
+    ("cut", ["--points", "121", "--orbits", "8"], "simulated_crossing_intervals"),
 ])
 def test_plot_subcommands_write_png(kind, extra, key, tmp_path, capsys):
     out = tmp_path / f"{kind}.png"
@@ -92,6 +93,10 @@ def test_plot_subcommands_write_png(kind, extra, key, tmp_path, capsys):
     assert img[..., :3].std() > 0.05
     if kind == "fig4":
         assert 8.0 <= rep["first_crossing_orbit"] < 9.0  # the paper: crosses in the ninth orbit
+    if kind == "cut":  # the whole-orbit resonance sits between the day and night lines of Eq. (10)
+        ln = rep["lines_ratio"]
+        assert ln["eq10_day"] < ln["floquet_phase_1"] < ln["eq10_night"] == 1.0
+        assert rep["crossing_verdict_agreement"] > 0.5
     if kind == "density":
         d = rep["density_kg_m3"]
         assert d["high_day_at_160km"] > d["high_night_at_160km"] and d["low_day_at_160km"] > d["low_night_at_160km"]
@@ -103,6 +108,7 @@ def test_plot_subcommands_write_png(kind, extra, key, tmp_path, capsys):
     (["plot", "sensitivity", "--density-model", "nrlmsis"], "density_model"),
     (["plot", "density", "--altitude-km-min", "500", "--altitude-km-max", "100"], "--altitude-km-min"),
     (["plot", "fig4", "--rho-day", "1e-6"], "rho_day_kg_m3"),
+    (["plot", "cut", "--ratio-min", "2"], "--ratio-min"),
     (["plot", "nonsense"], "invalid choice"),
 ])
 def test_plot_bad_input_is_one_line_exit_2(argv, needle, tmp_path):

@@ -21,8 +21,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from .sweep import SweepResult
 
-__all__ = ["plot_libration", "plot_sweep", "plot_floquet", "plot_density", "plot_sensitivity", "night_intervals",
-           "new_figure", "save_figure"]
+__all__ = ["plot_libration", "plot_sweep", "plot_floquet", "plot_density", "plot_sensitivity", "plot_cut",
+           "night_intervals", "new_figure", "save_figure"]
 
 TWO_PI = 2.0 * math.pi
 NIGHT_COLOR = "0.82"
@@ -318,4 +318,45 @@ def plot_sensitivity(rho_day: np.ndarray, crossing_orbit: np.ndarray, *, orbits:
     if title:
         ax.set_title(title, fontsize=10)
     fig.tight_layout()
+    return save_figure(fig, out)
+
+
+def plot_cut(ratio: np.ndarray, crossing_orbit: np.ndarray, max_theta_sim: np.ndarray, max_theta_lin: np.ndarray,
+             unstable: np.ndarray, lines: Sequence[tuple[str, float, str, str]], *, orbits: float, out: str | Path,
+             title: str = "") -> Path:
+    """One altitude of the map: simulation and linear analysis against C_D A/(m l) over its Eq. (10) value.
+
+    Top: max |theta| of the simulation and of the linearized motion (deg), |tr M| > 2 shaded; bottom: the
+    simulated first-crossing orbit.  ``lines`` are vertical markers ``(label, x, colour, linestyle)``.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.4, 6.0), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    top, bot = fig.subplots(2, 1, sharex=True, height_ratios=[3, 2])
+    x = np.asarray(ratio, float)
+    for ax in (top, bot):
+        u = np.asarray(unstable, bool)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], u.astype(int), [0]])))
+        for i, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
+            ax.axvspan(x[a], x[min(b, x.size - 1)], color="C1", alpha=0.3, lw=0,
+                       label=r"$|\mathrm{tr}\,M| > 2$ (parametric)" if i == 0 and ax is top else None)
+        for label, xv, color, ls in lines:
+            ax.axvline(xv, color=color, ls=ls, lw=1.1, label=label if ax is top else None)
+    top.plot(x, np.degrees(max_theta_lin), color="C0", lw=1.2, label="linearized motion (Floquet map)")
+    top.plot(x, np.degrees(max_theta_sim), color="k", lw=1.0, ls="--", label="simulation (Eq. 1)")
+    top.axhline(90.0, color="C3", lw=0.8)
+    top.set_ylim(0, 200)
+    top.set_ylabel(f"max |theta| in {orbits:g} orbits [deg]")
+    top.legend(fontsize=7, loc="upper left", ncol=2, framealpha=0.9)
+    y = np.asarray(crossing_orbit, float)
+    bot.plot(x, np.where(np.isfinite(y), y, np.nan), ".", color="k", ms=3)
+    bot.set_ylim(0, orbits)
+    bot.set_ylabel("first crossing orbit")
+    bot.set_xlabel(r"$C_D A / (m \ell)$ / Eq. (10) value with $\rho_2$")
+    for ax in (top, bot):
+        ax.grid(True, alpha=0.3)
+    if title:
+        top.set_title(title, fontsize=10)
     return save_figure(fig, out)

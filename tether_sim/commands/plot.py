@@ -17,7 +17,7 @@ import numpy as np
 from ..cli import add_param_options, dump_json, params_from_args, register
 from ..schema import PARAM_BY_NAME, ParameterError
 
-__all__ = ["PLOTS", "register_plot", "sensitivity_scan"]
+__all__ = ["PLOTS", "register_plot", "sensitivity_scan", "cut_scan"]
 
 PLOTS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]] = {}
 
@@ -156,12 +156,106 @@ def _sens_run(args: argparse.Namespace) -> int:
     return _report(args, rep)
 
 
+# --- cut: one altitude of the map, simulation beside the Floquet analysis ---------------------------------------
+
+def _cut_args(p: argparse.ArgumentParser) -> None:
+    add_param_options(p, groups=("physics", "atmosphere", "integration"))
+    p.add_argument("--ratio-min", type=float, default=0.5, help="smallest C_D A/(m l) as a multiple of its "
+                   "Eq. (10) value with the night density (default 0.5)")
+    p.add_argument("--ratio-max", type=float, default=1.25, help="largest multiple (default 1.25)")
+    p.add_argument("--points", type=int, default=1201, help="points (default 1201)")
+    _out(p, "cut.png")
+
+
+def cut_scan(params: dict, ratio: np.ndarray) -> dict:
+    """Simulation and linear analysis along C_D A/(m l) = ratio * Eq. (10) at the scenario's altitude."""
+    from ..density import make_model
+    from ..floquet import floquet, linear_response, resonance_ballistic
+    from ..physics import TetherConfig, drag_parameter, required_ballistic
+    from ..simulation import simulate_batch
+
+    cfg = TetherConfig.from_params(params)
+    model = make_model(params)
+    psi1, _ = cfg.shadow
+    r = cfg.orbit_radius_m
+    b10 = float(required_ballistic(model.rho_night, cfg.earth_radius_m, cfg.altitude_m))
+    b = ratio * b10
+    c1 = drag_parameter(b, model.rho_day, r)
+    c2 = drag_parameter(b, model.rho_night, r)
+    ok = (c1 < 3.0) & (c2 < 3.0)
+    fc = np.full(b.size, np.nan)
+    mx = np.full(b.size, np.nan)
+    if ok.any():
+        res = simulate_batch(np.full(int(ok.sum()), psi1), c1[ok], c2[ok], params["orbits"],
+                             math.radians(params["step_deg"]))
+        fc[ok], mx[ok] = res.first_crossing_orbit, res.max_abs_theta
+    lin_cross, lin_peak = linear_response(np.where(ok, c1, np.nan), np.where(ok, c2, np.nan), psi1,
+                                          params["orbits"], samples=48)
+    fl = floquet(np.where(ok, c1, np.nan), np.where(ok, c2, np.nan), psi1)
+    lines = {"eq10_night": 1.0, "eq10_day": model.rho_night / model.rho_day,
+             "c_3": 3.0 / (0.5 * max(model.rho_day, model.rho_night) * r * r) / b10}
+    for turns in (0.5, 1.0, 1.5):
+        lines[f"floquet_phase_{turns:g}"] = float(resonance_ballistic(model.rho_day, model.rho_night, r, psi1,
+                                                                      turns)) / b10
+    return {"b_eq10": b10, "ballistic": b, "crossing_orbit": fc, "max_abs_theta": mx, "linear_crossing": lin_cross,
+            "linear_max_abs_theta": lin_peak, "unstable": fl.parametric_unstable & ok, "lines": lines, "model": model}
+
+
+def intervals(x: np.ndarray, mask: np.ndarray, min_points: int = 1) -> list[list[float]]:
+    """Runs of ``mask`` as [x_first, x_last] pairs (runs shorter than ``min_points`` dropped)."""
+    m = np.concatenate([[0], np.asarray(mask, bool).astype(int), [0]])
+    e = np.flatnonzero(np.diff(m))
+    return [[float(x[a]), float(x[b - 1])] for a, b in zip(e[::2], e[1::2]) if b - a >= min_points]
+
+
+def _cut_run(args: argparse.Namespace) -> int:
+    from ..plots import plot_cut
+
+    params = params_from_args(args)
+    if not 0.0 < args.ratio_min < args.ratio_max:
+        raise ParameterError("--ratio-min", f"need 0 < ratio-min < ratio-max, got {args.ratio_min:g}, "
+                             f"{args.ratio_max:g}")
+    if not 2 <= args.points <= 1_000_000:
+        raise ParameterError("--points", f"must be in [2, 1e6], got {args.points}")
+    ratio = np.linspace(args.ratio_min, args.ratio_max, args.points)
+    scan = cut_scan(params, ratio)
+    ln = scan["lines"]
+    marks = [(r"Eq. (10), night ($p_2 = 1$)", ln["eq10_night"], "C3", "-"),
+             (r"Eq. (10), day ($p_1 = 1$)", ln["eq10_day"], "C3", ":"),
+             (r"Floquet: phase/orbit $= 2\pi$", ln["floquet_phase_1"], "C2", "-"),
+             (r"Floquet: $\pi$, $3\pi$", ln["floquet_phase_0.5"], "C2", ":"),
+             (None, ln["floquet_phase_1.5"], "C2", ":"),
+             (r"$C_i = 3$", ln["c_3"], "0.3", "-.")]
+    marks = [m for m in marks if np.isfinite(m[1]) and ratio[0] <= m[1] <= ratio[-1]]
+    model = scan["model"]
+    title = args.title or (f"h = {params['altitude_km']:g} km, {model.name}: rho1 = {model.rho_day:.4g}, "
+                           f"rho2 = {model.rho_night:.4g} kg/m^3; Eq. (10): {scan['b_eq10']:.4g} m^2/(kg m)")
+    out = plot_cut(ratio, scan["crossing_orbit"], scan["max_abs_theta"], scan["linear_max_abs_theta"],
+                   scan["unstable"], marks, orbits=params["orbits"], out=args.out, title=title)
+    hit = np.isfinite(scan["crossing_orbit"])
+    lin_hit = np.isfinite(scan["linear_crossing"])
+    steady = np.isfinite(scan["max_abs_theta"])  # C_i < 3
+    quiet = ~hit & ~lin_hit & steady
+    err = np.degrees(np.abs(scan["max_abs_theta"] - scan["linear_max_abs_theta"]))[quiet]
+    rep = {"out": str(out), "b_eq10": scan["b_eq10"], "lines_ratio": ln,
+           "simulated_crossing_intervals": intervals(ratio, hit),
+           "linear_crossing_intervals": intervals(ratio, lin_hit),
+           "parametric_unstable_intervals": intervals(ratio, scan["unstable"]),
+           "crossing_verdict_agreement": float(np.mean((hit == lin_hit)[steady])) if steady.any() else None,
+           "steady_state_points": int(steady.sum()),
+           "quiet_max_abs_theta_error_deg": ({"median": float(np.median(err)), "max": float(err.max())}
+                                             if err.size else None)}
+    return _report(args, rep)
+
+
 register_plot("density", "Fig. 1 analogue: NRLMSIS density vs altitude, day/night, low/high solar activity",
               _density_args, _density_run)
 register_plot("fig4", "Fig. 4 from a library run: theta vs orbit, horizontal and night arcs marked",
               _fig4_args, _fig4_run)
 register_plot("sensitivity", "First-crossing orbit vs the day density rho_1 around the scenario value",
               _sens_args, _sens_run)
+register_plot("cut", "One altitude of the sweep map: simulation vs Floquet analysis against C_D A/(m l)",
+              _cut_args, _cut_run)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -174,5 +268,6 @@ def run(args: argparse.Namespace) -> int:
     return PLOTS[args.plot_kind][2](args)
 
 
-register("plot", "Figures as PNG: density (Fig. 1), fig4 (Fig. 4), sensitivity (crossing orbit vs rho_1)",
+register("plot", "Figures as PNG: density (Fig. 1), fig4 (Fig. 4), sensitivity (crossing orbit vs rho_1), cut "
+         "(one altitude of the map vs the Floquet analysis)",
          add_arguments, run)
