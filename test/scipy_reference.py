@@ -26,9 +26,14 @@ def rhs(_psi: float, y: np.ndarray, c: float) -> list[float]:
 
 
 def arc_bounds(psi0: float, psi_end: float, psi1: float) -> list[tuple[float, float, bool]]:
-    """(start, end, is_day) of every day/night arc between ``psi0`` and ``psi_end``.
+    """Every day/night arc between ``psi0`` and ``psi_end``.
 
     Day is ``[-psi1 + 2 pi k, psi1 + 2 pi k)``, night ``[psi1 + 2 pi k, 2 pi - psi1 + 2 pi k)``.
+
+    Returns
+    -------
+    list of (float, float, bool)
+        ``(start, end, is_day)`` per arc, in order; the first starts at ``psi0``, the last ends at ``psi_end``.
     """
     switches = []
     k0 = math.floor((psi0 + psi1) / TWO_PI) - 1
@@ -74,7 +79,30 @@ class RefResult:
 def reference(psi0: float, psi_end: float, psi1: float, c_day: float, c_night: float, theta0: float,
               w0: float = 0.0, rtol: float = 1e-12, atol: float = 1e-14, events: bool = False,
               dense: bool = True) -> RefResult:
-    """Integrate Eq. (1) arc by arc with DOP853; optional event location on cos(theta) = 0."""
+    """Integrate Eq. (1) arc by arc with DOP853.
+
+    Parameters
+    ----------
+    psi0, psi_end : float
+        Start and end true anomaly, rad.
+    psi1 : float
+        Switch angle Psi1, rad (day is ``[-psi1, psi1)`` modulo 2 pi).
+    c_day, c_night : float
+        C_1 and C_2 of Eq. (2).
+    theta0, w0 : float
+        Initial theta (rad) and theta' = dtheta/dPsi.
+    rtol, atol : float
+        DOP853 tolerances.
+    events : bool
+        Locate the crossings of the local horizontal (events on cos(theta)).
+    dense : bool
+        Keep the dense output (needed to evaluate the result at given Psi).
+
+    Returns
+    -------
+    RefResult
+        Callable on an array of Psi (when ``dense``), with ``crossings`` (Psi, rad) and ``nfev``.
+    """
     y = np.array([theta0, w0])
     arcs = []
     cross: list[float] = []
@@ -93,16 +121,3 @@ def reference(psi0: float, psi_end: float, psi1: float, c_day: float, c_night: f
         arcs.append((a, b, sol.sol))
         y = sol.y[:, -1]
     return RefResult(arcs, cross, nfev)
-
-
-def final_state(psi0: float, psi_end: float, psi1: float, c_day: float, c_night: float, theta0: float,
-                rtol: float, atol: float) -> tuple[float, float, int]:
-    """(theta, theta', nfev) at ``psi_end`` without dense output: the cheapest scipy run, for timing."""
-    y = np.array([theta0, 0.0])
-    nfev = 0
-    for a, b, day in arc_bounds(psi0, psi_end, psi1):
-        sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=rtol, atol=atol,
-                        args=(c_day if day else c_night,))
-        nfev += sol.nfev
-        y = sol.y[:, -1]
-    return float(y[0]), float(y[1]), nfev

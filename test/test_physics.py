@@ -125,6 +125,9 @@ def test_msis_day_denser_than_night_at_160_km():
     assert day > night
     assert 3e-10 < night < day < 5e-9
     assert 1.0 < day / night < 2.0
+    # pinned pymsis 2.1 values (measured): the night value is within 4 % of the paper's rho_2 = 1.04e-9
+    assert day == pytest.approx(1.1526e-9, rel=1e-3)
+    assert night == pytest.approx(1.0060e-9, rel=1e-3)
 
 
 def test_msis_deterministic_and_offline(monkeypatch):
