@@ -146,3 +146,12 @@ def test_resonance_json_follows_options():
     rep = json.loads(proc.stdout)
     assert rep["ballistic"] == pytest.approx(2.2e-4, rel=1e-12)
     assert rep["required_ballistic"] == pytest.approx(2 * math.sqrt(6) / (2e-10 * 6578e3 ** 2), rel=1e-12)
+
+
+def test_simulate_text_report_with_zero_density():
+    """rho = 0 is a valid density (no drag); the text report says Eq. (10) has no value instead of crashing."""
+    proc = cli("simulate", "--rho-day", "0", "--rho-night", "0", "--initial-theta-deg", "30")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert "none (rho = 0) (night), none (rho = 0) (day)" in proc.stdout
+    assert "No crossing of the local horizontal in 12 orbits (max |theta| = 30.00 deg)" in proc.stdout

@@ -46,6 +46,11 @@ def report(sim: Simulation, result: SimResult) -> dict:
     }
 
 
+def _num(x: float | None) -> str:
+    """A required ballistic parameter, or why there is none (Eq. 10 divides by the density)."""
+    return "none (rho = 0)" if x is None else f"{x:.4e}"
+
+
 def text_report(rep: dict) -> str:
     d, p = rep["derived"], rep["parameters"]
     lines = [
@@ -56,7 +61,7 @@ def text_report(rep: dict) -> str:
         f"Steady state (Eq. 4): theta01 = {d['theta0_day_deg']:.3f} deg, theta02 = {d['theta0_night_deg']:.3f} deg",
         f"Libration frequency (Eq. 6): p1 = {d['p_day']:.5f}, p2 = {d['p_night']:.5f} (x orbital rate)",
         f"Resonance (Eq. 10, n = 1): C_D A/(m l) = {d['ballistic']:.4e}; required 2 sqrt(6)/[rho2 R^2] = "
-        f"{d['required_ballistic_night']:.4e} (night), {d['required_ballistic_day']:.4e} (day)",
+        f"{_num(d['required_ballistic_night'])} (night), {_num(d['required_ballistic_day'])} (day)",
     ]
     f = rep["first_crossing"]
     if f is None:
