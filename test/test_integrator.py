@@ -229,3 +229,18 @@ def test_order_rule():
     n = kernels.order_for(h)
     assert n == 13
     assert (h / kernels.RADIUS_RAD) ** n < kernels.TRUNCATION_TOL
+
+
+def test_backward_rotation_crossings_match_scipy():
+    """No drag, theta' = -2 (energy 2 > 1.5: the tether rotates backwards): every crossing of
+    -pi/2 - k pi in 3 orbits matches the DOP853 events to 1e-9 rad, and theta to 1e-8 rad."""
+    omega = Simulation.from_scenario("paper_fig4").config.omega_rad_s
+    s = Simulation.from_scenario("paper_fig4", rho_day_kg_m3=0.0, rho_night_kg_m3=0.0, initial_theta_deg=0.0,
+                                 initial_theta_rate_rad_s=-2.0 * omega, orbits=3)
+    r = s.run()
+    ref = reference(s.psi_start, s.psi_end, s.psi1, 0.0, 0.0, 0.0, w0=-2.0, events=True)
+    assert len(r.crossings) == len(ref.crossings) == 9
+    assert [c.theta_rad for c in r.crossings] == pytest.approx([-math.pi / 2 - k * math.pi for k in range(9)])
+    assert all(c.direction == -1 for c in r.crossings)
+    assert max(abs(c.psi_rad - x) for c, x in zip(r.crossings, ref.crossings)) < 1e-9
+    assert np.max(np.abs(r.theta - ref(r.psi))) < 1e-8
