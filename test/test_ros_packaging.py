@@ -99,3 +99,15 @@ def test_descriptors_from_schema():
             assert d.floating_point_range[0].to_value == p.maximum
         if p.type is int:
             assert d.integer_range[0].from_value == p.minimum
+
+
+def test_docs_cover_every_topic_and_parameter():
+    """docs/ros.md has a row for every topic of the QoS module and every schema parameter."""
+    from tether_sim.nodes import qos
+
+    text = (REPO / "docs" / "ros.md").read_text()
+    for topic, (type_name, _) in qos.TOPICS.items():
+        pkg, _, name = type_name.split("/")
+        assert f"| `{topic}` | {pkg}/{name} |" in text, topic
+    for p in PARAMS:
+        assert f"| `{p.name}` |" in text, p.name
