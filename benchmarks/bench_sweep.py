@@ -2,8 +2,8 @@
 
 Run: ``.venv/bin/python benchmarks/bench_sweep.py [--workers 2] [--sample 40]``
 
-1. Warms numba up, then times ``run_sweep`` on the whole 100 x 100 map (NRLMSIS densities, 120-250 km,
-   C_D A/(m l) 1e-5..1e-3) at the schema's default step (2 deg) and at coarser steps.
+1. Warms numba up, then times (best of ``--repeats``) ``run_sweep`` on the whole 100 x 100 map (NRLMSIS
+   densities, 120-250 km, C_D A/(m l) 1e-5..1e-3) at the schema's default step (2 deg) and at coarser steps.
 2. Checks the accuracy it claims: at a few points, the core's first-crossing orbit and final state against
    a tight scipy reference (DOP853, rtol = atol = 1e-13, every day/night arc on its own), and the same for
    the scipy settings used in the timing loop (rtol = atol = 1e-12), so both are compared at the accuracy
@@ -76,31 +76,38 @@ def main() -> int:
     ap.add_argument("--sample", type=int, default=40, help="points of the scipy timing sample")
     ap.add_argument("--points", type=int, default=100, help="grid points per axis")
     ap.add_argument("--orbits", type=float, default=20.0)
+    ap.add_argument("--repeats", type=int, default=2, help="timings are the best of this many runs")
     args = ap.parse_args()
 
     base = load_scenario("paper_fig4", {"density_model": "nrlmsis", "f107_sfu": 150.0, "f107a_sfu": 150.0,
                                         "orbits": args.orbits})
     grid = ((120.0, 250.0, args.points), (1e-5, 1e-3, args.points))
-    print(f"machine: {os.cpu_count()} CPUs; map {args.points} x {args.points}, {args.orbits:g} orbits, "
-          f"workers = {args.workers}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"machine: {os.cpu_count()} CPUs, load average {load:.2f}; map {args.points} x {args.points}, "
+          f"{args.orbits:g} orbits, workers = {args.workers}; times: best of {args.repeats}, including the "
+          "worker processes' start-up")
 
     # numba warm-up (compilation or cache load) and process-pool start-up are not part of the map
     run_sweep(SweepSpec.from_ranges({**base, "orbits": 1.0}, (150.0, 160.0, 2), (1e-4, 1e-4, 1)), progress=False)
 
+    def timed(spec: SweepSpec, workers: int):
+        # best of --repeats: the machine is shared, so the minimum is the least disturbed run
+        best, res = math.inf, None
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            res = run_sweep(spec, workers=workers, progress=False)
+            best = min(best, time.perf_counter() - t0)
+        return res, best
+
     results = {}
     for step in (2.0, 5.0, 10.0):
-        spec = SweepSpec.from_ranges({**base, "step_deg": step}, *grid)
-        t0 = time.perf_counter()
-        res = run_sweep(spec, workers=args.workers, progress=False)
-        dt = time.perf_counter() - t0
+        res, dt = timed(SweepSpec.from_ranges({**base, "step_deg": step}, *grid), args.workers)
         results[step] = (res, dt)
         n_sim = int(np.sum(res.status != STATUS_NO_STEADY_STATE))
         print(f"core map, step_deg = {step:g}{' (schema default)' if step == 2.0 else ''}: {dt:.2f} s wall for "
               f"{res.status.size} points ({n_sim} simulated, {res.status.size - n_sim} with C_i >= 3), "
               f"{dt / n_sim * 1e3 * args.workers:.3f} ms per point per worker")
-    t1 = time.perf_counter()
-    res1 = run_sweep(SweepSpec.from_ranges({**base, "step_deg": 2.0}, *grid), workers=1, progress=False)
-    dt1 = time.perf_counter() - t1
+    res1, dt1 = timed(SweepSpec.from_ranges({**base, "step_deg": 2.0}, *grid), 1)
     print(f"core map, step_deg = 2, 1 process: {dt1:.2f} s")
 
     res, dt = results[2.0]

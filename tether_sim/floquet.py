@@ -37,8 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["segment_matrix", "monodromy", "FloquetResult", "floquet", "orbit_phase", "linear_response", "resonance_ballistic",
-           "linear_crossing_orbit"]
+__all__ = ["segment_matrix", "monodromy", "FloquetResult", "floquet", "orbit_phase", "linear_response",
+           "resonance_ballistic", "linear_crossing_orbit"]
 
 TWO_PI = 2.0 * math.pi
 

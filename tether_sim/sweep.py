@@ -83,7 +83,8 @@ class SweepSpec:
         if h_hi > 1000.0:
             raise ParameterError("--altitude-km-max", f"must be <= 1000 km (NRLMSIS and the drag model), got {h_hi:g}")
         if not (scale_height_km >= 0.0 and math.isfinite(scale_height_km)):
-            raise ParameterError("--scale-height-km", f"must be >= 0 km (0: constant densities), got {scale_height_km!r}")
+            raise ParameterError("--scale-height-km",
+                                 f"must be >= 0 km (0: constant densities), got {scale_height_km!r}")
         check_memory(nh, nb)
         p = validate(params)
         return cls(np.linspace(h_lo, h_hi, nh), np.geomspace(b_lo, b_hi, nb), p, float(scale_height_km))
@@ -125,9 +126,10 @@ def check_memory(n_altitude: int, n_ballistic: int) -> None:
     need = n * BYTES_PER_POINT
     free = _available_memory_bytes()
     if n > MAX_POINTS or need > free // 2:
+        limit = min(MAX_POINTS * BYTES_PER_POINT, free // 2) / 2**30
         raise ParameterError("--altitude-points", f"grid of {n_altitude} x {n_ballistic} = {n:.3g} points is too "
-                             f"large: needs ~{need / 2**30:.3g} GiB, limit {min(MAX_POINTS * BYTES_PER_POINT, free // 2) / 2**30:.3g}"
-                             f" GiB (at most {MAX_POINTS:.0e} points and half the free memory); use fewer points")
+                             f"large: needs ~{need / 2**30:.3g} GiB, limit {limit:.3g} GiB (at most "
+                             f"{MAX_POINTS:.0e} points and half the free memory); use fewer points")
 
 
 def grid_densities(spec: SweepSpec) -> tuple[np.ndarray, np.ndarray]:
@@ -266,7 +268,8 @@ class SweepResult:
             q = q[np.isfinite(q)]
             if not q.size:
                 return None
-            return {"median": float(np.median(q)), "min": float(q.min()), "max": float(q.max()), "altitudes": int(q.size)}
+            return {"median": float(np.median(q)), "min": float(q.min()), "max": float(q.max()),
+                    "altitudes": int(q.size)}
 
         def lowest(hit: np.ndarray) -> np.ndarray:
             out = np.full(self.shape[0], np.nan)

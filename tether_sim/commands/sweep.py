@@ -81,9 +81,9 @@ def _text(summary: dict) -> str:
     fc = summary.get("floquet_comparison")
     if fc and fc["crossing_agreement"] is not None:
         rat = fc["ratio_to_eq10_night"]
-        lines.append(f"Linear (Floquet) vs simulation: same crossing verdict at {100 * fc['crossing_agreement']:.1f}% of "
-                     f"points; only the simulation crosses at {fc['only_simulation_crosses']}, only the linear motion "
-                     f"at {fc['only_linear_crosses']}")
+        lines.append(f"Linear (Floquet) vs simulation: same crossing verdict at "
+                     f"{100 * fc['crossing_agreement']:.1f}% of points; only the simulation crosses at "
+                     f"{fc['only_simulation_crosses']}, only the linear motion at {fc['only_linear_crosses']}")
         if rat["floquet_phase_2pi"]:
             lines.append(f"Floquet resonance (phase 2 pi per orbit) at {rat['floquet_phase_2pi']['median']:.3f} x "
                          "Eq. (10) (median over altitude)")
