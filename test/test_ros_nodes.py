@@ -180,3 +180,38 @@ def test_density_source_loss(procs, listener, library):
     assert len(listener.theta) == steps
     assert max_diff(listener.theta, res.theta[1:]) < 1e-9
     assert np.all(np.diff(listener.psi) > 0)
+
+
+def test_realtime_factor_paces_wall_clock(procs, listener):
+    """realtime_factor N: simulated time runs N times faster than the wall clock (here 1 orbit in ~2 s)."""
+    import time
+
+    sim = Simulation(load_scenario(FIG4, {"orbits": 1.0}))
+    period = 2 * math.pi / sim.config.omega_rad_s
+    rtf = period / 2.0
+    arrivals: list[float] = []
+    from std_msgs.msg import Float64
+
+    from tether_sim.nodes import qos
+
+    listener.node.create_subscription(Float64, qos.PSI, lambda m: arrivals.append(time.monotonic()), qos.STATE_QOS)
+    procs.module("tether_sim.nodes.bringup", *PARAMS, "-p", "autostart:=false", "-p", "orbits:=1.0", "-p",
+                 f"realtime_factor:={rtf!r}", "--", "--no-monitor")
+    listener.wait_connected(monitor=False)
+    assert listener.call("/simulator/resume").success
+    steps = sim.run().theta.size - 1
+    listener.wait(lambda: len(arrivals) >= steps, 30, "one paced orbit")
+    wall = arrivals[-1] - arrivals[0]
+    sim_span = (listener.psi[-1] - listener.psi[0]) / sim.config.omega_rad_s
+    assert sim_span / wall == pytest.approx(rtf, rel=0.15)
+
+
+def test_bringup_record_hook(procs, tmp_path):
+    """``bringup --record DIR`` adds the MCAP recorder (another module, imported only then)."""
+    pytest.importorskip("tether_sim.nodes.recorder")
+    out = tmp_path / "bag"
+    proc = procs.module("tether_sim.nodes.bringup", "--record", str(out), "--exit-when-done", *PARAMS, "-p",
+                        "orbits:=1.0")
+    text, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 0, text
+    assert list(out.glob("*.mcap")), text

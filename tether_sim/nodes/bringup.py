@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from typing import Sequence
 
 import rclpy
@@ -28,6 +29,9 @@ from .monitor import MonitorNode
 from .simulator import SimulatorNode
 
 __all__ = ["build_parser", "make_nodes", "main"]
+
+DRAIN_S = 0.5
+"""With --exit-when-done: how long the executor keeps serving callbacks after the last step, s."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -70,6 +74,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.5)
             if args.exit_when_done and sim.done:
+                # let the last samples reach the monitor and recorder of this process before leaving
+                end = time.monotonic() + DRAIN_S
+                while rclpy.ok() and time.monotonic() < end:
+                    executor.spin_once(timeout_sec=0.05)
                 break
     except ParameterError as exc:
         print(f"bringup: invalid parameter: {exc}", file=sys.stderr, flush=True)
