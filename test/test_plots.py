@@ -122,3 +122,19 @@ def test_plot_bad_input_is_one_line_exit_2(argv, needle, tmp_path):
     if argv[1] != "nonsense":  # argparse's own usage errors print the usage line first
         assert len(lines) == 1, p.stderr
     assert not out.exists()
+
+
+def test_plot_sweep_replots_a_saved_map(tmp_path, capsys):
+    npz = tmp_path / "m.npz"
+    assert main(["sweep", "--altitude-km-min", "140", "--altitude-km-max", "190", "--altitude-points", "4",
+                 "--ballistic-min", "3e-5", "--ballistic-max", "4e-4", "--ballistic-points", "5", "--orbits", "6",
+                 "--step-deg", "5", "--out", str(tmp_path / "a.png"), "--npz", str(npz), "--json",
+                 "--progress", "off", "--no-floquet-summary"]) == 0
+    first = json.loads(capsys.readouterr().out)
+    out = tmp_path / "again.png"
+    assert main(["plot", "sweep", str(npz), "--out", str(out), "--floquet-out", str(tmp_path / "f.png"),
+                 "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["summary"]["crossed"] == first["crossed"] and rep["summary"]["points"] == 20
+    assert read_png(out).shape[0] > 300 and (tmp_path / "f.png").stat().st_size > 10_000
+    assert main(["plot", "sweep", str(tmp_path / "missing.npz")]) == 2

@@ -43,10 +43,12 @@ def test_grid_holds_every_status(local):
 
 def test_points_equal_single_simulation_runs(params, local):
     """Every steady-state point (crossed or not) is exactly a Simulation at those parameters."""
-    ok = np.argwhere(local.status != STATUS_NO_STEADY_STATE)
-    assert len(ok) >= 10
+    crossed = np.argwhere(local.status == STATUS_CROSSED)
+    quiet = np.argwhere(local.status == STATUS_NO_CROSSING)
+    assert len(crossed) >= 3 and len(quiet) >= 3
     h0, scale = params["altitude_km"], local.scale_height_km
-    for i, j in ok[:: max(1, len(ok) // 12)]:
+    picks = list(crossed[:: max(1, len(crossed) // 6)]) + list(quiet[:: max(1, len(quiet) // 6)])
+    for i, j in picks:
         h, b = float(local.altitude_km[i]), float(local.ballistic[j])
         f = math.exp(-(h - h0) / scale)  # the documented two-level altitude scaling
         # C_D A/(m l) = b with C_D = 2.2, A = 1, l = 1000: choose the mass

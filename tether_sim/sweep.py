@@ -23,6 +23,7 @@ the two densities constant at every altitude instead.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -232,7 +233,8 @@ class SweepResult:
             np.savez_compressed(path, altitude_km=self.altitude_km, ballistic=self.ballistic,
                                 rho_day=self.rho_day, rho_night=self.rho_night, psi1=self.psi1, c_day=self.c_day,
                                 c_night=self.c_night, first_crossing_orbit=self.first_crossing_orbit,
-                                max_abs_theta=self.max_abs_theta, status=self.status, orbits=self.orbits)
+                                max_abs_theta=self.max_abs_theta, status=self.status, orbits=self.orbits,
+                                scale_height_km=self.scale_height_km, params_json=json.dumps(self.params))
         except OSError as exc:
             raise ParameterError("--npz", f"cannot write {path}: {exc.strerror or exc}") from None
         return path
@@ -324,6 +326,18 @@ class SweepResult:
                 "lowest_crossing_linear": ratio_stats(lowest(lin_hit)),
             },
         }
+
+    @classmethod
+    def read_npz(cls, path: str | Path) -> "SweepResult":
+        """A map written by :meth:`write_npz` (for re-plotting without re-running)."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                fields = {k: z[k] for k in ("altitude_km", "ballistic", "rho_day", "rho_night", "psi1", "c_day",
+                                            "c_night", "first_crossing_orbit", "max_abs_theta", "status")}
+                extra = (float(z["orbits"]), json.loads(str(z["params_json"])), float(z["scale_height_km"]))
+        except (OSError, KeyError, ValueError) as exc:
+            raise ParameterError("--npz", f"cannot read a sweep map from {path}: {exc}") from None
+        return cls(**fields, orbits=extra[0], params=extra[1], scale_height_km=extra[2])
 
     def summary(self) -> dict[str, Any]:
         """Counts, the fastest crossing and the Eq. (10) range, for --json."""

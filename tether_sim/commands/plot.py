@@ -1,7 +1,7 @@
 """``tether-sim plot KIND``: the figures a reader of the paper expects, as PNG.
 
 Kinds are sub-subcommands registered in :data:`PLOTS` with :func:`register_plot`
-(``density``, ``fig4``, ``sensitivity`` here; another module may add its own,
+(``density``, ``fig4``, ``sensitivity``, ``cut``, ``sweep`` here; another module may add its own,
 e.g. ``bag``, by calling :func:`register_plot` at import time, before the
 parser is built).
 """
@@ -248,6 +248,26 @@ def _cut_run(args: argparse.Namespace) -> int:
     return _report(args, rep)
 
 
+# --- sweep: re-plot a saved map --------------------------------------------------------------------------------
+
+def _sweep_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("npz", metavar="NPZ", help="map written by tether-sim sweep --npz")
+    p.add_argument("--floquet-out", metavar="PNG", default=None, help="also the Floquet-vs-simulation map")
+    p.add_argument("--no-floquet-overlay", action="store_true", help="map without the Floquet lines")
+    _out(p, "sweep.png")
+
+
+def _sweep_run(args: argparse.Namespace) -> int:
+    from ..plots import plot_floquet, plot_sweep
+    from ..sweep import SweepResult
+
+    res = SweepResult.read_npz(args.npz)
+    outs = [str(plot_sweep(res, out=args.out, title=args.title, floquet_overlay=not args.no_floquet_overlay))]
+    if args.floquet_out:
+        outs.append(str(plot_floquet(res, out=args.floquet_out, title=args.title)))
+    return _report(args, {"out": outs[0], "outputs": outs, "summary": res.summary()})
+
+
 register_plot("density", "Fig. 1 analogue: NRLMSIS density vs altitude, day/night, low/high solar activity",
               _density_args, _density_run)
 register_plot("fig4", "Fig. 4 from a library run: theta vs orbit, horizontal and night arcs marked",
@@ -256,6 +276,8 @@ register_plot("sensitivity", "First-crossing orbit vs the day density rho_1 arou
               _sens_args, _sens_run)
 register_plot("cut", "One altitude of the sweep map: simulation vs Floquet analysis against C_D A/(m l)",
               _cut_args, _cut_run)
+register_plot("sweep", "Re-plot a map saved by tether-sim sweep --npz (map and Floquet comparison)",
+              _sweep_args, _sweep_run)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -269,5 +291,5 @@ def run(args: argparse.Namespace) -> int:
 
 
 register("plot", "Figures as PNG: density (Fig. 1), fig4 (Fig. 4), sensitivity (crossing orbit vs rho_1), cut "
-         "(one altitude of the map vs the Floquet analysis)",
+         "(one altitude of the map vs the Floquet analysis), sweep (re-plot a saved map)",
          add_arguments, run)
