@@ -187,7 +187,8 @@ class SweepResult:
         """Eq. (10), n = 1, at every grid altitude: 2 sqrt(6) / (rho_i R^2)."""
         r_e = self.params["earth_radius_km"] * 1e3
         rho = self.rho_day if day else self.rho_night
-        return required_ballistic(rho, r_e, self.altitude_km * 1e3, 1)
+        safe = np.where(rho > 0, rho, 1.0)  # a zero density never resonates: NaN, not a division by zero
+        return np.where(rho > 0, required_ballistic(safe, r_e, self.altitude_km * 1e3, 1), np.nan)
 
     def table(self) -> tuple[list[str], np.ndarray]:
         """Column names and one row per grid point (altitude-major)."""
@@ -285,8 +286,10 @@ class SweepResult:
             """Simulate the tether b(h) at every grid altitude: does the line predict a crossing?"""
             c1 = 0.5 * b * self.rho_day * r * r
             c2 = 0.5 * b * self.rho_night * r * r
-            good = np.isfinite(b) & (c1 < 3.0) & (c2 < 3.0)
-            out: dict[str, Any] = {"altitudes": int(b.size), "no_steady_state": int(np.sum(~good)),
+            with np.errstate(invalid="ignore"):
+                good = np.isfinite(b) & (c1 < 3.0) & (c2 < 3.0)
+            out: dict[str, Any] = {"altitudes": int(b.size), "no_line": int(np.sum(~np.isfinite(b))),
+                                   "no_steady_state": int(np.sum(~good & np.isfinite(b))),
                                    "crossed": 0, "no_crossing": 0, "median_crossing_orbit": None}
             if good.any():
                 fc, _ = run_chunk(self.psi1[good], c1[good], c2[good], self.orbits,

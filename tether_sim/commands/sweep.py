@@ -88,8 +88,9 @@ def _text(summary: dict) -> str:
             lines.append(f"Floquet resonance (phase 2 pi per orbit) at {rat['floquet_phase_2pi']['median']:.3f} x "
                          "Eq. (10) (median over altitude)")
         t = fc["tethers_on_eq10_night"]
-        lines.append(f"Tethers on Eq. (10) (night): {t['crossed']} of {t['altitudes']} altitudes cross, "
-                     f"{t['no_crossing']} do not, {t['no_steady_state']} have no steady state (C1 >= 3)")
+        if t["no_line"] < t["altitudes"]:
+            lines.append(f"Tethers on Eq. (10) (night): {t['crossed']} of {t['altitudes']} altitudes cross, "
+                         f"{t['no_crossing']} do not, {t['no_steady_state']} have no steady state (C1 >= 3)")
     lines.append(f"Wall time {summary['wall_time_s']:.2f} s; wrote {', '.join(summary['outputs'])}")
     return "\n".join(lines)
 
