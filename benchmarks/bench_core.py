@@ -19,6 +19,8 @@ cold compile time is measured separately in a subprocess with an empty cache.
 Run from the repository root::
 
     .venv/bin/python benchmarks/bench_core.py [--sample 50] [--repeat 20]
+
+Timings are the fastest of several repeats (the scipy sample: of 2).
 """
 
 from __future__ import annotations
@@ -113,13 +115,13 @@ def scipy_final(psi0: float, psi_end: float, psi1: float, c_day: float, c_night:
 
 
 def timeit(fn, repeat: int) -> float:
-    """Median wall time of ``fn()`` over ``repeat`` calls, s."""
+    """Fastest wall time of ``fn()`` over ``repeat`` calls, s (the least disturbed by other load on the machine)."""
     ts = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         fn()
         ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
+    return float(np.min(ts))
 
 
 def main() -> None:
@@ -130,6 +132,8 @@ def main() -> None:
 
     print(f"python {platform.python_version()}, numpy {np.__version__}, scipy {__import__('scipy').__version__}, "
           f"numba {__import__('numba').__version__}, {platform.machine()}, {os.cpu_count()} CPUs")
+    print("load average at start: " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+          + " (timings are the fastest of several repeats; other load on the machine still skews them)")
     imp, c_run, c_batch = cold_compile_seconds()
     print(f"numba cold compile (empty cache, fresh process): import {imp:.2f} s, first Simulation.run() "
           f"{c_run:.2f} s, first simulate_batch() {c_batch:.2f} s (not included below)")
@@ -168,7 +172,7 @@ def main() -> None:
     t_k = timeit(sim.run, args.repeat)
     t_s = timeit(lambda: scipy_fig4(sim, chosen, samples), max(3, args.repeat // 4))
     ratio1 = t_s / t_k
-    print(f"    time (median): tether_sim {t_k * 1e3:.3f} ms, scipy DOP853 rtol {chosen:.0e} {t_s * 1e3:.2f} ms")
+    print(f"    time (fastest of repeats): tether_sim {t_k * 1e3:.3f} ms, scipy DOP853 rtol {chosen:.0e} {t_s * 1e3:.2f} ms")
     print(f"    single-run speed-up: {ratio1:.1f}x (aim >= {AIM_SINGLE:g}x: "
           f"{'met' if ratio1 >= AIM_SINGLE else 'NOT met'})")
 
@@ -184,10 +188,13 @@ def main() -> None:
     c_day = np.minimum(c_night * rng.uniform(1.0, 1.12, N_BATCH), 2.95)
     orbits = 12.0
     idx = rng.choice(N_BATCH, size=args.sample, replace=False)
-    t0 = time.perf_counter()
-    sc = np.array([scipy_final(-psi1[i], -psi1[i] + 2 * math.pi * orbits, psi1[i], c_day[i], c_night[i],
-                               math.asin(c_day[i] / 3), chosen) for i in idx])
-    t_sample = time.perf_counter() - t0
+
+    def scipy_sample() -> np.ndarray:
+        return np.array([scipy_final(-psi1[i], -psi1[i] + 2 * math.pi * orbits, psi1[i], c_day[i], c_night[i],
+                                     math.asin(c_day[i] / 3), chosen) for i in idx])
+
+    sc = scipy_sample()
+    t_sample = timeit(scipy_sample, 2)
     t_loop = t_sample / args.sample * N_BATCH
     # tight reference on the sample, for the accuracy of both
     tight = np.array([scipy_final(-psi1[i], -psi1[i] + 2 * math.pi * orbits, psi1[i], c_day[i], c_night[i],
@@ -195,7 +202,7 @@ def main() -> None:
     n_cross = int(np.sum(~np.isnan(tight[:, 0])))
     print(f"\n[2] batch: {N_BATCH} parameter sets (altitude 140-220 km, C_2 in [0.5, 2.6], rho_1/rho_2 in [1, 1.12], "
           f"{orbits:g} orbits; output: first crossing + final state)")
-    print(f"    scipy loop, DOP853 rtol {chosen:.0e}: {args.sample} random trajectories timed ({t_sample:.2f} s) and "
+    print(f"    scipy loop, DOP853 rtol {chosen:.0e}: {args.sample} random trajectories timed ({t_sample:.2f} s, fastest of 2) and "
           f"SCALED to {N_BATCH}: {t_loop:.1f} s")
     print(f"      accuracy on the sample vs DOP853 rtol 1e-13 ({n_cross}/{args.sample} cross): "
           f"{_accuracy(sc, tight)}")
@@ -212,6 +219,7 @@ def main() -> None:
         print(f"      accuracy on the sample vs DOP853 rtol 1e-13: {_accuracy(mine, tight)}")
         print(f"      batch speed-up: {ratio2:.1f}x (aim >= {AIM_BATCH:g}x: "
               f"{'met' if ratio2 >= AIM_BATCH else 'NOT met'})")
+    print("load average at end: " + ", ".join(f"{x:.2f}" for x in os.getloadavg()))
 
 
 def _accuracy(mine: np.ndarray, tight: np.ndarray) -> str:
