@@ -215,3 +215,33 @@ def test_bringup_record_hook(procs, tmp_path):
     text, _ = proc.communicate(timeout=120)
     assert proc.returncode == 0, text
     assert list(out.glob("*.mcap")), text
+
+
+def test_replacement_density_source(procs, listener):
+    """A plain rclpy node that follows the contract replaces density_model (here: one constant density)."""
+    from geometry_msgs.msg import PointStamped
+    from std_msgs.msg import Float64
+
+    from tether_sim.nodes import qos
+
+    rho = 1.0e-9
+    stepper = Simulation(load_scenario(FIG4, {"orbits": 2.0})).stepper()  # same schedule, the source's rho
+    expected = []
+    while not stepper.done:
+        stepper.advance(rho)
+        expected.append(stepper.theta)
+    pub = listener.node.create_publisher(Float64, qos.DENSITY, qos.DENSITY_QOS)
+    answered: set[float] = set()
+
+    def answer(req: PointStamped) -> None:
+        if req.point.z not in answered:  # one answer per request number (re-sends are not answered again)
+            answered.add(req.point.z)
+            pub.publish(Float64(data=rho))
+
+    listener.node.create_subscription(PointStamped, qos.DENSITY_REQUEST, answer, qos.REQUEST_QOS)
+    procs.module("tether_sim.nodes.simulator", *PARAMS, "-p", "autostart:=false", "-p", "orbits:=2.0")
+    listener.wait_connected(monitor=False)
+    assert listener.call("/simulator/resume").success
+    steps = len(expected)
+    listener.wait(lambda: len(listener.theta) >= steps, 60, "the replaced run")
+    assert max_diff(listener.theta, expected) < 1e-9

@@ -107,6 +107,8 @@ class SimulatorNode(Node):
 
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(WATCHDOG_S, self._watchdog, clock=self._steady)
+        self.create_timer(1.0, self._check_sources, clock=self._steady)
+        self._many_sources = False
         self._request_id = 0
         self._open: PointStamped | None = None  # the request waiting for its density
         self._open_since = 0.0
@@ -254,6 +256,15 @@ class SimulatorNode(Node):
                 f"no density on {qos.DENSITY} for step {self._stepper.steps + 1} (Psi = {self._open.point.x:.6f} "
                 f"rad) for {waited:.1f} s: holding until a density source answers "
                 f"({self.count_publishers(qos.DENSITY)} publishers)")
+
+    def _check_sources(self) -> None:
+        """Warn once when more than one node publishes densities (replies are matched by order)."""
+        n = self.count_publishers(qos.DENSITY)
+        if n > 1 and not self._many_sources:
+            self.get_logger().warning(
+                f"{n} publishers on {qos.DENSITY}: the first reply to a request is taken as its density, so run "
+                "one density source at a time")
+        self._many_sources = n > 1
 
     # --- services ----------------------------------------------------------------------------------
     def _status(self) -> str:
