@@ -154,3 +154,21 @@ def test_memory_guard_direct():
     with pytest.raises(ParameterError, match="too large"):
         check_memory(10**5, 10**5)
     check_memory(100, 100)
+
+
+def test_grid_without_steady_state_is_marked_not_an_error(tmp_path, capsys):
+    rc = main(["sweep", "--altitude-km-min", "120", "--altitude-km-max", "130", "--altitude-points", "3",
+               "--ballistic-min", "1e-2", "--ballistic-max", "2e-2", "--ballistic-points", "3", "--json",
+               "--out", str(tmp_path / "m.png"), "--floquet-out", str(tmp_path / "f.png"), "--progress", "off"])
+    assert rc == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["no_steady_state"] == 9 and s["crossed"] == 0 and s["fastest_crossing"] is None
+    assert (tmp_path / "m.png").stat().st_size > 0
+
+
+def test_single_point_is_the_paper_example(params):
+    """1 x 1 map at h = 160 km, C_D A/(m l) = 1.1e-4: the paper_fig4 run (ninth orbit)."""
+    p = {**params, "orbits": 12.0, "step_deg": 2.0}
+    res = run_sweep(SweepSpec.from_ranges(p, (160.0, 160.0, 1), (1.1e-4, 1.1e-4, 1)), progress=False)
+    ref = Simulation.from_scenario("paper_fig4").run().first_crossing.orbit
+    assert res.first_crossing_orbit[0, 0] == pytest.approx(ref, abs=1e-9) and 8.0 < ref < 9.0

@@ -156,6 +156,13 @@ def _lin_edges(values: np.ndarray) -> np.ndarray:
     return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
 
 
+def _crosses(z: np.ndarray, level: float) -> bool:
+    """True when finite values of ``z`` lie on both sides of ``level`` (a contour there has a line)."""
+    f = np.asarray(z, float)
+    f = f[np.isfinite(f)]
+    return bool(f.size) and f.min() < level < f.max()
+
+
 def plot_sweep(result: "SweepResult", *, out: str | Path, title: str = "", floquet_overlay: bool = True) -> Path:
     """Resonance map: orbits to the first horizontal crossing over (altitude, C_D A/(m l)).
 
@@ -189,10 +196,12 @@ def plot_sweep(result: "SweepResult", *, out: str | Path, title: str = "", floqu
         psi1 = np.broadcast_to(result.psi1[:, None], result.shape)
         fl = floquet(result.c_day, result.c_night, psi1)
         phase = orbit_phase(result.c_day, result.c_night, psi1) / (2 * math.pi)
-        ax.contour(h, b, phase.T, levels=[0.5, 1.0, 1.5], colors="lime", linestyles=":", linewidths=1.4)
+        levels = [v for v in (0.5, 1.0, 1.5) if _crosses(phase, v)]
+        if levels:
+            ax.contour(h, b, phase.T, levels=levels, colors="lime", linestyles=":", linewidths=1.4)
         ax.plot([], [], color="lime", ls=":", label=r"Floquet: phase/orbit $= 2\pi \cdot$ (1/2, 1, 3/2)")
         unstable = np.where(np.isfinite(fl.trace), np.abs(fl.trace) - 2.0, np.nan).T
-        if np.nanmax(unstable) > 0:
+        if _crosses(unstable, 0.0):
             ax.contour(h, b, unstable, levels=[0.0], colors="white", linewidths=1.0)
             ax.plot([], [], color="white", label=r"$|\mathrm{tr}\,M| = 2$ (parametric instability inside)")
     ax.set_yscale("log")
@@ -238,10 +247,10 @@ def plot_floquet(result: "SweepResult", *, out: str | Path, title: str = "") -> 
                              vmax=180)
         if min(result.shape) > 1:
             unstable = np.where(np.isfinite(fl.trace), np.abs(fl.trace) - 2.0, np.nan).T
-            if np.nanmax(unstable) > 0:
+            if _crosses(unstable, 0.0):
                 ax.contour(h, b, unstable, levels=[0.0], colors="white", linewidths=1.0)
             for hit, color, ls in ((lin_hit, "cyan", "-"), (sim_hit, "red", "--")):
-                if np.nanmax(hit) > 0 and np.nanmin(hit) < 1:
+                if _crosses(hit, 0.5):
                     ax.contour(h, b, hit.T, levels=[0.5], colors=color, linewidths=1.2, linestyles=ls)
         ax.plot(h, result.resonance_ballistic(day=False), color="orange", lw=1.2)
         ax.set_yscale("log")
