@@ -190,8 +190,8 @@ def main() -> int:
           f"loopback, {os.cpu_count()} CPUs)")
     print(f"  pipeline: {rtf:,.0f}x real time, {p['steps'] / p['wall_s']:,.0f} steps/s, {rate:,.0f} messages/s "
           f"({MSGS_PER_STEP}/step); theta lost {p['lost']}, max |theta - library| {p['max_err_rad']:.1e} rad")
-    print(f"  floor (stream, publisher process -> this process): bare rclpy pub/sub moved {f['messages']} Float64 in {f['wall_s']:.2f} s = "
-          f"{floor_rate:,.0f} messages/s")
+    print(f"  floor (stream, publisher process -> this process): bare rclpy pub/sub moved {f['messages']} "
+          f"Float64 in {f['wall_s']:.2f} s = {floor_rate:,.0f} messages/s")
     chain_rate = c["messages"] / c["wall_s"]
     print(f"  floor (lockstep chain, one executor, like bringup): {c['messages']} Float64 in {c['wall_s']:.2f} s = "
           f"{chain_rate:,.0f} messages/s")

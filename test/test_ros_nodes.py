@@ -245,3 +245,16 @@ def test_replacement_density_source(procs, listener):
     steps = len(expected)
     listener.wait(lambda: len(listener.theta) >= steps, 60, "the replaced run")
     assert max_diff(listener.theta, expected) < 1e-9
+
+
+@pytest.mark.parametrize("model", ["smooth", "nrlmsis"])
+def test_other_density_models(procs, listener, model):
+    """The smooth and NRLMSIS models through the density node also reproduce the library run."""
+    lib = Simulation(load_scenario(FIG4, {"orbits": 2.0, "density_model": model})).run()
+    procs.module("tether_sim.nodes.bringup", *PARAMS, "-p", "autostart:=false", "-p", "orbits:=2.0", "-p",
+                 f"density_model:={model}", "--", "--no-monitor")
+    listener.wait_connected(monitor=False)
+    assert listener.call("/simulator/resume").success
+    steps = lib.theta.size - 1
+    listener.wait(lambda: len(listener.theta) >= steps, 60, f"the {model} run")
+    assert max_diff(listener.theta, lib.theta[1:]) < 1e-9
