@@ -155,3 +155,17 @@ def test_simulate_text_report_with_zero_density():
     assert proc.stderr == ""
     assert "none (rho = 0) (night), none (rho = 0) (day)" in proc.stdout
     assert "No crossing of the local horizontal in 12 orbits (max |theta| = 30.00 deg)" in proc.stdout
+
+
+def test_scenario_file_scientific_notation_without_dot(tmp_path):
+    """``1e-9`` is a float in a ROS 2 parameter file; it must be one for the CLI too (PyYAML alone reads a
+    string)."""
+    path = tmp_path / "sci.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    rho_day_kg_m3: 1.04e-9\n    rho_night_kg_m3: 104e-11\n"
+                    "    orbits: 2e0\n")
+    proc = cli("simulate", "--scenario", str(path), "--json")
+    assert proc.returncode == 0, proc.stderr
+    rep = json.loads(proc.stdout)
+    assert rep["parameters"]["rho_night_kg_m3"] == pytest.approx(1.04e-9, rel=1e-15)
+    assert rep["parameters"]["orbits"] == 2.0
+    assert rep["first_crossing"] is None  # C_1 = C_2

@@ -19,6 +19,7 @@ A scenario file is a ROS 2 parameter file, so the same file works for
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -202,6 +203,21 @@ def validate(values: Mapping[str, Any], *, partial: bool = False) -> dict[str, A
     return out
 
 
+class _ParamLoader(yaml.SafeLoader):
+    """SafeLoader that also reads ``1e-9`` / ``2E+3`` as floats.
+
+    PyYAML follows YAML 1.1, where a float needs a dot (``1e-9`` is a string); ROS 2's parameter
+    parser reads it as a double, so a parameter file must mean the same thing to both.
+    """
+
+
+_ParamLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
+
+
 def _params_block(data: Any, source: str) -> dict[str, Any]:
     """The ``ros__parameters`` mapping of a ROS 2 parameter file."""
     if not isinstance(data, dict) or not data:
@@ -224,7 +240,7 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     except OSError as exc:
         raise ParameterError(str(path), f"cannot read scenario file ({exc.strerror})") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_ParamLoader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as exc:
         where = getattr(exc, "problem_mark", None)
         loc = f" at line {where.line + 1}" if where is not None else ""
