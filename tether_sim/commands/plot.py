@@ -290,6 +290,6 @@ def run(args: argparse.Namespace) -> int:
     return PLOTS[args.plot_kind][2](args)
 
 
-register("plot", "Figures as PNG: density (Fig. 1), fig4 (Fig. 4), sensitivity (crossing orbit vs rho_1), cut "
-         "(one altitude of the map vs the Floquet analysis), sweep (re-plot a saved map)",
+register("plot", "Figures as PNG, one KIND per figure: density (Fig. 1), fig4 (Fig. 4), sensitivity, cut, sweep, "
+         "...",
          add_arguments, run)
