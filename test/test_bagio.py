@@ -195,7 +195,8 @@ def _check_with_independent_readers(path: Path, counts: dict[str, int]) -> dict[
             assert message.log_time >= last
             last = message.log_time
             got.setdefault(channel.topic, []).append(decoded)
-    assert {k: len(v) for k, v in got.items()} == counts
+    nonzero = {k: v for k, v in counts.items() if v}
+    assert {k: len(v) for k, v in got.items()} == nonzero
     with Reader(path) as r:  # the rosbag2 directory (metadata.yaml)
         assert {c.topic: c.msgcount for c in r.connections} == counts
         assert r.message_count == sum(counts.values())
@@ -210,7 +211,7 @@ def _check_with_independent_readers(path: Path, counts: dict[str, int]) -> dict[
             last = t
             r.deserialize(raw, c.msgtype)
             n[c.topic] = n.get(c.topic, 0) + 1
-        assert n == counts
+        assert n == nonzero
     return got
 
 

@@ -12,8 +12,8 @@ another process's executor::
 Messages are taken serialized (``raw=True``) and written as received.  Each
 subscription matches its publishers' QoS the way rosbag2 adapts its
 request (reliable when every publisher is reliable, transient local when
-every publisher is, so latched events still arrive), with KEEP_ALL history
-so a burst is queued, not dropped.  Log time is the simulated time of the
+every publisher is, so latched events still arrive), with a deep queue
+(:data:`REQUEST_DEPTH`) so a burst is queued, not dropped.  Log time is the simulated time of the
 last /clock message, publish time the message's header stamp where it has
 one.  "The last /clock message" is the one its publisher sent last before
 the message (by the DDS source timestamps), so the log time does not depend
@@ -70,8 +70,16 @@ PREFIXES = ("/tether/", "/atmosphere/")
 """Topics under these namespaces that appear later are recorded too (with the type the graph reports)."""
 
 
+REQUEST_DEPTH = 20000
+"""Subscription queue depth: DDS keeps this many unread messages per topic for the recorder.  (KEEP_ALL
+would be capped by Fast DDS's default resource limits, 400 samples per instance; a reader whose queue is
+full stops acknowledging and a publisher with a short KEEP_LAST history then overwrites what it has not
+delivered.)"""
+
+
 def _request_qos(durability: DurabilityPolicy, reliability: ReliabilityPolicy) -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000, reliability=reliability, durability=durability)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=REQUEST_DEPTH, reliability=reliability,
+                      durability=durability)
 
 
 def adapt_request(offers: Sequence[Any], topic: str) -> tuple[DurabilityPolicy, ReliabilityPolicy]:
@@ -118,6 +126,8 @@ class Recorder(Node):
                                                if self._explicit is not None else dict(TOPICS))
         self._subs: dict[str, Any] = {}
         self._handles: dict[str, Callable[[bytes, int], None]] = {}
+        self._matched: dict[str, int] = {}  # topic -> publishers matched to our subscription (logged)
+        self._seen: dict[str, str] = {}  # topics that had a publisher (get a channel even with no message)
         self._sub_qos: dict[str, tuple[DurabilityPolicy, ReliabilityPolicy]] = {}
         self._clock_src: list[int] = []  # wall-clock publish times of the /clock messages, ns
         self._clock_sim: list[int] = []  # their simulated times, ns
@@ -144,6 +154,11 @@ class Recorder(Node):
     def _discover(self) -> None:
         if self.error is not None or self.closed:
             return
+        for topic, sub in self._subs.items():
+            n = sub.get_publisher_count()
+            if n != self._matched.get(topic, 0):
+                self._matched[topic] = n
+                self.get_logger().info(f"{topic}: {n} publisher{'s' if n != 1 else ''} matched")
         if self._explicit is None:
             for name, types in self.get_topic_names_and_types():
                 if name.startswith(PREFIXES) and name not in self._wanted and len(types) == 1:
@@ -154,6 +169,8 @@ class Recorder(Node):
                 if not infos:
                     continue
                 type_name = self._wanted[topic] = infos[0].topic_type
+            if infos:
+                self._seen[topic] = type_name
             want = adapt_request([i.qos_profile for i in infos], topic)
             if self._sub_qos.get(topic) == want:
                 continue
@@ -250,7 +267,7 @@ class Recorder(Node):
                 handle(data, info["source_timestamp"])
                 sub = self._subs.get(topic)
                 if sub is not None:
-                    self._drain(sub, topic, handle, 10000)
+                    self._drain(sub, topic, handle, 2000)
             except BagError as exc:
                 self._fail(exc)
 
@@ -293,6 +310,13 @@ class Recorder(Node):
         if self.closed:
             return
         self.drain()
+        if self.error is None:
+            try:  # like rosbag2: a subscribed topic that had publishers is in the bag even without messages
+                for topic, type_name in self._seen.items():
+                    if topic not in self.writer.topics:
+                        self._register(topic, type_name)
+            except BagError as exc:
+                self.error = exc
         self.closed = True
         for sub in self._subs.values():
             self.destroy_subscription(sub)
