@@ -80,7 +80,8 @@ def test_bringup_single_process(procs, listener, library):
 
 def test_multi_process(procs, listener, library):
     """Simulator, density model and monitor in three processes give the same result."""
-    sim = Tail(procs.module("tether_sim.nodes.simulator", *PARAMS, "-p", "autostart:=false"))
+    sim = Tail(procs.module("tether_sim.nodes.simulator", *PARAMS, "-p", "autostart:=false", "-p",
+                            "altitude_kmm:=1.0"))  # a typo: ROS would ignore it silently, the simulator warns
     procs.module("tether_sim.nodes.density_model", *PARAMS)
     procs.module("tether_sim.nodes.monitor", *PARAMS)
     listener.wait_connected()
@@ -89,6 +90,7 @@ def test_multi_process(procs, listener, library):
     assert listener.call("/simulator/resume").success
     check_run(listener, library, "three processes")
     sim.wait("run 0 complete", 10)
+    assert "ignoring parameter 'altitude_kmm'" in sim.text()
 
 
 @pytest.mark.parametrize("override, field", [

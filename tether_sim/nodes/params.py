@@ -21,7 +21,7 @@ from rclpy.parameter import Parameter
 from ..schema import PARAMS, Param, ParameterError, validate
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
-           "use_sim_time_by_default", "run_node"]
+           "use_sim_time_by_default", "warn_unknown_overrides", "run_node"]
 
 GROUPS = ("physics", "atmosphere", "initial", "integration", "runtime")
 
@@ -98,6 +98,18 @@ def declare_schema_parameters(node: Node, groups: Iterable[str], names: Iterable
     if build is not None:
         build(values)
     return values
+
+
+def warn_unknown_overrides(node: Node) -> list[str]:
+    """Log a warning for every override (``-p``, params file) that the node did not declare; returns them.
+
+    ROS silently ignores parameters nobody declares, so a typo in a scenario file would
+    otherwise go unnoticed (the simulator declares the whole schema, so it checks).
+    """
+    unknown = sorted(n for n in node._parameter_overrides if not node.has_parameter(n))  # noqa: SLF001
+    for name in unknown:
+        node.get_logger().warning(f"ignoring parameter {name!r}: not a tether_sim parameter (see the schema)")
+    return unknown
 
 
 def check_update(current: Mapping[str, Any], params: Sequence[Parameter],

@@ -53,7 +53,7 @@ from .. import kernels
 from ..schema import ParameterError
 from ..simulation import Simulation
 from . import qos
-from .params import GROUPS, check_update, declare_schema_parameters, json_safe, run_node
+from .params import GROUPS, check_update, declare_schema_parameters, json_safe, run_node, warn_unknown_overrides
 
 __all__ = ["SimulatorNode", "sim_time_msg", "count_steps", "main"]
 
@@ -86,6 +86,7 @@ class SimulatorNode(Node):
     def __init__(self, **node_kwargs: Any):
         super().__init__("simulator", **node_kwargs)
         self._values = declare_schema_parameters(self, GROUPS, build=Simulation)
+        warn_unknown_overrides(self)
         self._sim = Simulation(self._values)
         self._stepper = self._sim.stepper()
         self._physics_dirty = False
