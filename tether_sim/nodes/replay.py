@@ -26,13 +26,35 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterable, Iterator, Sequence
 
-from ..bagio import BagError, BagReader, get_message_class, qos_from_dict
+from ..bagio import BagError, BagMessage, BagReader, get_message_class, qos_from_dict
 
 __all__ = ["Player", "main"]
 
 EXIT_BAD_FILE = 2
+
+
+def _clock_first(messages: Iterable[BagMessage]) -> Iterator[BagMessage]:
+    """Log-time order with /clock first among messages of equal log time.
+
+    The recorder stamps a message with the simulated time of the last /clock
+    sent before it, so /clock(t) precedes everything logged at t; playing it
+    first keeps that true for whoever records or watches the replay.
+    """
+    group: list[BagMessage] = []
+    for m in messages:
+        if group and m.log_time_ns != group[0].log_time_ns:
+            yield from _ordered(group)
+            group = []
+        group.append(m)
+    yield from _ordered(group)
+
+
+def _ordered(group: list[BagMessage]) -> list[BagMessage]:
+    if len(group) > 1 and any(m.topic == "/clock" for m in group):
+        return [m for m in group if m.topic == "/clock"] + [m for m in group if m.topic != "/clock"]
+    return group
 
 
 class Player:
@@ -78,7 +100,7 @@ class Player:
         last_clock = None
         n = 0
         pubs = self.publishers
-        for m in self.reader.messages(self.topics, start_ns=start):
+        for m in _clock_first(self.reader.messages(self.topics, start_ns=start)):
             if self.stop.is_set():
                 break
             if first is None:
