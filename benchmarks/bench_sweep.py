@@ -90,14 +90,16 @@ def main() -> int:
     # numba warm-up (compilation or cache load) and process-pool start-up are not part of the map
     run_sweep(SweepSpec.from_ranges({**base, "orbits": 1.0}, (150.0, 160.0, 2), (1e-4, 1e-4, 1)), progress=False)
 
-    def timed(spec: SweepSpec, workers: int):
-        # best of --repeats: the machine is shared, so the minimum is the least disturbed run
-        best, res = math.inf, None
+    def timed(spec: SweepSpec, workers: int, cpu: bool = False):
+        # best of --repeats: the machine is shared, so the minimum is the least disturbed run; with one
+        # process the CPU time of this process is also kept (other load barely changes it)
+        best, best_cpu, res = math.inf, math.inf, None
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = run_sweep(spec, workers=workers, progress=False)
             best = min(best, time.perf_counter() - t0)
-        return res, best
+            best_cpu = min(best_cpu, time.process_time() - c0)
+        return (res, best, best_cpu) if cpu else (res, best)
 
     results = {}
     for step in (2.0, 5.0, 10.0):
@@ -107,8 +109,10 @@ def main() -> int:
         print(f"core map, step_deg = {step:g}{' (schema default)' if step == 2.0 else ''}: {dt:.2f} s wall for "
               f"{res.status.size} points ({n_sim} simulated, {res.status.size - n_sim} with C_i >= 3), "
               f"{dt / n_sim * 1e3 * args.workers:.3f} ms per point per worker")
-    res1, dt1 = timed(SweepSpec.from_ranges({**base, "step_deg": 2.0}, *grid), 1)
-    print(f"core map, step_deg = 2, 1 process: {dt1:.2f} s")
+    res1, dt1, cpu1 = timed(SweepSpec.from_ranges({**base, "step_deg": 2.0}, *grid), 1, cpu=True)
+    print(f"core map, step_deg = 2, 1 process: {dt1:.2f} s wall, {cpu1:.2f} s CPU")
+    _, dt1_10, cpu1_10 = timed(SweepSpec.from_ranges({**base, "step_deg": 10.0}, *grid), 1, cpu=True)
+    print(f"core map, step_deg = 10, 1 process: {dt1_10:.2f} s wall, {cpu1_10:.2f} s CPU")
 
     res, dt = results[2.0]
     ok = np.argwhere(res.status != STATUS_NO_STEADY_STATE)
@@ -142,23 +146,34 @@ def main() -> int:
     for name, (e_fc, e_th) in err.items():
         print(f"  {name:12s}: first-crossing orbit {e_fc:.1e} orbit, theta after {args.orbits:g} orbits "
               f"{e_th:.1e} rad")
+    # the whole map at 10 deg against 2 deg: crossings are polynomial roots (step-independent); max |theta|
+    # is taken at step ends, so it is the one field a coarse step changes
+    a, c = results[2.0][0], results[10.0][0]
+    quiet_both = (a.status == 0) & (c.status == 0)
+    print(f"whole map, step 10 vs 2 deg: status differs at {int(np.sum(a.status != c.status))} points, "
+          f"first-crossing orbit by <= {np.nanmax(np.abs(a.first_crossing_orbit - c.first_crossing_orbit)):.1e} "
+          f"orbit, max |theta| (sampled at step ends) by <= "
+          f"{np.max(np.abs(a.max_abs_theta - c.max_abs_theta)[quiet_both]):.1e} rad")
 
     # --- scipy loop on a sample, scaled to the map ---
     sample = ok[rng.choice(len(ok), min(args.sample, len(ok)), replace=False)]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for ij in sample:
         ij = tuple(ij)
         scipy_run(float(res.psi1[ij[0]]), float(res.c_day[ij]), float(res.c_night[ij]), args.orbits, 1e-12, 1e-12)
-    ts = time.perf_counter() - t0
+    ts, cs = time.perf_counter() - t0, time.process_time() - c0
     per = ts / len(sample)
     scaled = per * len(ok)
+    scaled_cpu = cs / len(sample) * len(ok)
     print(f"scipy solve_ivp DOP853 (rtol=atol=1e-12) loop: {len(sample)} sampled points in {ts:.2f} s = "
           f"{per * 1e3:.1f} ms/point; scaled to the map's {len(ok)} simulated points: {scaled:.0f} s (1 process)")
     for step in results:
         d = results[step][1]
         print(f"ratio scipy loop / core map at step_deg = {step:g}: {scaled / d:.0f}x ({args.workers} workers); "
               f"per core {scaled / (d * args.workers):.0f}x")
-    print(f"ratio scipy loop / core map at step_deg = 2, 1 process: {scaled / dt1:.0f}x")
+    print(f"ratio scipy loop / core map at step_deg = 2, 1 process: {scaled / dt1:.0f}x wall")
+    print(f"CPU-time ratio, 1 process (robust to other load on the machine): scipy {scaled_cpu:.0f} s / core "
+          f"{cpu1:.2f} s = {scaled_cpu / cpu1:.0f}x at step_deg = 2, {scaled_cpu / cpu1_10:.0f}x at step_deg = 10")
     same = np.array_equal(res.first_crossing_orbit, res1.first_crossing_orbit, equal_nan=True)
     print(f"map identical with 1 and {args.workers} workers: {same}")
     return 0
