@@ -100,14 +100,27 @@ def test_unreachable_scheduler_is_a_parameter_error(params):
         run_sweep(spec, dask_scheduler="tcp://127.0.0.1:1", progress=False, dask_timeout_s=1.0)
 
 
-def test_no_progress_bar_when_not_a_tty(capsys):
+def test_progress_bar_only_on_a_terminal(monkeypatch):
+    import io
+
     from tether_sim.sweep import _progress
 
-    bar = _progress(10, None)  # pytest captures stderr: not a terminal
-    assert not hasattr(bar, "format_dict")
-    bar = _progress(10, True)
-    assert hasattr(bar, "format_dict")
+    class Tty(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    monkeypatch.setattr(sys, "stderr", io.StringIO())
+    bar = _progress(10, None)
+    assert not hasattr(bar, "format_dict")  # not a tqdm bar
+    bar.update(10)
     bar.close()
+    assert sys.stderr.getvalue() == ""
+    tty = Tty()
+    monkeypatch.setattr(sys, "stderr", tty)
+    bar = _progress(10, None)
+    bar.update(10)
+    bar.close()
+    assert "10/10" in tty.getvalue()
 
 
 def test_nrlmsis_densities_per_altitude(params):
