@@ -18,6 +18,8 @@ $(STAMP): requirements.txt requirements-test.txt setup.py
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -r requirements-test.txt
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	@# setup.cfg puts console scripts in lib/tether_sim (where `ros2 run` looks); link them onto the venv's PATH too
+	for s in $(VENV)/lib/tether_sim/*; do ln -sf ../lib/tether_sim/$$(basename $$s) $(BIN)/$$(basename $$s); done
 	touch $(STAMP)
 
 demo: venv

@@ -62,7 +62,8 @@ def test_points_equal_single_simulation_runs(params, local):
             assert local.status[i, j] == STATUS_NO_CROSSING
         else:
             assert local.first_crossing_orbit[i, j] == pytest.approx(fc, abs=1e-9)
-        assert local.max_abs_theta[i, j] == pytest.approx(np.max(np.abs(res.theta)), abs=1e-9)
+        assert local.max_abs_theta[i, j] == pytest.approx(res.max_abs_theta, abs=1e-9)
+        assert res.max_abs_theta >= np.max(np.abs(res.theta))  # turning points inside steps count too
 
 
 def test_workers_2_equals_workers_1(params, local):

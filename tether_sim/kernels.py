@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 TWO_PI = 2.0 * math.pi
 HALF_PI = 0.5 * math.pi
@@ -164,6 +164,21 @@ def _root(u: np.ndarray, n: int, lo: float, hi: float, target: float) -> float:
 
 
 @njit(cache=True)
+def _turning_theta(u: np.ndarray, n: int, h: float) -> float:
+    """theta at the root of theta'(x) = 0 on [0, h] (theta' changes sign there): bisection on the polynomial."""
+    lo, hi = 0.0, h
+    flo = poly(u, n, lo)[1]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        fm = poly(u, n, mid)[1]
+        if (fm > 0.0) == (flo > 0.0):
+            lo, flo = mid, fm
+        else:
+            hi = mid
+    return poly(u, n, 0.5 * (lo + hi))[0]
+
+
+@njit(cache=True)
 def step_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_x: np.ndarray,
                    out_th: np.ndarray, out_w: np.ndarray) -> int:
     """Crossings of the local horizontal (theta = pi/2 + k pi) inside one step.
@@ -238,6 +253,10 @@ def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day:
                     x_theta[nx] = cth[q]
                     x_w[nx] = cw[q]
                 nx += 1
+            if w * w1 < 0.0:  # a turning point inside the step: its |theta| may exceed both ends
+                ext = abs(_turning_theta(u, n, h))
+                if ext > max_abs:
+                    max_abs = ext
             theta = th1
             w = w1
             if abs(theta) > max_abs:
@@ -252,20 +271,44 @@ def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day:
 
 
 @njit(cache=True)
-def run_batch(theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray, psi1: np.ndarray,
-              c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray, step: np.ndarray,
-              first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray,
-              max_abs: np.ndarray) -> None:
-    """:func:`run` over many parameter sets (no sample recording); results into the out arrays."""
+def _batch_one(k: int, theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray,
+               psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray, step: np.ndarray,
+               first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray,
+               max_abs: np.ndarray) -> None:
+    """Trajectory ``k`` of a batch: the very :func:`run` of a single trajectory, without samples."""
     dummy = np.empty(1)
     x_psi = np.empty(MAX_CROSSINGS_BATCH)
     x_theta = np.empty(MAX_CROSSINGS_BATCH)
     x_w = np.empty(MAX_CROSSINGS_BATCH)
+    _, nx, th, w, mx = run(theta0[k], w0[k], psi0[k], psi_end[k], psi1[k], c_day[k], c_night[k], width[k],
+                           step[k], False, dummy, dummy, dummy, x_psi, x_theta, x_w)
+    first_psi[k] = x_psi[0] if nx > 0 else np.nan
+    n_cross[k] = nx
+    theta_end[k] = th
+    w_end[k] = w
+    max_abs[k] = mx
+
+
+@njit(cache=True)
+def run_batch(theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray, psi1: np.ndarray,
+              c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray, step: np.ndarray,
+              first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray,
+              max_abs: np.ndarray) -> None:
+    """:func:`run` over many parameter sets, one after another (safe inside worker processes and threads)."""
     for k in range(theta0.shape[0]):
-        _, nx, th, w, mx = run(theta0[k], w0[k], psi0[k], psi_end[k], psi1[k], c_day[k], c_night[k], width[k],
-                               step[k], False, dummy, dummy, dummy, x_psi, x_theta, x_w)
-        first_psi[k] = x_psi[0] if nx > 0 else np.nan
-        n_cross[k] = nx
-        theta_end[k] = th
-        w_end[k] = w
-        max_abs[k] = mx
+        _batch_one(k, theta0, w0, psi0, psi_end, psi1, c_day, c_night, width, step, first_psi, n_cross,
+                   theta_end, w_end, max_abs)
+
+
+@njit(cache=True, parallel=True)
+def run_batch_threads(theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray,
+                      psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray,
+                      step: np.ndarray, first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray,
+                      w_end: np.ndarray, max_abs: np.ndarray) -> None:
+    """:func:`run_batch` spread over the machine's cores by numba threads (same results, element by element).
+
+    Call it from one thread at a time: numba's default threading layer is not re-entrant.
+    """
+    for k in prange(theta0.shape[0]):
+        _batch_one(k, theta0, w0, psi0, psi_end, psi1, c_day, c_night, width, step, first_psi, n_cross,
+                   theta_end, w_end, max_abs)

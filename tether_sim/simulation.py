@@ -68,6 +68,8 @@ class SimResult:
     omega_rad_s: float
     psi_start: float
     crossings: list[Crossing] = field(default_factory=list)
+    max_abs_theta: float = math.nan
+    """Largest |theta| of the run, rad, including turning points inside steps (not only the samples)."""
 
     @property
     def time_s(self) -> np.ndarray:
@@ -106,8 +108,12 @@ class Simulation:
         self.config = TetherConfig.from_params(p)
         self.model = model if model is not None else make_model(p)
         self.psi1, self.psi2 = self.config.shadow
-        self.c_day = self.config.check_density(self.model.rho_day, "rho_day_kg_m3")
-        self.c_night = self.config.check_density(self.model.rho_night, "rho_night_kg_m3")
+        # Name the knob the user turned: the densities of nrlmsis come from altitude and solar activity.
+        day, night = ("rho_day_kg_m3", "rho_night_kg_m3") if self.model.name != "nrlmsis" else (
+            "nrlmsis day density (set by altitude_km, f107_sfu, f107a_sfu, ap)",
+            "nrlmsis night density (set by altitude_km, f107_sfu, f107a_sfu, ap)")
+        self.c_day = self.config.check_density(self.model.rho_day, day)
+        self.c_night = self.config.check_density(self.model.rho_night, night)
         self.psi_start = -self.psi1 if math.isnan(p["initial_psi_deg"]) else math.radians(p["initial_psi_deg"])
         c0 = self.drag_parameter_at(self.psi_start)
         self.theta_start = steady_angle(c0) if math.isnan(p["initial_theta_deg"]) else math.radians(
@@ -156,10 +162,10 @@ class Simulation:
         m = self._max_samples()
         out = [np.empty(m) for _ in range(3)]
         xs = [np.empty(max_crossings) for _ in range(3)]
-        n, nx, *_ = kernels.run(self.theta_start, self.theta_prime_start, self.psi_start, self.psi_end, self.psi1,
+        n, nx, _, _, max_abs = kernels.run(self.theta_start, self.theta_prime_start, self.psi_start, self.psi_end, self.psi1,
                                 self.c_day, self.c_night, self.model.width_rad, self.step_rad, True, *out, *xs)
         res = SimResult(out[0][:n].copy(), out[1][:n].copy(), out[2][:n].copy(), self.config.omega_rad_s,
-                        self.psi_start)
+                        self.psi_start, max_abs_theta=float(max_abs))
         res.crossings = [self._crossing(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, max_crossings))]
         return res
 
@@ -259,11 +265,13 @@ class BatchResult:
 def simulate_batch(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orbits: float | np.ndarray,
                    step_rad: float | np.ndarray, *, theta0: np.ndarray | None = None,
                    theta_prime0: np.ndarray | float = 0.0, psi0: np.ndarray | None = None,
-                   width_rad: np.ndarray | float = 0.0) -> BatchResult:
+                   width_rad: np.ndarray | float = 0.0, threads: bool = True) -> BatchResult:
     """Many runs at once, each with its own switch angle and drag parameters (compiled loop).
 
     Defaults are the paper's initial condition: ``psi0 = -psi1``,
     ``theta0 = asin(C_day / 3)``, ``theta' = 0``.  Any C >= 3 is an error.
+    ``threads`` spreads the trajectories over the cores (numba threads; same
+    numbers); pass False inside worker processes or threads of your own.
     """
     psi1 = np.asarray(psi1, dtype=float)
     shape = psi1.shape
@@ -275,12 +283,16 @@ def simulate_batch(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orb
     if np.any(stepf <= 0):
         raise ParameterError("step_deg", "must be > 0")
     p0 = -psi1f if psi0 is None else np.broadcast_to(np.asarray(psi0, float), shape).ravel().copy()
-    th0 = np.arcsin(cdf / 3.0) if theta0 is None else np.broadcast_to(np.asarray(theta0, float), shape).ravel().copy()
+    if theta0 is None:  # math.asin, as Simulation does, so a batch member is bit-identical to a single run
+        th0 = np.array([math.asin(c / 3.0) for c in cdf])
+    else:
+        th0 = np.broadcast_to(np.asarray(theta0, float), shape).ravel().copy()
     pend = p0 + kernels.TWO_PI * orbf
     k = psi1f.size
     out = [np.empty(k) for _ in range(5)]
     ncross = np.empty(k, dtype=np.int64)
-    kernels.run_batch(th0, wf, p0, pend, psi1f, cdf, cnf, widthf, stepf, out[0], ncross, out[1], out[2], out[3])
+    kernel = kernels.run_batch_threads if threads and k > 1 else kernels.run_batch
+    kernel(th0, wf, p0, pend, psi1f, cdf, cnf, widthf, stepf, out[0], ncross, out[1], out[2], out[3])
     first_psi, th_end, w_end, mx = out[0], out[1], out[2], out[3]
     return BatchResult(first_psi.reshape(shape), ((first_psi - p0) / kernels.TWO_PI).reshape(shape),
                        ncross.reshape(shape), th_end.reshape(shape), w_end.reshape(shape), mx.reshape(shape))

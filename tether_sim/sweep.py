@@ -147,9 +147,13 @@ def grid_densities(spec: SweepSpec) -> tuple[np.ndarray, np.ndarray]:
 
 
 def run_chunk(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orbits: float, step_rad: float,
-              width_rad: float) -> tuple[np.ndarray, np.ndarray]:
-    """One chunk of points on the batch core: (first_crossing_orbit, max_abs_theta) (module level: picklable)."""
-    r = simulate_batch(psi1, c_day, c_night, orbits, step_rad, width_rad=width_rad)
+              width_rad: float, threads: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """One chunk of points on the batch core: (first_crossing_orbit, max_abs_theta) (module level: picklable).
+
+    ``threads`` only where one chunk runs at a time in this process (worker
+    processes and dask threads already fill the cores).
+    """
+    r = simulate_batch(psi1, c_day, c_night, orbits, step_rad, width_rad=width_rad, threads=threads)
     return r.first_crossing_orbit, r.max_abs_theta
 
 
@@ -432,7 +436,7 @@ def _execute(tasks: Sequence[tuple], sizes: Sequence[int], workers: int, dask_sc
                 bar.update(sizes[i])
         return results
     for i, t in enumerate(tasks):
-        results[i] = run_chunk(*t)
+        results[i] = run_chunk(*t, threads=True)
         bar.update(sizes[i])
     return results
 
