@@ -154,24 +154,16 @@ def msis_density(altitude_km: float | np.ndarray, epoch: str, f107: float, f107a
     return rho
 
 
-class Nrlmsis(DensityModel):
+class Nrlmsis(TwoLevel):
     """NRLMSIS 2.1 (pymsis): day at the subsolar point, night at the antisolar point, at the orbit altitude."""
 
     name = "nrlmsis"
 
     def __init__(self, psi1: float, altitude_km: float, epoch: str, f107: float, f107a: float, ap: float):
-        super().__init__(psi1)
+        day = float(msis_density(altitude_km, epoch, f107, f107a, ap, night=False)[0])
+        night = float(msis_density(altitude_km, epoch, f107, f107a, ap, night=True)[0])
+        super().__init__(psi1, day, night)
         self.altitude_km = altitude_km
-        self._day = float(msis_density(altitude_km, epoch, f107, f107a, ap, night=False)[0])
-        self._night = float(msis_density(altitude_km, epoch, f107, f107a, ap, night=True)[0])
-
-    @property
-    def rho_day(self) -> float:
-        return self._day
-
-    @property
-    def rho_night(self) -> float:
-        return self._night
 
 
 MODELS = {"two_level": TwoLevel, "nrlmsis": Nrlmsis, "smooth": SmoothTransition}
