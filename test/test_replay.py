@@ -92,7 +92,9 @@ def test_replay_then_record_is_the_same_bag(procs, probe, tmp_path):
     rec = procs.module("tether_sim.nodes.recorder", "-o", str(out), "--topics", *src.topics)
     rec_log = Tail(rec)
     probe.wait(lambda: probe.subscribed("recorder", list(src.topics)), 30, "the recorder's subscriptions")
-    play = procs.module("tether_sim.nodes.replay", str(REFERENCE), "--rate", "0", "--wait-for-subscribers")
+    # a finite rate (3 s for the whole run): at --rate 0 a message and the next /clock can carry the same
+    # DDS source timestamp, and the recorder could not tell which came first
+    play = procs.module("tether_sim.nodes.replay", str(REFERENCE), "--rate", "20000", "--wait-for-subscribers")
     play_log = Tail(play)
     wait_for(lambda: play.poll() is not None, 60, "the player to finish")
     assert play.returncode == 0, play_log.text()

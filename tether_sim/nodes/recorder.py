@@ -17,7 +17,11 @@ every publisher is, so latched events still arrive), with a deep queue
 last /clock message, publish time the message's header stamp where it has
 one.  "The last /clock message" is the one its publisher sent last before
 the message (by the DDS source timestamps), so the log time does not depend
-on the order in which the executor serves the subscriptions.  The open chunk is written out every ``flush_interval_s`` (and
+on the order in which the executor serves the subscriptions.  The executor
+does not dispatch the recorder's subscriptions one message at a time: a
+timer (every ``poll_period_s``, 5 ms) takes everything queued on every
+topic, which costs a small fraction of an executor cycle per message, so
+recording does not slow the pipeline it records.  The open chunk is written out every ``flush_interval_s`` (and
 metadata.yaml rewritten), so a SIGKILL loses at most that much; SIGINT and
 SIGTERM close the bag cleanly.
 """
@@ -36,6 +40,8 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import rclpy
 import rclpy.executors
+from rclpy.callback_groups import CallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -75,6 +81,16 @@ REQUEST_DEPTH = 20000
 would be capped by Fast DDS's default resource limits, 400 samples per instance; a reader whose queue is
 full stops acknowledging and a publisher with a short KEEP_LAST history then overwrites what it has not
 delivered.)"""
+
+
+class _Polled(CallbackGroup):
+    """A callback group the executor never waits on: the recorder's timer takes these subscriptions' messages."""
+
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
 
 
 def _request_qos(durability: DurabilityPolicy, reliability: ReliabilityPolicy) -> QoSProfile:
@@ -117,8 +133,11 @@ class Recorder(Node):
 
     def __init__(self, output: str | Path, *, topics: Iterable[str] | None = None, node_name: str = "recorder",
                  chunk_size: int = 512 * 1024, flush_interval_s: float = 1.0, compression: str = "zstd",
-                 on_error: Callable[[BagError], None] | None = None, **node_kwargs: Any):
+                 poll_period_s: float = 0.005, on_error: Callable[[BagError], None] | None = None,
+                 **node_kwargs: Any):
         self.writer = BagWriter(output, chunk_size=chunk_size, flush_interval_s=0, compression=compression)
+        # No parameter services: six fewer entities in every wait of a shared executor.
+        node_kwargs.setdefault("start_parameter_services", False)
         super().__init__(node_name, **node_kwargs)
         self.output = Path(output)
         self._explicit = list(topics) if topics is not None else None
@@ -136,9 +155,14 @@ class Recorder(Node):
         self._on_error = on_error
         self.closed = False
         self._flushed_count = 0
+        steady = Clock(clock_type=ClockType.STEADY_TIME)  # wall-clock timers, whatever use_sim_time says
+        self._group = _Polled() if poll_period_s > 0 else None
         self._discover()
-        self._discovery_timer = self.create_timer(0.1, self._discover)
-        self._flush_timer = self.create_timer(flush_interval_s, self._flush) if flush_interval_s > 0 else None
+        self._discovery_timer = self.create_timer(0.1, self._discover, clock=steady)
+        self._flush_timer = (self.create_timer(flush_interval_s, self._flush, clock=steady)
+                             if flush_interval_s > 0 else None)
+        self._poll_timer = (self.create_timer(poll_period_s, self._poll, clock=steady)
+                            if poll_period_s > 0 else None)
         self.get_logger().info(f"recording to {self.writer.mcap_path}")
 
     # -- state ----------------------------------------------------------------------------------------------
@@ -186,7 +210,8 @@ class Recorder(Node):
                 continue
             self._sub_qos[topic] = want
             self._subs[topic] = self.create_subscription(cls, topic, self._callback(topic, type_name),
-                                                         _request_qos(*want), raw=True)
+                                                         _request_qos(*want), raw=True,
+                                                         callback_group=self._group)
 
     def _register(self, topic: str, type_name: str) -> None:
         infos = self.get_publishers_info_by_topic(topic)
@@ -265,13 +290,15 @@ class Recorder(Node):
                 if topic not in writer.topics:
                     self._register(topic, type_name)
                 handle(data, info["source_timestamp"])
-                sub = self._subs.get(topic)
-                if sub is not None:
-                    self._drain(sub, topic, handle, 2000)
             except BagError as exc:
                 self._fail(exc)
+                return
+            self.drain(2000)  # the rest of this burst, on every topic
 
         return on_message
+
+    def _poll(self) -> None:
+        self.drain(20000)
 
     def _fail(self, exc: BagError) -> None:
         self.error = exc
@@ -291,8 +318,9 @@ class Recorder(Node):
                 self._fail(exc)
 
     # -- shutdown -------------------------------------------------------------------------------------------
-    def drain(self) -> int:
-        """Write every message already queued on the subscriptions (without the executor); returns how many."""
+    def drain(self, limit: int = 1 << 30) -> int:
+        """Write the messages already queued on every subscription (without the executor; at most ``limit``
+        per topic); returns how many.  One executor wake-up then serves a whole step of the pipeline."""
         if self.error is not None or self.closed:
             return 0
         before = self.writer.message_count
@@ -300,7 +328,7 @@ class Recorder(Node):
             self._drain_clock()
             for topic, sub in list(self._subs.items()):
                 if topic != "/clock":
-                    self._drain(sub, topic, self._callback_handle(topic), 1 << 30)
+                    self._drain(sub, topic, self._callback_handle(topic), limit)
         except BagError as exc:
             self._fail(exc)
         return self.writer.message_count - before
@@ -347,6 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flush-interval", type=float, default=1.0,
                    help="write the open chunk out at least this often, s (what a crash can lose)")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    p.add_argument("--poll-period", type=float, default=0.005,
+                   help="take queued messages every S seconds (0: one executor callback per message)")
     return p
 
 
@@ -368,6 +398,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             rec = Recorder(args.output or _default_output(), topics=args.topics, chunk_size=args.chunk_size,
                            flush_interval_s=args.flush_interval, compression=args.compression,
+                           poll_period_s=args.poll_period,
                            on_error=lambda exc: stop.set())
         except BagError as exc:
             print(f"recorder: error: {exc}", file=sys.stderr)
@@ -375,7 +406,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(rec)
         print(f"recorder: recording to {rec.writer.mcap_path}", flush=True)
-        while not stop.is_set():
+        while not stop.is_set() and rec.error is None:
             executor.spin_once(timeout_sec=0.1)
         # Take what is already queued before closing.
         last, quiet, deadline = -1, 0, time.monotonic() + 2.0

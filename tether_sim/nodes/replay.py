@@ -7,11 +7,14 @@ its original type and the QoS its publishers offered (from the channel's
 ``offered_qos_profiles``: reliability and durability as recorded, so
 transient-local topics stay transient local).  DDS does not tell a recorder
 the publishers' history depth (rosbag2 stores ``history: unknown, depth: 0``
-too), so the player keeps the last ``max(depth, --depth)`` messages, and all
-messages of a transient-local topic, for late subscribers.
+too), so the player keeps every message of a topic in its publisher history
+(up to 100000 per volatile topic; ``--depth`` sets a minimum): a reliable
+subscriber then gets everything even at ``--rate 0``, and a late subscriber
+of a transient-local topic gets all its past messages.
 
 Time: messages go out in log-time order, paced by log time / ``--rate``
-(0 = as fast as possible).  /clock is republished from the bag when it was
+(0 = as fast as possible).  The bag is read ahead (up to 500000 messages at a
+time, kept for ``--loop``), so publishing runs at the speed of rclpy itself.  /clock is republished from the bag when it was
 recorded (the recorder's /clock log times are the simulated times);
 otherwise one /clock message is synthesized from the log time whenever it
 advances.  A missing, empty, truncated, corrupt or non-ROS 2 file is one
@@ -33,6 +36,9 @@ from ..bagio import BagError, BagMessage, BagReader, get_message_class, qos_from
 __all__ = ["Player", "main"]
 
 EXIT_BAD_FILE = 2
+MAX_DEPTH = 100_000
+"""Publisher history of a volatile topic: all its messages, up to this many (so a burst at --rate 0 is
+delivered to every reliable subscriber that keeps taking, not overwritten)."""
 
 
 def _clock_first(messages: Iterable[BagMessage]) -> Iterator[BagMessage]:
@@ -61,7 +67,7 @@ class Player:
     """Publish the messages of ``reader`` from ``node``; :meth:`play` runs one pass."""
 
     def __init__(self, node: Any, reader: BagReader, *, topics: Sequence[str] | None = None, depth: int = 1000,
-                 clock: bool = True):
+                 clock: bool = True, preload: int = 500_000):
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
 
@@ -79,6 +85,8 @@ class Player:
             qos = qos_from_dict(offered, min_depth=depth)
             if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
                 qos.depth = max(qos.depth, info.message_count, 1)
+            else:  # as fast as possible must not overrun a reliable subscriber: keep what it has not taken
+                qos.depth = max(qos.depth, min(info.message_count, MAX_DEPTH))
             self.publishers[name] = node.create_publisher(get_message_class(info.type), name, qos)
         self.clock_pub = None
         if clock and "/clock" not in names:
@@ -86,34 +94,80 @@ class Player:
                 depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
             self._clock_msg = Clock()
         self.published = 0
+        self.preload = preload
+        self.load_s = 0.0
+        self.publish_s = 0.0
+        self._cache: tuple[int, list[tuple[int, Any, bytes]]] | None = None
         self.stop = threading.Event()
 
     def _publish_clock(self, ns: int) -> None:
         self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = divmod(ns, 1_000_000_000)
         self.clock_pub.publish(self._clock_msg)
 
+    def _load(self, start_ns: int) -> Iterator[list[tuple[int, Any, bytes]]]:
+        """The selected messages as (log time, publish function, bytes), read ahead in batches.
+
+        Reading and decompressing happen before a batch is published, so the
+        publishing loop runs at the pace of rclpy alone; a single batch (the
+        whole selection, up to ``preload`` messages) is kept for ``--loop``.
+        """
+        key = start_ns
+        if self._cache is not None and self._cache[0] == key:
+            yield self._cache[1]
+            return
+        pubs = self.publishers
+        batch: list[tuple[int, Any, bytes]] = []
+        whole = True
+        t = time.monotonic()
+        for m in _clock_first(self.reader.messages(self.topics, start_ns=start_ns)):
+            batch.append((m.log_time_ns, pubs[m.topic].publish, m.data))
+            if len(batch) >= self.preload:
+                whole = False
+                self.load_s += time.monotonic() - t
+                yield batch
+                batch = []
+                t = time.monotonic()
+        self.load_s += time.monotonic() - t
+        if whole:
+            self._cache = (key, batch)
+        yield batch
+
     def play(self, rate: float = 1.0, start_offset_s: float = 0.0) -> int:
         """One pass through the bag; returns the number of messages published."""
         start = self.reader.start_ns + int(start_offset_s * 1e9)
-        t0 = time.monotonic()
         first = None
         last_clock = None
         n = 0
-        pubs = self.publishers
-        for m in _clock_first(self.reader.messages(self.topics, start_ns=start)):
+        clock = self.clock_pub is not None
+        t0 = None
+        for batch in self._load(start):
+            tp = time.monotonic()
+            if t0 is None:
+                t0 = tp
+            if rate == 0 and not clock:
+                for _log, publish, data in batch:
+                    if self.stop.is_set():
+                        break
+                    publish(data)
+                    n += 1
+            else:
+                for log, publish, data in batch:
+                    if self.stop.is_set():
+                        break
+                    if first is None:
+                        first = log
+                    if rate > 0:
+                        delay = t0 + (log - first) * 1e-9 / rate - time.monotonic()
+                        if delay > 0 and self.stop.wait(delay):
+                            break
+                    if clock and log != last_clock:
+                        self._publish_clock(log)
+                        last_clock = log
+                    publish(data)
+                    n += 1
+            self.publish_s += time.monotonic() - tp
             if self.stop.is_set():
                 break
-            if first is None:
-                first = m.log_time_ns
-            if rate > 0:
-                delay = t0 + (m.log_time_ns - first) * 1e-9 / rate - time.monotonic()
-                if delay > 0 and self.stop.wait(delay):
-                    break
-            if self.clock_pub is not None and m.log_time_ns != last_clock:
-                self._publish_clock(m.log_time_ns)
-                last_clock = m.log_time_ns
-            pubs[m.topic].publish(m.data)
-            n += 1
         self.published += n
         return n
 
@@ -199,8 +253,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_BAD_FILE
         dt = time.monotonic() - t
         player.wait_for_acks(5.0)
-        print(f"replay: published {player.published} messages in {dt:.3f} s "
-              f"({player.published / dt if dt > 0 else 0:.0f} msg/s)", flush=True)
+        ps = player.publish_s
+        print(f"replay: published {player.published} messages in {ps:.3f} s "
+              f"({player.published / ps if ps > 0 else 0:.0f} msg/s); reading the bag took {player.load_s:.3f} s, "
+              f"{dt:.3f} s in all", flush=True)
         return 0
     finally:
         node.destroy_node()
