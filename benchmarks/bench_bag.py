@@ -1,0 +1,276 @@
+"""Recording and replay benchmark (not a test): recorder throughput with no loss, bag size, player speed.
+
+::
+
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=58 .venv/bin/python benchmarks/bench_bag.py [--step-deg 0.5]
+
+1. Pipeline: the Fig. 4 ``bringup`` (every step published, as fast as possible) in a
+   child process, without a recorder, with the recorder in its executor
+   (``--record``), and with the recorder as its own process; wall time from
+   ``~/resume`` to the last /tether/theta seen by this process.  Every bag is
+   checked for loss (one message per step on each state topic).
+2. Recorder capacity: a publisher process floods 8 topics with pre-serialized
+   Float64 as fast as it can (deep reliable queues, so nothing is dropped);
+   the ``Recorder`` node runs in this process; messages/s from its first to its
+   last write, and the count must equal what was sent.
+3. Bag bytes per simulated orbit (from the pipeline bag).
+4. Player: ``replay --rate 0`` of that bag beside a bare rclpy publisher that
+   publishes the same serialized messages from memory on the same topics (same
+   run, no subscribers).
+Aims: the recorder never the bottleneck (capacity above the pipeline's message
+rate; recording does not slow the pipeline much); the player within 2x of the
+bare publisher.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+if os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] != "LOCALHOST":
+    sys.exit("bench_bag: run with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (loopback only)")
+os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
+
+import rclpy  # noqa: E402  (after the discovery range is fixed)
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+from tether_sim.bagio import BagReader  # noqa: E402
+from tether_sim.nodes import qos  # noqa: E402
+from tether_sim.nodes.recorder import Recorder  # noqa: E402
+from tether_sim.schema import load_scenario  # noqa: E402
+from tether_sim.simulation import Simulation  # noqa: E402
+
+STATE = [qos.THETA, qos.THETA_RATE, qos.PSI, qos.DRAG, qos.CLOCK, qos.DENSITY, qos.IS_DAY,
+         qos.DENSITY_REQUEST]
+AIM_PLAYER_RATIO = 2.0
+
+FLOOD = r"""
+import sys, rclpy
+from rclpy.qos import QoSProfile, HistoryPolicy, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Float64
+n, topics = int(sys.argv[1]), int(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node("flood")
+q = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=n, reliability=ReliabilityPolicy.RELIABLE)
+pubs = [node.create_publisher(Float64, f"/tether/flood{i}", q) for i in range(topics)]
+data = [serialize_message(Float64(data=float(i))) for i in range(1000)]
+while any(p.get_subscription_count() < 1 for p in pubs):
+    rclpy.spin_once(node, timeout_sec=0.05)
+sys.stdin.readline()
+import time
+t = time.perf_counter()
+for i in range(n):
+    pubs[i % topics].publish(data[i % 1000])
+print(f"{n} {time.perf_counter() - t}", flush=True)
+sys.stdin.readline()
+"""
+
+BARE = r"""
+import sys, time, rclpy
+sys.path.insert(0, sys.argv[2])
+from tether_sim.bagio import BagReader, get_message_class, qos_from_dict
+r = BagReader(sys.argv[1])
+msgs = [(m.topic, m.data) for m in r.messages()]
+rclpy.init()
+node = rclpy.create_node("bare_publisher")
+pubs = {}
+for name, t in r.topics.items():
+    q = qos_from_dict(t.offered_qos_profiles[0] if t.offered_qos_profiles else {}, min_depth=1000)
+    pubs[name] = node.create_publisher(get_message_class(t.type), name, q)
+t0 = time.perf_counter()
+for topic, data in msgs:
+    pubs[topic].publish(data)
+dt = time.perf_counter() - t0
+print(f"published {len(msgs)} messages in {dt:.3f} s", flush=True)
+"""
+
+
+def spin_until(executor, cond, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > deadline:
+            raise SystemExit(f"bench_bag: timed out waiting for {what}")
+        executor.spin_once(timeout_sec=0.02)
+
+
+def pipeline(node, executor, scenario: str, step_deg: float, mode: str, bag: Path | None) -> dict:
+    sim = Simulation(load_scenario(scenario, {"step_deg": step_deg}))
+    res = sim.run()
+    steps = res.theta.size - 1
+    count = [0]
+    last = [0.0]
+
+    def on_theta(_msg: Float64) -> None:
+        count[0] += 1
+        last[0] = time.perf_counter()
+
+    sub = node.create_subscription(Float64, qos.THETA, on_theta, qos.STATE_QOS)
+    cmd = [sys.executable, "-m", "tether_sim.nodes.bringup", "--exit-when-done"]
+    if mode == "in-executor":
+        cmd += ["--record", str(bag)]
+    cmd += ["--ros-args", "--params-file", scenario, "-p", f"step_deg:={step_deg}", "-p", "autostart:=false",
+            "-p", "publish_every:=1", "-p", "realtime_factor:=0.0", "--log-level", "error"]
+    child = subprocess.Popen(cmd, cwd=REPO)
+    rec = None
+    if mode == "own-process":
+        rec = subprocess.Popen([sys.executable, "-m", "tether_sim.nodes.recorder", "-o", str(bag),
+                                "--ros-args", "--log-level", "error"], cwd=REPO, stdout=subprocess.DEVNULL)
+    client = node.create_client(Trigger, "/simulator/resume")
+
+    def recorder_ready() -> bool:
+        if mode == "none":
+            return True
+        return all(any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t)) for t in STATE)
+
+    spin_until(executor, lambda: sub.get_publisher_count() >= 1 and client.service_is_ready() and recorder_ready(),
+               60, "the bringup")
+    time.sleep(0.5)  # let the recorder's readers and the writers finish matching (discovery is two-sided)
+    t0 = time.perf_counter()
+    client.call_async(Trigger.Request())
+    spin_until(executor, lambda: count[0] >= steps, 900, f"{steps} theta messages")
+    wall = last[0] - t0
+    child.wait(timeout=120)
+    if rec is not None:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # until the flushed metadata shows every step, then SIGINT
+            try:
+                if BagReader(bag, recover=True).topics[qos.THETA].message_count >= steps:
+                    break
+            except Exception:  # noqa: BLE001
+                pass
+            time.sleep(0.2)
+        rec.send_signal(2)
+        rec.wait(timeout=60)
+    node.destroy_subscription(sub)
+    out = {"mode": mode, "steps": steps, "wall_s": wall, "sim_s": float(res.time_s[-1]), "orbits": sim.params["orbits"],
+           "lost_by_probe": steps - count[0]}
+    if bag is not None:
+        r = BagReader(bag)
+        counts = {t.name: t.message_count for t in r.topics.values()}
+        out["lost_in_bag"] = {t: steps - counts.get(t, 0) for t in STATE if counts.get(t, 0) < steps
+                              and t != qos.DENSITY_REQUEST}
+        out["bag_messages"] = r.message_count
+        out["bag_bytes"] = r.mcap_path.stat().st_size
+    return out
+
+
+def recorder_capacity(ctx, n: int, topics: int, out: Path) -> dict:
+    rec = Recorder(output=out, context=ctx, topics=[f"/tether/flood{i}" for i in range(topics)])
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(rec)
+    # the flood topics are not in the contract: the recorder learns their type from the graph
+    child = subprocess.Popen([sys.executable, "-c", FLOOD, str(n), str(topics)], stdin=subprocess.PIPE,
+                             stdout=subprocess.PIPE, text=True)
+    spin_until(ex, lambda: len(rec._subs) == topics and all(s.get_publisher_count() >= 1
+                                                           for s in rec._subs.values()), 60, "the flood publisher")
+    first = [None]
+    child.stdin.write("go\n")
+    child.stdin.flush()
+    deadline = time.monotonic() + 300
+    while rec.message_count < n and time.monotonic() < deadline:
+        ex.spin_once(timeout_sec=0.05)
+        if first[0] is None and rec.message_count:
+            first[0] = time.perf_counter()
+    t_end = time.perf_counter()
+    pub_n, pub_s = child.stdout.readline().split()
+    child.stdin.write("done\n")
+    child.stdin.flush()
+    child.wait(timeout=30)
+    got = rec.message_count
+    rec.close()
+    ex.remove_node(rec)
+    rec.destroy_node()
+    return {"sent": n, "recorded": got, "wall_s": t_end - (first[0] or t_end), "publisher_s": float(pub_s)}
+
+
+def player(bag: Path) -> dict:
+    p = subprocess.run([sys.executable, "-m", "tether_sim.nodes.replay", str(bag), "--rate", "0"],
+                       capture_output=True, text=True, cwd=REPO, timeout=300)
+    b = subprocess.run([sys.executable, "-c", BARE, str(bag), str(REPO)], capture_output=True, text=True,
+                       cwd=REPO, timeout=300)
+    pat = re.compile(r"published (\d+) messages in ([0-9.]+) s")
+    mp, mb = pat.search(p.stdout), pat.search(b.stdout)
+    tot = re.search(r"([0-9.]+) s in all", p.stdout)
+    if not mp or not mb or not tot:
+        raise SystemExit(f"bench_bag: player run failed:\n{p.stdout}{p.stderr}\n{b.stdout}{b.stderr}")
+    return {"messages": int(mp.group(1)), "player_s": float(mp.group(2)), "player_total_s": float(tot.group(1)),
+            "bare_s": float(mb.group(2))}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--step-deg", type=float, default=0.5)
+    ap.add_argument("--scenario", default=str(REPO / "msg_configs" / "paper_fig4.yaml"))
+    ap.add_argument("--flood", type=int, default=200_000, help="messages for the recorder capacity run")
+    ap.add_argument("--repeat", type=int, default=3, help="pipeline runs per mode (the median is shown)")
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="bench_bag_"))
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("bench_bag", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    try:
+        trials: dict[str, list[dict]] = {"none": [], "in-executor": [], "own-process": []}
+        for k in range(args.repeat):  # interleaved, so machine load hits every mode alike
+            for mode in trials:
+                bag = None if mode == "none" else tmp / f"{mode}_{k}"
+                trials[mode].append(pipeline(node, executor, args.scenario, args.step_deg, mode, bag))
+        runs = [sorted(t, key=lambda r: r["wall_s"])[len(t) // 2] for t in trials.values()]  # the medians
+        for r, t in zip(runs, trials.values()):
+            r["walls"] = [round(x["wall_s"], 2) for x in t]
+            r["lost_total"] = sum(sum(x.get("lost_in_bag", {}).values()) for x in t)
+        cap = recorder_capacity(ctx, args.flood, 8, tmp / "flood")
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    play = player(tmp / "own-process_0")
+
+    base = runs[0]
+    rate0 = 8 * base["steps"] / base["wall_s"]
+    print(f"bench_bag: Fig. 4, step_deg {args.step_deg:g}, every step published, {base['steps']} steps, "
+          f"{base['orbits']:g} orbits ({os.cpu_count()} CPUs, loopback, ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']})")
+    for r in runs:
+        rtf = r["sim_s"] / r["wall_s"]
+        extra = ""
+        if "bag_messages" in r:
+            extra = (f"; bag {r['bag_messages']} messages, lost {r['lost_total']} in {args.repeat} runs, "
+                     f"{r['bag_bytes'] / 1e6:.2f} MB = {r['bag_bytes'] / r['orbits'] / 1e3:.1f} kB per simulated orbit")
+        print(f"  pipeline, recorder {r['mode']:<12}: {r['wall_s']:6.2f} s wall, {rtf:7,.0f}x real time, "
+              f"{8 * r['steps'] / r['wall_s']:8,.0f} pipeline messages/s, slowdown x{r['wall_s'] / base['wall_s']:.2f}"
+              f" (walls {r['walls']})" + extra)
+    cap_rate = cap["recorded"] / cap["wall_s"] if cap["wall_s"] > 0 else float("nan")
+    print(f"  recorder capacity: {cap['recorded']} of {cap['sent']} flooded messages recorded "
+          f"(lost {cap['sent'] - cap['recorded']}) in {cap['wall_s']:.2f} s = {cap_rate:,.0f} messages/s sustained; "
+          f"the flooding publisher alone sent {cap['sent'] / cap['publisher_s']:,.0f} messages/s")
+    print(f"  recorder vs pipeline: capacity {cap_rate:,.0f} / pipeline rate {rate0:,.0f} messages/s = "
+          f"{cap_rate / rate0:.1f}x ({'never the bottleneck' if cap_rate > rate0 else 'BOTTLENECK'})")
+    pr, br = play["messages"] / play["player_s"], play["messages"] / play["bare_s"]
+    tr = play["messages"] / play["player_total_s"]
+    print(f"  player --rate 0: {play['messages']} messages published in {play['player_s']:.3f} s = {pr:,.0f} "
+          f"messages/s ({tr:,.0f} messages/s counting the read-ahead of the bag, {play['player_total_s']:.3f} s); "
+          f"bare rclpy publisher (same messages from memory): {br:,.0f} messages/s; bare/player = {br / pr:.2f} "
+          f"({br / tr:.2f} with the reading) vs aim <= {AIM_PLAYER_RATIO:g} "
+          f"({'met' if br / pr <= AIM_PLAYER_RATIO else 'NOT met'})")
+    print(json.dumps({"runs": runs, "capacity": cap, "player": play}, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
