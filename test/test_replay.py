@@ -82,7 +82,7 @@ def test_replay_into_a_live_monitor_gives_the_recorded_crossings(procs, probe):
         assert a.point.x == pytest.approx(b.point.x, abs=1e-9)  # orbit
         assert a.point.y == b.point.y and a.point.z == b.point.z  # direction, horizontal
         assert (a.header.stamp.sec, a.header.stamp.nanosec) == (b.header.stamp.sec, b.header.stamp.nanosec)
-    assert mon.count("crossed the local horizontal") == len(recorded)
+    mon.wait("crossed the local horizontal", 10, times=len(recorded))  # and it logged each one
 
 
 def test_replay_then_record_is_the_same_bag(procs, probe, tmp_path):
