@@ -175,6 +175,9 @@ def test_sigkill_keeps_everything_but_the_open_chunk(procs, tmp_path):
     assert r.message_count == n_mcap >= flushed > 0
     theta = bagio.load_series(r).theta
     assert theta.size >= 300 and np.max(np.abs(theta - res.theta[1:theta.size + 1])) < 1e-9
+    info = subprocess.run([sys.executable, "-m", "tether_sim.cli", "bag", "info", str(bag), "--recover"],
+                          capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0 and "RECOVERED" in info.stdout and f"Messages:       {n_mcap}" in info.stdout
 
 
 def test_unwritable_output_is_one_error_at_start(procs, tmp_path):
