@@ -225,7 +225,7 @@ class Recorder(Node):
         if not self._clock_src or source_ns > self._clock_src[-1]:
             self._drain_clock()  # a newer /clock may be queued
         i = bisect.bisect_right(self._clock_src, source_ns)
-        return self._clock_sim[i - 1] if i else (self._clock_sim[0] if self._clock_sim else 0)
+        return self._clock_sim[i - 1] if i else 0  # before the first /clock: 0, as rosbag2 with sim time
 
     def _drain_clock(self) -> None:
         sub = self._subs.get("/clock")
