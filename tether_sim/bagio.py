@@ -49,6 +49,8 @@ from typing import Any, Iterable, Iterator, Mapping, NamedTuple, Sequence
 
 import yaml
 
+from .schema import ParameterError
+
 __all__ = [
     "BagError", "BagWriter", "BagReader", "BagMessage", "TopicInfo", "message_definition", "qos_to_dict",
     "qos_from_dict", "dump_qos_yaml", "parse_qos_yaml", "get_message_class", "stamp_ns", "clock_ns", "type_hash",
@@ -69,8 +71,16 @@ _FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
 _TYPE_NAME = re.compile(r"^([a-zA-Z][a-zA-Z0-9_]*)/((?:msg|srv)/)?([a-zA-Z][a-zA-Z0-9_]*)$")
 
 
-class BagError(Exception):
-    """Any problem with a bag file or directory: missing, empty, truncated, corrupt, not ros2, unwritable."""
+class BagError(ParameterError):
+    """Any problem with a bag file or directory: missing, empty, truncated, corrupt, not ros2, unwritable.
+
+    A :class:`~tether_sim.schema.ParameterError` ("a file tether_sim cannot use"), so every
+    front end that reports those as one line (the CLI, the bringup) reports this one too.
+    """
+
+    def __init__(self, message: str):
+        self.field = "bag"
+        ValueError.__init__(self, message)
 
 
 def _library() -> str:
