@@ -773,78 +773,22 @@ class BagReader:
     recovery_note = ""
 
     def _iter_raw(self, topics: Iterable[str] | None = None, start_ns: int | None = None) -> Iterator[BagMessage]:
-        """Messages in log-time order, read chunk by chunk through the chunk index (CRC-checked).
+        """Messages in log-time order through the mcap library's indexed reader (chunk CRCs checked)."""
+        from mcap.reader import SeekingReader
 
-        The records inside a chunk are parsed directly (the MCAP record layout, with
-        ``struct``): several times faster than a generic reader, which matters for the
-        player.  Chunks whose time ranges overlap are merged by log time.
-        """
-        import heapq
-        import zlib
-
-        chunks = sorted(self._summary.chunk_indexes, key=lambda c: (c.message_start_time, c.chunk_start_offset))
-        ids = None if topics is None else {cid for cid, (t, _ty) in self._channels.items() if t in set(topics)}
-        lo = -1 if start_ns is None else start_ns
-        heap: list[tuple[int, int, BagMessage]] = []
-        order = 0
-        unpack_rec = struct.Struct("<BQ").unpack_from
-        unpack_msg = struct.Struct("<HIQQ").unpack_from
         with self._open() as f:
-            for ci in chunks:
-                while heap and heap[0][0] < ci.message_start_time:
-                    yield heapq.heappop(heap)[2]
-                if ci.message_end_time < lo or (ids is not None and ci.message_index_offsets
-                                               and not ids & set(ci.message_index_offsets)):
-                    continue
+            reader = SeekingReader(f, validate_crcs=True, record_size_limit=1 << 30)
+            it = reader.iter_messages(topics=None if topics is None else list(topics), start_time=start_ns,
+                                      log_time_order=True)
+            while True:
                 try:
-                    records = self._chunk_records(f, ci, zlib)
-                    pos, end = 0, len(records)
-                    while pos < end:
-                        op, length = unpack_rec(records, pos)
-                        body = pos + 9
-                        pos = body + length
-                        if op != 0x05:
-                            continue
-                        cid, _seq, log, pub = unpack_msg(records, body)
-                        if log < lo or (ids is not None and cid not in ids):
-                            continue
-                        topic, type_name = self._channels[cid]
-                        order += 1
-                        heapq.heappush(heap, (log, order, BagMessage(topic, type_name, records[body + 22:pos],
-                                                                     log, pub)))
-                    if pos != end:
-                        raise BagError(f"{self.mcap_path} is corrupt: a record overruns its chunk")
-                except BagError:
-                    raise
+                    _schema, channel, msg = next(it)
+                except StopIteration:
+                    return
                 except Exception as exc:  # noqa: BLE001 -- any damage inside the data section
                     raise BagError(f"{self.mcap_path} is corrupt: {_first_line(exc)}") from None
-        while heap:
-            yield heapq.heappop(heap)[2]
-
-    def _chunk_records(self, f: Any, ci: Any, zlib: Any) -> bytes:
-        """The decompressed records of the chunk ``ci`` points at, CRC-checked."""
-        f.seek(ci.chunk_start_offset)
-        raw = f.read(ci.chunk_length)
-        if len(raw) != ci.chunk_length or raw[0] != 0x06:
-            raise BagError(f"{self.mcap_path} is corrupt: no chunk at offset {ci.chunk_start_offset}")
-        _start, _end, usize, crc, clen = struct.unpack_from("<QQQII", raw, 9)
-        comp = raw[41:41 + clen].decode()
-        (rlen,) = struct.unpack_from("<Q", raw, 41 + clen)
-        data = raw[49 + clen:49 + clen + rlen]
-        if comp == "zstd":
-            import zstandard
-            data = zstandard.ZstdDecompressor().decompress(data, max_output_size=usize)
-        elif comp == "lz4":
-            import lz4.frame
-            data = lz4.frame.decompress(data)
-        elif comp:
-            raise BagError(f"{self.mcap_path}: unsupported chunk compression {comp!r}")
-        if len(data) != usize:
-            raise BagError(f"{self.mcap_path} is corrupt: chunk at {ci.chunk_start_offset} decompresses to "
-                           f"{len(data)} bytes, not {usize}")
-        if crc and zlib.crc32(data) != crc:
-            raise BagError(f"{self.mcap_path} is corrupt: CRC mismatch in the chunk at {ci.chunk_start_offset}")
-        return data
+                topic, type_name = self._channels[channel.id]
+                yield BagMessage(topic, type_name, bytes(msg.data), msg.log_time, msg.publish_time)
 
     # -- API ------------------------------------------------------------------------------------------------
     def messages(self, topics: Iterable[str] | None = None, start_ns: int | None = None) -> Iterator[BagMessage]:
