@@ -8,6 +8,7 @@ the subscriber sees the run from its first step.
 from __future__ import annotations
 
 import math
+import re
 import signal
 
 import numpy as np
@@ -170,8 +171,10 @@ def test_density_source_loss(procs, listener, library):
     first.send_signal(signal.SIGKILL)
     first.wait(timeout=10)
     sim.wait("holding until a density source answers", 20)
-    held = len(listener.theta)
+    # the simulator names the step it waits for: every step before it is published (in flight, maybe)
+    held = int(re.search(r"for step (\d+) \(Psi", sim.text()).group(1)) - 1
     assert held < steps
+    listener.wait(lambda: len(listener.theta) >= held, 20, f"the {held} steps before the hold")
     listener.hold(0.5)
     assert len(listener.theta) == held, "stepped without a density source"
     procs.module("tether_sim.nodes.density_model", *PARAMS)

@@ -26,11 +26,11 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH, relia
 CLOCK_QOS = STATE_QOS
 """/clock: published reliable (rclpy's time source subscribes best effort, depth 1, which matches)."""
 
-DENSITY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+DENSITY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 """/atmosphere/density replies: reliable, volatile (a reply to a past request must never reach a new run)."""
 
-REQUEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+REQUEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 """/atmosphere/density_request: reliable, volatile; the simulator re-sends the outstanding request while it
 waits, so a density source started late (or restarted) sees only the request that is still open."""

@@ -228,6 +228,8 @@ class SimulatorNode(Node):
         """One message on each state topic (always all of them, so their sequence numbers stay aligned)."""
         st, cfg = self._stepper, self._sim.config
         stamp = sim_time_msg(st.time_s)
+        # /clock first: a recorder (or any sim-time consumer) then stamps this sample with its own time
+        self._pub_clock.publish(ClockMsg(clock=stamp))
         self._pub_theta.publish(Float64(data=st.theta))
         self._pub_rate.publish(Float64(data=st.theta_prime * cfg.omega_rad_s))
         self._pub_psi.publish(Float64(data=st.psi))
@@ -236,7 +238,6 @@ class SimulatorNode(Node):
         drag.header.frame_id = "lvlh"
         drag.vector.x = -cfg.drag_force_n(rho)  # opposes the orbital velocity (+x); y = z = 0 in plane
         self._pub_drag.publish(drag)
-        self._pub_clock.publish(ClockMsg(clock=stamp))
 
     def _watchdog(self) -> None:
         """While a request is open: re-send it, warn when the source is gone (hold, never a stale rho)."""
