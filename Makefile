@@ -9,7 +9,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export PYTHONDONTWRITEBYTECODE :=
 
-.PHONY: venv demo test bench clean reference-bag plots
+.PHONY: venv demo test bench clean reference-bag
 
 venv: $(STAMP)
 
@@ -30,6 +30,13 @@ test: venv
 
 bench: venv
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+# The committed reference bag (bags/reference/paper_fig4): the Fig. 4 run of the real nodes.
+reference-bag: venv
+	rm -rf bags/reference/paper_fig4
+	$(BIN)/python -m tether_sim.nodes.bringup --record bags/reference/paper_fig4 --exit-when-done \
+	  --ros-args --params-file msg_configs/paper_fig4.yaml
+	$(BIN)/tether-sim bag info bags/reference/paper_fig4
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache
