@@ -102,10 +102,10 @@ def test_descriptors_from_schema():
 
 
 def test_docs_cover_every_topic_and_parameter():
-    """docs/ros.md has a row for every topic of the QoS module and every schema parameter."""
+    """The README has a row for every topic of the QoS module and every schema parameter."""
     from tether_sim.nodes import qos
 
-    text = (REPO / "docs" / "ros.md").read_text()
+    text = (REPO / "README.md").read_text()
     for topic, (type_name, _) in qos.TOPICS.items():
         pkg, _, name = type_name.split("/")
         assert f"| `{topic}` | {pkg}/{name} |" in text, topic
