@@ -19,13 +19,13 @@ import time
 from typing import Sequence
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
-from ..schema import ParameterError
 from .density_model import DensityModelNode
 from .monitor import MonitorNode
+from .params import run_nodes
 from .simulator import SimulatorNode
 
 __all__ = ["build_parser", "make_nodes", "main"]
@@ -63,13 +63,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``bringup``."""
     argv = list(sys.argv if argv is None else argv)
     args = build_parser().parse_args(remove_ros_args(argv)[1:])
-    rclpy.init(args=argv)
-    nodes: list[Node] = []
-    try:
-        nodes = make_nodes(args)
-        executor = SingleThreadedExecutor()
-        for n in nodes:
-            executor.add_node(n)
+
+    def loop(executor: SingleThreadedExecutor, nodes: list[Node]) -> None:
         sim = nodes[0]
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.5)
@@ -78,20 +73,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 end = time.monotonic() + DRAIN_S
                 while rclpy.ok() and time.monotonic() < end:
                     executor.spin_once(timeout_sec=0.05)
-                break
-    except ParameterError as exc:
-        print(f"bringup: invalid parameter: {exc}", file=sys.stderr, flush=True)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        for n in reversed(nodes):
-            close = getattr(n, "close", None)
-            if callable(close):
-                close()
-            n.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+                return
+
+    return run_nodes(lambda: make_nodes(args), "bringup", argv, loop)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from rclpy.parameter import Parameter
 from ..schema import PARAMS, Param, ParameterError, validate
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
-           "use_sim_time_by_default", "warn_unknown_overrides", "run_node"]
+           "use_sim_time_by_default", "warn_unknown_overrides", "run_node", "run_nodes"]
 
 GROUPS = ("physics", "atmosphere", "initial", "integration", "runtime")
 
@@ -154,23 +154,43 @@ def _first_line(exc: BaseException) -> str:
     return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
 
 
-def run_node(make: Callable[..., Node], name: str, argv: list[str] | None = None) -> int:
-    """``main()`` of a node: init, build, spin; an invalid parameter is one error line and exit status 2."""
+def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] | None = None,
+              loop: Callable[[Any, list[Node]], None] | None = None) -> int:
+    """``main()`` of one or more nodes on one executor: init, build, spin (or ``loop(executor, nodes)``).
+
+    An invalid parameter is one error line and exit status 2; on the way out every
+    node is closed (``close()`` where it has one, e.g. the recorder) and destroyed.
+    """
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
+    nodes: list[Node] = []
     try:
-        node = make()
-        rclpy.spin(node)
+        made = make()
+        nodes = made if isinstance(made, list) else [made]
+        executor = SingleThreadedExecutor()
+        for n in nodes:
+            executor.add_node(n)
+        if loop is None:
+            executor.spin()
+        else:
+            loop(executor, nodes)
     except ParameterError as exc:
         print(f"{name}: invalid parameter: {exc}", file=sys.stderr, flush=True)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            node.destroy_node()
+        for n in reversed(nodes):
+            close = getattr(n, "close", None)
+            if callable(close):
+                close()
+            n.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def run_node(make: Callable[[], Node], name: str, argv: list[str] | None = None) -> int:
+    """``main()`` of one node (see :func:`run_nodes`)."""
+    return run_nodes(make, name, argv)
