@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 from tether_sim.cli import main
+
+REPO = Path(__file__).resolve().parent.parent
 from tether_sim.plots import night_intervals, plot_floquet, plot_libration, plot_sweep
 from tether_sim.schema import ParameterError, load_scenario
 from tether_sim.simulation import Simulation
@@ -138,3 +140,10 @@ def test_plot_sweep_replots_a_saved_map(tmp_path, capsys):
     assert rep["summary"]["crossed"] == first["crossed"] and rep["summary"]["points"] == 20
     assert read_png(out).shape[0] > 300 and (tmp_path / "f.png").stat().st_size > 10_000
     assert main(["plot", "sweep", str(tmp_path / "missing.npz")]) == 2
+
+
+def test_plot_bag_shorthand(tmp_path):
+    """`tether-sim plot BAG -o fig.png` (issue 4's form) plots a recorded bag like `plot bag BAG`."""
+    out = tmp_path / "bag.png"
+    assert main(["plot", str(REPO / "bags" / "reference" / "paper_fig4"), "-o", str(out)]) == 0
+    assert out.stat().st_size > 10_000

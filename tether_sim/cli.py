@@ -14,6 +14,7 @@ import json
 import math
 import re
 import sys
+from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from .schema import PARAMS, ParameterError, list_scenarios, load_scenario
@@ -98,11 +99,21 @@ def _load_commands() -> None:
     from . import commands  # noqa: F401
 
 
+def _plot_bag_shorthand(argv: list[str]) -> list[str]:
+    """``tether-sim plot BAG -o fig.png`` means ``tether-sim plot bag BAG -o fig.png``."""
+    from .commands.plot import PLOTS
+
+    if len(argv) >= 2 and argv[0] == "plot" and argv[1] not in PLOTS and (
+            argv[1].endswith(".mcap") or Path(argv[1]).exists()):
+        return ["plot", "bag", *argv[1:]]
+    return argv
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tether-sim`` console script."""
     _load_commands()
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_plot_bag_shorthand(list(sys.argv[1:] if argv is None else argv)))
     try:
         return COMMANDS[args.command][1](args)
     except ParameterError as exc:
