@@ -97,8 +97,8 @@ def test_stepper_reproduces_run_exactly(fig4_9):
     st = fig4_9.stepper()
     psis, thetas, found = [st.psi], [st.theta], []
     while not st.done:
-        a, _b = st.peek()
-        found += st.advance(fig4_9.model.density(a))
+        a, b = st.peek()
+        found += st.advance(fig4_9.model.step_density(a, b))
         psis.append(st.psi)
         thetas.append(st.theta)
     assert len(psis) == r.psi.size
@@ -153,8 +153,8 @@ def test_batch_shapes_broadcast():
 
 
 # --- smooth day/night transition ---------------------------------------------------------------------------
-# The kernel takes the density of a step at the step's start (the contract the ROS density node follows), so
-# across a blend the density is a staircase and the smooth model is first order in the step. scipy with the
+# The kernel takes the density of a step at the step's midpoint (the contract the ROS density node follows), so
+# across a blend the density is a staircase and the smooth model is second order in the step. scipy with the
 # same staircase would only repeat the kernel's own approximation, so the reference here integrates the
 # *continuous* raised-cosine density (breaking at the blend edges, where it is only C^1) and the test checks
 # that the kernel converges to it as step_deg shrinks.
@@ -192,9 +192,9 @@ def _smooth_reference(sim: Simulation) -> float:
 
 
 def test_smooth_model_converges_as_step_shrinks():
-    """Error vs the continuous-density reference at 1.5 orbits halves with the step, < 1.5e-4 rad at 1/16 deg.
+    """Error vs the continuous-density reference at 1.5 orbits quarters with the step, < 2e-7 rad at 1/16 deg.
 
-    Measured: 3.3e-3 rad at the default 2 deg, 9.7e-5 rad at 0.0625 deg (first order).
+    Measured: 7.4e-5 rad at the default 2 deg, 1.0e-7 rad at 0.0625 deg (second order: midpoint density).
     """
     base = dict(orbits=1.5, density_model="smooth", transition_width_deg=5.0)
     sim0 = Simulation.from_scenario("paper_fig4", step_deg=1.0, **base)
@@ -204,8 +204,8 @@ def test_smooth_model_converges_as_step_shrinks():
         s = Simulation.from_scenario("paper_fig4", step_deg=step, **base)
         errs.append(abs(s.run().theta[-1] - ref))
     errs = np.array(errs)
-    assert np.all(errs[1:] <= 0.55 * errs[:-1])  # at least first order, monotonic
-    assert errs[-1] < 1.5e-4
+    assert np.all(errs[1:] <= 0.3 * errs[:-1])  # second order (midpoint density), monotonic
+    assert errs[-1] < 2e-7
 
 
 def test_smooth_model_blend_is_between_levels_and_centred():

@@ -60,8 +60,15 @@ class DensityModel(ABC):
         return float(kernels.day_weight(float(psi), self.psi1, self.width_rad))
 
     def density(self, psi: float) -> float:
-        """Density at true anomaly ``psi`` (rad), kg/m^3: the value used for a step starting there."""
+        """Density at true anomaly ``psi`` (rad), kg/m^3."""
         return self.rho_night + (self.rho_day - self.rho_night) * self.day_weight(psi)
+
+    def step_density(self, psi_start: float, psi_end: float) -> float:
+        """The density of the integration step ``[psi_start, psi_end]``, kg/m^3: the value at its midpoint.
+
+        The one rule the library kernel and every ROS density source share.
+        """
+        return self.density(0.5 * (psi_start + psi_end))
 
     def is_day(self, psi: float) -> bool:
         """True on the sunlit arc (shadow geometry, independent of any blend)."""

@@ -15,9 +15,10 @@ polynomial itself.
 
 Steps never straddle a day/night switch: every arc between switches is cut
 into equal steps no longer than the requested step, and the density of a
-step is the density at its start (exact for the two-level models, whose
-density is constant on an arc).  A Psi within SNAP of a switch belongs to
-the arc that starts there (the paper's half-open intervals).
+step is the density at its midpoint (exact for the two-level models, whose
+density is constant on an arc; the midpoint rule, second order in the step,
+across the blend of the smooth model).  A Psi within SNAP of a switch
+belongs to the arc that starts there (the paper's half-open intervals).
 
 Every function here is also callable from plain Python (the ROS simulator
 steps with :func:`series` / :func:`poly` and :func:`next_switch`, so a ROS
@@ -243,7 +244,8 @@ def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day:
         a = psi
         for j in range(nsteps):
             psi_a = a + j * h
-            c = c_night + (c_day - c_night) * day_weight(psi_a, psi1, width)
+            # the step's density: at its midpoint (exact on a two-level arc, second order across a blend)
+            c = c_night + (c_day - c_night) * day_weight(psi_a + 0.5 * h, psi1, width)
             series(theta, w, c, n, u, s, co)
             th1, w1 = poly(u, n, h)
             m = step_crossings(u, n, h, theta, th1, cx, cth, cw)

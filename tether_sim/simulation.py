@@ -8,7 +8,8 @@
 
 All three use the same compiled step (:mod:`tether_sim.kernels`), the same
 step schedule (arcs between switches cut into equal steps no longer than
-``step_deg``) and the same density rule (the density at a step's start).
+``step_deg``) and the same density rule (the density at a step's midpoint,
+:meth:`DensityModel.step_density`).
 """
 
 from __future__ import annotations

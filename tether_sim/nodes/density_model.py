@@ -7,9 +7,11 @@ Run alone::
 Density-source contract (what any replacement must do):
 
 * subscribe to ``/atmosphere/density_request`` (geometry_msgs/PointStamped, reliable,
-  volatile; ``point.x`` = Psi at the start of the step, rad, ``point.z`` = request number);
+  volatile; ``point.x`` / ``point.y`` = Psi at the start / end of the step, rad,
+  ``point.z`` = request number);
 * for every request number of a given publisher answer exactly once, with one
-  std_msgs/Float64 on ``/atmosphere/density`` (kg/m^3 at ``point.x``, reliable):
+  std_msgs/Float64 on ``/atmosphere/density`` (kg/m^3 at the step's midpoint
+  ``(point.x + point.y) / 2``, as :meth:`DensityModel.step_density`; reliable):
   the simulator re-sends a request that stays open, and a second answer would be
   taken for the next step;
 * run alone: the first reply to an open request is the step's density.
@@ -68,9 +70,9 @@ class DensityModelNode(Node):
         if self._answered.get(key) == req.point.z:
             return  # a re-send of a request already answered: one answer per request
         self._answered[key] = req.point.z
-        psi = req.point.x
-        self._pub_density.publish(Float64(data=self._model.density(psi)))
-        self._pub_day.publish(Bool(data=self._model.is_day(psi)))
+        a, b = req.point.x, req.point.y
+        self._pub_density.publish(Float64(data=self._model.step_density(a, b)))
+        self._pub_day.publish(Bool(data=self._model.is_day(0.5 * (a + b))))
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         try:

@@ -12,9 +12,10 @@ Lockstep exchange with the density source (stop-and-wait, one request open at a 
    ``point.z`` = request number, unique per simulator; ``header.stamp`` = sim time of
    the step start; ``header.frame_id`` = ``"orbit"``).
 2. A density source answers with one std_msgs/Float64 on ``/atmosphere/density``
-   (kg/m^3 at ``point.x``).  The first reply that arrives while the request is open
-   is the density of that step; replies that arrive when no request is open are
-   ignored, so nothing is ever integrated with a stale rho.
+   (kg/m^3 at the step's midpoint, ``(point.x + point.y) / 2``).  The first reply
+   that arrives while the request is open is the density of that step; replies that
+   arrive when no request is open are ignored, so nothing is ever integrated with a
+   stale rho.
 3. The step is integrated with that rho, the state is published, then the next
    request goes out.
 
@@ -24,7 +25,7 @@ re-sends it (same number) every 0.25 s and at once when a new subscriber appears
 warns after ``density_timeout_s`` and holds; it resumes with the first reply of the
 new source.  A source answers each request number of a given simulator once, so a
 re-send never produces a second reply (see ``density_model``).  Because the
-density of a step is that at its start and the schedule is the library's, the
+density of a step is that at its midpoint and the schedule is the library's, the
 day/night switch lands exactly where :meth:`Simulation.run` puts it, and the
 result does not depend on load, executor or process layout.
 
