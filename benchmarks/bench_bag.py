@@ -24,35 +24,27 @@ bare publisher.
 
 from __future__ import annotations
 
-import argparse
+import functools
 import json
 import os
 import re
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-if os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] != "LOCALHOST":
-    sys.exit("bench_bag: run with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (loopback only)")
-os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/, for _common
+import _common  # noqa: E402
 
-import rclpy  # noqa: E402  (after the discovery range is fixed)
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from std_msgs.msg import Float64  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
+_common.loopback_only("bench_bag")
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402  (after the discovery range is fixed)
+
+from _common import REPO  # noqa: E402
 from tether_sim.bagio import BagReader  # noqa: E402
 from tether_sim.nodes import qos  # noqa: E402
 from tether_sim.nodes.recorder import Recorder  # noqa: E402
-from tether_sim.schema import load_scenario  # noqa: E402
-from tether_sim.simulation import Simulation  # noqa: E402
 
 STATE = [qos.THETA, qos.THETA_RATE, qos.PSI, qos.DRAG, qos.CLOCK, qos.DENSITY, qos.IS_DAY,
          qos.DENSITY_REQUEST]
@@ -100,51 +92,27 @@ print(f"published {len(msgs)} messages in {dt:.3f} s", flush=True)
 """
 
 
-def spin_until(executor, cond, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not cond():
-        if time.monotonic() > deadline:
-            raise SystemExit(f"bench_bag: timed out waiting for {what}")
-        executor.spin_once(timeout_sec=0.02)
+spin_until = functools.partial(_common.spin_until, prog="bench_bag", period=0.02)
 
 
 def pipeline(node, executor, scenario: str, step_deg: float, mode: str, bag: Path | None) -> dict:
-    sim = Simulation(load_scenario(scenario, {"step_deg": step_deg}))
-    res = sim.run()
-    steps = res.theta.size - 1
-    count = [0]
-    last = [0.0]
-
-    def on_theta(_msg: Float64) -> None:
-        count[0] += 1
-        last[0] = time.perf_counter()
-
-    sub = node.create_subscription(Float64, qos.THETA, on_theta, qos.STATE_QOS)
-    cmd = [sys.executable, "-m", "tether_sim.nodes.bringup", "--exit-when-done"]
-    if mode == "in-executor":
-        cmd += ["--record", str(bag)]
-    cmd += ["--ros-args", "--params-file", scenario, "-p", f"step_deg:={step_deg}", "-p", "autostart:=false",
-            "-p", "publish_every:=1", "-p", "realtime_factor:=0.0", "--log-level", "error"]
-    child = subprocess.Popen(cmd, cwd=REPO)
+    run = _common.Pipeline(node, spin_until, scenario, step_deg,
+                           bringup_args=["--record", str(bag)] if mode == "in-executor" else [])
+    steps = run.steps
     rec = None
     if mode == "own-process":
         rec = subprocess.Popen([sys.executable, "-m", "tether_sim.nodes.recorder", "-o", str(bag),
                                 "--ros-args", "--log-level", "error"], cwd=REPO, stdout=subprocess.DEVNULL)
-    client = node.create_client(Trigger, "/simulator/resume")
 
     def recorder_ready() -> bool:
         if mode == "none":
             return True
         return all(any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t)) for t in STATE)
 
-    spin_until(executor, lambda: sub.get_publisher_count() >= 1 and client.service_is_ready() and recorder_ready(),
-               60, "the bringup")
+    run.wait_ready(executor, also=recorder_ready)
     time.sleep(0.5)  # let the recorder's readers and the writers finish matching (discovery is two-sided)
-    t0 = time.perf_counter()
-    client.call_async(Trigger.Request())
-    spin_until(executor, lambda: count[0] >= steps, 900, f"{steps} theta messages")
-    wall = last[0] - t0
-    child.wait(timeout=120)
+    wall = run.run(executor, timeout=900)
+    run.finish(exit_timeout=120)
     if rec is not None:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:  # until the flushed metadata shows every step, then SIGINT
@@ -156,9 +124,8 @@ def pipeline(node, executor, scenario: str, step_deg: float, mode: str, bag: Pat
             time.sleep(0.2)
         rec.send_signal(2)
         rec.wait(timeout=60)
-    node.destroy_subscription(sub)
-    out = {"mode": mode, "steps": steps, "wall_s": wall, "sim_s": float(res.time_s[-1]), "orbits": sim.params["orbits"],
-           "lost_by_probe": steps - count[0]}
+    out = {"mode": mode, "steps": steps, "wall_s": wall, "sim_s": float(run.res.time_s[-1]),
+           "orbits": run.sim.params["orbits"], "lost_by_probe": steps - len(run.got)}
     if bag is not None:
         r = BagReader(bag)
         counts = {t.name: t.message_count for t in r.topics.values()}
@@ -213,18 +180,12 @@ def player(bag: Path) -> dict:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--step-deg", type=float, default=0.5)
-    ap.add_argument("--scenario", default=str(REPO / "msg_configs" / "paper_fig4.yaml"))
+    ap = _common.arg_parser(__doc__)
     ap.add_argument("--flood", type=int, default=200_000, help="messages for the recorder capacity run")
     ap.add_argument("--repeat", type=int, default=3, help="pipeline runs per mode (the median is shown)")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench_bag_"))
-    ctx = Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node("bench_bag", context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
+    ctx, node, executor = _common.open_node("bench_bag")
     try:
         trials: dict[str, list[dict]] = {"none": [], "in-executor": [], "own-process": []}
         for k in range(args.repeat):  # interleaved, so machine load hits every mode alike
@@ -237,9 +198,7 @@ def main() -> int:
             r["lost_total"] = sum(sum(x.get("lost_in_bag", {}).values()) for x in t)
         cap = recorder_capacity(ctx, args.flood, 8, tmp / "flood")
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        _common.close_node(ctx, node, executor)
     play = player(tmp / "own-process_0")
 
     base = runs[0]

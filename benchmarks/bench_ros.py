@@ -19,30 +19,24 @@ Aims: at least 2000x real time, pipeline messages/s within 2x of the floor.
 
 from __future__ import annotations
 
-import argparse
+import functools
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-if os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] != "LOCALHOST":
-    sys.exit("bench_ros: run with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (loopback only)")
-os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/, for _common
+import _common  # noqa: E402
+
+_common.loopback_only("bench_ros")
 
 import rclpy  # noqa: E402  (after the discovery range is fixed)
-from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
 from tether_sim.nodes import qos  # noqa: E402
-from tether_sim.schema import load_scenario  # noqa: E402
-from tether_sim.simulation import Simulation  # noqa: E402
 
 MSGS_PER_STEP = 8
 AIM_RTF = 2000.0
@@ -68,39 +62,16 @@ sys.stdin.readline()  # done: the subscriber has everything
 """
 
 
-def spin_until(executor, cond, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not cond():
-        if time.monotonic() > deadline:
-            raise SystemExit(f"bench_ros: timed out waiting for {what}")
-        executor.spin_once(timeout_sec=0.05)
+spin_until = functools.partial(_common.spin_until, prog="bench_ros", period=0.05)
 
 
 def pipeline(node, executor, step_deg: float, scenario: str) -> dict:
-    sim = Simulation(load_scenario(scenario, {"step_deg": step_deg}))
-    res = sim.run()
-    steps = res.theta.size - 1
-    got: list[float] = []
-    last = [0.0]
-
-    def on_theta(msg: Float64) -> None:
-        got.append(msg.data)
-        last[0] = time.perf_counter()
-
-    sub = node.create_subscription(Float64, qos.THETA, on_theta, qos.STATE_QOS)
-    child = subprocess.Popen([sys.executable, "-m", "tether_sim.nodes.bringup", "--exit-when-done", "--ros-args",
-                              "--params-file", scenario, "-p", f"step_deg:={step_deg}", "-p", "autostart:=false",
-                              "-p", "publish_every:=1", "-p", "realtime_factor:=0.0", "--log-level", "error"],
-                             cwd=REPO)
-    client = node.create_client(Trigger, "/simulator/resume")
-    spin_until(executor, lambda: sub.get_publisher_count() >= 1 and client.service_is_ready(), 60, "the bringup")
-    t0 = time.perf_counter()
-    future = client.call_async(Trigger.Request())
-    spin_until(executor, lambda: len(got) >= steps, 600, f"{steps} theta messages")
-    wall = last[0] - t0
-    child.wait(timeout=60)
-    node.destroy_subscription(sub)
-    assert future.done()
+    run = _common.Pipeline(node, spin_until, scenario, step_deg)
+    run.wait_ready(executor)
+    wall = run.run(executor, timeout=600)
+    run.finish(exit_timeout=60)
+    assert run.future.done()
+    got, res, steps = run.got, run.res, run.steps
     err = max(abs(a - b) for a, b in zip(got, res.theta[1:]))
     return {"steps": steps, "wall_s": wall, "sim_s": float(res.time_s[-1]), "lost": steps - len(got),
             "max_err_rad": err, "messages": MSGS_PER_STEP * steps}
@@ -165,23 +136,15 @@ def floor_chain(ctx, n: int) -> dict:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--step-deg", type=float, default=0.5)
-    ap.add_argument("--scenario", default=str(REPO / "msg_configs" / "paper_fig4.yaml"))
+    ap = _common.arg_parser(__doc__)
     args = ap.parse_args()
-    ctx = Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node("bench_ros", context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
+    ctx, node, executor = _common.open_node("bench_ros")
     try:
         p = pipeline(node, executor, args.step_deg, args.scenario)
         f = floor(node, executor, p["messages"])
         c = floor_chain(ctx, p["messages"])
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        _common.close_node(ctx, node, executor)
     rtf = p["sim_s"] / p["wall_s"]
     rate = p["messages"] / p["wall_s"]
     floor_rate = f["messages"] / f["wall_s"]

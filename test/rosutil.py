@@ -51,15 +51,33 @@ class Tail:
             raise AssertionError(f"{exc}; output so far:\n{self.text()[-3000:]}") from None
 
 
-class Listener:
+class PlainNode:
+    """A plain rclpy node named ``name`` in a context of its own on ``domain_id``, with its own executor."""
+
+    def __init__(self, domain_id: int, name: str):
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=domain_id)
+        self.node = rclpy.create_node(name, context=self.ctx)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+
+    def spin(self) -> None:
+        self.executor.spin_once(timeout_sec=0.02)
+
+    def wait(self, cond, timeout: float, what: str) -> None:
+        wait_for(cond, timeout, what, poll=self.spin)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+class Listener(PlainNode):
     """A plain rclpy subscriber, as another tool would be: theta, psi, crossings, diagnostics, scenario."""
 
     def __init__(self, domain_id: int):
-        self.ctx = Context()
-        rclpy.init(context=self.ctx, domain_id=domain_id)
-        self.node = rclpy.create_node("test_listener", context=self.ctx)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
+        super().__init__(domain_id, "test_listener")
         self.theta: list[float] = []
         self.psi: list[float] = []
         self.crossings: list[PointStamped] = []
@@ -77,12 +95,6 @@ class Listener:
 
     def _on_scenario(self, msg: String) -> None:
         self.scenario = json.loads(msg.data)
-
-    def spin(self) -> None:
-        self.executor.spin_once(timeout_sec=0.02)
-
-    def wait(self, cond, timeout: float, what: str) -> None:
-        wait_for(cond, timeout, what, poll=self.spin)
 
     def wait_connected(self, timeout: float = 30.0, monitor: bool = True) -> None:
         """Until the simulator's state writers (and the monitor's events) are matched to this node."""
@@ -104,11 +116,6 @@ class Listener:
             return future.result()
         finally:
             self.node.destroy_client(client)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.ctx)
 
 
 def max_diff(a, b) -> float:

@@ -10,14 +10,11 @@ import signal
 import time
 
 import pytest
-import rclpy
 from geometry_msgs.msg import PointStamped
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import String
 
 from conftest import REPO, SCENARIOS, wait_for
-from rosutil import Tail
+from rosutil import PlainNode, Tail
 from tether_sim import bagio
 from tether_sim.bagio import BagReader
 from tether_sim.nodes import qos
@@ -27,15 +24,11 @@ FIG4 = str(SCENARIOS / "paper_fig4.yaml")
 STATE = [qos.THETA, qos.THETA_RATE, qos.PSI, qos.DRAG, qos.CLOCK, qos.DENSITY, qos.IS_DAY]
 
 
-class Probe:
+class Probe(PlainNode):
     """A test node that watches crossings and the scenario only (so it never counts as a state subscriber)."""
 
     def __init__(self, domain_id: int):
-        self.ctx = Context()
-        rclpy.init(context=self.ctx, domain_id=domain_id)
-        self.node = rclpy.create_node("test_probe", context=self.ctx)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
+        super().__init__(domain_id, "test_probe")
         self.crossings: list[PointStamped] = []
         self.scenarios: list[str] = []
         self.node.create_subscription(PointStamped, qos.CROSSING, self.crossings.append, qos.EVENT_QOS)
@@ -43,17 +36,9 @@ class Probe:
     def watch_scenario(self) -> None:
         self.node.create_subscription(String, qos.SCENARIO, lambda m: self.scenarios.append(m.data), qos.STATIC_QOS)
 
-    def wait(self, cond, timeout: float, what: str) -> None:
-        wait_for(cond, timeout, what, poll=lambda: self.executor.spin_once(timeout_sec=0.02))
-
     def subscribed(self, node_name: str, topics) -> bool:
         return all(any(i.node_name == node_name for i in self.node.get_subscriptions_info_by_topic(t))
                    for t in topics)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.ctx)
 
 
 @pytest.fixture
