@@ -8,7 +8,6 @@ many steps), one per crossing.  Every wait is a condition with a timeout.
 
 from __future__ import annotations
 
-import math
 import resource
 import signal
 import subprocess

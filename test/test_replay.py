@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import re
 import signal
-import time
 
 import pytest
 from geometry_msgs.msg import PointStamped
@@ -15,7 +14,6 @@ from std_msgs.msg import String
 
 from conftest import REPO, SCENARIOS, wait_for
 from rosutil import PlainNode, Tail
-from tether_sim import bagio
 from tether_sim.bagio import BagReader
 from tether_sim.nodes import qos
 

@@ -163,8 +163,9 @@ class Simulation:
         m = self._max_samples()
         out = [np.empty(m) for _ in range(3)]
         xs = [np.empty(max_crossings) for _ in range(3)]
-        n, nx, _, _, max_abs = kernels.run(self.theta_start, self.theta_prime_start, self.psi_start, self.psi_end, self.psi1,
-                                self.c_day, self.c_night, self.model.width_rad, self.step_rad, True, *out, *xs)
+        n, nx, _, _, max_abs = kernels.run(self.theta_start, self.theta_prime_start, self.psi_start, self.psi_end,
+                                           self.psi1, self.c_day, self.c_night, self.model.width_rad, self.step_rad,
+                                           True, *out, *xs)
         res = SimResult(out[0][:n].copy(), out[1][:n].copy(), out[2][:n].copy(), self.config.omega_rad_s,
                         self.psi_start, max_abs_theta=float(max_abs))
         res.crossings = [self._crossing(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, max_crossings))]

@@ -34,9 +34,9 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Bool, Float64
 
 from ..density import DensityModel, make_model
-from ..schema import ParameterError, validate
+from ..schema import validate
 from . import qos
-from .params import check_update, declare_schema_parameters, run_node, use_sim_time_by_default
+from .params import answer_set_parameters, check_update, declare_schema_parameters, run_node, use_sim_time_by_default
 
 __all__ = ["DensityModelNode", "build_model", "main"]
 
@@ -75,11 +75,7 @@ class DensityModelNode(Node):
         self._pub_day.publish(Bool(data=self._model.is_day(0.5 * (a + b))))
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        try:
-            check_update(self._values, params, build=build_model)
-        except ParameterError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+        return answer_set_parameters(self._values, params, build=build_model)
 
     def _after_set_parameters(self, params: list[Parameter]) -> None:
         if {p.name for p in params} & set(self._values):

@@ -33,9 +33,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64, String
 
-from ..schema import ParameterError
 from . import qos
-from .params import check_update, declare_schema_parameters, run_node, use_sim_time_by_default
+from .params import answer_set_parameters, check_update, declare_schema_parameters, run_node, use_sim_time_by_default
 from .simulator import sim_time_msg
 
 __all__ = ["MonitorNode", "hermite_crossings", "main"]
@@ -215,12 +214,10 @@ class MonitorNode(Node):
         return _LEVEL_NAME[self._level]
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        try:
-            new = check_update(self._values, params)
-        except ParameterError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        self._values = new
-        return SetParametersResult(successful=True)
+        result = answer_set_parameters(self._values, params)
+        if result.successful:
+            self._values = check_update(self._values, params)
+        return result
 
 
 def main(argv: list[str] | None = None) -> int:

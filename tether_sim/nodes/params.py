@@ -13,7 +13,9 @@ import math
 import sys
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult,
+)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -21,7 +23,7 @@ from rclpy.parameter import Parameter
 from ..schema import PARAMS, Param, ParameterError, validate
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
-           "use_sim_time_by_default", "warn_unknown_overrides", "run_node", "run_nodes"]
+           "use_sim_time_by_default", "warn_unknown_overrides", "run_node", "run_nodes", "answer_set_parameters"]
 
 GROUPS = ("physics", "atmosphere", "initial", "integration", "runtime")
 
@@ -130,6 +132,16 @@ def check_update(current: Mapping[str, Any], params: Sequence[Parameter],
     if build is not None:
         build(new)
     return new
+
+
+def answer_set_parameters(current: Mapping[str, Any], params: Sequence[Parameter],
+                          build: Callable[[dict[str, Any]], Any] | None = None) -> SetParametersResult:
+    """The reply to a SetParameters request: refused with the one-line reason when the new set is invalid."""
+    try:
+        check_update(current, params, build=build)
+    except ParameterError as exc:
+        return SetParametersResult(successful=False, reason=str(exc))
+    return SetParametersResult(successful=True)
 
 
 def json_safe(values: Mapping[str, Any]) -> dict[str, Any]:

@@ -28,7 +28,6 @@ import signal
 import sys
 import threading
 import time
-from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
 
 from ..bagio import BagError, BagMessage, BagReader, get_message_class, qos_from_dict

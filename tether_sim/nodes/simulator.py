@@ -51,10 +51,12 @@ from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from .. import kernels
-from ..schema import ParameterError
 from ..simulation import Simulation
 from . import qos
-from .params import GROUPS, check_update, declare_schema_parameters, json_safe, run_node, warn_unknown_overrides
+from .params import (
+    GROUPS, answer_set_parameters, check_update, declare_schema_parameters, json_safe, run_node,
+    warn_unknown_overrides,
+)
 
 __all__ = ["SimulatorNode", "sim_time_msg", "count_steps", "main"]
 
@@ -315,11 +317,7 @@ class SimulatorNode(Node):
 
     # --- parameters --------------------------------------------------------------------------------
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        try:
-            check_update(self._values, params, build=Simulation)
-        except ParameterError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+        return answer_set_parameters(self._values, params, build=Simulation)
 
     def _after_set_parameters(self, params: list[Parameter]) -> None:
         self._values = check_update(self._values, params, build=None)
