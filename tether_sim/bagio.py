@@ -591,14 +591,19 @@ class BagReader:
         Read a file whose recording did not finish (no summary: the recorder was killed, the disk
         filled up): everything up to the last complete chunk.  Without it such a file is a
         :class:`BagError` saying so.
+    validate : bool
+        Read every chunk once at open (CRC, decompression, record counts), so a damaged file is an
+        error before anything uses it.  A caller that reads the whole bag before acting on it (the
+        player) can skip this: message reads check every chunk's CRC as they go.
 
     Attributes: ``topics`` (name -> :class:`TopicInfo` with counts), ``message_count``,
     ``start_ns``, ``end_ns``, ``duration_ns``, ``complete`` (False when recovered), ``library``.
     """
 
-    def __init__(self, path: str | Path, *, recover: bool = False):
+    def __init__(self, path: str | Path, *, recover: bool = False, validate: bool = True):
         self.path = Path(path)
         self.recover = recover
+        self.validate = validate
         self.metadata_yaml: dict[str, Any] | None = None
         self.mcap_path = self._locate()
         self.complete = True
@@ -697,6 +702,8 @@ class BagReader:
                 self.topics[self._channels[cid][0]].message_count = n
         self.message_count = st.message_count
         self.start_ns, self.end_ns = (st.message_start_time, st.message_end_time) if st.message_count else (0, 0)
+        if not self.validate:
+            return
         # A full pass validates every chunk (CRC, decompression, record structure) before anyone relies on it.
         n = 0
         for _ in self._iter_raw():

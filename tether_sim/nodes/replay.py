@@ -213,7 +213,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.rate < 0:
         parser.exit(EXIT_BAD_FILE, "replay: error: --rate must be >= 0\n")
     try:
-        reader = BagReader(args.bag, recover=args.recover)
+        # no validating pass at open: the read-ahead checks every chunk's CRC before anything is published
+        reader = BagReader(args.bag, recover=args.recover, validate=False)
     except BagError as exc:
         print(f"replay: error: {exc}", file=sys.stderr)
         return EXIT_BAD_FILE
