@@ -21,7 +21,7 @@ from .physics import shadow_angles
 from .schema import PARAM_BY_NAME, ParameterError
 
 __all__ = ["DensityModel", "TwoLevel", "Nrlmsis", "SmoothTransition", "make_model", "MODELS",
-           "subsolar_point", "msis_density"]
+           "subsolar_point", "msis_density", "densities_at_altitude", "DEFAULT_SCALE_HEIGHT_KM"]
 
 
 class DensityModel(ABC):
@@ -171,6 +171,26 @@ class Nrlmsis(TwoLevel):
         night = float(msis_density(altitude_km, epoch, f107, f107a, ap, night=True)[0])
         super().__init__(psi1, day, night)
         self.altitude_km = altitude_km
+
+
+DEFAULT_SCALE_HEIGHT_KM = 22.0
+"""Scale height (km) that carries the two-level densities to other altitudes (NRLMSIS's near 160 km)."""
+
+
+def densities_at_altitude(params: Mapping[str, Any], altitude_km: float | np.ndarray,
+                          scale_height_km: float = DEFAULT_SCALE_HEIGHT_KM) -> tuple[np.ndarray, np.ndarray]:
+    """(rho_day, rho_night), kg/m^3, of the configured model at other altitudes.
+
+    ``nrlmsis``: the model itself at each altitude.  ``two_level``/``smooth``: the two
+    levels hold at ``params['altitude_km']`` and both scale as ``exp(-(h - h0) / H)``
+    (``scale_height_km`` 0: the same levels at every altitude).
+    """
+    h = np.asarray(altitude_km, dtype=float)
+    if params["density_model"] == "nrlmsis":
+        args = (params["msis_epoch"], params["f107_sfu"], params["f107a_sfu"], params["ap"])
+        return msis_density(h, *args, night=False), msis_density(h, *args, night=True)
+    scale = np.ones_like(h) if scale_height_km == 0 else np.exp(-(h - params["altitude_km"]) / scale_height_km)
+    return params["rho_day_kg_m3"] * scale, params["rho_night_kg_m3"] * scale
 
 
 MODELS = {"two_level": TwoLevel, "nrlmsis": Nrlmsis, "smooth": SmoothTransition}

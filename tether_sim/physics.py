@@ -17,7 +17,6 @@ from .schema import ParameterError, validate
 __all__ = [
     "TetherConfig",
     "shadow_angles",
-    "is_day",
     "drag_parameter",
     "steady_angle",
     "libration_frequency",
@@ -27,9 +26,6 @@ __all__ = [
 ]
 
 TWO_PI = 2.0 * math.pi
-# A Psi this close to a switch angle belongs to the arc that starts there (the paper's
-# half-open intervals), so rounding in Psi cannot flip day and night at the switch.
-SWITCH_SNAP_RAD = 1e-9
 
 
 def shadow_angles(earth_radius_m: float | np.ndarray, orbit_radius_m: float | np.ndarray):
@@ -45,14 +41,6 @@ def shadow_angles(earth_radius_m: float | np.ndarray, orbit_radius_m: float | np
     if np.ndim(psi1) == 0:
         return float(psi1), float(psi2)
     return psi1, psi2
-
-
-def is_day(psi: float, psi1: float) -> bool:
-    """True where ``psi`` (rad, any winding) is on the sunlit arc ``[-psi1, psi1)``."""
-    x = (psi + psi1) % TWO_PI  # 0 at the start of day
-    if x > TWO_PI - SWITCH_SNAP_RAD:  # just before the start of day: it is day
-        return True
-    return x < 2.0 * psi1 - SWITCH_SNAP_RAD
 
 
 def drag_parameter(ballistic: float | np.ndarray, rho: float | np.ndarray, orbit_radius_m: float | np.ndarray):

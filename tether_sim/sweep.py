@@ -32,6 +32,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from .density import DEFAULT_SCALE_HEIGHT_KM, densities_at_altitude
 from .physics import drag_parameter, required_ballistic, shadow_angles
 from .schema import ParameterError, validate
 from .simulation import simulate_batch
@@ -44,7 +45,6 @@ STATUS_CROSSED = 1
 STATUS_NO_STEADY_STATE = 2  # C_day or C_night >= 3: drag beats the gravity gradient, nothing to simulate
 STATUS_NAMES = {STATUS_NO_CROSSING: "no_crossing", STATUS_CROSSED: "crossed",
                 STATUS_NO_STEADY_STATE: "no_steady_state"}
-DEFAULT_SCALE_HEIGHT_KM = 22.0
 # Bytes held per grid point: ~16 float64 result/input columns plus the CSV/plot copies.
 BYTES_PER_POINT = 400
 MAX_POINTS = 50_000_000  # beyond this a map is neither plottable nor a CSV anyone reads
@@ -135,15 +135,7 @@ def check_memory(n_altitude: int, n_ballistic: int) -> None:
 
 def grid_densities(spec: SweepSpec) -> tuple[np.ndarray, np.ndarray]:
     """(rho_day, rho_night) at every grid altitude, kg/m^3."""
-    p = spec.params
-    h = spec.altitude_km
-    if p["density_model"] == "nrlmsis":
-        from .density import msis_density
-
-        args = (p["msis_epoch"], p["f107_sfu"], p["f107a_sfu"], p["ap"])
-        return msis_density(h, *args, night=False), msis_density(h, *args, night=True)
-    scale = np.ones_like(h) if spec.scale_height_km == 0 else np.exp(-(h - p["altitude_km"]) / spec.scale_height_km)
-    return p["rho_day_kg_m3"] * scale, p["rho_night_kg_m3"] * scale
+    return densities_at_altitude(spec.params, spec.altitude_km, spec.scale_height_km)
 
 
 def run_chunk(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orbits: float, step_rad: float,

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import math
 
 from ..cli import add_param_options, dump_json, params_from_args, register
-from ..density import make_model
+from ..density import DEFAULT_SCALE_HEIGHT_KM, densities_at_altitude, make_model
 from ..physics import TetherConfig, libration_frequency, required_ballistic, resonance_altitude_km
 from ..schema import ParameterError
 
@@ -37,21 +36,13 @@ def resonance_report(params: dict, order: int = 1) -> dict:
         "resonance_altitude_km": None,
         "density_model": model.name,
     }
-    if model.name == "nrlmsis":
-        from ..density import msis_density
+    def rho_at(h_km: float) -> float:  # the night density at another altitude, as the sweep maps it
+        return float(densities_at_altitude(params, h_km)[1])
 
-        def rho_at(h_km: float) -> float:
-            return float(msis_density(h_km, params["msis_epoch"], params["f107_sfu"], params["f107a_sfu"],
-                                      params["ap"], night=True)[0])
-    else:
-        # two-level: an exponential atmosphere through rho_night with the 160 km scale height of
-        # NRLMSIS is the only altitude dependence the paper implies; say so in the output.
-        h0, scale = params["altitude_km"], 22.0
-
-        def rho_at(h_km: float) -> float:
-            return rho * math.exp(-(h_km - h0) / scale)
-
-        rep["altitude_model"] = f"exponential, scale height {scale} km through rho_night at {h0:g} km"
+    if model.name != "nrlmsis":
+        # the paper implies no altitude law for its two levels: say which one is used
+        rep["altitude_model"] = (f"exponential, scale height {DEFAULT_SCALE_HEIGHT_KM:g} km through rho_night at "
+                                 f"{params['altitude_km']:g} km")
     rep["resonance_altitude_km"] = resonance_altitude_km(cfg.ballistic, rho_at, cfg.earth_radius_m)
     return rep
 
