@@ -20,18 +20,15 @@ import time
 
 import numpy as np
 
-from tether_sim.simulation import Simulation, simulate_batch
+from tether_sim.commands.plot import sensitivity_scan
+from tether_sim.simulation import Simulation
 
 ORBITS = 30.0  # "never crosses" means: not within 30 orbits
 
 
 def crossing_orbits(sim: Simulation, rho_day: np.ndarray, orbits: float = ORBITS) -> np.ndarray:
     """First-crossing orbit for every rho_1 (NaN: no crossing in ``orbits``), paper initial condition."""
-    c_per_rho = sim.config.drag_parameter(1.0)  # C_i is linear in rho_i (Eq. 2)
-    rho_day = np.asarray(rho_day, dtype=float)
-    b = simulate_batch(np.full(rho_day.size, sim.psi1), c_per_rho * rho_day, np.full(rho_day.size, sim.c_night),
-                       orbits, sim.step_rad)
-    return b.first_crossing_orbit
+    return sensitivity_scan({**sim.params, "orbits": orbits}, np.asarray(rho_day, dtype=float))
 
 
 def in_ninth(o: np.ndarray) -> np.ndarray:
