@@ -228,7 +228,6 @@ def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day:
     cx = np.empty(2)
     cth = np.empty(2)
     cw = np.empty(2)
-    i = 0
     if record:
         out_psi[0] = psi0
         out_theta[0] = theta
