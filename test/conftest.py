@@ -19,7 +19,8 @@ import pytest
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_STATIC_PEERS", None)
 # This pytest process's base domain; every test that starts ROS nodes takes its own next to it.
-_BASE = 100 + (os.getpid() % 60) * 2
+# TETHER_SIM_TEST_DOMAIN_BASE pins it, so that test runs in parallel checkouts never share a domain.
+_BASE = int(os.environ.get("TETHER_SIM_TEST_DOMAIN_BASE", 100 + (os.getpid() % 60) * 2))
 _COUNTER = itertools.count()
 os.environ["ROS_DOMAIN_ID"] = str(_BASE)
 
