@@ -49,7 +49,7 @@ from typing import Any, Iterable, Iterator, Mapping, NamedTuple, Sequence
 
 import yaml
 
-from .schema import ParameterError
+from .errors import BagError
 
 __all__ = [
     "BagError", "BagWriter", "BagReader", "BagMessage", "TopicInfo", "message_definition", "qos_to_dict",
@@ -69,18 +69,6 @@ _PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "i
                "uint32", "int64", "uint64", "string", "wstring"}
 _FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
 _TYPE_NAME = re.compile(r"^([a-zA-Z][a-zA-Z0-9_]*)/((?:msg|srv)/)?([a-zA-Z][a-zA-Z0-9_]*)$")
-
-
-class BagError(ParameterError):
-    """Any problem with a bag file or directory: missing, empty, truncated, corrupt, not ros2, unwritable.
-
-    A :class:`~tether_sim.schema.ParameterError` ("a file tether_sim cannot use"), so every
-    front end that reports those as one line (the CLI, the bringup) reports this one too.
-    """
-
-    def __init__(self, message: str):
-        self.field = "bag"
-        ValueError.__init__(self, message)
 
 
 def _library() -> str:

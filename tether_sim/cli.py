@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from .errors import TetherSimError
 from .schema import PARAMS, ParameterError, list_scenarios, load_scenario
 
 __all__ = ["main", "add_param_options", "params_from_args", "COMMANDS", "register"]
@@ -116,7 +117,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(_plot_bag_shorthand(list(sys.argv[1:] if argv is None else argv)))
     try:
         return COMMANDS[args.command][1](args)
-    except ParameterError as exc:
+    except TetherSimError as exc:
         print(f"tether-sim {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:

@@ -22,7 +22,8 @@ from pathlib import Path
 from typing import Sequence
 
 from .commands.simulate import report, text_report
-from .schema import ParameterError, load_scenario, scenario_path
+from .errors import TetherSimError
+from .schema import load_scenario, scenario_path
 from .simulation import Simulation
 
 
@@ -43,7 +44,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         sim = Simulation(load_scenario(args.scenario))
         yaml_path = scenario_path(args.scenario)
-    except ParameterError as exc:
+    except TetherSimError as exc:
         print(f"demo: error: {exc}", file=sys.stderr)
         return 2
     library = sim.run()

@@ -26,6 +26,8 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
+from .errors import ParameterError
+
 __all__ = [
     "ParameterError",
     "Param",
@@ -40,18 +42,6 @@ __all__ = [
     "load_scenario",
     "dump_yaml",
 ]
-
-
-class ParameterError(ValueError):
-    """A parameter value, file or scenario that tether_sim cannot use.
-
-    The message is one line that names the field and what is allowed; the CLI
-    prints it and exits with status 2, the nodes reject the parameter with it.
-    """
-
-    def __init__(self, field_name: str, message: str):
-        self.field = field_name
-        super().__init__(f"{field_name}: {message}")
 
 
 @dataclass(frozen=True)

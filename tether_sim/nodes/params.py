@@ -20,6 +20,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ..errors import TetherSimError
 from ..schema import PARAMS, Param, ParameterError, validate
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
@@ -188,7 +189,7 @@ def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] 
             executor.spin()
         else:
             loop(executor, nodes)
-    except ParameterError as exc:
+    except TetherSimError as exc:
         print(f"{name}: invalid parameter: {exc}", file=sys.stderr, flush=True)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
