@@ -1,0 +1,115 @@
+"""The one table of every tether_sim topic (ROS-free): name, ROS type, QoS class, latched or not, meaning.
+
+The nodes' QoS profiles (:mod:`tether_sim.nodes.qos`), the recorder's topic list,
+the bag readers and the CLI all derive from :data:`TOPICS`.  Helpers that add a
+topic add one :class:`Topic` line here.
+
+QoS classes (depths in :data:`DEPTH`; all reliable):
+
+* ``state``: volatile, keep-last ``STATE_DEPTH`` (a subscriber may stall > 1 s at full speed);
+* ``event``: transient local, keep-last 100 (late subscribers get past events);
+* ``static``: transient local, keep-last 1 (the latest);
+* ``diagnostics``: volatile, keep-last 10 (the ROS default profile, as diagnostic_aggregator expects).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["Topic", "TOPICS", "BY_NAME", "DEPTH", "STATE_DEPTH", "EVENT_DEPTH", "LATCHED", "types",
+           "THETA", "THETA_RATE", "PSI", "DRAG", "CLOCK", "SCENARIO", "DENSITY", "DENSITY_STAMPED",
+           "DENSITY_REQUEST", "IS_DAY", "CROSSING", "DIAGNOSTICS", "JOINT_STATES", "REEL_RATE_CMD", "SCENE",
+           "JOINT_NAMES"]
+
+STATE_DEPTH = 5000
+EVENT_DEPTH = 100
+DEPTH = {"state": STATE_DEPTH, "event": EVENT_DEPTH, "static": 1, "diagnostics": 10}
+"""Keep-last depth of each QoS class."""
+
+JOINT_NAMES = ("in_plane_libration", "out_of_plane_libration", "tether_length")
+"""Joint names of /tether/joint_states (and of the URDF): theta, phi, l."""
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the contract."""
+
+    name: str
+    type: str
+    """ROS type name, ``pkg/msg/Type``."""
+    qos: str
+    """QoS class: state, event, static or diagnostics (see the module docstring)."""
+    publisher: str
+    """Who publishes it."""
+    description: str
+
+    @property
+    def latched(self) -> bool:
+        """Transient local: a late subscriber gets the past messages (up to the depth)."""
+        return self.qos in ("event", "static")
+
+    @property
+    def depth(self) -> int:
+        return DEPTH[self.qos]
+
+
+THETA = "/tether/theta"
+THETA_RATE = "/tether/theta_rate"
+PSI = "/tether/psi"
+DRAG = "/tether/drag"
+CLOCK = "/clock"
+SCENARIO = "/tether/scenario"
+DENSITY = "/atmosphere/density"
+DENSITY_STAMPED = "/atmosphere/density_stamped"
+DENSITY_REQUEST = "/atmosphere/density_request"
+IS_DAY = "/atmosphere/is_day"
+CROSSING = "/tether/horizontal_crossing"
+DIAGNOSTICS = "/diagnostics"
+JOINT_STATES = "/tether/joint_states"
+REEL_RATE_CMD = "/tether/reel_rate_cmd"
+SCENE = "/tether/scene"
+
+TOPICS: tuple[Topic, ...] = (
+    Topic(JOINT_STATES, "sensor_msgs/msg/JointState", "state", "simulator",
+          "the whole state per sample, header.stamp = sim time; names JOINT_NAMES; position [theta rad, phi rad, "
+          "l m], velocity [dtheta/dt, dphi/dt rad/s, dl/dt m/s], effort [in-plane, out-of-plane drag torque N m, "
+          "tension N]"),
+    Topic(THETA, "std_msgs/msg/Float64", "state", "simulator", "theta, rad (one per sample, unstamped)"),
+    Topic(THETA_RATE, "std_msgs/msg/Float64", "state", "simulator", "dtheta/dt, rad/s (one per sample)"),
+    Topic(PSI, "std_msgs/msg/Float64", "state", "simulator", "true anomaly Psi, rad, unwrapped (one per sample)"),
+    Topic(DRAG, "geometry_msgs/msg/Vector3Stamped", "state", "simulator",
+          "drag force on the subsatellite in frame lvlh, N (x along the orbital velocity); stamp = sim time"),
+    Topic(CLOCK, "rosgraph_msgs/msg/Clock", "state", "simulator", "sim time of every sample (the time authority)"),
+    Topic(SCENARIO, "std_msgs/msg/String", "static", "simulator",
+          "JSON: the run's parameters, derived quantities, Psi/theta at the start, step count"),
+    Topic(DENSITY_REQUEST, "geometry_msgs/msg/PointStamped", "state", "simulator",
+          "lockstep density request: point.x/y = Psi at step start/end rad, point.z = request number, "
+          "header.stamp = sim time of the step start, header.frame_id = the simulator's run id"),
+    Topic(DENSITY_STAMPED, "geometry_msgs/msg/PointStamped", "state", "density source (density_model, or the "
+          "simulator's internal model)",
+          "the density of each step: point.x = rho kg/m^3 (at the step midpoint), point.y = midpoint Psi rad, "
+          "point.z = request number; header = the request's (stamp = sim time of the step start, frame_id = "
+          "the requester's run id): the reply the simulator matches to its request"),
+    Topic(DENSITY, "std_msgs/msg/Float64", "state", "density source",
+          "the density of each step, kg/m^3 (unstamped, kept for compatibility; never drives a step)"),
+    Topic(IS_DAY, "std_msgs/msg/Bool", "state", "density source", "day (true) or night at the step midpoint"),
+    Topic(CROSSING, "geometry_msgs/msg/PointStamped", "event", "monitor",
+          "a crossing of the local horizontal: point.x = orbit, point.y = direction +-1, point.z = horizontal rad; "
+          "stamp = sim time"),
+    Topic(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "diagnostics", "monitor",
+          "libration status (OK / WARN / ERROR) once a second and on every change"),
+    Topic(REEL_RATE_CMD, "sensor_msgs/msg/JointState", "state", "controller",
+          "commanded reel rate: name [tether_length], velocity [dl/dt m/s]; header.stamp = the stamp of the "
+          "/tether/joint_states sample it answers"),
+    Topic(SCENE, "visualization_msgs/msg/MarkerArray", "state", "scene (viz)",
+          "3D scene in frame orbit_frame: main body, tether, subsatellite, local vertical/horizontal, sun"),
+)
+
+BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+LATCHED: frozenset[str] = frozenset(t.name for t in TOPICS if t.latched)
+"""Topics published transient local."""
+
+
+def types() -> dict[str, str]:
+    """name -> ROS type of every topic (e.g. a recorder's default topic list)."""
+    return {t.name: t.type for t in TOPICS}
