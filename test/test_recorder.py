@@ -37,6 +37,7 @@ def library(**overrides):
 
 
 def ros_args(**params) -> list[str]:
+    params = {"realtime_factor": 0.0, **params}  # full speed unless a test paces it (the default is 1000x)
     out = ["--ros-args", "--params-file", FIG4]
     for k, v in params.items():
         out += ["-p", f"{k}:={v}"]

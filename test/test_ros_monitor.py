@@ -1,20 +1,23 @@
-"""Monitor pairing and crossing interpolation, in process (real rclpy node, no traffic needed)."""
+"""Monitor wiring in process (real rclpy node, messages handed to its callbacks): pairing by stamp on
+/tether/joint_states, crossings equal to the library's, bad messages ignored."""
 
 from __future__ import annotations
 
 import json
 import math
-import random
 
 import pytest
 import rclpy
 from rclpy.context import Context
-from std_msgs.msg import Float64, String
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from conftest import SCENARIOS
 from tether_sim.nodes.monitor import MonitorNode, hermite_crossings
+from tether_sim.nodes.simulator import sim_time_msg
 from tether_sim.schema import load_scenario
 from tether_sim.simulation import Simulation
+from tether_sim.topics import JOINT_NAMES
 
 
 def test_hermite_crossing_of_a_cubic():
@@ -36,31 +39,52 @@ def monitor(domain_id):
     rclpy.try_shutdown(context=ctx)
 
 
-def test_pairing_by_sequence_number(monitor):
-    """Parts of the samples in a shuffled order (and a stream joined late) are never mis-paired."""
+def joint_state(t: float, theta: float, rate: float, names=JOINT_NAMES) -> JointState:
+    js = JointState(name=list(names), position=[theta, 0.0, 1000.0], velocity=[rate, 0.0, 0.0],
+                    effort=[0.0, 0.0, 1.0])
+    js.header.stamp = sim_time_msg(t)
+    return js
+
+
+def test_pairing_by_stamp(monitor):
+    """Samples before the scenario wait; duplicates are ignored; a stamp going back starts a new run."""
     sim = Simulation(load_scenario(str(SCENARIOS / "paper_fig4.yaml")))
     res = sim.run()
     om = sim.config.omega_rad_s
-    scenario = {"psi_start_rad": sim.psi_start, "derived": {"omega_rad_s": om}}
-    streams: dict[int, list[tuple[int, float]]] = {0: [], 1: [], 2: []}
-    for i in range(1, res.psi.size):
-        streams[0].append((i, res.theta[i]))
-        streams[1].append((i, res.theta_prime[i] * om))
-        if i > 3:  # the Psi stream joined three samples late: samples 1..3 never complete
-            streams[2].append((i, res.psi[i]))
-    rng = random.Random(4)
-    parts = []  # a random interleaving of the three topics; each topic stays in order, as DDS delivers it
-    while any(streams.values()):
-        which = rng.choice([w for w, s in streams.items() if s])
-        i, value = streams[which].pop(0)
-        parts.append((i, which, value))
-    for i, which, value in parts[:30]:  # samples before the scenario arrives are kept, not lost
-        monitor._part(which, Float64(data=float(value)), {"publication_sequence_number": i})
-    monitor._on_scenario(String(data=json.dumps(scenario)))
-    for i, which, value in parts[30:]:
-        monitor._part(which, Float64(data=float(value)), {"publication_sequence_number": i})
+    msgs = [joint_state(t, th, r) for t, th, r in zip(res.time_s, res.theta, res.theta_rate)]
+    for m in msgs[:30]:  # before the scenario: kept, not lost
+        monitor._on_joint_state(m)
+    monitor._on_scenario(String(data=json.dumps({"derived": {"omega_rad_s": om}})))
+    for i, m in enumerate(msgs[30:], 30):
+        monitor._on_joint_state(m)
+        if i % 100 == 0:
+            monitor._on_joint_state(m)  # a duplicate (e.g. a second recorder replaying): ignored
     got = [c[0] for c in monitor.crossings]
     assert len(got) == len(res.crossings)
     for g, lib in zip(got, res.crossings):
-        assert abs(g - lib.orbit) < 1e-3
+        assert abs(g - lib.orbit) < 1e-3  # Hermite between 2-degree samples vs the event-located crossing
+    assert monitor.level == "ERROR"
+    for m in msgs:  # the run again (a reset): the same crossings once more, from a fresh start
+        monitor._on_joint_state(m)
+    assert [c[0] for c in monitor.crossings] == got + got
+
+
+@pytest.mark.parametrize("bad", [
+    String(data="not json"), String(data='{"psi_start_rad": 0, "derived": {"omega_rad_s": 0}}'),
+    String(data="[1, 2]"), String(data='{"derived": 5}'), String(data='{"derived": {"omega_rad_s": "inf"}}'),
+])
+def test_bad_scenario_is_ignored(monitor, bad):
+    monitor._on_scenario(bad)
+    assert monitor.watch.omega is None
+
+
+def test_bad_samples_are_ignored_and_work_is_bounded(monitor):
+    monitor._on_scenario(String(data=json.dumps({"derived": {"omega_rad_s": 1e-3}})))
+    monitor._on_joint_state(joint_state(1.0, 0.1, 0.0))
+    for js in (joint_state(2.0, math.nan, 0.0), joint_state(3.0, math.inf, 0.0), JointState(),
+               joint_state(4.0, 0.1, 0.0, names=["x", "y", "z"])):
+        monitor._on_joint_state(js)
+    assert monitor.watch.crossings == 0
+    monitor._on_joint_state(joint_state(5.0, 1e12, 0.0))  # across ~3e11 horizontals: counted, not enumerated
+    assert monitor.watch.crossings > 1e11 and len(monitor.crossings) <= 8
     assert monitor.level == "ERROR"

@@ -20,7 +20,7 @@ from tether_sim.schema import load_scenario
 from tether_sim.simulation import Simulation
 
 FIG4 = str(SCENARIOS / "paper_fig4.yaml")
-PARAMS = ["--ros-args", "--params-file", FIG4]
+PARAMS = ["--ros-args", "--params-file", FIG4, "-p", "realtime_factor:=0.0"]  # full speed, asked explicitly
 
 
 @pytest.fixture(scope="module")
@@ -161,7 +161,8 @@ def test_density_source_loss(procs, listener, library):
     _, res = library
     steps = res.theta.size - 1
     sim = Tail(procs.module("tether_sim.nodes.simulator", *PARAMS, "-p", "autostart:=false", "-p",
-                            "density_timeout_s:=0.5", "-p", "realtime_factor:=8000.0"))
+                            "density_timeout_s:=0.5", "-p", "realtime_factor:=8000.0", "-p",
+                            "density_source:=external"))
     first = procs.module("tether_sim.nodes.density_model", *PARAMS)
     listener.wait_connected(monitor=False)
     listener.wait(lambda: listener.node.count_subscribers("/atmosphere/density_request") >= 1, 30,
@@ -172,7 +173,7 @@ def test_density_source_loss(procs, listener, library):
     first.wait(timeout=10)
     sim.wait("holding until a density source answers", 20)
     # the simulator names the step it waits for: every step before it is published (in flight, maybe)
-    held = int(re.search(r"for step (\d+) \(Psi", sim.text()).group(1)) - 1
+    held = int(re.search(r"\(request (\d+)\)", sim.text()).group(1)) - 1
     assert held < steps
     listener.wait(lambda: len(listener.theta) >= held, 20, f"the {held} steps before the hold")
     listener.hold(0.5)
@@ -225,7 +226,6 @@ def test_bringup_record_hook(procs, tmp_path):
 def test_replacement_density_source(procs, listener):
     """A plain rclpy node that follows the contract replaces density_model (here: one constant density)."""
     from geometry_msgs.msg import PointStamped
-    from std_msgs.msg import Float64
 
     from tether_sim.nodes import qos
 
@@ -235,16 +235,20 @@ def test_replacement_density_source(procs, listener):
     while not stepper.done:
         stepper.advance(rho)
         expected.append(stepper.theta)
-    pub = listener.node.create_publisher(Float64, qos.DENSITY, qos.DENSITY_QOS)
-    answered: set[float] = set()
+    pub = listener.node.create_publisher(PointStamped, qos.DENSITY_STAMPED, qos.DENSITY_QOS)
+    answered: set[tuple[str, float]] = set()
 
     def answer(req: PointStamped) -> None:
-        if req.point.z not in answered:  # one answer per request number (re-sends are not answered again)
-            answered.add(req.point.z)
-            pub.publish(Float64(data=rho))
+        key = (req.header.frame_id, req.point.z)
+        if key not in answered:  # one answer per request (re-sends are not answered again)
+            answered.add(key)
+            out = PointStamped(header=req.header)  # the request's identity: stamp, requester id, number
+            out.point.x, out.point.y, out.point.z = rho, 0.5 * (req.point.x + req.point.y), req.point.z
+            pub.publish(out)
 
     listener.node.create_subscription(PointStamped, qos.DENSITY_REQUEST, answer, qos.REQUEST_QOS)
-    procs.module("tether_sim.nodes.simulator", *PARAMS, "-p", "autostart:=false", "-p", "orbits:=2.0")
+    procs.module("tether_sim.nodes.simulator", *PARAMS, "-p", "autostart:=false", "-p", "orbits:=2.0", "-p",
+                 "density_source:=external")
     listener.wait_connected(monitor=False)
     assert listener.call("/simulator/resume").success
     steps = len(expected)

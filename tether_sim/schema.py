@@ -152,17 +152,34 @@ PARAMS: tuple[Param, ...] = (
     Param("step_deg", float, 2.0, "deg", "Integration step in true anomaly Psi (steps also end at every day/night "
           "switch, so a step may be shorter)", 0.0, 30.0, exclusive_min=True, group="integration"),
     # --- ROS runtime (simulator node) ---
-    Param("realtime_factor", float, 0.0, "1", "Simulated seconds per wall-clock second; 0 = as fast as possible",
-          0.0, 1e9, group="runtime", cli=False),
+    Param("realtime_factor", float, 1000.0, "1", "Simulated seconds per wall-clock second (default: one orbit in "
+          "about 5 s, so a person can watch and a depth-10 subscriber keeps up); 0 = as fast as possible; "
+          "values in (0, 0.001) are refused", 0.0, 1e9, group="runtime", cli=False),
+    Param("density_source", str, "auto", "", "Simulator: where the density of each step comes from: auto (an "
+          "external source on the graph, else the internal model), internal (the core model, no requests), "
+          "external (lockstep requests only)", choices=("auto", "internal", "external"), group="runtime",
+          cli=False),
+    Param("reel_rate_source", str, "schema", "", "Simulator: the reel rate of each step: schema (the scenario's "
+          "own length law) or command (lockstep with /tether/reel_rate_cmd)", choices=("schema", "command"),
+          group="runtime", cli=False),
+    Param("start_wait_s", float, 1.0, "s", "Simulator: discovery settle time before the first step (subscribers "
+          "started before the run get every sample)", 0.0, 60.0, group="runtime", cli=False),
+    Param("wait_for_subscribers", int, 0, "1", "Simulator: before the first step also wait until this many "
+          "subscriptions are matched on /tether/joint_states and /tether/theta together", 0, 1000,
+          group="runtime", cli=False),
+    Param("start_timeout_s", float, 10.0, "s", "Simulator: the longest start-up wait (then it warns and starts)",
+          0.0, 3600.0, group="runtime", cli=False),
     Param("publish_every", int, 1, "step", "Publish the state every N integration steps", 1, 1000000,
           group="runtime", cli=False),
-    Param("density_timeout_s", float, 2.0, "s", "Wall-clock wait for a density before the simulator warns "
-          "that the density source is gone (it holds until one returns)", 0.0, 3600.0, exclusive_min=True,
+    Param("density_timeout_s", float, 2.0, "s", "Wall-clock wait for a density (or a reel-rate command) "
+          "before the simulator warns that its source is gone", 0.0, 3600.0, exclusive_min=True,
           group="runtime", cli=False),
     Param("autostart", bool, True, "", "Start stepping as soon as the node is up (false: wait for resume)",
           group="runtime", cli=False),
     Param("warn_angle_deg", float, 75.0, "deg", "Monitor: |theta| above which /diagnostics turns WARN",
           0.0, 90.0, group="runtime", cli=False),
+    Param("out_of_plane_warn_deg", float, 30.0, "deg", "Monitor: |phi| above which the out-of-plane angle is "
+          "flagged (event and /diagnostics WARN)", 0.0, 90.0, group="runtime", cli=False),
 )
 
 PARAM_BY_NAME: dict[str, Param] = {p.name: p for p in PARAMS}

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 __all__ = ["Topic", "TOPICS", "BY_NAME", "DEPTH", "STATE_DEPTH", "EVENT_DEPTH", "LATCHED", "types",
            "THETA", "THETA_RATE", "PSI", "DRAG", "CLOCK", "SCENARIO", "DENSITY", "DENSITY_STAMPED",
-           "DENSITY_REQUEST", "IS_DAY", "CROSSING", "DIAGNOSTICS", "JOINT_STATES", "REEL_RATE_CMD", "SCENE",
+           "DENSITY_REQUEST", "IS_DAY", "CROSSING", "DIAGNOSTICS", "JOINT_STATES", "REEL_RATE_CMD", "SCENE", "SLACK", "OUT_OF_PLANE",
            "JOINT_NAMES"]
 
 STATE_DEPTH = 5000
@@ -68,6 +68,8 @@ DIAGNOSTICS = "/diagnostics"
 JOINT_STATES = "/tether/joint_states"
 REEL_RATE_CMD = "/tether/reel_rate_cmd"
 SCENE = "/tether/scene"
+SLACK = "/tether/slack"
+OUT_OF_PLANE = "/tether/out_of_plane"
 
 TOPICS: tuple[Topic, ...] = (
     Topic(JOINT_STATES, "sensor_msgs/msg/JointState", "state", "simulator",
@@ -95,6 +97,12 @@ TOPICS: tuple[Topic, ...] = (
     Topic(IS_DAY, "std_msgs/msg/Bool", "state", "density source", "day (true) or night at the step midpoint"),
     Topic(CROSSING, "geometry_msgs/msg/PointStamped", "event", "monitor",
           "a crossing of the local horizontal: point.x = orbit, point.y = direction +-1, point.z = horizontal rad; "
+          "stamp = sim time"),
+    Topic(SLACK, "geometry_msgs/msg/PointStamped", "event", "monitor",
+          "the tether went slack (tension <= 0): point.x = orbit, point.y = tension N, point.z = length m; "
+          "stamp = sim time"),
+    Topic(OUT_OF_PLANE, "geometry_msgs/msg/PointStamped", "event", "monitor",
+          "|phi| rose above out_of_plane_warn_deg: point.x = orbit, point.y = phi rad, point.z = threshold rad; "
           "stamp = sim time"),
     Topic(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "diagnostics", "monitor",
           "libration status (OK / WARN / ERROR) once a second and on every change"),

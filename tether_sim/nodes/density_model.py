@@ -8,42 +8,57 @@ Density-source contract (what any replacement must do):
 
 * subscribe to ``/atmosphere/density_request`` (geometry_msgs/PointStamped, reliable,
   volatile; ``point.x`` / ``point.y`` = Psi at the start / end of the step, rad,
-  ``point.z`` = request number);
-* for every request number of a given publisher answer exactly once, with one
-  std_msgs/Float64 on ``/atmosphere/density`` (kg/m^3 at the step's midpoint
-  ``(point.x + point.y) / 2``, as :meth:`DensityModel.step_density`; reliable):
-  the simulator re-sends a request that stays open, and a second answer would be
-  taken for the next step;
-* run alone: the first reply to an open request is the step's density.
+  ``point.z`` = request number, ``header.frame_id`` = the requester's run id);
+* answer each (run id, request number) once with one geometry_msgs/PointStamped on
+  ``/atmosphere/density_stamped``: the request's header (stamp and frame_id) and
+  ``point.z`` copied, ``point.x`` = the density at the step's midpoint
+  ``(point.x + point.y) / 2`` (kg/m^3, as :meth:`DensityModel.step_density`),
+  ``point.y`` = that midpoint; the simulator re-sends a request that stays open, and
+  takes only the reply that carries its run id and the open number.
 
-A source that only publishes ``/atmosphere/density`` at its own rate (e.g.
-``ros2 topic pub``) also works: each message then drives one step with that
-density.  This node also publishes ``/atmosphere/is_day`` (std_msgs/Bool) for every
-answered request.  Use the same parameter file as the simulator so both agree on
-the orbit (the day/night switch angles).
+This node also publishes ``/atmosphere/density`` (std_msgs/Float64) and
+``/atmosphere/is_day`` (std_msgs/Bool) for every answered request.  Requests it cannot
+use (a Psi that is not finite, end before start, beyond 1e9 rad) are ignored with a
+throttled warning.  Parameters are checked as the simulator checks them (C_i < 3 for
+both densities).  Use the same parameter file as the simulator so both agree on the
+orbit (the day/night switch angles).  No numba here: the model's day weight is pure Python.
 """
 
 from __future__ import annotations
 
+import math
+from collections import OrderedDict
 from typing import Any
 
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Bool, Float64
 
 from ..density import DensityModel, make_model
+from ..physics import TetherConfig
 from ..schema import validate
 from . import qos
 from .params import answer_set_parameters, check_update, declare_schema_parameters, run_node, use_sim_time_by_default
 
 __all__ = ["DensityModelNode", "build_model", "main"]
 
+MAX_REQUESTERS = 64
+"""Requesters remembered for the one-answer-per-request rule (least recently seen dropped first)."""
+MAX_PSI_RAD = 1e9
+
 
 def build_model(values: dict[str, Any]) -> DensityModel:
-    """The core density model for (partial) schema values."""
-    return make_model(validate(values))
+    """The core density model for (partial) schema values, with the simulator's physics check (C_i < 3)."""
+    p = validate(values)
+    model = make_model(p)
+    cfg = TetherConfig.from_params(p)
+    for rho, name in ((model.rho_day, "rho_day_kg_m3"), (model.rho_night, "rho_night_kg_m3")):
+        if not math.isfinite(cfg.drag_parameter(rho)):
+            from ..errors import ParameterError
+            raise ParameterError(name, f"gives a drag parameter that is not finite ({rho!r} kg/m^3)")
+        cfg.check_density(rho, name)
+    return model
 
 
 class DensityModelNode(Node):
@@ -54,28 +69,38 @@ class DensityModelNode(Node):
         use_sim_time_by_default(self)
         self._values = declare_schema_parameters(self, ("physics", "atmosphere"), build=build_model)
         self._model = build_model(self._values)
+        self._pub = self.create_publisher(PointStamped, qos.DENSITY_STAMPED, qos.DENSITY_QOS)
         self._pub_density = self.create_publisher(Float64, qos.DENSITY, qos.DENSITY_QOS)
         self._pub_day = self.create_publisher(Bool, qos.IS_DAY, qos.STATE_QOS)
         self.create_subscription(PointStamped, qos.DENSITY_REQUEST, self._on_request, qos.REQUEST_QOS)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_on_set_parameters_callback(
+            lambda params: answer_set_parameters(self._values, params, build=build_model))
         self.add_post_set_parameters_callback(self._after_set_parameters)
-        self._answered: dict[bytes, float] = {}  # requester gid -> last request number answered
+        self._answered: OrderedDict[str, float] = OrderedDict()  # requester run id -> last number answered
         d = self._model.describe()
         self.get_logger().info(f"density model {d['model']}: day {d['rho_day_kg_m3']:.4e}, "
                                f"night {d['rho_night_kg_m3']:.4e} kg/m^3")
 
-    def _on_request(self, req: PointStamped, info: dict) -> None:
-        gid = info.get("publisher_gid") if isinstance(info, dict) else None
-        key = bytes(gid["data"]) if gid else b""
+    def _on_request(self, req: PointStamped) -> None:
+        a, b, key = req.point.x, req.point.y, req.header.frame_id
+        if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(req.point.z) and a <= b
+                and abs(a) <= MAX_PSI_RAD and abs(b) <= MAX_PSI_RAD):
+            self.get_logger().warning(f"ignoring a request on {qos.DENSITY_REQUEST}: need finite Psi start <= end "
+                                      f"within +-{MAX_PSI_RAD:g} rad, got ({a!r}, {b!r}, number {req.point.z!r})",
+                                      throttle_duration_sec=2.0)
+            return
         if self._answered.get(key) == req.point.z:
             return  # a re-send of a request already answered: one answer per request
         self._answered[key] = req.point.z
-        a, b = req.point.x, req.point.y
-        self._pub_density.publish(Float64(data=self._model.step_density(a, b)))
+        self._answered.move_to_end(key)
+        while len(self._answered) > MAX_REQUESTERS:
+            self._answered.popitem(last=False)
+        rho = self._model.step_density(a, b)
+        out = PointStamped(header=req.header)
+        out.point.x, out.point.y, out.point.z = rho, 0.5 * (a + b), req.point.z
+        self._pub.publish(out)
+        self._pub_density.publish(Float64(data=rho))
         self._pub_day.publish(Bool(data=self._model.is_day(0.5 * (a + b))))
-
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        return answer_set_parameters(self._values, params, build=build_model)
 
     def _after_set_parameters(self, params: list[Parameter]) -> None:
         if {p.name for p in params} & set(self._values):

@@ -24,7 +24,8 @@ from ..errors import TetherSimError
 from ..schema import PARAMS, Param, ParameterError, validate
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
-           "use_sim_time_by_default", "warn_unknown_overrides", "run_node", "run_nodes", "answer_set_parameters"]
+           "use_sim_time_by_default", "warn_unknown_overrides", "run_node", "run_nodes", "answer_set_parameters",
+           "checked_build"]
 
 GROUPS = ("physics", "atmosphere", "initial", "integration", "runtime")
 
@@ -99,8 +100,18 @@ def declare_schema_parameters(node: Node, groups: Iterable[str], names: Iterable
             raise ParameterError(p.name, f"must be {p.range_text()}") from None
     values = validate(values, partial=True)
     if build is not None:
-        build(values)
+        checked_build(build, values)
     return values
+
+
+def checked_build(build: Callable[[dict[str, Any]], Any], values: dict[str, Any]) -> Any:
+    """``build(values)``; any arithmetic failure of an impossible value set becomes a ParameterError."""
+    try:
+        return build(values)
+    except TetherSimError:
+        raise
+    except (ArithmeticError, ValueError) as exc:
+        raise ParameterError("parameters", f"make the run impossible ({type(exc).__name__}: {exc})") from None
 
 
 def warn_unknown_overrides(node: Node) -> list[str]:
@@ -131,7 +142,7 @@ def check_update(current: Mapping[str, Any], params: Sequence[Parameter],
         new[prm.name] = value
     new = validate(new, partial=True)
     if build is not None:
-        build(new)
+        checked_build(build, new)
     return new
 
 
@@ -140,8 +151,10 @@ def answer_set_parameters(current: Mapping[str, Any], params: Sequence[Parameter
     """The reply to a SetParameters request: refused with the one-line reason when the new set is invalid."""
     try:
         check_update(current, params, build=build)
-    except ParameterError as exc:
+    except TetherSimError as exc:
         return SetParametersResult(successful=False, reason=str(exc))
+    except Exception as exc:  # noqa: BLE001 - a callback must never raise: refuse with the reason
+        return SetParametersResult(successful=False, reason=f"refused: {type(exc).__name__}: {exc}")
     return SetParametersResult(successful=True)
 
 
@@ -177,7 +190,11 @@ def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    rclpy.init(args=argv if argv is not None else sys.argv)
+    try:
+        rclpy.init(args=argv if argv is not None else sys.argv)
+    except Exception as exc:  # noqa: BLE001 - rcl refuses the command line (params file unreadable, a trailing -p)
+        print(f"{name}: invalid ROS arguments: {_first_line(exc)}", file=sys.stderr, flush=True)
+        return 2
     nodes: list[Node] = []
     try:
         made = make()

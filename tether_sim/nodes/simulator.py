@@ -1,36 +1,18 @@
-"""``simulator``: steps Eq. (1) in lockstep with the density source and publishes the state (the time authority).
+"""``simulator``: steps the libration and publishes the state (the time authority); wiring over
+:class:`tether_sim.lockstep.Lockstep`, which holds every protocol decision (see its docstring).
 
-Run alone::
+Run alone (its own density model, paced so one orbit takes about 5 s)::
 
     python -m tether_sim.nodes.simulator --ros-args --params-file msg_configs/paper_fig4.yaml
 
-Lockstep exchange with the density source (stop-and-wait, one request open at a time):
-
-1. For the next step of the library schedule (:meth:`Stepper.peek`) the simulator
-   publishes a request on ``/atmosphere/density_request`` (geometry_msgs/PointStamped:
-   ``point.x`` = Psi at the step start, rad; ``point.y`` = Psi at the step end, rad;
-   ``point.z`` = request number, unique per simulator; ``header.stamp`` = sim time of
-   the step start; ``header.frame_id`` = ``"orbit"``).
-2. A density source answers with one std_msgs/Float64 on ``/atmosphere/density``
-   (kg/m^3 at the step's midpoint, ``(point.x + point.y) / 2``).  The first reply
-   that arrives while the request is open is the density of that step; replies that
-   arrive when no request is open are ignored, so nothing is ever integrated with a
-   stale rho.
-3. The step is integrated with that rho, the state is published, then the next
-   request goes out.
-
-Both topics are reliable and volatile: a source that starts late or restarts sees
-only requests sent after it connected.  While a request stays open the simulator
-re-sends it (same number) every 0.25 s and at once when a new subscriber appears,
-warns after ``density_timeout_s`` and holds; it resumes with the first reply of the
-new source.  A source answers each request number of a given simulator once, so a
-re-send never produces a second reply (see ``density_model``).  Because the
-density of a step is that at its midpoint and the schedule is the library's, the
-day/night switch lands exactly where :meth:`Simulation.run` puts it, and the
-result does not depend on load, executor or process layout.
-
-Control requests (pause, reset, new physics parameters) apply at a step boundary:
-the open request is answered first (and its reply discarded on reset).
+Density exchange (``density_source`` external, or auto with a source on the graph):
+a geometry_msgs/PointStamped request on ``/atmosphere/density_request`` (``point.x`` /
+``point.y`` = Psi at the step start / end, rad; ``point.z`` = request number;
+``header.stamp`` = sim time of the step start; ``header.frame_id`` = this simulator's
+run id), answered by one PointStamped on ``/atmosphere/density_stamped`` that copies
+the header and the number (``point.x`` = rho kg/m^3 at the step midpoint, ``point.y`` =
+midpoint Psi).  Only the reply to the open request of this simulator drives a step.
+With the internal model the simulator publishes the same density topics itself.
 """
 
 from __future__ import annotations
@@ -38,40 +20,54 @@ from __future__ import annotations
 import json
 import math
 import time
+import uuid
 from typing import Any
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped, Vector3Stamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import Float64, String
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
 from .. import kernels
+from ..lockstep import Lockstep
 from ..simulation import Simulation
+from ..topics import JOINT_NAMES
 from . import qos
 from .params import (
     GROUPS, answer_set_parameters, check_update, declare_schema_parameters, json_safe, run_node,
     warn_unknown_overrides,
 )
+from .state import joint_state_values
 
-__all__ = ["SimulatorNode", "sim_time_msg", "count_steps", "main"]
+__all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "count_steps", "build", "main"]
 
-RESEND_S = 0.25
-"""Re-send period of an unanswered density request, s (wall clock)."""
 WATCHDOG_S = 0.05
-"""Period of the wait watchdog (re-send, warn), s (steady clock)."""
-RUNTIME = {"realtime_factor", "publish_every", "density_timeout_s", "autostart", "warn_angle_deg"}
+"""Period of the graph / re-send / timeout check, s (steady clock)."""
+SLICE_S = 0.02
+"""At full speed the simulator yields to the executor after this much stepping, s."""
+RUNTIME = {"realtime_factor", "publish_every", "density_timeout_s", "autostart", "warn_angle_deg",
+           "out_of_plane_warn_deg", "density_source", "start_wait_s", "start_timeout_s", "wait_for_subscribers"}
 """Parameters that take effect at once; all others at the next reset."""
+MAX_TIME_S = 9.2e9
+"""Largest sim time a stamp can carry (int32 seconds with margin), s."""
 
 
 def sim_time_msg(t_s: float) -> Time:
-    """builtin_interfaces/Time for a simulated time ``t_s`` >= 0, s."""
-    ns = int(round(t_s * 1e9))
+    """builtin_interfaces/Time for a simulated time ``t_s`` (clamped to [0, MAX_TIME_S]; NaN -> 0), s."""
+    ns = stamp_ns(t_s)
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_ns(t_s: float) -> int:
+    """Sim time ``t_s`` as whole nanoseconds, clamped like :func:`sim_time_msg`."""
+    if not math.isfinite(t_s) or t_s <= 0.0:
+        return 0 if not (math.isinf(t_s) and t_s > 0) else int(MAX_TIME_S * 1e9)
+    return int(round(min(t_s, MAX_TIME_S) * 1e9))
 
 
 def count_steps(sim: Simulation) -> int:
@@ -83,227 +79,248 @@ def count_steps(sim: Simulation) -> int:
     return n
 
 
+def build(values: dict[str, Any]) -> Simulation:
+    """The full check of a value set (the run must be possible), as at start and on every parameter change."""
+    f = values.get("realtime_factor", 0.0)
+    if 0.0 < f < 1e-3:
+        from ..errors import ParameterError
+        raise ParameterError("realtime_factor", f"must be 0 (full speed) or >= 0.001, got {f:g}")
+    return Simulation(values)
+
+
 class SimulatorNode(Node):
     """The libration simulator: all schema parameters, state topics, /clock, pause/resume/reset."""
 
     def __init__(self, **node_kwargs: Any):
         super().__init__("simulator", **node_kwargs)
-        self._values = declare_schema_parameters(self, GROUPS, build=Simulation)
+        self._values = declare_schema_parameters(self, GROUPS, build=build)
         warn_unknown_overrides(self)
         self._sim = Simulation(self._values)
         self._stepper = self._sim.stepper()
         self._physics_dirty = False
         self._run = 0
-
-        self._pub_theta = self.create_publisher(Float64, qos.THETA, qos.STATE_QOS)
-        self._pub_rate = self.create_publisher(Float64, qos.THETA_RATE, qos.STATE_QOS)
-        self._pub_psi = self.create_publisher(Float64, qos.PSI, qos.STATE_QOS)
-        self._pub_drag = self.create_publisher(Vector3Stamped, qos.DRAG, qos.STATE_QOS)
-        self._pub_clock = self.create_publisher(ClockMsg, qos.CLOCK, qos.CLOCK_QOS)
-        self._pub_scenario = self.create_publisher(String, qos.SCENARIO, qos.STATIC_QOS)
-        self._pub_request = self.create_publisher(PointStamped, qos.DENSITY_REQUEST, qos.REQUEST_QOS)
-        self.create_subscription(Float64, qos.DENSITY, self._on_density, qos.DENSITY_QOS)
-        self.create_service(Trigger, "~/pause", self._srv_pause)
-        self.create_service(Trigger, "~/resume", self._srv_resume)
-        self.create_service(Trigger, "~/reset", self._srv_reset)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._rho = self._sim.model.density(self._sim.psi_start)  # for the initial sample's drag (internal model)
+        self._command: float | None = None
+        pub = self.create_publisher
+        self._pubs = {n: pub(t, n, q) for n, t, q in (
+            (qos.JOINT_STATES, JointState, qos.STATE_QOS), (qos.THETA, Float64, qos.STATE_QOS),
+            (qos.THETA_RATE, Float64, qos.STATE_QOS), (qos.PSI, Float64, qos.STATE_QOS),
+            (qos.DRAG, Vector3Stamped, qos.STATE_QOS), (qos.CLOCK, ClockMsg, qos.CLOCK_QOS),
+            (qos.SCENARIO, String, qos.STATIC_QOS), (qos.DENSITY_REQUEST, PointStamped, qos.REQUEST_QOS),
+            (qos.DENSITY_STAMPED, PointStamped, qos.DENSITY_QOS), (qos.DENSITY, Float64, qos.DENSITY_QOS),
+            (qos.IS_DAY, Bool, qos.STATE_QOS))}
+        self.create_subscription(PointStamped, qos.DENSITY_STAMPED, self._on_density, qos.DENSITY_QOS)
+        self.create_subscription(JointState, qos.REEL_RATE_CMD, self._on_command, qos.STATE_QOS)
+        for name, cb in (("pause", self._srv_pause), ("resume", self._srv_resume), ("reset", self._srv_reset)):
+            self.create_service(Trigger, "~/" + name, cb)
+        self.add_on_set_parameters_callback(
+            lambda params: answer_set_parameters(self._values, params, build=build))
         self.add_post_set_parameters_callback(self._after_set_parameters)
-
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(WATCHDOG_S, self._watchdog, clock=self._steady)
-        self.create_timer(1.0, self._check_sources, clock=self._steady)
-        self._many_sources = False
-        self._request_id = 0
-        self._open: PointStamped | None = None  # the request waiting for its density
-        self._open_since = 0.0
-        self._last_send = 0.0
-        self._last_warn = 0.0
-        self._warned = False
-        self._subscribers = 0
-        self._pace_timer = None
-        self._reset_pending = False
-        self._running = bool(self._values["autostart"])
-        self._anchor()
+        self._wake = None
+        self._kick = self.create_guard_condition(self._pump)
+        v = self._values
+        self.run_id = f"{self.get_fully_qualified_name()}#{uuid.uuid4().hex[:8]}"
+        self.lock = Lockstep(self.run_id, time.monotonic(), source=v["density_source"],
+                             timeout_s=v["density_timeout_s"], realtime_factor=v["realtime_factor"],
+                             running=bool(v["autostart"]), start_wait_s=v["start_wait_s"],
+                             start_timeout_s=v["start_timeout_s"], wait_for_subscribers=v["wait_for_subscribers"],
+                             reel=v["reel_rate_source"], max_reel_rate_m_s=self._max_reel_rate())
         self._publish_scenario()
-        self.get_logger().info(
-            f"{self._describe()}; {'stepping' if self._running else 'paused (autostart false): call ~/resume'}")
-        self._request_next()
+        self.get_logger().info(f"{self._describe()}; "
+                               + ("starting" if v["autostart"] else "paused (autostart false): call ~/resume"))
+        self.create_timer(WATCHDOG_S, self._watchdog, clock=self._steady)
 
     @property
     def done(self) -> bool:
         """True once the run is complete (until a reset)."""
-        return self._stepper.done and self._open is None and self._pace_timer is None
+        return self._stepper.done
 
     @property
     def stepper(self):
-        """The core stepper (state of the run)."""
         return self._stepper
 
-    # --- helpers -------------------------------------------------------------------------------
+    # --- helpers -------------------------------------------------------------------------------------------
     def _describe(self) -> str:
         p = self._values
         return (f"run {self._run}: {p['orbits']:g} orbits, step <= {p['step_deg']:g} deg "
                 f"({count_steps(self._sim)} steps), density model {p['density_model']}, "
-                f"realtime_factor {p['realtime_factor']:g}")
+                f"realtime_factor {p['realtime_factor']:g}, density_source {p['density_source']}")
 
-    def _anchor(self) -> None:
-        """Restart realtime pacing from the current state (start, resume, factor change, after a hold)."""
-        self._anchor_wall = time.monotonic()
-        self._anchor_sim = self._stepper.time_s
+    def _max_reel_rate(self) -> float:
+        return float(self._values.get("max_reel_rate_m_s", math.inf))
 
     def _publish_scenario(self) -> None:
         sim = self._sim
-        doc = {
-            "run": self._run,
-            "parameters": json_safe(self._values),
-            "derived": json_safe(sim.summary()),
-            "psi_start_rad": sim.psi_start,
-            "psi_end_rad": sim.psi_end,
-            "theta_start_rad": sim.theta_start,
-            "theta_rate_start_rad_s": sim.theta_prime_start * sim.config.omega_rad_s,
-            "steps": count_steps(sim),
-            "frame_id": "lvlh",
-        }
-        self._pub_scenario.publish(String(data=json.dumps(doc)))
+        doc = {"run": self._run, "run_id": self.run_id,
+               "parameters": json_safe(self._values), "derived": json_safe(sim.summary()),
+               "psi_start_rad": sim.psi_start, "psi_end_rad": sim.psi_end, "theta_start_rad": sim.theta_start,
+               "theta_rate_start_rad_s": sim.theta_prime_start * sim.config.omega_rad_s,
+               "steps": count_steps(sim), "frame_id": "lvlh"}
+        self._pubs[qos.SCENARIO].publish(String(data=json.dumps(doc)))
 
-    # --- the lockstep exchange -------------------------------------------------------------------
-    def _request_next(self) -> None:
-        """Send the density request of the next step, unless paused, done, busy or a reset is due."""
-        if self._open is not None or self._pace_timer is not None:
-            return
-        if self._reset_pending:
-            self._apply_reset()
-        if not self._running or self._stepper.done:
-            return
-        psi_a, psi_b = self._stepper.peek()
-        self._request_id += 1
-        req = PointStamped()
-        req.header.stamp = sim_time_msg(self._stepper.time_s)
-        req.header.frame_id = "orbit"
-        req.point.x, req.point.y, req.point.z = psi_a, psi_b, float(self._request_id)
-        self._open = req
-        self._open_since = self._last_send = time.monotonic()
-        self._pub_request.publish(req)
+    def _next_step(self) -> tuple[float, float, float, float]:
+        a, b = self._stepper.peek()
+        om, p0 = self._sim.config.omega_rad_s, self._sim.psi_start
+        return a, b, (a - p0) / om, (b - p0) / om
 
-    def _on_density(self, msg: Float64) -> None:
-        if self._open is None:
-            return  # nobody asked: a free-running source between steps, or a late duplicate
-        rho = msg.data
-        if not math.isfinite(rho) or rho < 0.0:
-            self.get_logger().warning(f"ignoring density {rho!r} kg/m^3 on {qos.DENSITY}: need a finite value >= 0",
-                                   throttle_duration_sec=1.0)
-            return
-        if self._warned:
-            self.get_logger().info(f"density source is back after {time.monotonic() - self._open_since:.1f} s: "
-                                   f"resuming at step {self._stepper.steps + 1}")
-            self._warned = False
-            self._anchor()
-        self._open = None
-        if self._reset_pending:
-            self._request_next()  # applies the reset; this reply belonged to the old run
-            return
-        rho_used = rho
-        self._stepper.advance(rho)
-        rtf = self._values["realtime_factor"]
-        if rtf > 0.0:
-            due = self._anchor_wall + (self._stepper.time_s - self._anchor_sim) / rtf - time.monotonic()
-            if due > 1e-4:
-                self._pace_timer = self.create_timer(due, lambda: self._paced(rho_used), clock=self._steady)
+    def _external_sources(self) -> int:
+        me = (self.get_name(), self.get_namespace())
+        return sum((i.node_name, i.node_namespace) != me
+                   for i in self.get_publishers_info_by_topic(qos.DENSITY_STAMPED))
+
+    # --- the pump: carry out the lockstep's actions ---------------------------------------------------------
+    def _pump(self) -> None:
+        start = time.monotonic()
+        while True:
+            now = time.monotonic()
+            a = self.lock.poll(now, self._stepper.time_s, self._next_step)
+            if a.kind == "wait":
+                self._schedule(a.wake_at, now)
                 return
-        self._finish_step(rho_used)
+            if a.kind == "log" and a.level == "warning":  # one call site per severity (rclpy insists)
+                self.get_logger().warning(a.text)
+            elif a.kind == "log":
+                self.get_logger().info(a.text)
+            elif a.kind == "start":
+                self.get_logger().info(a.text)
+                self._publish_sample()  # the initial state, once the start gate is open
+            elif a.kind == "reset":
+                self._apply_reset(now)
+            elif a.kind in ("request", "resend"):
+                self._send(a.request, a.internal)
+            elif a.kind == "step":
+                self._step(a.request, a.rho, a.command)
+                if now - start > SLICE_S:  # full speed: let services, parameters and signals in
+                    self._kick.trigger()
+                    return
 
-    def _paced(self, rho: float) -> None:
-        if self._pace_timer is not None:
-            self.destroy_timer(self._pace_timer)
-            self._pace_timer = None
-        self._finish_step(rho)
+    def _schedule(self, wake_at: float | None, now: float) -> None:
+        if self._wake is not None:
+            self.destroy_timer(self._wake)
+            self._wake = None
+        if wake_at is not None and wake_at - now < 1.0:  # else the watchdog polls in time
+            self._wake = self.create_timer(max(wake_at - now, 1e-4), self._woken, clock=self._steady)
 
-    def _finish_step(self, rho: float) -> None:
+    def _woken(self) -> None:
+        if self._wake is not None:
+            self.destroy_timer(self._wake)
+            self._wake = None
+        self._pump()
+
+    def _send(self, req, internal: bool) -> None:
+        msg = PointStamped()
+        msg.header.stamp = sim_time_msg(req.time_a_s)
+        msg.header.frame_id = self.run_id
+        msg.point.x, msg.point.y, msg.point.z = req.psi_a, req.psi_b, float(req.number)
+        if not internal:
+            self._pubs[qos.DENSITY_REQUEST].publish(msg)
+            return
+        model = self._sim.model  # the library's own model and rule: the run equals Simulation.run()
+        rho = model.step_density(req.psi_a, req.psi_b)
+        self.lock.answer_internally(req.number, rho)
+        mid = 0.5 * (req.psi_a + req.psi_b)
+        msg.point.x, msg.point.y = rho, mid
+        self._pubs[qos.DENSITY_STAMPED].publish(msg)
+        self._pubs[qos.DENSITY].publish(Float64(data=rho))
+        self._pubs[qos.IS_DAY].publish(Bool(data=model.is_day(mid)))
+
+    def _step(self, req, rho: float, command: float | None) -> None:
         st = self._stepper
+        if command is None:
+            st.advance(rho)
+        else:
+            st.advance(rho, command)
+        self._rho, self._command = rho, command
+        self.lock.stepped(st.done)
         if st.steps % self._values["publish_every"] == 0 or st.done:
-            self._publish_state(rho)
+            self._publish_sample(legacy=True)
         if st.done:
             self.get_logger().info(f"run {self._run} complete: {st.steps} steps, t = {st.time_s:.1f} s, "
                                    f"theta = {math.degrees(st.theta):.3f} deg")
-        self._request_next()
 
-    def _publish_state(self, rho: float) -> None:
-        """One message on each state topic (always all of them, so their sequence numbers stay aligned)."""
+    def _publish_sample(self, legacy: bool = False) -> None:
+        """/clock, the JointState and (after a step) the legacy Float64 topics and the drag."""
         st, cfg = self._stepper, self._sim.config
-        stamp = sim_time_msg(st.time_s)
-        # /clock first: a recorder (or any sim-time consumer) then stamps this sample with its own time
-        self._pub_clock.publish(ClockMsg(clock=stamp))
-        self._pub_theta.publish(Float64(data=st.theta))
-        self._pub_rate.publish(Float64(data=st.theta_prime * cfg.omega_rad_s))
-        self._pub_psi.publish(Float64(data=st.psi))
+        t = st.time_s
+        stamp = sim_time_msg(t)
+        self._pubs[qos.CLOCK].publish(ClockMsg(clock=stamp))  # first: a recorder stamps the sample with it
+        js = JointState(name=list(JOINT_NAMES))
+        js.header.stamp = stamp
+        js.position, js.velocity, js.effort = joint_state_values(st, cfg, self._rho)
+        self._pubs[qos.JOINT_STATES].publish(js)
+        self.lock.published(stamp_ns(t), time.monotonic())
+        if not legacy:
+            return
+        self._pubs[qos.THETA].publish(Float64(data=st.theta))
+        self._pubs[qos.THETA_RATE].publish(Float64(data=st.theta_prime * cfg.omega_rad_s))
+        self._pubs[qos.PSI].publish(Float64(data=st.psi))
         drag = Vector3Stamped()
         drag.header.stamp = stamp
         drag.header.frame_id = "lvlh"
-        drag.vector.x = -cfg.drag_force_n(rho)  # opposes the orbital velocity (+x); y = z = 0 in plane
-        self._pub_drag.publish(drag)
+        drag.vector.x = -cfg.drag_force_n(self._rho)  # opposes the orbital velocity (+x); y = z = 0 in plane
+        self._pubs[qos.DRAG].publish(drag)
+
+    # --- inputs --------------------------------------------------------------------------------------------
+    def _on_density(self, msg: PointStamped) -> None:
+        if msg.header.frame_id != self.run_id or self.lock.source == "internal":
+            return  # another requester's reply, or our own internal answer: never a step of ours
+        z = msg.point.z
+        number = int(z) if math.isfinite(z) and abs(z) < 2**62 else -1
+        reason = self.lock.on_density(msg.header.frame_id, number, msg.point.x)
+        if reason == "":
+            return
+        if reason is not None:
+            self.get_logger().warning(f"ignoring {qos.DENSITY_STAMPED}: {reason}", throttle_duration_sec=2.0)
+            return
+        self.lock.note_answered(time.monotonic())
+        self._pump()
+
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            i = list(msg.name).index("tether_length") if msg.name else 0
+            rate = float(msg.velocity[i])
+        except (ValueError, IndexError):
+            self.get_logger().warning(f"ignoring {qos.REEL_RATE_CMD}: need name [tether_length] and a velocity",
+                                      throttle_duration_sec=2.0)
+            return
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        reason = self.lock.on_command(ns, rate, time.monotonic())
+        if reason is not None:
+            self.get_logger().warning(f"ignoring {qos.REEL_RATE_CMD}: {reason}", throttle_duration_sec=2.0)
+            return
+        self._pump()
 
     def _watchdog(self) -> None:
-        """While a request is open: re-send it, warn when the source is gone (hold, never a stale rho)."""
-        if self._open is None:
-            return
-        now = time.monotonic()
-        subs = self._pub_request.get_subscription_count()
-        if subs > self._subscribers or now - self._last_send >= RESEND_S:
-            self._last_send = now
-            self._pub_request.publish(self._open)
-        self._subscribers = subs
-        waited = now - self._open_since
-        timeout = self._values["density_timeout_s"]
-        if waited >= timeout and now - self._last_warn >= timeout:
-            self._last_warn = now
-            self._warned = True
-            self.get_logger().warning(
-                f"no density on {qos.DENSITY} for step {self._stepper.steps + 1} (Psi = {self._open.point.x:.6f} "
-                f"rad) for {waited:.1f} s: holding until a density source answers "
-                f"({self.count_publishers(qos.DENSITY)} publishers)")
+        subs = sum(self._pubs[t].get_subscription_count() for t in (qos.JOINT_STATES, qos.THETA))
+        self.lock.graph(time.monotonic(), self._external_sources(), subs)
+        if self._wake is None:
+            self._pump()
 
-    def _check_sources(self) -> None:
-        """Warn once when more than one node publishes densities (replies are matched by order)."""
-        n = self.count_publishers(qos.DENSITY)
-        if n > 1 and not self._many_sources:
-            self.get_logger().warning(
-                f"{n} publishers on {qos.DENSITY}: the first reply to a request is taken as its density, so run "
-                "one density source at a time")
-        self._many_sources = n > 1
-
-    # --- services ----------------------------------------------------------------------------------
+    # --- services ------------------------------------------------------------------------------------------
     def _status(self) -> str:
         st = self._stepper
         return (f"run {self._run}, step {st.steps}, orbit {(st.psi - self._sim.psi_start) / kernels.TWO_PI:.4f}, "
                 f"t = {st.time_s:.1f} s" + (", done" if st.done else ""))
 
     def _srv_pause(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        self._running = False
-        res.success = True
-        res.message = "paused at " + self._status() + (" (the open step completes first)" if self._open else "")
+        self.lock.pause()
+        res.success, res.message = True, "paused at " + self._status()
         return res
 
     def _srv_resume(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        was = self._running
-        self._running = True
-        self._anchor()
-        self._request_next()
-        res.success = True
-        res.message = ("already running: " if was else "resumed at ") + self._status()
+        was = self.lock.resume(time.monotonic(), self._stepper.time_s)
+        self._kick.trigger()
+        res.success, res.message = True, ("already running: " if was else "resumed at ") + self._status()
         return res
 
     def _srv_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        self._reset_pending = True
-        if self._open is None and self._pace_timer is None:
-            self._request_next()
-            res.message = "reset: " + self._status()
-        else:
-            res.message = "reset pending: applies when the open step's density arrives"
-        res.success = True
+        self.lock.reset()
+        self._kick.trigger()
+        res.success, res.message = True, f"reset: run {self._run + 1} starts from the initial state"
         return res
 
-    def _apply_reset(self) -> None:
-        self._reset_pending = False
+    def _apply_reset(self, now: float) -> None:
         if self._physics_dirty:
             self._sim = Simulation(self._values)
             self._stepper = self._sim.stepper()
@@ -311,25 +328,32 @@ class SimulatorNode(Node):
         else:
             self._stepper.reset()
         self._run += 1
-        self._anchor()
+        self._rho = self._sim.model.density(self._sim.psi_start)
+        self.lock.reel = self._values["reel_rate_source"]
+        self.lock.reset_applied(now, self._stepper.done)
         self._publish_scenario()
         self.get_logger().info("reset: " + self._describe())
+        if self.lock.started:
+            self._publish_sample()
 
-    # --- parameters --------------------------------------------------------------------------------
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        return answer_set_parameters(self._values, params, build=Simulation)
-
+    # --- parameters ----------------------------------------------------------------------------------------
     def _after_set_parameters(self, params: list[Parameter]) -> None:
         self._values = check_update(self._values, params, build=None)
         names = {p.name for p in params} & set(self._values)
+        v, lock, now = self._values, self.lock, time.monotonic()
         if names - RUNTIME:
             self._physics_dirty = True
             self.get_logger().info(f"{', '.join(sorted(names - RUNTIME))} changed: applies at the next reset")
         if "realtime_factor" in names:
-            self._anchor()
-        if "autostart" in names and self._stepper.steps == 0 and self._values["autostart"] and not self._running:
-            self._running = True
-            self._request_next()
+            lock.set_realtime_factor(v["realtime_factor"], now, self._stepper.time_s)
+        if "density_source" in names:
+            lock.set_source(v["density_source"])
+        lock.timeout_s = v["density_timeout_s"]
+        lock.start_wait_s, lock.start_timeout_s = v["start_wait_s"], v["start_timeout_s"]
+        lock.wait_for_subscribers = v["wait_for_subscribers"]
+        if "autostart" in names and self._stepper.steps == 0 and v["autostart"] and not lock.running:
+            lock.resume(now, self._stepper.time_s)
+        self._kick.trigger()
 
 
 def main(argv: list[str] | None = None) -> int:
