@@ -163,6 +163,8 @@ PARAMS: tuple[Param, ...] = (
           group="runtime", cli=False),
     Param("warn_angle_deg", float, 75.0, "deg", "Monitor: |theta| above which /diagnostics turns WARN",
           0.0, 90.0, group="runtime", cli=False),
+    Param("scene_period_s", float, 120.0, "s", "Scene: simulated time between two /tether/scene MarkerArrays "
+          "(0 = one per sample)", 0.0, 1e9, group="runtime", cli=False),
 )
 
 PARAM_BY_NAME: dict[str, Param] = {p.name: p for p in PARAMS}

@@ -42,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-density", action="store_true",
                         help="run without the density model (another density source answers the requests)")
     parser.add_argument("--exit-when-done", action="store_true", help="exit once the run is complete")
+    parser.add_argument("--no-scene", action="store_true", help="run without the 3D scene node (/tether/scene)")
     return parser
 
 
@@ -52,6 +53,10 @@ def make_nodes(args: argparse.Namespace, **node_kwargs) -> list[Node]:
         nodes.append(DensityModelNode(**node_kwargs))
     if not args.no_monitor:
         nodes.append(MonitorNode(**node_kwargs))
+    if not args.no_scene:
+        from .scene import SceneNode
+
+        nodes.append(SceneNode(**node_kwargs))
     if args.record:
         from .recorder import Recorder  # the recorder (and MCAP) only when asked for
 

@@ -1,0 +1,238 @@
+"""The 3D scene: its geometry (no ROS), the MarkerArray it builds, and the scene node over real DDS."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from tether_sim.errors import ParameterError
+from tether_sim.scene_geometry import (
+    FRAME, orbit_axes, parse_scenario, scene_state, subsatellite_position,
+)
+from tether_sim.simulation import Simulation
+
+
+def scenario_json(sim: Simulation, run: int = 0) -> str:
+    """The /tether/scenario document as the simulator publishes it (the fields the scene reads)."""
+    from tether_sim.nodes.params import json_safe
+
+    return json.dumps({"run": run, "parameters": json_safe(sim.params), "derived": json_safe(sim.summary()),
+                       "psi_start_rad": sim.psi_start, "psi_end_rad": sim.psi_end,
+                       "theta_start_rad": sim.theta_start, "frame_id": "lvlh"})
+
+
+@pytest.fixture(scope="module")
+def fig4():
+    sim = Simulation.from_scenario("paper_fig4", orbits=2.0)
+    return sim, parse_scenario(scenario_json(sim)), sim.run()
+
+
+# --- geometry ------------------------------------------------------------------------------------------------
+
+def test_subsatellite_position_convention():
+    """theta = 0: straight down (nadir); theta > 0 trails (against the velocity); phi > 0 toward the orbit normal;
+    the distance is l.  Tolerance 1e-9 m on 1000 m."""
+    for psi in (0.0, 1.0, 2.5, -2.0):
+        u_r, u_v, u_n = orbit_axes(psi)
+        p = np.array(subsatellite_position(psi, 0.0, 0.0, 1000.0))
+        assert np.allclose(p, -1000.0 * np.array(u_r), atol=1e-9)
+        p = np.array(subsatellite_position(psi, math.pi / 2, 0.0, 1000.0))
+        assert np.allclose(p, -1000.0 * np.array(u_v), atol=1e-9)  # on the local horizontal, behind
+        p = np.array(subsatellite_position(psi, 0.3, 0.2, 1000.0))
+        assert abs(np.linalg.norm(p) - 1000.0) < 1e-9
+        assert abs(p @ np.array(u_n) - 1000.0 * math.sin(0.2)) < 1e-9
+
+
+def test_parse_scenario_reads_the_simulators_document(fig4):
+    sim, sc, _ = fig4
+    assert sc.psi_start_rad == sim.psi_start
+    assert sc.omega_rad_s == sim.config.omega_rad_s
+    assert abs(sc.psi1_rad - sim.psi1) < 1e-12
+    assert sc.tether_length_m == 1000.0
+    assert abs(math.sin(sc.theta0_day_rad) - sim.c_day / 3) < 1e-12  # Eq. (4)
+
+
+@pytest.mark.parametrize("text, field", [
+    ("not json", "scenario"),
+    ("[]", "scenario"),
+    ('{"parameters": {"tether_length_m": 1000, "earth_radius_km": 6378}, "derived": {}}', "psi_start_rad"),
+    ('{"psi_start_rad": 0, "parameters": {"tether_length_m": -1, "earth_radius_km": 6378}, "derived": {}}',
+     "tether_length_m"),
+])
+def test_parse_scenario_rejects_bad_documents(text, field):
+    with pytest.raises(ParameterError) as exc:
+        parse_scenario(text)
+    assert field in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_day_night_matches_the_drawn_shadow(fig4):
+    """Independent check: the main body is inside the drawn Earth shadow (a cylinder behind the schematic
+    Earth, of the Earth's radius) exactly on the paper's night arc Psi1 <= Psi < Psi1 + Psi2 (away from 1e-6 rad of
+    the switches)."""
+    sim, sc, _ = fig4
+    for t in np.linspace(0.0, 2 * sim.config.period_s, 2001):
+        s = scene_state(sc, float(t), 0.5)
+        c = np.array(s.earth_center_m)
+        behind = (-c) @ np.array(s.sun) < 0.0  # the main body (origin) on the night side of the Earth's centre
+        perp = np.linalg.norm(-c - ((-c) @ np.array(s.sun)) * np.array(s.sun))
+        in_shadow = behind and perp < s.earth_radius_m
+        x = (s.psi_rad + sim.psi1) % (2 * math.pi)  # 0 at dawn, 2 Psi1 at dusk
+        if min(abs(x), abs(x - 2 * sim.psi1), abs(x - 2 * math.pi)) < 1e-6:
+            continue
+        assert s.is_day == (x < 2 * sim.psi1) == (not in_shadow), (t, x)
+        assert s.equilibrium_rad == (sc.theta0_day_rad if s.is_day else sc.theta0_night_rad)
+
+
+def test_psi_from_the_stamp_equals_the_library(fig4):
+    """Psi of the scene (from the sim-time stamp rounded to 1 ns) equals the library's Psi of the sample: 1e-9 rad."""
+    _, sc, res = fig4
+    t = np.round(res.time_s * 1e9) * 1e-9
+    psi = np.array([scene_state(sc, float(x), 0.0).psi_rad for x in t])
+    assert np.max(np.abs(psi - res.psi)) < 1e-9
+
+
+# --- markers (ROS messages, no DDS) -------------------------------------------------------------------------
+
+def test_build_markers(fig4):
+    from builtin_interfaces.msg import Time
+    from visualization_msgs.msg import Marker
+
+    from tether_sim.nodes.scene import build_markers
+
+    _, sc, res = fig4
+    i = 40
+    s = scene_state(sc, float(res.time_s[i]), float(res.theta[i]))
+    arr = build_markers(s, Time(sec=int(res.time_s[i]), nanosec=5), sc)
+    ns = [m.ns for m in arr.markers]
+    for want in ("main_body", "tether", "subsatellite", "local_vertical", "local_horizontal", "sun_direction",
+                 "earth", "earth_shadow", "status"):
+        assert want in ns
+    assert len(set((m.ns, m.id) for m in arr.markers)) == len(arr.markers)
+    assert all(m.header.frame_id == FRAME and m.header.stamp.sec == int(res.time_s[i]) and m.header.stamp.nanosec == 5
+               and m.action == Marker.ADD for m in arr.markers)
+    by = {m.ns: m for m in arr.markers}
+    end = by["tether"].points[1]
+    assert np.allclose([end.x, end.y, end.z], s.subsatellite_m, atol=1e-9)
+    p = by["subsatellite"].pose.position
+    assert np.allclose([p.x, p.y, p.z], s.subsatellite_m, atol=1e-9)
+    # the local horizontal is perpendicular to the local vertical and both pass through the main body
+    a, b = by["local_vertical"].points, by["local_horizontal"].points
+    dv = np.array([a[1].x - a[0].x, a[1].y - a[0].y, a[1].z - a[0].z])
+    dh = np.array([b[1].x - b[0].x, b[1].y - b[0].y, b[1].z - b[0].z])
+    assert abs(dv @ dh) < 1e-6 * np.linalg.norm(dv) * np.linalg.norm(dh)
+    assert ("DAY" in by["status"].text) == s.is_day
+
+
+def test_markers_say_night_in_the_shadow(fig4):
+    from builtin_interfaces.msg import Time
+
+    from tether_sim.nodes.scene import build_markers
+
+    sim, sc, _ = fig4
+    t_night = (math.pi - sc.psi_start_rad) / sc.omega_rad_s  # Psi = pi: the middle of the night
+    t_day = (2 * math.pi - sc.psi_start_rad) / sc.omega_rad_s  # Psi = 2 pi: noon
+    night = {m.ns: m for m in build_markers(scene_state(sc, t_night, 0.9), Time(), sc).markers}
+    day = {m.ns: m for m in build_markers(scene_state(sc, t_day, 0.9), Time(), sc).markers}
+    assert night["status"].text.startswith("NIGHT") and day["status"].text.startswith("DAY")
+    assert night["sun_direction"].color != day["sun_direction"].color
+
+
+def test_joint_values():
+    from sensor_msgs.msg import JointState
+
+    from tether_sim.nodes.scene import joint_values
+
+    m = JointState(name=["tether_length", "in_plane_libration"], position=[900.0, 0.25])
+    assert joint_values(m, 1000.0) == (0.25, 0.0, 900.0)
+    with pytest.raises(ValueError):
+        joint_values(JointState(name=["tether_length"], position=[1.0]), 1000.0)
+    with pytest.raises(ValueError):
+        joint_values(JointState(name=["in_plane_libration"], position=[float("nan")]), 1000.0)
+    with pytest.raises(ValueError):
+        joint_values(JointState(name=["in_plane_libration"], position=[]), 1000.0)
+
+
+# --- the node over real DDS ----------------------------------------------------------------------------------
+
+def test_scene_node_draws_the_run(fig4, domain_id):
+    """A real SceneNode fed the library run's samples as /tether/joint_states (from another context): one scene
+    per scene_period_s of sim time plus the last sample, each drawing its sample (1e-9 m); bad messages ignored."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+    from visualization_msgs.msg import MarkerArray
+
+    from conftest import wait_for
+    from tether_sim import topics
+    from tether_sim.nodes import qos
+    from tether_sim.nodes.scene import SETTLE_S, SceneNode
+
+    sim, sc, res = fig4
+    period = 300.0
+    ctx_a, ctx_b = Context(), Context()
+    rclpy.init(context=ctx_a, domain_id=domain_id)
+    rclpy.init(context=ctx_b, domain_id=domain_id)
+    try:
+        node = SceneNode(context=ctx_a, parameter_overrides=[
+            rclpy.parameter.Parameter("scene_period_s", rclpy.Parameter.Type.DOUBLE, period)])
+        ex_a = SingleThreadedExecutor(context=ctx_a)
+        ex_a.add_node(node)
+        feeder = rclpy.create_node("feeder", context=ctx_b)
+        ex_b = SingleThreadedExecutor(context=ctx_b)
+        ex_b.add_node(feeder)
+        got: list[MarkerArray] = []
+        feeder.create_subscription(MarkerArray, qos.SCENE, got.append, qos.STATE_QOS)
+        pub_sc = feeder.create_publisher(String, qos.SCENARIO, qos.STATIC_QOS)
+        pub_js = feeder.create_publisher(JointState, qos.JOINT_STATES, qos.STATE_QOS)
+
+        def spin():
+            ex_a.spin_once(timeout_sec=0.01)
+            ex_b.spin_once(timeout_sec=0.01)
+
+        wait_for(lambda: pub_js.get_subscription_count() >= 1 and pub_sc.get_subscription_count() >= 1
+                 and feeder.count_publishers(qos.SCENE) >= 1, 30, "discovery", poll=spin)
+        pub_sc.publish(String(data="{not json"))  # ignored with a warning
+        pub_sc.publish(String(data=scenario_json(sim)))
+        wait_for(lambda: node._scenario is not None, 10, "the scenario", poll=spin)
+        bad = JointState(name=["tether_length"], position=[1.0])  # no theta: ignored
+        pub_js.publish(bad)
+        stamps = []
+        for t, th in zip(res.time_s, res.theta):
+            m = JointState()
+            ns = int(round(t * 1e9))
+            m.header.stamp.sec, m.header.stamp.nanosec = ns // 10**9, ns % 10**9
+            m.header.frame_id = "lvlh"
+            m.name = list(topics.JOINT_NAMES)
+            m.position = [float(th), 0.0, 1000.0]
+            m.velocity = [0.0, 0.0, 0.0]
+            m.effort = [0.0, 0.0, 0.0]
+            pub_js.publish(m)
+            stamps.append(ns)
+            spin()
+        # expected: greedy one per period from the first sample, plus the last sample (drawn once the stream pauses)
+        want, due = [], None
+        for i, ns in enumerate(stamps):
+            if due is None or ns >= due:
+                want.append(i)
+                due = ns + int(round(period * 1e9))
+        if want[-1] != len(stamps) - 1:
+            want.append(len(stamps) - 1)
+        wait_for(lambda: len(got) >= len(want), 30 + SETTLE_S, f"{len(want)} scenes", poll=spin)
+        for _ in range(20):
+            spin()
+        assert len(got) == len(want) == node.published
+        for arr, i in zip(got, want):
+            by = {m.ns: m for m in arr.markers}
+            st = by["tether"].header.stamp
+            assert st.sec * 10**9 + st.nanosec == stamps[i]
+            s = scene_state(sc, stamps[i] * 1e-9, float(res.theta[i]))
+            p = by["subsatellite"].pose.position
+            assert np.allclose([p.x, p.y, p.z], s.subsatellite_m, atol=1e-9)
+    finally:
+        rclpy.try_shutdown(context=ctx_a)
+        rclpy.try_shutdown(context=ctx_b)

@@ -1,0 +1,250 @@
+"""``scene``: the 3D scene of the run as a visualization_msgs/MarkerArray on ``/tether/scene``.
+
+::
+
+    python -m tether_sim.nodes.scene                      # beside a running simulator (bringup runs it too)
+    python -m tether_sim.nodes.scene --ros-args -p scene_period_s:=0.0   # one scene per sample
+
+It listens to ``/tether/joint_states`` (theta, phi, l with the sim-time stamp) and
+``/tether/scenario`` (Psi at the start, omega, the day/night arcs) and publishes, every
+``scene_period_s`` of simulated time, one MarkerArray in the fixed frame ``orbit_frame``
+(:mod:`tether_sim.scene_geometry`): main body, tether, subsatellite, local vertical and
+horizontal, the steady-state direction theta_0 of the current arc, the Sun direction, the
+Earth (schematic, true direction and angular size) with its shadow, and a text saying day or
+night.  Every marker's header.stamp is the sim time of the sample it draws; the markers keep
+their namespace and id from scene to scene, so each scene replaces the last.
+
+Cost: the joint states are taken serialized (``raw=True``) and only the stamp is read until a
+scene is due, so a sample without a scene costs one executor callback and no message
+conversion.  The last sample of a run is always drawn (a steady-clock timer draws it once no
+newer sample has come for :data:`SETTLE_S`).
+
+Bad input is ignored with a throttled warning: a scenario that is not the simulator's JSON,
+a joint state without ``in_plane_libration`` or with non-finite values.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from typing import Any, Sequence
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA, String
+from visualization_msgs.msg import Marker, MarkerArray
+
+from .. import topics
+from ..bagio import stamp_ns
+from ..errors import TetherSimError
+from ..scene_geometry import FRAME, SceneScenario, SceneState, parse_scenario, scene_state
+from . import qos
+from .params import answer_set_parameters, check_update, declare_schema_parameters, run_node, use_sim_time_by_default
+
+__all__ = ["SceneNode", "build_markers", "joint_values", "main"]
+
+SETTLE_S = 0.5
+"""Wall seconds without a new sample after which the latest (undrawn) sample is drawn."""
+
+_IN, _OUT, _LEN = topics.JOINT_NAMES
+
+
+def _time(t_ns: int) -> Time:
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def _color(r: float, g: float, b: float, a: float = 1.0) -> ColorRGBA:
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def _p(v: Sequence[float], k: float = 1.0) -> Point:
+    return Point(x=float(v[0]) * k, y=float(v[1]) * k, z=float(v[2]) * k)
+
+
+def joint_values(msg: JointState, default_length_m: float) -> tuple[float, float, float]:
+    """(theta rad, phi rad, l m) from a /tether/joint_states message; ValueError when theta is absent or not finite.
+
+    ``out_of_plane_libration`` and ``tether_length`` may be absent (phi = 0, l = the scenario's length)."""
+    names = list(msg.name)
+    pos = list(msg.position)
+    if len(pos) < len(names):
+        raise ValueError(f"{len(names)} joint names but {len(pos)} positions")
+
+    def get(name: str, default: float | None) -> float:
+        if name in names:
+            v = float(pos[names.index(name)])
+        elif default is None:
+            raise ValueError(f"no joint {name!r} (names: {names})")
+        else:
+            v = default
+        if not math.isfinite(v):
+            raise ValueError(f"{name} = {v!r} is not finite")
+        return v
+
+    return get(_IN, None), get(_OUT, 0.0), get(_LEN, default_length_m)
+
+
+def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> MarkerArray:
+    """The MarkerArray of one scene (ROS messages only; every marker in :data:`FRAME`, stamped ``stamp``)."""
+    l0 = scenario.tether_length_m
+    day = s.is_day
+    markers: list[Marker] = []
+
+    def add(ns: str, kind: int, color: ColorRGBA, scale: tuple[float, float, float], *, points=(), position=None,
+            orientation=None, text: str = "") -> Marker:
+        m = Marker()
+        m.header.frame_id = FRAME
+        m.header.stamp = stamp
+        m.ns, m.id, m.type, m.action = ns, 0, kind, Marker.ADD
+        m.scale.x, m.scale.y, m.scale.z = scale
+        m.color = color
+        m.pose.orientation.w = 1.0
+        if position is not None:
+            m.pose.position = _p(position)
+        if orientation is not None:
+            q = m.pose.orientation
+            q.x, q.y, q.z, q.w = orientation
+        m.points = [_p(p) for p in points]
+        m.text = text
+        markers.append(m)
+        return m
+
+    origin = (0.0, 0.0, 0.0)
+    nadir = tuple(-c for c in s.zenith)
+    add("main_body", Marker.CUBE, _color(0.75, 0.75, 0.8), (0.06 * l0, 0.06 * l0, 0.06 * l0))
+    add("tether", Marker.LINE_STRIP, _color(1.0, 0.55, 0.1), (0.006 * l0, 0.0, 0.0),
+        points=(origin, s.subsatellite_m))
+    add("subsatellite", Marker.SPHERE, _color(0.9, 0.2, 0.2), (0.05 * l0,) * 3, position=s.subsatellite_m)
+    add("local_vertical", Marker.LINE_LIST, _color(1.0, 1.0, 1.0, 0.8), (0.003 * l0, 0.0, 0.0),
+        points=([0.5 * l0 * c for c in s.zenith], [1.3 * l0 * c for c in nadir]))
+    add("local_horizontal", Marker.LINE_LIST, _color(0.2, 0.8, 1.0, 0.8), (0.003 * l0, 0.0, 0.0),
+        points=([1.3 * l0 * c for c in s.along_track], [-1.3 * l0 * c for c in s.along_track]))
+    # the steady state theta_0 of the arc (Eq. 4): where the drag and the gravity gradient balance
+    eq = (-math.sin(s.equilibrium_rad), -math.cos(s.equilibrium_rad))
+    eq_dir = [eq[0] * a + eq[1] * b for a, b in zip(s.along_track, s.zenith)]
+    add("steady_state", Marker.LINE_LIST, _color(0.6, 1.0, 0.6, 0.6), (0.002 * l0, 0.0, 0.0),
+        points=(origin, [1.1 * l0 * c for c in eq_dir]))
+    sun = _color(1.0, 0.9, 0.1) if day else _color(0.35, 0.35, 0.35)
+    add("sun_direction", Marker.ARROW, sun, (0.01 * l0, 0.025 * l0, 0.05 * l0),
+        points=([0.2 * l0 * c for c in s.sun], [1.8 * l0 * c for c in s.sun]))
+    add("sun_label", Marker.TEXT_VIEW_FACING, sun, (0.0, 0.0, 0.1 * l0), position=[1.95 * l0 * c for c in s.sun],
+        text="Sun" if day else "Sun (eclipsed)")
+    r = s.earth_radius_m
+    add("earth", Marker.SPHERE, _color(0.15, 0.35, 0.9), (2 * r, 2 * r, 2 * r), position=s.earth_center_m)
+    # the Earth's cylindrical shadow (the paper's night arc is exactly the main body inside it): axis -x
+    shadow_len = 2.0 * math.hypot(*s.earth_center_m)
+    c = s.earth_center_m
+    half = math.sqrt(0.5)
+    add("earth_shadow", Marker.CYLINDER, _color(0.05, 0.05, 0.15, 0.35), (2 * r, 2 * r, shadow_len),
+        position=(c[0] - 0.5 * shadow_len, c[1], c[2]), orientation=(0.0, -half, 0.0, half))
+    where = "DAY" if day else "NIGHT (Earth shadow)"
+    add("status", Marker.TEXT_VIEW_FACING, _color(1.0, 1.0, 1.0), (0.0, 0.0, 0.08 * l0),
+        position=(0.0, 0.0, 0.7 * l0),
+        text=(f"{where}  orbit {s.orbit:.3f}  theta {math.degrees(s.theta_rad):+.1f} deg"
+              + (f"  phi {math.degrees(s.phi_rad):+.1f} deg" if s.phi_rad else "")
+              + (f"  l {s.length_m:.0f} m" if abs(s.length_m - l0) > 1e-9 * l0 else "")))
+    for i, m in enumerate(markers):
+        m.id = i
+    return MarkerArray(markers=markers)
+
+
+class SceneNode(Node):
+    """Publishes the MarkerArray scene of the run every ``scene_period_s`` of sim time."""
+
+    def __init__(self, **node_kwargs: Any):
+        node_kwargs.setdefault("start_parameter_services", True)
+        super().__init__("scene", **node_kwargs)
+        use_sim_time_by_default(self)
+        self._values = declare_schema_parameters(self, (), names=("scene_period_s",))
+        self._pub = self.create_publisher(MarkerArray, qos.SCENE, qos.TOPICS[qos.SCENE][1])
+        self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.TOPICS[qos.SCENARIO][1])
+        self.create_subscription(JointState, qos.JOINT_STATES, self._on_joint_state, qos.TOPICS[qos.JOINT_STATES][1],
+                                 raw=True)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_timer(SETTLE_S / 2, self._settle, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._scenario: SceneScenario | None = None
+        self._next_ns: int | None = None  # stamp from which the next scene is due
+        self._last_ns = -1  # stamp of the last sample seen
+        self._pending: bytes | None = None  # the latest sample not drawn
+        self._pending_since = 0
+        self.published = 0
+        """Scenes published so far."""
+
+    @property
+    def period_ns(self) -> int:
+        return int(round(self._values["scene_period_s"] * 1e9))
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        result = answer_set_parameters(self._values, params)
+        if result.successful:
+            self._values = check_update(self._values, params)
+        return result
+
+    def _on_scenario(self, msg: String) -> None:
+        try:
+            scenario = parse_scenario(msg.data)
+        except TetherSimError as exc:
+            self.get_logger().warning(f"ignoring {qos.SCENARIO}: {exc}", throttle_duration_sec=5.0)
+            return
+        self._scenario = scenario
+        self._next_ns = None  # a new run (or reset): draw its first sample
+        self._last_ns = -1
+
+    def _on_joint_state(self, data: bytes) -> None:
+        try:
+            t_ns = stamp_ns(data)
+        except (ValueError, IndexError, struct.error) as exc:
+            self.get_logger().warning(f"ignoring a {qos.JOINT_STATES} message: {exc}", throttle_duration_sec=5.0)
+            return
+        if t_ns < self._last_ns:  # time went back without a scenario (a new simulator): start over
+            self._next_ns = None
+        self._last_ns = t_ns
+        if self._scenario is None:
+            self.get_logger().warning(f"no {qos.SCENARIO} yet: not drawing", throttle_duration_sec=5.0)
+            return
+        if self._next_ns is not None and t_ns < self._next_ns:
+            self._pending, self._pending_since = data, self._steady.now().nanoseconds
+            return
+        self._draw(data, t_ns)
+
+    def _draw(self, data: bytes, t_ns: int) -> None:
+        self._pending = None
+        scenario = self._scenario
+        try:
+            msg = deserialize_message(data, JointState)
+            theta, phi, length = joint_values(msg, scenario.tether_length_m)
+            state = scene_state(scenario, t_ns * 1e-9, theta, phi, length)
+        except (ValueError, TetherSimError, TypeError) as exc:
+            self.get_logger().warning(f"ignoring a {qos.JOINT_STATES} message: {exc}", throttle_duration_sec=5.0)
+            return
+        self._pub.publish(build_markers(state, _time(t_ns), scenario))
+        self.published += 1
+        self._next_ns = t_ns + self.period_ns
+
+    def _settle(self) -> None:
+        """Draw the latest sample once the stream has paused (the end of a run, a pause)."""
+        if self._pending is not None and self._scenario is not None and \
+                self._steady.now().nanoseconds - self._pending_since >= SETTLE_S * 1e9:
+            data = self._pending
+            try:
+                t_ns = stamp_ns(data)
+            except (ValueError, IndexError, struct.error):
+                self._pending = None
+                return
+            self._draw(data, t_ns)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console script ``scene``."""
+    return run_node(lambda: SceneNode(), "scene", argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,183 @@
+"""Geometry of the 3D scene (no ROS): where the main body, tether, subsatellite, Earth and Sun are.
+
+The scene is drawn in ``orbit_frame`` (:data:`FRAME`): a non-rotating frame centred on the main
+body, with inertial axes
+
+* ``x``: toward the Sun.  Psi = 0 is the instant the local vertical is parallel to the sunbeam
+  (the paper's origin of the true anomaly), so the zenith there is ``+x``;
+* ``z``: the orbit normal; the orbital motion is counter-clockwise about ``+z``;
+* ``y = z x x``: the along-track direction at Psi = 0.
+
+At true anomaly Psi the zenith (local vertical, away from the Earth) is
+``u_r = (cos Psi, sin Psi, 0)``, the along-track direction (local horizontal in the orbit plane,
+along the velocity) ``u_v = (-sin Psi, cos Psi, 0)`` and the orbit normal ``u_n = (0, 0, 1)``.
+
+The tether points from the main body to the subsatellite.  ``theta`` (the paper's in-plane angle,
+Eq. 1) is measured from the nadir ``-u_r``, positive trailing (drag pushes the subsatellite back,
+Eq. 4: ``sin theta_0 = C / 3 > 0``); ``phi`` is the out-of-plane angle, positive toward ``+u_n``::
+
+    r_sub = l (-cos(phi) sin(theta) u_v - cos(phi) cos(theta) u_r + sin(phi) u_n)
+
+This is the chain of the URDF (``urdf/tether_sim.urdf``): in ``lvlh`` (x = ``u_v``, z = nadir,
+y = -``u_n``, the frame of ``/tether/drag``) the joint ``in_plane_libration`` turns by theta about
+the orbit normal (axis ``0 -1 0``), ``out_of_plane_libration`` by phi about the new x axis and the
+prismatic ``tether_length`` moves the subsatellite a distance l along the new z axis.
+
+Day and night follow the paper's cylindrical shadow (day on ``-Psi1 <= Psi < Psi1``), with the
+smooth model's blend where it applies (:func:`tether_sim.kernels.day_weight`).  The Earth is drawn
+schematically: in its true direction (``-u_r``) with its true angular radius
+``beta = asin(R_E / R)`` as seen from the main body, at a compressed distance
+(:data:`EARTH_DISTANCE_TETHERS` tether lengths) so that it fits beside a 1 km tether.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from .errors import ParameterError
+
+__all__ = ["FRAME", "EARTH_DISTANCE_TETHERS", "SceneScenario", "SceneState", "scene_state", "orbit_axes",
+           "subsatellite_position", "parse_scenario"]
+
+FRAME = "orbit_frame"
+"""frame_id of every marker of the scene."""
+
+EARTH_DISTANCE_TETHERS = 3.0
+"""Distance of the schematic Earth's centre from the main body, in tether lengths."""
+
+Vec = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class SceneScenario:
+    """What the scene needs from a run (from ``/tether/scenario``, see :func:`parse_scenario`)."""
+
+    psi_start_rad: float
+    omega_rad_s: float
+    psi1_rad: float
+    orbit_radius_m: float
+    earth_radius_m: float
+    tether_length_m: float
+    theta0_day_rad: float
+    theta0_night_rad: float
+    blend_width_rad: float = 0.0
+    run: int = 0
+
+    def psi_at(self, t_s: float) -> float:
+        """True anomaly Psi (rad, unwrapped) at sim time ``t_s``: Psi = Psi_start + omega t."""
+        return self.psi_start_rad + self.omega_rad_s * t_s
+
+    def orbit_at(self, t_s: float) -> float:
+        """Orbits since the start (float) at sim time ``t_s``."""
+        return self.omega_rad_s * t_s / (2.0 * math.pi)
+
+
+def parse_scenario(text: str) -> SceneScenario:
+    """A :class:`SceneScenario` from the JSON of ``/tether/scenario``; ParameterError naming a bad field."""
+    try:
+        doc = json.loads(text)
+    except ValueError as exc:
+        raise ParameterError("scenario", f"not JSON: {exc}") from None
+    if not isinstance(doc, Mapping):
+        raise ParameterError("scenario", "not a JSON object")
+    params = doc.get("parameters") or {}
+    derived = doc.get("derived") or {}
+
+    def num(src: Mapping[str, Any], key: str, where: str) -> float:
+        v = src.get(key) if isinstance(src, Mapping) else None
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ParameterError(f"scenario.{where}{key}", f"missing or not a finite number: {v!r}")
+        return float(v)
+
+    width = 0.0
+    if isinstance(params, Mapping) and params.get("density_model") == "smooth":
+        width = math.radians(num(params, "transition_width_deg", "parameters."))
+    length = num(params, "tether_length_m", "parameters.")
+    if length <= 0.0:
+        raise ParameterError("scenario.parameters.tether_length_m", f"must be > 0, got {length:g}")
+    run = doc.get("run", 0)
+    return SceneScenario(
+        psi_start_rad=num(doc, "psi_start_rad", ""),
+        omega_rad_s=num(derived, "omega_rad_s", "derived."),
+        psi1_rad=math.radians(num(derived, "psi1_deg", "derived.")),
+        orbit_radius_m=num(derived, "orbit_radius_m", "derived."),
+        earth_radius_m=num(params, "earth_radius_km", "parameters.") * 1000.0,
+        tether_length_m=length,
+        theta0_day_rad=math.radians(num(derived, "theta0_day_deg", "derived.")),
+        theta0_night_rad=math.radians(num(derived, "theta0_night_deg", "derived.")),
+        blend_width_rad=width,
+        run=int(run) if isinstance(run, int) and not isinstance(run, bool) else 0,
+    )
+
+
+def orbit_axes(psi_rad: float) -> tuple[Vec, Vec, Vec]:
+    """(zenith ``u_r``, along-track ``u_v``, orbit normal ``u_n``) at true anomaly ``psi_rad``, in orbit_frame."""
+    c, s = math.cos(psi_rad), math.sin(psi_rad)
+    return (c, s, 0.0), (-s, c, 0.0), (0.0, 0.0, 1.0)
+
+
+def subsatellite_position(psi_rad: float, theta_rad: float, phi_rad: float, length_m: float) -> Vec:
+    """Subsatellite relative to the main body in orbit_frame, m (module docstring)."""
+    u_r, u_v, _ = orbit_axes(psi_rad)
+    a = -length_m * math.cos(phi_rad) * math.sin(theta_rad)  # along u_v (trailing for theta > 0)
+    b = -length_m * math.cos(phi_rad) * math.cos(theta_rad)  # along u_r (nadir for theta = 0)
+    n = length_m * math.sin(phi_rad)  # along u_n
+    return (a * u_v[0] + b * u_r[0], a * u_v[1] + b * u_r[1], n)
+
+
+def _day_weight(psi: float, psi1: float, width: float) -> float:
+    from .kernels import day_weight  # the one shadow rule of the core (numba; imported on first use)
+
+    return float(day_weight(psi, psi1, width))
+
+
+@dataclass(frozen=True)
+class SceneState:
+    """Everything a drawing of one sample needs, in orbit_frame (metres, radians)."""
+
+    t_s: float
+    psi_rad: float
+    orbit: float
+    theta_rad: float
+    phi_rad: float
+    length_m: float
+    zenith: Vec
+    along_track: Vec
+    normal: Vec
+    subsatellite_m: Vec
+    sun: Vec
+    day_weight: float
+    equilibrium_rad: float
+    earth_center_m: Vec
+    earth_radius_m: float
+
+    @property
+    def is_day(self) -> bool:
+        """Day (sunlit) when the day weight is at least 1/2 (exactly the paper's arcs for two_level)."""
+        return self.day_weight >= 0.5
+
+
+def scene_state(scenario: SceneScenario, t_s: float, theta_rad: float, phi_rad: float = 0.0,
+                length_m: float | None = None) -> SceneState:
+    """The scene of the sample at sim time ``t_s`` with angles ``theta_rad``, ``phi_rad`` and tether ``length_m``
+    (default: the scenario's length)."""
+    length = scenario.tether_length_m if length_m is None else float(length_m)
+    if not (math.isfinite(theta_rad) and math.isfinite(phi_rad) and math.isfinite(length) and math.isfinite(t_s)):
+        raise ParameterError("joint_states", "theta, phi, length and stamp must be finite")
+    psi = scenario.psi_at(t_s)
+    u_r, u_v, u_n = orbit_axes(psi)
+    w = _day_weight(psi, scenario.psi1_rad, scenario.blend_width_rad)
+    eq = scenario.theta0_night_rad + w * (scenario.theta0_day_rad - scenario.theta0_night_rad)
+    # the schematic Earth: true direction and angular radius, compressed distance
+    d = EARTH_DISTANCE_TETHERS * max(scenario.tether_length_m, 1.0)
+    sin_beta = min(scenario.earth_radius_m / scenario.orbit_radius_m, 0.999)
+    return SceneState(
+        t_s=t_s, psi_rad=psi, orbit=scenario.orbit_at(t_s), theta_rad=theta_rad, phi_rad=phi_rad, length_m=length,
+        zenith=u_r, along_track=u_v, normal=u_n,
+        subsatellite_m=subsatellite_position(psi, theta_rad, phi_rad, length),
+        sun=(1.0, 0.0, 0.0), day_weight=w, equilibrium_rad=eq,
+        earth_center_m=(-d * u_r[0], -d * u_r[1], 0.0), earth_radius_m=d * sin_beta,
+    )
