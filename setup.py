@@ -40,6 +40,7 @@ setup(
             "recorder = tether_sim.nodes.recorder:main",
             "replay = tether_sim.nodes.replay:main",
             "scene = tether_sim.nodes.scene:main",
+            "foxglove_bridge = tether_sim.nodes.foxglove_bridge:main",
         ],
     },
 )

@@ -43,6 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="run without the density model (another density source answers the requests)")
     parser.add_argument("--exit-when-done", action="store_true", help="exit once the run is complete")
     parser.add_argument("--no-scene", action="store_true", help="run without the 3D scene node (/tether/scene)")
+    parser.add_argument("--foxglove", action="store_true",
+                        help="also serve every topic live to the Foxglove app (WebSocket, default ws://127.0.0.1:8765)")
+    parser.add_argument("--foxglove-host", default="127.0.0.1", help="interface for --foxglove (default loopback)")
+    parser.add_argument("--foxglove-port", type=int, default=8765, help="port for --foxglove (0 = any free port)")
     return parser
 
 
@@ -57,6 +61,10 @@ def make_nodes(args: argparse.Namespace, **node_kwargs) -> list[Node]:
         from .scene import SceneNode
 
         nodes.append(SceneNode(**node_kwargs))
+    if args.foxglove:
+        from .foxglove_bridge import FoxgloveBridge  # foxglove-sdk only when asked for
+
+        nodes.append(FoxgloveBridge(args.foxglove_host, args.foxglove_port, **node_kwargs))
     if args.record:
         from .recorder import Recorder  # the recorder (and MCAP) only when asked for
 

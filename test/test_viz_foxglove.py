@@ -1,0 +1,223 @@
+"""The live Foxglove WebSocket server: the protocol as a real WebSocket client sees it, and ``bringup --foxglove``.
+
+The client is ``websockets`` speaking the Foxglove WebSocket protocol (subprotocol ``foxglove.sdk.v1``, the
+one foxglove-sdk serves): serverInfo, advertise, subscribe, binary message data (opcode 1: subscription
+id u32, log time u64, payload), time (opcode 2).  Payloads are decoded twice: by rclpy and by mcap_ros2's
+decoder built from the advertised ros2msg schema only (as the Foxglove app decodes them).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import re
+import struct
+
+import numpy as np
+import pytest
+
+from conftest import SCENARIOS
+from tether_sim.bagio import message_definition
+
+SUBPROTOCOL = "foxglove.sdk.v1"
+TIMEOUT = 30.0
+
+
+class Client:
+    """A Foxglove WebSocket protocol client (the parts the tests need)."""
+
+    def __init__(self, ws):
+        self.ws = ws
+        self.server_info: dict | None = None
+        self.channels: dict[str, dict] = {}  # topic -> advertised channel
+        self.messages: dict[int, list[tuple[int, bytes]]] = {}  # subscription id -> [(log time ns, payload)]
+        self.times: list[int] = []
+
+    @classmethod
+    async def connect(cls, port: int) -> "Client":
+        import websockets
+
+        ws = await asyncio.wait_for(websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL],
+                                                       max_size=None), TIMEOUT)
+        assert ws.subprotocol == SUBPROTOCOL
+        return cls(ws)
+
+    def _handle(self, frame) -> None:
+        if isinstance(frame, str):
+            msg = json.loads(frame)
+            if msg["op"] == "serverInfo":
+                self.server_info = msg
+            elif msg["op"] == "advertise":
+                for ch in msg["channels"]:
+                    self.channels[ch["topic"]] = ch
+            return
+        op = frame[0]
+        if op == 1:  # message data
+            sub_id, log_ns = struct.unpack_from("<IQ", frame, 1)
+            self.messages.setdefault(sub_id, []).append((log_ns, bytes(frame[13:])))
+        elif op == 2:  # time
+            self.times.append(struct.unpack_from("<Q", frame, 1)[0])
+
+    async def until(self, cond, what: str, timeout: float = TIMEOUT, closing_ok: bool = False) -> None:
+        """Read frames until ``cond()``; ``closing_ok``: the server may close first (then return)."""
+        import websockets
+
+        loop = asyncio.get_running_loop()
+        end = loop.time() + timeout
+        while not cond():
+            left = end - loop.time()
+            if left <= 0:
+                raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
+            try:
+                self._handle(await asyncio.wait_for(self.ws.recv(), left))
+            except asyncio.TimeoutError:
+                continue
+            except websockets.exceptions.ConnectionClosed:
+                if closing_ok:
+                    return
+                raise
+
+    async def subscribe(self, sub_id: int, topic: str) -> None:
+        await self.ws.send(json.dumps({"op": "subscribe",
+                                       "subscriptions": [{"id": sub_id, "channelId": self.channels[topic]["id"]}]}))
+
+    async def unsubscribe(self, sub_id: int) -> None:
+        await self.ws.send(json.dumps({"op": "unsubscribe", "subscriptionIds": [sub_id]}))
+
+
+def _mcap_decode(channel: dict, payload: bytes):
+    """Decode with mcap_ros2 from the advertised schema text alone (no ROS type support involved)."""
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+
+    schema = Schema(id=1, name=channel["schemaName"], encoding=channel["schemaEncoding"],
+                    data=channel["schema"].encode())
+    return DecoderFactory().decoder_for(channel["encoding"], schema)(payload)
+
+
+def test_live_server_protocol():
+    """LiveServer alone (no ROS graph): advertise as foxglove_bridge does, subscribe/unsubscribe state, data, time,
+    and a taken port refused in one line."""
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    from tether_sim.foxglove_live import FoxgloveError, LiveServer
+
+    topics = [("/tether/theta", "std_msgs/msg/Float64"), ("/tether/joint_states", "sensor_msgs/msg/JointState"),
+              ("/tether/scene", "visualization_msgs/msg/MarkerArray"), ("/x/bad", "nopkg/msg/Nothing")]
+    server = LiveServer(topics, port=0)
+    try:
+        assert "/x/bad" in server.skipped and "/x/bad" not in server.channels
+
+        async def run():
+            c = await Client.connect(server.port)
+            try:
+                await c.until(lambda: c.server_info is not None and len(c.channels) == 3, "serverInfo and advertise")
+                assert "time" in c.server_info["capabilities"]
+                for topic, type_name in topics[:3]:
+                    ch = c.channels[topic]
+                    assert (ch["encoding"], ch["schemaEncoding"], ch["schemaName"]) == ("cdr", "ros2msg", type_name)
+                    assert ch["schema"] == message_definition(type_name)
+                await c.subscribe(5, "/tether/joint_states")
+                await c.subscribe(6, "/tether/theta")
+                await asyncio.to_thread(_wait, lambda: server.subscribed() == {"/tether/joint_states",
+                                                                               "/tether/theta"})
+                js = JointState(name=["in_plane_libration"], position=[0.75])
+                js.header.stamp.sec = 12
+                server.log("/tether/joint_states", serialize_message(js), 12_000_000_000)
+                server.log("/tether/theta", serialize_message(Float64(data=-1.5)), 13_000_000_001)
+                server.log("/tether/scene", b"\x00\x01\x00\x00", 1)  # nobody subscribed: not sent
+                server.broadcast_time(14_000_000_000)
+                await c.until(lambda: 5 in c.messages and 6 in c.messages and c.times, "data and time")
+                (t5, p5), = c.messages[5]
+                (t6, p6), = c.messages[6]
+                assert t5 == 12_000_000_000 and t6 == 13_000_000_001 and c.times == [14_000_000_000]
+                dec = _mcap_decode(c.channels["/tether/joint_states"], p5)
+                assert list(dec.name) == ["in_plane_libration"] and list(dec.position) == [0.75]
+                assert dec.header.stamp.sec == 12
+                assert _mcap_decode(c.channels["/tether/theta"], p6).data == -1.5
+                await c.unsubscribe(5)
+                await asyncio.to_thread(_wait, lambda: server.subscribed() == {"/tether/theta"})
+            finally:
+                await c.ws.close()
+            await asyncio.to_thread(_wait, lambda: server.subscribed() == frozenset())  # a gone client unsubscribes
+
+        asyncio.run(run())
+        with pytest.raises(FoxgloveError) as exc:
+            LiveServer(topics[:1], port=server.port)
+        assert str(server.port) in str(exc.value) and "\n" not in str(exc.value)
+    finally:
+        server.stop()
+
+
+def _wait(cond, timeout: float = TIMEOUT) -> None:
+    from conftest import wait_for
+
+    wait_for(cond, timeout, "the server's subscription state")
+
+
+def test_bringup_foxglove_serves_theta(ros_env, procs):
+    """``bringup --foxglove`` (port 0 = a free one; loopback): a WebSocket client sees every tether_sim topic
+    advertised, subscribes to /tether/theta and /tether/joint_states before the run starts, and receives every
+    sample: theta decoded from the CDR equals the library run to 1e-12 rad, log times = sim times (1 us)."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    from rosutil import Listener, Tail
+    from tether_sim import topics
+    from tether_sim.simulation import Simulation
+
+    sim = Simulation.from_scenario("paper_fig4", orbits=2.0)
+    res = sim.run()
+    steps = res.psi.size - 1
+    listener = None
+    try:
+        p = procs.module("tether_sim.nodes.bringup", "--foxglove", "--foxglove-port", "0", "--exit-when-done",
+                         "--ros-args", "--params-file", str(SCENARIOS / "paper_fig4.yaml"),
+                         "-p", "orbits:=2.0", "-p", "autostart:=false")
+        tail = Tail(p)
+        tail.wait("Foxglove WebSocket server on ws://127.0.0.1:", 60)
+        port = int(re.search(r"ws://127\.0\.0\.1:(\d+)", tail.text()).group(1))
+        listener = Listener(int(ros_env["ROS_DOMAIN_ID"]))
+
+        def bridge_subscribed(topic: str) -> bool:
+            listener.spin()
+            return any(i.node_name == "foxglove_bridge" for i in listener.node.get_subscriptions_info_by_topic(topic))
+
+        async def run():
+            c = await Client.connect(port)
+            try:
+                await c.until(lambda: c.server_info is not None and len(c.channels) >= len(topics.TOPICS),
+                              "every topic advertised")
+                assert set(c.channels) == {t.name for t in topics.TOPICS}
+                assert all(ch["encoding"] == "cdr" and ch["schemaEncoding"] == "ros2msg" for ch in c.channels.values())
+                await c.subscribe(1, topics.THETA)
+                await c.subscribe(2, topics.JOINT_STATES)
+                await asyncio.to_thread(_wait, lambda: bridge_subscribed(topics.THETA)
+                                        and bridge_subscribed(topics.JOINT_STATES))
+                ok = await asyncio.to_thread(listener.call, "/simulator/resume")
+                assert ok.success
+                await c.until(lambda: len(c.messages.get(1, [])) >= steps, f"{steps} theta samples", timeout=120)
+                await c.until(lambda: len(c.messages.get(2, [])) >= steps, "the joint states", timeout=30,
+                              closing_ok=True)  # bringup --exit-when-done closes the server after the run
+            finally:
+                await c.ws.close()
+            return c
+
+        c = asyncio.run(run())
+        theta = np.array([deserialize_message(b, Float64).data for _, b in c.messages[1]])
+        log_s = np.array([t for t, _ in c.messages[1]]) * 1e-9
+        assert theta.size == steps
+        assert np.max(np.abs(theta - res.theta[1:])) < 1e-12
+        assert np.max(np.abs(log_s - res.time_s[1:])) < 1e-6
+        assert c.times and max(c.times) == pytest.approx(res.time_s[-1] * 1e9, abs=1e3)
+        js = c.messages.get(2, [])
+        if js:  # the simulator publishes /tether/joint_states (helper nodes): the stamps are the log times
+            m = deserialize_message(js[-1][1], JointState)
+            assert abs(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 - js[-1][0] * 1e-9) < 1e-9
+        assert p.wait(timeout=60) == 0, tail.text()[-2000:]
+    finally:
+        if listener is not None:
+            listener.close()
