@@ -121,3 +121,81 @@ def reference(psi0: float, psi_end: float, psi1: float, c_day: float, c_night: f
         arcs.append((a, b, sol.sol))
         y = sol.y[:, -1]
     return RefResult(arcs, cross, nfev)
+
+
+# --- extended model: an independent Cartesian reference ------------------------------------------------------
+def cartesian_reference(psi_edges: list[float], y0: tuple[float, float, float, float, float],
+                        length_rate: list[tuple[float, float]], drag: list[tuple[float, float, float]],
+                        sample_psi: np.ndarray, rtol: float = 1e-12, atol: float = 1e-13,
+                        wind_u_offset: float = 0.0) -> dict[str, np.ndarray]:
+    """The subsatellite in Cartesian coordinates of the rotating orbital frame, tether as a rigid constraint.
+
+    Clohessy-Wiltshire (Hill) equations in Psi = omega t (x radial, y along-track, z normal), lengths in m::
+
+        x'' =  2 y' + 3 x + a_x - lam x,   y'' = -2 x' + a_y - lam y,   z'' = -z + a_z - lam z
+
+    with the tether force -lam r of a massless rigid tether of prescribed length l(Psi): lam follows from
+    d^2/dPsi^2 (|r|^2 - l^2) = 0 (plus Baumgarte terms against drift), and T / (m omega^2) = lam l.
+    Nothing here shares code with tether_sim: angles are read back as theta = atan2(-y, -x),
+    phi = asin(z / |r|).
+
+    ``psi_edges``: arc boundaries; on arc k the length obeys l' = la + lb l with
+    ``length_rate[k] = (la, lb)`` and the drag is ``drag[k] = (d0, wy, wz_amp)``: a = -d0 |w| w with
+    w = (0, wy, wz_amp cos(Psi + wind_u_offset)).  ``y0`` = (theta, theta', phi, phi', l) at psi_edges[0].
+    """
+    th, w, ph, v, ln = y0
+    e = np.array([-math.cos(ph) * math.cos(th), -math.cos(ph) * math.sin(th), math.sin(ph)])
+    e_th = np.array([math.cos(ph) * math.sin(th), -math.cos(ph) * math.cos(th), 0.0])
+    e_ph = np.array([math.sin(ph) * math.cos(th), math.sin(ph) * math.sin(th), math.cos(ph)])
+    la0, lb0 = length_rate[0]
+    r0 = ln * e
+    v0 = (la0 + lb0 * ln) * e + ln * (w * e_th + v * e_ph)
+    state = np.concatenate([r0, v0, [ln]])
+    alpha = 2.0
+
+    def f(psi: float, s: np.ndarray, la: float, lb: float, d0: float, wy: float, wz_amp: float) -> np.ndarray:
+        r, rv, l = s[:3], s[3:6], s[6]
+        ldot = la + lb * l
+        lddot = lb * ldot
+        wz = wz_amp * math.cos(psi + wind_u_offset)
+        wn = math.hypot(wy, wz)
+        a = np.array([0.0, -d0 * wn * wy, -d0 * wn * wz])
+        g = np.array([2.0 * rv[1] + 3.0 * r[0], -2.0 * rv[0], -r[2]]) + a
+        c = 0.5 * (r @ r - l * l)
+        cdot = r @ rv - l * ldot
+        lam = (r @ g + rv @ rv - l * lddot - ldot * ldot + 2.0 * alpha * cdot + alpha * alpha * c) / (r @ r)
+        return np.concatenate([rv, g - lam * r, [ldot]])
+
+    sols = []
+    for k, (lo, hi) in enumerate(zip(psi_edges[:-1], psi_edges[1:])):
+        args = (*length_rate[k], *drag[k])
+        # a change of reel rate is an impulse along the tether: only the radial velocity jumps
+        r, rv, l = state[:3], state[3:6], state[6]
+        u = r / np.linalg.norm(r)
+        state = np.concatenate([r, rv - (u @ rv) * u + (length_rate[k][0] + length_rate[k][1] * l) * u, [l]])
+        sol = solve_ivp(f, (lo, hi), state, method="DOP853", rtol=rtol, atol=atol, dense_output=True, args=args)
+        sols.append((lo, hi, sol.sol, args))
+        state = sol.y[:, -1]
+    psi = np.asarray(sample_psi, dtype=float)
+    out = np.full((7, psi.size), np.nan)
+    lam_l = np.full(psi.size, np.nan)
+    for i, (lo, hi, sol, args) in enumerate(sols):
+        # a sample on a switch belongs to the arc ending there (the tension jumps with the drag)
+        sel = ((psi > lo) | ((i == 0) & (psi >= lo))) & (psi <= hi)
+        if np.any(sel):
+            out[:, sel] = sol(psi[sel])
+            for j in np.flatnonzero(sel):
+                s = out[:, j]
+                acc = f(psi[j], s, *args)[3:6]
+                g_free = acc  # r'' = g - lam r  ->  lam = (g - r'') . r / |r|^2 with g recomputed below
+                r, rv = s[:3], s[3:6]
+                d0, wy, wz_amp = args[2:]
+                wz = wz_amp * math.cos(psi[j] + wind_u_offset)
+                wn = math.hypot(wy, wz)
+                g = np.array([2.0 * rv[1] + 3.0 * r[0], -2.0 * rv[0], -r[2]]) + np.array(
+                    [0.0, -d0 * wn * wy, -d0 * wn * wz])
+                lam_l[j] = ((g - g_free) @ r) / (r @ r) * math.sqrt(r @ r)
+    x, y, z = out[0], out[1], out[2]
+    rn = np.sqrt(x * x + y * y + z * z)
+    return {"theta": np.unwrap(np.arctan2(-y, -x)), "phi": np.arcsin(z / rn), "length": rn,
+            "tension_scaled": lam_l}

@@ -107,7 +107,10 @@ def test_simulate_json_with_crossing(tmp_path):
     # CSV: a header with units and one row per sample
     with out.open() as fh:
         rows = list(csv.reader(fh))
-    assert rows[0] == ["psi_rad", "orbit", "time_s", "theta_rad", "theta_rate_rad_s"]
+    assert rows[0] == ["psi_rad", "orbit", "time_s", "theta_rad", "theta_rate_rad_s", "phi_rad", "phi_rate_rad_s",
+                       "length_m", "length_rate_m_s", "tension_n"]
+    assert set(rep["final"]) >= {"theta_rad", "phi_rad", "length_m", "length_rate_m_s"}
+    assert rep["final"]["length_m"] == 1000.0 and rep["final"]["phi_rad"] == 0.0
     assert len(rows) - 1 == rep["samples"]
     assert float(rows[-1][1]) == pytest.approx(rep["parameters"]["orbits"], abs=1e-12)
 

@@ -16,11 +16,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from . import kernels
-from .physics import shadow_angles
+from .physics import day_weight, shadow_angles
 from .schema import PARAM_BY_NAME, ParameterError
 
-__all__ = ["DensityModel", "TwoLevel", "Nrlmsis", "SmoothTransition", "make_model", "MODELS",
+__all__ = ["DensityModel", "TwoLevel", "Nrlmsis", "SmoothTransition", "make_model",
            "subsolar_point", "msis_density", "densities_at_altitude", "DEFAULT_SCALE_HEIGHT_KM"]
 
 
@@ -57,7 +56,7 @@ class DensityModel(ABC):
 
     def day_weight(self, psi: float) -> float:
         """1 on the day arc, 0 in the shadow, in between on a blend."""
-        return float(kernels.day_weight(float(psi), self.psi1, self.width_rad))
+        return day_weight(float(psi), self.psi1, self.width_rad)
 
     def density(self, psi: float) -> float:
         """Density at true anomaly ``psi`` (rad), kg/m^3."""
@@ -70,9 +69,13 @@ class DensityModel(ABC):
         """
         return self.density(0.5 * (psi_start + psi_end))
 
+    def step_density_array(self, psi_mid: np.ndarray) -> np.ndarray:
+        """:meth:`density` at every step midpoint of ``psi_mid`` (the same arithmetic, element by element)."""
+        return np.array([self.density(float(x)) for x in np.asarray(psi_mid, dtype=float).ravel()])
+
     def is_day(self, psi: float) -> bool:
         """True on the sunlit arc (shadow geometry, independent of any blend)."""
-        return bool(kernels.day_weight(float(psi), self.psi1, 0.0) == 1.0)
+        return bool(day_weight(float(psi), self.psi1, 0.0) == 1.0)
 
     def describe(self) -> dict[str, Any]:
         """Name and levels, for logs and JSON."""
@@ -192,8 +195,6 @@ def densities_at_altitude(params: Mapping[str, Any], altitude_km: float | np.nda
     scale = np.ones_like(h) if scale_height_km == 0 else np.exp(-(h - params["altitude_km"]) / scale_height_km)
     return params["rho_day_kg_m3"] * scale, params["rho_night_kg_m3"] * scale
 
-
-MODELS = {"two_level": TwoLevel, "nrlmsis": Nrlmsis, "smooth": SmoothTransition}
 
 
 def make_model(params: Mapping[str, Any]) -> DensityModel:

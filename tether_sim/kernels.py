@@ -32,9 +32,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
-TWO_PI = 2.0 * math.pi
-HALF_PI = 0.5 * math.pi
-SNAP = 1e-9  # rad; see module docstring
+from . import physics
+from .physics import HALF_PI, SNAP, TWO_PI
+
+__all__ = ["TWO_PI", "HALF_PI", "SNAP", "order_for", "series", "poly", "day_weight", "next_switch", "arc_steps",
+           "taylor_step", "step_crossings", "run", "run_batch", "run_batch_threads"]
 ORDER_MIN = 6
 ORDER_MAX = 36
 TRUNCATION_TOL = 1e-17
@@ -94,27 +96,8 @@ def poly(u: np.ndarray, n: int, x: float):
     return th, dth
 
 
-@njit(cache=True)
-def day_weight(psi: float, psi1: float, width: float) -> float:
-    """Weight of the day density at ``psi`` (1 = day, 0 = night).
-
-    ``width == 0``: the paper's step, day on ``[-psi1, psi1)``.  ``width > 0``:
-    a raised-cosine blend of total angular width ``width`` (rad) centred on
-    each switch, C^1 and symmetric, so the switch angles stay the midpoints.
-    """
-    x = (psi + psi1) % TWO_PI  # 0 at the start of day, 2 psi1 at the start of night
-    if width <= 0.0:
-        if x > TWO_PI - SNAP:
-            return 1.0
-        return 1.0 if x < 2.0 * psi1 - SNAP else 0.0
-    a = 0.5 * width
-    d_dusk = x - 2.0 * psi1  # > 0 into the night
-    d_dawn = x if x < math.pi else x - TWO_PI  # > 0 into the day
-    if abs(d_dusk) < a:
-        return 0.5 * (1.0 - math.sin(HALF_PI * d_dusk / a))
-    if abs(d_dawn) < a:
-        return 0.5 * (1.0 + math.sin(HALF_PI * d_dawn / a))
-    return 1.0 if x < 2.0 * psi1 else 0.0
+day_weight = njit(cache=True)(physics.day_weight)
+"""physics.day_weight compiled (one source for the library, the kernels and the density node)."""
 
 
 @njit(cache=True)
@@ -137,7 +120,7 @@ def arc_steps(psi: float, psi_end: float, psi1: float, step: float):
 
 
 @njit(cache=True)
-def _horizontal_index(theta: float) -> float:
+def horizontal_index(theta: float) -> float:
     """floor((theta - pi/2) / pi): changes by one at every local horizontal."""
     return math.floor((theta - HALF_PI) / math.pi)
 
@@ -187,8 +170,8 @@ def step_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_
     Roots of the step polynomial, not of samples; returns how many were
     written to ``out_*`` (offset from the step start, theta, theta').
     """
-    k0 = _horizontal_index(th0)
-    k1 = _horizontal_index(th1)
+    k0 = horizontal_index(th0)
+    k1 = horizontal_index(th1)
     near = min(abs(math.cos(th0)), abs(math.cos(th1))) < 0.5
     if k0 == k1 and not near:
         return 0
@@ -198,7 +181,7 @@ def step_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_
     for i in range(1, _SAMPLES + 1):
         x = h * i / _SAMPLES
         th = th1 if i == _SAMPLES else poly(u, n, x)[0]
-        k = _horizontal_index(th)
+        k = horizontal_index(th)
         if k != prev_k and m < out_x.shape[0]:
             # crossing the horizontal between the two indices (one per sample interval)
             target = HALF_PI + math.pi * max(k, prev_k)
@@ -210,6 +193,53 @@ def step_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_
         prev_x = x
         prev_k = k
     return m
+
+
+FAST_PHASE_RAD = 0.5
+"""Largest turn of theta per Taylor step (rad): a faster rotor is cut into substeps (issue 11, item 5)."""
+
+
+@njit(cache=True)
+def fast_substeps(w: float, h: float) -> int:
+    """1 for every libration (|theta'| h <= FAST_PHASE_RAD), else the substeps that keep each turn below it."""
+    if abs(w) * abs(h) <= FAST_PHASE_RAD:
+        return 1
+    return int(math.ceil((abs(w) + 2.0) * abs(h) / FAST_PHASE_RAD))
+
+
+@njit(cache=True)
+def taylor_step(theta: float, w: float, c: float, h: float, psi_a: float, u: np.ndarray, s: np.ndarray, co: np.ndarray,
+         cx: np.ndarray, cth: np.ndarray, cw: np.ndarray, x_psi: np.ndarray, x_theta: np.ndarray,
+         x_w: np.ndarray, nx: int, max_abs: float):
+    """One library step of Eq. (1) from ``psi_a`` with constant C: (theta, theta', crossings, max |theta|).
+
+    Crossings are appended to ``x_*`` from index ``nx`` (the count goes on past their size).  A libration
+    (|theta'| h <= FAST_PHASE_RAD) is one Taylor step of :func:`order_for`'s order; a fast rotor is cut
+    into substeps of the highest order, each turning theta by less than FAST_PHASE_RAD.
+    """
+    ns = fast_substeps(w, h)
+    hs = h / ns
+    n = order_for(h) if ns == 1 else ORDER_MAX
+    for j in range(ns):
+        hj = h - j * hs if j + 1 == ns else hs
+        series(theta, w, c, n, u, s, co)
+        th1, w1 = poly(u, n, hj)
+        m = step_crossings(u, n, hj, theta, th1, cx, cth, cw)
+        for q in range(m):
+            if nx < x_psi.shape[0]:
+                x_psi[nx] = psi_a + j * hs + cx[q]
+                x_theta[nx] = cth[q]
+                x_w[nx] = cw[q]
+            nx += 1
+        if w * w1 < 0.0:  # a turning point inside the step: its |theta| may exceed both ends
+            ext = abs(_turning_theta(u, n, hj))
+            if ext > max_abs:
+                max_abs = ext
+        theta = th1
+        w = w1
+        if abs(theta) > max_abs:
+            max_abs = abs(theta)
+    return theta, w, nx, max_abs
 
 
 @njit(cache=True)
@@ -239,29 +269,13 @@ def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day:
     while psi < psi_end - SNAP:
         b, nsteps = arc_steps(psi, psi_end, psi1, step)
         h = (b - psi) / nsteps
-        n = order_for(h)
         a = psi
         for j in range(nsteps):
             psi_a = a + j * h
             # the step's density: at its midpoint (exact on a two-level arc, second order across a blend)
             c = c_night + (c_day - c_night) * day_weight(psi_a + 0.5 * h, psi1, width)
-            series(theta, w, c, n, u, s, co)
-            th1, w1 = poly(u, n, h)
-            m = step_crossings(u, n, h, theta, th1, cx, cth, cw)
-            for q in range(m):
-                if nx < x_psi.shape[0]:
-                    x_psi[nx] = psi_a + cx[q]
-                    x_theta[nx] = cth[q]
-                    x_w[nx] = cw[q]
-                nx += 1
-            if w * w1 < 0.0:  # a turning point inside the step: its |theta| may exceed both ends
-                ext = abs(_turning_theta(u, n, h))
-                if ext > max_abs:
-                    max_abs = ext
-            theta = th1
-            w = w1
-            if abs(theta) > max_abs:
-                max_abs = abs(theta)
+            theta, w, nx, max_abs = taylor_step(theta, w, c, h, psi_a, u, s, co, cx, cth, cw, x_psi, x_theta, x_w, nx,
+                                         max_abs)
             if record:
                 out_psi[i] = a + (j + 1) * h if j + 1 < nsteps else b
                 out_theta[i] = theta

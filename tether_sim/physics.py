@@ -22,10 +22,46 @@ __all__ = [
     "libration_frequency",
     "required_ballistic",
     "resonance_altitude_km",
+    "day_weight",
+    "day_weight_array",
     "TWO_PI",
+    "HALF_PI",
+    "SNAP",
 ]
 
 TWO_PI = 2.0 * math.pi
+HALF_PI = 0.5 * math.pi
+SNAP = 1e-9
+"""rad: a Psi within SNAP of a switch belongs to the arc that starts there (the paper's half-open intervals)."""
+
+
+def day_weight(psi: float, psi1: float, width: float) -> float:
+    """Weight of the day density at ``psi`` (1 = day, 0 = night); pure Python (no numba needed).
+
+    ``width == 0``: the paper's step, day on ``[-psi1, psi1)``.  ``width > 0``:
+    a raised-cosine blend of total angular width ``width`` (rad) centred on
+    each switch, C^1 and symmetric, so the switch angles stay the midpoints.
+    :mod:`tether_sim.kernels` compiles this very function with numba.
+    """
+    x = (psi + psi1) % TWO_PI  # 0 at the start of day, 2 psi1 at the start of night
+    if width <= 0.0:
+        if x > TWO_PI - SNAP:
+            return 1.0
+        return 1.0 if x < 2.0 * psi1 - SNAP else 0.0
+    a = 0.5 * width
+    d_dusk = x - 2.0 * psi1  # > 0 into the night
+    d_dawn = x if x < math.pi else x - TWO_PI  # > 0 into the day
+    if abs(d_dusk) < a:
+        return 0.5 * (1.0 - math.sin(HALF_PI * d_dusk / a))
+    if abs(d_dawn) < a:
+        return 0.5 * (1.0 + math.sin(HALF_PI * d_dawn / a))
+    return 1.0 if x < 2.0 * psi1 else 0.0
+
+
+def day_weight_array(psi: np.ndarray, psi1: float, width: float) -> np.ndarray:
+    """:func:`day_weight` element by element (same floating-point operations, so the same bits)."""
+    psi = np.asarray(psi, dtype=float)
+    return np.array([day_weight(float(x), psi1, width) for x in psi.ravel()]).reshape(psi.shape)
 
 
 def shadow_angles(earth_radius_m: float | np.ndarray, orbit_radius_m: float | np.ndarray):
@@ -53,9 +89,12 @@ def steady_angle(c: float) -> float:
     return math.asin(c / 3.0)
 
 
-def libration_frequency(c: float) -> float:
-    """p_i of Eq. (6): small-libration frequency in units of the orbital rate."""
-    return math.sqrt(3.0 - c * c / 3.0)
+def libration_frequency(c: float | np.ndarray) -> float | np.ndarray:
+    """p_i of Eq. (6): small-libration frequency in units of the orbital rate (NaN where C_i^2 > 9)."""
+    if np.ndim(c) == 0:
+        return math.sqrt(3.0 - c * c / 3.0)
+    with np.errstate(invalid="ignore"):
+        return np.sqrt(3.0 - np.asarray(c, dtype=float) ** 2 / 3.0)
 
 
 def required_ballistic(rho: float | np.ndarray, earth_radius_m: float, altitude_m: float | np.ndarray,
@@ -161,6 +200,22 @@ class TetherConfig:
     def drag_parameter(self, rho: float) -> float:
         """C_i of Eq. (2) for density ``rho`` (kg/m^3)."""
         return float(drag_parameter(self.ballistic, rho, self.orbit_radius_m))
+
+    def drag_parameter_at_length(self, rho: float, length_m: float) -> float:
+        """C_i of Eq. (2) at tether length ``length_m`` (the configured length gives exactly :meth:`drag_parameter`)."""
+        if length_m == self.tether_length_m:
+            return self.drag_parameter(rho)
+        return float(drag_parameter(self.drag_coefficient * self.area_m2 / (self.mass_kg * length_m), rho,
+                                    self.orbit_radius_m))
+
+    def drag_scale_m(self, rho: float) -> float:
+        """d0 = C_i l = rho C_D A R^2 / (2 m), m: the drag acceleration over omega^2 (dynamics, E1-E3)."""
+        return float(drag_parameter(self.drag_coefficient * self.area_m2 / self.mass_kg, rho, self.orbit_radius_m))
+
+    @property
+    def tension_scale_n_per_m(self) -> float:
+        """m omega^2, N/m: multiplies T / (m omega^2) of Eq. (E3)."""
+        return self.mass_kg * self.omega_rad_s**2
 
     def drag_force_n(self, rho: float) -> float:
         """Drag on the subsatellite, N: 0.5 rho C_D A (R omega)^2 (equals C_i m l omega^2)."""

@@ -112,6 +112,7 @@ class Param:
 
 
 DENSITY_MODELS = ("two_level", "nrlmsis", "smooth")
+LENGTH_LAWS = ("rate", "exponential")
 
 PARAMS: tuple[Param, ...] = (
     # --- orbit and tether (paper, Nomenclature and Eqs. 2-3) ---
@@ -139,12 +140,26 @@ PARAMS: tuple[Param, ...] = (
     Param("ap", float, 4.0, "1", "NRLMSIS daily geomagnetic Ap index", 0.0, 400.0, group="atmosphere"),
     Param("msis_epoch", str, "2000-03-20T12:00:00", "UTC", "NRLMSIS date and time (ISO 8601, UTC); fixes the "
           "subsolar point and season", group="atmosphere"),
+    # --- tether length law (beyond the paper; the defaults keep the paper's constant length) ---
+    Param("length_law", str, "rate", "", "Tether length law: rate (dl/dt = length_rate_m_s until a length limit), "
+          "exponential (dl/dt = length_rate_m_s * l / tether_length_m until a limit); a controller's command "
+          "overrides either", choices=LENGTH_LAWS, group="tether"),
+    Param("length_rate_m_s", float, 0.0, "m/s", "Reel rate dl/dt at the start (> 0 deploys, < 0 retrieves; "
+          "0 = the paper's constant length)", -100.0, 100.0, group="tether"),
+    Param("length_min_m", float, 1.0, "m", "Shortest tether: retrieval stops here", 0.0, None,
+          exclusive_min=True, group="tether"),
+    Param("length_max_m", float, 100000.0, "m", "Longest tether: deployment stops here", 0.0, None,
+          exclusive_min=True, group="tether"),
     # --- initial condition (paper Fig. 4: Psi = -Psi1, theta = theta_01, theta' = 0) ---
     Param("initial_psi_deg", float, float("nan"), "deg", "Initial true anomaly Psi; NaN = -Psi1 (start of day, "
           "as in the paper)", -360.0, 360.0, group="initial"),
     Param("initial_theta_deg", float, float("nan"), "deg", "Initial libration angle theta; NaN = theta_0 of the "
           "initial arc (the paper's theta_01)", -180.0, 180.0, group="initial"),
     Param("initial_theta_rate_rad_s", float, 0.0, "rad/s", "Initial libration rate dtheta/dt", -1.0, 1.0,
+          group="initial"),
+    Param("initial_phi_deg", float, 0.0, "deg", "Initial out-of-plane angle phi (0 = the paper's in-plane motion)",
+          -89.0, 89.0, group="initial"),
+    Param("initial_phi_rate_rad_s", float, 0.0, "rad/s", "Initial out-of-plane rate dphi/dt", -1.0, 1.0,
           group="initial"),
     # --- integration ---
     Param("orbits", float, 12.0, "orbit", "Length of the run in orbits", 0.0, 100000.0, exclusive_min=True,

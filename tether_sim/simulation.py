@@ -3,34 +3,86 @@
 >>> from tether_sim.simulation import Simulation
 >>> sim = Simulation.from_scenario("paper_fig4")
 >>> result = sim.run()
->>> result.first_crossing.orbit  # doctest: +SKIP
-8.4...
+>>> round(result.first_crossing.orbit, 4)
+8.5806
 
-All three use the same compiled step (:mod:`tether_sim.kernels`), the same
-step schedule (arcs between switches cut into equal steps no longer than
-``step_deg``) and the same density rule (the density at a step's midpoint,
-:meth:`DensityModel.step_density`).
+All three use the same step schedule (arcs between switches cut into equal
+steps no longer than ``step_deg``) and the same density rule (the density at
+a step's midpoint, :meth:`DensityModel.step_density`).  The paper's model
+(constant length, in-plane, paper drag) is integrated by the Taylor-series
+kernel of :mod:`tether_sim.kernels`; a step with a reel rate, out-of-plane
+motion or a beyond-the-paper drag by the RK8 integrator of
+:mod:`tether_sim.dynamics` (equations E1-E3 there).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from . import kernels
+from . import dynamics, kernels
 from .density import DensityModel, make_model
-from .physics import TetherConfig, libration_frequency, steady_angle
+from .errors import TetherSimError
+from .physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
 from .schema import ParameterError, load_scenario, validate
 
-__all__ = ["Crossing", "SimResult", "Simulation", "Stepper", "BatchResult", "simulate_batch", "energy"]
+__all__ = ["Crossing", "SlackEvent", "State", "SimResult", "Simulation", "Stepper", "BatchResult",
+           "simulate_batch", "energy", "jacobi_integral", "IntegrationError", "MAX_SAMPLES"]
+
+MAX_SAMPLES = 20_000_000
+"""Largest number of recorded samples a run may ask for (160 MB per array); more is a ParameterError."""
 
 
-def energy(theta: np.ndarray | float, theta_prime: np.ndarray | float):
+class IntegrationError(TetherSimError):
+    """The integration produced a non-finite state (never returned as a silent NaN)."""
+
+    def __init__(self, message: str):
+        super().__init__(message)
+        self.field = "integration"
+
+
+def energy(theta: np.ndarray | float, theta_prime: np.ndarray | float) -> np.ndarray:
     """Drag-free energy integral 0.5 theta'^2 + 1.5 sin^2 theta (theta' = dtheta/dPsi)."""
-    return 0.5 * np.asarray(theta_prime) ** 2 + 1.5 * np.sin(theta) ** 2
+    return np.asarray(0.5 * np.asarray(theta_prime) ** 2 + 1.5 * np.sin(theta) ** 2)
+
+
+def jacobi_integral(theta: np.ndarray | float, theta_prime: np.ndarray | float, phi: np.ndarray | float,
+                    phi_prime: np.ndarray | float) -> np.ndarray:
+    """Jacobi integral of (E1)-(E2) per l^2 (constant length, no drag): conserved.
+
+    J = 1/2 (phi'^2 + cos^2 phi theta'^2) - 3/2 cos^2 phi cos^2 theta + 1/2 sin^2 phi; at phi = 0 it is
+    :func:`energy` - 3/2.
+    """
+    cp2 = np.cos(phi) ** 2
+    return np.asarray(0.5 * (np.asarray(phi_prime) ** 2 + cp2 * np.asarray(theta_prime) ** 2)
+                      - 1.5 * cp2 * np.cos(theta) ** 2 + 0.5 * np.sin(phi) ** 2)
+
+
+@dataclass(frozen=True)
+class State:
+    """The state of a run at one instant (the controller's input, the ROS joint state)."""
+
+    psi_rad: float
+    """True anomaly, rad (unwrapped)."""
+    time_s: float
+    """Simulated time since the start of the run, s."""
+    theta_rad: float
+    """In-plane angle from the local vertical, rad (positive: the subsatellite trails)."""
+    theta_rate_rad_s: float
+    """dtheta/dt, rad/s."""
+    phi_rad: float
+    """Out-of-plane angle, rad."""
+    phi_rate_rad_s: float
+    """dphi/dt, rad/s."""
+    length_m: float
+    """Tether length l, m."""
+    length_rate_m_s: float
+    """dl/dt, m/s (of the step that ended here; at the start, of the first step's law)."""
+    tension_n: float
+    """Tether tension (Eq. E3), N; <= 0 means slack."""
 
 
 @dataclass(frozen=True)
@@ -59,6 +111,25 @@ class Crossing:
                 "direction": self.direction}
 
 
+@dataclass(frozen=True)
+class SlackEvent:
+    """The tether went slack (tension reached 0): the run stops there (the rigid-tether model ends)."""
+
+    psi_rad: float
+    orbit: float
+    time_s: float
+    theta_rad: float
+    theta_rate_rad_s: float
+    length_m: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"orbit": self.orbit, "psi_rad": self.psi_rad, "time_s": self.time_s, "theta_rad": self.theta_rad,
+                "theta_rate_rad_s": self.theta_rate_rad_s, "length_m": self.length_m}
+
+
+Event = Crossing | SlackEvent
+
+
 @dataclass
 class SimResult:
     """Samples at every step end (index 0: the initial state) and every horizontal crossing."""
@@ -71,6 +142,31 @@ class SimResult:
     crossings: list[Crossing] = field(default_factory=list)
     max_abs_theta: float = math.nan
     """Largest |theta| of the run, rad, including turning points inside steps (not only the samples)."""
+    phi: np.ndarray | None = None
+    """Out-of-plane angle of every sample, rad (zeros for an in-plane run)."""
+    phi_prime: np.ndarray | None = None
+    """dphi/dPsi of every sample."""
+    length_m: np.ndarray | None = None
+    """Tether length of every sample, m."""
+    length_rate_m_s: np.ndarray | None = None
+    """dl/dt of every sample, m/s (the law of the step ending at the sample; sample 0: the first step's)."""
+    tension_n: np.ndarray | None = None
+    """Tether tension of every sample, N (Eq. E3)."""
+    slack_events: list[SlackEvent] = field(default_factory=list)
+    """The slack event that ended the run (empty: the tether stayed taut)."""
+
+    def __post_init__(self) -> None:
+        n = self.psi.size
+        if self.phi is None:
+            self.phi = np.zeros(n)
+        if self.phi_prime is None:
+            self.phi_prime = np.zeros(n)
+
+    @property
+    def phi_rate(self) -> np.ndarray:
+        """dphi/dt of every sample, rad/s."""
+        assert self.phi_prime is not None
+        return self.phi_prime * self.omega_rad_s
 
     @property
     def time_s(self) -> np.ndarray:
@@ -80,7 +176,7 @@ class SimResult:
     @property
     def orbit(self) -> np.ndarray:
         """Orbits since the start for every sample."""
-        return (self.psi - self.psi_start) / kernels.TWO_PI
+        return (self.psi - self.psi_start) / TWO_PI
 
     @property
     def theta_rate(self) -> np.ndarray:
@@ -113,24 +209,105 @@ class Simulation:
         day, night = ("rho_day_kg_m3", "rho_night_kg_m3") if self.model.name != "nrlmsis" else (
             "nrlmsis day density (set by altitude_km, f107_sfu, f107a_sfu, ap)",
             "nrlmsis night density (set by altitude_km, f107_sfu, f107a_sfu, ap)")
-        self.c_day = self.config.check_density(self.model.rho_day, day)
-        self.c_night = self.config.check_density(self.model.rho_night, night)
+        # C_i < 3 (a steady angle exists) is needed by the paper's model and to derive theta_01; a run with a
+        # reel rate or out-of-plane motion and an explicit initial theta may start where drag wins (deployment)
+        free = math.isfinite(p["initial_theta_deg"]) and bool(
+            p["length_rate_m_s"] != 0.0 or p["initial_phi_deg"] != 0.0 or p["initial_phi_rate_rad_s"] != 0.0)
+        check = self.config.drag_parameter if free else None
+        self.c_day = check(self.model.rho_day) if check else self.config.check_density(self.model.rho_day, day)
+        self.c_night = check(self.model.rho_night) if check else self.config.check_density(
+            self.model.rho_night, night)
         self.psi_start = -self.psi1 if math.isnan(p["initial_psi_deg"]) else math.radians(p["initial_psi_deg"])
-        c0 = self.drag_parameter_at(self.psi_start)
+        self.step_rad = math.radians(p["step_deg"])
+        self.psi_end = self.psi_start + TWO_PI * p["orbits"]
+        self._check_size()
+        # theta_0 of the initial arc: C at the middle of the arc the run starts on (the day arc's centre for the
+        # paper's start), so a smooth blend centred on the start switch does not halve the start density
+        first_end = float(kernels.next_switch(self.psi_start, self.psi1))
+        c0 = self.drag_parameter_at(0.5 * (self.psi_start + first_end))
         self.theta_start = steady_angle(c0) if math.isnan(p["initial_theta_deg"]) else math.radians(
             p["initial_theta_deg"])
         self.theta_prime_start = p["initial_theta_rate_rad_s"] / self.config.omega_rad_s
-        self.step_rad = math.radians(p["step_deg"])
-        self.psi_end = self.psi_start + kernels.TWO_PI * p["orbits"]
+        # beyond the paper: length law, out-of-plane motion
+        self.length_start_m = p["tether_length_m"]
+        self.length_min_m, self.length_max_m = p["length_min_m"], p["length_max_m"]
+        if not self.length_min_m <= self.length_start_m <= self.length_max_m:
+            raise ParameterError("tether_length_m", f"must lie within [length_min_m, length_max_m] = "
+                                 f"[{self.length_min_m:g}, {self.length_max_m:g}] m, got {self.length_start_m:g}")
+        self.length_law = p["length_law"]
+        self.length_rate_m_s = p["length_rate_m_s"]
+        self.phi_start = math.radians(p["initial_phi_deg"])
+        self.phi_prime_start = p["initial_phi_rate_rad_s"] / self.config.omega_rad_s
+        self.psi_length_limit = self._length_limit_psi()
+        self.extended = bool(self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or self.phi_prime_start != 0.0)
+        """True when the run needs the extended model (dynamics); False: the paper's Taylor kernel."""
+        self._schedule: tuple[np.ndarray, np.ndarray] | None = None
 
     @classmethod
     def from_scenario(cls, scenario: str | None, **overrides: Any) -> "Simulation":
         """From a packaged scenario name or YAML path, with schema-named overrides."""
         return cls(load_scenario(scenario, overrides))
 
+    def _check_size(self) -> None:
+        """Refuse a run whose samples would not fit in memory (issue 11, item 6), before any allocation."""
+        steps = (self.psi_end - self.psi_start) / self.step_rad
+        if not steps < MAX_SAMPLES:
+            raise ParameterError("step_deg", f"with orbits = {self.params['orbits']:g} asks for {steps:.3g} steps "
+                                 f"(at most {MAX_SAMPLES:.0e}): raise step_deg or lower orbits")
+
     def drag_parameter_at(self, psi: float) -> float:
-        """C at true anomaly ``psi`` (the value used for a step starting there)."""
+        """C of the density at true anomaly ``psi`` (a step uses the value at its midpoint, see step_density)."""
         return self.config.drag_parameter(self.model.density(psi))
+
+    # --- length law -----------------------------------------------------------------------------------------
+    def _length_limit_psi(self) -> float:
+        """Psi at which the scenario's length law reaches its limit (inf: never)."""
+        rate = self.length_rate_m_s
+        if rate == 0.0:
+            return math.inf
+        target = self.length_max_m if rate > 0 else self.length_min_m
+        om = self.config.omega_rad_s
+        l0 = self.length_start_m
+        if self.length_law == "rate":
+            return self.psi_start + (target - l0) / (rate / om)
+        return self.psi_start + math.log(target / l0) / (rate / l0 / om)
+
+    def law_coefficients(self, psi_a: float) -> tuple[float, float]:
+        """(la, lb) of l' = la + lb l (per rad of Psi) for a step starting at ``psi_a``, from the scenario's law."""
+        if self.length_rate_m_s == 0.0 or psi_a >= self.psi_length_limit - kernels.SNAP:
+            return 0.0, 0.0
+        om = self.config.omega_rad_s
+        if self.length_law == "rate":
+            return self.length_rate_m_s / om, 0.0
+        return 0.0, self.length_rate_m_s / self.length_start_m / om
+
+    def switches(self) -> np.ndarray:
+        """Every switch of the run inside (psi_start, psi_end): day/night switches and the length limit."""
+        k0 = math.floor((self.psi_start + self.psi1) / TWO_PI) - 1
+        k1 = math.ceil((self.psi_end + self.psi1) / TWO_PI) + 1
+        ks = np.arange(k0, k1 + 1, dtype=float)
+        sw = np.concatenate([-self.psi1 + TWO_PI * ks, self.psi1 + TWO_PI * ks, [self.psi_length_limit]])
+        sw = sw[(sw > self.psi_start + kernels.SNAP) & (sw < self.psi_end - kernels.SNAP)]
+        return np.unique(sw)
+
+    def schedule(self) -> tuple[np.ndarray, np.ndarray]:
+        """(psi_a, psi_b) of every step of the extended model: equal steps <= step_deg between switches."""
+        if self._schedule is None:
+            edges = np.concatenate([[self.psi_start], self.switches(), [self.psi_end]])
+            a_parts, b_parts = [], []
+            for a, b in zip(edges[:-1], edges[1:]):
+                n = max(int(math.ceil((b - a) / self.step_rad * (1.0 - 1e-12))), 1)
+                h = (b - a) / n
+                pts = a + h * np.arange(n + 1)
+                pts[-1] = b
+                a_parts.append(pts[:-1])
+                b_parts.append(pts[1:])
+            self._schedule = (np.concatenate(a_parts), np.concatenate(b_parts))
+        return self._schedule
+
+    def step_q(self, psi_a: float, psi_b: float, rho: float, la: float, lb: float) -> np.ndarray:
+        """The dynamics parameter vector of a step (drag of density ``rho``, length law la, lb)."""
+        return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), 1.0, 0.0, 0.0, psi_a)
 
     def summary(self) -> dict[str, Any]:
         """Derived quantities of the configuration (Eqs. 2-10), for reports and JSON."""
@@ -144,36 +321,135 @@ class Simulation:
             **self.model.describe(),
             "C_day": self.c_day,
             "C_night": self.c_night,
-            "theta0_day_deg": math.degrees(steady_angle(self.c_day)),
-            "theta0_night_deg": math.degrees(steady_angle(self.c_night)),
-            "p_day": libration_frequency(self.c_day),
-            "p_night": libration_frequency(self.c_night),
+            "theta0_day_deg": math.degrees(steady_angle(self.c_day)) if self.c_day < 3 else None,
+            "theta0_night_deg": math.degrees(steady_angle(self.c_night)) if self.c_night < 3 else None,
+            "p_day": libration_frequency(self.c_day) if self.c_day < 3 else None,
+            "p_night": libration_frequency(self.c_night) if self.c_night < 3 else None,
             "ballistic": cfg.ballistic,
             "required_ballistic_day": cfg.required_ballistic(self.model.rho_day) if self.model.rho_day > 0 else None,
             "required_ballistic_night": (cfg.required_ballistic(self.model.rho_night)
                                          if self.model.rho_night > 0 else None),
+            "extended_model": self.extended,
         }
 
     def _max_samples(self) -> int:
         arcs = 2 * (int(self.params["orbits"]) + 2)
         return int(math.ceil((self.psi_end - self.psi_start) / self.step_rad)) + arcs + 2
 
-    def run(self, max_crossings: int = 10000) -> SimResult:
-        """Integrate the whole run; every step end is recorded."""
+    def run(self, max_crossings: int = 10000, controller: Callable[[State], float] | None = None) -> SimResult:
+        """Integrate the whole run; every step end is recorded.
+
+        ``controller(state) -> dl/dt`` (m/s), called with the state at the start of every step, commands the
+        reel rate held over that step (the arithmetic of :meth:`Stepper.advance` step by step).
+        """
+        if controller is not None:
+            return self._run_stepper(controller, max_crossings)
+        if self.extended:
+            return self._run_extended(max_crossings)
         m = self._max_samples()
         out = [np.empty(m) for _ in range(3)]
         xs = [np.empty(max_crossings) for _ in range(3)]
         n, nx, _, _, max_abs = kernels.run(self.theta_start, self.theta_prime_start, self.psi_start, self.psi_end,
                                            self.psi1, self.c_day, self.c_night, self.model.width_rad, self.step_rad,
                                            True, *out, *xs)
-        res = SimResult(out[0][:n].copy(), out[1][:n].copy(), out[2][:n].copy(), self.config.omega_rad_s,
-                        self.psi_start, max_abs_theta=float(max_abs))
+        psi, theta, w = out[0][:n].copy(), out[1][:n].copy(), out[2][:n].copy()
+        self._check_finite(theta, w)
+        res = SimResult(psi, theta, w, self.config.omega_rad_s, self.psi_start, max_abs_theta=float(max_abs))
         res.crossings = [self._crossing(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, max_crossings))]
+        l0 = self.length_start_m
+        res.length_m = np.full(n, l0)
+        res.length_rate_m_s = np.zeros(n)
+        # the density of the step ending at each sample (sample 0: the first step's), as the kernel used it
+        mid = 0.5 * (np.concatenate([[psi[0]], psi[:-1]]) + psi)
+        if n > 1:
+            mid[0] = mid[1]
+        rho = self.model.step_density_array(mid)
+        d0 = 0.5 * self.config.drag_coefficient * self.config.area_m2 / self.config.mass_kg * rho * \
+            self.config.orbit_radius_m ** 2
+        res.tension_n = self.config.tension_scale_n_per_m * (
+            l0 * ((1.0 + w) ** 2 + 3.0 * np.cos(theta) ** 2 - 1.0) + d0 * np.sin(theta))
+        return res
+
+    def _check_finite(self, theta: np.ndarray, w: np.ndarray) -> None:
+        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(w))):
+            bad = int(np.argmin(np.isfinite(theta) & np.isfinite(w)))
+            raise IntegrationError(f"the integration diverged (non-finite theta at sample {bad}): lower step_deg "
+                                   "or initial_theta_rate_rad_s")
+
+    def _step_densities(self, psi_a: np.ndarray, psi_b: np.ndarray) -> np.ndarray:
+        return self.model.step_density_array(0.5 * (psi_a + psi_b))
+
+    def _run_extended(self, max_events: int) -> SimResult:
+        """The extended model's compiled run over the schedule (the arithmetic of Stepper.advance)."""
+        pa, pb = self.schedule()
+        rho = self._step_densities(pa, pb)
+        qs = np.empty((pa.size, dynamics.NQ))
+        for i in range(pa.size):
+            la, lb = self.law_coefficients(float(pa[i]))
+            qs[i] = self.step_q(float(pa[i]), float(pb[i]), float(rho[i]), la, lb)
+        y0 = np.array([self.theta_start, self.theta_prime_start, self.phi_start, self.phi_prime_start,
+                       self.length_start_m])
+        out_y = np.empty((pa.size + 1, dynamics.NSTATE))
+        out_t = np.empty(pa.size + 1)
+        x = [np.empty(max_events), np.empty(max_events, dtype=np.int64), np.empty(max_events),
+             np.empty(max_events)]
+        n, nx, slack, max_abs = dynamics.run(y0, pa, pb, qs, True, out_y, out_t, *x)
+        psi = np.concatenate([[self.psi_start], pb[:n - 1]])
+        events = [(float(x[0][i]), int(x[1][i]), float(x[2][i]), float(x[3][i])) for i in range(min(nx, max_events))]
+        if slack:
+            psi[-1] = next(e[0] for e in events if e[1] == dynamics.KIND_SLACK)
+        y = out_y[:n]
+        self._check_finite(y[:, 0], y[:, 1])
+        lr = np.array([q[0] + q[1] * l for q, l in zip(qs[:max(n - 1, 1)], y[1:, 4])]) if n > 1 else np.zeros(0)
+        lr0 = qs[0][0] + qs[0][1] * y0[4]
+        res = self._result(psi, y, np.concatenate([[lr0], lr]) * self.config.omega_rad_s,
+                           out_t[:n] * self.config.tension_scale_n_per_m, float(max_abs))
+        for e in events:
+            self._add_event(res, e)
+        return res
+
+    def _result(self, psi: np.ndarray, y: np.ndarray, lrate: np.ndarray, tension: np.ndarray,
+                max_abs: float) -> SimResult:
+        return SimResult(psi, y[:, 0].copy(), y[:, 1].copy(), self.config.omega_rad_s, self.psi_start,
+                         max_abs_theta=max_abs, phi=y[:, 2].copy(), phi_prime=y[:, 3].copy(),
+                         length_m=y[:, 4].copy(), length_rate_m_s=lrate, tension_n=tension)
+
+    def _add_event(self, res: SimResult, e: tuple[float, int, float, float], length_m: float = math.nan) -> None:
+        psi, kind, val, w = e
+        if kind == dynamics.KIND_CROSSING:
+            res.crossings.append(self._crossing(psi, val, w))
+        else:
+            res.slack_events.append(self._slack(psi, w, res.theta[-1], float(res.length_m[-1])
+                                                if res.length_m is not None else length_m))
+
+    def _slack(self, psi: float, w: float, theta: float, length_m: float) -> SlackEvent:
+        om = self.config.omega_rad_s
+        return SlackEvent(float(psi), float((psi - self.psi_start) / TWO_PI), float((psi - self.psi_start) / om),
+                          float(theta), float(w * om), float(length_m))
+
+    def _run_stepper(self, controller: Callable[[State], float], max_events: int) -> SimResult:
+        st = self.stepper()
+        rows = [st._row()]
+        crossings: list[Crossing] = []
+        slacks: list[SlackEvent] = []
+        while not st.done:
+            cmd = float(controller(st.state))
+            a, b = st.peek()
+            for ev in st.advance(self.model.step_density(a, b), cmd):
+                if isinstance(ev, Crossing):
+                    if len(crossings) < max_events:
+                        crossings.append(ev)
+                else:
+                    slacks.append(ev)
+            rows.append(st._row())
+        arr = np.array(rows)
+        res = self._result(arr[:, 0], arr[:, 1:6], arr[:, 6], arr[:, 7], st.max_abs_theta)
+        res.crossings, res.slack_events = crossings, slacks
         return res
 
     def _crossing(self, psi: float, theta: float, theta_prime: float) -> Crossing:
         om = self.config.omega_rad_s
-        return Crossing(float(psi), float((psi - self.psi_start) / kernels.TWO_PI),
+        return Crossing(float(psi), float((psi - self.psi_start) / TWO_PI),
                         float((psi - self.psi_start) / om), float(theta), float(theta_prime * om))
 
     def stepper(self) -> "Stepper":
@@ -186,9 +462,17 @@ class Stepper:
 
     The schedule and the arithmetic are those of :meth:`Simulation.run`:
     ``peek()`` says where the next step starts and ends, ``advance(rho)``
-    integrates it with density ``rho`` (kg/m^3) and returns the crossings
-    it contained.
+    integrates it with density ``rho`` (kg/m^3) and returns the events
+    (crossings of the horizontal, a slack tether) it contained;
+    ``advance(rho, length_rate_cmd_m_s)`` holds a commanded reel rate over
+    the step instead of the scenario's length law (clipped at the length
+    limits).  A paper-model step (in-plane, constant length) is a Taylor
+    step of :mod:`tether_sim.kernels`; any other an RK8 step of
+    :mod:`tether_sim.dynamics`.  After the last step (or a slack tether)
+    ``done`` is true and ``advance`` raises, as scipy's solvers do.
     """
+
+    CAPACITY = 4096  # events one step can report (a fast rotor crosses at most once per substep)
 
     def __init__(self, sim: Simulation):
         self.sim = sim
@@ -196,6 +480,10 @@ class Stepper:
         self._s = np.empty(kernels.ORDER_MAX + 2)
         self._c = np.empty(kernels.ORDER_MAX + 2)
         self._cx = [np.empty(2) for _ in range(3)]
+        self._x = [np.empty(self.CAPACITY) for _ in range(3)]
+        self._ex = [np.empty(64), np.empty(64, dtype=np.int64), np.empty(64), np.empty(64)]
+        self._work = np.empty((12, dynamics.NSTATE))
+        self._ws = np.empty((5, dynamics.NSTATE))
         self.reset()
 
     def reset(self) -> None:
@@ -204,24 +492,55 @@ class Stepper:
         self.psi = s.psi_start
         self.theta = s.theta_start
         self.theta_prime = s.theta_prime_start
+        self.phi = s.phi_start
+        self.phi_prime = s.phi_prime_start
+        self.length_m = s.length_start_m
+        la, lb = s.law_coefficients(s.psi_start)
+        self.length_prime = la + lb * self.length_m
         self.steps = 0
+        self.slack: SlackEvent | None = None
+        self.max_abs_theta = abs(self.theta)
         self._arc_start = self.psi
         self._arc_end = self.psi
         self._arc_n = 0
         self._arc_j = 0
         self._h = 0.0
+        self._j = 0
+        a, b = self.peek() if not self.done else (self.psi, self.psi)
+        self.tension_n = self._tension(self.sim.model.step_density(a, b), la, lb)
+
+    def _tension(self, rho: float, la: float, lb: float) -> float:
+        q = self.sim.step_q(self.psi, self.psi, rho, la, lb)
+        y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
+        return float(dynamics.tension_scaled(0.0, y, q)) * self.sim.config.tension_scale_n_per_m
 
     @property
     def done(self) -> bool:
-        return self.psi >= self.sim.psi_end - kernels.SNAP
+        return self.slack is not None or self.psi >= self.sim.psi_end - kernels.SNAP
 
     @property
     def time_s(self) -> float:
         """Simulated time of the current state, s."""
         return (self.psi - self.sim.psi_start) / self.sim.config.omega_rad_s
 
+    @property
+    def state(self) -> State:
+        """The current state."""
+        om = self.sim.config.omega_rad_s
+        return State(self.psi, self.time_s, self.theta, self.theta_prime * om, self.phi, self.phi_prime * om,
+                     self.length_m, self.length_prime * om, self.tension_n)
+
+    def _row(self) -> list[float]:
+        om = self.sim.config.omega_rad_s
+        return [self.psi, self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m,
+                self.length_prime * om, self.tension_n]
+
     def peek(self) -> tuple[float, float]:
         """(psi at the start, psi at the end) of the next step, rad."""
+        if self.sim.extended:
+            pa, pb = self.sim.schedule()
+            j = min(self._j, pa.size - 1)
+            return float(pa[j]), float(pb[j])
         if self._arc_j >= self._arc_n:
             b, n = kernels.arc_steps(self.psi, self.sim.psi_end, self.sim.psi1, self.sim.step_rad)
             self._arc_start, self._arc_end, self._arc_n, self._arc_j = self.psi, b, n, 0
@@ -230,22 +549,76 @@ class Stepper:
         end = self._arc_end if j + 1 == self._arc_n else self._arc_start + (j + 1) * self._h
         return self._arc_start + j * self._h, end
 
-    def advance(self, rho: float) -> list[Crossing]:
-        """Integrate the next step with density ``rho`` (kg/m^3); returns its horizontal crossings."""
+    def _segments(self, h: float, cmd: float) -> list[tuple[float, float]]:
+        """(length of Psi, la) pieces of a commanded step: the command, then 0 once a length limit is reached."""
+        la = cmd / self.sim.config.omega_rad_s
+        lim = self.sim.length_max_m if la > 0 else self.sim.length_min_m
+        if la == 0.0:
+            return [(h, 0.0)]
+        room = (lim - self.length_m) / la  # Psi until the limit (<= 0: already there)
+        if room <= 1e-12 * h:
+            return [(h, 0.0)]
+        if room >= h:
+            return [(h, la)]
+        return [(room, la), (h - room, 0.0)]
+
+    def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
+        """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
+
+        ``length_rate_cmd_m_s``: a commanded reel rate dl/dt (m/s), held over the step (None: the scenario's
+        length law).
+        """
+        if self.done:
+            raise RuntimeError("Stepper.advance after the run is done (end reached or tether slack): reset() first")
         if rho < 0 or not math.isfinite(rho):
             raise ParameterError("density", f"must be a finite density >= 0 kg/m^3, got {rho!r}")
+        if length_rate_cmd_m_s is not None and not math.isfinite(length_rate_cmd_m_s):
+            raise ParameterError("length_rate_cmd_m_s", f"must be a finite reel rate, got {length_rate_cmd_m_s!r}")
+        sim = self.sim
         psi_a, psi_b = self.peek()
-        h = self._h
-        c = self.sim.config.drag_parameter(rho)
-        n = kernels.order_for(h)
-        kernels.series(self.theta, self.theta_prime, c, n, self._u, self._s, self._c)
-        th1, w1 = kernels.poly(self._u, n, h)
-        m = kernels.step_crossings(self._u, n, h, self.theta, th1, *self._cx)
-        found = [self.sim._crossing(psi_a + self._cx[0][i], self._cx[1][i], self._cx[2][i]) for i in range(m)]
-        self.theta, self.theta_prime = float(th1), float(w1)
+        h = psi_b - psi_a if sim.extended else self._h
+        if length_rate_cmd_m_s is None:
+            segments = [(h, *sim.law_coefficients(psi_a))]
+        else:
+            segments = [(hh, la, 0.0) for hh, la in self._segments(h, float(length_rate_cmd_m_s))]
+        taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
+                  and self.phi == 0.0 and self.phi_prime == 0.0)
+        found: list[Event] = []
+        if taylor:
+            c = sim.config.drag_parameter_at_length(rho, self.length_m)
+            th1, w1, nx, self.max_abs_theta = kernels.taylor_step(self.theta, self.theta_prime, c, h, psi_a, self._u,
+                                                           self._s, self._c, *self._cx, *self._x, 0,
+                                                           self.max_abs_theta)
+            found += [sim._crossing(self._x[0][i], self._x[1][i], self._x[2][i])
+                      for i in range(min(nx, self.CAPACITY))]
+            self.theta, self.theta_prime = float(th1), float(w1)
+            la = lb = 0.0
+        else:
+            y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
+            x0 = psi_a
+            la = lb = 0.0
+            for hh, la, lb in segments:
+                q = sim.step_q(x0, x0 + hh, rho, la, lb)
+                m, stop = dynamics.advance(y, x0, hh, q, *self._ex, self._work, self._ws)
+                for i in range(m):
+                    if self._ex[1][i] == dynamics.KIND_CROSSING:
+                        found.append(sim._crossing(x0 + self._ex[0][i], self._ex[2][i], self._ex[3][i]))
+                if stop >= 0.0:
+                    psi_b = x0 + stop
+                    self.slack = sim._slack(psi_b, float(y[1]), float(y[0]), float(y[4]))
+                    found.append(self.slack)
+                    break
+                x0 += hh
+            self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in y)
+            self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
+            if not all(math.isfinite(v) for v in y):
+                raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
+        self.length_prime = la + lb * self.length_m
         self.psi = psi_b
         self._arc_j += 1
+        self._j += 1
         self.steps += 1
+        self.tension_n = self._tension(rho, la, lb)
         return found
 
 

@@ -22,10 +22,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def write_csv(path: str, result: SimResult) -> None:
     """Every sample of ``result`` as CSV with a unit in every column name."""
-    table = np.column_stack([result.psi, result.orbit, result.time_s, result.theta, result.theta_rate])
+    table = np.column_stack([result.psi, result.orbit, result.time_s, result.theta, result.theta_rate, result.phi,
+                             result.phi_rate, result.length_m, result.length_rate_m_s, result.tension_n])
     try:
-        np.savetxt(path, table, delimiter=",", fmt="%.17g",
-                   header="psi_rad,orbit,time_s,theta_rad,theta_rate_rad_s", comments="")
+        np.savetxt(path, table, delimiter=",", fmt="%.17g", comments="",
+                   header="psi_rad,orbit,time_s,theta_rad,theta_rate_rad_s,phi_rad,phi_rate_rad_s,length_m,"
+                   "length_rate_m_s,tension_n")
     except OSError as exc:
         raise ParameterError("--csv", f"cannot write {path}: {exc.strerror}") from None
 
@@ -40,7 +42,10 @@ def report(sim: Simulation, result: SimResult) -> dict:
         "first_crossing": first.as_dict() if first else None,
         "crossings": [c.as_dict() for c in result.crossings],
         "final": {"orbit": float(result.orbit[-1]), "theta_rad": float(result.theta[-1]),
-                  "theta_rate_rad_s": float(result.theta_rate[-1])},
+                  "theta_rate_rad_s": float(result.theta_rate[-1]), "phi_rad": float(result.phi[-1]),
+                  "phi_rate_rad_s": float(result.phi_rate[-1]), "length_m": float(result.length_m[-1]),
+                  "length_rate_m_s": float(result.length_rate_m_s[-1]), "tension_n": float(result.tension_n[-1])},
+        "slack": [e.as_dict() for e in result.slack_events],
         "max_abs_theta_deg": float(np.degrees(np.max(np.abs(result.theta)))),
     }
 
@@ -71,6 +76,12 @@ def text_report(rep: dict) -> str:
                      f"{f['orbit_number']}), t = {f['time_s']:.1f} s, Psi = {f['psi_rad']:.5f} rad, "
                      f"theta = {math.degrees(f['theta_rad']):+.0f} deg")
         lines.append(f"Crossings in {p['orbits']:g} orbits: {len(rep['crossings'])}")
+    fin = rep["final"]
+    if d.get("extended_model"):
+        lines.append(f"Final: l = {fin['length_m']:.2f} m (dl/dt {fin['length_rate_m_s']:+.4g} m/s), phi = "
+                     f"{math.degrees(fin['phi_rad']):+.3f} deg, tension {fin['tension_n']:.4g} N")
+    for e in rep["slack"]:
+        lines.append(f"Tether went SLACK at orbit {e['orbit']:.4f} (l = {e['length_m']:.2f} m): the run stops there")
     return "\n".join(lines)
 
 
