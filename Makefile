@@ -35,7 +35,7 @@ bench: venv
 reference-bag: venv
 	rm -rf bags/reference/paper_fig4
 	$(BIN)/python -m tether_sim.nodes.bringup --record bags/reference/paper_fig4 --exit-when-done \
-	  --ros-args --params-file msg_configs/paper_fig4.yaml
+	  --ros-args --params-file msg_configs/paper_fig4.yaml -p realtime_factor:=0.0
 	$(BIN)/tether-sim bag info bags/reference/paper_fig4
 
 clean:

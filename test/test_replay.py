@@ -47,11 +47,11 @@ def probe(domain_id):
 
 
 def test_replay_into_a_live_monitor_gives_the_recorded_crossings(procs, probe):
-    """Replay theta/rate/psi/scenario/clock of the recorded run; the live monitor finds the same events."""
+    """Replay joint_states/scenario/clock of the recorded run; the live monitor finds the same events."""
     recorded = [msg for _m, msg in BagReader(REFERENCE).decoded([qos.CROSSING])]
     assert len(recorded) == 4 and 8 <= recorded[0].point.x < 9
     mon = Tail(procs.module("tether_sim.nodes.monitor", "--ros-args", "--params-file", FIG4))
-    inputs = [qos.THETA, qos.THETA_RATE, qos.PSI]
+    inputs = [qos.JOINT_STATES]  # one whole sample per message, paired by its stamp
     probe.wait(lambda: probe.subscribed("monitor", inputs), 30, "the monitor's subscriptions")
     play = procs.module("tether_sim.nodes.replay", str(REFERENCE), "--rate", "0", "--topics", *inputs,
                         qos.SCENARIO, qos.CLOCK, "--wait-for-subscribers", *inputs)
@@ -100,6 +100,8 @@ def test_replay_then_record_is_the_same_bag(procs, probe, tmp_path):
                         strict=True):
             # the bytes as published; across processes Fast DDS may pad the payload to a multiple of 4
             assert a[:len(b)] == b and a[len(b):] == bytes(len(a) - len(b)) and len(a) - len(b) < 4, name
+        if t.message_count == 0:  # an event topic with no event (e.g. /tether/slack): nothing to replay
+            continue
         o, n = t.offered_qos_profiles[0], g.offered_qos_profiles[0]
         assert (n["reliability"], n["durability"]) == (o["reliability"], o["durability"]), name
         if name in STATE or name == qos.CROSSING:

@@ -55,7 +55,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     bag = Path(args.bag or f"bags/demo_{datetime.now(timezone.utc):%Y%m%d_%H%M%S}")
     env = _ros_env()
     cmd = [sys.executable, "-m", "tether_sim.nodes.bringup", "--record", str(bag), "--exit-when-done",
-           "--ros-args", "--params-file", str(yaml_path), "--log-level", "warn"]
+           "--ros-args", "--params-file", str(yaml_path), "-p", "realtime_factor:=0.0",  # full speed, explicitly
+           "--log-level", "warn"]
     print(f"\n== ROS 2 pipeline (bringup, ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery LOCALHOST) ==")
     print("$ " + " ".join(cmd), flush=True)
     t0 = time.monotonic()

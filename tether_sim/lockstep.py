@@ -12,7 +12,8 @@ Rules (the README's "Lockstep" section says the same):
   ``start_wait_s`` has passed since the node came up *and* no subscription has
   matched in the last :data:`QUIET_S` *and* at least ``wait_for_subscribers``
   subscriptions are matched on the state topics; never longer than
-  ``start_timeout_s`` (then a warning, and the run starts).
+  ``start_timeout_s`` (then a warning, and the run starts).  Then the source is
+  chosen (``prepare``) and :data:`QUIET_S` later the initial sample goes out.
 * **Density source** ``auto``: external when a source is on the graph once the gate
   opens, otherwise the internal model (the core's ``DensityModel.step_density``,
   the same rule, so the run is bit-identical); an external source that appears
@@ -68,7 +69,8 @@ class Request:
 
 @dataclass(frozen=True)
 class Action:
-    """What the node does next: ``wait`` (until ``wake_at``, or an event), ``start`` (the gate opened: log
+    """What the node does next: ``wait`` (until ``wake_at``, or an event), ``prepare`` (the gate opened and the
+    source is chosen: create the internal source's writers when ``internal``), ``start`` (:data:`QUIET_S` later: log
     ``text``, publish the initial sample), ``reset``, ``request`` (open
     ``request``: publish it, or answer it internally when ``internal``), ``resend``, ``step`` (integrate
     with ``rho`` and ``command``, then publish), ``log`` (``level``, ``text``)."""
@@ -107,6 +109,7 @@ class Lockstep:
         self.start_wait_s, self.start_timeout_s = start_wait_s, start_timeout_s
         self.wait_for_subscribers = wait_for_subscribers
         self._t0 = now
+        self._prepared: float | None = None
         self.started = False
         self.done = False
         self.reset_pending = False
@@ -166,6 +169,8 @@ class Lockstep:
             if new != self.source:
                 self._log("info", f"density source now {self._name(new)}")
                 self.source = new
+                if new == "internal":
+                    self._logs.append(Action("prepare", internal=True))
                 if self.open is not None and self._rho is None:
                     self.open = None
                     self._warned = False
@@ -230,18 +235,23 @@ class Lockstep:
         if self.reset_pending:
             return Action("reset")
         if not self.started:
-            if not self._gate(now):
-                return Action("wait", wake_at=now + 0.05)
+            if self._prepared is None:
+                if not self._gate(now):
+                    return Action("wait", wake_at=now + 0.05)
+                self._prepared = now
+                self.source = self._choose()
+                return Action("prepare", internal=self.source == "internal")
+            if now - self._prepared < QUIET_S:  # the internal source's new writers get matched too
+                return Action("wait", wake_at=self._prepared + QUIET_S)
             self.started = True
-            self.source = self._choose()
             self.anchor(now, sim_time_s)
             why = ("a source is on the graph" if self.source == "external" and self.mode == "auto" else
                    f"density_source {self.mode}" if self.mode != "auto" else "no external source on the graph")
             return Action("start", text=f"density source: {self._name(self.source)} ({why}); start-up wait "
                                       f"{now - self._t0:.2f} s, {self.subscribers} subscriptions matched")
-        if not self.running or self.done:
-            return WAIT
         if self.open is None:
+            if not self.running or self.done:
+                return WAIT  # paused: no new step (a step already asked for completes first)
             new = self._choose()
             if new != self.source:
                 self._log("info", f"density source now {self._name(new)} (a source appeared)")

@@ -29,7 +29,7 @@ from ..pairing import ERROR, OK, WARN, Event, Watch, hermite_crossings
 from ..topics import JOINT_NAMES
 from . import qos
 from .params import answer_set_parameters, check_update, declare_schema_parameters, run_node, use_sim_time_by_default
-from .simulator import sim_time_msg
+from .stamps import sim_time_msg
 
 __all__ = ["MonitorNode", "hermite_crossings", "main"]
 

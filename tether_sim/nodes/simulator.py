@@ -23,7 +23,6 @@ import time
 import uuid
 from typing import Any
 
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -35,6 +34,8 @@ from std_srvs.srv import Trigger
 
 from .. import kernels
 from ..lockstep import Lockstep
+from ..errors import TetherSimError
+from ..schema import PARAM_BY_NAME
 from ..simulation import Simulation
 from ..topics import JOINT_NAMES
 from . import qos
@@ -42,9 +43,10 @@ from .params import (
     GROUPS, answer_set_parameters, check_update, declare_schema_parameters, json_safe, run_node,
     warn_unknown_overrides,
 )
+from .stamps import sim_time_msg, stamp_ns
 from .state import joint_state_values
 
-__all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "count_steps", "build", "main"]
+__all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "count_steps", "build", "main"]  # stamps re-exported
 
 WATCHDOG_S = 0.05
 """Period of the graph / re-send / timeout check, s (steady clock)."""
@@ -53,21 +55,6 @@ SLICE_S = 0.02
 RUNTIME = {"realtime_factor", "publish_every", "density_timeout_s", "autostart", "warn_angle_deg",
            "out_of_plane_warn_deg", "density_source", "start_wait_s", "start_timeout_s", "wait_for_subscribers"}
 """Parameters that take effect at once; all others at the next reset."""
-MAX_TIME_S = 9.2e9
-"""Largest sim time a stamp can carry (int32 seconds with margin), s."""
-
-
-def sim_time_msg(t_s: float) -> Time:
-    """builtin_interfaces/Time for a simulated time ``t_s`` (clamped to [0, MAX_TIME_S]; NaN -> 0), s."""
-    ns = stamp_ns(t_s)
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def stamp_ns(t_s: float) -> int:
-    """Sim time ``t_s`` as whole nanoseconds, clamped like :func:`sim_time_msg`."""
-    if not math.isfinite(t_s) or t_s <= 0.0:
-        return 0 if not (math.isinf(t_s) and t_s > 0) else int(MAX_TIME_S * 1e9)
-    return int(round(min(t_s, MAX_TIME_S) * 1e9))
 
 
 def count_steps(sim: Simulation) -> int:
@@ -98,6 +85,7 @@ class SimulatorNode(Node):
         self._sim = Simulation(self._values)
         self._stepper = self._sim.stepper()
         self._physics_dirty = False
+        self._failed = False
         self._run = 0
         self._rho = self._sim.model.density(self._sim.psi_start)  # for the initial sample's drag (internal model)
         self._command: float | None = None
@@ -106,9 +94,7 @@ class SimulatorNode(Node):
             (qos.JOINT_STATES, JointState, qos.STATE_QOS), (qos.THETA, Float64, qos.STATE_QOS),
             (qos.THETA_RATE, Float64, qos.STATE_QOS), (qos.PSI, Float64, qos.STATE_QOS),
             (qos.DRAG, Vector3Stamped, qos.STATE_QOS), (qos.CLOCK, ClockMsg, qos.CLOCK_QOS),
-            (qos.SCENARIO, String, qos.STATIC_QOS), (qos.DENSITY_REQUEST, PointStamped, qos.REQUEST_QOS),
-            (qos.DENSITY_STAMPED, PointStamped, qos.DENSITY_QOS), (qos.DENSITY, Float64, qos.DENSITY_QOS),
-            (qos.IS_DAY, Bool, qos.STATE_QOS))}
+            (qos.SCENARIO, String, qos.STATIC_QOS), (qos.DENSITY_REQUEST, PointStamped, qos.REQUEST_QOS))}
         self.create_subscription(PointStamped, qos.DENSITY_STAMPED, self._on_density, qos.DENSITY_QOS)
         self.create_subscription(JointState, qos.REEL_RATE_CMD, self._on_command, qos.STATE_QOS)
         for name, cb in (("pause", self._srv_pause), ("resume", self._srv_resume), ("reset", self._srv_reset)):
@@ -117,7 +103,8 @@ class SimulatorNode(Node):
             lambda params: answer_set_parameters(self._values, params, build=build))
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._wake = None
+        self._wake = self.create_timer(1.0, self._woken, clock=self._steady)
+        self._wake.cancel()
         self._kick = self.create_guard_condition(self._pump)
         v = self._values
         self.run_id = f"{self.get_fully_qualified_name()}#{uuid.uuid4().hex[:8]}"
@@ -133,8 +120,8 @@ class SimulatorNode(Node):
 
     @property
     def done(self) -> bool:
-        """True once the run is complete (until a reset)."""
-        return self._stepper.done
+        """True once the run is complete or stopped (until a reset)."""
+        return self._stepper.done or self._failed
 
     @property
     def stepper(self):
@@ -147,8 +134,11 @@ class SimulatorNode(Node):
                 f"({count_steps(self._sim)} steps), density model {p['density_model']}, "
                 f"realtime_factor {p['realtime_factor']:g}, density_source {p['density_source']}")
 
-    def _max_reel_rate(self) -> float:
-        return float(self._values.get("max_reel_rate_m_s", math.inf))
+    @staticmethod
+    def _max_reel_rate() -> float:
+        """The largest commanded |dl/dt| accepted: the schema's range of length_rate_m_s, m/s."""
+        p = PARAM_BY_NAME.get("length_rate_m_s")
+        return float(p.maximum) if p is not None and p.maximum is not None else math.inf
 
     def _publish_scenario(self) -> None:
         sim = self._sim
@@ -165,9 +155,7 @@ class SimulatorNode(Node):
         return a, b, (a - p0) / om, (b - p0) / om
 
     def _external_sources(self) -> int:
-        me = (self.get_name(), self.get_namespace())
-        return sum((i.node_name, i.node_namespace) != me
-                   for i in self.get_publishers_info_by_topic(qos.DENSITY_STAMPED))
+        return self.count_publishers(qos.DENSITY_STAMPED) - (qos.DENSITY_STAMPED in self._pubs)
 
     # --- the pump: carry out the lockstep's actions ---------------------------------------------------------
     def _pump(self) -> None:
@@ -182,6 +170,10 @@ class SimulatorNode(Node):
                 self.get_logger().warning(a.text)
             elif a.kind == "log":
                 self.get_logger().info(a.text)
+            elif a.kind == "prepare" and a.internal and qos.DENSITY not in self._pubs:
+                # the internal source's writers exist only while it is used (one density publisher per run)
+                for n, t in ((qos.DENSITY_STAMPED, PointStamped), (qos.DENSITY, Float64), (qos.IS_DAY, Bool)):
+                    self._pubs[n] = self.create_publisher(t, n, qos.STATE_QOS)
             elif a.kind == "start":
                 self.get_logger().info(a.text)
                 self._publish_sample()  # the initial state, once the start gate is open
@@ -196,16 +188,15 @@ class SimulatorNode(Node):
                     return
 
     def _schedule(self, wake_at: float | None, now: float) -> None:
-        if self._wake is not None:
-            self.destroy_timer(self._wake)
-            self._wake = None
-        if wake_at is not None and wake_at - now < 1.0:  # else the watchdog polls in time
-            self._wake = self.create_timer(max(wake_at - now, 1e-4), self._woken, clock=self._steady)
+        """One persistent one-shot timer, re-armed (creating timers per step would rebuild the wait set)."""
+        if wake_at is None or wake_at - now >= 2 * WATCHDOG_S:  # the watchdog polls in time
+            self._wake.cancel()
+            return
+        self._wake.timer_period_ns = int(max(wake_at - now, 1e-4) * 1e9)
+        self._wake.reset()
 
     def _woken(self) -> None:
-        if self._wake is not None:
-            self.destroy_timer(self._wake)
-            self._wake = None
+        self._wake.cancel()
         self._pump()
 
     def _send(self, req, internal: bool) -> None:
@@ -227,12 +218,17 @@ class SimulatorNode(Node):
 
     def _step(self, req, rho: float, command: float | None) -> None:
         st = self._stepper
-        if command is None:
-            st.advance(rho)
-        else:
-            st.advance(rho, command)
+        try:
+            events = st.advance(rho) if command is None else st.advance(rho, command)
+        except (TetherSimError, RuntimeError, ArithmeticError, ValueError) as exc:
+            self.get_logger().error(f"run {self._run} stopped at step {st.steps + 1}: {exc}")
+            self.lock.stepped(True)
+            self._failed = True
+            return
         self._rho, self._command = rho, command
         self.lock.stepped(st.done)
+        if any(type(e).__name__ == "SlackEvent" for e in events):
+            self.get_logger().warning(f"tether slack at t = {st.time_s:.1f} s: the run ends there (rigid tether)")
         if st.steps % self._values["publish_every"] == 0 or st.done:
             self._publish_sample(legacy=True)
         if st.done:
@@ -244,7 +240,8 @@ class SimulatorNode(Node):
         st, cfg = self._stepper, self._sim.config
         t = st.time_s
         stamp = sim_time_msg(t)
-        self._pubs[qos.CLOCK].publish(ClockMsg(clock=stamp))  # first: a recorder stamps the sample with it
+        if legacy:  # /clock first: a recorder stamps the sample with it (the initial sample: t = 0, no /clock)
+            self._pubs[qos.CLOCK].publish(ClockMsg(clock=stamp))
         js = JointState(name=list(JOINT_NAMES))
         js.header.stamp = stamp
         js.position, js.velocity, js.effort = joint_state_values(st, cfg, self._rho)
@@ -294,7 +291,7 @@ class SimulatorNode(Node):
     def _watchdog(self) -> None:
         subs = sum(self._pubs[t].get_subscription_count() for t in (qos.JOINT_STATES, qos.THETA))
         self.lock.graph(time.monotonic(), self._external_sources(), subs)
-        if self._wake is None:
+        if self._wake.is_canceled():
             self._pump()
 
     # --- services ------------------------------------------------------------------------------------------
@@ -328,6 +325,7 @@ class SimulatorNode(Node):
         else:
             self._stepper.reset()
         self._run += 1
+        self._failed = False
         self._rho = self._sim.model.density(self._sim.psi_start)
         self.lock.reel = self._values["reel_rate_source"]
         self.lock.reset_applied(now, self._stepper.done)
