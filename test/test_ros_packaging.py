@@ -17,6 +17,7 @@ from tether_sim.schema import PARAMS
 
 COLCON = Path(sys.executable).with_name("colcon")
 EXECUTABLES = ("simulator", "density_model", "monitor", "bringup", "scene")
+INSTALLED = EXECUTABLES + ("foxglove_bridge",)
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +31,7 @@ def colcon_install(tmp_path_factory) -> Path:
     for name in ("setup.py", "setup.cfg", "package.xml"):
         (src / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(REPO / name, src / name)
-    for name in ("tether_sim", "resource", "msg_configs", "launch", "urdf"):
+    for name in ("tether_sim", "resource", "msg_configs", "launch", "urdf", "foxglove"):
         shutil.copytree(REPO / name, src / name, ignore=ignore)
     env = dict(os.environ, PATH=f"{COLCON.parent}{os.pathsep}{os.environ.get('PATH', '')}")
     cmd = [str(COLCON), "--log-base", str(tmp / "log"), "build", "--base-paths", str(tmp / "src"),
@@ -51,7 +52,8 @@ def test_colcon_layout_and_ament_index(colcon_install, monkeypatch):
     assert (share / "msg_configs" / "paper_fig4.yaml").is_file()
     assert (share / "launch" / "tether_sim.launch.py").is_file()
     assert (share / "urdf" / "tether_sim.urdf").is_file()
-    for exe in EXECUTABLES:
+    assert (share / "foxglove" / "tether_sim_layout.json").is_file()
+    for exe in INSTALLED:
         path = prefix / "lib" / "tether_sim" / exe
         assert path.is_file() and os.access(path, os.X_OK), path
 

@@ -69,21 +69,25 @@ def test_parse_scenario_rejects_bad_documents(text, field):
 
 
 def test_day_night_matches_the_drawn_shadow(fig4):
-    """Independent check: the main body is inside the drawn Earth shadow (a cylinder behind the schematic
-    Earth, of the Earth's radius) exactly on the paper's night arc Psi1 <= Psi < Psi1 + Psi2 (away from 1e-6 rad of
-    the switches)."""
+    """Independent check: in the orbit inset (to scale) the main body's dot is inside the drawn Earth shadow (a
+    cylinder of the Earth's radius behind the Earth, away from the Sun) exactly on the paper's night arc
+    Psi1 <= Psi < Psi1 + Psi2 (away from 1e-6 rad of the switches)."""
     sim, sc, _ = fig4
+    nights = 0
     for t in np.linspace(0.0, 2 * sim.config.period_s, 2001):
         s = scene_state(sc, float(t), 0.5)
-        c = np.array(s.earth_center_m)
-        behind = (-c) @ np.array(s.sun) < 0.0  # the main body (origin) on the night side of the Earth's centre
-        perp = np.linalg.norm(-c - ((-c) @ np.array(s.sun)) * np.array(s.sun))
-        in_shadow = behind and perp < s.earth_radius_m
+        rel = np.array(s.inset_main_body_m) - np.array(s.inset_center_m)
+        sun = np.array(s.sun)
+        assert abs(np.linalg.norm(rel) / s.inset_scale - sim.config.orbit_radius_m) < 1e-6  # on the orbit
+        assert abs(s.inset_earth_radius_m / s.inset_scale - sc.earth_radius_m) < 1e-6
+        in_shadow = rel @ sun < 0.0 and np.linalg.norm(rel - (rel @ sun) * sun) < s.inset_earth_radius_m
         x = (s.psi_rad + sim.psi1) % (2 * math.pi)  # 0 at dawn, 2 Psi1 at dusk
         if min(abs(x), abs(x - 2 * sim.psi1), abs(x - 2 * math.pi)) < 1e-6:
             continue
         assert s.is_day == (x < 2 * sim.psi1) == (not in_shadow), (t, x)
         assert s.equilibrium_rad == (sc.theta0_day_rad if s.is_day else sc.theta0_night_rad)
+        nights += in_shadow
+    assert 0.35 < nights / 2001 < 0.5  # Psi2 / 2 pi = 0.43 at 160 km
 
 
 def test_psi_from_the_stamp_equals_the_library(fig4):
@@ -108,7 +112,7 @@ def test_build_markers(fig4):
     arr = build_markers(s, Time(sec=int(res.time_s[i]), nanosec=5), sc)
     ns = [m.ns for m in arr.markers]
     for want in ("main_body", "tether", "subsatellite", "local_vertical", "local_horizontal", "sun_direction",
-                 "earth", "earth_shadow", "status"):
+                 "inset_earth", "inset_shadow", "inset_orbit", "inset_main_body", "status"):
         assert want in ns
     assert len(set((m.ns, m.id) for m in arr.markers)) == len(arr.markers)
     assert all(m.header.frame_id == FRAME and m.header.stamp.sec == int(res.time_s[i]) and m.header.stamp.nanosec == 5

@@ -23,11 +23,16 @@ y = -``u_n``, the frame of ``/tether/drag``) the joint ``in_plane_libration`` tu
 the orbit normal (axis ``0 -1 0``), ``out_of_plane_libration`` by phi about the new x axis and the
 prismatic ``tether_length`` moves the subsatellite a distance l along the new z axis.
 
+This is also the convention of the extended model (:mod:`tether_sim.dynamics`: r = l (-cos phi cos theta,
+-cos phi sin theta, sin phi) in (radial, along-track, normal)).
+
 Day and night follow the paper's cylindrical shadow (day on ``-Psi1 <= Psi < Psi1``), with the
-smooth model's blend where it applies (:func:`tether_sim.kernels.day_weight`).  The Earth is drawn
-schematically: in its true direction (``-u_r``) with its true angular radius
-``beta = asin(R_E / R)`` as seen from the main body, at a compressed distance
-(:data:`EARTH_DISTANCE_TETHERS` tether lengths) so that it fits beside a 1 km tether.
+smooth model's blend where it applies (:func:`tether_sim.kernels.day_weight`).  The Earth is 160 km
+below a 1 km tether, so it is not drawn around the main body; an *orbit inset* beside it shows the
+orbit to scale instead: the Earth (radius R_E), the orbit (radius R) and the Earth's shadow scaled by
+``k = INSET_RADIUS_TETHERS l / R``, centred :data:`INSET_OFFSET_TETHERS` tether lengths from the
+main body along ``-y``, with a dot at the main body's place on it (inside the drawn shadow exactly on
+the paper's night arc).
 """
 
 from __future__ import annotations
@@ -39,14 +44,16 @@ from typing import Any, Mapping
 
 from .errors import ParameterError
 
-__all__ = ["FRAME", "EARTH_DISTANCE_TETHERS", "SceneScenario", "SceneState", "scene_state", "orbit_axes",
+__all__ = ["FRAME", "INSET_RADIUS_TETHERS", "INSET_OFFSET_TETHERS", "SceneScenario", "SceneState", "scene_state", "orbit_axes",
            "subsatellite_position", "parse_scenario"]
 
 FRAME = "orbit_frame"
 """frame_id of every marker of the scene."""
 
-EARTH_DISTANCE_TETHERS = 3.0
-"""Distance of the schematic Earth's centre from the main body, in tether lengths."""
+INSET_RADIUS_TETHERS = 2.0
+"""Radius of the orbit in the orbit inset, in tether lengths."""
+INSET_OFFSET_TETHERS = 4.5
+"""Distance of the orbit inset's centre (the Earth's) from the main body along -y, in tether lengths."""
 
 Vec = tuple[float, float, float]
 
@@ -151,8 +158,14 @@ class SceneState:
     sun: Vec
     day_weight: float
     equilibrium_rad: float
-    earth_center_m: Vec
-    earth_radius_m: float
+    inset_center_m: Vec
+    """Centre of the orbit inset (the Earth's centre there)."""
+    inset_scale: float
+    """Scale k of the inset (drawn metres per true metre)."""
+    inset_orbit_radius_m: float
+    inset_earth_radius_m: float
+    inset_main_body_m: Vec
+    """The main body's place on the inset orbit."""
 
     @property
     def is_day(self) -> bool:
@@ -171,13 +184,16 @@ def scene_state(scenario: SceneScenario, t_s: float, theta_rad: float, phi_rad: 
     u_r, u_v, u_n = orbit_axes(psi)
     w = _day_weight(psi, scenario.psi1_rad, scenario.blend_width_rad)
     eq = scenario.theta0_night_rad + w * (scenario.theta0_day_rad - scenario.theta0_night_rad)
-    # the schematic Earth: true direction and angular radius, compressed distance
-    d = EARTH_DISTANCE_TETHERS * max(scenario.tether_length_m, 1.0)
-    sin_beta = min(scenario.earth_radius_m / scenario.orbit_radius_m, 0.999)
+    # the orbit inset, to scale: Earth, orbit, shadow and the main body's place
+    k = INSET_RADIUS_TETHERS * max(scenario.tether_length_m, 1.0) / scenario.orbit_radius_m
+    c = (0.0, -INSET_OFFSET_TETHERS * max(scenario.tether_length_m, 1.0), 0.0)
+    r_orbit = k * scenario.orbit_radius_m
     return SceneState(
         t_s=t_s, psi_rad=psi, orbit=scenario.orbit_at(t_s), theta_rad=theta_rad, phi_rad=phi_rad, length_m=length,
         zenith=u_r, along_track=u_v, normal=u_n,
         subsatellite_m=subsatellite_position(psi, theta_rad, phi_rad, length),
         sun=(1.0, 0.0, 0.0), day_weight=w, equilibrium_rad=eq,
-        earth_center_m=(-d * u_r[0], -d * u_r[1], 0.0), earth_radius_m=d * sin_beta,
+        inset_center_m=c, inset_scale=k, inset_orbit_radius_m=r_orbit,
+        inset_earth_radius_m=k * scenario.earth_radius_m,
+        inset_main_body_m=(c[0] + r_orbit * u_r[0], c[1] + r_orbit * u_r[1], 0.0),
     )

@@ -9,9 +9,9 @@ It listens to ``/tether/joint_states`` (theta, phi, l with the sim-time stamp) a
 ``/tether/scenario`` (Psi at the start, omega, the day/night arcs) and publishes, every
 ``scene_period_s`` of simulated time, one MarkerArray in the fixed frame ``orbit_frame``
 (:mod:`tether_sim.scene_geometry`): main body, tether, subsatellite, local vertical and
-horizontal, the steady-state direction theta_0 of the current arc, the Sun direction, the
-Earth (schematic, true direction and angular size) with its shadow, and a text saying day or
-night.  Every marker's header.stamp is the sim time of the sample it draws; the markers keep
+horizontal, the steady-state direction theta_0 of the current arc, the Sun direction, an
+orbit inset to scale (Earth, orbit, the Earth's shadow, the main body's place) and a text saying
+day or night.  Every marker's header.stamp is the sim time of the sample it draws; the markers keep
 their namespace and id from scene to scene, so each scene replaces the last.
 
 Cost: the joint states are taken serialized (``raw=True``) and only the stamp is read until a
@@ -133,19 +133,24 @@ def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> Marker
     sun = _color(1.0, 0.9, 0.1) if day else _color(0.35, 0.35, 0.35)
     add("sun_direction", Marker.ARROW, sun, (0.01 * l0, 0.025 * l0, 0.05 * l0),
         points=([0.2 * l0 * c for c in s.sun], [1.8 * l0 * c for c in s.sun]))
-    add("sun_label", Marker.TEXT_VIEW_FACING, sun, (0.0, 0.0, 0.1 * l0), position=[1.95 * l0 * c for c in s.sun],
+    add("sun_label", Marker.TEXT_VIEW_FACING, sun, (0.0, 0.0, 0.15 * l0), position=[1.95 * l0 * c for c in s.sun],
         text="Sun" if day else "Sun (eclipsed)")
-    r = s.earth_radius_m
-    add("earth", Marker.SPHERE, _color(0.15, 0.35, 0.9), (2 * r, 2 * r, 2 * r), position=s.earth_center_m)
-    # the Earth's cylindrical shadow (the paper's night arc is exactly the main body inside it): axis -x
-    shadow_len = 2.0 * math.hypot(*s.earth_center_m)
-    c = s.earth_center_m
+    # the orbit inset, to scale (scene_geometry): Earth, its cylindrical shadow (axis -x), orbit, main body
+    c, re_, ro = s.inset_center_m, s.inset_earth_radius_m, s.inset_orbit_radius_m
+    add("inset_earth", Marker.SPHERE, _color(0.15, 0.35, 0.9), (2 * re_, 2 * re_, 2 * re_), position=c)
+    shadow_len = 1.5 * ro
     half = math.sqrt(0.5)
-    add("earth_shadow", Marker.CYLINDER, _color(0.05, 0.05, 0.15, 0.35), (2 * r, 2 * r, shadow_len),
+    add("inset_shadow", Marker.CYLINDER, _color(0.05, 0.05, 0.15, 0.35), (2 * re_, 2 * re_, shadow_len),
         position=(c[0] - 0.5 * shadow_len, c[1], c[2]), orientation=(0.0, -half, 0.0, half))
+    ring = [(c[0] + ro * math.cos(a), c[1] + ro * math.sin(a), c[2])
+            for a in (2 * math.pi * i / 96 for i in range(97))]
+    add("inset_orbit", Marker.LINE_STRIP, _color(0.8, 0.8, 0.8, 0.7), (0.004 * l0, 0.0, 0.0), points=ring)
+    add("inset_main_body", Marker.SPHERE, sun, (0.3 * l0,) * 3, position=s.inset_main_body_m)
+    add("inset_label", Marker.TEXT_VIEW_FACING, _color(0.8, 0.8, 0.8), (0.0, 0.0, 0.15 * l0),
+        position=(c[0], c[1] - ro - 0.3 * l0, c[2]), text="orbit, Earth and shadow to scale; Sun along +x")
     where = "DAY" if day else "NIGHT (Earth shadow)"
-    add("status", Marker.TEXT_VIEW_FACING, _color(1.0, 1.0, 1.0), (0.0, 0.0, 0.08 * l0),
-        position=(0.0, 0.0, 0.7 * l0),
+    add("status", Marker.TEXT_VIEW_FACING, _color(1.0, 1.0, 1.0), (0.0, 0.0, 0.15 * l0),
+        position=(0.0, 1.6 * l0, 0.0),
         text=(f"{where}  orbit {s.orbit:.3f}  theta {math.degrees(s.theta_rad):+.1f} deg"
               + (f"  phi {math.degrees(s.phi_rad):+.1f} deg" if s.phi_rad else "")
               + (f"  l {s.length_m:.0f} m" if abs(s.length_m - l0) > 1e-9 * l0 else "")))
