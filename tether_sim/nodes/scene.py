@@ -143,7 +143,7 @@ def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> Marker
     add("inset_shadow", Marker.CYLINDER, _color(0.05, 0.05, 0.15, 0.35), (2 * re_, 2 * re_, shadow_len),
         position=(c[0] - 0.5 * shadow_len, c[1], c[2]), orientation=(0.0, -half, 0.0, half))
     ring = [(c[0] + ro * math.cos(a), c[1] + ro * math.sin(a), c[2])
-            for a in (2 * math.pi * i / 96 for i in range(97))]
+            for a in (2 * math.pi * i / 48 for i in range(49))]
     add("inset_orbit", Marker.LINE_STRIP, _color(0.8, 0.8, 0.8, 0.7), (0.004 * l0, 0.0, 0.0), points=ring)
     add("inset_main_body", Marker.SPHERE, sun, (0.3 * l0,) * 3, position=s.inset_main_body_m)
     add("inset_label", Marker.TEXT_VIEW_FACING, _color(0.8, 0.8, 0.8), (0.0, 0.0, 0.15 * l0),
