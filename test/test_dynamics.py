@@ -14,18 +14,26 @@ import pytest
 from scipy_reference import cartesian_reference
 
 from tether_sim.errors import ParameterError
-from tether_sim.simulation import Crossing, SlackEvent, Simulation, State
+from tether_sim.simulation import Crossing, SlackEvent, Simulation, State, jacobi_integral
 
 
-def _reference_for(sim: Simulation, r) -> dict[str, np.ndarray]:
-    """The Cartesian reference on the library's own arcs (same switches, same per-arc density and law)."""
-    edges = [sim.psi_start, *sim.switches().tolist(), sim.psi_end]
+def _reference_for(sim: Simulation, r, per_step: bool = False) -> dict[str, np.ndarray]:
+    """The Cartesian reference on the library's own arcs (same switches, same per-arc density and law).
+
+    ``per_step``: one arc per library step (a density that varies along the track, held per step).
+    """
+    if per_step:
+        pa, pb = sim.schedule()
+        edges = [*pa.tolist(), float(pb[-1])]
+    else:
+        edges = [sim.psi_start, *sim.switches().tolist(), sim.psi_end]
     rates, drags = [], []
+    wy, wz, u_off = sim.wind
     for a, b in zip(edges[:-1], edges[1:]):
         rates.append(sim.law_coefficients(a))
-        drags.append((sim.config.drag_scale_m(sim.model.density(0.5 * (a + b))), 1.0, 0.0))
+        drags.append((sim.config.drag_scale_m(sim.model.density(0.5 * (a + b))), wy, wz))
     y0 = (sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start, sim.length_start_m)
-    return cartesian_reference(edges, y0, rates, drags, r.psi)
+    return cartesian_reference(edges, y0, rates, drags, r.psi, wind_u_offset=u_off)
 
 
 CASES = {
@@ -35,6 +43,10 @@ CASES = {
                               "initial_theta_deg": 10.0},
     "exponential_retrieval": {"length_law": "exponential", "length_rate_m_s": -0.1, "length_min_m": 400.0},
     "out_of_plane": {"initial_phi_deg": 10.0, "initial_phi_rate_rad_s": 2e-4, "length_rate_m_s": -0.02},
+    "rotating_atmosphere_inclined": {"orbit_model": "inclined", "inclination_deg": 97.0, "raan_deg": 40.0,
+                                     "corotating_atmosphere": True, "msis_epoch": "2024-06-21T06:00:00"},
+    "rotating_atmosphere_retrieval": {"corotating_atmosphere": True, "length_rate_m_s": -0.03,
+                                      "shadow_model": "conical"},
 }
 
 
@@ -51,9 +63,25 @@ def test_reduced_equations_match_cartesian_reference(case):
     t_ref = ref["tension_scaled"] * sim.config.tension_scale_n_per_m
     assert np.max(np.abs(r.tension_n - t_ref) / np.abs(t_ref)) < 1e-7
     # the case exercises what it names
-    assert np.ptp(r.length_m) > 100.0 or case == "out_of_plane"
+    assert np.ptp(r.length_m) > 100.0 or case in ("out_of_plane", "rotating_atmosphere_inclined")
     if case == "out_of_plane":
         assert np.max(np.abs(r.phi)) > math.radians(5.0)
+    if case.startswith("rotating"):  # the cross wind drives phi from 0
+        assert sim.phi_start == 0.0 and np.max(np.abs(r.phi)) > math.radians(0.5)
+
+
+def test_nrlmsis_track_run_matches_cartesian_reference():
+    """NRLMSIS along an inclined track (density held per step at its midpoint): within 1e-8 rad over 1 orbit."""
+    sim = Simulation.from_scenario("paper_fig4", orbits=1, orbit_model="inclined", inclination_deg=51.6, altitude_km=180,
+                                   density_model="nrlmsis_track", corotating_atmosphere=True,
+                                   msis_epoch="2003-10-29T00:00:00", f107_sfu=250.0, f107a_sfu=180.0, ap=40.0)
+    r = sim.run()
+    pa, pb = sim.schedule()
+    rho = sim.model.step_density_array(0.5 * (pa + pb))
+    assert rho.max() / rho.min() > 1.2  # the track density really varies along the orbit
+    ref = _reference_for(sim, r, per_step=True)
+    assert np.max(np.abs(r.theta - ref["theta"])) < 1e-8
+    assert np.max(np.abs(r.phi - ref["phi"])) < 1e-8
 
 
 def test_length_law_stops_at_the_limit():
@@ -147,3 +175,98 @@ def test_slack_tether_is_an_event_that_ends_the_run():
 def test_length_outside_limits_is_refused():
     with pytest.raises(ParameterError, match="tether_length_m"):
         Simulation.from_scenario("paper_fig4", length_max_m=500.0)
+
+
+# --- invariants --------------------------------------------------------------------------------------------
+def test_jacobi_integral_conserved_over_100_orbits():
+    """Constant length, no drag, 3-D libration: the Jacobi integral holds to 1e-10 relative over 100 orbits."""
+    sim = Simulation.from_scenario("paper_fig4", orbits=100, rho_day_kg_m3=0.0, rho_night_kg_m3=0.0,
+                                   initial_theta_deg=30.0, initial_phi_deg=20.0, initial_phi_rate_rad_s=3e-4)
+    r = sim.run()
+    j = jacobi_integral(r.theta, r.theta_prime, r.phi, r.phi_prime)
+    assert r.orbit[-1] == pytest.approx(100.0)
+    assert np.max(np.abs(j - j[0])) / abs(j[0]) < 1e-10
+    assert np.ptp(r.phi) > 0.5 and np.ptp(r.theta) > 0.5  # a real, coupled 3-D motion
+
+
+def _zero_crossings(psi: np.ndarray, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
+    """Psi of every sign change of x, from the cubic Hermite interpolant of (x, x') between samples (Newton)."""
+    idx = np.flatnonzero(np.sign(x[:-1]) * np.sign(x[1:]) < 0)
+    out = []
+    for i in idx:
+        a, b = psi[i], psi[i + 1]
+        h = b - a
+        t = -x[i] / (x[i + 1] - x[i])
+        for _ in range(30):
+            h00, h10, h01, h11 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t, -2 * t**3 + 3 * t**2, t**3 - t**2
+            f = h00 * x[i] + h10 * h * dx[i] + h01 * x[i + 1] + h11 * h * dx[i + 1]
+            d = ((6 * t**2 - 6 * t) * x[i] + (3 * t**2 - 4 * t + 1) * h * dx[i] + (-6 * t**2 + 6 * t) * x[i + 1]
+                 + (3 * t**2 - 2 * t) * h * dx[i + 1])
+            t -= f / d
+        out.append(a + t * h)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("path", ["taylor", "rk8"])
+def test_small_in_plane_libration_frequency_is_sqrt3(path):
+    """No drag, theta_0 = 1e-4 rad: theta crosses zero every pi / sqrt(3) (frequency to 1e-6 relative)."""
+    force = {"corotating_atmosphere": True, "earth_rotation_rad_s": 0.0} if path == "rk8" else {}
+    sim = Simulation.from_scenario("paper_fig4", orbits=10, step_deg=1.0, rho_day_kg_m3=0.0, rho_night_kg_m3=0.0,
+                                   initial_theta_deg=math.degrees(1e-4), **force)
+    assert sim.extended == (path == "rk8")
+    r = sim.run()
+    z = _zero_crossings(r.psi, r.theta, r.theta_prime)
+    freq = math.pi / np.polyfit(np.arange(z.size), z, 1)[0]
+    assert freq == pytest.approx(math.sqrt(3.0), rel=1e-6)
+
+
+def test_small_out_of_plane_libration_frequency_is_2():
+    """No drag, phi_0 = 1e-4 rad, theta = 0: phi crosses zero every pi / 2 (frequency to 1e-6 relative)."""
+    sim = Simulation.from_scenario("paper_fig4", orbits=10, step_deg=1.0, rho_day_kg_m3=0.0, rho_night_kg_m3=0.0,
+                                   initial_theta_deg=0.0, initial_phi_deg=math.degrees(1e-4))
+    r = sim.run()
+    z = _zero_crossings(r.psi, r.phi, r.phi_prime)
+    freq = math.pi / np.polyfit(np.arange(z.size), z, 1)[0]
+    assert freq == pytest.approx(2.0, rel=1e-6)
+
+
+def test_cylindrical_eclipse_fraction_with_the_sun_in_the_orbit_plane():
+    """Sun in the orbit plane: the shadow covers asin(R_E / R) / pi of the orbit.
+
+    Exactly (1e-12) for the paper's fixed Sun, root-found by the general shadow code; to 2e-3 relative on an
+    inclined orbit that is the ecliptic (the Sun then moves 1 deg/day inside the plane).
+    """
+    sim = Simulation.from_scenario("paper_fig4", corotating_atmosphere=True)
+    geo = sim.geometry
+    expected = math.asin(geo.earth_radius_m / geo.radius_m) / math.pi
+    geo.paper = False  # use the root finder on the cylinder function, not the paper's closed form
+    sw = geo.switches(sim.psi_start + 0.1, sim.psi_start + 0.1 + 2 * math.pi)
+    assert sw.size == 2
+    assert (sw[1] - sw[0]) / (2 * math.pi) == pytest.approx(expected, abs=1e-12)
+    eps_deg = math.degrees(geo.inclination)
+    inc = Simulation.from_scenario("paper_fig4", orbit_model="inclined", inclination_deg=eps_deg, raan_deg=0.0)
+    assert abs(math.degrees(inc.geometry.beta0)) < 1e-6
+    sw = inc.switches()
+    night = (sw[1] - sw[0]) if inc.model.day_weight(0.5 * (sw[0] + sw[1])) == 0.0 else (sw[2] - sw[1])
+    assert night / (2 * math.pi) == pytest.approx(expected, rel=2e-3)
+    assert inc.geometry.eclipse_fraction(inc.psi_start) == pytest.approx(expected, rel=2e-3)
+
+
+def test_conical_shadow_has_penumbra_and_matches_cylinder_on_average():
+    """Conical: four switches per orbit (penumbra and umbra), lit fraction in (0, 1) between, eclipse ~ cylinder."""
+    sim = Simulation.from_scenario("paper_fig4", orbit_model="inclined", shadow_model="conical", orbits=1)
+    sw = sim.switches()
+    assert sw.size >= 3
+    mid = 0.5 * (sw[0] + sw[1])
+    assert 0.0 < sim.model.day_weight(mid) < 1.0
+    cyl = Simulation.from_scenario("paper_fig4", orbit_model="inclined", orbits=1)
+    assert sim.geometry.eclipse_fraction(0.0) == pytest.approx(cyl.geometry.eclipse_fraction(0.0), rel=1e-2)
+
+
+def test_high_beta_orbit_has_no_shadow():
+    """Orbit normal at the June Sun (i = 90 - 23.44 deg, node at 180 deg): beta ~ 90 deg, no shadow at all."""
+    sim = Simulation.from_scenario("paper_fig4", orbits=2, orbit_model="inclined", inclination_deg=66.56,
+                                   raan_deg=180.0, msis_epoch="2024-06-21T00:00:00")
+    assert abs(math.degrees(sim.geometry.beta0)) > 80.0
+    assert sim.switches().size == 0
+    assert sim.model.density(1.0) == sim.model.rho_day

@@ -11,15 +11,17 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from datetime import datetime, timezone
+from datetime import datetime
 from typing import Any, Mapping
 
 import numpy as np
 
+from .ephemeris import parse_epoch, subsolar_point
 from .physics import day_weight, shadow_angles
 from .schema import PARAM_BY_NAME, ParameterError
 
-__all__ = ["DensityModel", "TwoLevel", "Nrlmsis", "SmoothTransition", "make_model",
+__all__ = ["DensityModel", "TwoLevel", "Nrlmsis", "SmoothTransition", "GeometricTwoLevel", "NrlmsisTrack",
+           "make_model", "run_span", "needs_geometry",
            "subsolar_point", "msis_density", "densities_at_altitude", "DEFAULT_SCALE_HEIGHT_KM"]
 
 
@@ -116,29 +118,8 @@ class SmoothTransition(TwoLevel):
         self.width_rad = float(width_rad)
 
 
-def subsolar_point(when: datetime) -> tuple[float, float]:
-    """Geographic (latitude, longitude) of the subsolar point, deg (low-precision solar ephemeris, ~0.1 deg)."""
-    j2000 = datetime(2000, 1, 1, 12, tzinfo=timezone.utc)
-    n = (when - j2000).total_seconds() / 86400.0
-    mean_lon = math.radians((280.460 + 0.9856474 * n) % 360.0)
-    anomaly = math.radians((357.528 + 0.9856003 * n) % 360.0)
-    ecl_lon = mean_lon + math.radians(1.915 * math.sin(anomaly) + 0.020 * math.sin(2 * anomaly))
-    obliquity = math.radians(23.439 - 4e-7 * n)
-    decl = math.asin(math.sin(obliquity) * math.sin(ecl_lon))
-    ra = math.atan2(math.cos(obliquity) * math.sin(ecl_lon), math.cos(ecl_lon))
-    eot = (mean_lon - ra + math.pi) % (2 * math.pi) - math.pi  # equation of time, rad
-    ut_h = when.hour + when.minute / 60 + when.second / 3600
-    lon = -15.0 * (ut_h - 12.0) - math.degrees(eot)
-    return math.degrees(decl), (lon + 180.0) % 360.0 - 180.0
-
-
 def _parse_epoch(text: str) -> datetime:
-    try:
-        when = datetime.fromisoformat(text)
-    except ValueError:
-        raise ParameterError("msis_epoch", f"must be an ISO 8601 UTC date-time like 2000-03-20T12:00:00, "
-                             f"got {text!r}") from None
-    return when.replace(tzinfo=timezone.utc) if when.tzinfo is None else when.astimezone(timezone.utc)
+    return parse_epoch(text, "msis_epoch")
 
 
 def msis_density(altitude_km: float | np.ndarray, epoch: str, f107: float, f107a: float, ap: float,
@@ -197,9 +178,120 @@ def densities_at_altitude(params: Mapping[str, Any], altitude_km: float | np.nda
 
 
 
+class GeometricTwoLevel(TwoLevel):
+    """Two levels weighted by the lit fraction of the solar disk on the run's orbit (inclined orbit, conical shadow)."""
+
+    name = "two_level"
+
+    def __init__(self, geometry: Any, rho_day: float, rho_night: float, name: str = "two_level"):
+        psi1, _ = shadow_angles(geometry.earth_radius_m, geometry.radius_m)
+        super().__init__(psi1, rho_day, rho_night)
+        self.geometry = geometry
+        self.name = name
+
+    def day_weight(self, psi: float) -> float:
+        return float(self.geometry.lit_fraction(float(psi)))
+
+    def is_day(self, psi: float) -> bool:
+        return self.day_weight(psi) > 0.5
+
+    def step_density_array(self, psi_mid: np.ndarray) -> np.ndarray:
+        w = self.geometry.lit_fraction(np.asarray(psi_mid, dtype=float))
+        return self.rho_night + (self.rho_day - self.rho_night) * w
+
+
+class NrlmsisTrack(DensityModel):
+    """NRLMSIS 2.1 along the actual track: latitude, longitude, local time and altitude of every point.
+
+    pymsis is evaluated once on a grid of ``grid_deg`` in Psi over the run (F10.7, F10.7a and Ap explicit,
+    nothing downloaded) and interpolated linearly; a step takes the value at its midpoint, as every model.
+    """
+
+    name = "nrlmsis_track"
+
+    def __init__(self, geometry: Any, psi_start: float, psi_end: float, altitude_km: float, f107: float,
+                 f107a: float, ap: float, grid_deg: float = 1.0):
+        import pymsis  # heavy Fortran extension: imported only when the model is used
+
+        psi1, _ = shadow_angles(geometry.earth_radius_m, geometry.radius_m)
+        super().__init__(psi1)
+        self.geometry = geometry
+        g = math.radians(grid_deg)
+        n = int(math.ceil((psi_end - psi_start) / g)) + 3
+        self.grid = psi_start - g + g * np.arange(n)
+        lat, lon, when = geometry.track(self.grid)
+        k = self.grid.size
+        out = pymsis.calculate(when.astype("datetime64[s]"), lon, lat, np.full(k, float(altitude_km)),
+                               np.full(k, float(f107)), np.full(k, float(f107a)), np.full((k, 7), float(ap)),
+                               version=2.1)
+        self.rho = np.ascontiguousarray(out[:, pymsis.Variable.MASS_DENSITY], dtype=float)
+        if not np.all(np.isfinite(self.rho)):
+            raise ParameterError("altitude_km", "NRLMSIS gives no density there (valid from 0 km up)")
+        self.altitude_km = altitude_km
+
+    @property
+    def rho_day(self) -> float:
+        """Largest density along the track, kg/m^3."""
+        return float(self.rho.max())
+
+    @property
+    def rho_night(self) -> float:
+        """Smallest density along the track, kg/m^3."""
+        return float(self.rho.min())
+
+    def day_weight(self, psi: float) -> float:
+        return float(self.geometry.lit_fraction(float(psi)))
+
+    def density(self, psi: float) -> float:
+        return float(np.interp(float(psi), self.grid, self.rho))
+
+    def step_density_array(self, psi_mid: np.ndarray) -> np.ndarray:
+        return np.interp(np.asarray(psi_mid, dtype=float), self.grid, self.rho)
+
+
+def run_span(params: Mapping[str, Any]) -> tuple[Any, float, float]:
+    """(orbit geometry, psi_start, psi_end) of a run: the start Psi the Simulation will use (rad)."""
+    from .orbit import OrbitGeometry
+    from .physics import TetherConfig
+
+    cfg = TetherConfig.from_params(params)
+    geo = OrbitGeometry(params, cfg.omega_rad_s)
+    if math.isnan(params["initial_psi_deg"]):
+        if geo.model == "ecliptic":
+            psi0 = -shadow_angles(cfg.earth_radius_m, cfg.orbit_radius_m)[0]
+        else:  # the dawn moves with the Sun, whose clock starts at the dawn: a fixed point, 4 passes to 1e-15
+            psi0 = geo.psi_ref = -math.pi
+            for _ in range(4):
+                psi0 = geo.first_dawn(-math.pi)
+                geo.psi_ref = psi0
+    else:
+        psi0 = math.radians(params["initial_psi_deg"])
+    geo.psi_ref = psi0
+    return geo, psi0, psi0 + 2.0 * math.pi * params["orbits"]
+
+
+def needs_geometry(params: Mapping[str, Any]) -> bool:
+    """True when the density depends on the orbit beyond the paper's (inclined orbit, conical shadow, track)."""
+    return bool(params["orbit_model"] != "ecliptic" or params["shadow_model"] != "cylindrical"
+                or params["density_model"] == "nrlmsis_track")
+
+
 def make_model(params: Mapping[str, Any]) -> DensityModel:
     """The density model named by ``params['density_model']``, built from schema values."""
     name = params["density_model"]
+    if needs_geometry(params):
+        geo, psi0, psi_end = run_span(params)
+        if name == "nrlmsis_track":
+            return NrlmsisTrack(geo, psi0, psi_end, params["altitude_km"], params["f107_sfu"], params["f107a_sfu"],
+                                params["ap"])
+        if name == "smooth":
+            raise ParameterError("density_model", "smooth blends the paper's shadow only: on an inclined orbit or "
+                                 "with shadow_model conical use two_level (the conical shadow has a penumbra)")
+        if name == "nrlmsis":
+            args = (params["msis_epoch"], params["f107_sfu"], params["f107a_sfu"], params["ap"])
+            return GeometricTwoLevel(geo, float(msis_density(params["altitude_km"], *args, night=False)[0]),
+                                     float(msis_density(params["altitude_km"], *args, night=True)[0]), "nrlmsis")
+        return GeometricTwoLevel(geo, params["rho_day_kg_m3"], params["rho_night_kg_m3"])
     r_e = params["earth_radius_km"] * 1e3
     psi1, _ = shadow_angles(r_e, r_e + params["altitude_km"] * 1e3)
     if name == "two_level":

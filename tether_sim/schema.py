@@ -111,7 +111,9 @@ class Param:
         return value
 
 
-DENSITY_MODELS = ("two_level", "nrlmsis", "smooth")
+DENSITY_MODELS = ("two_level", "nrlmsis", "smooth", "nrlmsis_track")
+ORBIT_MODELS = ("ecliptic", "inclined")
+SHADOW_MODELS = ("cylindrical", "conical")
 LENGTH_LAWS = ("rate", "exponential")
 
 PARAMS: tuple[Param, ...] = (
@@ -125,8 +127,14 @@ PARAMS: tuple[Param, ...] = (
     Param("mass_kg", float, 20.0, "kg", "Subsatellite mass m", 0.0, None, exclusive_min=True),
     Param("tether_length_m", float, 1000.0, "m", "Tether length l", 0.0, None, exclusive_min=True),
     # --- atmosphere ---
-    Param("density_model", str, "two_level", "", "Density model: two_level (paper), nrlmsis (NRLMSIS 2.1), "
-          "smooth (two levels blended over transition_width_deg)", choices=DENSITY_MODELS, group="atmosphere"),
+    Param("density_model", str, "two_level", "", "Density model: two_level (paper), nrlmsis (NRLMSIS 2.1 at the "
+          "subsolar and antisolar points), smooth (two levels blended over transition_width_deg), nrlmsis_track "
+          "(NRLMSIS 2.1 along the actual track: latitude, longitude, local time)", choices=DENSITY_MODELS,
+          group="atmosphere"),
+    Param("corotating_atmosphere", bool, False, "", "Drag from the wind relative to an atmosphere co-rotating "
+          "with the Earth (false: the paper's, opposite the orbital velocity)", group="atmosphere"),
+    Param("earth_rotation_rad_s", float, 7.2921159e-5, "rad/s", "Earth rotation rate omega_E (co-rotating "
+          "atmosphere, track longitudes)", 0.0, 1e-3, group="atmosphere"),
     Param("rho_day_kg_m3", float, 1.1177e-9, "kg/m^3", "Day density rho_1 (two_level and smooth models)",
           0.0, None, group="atmosphere"),
     Param("rho_night_kg_m3", float, 1.04e-9, "kg/m^3", "Night (Earth-shadow) density rho_2 (two_level and smooth)",
@@ -139,7 +147,19 @@ PARAMS: tuple[Param, ...] = (
           group="atmosphere"),
     Param("ap", float, 4.0, "1", "NRLMSIS daily geomagnetic Ap index", 0.0, 400.0, group="atmosphere"),
     Param("msis_epoch", str, "2000-03-20T12:00:00", "UTC", "NRLMSIS date and time (ISO 8601, UTC); fixes the "
-          "subsolar point and season", group="atmosphere"),
+          "subsolar point and season; also the epoch of the run's start for the orbit and the Sun",
+          group="atmosphere"),
+    # --- orbit and shadow (beyond the paper; the defaults are the paper's) ---
+    Param("orbit_model", str, "ecliptic", "", "Orbit: ecliptic (paper: the Sun fixed in the orbit plane), "
+          "inclined (inclination_deg, raan_deg at msis_epoch, Sun from an offline ephemeris)",
+          choices=ORBIT_MODELS, group="orbit"),
+    Param("inclination_deg", float, 51.6, "deg", "Inclination of the inclined orbit to the equator", 0.0, 180.0,
+          group="orbit"),
+    Param("raan_deg", float, 0.0, "deg", "Right ascension of the ascending node of the inclined orbit", 0.0,
+          360.0, group="orbit"),
+    Param("shadow_model", str, "cylindrical", "", "Earth shadow: cylindrical (paper) or conical (umbra and "
+          "penumbra, density weighted by the lit fraction of the solar disk)", choices=SHADOW_MODELS,
+          group="orbit"),
     # --- tether length law (beyond the paper; the defaults keep the paper's constant length) ---
     Param("length_law", str, "rate", "", "Tether length law: rate (dl/dt = length_rate_m_s until a length limit), "
           "exponential (dl/dt = length_rate_m_s * l / tether_length_m until a limit); a controller's command "

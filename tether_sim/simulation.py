@@ -24,7 +24,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from . import dynamics, kernels
-from .density import DensityModel, make_model
+from .density import DensityModel, make_model, needs_geometry, run_span
 from .errors import TetherSimError
 from .physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
 from .schema import ParameterError, load_scenario, validate
@@ -217,18 +217,10 @@ class Simulation:
         self.c_day = check(self.model.rho_day) if check else self.config.check_density(self.model.rho_day, day)
         self.c_night = check(self.model.rho_night) if check else self.config.check_density(
             self.model.rho_night, night)
-        self.psi_start = -self.psi1 if math.isnan(p["initial_psi_deg"]) else math.radians(p["initial_psi_deg"])
+        self.geometry, self.psi_start, self.psi_end = run_span(p)
         self.step_rad = math.radians(p["step_deg"])
-        self.psi_end = self.psi_start + TWO_PI * p["orbits"]
         self._check_size()
-        # theta_0 of the initial arc: C at the middle of the arc the run starts on (the day arc's centre for the
-        # paper's start), so a smooth blend centred on the start switch does not halve the start density
-        first_end = float(kernels.next_switch(self.psi_start, self.psi1))
-        c0 = self.drag_parameter_at(0.5 * (self.psi_start + first_end))
-        self.theta_start = steady_angle(c0) if math.isnan(p["initial_theta_deg"]) else math.radians(
-            p["initial_theta_deg"])
-        self.theta_prime_start = p["initial_theta_rate_rad_s"] / self.config.omega_rad_s
-        # beyond the paper: length law, out-of-plane motion
+        # beyond the paper: length law, out-of-plane motion, orbit, shadow, wind
         self.length_start_m = p["tether_length_m"]
         self.length_min_m, self.length_max_m = p["length_min_m"], p["length_max_m"]
         if not self.length_min_m <= self.length_start_m <= self.length_max_m:
@@ -239,9 +231,27 @@ class Simulation:
         self.phi_start = math.radians(p["initial_phi_deg"])
         self.phi_prime_start = p["initial_phi_rate_rad_s"] / self.config.omega_rad_s
         self.psi_length_limit = self._length_limit_psi()
-        self.extended = bool(self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or self.phi_prime_start != 0.0)
+        self.corotating = bool(p["corotating_atmosphere"])
+        self.wind = self.geometry.wind(p["earth_rotation_rad_s"]) if self.corotating else (1.0, 0.0, 0.0)
+        self.extended = bool(self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or self.phi_prime_start != 0.0
+                             or self.corotating or needs_geometry(p))
         """True when the run needs the extended model (dynamics); False: the paper's Taylor kernel."""
         self._schedule: tuple[np.ndarray, np.ndarray] | None = None
+        self._switches: np.ndarray | None = None
+        # theta_0 of the initial arc: C at the middle of the arc the run starts on (the day arc's centre for the
+        # paper's start), so a smooth blend centred on the start switch does not halve the start density
+        if self.extended:
+            sw = self.switches()
+            first_end = float(sw[0]) if sw.size else self.psi_end
+        else:
+            first_end = float(kernels.next_switch(self.psi_start, self.psi1))
+        c0 = self.drag_parameter_at(0.5 * (self.psi_start + first_end))
+        if math.isnan(p["initial_theta_deg"]) and c0 >= 3.0:
+            raise ParameterError("initial_theta_deg", f"NaN asks for the steady angle of the initial arc, but its "
+                                 f"C = {c0:.4g} >= 3 has none: give initial_theta_deg")
+        self.theta_start = steady_angle(c0) if math.isnan(p["initial_theta_deg"]) else math.radians(
+            p["initial_theta_deg"])
+        self.theta_prime_start = p["initial_theta_rate_rad_s"] / self.config.omega_rad_s
 
     @classmethod
     def from_scenario(cls, scenario: str | None, **overrides: Any) -> "Simulation":
@@ -282,13 +292,12 @@ class Simulation:
         return 0.0, self.length_rate_m_s / self.length_start_m / om
 
     def switches(self) -> np.ndarray:
-        """Every switch of the run inside (psi_start, psi_end): day/night switches and the length limit."""
-        k0 = math.floor((self.psi_start + self.psi1) / TWO_PI) - 1
-        k1 = math.ceil((self.psi_end + self.psi1) / TWO_PI) + 1
-        ks = np.arange(k0, k1 + 1, dtype=float)
-        sw = np.concatenate([-self.psi1 + TWO_PI * ks, self.psi1 + TWO_PI * ks, [self.psi_length_limit]])
-        sw = sw[(sw > self.psi_start + kernels.SNAP) & (sw < self.psi_end - kernels.SNAP)]
-        return np.unique(sw)
+        """Every switch of the run inside (psi_start, psi_end): shadow entries and exits, the length limit."""
+        if self._switches is None:
+            sw = np.concatenate([self.geometry.switches(self.psi_start, self.psi_end), [self.psi_length_limit]])
+            sw = sw[(sw > self.psi_start + kernels.SNAP) & (sw < self.psi_end - kernels.SNAP)]
+            self._switches = np.unique(sw)
+        return self._switches
 
     def schedule(self) -> tuple[np.ndarray, np.ndarray]:
         """(psi_a, psi_b) of every step of the extended model: equal steps <= step_deg between switches."""
@@ -307,7 +316,7 @@ class Simulation:
 
     def step_q(self, psi_a: float, psi_b: float, rho: float, la: float, lb: float) -> np.ndarray:
         """The dynamics parameter vector of a step (drag of density ``rho``, length law la, lb)."""
-        return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), 1.0, 0.0, 0.0, psi_a)
+        return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), *self.wind, psi_a)
 
     def summary(self) -> dict[str, Any]:
         """Derived quantities of the configuration (Eqs. 2-10), for reports and JSON."""
