@@ -90,6 +90,36 @@ def test_day_night_matches_the_drawn_shadow(fig4):
     assert 0.35 < nights / 2001 < 0.5  # Psi2 / 2 pi = 0.43 at 160 km
 
 
+@pytest.mark.parametrize("shadow", ["cylindrical", "conical"])
+def test_inclined_orbit_sun_and_shadow(shadow):
+    """Beyond the paper (inclined orbit, offline Sun ephemeris): the Sun leaves the orbit plane by the beta
+    angle, day/night is the core's lit fraction, and with the cylindrical shadow the inset's drawn shadow
+    (a cylinder of the Earth's radius along -Sun) contains the main body's dot exactly when the core says
+    night (away from 1e-6 rad of the switches)."""
+    from tether_sim.orbit import OrbitGeometry
+
+    sim = Simulation.from_scenario("paper_fig4", orbit_model="inclined", inclination_deg=51.6, raan_deg=30.0,
+                                   shadow_model=shadow, orbits=1.0)
+    sc = parse_scenario(scenario_json(sim))
+    assert sc.orbit is not None
+    geo = OrbitGeometry(sim.params, sim.config.omega_rad_s)
+    geo.psi_ref = sim.psi_start
+    switches = geo.switches(sim.psi_start, sim.psi_end)
+    days = 0
+    for t in np.linspace(0.0, sim.config.period_s, 721):
+        s = scene_state(sc, float(t), 0.2)
+        days += s.is_day
+        sun = np.array(s.sun)
+        assert abs(np.linalg.norm(sun) - 1.0) < 1e-12
+        assert abs(math.asin(sun[2]) - float(geo.beta(s.psi_rad))) < 1e-9
+        assert s.day_weight == pytest.approx(float(geo.lit_fraction(s.psi_rad)), abs=1e-12)
+        if shadow == "cylindrical" and not np.any(np.abs(np.asarray(switches) - s.psi_rad) < 1e-6):
+            rel = np.array(s.inset_main_body_m) - np.array(s.inset_center_m)
+            in_shadow = rel @ sun < 0.0 and np.linalg.norm(rel - (rel @ sun) * sun) < s.inset_earth_radius_m
+            assert in_shadow == (not s.is_day), t
+    assert 0 < days < 721  # this orbit has a night
+
+
 def test_psi_from_the_stamp_equals_the_library(fig4):
     """Psi of the scene (from the sim-time stamp rounded to 1 ns) equals the library's Psi of the sample: 1e-9 rad."""
     _, sc, res = fig4

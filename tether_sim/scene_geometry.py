@@ -72,6 +72,10 @@ class SceneScenario:
     theta0_night_rad: float
     blend_width_rad: float = 0.0
     run: int = 0
+    orbit: Any = None
+    """:class:`tether_sim.orbit.OrbitGeometry` when the run is not the paper's (inclined orbit, conical
+    shadow): then the Sun direction and the lit fraction come from it; None: the paper's fixed Sun and
+    cylindrical shadow."""
 
     def psi_at(self, t_s: float) -> float:
         """True anomaly Psi (rad, unwrapped) at sim time ``t_s``: Psi = Psi_start + omega t."""
@@ -99,6 +103,11 @@ def parse_scenario(text: str) -> SceneScenario:
             raise ParameterError(f"scenario.{where}{key}", f"missing or not a finite number: {v!r}")
         return float(v)
 
+    def angle(key: str) -> float:
+        """theta_0 of an arc (Eq. 4), rad; NaN where there is none (C_i >= 3: null in the JSON)."""
+        return math.nan if isinstance(derived, Mapping) and derived.get(key) is None else \
+            math.radians(num(derived, key, "derived."))
+
     width = 0.0
     if isinstance(params, Mapping) and params.get("density_model") == "smooth":
         width = math.radians(num(params, "transition_width_deg", "parameters."))
@@ -106,6 +115,16 @@ def parse_scenario(text: str) -> SceneScenario:
     if length <= 0.0:
         raise ParameterError("scenario.parameters.tether_length_m", f"must be > 0, got {length:g}")
     run = doc.get("run", 0)
+    orbit = None
+    if isinstance(params, Mapping) and (params.get("orbit_model", "ecliptic") != "ecliptic"
+                                        or params.get("shadow_model", "cylindrical") != "cylindrical"):
+        from .orbit import OrbitGeometry
+
+        try:
+            orbit = OrbitGeometry(params, num(derived, "omega_rad_s", "derived."))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ParameterError("scenario.parameters", f"orbit geometry: {exc}") from None
+        orbit.psi_ref = num(doc, "psi_start_rad", "")
     return SceneScenario(
         psi_start_rad=num(doc, "psi_start_rad", ""),
         omega_rad_s=num(derived, "omega_rad_s", "derived."),
@@ -113,10 +132,11 @@ def parse_scenario(text: str) -> SceneScenario:
         orbit_radius_m=num(derived, "orbit_radius_m", "derived."),
         earth_radius_m=num(params, "earth_radius_km", "parameters.") * 1000.0,
         tether_length_m=length,
-        theta0_day_rad=math.radians(num(derived, "theta0_day_deg", "derived.")),
-        theta0_night_rad=math.radians(num(derived, "theta0_night_deg", "derived.")),
+        theta0_day_rad=angle("theta0_day_deg"),
+        theta0_night_rad=angle("theta0_night_deg"),
         blend_width_rad=width,
         run=int(run) if isinstance(run, int) and not isinstance(run, bool) else 0,
+        orbit=orbit,
     )
 
 
@@ -139,6 +159,19 @@ def _day_weight(psi: float, psi1: float, width: float) -> float:
     from .kernels import day_weight  # the one shadow rule of the core (numba; imported on first use)
 
     return float(day_weight(psi, psi1, width))
+
+
+def _orbit_sun(orbit: Any, psi: float) -> tuple[float, Vec]:
+    """(lit fraction, Sun direction in orbit_frame) from the extended model's orbit geometry.
+
+    orbit_frame's axes in ECI: x = the main body's direction at Psi = 0 (orbit noon at the epoch), y = the
+    along-track direction there, z = the orbit normal."""
+    u0 = orbit.u_noon
+    x = math.cos(u0) * orbit.P + math.sin(u0) * orbit.Q
+    y = -math.sin(u0) * orbit.P + math.cos(u0) * orbit.Q
+    s = orbit.sun(psi)
+    lit = float(orbit.lit_fraction(psi))
+    return lit, (float(s @ x), float(s @ y), float(s @ orbit.H))
 
 
 @dataclass(frozen=True)
@@ -169,7 +202,7 @@ class SceneState:
 
     @property
     def is_day(self) -> bool:
-        """Day (sunlit) when the day weight is at least 1/2 (exactly the paper's arcs for two_level)."""
+        """Day (sunlit) when the day weight (lit fraction) is at least 1/2 (exactly the paper's arcs for two_level)."""
         return self.day_weight >= 0.5
 
 
@@ -182,8 +215,12 @@ def scene_state(scenario: SceneScenario, t_s: float, theta_rad: float, phi_rad: 
         raise ParameterError("joint_states", "theta, phi, length and stamp must be finite")
     psi = scenario.psi_at(t_s)
     u_r, u_v, u_n = orbit_axes(psi)
-    w = _day_weight(psi, scenario.psi1_rad, scenario.blend_width_rad)
-    eq = scenario.theta0_night_rad + w * (scenario.theta0_day_rad - scenario.theta0_night_rad)
+    if scenario.orbit is None:  # the paper: the Sun fixed along +x, cylindrical shadow
+        w = _day_weight(psi, scenario.psi1_rad, scenario.blend_width_rad)
+        sun: Vec = (1.0, 0.0, 0.0)
+    else:
+        w, sun = _orbit_sun(scenario.orbit, psi)
+    eq = scenario.theta0_day_rad if w >= 0.5 else scenario.theta0_night_rad
     # the orbit inset, to scale: Earth, orbit, shadow and the main body's place
     k = INSET_RADIUS_TETHERS * max(scenario.tether_length_m, 1.0) / scenario.orbit_radius_m
     c = (0.0, -INSET_OFFSET_TETHERS * max(scenario.tether_length_m, 1.0), 0.0)
@@ -192,7 +229,7 @@ def scene_state(scenario: SceneScenario, t_s: float, theta_rad: float, phi_rad: 
         t_s=t_s, psi_rad=psi, orbit=scenario.orbit_at(t_s), theta_rad=theta_rad, phi_rad=phi_rad, length_m=length,
         zenith=u_r, along_track=u_v, normal=u_n,
         subsatellite_m=subsatellite_position(psi, theta_rad, phi_rad, length),
-        sun=(1.0, 0.0, 0.0), day_weight=w, equilibrium_rad=eq,
+        sun=sun, day_weight=w, equilibrium_rad=eq,
         inset_center_m=c, inset_scale=k, inset_orbit_radius_m=r_orbit,
         inset_earth_radius_m=k * scenario.earth_radius_m,
         inset_main_body_m=(c[0] + r_orbit * u_r[0], c[1] + r_orbit * u_r[1], 0.0),

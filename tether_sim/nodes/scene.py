@@ -67,6 +67,18 @@ def _p(v: Sequence[float], k: float = 1.0) -> Point:
     return Point(x=float(v[0]) * k, y=float(v[1]) * k, z=float(v[2]) * k)
 
 
+def _z_to(v: Sequence[float], sign: float = 1.0) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) turning +z onto ``sign * v`` (a cylinder marker's axis is its z)."""
+    n = math.sqrt(sum(c * c for c in v)) or 1.0
+    a = [sign * c / n for c in v]
+    w = 1.0 + a[2]  # 1 + z . a
+    if w < 1e-12:  # a = -z: half a turn about x
+        return (1.0, 0.0, 0.0, 0.0)
+    q = (-a[1], a[0], 0.0, w)  # (z x a, 1 + z . a), normalised
+    k = math.sqrt(sum(c * c for c in q))
+    return tuple(c / k for c in q)  # type: ignore[return-value]
+
+
 def joint_values(msg: JointState, default_length_m: float) -> tuple[float, float, float]:
     """(theta rad, phi rad, l m) from a /tether/joint_states message; ValueError when theta is absent or not finite.
 
@@ -126,10 +138,11 @@ def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> Marker
     add("local_horizontal", Marker.LINE_LIST, _color(0.2, 0.8, 1.0, 0.8), (0.003 * l0, 0.0, 0.0),
         points=([1.3 * l0 * c for c in s.along_track], [-1.3 * l0 * c for c in s.along_track]))
     # the steady state theta_0 of the arc (Eq. 4): where the drag and the gravity gradient balance
-    eq = (-math.sin(s.equilibrium_rad), -math.cos(s.equilibrium_rad))
-    eq_dir = [eq[0] * a + eq[1] * b for a, b in zip(s.along_track, s.zenith)]
-    add("steady_state", Marker.LINE_LIST, _color(0.6, 1.0, 0.6, 0.6), (0.002 * l0, 0.0, 0.0),
-        points=(origin, [1.1 * l0 * c for c in eq_dir]))
+    if math.isfinite(s.equilibrium_rad):  # none where C_i >= 3
+        eq = (-math.sin(s.equilibrium_rad), -math.cos(s.equilibrium_rad))
+        eq_dir = [eq[0] * a + eq[1] * b for a, b in zip(s.along_track, s.zenith)]
+        add("steady_state", Marker.LINE_LIST, _color(0.6, 1.0, 0.6, 0.6), (0.002 * l0, 0.0, 0.0),
+            points=(origin, [1.1 * l0 * c for c in eq_dir]))
     sun = _color(1.0, 0.9, 0.1) if day else _color(0.35, 0.35, 0.35)
     add("sun_direction", Marker.ARROW, sun, (0.01 * l0, 0.025 * l0, 0.05 * l0),
         points=([0.2 * l0 * c for c in s.sun], [1.8 * l0 * c for c in s.sun]))
@@ -139,9 +152,8 @@ def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> Marker
     c, re_, ro = s.inset_center_m, s.inset_earth_radius_m, s.inset_orbit_radius_m
     add("inset_earth", Marker.SPHERE, _color(0.15, 0.35, 0.9), (2 * re_, 2 * re_, 2 * re_), position=c)
     shadow_len = 1.5 * ro
-    half = math.sqrt(0.5)
     add("inset_shadow", Marker.CYLINDER, _color(0.05, 0.05, 0.15, 0.35), (2 * re_, 2 * re_, shadow_len),
-        position=(c[0] - 0.5 * shadow_len, c[1], c[2]), orientation=(0.0, -half, 0.0, half))
+        position=[c[i] - 0.5 * shadow_len * s.sun[i] for i in range(3)], orientation=_z_to(s.sun, -1.0))
     ring = [(c[0] + ro * math.cos(a), c[1] + ro * math.sin(a), c[2])
             for a in (2 * math.pi * i / 48 for i in range(49))]
     add("inset_orbit", Marker.LINE_STRIP, _color(0.8, 0.8, 0.8, 0.7), (0.004 * l0, 0.0, 0.0), points=ring)
