@@ -9,7 +9,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export PYTHONDONTWRITEBYTECODE :=
 
-.PHONY: venv demo test bench clean reference-bag
+.PHONY: venv demo lint test test-fast test-fuzz bench clean reference-bag
 
 venv: $(STAMP)
 
@@ -25,8 +25,22 @@ $(STAMP): requirements.txt requirements-test.txt setup.py
 demo: venv
 	$(BIN)/python -m tether_sim.demo
 
-test: venv
+# Gates: ruff on the whole tree, mypy (strict on the ROS-free core; see setup.cfg).
+lint: venv
+	$(BIN)/ruff check .
+	$(BIN)/mypy
+
+# Everything: lint, then every test (DDS, subprocess and fuzz tiers included).
+test: lint
 	$(BIN)/python -m pytest -ra
+
+# The inner loop: no DDS, no child process per case, the fuzz tier at its small profile (well under a minute).
+test-fast: venv
+	HYPOTHESIS_PROFILE=fast $(BIN)/python -m pytest -ra -q -m "not ros and not subprocess and not slow"
+
+# A longer hostile-input run for release checks (minutes): many more examples per property.
+test-fuzz: venv
+	HYPOTHESIS_PROFILE=release $(BIN)/python -m pytest -ra -q -m fuzz
 
 bench: venv
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
@@ -39,4 +53,4 @@ reference-bag: venv
 	$(BIN)/tether-sim bag info bags/reference/paper_fig4
 
 clean:
-	rm -rf $(VENV) build install log .pytest_cache
+	rm -rf $(VENV) build install log .pytest_cache .mypy_cache .ruff_cache .hypothesis

@@ -98,7 +98,10 @@ class Pipeline:
 
 
 def arg_parser(doc: str) -> argparse.ArgumentParser:
-    """The options every ROS benchmark takes (``--step-deg``, ``--scenario``); ``doc``'s first paragraph describes it."""
+    """The options every ROS benchmark takes (``--step-deg``, ``--scenario``).
+
+    ``doc``'s first paragraph describes it.
+    """
     ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
     ap.add_argument("--step-deg", type=float, default=0.5)
     ap.add_argument("--scenario", default=str(REPO / "msg_configs" / "paper_fig4.yaml"))

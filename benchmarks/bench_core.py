@@ -172,7 +172,8 @@ def main() -> None:
     t_k = timeit(sim.run, args.repeat)
     t_s = timeit(lambda: scipy_fig4(sim, chosen, samples), max(3, args.repeat // 4))
     ratio1 = t_s / t_k
-    print(f"    time (fastest of repeats): tether_sim {t_k * 1e3:.3f} ms, scipy DOP853 rtol {chosen:.0e} {t_s * 1e3:.2f} ms")
+    print(f"    time (fastest of repeats): tether_sim {t_k * 1e3:.3f} ms, "
+          f"scipy DOP853 rtol {chosen:.0e} {t_s * 1e3:.2f} ms")
     print(f"    single-run speed-up: {ratio1:.1f}x (aim >= {AIM_SINGLE:g}x: "
           f"{'met' if ratio1 >= AIM_SINGLE else 'NOT met'})")
 
@@ -202,14 +203,15 @@ def main() -> None:
     n_cross = int(np.sum(~np.isnan(tight[:, 0])))
     print(f"\n[2] batch: {N_BATCH} parameter sets (altitude 140-220 km, C_2 in [0.5, 2.6], rho_1/rho_2 in [1, 1.12], "
           f"{orbits:g} orbits; output: first crossing + final state)")
-    print(f"    scipy loop, DOP853 rtol {chosen:.0e}: {args.sample} random trajectories timed ({t_sample:.2f} s, fastest of 2) and "
+    print(f"    scipy loop, DOP853 rtol {chosen:.0e}: {args.sample} random trajectories timed "
+          f"({t_sample:.2f} s, fastest of 2) and "
           f"SCALED to {N_BATCH}: {t_loop:.1f} s")
     print(f"      accuracy on the sample vs DOP853 rtol 1e-13 ({n_cross}/{args.sample} cross): "
           f"{_accuracy(sc, tight)}")
     for step_deg in (sim.params["step_deg"], 10.0, 30.0):
         step = math.radians(step_deg)
         simulate_batch(psi1[:2], c_day[:2], c_night[:2], orbits, step)  # same compiled code; warm caches
-        t_b = timeit(lambda: simulate_batch(psi1, c_day, c_night, orbits, step), 3)
+        t_b = timeit(lambda step=step: simulate_batch(psi1, c_day, c_night, orbits, step), 3)
         b = simulate_batch(psi1, c_day, c_night, orbits, step)
         mine = np.column_stack([b.first_crossing_psi[idx], b.theta_end[idx], b.theta_prime_end[idx]])
         ratio2 = t_loop / t_b

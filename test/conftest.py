@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Callable
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_STATIC_PEERS", None)
@@ -26,6 +27,26 @@ os.environ["ROS_DOMAIN_ID"] = str(_BASE)
 
 REPO = Path(__file__).resolve().parent.parent
 SCENARIOS = REPO / "msg_configs"
+
+# Hypothesis tiers (the fuzz tests): `fast` for `make test-fast`, `ci` (default) inside `make test`'s
+# budget, `release` for a long hostile-input run (`make test-fuzz`). No deadline: a cold numba/matplotlib
+# first call is not a failure; a hang is caught by pytest-timeout instead.
+_FUZZ = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+             derandomize=False, print_blob=True)
+settings.register_profile("fast", max_examples=25, **_FUZZ)
+settings.register_profile("ci", max_examples=100, **_FUZZ)
+settings.register_profile("release", max_examples=3000, **_FUZZ)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+# Fixtures that start DDS participants or ROS child processes: a test using one is a `ros` test.
+_ROS_FIXTURES = {"domain_id", "ros_env", "procs"}
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark every test that uses a ROS fixture ``ros`` (so `make test-fast` skips it whatever its file)."""
+    for item in items:
+        if _ROS_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.ros)
 
 
 def next_domain_id() -> int:

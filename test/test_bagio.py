@@ -190,7 +190,7 @@ def _check_with_independent_readers(path: Path, counts: dict[str, int]) -> dict[
     got: dict[str, list] = {}
     with open(mcap_file, "rb") as f:
         last = -1
-        for schema, channel, message, decoded in make_reader(f, decoder_factories=[DecoderFactory()]) \
+        for _schema, channel, message, decoded in make_reader(f, decoder_factories=[DecoderFactory()]) \
                 .iter_decoded_messages(log_time_order=True):
             assert message.log_time >= last
             last = message.log_time

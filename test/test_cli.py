@@ -1,29 +1,55 @@
-"""The offline CLI as a user runs it: a subprocess of ``python -m tether_sim.cli``.
+"""The offline CLI: ``main([...])`` in this process (fast), and as a user runs it (a subprocess, a few cases).
 
 Bad input must give exit status 2 and exactly one line on stderr that names the field (no traceback).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
 import math
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
+from tether_sim.cli import main
+
 REPO = Path(__file__).resolve().parent.parent
 
 
-def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    """Run ``python -m tether_sim.cli ARGS``; 60 s is far above the ~1 s a run takes."""
+@dataclass
+class Run:
+    """What a run of the CLI returned: exit status and the text it wrote (like subprocess.CompletedProcess)."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def cli(*args: str) -> Run:
+    """``tether-sim ARGS`` in this process: ``main`` returns the exit status; a traceback fails the test."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(list(args))
+        except SystemExit as exc:  # main decides every exit code itself: it must not exit
+            raise AssertionError(f"main({list(args)}) raised SystemExit({exc.code}); "
+                                 f"stderr: {err.getvalue()}") from None
+    return Run(rc, out.getvalue(), err.getvalue())
+
+
+def cli_subprocess(*args: str) -> subprocess.CompletedProcess[str]:
+    """Run ``python -m tether_sim.cli ARGS`` as a user does; 60 s is far above the ~1 s a run takes."""
     return subprocess.run([sys.executable, "-m", "tether_sim.cli", *args], capture_output=True, text=True,
-                          timeout=60, cwd=cwd or REPO)
+                          timeout=60, cwd=REPO)
 
 
-def assert_usage_error(proc: subprocess.CompletedProcess, *needles: str) -> str:
+def assert_usage_error(proc: Run | subprocess.CompletedProcess[str], *needles: str) -> str:
     """Exit 2, nothing on stdout, one stderr line containing every needle, no traceback."""
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     lines = proc.stderr.strip().splitlines()
@@ -169,3 +195,16 @@ def test_scenario_file_scientific_notation_without_dot(tmp_path):
     assert rep["parameters"]["rho_night_kg_m3"] == pytest.approx(1.04e-9, rel=1e-15)
     assert rep["parameters"]["orbits"] == 2.0
     assert rep["first_crossing"] is None  # C_1 = C_2
+
+
+# --- as a user runs it ----------------------------------------------------------------------------------------
+
+@pytest.mark.subprocess
+def test_console_run_as_a_user_does():
+    """``python -m tether_sim.cli``: the paper run and a usage error, exit codes as the shell sees them."""
+    ok = cli_subprocess("simulate", "--scenario", "paper_fig4", "--json")
+    assert ok.returncode == 0, ok.stderr
+    assert 8.0 <= json.loads(ok.stdout)["first_crossing"]["orbit"] < 9.0
+    assert_usage_error(cli_subprocess("simulate", "--mass-kg", "0"), "mass_kg", "> 0")
+    bad = cli_subprocess("simulate", "--no-such-option")
+    assert bad.returncode == 2 and "unrecognized arguments" in bad.stderr and "Traceback" not in bad.stderr

@@ -126,7 +126,7 @@ def test_linear_crossing_orbit_against_dense_scipy_integration():
     # reference: integrate the linearized arcs with an event at |theta| = 90 deg
     y = np.array([math.asin(c1 / 3), 0.0])
     s0, found = 0.0, None
-    for k in range(12):
+    for _k in range(12):
         for c, length in ((c1, 2 * psi1), (c2, 2 * math.pi - 2 * psi1)):
             ev = lambda _s, yy: yy[0] - math.pi / 2  # noqa: E731
             ev.terminal = True

@@ -4,21 +4,18 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tether_sim.cli import main
-
-REPO = Path(__file__).resolve().parent.parent
 from tether_sim.plots import night_intervals, plot_floquet, plot_libration, plot_sweep
 from tether_sim.schema import ParameterError, load_scenario
 from tether_sim.simulation import Simulation
 from tether_sim.sweep import SweepSpec, run_sweep
 
+REPO = Path(__file__).resolve().parent.parent
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -113,16 +110,15 @@ def test_plot_subcommands_write_png(kind, extra, key, tmp_path, capsys):
     (["plot", "cut", "--ratio-min", "2"], "--ratio-min"),
     (["plot", "nonsense"], "invalid choice"),
 ])
-def test_plot_bad_input_is_one_line_exit_2(argv, needle, tmp_path):
+def test_plot_bad_input_is_one_line_exit_2(argv, needle, tmp_path, capsys):
     out = tmp_path / "never.png"
     extra = ["--out", str(out)] if argv[1] != "nonsense" else []
-    p = subprocess.run([sys.executable, "-m", "tether_sim.cli", *argv, *extra], capture_output=True, text=True,
-                       timeout=60)
-    assert p.returncode == 2, p.stderr
-    lines = p.stderr.strip().splitlines()
-    assert needle in lines[-1], p.stderr
+    assert main([*argv, *extra]) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert needle in lines[-1], err
     if argv[1] != "nonsense":  # argparse's own usage errors print the usage line first
-        assert len(lines) == 1, p.stderr
+        assert len(lines) == 1, err
     assert not out.exists()
 
 

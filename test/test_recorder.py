@@ -26,6 +26,8 @@ from tether_sim.nodes import qos
 from tether_sim.schema import load_scenario
 from tether_sim.simulation import Simulation
 
+pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
+
 FIG4 = str(SCENARIOS / "paper_fig4.yaml")
 STATE = [qos.THETA, qos.THETA_RATE, qos.PSI, qos.DRAG, qos.CLOCK, qos.DENSITY, qos.IS_DAY]
 RECORDED = STATE + [qos.SCENARIO, qos.CROSSING, qos.DIAGNOSTICS]

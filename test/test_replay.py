@@ -17,6 +17,8 @@ from rosutil import PlainNode, Tail
 from tether_sim.bagio import BagReader
 from tether_sim.nodes import qos
 
+pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
+
 REFERENCE = REPO / "bags" / "reference" / "paper_fig4"
 FIG4 = str(SCENARIOS / "paper_fig4.yaml")
 STATE = [qos.THETA, qos.THETA_RATE, qos.PSI, qos.DRAG, qos.CLOCK, qos.DENSITY, qos.IS_DAY]

@@ -16,6 +16,8 @@ from tether_sim.nodes.monitor import MonitorNode, hermite_crossings
 from tether_sim.schema import load_scenario
 from tether_sim.simulation import Simulation
 
+pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
+
 
 def test_hermite_crossing_of_a_cubic():
     # theta(x) = x^3 - x + pi/2 + 0.1 crosses pi/2 going down near x = 0.1 (a cubic: Hermite is exact)

@@ -19,6 +19,8 @@ from rosutil import Listener, Tail, max_diff
 from tether_sim.schema import load_scenario
 from tether_sim.simulation import Simulation
 
+pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
+
 FIG4 = str(SCENARIOS / "paper_fig4.yaml")
 PARAMS = ["--ros-args", "--params-file", FIG4]
 

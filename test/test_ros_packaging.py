@@ -15,6 +15,8 @@ import pytest
 from conftest import REPO
 from tether_sim.schema import PARAMS
 
+pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
+
 COLCON = Path(sys.executable).with_name("colcon")
 EXECUTABLES = ("simulator", "density_model", "monitor", "bringup")
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 import sys
 
 import numpy as np
@@ -154,13 +153,12 @@ def test_cli_writes_png_csv_and_json(tmp_path, capsys):
     (["--workers", "0"], "--workers"),
     (["--f107-sfu", "-3"], "f107_sfu"),
 ])
-def test_bad_input_is_one_line_exit_2(argv, needle, tmp_path):
+def test_bad_input_is_one_line_exit_2(argv, needle, tmp_path, capsys):
     out = tmp_path / "never.png"
-    p = subprocess.run([sys.executable, "-m", "tether_sim.cli", "sweep", *argv, "--out", str(out)],
-                       capture_output=True, text=True, timeout=60)
-    assert p.returncode == 2, p.stderr
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and needle in lines[0], p.stderr
+    assert main(["sweep", *argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], err
     assert not out.exists()  # rejected before any work
 
 

@@ -681,7 +681,7 @@ class BagReader:
         if not summary.chunk_indexes and summary.statistics.message_count:
             raise BagError(f"{self.mcap_path} has no chunk index (not written by a rosbag2-style writer)")
         self._summary = summary
-        for cid, ch in summary.channels.items():
+        for _cid, ch in summary.channels.items():
             sch = summary.schemas.get(ch.schema_id)
             self._add_channel(ch, sch)
         st = summary.statistics

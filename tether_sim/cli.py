@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from .errors import TetherSimError
-from .schema import PARAMS, ParameterError, list_scenarios, load_scenario
+from .schema import PARAMS, list_scenarios, load_scenario
 
 __all__ = ["main", "add_param_options", "params_from_args", "COMMANDS", "register"]
 
@@ -52,7 +52,8 @@ def add_param_options(parser: argparse.ArgumentParser, groups: Sequence[str] | N
             continue
         flags = [_option(p.name)] + ([ALIASES[p.name]] if p.name in ALIASES else [])
         unit = f" [{p.unit}]" if p.unit and p.unit != "1" else ""
-        kind = {float: float, int: int, str: str, bool: _parse_bool}[p.type]
+        kinds: dict[type, Callable[[str], Any]] = {float: float, int: int, str: str, bool: _parse_bool}
+        kind = kinds[p.type]
         g.add_argument(*flags, dest=p.name, type=kind, default=None, metavar=p.unit.upper() if p.unit else "X",
                        help=f"{p.description}{unit}; {p.range_text()}")
 
@@ -114,7 +115,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tether-sim`` console script."""
     _load_commands()
     parser = build_parser()
-    args = parser.parse_args(_plot_bag_shorthand(list(sys.argv[1:] if argv is None else argv)))
+    try:
+        args = parser.parse_args(_plot_bag_shorthand(list(sys.argv[1:] if argv is None else argv)))
+    except SystemExit as exc:  # argparse: a usage error (2, its one line already printed) or --help (0)
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     try:
         return COMMANDS[args.command][1](args)
     except TetherSimError as exc:

@@ -158,7 +158,7 @@ def msis_density(altitude_km: float | np.ndarray, epoch: str, f107: float, f107a
     rho = out[:, pymsis.Variable.MASS_DENSITY]
     if not np.all(np.isfinite(rho)):
         raise ParameterError("altitude_km", "NRLMSIS gives no density there (valid from 0 km up)")
-    return rho
+    return np.asarray(rho, dtype=float)
 
 
 class Nrlmsis(TwoLevel):

@@ -43,9 +43,9 @@ __all__ = ["segment_matrix", "monodromy", "FloquetResult", "floquet", "orbit_pha
 TWO_PI = 2.0 * math.pi
 
 
-def _freq(c: np.ndarray) -> np.ndarray:
+def _freq(c: np.ndarray | float) -> np.ndarray:
     with np.errstate(invalid="ignore"):
-        return np.sqrt(3.0 - np.asarray(c, dtype=float) ** 2 / 3.0)  # NaN where C^2 > 9 (no steady state)
+        return np.asarray(np.sqrt(3.0 - np.asarray(c, dtype=float) ** 2 / 3.0))  # NaN where C^2 > 9 (no steady state)
 
 
 def segment_matrix(p: np.ndarray | float, length: np.ndarray | float) -> np.ndarray:
@@ -83,7 +83,7 @@ def monodromy(c_day: np.ndarray | float, c_night: np.ndarray | float, psi1: np.n
 def orbit_phase(c_day: np.ndarray | float, c_night: np.ndarray | float, psi1: np.ndarray | float) -> np.ndarray:
     """Libration phase accumulated over one orbit, ``p1 2 Psi1 + p2 Psi2`` (rad)."""
     psi1 = np.asarray(psi1, dtype=float)
-    return _freq(c_day) * 2.0 * psi1 + _freq(c_night) * 2.0 * (math.pi - psi1)
+    return np.asarray(_freq(c_day) * 2.0 * psi1 + _freq(c_night) * 2.0 * (math.pi - psi1))
 
 
 @dataclass
@@ -100,17 +100,17 @@ class FloquetResult:
     @property
     def spectral_radius(self) -> np.ndarray:
         """Largest |lambda| (1 on the unit circle)."""
-        return np.max(np.abs(self.multipliers), axis=-1)
+        return np.asarray(np.max(np.abs(self.multipliers), axis=-1))
 
     @property
     def parametric_unstable(self) -> np.ndarray:
         """|tr M| > 2 (a multiplier leaves the unit circle)."""
-        return np.abs(self.trace) > 2.0
+        return np.asarray(np.abs(self.trace) > 2.0)
 
     @property
     def distance_to_one(self) -> np.ndarray:
         """min |lambda - 1|: how close the map is to forced resonance."""
-        return np.min(np.abs(self.multipliers - 1.0), axis=-1)
+        return np.asarray(np.min(np.abs(self.multipliers - 1.0), axis=-1))
 
     @property
     def rotation(self) -> np.ndarray:
@@ -121,7 +121,7 @@ class FloquetResult:
     @property
     def forced_amplitude(self) -> np.ndarray:
         """|x*_theta|: libration offset the switch forcing sustains (rad); grows without bound at tr M = 2."""
-        return np.abs(self.fixed_point[..., 0])
+        return np.asarray(np.abs(self.fixed_point[..., 0]))
 
 
 def floquet(c_day: np.ndarray | float, c_night: np.ndarray | float, psi1: np.ndarray | float) -> FloquetResult:

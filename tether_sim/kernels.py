@@ -83,7 +83,7 @@ def series(theta: float, w: float, c: float, n: int, u: np.ndarray, s: np.ndarra
 
 
 @njit(cache=True)
-def poly(u: np.ndarray, n: int, x: float):
+def poly(u: np.ndarray, n: int, x: float) -> tuple[float, float]:
     """theta and theta' = dtheta/dPsi at offset x from the series' origin (Horner)."""
     th = u[n]
     dth = n * u[n]
@@ -129,7 +129,7 @@ def next_switch(psi: float, psi1: float) -> float:
 
 
 @njit(cache=True)
-def arc_steps(psi: float, psi_end: float, psi1: float, step: float):
+def arc_steps(psi: float, psi_end: float, psi1: float, step: float) -> tuple[float, int]:
     """End of the current arc (capped at ``psi_end``) and its equal step count."""
     b = min(next_switch(psi, psi1), psi_end)
     n = int(math.ceil((b - psi) / step * (1.0 - 1e-12)))
@@ -215,7 +215,8 @@ def step_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_
 @njit(cache=True)
 def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day: float, c_night: float,
         width: float, step: float, record: bool, out_psi: np.ndarray, out_theta: np.ndarray,
-        out_w: np.ndarray, x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray):
+        out_w: np.ndarray, x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray
+        ) -> tuple[int, int, float, float, float]:
     """Integrate one trajectory from ``psi0`` to ``psi_end`` (rad).
 
     Writes every step end to ``out_*`` when ``record`` (index 0 is the

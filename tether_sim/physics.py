@@ -28,7 +28,7 @@ __all__ = [
 TWO_PI = 2.0 * math.pi
 
 
-def shadow_angles(earth_radius_m: float | np.ndarray, orbit_radius_m: float | np.ndarray):
+def shadow_angles(earth_radius_m: float | np.ndarray, orbit_radius_m: float | np.ndarray) -> tuple[Any, Any]:
     """Day/night switch angles of the cylindrical shadow (Fig. 2).
 
     Returns ``(psi1, psi2)``: day is ``-psi1 <= Psi < psi1``, night is
@@ -43,7 +43,8 @@ def shadow_angles(earth_radius_m: float | np.ndarray, orbit_radius_m: float | np
     return psi1, psi2
 
 
-def drag_parameter(ballistic: float | np.ndarray, rho: float | np.ndarray, orbit_radius_m: float | np.ndarray):
+def drag_parameter(ballistic: float | np.ndarray, rho: float | np.ndarray, orbit_radius_m: float | np.ndarray
+                   ) -> Any:
     """C_i of Eq. (2): ``0.5 * (C_D A / (m l)) * rho_i * R^2`` (dimensionless)."""
     return 0.5 * ballistic * rho * orbit_radius_m**2
 
@@ -59,7 +60,7 @@ def libration_frequency(c: float) -> float:
 
 
 def required_ballistic(rho: float | np.ndarray, earth_radius_m: float, altitude_m: float | np.ndarray,
-                       n: int = 1):
+                       n: int = 1) -> Any:
     """Right-hand side of Eq. (9): the C_D A/(m l) (m^2/kg/m) that resonates at order ``n``.
 
     Only ``n = 1`` has a real solution (Eq. 10, ``2 sqrt(6) / (rho (R_E+h)^2)``):

@@ -331,8 +331,8 @@ def plot_sensitivity(rho_day: np.ndarray, crossing_orbit: np.ndarray, *, orbits:
 
 
 def plot_cut(ratio: np.ndarray, crossing_orbit: np.ndarray, max_theta_sim: np.ndarray, max_theta_lin: np.ndarray,
-             unstable: np.ndarray, lines: Sequence[tuple[str, float, str, str]], *, orbits: float, out: str | Path,
-             title: str = "") -> Path:
+             unstable: np.ndarray, lines: Sequence[tuple[str | None, float, str, str]], *, orbits: float,
+             out: str | Path, title: str = "") -> Path:
     """One altitude of the map: simulation and linear analysis against C_D A/(m l) over its Eq. (10) value.
 
     Top: max |theta| of the simulation and of the linearized motion (deg), |tr M| > 2 shaded; bottom: the

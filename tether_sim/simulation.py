@@ -28,7 +28,7 @@ from .schema import ParameterError, load_scenario, validate
 __all__ = ["Crossing", "SimResult", "Simulation", "Stepper", "BatchResult", "simulate_batch", "energy"]
 
 
-def energy(theta: np.ndarray | float, theta_prime: np.ndarray | float):
+def energy(theta: np.ndarray | float, theta_prime: np.ndarray | float) -> np.ndarray:
     """Drag-free energy integral 0.5 theta'^2 + 1.5 sin^2 theta (theta' = dtheta/dPsi)."""
     return 0.5 * np.asarray(theta_prime) ** 2 + 1.5 * np.sin(theta) ** 2
 
@@ -213,7 +213,7 @@ class Stepper:
 
     @property
     def done(self) -> bool:
-        return self.psi >= self.sim.psi_end - kernels.SNAP
+        return bool(self.psi >= self.sim.psi_end - kernels.SNAP)
 
     @property
     def time_s(self) -> float:

@@ -390,7 +390,11 @@ def _progress(total: int, enabled: bool | None) -> Any:
     return _Null()
 
 
-def _execute(tasks: Sequence[tuple], sizes: Sequence[int], workers: int, dask_scheduler: str | Any | None,
+# One chunk's arguments to run_chunk: psi1, c_day, c_night (arrays), orbits, step_rad, width_rad.
+ChunkTask = tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float]
+
+
+def _execute(tasks: Sequence[ChunkTask], sizes: Sequence[int], workers: int, dask_scheduler: str | Any | None,
              bar: Any, dask_timeout_s: float = 10.0) -> list[tuple[np.ndarray, np.ndarray]]:
     """Run ``run_chunk(*task)`` for every task: here, on local processes or on a dask cluster."""
     results: list[Any] = [None] * len(tasks)

@@ -46,7 +46,7 @@ def bag_info(reader: BagReader) -> dict[str, Any]:
     info["size_bytes"] = reader.mcap_path.stat().st_size
     first = None
     if "/tether/horizontal_crossing" in reader.topics:
-        for m, msg in reader.decoded(["/tether/horizontal_crossing"]):
+        for _m, msg in reader.decoded(["/tether/horizontal_crossing"]):
             first = {"orbit": msg.point.x, "orbit_number": int(math.floor(msg.point.x)) + 1,
                      "direction": int(msg.point.y), "theta_rad": msg.point.z,
                      "time_s": msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9}
@@ -215,10 +215,7 @@ def _plot_kind_run(args: argparse.Namespace) -> int:
     return run(args)
 
 
-try:
-    from .plot import register_plot
-except ImportError:  # pragma: no cover
-    register_plot = None
-if register_plot is not None:
-    register_plot("bag", "Fig. 4 from a recorded bag: theta vs orbit, horizontal, night arcs, crossings",
-                  _plot_kind_args, _plot_kind_run)
+from .plot import register_plot  # noqa: E402 (after the functions it registers)
+
+register_plot("bag", "Fig. 4 from a recorded bag: theta vs orbit, horizontal, night arcs, crossings",
+              _plot_kind_args, _plot_kind_run)

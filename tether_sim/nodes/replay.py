@@ -14,7 +14,8 @@ of a transient-local topic gets all its past messages.
 
 Time: messages go out in log-time order, paced by log time / ``--rate``
 (0 = as fast as possible).  The bag is read ahead (up to 500000 messages at a
-time, kept for ``--loop``), so publishing runs at the speed of rclpy itself.  /clock is republished from the bag when it was
+time, kept for ``--loop``), so publishing runs at the speed of rclpy itself.
+/clock is republished from the bag when it was
 recorded (the recorder's /clock log times are the simulated times);
 otherwise one /clock message is synthesized from the log time whenever it
 advances.  A missing, empty, truncated, corrupt or non-ROS 2 file is one
@@ -75,7 +76,8 @@ class Player:
         names = list(reader.topics) if not topics else [t for t in topics if t in reader.topics]
         missing = [t for t in (topics or []) if t not in reader.topics]
         if missing:
-            raise BagError(f"{reader.path} has no topic {', '.join(missing)} (it has {', '.join(sorted(reader.topics))})")
+            raise BagError(f"{reader.path} has no topic {', '.join(missing)} "
+                           f"(it has {', '.join(sorted(reader.topics))})")
         self.topics = names
         self.publishers: dict[str, Any] = {}
         for name in names:
