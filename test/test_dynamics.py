@@ -72,8 +72,8 @@ def test_reduced_equations_match_cartesian_reference(case):
 
 def test_nrlmsis_track_run_matches_cartesian_reference():
     """NRLMSIS along an inclined track (density held per step at its midpoint): within 1e-8 rad over 1 orbit."""
-    sim = Simulation.from_scenario("paper_fig4", orbits=1, orbit_model="inclined", inclination_deg=51.6, altitude_km=180,
-                                   density_model="nrlmsis_track", corotating_atmosphere=True,
+    sim = Simulation.from_scenario("paper_fig4", orbits=1, orbit_model="inclined", inclination_deg=51.6,
+                                   altitude_km=180, density_model="nrlmsis_track", corotating_atmosphere=True,
                                    msis_epoch="2003-10-29T00:00:00", f107_sfu=250.0, f107a_sfu=180.0, ap=40.0)
     r = sim.run()
     pa, pb = sim.schedule()

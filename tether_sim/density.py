@@ -197,7 +197,7 @@ class GeometricTwoLevel(TwoLevel):
 
     def step_density_array(self, psi_mid: np.ndarray) -> np.ndarray:
         w = self.geometry.lit_fraction(np.asarray(psi_mid, dtype=float))
-        return self.rho_night + (self.rho_day - self.rho_night) * w
+        return np.asarray(self.rho_night + (self.rho_day - self.rho_night) * w)
 
 
 class NrlmsisTrack(DensityModel):
@@ -246,7 +246,7 @@ class NrlmsisTrack(DensityModel):
         return float(np.interp(float(psi), self.grid, self.rho))
 
     def step_density_array(self, psi_mid: np.ndarray) -> np.ndarray:
-        return np.interp(np.asarray(psi_mid, dtype=float), self.grid, self.rho)
+        return np.asarray(np.interp(np.asarray(psi_mid, dtype=float), self.grid, self.rho))
 
 
 def run_span(params: Mapping[str, Any]) -> tuple[Any, float, float]:

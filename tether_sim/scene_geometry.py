@@ -44,8 +44,8 @@ from typing import Any, Mapping
 
 from .errors import ParameterError
 
-__all__ = ["FRAME", "INSET_RADIUS_TETHERS", "INSET_OFFSET_TETHERS", "SceneScenario", "SceneState", "scene_state", "orbit_axes",
-           "subsatellite_position", "parse_scenario"]
+__all__ = ["FRAME", "INSET_RADIUS_TETHERS", "INSET_OFFSET_TETHERS", "SceneScenario", "SceneState", "scene_state",
+           "orbit_axes", "subsatellite_position", "parse_scenario"]
 
 FRAME = "orbit_frame"
 """frame_id of every marker of the scene."""

@@ -232,7 +232,8 @@ class Simulation:
         self.phi_prime_start = p["initial_phi_rate_rad_s"] / self.config.omega_rad_s
         self.psi_length_limit = self._length_limit_psi()
         self.corotating = bool(p["corotating_atmosphere"])
-        self.wind = self.geometry.wind(p["earth_rotation_rad_s"]) if self.corotating else (1.0, 0.0, 0.0)
+        self.wind: tuple[float, float, float] = (self.geometry.wind(p["earth_rotation_rad_s"]) if self.corotating
+                                                 else (1.0, 0.0, 0.0))
         self.extended = bool(self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or self.phi_prime_start != 0.0
                              or self.corotating or needs_geometry(p))
         """True when the run needs the extended model (dynamics); False: the paper's Taylor kernel."""
