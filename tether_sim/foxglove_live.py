@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import threading
 from collections import Counter
-from typing import Iterable
+from typing import Any, Iterable
 
 from .bagio import message_definition
 from .errors import TetherSimError
@@ -62,7 +62,7 @@ class LiveServer:
         self._subscribed: Counter[str] = Counter()
         self._clients: set[int] = set()
         self._context = Context()
-        self.channels: dict[str, object] = {}
+        self.channels: dict[str, Any] = {}  # foxglove.Channel
         self.types: dict[str, str] = {}
         self.skipped: dict[str, str] = {}
         for topic, type_name in topics:
@@ -77,8 +77,9 @@ class LiveServer:
             self.types[topic] = type_name
         self._by_id = {ch.id(): topic for topic, ch in self.channels.items()}
         try:
-            self._server = foxglove.start_server(name=name, host=host, port=port, context=self._context,
-                                                 server_listener=self, capabilities=[Capability.Time])
+            self._server: Any = foxglove.start_server(  # duck-typed ServerListener (on_subscribe/on_unsubscribe)
+                name=name, host=host, port=port, context=self._context, server_listener=self,  # type: ignore[arg-type]
+                capabilities=[Capability.Time])
         except Exception as exc:  # the sdk raises its own error types (RuntimeError, OSError...)
             for ch in self.channels.values():
                 ch.close()

@@ -85,7 +85,7 @@ def series(theta: float, w: float, c: float, n: int, u: np.ndarray, s: np.ndarra
 
 
 @njit(cache=True)
-def poly(u: np.ndarray, n: int, x: float):
+def poly(u: np.ndarray, n: int, x: float) -> tuple[float, float]:
     """theta and theta' = dtheta/dPsi at offset x from the series' origin (Horner)."""
     th = u[n]
     dth = n * u[n]
@@ -112,7 +112,7 @@ def next_switch(psi: float, psi1: float) -> float:
 
 
 @njit(cache=True)
-def arc_steps(psi: float, psi_end: float, psi1: float, step: float):
+def arc_steps(psi: float, psi_end: float, psi1: float, step: float) -> tuple[float, int]:
     """End of the current arc (capped at ``psi_end``) and its equal step count."""
     b = min(next_switch(psi, psi1), psi_end)
     n = int(math.ceil((b - psi) / step * (1.0 - 1e-12)))
@@ -210,7 +210,7 @@ def fast_substeps(w: float, h: float) -> int:
 @njit(cache=True)
 def taylor_step(theta: float, w: float, c: float, h: float, psi_a: float, u: np.ndarray, s: np.ndarray, co: np.ndarray,
          cx: np.ndarray, cth: np.ndarray, cw: np.ndarray, x_psi: np.ndarray, x_theta: np.ndarray,
-         x_w: np.ndarray, nx: int, max_abs: float):
+         x_w: np.ndarray, nx: int, max_abs: float) -> tuple[float, float, int, float]:
     """One library step of Eq. (1) from ``psi_a`` with constant C: (theta, theta', crossings, max |theta|).
 
     Crossings are appended to ``x_*`` from index ``nx`` (the count goes on past their size).  A libration
@@ -245,7 +245,8 @@ def taylor_step(theta: float, w: float, c: float, h: float, psi_a: float, u: np.
 @njit(cache=True)
 def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day: float, c_night: float,
         width: float, step: float, record: bool, out_psi: np.ndarray, out_theta: np.ndarray,
-        out_w: np.ndarray, x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray):
+        out_w: np.ndarray, x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray
+        ) -> tuple[int, int, float, float, float]:
     """Integrate one trajectory from ``psi0`` to ``psi_end`` (rad).
 
     Writes every step end to ``out_*`` when ``record`` (index 0 is the
