@@ -107,8 +107,9 @@ def main() -> int:
     for name, runs in results.items():
         best = min(runs, key=lambda r: r["wall_s"])
         rtf = best["sim_s"] / best["wall_s"]
-        print(f"  {name:32s}: {best['wall_s']:6.2f} s wall, {rtf:8,.0f}x real time, {best['steps'] / best['wall_s']:6,.0f}"
-              f" steps/s, wall / no-scene = {best['wall_s'] / base:.3f}; scenes received {best['scenes']} "
+        sps = best["steps"] / best["wall_s"]
+        print(f"  {name:32s}: {best['wall_s']:6.2f} s wall, {rtf:8,.0f}x real time, {sps:6,.0f} steps/s,"
+              f" wall / no-scene = {best['wall_s'] / base:.3f}; scenes received {best['scenes']} "
               f"({best['scene_bytes']:.0f} B each), theta lost {best['lost']}, max |theta - library| {best['err']:.1e}"
               f" rad; real time aim >= {AIM_RTF:,.0f}x {'met' if rtf >= AIM_RTF else 'NOT met'}")
     print(f"  one scene (build_markers + serialize, this process): {per_scene_s * 1e6:.0f} us, {size} bytes")
