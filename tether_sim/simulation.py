@@ -40,8 +40,8 @@ class IntegrationError(TetherSimError):
     """The integration produced a non-finite state (never returned as a silent NaN)."""
 
     def __init__(self, message: str):
-        super().__init__(message)
         self.field = "integration"
+        ValueError.__init__(self, message)  # the message names what went wrong itself (like BagError)
 
 
 def energy(theta: np.ndarray | float, theta_prime: np.ndarray | float) -> np.ndarray:
@@ -232,7 +232,8 @@ class Simulation:
         self.phi_prime_start = p["initial_phi_rate_rad_s"] / self.config.omega_rad_s
         self.psi_length_limit = self._length_limit_psi()
         self.corotating = bool(p["corotating_atmosphere"])
-        self.wind = self.geometry.wind(p["earth_rotation_rad_s"]) if self.corotating else (1.0, 0.0, 0.0)
+        self.wind: tuple[float, float, float] = (self.geometry.wind(p["earth_rotation_rad_s"]) if self.corotating
+                                                 else (1.0, 0.0, 0.0))
         self.extended = bool(self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or self.phi_prime_start != 0.0
                              or self.corotating or needs_geometry(p))
         """True when the run needs the extended model (dynamics); False: the paper's Taylor kernel."""
@@ -279,8 +280,8 @@ class Simulation:
         om = self.config.omega_rad_s
         l0 = self.length_start_m
         if self.length_law == "rate":
-            return self.psi_start + (target - l0) / (rate / om)
-        return self.psi_start + math.log(target / l0) / (rate / l0 / om)
+            return float(self.psi_start + (target - l0) / (rate / om))
+        return float(self.psi_start + math.log(target / l0) / (rate / l0 / om))
 
     def law_coefficients(self, psi_a: float) -> tuple[float, float]:
         """(la, lb) of l' = la + lb l (per rad of Psi) for a step starting at ``psi_a``, from the scenario's law."""
@@ -525,7 +526,7 @@ class Stepper:
 
     @property
     def done(self) -> bool:
-        return self.slack is not None or self.psi >= self.sim.psi_end - kernels.SNAP
+        return bool(self.slack is not None or self.psi >= self.sim.psi_end - kernels.SNAP)
 
     @property
     def time_s(self) -> float:
