@@ -221,3 +221,19 @@ def test_bringup_foxglove_serves_theta(ros_env, procs):
     finally:
         if listener is not None:
             listener.close()
+
+
+def test_bringup_foxglove_port_taken(ros_env, procs):
+    """A port already in use: bringup exits with status 2 and one line naming the option, before any run."""
+    from tether_sim.foxglove_live import LiveServer
+
+    server = LiveServer([("/tether/theta", "std_msgs/msg/Float64")], port=0)
+    try:
+        p = procs.module("tether_sim.nodes.bringup", "--foxglove", "--foxglove-port", str(server.port),
+                         "--exit-when-done", "--ros-args", "-p", "orbits:=1.0")
+        out, _ = p.communicate(timeout=120)
+        assert p.returncode == 2, out
+        lines = [ln for ln in out.splitlines() if "foxglove" in ln and str(server.port) in ln]
+        assert len(lines) == 1 and "cannot serve" in lines[0], out
+    finally:
+        server.stop()

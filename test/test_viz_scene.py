@@ -228,6 +228,11 @@ def test_scene_node_draws_the_run(fig4, domain_id):
             ex_a.spin_once(timeout_sec=0.01)
             ex_b.spin_once(timeout_sec=0.01)
 
+        # a bad scene_period_s is refused with a reason; the period stays
+        refused = node.set_parameters([rclpy.parameter.Parameter("scene_period_s", rclpy.Parameter.Type.DOUBLE,
+                                                                 -1.0)])[0]
+        assert not refused.successful and "scene_period_s" in refused.reason
+        assert node.period_ns == int(period * 1e9)
         wait_for(lambda: pub_js.get_subscription_count() >= 1 and pub_sc.get_subscription_count() >= 1
                  and feeder.count_publishers(qos.SCENE) >= 1, 30, "discovery", poll=spin)
         pub_sc.publish(String(data="{not json"))  # ignored with a warning
