@@ -176,7 +176,7 @@ def test_bringup_foxglove_serves_theta(ros_env, procs):
     try:
         p = procs.module("tether_sim.nodes.bringup", "--foxglove", "--foxglove-port", "0", "--exit-when-done",
                          "--ros-args", "--params-file", str(SCENARIOS / "paper_fig4.yaml"),
-                         "-p", "orbits:=2.0", "-p", "autostart:=false")
+                         "-p", "orbits:=2.0", "-p", "autostart:=false", "-p", "realtime_factor:=0.0")
         tail = Tail(p)
         tail.wait("Foxglove WebSocket server on ws://127.0.0.1:", 60)
         port = int(re.search(r"ws://127\.0\.0\.1:(\d+)", tail.text()).group(1))
