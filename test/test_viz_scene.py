@@ -24,6 +24,21 @@ def scenario_json(sim: Simulation, run: int = 0) -> str:
                        "theta_start_rad": sim.theta_start, "frame_id": "lvlh"})
 
 
+def expected_scenes(stamps_ns: list[int], period_ns: int) -> list[int]:
+    """Indices of the samples the scene node draws: the first at or after each multiple of the period (every
+    sample for period 0), and the last one."""
+    want: list[int] = []
+    last_slot = None
+    for i, ns in enumerate(stamps_ns):
+        slot = ns // period_ns if period_ns > 0 else i
+        if slot != last_slot:
+            want.append(i)
+            last_slot = slot
+    if want[-1] != len(stamps_ns) - 1:
+        want.append(len(stamps_ns) - 1)
+    return want
+
+
 @pytest.fixture(scope="module")
 def fig4():
     sim = Simulation.from_scenario("paper_fig4", orbits=2.0)
@@ -253,14 +268,9 @@ def test_scene_node_draws_the_run(fig4, domain_id):
             pub_js.publish(m)
             stamps.append(ns)
             spin()
-        # expected: greedy one per period from the first sample, plus the last sample (drawn once the stream pauses)
-        want, due = [], None
-        for i, ns in enumerate(stamps):
-            if due is None or ns >= due:
-                want.append(i)
-                due = ns + int(round(period * 1e9))
-        if want[-1] != len(stamps) - 1:
-            want.append(len(stamps) - 1)
+        # expected: the first sample at or after each multiple of the period, plus the last sample (drawn once the
+        # stream pauses)
+        want = expected_scenes(stamps, int(round(period * 1e9)))
         wait_for(lambda: len(got) >= len(want), 30 + SETTLE_S, f"{len(want)} scenes", poll=spin)
         for _ in range(20):
             spin()

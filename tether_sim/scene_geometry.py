@@ -72,6 +72,8 @@ class SceneScenario:
     theta0_night_rad: float
     blend_width_rad: float = 0.0
     run: int = 0
+    end_s: float = math.inf
+    """Sim time of the run's last sample ((Psi_end - Psi_start) / omega), inf when the scenario does not say."""
     orbit: Any = None
     """:class:`tether_sim.orbit.OrbitGeometry` when the run is not the paper's (inclined orbit, conical
     shadow): then the Sun direction and the lit fraction come from it; None: the paper's fixed Sun and
@@ -115,6 +117,9 @@ def parse_scenario(text: str) -> SceneScenario:
     if length <= 0.0:
         raise ParameterError("scenario.parameters.tether_length_m", f"must be > 0, got {length:g}")
     run = doc.get("run", 0)
+    end_s = math.inf
+    if isinstance(doc.get("psi_end_rad"), (int, float)) and not isinstance(doc.get("psi_end_rad"), bool):
+        end_s = (float(doc["psi_end_rad"]) - num(doc, "psi_start_rad", "")) / num(derived, "omega_rad_s", "derived.")
     orbit = None
     if isinstance(params, Mapping) and (params.get("orbit_model", "ecliptic") != "ecliptic"
                                         or params.get("shadow_model", "cylindrical") != "cylindrical"):
@@ -136,6 +141,7 @@ def parse_scenario(text: str) -> SceneScenario:
         theta0_night_rad=angle("theta0_night_deg"),
         blend_width_rad=width,
         run=int(run) if isinstance(run, int) and not isinstance(run, bool) else 0,
+        end_s=end_s,
         orbit=orbit,
     )
 

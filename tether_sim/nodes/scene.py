@@ -16,8 +16,9 @@ their namespace and id from scene to scene, so each scene replaces the last.
 
 Cost: the joint states are taken serialized (``raw=True``) and only the stamp is read until a
 scene is due, so a sample without a scene costs one executor callback and no message
-conversion.  The last sample of a run is always drawn (a steady-clock timer draws it once no
-newer sample has come for :data:`SETTLE_S`).
+conversion.  The last sample of a run is always drawn: at once when its stamp is the run's end
+(from the scenario), else (a pause, an unknown end) by a steady-clock timer once no newer sample
+has come for :data:`SETTLE_S`.
 
 Bad input is ignored with a throttled warning: a scenario that is not the simulator's JSON,
 a joint state without ``in_plane_libration`` or with non-finite values.
@@ -175,7 +176,9 @@ class SceneNode(Node):
     """Publishes the MarkerArray scene of the run every ``scene_period_s`` of sim time."""
 
     def __init__(self, **node_kwargs: Any):
-        node_kwargs.setdefault("start_parameter_services", True)
+        # no parameter services: six fewer entities in every wait of bringup's shared executor (measured: the
+        # scene then costs the pipeline a few per cent instead of a third); scene_period_s is set at start (-p)
+        node_kwargs.setdefault("start_parameter_services", False)
         super().__init__("scene", **node_kwargs)
         use_sim_time_by_default(self)
         self._values = declare_schema_parameters(self, (), names=("scene_period_s",))
@@ -226,7 +229,8 @@ class SceneNode(Node):
         if self._scenario is None:
             self.get_logger().warning(f"no {qos.SCENARIO} yet: not drawing", throttle_duration_sec=5.0)
             return
-        if self._next_ns is not None and t_ns < self._next_ns:
+        last = t_ns >= int(self._scenario.end_s * 1e9) - 1000 if math.isfinite(self._scenario.end_s) else False
+        if self._next_ns is not None and t_ns < self._next_ns and not last:  # the run's last sample: at once
             self._pending, self._pending_since = data, self._steady.now().nanoseconds
             return
         self._draw(data, t_ns)
@@ -243,7 +247,8 @@ class SceneNode(Node):
             return
         self._pub.publish(build_markers(state, _time(t_ns), scenario))
         self.published += 1
-        self._next_ns = t_ns + self.period_ns
+        p = self.period_ns  # on a grid of the period in sim time: on average one scene per period
+        self._next_ns = (t_ns // p + 1) * p if p > 0 else t_ns
 
     def _settle(self) -> None:
         """Draw the latest sample once the stream has paused (the end of a run, a pause)."""
