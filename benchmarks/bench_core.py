@@ -48,25 +48,14 @@ AIM_BATCH = 100.0
 TARGET = 1e-8  # rad
 N_BATCH = 10_000
 
-_COLD = r"""
-import time
-t0 = time.perf_counter()
-from tether_sim.simulation import Simulation, simulate_batch
-t1 = time.perf_counter()
-s = Simulation.from_scenario("paper_fig4")
-s.run()
-t2 = time.perf_counter()
-simulate_batch([s.psi1], [s.c_day], [s.c_night], 1.0, s.step_rad)
-t3 = time.perf_counter()
-print(t1 - t0, t2 - t1, t3 - t2)
-"""
+_COLD = Path(__file__).resolve().parent / "_cold_compile.py"  # the child script of cold_compile_seconds
 
 
 def cold_compile_seconds() -> tuple[float, float, float]:
     """(import, first run(), first simulate_batch()) seconds in a fresh process with an empty numba cache."""
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        out = subprocess.run([sys.executable, "-c", _COLD], env=env, capture_output=True, text=True, check=True,
+        out = subprocess.run([sys.executable, str(_COLD)], env=env, capture_output=True, text=True, check=True,
                              cwd=REPO).stdout.split()
     return tuple(float(x) for x in out)  # type: ignore[return-value]
 
@@ -138,7 +127,7 @@ def main() -> None:
     print(f"numba cold compile (empty cache, fresh process): import {imp:.2f} s, first Simulation.run() "
           f"{c_run:.2f} s, first simulate_batch() {c_batch:.2f} s (not included below)")
 
-    from tether_sim.simulation import Simulation, simulate_batch
+    from tether_sim.simulation import BATCH_STEP_DEG, Simulation, simulate_batch
 
     t0 = time.perf_counter()
     sim = Simulation.from_scenario("paper_fig4")
@@ -208,14 +197,15 @@ def main() -> None:
           f"SCALED to {N_BATCH}: {t_loop:.1f} s")
     print(f"      accuracy on the sample vs DOP853 rtol 1e-13 ({n_cross}/{args.sample} cross): "
           f"{_accuracy(sc, tight)}")
-    for step_deg in (sim.params["step_deg"], 10.0, 30.0):
+    for step_deg in (BATCH_STEP_DEG, sim.params["step_deg"], 30.0):
         step = math.radians(step_deg)
         simulate_batch(psi1[:2], c_day[:2], c_night[:2], orbits, step)  # same compiled code; warm caches
         t_b = timeit(lambda step=step: simulate_batch(psi1, c_day, c_night, orbits, step), 3)
         b = simulate_batch(psi1, c_day, c_night, orbits, step)
         mine = np.column_stack([b.first_crossing_psi[idx], b.theta_end[idx], b.theta_prime_end[idx]])
         ratio2 = t_loop / t_b
-        label = "default" if step_deg == sim.params["step_deg"] else "larger step"
+        label = "the batch's default" if step_deg == BATCH_STEP_DEG else (
+            "simulate's default" if step_deg == sim.params["step_deg"] else "larger step")
         print(f"    simulate_batch, step {step_deg:g} deg ({label}): {t_b:.3f} s ({t_b / N_BATCH * 1e6:.0f} us per "
               f"trajectory), {int(np.sum(~np.isnan(b.first_crossing_psi)))} of {N_BATCH} cross")
         print(f"      accuracy on the sample vs DOP853 rtol 1e-13: {_accuracy(mine, tight)}")

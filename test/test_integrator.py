@@ -16,7 +16,8 @@ from scipy.integrate import solve_ivp
 from scipy_reference import arc_bounds, reference, rhs
 
 from tether_sim import kernels
-from tether_sim.simulation import Simulation, simulate_batch
+from tether_sim.errors import ParameterError
+from tether_sim.simulation import IntegrationError, Simulation, simulate_batch
 
 
 @pytest.fixture(scope="module")
@@ -244,3 +245,59 @@ def test_backward_rotation_crossings_match_scipy():
     assert all(c.direction == -1 for c in r.crossings)
     assert max(abs(c.psi_rad - x) for c, x in zip(r.crossings, ref.crossings)) < 1e-9
     assert np.max(np.abs(r.theta - ref(r.psi))) < 1e-8
+
+
+@pytest.mark.parametrize("rate", [0.03, 0.1, 1.0])
+def test_fast_initial_rotation_matches_dop853(rate):
+    """initial_theta_rate_rad_s over its whole range [-1, 1]: substeps keep the Taylor steps accurate.
+
+    Before the fix: 1.1e-8 rad at 0.03 rad/s, 0.049 rad at 0.1 rad/s, NaN at 1.0.  Now within 1e-9 rad
+    (relative to max(1, |theta|): at 1 rad/s theta reaches 1e4 rad, where DOP853 rtol 1e-12 itself is 1e-8).
+    """
+    s = Simulation.from_scenario("paper_fig4", orbits=2, initial_theta_rate_rad_s=rate)
+    r = s.run()
+    ref = reference(s.psi_start, s.psi_end, s.psi1, s.c_day, s.c_night, s.theta_start, w0=s.theta_prime_start)
+    err = np.abs(r.theta - ref(r.psi)) / np.maximum(1.0, np.abs(r.theta))
+    assert np.all(np.isfinite(r.theta)) and err.max() < 1e-9
+    # a rotor crosses the horizontal every half turn: the count follows the total turn
+    assert len(r.crossings) == pytest.approx(abs(r.theta[-1] - r.theta[0]) / math.pi, abs=2)
+
+
+def test_stepper_matches_run_for_a_fast_rotor():
+    """The substeps are the same arithmetic in the stepper (the ROS path) as in run()."""
+    s = Simulation.from_scenario("paper_fig4", orbits=0.5, initial_theta_rate_rad_s=-0.4)
+    r = s.run()
+    st = s.stepper()
+    n = 0
+    while not st.done:
+        a, b = st.peek()
+        n += len(st.advance(s.model.step_density(a, b)))
+    assert st.theta == r.theta[-1] and n == len(r.crossings)
+
+
+@pytest.mark.parametrize("over", [{"step_deg": 1e-12}, {"step_deg": 1e-16}, {"orbits": 100000, "step_deg": 0.05}])
+def test_absurd_sample_counts_are_refused_before_allocating(over):
+    """A run that would need more than MAX_SAMPLES samples is a one-line ParameterError naming step_deg."""
+    with pytest.raises(ParameterError, match="step_deg") as exc:
+        Simulation.from_scenario("paper_fig4", **over)
+    assert "\n" not in str(exc.value) and "orbits" in str(exc.value)
+
+
+def test_non_finite_state_is_an_error_not_a_silent_nan():
+    """A diverging run raises IntegrationError (the CLI turns it into one line and exit status 2)."""
+    s = Simulation.from_scenario("paper_fig4", orbits=0.1)
+    with pytest.raises(IntegrationError):
+        s._check_finite(np.array([0.0, math.nan]), np.zeros(2))
+
+
+def test_smooth_model_starts_at_theta01_and_crosses_with_the_paper():
+    """The start angle is theta_0 of the initial arc's centre (not of the blend's 0.5 at the start switch).
+
+    Issue 11 item 7: it used to start at 57.72 deg and cross in orbit 1.80; now theta_01 = 61.152 deg, and the
+    5 deg blend crosses at orbit 8.5756, 0.005 orbit from the paper's step (8.5806).
+    """
+    two = Simulation.from_scenario("paper_fig4")
+    smooth = Simulation.from_scenario("paper_fig4", density_model="smooth", transition_width_deg=5.0)
+    assert smooth.theta_start == two.theta_start == pytest.approx(math.radians(61.152), abs=1e-4)
+    x = smooth.run().first_crossing
+    assert x is not None and x.orbit == pytest.approx(8.5756, abs=1e-3)

@@ -157,3 +157,24 @@ def test_msis_responds_to_solar_flux():
     lo = float(msis_density(160.0, "2000-03-20T12:00:00", 70.0, 70.0, 4.0, night=False)[0])
     hi = float(msis_density(160.0, "2000-03-20T12:00:00", 250.0, 250.0, 4.0, night=False)[0])
     assert hi > 1.2 * lo
+
+
+def test_density_module_does_not_load_numba():
+    """The density node imports tether_sim.density: it must not pay for numba (day_weight is pure Python)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from tether_sim.schema import validate; import tether_sim.density as d; "
+            "d.make_model(validate({})); print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "False"
+
+
+def test_simulation_docstring_example_is_a_real_doctest():
+    """The module example prints the paper_fig4 crossing orbit 8.5806 (it said 8.4)."""
+    import doctest
+
+    import tether_sim.simulation as sim_mod
+
+    res = doctest.testmod(sim_mod)
+    assert res.attempted >= 3 and res.failed == 0

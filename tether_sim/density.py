@@ -21,7 +21,7 @@ from .physics import day_weight, shadow_angles
 from .schema import PARAM_BY_NAME, ParameterError
 
 __all__ = ["DensityModel", "TwoLevel", "Nrlmsis", "SmoothTransition", "GeometricTwoLevel", "NrlmsisTrack",
-           "make_model", "run_span", "needs_geometry",
+           "make_model", "run_span", "needs_geometry", "check_transition_width",
            "subsolar_point", "msis_density", "densities_at_altitude", "DEFAULT_SCALE_HEIGHT_KM"]
 
 
@@ -104,6 +104,16 @@ class TwoLevel(DensityModel):
         return self._night
 
 
+def check_transition_width(width_rad: float, psi1: float | np.ndarray, where: str = "for this orbit") -> None:
+    """The smooth blend must be narrower than the night arc 2 (pi - psi1) and the day arc 2 psi1 (every orbit)."""
+    psi1 = np.atleast_1d(np.asarray(psi1, dtype=float))
+    psi2 = 2.0 * (math.pi - psi1)
+    limit = float(np.min(np.minimum(psi2, 2.0 * psi1)))
+    if not 0.0 < width_rad < limit:
+        raise ParameterError("transition_width_deg", f"must be in (0, {math.degrees(limit):.1f}) deg "
+                             f"(narrower than the night arc) {where}")
+
+
 class SmoothTransition(TwoLevel):
     """Two levels blended by a raised cosine of total width ``width_rad`` centred on each switch."""
 
@@ -111,10 +121,7 @@ class SmoothTransition(TwoLevel):
 
     def __init__(self, psi1: float, rho_day: float, rho_night: float, width_rad: float):
         super().__init__(psi1, rho_day, rho_night)
-        psi2 = 2.0 * (math.pi - self.psi1)
-        if not 0.0 < width_rad < min(psi2, 2.0 * self.psi1):
-            raise ParameterError("transition_width_deg", f"must be in (0, {math.degrees(psi2):.1f}) deg "
-                                 "(narrower than the night arc) for this orbit")
+        check_transition_width(width_rad, self.psi1)
         self.width_rad = float(width_rad)
 
 

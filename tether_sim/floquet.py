@@ -37,15 +37,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .physics import TWO_PI, libration_frequency
+
 __all__ = ["segment_matrix", "monodromy", "FloquetResult", "floquet", "orbit_phase", "linear_response",
            "resonance_ballistic", "linear_crossing_orbit"]
 
-TWO_PI = 2.0 * math.pi
-
-
 def _freq(c: np.ndarray | float) -> np.ndarray:
-    with np.errstate(invalid="ignore"):
-        return np.asarray(np.sqrt(3.0 - np.asarray(c, dtype=float) ** 2 / 3.0))  # NaN where C^2 > 9 (no steady state)
+    return np.asarray(libration_frequency(np.asarray(c, dtype=float)))  # NaN where C^2 > 9 (no steady state)
 
 
 def segment_matrix(p: np.ndarray | float, length: np.ndarray | float) -> np.ndarray:

@@ -209,9 +209,13 @@ class TetherConfig:
         return float(drag_parameter(self.drag_coefficient * self.area_m2 / (self.mass_kg * length_m), rho,
                                     self.orbit_radius_m))
 
-    def drag_scale_m(self, rho: float) -> float:
-        """d0 = C_i l = rho C_D A R^2 / (2 m), m: the drag acceleration over omega^2 (dynamics, E1-E3)."""
-        return float(drag_parameter(self.drag_coefficient * self.area_m2 / self.mass_kg, rho, self.orbit_radius_m))
+    def drag_scale_m(self, rho: Any) -> Any:
+        """d0 = C_i l = rho C_D A R^2 / (2 m), m: the drag acceleration over omega^2 (dynamics, E1-E3).
+
+        A float for a float ``rho``, an array for an array.
+        """
+        d0 = drag_parameter(self.drag_coefficient * self.area_m2 / self.mass_kg, rho, self.orbit_radius_m)
+        return float(d0) if np.ndim(d0) == 0 else d0
 
     @property
     def tension_scale_n_per_m(self) -> float:

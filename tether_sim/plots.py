@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
+from .physics import TWO_PI
 from .schema import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -24,7 +25,6 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["plot_libration", "plot_sweep", "plot_floquet", "plot_density", "plot_sensitivity", "plot_cut",
            "night_intervals", "new_figure", "save_figure"]
 
-TWO_PI = 2.0 * math.pi
 NIGHT_COLOR = "0.82"
 DPI = 110
 

@@ -30,7 +30,7 @@ from .physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
 from .schema import ParameterError, load_scenario, validate
 
 __all__ = ["Crossing", "SlackEvent", "State", "SimResult", "Simulation", "Stepper", "BatchResult",
-           "simulate_batch", "energy", "jacobi_integral", "IntegrationError", "MAX_SAMPLES"]
+           "simulate_batch", "BATCH_STEP_DEG", "energy", "jacobi_integral", "IntegrationError", "MAX_SAMPLES"]
 
 MAX_SAMPLES = 20_000_000
 """Largest number of recorded samples a run may ask for (160 MB per array); more is a ParameterError."""
@@ -374,8 +374,7 @@ class Simulation:
         if n > 1:
             mid[0] = mid[1]
         rho = self.model.step_density_array(mid)
-        d0 = 0.5 * self.config.drag_coefficient * self.config.area_m2 / self.config.mass_kg * rho * \
-            self.config.orbit_radius_m ** 2
+        d0 = self.config.drag_scale_m(rho)
         res.tension_n = self.config.tension_scale_n_per_m * (
             l0 * ((1.0 + w) ** 2 + 3.0 * np.cos(theta) ** 2 - 1.0) + d0 * np.sin(theta))
         return res
@@ -647,8 +646,15 @@ class BatchResult:
     """Largest |theta| over the run, rad."""
 
 
+BATCH_STEP_DEG = 10.0
+"""Default step of :func:`simulate_batch`, deg: the Taylor order rule keeps the truncation below 1e-17 per
+step up to it (order 26 at 10 deg), so the accuracy is that of 2 deg (benchmarks/bench_core.py measures both)
+at about half the cost; at 30 deg the order cap (36) no longer holds the bound."""
+BATCH_STEP_RAD = math.radians(BATCH_STEP_DEG)
+
+
 def simulate_batch(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orbits: float | np.ndarray,
-                   step_rad: float | np.ndarray, *, theta0: np.ndarray | None = None,
+                   step_rad: float | np.ndarray = BATCH_STEP_RAD, *, theta0: np.ndarray | None = None,
                    theta_prime0: np.ndarray | float = 0.0, psi0: np.ndarray | None = None,
                    width_rad: np.ndarray | float = 0.0, threads: bool = True) -> BatchResult:
     """Many runs at once, each with its own switch angle and drag parameters (compiled loop).

@@ -32,8 +32,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .density import DEFAULT_SCALE_HEIGHT_KM, densities_at_altitude
-from .physics import drag_parameter, required_ballistic, shadow_angles
+from .density import DEFAULT_SCALE_HEIGHT_KM, check_transition_width, densities_at_altitude
+from .physics import drag_parameter, libration_frequency, required_ballistic, shadow_angles
 from .schema import ParameterError, validate
 from .simulation import simulate_batch
 
@@ -191,9 +191,8 @@ class SweepResult:
         nh, nb = self.shape
         hh = np.repeat(self.altitude_km, nb)
         bb = np.tile(self.ballistic, nh)
-        with np.errstate(invalid="ignore"):
-            p1 = np.sqrt(3.0 - self.c_day**2 / 3.0)
-            p2 = np.sqrt(3.0 - self.c_night**2 / 3.0)
+        p1 = np.asarray(libration_frequency(self.c_day))
+        p2 = np.asarray(libration_frequency(self.c_night))
         cols = {
             "altitude_km": hh,
             "ballistic_m2_kg_m": bb,
@@ -280,8 +279,8 @@ class SweepResult:
 
         def tethers_on(b: np.ndarray) -> dict[str, Any]:
             """Simulate the tether b(h) at every grid altitude: does the line predict a crossing?"""
-            c1 = 0.5 * b * self.rho_day * r * r
-            c2 = 0.5 * b * self.rho_night * r * r
+            c1 = drag_parameter(b, self.rho_day, r)
+            c2 = drag_parameter(b, self.rho_night, r)
             with np.errstate(invalid="ignore"):
                 good = np.isfinite(b) & (c1 < 3.0) & (c2 < 3.0)
             out: dict[str, Any] = {"altitudes": int(b.size), "no_line": int(np.sum(~np.isfinite(b))),
@@ -466,9 +465,8 @@ def run_sweep(spec: SweepSpec, *, workers: int = 1, dask_scheduler: str | Any | 
     psi1 = np.atleast_1d(psi1)
     psi2 = np.atleast_1d(psi2)
     width = math.radians(p["transition_width_deg"]) if p["density_model"] == "smooth" else 0.0
-    if width > 0 and width >= float(np.min(np.minimum(psi2, 2 * psi1))):
-        raise ParameterError("transition_width_deg", f"must be < {math.degrees(float(np.min(psi2))):.1f} deg "
-                             "(narrower than the shortest night arc of the grid)")
+    if width > 0:
+        check_transition_width(width, psi1, "on every orbit of the grid")
     rho_day, rho_night = grid_densities(spec)
     b = spec.ballistic[None, :]
     c_day = drag_parameter(b, rho_day[:, None], radius[:, None])
