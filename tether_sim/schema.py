@@ -34,6 +34,7 @@ __all__ = [
     "PARAMS",
     "PARAM_BY_NAME",
     "DENSITY_MODELS",
+    "CONTROLLERS",
     "defaults",
     "validate",
     "load_yaml",
@@ -112,6 +113,7 @@ class Param:
 
 
 DENSITY_MODELS = ("two_level", "nrlmsis", "smooth")
+CONTROLLERS = ("none", "rupp", "robust")
 
 PARAMS: tuple[Param, ...] = (
     # --- orbit and tether (paper, Nomenclature and Eqs. 2-3) ---
@@ -151,6 +153,30 @@ PARAMS: tuple[Param, ...] = (
           group="integration"),
     Param("step_deg", float, 2.0, "deg", "Integration step in true anomaly Psi (steps also end at every day/night "
           "switch, so a step may be shorter)", 0.0, 30.0, exclusive_min=True, group="integration"),
+    # --- libration control by reel rate (tether_sim.control; CLI --controller, the controller node) ---
+    Param("controller", str, "none", "", "Reel-rate control law: none (the scenario's own length law), rupp "
+          "(classical Rupp-type length/libration-rate law), robust (H-infinity worst-case design with day/night "
+          "preview)", choices=CONTROLLERS, group="control"),
+    Param("controller_max_reel_rate_m_s", float, 0.2, "m/s", "Largest reel rate |dl/dt| the controller commands",
+          0.0, 100.0, exclusive_min=True, group="control"),
+    Param("controller_min_length_m", float, 100.0, "m", "Shortest tether the controller reels in to",
+          0.0, None, exclusive_min=True, group="control"),
+    Param("controller_max_length_m", float, 3000.0, "m", "Longest tether the controller deploys to",
+          0.0, None, exclusive_min=True, group="control"),
+    Param("controller_max_drag_parameter", float, 2.95, "1", "C_i guard: the controller never shortens the tether "
+          "below the length where C_i (Eq. 2) at controller_rho_max_kg_m3 reaches this (< 3: a steady state "
+          "exists)", 0.0, 3.0, exclusive_min=True, exclusive_max=True, group="control"),
+    Param("controller_rho_min_kg_m3", float, 0.8e-9, "kg/m^3", "Lowest density the robust design must handle "
+          "(uncertainty band; default: 160 km)", 0.0, None, exclusive_min=True, group="control"),
+    Param("controller_rho_max_kg_m3", float, 1.25e-9, "kg/m^3", "Highest density the robust design must handle "
+          "(uncertainty band; also the C_i guard's density)", 0.0, None, exclusive_min=True, group="control"),
+    Param("controller_theta_ref_deg", float, float("nan"), "deg", "Angle the robust law holds; NaN = the largest "
+          "whose length at controller_rho_min_kg_m3 passes the C_i guard at controller_rho_max_kg_m3",
+          0.0, 90.0, group="control"),
+    Param("controller_length_ref_m", float, float("nan"), "m", "Length the rupp law regulates to; NaN = "
+          "tether_length_m", 0.0, None, exclusive_min=True, group="control"),
+    Param("controller_preview", bool, True, "", "Robust law: use the day/night switch times (orbit geometry) and "
+          "the remembered arc densities as preview feedforward", group="control"),
     # --- ROS runtime (simulator node) ---
     Param("realtime_factor", float, 0.0, "1", "Simulated seconds per wall-clock second; 0 = as fast as possible",
           0.0, 1e9, group="runtime", cli=False),

@@ -1,0 +1,383 @@
+"""Reel-rate control laws: the classical Rupp-type law and the robust worst-case design (no ROS).
+
+A law is a callable ``law(state) -> dl/dt`` (m/s) taking the state at the
+START of a step (:class:`tether_sim.simulation.State`, or anything with its
+attribute names) and returning the reel rate held over that step, as
+:meth:`Simulation.run(controller=...) <tether_sim.simulation.Simulation.run>`
+and the ``controller`` node call it.  Laws keep memory between calls (the
+density estimate and the preview); :meth:`ControlLaw.reset` starts over.
+
+Every command goes through :class:`ReelLimits` last: the reel rate within
+``controller_max_reel_rate_m_s``, the length within
+``[controller_min_length_m, controller_max_length_m]`` at the end of the step,
+and never a shortening below the length where C_i reaches
+``controller_max_drag_parameter`` (< 3) for the densest air the law must
+expect (the top of its density band, or a denser estimate).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Protocol
+
+import numpy as np
+
+from .. import kernels
+from ..physics import TetherConfig, drag_parameter, shadow_angles
+from ..schema import ParameterError, validate
+from .hinf import HinfResult, hinf_state_feedback
+from .model import DesignModel
+
+__all__ = ["StateLike", "ReelLimits", "DensityEstimator", "ControlLaw", "RuppLaw", "RobustLaw", "robust_design",
+           "RobustDesign"]
+
+
+class StateLike(Protocol):
+    psi_rad: float
+    theta_rad: float
+    theta_rate_rad_s: float
+    length_m: float
+    length_rate_m_s: float
+
+
+def _plant(params: Mapping[str, Any]) -> tuple[TetherConfig, float, float]:
+    """(config, omega, k_rho) where C = k_rho * rho / l (Eq. 2 by :func:`physics.drag_parameter`)."""
+    cfg = TetherConfig.from_params(params)
+    k_rho = float(drag_parameter(cfg.drag_coefficient * cfg.area_m2 / cfg.mass_kg, 1.0, cfg.orbit_radius_m))
+    return cfg, cfg.omega_rad_s, k_rho
+
+
+@dataclass(frozen=True)
+class ReelLimits:
+    """The hard limits every command is clipped to (schema ``controller_*`` parameters)."""
+
+    max_rate_m_s: float
+    min_length_m: float
+    max_length_m: float
+    max_drag_parameter: float
+    rho_guard_kg_m3: float
+    """Density of the C_i guard (the top of the band the law must expect)."""
+    k_rho: float
+    """C l / rho = C_D A R^2 / (2 m), m^4/kg: C_i = k_rho rho / l (Eq. 2)."""
+    dt_s: float
+    """Longest step, s: a rate held this long must keep the length within the limits."""
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> "ReelLimits":
+        p = validate(params)
+        if not p["controller_min_length_m"] < p["controller_max_length_m"]:
+            raise ParameterError("controller_min_length_m", f"must be < controller_max_length_m "
+                                 f"({p['controller_max_length_m']:g} m), got {p['controller_min_length_m']:g} m")
+        if not p["controller_rho_min_kg_m3"] <= p["controller_rho_max_kg_m3"]:
+            raise ParameterError("controller_rho_min_kg_m3", f"must be <= controller_rho_max_kg_m3 "
+                                 f"({p['controller_rho_max_kg_m3']:g}), got {p['controller_rho_min_kg_m3']:g}")
+        cfg, om, k_rho = _plant(p)
+        return cls(p["controller_max_reel_rate_m_s"], p["controller_min_length_m"], p["controller_max_length_m"],
+                   p["controller_max_drag_parameter"], p["controller_rho_max_kg_m3"], k_rho,
+                   math.radians(p["step_deg"]) / om)
+
+    def drag_parameter(self, rho: float, length_m: float) -> float:
+        """C_i of Eq. (2) at density ``rho`` and length ``length_m``."""
+        return self.k_rho * rho / length_m
+
+    def guard_length_m(self, rho: float | None = None) -> float:
+        """Shortest length allowed by the C_i guard: C_i(rho, l) = max_drag_parameter."""
+        rho = self.rho_guard_kg_m3 if rho is None else max(rho, self.rho_guard_kg_m3)
+        return self.k_rho * rho / self.max_drag_parameter
+
+    def clip(self, rate_m_s: float, length_m: float, rho_guard: float | None = None) -> float:
+        """``rate_m_s`` within the limits at length ``length_m``; NaN/inf commands hold (0).
+
+        A conflict (the C_i guard asks for more than ``max_length_m``) holds the reel: it never shortens
+        into C_i >= max_drag_parameter and never deploys beyond the tether it has.
+        """
+        if not math.isfinite(rate_m_s):
+            rate_m_s = 0.0
+        lo_len = max(self.min_length_m, self.guard_length_m(rho_guard))
+        u_lo = min(self.max_rate_m_s, max(-self.max_rate_m_s, (lo_len - length_m) / self.dt_s))
+        u_hi = max(-self.max_rate_m_s, min(self.max_rate_m_s, (self.max_length_m - length_m) / self.dt_s))
+        if u_lo > u_hi:
+            return 0.0 if u_lo > 0.0 >= u_hi or u_hi < 0.0 < u_lo else min(u_lo, u_hi)
+        return min(max(rate_m_s, u_lo), u_hi)
+
+
+class DensityEstimator:
+    """The density of the last step, from the two states that bound it (the controller knows all but rho).
+
+    Integrating (C1) over the step, theta'_b - theta'_a = int [C cos theta - 3/2 sin 2 theta - 2 (l'/l)(1 + theta')]
+    with C = k_rho rho / l; with the trapezoidal rule on the two end states (error O(h^3)) rho is the one
+    unknown and enters linearly.  Relative accuracy ~1e-4 at 2 deg steps (test_control.py).
+    """
+
+    def __init__(self, k_rho: float, omega: float):
+        self.k_rho = k_rho
+        self.omega = omega
+        self.prev: tuple[float, float, float, float, float] | None = None
+
+    def reset(self) -> None:
+        self.prev = None
+
+    def update(self, psi: float, theta: float, theta_prime: float, length_m: float) -> float | None:
+        """Record this state; the density of the step that ended here (None: no step yet)."""
+        est = None
+        if self.prev is not None:
+            pa, tha, wa, la, ua = self.prev
+            h = psi - pa
+            if h > 0:
+                lp = ua / self.omega  # dl/dPsi over the step (held)
+                f_a = 1.5 * math.sin(2 * tha) + 2.0 * lp / la * (1.0 + wa)
+                f_b = 1.5 * math.sin(2 * theta) + 2.0 * lp / length_m * (1.0 + theta_prime)
+                g = 0.5 * h * self.k_rho * (math.cos(tha) / la + math.cos(theta) / length_m)
+                if g > 0:
+                    est = ((theta_prime - wa) + 0.5 * h * (f_a + f_b)) / g
+        self.prev = (psi, theta, theta_prime, length_m, 0.0)
+        return est
+
+    def hold(self, rate_m_s: float) -> None:
+        """The reel rate held over the step that starts at the last recorded state."""
+        if self.prev is not None:
+            self.prev = self.prev[:4] + (rate_m_s,)
+
+
+class ControlLaw:
+    """Base of the laws: limits, the plant constants, and the per-run memory."""
+
+    name = "base"
+
+    def __init__(self, params: Mapping[str, Any]):
+        self.params = validate(params)
+        self.limits = ReelLimits.from_params(self.params)
+        self.config, self.omega, self.k_rho = _plant(self.params)
+        self.psi1, _ = shadow_angles(self.config.earth_radius_m, self.config.orbit_radius_m)
+        self.step_rad = math.radians(self.params["step_deg"])
+        self.estimator = DensityEstimator(self.k_rho, self.omega)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the run (density estimates, previous state)."""
+        self.estimator.reset()
+        self.rho_hat: dict[bool, float] = {}
+        self.rho_last: float | None = None
+        self._prev_day: bool | None = None
+        self.last_command_m_s = 0.0
+
+    def is_day(self, psi: float) -> bool:
+        """Day arc at ``psi`` (a step starting there), from the orbit geometry (Fig. 2)."""
+        return kernels.day_weight(psi, self.psi1, 0.0) > 0.5
+
+    def rho_guard(self) -> float:
+        """Density of the C_i guard: the band's top, or the densest estimate when that is denser."""
+        seen = [r for r in self.rho_hat.values() if math.isfinite(r)]
+        return max([self.limits.rho_guard_kg_m3] + seen)
+
+    def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
+        """The law's command before the limits, m/s."""
+        raise NotImplementedError
+
+    def __call__(self, state: StateLike) -> float:
+        theta_prime = state.theta_rate_rad_s / self.omega
+        est = self.estimator.update(state.psi_rad, state.theta_rad, theta_prime, state.length_m)
+        if est is not None and self._prev_day is not None and math.isfinite(est) and est > 0:
+            self.rho_hat[self._prev_day] = est
+            self.rho_last = est
+        day = self.is_day(state.psi_rad)
+        u = self.limits.clip(self.raw_rate(state, theta_prime, day), state.length_m, self.rho_guard())
+        self._prev_day = day
+        self.last_command_m_s = u
+        self.estimator.hold(u)
+        return u
+
+
+class RuppLaw(ControlLaw):
+    """Classical Rupp-type reel-rate law: hold the length, damp the libration rate.
+
+    The reel-rate form of Rupp's length-feedback law (deploy/retrieve toward a
+    reference length l_ref, Rupp 1975) with the classical libration-rate
+    damping term of the stationkeeping dampers (reel out while theta grows:
+    the Coriolis term of (C1) then opposes the motion)::
+
+        l'/l = k_rate theta' - k_len ln(l / l_ref),     dl/dt = omega l (l'/l)
+
+    k_rate = 2 zeta p_0 / 2 gives the fixed-length libration a damping ratio
+    zeta = 0.7 at the initial arc's p_0 (Eq. 6); k_len = 0.05 per radian
+    (a length time constant of ~3 orbits, slow beside the libration).  It
+    regulates the length, so the angle settles at each arc's theta_0i (Eq. 4):
+    the day/night step of theta_0 remains.
+    """
+
+    name = "rupp"
+    ZETA = 0.7
+    K_LEN = 0.05
+
+    def __init__(self, params: Mapping[str, Any]):
+        super().__init__(params)
+        p = self.params
+        self.l_ref = p["tether_length_m"] if math.isnan(p["controller_length_ref_m"]) else p["controller_length_ref_m"]
+        c0 = self.config.drag_parameter(p["rho_day_kg_m3"])
+        p0 = math.sqrt(max(3.0 - c0 * c0 / 3.0, 1e-6))
+        self.k_rate = self.ZETA * p0  # theta'' + 2 k_rate theta' + p0^2 theta: zeta = k_rate / p0
+
+    def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
+        lam_rate = self.k_rate * theta_prime - self.K_LEN * math.log(state.length_m / self.l_ref)
+        return lam_rate * self.omega * state.length_m
+
+
+@dataclass(frozen=True)
+class RobustDesign:
+    """The robust H-infinity state feedback of (C3) and what certifies it."""
+
+    model: DesignModel
+    rho_nominal_kg_m3: float
+    length_ref_m: float
+    result: HinfResult
+    gamma_min: float
+    epsilon: float
+    uncertainty_gains: np.ndarray
+    region: tuple[float, float, float, float]
+
+    @property
+    def gain(self) -> np.ndarray:
+        return self.result.gain[0]
+
+
+# Weights of the performance output z = (Q_ANGLE delta, Q_RATE theta', Q_LENGTH lam, R_REEL v): the angle
+# error dominates; the length is almost free (it has to follow the density); the reel rate costs 1 per
+# tether length per radian (v ~ 0.17 at 0.2 m/s and 1 km).
+Q_ANGLE, Q_RATE, Q_LENGTH, R_REEL = 10.0, 1.0, 0.01, 1.0
+# Region over which the linearisation error Delta_1 is bounded (|delta|, |theta'|, |w - lam| rad or 1, |v|):
+REGION = (0.1, 0.1, 0.25, 0.17)
+GAMMA_MARGIN = 1.2
+
+
+def robust_design(theta_r_rad: float, h_rad: float, k_rho: float, rho_nominal: float,
+                  region: tuple[float, float, float, float] = REGION) -> RobustDesign:
+    """Robust H-infinity state feedback for (C3) with the norm-bounded Delta_1 (the worst-case frame).
+
+    Delta_1 enters theta'' through B_x with |Delta_1| <= |eta|, eta = 2 diag(f) (delta, theta', w - lam, v)
+    (:meth:`DesignModel.uncertainty_bound` on ``region``; the factor 2 turns the sum of four terms into a
+    2-norm bound).  With the scaling epsilon, the robust problem becomes a standard one: inputs (w, zeta),
+    Delta_1 = epsilon zeta; outputs (z, (gamma/epsilon) eta).  If that scaled closed loop has
+    ||T||_inf < gamma then ||z|| < gamma ||w|| for EVERY Delta_1 with |Delta_1| <= |eta| (small gain:
+    gamma^2 ||zeta||^2 <= ||(gamma/epsilon) eta||^2 cancels).  gamma is minimised over epsilon on a grid and
+    bisection; the gain is synthesised at GAMMA_MARGIN times the smallest gamma (less aggressive).
+    """
+    m = DesignModel(theta_r_rad, h_rad)
+    a, bu, bw, bx = m.discrete()
+    f = m.uncertainty_bound(*region)
+    cz = np.array([[Q_ANGLE, 0, 0], [0, Q_RATE, 0], [0, 0, Q_LENGTH], [0, 0, 0]], dtype=float)
+    dz = np.array([[0.0], [0.0], [0.0], [R_REEL]])
+    ce = 2.0 * np.array([[f[0], 0, 0], [0, f[1], 0], [0, 0, -f[2]], [0, 0, 0]])
+    de_w = 2.0 * np.array([[0.0], [0.0], [f[2]], [0.0]])
+    de_u = 2.0 * np.array([[0.0], [0.0], [0.0], [f[3]]])
+
+    def solve(gamma: float, eps: float) -> HinfResult | None:
+        s = gamma / eps
+        c1 = np.vstack([cz, s * ce])
+        d11 = np.vstack([np.zeros((4, 2)), np.hstack([s * de_w, np.zeros((4, 1))])])
+        d12 = np.vstack([dz, s * de_u])
+        b1 = np.hstack([bw, eps * bx])
+        return hinf_state_feedback(a, b1, bu, c1, d11, d12, gamma)
+
+    best: tuple[float, float] | None = None
+    for eps in np.geomspace(0.1, 30.0, 16):
+        lo, hi = 1e-2, 1e3
+        if solve(hi, eps) is None:
+            continue
+        while hi / lo > 1.005:
+            mid = math.sqrt(lo * hi)
+            if solve(mid, eps) is None:
+                lo = mid
+            else:
+                hi = mid
+        if best is None or hi < best[0]:
+            best = (hi, float(eps))
+    if best is None:
+        raise ParameterError("controller_theta_ref_deg", f"no robust H-infinity state feedback exists at theta_r = "
+                             f"{math.degrees(theta_r_rad):.2f} deg for the uncertainty region {region}")
+    gamma_min, eps = best
+    res = solve(GAMMA_MARGIN * gamma_min, eps)
+    assert res is not None  # feasible at gamma_min, so at every larger gamma
+    l_ref = k_rho * rho_nominal / m.c_ref
+    return RobustDesign(m, rho_nominal, l_ref, res, gamma_min, eps, f, region)
+
+
+class RobustLaw(ControlLaw):
+    """Robust worst-case design: H-infinity state feedback of (C3) plus day/night preview.
+
+    Feedback: v = K (theta - theta_r, theta', ln(l / l_r)) with K of :func:`robust_design`, so theta is
+    held at theta_r and the length follows the density (l = k_rho rho / (3 sin theta_r)), whatever the
+    density in the band; the C_i at equilibrium is 3 sin theta_r < 3 by construction.
+
+    Preview: the switch times are known from the orbit geometry, and the density of each arc is
+    measured after its first step (:class:`DensityEstimator`) and remembered for the next orbit.  The
+    future disturbance w_{k+j} (the remembered density of the arc step k+j falls in) enters as the
+    preview feedforward of the game solution (the known part of the disturbance treated as known):
+
+        v_ff = -(R + B_u' X B_u)^-1 B_u' sum_j (A_cl')^j X B_w w_{k+j},  A_cl = A + B_u K   (H3)
+
+    over ``PREVIEW_STEPS`` steps (one orbit).  An arc never seen yet is assumed to keep the last estimate.
+    """
+
+    name = "robust"
+    PREVIEW_STEPS = 180
+
+    def __init__(self, params: Mapping[str, Any]):
+        super().__init__(params)
+        p = self.params
+        lim = self.limits
+        rho_min, rho_max = p["controller_rho_min_kg_m3"], p["controller_rho_max_kg_m3"]
+        self.rho_nominal = math.sqrt(rho_min * rho_max)
+        if math.isnan(p["controller_theta_ref_deg"]):
+            # the largest angle whose length at the thinnest air of the band still satisfies the C_i guard
+            # at its densest: l(rho_min) = k rho_min / (3 sin theta_r) >= k rho_max / C_max
+            s = lim.max_drag_parameter * rho_min / (3.0 * rho_max)
+            theta_r = math.asin(min(s, 0.99))
+        else:
+            theta_r = math.radians(p["controller_theta_ref_deg"])
+            if not 0.0 < theta_r < math.asin(lim.max_drag_parameter / 3.0):
+                raise ParameterError("controller_theta_ref_deg", f"must be in (0, {math.degrees(math.asin(lim.max_drag_parameter / 3.0)):.2f}) deg "
+                                     f"(C_r = 3 sin theta_r below controller_max_drag_parameter), got {p['controller_theta_ref_deg']:g}")
+        self.preview = bool(p["controller_preview"])
+        self.design = robust_design(theta_r, self.step_rad, self.k_rho, self.rho_nominal)
+        d = self.design
+        a, bu, bw, _ = d.model.discrete()
+        x = d.result.riccati
+        k = d.result.gain
+        self._k = d.gain
+        a_cl = a + bu @ k
+        r_eff = float((R_REEL**2 + bu.T @ x @ bu)[0, 0])
+        # cumulative preview weights: G[n] = -(R + B'XB)^-1 B' sum_{j<n} (A_cl')^j X B_w
+        g = np.zeros(self.PREVIEW_STEPS + 1)
+        vec = (x @ bw)[:, 0]
+        m = np.eye(3)
+        for n in range(self.PREVIEW_STEPS):
+            g[n + 1] = g[n] - float(bu[:, 0] @ (m @ vec)) / r_eff
+            m = a_cl.T @ m
+        self._g = g
+        self.theta_r = theta_r
+        self.l_ref = d.length_ref_m
+
+    def _steps(self, arc: float) -> int:
+        return int(math.ceil(arc / self.step_rad * (1.0 - 1e-12)))
+
+    def feedforward(self, psi: float, day: bool) -> float:
+        """v_ff of (H3) from the remembered arc densities (0 before any estimate)."""
+        if not self.preview or self.rho_last is None:
+            return 0.0
+        # this arc: its estimate (updated from the step just ended, or remembered from the last orbit)
+        cur = self.rho_hat.get(day, self.rho_last)
+        nxt = self.rho_hat.get(not day, cur)
+        n = self.PREVIEW_STEPS
+        n1 = min(self._steps(kernels.next_switch(psi, self.psi1) - psi), n)
+        arc_next = 2.0 * math.pi - 2.0 * self.psi1 if day else 2.0 * self.psi1
+        n2 = min(n1 + self._steps(arc_next), n)
+        g = self._g
+        w_cur = math.log(cur / self.rho_nominal)
+        w_nxt = math.log(nxt / self.rho_nominal)
+        return w_cur * (g[n1] - g[0]) + w_nxt * (g[n2] - g[n1]) + w_cur * (g[n] - g[n2])
+
+    def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
+        x = (state.theta_rad - self.theta_r, theta_prime, math.log(state.length_m / self.l_ref))
+        v = float(self._k[0] * x[0] + self._k[1] * x[1] + self._k[2] * x[2]) + self.feedforward(state.psi_rad, day)
+        return v * self.omega * state.length_m
