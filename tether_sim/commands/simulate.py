@@ -9,6 +9,8 @@ import numpy as np
 
 from ..cli import add_param_options, dump_json, params_from_args, register
 from ..schema import ParameterError
+from ..control import make_controller
+from ..control.metrics import closed_loop_metrics
 from ..simulation import SimResult, Simulation
 
 __all__ = ["report", "write_csv"]
@@ -67,6 +69,11 @@ def text_report(rep: dict) -> str:
         f"Resonance (Eq. 10, n = 1): C_D A/(m l) = {d['ballistic']:.4e}; required 2 sqrt(6)/[rho2 R^2] = "
         f"{_num(d['required_ballistic_night'])} (night), {_num(d['required_ballistic_day'])} (day)",
     ]
+    if "controller" in rep:
+        c = rep["controller"]
+        lines.append(f"Controller {c['name']}: theta {c['pp_deg']:.3f} deg peak to peak after orbit 2 (max "
+                     f"{c['max_after_deg']:.2f} deg), peak reel rate {c['peak_rate_m_s']:.3f} m/s, reel travel "
+                     f"{c['travel_m']:.0f} m, length {c['length_min_m']:.1f}-{c['length_max_m']:.1f} m")
     f = rep["first_crossing"]
     if f is None:
         lines.append(f"No crossing of the local horizontal in {p['orbits']:g} orbits "
@@ -87,10 +94,13 @@ def text_report(rep: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     sim = Simulation(params_from_args(args))
-    result = sim.run()
+    # --controller NAME (schema parameter `controller`): a reel-rate law of tether_sim.control closes the loop
+    result = sim.run(controller=make_controller(sim.params["controller"], sim.params))
     if args.csv:
         write_csv(args.csv, result)
     rep = report(sim, result)
+    if sim.params["controller"] != "none":
+        rep["controller"] = {"name": sim.params["controller"], **closed_loop_metrics(result)}
     print(dump_json(rep) if args.json else text_report(rep))
     return 0
 

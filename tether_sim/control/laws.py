@@ -17,6 +17,7 @@ expect (the top of its density band, or a denser estimate).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Protocol
@@ -250,6 +251,7 @@ REGION = (0.1, 0.1, 0.25, 0.17)
 GAMMA_MARGIN = 1.2
 
 
+@functools.lru_cache(maxsize=32)
 def robust_design(theta_r_rad: float, h_rad: float, k_rho: float, rho_nominal: float,
                   region: tuple[float, float, float, float] = REGION) -> RobustDesign:
     """Robust H-infinity state feedback for (C3) with the norm-bounded Delta_1 (the worst-case frame).
