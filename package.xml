@@ -32,11 +32,13 @@
   <exec_depend>python3-pymsis-pip</exec_depend>
   <exec_depend>python3-dask-distributed-pip</exec_depend>
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
+  <exec_depend>python3-control-pip</exec_depend>
+  <exec_depend>python3-slycot-pip</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <!-- the URDF for robot_state_publisher / RViz (launch file) -->
   <exec_depend>robot_state_publisher</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-scipy</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>python3-websockets</test_depend>
   <test_depend>python3-lxml</test_depend>

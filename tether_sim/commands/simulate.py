@@ -9,8 +9,6 @@ import numpy as np
 
 from ..cli import add_param_options, dump_json, params_from_args, register
 from ..schema import ParameterError
-from ..control import make_controller
-from ..control.metrics import closed_loop_metrics
 from ..simulation import SimResult, Simulation
 
 __all__ = ["report", "write_csv"]
@@ -95,11 +93,18 @@ def text_report(rep: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     sim = Simulation(params_from_args(args))
     # --controller NAME (schema parameter `controller`): a reel-rate law of tether_sim.control closes the loop
-    result = sim.run(controller=make_controller(sim.params["controller"], sim.params))
+    controller = None
+    if sim.params["controller"] != "none":
+        from ..control import make_controller  # python-control and slycot only when a law is asked for
+
+        controller = make_controller(sim.params["controller"], sim.params)
+    result = sim.run(controller=controller)
     if args.csv:
         write_csv(args.csv, result)
     rep = report(sim, result)
-    if sim.params["controller"] != "none":
+    if controller is not None:
+        from ..control.metrics import closed_loop_metrics
+
         rep["controller"] = {"name": sim.params["controller"], **closed_loop_metrics(result)}
     print(dump_json(rep) if args.json else text_report(rep))
     return 0

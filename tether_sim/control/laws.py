@@ -17,6 +17,7 @@ expect (the top of its density band, or a denser estimate).
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 from dataclasses import dataclass
@@ -25,8 +26,10 @@ from typing import Any, Mapping, Protocol
 import numpy as np
 
 from .. import kernels
-from ..physics import TetherConfig, drag_parameter, shadow_angles
+from ..density import run_span
+from ..physics import TetherConfig, drag_parameter
 from ..schema import ParameterError, validate
+from ..simulation import Simulation
 from .hinf import HinfResult, hinf_state_feedback
 from .model import DesignModel
 
@@ -150,7 +153,19 @@ class ControlLaw:
         self.params = validate(params)
         self.limits = ReelLimits.from_params(self.params)
         self.config, self.omega, self.k_rho = _plant(self.params)
-        self.psi1, _ = shadow_angles(self.config.earth_radius_m, self.config.orbit_radius_m)
+        # the orbit geometry of the run (the paper's, or an inclined orbit / conical shadow): switch times
+        self.geometry, psi0, psi_end = run_span(self.params)
+        self.switches = np.asarray(self.geometry.switches(psi0 - 2.0 * math.pi, psi_end + 4.0 * math.pi), float)
+        # day flag of every arc between switches (arc i ends at switches[i]), by the lit fraction at its middle
+        edges = np.concatenate([[self.switches[0] - 1.0] if self.switches.size else [psi0 - 1.0], self.switches,
+                                [self.switches[-1] + 1.0] if self.switches.size else [psi0 + 1.0]])
+        self._arc_day_list = [bool(x) for x in np.asarray(self.geometry.lit_fraction(0.5 * (edges[:-1] + edges[1:])),
+                                                             float) > 0.5]
+        self._switch_list = [float(x) for x in self.switches]  # bisect on a list: the per-step lookups are cheap
+        # the simulator's step schedule (arcs between the run's switches cut into equal steps <= step_deg): the
+        # law counts preview steps on it, and a Psi rebuilt from a ROS stamp snaps to it (same arithmetic)
+        sim = Simulation(self.params)
+        self._edges = [float(sim.psi_start)] + [float(x) for x in sim.switches()] + [float(sim.psi_end)]
         self.step_rad = math.radians(self.params["step_deg"])
         self.estimator = DensityEstimator(self.k_rho, self.omega)
         self.reset()
@@ -164,8 +179,36 @@ class ControlLaw:
         self.last_command_m_s = 0.0
 
     def is_day(self, psi: float) -> bool:
-        """Day arc at ``psi`` (a step starting there), from the orbit geometry (Fig. 2)."""
-        return kernels.day_weight(psi, self.psi1, 0.0) > 0.5
+        """Day arc for a step starting at ``psi``, from the orbit geometry (Fig. 2; lit fraction > 1/2)."""
+        return bool(self._arc_day_list[bisect.bisect_right(self._switch_list, psi + kernels.SNAP)])
+
+    def _arc_of(self, psi: float) -> tuple[float, float, int, float]:
+        """(start, end, steps, step) of the schedule arc holding a step that starts at ``psi``."""
+        e = self._edges
+        i = min(max(bisect.bisect_right(e, psi + kernels.SNAP) - 1, 0), len(e) - 2)
+        a, b = e[i], e[i + 1]
+        n = max(int(math.ceil((b - a) / self.step_rad * (1.0 - 1e-12))), 1)
+        return a, b, n, (b - a) / n
+
+    def steps_to(self, psi: float, target: float) -> int:
+        """Schedule steps from ``psi`` to ``target`` when ``target`` ends the current arc, else ~(target-psi)/step."""
+        a, b, n, h = self._arc_of(psi)
+        if abs(b - target) < 1e-9:
+            return max(n - int(round((psi - a) / h)), 0)
+        return max(int(math.ceil((target - psi) / self.step_rad * (1.0 - 1e-12))), 0)
+
+    def snap_psi(self, psi: float) -> float:
+        """The schedule point within 1e-9 rad of ``psi`` (a Psi rebuilt from a 1 ns stamp), else ``psi``."""
+        a, b, n, h = self._arc_of(psi)
+        j = int(round((psi - a) / h))
+        x = b if j >= n else a + j * h  # the schedule's own arithmetic (Simulation.schedule, Stepper.peek)
+        return x if abs(x - psi) < 1e-9 else psi
+
+    def next_switches(self, psi: float) -> tuple[float, float]:
+        """The next two shadow switches after ``psi`` (rad; inf when the orbit has none left)."""
+        sw = self._switch_list
+        i = bisect.bisect_right(sw, psi + kernels.SNAP)
+        return (sw[i] if i < len(sw) else math.inf), (sw[i + 1] if i + 1 < len(sw) else math.inf)
 
     def rho_guard(self) -> float:
         """Density of the C_i guard: the band's top, or the densest estimate when that is denser."""
@@ -361,7 +404,7 @@ class RobustLaw(ControlLaw):
         self.l_ref = d.length_ref_m
 
     def _steps(self, arc: float) -> int:
-        return int(math.ceil(arc / self.step_rad * (1.0 - 1e-12)))
+        return max(int(math.ceil(arc / self.step_rad * (1.0 - 1e-12))), 0)
 
     def feedforward(self, psi: float, day: bool) -> float:
         """v_ff of (H3) from the remembered arc densities (0 before any estimate)."""
@@ -371,9 +414,9 @@ class RobustLaw(ControlLaw):
         cur = self.rho_hat.get(day, self.rho_last)
         nxt = self.rho_hat.get(not day, cur)
         n = self.PREVIEW_STEPS
-        n1 = min(self._steps(kernels.next_switch(psi, self.psi1) - psi), n)
-        arc_next = 2.0 * math.pi - 2.0 * self.psi1 if day else 2.0 * self.psi1
-        n2 = min(n1 + self._steps(arc_next), n)
+        s1, s2 = self.next_switches(psi)
+        n1 = min(self.steps_to(psi, s1), n) if math.isfinite(s1) else n
+        n2 = min(n1 + self._steps(s2 - s1), n) if math.isfinite(s2) else n
         g = self._g
         w_cur = math.log(cur / self.rho_nominal)
         w_nxt = math.log(nxt / self.rho_nominal)

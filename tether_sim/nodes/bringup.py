@@ -47,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="also serve every topic live to the Foxglove app (WebSocket, default ws://127.0.0.1:8765)")
     parser.add_argument("--foxglove-host", default="127.0.0.1", help="interface for --foxglove (default loopback)")
     parser.add_argument("--foxglove-port", type=int, default=8765, help="port for --foxglove (0 = any free port)")
+    parser.add_argument("--controller", choices=("none", "rupp", "robust"), default="none",
+                        help="also run the controller node with this reel-rate law (tether_sim.control), closing "
+                        "the loop over /tether/reel_rate_cmd (default none: the scenario's own length law)")
     return parser
 
 
@@ -65,6 +68,15 @@ def make_nodes(args: argparse.Namespace, **node_kwargs) -> list[Node]:
         from .foxglove_bridge import FoxgloveBridge  # foxglove-sdk only when asked for
 
         nodes.append(FoxgloveBridge(args.foxglove_host, args.foxglove_port, **node_kwargs))
+    if getattr(args, "controller", "none") != "none":
+        from rclpy.parameter import Parameter
+
+        from .controller import ControllerNode  # python-control and slycot only when a law is asked for
+
+        kw = dict(node_kwargs)
+        kw["parameter_overrides"] = list(kw.get("parameter_overrides", [])) + [
+            Parameter("controller", Parameter.Type.STRING, args.controller)]
+        nodes.append(ControllerNode(**kw))
     if args.record:
         from .recorder import Recorder  # the recorder (and MCAP) only when asked for
 

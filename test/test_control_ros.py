@@ -1,0 +1,131 @@
+"""The controller node over real DDS (loopback, a domain per test): the loop closed through ROS equals the library.
+
+``test_controller_node_closes_the_loop_over_dds``: the test steps the library's Stepper itself, publishes
+every state as /tether/joint_states, waits for the controller process's /tether/reel_rate_cmd answer
+(matched by stamp) and holds it over the step, exactly as the simulator's command mode does; the theta
+history must equal Simulation.run(controller=law) to 1e-9 rad.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from sensor_msgs.msg import JointState
+
+from conftest import SCENARIOS, wait_for
+from rosutil import PlainNode, Tail
+from tether_sim.control import make_controller
+from tether_sim.control.session import ControllerSession
+from tether_sim.nodes import qos
+from tether_sim.schema import load_scenario
+from tether_sim.simulation import Simulation
+
+FIG4 = str(SCENARIOS / "paper_fig4.yaml")
+NAMES = ["in_plane_libration", "out_of_plane_libration", "tether_length"]
+
+
+def stamp_of(t_s: float) -> Time:
+    ns = int(round(t_s * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+class FakeSimulator(PlainNode):
+    """Publishes joint states and collects reel-rate commands keyed by stamp (ns)."""
+
+    def __init__(self, domain_id: int):
+        super().__init__(domain_id, "test_sim")
+        self.pub = self.node.create_publisher(JointState, qos.JOINT_STATES, qos.STATE_QOS)
+        self.cmds: dict[int, float] = {}
+        self.node.create_subscription(JointState, qos.REEL_RATE_CMD, self._on_cmd, qos.STATE_QOS)
+
+    def _on_cmd(self, msg: JointState) -> None:
+        assert list(msg.name) == ["tether_length"]
+        self.cmds[msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec] = msg.velocity[0]
+
+    def send(self, t_s: float, theta: float, rate: float, length: float, lrate: float) -> int:
+        msg = JointState()
+        msg.header.stamp = stamp_of(t_s)
+        msg.name = NAMES
+        msg.position = [theta, 0.0, length]
+        msg.velocity = [rate, 0.0, lrate]
+        msg.effort = [0.0, 0.0, 0.0]
+        self.pub.publish(msg)
+        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+@pytest.fixture
+def fake_sim(domain_id):
+    s = FakeSimulator(domain_id)
+    yield s
+    s.close()
+
+
+def start_controller(procs, law: str = "robust", *extra: str):
+    p = procs.module("tether_sim.nodes.controller", "--ros-args", "--params-file", FIG4, "-p", f"controller:={law}",
+                     "-p", "orbits:=2.0", *extra)
+    tail = Tail(p)
+    tail.wait("answering", 60)
+    return p, tail
+
+
+def test_controller_node_closes_the_loop_over_dds(procs, fake_sim):
+    _, tail = start_controller(procs)
+    params = load_scenario(FIG4, {"orbits": 2.0, "controller": "robust"})
+    sim = Simulation(params)
+    lib = sim.run(controller=make_controller("robust", params))
+    wait_for(lambda: fake_sim.pub.get_subscription_count() > 0, 30, "the controller's subscription",
+             poll=fake_sim.spin)
+    st = sim.stepper()
+    thetas, lengths = [st.theta], [st.length_m]
+    while not st.done:
+        s = st.state
+        key = fake_sim.send(s.time_s, s.theta_rad, s.theta_rate_rad_s, s.length_m, s.length_rate_m_s)
+        fake_sim.wait(lambda: key in fake_sim.cmds, 30, f"the command for stamp {key}")
+        a, b = st.peek()
+        st.advance(sim.model.step_density(a, b), fake_sim.cmds[key])
+        thetas.append(st.theta)
+        lengths.append(st.length_m)
+    assert len(thetas) == lib.theta.size
+    assert np.max(np.abs(np.array(thetas) - lib.theta)) < 1e-9
+    assert np.max(np.abs(np.array(lengths) - lib.length_m)) < 1e-6
+    assert max(abs(u) for u in fake_sim.cmds.values()) <= 0.2 + 1e-12
+    assert "Traceback" not in tail.text()
+
+
+def test_controller_node_refuses_bad_samples_with_a_warning(procs, fake_sim):
+    _, tail = start_controller(procs, "rupp")
+    wait_for(lambda: fake_sim.pub.get_subscription_count() > 0, 30, "the controller's subscription",
+             poll=fake_sim.spin)
+    bad = [fake_sim.send(1.0, math.nan, 0.0, 1000.0, 0.0), fake_sim.send(2.0, 0.5, math.inf, 1000.0, 0.0),
+           fake_sim.send(3.0, 0.5, 0.0, -5.0, 0.0)]
+    good = fake_sim.send(4.0, 1.0, 1e-4, 1000.0, 0.0)
+    fake_sim.wait(lambda: good in fake_sim.cmds, 30, "the answer to the good sample")
+    tail.wait("ignored", 10)
+    assert not any(k in fake_sim.cmds for k in bad)
+    assert abs(fake_sim.cmds[good]) <= 0.2 + 1e-12
+    assert "Traceback" not in tail.text()
+
+
+def test_controller_node_refuses_to_start_without_a_law(procs):
+    p = procs.module("tether_sim.nodes.controller", "--ros-args", "--params-file", FIG4)
+    out, _ = p.communicate(timeout=60)
+    assert p.returncode == 2 and "controller" in out and "Traceback" not in out
+
+
+def test_session_repeats_resets_and_bad_samples():
+    params = load_scenario(FIG4, {"orbits": 2.0, "controller": "robust"})
+    ses = ControllerSession(params)
+    a = ses.answer(0, NAMES, [1.0, 0.0, 1000.0], [0.0, 0.0, 0.0])
+    assert a.command_m_s is not None and not a.repeated
+    again = ses.answer(0, NAMES, [1.0, 0.0, 1000.0], [0.0, 0.0, 0.0])
+    assert again.repeated and again.command_m_s == a.command_m_s and ses.answered == 1
+    ses.answer(10_000_000_000, NAMES, [1.0, 0.0, 1001.0], [1e-4, 0.0, 0.2])
+    back = ses.answer(0, NAMES, [1.0, 0.0, 1000.0], [0.0, 0.0, 0.0])
+    assert back.reset and back.command_m_s == a.command_m_s  # the law started over: the same first answer
+    for names, pos, vel in ((["tether_length"], [1000.0], [0.0]), (NAMES, [math.nan, 0, 1000.0], [0, 0, 0]),
+                            (NAMES, [1.0, 0, 0.0], [0, 0, 0]), (NAMES, [1.0, 0], [0, 0])):
+        ans = ses.answer(20_000_000_000, names, pos, vel)
+        assert ans.command_m_s is None and "ignored" in ans.problem

@@ -1,0 +1,94 @@
+"""``controller``: closes the libration loop over DDS with a reel-rate law of :mod:`tether_sim.control`.
+
+Run alone (the same parameter file as the simulator, so both know the orbit)::
+
+    python -m tether_sim.nodes.controller --ros-args --params-file msg_configs/paper_fig4.yaml -p controller:=robust
+
+or in bringup: ``bringup --controller robust``.  For every /tether/joint_states
+sample it publishes one /tether/reel_rate_cmd (sensor_msgs/JointState, name
+["tether_length"], velocity [dl/dt m/s], header.stamp = the sample's stamp),
+the law's command for the step that starts at that sample; the simulator in
+``reel_rate_source: command`` holds it over that step (lockstep).  The protocol
+state (stamps, repeats, resets, bad samples) is
+:class:`tether_sim.control.session.ControllerSession`; a sample it cannot use
+gets no command and a throttled warning.  Parameters: the schema's physics,
+atmosphere, orbit, initial, integration and control groups; a change rebuilds
+the law, which starts over.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from ..control.session import LENGTH, ControllerSession
+from ..schema import PARAMS
+from . import qos
+from .params import answer_set_parameters, declare_schema_parameters, run_node, use_sim_time_by_default
+
+__all__ = ["ControllerNode", "main", "CONTROLLER_GROUPS"]
+
+CONTROLLER_GROUPS = ("physics", "atmosphere", "initial", "integration")
+_EXTRA = tuple(p.name for p in PARAMS if p.group in ("orbit", "tether", "control"))
+WARN_PERIOD_S = 5.0
+
+
+class ControllerNode(Node):
+    """Subscribes to the stamped state, publishes the reel-rate command of the configured law."""
+
+    def __init__(self, **node_kwargs: Any):
+        super().__init__("controller", **node_kwargs)
+        use_sim_time_by_default(self)
+        self._values = declare_schema_parameters(self, CONTROLLER_GROUPS, names=_EXTRA, build=ControllerSession)
+        self.session = ControllerSession(self._values)
+        self._pub = self.create_publisher(JointState, qos.REEL_RATE_CMD, qos.STATE_QOS)
+        self.create_subscription(JointState, qos.JOINT_STATES, self._on_sample, qos.STATE_QOS)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+        self.published = 0
+        self.get_logger().info(f"controller {self._values['controller']}: answering {qos.JOINT_STATES} on "
+                               f"{qos.REEL_RATE_CMD} (|dl/dt| <= {self._values['controller_max_reel_rate_m_s']:g} m/s)")
+
+    def _on_sample(self, msg: JointState) -> None:
+        try:
+            stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            ans = self.session.answer(stamp_ns, list(msg.name), list(msg.position), list(msg.velocity))
+        except Exception as exc:  # a callback never raises: a law failure is a warning, not a crash
+            self.get_logger().warning(f"no command for a {qos.JOINT_STATES} sample: {exc}",
+                                      throttle_duration_sec=WARN_PERIOD_S)
+            return
+        if ans.command_m_s is None:
+            self.get_logger().warning(ans.problem, throttle_duration_sec=WARN_PERIOD_S)
+            return
+        if ans.reset:
+            self.get_logger().info("the simulator started over (stamp went back): the law starts over")
+        out = JointState()
+        out.header.stamp = msg.header.stamp
+        out.header.frame_id = msg.header.frame_id
+        out.name = [LENGTH]
+        out.velocity = [float(ans.command_m_s)]
+        self._pub.publish(out)
+        self.published += 1
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        return answer_set_parameters(self._values, params, build=ControllerSession)
+
+    def _after_set_parameters(self, params: list[Parameter]) -> None:
+        changed = {p.name: p.value for p in params if p.name in self._values}
+        if changed:
+            self._values.update(changed)
+            self.session = ControllerSession(self._values)
+            self.get_logger().info(f"parameters changed ({', '.join(sorted(changed))}): the law starts over")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console script ``controller``."""
+    return run_node(lambda: ControllerNode(), "controller", argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
