@@ -22,14 +22,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def write_csv(path: str, result: SimResult) -> None:
     """Every sample of ``result`` as CSV with a unit in every column name."""
-    table = np.column_stack([result.psi, result.orbit, result.time_s, result.theta, result.theta_rate, result.phi,
-                             result.phi_rate, result.length_m, result.length_rate_m_s, result.tension_n])
+    cols = [result.psi, result.orbit, result.time_s, result.theta, result.theta_rate, result.phi,
+            result.phi_rate, result.length_m, result.length_rate_m_s, result.tension_n]
+    table = np.column_stack([np.full(result.psi.size, np.nan) if c is None else c for c in cols])
     try:
         np.savetxt(path, table, delimiter=",", fmt="%.17g", comments="",
                    header="psi_rad,orbit,time_s,theta_rad,theta_rate_rad_s,phi_rad,phi_rate_rad_s,length_m,"
                    "length_rate_m_s,tension_n")
     except OSError as exc:
         raise ParameterError("--csv", f"cannot write {path}: {exc.strerror}") from None
+
+
+def _last(a: np.ndarray | None) -> float:
+    """The final sample of an optional column (NaN where the run has none)."""
+    return float(a[-1]) if a is not None and a.size else math.nan
 
 
 def report(sim: Simulation, result: SimResult) -> dict:
@@ -42,9 +48,9 @@ def report(sim: Simulation, result: SimResult) -> dict:
         "first_crossing": first.as_dict() if first else None,
         "crossings": [c.as_dict() for c in result.crossings],
         "final": {"orbit": float(result.orbit[-1]), "theta_rad": float(result.theta[-1]),
-                  "theta_rate_rad_s": float(result.theta_rate[-1]), "phi_rad": float(result.phi[-1]),
-                  "phi_rate_rad_s": float(result.phi_rate[-1]), "length_m": float(result.length_m[-1]),
-                  "length_rate_m_s": float(result.length_rate_m_s[-1]), "tension_n": float(result.tension_n[-1])},
+                  "theta_rate_rad_s": float(result.theta_rate[-1]), "phi_rad": _last(result.phi),
+                  "phi_rate_rad_s": _last(result.phi_rate), "length_m": _last(result.length_m),
+                  "length_rate_m_s": _last(result.length_rate_m_s), "tension_n": _last(result.tension_n)},
         "slack": [e.as_dict() for e in result.slack_events],
         "max_abs_theta_deg": float(np.degrees(np.max(np.abs(result.theta)))),
     }
