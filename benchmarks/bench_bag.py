@@ -42,7 +42,7 @@ _common.loopback_only("bench_bag")
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402  (after the discovery range is fixed)
 
 from _common import REPO  # noqa: E402
-from tether_sim.bagio import BagReader  # noqa: E402
+from tether_sim.bag import BagReader  # noqa: E402
 from tether_sim.nodes import qos  # noqa: E402
 from tether_sim.nodes.recorder import Recorder  # noqa: E402
 
@@ -75,8 +75,8 @@ sys.stdin.readline()
 BARE = r"""
 import sys, time, rclpy
 sys.path.insert(0, sys.argv[2])
-from tether_sim.bagio import BagReader, get_message_class, qos_from_dict
-r = BagReader(sys.argv[1])
+from tether_sim.bag import BagReader, get_message_class, qos_from_dict
+r = BagReader(sys.argv[1]).open()
 msgs = [(m.topic, m.data) for m in r.messages()]
 rclpy.init()
 node = rclpy.create_node("bare_publisher")
@@ -117,7 +117,7 @@ def pipeline(node, executor, scenario: str, step_deg: float, mode: str, bag: Pat
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:  # until the flushed metadata shows every step, then SIGINT
             try:
-                if BagReader(bag, recover=True).topics[qos.THETA].message_count >= steps:
+                if BagReader(bag, recover=True).open().topics[qos.THETA].message_count >= steps:
                     break
             except Exception:  # noqa: BLE001
                 pass
@@ -127,7 +127,7 @@ def pipeline(node, executor, scenario: str, step_deg: float, mode: str, bag: Pat
     out = {"mode": mode, "steps": steps, "wall_s": wall, "sim_s": float(run.res.time_s[-1]),
            "orbits": run.sim.params["orbits"], "lost_by_probe": steps - len(run.got)}
     if bag is not None:
-        r = BagReader(bag)
+        r = BagReader(bag).open()
         counts = {t.name: t.message_count for t in r.topics.values()}
         out["lost_in_bag"] = {t: steps - counts.get(t, 0) for t in STATE if counts.get(t, 0) < steps
                               and t != qos.DENSITY_REQUEST}

@@ -20,8 +20,9 @@ import yaml
 
 from conftest import SCENARIOS, wait_for
 from rosutil import Listener, Tail
-from tether_sim import bagio
-from tether_sim.bagio import BagError, BagReader
+from tether_sim import bag as tbag
+from tether_sim.bag_analysis import load_series
+from tether_sim.bag import BagError, BagReader
 from tether_sim.nodes import qos
 from tether_sim.schema import load_scenario
 from tether_sim.simulation import Simulation
@@ -76,10 +77,10 @@ def metadata_count(bag: Path, topic: str | None = None) -> int:
 
 def check_complete_bag(path: Path, res, what: str) -> BagReader:
     """Counts equal what was published; theta equals the library; every reader takes the file."""
-    r = BagReader(path)
+    r = BagReader(path).open()
     assert r.complete
     counts = {t.name: t.message_count for t in r.topics.values()}
-    series = bagio.load_series(r)
+    series = load_series(r)
     steps = series.scenario["steps"]
     assert steps == res.theta.size - 1
     for topic in STATE:
@@ -99,8 +100,8 @@ def check_complete_bag(path: Path, res, what: str) -> BagReader:
         assert all(b >= a for a, b in zip(logs, logs[1:])), topic
     clock = [m.log_time_ns for m in r.messages([qos.CLOCK])]
     assert clock[-1] == pytest.approx(res.time_s[-1] * 1e9, abs=1e3)
-    assert all(m.publish_time_ns == bagio.stamp_ns(m.data) for m in r.messages([qos.DRAG]))
-    from test_bagio import _check_with_independent_readers
+    assert all(m.publish_time_ns == tbag.stamp_ns(m.data) for m in r.messages([qos.DRAG]))
+    from test_bag import _check_with_independent_readers
     _check_with_independent_readers(path, counts)
     return r
 
@@ -147,8 +148,50 @@ def test_recorder_process_at_10x_rate_closes_on_sigterm(procs, listener, tmp_pat
     check_complete_bag(bag, res, "separate processes, 10x rate")
 
 
+@pytest.mark.parametrize("sig, stop_at", [(signal.SIGINT, 150), (signal.SIGTERM, 250), (signal.SIGINT, 420),
+                                          (signal.SIGTERM, 600)],
+                         ids=["sigint-150", "sigterm-250", "sigint-420", "sigterm-600"])
+def test_signal_during_bringup_recording_closes_a_complete_bag(procs, listener, tmp_path, sig, stop_at):
+    """Ctrl-C / SIGTERM on ``bringup --record`` mid-run (issue 11.1): exit 0, a complete bag that rosbags reads,
+    holding every sample the simulator published (counted by an independent subscriber in this process)."""
+    from rosbags.rosbag2 import Reader
+
+    sim, res = library()
+    bag = tmp_path / "stopped"
+    proc = procs.module("tether_sim.nodes.bringup", "--record", str(bag),
+                        *ros_args(autostart="false", realtime_factor=4000.0))
+    log = Tail(proc)
+    listener.wait_connected(monitor=False)
+    wait_recorder_subscribed(listener)
+    wait_recorder_matched(log)
+    assert listener.call("/simulator/resume").success
+    # a different point each time: mid-run, between the recorder's 1 s flushes
+    listener.wait(lambda: len(listener.theta) >= stop_at, 60, f"{stop_at} samples")
+    proc.send_signal(sig)
+    wait_for(lambda: proc.poll() is not None, 30, "bringup to exit")
+    assert proc.returncode == 0, log.text()[-3000:]
+    assert "Traceback" not in log.text() and "RCLError" not in log.text(), log.text()[-3000:]
+    published = -1
+    while published != len(listener.theta):  # whatever was still in flight to the listener
+        published = len(listener.theta)
+        listener.hold(0.3)
+    r = BagReader(bag).open()
+    assert r.complete
+    counts = {t.name: t.message_count for t in r.topics.values()}
+    assert counts[qos.THETA] == published >= stop_at, (counts, published)
+    for topic in (qos.THETA_RATE, qos.PSI, qos.CLOCK):
+        assert counts[topic] == published, (topic, counts, published)
+    theta = load_series(r).theta
+    assert np.max(np.abs(theta - res.theta[1:theta.size + 1])) < 1e-9
+    with Reader(bag) as rb:  # rosbags: the directory, metadata.yaml and summary
+        assert {c.topic: c.msgcount for c in rb.connections}[qos.THETA] == published
+    info = subprocess.run([sys.executable, "-m", "tether_sim.cli", "bag", "info", str(bag)],
+                          capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0 and "complete" in info.stdout, info.stderr
+
+
 def test_sigkill_keeps_everything_but_the_open_chunk(procs, tmp_path):
-    """Kill -9 mid-run: the mcap library reads the complete chunks; BagReader(recover=True) too."""
+    """Kill -9 mid-run: the mcap library reads the complete chunks; BagReader(recover=True).open() too."""
     from mcap.reader import NonSeekingReader
 
     sim, res = library()
@@ -161,7 +204,7 @@ def test_sigkill_keeps_everything_but_the_open_chunk(procs, tmp_path):
     proc.wait(10)
     mcap_file = bag / "killed_0.mcap"
     with pytest.raises(BagError, match="truncated or unfinished"):
-        BagReader(bag)
+        BagReader(bag).open()
     n_mcap = 0
     with open(mcap_file, "rb") as f:
         try:
@@ -169,10 +212,10 @@ def test_sigkill_keeps_everything_but_the_open_chunk(procs, tmp_path):
                 n_mcap += 1
         except Exception:  # noqa: BLE001 -- the reader stops where the killed writer stopped
             pass
-    r = BagReader(bag, recover=True)
+    r = BagReader(bag, recover=True).open()
     assert not r.complete
     assert r.message_count == n_mcap >= flushed > 0
-    theta = bagio.load_series(r).theta
+    theta = load_series(r).theta
     assert theta.size >= 300 and np.max(np.abs(theta - res.theta[1:theta.size + 1])) < 1e-9
     info = subprocess.run([sys.executable, "-m", "tether_sim.cli", "bag", "info", str(bag), "--recover"],
                           capture_output=True, text=True, timeout=60)
@@ -213,8 +256,8 @@ def test_full_disk_is_one_error_and_the_bag_stays_readable(procs, listener, tmp_
     assert len(lines) == 1 and "File too large" in lines[0] and "stay readable" in lines[0], err
     assert "Traceback" not in err
     with pytest.raises(BagError, match="truncated or unfinished"):
-        BagReader(bag)
-    r = BagReader(bag, recover=True)
-    theta = bagio.load_series(r).theta
+        BagReader(bag).open()
+    r = BagReader(bag, recover=True).open()
+    theta = load_series(r).theta
     assert r.message_count > 1000 and theta.size > 100
     assert np.max(np.abs(theta - res.theta[1:theta.size + 1])) < 1e-9

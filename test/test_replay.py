@@ -14,7 +14,7 @@ from std_msgs.msg import String
 
 from conftest import REPO, SCENARIOS, wait_for
 from rosutil import PlainNode, Tail
-from tether_sim.bagio import BagReader
+from tether_sim.bag import BagReader
 from tether_sim.nodes import qos
 
 REFERENCE = REPO / "bags" / "reference" / "paper_fig4"
@@ -48,7 +48,7 @@ def probe(domain_id):
 
 def test_replay_into_a_live_monitor_gives_the_recorded_crossings(procs, probe):
     """Replay theta/rate/psi/scenario/clock of the recorded run; the live monitor finds the same events."""
-    recorded = [msg for _m, msg in BagReader(REFERENCE).decoded([qos.CROSSING])]
+    recorded = [msg for _m, msg in BagReader(REFERENCE).open().decoded([qos.CROSSING])]
     assert len(recorded) == 4 and 8 <= recorded[0].point.x < 9
     mon = Tail(procs.module("tether_sim.nodes.monitor", "--ros-args", "--params-file", FIG4))
     inputs = [qos.THETA, qos.THETA_RATE, qos.PSI]
@@ -70,7 +70,7 @@ def test_replay_into_a_live_monitor_gives_the_recorded_crossings(procs, probe):
 
 def test_replay_then_record_is_the_same_bag(procs, probe, tmp_path):
     """Every message on its topic with its type and QoS (transient local stays so), /clock from the bag."""
-    src = BagReader(REFERENCE)
+    src = BagReader(REFERENCE).open()
     out = tmp_path / "again"
     rec = procs.module("tether_sim.nodes.recorder", "-o", str(out), "--topics", *src.topics)
     rec_log = Tail(rec)
@@ -92,7 +92,7 @@ def test_replay_then_record_is_the_same_bag(procs, probe, tmp_path):
     wait_for(lambda: flushed() >= src.message_count, 30, "the recorder to write everything")
     rec.send_signal(signal.SIGINT)
     assert rec.wait(30) == 0, rec_log.text()
-    got = BagReader(out)
+    got = BagReader(out).open()
     for name, t in src.topics.items():
         g = got.topics[name]
         assert (g.type, g.message_count) == (t.type, t.message_count), name
@@ -114,7 +114,7 @@ def _published(log: Tail) -> tuple[int, float]:
 
 
 def test_rate_offset_topics_and_loop(procs, probe):
-    src = BagReader(REFERENCE)
+    src = BagReader(REFERENCE).open()
     dur = src.duration_ns / 1e9
     # paced by log time x rate
     rate = dur / 2.0

@@ -69,11 +69,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"demo: error: bringup exited with status {rc}", file=sys.stderr)
         return rc
 
-    from .bagio import BagError, BagReader
-    from .commands.bag import bag_info, plot_bag
+    from .bag import BagError, BagReader
+    from .bag_analysis import bag_info, plot_bag
 
     try:
-        reader = BagReader(bag)
+        reader = BagReader(bag).open()
         info = bag_info(reader)
         fig = plot_bag(reader, str(bag / "fig4.png"))
     except BagError as exc:

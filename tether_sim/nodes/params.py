@@ -167,32 +167,52 @@ def _first_line(exc: BaseException) -> str:
     return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
 
 
+class _Stop(Exception):
+    """Raised by the stop guard condition's callback: SIGINT/SIGTERM, between two callbacks."""
+
+
 def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] | None = None,
               loop: Callable[[Any, list[Node]], None] | None = None) -> int:
     """``main()`` of one or more nodes on one executor: init, build, spin (or ``loop(executor, nodes)``).
 
     An invalid parameter is one error line and exit status 2; on the way out every
     node is closed (``close()`` where it has one, e.g. the recorder) and destroyed.
+    SIGINT and SIGTERM end the spin between two callbacks (a guard condition, not
+    rclpy's signal handler, which shuts the context down under running callbacks),
+    so the nodes are closed while the context is still valid (the recorder's final
+    flush) and the exit status is 0.
     """
+    import signal
+
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=argv if argv is not None else sys.argv)
+    rclpy.init(args=argv if argv is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
+    previous: dict[int, Any] = {}
     try:
         made = make()
         nodes = made if isinstance(made, list) else [made]
         executor = SingleThreadedExecutor()
         for n in nodes:
             executor.add_node(n)
+
+        def stop_now() -> None:
+            raise _Stop()
+
+        stop = nodes[0].create_guard_condition(stop_now)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, lambda _s, _f: stop.trigger())
         if loop is None:
-            executor.spin()
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)  # a signal's Python handler runs when the wait returns
         else:
             loop(executor, nodes)
     except TetherSimError as exc:
         print(f"{name}: invalid parameter: {exc}", file=sys.stderr, flush=True)
         return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except (KeyboardInterrupt, ExternalShutdownException, _Stop):
         pass
     finally:
         for n in reversed(nodes):
@@ -200,6 +220,8 @@ def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] 
             if callable(close):
                 close()
             n.destroy_node()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         rclpy.try_shutdown()
     return 0
 

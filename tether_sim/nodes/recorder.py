@@ -20,8 +20,9 @@ the message (by the DDS source timestamps), so the log time does not depend
 on the order in which the executor serves the subscriptions.  The executor
 does not dispatch the recorder's subscriptions one message at a time: a
 timer (every ``poll_period_s``, 5 ms) takes everything queued on every
-topic, which costs a small fraction of an executor cycle per message, so
-recording does not slow the pipeline it records.  The open chunk is written out every ``flush_interval_s`` (and
+topic, a small fraction of an executor cycle per message.  Recording still
+costs the pipeline it records: benchmarks/bench_bag.py measures it 13-24 %
+slower with the recorder (in the bringup's executor or in its own process).  The open chunk is written out every ``flush_interval_s`` (and
 metadata.yaml rewritten), so a SIGKILL loses at most that much; SIGINT and
 SIGTERM close the bag cleanly.
 """
@@ -45,31 +46,16 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..bagio import BagError, BagWriter, clock_ns, get_message_class, has_leading_stamp, qos_to_dict
+from .. import topics as topic_table
+from ..bag import BagError, BagWriter, clock_ns, get_message_class, has_leading_stamp, qos_to_dict
 
 __all__ = ["Recorder", "TOPICS", "main"]
 
-try:  # the nodes' one table of topic names and types
-    from .qos import TOPICS as _CONTRACT
-    TOPICS: dict[str, str] = {name: t for name, (t, _q) in _CONTRACT.items()}
-except ImportError:  # pragma: no cover - the nodes are not installed
-    TOPICS = {
-        "/clock": "rosgraph_msgs/msg/Clock",
-        "/tether/theta": "std_msgs/msg/Float64",
-        "/tether/theta_rate": "std_msgs/msg/Float64",
-        "/tether/psi": "std_msgs/msg/Float64",
-        "/tether/drag": "geometry_msgs/msg/Vector3Stamped",
-        "/atmosphere/density": "std_msgs/msg/Float64",
-        "/atmosphere/is_day": "std_msgs/msg/Bool",
-        "/tether/horizontal_crossing": "geometry_msgs/msg/PointStamped",
-        "/tether/scenario": "std_msgs/msg/String",
-        "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-    }
-TOPICS.setdefault("/clock", "rosgraph_msgs/msg/Clock")
-TOPICS.setdefault("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
-"""The topic contract of the tether_sim nodes (name -> type); all are recorded by default."""
+TOPICS: dict[str, str] = topic_table.types()
+"""The topic contract of the tether_sim nodes (name -> type, from :mod:`tether_sim.topics`); all are
+recorded by default."""
 
-LATCHED = {"/tether/horizontal_crossing", "/tether/scenario"}
+LATCHED = topic_table.LATCHED
 """Topics the contract publishes transient local (subscribed transient local before any publisher is seen)."""
 
 PREFIXES = ("/tether/", "/atmosphere/")
@@ -122,20 +108,20 @@ class Recorder(Node):
     node_name : str
         ROS node name (default ``recorder``).
     chunk_size, flush_interval_s, compression :
-        Passed to :class:`~tether_sim.bagio.BagWriter`.
+        Passed to :class:`~tether_sim.bag.BagWriter`.
     on_error : callable, optional
         Called with the :class:`BagError` when writing fails (disk full); recording then stops.
     **node_kwargs :
         Passed to :class:`rclpy.node.Node` (``context=``, ``namespace=``, ``cli_args=``, ...).
 
-    Raises :class:`~tether_sim.bagio.BagError` when ``output`` cannot be created.
+    Raises :class:`~tether_sim.errors.BagError` when ``output`` cannot be created.
     """
 
     def __init__(self, output: str | Path, *, topics: Iterable[str] | None = None, node_name: str = "recorder",
                  chunk_size: int = 512 * 1024, flush_interval_s: float = 1.0, compression: str = "zstd",
                  poll_period_s: float = 0.005, on_error: Callable[[BagError], None] | None = None,
                  **node_kwargs: Any):
-        self.writer = BagWriter(output, chunk_size=chunk_size, flush_interval_s=0, compression=compression)
+        self.writer = BagWriter(output, chunk_size=chunk_size, flush_interval_s=0, compression=compression).open()
         # No parameter services: six fewer entities in every wait of a shared executor.
         node_kwargs.setdefault("start_parameter_services", False)
         super().__init__(node_name, **node_kwargs)
@@ -148,6 +134,9 @@ class Recorder(Node):
         self._matched: dict[str, int] = {}  # topic -> publishers matched to our subscription (logged)
         self._seen: dict[str, str] = {}  # topics that had a publisher (get a channel even with no message)
         self._sub_qos: dict[str, tuple[DurabilityPolicy, ReliabilityPolicy]] = {}
+        # the publishers last seen per topic (offered QoS, type hash): a channel created after the context
+        # was shut down (Ctrl-C) is registered with these, since the graph can no longer be asked
+        self._offers: dict[str, tuple[list[dict[str, Any]], str]] = {}
         self._clock_src: list[int] = []  # wall-clock publish times of the /clock messages, ns
         self._clock_sim: list[int] = []  # their simulated times, ns
         self._lock = threading.Lock()
@@ -189,6 +178,8 @@ class Recorder(Node):
                     self._wanted[name] = types[0]
         for topic, type_name in list(self._wanted.items()):
             infos = self.get_publishers_info_by_topic(topic)
+            if infos:
+                self._offers[topic] = self._offer_of(infos, type_name or infos[0].topic_type)
             if type_name is None:
                 if not infos:
                     continue
@@ -213,12 +204,19 @@ class Recorder(Node):
                                                          _request_qos(*want), raw=True,
                                                          callback_group=self._group)
 
-    def _register(self, topic: str, type_name: str) -> None:
-        infos = self.get_publishers_info_by_topic(topic)
+    @staticmethod
+    def _offer_of(infos: Sequence[Any], type_name: str) -> tuple[list[dict[str, Any]], str]:
         offered = [qos_to_dict(i.qos_profile) for i in infos]
         hashes = {str(i.topic_type_hash) for i in infos if i.topic_type == type_name}
         type_hash = hashes.pop() if len(hashes) == 1 else ""
-        self.writer.add_topic(topic, type_name, offered, type_hash if type_hash.startswith("RIHS") else "")
+        return offered, type_hash if type_hash.startswith("RIHS") else ""
+
+    def _register(self, topic: str, type_name: str) -> None:
+        try:
+            offered, type_hash = self._offer_of(self.get_publishers_info_by_topic(topic), type_name)
+        except Exception:  # noqa: BLE001 -- RCLError "context is invalid" after Ctrl-C: the last publishers seen
+            offered, type_hash = self._offers.get(topic, ([], ""))
+        self.writer.add_topic(topic, type_name, offered, type_hash)
 
     def _sim_time_at(self, source_ns: int) -> int:
         """Simulated time of the last /clock message published at or before wall time ``source_ns``."""
@@ -334,27 +332,57 @@ class Recorder(Node):
         return self.writer.message_count - before
 
     def close(self) -> None:
-        """Stop recording and close the bag (summary, indexes, metadata.yaml).  Idempotent."""
+        """Stop recording and close the bag (summary, indexes, metadata.yaml).  Idempotent.
+
+        Works after the context was shut down (Ctrl-C / SIGTERM in a process whose rclpy signal
+        handler shut it down first): what is queued is still taken, topics seen before get their
+        channels from the publishers last seen, and the writer is closed whatever happens.
+        """
         if self.closed:
             return
-        self.drain()
-        if self.error is None:
-            try:  # like rosbag2: a subscribed topic that had publishers is in the bag even without messages
+        try:
+            self._drain_until_quiet()
+            if self.error is None:
+                # like rosbag2: a subscribed topic that had publishers is in the bag even without messages
                 for topic, type_name in self._seen.items():
                     if topic not in self.writer.topics:
                         self._register(topic, type_name)
-            except BagError as exc:
-                self.error = exc
-        self.closed = True
-        for sub in self._subs.values():
-            self.destroy_subscription(sub)
-        self._subs.clear()
-        try:
-            self.writer.close()
         except BagError as exc:
-            if self.error is None:
-                self.error = exc
-        self.get_logger().info(f"closed {self.writer.mcap_path}: {self.writer.message_count} messages")
+            self.error = exc
+        except Exception as exc:  # noqa: BLE001 -- the middleware refusing after shutdown must not lose the bag
+            self._log_safely("warning", f"while closing: {type(exc).__name__}: {exc}")
+        finally:
+            self.closed = True
+            for sub in self._subs.values():
+                try:
+                    self.destroy_subscription(sub)
+                except Exception:  # noqa: BLE001 -- already invalid after shutdown
+                    pass
+            self._subs.clear()
+            try:
+                self.writer.close()
+            except BagError as exc:
+                if self.error is None:
+                    self.error = exc
+        self._log_safely("info", f"closed {self.writer.mcap_path}: {self.writer.message_count} messages")
+
+    def _drain_until_quiet(self, quiet_s: float = 0.03, limit_s: float = 1.0) -> None:
+        """Take queued messages until none has arrived for ``quiet_s`` (the last ones may still be in
+        flight through the middleware when the executor stops), at most ``limit_s``."""
+        deadline = time.monotonic() + limit_s
+        quiet_since = time.monotonic()
+        while self.error is None and time.monotonic() < deadline:
+            if self.drain():
+                quiet_since = time.monotonic()
+            elif time.monotonic() - quiet_since >= quiet_s:
+                return
+            time.sleep(0.005)
+
+    def _log_safely(self, level: str, text: str) -> None:
+        try:
+            getattr(self.get_logger(), level)(text)
+        except Exception:  # noqa: BLE001 -- logging is finalized with the context
+            print(f"[{level.upper()}] [{self.get_name()}]: {text}", file=sys.stderr, flush=True)
 
     def destroy_node(self) -> None:
         self.close()

@@ -24,20 +24,20 @@ line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 import threading
 import time
 from typing import Any, Iterable, Iterator, Sequence
 
-from ..bagio import BagError, BagMessage, BagReader, get_message_class, qos_from_dict
+from ..bag import MAX_DEPTH, BagError, BagMessage, BagReader, get_message_class, qos_from_dict
 
 __all__ = ["Player", "main"]
 
 EXIT_BAD_FILE = 2
-MAX_DEPTH = 100_000
-"""Publisher history of a volatile topic: all its messages, up to this many (so a burst at --rate 0 is
-delivered to every reliable subscriber that keeps taking, not overwritten)."""
+# MAX_DEPTH (tether_sim.bag): publisher history of a volatile topic: all its messages, up to this many (so a
+# burst at --rate 0 is delivered to every reliable subscriber that keeps taking, not overwritten).
 
 
 def _clock_first(messages: Iterable[BagMessage]) -> Iterator[BagMessage]:
@@ -81,13 +81,22 @@ class Player:
         for name in names:
             info = reader.topics[name]
             offered = info.offered_qos_profiles[0] if info.offered_qos_profiles else {}
-            qos = qos_from_dict(offered, min_depth=depth)
+            qos = qos_from_dict(offered, min_depth=depth, where=f"{reader.path}: topic {name[:300]}")
             if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
-                qos.depth = max(qos.depth, info.message_count, 1)
+                qos.depth = max(qos.depth, min(info.message_count, MAX_DEPTH), 1)
             else:  # as fast as possible must not overrun a reliable subscriber: keep what it has not taken
                 qos.depth = max(qos.depth, min(info.message_count, MAX_DEPTH))
-            self.publishers[name] = node.create_publisher(get_message_class(info.type), name, qos)
+            cls = get_message_class(info.type)
+            try:
+                self.publishers[name] = node.create_publisher(cls, name, qos)
+            except Exception as exc:  # noqa: BLE001 -- a bag's topic name rclpy refuses (too long, bad chars)
+                raise BagError(f"{reader.path}: cannot publish topic {name[:300]!r}: "
+                               f"{str(exc).strip().splitlines()[0][:200] if str(exc).strip() else type(exc).__name__}"
+                               ) from None
         self.clock_pub = None
+        if clock and "/clock" not in names and reader.end_ns >= (2**31 - 1) * 1_000_000_000:
+            raise BagError(f"{reader.path}: log time {reader.end_ns} ns is beyond what /clock can carry "
+                           "(int32 seconds); play it with --no-clock")
         if clock and "/clock" not in names:
             self.clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(
                 depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
@@ -155,10 +164,8 @@ class Player:
                         break
                     if first is None:
                         first = log
-                    if rate > 0:
-                        delay = t0 + (log - first) * 1e-9 / rate - time.monotonic()
-                        if delay > 0 and self.stop.wait(delay):
-                            break
+                    if rate > 0 and self._sleep_until(t0 + (log - first) * 1e-9 / rate):
+                        break
                     if clock and log != last_clock:
                         self._publish_clock(log)
                         last_clock = log
@@ -169,6 +176,15 @@ class Player:
                 break
         self.published += n
         return n
+
+    def _sleep_until(self, due: float) -> bool:
+        """Wait until monotonic time ``due`` in slices (any rate gives a valid timeout); True when stopped."""
+        while True:
+            left = due - time.monotonic()
+            if left <= 0:
+                return False
+            if self.stop.wait(min(left, 1.0)):
+                return True
 
     def wait_for_acks(self, timeout_s: float = 5.0) -> bool:
         """Wait until reliable subscribers have acknowledged everything (or the timeout)."""
@@ -194,12 +210,32 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip the first S seconds of the bag (log time)")
     p.add_argument("--recover", action="store_true",
                    help="play a bag whose recording did not finish (recorder killed): its complete chunks")
-    p.add_argument("--depth", type=int, default=1000, help="publisher history depth (volatile topics)")
+    p.add_argument("--depth", type=int, default=1000,
+                   help=f"publisher history depth (volatile topics), 1..{MAX_DEPTH}")
     p.add_argument("--wait-for-subscribers", nargs="*", default=None, metavar="TOPIC",
                    help="before playing, wait until these topics (no names: every played topic) have a subscriber")
-    p.add_argument("--wait-timeout", type=float, default=10.0, help="seconds for --wait-for-subscribers")
+    p.add_argument("--wait-timeout", type=float, default=10.0,
+                   help=f"seconds for --wait-for-subscribers, 0..{MAX_WAIT_S:g}")
     p.add_argument("--no-clock", action="store_true", help="do not synthesize /clock (when the bag has none)")
     return p
+
+
+MIN_RATE, MAX_RATE = 1e-6, 1e9
+MAX_OFFSET_S = 1e12
+MAX_WAIT_S = 1e6
+
+
+def check_args(args: argparse.Namespace) -> str | None:
+    """The one-line problem with the numeric options, or None (NaN and inf are refused everywhere)."""
+    if not (math.isfinite(args.rate) and (args.rate == 0 or MIN_RATE <= args.rate <= MAX_RATE)):
+        return f"--rate must be 0 (as fast as possible) or in [{MIN_RATE:g}, {MAX_RATE:g}], got {args.rate!r}"
+    if not (math.isfinite(args.start_offset) and 0 <= args.start_offset <= MAX_OFFSET_S):
+        return f"--start-offset must be in [0, {MAX_OFFSET_S:g}] s, got {args.start_offset!r}"
+    if not 1 <= args.depth <= MAX_DEPTH:
+        return f"--depth must be in [1, {MAX_DEPTH}], got {args.depth}"
+    if not (math.isfinite(args.wait_timeout) and 0 <= args.wait_timeout <= MAX_WAIT_S):
+        return f"--wait-timeout must be in [0, {MAX_WAIT_S:g}] s, got {args.wait_timeout!r}"
+    return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -210,17 +246,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(remove_ros_args(["replay"] + argv)[1:])
-    if args.rate < 0:
-        parser.exit(EXIT_BAD_FILE, "replay: error: --rate must be >= 0\n")
+    problem = check_args(args)
+    if problem:
+        parser.exit(EXIT_BAD_FILE, f"replay: error: {problem}\n")
     try:
         # no validating pass at open: the read-ahead checks every chunk's CRC before anything is published
-        reader = BagReader(args.bag, recover=args.recover, validate=False)
+        reader = BagReader(args.bag, recover=args.recover, validate=False).open()
     except BagError as exc:
         print(f"replay: error: {exc}", file=sys.stderr)
         return EXIT_BAD_FILE
     stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(args=["replay"] + argv, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("replay")
     try:
@@ -245,8 +281,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         t = time.monotonic()
         try:
             while True:
-                player.play(args.rate, args.start_offset)
+                n = player.play(args.rate, args.start_offset)
                 if not args.loop or stop.is_set():
+                    break
+                if n == 0:  # --loop over nothing would spin at 100 % CPU
+                    print("replay: nothing to play from this offset; not looping", file=sys.stderr)
                     break
         except BagError as exc:
             print(f"replay: error: {exc}", file=sys.stderr)
@@ -262,6 +301,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

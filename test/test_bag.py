@@ -1,4 +1,4 @@
-"""tether_sim.bagio: the rosbag2/MCAP format, read back by independent readers; bad files; recovery.
+"""tether_sim.bag: the rosbag2/MCAP format, read back by independent readers; bad files; recovery.
 
 No DDS here: messages are serialized with rclpy and written with BagWriter.
 Readers: the ``mcap`` package with ``mcap-ros2-support``'s decoder, and the
@@ -19,8 +19,9 @@ import pytest
 import yaml
 
 from conftest import REPO, SCENARIOS
-from tether_sim import bagio
-from tether_sim.bagio import BagError, BagReader, BagWriter
+from tether_sim import bag as tbag
+from tether_sim.bag_analysis import load_series
+from tether_sim.bag import BagError, BagReader, BagWriter
 
 REFERENCE = REPO / "bags" / "reference" / "paper_fig4"
 SEP = "=" * 80 + "\n"
@@ -29,7 +30,7 @@ SEP = "=" * 80 + "\n"
 def _qos(durability: str = "volatile") -> dict:
     from rclpy.qos import DurabilityPolicy, QoSProfile
     d = DurabilityPolicy.TRANSIENT_LOCAL if durability == "transient_local" else DurabilityPolicy.VOLATILE
-    return bagio.qos_to_dict(QoSProfile(depth=10, durability=d))
+    return tbag.qos_to_dict(QoSProfile(depth=10, durability=d))
 
 
 def _synthetic(path: Path, steps: int = 500, **kw) -> dict[str, int]:
@@ -86,7 +87,7 @@ def bag(tmp_path_factory):
 # --- the format ------------------------------------------------------------------------------------------------
 
 def test_message_definition_is_rosbag2s_concatenation():
-    text = bagio.message_definition("geometry_msgs/msg/Vector3Stamped")
+    text = tbag.message_definition("geometry_msgs/msg/Vector3Stamped")
     share = Path(sys.prefix) / "share"
     own = (share / "geometry_msgs/msg/Vector3Stamped.msg").read_text()
     assert text.startswith(own)  # the .msg file itself, as installed
@@ -95,12 +96,12 @@ def test_message_definition_is_rosbag2s_concatenation():
         "\n" + SEP + "MSG: geometry_msgs/Vector3\n" + (share / "geometry_msgs/msg/Vector3.msg").read_text()
         + "\n" + SEP + "MSG: std_msgs/Header\n" + (share / "std_msgs/msg/Header.msg").read_text()
         + "\n" + SEP + "MSG: builtin_interfaces/Time\n" + (share / "builtin_interfaces/msg/Time.msg").read_text())
-    assert bagio.message_definition("std_msgs/msg/Float64") == (share / "std_msgs/msg/Float64.msg").read_text()
+    assert tbag.message_definition("std_msgs/msg/Float64") == (share / "std_msgs/msg/Float64.msg").read_text()
     # both independent parsers understand it
     from mcap_ros2._dynamic import generate_dynamic
     from rosbags.typesys import get_types_from_msg
     assert "geometry_msgs/msg/Vector3Stamped" in generate_dynamic("geometry_msgs/msg/Vector3Stamped", text)
-    diag = bagio.message_definition("diagnostic_msgs/msg/DiagnosticArray")
+    diag = tbag.message_definition("diagnostic_msgs/msg/DiagnosticArray")
     assert diag.count("MSG: diagnostic_msgs/KeyValue") == 1
     assert "diagnostic_msgs/msg/DiagnosticArray" in get_types_from_msg(diag.split("\n" + SEP)[0],
                                                                        "diagnostic_msgs/msg/DiagnosticArray")
@@ -110,20 +111,20 @@ def test_qos_yaml_like_rosbag2():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosbags.rosbag2.metadata import parse_qos
 
-    q = bagio.qos_to_dict(QoSProfile(history=HistoryPolicy.UNKNOWN, depth=0,
+    q = tbag.qos_to_dict(QoSProfile(history=HistoryPolicy.UNKNOWN, depth=0,
                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    q["deadline"] = q["lifespan"] = q["liveliness_lease_duration"] = dict(bagio._INFINITE)
-    text = bagio.dump_qos_yaml([q])
+    q["deadline"] = q["lifespan"] = q["liveliness_lease_duration"] = dict(tbag.qos.INFINITE)
+    text = tbag.dump_qos_yaml([q])
     assert text.splitlines()[:5] == ["- history: unknown", "  depth: 0", "  reliability: reliable",
                                      "  durability: transient_local", "  deadline:"]
     assert "    sec: 9223372036\n    nsec: 854775807" in text and not text.endswith("\n")
-    assert bagio.parse_qos_yaml(text) == [q]
+    assert tbag.parse_qos_yaml(text) == [q]
     parsed = parse_qos(text)[0]  # rosbags reads it
     assert parsed.durability.name == "TRANSIENT_LOCAL" and parsed.reliability.name == "RELIABLE"
-    back = bagio.qos_from_dict(q, min_depth=7)
+    back = tbag.qos_from_dict(q, min_depth=7)
     assert back.durability == DurabilityPolicy.TRANSIENT_LOCAL and back.reliability == ReliabilityPolicy.RELIABLE
     assert back.depth == 7
-    v8 = bagio.qos_from_dict({"history": 1, "depth": 5, "reliability": 2, "durability": 2})  # version 8 enums
+    v8 = tbag.qos_from_dict({"history": 1, "depth": 5, "reliability": 2, "durability": 2})  # version 8 enums
     assert v8.reliability == ReliabilityPolicy.BEST_EFFORT and v8.depth == 5
 
 
@@ -137,18 +138,18 @@ def test_mcap_records_as_rosbag2_writes_them(bag):
     with open(mcap_file, "rb") as f:
         reader = make_reader(f, validate_crcs=True)
         header = reader.get_header()
-        assert header.profile == "ros2" and header.library.startswith("tether_sim.bagio/")
+        assert header.profile == "ros2" and header.library.startswith("tether_sim.bag/")
         summary = reader.get_summary()
         assert summary.statistics.message_count == sum(counts.values())
         for ch in summary.channels.values():
             sch = summary.schemas[ch.schema_id]
             assert ch.message_encoding == "cdr" and sch.encoding == "ros2msg"
             assert sch.name.count("/msg/") == 1
-            assert sch.data.decode() == bagio.message_definition(sch.name)
+            assert sch.data.decode() == tbag.message_definition(sch.name)
             assert set(ch.metadata) == {"offered_qos_profiles", "topic_type_hash"}
-            assert ch.metadata["topic_type_hash"] == bagio.type_hash(sch.name)
+            assert ch.metadata["topic_type_hash"] == tbag.type_hash(sch.name)
             assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
-            assert bagio.parse_qos_yaml(ch.metadata["offered_qos_profiles"])[0]["reliability"] == "reliable"
+            assert tbag.parse_qos_yaml(ch.metadata["offered_qos_profiles"])[0]["reliability"] == "reliable"
         assert summary.chunk_indexes and all(ci.compression == "zstd" for ci in summary.chunk_indexes)
         assert all(ci.message_index_offsets for ci in summary.chunk_indexes)
         meta = [m for m in reader.iter_metadata() if m.name == "rosbag2"]
@@ -201,7 +202,7 @@ def _check_with_independent_readers(path: Path, counts: dict[str, int]) -> dict[
         assert {c.topic: c.msgcount for c in r.connections} == counts
         assert r.message_count == sum(counts.values())
         for c in r.connections:
-            assert c.digest == bagio.type_hash(c.msgtype)
+            assert c.digest == tbag.type_hash(c.msgtype)
             assert c.ext.serialization_format == "cdr" and c.ext.offered_qos_profiles
     with AnyReader([mcap_file]) as r:  # the plain .mcap, types from the stored definitions
         n: dict[str, int] = {}
@@ -220,14 +221,14 @@ def test_independent_readers_accept_it(bag):
     got = _check_with_independent_readers(path, counts)
     assert [m.data for m in got["/tether/theta"]] == [math.sin(i / 50) for i in range(500)]
     assert got["/tether/drag"][3].header.frame_id == "lvlh"
-    ours = BagReader(path)
+    ours = BagReader(path).open()
     assert {t.name: t.message_count for t in ours.topics.values()} == counts
     assert ours.complete and ours.duration_ns == 499 * 29_000_000_000
     theta = [msg.data for _m, msg in ours.decoded(["/tether/theta"])]
     assert theta == [m.data for m in got["/tether/theta"]]
     drag = [(m.log_time_ns, m.publish_time_ns) for m in ours.messages(["/tether/drag"])]
     assert all(a == b for a, b in drag)  # publish time = header stamp
-    assert BagReader(path / "synthetic_0.mcap").message_count == ours.message_count  # the lone file too
+    assert BagReader(path / "synthetic_0.mcap").open().message_count == ours.message_count  # the lone file too
 
 
 def test_reference_bag_equals_library_run():
@@ -235,7 +236,7 @@ def test_reference_bag_equals_library_run():
     from tether_sim.schema import load_scenario
     from tether_sim.simulation import Simulation
 
-    r = BagReader(REFERENCE)
+    r = BagReader(REFERENCE).open()
     res = Simulation(load_scenario(str(SCENARIOS / "paper_fig4.yaml"))).run()
     steps = res.theta.size - 1
     counts = {t.name: t.message_count for t in r.topics.values()}
@@ -243,7 +244,7 @@ def test_reference_bag_equals_library_run():
                   "/atmosphere/density", "/atmosphere/is_day"):
         assert counts[topic] == steps, topic
     assert counts["/tether/horizontal_crossing"] == len(res.crossings)
-    series = bagio.load_series(r)
+    series = load_series(r)
     assert np.max(np.abs(series.theta - res.theta[1:])) < 1e-9
     assert np.max(np.abs(series.psi - res.psi[1:])) < 1e-9
     assert abs(series.crossings[0]["orbit"] - res.first_crossing.orbit) < 0.01
@@ -283,7 +284,7 @@ def _bad_files(tmp: Path, good: Path) -> dict[str, Path]:
 def test_bad_files_are_one_clear_error(tmp_path, bag):
     for kind, path in _bad_files(tmp_path, bag[0]).items():
         with pytest.raises(BagError) as info:
-            r = BagReader(path)
+            r = BagReader(path).open()
             list(r.messages())
         msg = str(info.value)
         assert "\n" not in msg and str(path) in msg, (kind, msg)
@@ -294,7 +295,7 @@ def test_bad_files_are_one_clear_error(tmp_path, bag):
     meta_only.mkdir()
     (meta_only / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  storage_identifier: sqlite3\n")
     with pytest.raises(BagError, match="storage 'sqlite3'"):
-        BagReader(meta_only)
+        BagReader(meta_only).open()
 
 
 def test_cli_and_replay_bad_file_exit_2(tmp_path, bag, ros_env):
@@ -316,7 +317,7 @@ def test_unfinished_file_recovers_complete_chunks(tmp_path):
     from std_msgs.msg import Float64
 
     path = tmp_path / "killed"
-    w = BagWriter(path, flush_interval_s=0)
+    w = BagWriter(path, flush_interval_s=0).open()
     w.add_topic("/tether/theta", "std_msgs/msg/Float64", [_qos()])
     for i in range(300):
         w.write("/tether/theta", serialize_message(Float64(data=float(i))), i)
@@ -326,8 +327,8 @@ def test_unfinished_file_recovers_complete_chunks(tmp_path):
     snapshot.mkdir()
     shutil.copy(w.mcap_path, snapshot / "snapshot_0.mcap")
     with pytest.raises(BagError, match="truncated or unfinished.*--recover"):
-        BagReader(snapshot)
-    r = BagReader(snapshot, recover=True)
+        BagReader(snapshot).open()
+    r = BagReader(snapshot, recover=True).open()
     assert not r.complete and r.message_count == 200
     assert [msg.data for _m, msg in r.decoded()] == [float(i) for i in range(200)]
     with open(snapshot / "snapshot_0.mcap", "rb") as f:  # the mcap library's own reader, no summary needed
@@ -342,14 +343,14 @@ def test_unfinished_file_recovers_complete_chunks(tmp_path):
     info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["message_count"] == 200
     w.close()
-    assert BagReader(path).message_count == 300
+    assert BagReader(path).open().message_count == 300
 
 
 def test_unwritable_output_is_one_error_at_start(tmp_path):
     (tmp_path / "file").write_text("x")
     for bad in (tmp_path / "file" / "bag", Path("/proc/tether_bag"), tmp_path / "file"):
         with pytest.raises(BagError) as info:
-            BagWriter(bad)
+            BagWriter(bad).open()
         assert "\n" not in str(info.value) and "cannot record to" in str(info.value)
 
 
@@ -359,7 +360,7 @@ def test_full_disk_fails_at_the_write(tmp_path):
     from std_msgs.msg import Float64
 
     with pytest.raises(BagError, match="No space left on device"):
-        w = BagWriter(_dev_full(tmp_path), flush_interval_s=0)
+        w = BagWriter(_dev_full(tmp_path), flush_interval_s=0).open()
         w.add_topic("/tether/theta", "std_msgs/msg/Float64")
         for i in range(10):
             w.write("/tether/theta", serialize_message(Float64(data=1.0)), i)
