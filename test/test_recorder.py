@@ -246,11 +246,14 @@ def test_full_disk_is_one_error_and_the_bag_stays_readable(procs, listener, tmp_
     args = ros_args(step_deg=0.5)
     proc = procs.module("tether_sim.nodes.bringup", *args, "-p", "autostart:=false")
     Tail(proc)
-    rec = procs.module("tether_sim.nodes.recorder", "-o", str(bag), stderr=subprocess.PIPE,
-                       preexec_fn=_limit_file_size(150_000))
+    rec = procs.module("tether_sim.nodes.recorder", "-o", str(bag), preexec_fn=_limit_file_size(150_000))
+    rec_log = Tail(rec)
     wait_recorder_subscribed(listener)
+    wait_recorder_matched(rec_log)  # (volatile state topics: a sample before the match is not delivered)
     assert listener.call("/simulator/resume").success
-    _out, err = rec.communicate(timeout=90)
+    wait_for(lambda: rec.poll() is not None, 90, "the recorder to stop at the file-size limit")
+    rec_log._thread.join(10)
+    err = rec_log.text()
     assert rec.returncode == 1, err
     lines = [ln for ln in err.splitlines() if ln.startswith("recorder: error:")]
     assert len(lines) == 1 and "File too large" in lines[0] and "stay readable" in lines[0], err

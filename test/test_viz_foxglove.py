@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS
-from tether_sim.bagio import message_definition
+from tether_sim.bag import message_definition
 
 SUBPROTOCOL = "foxglove.sdk.v1"
 TIMEOUT = 30.0

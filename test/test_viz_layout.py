@@ -39,7 +39,7 @@ def _script(layout: dict) -> tuple[list[str], str, set[str], str]:
 
 def _field_exists(type_name: str, path: str) -> bool:
     """``path`` (e.g. ``point.x``, ``position[0]``, ``data``) is a field chain of ROS type ``type_name``."""
-    from tether_sim.bagio import get_message_class
+    from tether_sim.bag import get_message_class
 
     cls = get_message_class(type_name)
     for part in path.split("."):

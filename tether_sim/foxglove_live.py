@@ -4,7 +4,7 @@ Built on foxglove-sdk (``foxglove.start_server``), which speaks the Foxglove Web
 (subprotocol ``foxglove.sdk.v1``).  Every channel is advertised the way foxglove_bridge does it:
 ``encoding`` ``cdr``, ``schemaEncoding`` ``ros2msg``, ``schemaName`` the ROS type
 (``std_msgs/msg/Float64``) and ``schema`` the concatenated message definition that rosbag2 stores
-(:func:`tether_sim.bagio.message_definition`), so the Foxglove app decodes the serialized CDR
+(:func:`tether_sim.bag.message_definition`), so the Foxglove app decodes the serialized CDR
 bytes it receives exactly as it decodes a recorded bag.
 
 :class:`LiveServer` keeps the protocol state that the ROS node acts on: which topics clients
@@ -19,7 +19,7 @@ import threading
 from collections import Counter
 from typing import Iterable
 
-from .bagio import message_definition
+from .bag import message_definition
 from .errors import TetherSimError
 
 __all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "SCHEMA_ENCODING", "MESSAGE_ENCODING", "LiveServer", "FoxgloveError"]

@@ -34,7 +34,7 @@ from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
 from .. import topics
-from ..bagio import clock_ns, get_message_class, has_leading_stamp
+from ..bag import clock_ns, get_message_class, has_leading_stamp
 from ..errors import TetherSimError
 from ..foxglove_live import DEFAULT_HOST, DEFAULT_PORT, LiveServer
 from . import qos

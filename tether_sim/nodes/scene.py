@@ -41,7 +41,7 @@ from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .. import topics
-from ..bagio import stamp_ns
+from ..bag import stamp_ns
 from ..errors import TetherSimError
 from ..scene_geometry import FRAME, SceneScenario, SceneState, parse_scenario, scene_state
 from . import qos
