@@ -41,7 +41,8 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument("single_process", default_value="false",
                               description="true: all nodes in one process (bringup)"),
         DeclareLaunchArgument("robot_state_publisher", default_value="true",
-                              description="true: robot_state_publisher publishes the URDF's TF from /tether/joint_states"),
+                              description="true: robot_state_publisher publishes the URDF's TF from "
+                                          "/tether/joint_states"),
         DeclareLaunchArgument("discovery_range", default_value="LOCALHOST",
                               description="ROS_AUTOMATIC_DISCOVERY_RANGE: LOCALHOST, SUBNET, SYSTEM_DEFAULT or OFF"),
         SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", LaunchConfiguration("discovery_range")),

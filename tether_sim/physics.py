@@ -64,7 +64,7 @@ def day_weight_array(psi: np.ndarray, psi1: float, width: float) -> np.ndarray:
     return np.array([day_weight(float(x), psi1, width) for x in psi.ravel()]).reshape(psi.shape)
 
 
-def shadow_angles(earth_radius_m: float | np.ndarray, orbit_radius_m: float | np.ndarray):
+def shadow_angles(earth_radius_m: float | np.ndarray, orbit_radius_m: float | np.ndarray) -> tuple[Any, Any]:
     """Day/night switch angles of the cylindrical shadow (Fig. 2).
 
     Returns ``(psi1, psi2)``: day is ``-psi1 <= Psi < psi1``, night is
@@ -79,7 +79,8 @@ def shadow_angles(earth_radius_m: float | np.ndarray, orbit_radius_m: float | np
     return psi1, psi2
 
 
-def drag_parameter(ballistic: float | np.ndarray, rho: float | np.ndarray, orbit_radius_m: float | np.ndarray):
+def drag_parameter(ballistic: float | np.ndarray, rho: float | np.ndarray, orbit_radius_m: float | np.ndarray
+                   ) -> Any:
     """C_i of Eq. (2): ``0.5 * (C_D A / (m l)) * rho_i * R^2`` (dimensionless)."""
     return 0.5 * ballistic * rho * orbit_radius_m**2
 
@@ -98,7 +99,7 @@ def libration_frequency(c: float | np.ndarray) -> float | np.ndarray:
 
 
 def required_ballistic(rho: float | np.ndarray, earth_radius_m: float, altitude_m: float | np.ndarray,
-                       n: int = 1):
+                       n: int = 1) -> Any:
     """Right-hand side of Eq. (9): the C_D A/(m l) (m^2/kg/m) that resonates at order ``n``.
 
     Only ``n = 1`` has a real solution (Eq. 10, ``2 sqrt(6) / (rho (R_E+h)^2)``):

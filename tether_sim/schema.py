@@ -34,6 +34,7 @@ __all__ = [
     "PARAMS",
     "PARAM_BY_NAME",
     "DENSITY_MODELS",
+    "CONTROLLERS",
     "defaults",
     "validate",
     "load_yaml",
@@ -111,8 +112,11 @@ class Param:
         return value
 
 
-DENSITY_MODELS = ("two_level", "nrlmsis", "smooth")
+DENSITY_MODELS = ("two_level", "nrlmsis", "smooth", "nrlmsis_track")
+ORBIT_MODELS = ("ecliptic", "inclined")
+SHADOW_MODELS = ("cylindrical", "conical")
 LENGTH_LAWS = ("rate", "exponential")
+CONTROLLERS = ("none", "rupp", "robust")
 
 PARAMS: tuple[Param, ...] = (
     # --- orbit and tether (paper, Nomenclature and Eqs. 2-3) ---
@@ -125,8 +129,14 @@ PARAMS: tuple[Param, ...] = (
     Param("mass_kg", float, 20.0, "kg", "Subsatellite mass m", 0.0, None, exclusive_min=True),
     Param("tether_length_m", float, 1000.0, "m", "Tether length l", 0.0, None, exclusive_min=True),
     # --- atmosphere ---
-    Param("density_model", str, "two_level", "", "Density model: two_level (paper), nrlmsis (NRLMSIS 2.1), "
-          "smooth (two levels blended over transition_width_deg)", choices=DENSITY_MODELS, group="atmosphere"),
+    Param("density_model", str, "two_level", "", "Density model: two_level (paper), nrlmsis (NRLMSIS 2.1 at the "
+          "subsolar and antisolar points), smooth (two levels blended over transition_width_deg), nrlmsis_track "
+          "(NRLMSIS 2.1 along the actual track: latitude, longitude, local time)", choices=DENSITY_MODELS,
+          group="atmosphere"),
+    Param("corotating_atmosphere", bool, False, "", "Drag from the wind relative to an atmosphere co-rotating "
+          "with the Earth (false: the paper's, opposite the orbital velocity)", group="atmosphere"),
+    Param("earth_rotation_rad_s", float, 7.2921159e-5, "rad/s", "Earth rotation rate omega_E (co-rotating "
+          "atmosphere, track longitudes)", 0.0, 1e-3, group="atmosphere"),
     Param("rho_day_kg_m3", float, 1.1177e-9, "kg/m^3", "Day density rho_1 (two_level and smooth models)",
           0.0, None, group="atmosphere"),
     Param("rho_night_kg_m3", float, 1.04e-9, "kg/m^3", "Night (Earth-shadow) density rho_2 (two_level and smooth)",
@@ -139,7 +149,19 @@ PARAMS: tuple[Param, ...] = (
           group="atmosphere"),
     Param("ap", float, 4.0, "1", "NRLMSIS daily geomagnetic Ap index", 0.0, 400.0, group="atmosphere"),
     Param("msis_epoch", str, "2000-03-20T12:00:00", "UTC", "NRLMSIS date and time (ISO 8601, UTC); fixes the "
-          "subsolar point and season", group="atmosphere"),
+          "subsolar point and season; also the epoch of the run's start for the orbit and the Sun",
+          group="atmosphere"),
+    # --- orbit and shadow (beyond the paper; the defaults are the paper's) ---
+    Param("orbit_model", str, "ecliptic", "", "Orbit: ecliptic (paper: the Sun fixed in the orbit plane), "
+          "inclined (inclination_deg, raan_deg at msis_epoch, Sun from an offline ephemeris)",
+          choices=ORBIT_MODELS, group="orbit"),
+    Param("inclination_deg", float, 51.6, "deg", "Inclination of the inclined orbit to the equator", 0.0, 180.0,
+          group="orbit"),
+    Param("raan_deg", float, 0.0, "deg", "Right ascension of the ascending node of the inclined orbit", 0.0,
+          360.0, group="orbit"),
+    Param("shadow_model", str, "cylindrical", "", "Earth shadow: cylindrical (paper) or conical (umbra and "
+          "penumbra, density weighted by the lit fraction of the solar disk)", choices=SHADOW_MODELS,
+          group="orbit"),
     # --- tether length law (beyond the paper; the defaults keep the paper's constant length) ---
     Param("length_law", str, "rate", "", "Tether length law: rate (dl/dt = length_rate_m_s until a length limit), "
           "exponential (dl/dt = length_rate_m_s * l / tether_length_m until a limit); a controller's command "
@@ -166,6 +188,30 @@ PARAMS: tuple[Param, ...] = (
           group="integration"),
     Param("step_deg", float, 2.0, "deg", "Integration step in true anomaly Psi (steps also end at every day/night "
           "switch, so a step may be shorter)", 0.0, 30.0, exclusive_min=True, group="integration"),
+    # --- libration control by reel rate (tether_sim.control; CLI --controller, the controller node) ---
+    Param("controller", str, "none", "", "Reel-rate control law: none (the scenario's own length law), rupp "
+          "(classical Rupp-type length/libration-rate law), robust (H-infinity worst-case design with day/night "
+          "preview)", choices=CONTROLLERS, group="control"),
+    Param("controller_max_reel_rate_m_s", float, 0.2, "m/s", "Largest reel rate |dl/dt| the controller commands",
+          0.0, 100.0, exclusive_min=True, group="control"),
+    Param("controller_min_length_m", float, 100.0, "m", "Shortest tether the controller reels in to",
+          0.0, None, exclusive_min=True, group="control"),
+    Param("controller_max_length_m", float, 3000.0, "m", "Longest tether the controller deploys to",
+          0.0, None, exclusive_min=True, group="control"),
+    Param("controller_max_drag_parameter", float, 2.95, "1", "C_i guard: the controller never shortens the tether "
+          "below the length where C_i (Eq. 2) at controller_rho_max_kg_m3 reaches this (< 3: a steady state "
+          "exists)", 0.0, 3.0, exclusive_min=True, exclusive_max=True, group="control"),
+    Param("controller_rho_min_kg_m3", float, 0.8e-9, "kg/m^3", "Lowest density the robust design must handle "
+          "(uncertainty band; default: 160 km)", 0.0, None, exclusive_min=True, group="control"),
+    Param("controller_rho_max_kg_m3", float, 1.25e-9, "kg/m^3", "Highest density the robust design must handle "
+          "(uncertainty band; also the C_i guard's density)", 0.0, None, exclusive_min=True, group="control"),
+    Param("controller_theta_ref_deg", float, float("nan"), "deg", "Angle the robust law holds; NaN = the largest "
+          "whose length at controller_rho_min_kg_m3 passes the C_i guard at controller_rho_max_kg_m3",
+          0.0, 90.0, group="control"),
+    Param("controller_length_ref_m", float, float("nan"), "m", "Length the rupp law regulates to; NaN = "
+          "tether_length_m", 0.0, None, exclusive_min=True, group="control"),
+    Param("controller_preview", bool, True, "", "Robust law: use the day/night switch times (orbit geometry) and "
+          "the remembered arc densities as preview feedforward", group="control"),
     # --- ROS runtime (simulator node) ---
     Param("realtime_factor", float, 0.0, "1", "Simulated seconds per wall-clock second; 0 = as fast as possible",
           0.0, 1e9, group="runtime", cli=False),

@@ -123,10 +123,7 @@ def _plot_kind_run(args: argparse.Namespace) -> int:
     return run(args)
 
 
-try:
-    from .plot import register_plot
-except ImportError:  # pragma: no cover
-    register_plot = None
-if register_plot is not None:
-    register_plot("bag", "Fig. 4 from a recorded bag: theta vs orbit, horizontal, night arcs, crossings",
-                  _plot_kind_args, _plot_kind_run)
+from .plot import register_plot  # noqa: E402 (after the functions it registers)
+
+register_plot("bag", "Fig. 4 from a recorded bag: theta vs orbit, horizontal, night arcs, crossings",
+              _plot_kind_args, _plot_kind_run)

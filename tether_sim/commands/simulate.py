@@ -22,14 +22,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def write_csv(path: str, result: SimResult) -> None:
     """Every sample of ``result`` as CSV with a unit in every column name."""
-    table = np.column_stack([result.psi, result.orbit, result.time_s, result.theta, result.theta_rate, result.phi,
-                             result.phi_rate, result.length_m, result.length_rate_m_s, result.tension_n])
+    cols = [result.psi, result.orbit, result.time_s, result.theta, result.theta_rate, result.phi,
+            result.phi_rate, result.length_m, result.length_rate_m_s, result.tension_n]
+    table = np.column_stack([np.full(result.psi.size, np.nan) if c is None else c for c in cols])
     try:
         np.savetxt(path, table, delimiter=",", fmt="%.17g", comments="",
                    header="psi_rad,orbit,time_s,theta_rad,theta_rate_rad_s,phi_rad,phi_rate_rad_s,length_m,"
                    "length_rate_m_s,tension_n")
     except OSError as exc:
         raise ParameterError("--csv", f"cannot write {path}: {exc.strerror}") from None
+
+
+def _last(a: np.ndarray | None) -> float:
+    """The final sample of an optional column (NaN where the run has none)."""
+    return float(a[-1]) if a is not None and a.size else math.nan
 
 
 def report(sim: Simulation, result: SimResult) -> dict:
@@ -42,9 +48,9 @@ def report(sim: Simulation, result: SimResult) -> dict:
         "first_crossing": first.as_dict() if first else None,
         "crossings": [c.as_dict() for c in result.crossings],
         "final": {"orbit": float(result.orbit[-1]), "theta_rad": float(result.theta[-1]),
-                  "theta_rate_rad_s": float(result.theta_rate[-1]), "phi_rad": float(result.phi[-1]),
-                  "phi_rate_rad_s": float(result.phi_rate[-1]), "length_m": float(result.length_m[-1]),
-                  "length_rate_m_s": float(result.length_rate_m_s[-1]), "tension_n": float(result.tension_n[-1])},
+                  "theta_rate_rad_s": float(result.theta_rate[-1]), "phi_rad": _last(result.phi),
+                  "phi_rate_rad_s": _last(result.phi_rate), "length_m": _last(result.length_m),
+                  "length_rate_m_s": _last(result.length_rate_m_s), "tension_n": _last(result.tension_n)},
         "slack": [e.as_dict() for e in result.slack_events],
         "max_abs_theta_deg": float(np.degrees(np.max(np.abs(result.theta)))),
     }
@@ -67,6 +73,11 @@ def text_report(rep: dict) -> str:
         f"Resonance (Eq. 10, n = 1): C_D A/(m l) = {d['ballistic']:.4e}; required 2 sqrt(6)/[rho2 R^2] = "
         f"{_num(d['required_ballistic_night'])} (night), {_num(d['required_ballistic_day'])} (day)",
     ]
+    if "controller" in rep:
+        c = rep["controller"]
+        lines.append(f"Controller {c['name']}: theta {c['pp_deg']:.3f} deg peak to peak after orbit 2 (max "
+                     f"{c['max_after_deg']:.2f} deg), peak reel rate {c['peak_rate_m_s']:.3f} m/s, reel travel "
+                     f"{c['travel_m']:.0f} m, length {c['length_min_m']:.1f}-{c['length_max_m']:.1f} m")
     f = rep["first_crossing"]
     if f is None:
         lines.append(f"No crossing of the local horizontal in {p['orbits']:g} orbits "
@@ -87,10 +98,20 @@ def text_report(rep: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     sim = Simulation(params_from_args(args))
-    result = sim.run()
+    # --controller NAME (schema parameter `controller`): a reel-rate law of tether_sim.control closes the loop
+    controller = None
+    if sim.params["controller"] != "none":
+        from ..control import make_controller  # python-control and slycot only when a law is asked for
+
+        controller = make_controller(sim.params["controller"], sim.params)
+    result = sim.run(controller=controller)
     if args.csv:
         write_csv(args.csv, result)
     rep = report(sim, result)
+    if controller is not None:
+        from ..control.metrics import closed_loop_metrics
+
+        rep["controller"] = {"name": sim.params["controller"], **closed_loop_metrics(result)}
     print(dump_json(rep) if args.json else text_report(rep))
     return 0
 
