@@ -202,7 +202,7 @@ def write_csv(reader: BagReader, path: str) -> int:
 
 def _num(p: Mapping[str, Any], key: str) -> float:
     v = p.get(key)
-    return float(v) if _is_number(v) else float("nan")
+    return float(v) if isinstance(v, (int, float)) and _is_number(v) else float("nan")
 
 
 def _psi1_of(series: LibrationSeries, where: str) -> tuple[float, str]:

@@ -22,9 +22,10 @@ does not dispatch the recorder's subscriptions one message at a time: a
 timer (every ``poll_period_s``, 5 ms) takes everything queued on every
 topic, a small fraction of an executor cycle per message.  Recording still
 costs the pipeline it records: benchmarks/bench_bag.py measures it 13-24 %
-slower with the recorder (in the bringup's executor or in its own process).  The open chunk is written out every ``flush_interval_s`` (and
-metadata.yaml rewritten), so a SIGKILL loses at most that much; SIGINT and
-SIGTERM close the bag cleanly.
+slower with the recorder (in the bringup's executor or in its own process).
+The open chunk is written out every ``flush_interval_s`` (and metadata.yaml
+rewritten), so a SIGKILL loses at most that much; SIGINT and SIGTERM close the
+bag cleanly (also in the bringup, whose nodes are closed before the context).
 """
 
 from __future__ import annotations
