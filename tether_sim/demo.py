@@ -98,6 +98,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"Library, event-located on the step polynomial: orbit {lib_first.orbit:.6f}{diff}.")
     print(f"Fig. 4 plot: {fig['out']}")
     print(f"Inspect: .venv/bin/tether-sim bag info {bag}   |   replay: .venv/bin/replay {bag}")
+    print(f"Foxglove: open {bag}/*.mcap, then Layouts -> Import from file -> foxglove/tether_sim_layout.json "
+          "(3D scene on /tether/scene; live: bringup --foxglove, ws://127.0.0.1:8765)")
     return 0
 
 
