@@ -24,6 +24,21 @@ def scenario_json(sim: Simulation, run: int = 0) -> str:
                        "theta_start_rad": sim.theta_start, "frame_id": "lvlh"})
 
 
+def expected_scenes(stamps_ns: list[int], period_ns: int) -> list[int]:
+    """Indices of the samples the scene node draws: the first at or after each multiple of the period (every
+    sample for period 0), and the last one."""
+    want: list[int] = []
+    last_slot = None
+    for i, ns in enumerate(stamps_ns):
+        slot = ns // period_ns if period_ns > 0 else i
+        if slot != last_slot:
+            want.append(i)
+            last_slot = slot
+    if want[-1] != len(stamps_ns) - 1:
+        want.append(len(stamps_ns) - 1)
+    return want
+
+
 @pytest.fixture(scope="module")
 def fig4():
     sim = Simulation.from_scenario("paper_fig4", orbits=2.0)
@@ -69,21 +84,55 @@ def test_parse_scenario_rejects_bad_documents(text, field):
 
 
 def test_day_night_matches_the_drawn_shadow(fig4):
-    """Independent check: the main body is inside the drawn Earth shadow (a cylinder behind the schematic
-    Earth, of the Earth's radius) exactly on the paper's night arc Psi1 <= Psi < Psi1 + Psi2 (away from 1e-6 rad of
-    the switches)."""
+    """Independent check: in the orbit inset (to scale) the main body's dot is inside the drawn Earth shadow (a
+    cylinder of the Earth's radius behind the Earth, away from the Sun) exactly on the paper's night arc
+    Psi1 <= Psi < Psi1 + Psi2 (away from 1e-6 rad of the switches)."""
     sim, sc, _ = fig4
+    nights = 0
     for t in np.linspace(0.0, 2 * sim.config.period_s, 2001):
         s = scene_state(sc, float(t), 0.5)
-        c = np.array(s.earth_center_m)
-        behind = (-c) @ np.array(s.sun) < 0.0  # the main body (origin) on the night side of the Earth's centre
-        perp = np.linalg.norm(-c - ((-c) @ np.array(s.sun)) * np.array(s.sun))
-        in_shadow = behind and perp < s.earth_radius_m
+        rel = np.array(s.inset_main_body_m) - np.array(s.inset_center_m)
+        sun = np.array(s.sun)
+        assert abs(np.linalg.norm(rel) / s.inset_scale - sim.config.orbit_radius_m) < 1e-6  # on the orbit
+        assert abs(s.inset_earth_radius_m / s.inset_scale - sc.earth_radius_m) < 1e-6
+        in_shadow = rel @ sun < 0.0 and np.linalg.norm(rel - (rel @ sun) * sun) < s.inset_earth_radius_m
         x = (s.psi_rad + sim.psi1) % (2 * math.pi)  # 0 at dawn, 2 Psi1 at dusk
         if min(abs(x), abs(x - 2 * sim.psi1), abs(x - 2 * math.pi)) < 1e-6:
             continue
         assert s.is_day == (x < 2 * sim.psi1) == (not in_shadow), (t, x)
         assert s.equilibrium_rad == (sc.theta0_day_rad if s.is_day else sc.theta0_night_rad)
+        nights += in_shadow
+    assert 0.35 < nights / 2001 < 0.5  # Psi2 / 2 pi = 0.43 at 160 km
+
+
+@pytest.mark.parametrize("shadow", ["cylindrical", "conical"])
+def test_inclined_orbit_sun_and_shadow(shadow):
+    """Beyond the paper (inclined orbit, offline Sun ephemeris): the Sun leaves the orbit plane by the beta
+    angle, day/night is the core's lit fraction, and with the cylindrical shadow the inset's drawn shadow
+    (a cylinder of the Earth's radius along -Sun) contains the main body's dot exactly when the core says
+    night (away from 1e-6 rad of the switches)."""
+    from tether_sim.orbit import OrbitGeometry
+
+    sim = Simulation.from_scenario("paper_fig4", orbit_model="inclined", inclination_deg=51.6, raan_deg=30.0,
+                                   shadow_model=shadow, orbits=1.0)
+    sc = parse_scenario(scenario_json(sim))
+    assert sc.orbit is not None
+    geo = OrbitGeometry(sim.params, sim.config.omega_rad_s)
+    geo.psi_ref = sim.psi_start
+    switches = geo.switches(sim.psi_start, sim.psi_end)
+    days = 0
+    for t in np.linspace(0.0, sim.config.period_s, 721):
+        s = scene_state(sc, float(t), 0.2)
+        days += s.is_day
+        sun = np.array(s.sun)
+        assert abs(np.linalg.norm(sun) - 1.0) < 1e-12
+        assert abs(math.asin(sun[2]) - float(geo.beta(s.psi_rad))) < 1e-9
+        assert s.day_weight == pytest.approx(float(geo.lit_fraction(s.psi_rad)), abs=1e-12)
+        if shadow == "cylindrical" and not np.any(np.abs(np.asarray(switches) - s.psi_rad) < 1e-6):
+            rel = np.array(s.inset_main_body_m) - np.array(s.inset_center_m)
+            in_shadow = rel @ sun < 0.0 and np.linalg.norm(rel - (rel @ sun) * sun) < s.inset_earth_radius_m
+            assert in_shadow == (not s.is_day), t
+    assert 0 < days < 721  # this orbit has a night
 
 
 def test_psi_from_the_stamp_equals_the_library(fig4):
@@ -108,7 +157,7 @@ def test_build_markers(fig4):
     arr = build_markers(s, Time(sec=int(res.time_s[i]), nanosec=5), sc)
     ns = [m.ns for m in arr.markers]
     for want in ("main_body", "tether", "subsatellite", "local_vertical", "local_horizontal", "sun_direction",
-                 "earth", "earth_shadow", "status"):
+                 "inset_earth", "inset_shadow", "inset_orbit", "inset_main_body", "status"):
         assert want in ns
     assert len(set((m.ns, m.id) for m in arr.markers)) == len(arr.markers)
     assert all(m.header.frame_id == FRAME and m.header.stamp.sec == int(res.time_s[i]) and m.header.stamp.nanosec == 5
@@ -194,6 +243,11 @@ def test_scene_node_draws_the_run(fig4, domain_id):
             ex_a.spin_once(timeout_sec=0.01)
             ex_b.spin_once(timeout_sec=0.01)
 
+        # a bad scene_period_s is refused with a reason; the period stays
+        refused = node.set_parameters([rclpy.parameter.Parameter("scene_period_s", rclpy.Parameter.Type.DOUBLE,
+                                                                 -1.0)])[0]
+        assert not refused.successful and "scene_period_s" in refused.reason
+        assert node.period_ns == int(period * 1e9)
         wait_for(lambda: pub_js.get_subscription_count() >= 1 and pub_sc.get_subscription_count() >= 1
                  and feeder.count_publishers(qos.SCENE) >= 1, 30, "discovery", poll=spin)
         pub_sc.publish(String(data="{not json"))  # ignored with a warning
@@ -214,14 +268,9 @@ def test_scene_node_draws_the_run(fig4, domain_id):
             pub_js.publish(m)
             stamps.append(ns)
             spin()
-        # expected: greedy one per period from the first sample, plus the last sample (drawn once the stream pauses)
-        want, due = [], None
-        for i, ns in enumerate(stamps):
-            if due is None or ns >= due:
-                want.append(i)
-                due = ns + int(round(period * 1e9))
-        if want[-1] != len(stamps) - 1:
-            want.append(len(stamps) - 1)
+        # expected: the first sample at or after each multiple of the period, plus the last sample (drawn once the
+        # stream pauses)
+        want = expected_scenes(stamps, int(round(period * 1e9)))
         wait_for(lambda: len(got) >= len(want), 30 + SETTLE_S, f"{len(want)} scenes", poll=spin)
         for _ in range(20):
             spin()

@@ -4,7 +4,7 @@ Built on foxglove-sdk (``foxglove.start_server``), which speaks the Foxglove Web
 (subprotocol ``foxglove.sdk.v1``).  Every channel is advertised the way foxglove_bridge does it:
 ``encoding`` ``cdr``, ``schemaEncoding`` ``ros2msg``, ``schemaName`` the ROS type
 (``std_msgs/msg/Float64``) and ``schema`` the concatenated message definition that rosbag2 stores
-(:func:`tether_sim.bagio.message_definition`), so the Foxglove app decodes the serialized CDR
+(:func:`tether_sim.bag.message_definition`), so the Foxglove app decodes the serialized CDR
 bytes it receives exactly as it decodes a recorded bag.
 
 :class:`LiveServer` keeps the protocol state that the ROS node acts on: which topics clients
@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import threading
 from collections import Counter
-from typing import Iterable
+from typing import Any, Iterable
 
-from .bagio import message_definition
+from .bag import message_definition
 from .errors import TetherSimError
 
 __all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "SCHEMA_ENCODING", "MESSAGE_ENCODING", "LiveServer", "FoxgloveError"]
@@ -62,7 +62,7 @@ class LiveServer:
         self._subscribed: Counter[str] = Counter()
         self._clients: set[int] = set()
         self._context = Context()
-        self.channels: dict[str, object] = {}
+        self.channels: dict[str, Any] = {}  # foxglove.Channel
         self.types: dict[str, str] = {}
         self.skipped: dict[str, str] = {}
         for topic, type_name in topics:
@@ -77,8 +77,9 @@ class LiveServer:
             self.types[topic] = type_name
         self._by_id = {ch.id(): topic for topic, ch in self.channels.items()}
         try:
-            self._server = foxglove.start_server(name=name, host=host, port=port, context=self._context,
-                                                 server_listener=self, capabilities=[Capability.Time])
+            self._server: Any = foxglove.start_server(  # duck-typed ServerListener (on_subscribe/on_unsubscribe)
+                name=name, host=host, port=port, context=self._context, server_listener=self,  # type: ignore[arg-type]
+                capabilities=[Capability.Time])
         except Exception as exc:  # the sdk raises its own error types (RuntimeError, OSError...)
             for ch in self.channels.values():
                 ch.close()

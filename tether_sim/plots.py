@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
+from .physics import TWO_PI
 from .schema import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -24,7 +25,6 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["plot_libration", "plot_sweep", "plot_floquet", "plot_density", "plot_sensitivity", "plot_cut",
            "night_intervals", "new_figure", "save_figure"]
 
-TWO_PI = 2.0 * math.pi
 NIGHT_COLOR = "0.82"
 DPI = 110
 
@@ -331,8 +331,8 @@ def plot_sensitivity(rho_day: np.ndarray, crossing_orbit: np.ndarray, *, orbits:
 
 
 def plot_cut(ratio: np.ndarray, crossing_orbit: np.ndarray, max_theta_sim: np.ndarray, max_theta_lin: np.ndarray,
-             unstable: np.ndarray, lines: Sequence[tuple[str, float, str, str]], *, orbits: float, out: str | Path,
-             title: str = "") -> Path:
+             unstable: np.ndarray, lines: Sequence[tuple[str | None, float, str, str]], *, orbits: float,
+             out: str | Path, title: str = "") -> Path:
     """One altitude of the map: simulation and linear analysis against C_D A/(m l) over its Eq. (10) value.
 
     Top: max |theta| of the simulation and of the linearized motion (deg), |tr M| > 2 shaded; bottom: the

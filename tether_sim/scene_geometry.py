@@ -23,11 +23,16 @@ y = -``u_n``, the frame of ``/tether/drag``) the joint ``in_plane_libration`` tu
 the orbit normal (axis ``0 -1 0``), ``out_of_plane_libration`` by phi about the new x axis and the
 prismatic ``tether_length`` moves the subsatellite a distance l along the new z axis.
 
+This is also the convention of the extended model (:mod:`tether_sim.dynamics`: r = l (-cos phi cos theta,
+-cos phi sin theta, sin phi) in (radial, along-track, normal)).
+
 Day and night follow the paper's cylindrical shadow (day on ``-Psi1 <= Psi < Psi1``), with the
-smooth model's blend where it applies (:func:`tether_sim.kernels.day_weight`).  The Earth is drawn
-schematically: in its true direction (``-u_r``) with its true angular radius
-``beta = asin(R_E / R)`` as seen from the main body, at a compressed distance
-(:data:`EARTH_DISTANCE_TETHERS` tether lengths) so that it fits beside a 1 km tether.
+smooth model's blend where it applies (:func:`tether_sim.kernels.day_weight`).  The Earth is 160 km
+below a 1 km tether, so it is not drawn around the main body; an *orbit inset* beside it shows the
+orbit to scale instead: the Earth (radius R_E), the orbit (radius R) and the Earth's shadow scaled by
+``k = INSET_RADIUS_TETHERS l / R``, centred :data:`INSET_OFFSET_TETHERS` tether lengths from the
+main body along ``-y``, with a dot at the main body's place on it (inside the drawn shadow exactly on
+the paper's night arc).
 """
 
 from __future__ import annotations
@@ -39,14 +44,16 @@ from typing import Any, Mapping
 
 from .errors import ParameterError
 
-__all__ = ["FRAME", "EARTH_DISTANCE_TETHERS", "SceneScenario", "SceneState", "scene_state", "orbit_axes",
-           "subsatellite_position", "parse_scenario"]
+__all__ = ["FRAME", "INSET_RADIUS_TETHERS", "INSET_OFFSET_TETHERS", "SceneScenario", "SceneState", "scene_state",
+           "orbit_axes", "subsatellite_position", "parse_scenario"]
 
 FRAME = "orbit_frame"
 """frame_id of every marker of the scene."""
 
-EARTH_DISTANCE_TETHERS = 3.0
-"""Distance of the schematic Earth's centre from the main body, in tether lengths."""
+INSET_RADIUS_TETHERS = 2.0
+"""Radius of the orbit in the orbit inset, in tether lengths."""
+INSET_OFFSET_TETHERS = 4.5
+"""Distance of the orbit inset's centre (the Earth's) from the main body along -y, in tether lengths."""
 
 Vec = tuple[float, float, float]
 
@@ -65,6 +72,12 @@ class SceneScenario:
     theta0_night_rad: float
     blend_width_rad: float = 0.0
     run: int = 0
+    end_s: float = math.inf
+    """Sim time of the run's last sample ((Psi_end - Psi_start) / omega), inf when the scenario does not say."""
+    orbit: Any = None
+    """:class:`tether_sim.orbit.OrbitGeometry` when the run is not the paper's (inclined orbit, conical
+    shadow): then the Sun direction and the lit fraction come from it; None: the paper's fixed Sun and
+    cylindrical shadow."""
 
     def psi_at(self, t_s: float) -> float:
         """True anomaly Psi (rad, unwrapped) at sim time ``t_s``: Psi = Psi_start + omega t."""
@@ -92,6 +105,11 @@ def parse_scenario(text: str) -> SceneScenario:
             raise ParameterError(f"scenario.{where}{key}", f"missing or not a finite number: {v!r}")
         return float(v)
 
+    def angle(key: str) -> float:
+        """theta_0 of an arc (Eq. 4), rad; NaN where there is none (C_i >= 3: null in the JSON)."""
+        return math.nan if isinstance(derived, Mapping) and derived.get(key) is None else \
+            math.radians(num(derived, key, "derived."))
+
     width = 0.0
     if isinstance(params, Mapping) and params.get("density_model") == "smooth":
         width = math.radians(num(params, "transition_width_deg", "parameters."))
@@ -99,6 +117,19 @@ def parse_scenario(text: str) -> SceneScenario:
     if length <= 0.0:
         raise ParameterError("scenario.parameters.tether_length_m", f"must be > 0, got {length:g}")
     run = doc.get("run", 0)
+    end_s = math.inf
+    if isinstance(doc.get("psi_end_rad"), (int, float)) and not isinstance(doc.get("psi_end_rad"), bool):
+        end_s = (float(doc["psi_end_rad"]) - num(doc, "psi_start_rad", "")) / num(derived, "omega_rad_s", "derived.")
+    orbit = None
+    if isinstance(params, Mapping) and (params.get("orbit_model", "ecliptic") != "ecliptic"
+                                        or params.get("shadow_model", "cylindrical") != "cylindrical"):
+        from .orbit import OrbitGeometry
+
+        try:
+            orbit = OrbitGeometry(params, num(derived, "omega_rad_s", "derived."))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ParameterError("scenario.parameters", f"orbit geometry: {exc}") from None
+        orbit.psi_ref = num(doc, "psi_start_rad", "")
     return SceneScenario(
         psi_start_rad=num(doc, "psi_start_rad", ""),
         omega_rad_s=num(derived, "omega_rad_s", "derived."),
@@ -106,10 +137,12 @@ def parse_scenario(text: str) -> SceneScenario:
         orbit_radius_m=num(derived, "orbit_radius_m", "derived."),
         earth_radius_m=num(params, "earth_radius_km", "parameters.") * 1000.0,
         tether_length_m=length,
-        theta0_day_rad=math.radians(num(derived, "theta0_day_deg", "derived.")),
-        theta0_night_rad=math.radians(num(derived, "theta0_night_deg", "derived.")),
+        theta0_day_rad=angle("theta0_day_deg"),
+        theta0_night_rad=angle("theta0_night_deg"),
         blend_width_rad=width,
         run=int(run) if isinstance(run, int) and not isinstance(run, bool) else 0,
+        end_s=end_s,
+        orbit=orbit,
     )
 
 
@@ -134,6 +167,19 @@ def _day_weight(psi: float, psi1: float, width: float) -> float:
     return float(day_weight(psi, psi1, width))
 
 
+def _orbit_sun(orbit: Any, psi: float) -> tuple[float, Vec]:
+    """(lit fraction, Sun direction in orbit_frame) from the extended model's orbit geometry.
+
+    orbit_frame's axes in ECI: x = the main body's direction at Psi = 0 (orbit noon at the epoch), y = the
+    along-track direction there, z = the orbit normal."""
+    u0 = orbit.u_noon
+    x = math.cos(u0) * orbit.P + math.sin(u0) * orbit.Q
+    y = -math.sin(u0) * orbit.P + math.cos(u0) * orbit.Q
+    s = orbit.sun(psi)
+    lit = float(orbit.lit_fraction(psi))
+    return lit, (float(s @ x), float(s @ y), float(s @ orbit.H))
+
+
 @dataclass(frozen=True)
 class SceneState:
     """Everything a drawing of one sample needs, in orbit_frame (metres, radians)."""
@@ -151,12 +197,18 @@ class SceneState:
     sun: Vec
     day_weight: float
     equilibrium_rad: float
-    earth_center_m: Vec
-    earth_radius_m: float
+    inset_center_m: Vec
+    """Centre of the orbit inset (the Earth's centre there)."""
+    inset_scale: float
+    """Scale k of the inset (drawn metres per true metre)."""
+    inset_orbit_radius_m: float
+    inset_earth_radius_m: float
+    inset_main_body_m: Vec
+    """The main body's place on the inset orbit."""
 
     @property
     def is_day(self) -> bool:
-        """Day (sunlit) when the day weight is at least 1/2 (exactly the paper's arcs for two_level)."""
+        """Day (sunlit) when the day weight (lit fraction) is at least 1/2 (exactly the paper's arcs for two_level)."""
         return self.day_weight >= 0.5
 
 
@@ -169,15 +221,22 @@ def scene_state(scenario: SceneScenario, t_s: float, theta_rad: float, phi_rad: 
         raise ParameterError("joint_states", "theta, phi, length and stamp must be finite")
     psi = scenario.psi_at(t_s)
     u_r, u_v, u_n = orbit_axes(psi)
-    w = _day_weight(psi, scenario.psi1_rad, scenario.blend_width_rad)
-    eq = scenario.theta0_night_rad + w * (scenario.theta0_day_rad - scenario.theta0_night_rad)
-    # the schematic Earth: true direction and angular radius, compressed distance
-    d = EARTH_DISTANCE_TETHERS * max(scenario.tether_length_m, 1.0)
-    sin_beta = min(scenario.earth_radius_m / scenario.orbit_radius_m, 0.999)
+    if scenario.orbit is None:  # the paper: the Sun fixed along +x, cylindrical shadow
+        w = _day_weight(psi, scenario.psi1_rad, scenario.blend_width_rad)
+        sun: Vec = (1.0, 0.0, 0.0)
+    else:
+        w, sun = _orbit_sun(scenario.orbit, psi)
+    eq = scenario.theta0_day_rad if w >= 0.5 else scenario.theta0_night_rad
+    # the orbit inset, to scale: Earth, orbit, shadow and the main body's place
+    k = INSET_RADIUS_TETHERS * max(scenario.tether_length_m, 1.0) / scenario.orbit_radius_m
+    c = (0.0, -INSET_OFFSET_TETHERS * max(scenario.tether_length_m, 1.0), 0.0)
+    r_orbit = k * scenario.orbit_radius_m
     return SceneState(
         t_s=t_s, psi_rad=psi, orbit=scenario.orbit_at(t_s), theta_rad=theta_rad, phi_rad=phi_rad, length_m=length,
         zenith=u_r, along_track=u_v, normal=u_n,
         subsatellite_m=subsatellite_position(psi, theta_rad, phi_rad, length),
-        sun=(1.0, 0.0, 0.0), day_weight=w, equilibrium_rad=eq,
-        earth_center_m=(-d * u_r[0], -d * u_r[1], 0.0), earth_radius_m=d * sin_beta,
+        sun=sun, day_weight=w, equilibrium_rad=eq,
+        inset_center_m=c, inset_scale=k, inset_orbit_radius_m=r_orbit,
+        inset_earth_radius_m=k * scenario.earth_radius_m,
+        inset_main_body_m=(c[0] + r_orbit * u_r[0], c[1] + r_orbit * u_r[1], 0.0),
     )

@@ -9,15 +9,16 @@ It listens to ``/tether/joint_states`` (theta, phi, l with the sim-time stamp) a
 ``/tether/scenario`` (Psi at the start, omega, the day/night arcs) and publishes, every
 ``scene_period_s`` of simulated time, one MarkerArray in the fixed frame ``orbit_frame``
 (:mod:`tether_sim.scene_geometry`): main body, tether, subsatellite, local vertical and
-horizontal, the steady-state direction theta_0 of the current arc, the Sun direction, the
-Earth (schematic, true direction and angular size) with its shadow, and a text saying day or
-night.  Every marker's header.stamp is the sim time of the sample it draws; the markers keep
+horizontal, the steady-state direction theta_0 of the current arc, the Sun direction, an
+orbit inset to scale (Earth, orbit, the Earth's shadow, the main body's place) and a text saying
+day or night.  Every marker's header.stamp is the sim time of the sample it draws; the markers keep
 their namespace and id from scene to scene, so each scene replaces the last.
 
 Cost: the joint states are taken serialized (``raw=True``) and only the stamp is read until a
 scene is due, so a sample without a scene costs one executor callback and no message
-conversion.  The last sample of a run is always drawn (a steady-clock timer draws it once no
-newer sample has come for :data:`SETTLE_S`).
+conversion.  The last sample of a run is always drawn: at once when its stamp is the run's end
+(from the scenario), else (a pause, an unknown end) by a steady-clock timer once no newer sample
+has come for :data:`SETTLE_S`.
 
 Bad input is ignored with a throttled warning: a scenario that is not the simulator's JSON,
 a joint state without ``in_plane_libration`` or with non-finite values.
@@ -41,7 +42,7 @@ from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .. import topics
-from ..bagio import stamp_ns
+from ..bag import stamp_ns
 from ..errors import TetherSimError
 from ..scene_geometry import FRAME, SceneScenario, SceneState, parse_scenario, scene_state
 from . import qos
@@ -65,6 +66,18 @@ def _color(r: float, g: float, b: float, a: float = 1.0) -> ColorRGBA:
 
 def _p(v: Sequence[float], k: float = 1.0) -> Point:
     return Point(x=float(v[0]) * k, y=float(v[1]) * k, z=float(v[2]) * k)
+
+
+def _z_to(v: Sequence[float], sign: float = 1.0) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) turning +z onto ``sign * v`` (a cylinder marker's axis is its z)."""
+    n = math.sqrt(sum(c * c for c in v)) or 1.0
+    a = [sign * c / n for c in v]
+    w = 1.0 + a[2]  # 1 + z . a
+    if w < 1e-12:  # a = -z: half a turn about x
+        return (1.0, 0.0, 0.0, 0.0)
+    q = (-a[1], a[0], 0.0, w)  # (z x a, 1 + z . a), normalised
+    k = math.sqrt(sum(c * c for c in q))
+    return tuple(c / k for c in q)  # type: ignore[return-value]
 
 
 def joint_values(msg: JointState, default_length_m: float) -> tuple[float, float, float]:
@@ -126,26 +139,31 @@ def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> Marker
     add("local_horizontal", Marker.LINE_LIST, _color(0.2, 0.8, 1.0, 0.8), (0.003 * l0, 0.0, 0.0),
         points=([1.3 * l0 * c for c in s.along_track], [-1.3 * l0 * c for c in s.along_track]))
     # the steady state theta_0 of the arc (Eq. 4): where the drag and the gravity gradient balance
-    eq = (-math.sin(s.equilibrium_rad), -math.cos(s.equilibrium_rad))
-    eq_dir = [eq[0] * a + eq[1] * b for a, b in zip(s.along_track, s.zenith)]
-    add("steady_state", Marker.LINE_LIST, _color(0.6, 1.0, 0.6, 0.6), (0.002 * l0, 0.0, 0.0),
-        points=(origin, [1.1 * l0 * c for c in eq_dir]))
+    if math.isfinite(s.equilibrium_rad):  # none where C_i >= 3
+        eq = (-math.sin(s.equilibrium_rad), -math.cos(s.equilibrium_rad))
+        eq_dir = [eq[0] * a + eq[1] * b for a, b in zip(s.along_track, s.zenith)]
+        add("steady_state", Marker.LINE_LIST, _color(0.6, 1.0, 0.6, 0.6), (0.002 * l0, 0.0, 0.0),
+            points=(origin, [1.1 * l0 * c for c in eq_dir]))
     sun = _color(1.0, 0.9, 0.1) if day else _color(0.35, 0.35, 0.35)
     add("sun_direction", Marker.ARROW, sun, (0.01 * l0, 0.025 * l0, 0.05 * l0),
         points=([0.2 * l0 * c for c in s.sun], [1.8 * l0 * c for c in s.sun]))
-    add("sun_label", Marker.TEXT_VIEW_FACING, sun, (0.0, 0.0, 0.1 * l0), position=[1.95 * l0 * c for c in s.sun],
+    add("sun_label", Marker.TEXT_VIEW_FACING, sun, (0.0, 0.0, 0.15 * l0), position=[1.95 * l0 * c for c in s.sun],
         text="Sun" if day else "Sun (eclipsed)")
-    r = s.earth_radius_m
-    add("earth", Marker.SPHERE, _color(0.15, 0.35, 0.9), (2 * r, 2 * r, 2 * r), position=s.earth_center_m)
-    # the Earth's cylindrical shadow (the paper's night arc is exactly the main body inside it): axis -x
-    shadow_len = 2.0 * math.hypot(*s.earth_center_m)
-    c = s.earth_center_m
-    half = math.sqrt(0.5)
-    add("earth_shadow", Marker.CYLINDER, _color(0.05, 0.05, 0.15, 0.35), (2 * r, 2 * r, shadow_len),
-        position=(c[0] - 0.5 * shadow_len, c[1], c[2]), orientation=(0.0, -half, 0.0, half))
+    # the orbit inset, to scale (scene_geometry): Earth, its cylindrical shadow (axis -x), orbit, main body
+    c, re_, ro = s.inset_center_m, s.inset_earth_radius_m, s.inset_orbit_radius_m
+    add("inset_earth", Marker.SPHERE, _color(0.15, 0.35, 0.9), (2 * re_, 2 * re_, 2 * re_), position=c)
+    shadow_len = 1.5 * ro
+    add("inset_shadow", Marker.CYLINDER, _color(0.05, 0.05, 0.15, 0.35), (2 * re_, 2 * re_, shadow_len),
+        position=[c[i] - 0.5 * shadow_len * s.sun[i] for i in range(3)], orientation=_z_to(s.sun, -1.0))
+    ring = [(c[0] + ro * math.cos(a), c[1] + ro * math.sin(a), c[2])
+            for a in (2 * math.pi * i / 48 for i in range(49))]
+    add("inset_orbit", Marker.LINE_STRIP, _color(0.8, 0.8, 0.8, 0.7), (0.004 * l0, 0.0, 0.0), points=ring)
+    add("inset_main_body", Marker.SPHERE, sun, (0.3 * l0,) * 3, position=s.inset_main_body_m)
+    add("inset_label", Marker.TEXT_VIEW_FACING, _color(0.8, 0.8, 0.8), (0.0, 0.0, 0.15 * l0),
+        position=(c[0], c[1] - ro - 0.3 * l0, c[2]), text="orbit, Earth and shadow to scale; Sun along +x")
     where = "DAY" if day else "NIGHT (Earth shadow)"
-    add("status", Marker.TEXT_VIEW_FACING, _color(1.0, 1.0, 1.0), (0.0, 0.0, 0.08 * l0),
-        position=(0.0, 0.0, 0.7 * l0),
+    add("status", Marker.TEXT_VIEW_FACING, _color(1.0, 1.0, 1.0), (0.0, 0.0, 0.15 * l0),
+        position=(0.0, 1.6 * l0, 0.0),
         text=(f"{where}  orbit {s.orbit:.3f}  theta {math.degrees(s.theta_rad):+.1f} deg"
               + (f"  phi {math.degrees(s.phi_rad):+.1f} deg" if s.phi_rad else "")
               + (f"  l {s.length_m:.0f} m" if abs(s.length_m - l0) > 1e-9 * l0 else "")))
@@ -158,7 +176,9 @@ class SceneNode(Node):
     """Publishes the MarkerArray scene of the run every ``scene_period_s`` of sim time."""
 
     def __init__(self, **node_kwargs: Any):
-        node_kwargs.setdefault("start_parameter_services", True)
+        # no parameter services: six fewer entities in every wait of bringup's shared executor (measured: the
+        # scene then costs the pipeline a few per cent instead of a third); scene_period_s is set at start (-p)
+        node_kwargs.setdefault("start_parameter_services", False)
         super().__init__("scene", **node_kwargs)
         use_sim_time_by_default(self)
         self._values = declare_schema_parameters(self, (), names=("scene_period_s",))
@@ -209,7 +229,8 @@ class SceneNode(Node):
         if self._scenario is None:
             self.get_logger().warning(f"no {qos.SCENARIO} yet: not drawing", throttle_duration_sec=5.0)
             return
-        if self._next_ns is not None and t_ns < self._next_ns:
+        last = t_ns >= int(self._scenario.end_s * 1e9) - 1000 if math.isfinite(self._scenario.end_s) else False
+        if self._next_ns is not None and t_ns < self._next_ns and not last:  # the run's last sample: at once
             self._pending, self._pending_since = data, self._steady.now().nanoseconds
             return
         self._draw(data, t_ns)
@@ -226,7 +247,8 @@ class SceneNode(Node):
             return
         self._pub.publish(build_markers(state, _time(t_ns), scenario))
         self.published += 1
-        self._next_ns = t_ns + self.period_ns
+        p = self.period_ns  # on a grid of the period in sim time: on average one scene per period
+        self._next_ns = (t_ns // p + 1) * p if p > 0 else t_ns
 
     def _settle(self) -> None:
         """Draw the latest sample once the stream has paused (the end of a run, a pause)."""
