@@ -224,7 +224,8 @@ events = st.one_of(
 )
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@pytest.mark.fuzz
+@settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(events, max_size=60), st.sampled_from(["auto", "internal", "external"]),
        st.sampled_from(["schema", "command"]), st.sampled_from([0.0, 50.0]))
 def test_properties_under_any_event_sequence(evs, source, reel, rtf):
@@ -299,7 +300,8 @@ def test_watch_events_and_levels():
     assert [e.kind for e in evs] == ["crossing"] and evs[0].ref == pytest.approx(math.pi / 2)
 
 
-@settings(max_examples=200, deadline=None)
+@pytest.mark.fuzz
+@settings(deadline=None)
 @given(st.lists(st.tuples(st.integers(0, 10**15), st.floats(allow_nan=True, allow_infinity=True, width=64),
                           st.floats(-1e6, 1e6), st.floats(allow_nan=True, allow_infinity=True)), max_size=80),
        st.one_of(st.none(), st.floats(allow_nan=True, allow_infinity=True)))
