@@ -235,12 +235,12 @@ def plot_bag(reader: BagReader, out: str, title: str = "") -> dict[str, Any]:
     bad = ~np.isfinite(a["theta_rad"]) | (np.abs(a["theta_rad"]) > MAX_ABS_THETA_RAD)
     if bad.any():
         i = int(np.argmax(bad))
-        raise BagError(f"{where}: theta sample {i} is {a['theta_rad'][i]!r}, not a finite angle within "
+        raise BagError(f"{where}: theta sample {i} is {float(a['theta_rad'][i])!r}, not a finite angle within "
                        f"+-{MAX_ABS_THETA_RAD:g} rad")
     bad = ~np.isfinite(a["orbit"]) | (np.abs(a["orbit"]) > 1e9)
     if bad.any():
         i = int(np.argmax(bad))
-        raise BagError(f"{where}: psi sample {i} gives orbit {a['orbit'][i]!r}, not a finite orbit within +-1e9")
+        raise BagError(f"{where}: psi sample {i} gives orbit {float(a['orbit'][i])!r}, not a finite orbit within +-1e9")
     psi1, psi1_source = (a["psi1"], "the bag's scenario") if a["psi1"] is not None else _psi1_of(series, where)
     crossings = [c["orbit"] for c in series.crossings]
     if not title and series.scenario:

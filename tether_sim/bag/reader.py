@@ -301,7 +301,7 @@ class BagReader:
 
         with self._file() as f:
             reader = SeekingReader(f, validate_crcs=True, record_size_limit=self._record_limit())
-            it = reader.iter_messages(topics=None if topics is None else list(topics), start_time=start_ns,
+            it = reader.iter_messages(topics=None if topics is None else list(topics), starting_at=start_ns,
                                       log_time_order=True)
             while True:
                 try:
