@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from tether_sim.commands.plot import sensitivity_scan
+from tether_sim.analysis import sensitivity_scan
 from tether_sim.simulation import Simulation
 
 ORBITS = 30.0  # "never crosses" means: not within 30 orbits

@@ -86,7 +86,7 @@ def test_drag_parameter_of_three_or_more_is_refused(option, field):
 
 def test_unknown_scenario():
     assert_usage_error(cli("simulate", "--scenario", "no_such_scenario"), "scenario", "no_such_scenario",
-                       "known: paper_fig4")
+                       "known: ", "paper_fig4")
 
 
 @pytest.mark.parametrize("text,needles", [

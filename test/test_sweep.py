@@ -96,7 +96,7 @@ def test_dask_local_cluster_equals_local(params, local, tmp_path):
 
 def test_unreachable_scheduler_is_a_parameter_error(params):
     spec = SweepSpec.from_ranges(params, (160.0, 160.0, 1), (1e-4, 1e-4, 1))
-    with pytest.raises(ParameterError, match="--dask-scheduler"):
+    with pytest.raises(ParameterError, match="^dask_scheduler: cannot connect"):  # the argument, not a CLI flag
         run_sweep(spec, dask_scheduler="tcp://127.0.0.1:1", progress=False, dask_timeout_s=1.0)
 
 
@@ -145,9 +145,9 @@ def test_cli_writes_png_csv_and_json(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, needle", [
     (["--altitude-km-min", "200", "--altitude-km-max", "100"], "empty range"),
-    (["--altitude-km-min", "-10"], "--altitude-km-min: must be >= 0"),
+    (["--altitude-km-min", "-10"], "--altitude-km-min: must be in [0, 1000] km"),
     (["--ballistic-min", "1e-4", "--ballistic-max", "1e-4", "--ballistic-points", "5"], "empty range"),
-    (["--ballistic-min", "0"], "--ballistic-min: must be > 0"),
+    (["--ballistic-min", "0"], "--ballistic-min: must be in [1e-12, 1e+06]"),
     (["--altitude-points", "0"], "--altitude-points"),
     (["--altitude-points", "100000", "--ballistic-points", "100000"], "too large"),
     (["--workers", "0"], "--workers"),

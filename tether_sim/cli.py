@@ -1,76 +1,43 @@
 """``tether-sim``: the offline command line (no ROS needed).
 
-Subcommands are registered in :data:`COMMANDS`; each has an ``add_arguments``
-and a ``run`` function.  Every parameter option is generated from the
-schema, so names, defaults, units and validation are those of the YAML
-files and the ROS parameters.  Bad input is one line on stderr and exit
-status 2.
+The subcommands are the static list :data:`COMMANDS` of plain modules in
+:mod:`tether_sim.commands` (each with ``NAME``, ``HELP``, ``add_arguments`` and
+``run``); :func:`build_parser` builds the whole parser from it, and
+:func:`main` decides every exit status in one place:
+
+* 0: done;
+* 2 (:data:`EXIT_USAGE`): bad input, one line on stderr, no traceback: an argparse
+  usage error, or any :class:`~tether_sim.errors.TetherSimError` (a parameter,
+  file, scenario or bag that cannot be used); a library error that names an
+  option of this command's own (``workers``) is shown under its flag (``--workers``),
+  a schema field under its schema name (``mass_kg``);
+* 130 (:data:`EXIT_INTERRUPTED`): Ctrl-C.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import re
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from types import ModuleType
+from typing import Any
 
+from .commands import bag, plot, resonance, simulate, sweep
+from .commands.options import add_param_options, dump_json, params_from_args
 from .errors import TetherSimError
-from .schema import PARAMS, list_scenarios, load_scenario
+from .schema import PARAM_BY_NAME
 
-__all__ = ["main", "add_param_options", "params_from_args", "COMMANDS", "register"]
+__all__ = ["main", "build_parser", "COMMANDS", "EXIT_OK", "EXIT_USAGE", "EXIT_INTERRUPTED", "add_param_options",
+           "params_from_args", "dump_json"]
 
+EXIT_OK = 0
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
 
-COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int], str]] = {}
-
-
-def register(name: str, help_text: str, add_arguments: Callable[[argparse.ArgumentParser], None],
-             run: Callable[[argparse.Namespace], int]) -> None:
-    """Add a subcommand: ``add_arguments(parser)`` declares its options, ``run(args)`` returns the exit code."""
-    COMMANDS[name] = (add_arguments, run, help_text)
-
-
-def _option(name: str) -> str:
-    return "--" + name.replace("_", "-")
-
-
-# Short aliases the issues and README use; every schema option exists under its full name too.
-ALIASES = {"rho_day_kg_m3": "--rho-day", "rho_night_kg_m3": "--rho-night"}
-
-
-def add_param_options(parser: argparse.ArgumentParser, groups: Sequence[str] | None = None) -> None:
-    """Add ``--scenario`` and one option per CLI-visible schema parameter."""
-    parser.add_argument("--scenario", default="paper_fig4",
-                        help="packaged scenario name (" + ", ".join(list_scenarios()) + ") or a YAML path "
-                        "(default: paper_fig4)")
-    g = parser.add_argument_group("parameters (defaults: the scenario file, then the schema)")
-    for p in PARAMS:
-        if not p.cli or (groups is not None and p.group not in groups):
-            continue
-        flags = [_option(p.name)] + ([ALIASES[p.name]] if p.name in ALIASES else [])
-        unit = f" [{p.unit}]" if p.unit and p.unit != "1" else ""
-        kinds: dict[type, Callable[[str], Any]] = {float: float, int: int, str: str, bool: _parse_bool}
-        kind = kinds[p.type]
-        g.add_argument(*flags, dest=p.name, type=kind, default=None, metavar=p.unit.upper() if p.unit else "X",
-                       help=f"{p.description}{unit}; {p.range_text()}")
-
-
-def _parse_bool(text: str) -> bool:
-    if text.lower() in ("1", "true", "yes", "on"):
-        return True
-    if text.lower() in ("0", "false", "no", "off"):
-        return False
-    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
-
-
-def params_from_args(args: argparse.Namespace) -> dict[str, Any]:
-    """Schema values: defaults, then ``--scenario``, then the explicit options."""
-    overrides = {p.name: getattr(args, p.name, None) for p in PARAMS if p.cli}
-    return load_scenario(args.scenario, overrides)
-
+COMMANDS: tuple[ModuleType, ...] = (simulate, resonance, sweep, plot, bag)
+"""The subcommands, in the order ``tether-sim --help`` lists them."""
 
 # A negative number, scientific notation included (argparse before 3.13 takes "-1e-9" for an option and
 # says "expected one argument" instead of letting the schema name the allowed range).
@@ -82,70 +49,78 @@ class _Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = _NEGATIVE_NUMBER
 
-    def error(self, message: str):  # one line, exit 2 (argparse's own convention too)
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+    def error(self, message: str) -> Any:  # one line, exit 2 (argparse's own convention too)
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {' '.join(message.split())[:300]}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The complete ``tether-sim`` parser, every subcommand included."""
     parser = _Parser(prog="tether-sim", description="Libration of a tethered subsatellite driven by the "
                      "day/night atmospheric density difference (offline tools).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name, (add, _run, help_text) in COMMANDS.items():
-        sp = sub.add_parser(name, help=help_text, description=help_text)
-        add(sp)
+    for cmd in COMMANDS:
+        cmd.add_arguments(sub.add_parser(cmd.NAME, help=cmd.HELP, description=cmd.HELP))
     return parser
-
-
-def _load_commands() -> None:
-    # Subcommand modules register themselves on import.
-    from . import commands  # noqa: F401
 
 
 def _plot_bag_shorthand(argv: list[str]) -> list[str]:
     """``tether-sim plot BAG -o fig.png`` means ``tether-sim plot bag BAG -o fig.png``."""
-    from .commands.plot import PLOTS
-
-    if len(argv) >= 2 and argv[0] == "plot" and argv[1] not in PLOTS and (
-            argv[1].endswith(".mcap") or Path(argv[1]).exists()):
-        return ["plot", "bag", *argv[1:]]
+    if len(argv) >= 2 and argv[0] == "plot" and argv[1] not in plot.KINDS and not argv[1].startswith("-"):
+        try:
+            is_bag = argv[1].endswith(".mcap") or Path(argv[1]).exists()
+        except (OSError, ValueError):  # a name too long, a NUL: not a bag, let argparse say so
+            is_bag = False
+        if is_bag:
+            return ["plot", "bag", *argv[1:]]
     return argv
 
 
+def _chosen(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[argparse.ArgumentParser]:
+    """The parser and the (nested) subparsers that ``args`` went through."""
+    chain = [parser]
+    while True:
+        subs = [a for a in chain[-1]._actions if isinstance(a, argparse._SubParsersAction)]  # noqa: SLF001
+        if not subs:
+            return chain
+        name = getattr(args, subs[0].dest, None)
+        if name not in subs[0].choices:
+            return chain
+        chain.append(subs[0].choices[name])
+
+
+def _message(exc: TetherSimError, chain: list[argparse.ArgumentParser]) -> str:
+    """The one-line message: a field that is one of this command's own options is shown as its flag."""
+    text = str(exc)
+    field = getattr(exc, "field", "")
+    if field and field not in PARAM_BY_NAME and text.startswith(f"{field}: "):
+        for p in chain:
+            for a in p._actions:  # noqa: SLF001
+                if a.dest == field:
+                    flag = next((s for s in a.option_strings if s.startswith("--")), None) or a.metavar or field
+                    return f"{flag}: {text[len(field) + 2:]}"
+    return text
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``tether-sim`` console script."""
-    _load_commands()
+    """Entry point of the ``tether-sim`` console script: returns the exit status (never raises SystemExit)."""
     parser = build_parser()
     try:
         args = parser.parse_args(_plot_bag_shorthand(list(sys.argv[1:] if argv is None else argv)))
     except SystemExit as exc:  # argparse: a usage error (2, its one line already printed) or --help (0)
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    chain = _chosen(parser, args)
+    where = " ".join(p.prog.split()[-1] if i else p.prog for i, p in enumerate(chain))
     try:
-        return COMMANDS[args.command][1](args)
+        return int(COMMANDS[[c.NAME for c in COMMANDS].index(args.command)].run(args) or EXIT_OK)
     except TetherSimError as exc:
-        print(f"tether-sim {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{where}: error: {' '.join(_message(exc, chain).split())}", file=sys.stderr)
         return EXIT_USAGE
-    except BrokenPipeError:
-        return 0
-
-
-def dump_json(obj: Any) -> str:
-    """JSON with NaN/inf written as null (strict JSON for other tools)."""
-
-    def clean(x: Any) -> Any:
-        if isinstance(x, float) and not math.isfinite(x):
-            return None
-        if isinstance(x, dict):
-            return {k: clean(v) for k, v in x.items()}
-        if isinstance(x, (list, tuple)):
-            return [clean(v) for v in x]
-        return x
-
-    return json.dumps(clean(obj), indent=2)
+    except KeyboardInterrupt:
+        print(f"{where}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:  # `tether-sim ... | head`: the reader has what it wanted
+        return EXIT_OK
 
 
 if __name__ == "__main__":
-    # Run as ``python -m tether_sim.cli`` this file is ``__main__``, while the subcommand modules
-    # register into the importable ``tether_sim.cli``: call that module's main, not this copy's.
-    from tether_sim.cli import main as _main
-
-    sys.exit(_main())
+    sys.exit(main())

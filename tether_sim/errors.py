@@ -7,7 +7,33 @@ parameter (node). No ROS import.
 
 from __future__ import annotations
 
-__all__ = ["TetherSimError", "ParameterError", "BagError"]
+import reprlib
+from typing import Any
+
+__all__ = ["TetherSimError", "ParameterError", "BagError", "clip", "short_repr", "MESSAGE_CHARS"]
+
+MESSAGE_CHARS = 200  # the most of any one value or foreign text quoted in a message
+
+
+def clip(text: str, limit: int = MESSAGE_CHARS) -> str:
+    """``text`` on one line and at most ``limit`` characters (``...`` marks a cut)."""
+    one = " ".join(str(text).split())
+    return one if len(one) <= limit else one[: max(limit - 3, 0)] + "..."
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel = 3
+_REPR.maxstring = 60
+_REPR.maxother = 60
+_REPR.maxlong = 40
+for _attr in ("maxlist", "maxtuple", "maxdict", "maxset", "maxfrozenset", "maxdeque", "maxarray"):
+    setattr(_REPR, _attr, 6)
+
+
+def short_repr(value: Any, limit: int = 80) -> str:
+    """A repr of ``value`` whose size and cost are bounded, whatever its size or nesting (a YAML alias bomb
+    shares one list a billion times over: a plain repr would expand it all)."""
+    return clip(_REPR.repr(value), limit)
 
 
 class TetherSimError(ValueError):

@@ -124,10 +124,13 @@ def resonance_altitude_km(ballistic: float, density_at_km: Callable[[float], flo
     monotonic for any realistic atmosphere).  Returns None when no altitude
     in ``[lo_km, hi_km]`` resonates.
     """
-    target = 2.0 * math.sqrt(6.0)
+    log_target = math.log(2.0 * math.sqrt(6.0))
+
+    def log(x: float) -> float:  # in log space, so a tiny ballistic or density cannot underflow to log(0)
+        return math.log(x) if x > 0 else -math.inf
 
     def g(h_km: float) -> float:
-        return math.log(ballistic * density_at_km(h_km) * (earth_radius_m + h_km * 1e3) ** 2 / target)
+        return log(ballistic) + log(density_at_km(h_km)) + 2.0 * log(earth_radius_m + h_km * 1e3) - log_target
 
     glo, ghi = g(lo_km), g(hi_km)
     if glo * ghi > 0:

@@ -26,6 +26,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -34,20 +37,24 @@ import numpy as np
 
 from .density import DEFAULT_SCALE_HEIGHT_KM, densities_at_altitude
 from .physics import drag_parameter, required_ballistic, shadow_angles
+from .errors import clip
 from .schema import ParameterError, validate
 from .simulation import simulate_batch
 
-__all__ = ["SweepSpec", "SweepResult", "grid_densities", "run_sweep", "run_chunk", "check_memory",
-           "STATUS_NO_CROSSING", "STATUS_CROSSED", "STATUS_NO_STEADY_STATE", "DEFAULT_SCALE_HEIGHT_KM"]
+__all__ = ["SweepSpec", "SweepResult", "grid_densities", "run_sweep", "run_chunk", "check_memory", "check_workers",
+           "STATUS_NO_CROSSING", "STATUS_CROSSED", "STATUS_NO_STEADY_STATE", "DEFAULT_SCALE_HEIGHT_KM",
+           "MAX_ALTITUDE_KM", "BALLISTIC_RANGE", "MAX_POINTS"]
 
 STATUS_NO_CROSSING = 0
 STATUS_CROSSED = 1
 STATUS_NO_STEADY_STATE = 2  # C_day or C_night >= 3: drag beats the gravity gradient, nothing to simulate
-STATUS_NAMES = {STATUS_NO_CROSSING: "no_crossing", STATUS_CROSSED: "crossed",
-                STATUS_NO_STEADY_STATE: "no_steady_state"}
 # Bytes held per grid point: ~16 float64 result/input columns plus the CSV/plot copies.
 BYTES_PER_POINT = 400
 MAX_POINTS = 50_000_000  # beyond this a map is neither plottable nor a CSV anyone reads
+MAX_ALTITUDE_KM = 1000.0  # NRLMSIS and the free-molecular drag of Eq. (2)
+# C_D A/(m l), m^2/(kg m): below, drag is nil at any altitude; above, C_i >> 3 even at 1000 km; both ends
+# keep the log axis of the map finite.
+BALLISTIC_RANGE = (1e-12, 1e6)
 
 
 @dataclass(frozen=True)
@@ -78,13 +85,13 @@ class SweepSpec:
         """Linear altitude grid and log-spaced ballistic grid from (min, max, points); checks every input."""
         h_lo, h_hi, nh = altitude_km
         b_lo, b_hi, nb = ballistic
-        _check_range("altitude-km", "altitude-points", h_lo, h_hi, nh, minimum=0.0, unit="km")
-        _check_range("ballistic", "ballistic-points", b_lo, b_hi, nb, minimum=0.0, exclusive=True,
-                     unit="m^2/(kg m)")
-        if h_hi > 1000.0:
-            raise ParameterError("--altitude-km-max", f"must be <= 1000 km (NRLMSIS and the drag model), got {h_hi:g}")
-        if not (scale_height_km >= 0.0 and math.isfinite(scale_height_km)):
-            raise ParameterError("--scale-height-km",
+        _check_range("altitude_km", "altitude_points", h_lo, h_hi, nh, minimum=0.0, maximum=MAX_ALTITUDE_KM,
+                     unit="km")
+        _check_range("ballistic", "ballistic_points", b_lo, b_hi, nb, minimum=BALLISTIC_RANGE[0],
+                     maximum=BALLISTIC_RANGE[1], unit="m^2/(kg m)")
+        if isinstance(scale_height_km, bool) or not isinstance(scale_height_km, (int, float)) or not (
+                scale_height_km >= 0.0 and math.isfinite(scale_height_km)):
+            raise ParameterError("scale_height_km",
                                  f"must be >= 0 km (0: constant densities), got {scale_height_km!r}")
         check_memory(nh, nb)
         p = validate(params)
@@ -96,22 +103,21 @@ class SweepSpec:
         return (self.altitude_km.size, self.ballistic.size)
 
 
-def _check_range(name: str, points_name: str, lo: float, hi: float, n: int, *, minimum: float,
-                 exclusive: bool = False, unit: str) -> None:
-    """``--NAME-min``/``--NAME-max``/``--POINTS_NAME``: finite, above ``minimum``, a non-empty range."""
+def _check_range(name: str, points_name: str, lo: float, hi: float, n: int, *, minimum: float, maximum: float,
+                 unit: str) -> None:
+    """``NAME_min``/``NAME_max``/``POINTS_NAME``: finite, in [minimum, maximum], a non-empty range."""
     for which, v in (("min", lo), ("max", hi)):
-        if not math.isfinite(v):
-            raise ParameterError(f"--{name}-{which}", f"must be a finite number, got {v!r}")
-        if v < minimum or (exclusive and v == minimum):
-            raise ParameterError(f"--{name}-{which}", f"must be {'>' if exclusive else '>='} {minimum:g} {unit}, "
-                                 f"got {v:g}")
-    if int(n) != n or n < 1:
-        raise ParameterError(f"--{points_name}", f"must be a whole number >= 1, got {n!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ParameterError(f"{name}_{which}", f"must be a finite number, got {v!r}")
+        if not minimum <= v <= maximum:
+            raise ParameterError(f"{name}_{which}", f"must be in [{minimum:g}, {maximum:g}] {unit}, got {v:g}")
+    if isinstance(n, bool) or not isinstance(n, (int, float)) or not math.isfinite(n) or int(n) != n or n < 1:
+        raise ParameterError(points_name, f"must be a whole number >= 1, got {n!r}")
     if hi < lo:
-        raise ParameterError(f"--{name}-min", f"empty range: min {lo:g} > max {hi:g} {unit}")
+        raise ParameterError(f"{name}_min", f"empty range: min {lo:g} > max {hi:g} {unit}")
     if n > 1 and hi == lo:
-        raise ParameterError(f"--{name}-max", f"empty range: min = max = {lo:g} {unit} with {n} points "
-                             f"(use --{points_name} 1 or widen the range)")
+        raise ParameterError(f"{name}_max", f"empty range: min = max = {lo:g} {unit} with {n} points "
+                             f"(use {points_name} 1 or widen the range)")
 
 
 def _available_memory_bytes() -> int:
@@ -128,9 +134,19 @@ def check_memory(n_altitude: int, n_ballistic: int) -> None:
     free = _available_memory_bytes()
     if n > MAX_POINTS or need > free // 2:
         limit = min(MAX_POINTS * BYTES_PER_POINT, free // 2) / 2**30
-        raise ParameterError("--altitude-points", f"grid of {n_altitude} x {n_ballistic} = {n:.3g} points is too "
+        raise ParameterError("altitude_points", f"grid of {n_altitude} x {n_ballistic} = {n:.3g} points is too "
                              f"large: needs ~{need / 2**30:.3g} GiB, limit {limit:.3g} GiB (at most "
                              f"{MAX_POINTS:.0e} points and half the free memory); use fewer points")
+
+
+def check_workers(workers: int, chunk_points: int | None = None) -> int:
+    """``workers`` (>= 1) capped at the CPU count: more processes than cores only cost memory."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ParameterError("workers", f"must be a whole number >= 1, got {workers!r}")
+    if chunk_points is not None and (isinstance(chunk_points, bool) or not isinstance(chunk_points, int)
+                                     or chunk_points < 1):
+        raise ParameterError("chunk_points", f"must be a whole number >= 1, got {chunk_points!r}")
+    return min(workers, os.cpu_count() or 1)
 
 
 def grid_densities(spec: SweepSpec) -> tuple[np.ndarray, np.ndarray]:
@@ -217,23 +233,26 @@ class SweepResult:
         path = Path(path)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            np.savetxt(path, data, delimiter=",", fmt="%.10g", header=",".join(names), comments="")
+            with open(path, "w", encoding="utf-8") as f:  # exactly this path (a device, a pipe: as given)
+                np.savetxt(f, data, delimiter=",", fmt="%.10g", header=",".join(names), comments="")
         except OSError as exc:
-            raise ParameterError("--csv", f"cannot write {path}: {exc.strerror or exc}") from None
+            raise ParameterError("csv_path", f"cannot write {path}: {exc.strerror or exc}") from None
         return path
 
     def write_npz(self, path: str | Path) -> Path:
-        """Grid axes and 2-D fields as a compressed NPZ."""
+        """Grid axes and 2-D fields as a compressed NPZ, written to ``path`` as given (no ``.npz`` added)."""
         path = Path(path)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            np.savez_compressed(path, altitude_km=self.altitude_km, ballistic=self.ballistic,
-                                rho_day=self.rho_day, rho_night=self.rho_night, psi1=self.psi1, c_day=self.c_day,
-                                c_night=self.c_night, first_crossing_orbit=self.first_crossing_orbit,
-                                max_abs_theta=self.max_abs_theta, status=self.status, orbits=self.orbits,
-                                scale_height_km=self.scale_height_km, params_json=json.dumps(self.params))
+            with open(path, "wb") as f:
+                    np.savez_compressed(f, altitude_km=self.altitude_km, ballistic=self.ballistic,
+                                    rho_day=self.rho_day, rho_night=self.rho_night, psi1=self.psi1,
+                                    c_day=self.c_day, c_night=self.c_night,
+                                    first_crossing_orbit=self.first_crossing_orbit,
+                                    max_abs_theta=self.max_abs_theta, status=self.status, orbits=self.orbits,
+                                    scale_height_km=self.scale_height_km, params_json=json.dumps(self.params))
         except OSError as exc:
-            raise ParameterError("--npz", f"cannot write {path}: {exc.strerror or exc}") from None
+            raise ParameterError("npz_path", f"cannot write {path}: {exc.strerror or exc}") from None
         return path
 
     def floquet_comparison(self) -> dict[str, Any]:
@@ -328,15 +347,101 @@ class SweepResult:
 
     @classmethod
     def read_npz(cls, path: str | Path) -> "SweepResult":
-        """A map written by :meth:`write_npz` (for re-plotting without re-running)."""
+        """A map written by :meth:`write_npz` (for re-plotting without re-running).
+
+        Everything is checked before use: a file that is not a complete, consistent map (truncated,
+        corrupt, a missing or extra-large member, wrong shapes or types, values a map cannot hold) is a
+        ParameterError naming ``npz_path``, never another exception.
+        """
+        def bad(why: str) -> ParameterError:
+            return ParameterError("npz_path", f"cannot read a sweep map from {clip(str(path))}: {clip(why)}")
+
         try:
-            with np.load(path, allow_pickle=False) as z:
-                fields = {k: z[k] for k in ("altitude_km", "ballistic", "rho_day", "rho_night", "psi1", "c_day",
-                                            "c_night", "first_crossing_orbit", "max_abs_theta", "status")}
-                extra = (float(z["orbits"]), json.loads(str(z["params_json"])), float(z["scale_height_km"]))
-        except (OSError, KeyError, ValueError) as exc:
-            raise ParameterError("--npz", f"cannot read a sweep map from {path}: {exc}") from None
-        return cls(**fields, orbits=extra[0], params=extra[1], scale_height_km=extra[2])
+            if not stat.S_ISREG(os.stat(path).st_mode):
+                raise bad("not a regular file")
+            z = np.load(path, allow_pickle=False)
+            if not isinstance(z, np.lib.npyio.NpzFile) or z.zip is None:
+                raise bad("not an NPZ archive (a single .npy array)")
+            with z:
+                members = {i.filename: i.file_size for i in z.zip.infolist()}
+                total = sum(members.values())
+                limit = min(MAX_POINTS * 16 * 8, _available_memory_bytes() // 2)
+                if total > limit:
+                    raise bad(f"its arrays would take {total / 2**30:.3g} GiB (limit {limit / 2**30:.3g} GiB)")
+                missing = [k for k in _NPZ_FIELDS + _NPZ_SCALARS if f"{k}.npy" not in members]
+                if missing:
+                    raise bad(f"missing {', '.join(missing)}")
+                arrays = {k: z[k] for k in _NPZ_FIELDS + _NPZ_SCALARS}
+        except ParameterError:
+            raise
+        except (OSError, EOFError, ValueError, KeyError, IndexError, TypeError, zipfile.BadZipFile, zlib.error,
+                NotImplementedError, RuntimeError, MemoryError, OverflowError) as exc:
+            raise bad(f"{type(exc).__name__}: {exc}") from None
+        return cls._from_arrays(arrays, bad)
+
+    @classmethod
+    def _from_arrays(cls, a: dict[str, np.ndarray], bad: Any) -> "SweepResult":
+        """Check the shapes, types and values of a loaded map (see :meth:`read_npz`)."""
+        def real(name: str, ndim: int) -> np.ndarray:
+            v = a[name]
+            if v.ndim != ndim or v.dtype.kind not in "fiu":
+                raise bad(f"{name} must be a {ndim}-D array of numbers, got {v.ndim}-D {v.dtype}")
+            return np.asarray(v, dtype=float)
+
+        h, b = real("altitude_km", 1), real("ballistic", 1)
+        n, m = h.size, b.size
+        if n < 1 or m < 1 or n * m > MAX_POINTS:
+            raise bad(f"grid of {n} x {m} points (need 1 .. {MAX_POINTS:.0e} points)")
+        if not (np.all(np.isfinite(h)) and np.all(np.diff(h) >= 0) and 0 <= h[0] and h[-1] <= MAX_ALTITUDE_KM):
+            raise bad(f"altitude_km must ascend within [0, {MAX_ALTITUDE_KM:g}] km")
+        if not (np.all(np.isfinite(b)) and np.all(np.diff(b) >= 0) and BALLISTIC_RANGE[0] <= b[0]
+                and b[-1] <= BALLISTIC_RANGE[1]):
+            raise bad(f"ballistic must ascend within [{BALLISTIC_RANGE[0]:g}, {BALLISTIC_RANGE[1]:g}]")
+        out: dict[str, Any] = {"altitude_km": h, "ballistic": b}
+        for name in ("rho_day", "rho_night", "psi1"):
+            v = real(name, 1)
+            if v.shape != (n,) or not np.all(np.isfinite(v)) or np.any(v < 0):
+                raise bad(f"{name} must hold {n} finite values >= 0")
+            out[name] = v
+        if np.any(out["psi1"] <= 0) or np.any(out["psi1"] >= math.pi):
+            raise bad("psi1 must be in (0, pi) rad")
+        for name in ("c_day", "c_night", "first_crossing_orbit", "max_abs_theta"):
+            v = real(name, 2)
+            if v.shape != (n, m):
+                raise bad(f"{name} must have the grid's shape ({n}, {m}), got {v.shape}")
+            out[name] = v
+        if not all(np.all(np.isfinite(out[k]) & (out[k] >= 0)) for k in ("c_day", "c_night")):
+            raise bad("c_day and c_night must be finite and >= 0")
+        st = a["status"]
+        if st.shape != (n, m) or st.dtype.kind not in "iu" or not np.all(np.isin(st, _STATUSES)):
+            raise bad(f"status must be ({n}, {m}) integers in {{0, 1, 2}}")
+        orbits = a["orbits"]
+        if orbits.shape != () or orbits.dtype.kind not in "fiu" or not 0 < float(orbits) <= 1e5:
+            raise bad("orbits must be one number in (0, 1e5]")
+        fc = out["first_crossing_orbit"]
+        crossed = st == STATUS_CROSSED
+        if not np.array_equal(np.isfinite(fc), crossed) or np.any(fc[crossed] < 0) or np.any(
+                fc[crossed] > float(orbits)):
+            raise bad("first_crossing_orbit must be finite in [0, orbits] exactly where status is 1 (crossed)")
+        sh = a["scale_height_km"]
+        if sh.shape != () or sh.dtype.kind not in "fiu" or not (math.isfinite(float(sh)) and float(sh) >= 0):
+            raise bad("scale_height_km must be one number >= 0")
+        pj = a["params_json"]
+        if pj.shape != () or pj.dtype.kind != "U":
+            raise bad("params_json must be one string")
+        try:
+            params = json.loads(str(pj))
+        except ValueError as exc:
+            raise bad(f"params_json is not JSON: {exc}") from None
+        if not isinstance(params, dict):
+            raise bad("params_json must be a JSON object of schema parameters")
+        params = {k: (math.nan if v is None else v) for k, v in params.items()}  # NaN was written as null
+        try:
+            params = validate(params)
+        except ParameterError as exc:
+            raise bad(f"params_json: {exc}") from None
+        return cls(**out, status=st.astype(np.int8), orbits=float(orbits), params=params,
+                   scale_height_km=float(sh))
 
     def summary(self) -> dict[str, Any]:
         """Counts, the fastest crossing and the Eq. (10) range, for --json."""
@@ -363,6 +468,12 @@ class SweepResult:
         b_res = self.resonance_ballistic()
         out["eq10_night_ballistic"] = {"at_min_altitude": float(b_res[0]), "at_max_altitude": float(b_res[-1])}
         return out
+
+
+_NPZ_FIELDS = ("altitude_km", "ballistic", "rho_day", "rho_night", "psi1", "c_day", "c_night",
+               "first_crossing_orbit", "max_abs_theta", "status")
+_NPZ_SCALARS = ("orbits", "params_json", "scale_height_km")
+_STATUSES = (STATUS_NO_CROSSING, STATUS_CROSSED, STATUS_NO_STEADY_STATE)
 
 
 def _chunks(n: int, chunk: int) -> list[slice]:
@@ -402,14 +513,15 @@ def _execute(tasks: Sequence[ChunkTask], sizes: Sequence[int], workers: int, das
         try:
             from distributed import Client, as_completed
         except ImportError:  # pragma: no cover - dask is a declared dependency
-            raise ParameterError("--dask-scheduler", "needs dask[distributed] installed") from None
+            raise ParameterError("dask_scheduler", "needs dask[distributed] installed") from None
         if isinstance(dask_scheduler, Client):
             client, own = dask_scheduler, False
         else:
             try:
                 client, own = Client(dask_scheduler, timeout=f"{dask_timeout_s}s"), True
             except (OSError, TimeoutError, ValueError) as exc:
-                raise ParameterError("--dask-scheduler", f"cannot connect to {dask_scheduler!r}: {exc}") from None
+                raise ParameterError("dask_scheduler", f"cannot connect to {clip(repr(dask_scheduler))}: "
+                                     f"{clip(str(exc))}") from None
         try:
             futures = [client.submit(run_chunk, *t, pure=False) for t in tasks]
             index = {f.key: i for i, f in enumerate(futures)}
@@ -457,8 +569,7 @@ def run_sweep(spec: SweepSpec, *, workers: int = 1, dask_scheduler: str | Any | 
     dask_timeout_s : float
         How long to try to reach ``dask_scheduler`` before giving up (ParameterError).
     """
-    if int(workers) != workers or workers < 1:
-        raise ParameterError("--workers", f"must be a whole number >= 1, got {workers!r}")
+    workers = check_workers(workers, chunk_points)
     p = spec.params
     r_e = p["earth_radius_km"] * 1e3
     radius = r_e + spec.altitude_km * 1e3

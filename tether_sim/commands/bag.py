@@ -4,8 +4,9 @@
 ``export --csv FILE`` writes one row per published step; ``plot -o PNG``
 draws theta against orbit like the paper's Fig. 4 through
 :func:`tether_sim.plots.plot_libration`.  The plot is also
-``tether-sim plot bag BAG --out PNG`` (registered with the plot command).
-A bag that cannot be read is one line on stderr and exit status 2.
+``tether-sim plot bag BAG --out PNG`` (a kind of the plot command, see
+:data:`tether_sim.commands.plot.KINDS`).  A bag that cannot be read raises
+BagError, which :func:`tether_sim.cli.main` reports as one line and exit status 2.
 """
 
 from __future__ import annotations
@@ -13,24 +14,22 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import sys
 from typing import Any
 
 import numpy as np
 
 from ..bagio import BagError, BagReader, LibrationSeries, load_series
-from ..cli import EXIT_USAGE, dump_json, register
+from .options import dump_json
 
-__all__ = ["bag_info", "write_csv", "plot_bag", "libration_arrays"]
+__all__ = ["NAME", "HELP", "add_arguments", "run", "plot_kind_arguments", "plot_kind_run", "bag_info", "write_csv",
+           "plot_bag", "libration_arrays"]
+
+NAME = "bag"
+HELP = "Recorded runs (rosbag2 MCAP bags): info, export --csv, plot"
 
 
 def _open(args: argparse.Namespace) -> BagReader:
     return BagReader(args.bag, recover=getattr(args, "recover", False))
-
-
-def _fail(args: argparse.Namespace, exc: Exception) -> int:
-    print(f"tether-sim bag {getattr(args, 'bag_command', '')}: error: {exc}".replace("  ", " "), file=sys.stderr)
-    return EXIT_USAGE
 
 
 def _qos_text(profiles: list[dict[str, Any]]) -> str:
@@ -183,39 +182,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    try:
-        reader = _open(args)
-        if args.bag_command == "info":
-            info = bag_info(reader)
-            print(dump_json(info) if args.json else _text(info))
-        elif args.bag_command == "export":
-            n = write_csv(reader, args.csv)
-            print(f"wrote {n} samples to {args.csv}")
-        elif args.bag_command == "plot":
-            rep = plot_bag(reader, args.out, args.title)
-            print(dump_json(rep) if args.json else f"wrote {rep['out']}")
-        return 0
-    except BagError as exc:
-        return _fail(args, exc)
-
-
-register("bag", "Recorded runs (rosbag2 MCAP bags): info, export --csv, plot", add_arguments, run)
+    reader = _open(args)
+    if args.bag_command == "info":
+        info = bag_info(reader)
+        print(dump_json(info) if args.json else _text(info))
+    elif args.bag_command == "export":
+        n = write_csv(reader, args.csv)
+        print(f"wrote {n} samples to {args.csv}")
+    elif args.bag_command == "plot":
+        rep = plot_bag(reader, args.out, args.title)
+        print(dump_json(rep) if args.json else f"wrote {rep['out']}")
+    return 0
 
 
 # `tether-sim plot bag BAG --out PNG` beside the plot command's other kinds.
-def _plot_kind_args(p: argparse.ArgumentParser) -> None:
+def plot_kind_arguments(p: argparse.ArgumentParser) -> None:
     _bag_arg(p)
     p.add_argument("-o", "--out", default="fig4_bag.png", metavar="PNG", help="image to write")
     p.add_argument("--title", default="", help="figure title")
     p.add_argument("--json", action="store_true", help="print a JSON summary of what was drawn")
 
 
-def _plot_kind_run(args: argparse.Namespace) -> int:
+def plot_kind_run(args: argparse.Namespace) -> int:
     args.bag_command = "plot"
     return run(args)
-
-
-from .plot import register_plot  # noqa: E402 (after the functions it registers)
-
-register_plot("bag", "Fig. 4 from a recorded bag: theta vs orbit, horizontal, night arcs, crossings",
-              _plot_kind_args, _plot_kind_run)

@@ -7,17 +7,21 @@ import math
 
 import numpy as np
 
-from ..cli import add_param_options, dump_json, params_from_args, register
 from ..schema import ParameterError
 from ..simulation import SimResult, Simulation
+from .options import add_param_options, dump_json, output_path, params_from_args
 
-__all__ = ["report", "write_csv"]
+__all__ = ["NAME", "HELP", "add_arguments", "run", "report", "text_report", "write_csv"]
+
+NAME = "simulate"
+HELP = "Integrate Eq. (1) for one configuration and report the crossings of the horizontal"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_param_options(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    parser.add_argument("--csv", metavar="FILE", help="write every step (psi, orbit, time, theta, rate) to FILE")
+    parser.add_argument("--csv", dest="csv_path", metavar="FILE", type=output_path,
+                        help="write every step (psi, orbit, time, theta, rate) to FILE")
 
 
 def write_csv(path: str, result: SimResult) -> None:
@@ -30,7 +34,7 @@ def write_csv(path: str, result: SimResult) -> None:
                    header="psi_rad,orbit,time_s,theta_rad,theta_rate_rad_s,phi_rad,phi_rate_rad_s,length_m,"
                    "length_rate_m_s,tension_n")
     except OSError as exc:
-        raise ParameterError("--csv", f"cannot write {path}: {exc.strerror}") from None
+        raise ParameterError("csv_path", f"cannot write {path}: {exc.strerror or exc}") from None
 
 
 def _last(a: np.ndarray | None) -> float:
@@ -94,12 +98,8 @@ def text_report(rep: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     sim = Simulation(params_from_args(args))
     result = sim.run()
-    if args.csv:
-        write_csv(args.csv, result)
+    if args.csv_path is not None:
+        write_csv(args.csv_path, result)
     rep = report(sim, result)
     print(dump_json(rep) if args.json else text_report(rep))
     return 0
-
-
-register("simulate", "Integrate Eq. (1) for one configuration and report the crossings of the horizontal",
-         add_arguments, run)

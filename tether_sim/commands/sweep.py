@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 
-from ..cli import add_param_options, dump_json, params_from_args, register
-from ..schema import ParameterError
-from ..sweep import DEFAULT_SCALE_HEIGHT_KM, SweepResult, SweepSpec, run_sweep
+from ..sweep import DEFAULT_SCALE_HEIGHT_KM, SweepResult, SweepSpec, check_workers, run_sweep
+from .options import add_param_options, dump_json, output_path, params_from_args
 
-__all__ = ["add_arguments", "run", "spec_from_args", "SCHEMA_GROUPS"]
+__all__ = ["NAME", "HELP", "add_arguments", "run", "spec_from_args", "SCHEMA_GROUPS"]
+
+NAME = "sweep"
+HELP = "Resonance map over altitude and C_D A/(m l): orbits to the first horizontal crossing"
 
 # Tether geometry is what the map varies, so only the atmosphere and the run length come from the schema.
 SCHEMA_GROUPS = ("atmosphere", "integration")
@@ -38,15 +41,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--earth-radius-km", dest="earth_radius_km", type=float, default=None, metavar="KM",
                         help="Earth radius R_E (default 6378 km)")
     x = parser.add_argument_group("execution and output")
-    x.add_argument("--workers", type=int, default=1, metavar="K", help="local worker processes (default 1)")
+    x.add_argument("--workers", type=int, default=1, metavar="K", help="local worker processes (default 1; at most "
+                   "the CPU count, a larger value is capped with a note on stderr)")
     x.add_argument("--dask-scheduler", metavar="ADDRESS", default=None,
                    help="run the chunks on this dask.distributed scheduler (e.g. tcp://10.0.0.5:8786)")
     x.add_argument("--chunk-points", type=int, default=None, metavar="N", help="points per chunk (default: ~8 "
                    "chunks per worker)")
-    x.add_argument("--out", metavar="PNG", default="sweep.png", help="map image (default sweep.png)")
-    x.add_argument("--csv", metavar="FILE", default=None, help="every point as CSV")
-    x.add_argument("--npz", metavar="FILE", default=None, help="grid and fields as NPZ")
-    x.add_argument("--floquet-out", metavar="PNG", default=None, help="also write the Floquet-vs-simulation map")
+    x.add_argument("--out", metavar="PNG", default="sweep.png", type=output_path, help="map image (default sweep.png)")
+    x.add_argument("--csv", dest="csv_path", metavar="FILE", default=None, type=output_path, help="every point as CSV")
+    x.add_argument("--npz", dest="npz_path", metavar="FILE", default=None, type=output_path,
+                   help="grid and fields as NPZ (written to FILE exactly as given: no .npz is added)")
+    x.add_argument("--floquet-out", metavar="PNG", default=None, type=output_path,
+                   help="also write the Floquet-vs-simulation map")
     x.add_argument("--no-floquet-overlay", action="store_true", help="map without the Floquet lines")
     x.add_argument("--no-floquet-summary", action="store_true", help="leave the Floquet-vs-simulation numbers "
                    "out of the summary (they cost one more short batch run)")
@@ -58,10 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def spec_from_args(args: argparse.Namespace) -> SweepSpec:
     """The checked grid from the options (every bad value is a ParameterError before any work)."""
     params = params_from_args(args)
-    if args.workers < 1:
-        raise ParameterError("--workers", f"must be >= 1, got {args.workers}")
-    if args.chunk_points is not None and args.chunk_points < 1:
-        raise ParameterError("--chunk-points", f"must be >= 1, got {args.chunk_points}")
+    check_workers(args.workers, args.chunk_points)
     return SweepSpec.from_ranges(params, (args.altitude_km_min, args.altitude_km_max, args.altitude_points),
                                  (args.ballistic_min, args.ballistic_max, args.ballistic_points),
                                  args.scale_height_km)
@@ -100,28 +103,27 @@ def run(args: argparse.Namespace) -> int:
 
     spec = spec_from_args(args)
     progress = {"auto": None, "on": True, "off": False}[args.progress]
+    workers = check_workers(args.workers, args.chunk_points)
+    if workers < args.workers:
+        print(f"tether-sim sweep: note: --workers {args.workers} capped at {workers} (the CPU count)", file=sys.stderr)
     t0 = time.perf_counter()
-    result: SweepResult = run_sweep(spec, workers=args.workers, dask_scheduler=args.dask_scheduler,
+    result: SweepResult = run_sweep(spec, workers=workers, dask_scheduler=args.dask_scheduler,
                                     chunk_points=args.chunk_points, progress=progress)
     wall = time.perf_counter() - t0
     outputs = [str(plot_sweep(result, out=args.out, floquet_overlay=not args.no_floquet_overlay))]
     if args.floquet_out:
         outputs.append(str(plot_floquet(result, out=args.floquet_out)))
-    if args.csv:
-        outputs.append(str(result.write_csv(args.csv)))
-    if args.npz:
-        outputs.append(str(result.write_npz(args.npz)))
+    if args.csv_path is not None:
+        outputs.append(str(result.write_csv(args.csv_path)))
+    if args.npz_path is not None:
+        outputs.append(str(result.write_npz(args.npz_path)))
     summary = result.summary()
     if not args.no_floquet_summary:
         summary["floquet_comparison"] = result.floquet_comparison()
     summary["wall_time_s"] = wall
     summary["points_per_s"] = summary["points"] / wall if wall > 0 else math.inf
-    summary["workers"] = args.workers
+    summary["workers"] = workers
     summary["dask_scheduler"] = args.dask_scheduler
     summary["outputs"] = outputs
     print(dump_json(summary) if args.json else _text(summary))
     return 0
-
-
-register("sweep", "Resonance map over altitude and C_D A/(m l): orbits to the first horizontal crossing",
-         add_arguments, run)
