@@ -414,14 +414,16 @@ def parse_parameter_file(path: str | Path) -> dict[str, Any]:
     except UnicodeDecodeError as exc:
         raise ParameterError(source, f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})") \
             from None
-    loader = _RclComposer(text)
+    loader = None
     try:
+        loader = _RclComposer(text)  # its reader already refuses control characters
         docs = []
         while loader.check_node():
             docs.append(loader.get_node())
             if len(docs) > 1:
                 raise _Refused("holds several YAML documents (one is allowed)")
-        tree = _to_python(docs[0]) if docs else None
+        empty = not docs or (isinstance(docs[0], yaml.ScalarNode) and docs[0].value == "" and docs[0].style is None)
+        tree = None if empty else _to_python(docs[0])
     except _Refused as exc:
         raise ParameterError(source, str(exc)) from None
     except yaml.YAMLError as exc:
@@ -429,7 +431,8 @@ def parse_parameter_file(path: str | Path) -> dict[str, Any]:
         raise ParameterError(source, f"malformed YAML{_at(where)}: {clip(str(getattr(exc, 'problem', exc)))}") \
             from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     if not isinstance(tree, dict) or not tree:
         raise ParameterError(source, "not a ROS 2 parameter file (expected '<node or /**>: ros__parameters: {...}'"
                              + (", the file is empty)" if tree is None else ")"))
