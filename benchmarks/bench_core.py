@@ -48,25 +48,15 @@ AIM_BATCH = 100.0
 TARGET = 1e-8  # rad
 N_BATCH = 10_000
 
-_COLD = r"""
-import time
-t0 = time.perf_counter()
-from tether_sim.simulation import Simulation, simulate_batch
-t1 = time.perf_counter()
-s = Simulation.from_scenario("paper_fig4")
-s.run()
-t2 = time.perf_counter()
-simulate_batch([s.psi1], [s.c_day], [s.c_night], 1.0, s.step_rad)
-t3 = time.perf_counter()
-print(t1 - t0, t2 - t1, t3 - t2)
-"""
+# The child script lives in a file of its own (readable, lintable), not in a string.
+_COLD = Path(__file__).resolve().parent / "children" / "cold_compile.py"
 
 
 def cold_compile_seconds() -> tuple[float, float, float]:
     """(import, first run(), first simulate_batch()) seconds in a fresh process with an empty numba cache."""
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        out = subprocess.run([sys.executable, "-c", _COLD], env=env, capture_output=True, text=True, check=True,
+        out = subprocess.run([sys.executable, str(_COLD)], env=env, capture_output=True, text=True, check=True,
                              cwd=REPO).stdout.split()
     return tuple(float(x) for x in out)  # type: ignore[return-value]
 

@@ -1,0 +1,17 @@
+"""Child of bench_core.py: import, first run() and first simulate_batch() in a fresh process.
+
+Run with an empty NUMBA_CACHE_DIR; prints the three durations in seconds on one line.
+"""
+
+import time
+
+t0 = time.perf_counter()
+from tether_sim.simulation import Simulation, simulate_batch  # noqa: E402 (the import is what is timed)
+
+t1 = time.perf_counter()
+s = Simulation.from_scenario("paper_fig4")
+s.run()
+t2 = time.perf_counter()
+simulate_batch([s.psi1], [s.c_day], [s.c_night], 1.0, s.step_rad)
+t3 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2)
