@@ -372,3 +372,30 @@ def _dev_full(tmp_path: Path) -> Path:
     link = tmp_path / "full.mcap"
     link.symlink_to("/dev/full")
     return link
+
+
+# --- the recorder's clock index (ROS-free) ---------------------------------------------------------------------
+
+def test_clock_index_gives_the_last_clock_sent_before():
+    from tether_sim.bag.clock_index import ClockIndex
+
+    idx = ClockIndex()
+    assert idx.sim_time_at(5) == 0 and idx.latest_source_ns is None  # before the first /clock: 0 (rosbag2)
+    for src, sim in ((100, 1_000), (200, 2_000), (300, 3_000)):
+        assert idx.add(src, sim)
+    assert not idx.add(250, 9_999)  # a /clock reordered by DDS does not move time back
+    assert [idx.sim_time_at(t) for t in (99, 100, 150, 200, 299, 300, 10**12)] == \
+        [0, 1_000, 1_000, 2_000, 2_000, 3_000, 3_000]
+    assert idx.add(300, 3_500) and idx.sim_time_at(300) == 3_500  # equal source times: the later one
+    assert idx.latest_source_ns == 300
+
+
+def test_clock_index_memory_is_bounded():
+    from tether_sim.bag.clock_index import ClockIndex
+
+    idx = ClockIndex(max_entries=1000)
+    for i in range(10_000):
+        idx.add(i * 10, i)
+    assert 500 <= len(idx) <= 1000
+    assert idx.sim_time_at(99_995) == 9_999 and idx.sim_time_at(99_000) == 9_900
+    assert idx.sim_time_at(5) == idx.sim_time_at(0) and idx.stale_lookups == 2  # forgotten: the oldest kept

@@ -22,7 +22,7 @@ _STAMPED_TYPES = {"geometry_msgs/msg/Vector3Stamped", "geometry_msgs/msg/PointSt
 def clock_ns(data: bytes) -> int:
     """Nanoseconds of a serialized rosgraph_msgs/Clock (or builtin_interfaces/Time) message."""
     sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
-    return sec * 1_000_000_000 + nsec
+    return int(sec) * 1_000_000_000 + int(nsec)
 
 
 def stamp_ns(data: bytes) -> int:

@@ -31,7 +31,6 @@ bag cleanly (also in the bringup, whose nodes are closed before the context).
 from __future__ import annotations
 
 import argparse
-import bisect
 import signal
 import sys
 import threading
@@ -49,6 +48,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .. import topics as topic_table
 from ..bag import BagError, BagWriter, clock_ns, get_message_class, has_leading_stamp, qos_to_dict
+from ..bag.clock_index import ClockIndex
 
 __all__ = ["Recorder", "TOPICS", "main"]
 
@@ -138,8 +138,7 @@ class Recorder(Node):
         # the publishers last seen per topic (offered QoS, type hash): a channel created after the context
         # was shut down (Ctrl-C) is registered with these, since the graph can no longer be asked
         self._offers: dict[str, tuple[list[dict[str, Any]], str]] = {}
-        self._clock_src: list[int] = []  # wall-clock publish times of the /clock messages, ns
-        self._clock_sim: list[int] = []  # their simulated times, ns
+        self._clock_index = ClockIndex()  # source (wall) time -> simulated time of the /clock messages
         self._lock = threading.Lock()
         self.error: BagError | None = None
         self._on_error = on_error
@@ -221,10 +220,10 @@ class Recorder(Node):
 
     def _sim_time_at(self, source_ns: int) -> int:
         """Simulated time of the last /clock message published at or before wall time ``source_ns``."""
-        if not self._clock_src or source_ns > self._clock_src[-1]:
+        latest = self._clock_index.latest_source_ns
+        if latest is None or source_ns > latest:
             self._drain_clock()  # a newer /clock may be queued
-        i = bisect.bisect_right(self._clock_src, source_ns)
-        return self._clock_sim[i - 1] if i else 0  # before the first /clock: 0, as rosbag2 with sim time
+        return self._clock_index.sim_time_at(source_ns)
 
     def _drain_clock(self) -> None:
         sub = self._subs.get("/clock")
@@ -251,9 +250,7 @@ class Recorder(Node):
         if "/clock" not in self.writer.topics:
             self._register("/clock", self._wanted.get("/clock") or "rosgraph_msgs/msg/Clock")
         sim = clock_ns(data)
-        if source_ns >= (self._clock_src[-1] if self._clock_src else -1):
-            self._clock_src.append(source_ns)
-            self._clock_sim.append(sim)
+        self._clock_index.add(source_ns, sim)
         self.writer.write("/clock", data, sim, sim)
 
     def _callback_handle(self, topic: str) -> Callable[[bytes, int], None]:
