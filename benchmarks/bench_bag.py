@@ -50,46 +50,11 @@ STATE = [qos.THETA, qos.THETA_RATE, qos.PSI, qos.DRAG, qos.CLOCK, qos.DENSITY, q
          qos.DENSITY_REQUEST]
 AIM_PLAYER_RATIO = 2.0
 
-FLOOD = r"""
-import sys, rclpy
-from rclpy.qos import QoSProfile, HistoryPolicy, ReliabilityPolicy
-from rclpy.serialization import serialize_message
-from std_msgs.msg import Float64
-n, topics = int(sys.argv[1]), int(sys.argv[2])
-rclpy.init()
-node = rclpy.create_node("flood")
-q = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=n, reliability=ReliabilityPolicy.RELIABLE)
-pubs = [node.create_publisher(Float64, f"/tether/flood{i}", q) for i in range(topics)]
-data = [serialize_message(Float64(data=float(i))) for i in range(1000)]
-while any(p.get_subscription_count() < 1 for p in pubs):
-    rclpy.spin_once(node, timeout_sec=0.05)
-sys.stdin.readline()
-import time
-t = time.perf_counter()
-for i in range(n):
-    pubs[i % topics].publish(data[i % 1000])
-print(f"{n} {time.perf_counter() - t}", flush=True)
-sys.stdin.readline()
-"""
-
-BARE = r"""
-import sys, time, rclpy
-sys.path.insert(0, sys.argv[2])
-from tether_sim.bag import BagReader, get_message_class, qos_from_dict
-r = BagReader(sys.argv[1]).open()
-msgs = [(m.topic, m.data) for m in r.messages()]
-rclpy.init()
-node = rclpy.create_node("bare_publisher")
-pubs = {}
-for name, t in r.topics.items():
-    q = qos_from_dict(t.offered_qos_profiles[0] if t.offered_qos_profiles else {}, min_depth=1000)
-    pubs[name] = node.create_publisher(get_message_class(t.type), name, q)
-t0 = time.perf_counter()
-for topic, data in msgs:
-    pubs[topic].publish(data)
-dt = time.perf_counter() - t0
-print(f"published {len(msgs)} messages in {dt:.3f} s", flush=True)
-"""
+HERE = Path(__file__).resolve().parent
+FLOOD = str(HERE / "_bag_flood.py")
+"""Child: the flooding publisher."""
+BARE = str(HERE / "_bag_bare_publisher.py")
+"""Child: the bare publisher the player is compared with."""
 
 
 spin_until = functools.partial(_common.spin_until, prog="bench_bag", period=0.02)
@@ -141,7 +106,7 @@ def recorder_capacity(ctx, n: int, topics: int, out: Path) -> dict:
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(rec)
     # the flood topics are not in the contract: the recorder learns their type from the graph
-    child = subprocess.Popen([sys.executable, "-c", FLOOD, str(n), str(topics)], stdin=subprocess.PIPE,
+    child = subprocess.Popen([sys.executable, FLOOD, str(n), str(topics)], stdin=subprocess.PIPE,
                              stdout=subprocess.PIPE, text=True)
     spin_until(ex, lambda: len(rec._subs) == topics and all(s.get_publisher_count() >= 1
                                                            for s in rec._subs.values()), 60, "the flood publisher")
@@ -168,7 +133,7 @@ def recorder_capacity(ctx, n: int, topics: int, out: Path) -> dict:
 def player(bag: Path) -> dict:
     p = subprocess.run([sys.executable, "-m", "tether_sim.nodes.replay", str(bag), "--rate", "0"],
                        capture_output=True, text=True, cwd=REPO, timeout=300)
-    b = subprocess.run([sys.executable, "-c", BARE, str(bag), str(REPO)], capture_output=True, text=True,
+    b = subprocess.run([sys.executable, BARE, str(bag), str(REPO)], capture_output=True, text=True,
                        cwd=REPO, timeout=300)
     pat = re.compile(r"published (\d+) messages in ([0-9.]+) s")
     mp, mb = pat.search(p.stdout), pat.search(b.stdout)
