@@ -1,0 +1,176 @@
+"""Libration control over the uncertainty set (issue 10): the README table and figure (not a timed benchmark).
+
+Run: ``.venv/bin/python benchmarks/control_montecarlo.py [--pairs 40] [--orbits 30] [--workers 2]``
+
+1. paper_fig4 over 100 orbits, open loop (none), classical (rupp) and robust.
+2. NRLMSIS 2.1 along the track at 160 km (the paper's ecliptic orbit, and a 51.6 deg orbit on 2024-03-20).
+3. Monte Carlo over the set: the band's 8 corner/edge pairs and ``--pairs`` uniform draws of (day, night)
+   density in [0.8e-9, 1.25e-9] kg/m^3, each law, ``--orbits`` orbits, on a Dask LocalCluster (127.0.0.1).
+4. The worst density history per law: per-orbit day/night densities in the band that maximise the
+   peak-to-peak angle after the second orbit (tether_sim.control.analysis.worst_history, ``--worst-orbits``).
+Prints one markdown table (peak-to-peak theta after orbit 2, max |theta| after orbit 2, reel travel, peak
+rate, crossings) and writes the figure ``docs/img/control.png`` and the numbers to ``--json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from tether_sim.control.analysis import LAWS, band_pairs, monte_carlo, run_case, worst_history  # noqa: E402
+
+TRACK = {"density_model": "nrlmsis_track"}
+TRACK_INCLINED = {"density_model": "nrlmsis_track", "orbit_model": "inclined", "inclination_deg": 51.6,
+                  "msis_epoch": "2024-03-20T00:00:00"}
+
+
+def _row(name: str, law: str, m: dict) -> str:
+    cross = int(m["crossings"])
+    first = f" (first at orbit {m['first_crossing_orbit']:.2f})" if cross else ""
+    return (f"| {name} | {law} | {m['pp_deg']:.2f} | {m['max_after_deg']:.1f} | {m['travel_m']:.0f} | "
+            f"{m['peak_rate_m_s']:.3f} | {cross}{first} |")
+
+
+def _worst_task(law: str, orbits: int) -> dict:
+    w = worst_history(law, orbits=orbits)
+    return {"law": law, "history": w.history.tolist(), "metrics": w.metrics, "evaluations": w.evaluations}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--pairs", type=int, default=40, help="random (day, night) pairs besides the 8 edge pairs")
+    ap.add_argument("--orbits", type=float, default=30.0, help="orbits of each Monte Carlo run")
+    ap.add_argument("--worst-orbits", type=int, default=8, help="orbits of the worst-history search runs")
+    ap.add_argument("--workers", type=int, default=2, help="Dask worker processes (127.0.0.1)")
+    ap.add_argument("--seed", type=int, default=10)
+    ap.add_argument("--figure", default=str(REPO / "docs" / "img" / "control.png"))
+    ap.add_argument("--json", help="also write every number (table, Monte Carlo rows, worst histories) to this file")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    from dask.distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, host="127.0.0.1", dashboard_address=None)
+    client = Client(cluster)
+    try:
+        worst_f = [client.submit(_worst_task, law, args.worst_orbits, pure=False) for law in ("rupp", "robust")]
+        pairs = band_pairs(args.pairs, seed=args.seed)
+        mc = monte_carlo(pairs, LAWS, orbits=args.orbits, client=client)
+        worst = client.gather(worst_f)
+    finally:
+        client.close()
+        cluster.close()
+    t_mc = time.perf_counter() - t0
+
+    fig4 = {law: run_case(law, {"orbits": 100.0}) for law in LAWS}
+    track = {law: run_case(law, {**TRACK, "orbits": 100.0})[1] for law in LAWS}
+    track_inc = {law: run_case(law, {**TRACK_INCLINED, "orbits": 100.0})[1] for law in LAWS}
+    worst_hist = {w["law"]: np.array(w["history"]) for w in worst}
+    # every law on every worst history found (each design's own worst, and the other's)
+    on_worst = {(h, law): run_case(law, {"orbits": float(args.worst_orbits)}, history=worst_hist[h])
+                for h in worst_hist for law in LAWS}
+
+    lines = ["| case | law | theta p-p after orbit 2, deg | max theta after orbit 2, deg | reel travel, m | "
+             "peak rate, m/s | crossings |", "|---|---|---|---|---|---|---|"]
+    for law in LAWS:
+        lines.append(_row("paper_fig4, 100 orbits", law, fig4[law][1]))
+    for law in LAWS:
+        lines.append(_row("NRLMSIS along the track (ecliptic), 100 orbits", law, track[law]))
+    for law in LAWS:
+        lines.append(_row("NRLMSIS along the track (51.6 deg, 2024-03-20), 100 orbits", law, track_inc[law]))
+    summary = {}
+    for law in LAWS:
+        rows = [r for r in mc if r["law"] == law]
+        worst_r = max(rows, key=lambda r: (r["crossings"] > 0, r["pp_deg"]))
+        ok = [r for r in rows if r["crossings"] == 0 and r["pp_deg"] < 5.0 and r["max_after_deg"] < 75.0
+              and r["peak_rate_m_s"] <= 0.2 + 1e-12]
+        # the largest |ln(rho_day / rho_night)| up to which every pair meets the bounds
+        bad = [abs(math.log(r["rho_day_kg_m3"] / r["rho_night_kg_m3"])) for r in rows if r not in ok]
+        summary[law] = {"pairs": len(rows), "meet_all_bounds": len(ok), "crossing_pairs":
+                        sum(r["crossings"] > 0 for r in rows), "worst": worst_r,
+                        "ratio_all_ok_below": math.exp(min(bad)) if bad else None}
+        lines.append(_row(f"Monte Carlo worst of {len(rows)} constant pairs ({worst_r['rho_day_kg_m3'] * 1e9:.3g}/"
+                          f"{worst_r['rho_night_kg_m3'] * 1e9:.3g}e-9), {args.orbits:g} orbits", law, worst_r))
+    for h in ("rupp", "robust"):
+        for law in LAWS:
+            lines.append(_row(f"worst history found for {h}, {args.worst_orbits} orbits", law, on_worst[(h, law)][1]))
+    table = "\n".join(lines)
+    print(table)
+    print()
+    for law in LAWS:
+        s = summary[law]
+        ratio = s["ratio_all_ok_below"]
+        print(f"{law}: {s['meet_all_bounds']}/{s['pairs']} pairs meet every bound (no crossing, p-p < 5 deg and "
+              f"|theta| < 75 deg after orbit 2, |dl/dt| <= 0.2 m/s); {s['crossing_pairs']} pairs cross; all pairs "
+              f"with max(rho_d/rho_n, rho_n/rho_d) < {ratio:.4f} meet them" if ratio else f"{law}: all pairs ok")
+    for w in worst:
+        print(f"worst history for {w['law']} ({w['evaluations']} runs): "
+              f"{(np.array(w['history']) * 1e9).round(3).tolist()} (1e-9 kg/m^3, day/night per orbit)")
+    print(f"Monte Carlo + worst-history search: {t_mc:.0f} s on {args.workers} Dask workers")
+
+    _figure(args.figure, fig4, mc, on_worst, worst_hist)
+    print(f"wrote {args.figure}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"table": table, "summary": summary, "worst": worst, "mc": mc},
+                                              indent=1, default=float))
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _figure(path: str, fig4: dict, mc: list, on_worst: dict, worst_hist: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colors = {"none": "0.6", "rupp": "tab:blue", "robust": "tab:red"}
+    fig, ax = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    a = ax[0, 0]
+    for law in ("none", "rupp", "robust"):
+        res = fig4[law][0]
+        keep = res.orbit <= 12
+        a.plot(res.orbit[keep], np.degrees(res.theta[keep]), color=colors[law], lw=1, label=law)
+    a.axhline(90, color="k", ls=":", lw=0.8)
+    a.set(xlabel="orbit", ylabel="theta, deg", title="paper_fig4: open loop crosses at orbit 8.58", ylim=(-20, 200))
+    a.legend(loc="upper left")
+    a = ax[0, 1]
+    res = fig4["robust"][0]
+    keep = res.orbit <= 6
+    a.plot(res.orbit[keep], res.length_m[keep], color="tab:red", label="robust: length l, m")
+    a.plot(fig4["rupp"][0].orbit[fig4["rupp"][0].orbit <= 6], fig4["rupp"][0].length_m[fig4["rupp"][0].orbit <= 6],
+           color="tab:blue", label="rupp: length l, m")
+    a.set(xlabel="orbit", ylabel="l, m", title="paper_fig4: tether length and reel rate")
+    b = a.twinx()
+    b.plot(res.orbit[keep], res.length_rate_m_s[keep], color="tab:red", lw=0.6, ls="--", label="robust dl/dt")
+    b.set(ylabel="dl/dt, m/s", ylim=(-0.25, 0.25))
+    a.legend(loc="upper right")
+    a = ax[1, 0]
+    for law, mk in (("rupp", "o"), ("robust", "s")):
+        rows = [r for r in mc if r["law"] == law]
+        ratio = [r["rho_day_kg_m3"] / r["rho_night_kg_m3"] for r in rows]
+        pp = [r["pp_deg"] if r["crossings"] == 0 else 200.0 for r in rows]
+        a.scatter(ratio, pp, marker=mk, s=18, color=colors[law], label=f"{law} (200 = crossed)")
+    a.axhline(5, color="k", ls=":", lw=0.8)
+    a.set(xscale="log", yscale="log", xlabel="rho_day / rho_night", ylabel="theta p-p after orbit 2, deg",
+          title="Monte Carlo over [0.8e-9, 1.25e-9] kg/m^3 (constant pairs)")
+    a.legend()
+    a = ax[1, 1]
+    for law in ("rupp", "robust"):
+        res = on_worst[("robust", law)][0]
+        a.plot(res.orbit, np.degrees(res.theta), color=colors[law], lw=1, label=law)
+    a.set(xlabel="orbit", ylabel="theta, deg", title="worst per-orbit density history found for the robust law")
+    a.legend()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
