@@ -5,9 +5,10 @@
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=57 .venv/bin/python benchmarks/bench_scene.py [--step-deg 0.5]
 
 The Fig. 4 ``bringup`` pipeline (every step published, full speed; ``benchmarks/_common.Pipeline``) is run
-in three configurations, interleaved ``--rounds`` times so that load changes hit all of them alike:
+in four configurations, interleaved ``--rounds`` times so that load changes hit all of them alike:
 ``--no-scene``; the scene at its default rate (``scene_period_s`` 120 s of sim time); and a scene for
-every sample (``scene_period_s`` 0, the worst case).  This process counts every /tether/theta (none may be
+every sample (``scene_period_s`` 0, the worst case); and the default scene with ``--foxglove`` and a
+WebSocket client (a thread here) subscribed to every channel.  This process counts every /tether/theta (none may be
 lost) and every /tether/scene (serialized, not decoded).  It also times, in this process, building one
 scene (:func:`tether_sim.nodes.scene.build_markers`) and serializing it, the per-scene cost.
 Aim (issue 8): with the scene on, still >= 2000x real time; cost of the default scene small (printed as a ratio).
@@ -35,18 +36,89 @@ CONFIGS = {
     "no scene": ("--no-scene",),
     "scene every 120 s sim (default)": (),
     "scene every sample": ("--ros-args", "-p", "scene_period_s:=0.0", "--"),
+    "scene + Foxglove client on all": ("--foxglove", "--foxglove-port", "{port}"),
 }
+
+
+class FoxgloveClient:
+    """A Foxglove WebSocket client in a thread of its own: subscribes to every advertised channel, counts data."""
+
+    def __init__(self, port: int):
+        import threading
+
+        self.port, self.count, self.channels, self.error = port, 0, 0, None
+        self.stop = False
+        self.thread = threading.Thread(target=self._main, daemon=True)
+        self.thread.start()
+
+    def _main(self) -> None:
+        import asyncio
+
+        try:
+            asyncio.run(self._run())
+        except Exception as exc:  # reported by the benchmark
+            self.error = exc
+
+    async def _run(self) -> None:
+        import asyncio
+        import json
+
+        import websockets
+
+        for _ in range(200):  # the bringup starts its server after its nodes
+            try:
+                ws = await websockets.connect(f"ws://127.0.0.1:{self.port}", subprotocols=["foxglove.sdk.v1"],
+                                              max_size=None)
+                break
+            except OSError:
+                await asyncio.sleep(0.1)
+        else:
+            raise RuntimeError(f"no Foxglove server on port {self.port}")
+        async with ws:
+            while not self.stop:
+                try:
+                    frame = await asyncio.wait_for(ws.recv(), 0.2)
+                except asyncio.TimeoutError:
+                    continue
+                except websockets.exceptions.ConnectionClosed:
+                    return
+                if isinstance(frame, str):
+                    msg = json.loads(frame)
+                    if msg["op"] == "advertise":
+                        subs = [{"id": ch["id"], "channelId": ch["id"]} for ch in msg["channels"]]
+                        self.channels += len(subs)
+                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+                elif frame[0] == 1:
+                    self.count += 1
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def run_once(node, executor, args, bringup_args) -> dict:
     from visualization_msgs.msg import MarkerArray
 
+    client = None
+    if "--foxglove" in bringup_args:
+        port = free_port()
+        bringup_args = tuple(a.format(port=port) for a in bringup_args)
+        client = FoxgloveClient(port)
     scenes = []
     sub = node.create_subscription(MarkerArray, qos.SCENE, lambda data: scenes.append(len(data)), qos.STATE_QOS,
                                    raw=True)
     try:
         run = _common.Pipeline(node, spin_until, args.scenario, args.step_deg, bringup_args)
-        run.wait_ready(executor, also=lambda: "--no-scene" in bringup_args or sub.get_publisher_count() >= 1)
+        run.wait_ready(executor, also=lambda: ("--no-scene" in bringup_args or sub.get_publisher_count() >= 1)
+                       and (client is None or client.channels > 0))
+        if client is not None:  # let the bridge create its subscriptions (checked every 0.1 s)
+            end = time.monotonic() + 1.0
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
         wall = run.run(executor, timeout=600)
         # the last scenes (the settle timer draws the final sample 0.5 s after the stream stops)
         end = time.monotonic() + 1.5
@@ -56,9 +128,13 @@ def run_once(node, executor, args, bringup_args) -> dict:
         lost = run.steps - len(run.got)
         err = max(abs(a - b) for a, b in zip(run.got, run.res.theta[1:]))
         return {"wall_s": wall, "sim_s": float(run.res.time_s[-1]), "steps": run.steps, "lost": lost, "err": err,
-                "scenes": len(scenes), "scene_bytes": statistics.mean(scenes) if scenes else 0.0}
+                "scenes": len(scenes), "scene_bytes": statistics.mean(scenes) if scenes else 0.0,
+                "foxglove": None if client is None else (client.count, client.channels, client.error)}
     finally:
         node.destroy_subscription(sub)
+        if client is not None:
+            client.stop = True
+            client.thread.join(timeout=5)
 
 
 def scene_cost(args, n: int = 300) -> tuple[float, int]:
@@ -112,6 +188,10 @@ def main() -> int:
               f" wall / no-scene = {best['wall_s'] / base:.3f}; scenes received {best['scenes']} "
               f"({best['scene_bytes']:.0f} B each), theta lost {best['lost']}, max |theta - library| {best['err']:.1e}"
               f" rad; real time aim >= {AIM_RTF:,.0f}x {'met' if rtf >= AIM_RTF else 'NOT met'}")
+        if best["foxglove"] is not None:
+            n, chans, err = best["foxglove"]
+            print(f"  {'':32s}  the Foxglove client received {n} messages on {chans} channels"
+                  + (f" (error: {err})" if err else ""))
     print(f"  one scene (build_markers + serialize, this process): {per_scene_s * 1e6:.0f} us, {size} bytes")
     return 0
 
