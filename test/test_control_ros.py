@@ -83,7 +83,7 @@ def test_controller_node_closes_the_loop_over_dds(procs, fake_sim):
     while not st.done:
         s = st.state
         key = fake_sim.send(s.time_s, s.theta_rad, s.theta_rate_rad_s, s.length_m, s.length_rate_m_s)
-        fake_sim.wait(lambda: key in fake_sim.cmds, 30, f"the command for stamp {key}")
+        fake_sim.wait(lambda key=key: key in fake_sim.cmds, 30, f"the command for stamp {key}")
         a, b = st.peek()
         st.advance(sim.model.step_density(a, b), fake_sim.cmds[key])
         thetas.append(st.theta)

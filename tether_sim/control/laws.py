@@ -38,11 +38,17 @@ __all__ = ["StateLike", "ReelLimits", "DensityEstimator", "ControlLaw", "RuppLaw
 
 
 class StateLike(Protocol):
-    psi_rad: float
-    theta_rad: float
-    theta_rate_rad_s: float
-    length_m: float
-    length_rate_m_s: float
+    # read-only members, so that a frozen State (or any object with these attributes) conforms
+    @property
+    def psi_rad(self) -> float: ...
+    @property
+    def theta_rad(self) -> float: ...
+    @property
+    def theta_rate_rad_s(self) -> float: ...
+    @property
+    def length_m(self) -> float: ...
+    @property
+    def length_rate_m_s(self) -> float: ...
 
 
 def _plant(params: Mapping[str, Any]) -> tuple[TetherConfig, float, float]:
@@ -381,8 +387,10 @@ class RobustLaw(ControlLaw):
         else:
             theta_r = math.radians(p["controller_theta_ref_deg"])
             if not 0.0 < theta_r < math.asin(lim.max_drag_parameter / 3.0):
-                raise ParameterError("controller_theta_ref_deg", f"must be in (0, {math.degrees(math.asin(lim.max_drag_parameter / 3.0)):.2f}) deg "
-                                     f"(C_r = 3 sin theta_r below controller_max_drag_parameter), got {p['controller_theta_ref_deg']:g}")
+                top = math.degrees(math.asin(lim.max_drag_parameter / 3.0))
+                raise ParameterError("controller_theta_ref_deg", f"must be in (0, {top:.2f}) deg (C_r = 3 sin "
+                                     "theta_r below controller_max_drag_parameter), got "
+                                     f"{p['controller_theta_ref_deg']:g}")
         self.preview = bool(p["controller_preview"])
         self.design = robust_design(theta_r, self.step_rad, self.k_rho, self.rho_nominal)
         d = self.design
