@@ -79,3 +79,15 @@ def test_setup_installs_the_urdf():
     tree = ast.parse((REPO / "setup.py").read_text())
     text = ast.unparse(tree)
     assert "share/{PACKAGE}/urdf" in text and "urdf/*.urdf" in text
+
+
+def test_launch_file_runs_robot_state_publisher_on_the_installed_urdf():
+    """launch_ros is not installed here: the launch file is checked as text (robot_state_publisher with the
+    installed URDF as robot_description, the joint states remapped, sim time)."""
+    import ast
+
+    text = (REPO / "launch" / "tether_sim.launch.py").read_text()
+    tree = ast.parse(text)
+    strings = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)}
+    assert {"robot_state_publisher", "robot_description", "urdf", "tether_sim.urdf", "joint_states",
+            topics.JOINT_STATES, "use_sim_time", "scene"} <= strings
