@@ -23,7 +23,7 @@ from scipy.linalg import solve_discrete_are
 from tether_sim.control import make_controller
 from tether_sim.control.analysis import DensityHistory, band_pairs, run_case
 from tether_sim.control.hinf import closed_loop_norm, hinf_state_feedback, min_gamma
-from tether_sim.control.laws import REGION, DensityEstimator, ReelLimits, RobustLaw, robust_design
+from tether_sim.control.laws import REGION, DensityEstimator, ReelLimits, RobustLaw
 from tether_sim.control.model import DesignModel, rhs
 from tether_sim.physics import TetherConfig, drag_parameter
 from tether_sim.schema import ParameterError, load_scenario

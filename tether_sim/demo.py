@@ -69,11 +69,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"demo: error: bringup exited with status {rc}", file=sys.stderr)
         return rc
 
-    from .bagio import BagError, BagReader
-    from .commands.bag import bag_info, plot_bag
+    from .bag import BagError, BagReader
+    from .bag_analysis import bag_info, plot_bag
 
     try:
-        reader = BagReader(bag)
+        reader = BagReader(bag).open()
         info = bag_info(reader)
         fig = plot_bag(reader, str(bag / "fig4.png"))
     except BagError as exc:
@@ -98,6 +98,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"Library, event-located on the step polynomial: orbit {lib_first.orbit:.6f}{diff}.")
     print(f"Fig. 4 plot: {fig['out']}")
     print(f"Inspect: .venv/bin/tether-sim bag info {bag}   |   replay: .venv/bin/replay {bag}")
+    print(f"Foxglove: open {bag}/*.mcap, then Layouts -> Import from file -> foxglove/tether_sim_layout.json "
+          "(3D scene on /tether/scene; live: bringup --foxglove, ws://127.0.0.1:8765)")
     return 0
 
 
