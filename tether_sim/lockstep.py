@@ -92,7 +92,7 @@ class Lockstep:
     """Protocol state of one simulator (see the module docstring)."""
 
     def __init__(self, run_id: str, now: float, *, source: str = "auto", timeout_s: float = 2.0,
-                 realtime_factor: float = 0.0, running: bool = True, start_wait_s: float = 1.0,
+                 realtime_factor: float = 0.0, running: bool = True, start_wait_s: float = 3.5,
                  start_timeout_s: float = 10.0, wait_for_subscribers: int = 0, reel: str = "schema",
                  max_reel_rate_m_s: float = math.inf):
         if source not in SOURCES:

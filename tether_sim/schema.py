@@ -243,8 +243,9 @@ PARAMS: tuple[Param, ...] = (
     Param("reel_rate_source", str, "schema", "", "Simulator: the reel rate of each step: schema (the scenario's "
           "own length law) or command (lockstep with /tether/reel_rate_cmd)", choices=("schema", "command"),
           group="runtime", cli=False),
-    Param("start_wait_s", float, 1.0, "s", "Simulator: discovery settle time before the first step (subscribers "
-          "started before the run get every sample)", 0.0, 60.0, group="runtime", cli=False),
+    Param("start_wait_s", float, 3.5, "s", "Simulator: discovery settle time before the first step, longer than "
+          "Fast DDS's 3 s participant announcement period, so subscribers started before the run get every "
+          "sample (0: start at once)", 0.0, 60.0, group="runtime", cli=False),
     Param("wait_for_subscribers", int, 0, "1", "Simulator: before the first step also wait until this many "
           "subscriptions are matched on /tether/joint_states and /tether/theta together", 0, 1000,
           group="runtime", cli=False),
