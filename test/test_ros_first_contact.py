@@ -104,3 +104,36 @@ def test_foreign_requests_and_replies_never_drive_a_step(procs, domain_id):
         assert lst.theta == [float(x) for x in res.theta[1:]]
     finally:
         lst.close()
+
+
+@pytest.mark.parametrize("law", ["rupp"])
+def test_closed_loop_over_dds_equals_the_library(procs, domain_id, law):
+    """bringup --controller: the simulator in reel_rate_source command steps in lockstep with the controller's
+    /tether/reel_rate_cmd; theta and the tether length equal Simulation.run(controller) (issue 9, ROS part)."""
+    from sensor_msgs.msg import JointState
+
+    from tether_sim.control import make_controller
+    from tether_sim.nodes import qos
+
+    params = load_scenario(FIG4, {"orbits": 1.0})
+    res = Simulation(params).run(controller=make_controller(law, params))
+    steps = res.theta.size - 1
+    lst = Listener(domain_id)
+    lengths: list[float] = []
+    lst.node.create_subscription(JointState, qos.JOINT_STATES, lambda m: lengths.append(m.position[2]),
+                                 qos.STATE_QOS)
+    try:
+        log = Tail(procs.module("tether_sim.nodes.bringup", "--no-scene", "--controller", law, "--ros-args",
+                                "--params-file", FIG4, "-p", "orbits:=1.0", "-p", "autostart:=false", "-p",
+                                "realtime_factor:=0.0"))
+        lst.wait_connected()
+        lst.wait(lambda: lst.node.count_publishers(qos.REEL_RATE_CMD) >= 1, 60, "the controller")
+        assert lst.call("/simulator/resume").success
+        lst.wait(lambda: len(lst.theta) >= steps and len(lengths) > steps, 120, "the closed-loop run")
+        log.wait("complete", 30)
+        assert "reel-rate command" not in log.text()  # no timeout, no refused command
+        assert max(abs(a - b) for a, b in zip(lst.theta, res.theta[1:], strict=True)) < 1e-9
+        assert max(abs(a - b) for a, b in zip(lengths[1:], res.length_m[1:], strict=True)) < 1e-6
+        assert max(res.length_m) - min(res.length_m) > 1.0  # the law did reel
+    finally:
+        lst.close()

@@ -27,7 +27,7 @@ __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters",
            "use_sim_time_by_default", "warn_unknown_overrides", "run_node", "run_nodes", "answer_set_parameters",
            "checked_build"]
 
-GROUPS = ("physics", "atmosphere", "initial", "integration", "runtime")
+GROUPS = ("physics", "atmosphere", "orbit", "tether", "initial", "integration", "runtime")
 
 _ROS_TYPE = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
              bool: ParameterType.PARAMETER_BOOL, str: ParameterType.PARAMETER_STRING}
