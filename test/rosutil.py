@@ -94,7 +94,10 @@ class Listener(PlainNode):
         ]
 
     def _on_scenario(self, msg: String) -> None:
-        self.scenario = json.loads(msg.data)
+        try:
+            self.scenario = json.loads(msg.data)
+        except ValueError:  # a hostile test's own junk
+            pass
 
     def wait_connected(self, timeout: float = 30.0, monitor: bool = True) -> None:
         """Until the simulator's state writers (and the monitor's events) are matched to this node."""
