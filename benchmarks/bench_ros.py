@@ -4,12 +4,15 @@
 
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=57 .venv/bin/python benchmarks/bench_ros.py [--step-deg 0.5]
 
-Pipeline: ``bringup`` (simulator + density model + monitor on one executor) in a
-child process, ``publish_every`` 1, ``realtime_factor`` 0; this process is a plain
-subscriber that counts every /tether/theta message (and checks none is lost).
-Messages moved by the pipeline per step: request, density, is_day, theta,
-theta_rate, psi, drag, clock (8).  Two floors move the same number of
-std_msgs/Float64 messages with bare rclpy: "stream", a publisher in a child
+Pipeline: ``bringup`` (simulator + density model + monitor + 3D scene on one executor)
+in a child process, ``publish_every`` 1, ``realtime_factor`` 0 (asked explicitly: the
+default paces at 1000x); this process is a plain subscriber that counts every
+/tether/theta message (and checks none is lost).  Messages moved by the pipeline per
+step: request, density_stamped, density, is_day, joint_states, theta, theta_rate, psi,
+drag, clock (10; the scene adds one MarkerArray per scene_period_s of sim time, not counted).
+Start-up: the simulator alone (internal density model) is started as a user would, and the
+wall time from the process start to the first /tether/joint_states sample is measured.
+Two floors move the same number of std_msgs/Float64 messages with bare rclpy: "stream", a publisher in a child
 process sending as fast as it can to a subscriber in this process (reliable,
 deep enough that none is lost), and "lockstep chain", a publisher/subscriber
 pair on one executor in this process where each message goes out when the
@@ -21,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -38,7 +42,7 @@ from std_msgs.msg import Float64  # noqa: E402
 
 from tether_sim.nodes import qos  # noqa: E402
 
-MSGS_PER_STEP = 8
+MSGS_PER_STEP = 10
 AIM_RTF = 2000.0
 AIM_FLOOR_RATIO = 2.0
 
@@ -135,6 +139,27 @@ def floor_chain(ctx, n: int) -> dict:
     return {"messages": n, "wall_s": wall}
 
 
+def startup(node, executor, scenario: str) -> dict:
+    """Wall time from starting ``simulator`` (defaults, full speed) to its first sample, and its own log of the wait."""
+    from sensor_msgs.msg import JointState
+
+    got: list[float] = []
+    sub = node.create_subscription(JointState, qos.JOINT_STATES, lambda m: got.append(time.perf_counter()),
+                                   qos.STATE_QOS)
+    t0 = time.perf_counter()
+    child = subprocess.Popen([sys.executable, "-m", "tether_sim.nodes.simulator", "--ros-args", "--params-file",
+                              scenario, "-p", "orbits:=0.05", "-p", "realtime_factor:=0.0"],
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=_common.REPO)
+    spin_until(executor, lambda: bool(got), 120, "the first sample")
+    first = got[0] - t0
+    child.send_signal(signal.SIGINT)  # a node runs until stopped
+    out, _ = child.communicate(timeout=60)
+    node.destroy_subscription(sub)
+    import re
+    m = re.search(r"start-up wait ([0-9.]+) s", out)
+    return {"first_sample_s": first, "gate_s": float(m.group(1)) if m else float("nan")}
+
+
 def main() -> int:
     ap = _common.arg_parser(__doc__)
     args = ap.parse_args()
@@ -143,6 +168,7 @@ def main() -> int:
         p = pipeline(node, executor, args.step_deg, args.scenario)
         f = floor(node, executor, p["messages"])
         c = floor_chain(ctx, p["messages"])
+        s = startup(node, executor, args.scenario)
     finally:
         _common.close_node(ctx, node, executor)
     rtf = p["sim_s"] / p["wall_s"]
@@ -160,6 +186,8 @@ def main() -> int:
           f"{chain_rate:,.0f} messages/s")
     print(f"  real time: {rtf:,.0f}x vs aim >= {AIM_RTF:,.0f}x -> {rtf / AIM_RTF:.1f}x the aim "
           f"({'met' if rtf >= AIM_RTF else 'NOT met'})")
+    print(f"  start-up (simulator alone, defaults): first sample {s['first_sample_s']:.2f} s after the process "
+          f"start, of which the discovery wait (start_wait_s + quiet) {s['gate_s']:.2f} s")
     for name, fr in (("stream", floor_rate), ("lockstep chain", chain_rate)):
         print(f"  floor ratio ({name}): floor/pipeline messages/s = {fr / rate:.2f} vs aim <= {AIM_FLOOR_RATIO:g} "
               f"({'met' if fr / rate <= AIM_FLOOR_RATIO else 'NOT met'})")

@@ -116,3 +116,14 @@ def test_docs_cover_every_topic_and_parameter():
         assert f"| `{topic}` | {pkg}/{name} |" in text, topic
     for p in PARAMS:
         assert f"| `{p.name}` |" in text, p.name
+
+
+def test_density_node_and_monitor_load_no_numba():
+    """The density node and the monitor need no compiled kernels (fast start, issue 12)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, tether_sim.nodes.density_model, tether_sim.nodes.monitor; "
+            "print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "False", out.stderr
