@@ -59,7 +59,7 @@ from .physics import HALF_PI
 
 NSTATE = 5  # theta, theta', phi, phi', l
 NQ = 7  # per-step parameters, see _q_doc
-MAX_PHASE_STEP = 0.06  # rad of theta or phi per substep: RK8 truncation (0.06^9 / 9!) far below 1e-16
+MAX_PHASE_STEP = 0.1  # rad of theta or phi per substep: RK8 truncation ~ (2 x 0.1)^9 / 9! ~ 1e-12 at worst
 EVENT_SAMPLES = 8
 KIND_CROSSING = 0
 KIND_SLACK = 1
@@ -301,10 +301,10 @@ def substep(xs: float, y: np.ndarray, h: float, q: np.ndarray, ex_x: np.ndarray,
 def substeps_for(y: np.ndarray, h: float) -> int:
     """Substeps of a step of length ``h`` so that theta and phi turn by at most MAX_PHASE_STEP each.
 
-    The rate bound adds the largest gain of |theta'| a libration can make (sqrt(3 + 4 C) with C < 3)
-    so a slow start that speeds up inside the step is still covered.
+    The rate bound adds 2 (the out-of-plane frequency, the fastest small libration) so a state at rest
+    that speeds up inside the step is covered; the default 2 deg step is then one substep while librating.
     """
-    rate = max(abs(y[1]), abs(y[3])) + 4.0
+    rate = max(abs(y[1]), abs(y[3])) + 2.0
     n = int(math.ceil(abs(h) * rate / MAX_PHASE_STEP))
     return max(n, 1)
 
@@ -334,8 +334,10 @@ def advance(y: np.ndarray, psi_a: float, h: float, q: np.ndarray, ex_x: np.ndarr
 @njit(cache=True)
 def run(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, record: bool,
         out_y: np.ndarray, out_t: np.ndarray, x_psi: np.ndarray, x_kind: np.ndarray, x_val: np.ndarray,
-        x_w: np.ndarray) -> tuple[int, int, bool, float]:
+        x_w: np.ndarray, stop_on_crossing: bool = False) -> tuple[int, int, bool, float]:
     """Integrate a whole schedule: step i from psi_a[i] to psi_b[i] with parameters qs[i].
+
+    ``stop_on_crossing``: end after the step holding the first crossing of the horizontal (maps and scans).
 
     Records the state (out_y, shape (steps + 1, NSTATE)) and T/(m omega^2) (out_t) at every step end when
     ``record``; events go to x_* (absolute Psi).  Stops at a slack tether.
@@ -375,6 +377,8 @@ def run(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, re
         n += 1
         if stop >= 0.0:
             return n, nx, True, max_abs
+        if stop_on_crossing and nx > 0:
+            return n, nx, False, max_abs
         if not (math.isfinite(y[0]) and math.isfinite(y[1]) and math.isfinite(y[2]) and math.isfinite(y[3])):
             return n, nx, False, math.nan
     return n, nx, False, max_abs

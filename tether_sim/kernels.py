@@ -101,6 +101,13 @@ day_weight = njit(cache=True)(physics.day_weight)
 
 
 @njit(cache=True)
+def day_weights(psi: np.ndarray, psi1: float, width: float, out: np.ndarray) -> None:
+    """:func:`day_weight` of every element of ``psi`` into ``out`` (compiled loop, same bits)."""
+    for i in range(psi.shape[0]):
+        out[i] = day_weight(psi[i], psi1, width)
+
+
+@njit(cache=True)
 def next_switch(psi: float, psi1: float) -> float:
     """The first day/night switch angle after ``psi`` (a switch within SNAP counts as passed)."""
     x = (psi + psi1) % TWO_PI

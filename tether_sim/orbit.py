@@ -28,7 +28,7 @@ bracketed on a 0.25 deg grid and bisected to 1e-13 rad.
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -97,7 +97,7 @@ class OrbitGeometry:
     def position(self, psi: np.ndarray | float) -> np.ndarray:
         """Unit vector(s) from the Earth's centre to the main body (ECI), shape (..., 3)."""
         u = np.asarray(psi, dtype=float) + self.u_noon
-        return np.cos(u)[..., None] * self.P + np.sin(u)[..., None] * self.Q
+        return np.asarray(np.cos(u)[..., None] * self.P + np.sin(u)[..., None] * self.Q)
 
     def sun(self, psi: np.ndarray | float) -> np.ndarray:
         """Unit vector(s) to the Sun (ECI); fixed at the epoch's on the paper's ecliptic orbit."""
@@ -109,11 +109,11 @@ class OrbitGeometry:
 
     def beta(self, psi: np.ndarray | float) -> np.ndarray:
         """Beta angle (Sun elevation over the orbit plane), rad."""
-        return np.arcsin(self.sun(psi) @ self.H)
+        return np.asarray(np.arcsin(self.sun(psi) @ self.H))
 
     def _cos_gamma(self, psi: np.ndarray) -> np.ndarray:
         """cos of the angle between the Sun and the Earth's centre seen from the satellite."""
-        return -np.sum(self.position(psi) * self.sun(psi), axis=-1)
+        return np.asarray(-np.sum(self.position(psi) * self.sun(psi), axis=-1))
 
     def sun_angle(self) -> float:
         """Apparent solar radius, rad (at 1 AU)."""
@@ -129,18 +129,18 @@ class OrbitGeometry:
 
     def _cylinder_g(self, psi: np.ndarray) -> np.ndarray:
         """< 0 inside the shadow cylinder: r.s + sqrt(1 - (R_E/R)^2)."""
-        return np.sum(self.position(psi) * self.sun(psi), axis=-1) + math.cos(self.earth_angle)
+        return np.asarray(np.sum(self.position(psi) * self.sun(psi), axis=-1) + math.cos(self.earth_angle))
 
-    def _switch_functions(self) -> list:
+    def _switch_functions(self) -> list[Callable[[np.ndarray], np.ndarray]]:
         if self.shadow_model == "cylindrical":
             return [self._cylinder_g]
         a_s, a_e = self.sun_angle(), self.earth_angle
 
         def pen(psi: np.ndarray) -> np.ndarray:
-            return np.arccos(np.clip(self._cos_gamma(psi), -1, 1)) - (a_e + a_s)
+            return np.asarray(np.arccos(np.clip(self._cos_gamma(psi), -1, 1)) - (a_e + a_s))
 
         def umb(psi: np.ndarray) -> np.ndarray:
-            return np.arccos(np.clip(self._cos_gamma(psi), -1, 1)) - (a_e - a_s)
+            return np.asarray(np.arccos(np.clip(self._cos_gamma(psi), -1, 1)) - (a_e - a_s))
 
         return [pen, umb]
 

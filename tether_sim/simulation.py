@@ -346,16 +346,19 @@ class Simulation:
         arcs = 2 * (int(self.params["orbits"]) + 2)
         return int(math.ceil((self.psi_end - self.psi_start) / self.step_rad)) + arcs + 2
 
-    def run(self, max_crossings: int = 10000, controller: Callable[[State], float] | None = None) -> SimResult:
+    def run(self, max_crossings: int = 10000, controller: Callable[[State], float] | None = None, *,
+            stop_at_first_crossing: bool = False) -> SimResult:
         """Integrate the whole run; every step end is recorded.
 
         ``controller(state) -> dl/dt`` (m/s), called with the state at the start of every step, commands the
         reel rate held over that step (the arithmetic of :meth:`Stepper.advance` step by step).
+        ``stop_at_first_crossing`` (extended model without a controller): end with the step of the first
+        crossing of the horizontal (the reel map's question is only whether there is one).
         """
         if controller is not None:
             return self._run_stepper(controller, max_crossings)
         if self.extended:
-            return self._run_extended(max_crossings)
+            return self._run_extended(max_crossings, stop_at_first_crossing)
         m = self._max_samples()
         out = [np.empty(m) for _ in range(3)]
         xs = [np.empty(max_crossings) for _ in range(3)]
@@ -373,7 +376,13 @@ class Simulation:
         mid = 0.5 * (np.concatenate([[psi[0]], psi[:-1]]) + psi)
         if n > 1:
             mid[0] = mid[1]
-        rho = self.model.step_density_array(mid)
+        dm = self.model
+        if type(dm).density is DensityModel.density and type(dm).day_weight is DensityModel.day_weight:
+            wgt = np.empty(n)  # the models of the paper path: their day_weight compiled, same bits, ~100x faster
+            kernels.day_weights(mid, dm.psi1, dm.width_rad, wgt)
+            rho = dm.rho_night + (dm.rho_day - dm.rho_night) * wgt
+        else:
+            rho = dm.step_density_array(mid)
         d0 = self.config.drag_scale_m(rho)
         res.tension_n = self.config.tension_scale_n_per_m * (
             l0 * ((1.0 + w) ** 2 + 3.0 * np.cos(theta) ** 2 - 1.0) + d0 * np.sin(theta))
@@ -388,7 +397,7 @@ class Simulation:
     def _step_densities(self, psi_a: np.ndarray, psi_b: np.ndarray) -> np.ndarray:
         return self.model.step_density_array(0.5 * (psi_a + psi_b))
 
-    def _run_extended(self, max_events: int) -> SimResult:
+    def _run_extended(self, max_events: int, stop_on_crossing: bool = False) -> SimResult:
         """The extended model's compiled run over the schedule (the arithmetic of Stepper.advance)."""
         pa, pb = self.schedule()
         rho = self._step_densities(pa, pb)
@@ -402,7 +411,7 @@ class Simulation:
         out_t = np.empty(pa.size + 1)
         x = [np.empty(max_events), np.empty(max_events, dtype=np.int64), np.empty(max_events),
              np.empty(max_events)]
-        n, nx, slack, max_abs = dynamics.run(y0, pa, pb, qs, True, out_y, out_t, *x)
+        n, nx, slack, max_abs = dynamics.run(y0, pa, pb, qs, True, out_y, out_t, *x, stop_on_crossing)
         psi = np.concatenate([[self.psi_start], pb[:n - 1]])
         events = [(float(x[0][i]), int(x[1][i]), float(x[2][i]), float(x[3][i])) for i in range(min(nx, max_events))]
         if slack:
