@@ -117,7 +117,8 @@ class DensityEstimator:
 
     Integrating (C1) over the step, theta'_b - theta'_a = int [C cos theta - 3/2 sin 2 theta - 2 (l'/l)(1 + theta')]
     with C = k_rho rho / l; with the trapezoidal rule on the two end states (error O(h^3)) rho is the one
-    unknown and enters linearly.  Relative accuracy ~1e-4 at 2 deg steps (test_control.py).
+    unknown and enters linearly.  The reel rate of the step is (l_b - l_a) / h (the length is linear in Psi over a
+    held step).  Relative accuracy ~2e-4 at 2 deg steps (test_control.py).
     """
 
     def __init__(self, k_rho: float, omega: float):
@@ -135,7 +136,9 @@ class DensityEstimator:
             pa, tha, wa, la, ua = self.prev
             h = psi - pa
             if h > 0:
-                lp = ua / self.omega  # dl/dPsi over the step (held)
+                # dl/dPsi over the step from the two lengths (the rate actually held, even when the simulator
+                # clipped the command at its length limits or held an older one)
+                lp = (length_m - la) / h
                 f_a = 1.5 * math.sin(2 * tha) + 2.0 * lp / la * (1.0 + wa)
                 f_b = 1.5 * math.sin(2 * theta) + 2.0 * lp / length_m * (1.0 + theta_prime)
                 g = 0.5 * h * self.k_rho * (math.cos(tha) / la + math.cos(theta) / length_m)
@@ -291,13 +294,15 @@ class RobustDesign:
         return self.result.gain[0]
 
 
-# Weights of the performance output z = (Q_ANGLE delta, Q_RATE theta', Q_LENGTH lam, R_REEL v): the angle
-# error dominates; the length is almost free (it has to follow the density); the reel rate costs 1 per
-# tether length per radian (v ~ 0.17 at 0.2 m/s and 1 km).
-Q_ANGLE, Q_RATE, Q_LENGTH, R_REEL = 10.0, 1.0, 0.01, 1.0
+# Weights of the performance output z = (Q_ANGLE delta, Q_RATE theta', Q_LENGTH lam, R_REEL v): the length is
+# almost free (it has to follow the density); the reel rate costs 1 per tether length per radian (v ~ 0.17 at
+# 0.2 m/s and 1 km).  Q_ANGLE and GAMMA_MARGIN were chosen on the worst case (README "Libration control",
+# tuning): a stiffer angle weight saturates the reel and, at Q_ANGLE = 30, crosses the horizontal at the
+# band's corner; 2 with the gain at twice the optimal gamma gives the smallest worst-case swings.
+Q_ANGLE, Q_RATE, Q_LENGTH, R_REEL = 2.0, 1.0, 0.01, 1.0
 # Region over which the linearisation error Delta_1 is bounded (|delta|, |theta'|, |w - lam| rad or 1, |v|):
 REGION = (0.1, 0.1, 0.25, 0.17)
-GAMMA_MARGIN = 1.2
+GAMMA_MARGIN = 2.0
 
 
 @functools.lru_cache(maxsize=32)
