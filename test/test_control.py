@@ -33,8 +33,8 @@ H = math.radians(2.0)
 
 # The worst density history found by `benchmarks/control_montecarlo.py` for the robust law (per orbit: day,
 # night, kg/m^3; the last pair holds).  Kept here so the suite re-checks the worst case on every run.
-WORST_HISTORY = np.array([[0.8, 0.8], [0.8, 0.8], [0.8, 1.25], [0.8, 0.8], [1.25, 0.8], [1.25, 1.25],
-                          [1.25, 0.8], [1.25, 0.8]]) * 1e-9
+WORST_HISTORY = np.array([[0.9125, 1.1375], [0.8, 0.8], [1.25, 0.8], [1.25, 0.8], [1.25, 1.25], [0.8, 0.8],
+                          [0.8, 1.25], [0.8, 1.25]]) * 1e-9
 
 
 def params(**kw):
@@ -202,7 +202,7 @@ def test_paper_fig4_robust_bounds_over_100_orbits():
     assert open_m["pp_deg"] > 100.0
     res, m = run_case("robust", {"orbits": 100.0})
     assert m["crossings"] == 0 and res.slack_events == []
-    assert m["pp_deg"] < 5.0  # measured 0.10 deg
+    assert m["pp_deg"] < 5.0  # measured 0.26 deg
     assert m["max_after_deg"] < 75.0
     assert m["max_deg"] < 75.0
     assert m["peak_rate_m_s"] <= 0.2 + 1e-12
@@ -227,7 +227,7 @@ def test_band_corners_robust_bounded(day, night):
     if day == night:
         assert m["pp_deg"] < 0.5
     else:
-        assert m["pp_deg"] < 20.0  # measured 14.4 / 15.6 deg: the rate limit, not the design (README)
+        assert m["pp_deg"] < 15.0  # measured 10.0 / 11.1 deg: the rate limit, not the design (README)
 
 
 def test_worst_history_robust_no_worse_than_classical():
@@ -235,7 +235,7 @@ def test_worst_history_robust_no_worse_than_classical():
     _, cls = run_case("rupp", {"orbits": 8.0}, history=WORST_HISTORY)
     assert rob["crossings"] == 0
     assert rob["max_after_deg"] < 75.0
-    assert rob["pp_deg"] < cls["pp_deg"]
+    assert rob["pp_deg"] < cls["pp_deg"]  # measured 23.3 vs 35.9 deg
     assert rob["max_after_deg"] < cls["max_after_deg"]
 
 
