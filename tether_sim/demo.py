@@ -55,7 +55,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     bag = Path(args.bag or f"bags/demo_{datetime.now(timezone.utc):%Y%m%d_%H%M%S}")
     env = _ros_env()
     cmd = [sys.executable, "-m", "tether_sim.nodes.bringup", "--record", str(bag), "--exit-when-done",
-           "--ros-args", "--params-file", str(yaml_path), "--log-level", "warn"]
+           "--ros-args", "--params-file", str(yaml_path), "-p", "realtime_factor:=0.0",  # full speed, explicitly
+           "--log-level", "warn"]
     print(f"\n== ROS 2 pipeline (bringup, ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery LOCALHOST) ==")
     print("$ " + " ".join(cmd), flush=True)
     t0 = time.monotonic()
@@ -98,6 +99,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"Library, event-located on the step polynomial: orbit {lib_first.orbit:.6f}{diff}.")
     print(f"Fig. 4 plot: {fig['out']}")
     print(f"Inspect: .venv/bin/tether-sim bag info {bag}   |   replay: .venv/bin/replay {bag}")
+    print(f"Foxglove: open {bag}/*.mcap, then Layouts -> Import from file -> foxglove/tether_sim_layout.json "
+          "(3D scene on /tether/scene; live: bringup --foxglove, ws://127.0.0.1:8765)")
     return 0
 
 

@@ -7,9 +7,14 @@ import math
 
 import numpy as np
 
-from ..cli import add_param_options, dump_json, params_from_args, register
 from ..reel_map import MODES, plot_reel_maps, reel_map
 from ..schema import ParameterError
+from .options import add_param_options, dump_json, params_from_args
+
+__all__ = ["NAME", "HELP", "add_arguments", "run"]
+
+NAME = "reelmap"
+HELP = "Deployment/retrieval map: reel rates that keep the libration bounded, over altitude"
 
 
 def _span(text: str, name: str, log: bool) -> np.ndarray:
@@ -67,7 +72,3 @@ def run(args: argparse.Namespace) -> int:
         for i, h in enumerate(m.altitude_km):
             print(f"  {h:6.1f} km  " + " ".join(f"{'B' if b else '.':>8}" for b in m.bounded[i]))
     return 0
-
-
-register("reelmap", "Deployment/retrieval map: reel rates that keep the libration bounded, over altitude",
-         add_arguments, run)

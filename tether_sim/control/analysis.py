@@ -42,7 +42,7 @@ class DensityHistory(DensityModel):
 
     name = "history"
 
-    def __init__(self, psi1: float, history: Sequence[Sequence[float]]):
+    def __init__(self, psi1: float, history: Sequence[Sequence[float]] | np.ndarray):
         super().__init__(psi1)
         self.history = np.asarray(history, dtype=float).reshape(-1, 2)
         if self.history.size == 0 or not np.all(np.isfinite(self.history)) or np.any(self.history < 0):
@@ -62,7 +62,8 @@ class DensityHistory(DensityModel):
         return float(day if self.day_weight(psi) > 0.5 else night)
 
 
-def run_case(law: str, overrides: Mapping[str, Any] | None = None, history: Sequence[Sequence[float]] | None = None,
+def run_case(law: str, overrides: Mapping[str, Any] | None = None,
+             history: Sequence[Sequence[float]] | np.ndarray | None = None,
              scenario: str = "paper_fig4") -> tuple[SimResult, dict[str, float]]:
     """One closed-loop run of ``law`` (none/rupp/robust): its result and :func:`closed_loop_metrics`."""
     params = load_scenario(scenario, {**(overrides or {}), "controller": law})
@@ -119,7 +120,8 @@ def monte_carlo(pairs: np.ndarray, laws: Iterable[str] = LAWS, orbits: float = 3
     finally:
         if own:
             client.close()
-            cluster.close()
+            if cluster is not None:
+                cluster.close()
 
 
 @dataclass
