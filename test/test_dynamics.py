@@ -270,3 +270,19 @@ def test_high_beta_orbit_has_no_shadow():
     assert abs(math.degrees(sim.geometry.beta0)) > 80.0
     assert sim.switches().size == 0
     assert sim.model.density(1.0) == sim.model.rho_day
+
+
+def test_stepper_equals_compiled_run_for_an_extended_scenario():
+    """The ROS path (Stepper, density from outside) and the compiled run make the same arithmetic: bit for bit."""
+    sim = Simulation.from_scenario("retrieve_160km", orbits=1.0, corotating_atmosphere=True,
+                                   orbit_model="inclined")
+    r = sim.run()
+    st = sim.stepper()
+    th, ph, ln = [st.theta], [st.phi], [st.length_m]
+    while not st.done:
+        a, b = st.peek()
+        st.advance(sim.model.step_density(a, b))
+        th.append(st.theta)
+        ph.append(st.phi)
+        ln.append(st.length_m)
+    assert np.array_equal(th, r.theta) and np.array_equal(ph, r.phi) and np.array_equal(ln, r.length_m)

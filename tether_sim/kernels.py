@@ -215,18 +215,20 @@ def fast_substeps(w: float, h: float) -> int:
 
 
 @njit(cache=True)
-def taylor_step(theta: float, w: float, c: float, h: float, psi_a: float, u: np.ndarray, s: np.ndarray, co: np.ndarray,
-         cx: np.ndarray, cth: np.ndarray, cw: np.ndarray, x_psi: np.ndarray, x_theta: np.ndarray,
-         x_w: np.ndarray, nx: int, max_abs: float) -> tuple[float, float, int, float]:
+def taylor_step(theta: float, w: float, c: float, h: float, order: int, psi_a: float, u: np.ndarray,
+                s: np.ndarray, co: np.ndarray, cx: np.ndarray, cth: np.ndarray, cw: np.ndarray,
+                x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray, nx: int,
+                max_abs: float) -> tuple[float, float, int, float]:
     """One library step of Eq. (1) from ``psi_a`` with constant C: (theta, theta', crossings, max |theta|).
 
     Crossings are appended to ``x_*`` from index ``nx`` (the count goes on past their size).  A libration
-    (|theta'| h <= FAST_PHASE_RAD) is one Taylor step of :func:`order_for`'s order; a fast rotor is cut
+    (|theta'| h <= FAST_PHASE_RAD) is one Taylor step of order ``order`` (:func:`order_for` of h, computed
+    once per arc by the caller); a fast rotor is cut
     into substeps of the highest order, each turning theta by less than FAST_PHASE_RAD.
     """
     ns = fast_substeps(w, h)
     hs = h / ns
-    n = order_for(h) if ns == 1 else ORDER_MAX
+    n = order if ns == 1 else ORDER_MAX
     for j in range(ns):
         hj = h - j * hs if j + 1 == ns else hs
         series(theta, w, c, n, u, s, co)
@@ -277,13 +279,33 @@ def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day:
     while psi < psi_end - SNAP:
         b, nsteps = arc_steps(psi, psi_end, psi1, step)
         h = (b - psi) / nsteps
+        order = order_for(h)
         a = psi
         for j in range(nsteps):
             psi_a = a + j * h
             # the step's density: at its midpoint (exact on a two-level arc, second order across a blend)
             c = c_night + (c_day - c_night) * day_weight(psi_a + 0.5 * h, psi1, width)
-            theta, w, nx, max_abs = taylor_step(theta, w, c, h, psi_a, u, s, co, cx, cth, cw, x_psi, x_theta, x_w, nx,
-                                         max_abs)
+            if abs(w) * abs(h) > FAST_PHASE_RAD:  # a fast rotor: substeps (taylor_step)
+                theta, w, nx, max_abs = taylor_step(theta, w, c, h, order, psi_a, u, s, co, cx, cth, cw, x_psi,
+                                                    x_theta, x_w, nx, max_abs)
+            else:  # a libration: one step, written out here (the paper path's hot loop; taylor_step's ns = 1)
+                series(theta, w, c, order, u, s, co)
+                th1, w1 = poly(u, order, h)
+                m = step_crossings(u, order, h, theta, th1, cx, cth, cw)
+                for q in range(m):
+                    if nx < x_psi.shape[0]:
+                        x_psi[nx] = psi_a + cx[q]
+                        x_theta[nx] = cth[q]
+                        x_w[nx] = cw[q]
+                    nx += 1
+                if w * w1 < 0.0:  # a turning point inside the step: its |theta| may exceed both ends
+                    ext = abs(_turning_theta(u, order, h))
+                    if ext > max_abs:
+                        max_abs = ext
+                theta = th1
+                w = w1
+                if abs(theta) > max_abs:
+                    max_abs = abs(theta)
             if record:
                 out_psi[i] = a + (j + 1) * h if j + 1 < nsteps else b
                 out_theta[i] = theta

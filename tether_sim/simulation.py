@@ -150,10 +150,20 @@ class SimResult:
     """Tether length of every sample, m."""
     length_rate_m_s: np.ndarray | None = None
     """dl/dt of every sample, m/s (the law of the step ending at the sample; sample 0: the first step's)."""
-    tension_n: np.ndarray | None = None
-    """Tether tension of every sample, N (Eq. E3)."""
+    tension_values: np.ndarray | None = None
+    """Tether tension of every sample, N (Eq. E3); None until :attr:`tension_n` computes it."""
     slack_events: list[SlackEvent] = field(default_factory=list)
     """The slack event that ended the run (empty: the tether stayed taut)."""
+    tension_fn: Callable[[], np.ndarray] | None = field(default=None, repr=False, compare=False)
+    """Computes the tensions on first use (the paper path: a run costs nothing for them)."""
+
+    @property
+    def tension_n(self) -> np.ndarray:
+        """Tether tension of every sample, N (Eq. E3)."""
+        if self.tension_values is None:
+            self.tension_values = self.tension_fn() if self.tension_fn is not None else np.full(self.psi.size,
+                                                                                                 math.nan)
+        return self.tension_values
 
     def __post_init__(self) -> None:
         n = self.psi.size
@@ -372,6 +382,13 @@ class Simulation:
         l0 = self.length_start_m
         res.length_m = np.full(n, l0)
         res.length_rate_m_s = np.zeros(n)
+        res.tension_fn = lambda: self._paper_tension(psi, theta, w)
+        return res
+
+    def _paper_tension(self, psi: np.ndarray, theta: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Eq. (E3) at the samples of a paper-model run (phi = 0, constant length, the kernel's densities)."""
+        n = psi.size
+        l0 = self.length_start_m
         # the density of the step ending at each sample (sample 0: the first step's), as the kernel used it
         mid = 0.5 * (np.concatenate([[psi[0]], psi[:-1]]) + psi)
         if n > 1:
@@ -384,9 +401,8 @@ class Simulation:
         else:
             rho = dm.step_density_array(mid)
         d0 = self.config.drag_scale_m(rho)
-        res.tension_n = self.config.tension_scale_n_per_m * (
-            l0 * ((1.0 + w) ** 2 + 3.0 * np.cos(theta) ** 2 - 1.0) + d0 * np.sin(theta))
-        return res
+        return np.asarray(self.config.tension_scale_n_per_m * (
+            l0 * ((1.0 + w) ** 2 + 3.0 * np.cos(theta) ** 2 - 1.0) + d0 * np.sin(theta)))
 
     def _check_finite(self, theta: np.ndarray, w: np.ndarray) -> None:
         if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(w))):
@@ -401,10 +417,15 @@ class Simulation:
         """The extended model's compiled run over the schedule (the arithmetic of Stepper.advance)."""
         pa, pb = self.schedule()
         rho = self._step_densities(pa, pb)
+        # the parameter rows of step_q / law_coefficients, built at once (the same operations, the same bits)
         qs = np.empty((pa.size, dynamics.NQ))
-        for i in range(pa.size):
-            la, lb = self.law_coefficients(float(pa[i]))
-            qs[i] = self.step_q(float(pa[i]), float(pb[i]), float(rho[i]), la, lb)
+        active = pa < self.psi_length_limit - kernels.SNAP if self.length_rate_m_s != 0.0 else np.zeros(pa.size, bool)
+        la, lb = self.law_coefficients(self.psi_start) if self.length_rate_m_s != 0.0 else (0.0, 0.0)
+        qs[:, 0] = np.where(active, la, 0.0)
+        qs[:, 1] = np.where(active, lb, 0.0)
+        qs[:, 2] = self.config.drag_scale_m(rho)
+        qs[:, 3], qs[:, 4], qs[:, 5] = self.wind
+        qs[:, 6] = pa
         y0 = np.array([self.theta_start, self.theta_prime_start, self.phi_start, self.phi_prime_start,
                        self.length_start_m])
         out_y = np.empty((pa.size + 1, dynamics.NSTATE))
@@ -418,7 +439,7 @@ class Simulation:
             psi[-1] = next(e[0] for e in events if e[1] == dynamics.KIND_SLACK)
         y = out_y[:n]
         self._check_finite(y[:, 0], y[:, 1])
-        lr = np.array([q[0] + q[1] * l for q, l in zip(qs[:max(n - 1, 1)], y[1:, 4])]) if n > 1 else np.zeros(0)
+        lr = qs[:n - 1, 0] + qs[:n - 1, 1] * y[1:, 4]
         lr0 = qs[0][0] + qs[0][1] * y0[4]
         res = self._result(psi, y, np.concatenate([[lr0], lr]) * self.config.omega_rad_s,
                            out_t[:n] * self.config.tension_scale_n_per_m, float(max_abs))
@@ -430,7 +451,7 @@ class Simulation:
                 max_abs: float) -> SimResult:
         return SimResult(psi, y[:, 0].copy(), y[:, 1].copy(), self.config.omega_rad_s, self.psi_start,
                          max_abs_theta=max_abs, phi=y[:, 2].copy(), phi_prime=y[:, 3].copy(),
-                         length_m=y[:, 4].copy(), length_rate_m_s=lrate, tension_n=tension)
+                         length_m=y[:, 4].copy(), length_rate_m_s=lrate, tension_values=tension)
 
     def _add_event(self, res: SimResult, e: tuple[float, int, float, float], length_m: float = math.nan) -> None:
         psi, kind, val, w = e
@@ -604,9 +625,10 @@ class Stepper:
         found: list[Event] = []
         if taylor:
             c = sim.config.drag_parameter_at_length(rho, self.length_m)
-            th1, w1, nx, self.max_abs_theta = kernels.taylor_step(self.theta, self.theta_prime, c, h, psi_a, self._u,
-                                                           self._s, self._c, *self._cx, *self._x, 0,
-                                                           self.max_abs_theta)
+            th1, w1, nx, self.max_abs_theta = kernels.taylor_step(self.theta, self.theta_prime, c, h,
+                                                                  kernels.order_for(h), psi_a, self._u,
+                                                                  self._s, self._c, *self._cx, *self._x, 0,
+                                                                  self.max_abs_theta)
             found += [sim._crossing(self._x[0][i], self._x[1][i], self._x[2][i])
                       for i in range(min(nx, self.CAPACITY))]
             self.theta, self.theta_prime = float(th1), float(w1)
