@@ -399,3 +399,29 @@ def test_clock_index_memory_is_bounded():
     assert 500 <= len(idx) <= 1000
     assert idx.sim_time_at(99_995) == 9_999 and idx.sim_time_at(99_000) == 9_900
     assert idx.sim_time_at(5) == idx.sim_time_at(0) and idx.stale_lookups == 2  # forgotten: the oldest kept
+
+
+def test_held_messages_wait_for_the_clock_sent_after_them():
+    """A message whose /clock is still in flight gets that /clock's time once a later /clock arrives."""
+    from tether_sim.bag.clock_index import ClockIndex, HeldMessages
+
+    idx = ClockIndex()
+    held = HeldMessages(idx, hold_ns=1000, max_held=5)
+    idx.add(100, 1_000)
+    assert held.offer("a", 150, now_ns=0) is None  # no /clock after it yet: held
+    assert held.release(now_ns=10) == []
+    idx.add(140, 1_400)  # the /clock sent before it arrives late (another delivery path)
+    assert held.release(now_ns=20) == []  # still no /clock after it
+    idx.add(200, 2_000)
+    assert held.release(now_ns=30) == [("a", 1_400)]  # exact: the last /clock before it
+    assert held.offer("b", 190, now_ns=40) == 1_400 and len(held) == 0  # certain at once
+    # released in arrival order; after hold_ns anyway; everything at close; never more than max_held
+    for i, src in enumerate((300, 250, 400)):
+        assert held.offer(f"m{i}", src, now_ns=100) is None
+    idx.add(350, 3_500)
+    assert held.release(now_ns=110) == [("m0", 2_000), ("m1", 2_000)]  # m2 (400) has no later /clock yet
+    assert held.release(now_ns=100 + 1000) == [("m2", 3_500)]  # waited hold_ns: the best known
+    for i in range(7):
+        held.offer(i, 10_000 + i, now_ns=2000)
+    assert [item for item, _ in held.release(now_ns=2001)] == [0, 1] and len(held) == 5  # bounded
+    assert [item for item, _ in held.release(now_ns=2002, everything=True)] == [2, 3, 4, 5, 6]

@@ -60,3 +60,51 @@ class ClockIndex:
             self.stale_lookups += 1
             return self._sim[0]
         return 0
+
+
+class HeldMessages:
+    """Messages waiting for their log time to be certain (ROS-free; the recorder's hot path).
+
+    A message's log time is the simulated time of the last /clock sent before it.  While no
+    /clock sent *after* it has arrived, a /clock sent before it may still be in flight (another
+    DDS writer, another delivery path), so the message is held; once a later /clock arrives
+    (one /clock publisher delivers in order), every earlier one has, and the lookup is exact.
+    A message is released anyway after ``hold_ns`` of wall time (no /clock publisher any more)
+    or when more than ``max_held`` wait (memory stays bounded); :meth:`release` with
+    ``everything=True`` at close.  Per topic, messages are released in arrival order.
+    """
+
+    def __init__(self, index: ClockIndex, hold_ns: int = 200_000_000, max_held: int = 100_000):
+        self.index = index
+        self.hold_ns = hold_ns
+        self.max_held = max_held
+        self._held: list[tuple[int, int, object]] = []  # (source ns, arrival ns, item)
+
+    def __len__(self) -> int:
+        return len(self._held)
+
+    def offer(self, item: object, source_ns: int, now_ns: int) -> int | None:
+        """The log time of ``item`` if it is certain now (then nothing is held), else None (held)."""
+        latest = self.index.latest_source_ns
+        if not self._held and latest is not None and source_ns < latest:
+            return self.index.sim_time_at(source_ns)
+        self._held.append((source_ns, now_ns, item))
+        return None
+
+    def release(self, now_ns: int, everything: bool = False) -> list[tuple[object, int]]:
+        """(item, log time) of every held message whose log time is certain or that waited long enough."""
+        if not self._held:
+            return []
+        latest = self.index.latest_source_ns
+        out: list[tuple[object, int]] = []
+        keep: list[tuple[int, int, object]] = []
+        overflow = len(self._held) - self.max_held
+        for i, (source, arrival, item) in enumerate(self._held):
+            # once one message stays held, every later one stays too (arrival order per topic)
+            if not keep and (everything or i < overflow or now_ns - arrival >= self.hold_ns
+                             or (latest is not None and source < latest)):
+                out.append((item, self.index.sim_time_at(source)))
+            else:
+                keep.append((source, arrival, item))
+        self._held = keep
+        return out

@@ -48,7 +48,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .. import topics as topic_table
 from ..bag import BagError, BagWriter, clock_ns, get_message_class, has_leading_stamp, qos_to_dict
-from ..bag.clock_index import ClockIndex
+from ..bag.clock_index import ClockIndex, HeldMessages
 
 __all__ = ["Recorder", "TOPICS", "main"]
 
@@ -139,6 +139,7 @@ class Recorder(Node):
         # was shut down (Ctrl-C) is registered with these, since the graph can no longer be asked
         self._offers: dict[str, tuple[list[dict[str, Any]], str]] = {}
         self._clock_index = ClockIndex()  # source (wall) time -> simulated time of the /clock messages
+        self._held = HeldMessages(self._clock_index)  # messages whose /clock may still be in flight
         self._lock = threading.Lock()
         self.error: BagError | None = None
         self._on_error = on_error
@@ -237,14 +238,15 @@ class Recorder(Node):
     _in_clock = None
 
     @staticmethod
-    def _drain(sub: Any, topic: str, handle: Callable[[bytes, int], None], limit: int) -> None:
-        """Take what is already queued on ``sub`` (one executor wake-up serves a whole burst)."""
-        for _ in range(limit):
+    def _drain(sub: Any, topic: str, handle: Callable[[bytes, int], None], limit: int) -> int:
+        """Take what is already queued on ``sub`` (one executor wake-up serves a whole burst); returns how many."""
+        for n in range(limit):
             with sub.handle:
                 got = sub.handle.take_message(sub.msg_type, True)
             if got is None:
-                return
+                return n
             handle(got[0], got[1].get("source_timestamp", 0))
+        return limit
 
     def _clock_writer(self, data: bytes, source_ns: int) -> None:
         if "/clock" not in self.writer.topics:
@@ -266,11 +268,20 @@ class Recorder(Node):
             def handle(data: bytes, source_ns: int) -> None:
                 self._clock_writer(data, source_ns)
         else:
+            def write(data: bytes, log: int) -> None:
+                writer.write(topic, data, log, clock_ns(data) if stamped else log)
+
             def handle(data: bytes, source_ns: int) -> None:
                 if topic not in writer.topics:
                     self._register(topic, type_name)
-                log = self._sim_time_at(source_ns)
-                writer.write(topic, data, log, clock_ns(data) if stamped else log)
+                if "/clock" not in self._subs:  # no /clock recorded: nothing to wait for
+                    write(data, self._sim_time_at(source_ns))
+                    return
+                if self._clock_index.latest_source_ns is None or source_ns >= self._clock_index.latest_source_ns:
+                    self._drain_clock()  # a newer /clock may be queued
+                log = self._held.offer((write, data), source_ns, time.monotonic_ns())
+                if log is not None:
+                    write(data, log)
 
         self._handles[topic] = handle
         return handle
@@ -320,14 +331,20 @@ class Recorder(Node):
         if self.error is not None or self.closed:
             return 0
         before = self.writer.message_count
+        taken = 0
         try:
             self._drain_clock()
             for topic, sub in list(self._subs.items()):
                 if topic != "/clock":
-                    self._drain(sub, topic, self._callback_handle(topic), limit)
+                    taken += self._drain(sub, topic, self._callback_handle(topic), limit)
+            self._release_held()
         except BagError as exc:
             self._fail(exc)
-        return self.writer.message_count - before
+        return max(self.writer.message_count - before, taken)
+
+    def _release_held(self, everything: bool = False) -> None:
+        for (write, data), log in self._held.release(time.monotonic_ns(), everything):
+            write(data, log)
 
     def close(self) -> None:
         """Stop recording and close the bag (summary, indexes, metadata.yaml).  Idempotent.
@@ -341,6 +358,7 @@ class Recorder(Node):
         try:
             self._drain_until_quiet()
             if self.error is None:
+                self._release_held(everything=True)
                 # like rosbag2: a subscribed topic that had publishers is in the bag even without messages
                 for topic, type_name in self._seen.items():
                     if topic not in self.writer.topics:
