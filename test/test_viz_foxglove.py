@@ -159,8 +159,9 @@ def _wait(cond, timeout: float = TIMEOUT) -> None:
 
 def test_bringup_foxglove_serves_theta(ros_env, procs):
     """``bringup --foxglove`` (port 0 = a free one; loopback): a WebSocket client sees every tether_sim topic
-    advertised, subscribes to /tether/theta and /tether/joint_states before the run starts, and receives every
-    sample: theta decoded from the CDR equals the library run to 1e-12 rad, log times = sim times (1 us)."""
+    advertised, subscribes to /tether/theta, /tether/joint_states and /tether/scene before the run starts, and
+    receives every sample: theta decoded from the CDR (Float64 and JointState) equals the library run to 1e-12 rad,
+    log times = sim times (1 us; the joint states' = their stamps), and the scene decodes from its schema."""
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
@@ -195,12 +196,15 @@ def test_bringup_foxglove_serves_theta(ros_env, procs):
                 assert all(ch["encoding"] == "cdr" and ch["schemaEncoding"] == "ros2msg" for ch in c.channels.values())
                 await c.subscribe(1, topics.THETA)
                 await c.subscribe(2, topics.JOINT_STATES)
-                await asyncio.to_thread(_wait, lambda: bridge_subscribed(topics.THETA)
-                                        and bridge_subscribed(topics.JOINT_STATES))
+                await c.subscribe(3, topics.SCENE)
+                await asyncio.to_thread(_wait, lambda: all(bridge_subscribed(t) for t in
+                                                           (topics.THETA, topics.JOINT_STATES, topics.SCENE)))
                 ok = await asyncio.to_thread(listener.call, "/simulator/resume")
                 assert ok.success
                 await c.until(lambda: len(c.messages.get(1, [])) >= steps, f"{steps} theta samples", timeout=120)
-                await c.until(lambda: len(c.messages.get(2, [])) >= steps, "the joint states", timeout=30,
+                t_end_ns = res.time_s[-1] * 1e9
+                await c.until(lambda: len(c.messages.get(2, [])) >= steps and c.times
+                              and max(c.times) >= t_end_ns - 1e3, "the joint states and the last time", timeout=30,
                               closing_ok=True)  # bringup --exit-when-done closes the server after the run
             finally:
                 await c.ws.close()
@@ -214,9 +218,18 @@ def test_bringup_foxglove_serves_theta(ros_env, procs):
         assert np.max(np.abs(log_s - res.time_s[1:])) < 1e-6
         assert c.times and max(c.times) == pytest.approx(res.time_s[-1] * 1e9, abs=1e3)
         js = c.messages.get(2, [])
-        if js:  # the simulator publishes /tether/joint_states (helper nodes): the stamps are the log times
-            m = deserialize_message(js[-1][1], JointState)
-            assert abs(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 - js[-1][0] * 1e-9) < 1e-9
+        assert len(js) >= steps  # every sample's joint state (the initial one too, if the run had not started)
+        for log_ns, data in js:  # stamped type: log time = header stamp; theta by joint name = the library's
+            m = deserialize_message(data, JointState)
+            assert m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == log_ns
+        by_stamp = sorted((log_ns, deserialize_message(d, JointState).position[0]) for log_ns, d in js)[-steps:]
+        assert np.max(np.abs(np.array([t for t, _ in by_stamp]) * 1e-9 - res.time_s[1:])) < 1e-6
+        assert np.max(np.abs(np.array([x for _, x in by_stamp]) - res.theta[1:])) < 1e-12
+        scenes = c.messages.get(3, [])
+        assert scenes  # the scene node of the bringup, decoded as the app would, from the advertised schema only
+        arr = _mcap_decode(c.channels[topics.SCENE], scenes[-1][1])
+        assert {m.ns for m in arr.markers} >= {"tether", "subsatellite", "local_horizontal", "status"}
+        assert all(m.header.frame_id == "orbit_frame" for m in arr.markers)
         assert p.wait(timeout=60) == 0, tail.text()[-2000:]
     finally:
         if listener is not None:
