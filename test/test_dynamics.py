@@ -286,3 +286,23 @@ def test_stepper_equals_compiled_run_for_an_extended_scenario():
         ph.append(st.phi)
         ln.append(st.length_m)
     assert np.array_equal(th, r.theta) and np.array_equal(ph, r.phi) and np.array_equal(ln, r.length_m)
+
+
+def test_simulate_cli_reports_an_extended_run(capsys, tmp_path):
+    """`tether-sim simulate` on a deployment from a length without steady angle: text, JSON and CSV contract."""
+    from tether_sim.cli import main
+
+    args = ["simulate", "--tether-length-m", "300", "--length-rate-m-s", "0.1", "--length-max-m", "1000",
+            "--initial-theta-deg", "10", "--orbits", "1"]
+    assert main(args) == 0
+    assert "none (C_i >= 3)" in capsys.readouterr().out
+    csv_path = tmp_path / "run.csv"
+    assert main([*args, "--json", "--csv", str(csv_path)]) == 0
+    import json
+
+    rep = json.loads(capsys.readouterr().out)
+    fin = rep["final"]
+    assert fin["length_m"] == pytest.approx(300 + 0.1 * fin["orbit"] * rep["derived"]["period_s"], rel=1e-9)
+    assert fin["length_rate_m_s"] == pytest.approx(0.1) and fin["phi_rad"] == 0.0 and fin["tension_n"] > 0
+    rows = np.loadtxt(csv_path, delimiter=",", skiprows=1)
+    assert rows.shape[1] == 10 and rows[-1, 7] == pytest.approx(fin["length_m"])

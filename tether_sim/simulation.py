@@ -350,6 +350,9 @@ class Simulation:
             "required_ballistic_night": (cfg.required_ballistic(self.model.rho_night)
                                          if self.model.rho_night > 0 else None),
             "extended_model": self.extended,
+            "orbit_model": self.geometry.model,
+            "beta_deg_at_start": math.degrees(self.geometry.beta0),
+            "eclipse_fraction_first_orbit": self.geometry.eclipse_fraction(self.psi_start, 3600),
         }
 
     def _max_samples(self) -> int:

@@ -65,6 +65,11 @@ def _num(x: float | None) -> str:
     return "none (rho = 0)" if x is None else f"{x:.4e}"
 
 
+def _fmt(x: float | None, spec: str) -> str:
+    """A derived number, or "none (C_i >= 3)" where the initial length has no steady state (extended runs)."""
+    return "none (C_i >= 3)" if x is None else format(x, spec)
+
+
 def text_report(rep: dict) -> str:
     d, p = rep["derived"], rep["parameters"]
     lines = [
@@ -72,8 +77,10 @@ def text_report(rep: dict) -> str:
         f"{d['period_s']:.1f} s; day arc Psi1 = {d['psi1_deg']:.2f} deg, night arc Psi2 = {d['psi2_deg']:.2f} deg",
         f"Density ({d['model']}): day rho1 = {d['rho_day_kg_m3']:.4e}, night rho2 = {d['rho_night_kg_m3']:.4e} kg/m^3",
         f"Drag parameter (Eq. 2): C1 = {d['C_day']:.5f}, C2 = {d['C_night']:.5f}",
-        f"Steady state (Eq. 4): theta01 = {d['theta0_day_deg']:.3f} deg, theta02 = {d['theta0_night_deg']:.3f} deg",
-        f"Libration frequency (Eq. 6): p1 = {d['p_day']:.5f}, p2 = {d['p_night']:.5f} (x orbital rate)",
+        f"Steady state (Eq. 4): theta01 = {_fmt(d['theta0_day_deg'], '.3f')} deg, theta02 = "
+        f"{_fmt(d['theta0_night_deg'], '.3f')} deg",
+        f"Libration frequency (Eq. 6): p1 = {_fmt(d['p_day'], '.5f')}, p2 = {_fmt(d['p_night'], '.5f')} "
+        "(x orbital rate)",
         f"Resonance (Eq. 10, n = 1): C_D A/(m l) = {d['ballistic']:.4e}; required 2 sqrt(6)/[rho2 R^2] = "
         f"{_num(d['required_ballistic_night'])} (night), {_num(d['required_ballistic_day'])} (day)",
     ]
