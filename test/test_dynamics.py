@@ -306,3 +306,19 @@ def test_simulate_cli_reports_an_extended_run(capsys, tmp_path):
     assert fin["length_rate_m_s"] == pytest.approx(0.1) and fin["phi_rad"] == 0.0 and fin["tension_n"] > 0
     rows = np.loadtxt(csv_path, delimiter=",", skiprows=1)
     assert rows.shape[1] == 10 and rows[-1, 7] == pytest.approx(fin["length_m"])
+
+
+@pytest.mark.parametrize("over,field", [({"orbits": 20000, "corotating_atmosphere": True}, "step_deg"),
+                                        ({"orbits": 5000, "density_model": "nrlmsis_track"}, "orbits")])
+def test_extended_runs_have_a_size_guard(over, field):
+    """Memory stays bounded: an extended schedule or an NRLMSIS track grid too large is a one-line error."""
+    with pytest.raises(ParameterError, match=field) as exc:
+        Simulation.from_scenario("paper_fig4", **over)
+    assert "\n" not in str(exc.value)
+
+
+def test_long_inclined_run_finds_switches_chunk_by_chunk():
+    """Switch search over more than 100 orbits (chunks) finds two per orbit, none lost at a chunk edge."""
+    sim = Simulation.from_scenario("paper_fig4", orbits=250, orbit_model="inclined", step_deg=10.0)
+    sw = sim.switches()
+    assert abs(sw.size - 500) <= 2 and np.all(np.diff(sw) > 0.1)

@@ -207,6 +207,10 @@ class GeometricTwoLevel(TwoLevel):
         return np.asarray(self.rho_night + (self.rho_day - self.rho_night) * w)
 
 
+MAX_TRACK_POINTS = 400_000
+"""Largest NRLMSIS grid of the track model (about 1,100 orbits at 1 deg; ~15 s of pymsis)."""
+
+
 class NrlmsisTrack(DensityModel):
     """NRLMSIS 2.1 along the actual track: latitude, longitude, local time and altitude of every point.
 
@@ -224,6 +228,10 @@ class NrlmsisTrack(DensityModel):
         super().__init__(psi1)
         self.geometry = geometry
         g = math.radians(grid_deg)
+        if (psi_end - psi_start) / g > MAX_TRACK_POINTS:
+            raise ParameterError("orbits", f"nrlmsis_track evaluates NRLMSIS on a {grid_deg:g} deg grid of the "
+                                 f"track: at most {MAX_TRACK_POINTS:.0e} points "
+                                 f"({MAX_TRACK_POINTS * grid_deg / 360:.0f} orbits)")
         n = int(math.ceil((psi_end - psi_start) / g)) + 3
         self.grid = psi_start - g + g * np.arange(n)
         lat, lon, when = geometry.track(self.grid)

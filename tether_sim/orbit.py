@@ -40,6 +40,7 @@ __all__ = ["OrbitGeometry", "ORBIT_MODELS", "SHADOW_MODELS", "disk_overlap_fract
 ORBIT_MODELS = ("ecliptic", "inclined")
 SHADOW_MODELS = ("cylindrical", "conical")
 _GRID_RAD = math.radians(0.25)
+_CHUNK_RAD = 100 * TWO_PI  # switches are searched 100 orbits at a time
 
 
 def disk_overlap_fraction(sep: np.ndarray, r_sun: float, r_earth: float) -> np.ndarray:
@@ -153,6 +154,14 @@ class OrbitGeometry:
             ks = np.arange(k0, k1 + 1, dtype=float)
             sw = np.concatenate([-psi1 + TWO_PI * ks, psi1 + TWO_PI * ks])
             return np.unique(sw[(sw > psi_a) & (sw < psi_b)])
+        if psi_b - psi_a > _CHUNK_RAD:  # long runs: a chunk at a time (bounded memory)
+            edges = np.append(np.arange(psi_a, psi_b, _CHUNK_RAD), psi_b)
+            parts = [self.switches(float(a), float(b)) for a, b in zip(edges[:-1], edges[1:])]
+            # a root exactly on a chunk edge would be lost by the open intervals: such a root is a switch
+            # of measure zero in Psi; accept the edge itself when the lit fraction changes across it
+            inner = [float(e) for e in edges[1:-1]
+                     if self.lit_fraction(e - 1e-9) != self.lit_fraction(e + 1e-9)]
+            return np.unique(np.concatenate([*parts, np.array(inner)]))
         n = max(int(math.ceil((psi_b - psi_a) / _GRID_RAD)), 2)
         grid = np.linspace(psi_a, psi_b, n + 1)
         roots = []

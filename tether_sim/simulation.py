@@ -34,6 +34,8 @@ __all__ = ["Crossing", "SlackEvent", "State", "SimResult", "Simulation", "Steppe
 
 MAX_SAMPLES = 20_000_000
 """Largest number of recorded samples a run may ask for (160 MB per array); more is a ParameterError."""
+MAX_EXTENDED_STEPS = 2_000_000
+"""Largest schedule of the extended model (about 1 GB of state, schedule and parameters at the limit)."""
 
 
 class IntegrationError(TetherSimError):
@@ -242,6 +244,13 @@ class Simulation:
         self.phi_prime_start = p["initial_phi_rate_rad_s"] / self.config.omega_rad_s
         self.psi_length_limit = self._length_limit_psi()
         self.corotating = bool(p["corotating_atmosphere"])
+        if needs_geometry(p) or self.corotating or self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or \
+                self.phi_prime_start != 0.0:
+            steps = (self.psi_end - self.psi_start) / self.step_rad
+            if steps > MAX_EXTENDED_STEPS:
+                raise ParameterError("step_deg", f"with orbits = {p['orbits']:g} asks for {steps:.3g} steps of the "
+                                     f"extended model (at most {MAX_EXTENDED_STEPS:.0e}): raise step_deg or lower "
+                                     "orbits")
         self.wind: tuple[float, float, float] = (self.geometry.wind(p["earth_rotation_rad_s"]) if self.corotating
                                                  else (1.0, 0.0, 0.0))
         self.extended = bool(self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or self.phi_prime_start != 0.0
