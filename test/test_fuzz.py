@@ -175,7 +175,7 @@ def test_every_option_with_hostile_values(command, tmp_path_factory):
     expensive = command.startswith("plot") or command == "sweep"  # a success draws a PNG (~0.3 s)
 
     @given(st.lists(st.tuples(st.sampled_from(options), values), min_size=1, max_size=3))
-    @settings(max_examples=max(10, settings().max_examples // (4 if expensive else 1)),
+    @settings(max_examples=max(5, settings().max_examples // (5 if expensive else 2)),
               suppress_health_check=[HealthCheck.too_slow])
     def case(pairs):
         out = tmp_path_factory.mktemp("o") / "x.png"
@@ -220,3 +220,49 @@ def test_damaged_map_any_flip_or_cut(map_bytes, tmp_path_factory, data):
         assert res.status.shape == res.first_crossing_orbit.shape
         rc, _, err = run_cli(["plot", "sweep", str(p), "--out", str(d / "p.png"), "--no-floquet-overlay"])
         assert_clean(rc, err, ["plot", "sweep"])
+
+
+# --- and, without chance: every option of every command with each hostile value --------------------------------
+
+GRID = ["nan", "inf", "-inf", "0", "-1", "1e308", "-1e308", "1e-320", "abc", ""]
+# Commands that draw a PNG on success (~0.3 s) try their own options only, the schema options they share
+# with simulate being tried there.
+SCHEMA_OPTIONS = {"--" + p.name.replace("_", "-") for p in PARAMS} | {"--rho-day", "--rho-night", "--scenario"}
+FREE_TEXT = {"--title"}  # any text is a valid title (and costs a drawing): left to the random tests
+# Known slow, not a traceback (core): retrieval at 1 m/s to the 1 m minimum spins theta up to ~1e5 rad and the
+# adaptive integrator takes ~60 s for 0.3 orbit. Tried by test_retrieval_to_the_minimum_length_is_prompt.
+KNOWN_SLOW = {("simulate", "--length-rate-m-s", "-1")}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", list(BASE))
+def test_every_option_with_every_hostile_value(command, tmp_path):
+    """Each option alone with each of GRID: success or one line with exit 2 (all failures listed at once)."""
+    options = _options(command)
+    draws = command not in ("simulate", "resonance")
+    if draws:
+        options = [o for o in options if (o not in SCHEMA_OPTIONS or command == "plot density")
+                   and o not in FREE_TEXT]
+    failures = []
+    for opt in options:
+        for val in GRID:
+            if (command, opt, val) in KNOWN_SLOW:
+                continue
+            argv = [*command.split(), *BASE[command], f"{opt}={val}"] + (["--out", str(tmp_path / "x.png")]
+                                                                          if draws else [])
+            try:
+                rc, _out, err = run_cli(argv)
+                assert_clean(rc, err, argv)
+            except Exception as exc:  # noqa: BLE001 - collect them all, report once
+                failures.append(f"{' '.join(argv)}: {type(exc).__name__}: {str(exc)[:200]}")
+    assert not failures, "\n".join(failures)
+
+
+@pytest.mark.xfail(run=False, reason="core: a 1 m/s retrieval to length_min_m = 1 m takes ~60 s for 0.3 orbit "
+                   "(theta spins up to ~6e5 rad); not run, it would cost the minute it demonstrates")
+def test_retrieval_to_the_minimum_length_is_prompt():
+    import time
+
+    t0 = time.perf_counter()
+    rc, _, err = run_cli(["simulate", "--orbits", "0.3", "--step-deg", "10", "--length-rate-m-s=-1"])
+    assert rc in (0, 2) and time.perf_counter() - t0 < 10.0, err

@@ -309,3 +309,22 @@ def test_plot_sweep_on_damaged_maps_is_one_line(saved_map, tmp_path, capsys):
         lines = cap.err.strip().splitlines()
         assert len(lines) == 1 and "cannot read a sweep map" in lines[0], (name, cap.err)
         assert not out.exists()
+
+
+# --- found by test_fuzz.py ---------------------------------------------------------------------------------------
+
+def test_vanishing_gravity_is_one_line(capsys):
+    """--gravitational-parameter-m3-s2 1e-320: omega = 0 (was: ZeroDivisionError in Simulation)."""
+    line = one_error(capsys, "simulate", "--gravitational-parameter-m3-s2", "1e-320")
+    assert "gravitational_parameter_m3_s2" in line and "too small" in line
+
+
+@pytest.mark.parametrize("option", ["--rho-day", "--rho-night"])
+def test_sweep_map_with_a_vanishing_density_draws(capsys, tmp_path, option):
+    """A density of 1e-320 puts Eq. (10) at ~1e307: the line is left off the map (was: matplotlib's
+    'Axis limits cannot be NaN or Inf' traceback)."""
+    out = tmp_path / "m.png"
+    rc, _, err = run(capsys, "sweep", *SMALL, option, "1e-320", "--out", str(out))
+    assert rc == 0, err
+    from matplotlib.image import imread
+    assert imread(out)[..., :3].std() > 0.05

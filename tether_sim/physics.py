@@ -166,7 +166,7 @@ class TetherConfig:
     def from_params(cls, params: Mapping[str, Any]) -> "TetherConfig":
         """From validated schema values (``altitude_km`` etc.)."""
         p = validate(params)
-        return cls(
+        cfg = cls(
             earth_radius_m=p["earth_radius_km"] * 1e3,
             altitude_m=p["altitude_km"] * 1e3,
             mu_m3_s2=p["gravitational_parameter_m3_s2"],
@@ -175,6 +175,10 @@ class TetherConfig:
             mass_kg=p["mass_kg"],
             tether_length_m=p["tether_length_m"],
         )
+        if not (cfg.omega_rad_s > 0.0 and math.isfinite(cfg.period_s)):  # every rate is a multiple of omega
+            raise ParameterError("gravitational_parameter_m3_s2", f"gives an orbital rate sqrt(mu/R^3) of "
+                                 f"{cfg.omega_rad_s:.3g} rad/s: too small to define an orbit")
+        return cfg
 
     @property
     def orbit_radius_m(self) -> float:

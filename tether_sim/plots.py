@@ -190,8 +190,16 @@ def plot_sweep(result: "SweepResult", *, out: str | Path, title: str = "", floqu
         if min(bad.shape) > 1:
             ax.contourf(h, b, bad, levels=[0.5, 1.5], colors="none", hatches=["//"])
         ax.plot([], [], "s", color="0.6", label=r"$C_i \geq 3$: no steady state")
-    ax.plot(h, result.resonance_ballistic(day=False), color="cyan", lw=1.8, label=r"Eq. (10), night: $p_2 = 1$")
-    ax.plot(h, result.resonance_ballistic(day=True), color="cyan", lw=1.4, ls="--", label=r"Eq. (10), day: $p_1 = 1$")
+    def finite(y: np.ndarray) -> np.ndarray:
+        # Only the part of an Eq. (10) line inside the map: it is inf where a density is 0 and far off the
+        # axis where one is tiny, which would drag the log autoscale to an overflow.
+        lo, hi = be[0] / 10.0, be[-1] * 10.0
+        return np.where(np.isfinite(y) & (y > lo) & (y < hi), y, np.nan)
+
+    ax.plot(h, finite(result.resonance_ballistic(day=False)), color="cyan", lw=1.8,
+            label=r"Eq. (10), night: $p_2 = 1$")
+    ax.plot(h, finite(result.resonance_ballistic(day=True)), color="cyan", lw=1.4, ls="--",
+            label=r"Eq. (10), day: $p_1 = 1$")
     if floquet_overlay and min(result.shape) > 1:
         psi1 = np.broadcast_to(result.psi1[:, None], result.shape)
         fl = floquet(result.c_day, result.c_night, psi1)
