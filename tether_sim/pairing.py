@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 __all__ = ["Event", "Watch", "hermite_crossings", "MAX_WAITING", "MAX_CROSSINGS_PER_SAMPLE",
            "OK", "WARN", "ERROR"]
@@ -196,7 +196,8 @@ class Watch:
                       f"|theta| above {math.degrees(self.warn_angle_rad):g} deg"),
                ERROR: ("tether crossed the local horizontal" if self.crossings else "slack tether (tension <= 0)")
                }[self.level]
-        values = {"theta_deg": f"{math.degrees(theta):.4f}", "max_abs_theta_deg": f"{math.degrees(self.max_abs_theta):.4f}",
+        values = {"theta_deg": f"{math.degrees(theta):.4f}",
+                  "max_abs_theta_deg": f"{math.degrees(self.max_abs_theta):.4f}",
                   "phi_deg": f"{math.degrees(phi):.4f}", "max_abs_phi_deg": f"{math.degrees(self.max_abs_phi):.4f}",
                   "length_m": f"{length:.3f}", "tension_n": f"{tension:.6g}",
                   "orbit": f"{t * self.omega / TWO_PI:.5f}", "horizontal_crossings": str(self.crossings),

@@ -25,7 +25,7 @@ import stat
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, cast
+from typing import Any, Iterable, Mapping, Sequence, cast
 
 import yaml
 
@@ -42,6 +42,8 @@ __all__ = [
     "validate",
     "load_yaml",
     "parse_parameter_file",
+    "check_params_files",
+    "ros_params_files",
     "rcl_scalar",
     "MAX_FILE_BYTES",
     "scenario_path",
@@ -508,6 +510,34 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
         return validate(values, partial=True, strict=True)
     except ParameterError as exc:
         raise ParameterError(f"{clip(path.name, 80)}: {exc.field}", str(exc).split(": ", 1)[1]) from None
+
+
+def ros_params_files(argv: Sequence[str]) -> list[str]:
+    """The ``--params-file FILE`` arguments of a node's command line (inside ``--ros-args ... [--]``)."""
+    files: list[str] = []
+    in_ros = False
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg == "--params-file" and i + 1 < len(argv):
+            files.append(argv[i + 1])
+            i += 1
+        i += 1
+    return files
+
+
+def check_params_files(argv: Sequence[str]) -> None:
+    """Validate every ``--params-file`` of a node's command line with :func:`load_yaml` (the CLI's reader).
+
+    Raises ParameterError for the first file the reader refuses, before rcl reads any of them, so a node
+    refuses exactly the files ``tether-sim --scenario`` refuses, with the same message.
+    """
+    for f in ros_params_files(argv):
+        load_yaml(f)
 
 
 def scenario_dir() -> Path:

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 __all__ = ["Topic", "TOPICS", "BY_NAME", "DEPTH", "STATE_DEPTH", "EVENT_DEPTH", "LATCHED", "types",
            "THETA", "THETA_RATE", "PSI", "DRAG", "CLOCK", "SCENARIO", "DENSITY", "DENSITY_STAMPED",
-           "DENSITY_REQUEST", "IS_DAY", "CROSSING", "DIAGNOSTICS", "JOINT_STATES", "REEL_RATE_CMD", "SCENE", "SLACK", "OUT_OF_PLANE",
+           "DENSITY_REQUEST", "IS_DAY", "CROSSING", "DIAGNOSTICS", "JOINT_STATES", "REEL_RATE_CMD", "SCENE", "SLACK",
+           "OUT_OF_PLANE",
            "JOINT_NAMES"]
 
 STATE_DEPTH = 5000

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ..errors import TetherSimError
-from ..schema import PARAMS, Param, ParameterError, validate
+from ..schema import PARAMS, Param, ParameterError, check_params_files, validate
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
            "use_sim_time_by_default", "warn_unknown_overrides", "run_node", "run_nodes", "answer_set_parameters",
@@ -201,6 +201,11 @@ def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] 
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    try:  # the CLI's reader and rule for every --params-file, before rcl reads it (see schema.load_yaml)
+        check_params_files(argv if argv is not None else sys.argv)
+    except TetherSimError as exc:
+        print(f"{name}: invalid parameter: {exc}", file=sys.stderr, flush=True)
+        return 2
     try:
         rclpy.init(args=argv if argv is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl refuses the command line (params file unreadable, a trailing -p)
