@@ -119,3 +119,29 @@ def procs(ros_env: dict[str, str]):
     p = Processes(ros_env)
     yield p
     p.close()
+
+
+@pytest.fixture
+def figures(monkeypatch) -> list:
+    """Every matplotlib Figure a tether_sim plot function saves during the test (then written as usual), so a
+    test can check what was drawn (the artists' data), not only that a PNG exists."""
+    from tether_sim import plots
+
+    saved: list = []
+    original = plots.save_figure
+
+    def keep(fig, out):
+        saved.append(fig)
+        return original(fig, out)
+
+    monkeypatch.setattr(plots, "save_figure", keep)
+    return saved
+
+
+def mesh_data(ax, index: int = 0):
+    """The cell values of the ``index``-th pcolormesh of ``ax`` (masked cells as NaN)."""
+    import numpy as np
+    from matplotlib.collections import QuadMesh
+
+    mesh = [c for c in ax.collections if isinstance(c, QuadMesh)][index]
+    return np.ma.filled(np.ma.asarray(mesh.get_array(), dtype=float), np.nan)

@@ -328,3 +328,11 @@ def test_sweep_map_with_a_vanishing_density_draws(capsys, tmp_path, option):
     assert rc == 0, err
     from matplotlib.image import imread
     assert imread(out)[..., :3].std() > 0.05
+
+
+def test_floquet_map_with_a_vanishing_density_draws(capsys, tmp_path):
+    out, fl = tmp_path / "m.png", tmp_path / "f.png"
+    rc, _, err = run(capsys, "sweep", *SMALL, "--rho-night", "1e-320", "--out", str(out), "--floquet-out", str(fl))
+    assert rc == 0, err
+    from matplotlib.image import imread
+    assert imread(fl)[..., :3].std() > 0.05

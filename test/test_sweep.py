@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 
+from conftest import mesh_data
 from tether_sim.cli import main
 from tether_sim.schema import ParameterError, load_scenario
 from tether_sim.simulation import Simulation
@@ -137,7 +138,9 @@ def test_cli_writes_png_csv_and_json(tmp_path, capsys):
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["points"] == 20 and summary["crossed"] + summary["no_crossing"] + summary["no_steady_state"] == 20
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from matplotlib.image import imread
+
+    assert imread(out)[..., :3].std() > 0.05  # a drawn map, not a blank canvas
     rows = np.genfromtxt(csv, delimiter=",", names=True)
     assert rows.size == 20 and "status" in rows.dtype.names
     assert int(np.sum(rows["status"] == STATUS_CROSSED)) == summary["crossed"]
@@ -168,14 +171,18 @@ def test_memory_guard_direct():
     check_memory(100, 100)
 
 
-def test_grid_without_steady_state_is_marked_not_an_error(tmp_path, capsys):
+def test_grid_without_steady_state_is_marked_not_an_error(tmp_path, capsys, figures):
     rc = main(["sweep", "--altitude-km-min", "120", "--altitude-km-max", "130", "--altitude-points", "3",
                "--ballistic-min", "1e-2", "--ballistic-max", "2e-2", "--ballistic-points", "3", "--json",
                "--out", str(tmp_path / "m.png"), "--floquet-out", str(tmp_path / "f.png"), "--progress", "off"])
     assert rc == 0
     s = json.loads(capsys.readouterr().out)
     assert s["no_steady_state"] == 9 and s["crossed"] == 0 and s["fastest_crossing"] is None
-    assert (tmp_path / "m.png").stat().st_size > 0
+    ax = figures[0].axes[0]
+    assert np.all(np.isnan(mesh_data(ax, 0)))  # no crossing orbit anywhere ...
+    assert np.all(mesh_data(ax, 1) == 1.0)  # ... and every cell drawn as "no steady state"
+    assert any("no steady state" in str(h.get_label()) for h in ax.lines)
+    assert (tmp_path / "m.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_single_point_is_the_paper_example(params):

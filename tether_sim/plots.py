@@ -156,6 +156,13 @@ def _lin_edges(values: np.ndarray) -> np.ndarray:
     return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
 
 
+def _in_map(y: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Only the part of an Eq. (10) line inside the map (NaN elsewhere): the line is inf where a density is 0
+    and far off the axis where one is tiny, which would drag the log autoscale to an overflow."""
+    lo, hi = edges[0] / 10.0, edges[-1] * 10.0
+    return np.where(np.isfinite(y) & (y > lo) & (y < hi), y, np.nan)
+
+
 def _crosses(z: np.ndarray, level: float) -> bool:
     """True when finite values of ``z`` lie on both sides of ``level`` (a contour there has a line)."""
     f = np.asarray(z, float)
@@ -191,10 +198,7 @@ def plot_sweep(result: "SweepResult", *, out: str | Path, title: str = "", floqu
             ax.contourf(h, b, bad, levels=[0.5, 1.5], colors="none", hatches=["//"])
         ax.plot([], [], "s", color="0.6", label=r"$C_i \geq 3$: no steady state")
     def finite(y: np.ndarray) -> np.ndarray:
-        # Only the part of an Eq. (10) line inside the map: it is inf where a density is 0 and far off the
-        # axis where one is tiny, which would drag the log autoscale to an overflow.
-        lo, hi = be[0] / 10.0, be[-1] * 10.0
-        return np.where(np.isfinite(y) & (y > lo) & (y < hi), y, np.nan)
+        return _in_map(y, be)
 
     ax.plot(h, finite(result.resonance_ballistic(day=False)), color="cyan", lw=1.8,
             label=r"Eq. (10), night: $p_2 = 1$")
@@ -260,7 +264,7 @@ def plot_floquet(result: "SweepResult", *, out: str | Path, title: str = "") -> 
             for hit, color, ls in ((lin_hit, "cyan", "-"), (sim_hit, "red", "--")):
                 if _crosses(hit, 0.5):
                     ax.contour(h, b, hit.T, levels=[0.5], colors=color, linewidths=1.2, linestyles=ls)
-        ax.plot(h, result.resonance_ballistic(day=False), color="orange", lw=1.2)
+        ax.plot(h, _in_map(result.resonance_ballistic(day=False), be), color="orange", lw=1.2)
         ax.set_yscale("log")
         ax.set_xlim(he[0], he[-1])
         ax.set_ylim(be[0], be[-1])
