@@ -9,6 +9,7 @@ history must equal Simulation.run(controller=law) to 1e-9 rad.
 from __future__ import annotations
 
 import math
+import signal
 
 import numpy as np
 import pytest
@@ -16,7 +17,7 @@ from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
 from conftest import SCENARIOS, wait_for
-from rosutil import PlainNode, Tail
+from rosutil import Listener, PlainNode, Tail
 from tether_sim.control import make_controller
 from tether_sim.control.session import ControllerSession
 from tether_sim.nodes import qos
@@ -129,3 +130,99 @@ def test_session_repeats_resets_and_bad_samples():
                             (NAMES, [1.0, 0, 0.0], [0, 0, 0]), (NAMES, [1.0, 0], [0, 0])):
         ans = ses.answer(20_000_000_000, names, pos, vel)
         assert ans.command_m_s is None and "ignored" in ans.problem
+
+
+# --- with the real simulator (nodes' reel_rate_source: command lockstep) --------------------------------------
+class StateListener(Listener):
+    """The Listener plus every /tether/joint_states sample (theta, l, dl/dt) and every reel-rate command seen."""
+
+    def __init__(self, domain_id: int):
+        super().__init__(domain_id)
+        self.samples: list[tuple[int, float, float, float]] = []
+        self.node.create_subscription(JointState, qos.JOINT_STATES, self._on_state, qos.STATE_QOS)
+
+    def _on_state(self, msg: JointState) -> None:
+        self.samples.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, msg.position[0],
+                             msg.position[2], msg.velocity[2]))
+
+
+@pytest.fixture
+def states(domain_id):
+    lst = StateListener(domain_id)
+    yield lst
+    lst.close()
+
+
+RUN = ["--ros-args", "--params-file", FIG4, "-p", "realtime_factor:=0.0", "-p", "autostart:=false",
+       "-p", "orbits:=2.0"]
+
+
+def _library(orbits: float = 2.0):
+    params = load_scenario(FIG4, {"orbits": orbits, "controller": "robust"})
+    sim = Simulation(params)
+    return sim.run(controller=make_controller("robust", params))
+
+
+def test_bringup_with_the_controller_equals_the_library(procs, states):
+    """bringup --controller robust: simulator, density model and controller close the loop over DDS."""
+    lib = _library()
+    log = Tail(procs.module("tether_sim.nodes.bringup", "--controller", "robust", "--no-scene", "--no-monitor",
+                            "--exit-when-done", *RUN))
+    states.wait_connected(monitor=False)
+    assert states.call("/simulator/resume").success
+    n = lib.theta.size  # the initial sample and every step end
+    states.wait(lambda: len(states.samples) >= n, 120, f"{n} joint_states samples")
+    states.hold(0.3)
+    theta = np.array([s[1] for s in states.samples])
+    length = np.array([s[2] for s in states.samples])
+    assert theta.size == n
+    assert np.max(np.abs(theta - lib.theta)) < 1e-9
+    assert np.max(np.abs(length - lib.length_m)) < 1e-6
+    assert np.max(np.abs([s[3] for s in states.samples])) <= 0.2 + 1e-12
+    assert "no reel-rate command" not in log.text() and "Traceback" not in log.text()
+
+
+def test_simulator_holds_the_length_when_the_controller_stops(procs, states):
+    """Controller killed mid-run: the simulator warns and steps with the safe rate 0 m/s (length held)."""
+    ctl = procs.module("tether_sim.nodes.controller", *RUN, "-p", "controller:=robust")
+    ctl_log = Tail(ctl)
+    ctl_log.wait("answering", 60)  # up before the simulator's first sample goes out
+    sim = Tail(procs.module("tether_sim.nodes.simulator", *RUN, "-p", "reel_rate_source:=command", "-p",
+                            "density_timeout_s:=0.5", "-p", "density_source:=internal"))
+    states.wait_connected(monitor=False)
+    assert states.call("/simulator/resume").success
+    states.wait(lambda: len(states.samples) >= 60, 60, "60 closed-loop samples")
+    ctl.send_signal(signal.SIGINT)
+    ctl.wait(timeout=20)
+    k = len(states.samples)
+    sim.wait("no reel-rate command", 30)
+    states.wait(lambda: len(states.samples) >= k + 5, 30, "steps after the controller stopped")
+    rates = [s[3] for s in states.samples]
+    assert max(abs(r) for r in rates[:k]) > 0.0  # the controller was reeling
+    after = states.samples[k + 1:]
+    assert all(s[3] == 0.0 for s in after), "steps after the loss hold the length (0 m/s)"
+    assert len({s[2] for s in after}) == 1
+    assert all(math.isfinite(s[1]) for s in states.samples)
+
+
+def test_simulator_refuses_bad_commands_with_a_warning(procs, states):
+    """NaN, inf and beyond controller_max_reel_rate_m_s: refused with the reason; the step never uses them."""
+    sim = Tail(procs.module("tether_sim.nodes.simulator", *RUN, "-p", "reel_rate_source:=command", "-p",
+                            "density_timeout_s:=6.0", "-p", "density_source:=internal"))
+    pub = states.node.create_publisher(JointState, qos.REEL_RATE_CMD, qos.STATE_QOS)
+    states.wait_connected(monitor=False)
+    states.wait(lambda: pub.get_subscription_count() > 0, 30, "the simulator's command subscription")
+    assert states.call("/simulator/resume").success
+    states.wait(lambda: len(states.samples) >= 1, 30, "the initial sample")
+    stamp = states.samples[0][0]
+    for bad, reason in ((math.nan, "not finite"), (-0.21, "beyond the limit +-0.2 m/s")):
+        msg = JointState()
+        msg.header.stamp = Time(sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000)
+        msg.name = ["tether_length"]
+        msg.velocity = [bad]
+        pub.publish(msg)
+        sim.wait(reason, 10)  # one warning each (the simulator throttles them to one per 2 s)
+        states.hold(2.1)
+    states.wait(lambda: len(states.samples) >= 2, 30, "the step after the timeout")
+    assert states.samples[1][3] == 0.0 and states.samples[1][2] == states.samples[0][2]  # the safe rate
+    assert "Traceback" not in sim.text()

@@ -55,7 +55,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def make_nodes(args: argparse.Namespace, **node_kwargs) -> list[Node]:
     """The nodes of one bringup (the simulator first)."""
-    nodes: list[Node] = [SimulatorNode(**node_kwargs)]
+    sim_kwargs = dict(node_kwargs)
+    if getattr(args, "controller", "none") != "none":  # the simulator takes its reel rate from the controller
+        from rclpy.parameter import Parameter
+
+        sim_kwargs["parameter_overrides"] = list(sim_kwargs.get("parameter_overrides", [])) + [
+            Parameter("reel_rate_source", Parameter.Type.STRING, "command")]
+    nodes: list[Node] = [SimulatorNode(**sim_kwargs)]
     if not args.no_density:
         nodes.append(DensityModelNode(**node_kwargs))
     if not args.no_monitor:

@@ -35,7 +35,6 @@ from std_srvs.srv import Trigger
 from .. import kernels
 from ..lockstep import Lockstep
 from ..errors import TetherSimError
-from ..schema import PARAM_BY_NAME
 from ..simulation import Simulation
 from ..topics import JOINT_NAMES
 from . import qos
@@ -80,7 +79,8 @@ class SimulatorNode(Node):
 
     def __init__(self, **node_kwargs: Any):
         super().__init__("simulator", **node_kwargs)
-        self._values = declare_schema_parameters(self, GROUPS, build=build)
+        # controller_max_reel_rate_m_s (issue 10): the simulator refuses commands beyond the controller's limit
+        self._values = declare_schema_parameters(self, GROUPS, names=("controller_max_reel_rate_m_s",), build=build)
         warn_unknown_overrides(self)
         self._sim = Simulation(self._values)
         self._stepper = self._sim.stepper()
@@ -134,11 +134,9 @@ class SimulatorNode(Node):
                 f"({count_steps(self._sim)} steps), density model {p['density_model']}, "
                 f"realtime_factor {p['realtime_factor']:g}, density_source {p['density_source']}")
 
-    @staticmethod
-    def _max_reel_rate() -> float:
-        """The largest commanded |dl/dt| accepted: the schema's range of length_rate_m_s, m/s."""
-        p = PARAM_BY_NAME.get("length_rate_m_s")
-        return float(p.maximum) if p is not None and p.maximum is not None else math.inf
+    def _max_reel_rate(self) -> float:
+        """The largest commanded |dl/dt| accepted: ``controller_max_reel_rate_m_s`` (the controller's limit), m/s."""
+        return float(self._values["controller_max_reel_rate_m_s"])
 
     def _publish_scenario(self) -> None:
         sim = self._sim
@@ -328,6 +326,7 @@ class SimulatorNode(Node):
         self._failed = False
         self._rho = self._sim.model.density(self._sim.psi_start)
         self.lock.reel = self._values["reel_rate_source"]
+        self.lock.max_reel_rate_m_s = self._max_reel_rate()
         self.lock.reset_applied(now, self._stepper.done)
         self._publish_scenario()
         self.get_logger().info("reset: " + self._describe())
