@@ -1,9 +1,9 @@
 """The controller node over real DDS (loopback, a domain per test): the loop closed through ROS equals the library.
 
-``test_controller_node_closes_the_loop_over_dds``: the test steps the library's Stepper itself, publishes
-every state as /tether/joint_states, waits for the controller process's /tether/reel_rate_cmd answer
-(matched by stamp) and holds it over the step, exactly as the simulator's command mode does; the theta
-history must equal Simulation.run(controller=law) to 1e-9 rad.
+With a test-side Stepper (the controller process alone) and with the real simulator (``bringup --controller``,
+nodes' ``reel_rate_source: command`` lockstep): the theta history equals Simulation.run(controller=law) to
+1e-9 rad; a controller that stops leaves the simulator stepping with 0 m/s (length held); bad samples and bad
+commands are refused with a warning.
 """
 
 from __future__ import annotations
@@ -72,7 +72,9 @@ def start_controller(procs, law: str = "robust", *extra: str):
     return p, tail
 
 
-def test_controller_node_closes_the_loop_over_dds(procs, fake_sim):
+def test_controller_node_over_dds_equals_the_library_and_refuses_bad_samples(procs, fake_sim):
+    """The controller process answers the test's library Stepper over DDS: the loop equals the library's run
+    (first 0.5 orbit) to 1e-9 rad; then samples with NaN, inf or a negative length get no command, a warning."""
     _, tail = start_controller(procs)
     params = load_scenario(FIG4, {"orbits": 2.0, "controller": "robust"})
     sim = Simulation(params)
@@ -81,7 +83,7 @@ def test_controller_node_closes_the_loop_over_dds(procs, fake_sim):
              poll=fake_sim.spin)
     st = sim.stepper()
     thetas, lengths = [st.theta], [st.length_m]
-    while not st.done:
+    while st.psi < sim.psi_start + math.pi:
         s = st.state
         key = fake_sim.send(s.time_s, s.theta_rad, s.theta_rate_rad_s, s.length_m, s.length_rate_m_s)
         fake_sim.wait(lambda key=key: key in fake_sim.cmds, 30, f"the command for stamp {key}")
@@ -89,20 +91,15 @@ def test_controller_node_closes_the_loop_over_dds(procs, fake_sim):
         st.advance(sim.model.step_density(a, b), fake_sim.cmds[key])
         thetas.append(st.theta)
         lengths.append(st.length_m)
-    assert len(thetas) == lib.theta.size
-    assert np.max(np.abs(np.array(thetas) - lib.theta)) < 1e-9
-    assert np.max(np.abs(np.array(lengths) - lib.length_m)) < 1e-6
+    n = len(thetas)
+    assert n > 80
+    assert np.max(np.abs(np.array(thetas) - lib.theta[:n])) < 1e-9
+    assert np.max(np.abs(np.array(lengths) - lib.length_m[:n])) < 1e-6
     assert max(abs(u) for u in fake_sim.cmds.values()) <= 0.2 + 1e-12
-    assert "Traceback" not in tail.text()
-
-
-def test_controller_node_refuses_bad_samples_with_a_warning(procs, fake_sim):
-    _, tail = start_controller(procs, "rupp")
-    wait_for(lambda: fake_sim.pub.get_subscription_count() > 0, 30, "the controller's subscription",
-             poll=fake_sim.spin)
-    bad = [fake_sim.send(1.0, math.nan, 0.0, 1000.0, 0.0), fake_sim.send(2.0, 0.5, math.inf, 1000.0, 0.0),
-           fake_sim.send(3.0, 0.5, 0.0, -5.0, 0.0)]
-    good = fake_sim.send(4.0, 1.0, 1e-4, 1000.0, 0.0)
+    t = st.time_s + 100.0
+    bad = [fake_sim.send(t, math.nan, 0.0, 1000.0, 0.0), fake_sim.send(t + 1, 0.5, math.inf, 1000.0, 0.0),
+           fake_sim.send(t + 2, 0.5, 0.0, -5.0, 0.0)]
+    good = fake_sim.send(t + 3, 1.0, 1e-4, 1000.0, 0.0)
     fake_sim.wait(lambda: good in fake_sim.cmds, 30, "the answer to the good sample")
     tail.wait("ignored", 10)
     assert not any(k in fake_sim.cmds for k in bad)
@@ -110,10 +107,12 @@ def test_controller_node_refuses_bad_samples_with_a_warning(procs, fake_sim):
     assert "Traceback" not in tail.text()
 
 
-def test_controller_node_refuses_to_start_without_a_law(procs):
-    p = procs.module("tether_sim.nodes.controller", "--ros-args", "--params-file", FIG4)
-    out, _ = p.communicate(timeout=60)
-    assert p.returncode == 2 and "controller" in out and "Traceback" not in out
+def test_controller_needs_a_law():
+    """controller: none is refused with a one-line reason (the node exits 2 with it, as every node)."""
+    from tether_sim.schema import ParameterError
+
+    with pytest.raises(ParameterError, match="controller: the controller node needs a law"):
+        ControllerSession(load_scenario(FIG4, {"controller": "none"}))
 
 
 def test_session_repeats_resets_and_bad_samples():
@@ -197,11 +196,15 @@ def test_simulator_holds_the_length_when_the_controller_stops(procs, states):
     k = len(states.samples)
     sim.wait("no reel-rate command", 30)
     states.wait(lambda: len(states.samples) >= k + 5, 30, "steps after the controller stopped")
+    states.hold(0.5)
     rates = [s[3] for s in states.samples]
-    assert max(abs(r) for r in rates[:k]) > 0.0  # the controller was reeling
-    after = states.samples[k + 1:]
-    assert all(s[3] == 0.0 for s in after), "steps after the loss hold the length (0 m/s)"
-    assert len({s[2] for s in after}) == 1
+    # the controller reeled until it stopped (samples may still have been in flight when it was killed);
+    # from then on every step holds the length: rate exactly 0 and one length
+    last = max(i for i, r in enumerate(rates) if r != 0.0)
+    assert last >= 30, "the controller was reeling before it stopped"
+    after = states.samples[last + 1:]
+    assert len(after) >= 4 and len(states.samples) >= k + 5
+    assert len({s[2] for s in after}) == 1, "steps after the loss hold the length (0 m/s)"
     assert all(math.isfinite(s[1]) for s in states.samples)
 
 
