@@ -24,7 +24,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from .commands import bag, plot, resonance, simulate, sweep
+from .commands import bag, plot, reelmap, resonance, simulate, sweep
 from .commands.options import add_param_options, dump_json, params_from_args
 from .errors import TetherSimError
 from .schema import PARAM_BY_NAME
@@ -36,7 +36,7 @@ EXIT_OK = 0
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
-COMMANDS: tuple[ModuleType, ...] = (simulate, resonance, sweep, plot, bag)
+COMMANDS: tuple[ModuleType, ...] = (simulate, resonance, sweep, plot, bag, reelmap)
 """The subcommands, in the order ``tether-sim --help`` lists them."""
 
 # A negative number, scientific notation included (argparse before 3.13 takes "-1e-9" for an option and
