@@ -28,7 +28,7 @@ bracketed on a 0.25 deg grid and bisected to 1e-13 rad.
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -40,6 +40,7 @@ __all__ = ["OrbitGeometry", "ORBIT_MODELS", "SHADOW_MODELS", "disk_overlap_fract
 ORBIT_MODELS = ("ecliptic", "inclined")
 SHADOW_MODELS = ("cylindrical", "conical")
 _GRID_RAD = math.radians(0.25)
+_CHUNK_RAD = 100 * TWO_PI  # switches are searched 100 orbits at a time
 
 
 def disk_overlap_fraction(sep: np.ndarray, r_sun: float, r_earth: float) -> np.ndarray:
@@ -97,7 +98,7 @@ class OrbitGeometry:
     def position(self, psi: np.ndarray | float) -> np.ndarray:
         """Unit vector(s) from the Earth's centre to the main body (ECI), shape (..., 3)."""
         u = np.asarray(psi, dtype=float) + self.u_noon
-        return np.cos(u)[..., None] * self.P + np.sin(u)[..., None] * self.Q
+        return np.asarray(np.cos(u)[..., None] * self.P + np.sin(u)[..., None] * self.Q)
 
     def sun(self, psi: np.ndarray | float) -> np.ndarray:
         """Unit vector(s) to the Sun (ECI); fixed at the epoch's on the paper's ecliptic orbit."""
@@ -109,11 +110,11 @@ class OrbitGeometry:
 
     def beta(self, psi: np.ndarray | float) -> np.ndarray:
         """Beta angle (Sun elevation over the orbit plane), rad."""
-        return np.arcsin(self.sun(psi) @ self.H)
+        return np.asarray(np.arcsin(self.sun(psi) @ self.H))
 
     def _cos_gamma(self, psi: np.ndarray) -> np.ndarray:
         """cos of the angle between the Sun and the Earth's centre seen from the satellite."""
-        return -np.sum(self.position(psi) * self.sun(psi), axis=-1)
+        return np.asarray(-np.sum(self.position(psi) * self.sun(psi), axis=-1))
 
     def sun_angle(self) -> float:
         """Apparent solar radius, rad (at 1 AU)."""
@@ -129,18 +130,18 @@ class OrbitGeometry:
 
     def _cylinder_g(self, psi: np.ndarray) -> np.ndarray:
         """< 0 inside the shadow cylinder: r.s + sqrt(1 - (R_E/R)^2)."""
-        return np.sum(self.position(psi) * self.sun(psi), axis=-1) + math.cos(self.earth_angle)
+        return np.asarray(np.sum(self.position(psi) * self.sun(psi), axis=-1) + math.cos(self.earth_angle))
 
-    def _switch_functions(self) -> list:
+    def _switch_functions(self) -> list[Callable[[np.ndarray], np.ndarray]]:
         if self.shadow_model == "cylindrical":
             return [self._cylinder_g]
         a_s, a_e = self.sun_angle(), self.earth_angle
 
         def pen(psi: np.ndarray) -> np.ndarray:
-            return np.arccos(np.clip(self._cos_gamma(psi), -1, 1)) - (a_e + a_s)
+            return np.asarray(np.arccos(np.clip(self._cos_gamma(psi), -1, 1)) - (a_e + a_s))
 
         def umb(psi: np.ndarray) -> np.ndarray:
-            return np.arccos(np.clip(self._cos_gamma(psi), -1, 1)) - (a_e - a_s)
+            return np.asarray(np.arccos(np.clip(self._cos_gamma(psi), -1, 1)) - (a_e - a_s))
 
         return [pen, umb]
 
@@ -153,6 +154,14 @@ class OrbitGeometry:
             ks = np.arange(k0, k1 + 1, dtype=float)
             sw = np.concatenate([-psi1 + TWO_PI * ks, psi1 + TWO_PI * ks])
             return np.unique(sw[(sw > psi_a) & (sw < psi_b)])
+        if psi_b - psi_a > _CHUNK_RAD:  # long runs: a chunk at a time (bounded memory)
+            edges = np.append(np.arange(psi_a, psi_b, _CHUNK_RAD), psi_b)
+            parts = [self.switches(float(a), float(b)) for a, b in zip(edges[:-1], edges[1:])]
+            # a root exactly on a chunk edge would be lost by the open intervals: such a root is a switch
+            # of measure zero in Psi; accept the edge itself when the lit fraction changes across it
+            inner = [float(e) for e in edges[1:-1]
+                     if self.lit_fraction(e - 1e-9) != self.lit_fraction(e + 1e-9)]
+            return np.unique(np.concatenate([*parts, np.array(inner)]))
         n = max(int(math.ceil((psi_b - psi_a) / _GRID_RAD)), 2)
         grid = np.linspace(psi_a, psi_b, n + 1)
         roots = []

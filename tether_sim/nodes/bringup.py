@@ -55,13 +55,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def make_nodes(args: argparse.Namespace, **node_kwargs) -> list[Node]:
     """The nodes of one bringup (the simulator first)."""
-    sim_kw = dict(node_kwargs)
-    if getattr(args, "controller", "none") != "none":  # the controller's commands drive the reel (lockstep)
+    sim_kwargs = dict(node_kwargs)
+    if getattr(args, "controller", "none") != "none":  # the simulator takes its reel rate from the controller
         from rclpy.parameter import Parameter
 
-        sim_kw["parameter_overrides"] = list(sim_kw.get("parameter_overrides", [])) + [
+        sim_kwargs["parameter_overrides"] = list(sim_kwargs.get("parameter_overrides", [])) + [
             Parameter("reel_rate_source", Parameter.Type.STRING, "command")]
-    nodes: list[Node] = [SimulatorNode(**sim_kw)]
+    nodes: list[Node] = [SimulatorNode(**sim_kwargs)]
     if not args.no_density:
         nodes.append(DensityModelNode(**node_kwargs))
     if not args.no_monitor:
