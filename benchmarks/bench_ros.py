@@ -73,7 +73,7 @@ def pipeline(node, executor, step_deg: float, scenario: str) -> dict:
     run = _common.Pipeline(node, spin_until, scenario, step_deg)
     run.wait_ready(executor)
     wall = run.run(executor, timeout=600)
-    run.finish(exit_timeout=60)
+    run.finish(exit_timeout=180)  # under heavy load the child takes a while to close its nodes
     assert run.future.done()
     got, res, steps = run.got, run.res, run.steps
     err = max(abs(a - b) for a, b in zip(got, res.theta[1:]))

@@ -104,6 +104,7 @@ def test_replay_then_record_is_the_same_bag(procs, probe, tmp_path):
             assert a[:len(b)] == b and a[len(b):] == bytes(len(a) - len(b)) and len(a) - len(b) < 4, name
         if t.message_count == 0:  # an event topic with no event (e.g. /tether/slack): nothing to replay
             continue
+        assert g.offered_qos_profiles, name
         o, n = t.offered_qos_profiles[0], g.offered_qos_profiles[0]
         assert (n["reliability"], n["durability"]) == (o["reliability"], o["durability"]), name
         if name in STATE or name == qos.CROSSING:
