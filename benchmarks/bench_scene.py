@@ -164,12 +164,14 @@ def scene_cost(args, n: int = 300) -> tuple[float, int]:
 def main() -> int:
     ap = _common.arg_parser(__doc__)
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--quick", action="store_true", help="only the no-scene and default-scene configurations")
     args = ap.parse_args()
+    configs = dict(list(CONFIGS.items())[:2]) if args.quick else CONFIGS
     ctx, node, executor = _common.open_node("bench_scene")
-    results: dict[str, list[dict]] = {k: [] for k in CONFIGS}
+    results: dict[str, list[dict]] = {k: [] for k in configs}
     try:
         for _ in range(args.rounds):
-            for name, extra in CONFIGS.items():
+            for name, extra in configs.items():
                 results[name].append(run_once(node, executor, args, extra))
     finally:
         _common.close_node(ctx, node, executor)

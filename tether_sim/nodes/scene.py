@@ -46,7 +46,7 @@ from ..bag import stamp_ns
 from ..errors import TetherSimError
 from ..scene_geometry import FRAME, SceneScenario, SceneState, parse_scenario, scene_state
 from . import qos
-from .params import answer_set_parameters, check_update, declare_schema_parameters, run_node, use_sim_time_by_default
+from .params import answer_set_parameters, check_update, declare_schema_parameters, run_node
 
 __all__ = ["SceneNode", "build_markers", "joint_values", "main"]
 
@@ -180,7 +180,8 @@ class SceneNode(Node):
         # scene then costs the pipeline a few per cent instead of a third); scene_period_s is set at start (-p)
         node_kwargs.setdefault("start_parameter_services", False)
         super().__init__("scene", **node_kwargs)
-        use_sim_time_by_default(self)
+        # no use_sim_time: the scene needs no clock (its times are the samples' stamps), and a time source would
+        # add a /clock subscription, i.e. one more executor callback per sample
         self._values = declare_schema_parameters(self, (), names=("scene_period_s",))
         self._pub = self.create_publisher(MarkerArray, qos.SCENE, qos.TOPICS[qos.SCENE][1])
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.TOPICS[qos.SCENARIO][1])
