@@ -176,8 +176,8 @@ class SceneNode(Node):
     """Publishes the MarkerArray scene of the run every ``scene_period_s`` of sim time."""
 
     def __init__(self, **node_kwargs: Any):
-        # no parameter services: six fewer entities in every wait of bringup's shared executor (measured: the
-        # scene then costs the pipeline a few per cent instead of a third); scene_period_s is set at start (-p)
+        # no parameter services: six fewer entities in every wait of bringup's shared executor (each executor
+        # turn scans them all); scene_period_s is set at start (-p)
         node_kwargs.setdefault("start_parameter_services", False)
         super().__init__("scene", **node_kwargs)
         # no use_sim_time: the scene needs no clock (its times are the samples' stamps), and a time source would
