@@ -9,7 +9,9 @@ in four configurations, interleaved ``--rounds`` times so that load changes hit 
 ``--no-scene``; the scene at its default rate (``scene_period_s`` 120 s of sim time); and a scene for
 every sample (``scene_period_s`` 0, the worst case); and the default scene with ``--foxglove`` and a
 WebSocket client (a thread here) subscribed to every channel.  This process counts every /tether/theta (none may be
-lost) and every /tether/scene (serialized, not decoded).  It also times, in this process, building one
+lost) and every /tether/scene (serialized, not decoded), and reads the bringup's CPU time (user + system,
+/proc) over the run: on this shared machine the CPU time is the robust measure of the cost, the wall
+time moves with other jobs' load.  It also times, in this process, building one
 scene (:func:`tether_sim.nodes.scene.build_markers`) and serializing it, the per-scene cost.
 Aim (issue 8): with the scene on, still >= 2000x real time; cost of the default scene small (printed as a ratio).
 """
@@ -92,6 +94,13 @@ class FoxgloveClient:
                     self.count += 1
 
 
+def proc_cpu_s(pid: int) -> float:
+    """User + system CPU time of process ``pid`` so far, s (Linux /proc)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def free_port() -> int:
     import socket
 
@@ -119,7 +128,9 @@ def run_once(node, executor, args, bringup_args) -> dict:
             end = time.monotonic() + 1.0
             while time.monotonic() < end:
                 executor.spin_once(timeout_sec=0.05)
+        cpu0 = proc_cpu_s(run.child.pid)
         wall = run.run(executor, timeout=600)
+        cpu = proc_cpu_s(run.child.pid) - cpu0  # the bringup's CPU time over the run: robust to other load
         # the last scenes (the settle timer draws the final sample 0.5 s after the stream stops)
         end = time.monotonic() + 1.5
         while time.monotonic() < end:
@@ -127,7 +138,8 @@ def run_once(node, executor, args, bringup_args) -> dict:
         run.finish(exit_timeout=60)
         lost = run.steps - len(run.got)
         err = max(abs(a - b) for a, b in zip(run.got, run.res.theta[1:]))
-        return {"wall_s": wall, "sim_s": float(run.res.time_s[-1]), "steps": run.steps, "lost": lost, "err": err,
+        return {"wall_s": wall, "cpu_s": cpu, "sim_s": float(run.res.time_s[-1]), "steps": run.steps, "lost": lost,
+                "err": err,
                 "scenes": len(scenes), "scene_bytes": statistics.mean(scenes) if scenes else 0.0,
                 "foxglove": None if client is None else (client.count, client.channels, client.error)}
     finally:
@@ -182,12 +194,16 @@ def main() -> int:
           f"simulated; best of {args.rounds} interleaved rounds (ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}, "
           f"loopback, {os.cpu_count()} CPUs, load average {load:.1f})")
     base = min(r["wall_s"] for r in results["no scene"])
+    base_cpu = min(r["cpu_s"] for r in results["no scene"])
     for name, runs in results.items():
         best = min(runs, key=lambda r: r["wall_s"])
         rtf = best["sim_s"] / best["wall_s"]
         sps = best["steps"] / best["wall_s"]
+        cpu = min(r["cpu_s"] for r in runs)
         print(f"  {name:32s}: {best['wall_s']:6.2f} s wall, {rtf:8,.0f}x real time, {sps:6,.0f} steps/s,"
-              f" wall / no-scene = {best['wall_s'] / base:.3f}; scenes received {best['scenes']} "
+              f" wall / no-scene = {best['wall_s'] / base:.3f}; bringup CPU {cpu:.2f} s = "
+              f"{cpu / best['steps'] * 1e6:.0f} us/step, CPU / no-scene = {cpu / base_cpu:.3f}; "
+              f"scenes received {best['scenes']} "
               f"({best['scene_bytes']:.0f} B each), theta lost {best['lost']}, max |theta - library| {best['err']:.1e}"
               f" rad; real time aim >= {AIM_RTF:,.0f}x {'met' if rtf >= AIM_RTF else 'NOT met'}")
         if best["foxglove"] is not None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -227,17 +228,20 @@ def test_scene_node_draws_the_run(fig4, domain_id):
     rclpy.init(context=ctx_a, domain_id=domain_id)
     rclpy.init(context=ctx_b, domain_id=domain_id)
     try:
-        node = SceneNode(context=ctx_a, parameter_overrides=[
-            rclpy.parameter.Parameter("scene_period_s", rclpy.Parameter.Type.DOUBLE, period)])
+        # topics of this test's own (remapped), so that no other run that shares the domain can cross-talk
+        own = {t: f"/viz_test_{os.getpid()}{t}" for t in (qos.SCENE, qos.SCENARIO, qos.JOINT_STATES)}
+        remaps = [a for t, o in own.items() for a in ("-r", f"{t}:={o}")]
+        node = SceneNode(context=ctx_a, cli_args=["--ros-args", *remaps], parameter_overrides=[
+                             rclpy.parameter.Parameter("scene_period_s", rclpy.Parameter.Type.DOUBLE, period)])
         ex_a = SingleThreadedExecutor(context=ctx_a)
         ex_a.add_node(node)
         feeder = rclpy.create_node("feeder", context=ctx_b)
         ex_b = SingleThreadedExecutor(context=ctx_b)
         ex_b.add_node(feeder)
         got: list[MarkerArray] = []
-        feeder.create_subscription(MarkerArray, qos.SCENE, got.append, qos.STATE_QOS)
-        pub_sc = feeder.create_publisher(String, qos.SCENARIO, qos.STATIC_QOS)
-        pub_js = feeder.create_publisher(JointState, qos.JOINT_STATES, qos.STATE_QOS)
+        feeder.create_subscription(MarkerArray, own[qos.SCENE], got.append, qos.STATE_QOS)
+        pub_sc = feeder.create_publisher(String, own[qos.SCENARIO], qos.STATIC_QOS)
+        pub_js = feeder.create_publisher(JointState, own[qos.JOINT_STATES], qos.STATE_QOS)
 
         def spin():
             ex_a.spin_once(timeout_sec=0.01)
@@ -249,7 +253,7 @@ def test_scene_node_draws_the_run(fig4, domain_id):
         assert not refused.successful and "scene_period_s" in refused.reason
         assert node.period_ns == int(period * 1e9)
         wait_for(lambda: pub_js.get_subscription_count() >= 1 and pub_sc.get_subscription_count() >= 1
-                 and feeder.count_publishers(qos.SCENE) >= 1, 30, "discovery", poll=spin)
+                 and feeder.count_publishers(own[qos.SCENE]) >= 1, 30, "discovery", poll=spin)
         pub_sc.publish(String(data="{not json"))  # ignored with a warning
         pub_sc.publish(String(data=scenario_json(sim)))
         wait_for(lambda: node._scenario is not None, 10, "the scenario", poll=spin)
@@ -275,6 +279,9 @@ def test_scene_node_draws_the_run(fig4, domain_id):
         for _ in range(20):
             spin()
         assert len(got) == len(want) == node.published
+        # Fast DDS filters on the stamp: the samples between two scenes never reached the node's callback
+        assert node._filter_sec is not None
+        assert node.samples_seen < len(stamps) / 2, (node.samples_seen, len(stamps))
         for arr, i in zip(got, want):
             by = {m.ns: m for m in arr.markers}
             st = by["tether"].header.stamp

@@ -14,11 +14,15 @@ orbit inset to scale (Earth, orbit, the Earth's shadow, the main body's place) a
 day or night.  Every marker's header.stamp is the sim time of the sample it draws; the markers keep
 their namespace and id from scene to scene, so each scene replaces the last.
 
-Cost: the joint states are taken serialized (``raw=True``) and only the stamp is read until a
-scene is due, so a sample without a scene costs one executor callback and no message
-conversion.  The last sample of a run is always drawn: at once when its stamp is the run's end
-(from the scenario), else (a pause, an unknown end) by a steady-clock timer once no newer sample
-has come for :data:`SETTLE_S`.
+Cost: the joint-state subscription carries a DDS content filter on the stamp
+(``header.stamp.sec >= next due``, moved after every scene), so the samples between two scenes
+never reach the executor; the samples that do are taken serialized (``raw=True``) and only the
+stamp is read until a scene is due.  Without content filtering in the middleware every sample
+costs one executor callback (measured: about a quarter more CPU for the bringup at full speed).
+The last sample of a run is always drawn: at once when its stamp is the run's end
+(from the scenario); without a content filter also after a pause or with an unknown end, by a
+steady-clock timer once no newer sample has come for :data:`SETTLE_S` (with the filter a paused
+run shows its last scene, at most ``scene_period_s`` old).
 
 Bad input is ignored with a throttled warning: a scenario that is not the simulator's JSON,
 a joint state without ``in_plane_libration`` or with non-finite values.
@@ -54,6 +58,9 @@ SETTLE_S = 0.5
 """Wall seconds without a new sample after which the latest (undrawn) sample is drawn."""
 
 _IN, _OUT, _LEN = topics.JOINT_NAMES
+
+FILTER = "header.stamp.sec >= %0"
+"""DDS content filter of the joint-state subscription: only samples from the next scene's second on."""
 
 
 def _time(t_ns: int) -> Time:
@@ -185,8 +192,7 @@ class SceneNode(Node):
         self._values = declare_schema_parameters(self, (), names=("scene_period_s",))
         self._pub = self.create_publisher(MarkerArray, qos.SCENE, qos.TOPICS[qos.SCENE][1])
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.TOPICS[qos.SCENARIO][1])
-        self.create_subscription(JointState, qos.JOINT_STATES, self._on_joint_state, qos.TOPICS[qos.JOINT_STATES][1],
-                                 raw=True)
+        self._js_sub = self._subscribe_joint_states()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(SETTLE_S / 2, self._settle, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -197,6 +203,42 @@ class SceneNode(Node):
         self._pending_since = 0
         self.published = 0
         """Scenes published so far."""
+        self.samples_seen = 0
+        """Joint-state messages that reached the callback (the content filter drops the others)."""
+
+    def _subscribe_joint_states(self) -> Any:
+        """The /tether/joint_states subscription, with a DDS content filter on the stamp where the middleware has
+        one: samples before the next scene is due are then dropped by DDS and cost the executor nothing."""
+        topic, profile = qos.JOINT_STATES, qos.TOPICS[qos.JOINT_STATES][1]
+        self._filter_sec: int | None = 0
+        try:
+            from rclpy.subscription_content_filter_options import ContentFilterOptions
+
+            sub = self.create_subscription(
+                JointState, topic, self._on_joint_state, profile, raw=True,
+                content_filter_options=ContentFilterOptions(filter_expression=FILTER, expression_parameters=["0"]))
+            if sub.is_cft_enabled:
+                return sub
+            self.destroy_subscription(sub)
+        except Exception as exc:  # an rmw without content filtering: every sample, the stamp checked here
+            self.get_logger().info(f"no content filter on {topic} ({exc}): every sample is looked at")
+        self._filter_sec = None
+        return self.create_subscription(JointState, topic, self._on_joint_state, profile, raw=True)
+
+    def _filter_from(self, sec: int) -> None:
+        """Let DDS deliver only samples stamped at or after ``sec`` (whole seconds of sim time)."""
+        if self._filter_sec is None or sec == self._filter_sec:
+            return
+        try:
+            self._js_sub.set_content_filter(FILTER, [str(max(int(sec), 0))])
+            self._filter_sec = sec
+        except Exception as exc:  # keep every sample coming (the stamp is checked in the callback anyway)
+            self.get_logger().warning(f"content filter on {qos.JOINT_STATES} failed ({exc}): unfiltered")
+            try:
+                self._js_sub.set_content_filter(FILTER, ["0"])
+            except Exception:
+                pass
+            self._filter_sec = None
 
     @property
     def period_ns(self) -> int:
@@ -217,8 +259,10 @@ class SceneNode(Node):
         self._scenario = scenario
         self._next_ns = None  # a new run (or reset): draw its first sample
         self._last_ns = -1
+        self._filter_from(0)
 
     def _on_joint_state(self, data: bytes) -> None:
+        self.samples_seen += 1
         try:
             t_ns = stamp_ns(data)
         except (ValueError, IndexError, struct.error) as exc:
@@ -250,6 +294,10 @@ class SceneNode(Node):
         self.published += 1
         p = self.period_ns  # on a grid of the period in sim time: on average one scene per period
         self._next_ns = (t_ns // p + 1) * p if p > 0 else t_ns
+        sec = self._next_ns // 1_000_000_000
+        if math.isfinite(scenario.end_s):
+            sec = min(sec, int(scenario.end_s))  # the run's last sample gets through
+        self._filter_from(sec)
 
     def _settle(self) -> None:
         """Draw the latest sample once the stream has paused (the end of a run, a pause)."""
