@@ -231,6 +231,7 @@ def test_independent_readers_accept_it(bag):
     assert BagReader(path / "synthetic_0.mcap").open().message_count == ours.message_count  # the lone file too
 
 
+@pytest.mark.slow  # several seconds: `make test` only
 def test_reference_bag_equals_library_run():
     """The committed Fig. 4 bag: every reader takes it, and its theta series is the library run's."""
     from tether_sim.schema import load_scenario

@@ -111,6 +111,7 @@ def test_hinf_gain_achieves_gamma_by_an_independent_norm_and_riccati():
     assert hinf_state_feedback(a, b1, b2, c1, d11, d12, 0.98 * g_min) is None
 
 
+@pytest.mark.slow  # several seconds: `make test` only
 def test_robust_design_is_certified_for_the_norm_bounded_uncertainty():
     law = RobustLaw(params(controller="robust"))
     d = law.design
@@ -156,6 +157,7 @@ def test_c_guard_never_shortens_into_c_ge_3():
     assert lim.guard_length_m(2e-9) > guard
 
 
+@pytest.mark.slow  # several seconds: `make test` only
 def test_closed_loop_respects_the_guard_when_the_law_pulls_in():
     # theta_r = 60 deg asks for 941 m at night: the guard stops the retrieval where C_i(rho_max) = 2.95 (996 m)
     res, _ = run_case("robust", {"orbits": 3.0, "controller_theta_ref_deg": 60.0})
@@ -248,6 +250,7 @@ def test_density_history_model_switches_per_orbit():
     assert band_pairs(3).shape == (11, 2)
 
 
+@pytest.mark.slow  # several seconds: `make test` only
 # --- CLI ------------------------------------------------------------------------------------------------------
 def test_cli_simulate_controller_robust_json_and_csv(tmp_path):
     out = tmp_path / "run.csv"

@@ -74,6 +74,7 @@ def test_workers_2_equals_workers_1(params, local):
     np.testing.assert_array_equal(two.max_abs_theta, local.max_abs_theta)
 
 
+@pytest.mark.slow  # several seconds: `make test` only
 def test_dask_local_cluster_equals_local(params, local, tmp_path):
     distributed = pytest.importorskip("distributed")
     spec = SweepSpec.from_ranges(params, ALT, BAL)
