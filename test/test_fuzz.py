@@ -143,7 +143,8 @@ def test_sweep_spec_any_input(params, h, b, scale, workers, chunk):
 
 # Options left out: output paths (writing to random paths), the dask address (network), worker processes
 # (process start-up per case); each has its own test in test_inputs.py / test_sweep.py.
-SKIP = {"--help", "--out", "-o", "--csv", "--npz", "--floquet-out", "--dask-scheduler", "--workers", "--progress"}
+SKIP = {"--help", "--out", "-o", "--csv", "--npz", "--floquet-out", "--dask-scheduler", "--workers", "--progress",
+        "--png"}
 
 BASE = {
     "simulate": ["--orbits", "0.3", "--step-deg", "10"],
@@ -155,7 +156,10 @@ BASE = {
     "plot sensitivity": ["--orbits", "0.5", "--step-deg", "15", "--points", "3"],
     "plot cut": ["--orbits", "0.5", "--step-deg", "15", "--points", "3"],
     "plot density": [],
+    "reelmap": ["--altitudes", "160,170", "--rates", "1,5", "--short-m", "500", "--long-m", "1000",
+                "--settle-orbits", "0.5", "--mode", "deploy"],
 }
+NO_OUT = ("simulate", "resonance", "reelmap")  # commands without --out
 
 
 def _options(command: str) -> list[str]:
@@ -172,7 +176,7 @@ def _options(command: str) -> list[str]:
 def test_every_option_with_hostile_values(command, tmp_path_factory):
     options = _options(command)
     assert len(options) >= (2 if command in ("plot density",) else 3), options
-    expensive = command.startswith("plot") or command == "sweep"  # a success draws a PNG (~0.3 s)
+    expensive = command.startswith("plot") or command in ("sweep", "reelmap")  # a success costs ~0.3-1 s
 
     @given(st.lists(st.tuples(st.sampled_from(options), values), min_size=1, max_size=3))
     @settings(max_examples=max(5, settings().max_examples // (5 if expensive else 2)),
@@ -182,7 +186,7 @@ def test_every_option_with_hostile_values(command, tmp_path_factory):
         argv = [*command.split(), *BASE[command]]
         for opt, val in pairs:
             argv += [f"{opt}={val}"]  # '=' so that a value such as "-1" or "--" stays a value
-        if command != "simulate" and command != "resonance":
+        if command not in NO_OUT:
             argv += ["--out", str(out)]
         rc, _out, err = run_cli(argv)
         assert_clean(rc, err, argv)
@@ -239,8 +243,8 @@ KNOWN_SLOW = {("simulate", "--length-rate-m-s", "-1")}
 def test_every_option_with_every_hostile_value(command, tmp_path):
     """Each option alone with each of GRID: success or one line with exit 2 (all failures listed at once)."""
     options = _options(command)
-    draws = command not in ("simulate", "resonance")
-    if draws:
+    draws = command not in NO_OUT
+    if command not in ("simulate", "resonance"):
         options = [o for o in options if (o not in SCHEMA_OPTIONS or command == "plot density")
                    and o not in FREE_TEXT]
     failures = []

@@ -30,3 +30,33 @@ def test_importing_the_core_loads_no_rclpy():
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.startswith("ok")
+
+
+def test_the_commands_do_not_import_the_cli():
+    """No cycle: tether_sim.cli imports the command modules, never the other way round (static check)."""
+    import ast
+    from pathlib import Path
+
+    import tether_sim.commands as commands
+
+    for path in Path(commands.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                target = ("." * node.level) + (node.module or "")
+                assert target not in ("..cli", "tether_sim.cli"), (path.name, target)
+                assert not (target == ".." and any(a.name == "cli" for a in node.names)), path.name
+
+
+def test_build_parser_alone_has_every_subcommand():
+    """A static command list: a fresh interpreter's build_parser() knows every command and plot kind."""
+    code = ("from tether_sim.cli import build_parser\n"
+            "import argparse\n"
+            "p = build_parser()\n"
+            "sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))\n"
+            "plot = next(a for a in sub.choices['plot']._actions if isinstance(a, argparse._SubParsersAction))\n"
+            "print(' '.join(sub.choices), '|', ' '.join(plot.choices))\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    commands, kinds = p.stdout.strip().split(" | ")
+    assert {"simulate", "resonance", "sweep", "plot", "bag"} <= set(commands.split())
+    assert {"density", "fig4", "sensitivity", "cut", "sweep", "bag"} <= set(kinds.split())
