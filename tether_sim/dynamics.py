@@ -80,7 +80,7 @@ def make_q(la: float, lb: float, d0: float, wy: float = 1.0, wz_amp: float = 0.0
 
 
 @njit(cache=True)
-def _drag(x: float, q: np.ndarray):
+def _drag(x: float, q: np.ndarray) -> tuple[float, float]:
     """(a_y, a_z): drag acceleration / omega^2 (m) at offset x from the step start."""
     wy = q[3]
     wz = q[4] * math.cos(q[6] + x + q[5]) if q[4] != 0.0 else 0.0
@@ -140,7 +140,8 @@ def rk8(x0: float, y: np.ndarray, h: float, q: np.ndarray, k: np.ndarray, tmp: n
 
 
 @njit(cache=True)
-def _hermite5(t: float, h: float, p0: float, d0: float, a0: float, p1: float, d1: float, a1: float):
+def _hermite5(t: float, h: float, p0: float, d0: float, a0: float, p1: float, d1: float, a1: float
+              ) -> tuple[float, float]:
     """Quintic Hermite interpolant (value, derivative) from value, first and second derivative at both ends."""
     s = t / h
     s2 = s * s

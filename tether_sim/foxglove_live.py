@@ -87,14 +87,14 @@ class LiveServer:
         self.host = host
 
     # -- ServerListener (called on the sdk's threads) ----------------------------------------------------
-    def on_subscribe(self, client, channel) -> None:  # noqa: ANN001 (foxglove types)
+    def on_subscribe(self, client: Any, channel: Any) -> None:  # foxglove.websocket Client, ChannelView
         topic = self._by_id.get(channel.id)
         if topic is not None:
             with self._lock:
                 self._subscribed[topic] += 1
                 self._clients.add(client.id)
 
-    def on_unsubscribe(self, client, channel) -> None:  # noqa: ANN001
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
         topic = self._by_id.get(channel.id)
         if topic is not None:
             with self._lock:
@@ -106,7 +106,7 @@ class LiveServer:
     @property
     def port(self) -> int:
         """The port the server listens on."""
-        return self._server.port
+        return int(self._server.port)
 
     def subscribed(self) -> frozenset[str]:
         """Topics at least one client is subscribed to now."""

@@ -145,7 +145,7 @@ def _log_edges(values: np.ndarray) -> np.ndarray:
         return np.array([v[0] / 1.1, v[0] * 1.1])
     lv = np.log(v)
     mid = 0.5 * (lv[1:] + lv[:-1])
-    return np.exp(np.concatenate([[2 * lv[0] - mid[0]], mid, [2 * lv[-1] - mid[-1]]]))
+    return np.asarray(np.exp(np.concatenate([[2 * lv[0] - mid[0]], mid, [2 * lv[-1] - mid[-1]]])))
 
 
 def _lin_edges(values: np.ndarray) -> np.ndarray:

@@ -6,6 +6,7 @@ The numbers come from :func:`tether_sim.analysis.resonance_report`; this module 
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from ..analysis import resonance_report
 from .options import add_param_options, dump_json, params_from_args
@@ -22,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def text_report(rep: dict) -> str:
+def text_report(rep: dict[str, Any]) -> str:
     """The two lines ``tether-sim resonance`` prints."""
     p2 = f"{rep['p_night']:.4f}" if rep["p_night"] is not None else "none (C2 >= 3: no steady state)"
     lo, hi = rep["resonance_search_km"]

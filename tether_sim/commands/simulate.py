@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import Any
 
 import numpy as np
 
@@ -42,7 +43,7 @@ def _last(a: np.ndarray | None) -> float:
     return float(a[-1]) if a is not None and a.size else math.nan
 
 
-def report(sim: Simulation, result: SimResult) -> dict:
+def report(sim: Simulation, result: SimResult) -> dict[str, Any]:
     """The JSON-able summary of a run."""
     first = result.first_crossing
     return {
@@ -70,7 +71,7 @@ def _fmt(x: float | None, spec: str) -> str:
     return "none (C_i >= 3)" if x is None else format(x, spec)
 
 
-def text_report(rep: dict) -> str:
+def text_report(rep: dict[str, Any]) -> str:
     d, p = rep["derived"], rep["parameters"]
     lines = [
         f"Orbit: h = {p['altitude_km']:g} km, R = {d['orbit_radius_m'] / 1e3:.1f} km, period "

@@ -6,6 +6,7 @@ import argparse
 import math
 import sys
 import time
+from typing import Any
 
 from ..sweep import DEFAULT_SCALE_HEIGHT_KM, SweepResult, SweepSpec, check_workers, run_sweep
 from .options import add_param_options, dump_json, output_path, params_from_args
@@ -70,7 +71,7 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
                                  args.scale_height_km)
 
 
-def _text(summary: dict) -> str:
+def _text(summary: dict[str, Any]) -> str:
     g = summary["grid"]
     lines = [f"Map: {g['altitude_km'][2]} altitudes {g['altitude_km'][0]:g}-{g['altitude_km'][1]:g} km x "
              f"{g['ballistic'][2]} C_D A/(m l) {g['ballistic'][0]:.3g}-{g['ballistic'][1]:.3g} m^2/(kg m), "

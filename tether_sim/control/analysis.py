@@ -92,14 +92,15 @@ def band_pairs(n_random: int, seed: int = 10, rho_min: float = 0.8e-9, rho_max: 
     return np.array(pts, dtype=float)
 
 
-def _metrics_task(law: str, rho_day: float, rho_night: float, orbits: float, extra: Mapping[str, Any]) -> dict:
+def _metrics_task(law: str, rho_day: float, rho_night: float, orbits: float, extra: Mapping[str, Any]
+                  ) -> dict[str, Any]:
     _, m = run_case(law, {"rho_day_kg_m3": float(rho_day), "rho_night_kg_m3": float(rho_night),
                           "orbits": float(orbits), **extra})
     return {"law": law, "rho_day_kg_m3": float(rho_day), "rho_night_kg_m3": float(rho_night), **m}
 
 
 def monte_carlo(pairs: np.ndarray, laws: Iterable[str] = LAWS, orbits: float = 30.0, workers: int = 2,
-                extra: Mapping[str, Any] | None = None, client: Any = None) -> list[dict]:
+                extra: Mapping[str, Any] | None = None, client: Any = None) -> list[dict[str, Any]]:
     """Metrics of every (law, pair) run, computed on a Dask LocalCluster (127.0.0.1, ``workers`` processes).
 
     ``client``: an existing dask.distributed Client to use instead (not closed here).
@@ -116,7 +117,7 @@ def monte_carlo(pairs: np.ndarray, laws: Iterable[str] = LAWS, orbits: float = 3
     try:
         futures = [client.submit(_metrics_task, law, d, nt, orbits, extra, pure=False)
                    for law in laws for d, nt in pairs]
-        return client.gather(futures)
+        return list(client.gather(futures))
     finally:
         if own:
             client.close()

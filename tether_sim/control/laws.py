@@ -291,7 +291,7 @@ class RobustDesign:
 
     @property
     def gain(self) -> np.ndarray:
-        return self.result.gain[0]
+        return np.asarray(self.result.gain[0])
 
 
 # Weights of the performance output z = (Q_ANGLE delta, Q_RATE theta', Q_LENGTH lam, R_REEL v): the length is
@@ -433,7 +433,7 @@ class RobustLaw(ControlLaw):
         g = self._g
         w_cur = math.log(cur / self.rho_nominal)
         w_nxt = math.log(nxt / self.rho_nominal)
-        return w_cur * (g[n1] - g[0]) + w_nxt * (g[n2] - g[n1]) + w_cur * (g[n] - g[n2])
+        return float(w_cur * (g[n1] - g[0]) + w_nxt * (g[n2] - g[n1]) + w_cur * (g[n] - g[n2]))
 
     def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
         x = (state.theta_rad - self.theta_r, theta_prime, math.log(state.length_m / self.l_ref))
