@@ -107,7 +107,8 @@ def test_replay_then_record_is_the_same_bag(procs, probe, tmp_path):
         o, n = t.offered_qos_profiles[0], g.offered_qos_profiles[0]
         assert (n["reliability"], n["durability"]) == (o["reliability"], o["durability"]), name
         if name in STATE or name == qos.CROSSING:
-            assert [m.log_time_ns for m in got.messages([name])] == [m.log_time_ns for m in src.messages([name])]
+            got_t, src_t = [m.log_time_ns for m in got.messages([name])], [m.log_time_ns for m in src.messages([name])]
+            assert got_t == src_t, (name, [(i, a, b) for i, (a, b) in enumerate(zip(got_t, src_t)) if a != b][:5])
     assert got.topics[qos.SCENARIO].offered_qos_profiles[0]["durability"] == "transient_local"
 
 

@@ -72,9 +72,13 @@ class HeldMessages:
     A message is released anyway after ``hold_ns`` of wall time (no /clock publisher any more)
     or when more than ``max_held`` wait (memory stays bounded); :meth:`release` with
     ``everything=True`` at close.  Per topic, messages are released in arrival order.
+    ``hold_ns`` is 5 s because a reliable /clock whose datagram was lost under load is repaired
+    at the writer's next heartbeat (measured: /clock stalled > 1 s while the other topics flowed,
+    in the replay -> record round trip on a loaded 2-core machine); while /clock flows, a message
+    waits only for the next /clock (milliseconds).
     """
 
-    def __init__(self, index: ClockIndex, hold_ns: int = 200_000_000, max_held: int = 100_000):
+    def __init__(self, index: ClockIndex, hold_ns: int = 5_000_000_000, max_held: int = 100_000):
         self.index = index
         self.hold_ns = hold_ns
         self.max_held = max_held

@@ -214,9 +214,11 @@ class Recorder(Node):
 
     def _register(self, topic: str, type_name: str) -> None:
         try:
-            offered, type_hash = self._offer_of(self.get_publishers_info_by_topic(topic), type_name)
+            infos = self.get_publishers_info_by_topic(topic)
         except Exception:  # noqa: BLE001 -- RCLError "context is invalid" after Ctrl-C: the last publishers seen
-            offered, type_hash = self._offers.get(topic, ([], ""))
+            infos = []
+        # a publisher that has left since (a finished player) is described by what was last seen of it
+        offered, type_hash = self._offer_of(infos, type_name) if infos else self._offers.get(topic, ([], ""))
         self.writer.add_topic(topic, type_name, offered, type_hash)
 
     def _sim_time_at(self, source_ns: int) -> int:
