@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import Any
 
 import numpy as np
 
@@ -42,7 +43,7 @@ def _last(a: np.ndarray | None) -> float:
     return float(a[-1]) if a is not None and a.size else math.nan
 
 
-def report(sim: Simulation, result: SimResult) -> dict:
+def report(sim: Simulation, result: SimResult) -> dict[str, Any]:
     """The JSON-able summary of a run."""
     first = result.first_crossing
     return {
@@ -65,15 +66,22 @@ def _num(x: float | None) -> str:
     return "none (rho = 0)" if x is None else f"{x:.4e}"
 
 
-def text_report(rep: dict) -> str:
+def _fmt(x: float | None, spec: str) -> str:
+    """A derived number, or "none (C_i >= 3)" where the initial length has no steady state (extended runs)."""
+    return "none (C_i >= 3)" if x is None else format(x, spec)
+
+
+def text_report(rep: dict[str, Any]) -> str:
     d, p = rep["derived"], rep["parameters"]
     lines = [
         f"Orbit: h = {p['altitude_km']:g} km, R = {d['orbit_radius_m'] / 1e3:.1f} km, period "
         f"{d['period_s']:.1f} s; day arc Psi1 = {d['psi1_deg']:.2f} deg, night arc Psi2 = {d['psi2_deg']:.2f} deg",
         f"Density ({d['model']}): day rho1 = {d['rho_day_kg_m3']:.4e}, night rho2 = {d['rho_night_kg_m3']:.4e} kg/m^3",
         f"Drag parameter (Eq. 2): C1 = {d['C_day']:.5f}, C2 = {d['C_night']:.5f}",
-        f"Steady state (Eq. 4): theta01 = {d['theta0_day_deg']:.3f} deg, theta02 = {d['theta0_night_deg']:.3f} deg",
-        f"Libration frequency (Eq. 6): p1 = {d['p_day']:.5f}, p2 = {d['p_night']:.5f} (x orbital rate)",
+        f"Steady state (Eq. 4): theta01 = {_fmt(d['theta0_day_deg'], '.3f')} deg, theta02 = "
+        f"{_fmt(d['theta0_night_deg'], '.3f')} deg",
+        f"Libration frequency (Eq. 6): p1 = {_fmt(d['p_day'], '.5f')}, p2 = {_fmt(d['p_night'], '.5f')} "
+        "(x orbital rate)",
         f"Resonance (Eq. 10, n = 1): C_D A/(m l) = {d['ballistic']:.4e}; required 2 sqrt(6)/[rho2 R^2] = "
         f"{_num(d['required_ballistic_night'])} (night), {_num(d['required_ballistic_day'])} (day)",
     ]
