@@ -6,7 +6,7 @@
 
 The Fig. 4 ``bringup`` pipeline (every step published, full speed; ``benchmarks/_common.Pipeline``) is run
 in four configurations, interleaved ``--rounds`` times so that load changes hit all of them alike:
-``--no-scene``; the scene at its default rate (``scene_period_s`` 120 s of sim time); and a scene for
+``--no-scene``; the scene at its default rate (``scene_period_s`` 240 s of sim time); and a scene for
 every sample (``scene_period_s`` 0, the worst case); and the default scene with ``--foxglove`` and a
 WebSocket client (a thread here) subscribed to every channel.  This process counts every /tether/theta (none may be
 lost) and every /tether/scene (serialized, not decoded), and reads the bringup's CPU time (user + system,
@@ -36,7 +36,7 @@ AIM_RTF = 2000.0
 spin_until = functools.partial(_common.spin_until, prog="bench_scene", period=0.05)
 CONFIGS = {
     "no scene": ("--no-scene",),
-    "scene every 120 s sim (default)": (),
+    "scene every 240 s sim (default)": (),
     "scene every sample": ("--ros-args", "-p", "scene_period_s:=0.0", "--"),
     "scene + Foxglove client on all": ("--foxglove", "--foxglove-port", "{port}"),
 }

@@ -12,6 +12,7 @@ import numpy as np
 from conftest import REPO, SCENARIOS
 from test_viz_scene import expected_scenes, scenario_json
 from tether_sim.scene_geometry import parse_scenario, scene_state
+from tether_sim.schema import PARAM_BY_NAME
 from tether_sim.simulation import Simulation
 
 
@@ -43,7 +44,7 @@ def test_scene_in_the_bag(procs, tmp_path):
     sim = Simulation.from_scenario("paper_fig4", orbits=3.0)
     res = sim.run()
     assert len(stamps) == res.psi.size  # every sample (the initial state included) has its joint state
-    want = expected_scenes(stamps, int(round(120.0 * 1e9)))  # scene_period_s default
+    want = expected_scenes(stamps, int(round(PARAM_BY_NAME["scene_period_s"].default * 1e9)))
     assert len(scenes) == len(want)
     sc = parse_scenario(scenario_json(sim))
     for (log_ns, arr), i in zip(scenes, want):

@@ -263,7 +263,7 @@ PARAMS: tuple[Param, ...] = (
           0.0, 90.0, group="runtime", cli=False),
     Param("out_of_plane_warn_deg", float, 30.0, "deg", "Monitor: |phi| above which the out-of-plane angle is "
           "flagged (event and /diagnostics WARN)", 0.0, 90.0, group="runtime", cli=False),
-    Param("scene_period_s", float, 120.0, "s", "Scene: simulated time between two /tether/scene MarkerArrays "
+    Param("scene_period_s", float, 240.0, "s", "Scene: simulated time between two /tether/scene MarkerArrays "
           "(0 = one per sample)", 0.0, 1e9, group="runtime", cli=False),
 )
 

@@ -110,14 +110,28 @@ def joint_values(msg: JointState, default_length_m: float) -> tuple[float, float
     return get(_IN, None), get(_OUT, 0.0), get(_LEN, default_length_m)
 
 
+_STATIC: dict[tuple, Marker] = {}
+"""Markers that change only with the scenario (main body, inset Earth, orbit, label), built once."""
+
+
 def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> MarkerArray:
-    """The MarkerArray of one scene (ROS messages only; every marker in :data:`FRAME`, stamped ``stamp``)."""
+    """The MarkerArray of one scene (ROS messages only; every marker in :data:`FRAME`, stamped ``stamp``).
+
+    The markers that change only with the scenario are the same objects from call to call (restamped and
+    renumbered here), so a returned array is valid until the next call: publish it, do not keep it."""
     l0 = scenario.tether_length_m
     day = s.is_day
     markers: list[Marker] = []
 
     def add(ns: str, kind: int, color: ColorRGBA, scale: tuple[float, float, float], *, points=(), position=None,
-            orientation=None, text: str = "") -> Marker:
+            orientation=None, text: str = "", static: tuple | None = None) -> Marker:
+        if static is not None:  # a marker that only changes with the scenario: built once, restamped
+            key = (ns, *static)
+            cached = _STATIC.get(key)
+            if cached is not None:
+                cached.header.stamp = stamp
+                markers.append(cached)
+                return cached
         m = Marker()
         m.header.frame_id = FRAME
         m.header.stamp = stamp
@@ -133,11 +147,15 @@ def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> Marker
         m.points = [_p(p) for p in points]
         m.text = text
         markers.append(m)
+        if static is not None:
+            if len(_STATIC) > 64:  # bounded: a long session of many scenarios
+                _STATIC.clear()
+            _STATIC[key] = m
         return m
 
     origin = (0.0, 0.0, 0.0)
     nadir = tuple(-c for c in s.zenith)
-    add("main_body", Marker.CUBE, _color(0.75, 0.75, 0.8), (0.06 * l0, 0.06 * l0, 0.06 * l0))
+    add("main_body", Marker.CUBE, _color(0.75, 0.75, 0.8), (0.06 * l0, 0.06 * l0, 0.06 * l0), static=(l0,))
     add("tether", Marker.LINE_STRIP, _color(1.0, 0.55, 0.1), (0.006 * l0, 0.0, 0.0),
         points=(origin, s.subsatellite_m))
     add("subsatellite", Marker.SPHERE, _color(0.9, 0.2, 0.2), (0.05 * l0,) * 3, position=s.subsatellite_m)
@@ -158,16 +176,19 @@ def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> Marker
         text="Sun" if day else "Sun (eclipsed)")
     # the orbit inset, to scale (scene_geometry): Earth, its cylindrical shadow (axis -x), orbit, main body
     c, re_, ro = s.inset_center_m, s.inset_earth_radius_m, s.inset_orbit_radius_m
-    add("inset_earth", Marker.SPHERE, _color(0.15, 0.35, 0.9), (2 * re_, 2 * re_, 2 * re_), position=c)
+    add("inset_earth", Marker.SPHERE, _color(0.15, 0.35, 0.9), (2 * re_, 2 * re_, 2 * re_), position=c,
+        static=(c, re_))
     shadow_len = 1.5 * ro
     add("inset_shadow", Marker.CYLINDER, _color(0.05, 0.05, 0.15, 0.35), (2 * re_, 2 * re_, shadow_len),
         position=[c[i] - 0.5 * shadow_len * s.sun[i] for i in range(3)], orientation=_z_to(s.sun, -1.0))
     ring = [(c[0] + ro * math.cos(a), c[1] + ro * math.sin(a), c[2])
             for a in (2 * math.pi * i / 48 for i in range(49))]
-    add("inset_orbit", Marker.LINE_STRIP, _color(0.8, 0.8, 0.8, 0.7), (0.004 * l0, 0.0, 0.0), points=ring)
+    add("inset_orbit", Marker.LINE_STRIP, _color(0.8, 0.8, 0.8, 0.7), (0.004 * l0, 0.0, 0.0), points=ring,
+        static=(c, ro, l0))
     add("inset_main_body", Marker.SPHERE, sun, (0.3 * l0,) * 3, position=s.inset_main_body_m)
     add("inset_label", Marker.TEXT_VIEW_FACING, _color(0.8, 0.8, 0.8), (0.0, 0.0, 0.15 * l0),
-        position=(c[0], c[1] - ro - 0.3 * l0, c[2]), text="orbit, Earth and shadow to scale; Sun along +x")
+        position=(c[0], c[1] - ro - 0.3 * l0, c[2]), text="orbit, Earth and shadow to scale; Sun along +x",
+        static=(c, ro, l0))
     where = "DAY" if day else "NIGHT (Earth shadow)"
     add("status", Marker.TEXT_VIEW_FACING, _color(1.0, 1.0, 1.0), (0.0, 0.0, 0.15 * l0),
         position=(0.0, 1.6 * l0, 0.0),
