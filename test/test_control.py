@@ -158,6 +158,7 @@ def test_c_guard_never_shortens_into_c_ge_3():
 
 
 @pytest.mark.slow  # several seconds: `make test` only
+@pytest.mark.slow
 def test_closed_loop_respects_the_guard_when_the_law_pulls_in():
     # theta_r = 60 deg asks for 941 m at night: the guard stops the retrieval where C_i(rho_max) = 2.95 (996 m)
     res, _ = run_case("robust", {"orbits": 3.0, "controller_theta_ref_deg": 60.0})
@@ -198,6 +199,7 @@ def test_density_estimator_recovers_the_density_of_every_step():
 
 
 # --- closed-loop bounds on the library's integrator -----------------------------------------------------------
+@pytest.mark.slow
 def test_paper_fig4_robust_bounds_over_100_orbits():
     open_res, open_m = run_case("none", {"orbits": 100.0})
     assert open_res.crossings[0].orbit == pytest.approx(8.5806, abs=1e-4)  # the paper case is unchanged
@@ -252,6 +254,7 @@ def test_density_history_model_switches_per_orbit():
 
 @pytest.mark.slow  # several seconds: `make test` only
 # --- CLI ------------------------------------------------------------------------------------------------------
+@pytest.mark.subprocess
 def test_cli_simulate_controller_robust_json_and_csv(tmp_path):
     out = tmp_path / "run.csv"
     proc = subprocess.run([sys.executable, "-m", "tether_sim.cli", "simulate", "--controller", "robust",

@@ -24,6 +24,8 @@ from tether_sim.nodes import qos
 from tether_sim.schema import load_scenario
 from tether_sim.simulation import Simulation
 
+pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
+
 FIG4 = str(SCENARIOS / "paper_fig4.yaml")
 NAMES = ["in_plane_libration", "out_of_plane_libration", "tether_length"]
 
