@@ -193,7 +193,8 @@ def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] 
     SIGINT and SIGTERM end the spin between two callbacks (a guard condition, not
     rclpy's signal handler, which shuts the context down under running callbacks),
     so the nodes are closed while the context is still valid (the recorder's final
-    flush) and the exit status is 0.
+    flush) and the exit status is 0.  A second signal while a callback does not return
+    interrupts it (KeyboardInterrupt); signals during the close are ignored.
     """
     import signal
 
@@ -213,7 +214,22 @@ def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] 
         return 2
     nodes: list[Node] = []
     previous: dict[int, Any] = {}
+    closing = False
+    signals = [0]
+    stop: Any = None
+
+    def on_signal(_signum: int, _frame: Any) -> None:
+        signals[0] += 1
+        if signals[0] > 1 and not closing:  # a second one: a callback (or the start) does not return
+            raise KeyboardInterrupt
+        if stop is not None:
+            stop.trigger()
+
     try:
+        # installed before the nodes are made, so a signal during a slow start is not lost (nor ignored,
+        # as SIGINT is in a background job of a non-interactive shell)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, on_signal)
         made = make()
         nodes = made if isinstance(made, list) else [made]
         executor = SingleThreadedExecutor()
@@ -224,8 +240,8 @@ def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] 
             raise _Stop()
 
         stop = nodes[0].create_guard_condition(stop_now)
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            previous[sig] = signal.signal(sig, lambda _s, _f: stop.trigger())
+        if signals[0]:
+            stop.trigger()  # a signal came during the start: stop at once (the nodes are closed cleanly)
         if loop is None:
             while rclpy.ok():
                 executor.spin_once(timeout_sec=0.1)  # a signal's Python handler runs when the wait returns
@@ -237,6 +253,7 @@ def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] 
     except (KeyboardInterrupt, ExternalShutdownException, _Stop):
         pass
     finally:
+        closing = True  # signals from here on only trigger the (unused) guard: the close must finish
         for n in reversed(nodes):
             close = getattr(n, "close", None)
             if callable(close):
