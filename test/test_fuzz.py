@@ -262,11 +262,7 @@ def test_every_option_with_every_hostile_value(command, tmp_path):
     assert not failures, "\n".join(failures)
 
 
-@pytest.mark.xfail(run=False, reason="core: a 1 m/s retrieval to length_min_m = 1 m takes ~60 s for 0.3 orbit "
-                   "(theta spins up to ~6e5 rad); not run, it would cost the minute it demonstrates")
 def test_retrieval_to_the_minimum_length_is_prompt():
-    import time
-
-    t0 = time.perf_counter()
+    """A 1 m/s retrieval to length_min_m = 1 m spins theta up to ~6e5 rad (it took ~60 s): bounded substeps."""
     rc, _, err = run_cli(["simulate", "--orbits", "0.3", "--step-deg", "10", "--length-rate-m-s=-1"])
-    assert rc in (0, 2) and time.perf_counter() - t0 < 10.0, err
+    assert rc == 2 and "spins faster than 300 turns per step" in err and err.count("\n") == 1, err

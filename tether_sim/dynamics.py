@@ -60,6 +60,11 @@ from .physics import HALF_PI
 NSTATE = 5  # theta, theta', phi, phi', l
 NQ = 7  # per-step parameters, see _q_doc
 MAX_PHASE_STEP = 0.1  # rad of theta or phi per substep: RK8 truncation ~ (2 x 0.1)^9 / 9! ~ 1e-12 at worst
+# Substeps one step may take: 20000 x 0.1 rad is ~300 turns of the tether in one step, far above any rate the
+# schema admits at the start (1 rad/s, 30 deg steps: ~6000); reached only by a rotor spun up by retrieval.
+MAX_SUBSTEPS = 20000
+SPIN_UP_MESSAGE = ("the tether spins faster than 300 turns per step (a retrieval spun it up): shorten the "
+                   "retrieval (length_min_m, length_rate_m_s) or the run (orbits)")
 EVENT_SAMPLES = 8
 KIND_CROSSING = 0
 KIND_SLACK = 1
@@ -306,8 +311,10 @@ def substeps_for(y: np.ndarray, h: float) -> int:
     that speeds up inside the step is covered; the default 2 deg step is then one substep while librating.
     """
     rate = max(abs(y[1]), abs(y[3])) + 2.0
-    n = int(math.ceil(abs(h) * rate / MAX_PHASE_STEP))
-    return max(n, 1)
+    n_real = abs(h) * rate / MAX_PHASE_STEP
+    if not n_real <= MAX_SUBSTEPS:  # also NaN: bounded work for any state
+        raise ValueError(SPIN_UP_MESSAGE)
+    return max(int(math.ceil(n_real)), 1)
 
 
 @njit(cache=True)

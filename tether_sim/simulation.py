@@ -444,7 +444,10 @@ class Simulation:
         out_t = np.empty(pa.size + 1)
         x = [np.empty(max_events), np.empty(max_events, dtype=np.int64), np.empty(max_events),
              np.empty(max_events)]
-        n, nx, slack, max_abs = dynamics.run(y0, pa, pb, qs, True, out_y, out_t, *x, stop_on_crossing)
+        try:
+            n, nx, slack, max_abs = dynamics.run(y0, pa, pb, qs, True, out_y, out_t, *x, stop_on_crossing)
+        except ValueError as exc:  # dynamics.SPIN_UP_MESSAGE: the substep bound
+            raise IntegrationError(str(exc)) from None
         psi = np.concatenate([[self.psi_start], pb[:n - 1]])
         events = [(float(x[0][i]), int(x[1][i]), float(x[2][i]), float(x[3][i])) for i in range(min(nx, max_events))]
         if slack:
@@ -651,7 +654,10 @@ class Stepper:
             la = lb = 0.0
             for hh, la, lb in segments:
                 q = sim.step_q(x0, x0 + hh, rho, la, lb)
-                m, stop = dynamics.advance(y, x0, hh, q, *self._ex, self._work, self._ws)
+                try:
+                    m, stop = dynamics.advance(y, x0, hh, q, *self._ex, self._work, self._ws)
+                except ValueError as exc:  # dynamics.SPIN_UP_MESSAGE: the substep bound
+                    raise IntegrationError(str(exc)) from None
                 for i in range(m):
                     if self._ex[1][i] == dynamics.KIND_CROSSING:
                         found.append(sim._crossing(x0 + self._ex[0][i], self._ex[2][i], self._ex[3][i]))
