@@ -22,6 +22,7 @@ import numpy as np
 from . import topics as T
 from .bag import BagReader
 from .errors import BagError, TetherSimError
+from .physics import TWO_PI
 
 __all__ = ["LibrationSeries", "load_series", "libration_arrays", "bag_info", "first_crossing", "write_csv",
            "plot_bag", "CSV_COLUMNS", "MAX_ABS_THETA_RAD"]
@@ -53,7 +54,7 @@ class LibrationSeries:
     def orbit(self) -> Any:
         if self.psi.size == 0:
             return np.empty(0)
-        return (self.psi - self.psi[0]) / (2 * math.pi)
+        return (self.psi - self.psi[0]) / TWO_PI
 
 
 def _is_number(v: Any) -> bool:
@@ -157,9 +158,9 @@ def libration_arrays(series: LibrationSeries) -> dict[str, Any]:
     omega = derived.get("omega_rad_s")
     period = derived.get("period_s")
     if omega is None and period:
-        omega = 2 * math.pi / period
+        omega = TWO_PI / period
     with np.errstate(all="ignore"):  # a damaged psi gives inf/nan here; the plot checks what it draws
-        orbit = (psi - psi_start) / (2 * math.pi)
+        orbit = (psi - psi_start) / TWO_PI
         time_s = (psi - psi_start) / omega if omega else np.full(psi.size, np.nan)
     return {"orbit": orbit, "psi_rad": psi, "time_s": time_s, "theta_rad": theta,
             "theta_rate_rad_s": rate, "density_kg_m3": rho, "is_day": day, "psi_start": psi_start, "psi1": psi1}

@@ -22,13 +22,14 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
+from .physics import TWO_PI
+
 __all__ = ["Event", "Watch", "hermite_crossings", "MAX_WAITING", "MAX_CROSSINGS_PER_SAMPLE",
            "OK", "WARN", "ERROR"]
 
 MAX_WAITING = 5000
 MAX_CROSSINGS_PER_SAMPLE = 8
 OK, WARN, ERROR = 0, 1, 2
-TWO_PI = 2.0 * math.pi
 
 
 def _hermite(x0: float, y0: float, d0: float, x1: float, y1: float, d1: float, x: float) -> tuple[float, float]:

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from .errors import ParameterError
+from .physics import TWO_PI
 
 __all__ = ["FRAME", "INSET_RADIUS_TETHERS", "INSET_OFFSET_TETHERS", "SceneScenario", "SceneState", "scene_state",
            "orbit_axes", "subsatellite_position", "parse_scenario"]
@@ -85,7 +86,7 @@ class SceneScenario:
 
     def orbit_at(self, t_s: float) -> float:
         """Orbits since the start (float) at sim time ``t_s``."""
-        return self.omega_rad_s * t_s / (2.0 * math.pi)
+        return self.omega_rad_s * t_s / TWO_PI
 
 
 def parse_scenario(text: str) -> SceneScenario:

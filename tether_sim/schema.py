@@ -50,6 +50,7 @@ __all__ = [
     "list_scenarios",
     "load_scenario",
     "dump_yaml",
+    "json_safe",
 ]
 
 
@@ -593,6 +594,17 @@ def load_scenario(name_or_path: str | None, overrides: Mapping[str, Any] | None 
     if overrides:
         values.update(validate({k: v for k, v in overrides.items() if v is not None}, partial=True))
     return values
+
+
+def json_safe(x: Any) -> Any:
+    """``x`` with every NaN/inf float (in dicts, lists, tuples) as None, so ``json.dumps`` gives strict JSON."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, Mapping):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    return x
 
 
 def dump_yaml(values: Mapping[str, Any], node: str = "/**") -> str:

@@ -8,11 +8,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from ..schema import PARAMS, list_scenarios, load_scenario
+from ..schema import PARAMS, json_safe, list_scenarios, load_scenario
 
 __all__ = ["ALIASES", "add_param_options", "params_from_args", "add_output_options", "dump_json", "option_name",
            "parse_bool", "output_path", "input_path", "MAX_PATH_CHARS"]
@@ -89,16 +88,6 @@ def add_output_options(parser: argparse.ArgumentParser, default: str) -> None:
     parser.add_argument("--json", action="store_true", help="print a JSON summary of what was drawn")
 
 
-def _clean(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    return x
-
-
 def dump_json(obj: Any) -> str:
     """JSON with NaN/inf written as null (strict JSON for other tools)."""
-    return json.dumps(_clean(obj), indent=2)
+    return json.dumps(json_safe(obj), indent=2)

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ..errors import TetherSimError
-from ..schema import PARAMS, Param, ParameterError, check_params_files, validate
+from ..schema import PARAMS, Param, ParameterError, check_params_files, json_safe, validate
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
            "use_sim_time_by_default", "warn_unknown_overrides", "run_node", "run_nodes", "answer_set_parameters",
@@ -156,18 +156,6 @@ def answer_set_parameters(current: Mapping[str, Any], params: Sequence[Parameter
     except Exception as exc:  # noqa: BLE001 - a callback must never raise: refuse with the reason
         return SetParametersResult(successful=False, reason=f"refused: {type(exc).__name__}: {exc}")
     return SetParametersResult(successful=True)
-
-
-def json_safe(values: Mapping[str, Any]) -> dict[str, Any]:
-    """``values`` with NaN/inf floats as None, so ``json.dumps`` gives strict JSON."""
-    out: dict[str, Any] = {}
-    for k, v in values.items():
-        if isinstance(v, float) and not math.isfinite(v):
-            v = None
-        elif isinstance(v, Mapping):
-            v = json_safe(v)
-        out[k] = v
-    return out
 
 
 def use_sim_time_by_default(node: Node) -> None:
