@@ -30,12 +30,13 @@ SCENARIOS = REPO / "msg_configs"
 
 # Hypothesis tiers (the fuzz tests): `fast` for `make test-fast`, `ci` (default) inside `make test`'s
 # budget, `release` for a long hostile-input run (`make test-fuzz`). No deadline: a cold numba/matplotlib
-# first call is not a failure; a hang is caught by pytest-timeout instead.
+# first call is not a failure; a hang is caught by pytest-timeout instead. `fast` and `ci` are derandomized
+# (the same examples every run, so CI is reproducible); `release` explores new ones every run.
 _FUZZ = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
-             derandomize=False, print_blob=True)
-settings.register_profile("fast", max_examples=25, **_FUZZ)
-settings.register_profile("ci", max_examples=100, **_FUZZ)
-settings.register_profile("release", max_examples=3000, **_FUZZ)
+             print_blob=True)
+settings.register_profile("fast", max_examples=25, derandomize=True, **_FUZZ)
+settings.register_profile("ci", max_examples=100, derandomize=True, **_FUZZ)
+settings.register_profile("release", max_examples=3000, derandomize=False, **_FUZZ)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 # Fixtures that start DDS participants or ROS child processes: a test using one is a `ros` test.

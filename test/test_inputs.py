@@ -336,3 +336,14 @@ def test_floquet_map_with_a_vanishing_density_draws(capsys, tmp_path):
     assert rc == 0, err
     from matplotlib.image import imread
     assert imread(fl)[..., :3].std() > 0.05
+
+
+@pytest.mark.parametrize("argv", [["plot", "cut", "--points=--"], ["plot", "cut", "--ratio-max=--"],
+                                  ["simulate", "--orbits=--"]])
+def test_an_option_value_of_double_dash_is_one_line(argv, capsys):
+    """Python 3.11's argparse turns ``--opt=--`` into [] (found by test_fuzz): one line, exit 2."""
+    from tether_sim.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "expected one value, got '--'" in err, err

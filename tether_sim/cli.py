@@ -101,6 +101,17 @@ def _message(exc: TetherSimError, chain: list[argparse.ArgumentParser]) -> str:
     return text
 
 
+def _emptied_option(chain: list[argparse.ArgumentParser], args: argparse.Namespace) -> str:
+    """The flag of a one-value option that argparse left as [] (Python 3.11 drops a value of exactly '--',
+    as in ``--points=--``), or ''."""
+    for p in chain:
+        for a in p._actions:  # noqa: SLF001
+            if (isinstance(a, argparse._StoreAction) and a.nargs is None and a.option_strings  # noqa: SLF001
+                    and isinstance(getattr(args, a.dest, None), list)):
+                return a.option_strings[-1]
+    return ""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tether-sim`` console script: returns the exit status (never raises SystemExit)."""
     parser = build_parser()
@@ -110,6 +121,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     chain = _chosen(parser, args)
     where = " ".join(p.prog.split()[-1] if i else p.prog for i, p in enumerate(chain))
+    emptied = _emptied_option(chain, args)
+    if emptied:
+        print(f"{where}: error: argument {emptied}: expected one value, got '--'", file=sys.stderr)
+        return EXIT_USAGE
     try:
         return int(COMMANDS[[c.NAME for c in COMMANDS].index(args.command)].run(args) or EXIT_OK)
     except TetherSimError as exc:
