@@ -17,6 +17,13 @@ def test_the_core_modules_are_found():
     assert {"tether_sim.simulation", "tether_sim.schema", "tether_sim.physics", "tether_sim.cli"} <= set(CORE)
 
 
+def _child(code: str) -> str:
+    """Run ``code`` in a fresh interpreter (nothing imported yet); its stdout, after checking it succeeded."""
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    return p.stdout
+
+
 def test_importing_the_core_loads_no_rclpy():
     """One child interpreter imports every core module (and runs the CLI's parser) and checks sys.modules."""
     code = ("import sys, importlib\n"
@@ -27,9 +34,7 @@ def test_importing_the_core_loads_no_rclpy():
             " 'std_msgs', 'geometry_msgs', 'sensor_msgs'))\n"
             "assert not ros, ros\n"
             "print('ok', len(sys.modules))\n")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    assert p.stdout.startswith("ok")
+    assert _child(code).startswith("ok")
 
 
 def test_the_commands_do_not_import_the_cli():
@@ -55,8 +60,6 @@ def test_build_parser_alone_has_every_subcommand():
             "sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))\n"
             "plot = next(a for a in sub.choices['plot']._actions if isinstance(a, argparse._SubParsersAction))\n"
             "print(' '.join(sub.choices), '|', ' '.join(plot.choices))\n")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    commands, kinds = p.stdout.strip().split(" | ")
+    commands, kinds = _child(code).strip().split(" | ")
     assert {"simulate", "resonance", "sweep", "plot", "bag"} <= set(commands.split())
     assert {"density", "fig4", "sensitivity", "cut", "sweep", "bag"} <= set(kinds.split())

@@ -94,16 +94,18 @@ def _drag(x: float, q: np.ndarray) -> tuple[float, float]:
 
 
 @njit(cache=True)
+def _terms(x: float, y: np.ndarray, q: np.ndarray) -> tuple[float, float, float, float, float, float, float, float]:
+    """What (E1)-(E3) share at offset ``x``: l', the drag (ay, az), sin/cos of theta and phi, 1 + theta'."""
+    ldot = q[0] + q[1] * y[4]
+    ay, az = _drag(x, q)
+    return ldot, ay, az, math.sin(y[0]), math.cos(y[0]), math.sin(y[2]), math.cos(y[2]), 1.0 + y[1]
+
+
+@njit(cache=True)
 def rhs(x: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
     """Equations (E1), (E2) and l' = la + lb l, at offset ``x`` (rad) from the step start."""
-    th, w, ph, v, ln = y[0], y[1], y[2], y[3], y[4]
-    ldot = q[0] + q[1] * ln
-    ay, az = _drag(x, q)
-    s = math.sin(th)
-    c = math.cos(th)
-    sp = math.sin(ph)
-    cp = math.cos(ph)
-    one = 1.0 + w
+    w, v, ln = y[1], y[3], y[4]
+    ldot, ay, az, s, c, sp, cp, one = _terms(x, y, q)
     out[0] = w
     out[1] = -2.0 * (ldot / ln - sp / cp * v) * one - 3.0 * s * c - ay * c / (ln * cp)
     out[2] = v
@@ -114,14 +116,8 @@ def rhs(x: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
 @njit(cache=True)
 def tension_scaled(x: float, y: np.ndarray, q: np.ndarray) -> float:
     """T / (m omega^2), m: Eq. (E3) (multiply by m omega^2 for newtons)."""
-    th, w, ph, v, ln = y[0], y[1], y[2], y[3], y[4]
-    ldot = q[0] + q[1] * ln
-    ay, az = _drag(x, q)
-    s = math.sin(th)
-    c = math.cos(th)
-    sp = math.sin(ph)
-    cp = math.cos(ph)
-    one = 1.0 + w
+    v, ln = y[3], y[4]
+    ldot, ay, az, s, c, sp, cp, one = _terms(x, y, q)
     return (ln * (v * v + cp * cp * one * one + 3.0 * cp * cp * c * c - 1.0) - q[1] * ldot
             - ay * cp * s + az * sp)
 
