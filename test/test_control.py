@@ -25,6 +25,7 @@ from tether_sim.control.analysis import DensityHistory, band_pairs, run_case
 from tether_sim.control.hinf import closed_loop_norm, hinf_state_feedback, min_gamma
 from tether_sim.control.laws import REGION, DensityEstimator, ReelLimits, RobustLaw
 from tether_sim.control.model import DesignModel, rhs
+from tether_sim.control.periodic import periodic_optimum
 from tether_sim.physics import TetherConfig, drag_parameter
 from tether_sim.schema import ParameterError, load_scenario
 
@@ -220,18 +221,58 @@ def test_paper_fig4_rupp_keeps_it_bounded_but_not_within_5_deg():
     assert 5.0 < m["pp_deg"] < 8.0  # the day/night step of theta_0 (6.6 deg) stays: the length is held
 
 
-# Reduced uncertainty set: corners of the band and the worst history; bounds as measured by the Monte Carlo
-# (README "Libration control"): the 5 deg peak-to-peak bound holds only where the density ratio is small.
+# Reduced uncertainty set: the corners of the band (the largest day/night steps) and the worst history; the
+# issue's bounds, measured as in the Monte Carlo (README "Libration control").
 @pytest.mark.parametrize("day,night", [(0.8e-9, 0.8e-9), (1.25e-9, 1.25e-9), (0.8e-9, 1.25e-9), (1.25e-9, 0.8e-9)])
-def test_band_corners_robust_bounded(day, night):
-    _, m = run_case("robust", {"orbits": 12.0, "rho_day_kg_m3": day, "rho_night_kg_m3": night})
+def test_band_corners_robust_within_the_bounds(day, night):
+    res, m = run_case("robust", {"orbits": 12.0, "rho_day_kg_m3": day, "rho_night_kg_m3": night})
     assert m["crossings"] == 0
     assert m["peak_rate_m_s"] <= 0.2 + 1e-12
     assert m["max_after_deg"] < 75.0
-    if day == night:
-        assert m["pp_deg"] < 0.5
-    else:
-        assert m["pp_deg"] < 15.0  # measured 10.0 / 11.1 deg: the rate limit, not the design (README)
+    assert m["pp_deg"] < (0.5 if day == night else 5.0)  # measured 0.0 / 0.0 / 4.5 / 2.5 deg
+    lim = ReelLimits.from_params(params())
+    assert np.max(lim.drag_parameter(1.25e-9, res.length_m)) <= 2.95 + 1e-9  # the C_i guard holds throughout
+
+
+# --- the periodic schedule (P1) -------------------------------------------------------------------------------
+def _corner_schedule(day=0.8e-9, night=1.25e-9, rate=0.2):
+    cfg = TetherConfig.from_params(params())
+    psi1 = cfg.shadow[0]
+    k_rho = float(drag_parameter(cfg.drag_coefficient * cfg.area_m2 / cfg.mass_kg, 1.0, cfg.orbit_radius_m))
+    sched = periodic_optimum(k_rho, cfg.omega_rad_s, day, night, 2 * psi1, 2 * math.pi - 2 * psi1, H, rate,
+                             996.0, 3000.0, math.radians(39.0))
+    return cfg, k_rho, sched
+
+
+@pytest.mark.slow
+def test_periodic_schedule_of_the_corner_is_periodic_feasible_and_within_5_deg():
+    cfg, k_rho, sched = _corner_schedule()
+    assert sched is not None
+    assert sched.pp_deg < 5.0  # measured 3.60 deg
+    assert sched.residual < 1e-8
+    assert np.max(np.abs(sched.u_m_s)) <= 0.2 + 1e-15
+    length = np.exp(sched.x[:, 2])
+    assert length.min() >= 996.0 * (1 - 1e-9) and length.max() <= 3000.0
+    # independent: integrate (C1) with the held rates by scipy (DOP853, rtol 1e-11) over the orbit; the
+    # schedule's RK4 step maps agree to 1e-8 at every step end, and the orbit closes on itself
+    y = sched.x[0].copy()
+    for k in range(sched.u_m_s.size):
+        u, c_l = sched.u_m_s[k], k_rho * sched.rho_kg_m3[0 if k < sched.n_day else 1]
+
+        def f(_psi, z, u=u, c_l=c_l):
+            length_k = math.exp(z[2])
+            lam = u / (cfg.omega_rad_s * length_k)
+            return [z[1], rhs(z[0], z[1], c_l / length_k, lam), lam]
+
+        y = solve_ivp(f, (0.0, sched.h_rad[k]), y, method="DOP853", rtol=1e-11, atol=1e-13).y[:, -1]
+        assert np.max(np.abs(y - sched.x[k + 1])) < 1e-8
+    assert np.max(np.abs(y - sched.x[0])) < 1e-7
+
+
+def test_periodic_schedule_needs_the_whole_rate():
+    # the same search with 10 % less rate does not reach 5 deg at the corner (README: 7.4 deg at 0.18 m/s)
+    _, _, sched = _corner_schedule(rate=0.18)
+    assert sched is not None and sched.pp_deg > 5.0
 
 
 def test_worst_history_robust_no_worse_than_classical():

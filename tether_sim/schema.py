@@ -235,6 +235,8 @@ PARAMS: tuple[Param, ...] = (
           "tether_length_m", 0.0, None, exclusive_min=True, group="control"),
     Param("controller_preview", bool, True, "", "Robust law: use the day/night switch times (orbit geometry) and "
           "the remembered arc densities as preview feedforward", group="control"),
+    Param("controller_periodic", bool, True, "", "Robust law (with preview): track the periodic reel schedule "
+          "of least libration for the estimated day/night densities (control/periodic.py, P1)", group="control"),
     # --- ROS runtime (simulator node) ---
     Param("realtime_factor", float, 1000.0, "1", "Simulated seconds per wall-clock second (default: one orbit in "
           "about 5 s, so a person can watch and a depth-10 subscriber keeps up); 0 = as fast as possible; "

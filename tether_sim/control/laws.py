@@ -32,6 +32,7 @@ from ..schema import ParameterError, validate
 from ..simulation import Simulation
 from .hinf import HinfResult, hinf_state_feedback
 from .model import DesignModel
+from .periodic import PeriodicOrbit, arc_steps, periodic_optimum
 
 __all__ = ["StateLike", "ReelLimits", "DensityEstimator", "ControlLaw", "RuppLaw", "RobustLaw", "robust_design",
            "RobustDesign"]
@@ -184,6 +185,9 @@ class ControlLaw:
         self.estimator.reset()
         self.rho_hat: dict[bool, float] = {}
         self.rho_last: float | None = None
+        # per arc type: the mean estimate of the last completed arc (or the first estimate of one in progress)
+        self.rho_arc: dict[bool, float] = {}
+        self._arc_estimates: list[float] = []
         self._prev_day: bool | None = None
         self.last_command_m_s = 0.0
 
@@ -234,7 +238,12 @@ class ControlLaw:
         if est is not None and self._prev_day is not None and math.isfinite(est) and est > 0:
             self.rho_hat[self._prev_day] = est
             self.rho_last = est
+            self._arc_estimates.append(est)
+            self.rho_arc.setdefault(self._prev_day, est)
         day = self.is_day(state.psi_rad)
+        if self._prev_day is not None and day != self._prev_day and self._arc_estimates:
+            self.rho_arc[self._prev_day] = math.fsum(self._arc_estimates) / len(self._arc_estimates)
+            self._arc_estimates = []
         u = self.limits.clip(self.raw_rate(state, theta_prime, day), state.length_m, self.rho_guard())
         self._prev_day = day
         self.last_command_m_s = u
@@ -303,6 +312,14 @@ Q_ANGLE, Q_RATE, Q_LENGTH, R_REEL = 2.0, 1.0, 0.01, 1.0
 # Region over which the linearisation error Delta_1 is bounded (|delta|, |theta'|, |w - lam| rad or 1, |v|):
 REGION = (0.1, 0.1, 0.25, 0.17)
 GAMMA_MARGIN = 2.0
+# The periodic schedule (P1) is tracked once both arc densities are estimated and their step |ln(rho_d/rho_n)|
+# is at least SCHEDULE_MIN_STEP; it is solved again when an estimate moves by more than SCHEDULE_TOL.
+SCHEDULE_MIN_STEP = 0.1
+SCHEDULE_TOL = 0.01
+# The tracking feedback is the H-infinity gain times TRACK_GAIN: the schedule already uses the whole rate, so the
+# full gain saturates; on the band's corners (8 orbits) 0.2 / 0.35 / 0.5 / 1 / 2 gave 5.5 / 4.1 / 4.5 / 5.0 / 5.3
+# deg (day thin) and 3.3 / 2.7 / 2.5 / 2.5 / 2.5 deg (day dense) peak to peak after orbit 2.
+TRACK_GAIN = 0.5
 
 
 @functools.lru_cache(maxsize=32)
@@ -397,6 +414,7 @@ class RobustLaw(ControlLaw):
                                      "theta_r below controller_max_drag_parameter), got "
                                      f"{p['controller_theta_ref_deg']:g}")
         self.preview = bool(p["controller_preview"])
+        self.periodic = self.preview and bool(p["controller_periodic"])
         self.design = robust_design(theta_r, self.step_rad, self.k_rho, self.rho_nominal)
         d = self.design
         a, bu, bw, _ = d.model.discrete()
@@ -415,6 +433,59 @@ class RobustLaw(ControlLaw):
         self._g = g
         self.theta_r = theta_r
         self.l_ref = d.length_ref_m
+
+    def reset(self) -> None:
+        super().reset()
+        self.schedule: PeriodicOrbit | None = None
+        self._schedule_key: tuple[float, float, int, int] | None = None
+
+    def _arcs(self, psi: float) -> tuple[bool, float, float, float] | None:
+        """(day, fraction of the arc done, day arc, night arc) at ``psi``; None without a switch ahead and behind."""
+        sw = self._switch_list
+        i = bisect.bisect_right(sw, psi + kernels.SNAP)
+        if i < 1 or i + 1 >= len(sw):
+            return None
+        a, b, c = sw[i - 1], sw[i], sw[i + 1]
+        day = self.is_day(psi)
+        frac = (psi - a) / (b - a)
+        return (day, frac, b - a, c - b) if day else (day, frac, c - b, b - a)
+
+    def periodic_schedule(self, psi: float) -> PeriodicOrbit | None:
+        """The periodic schedule (P1) for the arc densities, solved again when they move by > SCHEDULE_TOL.
+
+        The densities are the mean estimates of the last completed day and night arcs (:attr:`rho_arc`; the
+        first estimate of an arc type before one has completed), so a density that varies along the track
+        (NRLMSIS) is tracked in its arc means, and a constant pair gives one solve per run.
+
+        None before both arcs have an estimate, when the day/night step is below SCHEDULE_MIN_STEP (the (H3)
+        preview alone is then within a degree), on an orbit without shadow, or when (P1) found nothing better
+        than the (H3) law would do.
+        """
+        arcs = self._arcs(psi)
+        if not self.periodic or arcs is None or True not in self.rho_arc or False not in self.rho_arc:
+            return None
+        rho_d, rho_n = self.rho_arc[True], self.rho_arc[False]
+        if abs(math.log(rho_d / rho_n)) < SCHEDULE_MIN_STEP:
+            return None
+        _, _, day_arc, night_arc = arcs
+        key = (rho_d, rho_n, arc_steps(day_arc, self.step_rad), arc_steps(night_arc, self.step_rad))
+        old = self._schedule_key
+        if old is not None and old[2:] == key[2:] and all(abs(x / y - 1.0) < SCHEDULE_TOL
+                                                          for x, y in zip(key[:2], old[:2])):
+            return self.schedule
+        lim = self.limits
+        band = self.design.region[0]
+        sched = periodic_optimum(
+            self.k_rho, self.omega, rho_d, rho_n, day_arc, night_arc, self.step_rad, lim.max_rate_m_s,
+            max(lim.min_length_m, lim.guard_length_m(self.rho_guard())), lim.max_length_m, self.theta_r,
+            start=self.schedule, theta_band_rad=(self.theta_r - band, self.theta_r + band))
+        # kept only inside the region where Delta_1 is bounded (REGION: |theta - theta_r| <= 0.1 rad), where the
+        # tracking feedback is the certified design (the band of (P1) is a penalty, so it can be exceeded)
+        if sched is not None and not np.max(np.abs(sched.x[:, 0] - self.theta_r)) <= self.design.region[0]:
+            sched = None
+        self.schedule = sched
+        self._schedule_key = key
+        return sched
 
     def _steps(self, arc: float) -> int:
         return max(int(math.ceil(arc / self.step_rad * (1.0 - 1e-12))), 0)
@@ -436,6 +507,15 @@ class RobustLaw(ControlLaw):
         return float(w_cur * (g[n1] - g[0]) + w_nxt * (g[n2] - g[n1]) + w_cur * (g[n] - g[n2]))
 
     def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
+        sched = self.periodic_schedule(state.psi_rad)
+        arcs = self._arcs(state.psi_rad) if sched is not None else None
+        if sched is not None and arcs is not None:
+            # track (P1): its rate plus the feedback on the deviation from its state at this point of the arc
+            j = sched.index(arcs[0], arcs[1])
+            xr = sched.x[j]
+            dx = (state.theta_rad - xr[0], theta_prime - xr[1], math.log(state.length_m) - xr[2])
+            v = TRACK_GAIN * float(self._k[0] * dx[0] + self._k[1] * dx[1] + self._k[2] * dx[2])
+            return float(sched.u_m_s[j]) + v * self.omega * state.length_m
         x = (state.theta_rad - self.theta_r, theta_prime, math.log(state.length_m / self.l_ref))
         v = float(self._k[0] * x[0] + self._k[1] * x[1] + self._k[2] * x[2]) + self.feedforward(state.psi_rad, day)
         return v * self.omega * state.length_m

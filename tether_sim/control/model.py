@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.linalg import expm
@@ -53,9 +54,10 @@ from scipy.linalg import expm
 __all__ = ["DesignModel", "rhs"]
 
 
-def rhs(theta: float, theta_prime: float, c: float, lam_rate: float) -> float:
-    """theta'' of (C1): ``c`` = C at the current length and density, ``lam_rate`` = l'/l."""
-    return c * math.cos(theta) - 3.0 * math.sin(theta) * math.cos(theta) - 2.0 * lam_rate * (1.0 + theta_prime)
+def rhs(theta: Any, theta_prime: Any, c: Any, lam_rate: Any) -> Any:
+    """theta'' of (C1): ``c`` = C at the current length and density, ``lam_rate`` = l'/l (floats or arrays)."""
+    cos = np.cos(theta)
+    return c * cos - 3.0 * np.sin(theta) * cos - 2.0 * lam_rate * (1.0 + theta_prime)
 
 
 @dataclass(frozen=True)
@@ -105,7 +107,7 @@ class DesignModel:
         """theta'' of (C1) minus that of (C2) at delta, theta', mu = w - lam, v (the continuous Delta_1)."""
         th = self.theta_r_rad + delta
         exact = rhs(th, theta_prime, self.c_ref * math.exp(mu), v)
-        return exact - (-self.p2 * delta + self.sigma * mu - 2.0 * v)
+        return float(exact - (-self.p2 * delta + self.sigma * mu - 2.0 * v))
 
     def uncertainty_bound(self, delta_max: float, rate_max: float, mu_max: float, v_max: float,
                           n: int = 9) -> np.ndarray:

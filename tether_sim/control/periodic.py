@@ -1,0 +1,252 @@
+"""The periodic reel-rate schedule of least libration under a day/night density step (no ROS).
+
+For a density that is rho_d on the day arc and rho_n on the night arc of every
+orbit, find the orbit-periodic solution of the in-plane design model (C1),
+
+    theta'' = C cos theta - 3 sin theta cos theta - 2 (l'/l)(1 + theta'),  C = k_rho rho / l,   (C1)
+
+whose angle has the smallest peak to peak over the orbit, with the reel rate
+|dl/dt| <= ``max_rate_m_s`` held over each step of the simulator's schedule
+(the arcs cut into equal steps <= ``step_rad``) and the length within
+[``min_length_m``, ``max_length_m``] at every step end:
+
+    minimise   max_k theta_k - min_k theta_k
+    subject to x_{k+1} = F_k(x_k, u_k)  (C1 over step k, RK4),  x_N = x_0,
+               |u_k| <= u_max,  l_min <= l_k <= l_max                                          (P1)
+
+with x = (theta, theta', ln l).  (P1) is solved by sequential linear
+programming: linearise the step maps about the current schedule (finite
+differences, all steps at once), solve the LP of the perturbation in a trust
+region (HiGHS through :func:`scipy.optimize.linprog`; the periodicity as an L1
+penalty so every LP is feasible), keep the step when the nonlinear merit
+(peak to peak + 50 x periodicity residual) falls.  It is a local method: the
+result is the best schedule near the start guess (the equilibrium at
+``theta_guess_rad``), not a certificate of the global optimum.
+
+This is the minimum the reel can do against a known, repeating density step
+(the worst case of a constant day/night pair is its own periodic solution):
+at the band corners of issue 10 (0.8e-9 and 1.25e-9 kg/m^3 at 160 km, 0.2 m/s)
+the least peak to peak found is 3.6 deg (day thin) and 2.4 deg (day dense), and
+it needs all of the rate: at 0.18 m/s the same search finds 7.4 and 5.7 deg.
+:class:`~tether_sim.control.laws.RobustLaw` tracks this schedule.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+from scipy.optimize import linprog
+
+from .model import rhs
+
+__all__ = ["PeriodicOrbit", "arc_steps", "periodic_optimum"]
+
+RK4_SUBSTEPS = 4
+"""RK4 substeps per schedule step (2 deg): the step map to ~1e-10 rad, far below what the LP resolves."""
+LP_TIME_LIMIT_S = 1.0
+"""HiGHS time limit per LP (a timed-out LP counts as failed).  The interior-point solver is used: the dual
+simplex stalls on the degenerate LPs of a near-constant density (~1 s against ~0.1 s)."""
+GOOD_ENOUGH_RAD = 1e-4
+"""Stop once the merit is below this (0.006 deg peak to peak): a near-constant density needs no more."""
+PERIODIC_PENALTY = 50.0
+"""Merit weight of the periodicity residual |x_N - x_0|_1 against the peak to peak (rad)."""
+
+
+@dataclass(frozen=True)
+class PeriodicOrbit:
+    """A periodic schedule of (P1): day arc first (from the dawn), then the night arc."""
+
+    x: np.ndarray
+    """(N + 1, 3): theta (rad), theta' (1/rad), ln(l / 1 m) at the step starts; x[N] closes the orbit."""
+    u_m_s: np.ndarray
+    """(N,): the reel rate held over each step, m/s."""
+    h_rad: np.ndarray
+    """(N,): the step lengths in Psi."""
+    n_day: int
+    """Steps of the day arc (the first ``n_day`` of the N)."""
+    rho_kg_m3: tuple[float, float]
+    """(day, night) densities the schedule was computed for."""
+    iterations: int
+
+    @property
+    def n_night(self) -> int:
+        return int(self.u_m_s.size - self.n_day)
+
+    @property
+    def pp_deg(self) -> float:
+        """Peak to peak of theta over the orbit, deg."""
+        return float(np.degrees(np.ptp(self.x[:-1, 0])))
+
+    @property
+    def residual(self) -> float:
+        """|x_N - x_0|_1: how far the schedule is from periodic (rad, 1/rad, log length)."""
+        return float(np.abs(self.x[-1] - self.x[0]).sum())
+
+    def index(self, day: bool, fraction: float) -> int:
+        """The step of the schedule at ``fraction`` (0..1) of the day or night arc."""
+        n = self.n_day if day else self.n_night
+        j = min(max(int(round(fraction * n)), 0), n - 1)
+        return j if day else self.n_day + j
+
+
+def arc_steps(arc_rad: float, step_rad: float) -> int:
+    """Steps of an arc cut into equal steps <= ``step_rad`` (the simulator's schedule rule)."""
+    return max(int(math.ceil(arc_rad / step_rad * (1.0 - 1e-12))), 1)
+
+
+def _step(x: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: float) -> np.ndarray:
+    """F_k of (P1) for arrays of states ``x`` (..., 3): RK4 on (C1), ``c_l`` = k_rho rho (C times l)."""
+    hh = h / RK4_SUBSTEPS
+
+    def f(y: np.ndarray) -> np.ndarray:
+        length = np.exp(y[..., 2])
+        lam_rate = u / (omega * length)
+        dd = rhs(y[..., 0], y[..., 1], c_l / length, lam_rate)
+        return np.stack([y[..., 1], dd, lam_rate], axis=-1)
+
+    for _ in range(RK4_SUBSTEPS):
+        k1 = f(x)
+        k2 = f(x + 0.5 * hh[..., None] * k1)
+        k3 = f(x + 0.5 * hh[..., None] * k2)
+        k4 = f(x + hh[..., None] * k3)
+        x = x + hh[..., None] / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def _simulate(x0: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: float) -> np.ndarray:
+    """The states at every step end from ``x0``: :func:`_step`'s RK4 on scalars (the sequential part)."""
+    xs = np.empty((u.size + 1, 3))
+    xs[0] = x0
+    th, w, lam = (float(v) for v in x0)
+    for k in range(u.size):
+        uk, ck, hh = float(u[k]), float(c_l[k]), float(h[k]) / RK4_SUBSTEPS
+
+        def f(a: float, b: float, c: float) -> tuple[float, float, float]:
+            length = math.exp(c)
+            lr = uk / (omega * length)
+            return b, float(rhs(a, b, ck / length, lr)), lr
+
+        for _ in range(RK4_SUBSTEPS):
+            k1 = f(th, w, lam)
+            k2 = f(th + 0.5 * hh * k1[0], w + 0.5 * hh * k1[1], lam + 0.5 * hh * k1[2])
+            k3 = f(th + 0.5 * hh * k2[0], w + 0.5 * hh * k2[1], lam + 0.5 * hh * k2[2])
+            k4 = f(th + hh * k3[0], w + hh * k3[1], lam + hh * k3[2])
+            th += hh / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+            w += hh / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+            lam += hh / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+        xs[k + 1] = th, w, lam
+    return xs
+
+
+def _merit(xs: np.ndarray, band: tuple[float, float]) -> float:
+    th = xs[:-1, 0]
+    excess = max(0.0, float(th.max()) - band[1], band[0] - float(th.min()))
+    return float(np.ptp(th) + PERIODIC_PENALTY * (np.abs(xs[-1] - xs[0]).sum() + excess))
+
+
+def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: float, day_arc_rad: float,
+                     night_arc_rad: float, step_rad: float, max_rate_m_s: float, min_length_m: float,
+                     max_length_m: float, theta_guess_rad: float, max_iter: int = 60,
+                     start: PeriodicOrbit | None = None,
+                     theta_band_rad: tuple[float, float] = (-math.inf, math.inf)) -> PeriodicOrbit | None:
+    """Solve (P1) from the equilibrium at ``theta_guess_rad`` (or from ``start``); None when no LP solves.
+
+    ``k_rho`` = C l / rho (m^4/kg), ``omega`` the orbit rate (rad/s).  The start guess holds theta at
+    ``theta_guess_rad`` at the geometric-mean density with the reel still; ``start`` (an earlier schedule on
+    the same arcs) warm-starts a re-solve after the densities change.  ``theta_band_rad`` keeps the angle
+    within (lo, hi) (an L1 penalty like the periodicity): without it a small day/night step has schedules of
+    ~0 peak to peak at many mean angles, and the search drifts among them.
+    """
+    n_day, n_night = arc_steps(day_arc_rad, step_rad), arc_steps(night_arc_rad, step_rad)
+    n = n_day + n_night
+    h = np.concatenate([np.full(n_day, day_arc_rad / n_day), np.full(n_night, night_arc_rad / n_night)])
+    c_l = k_rho * np.concatenate([np.full(n_day, rho_day), np.full(n_night, rho_night)])
+    if start is not None and start.u_m_s.size == n and start.n_day == n_day:
+        x0, u = start.x[0].copy(), np.clip(start.u_m_s, -max_rate_m_s, max_rate_m_s)
+    else:
+        length = k_rho * math.sqrt(rho_day * rho_night) / (3.0 * math.sin(theta_guess_rad))
+        x0, u = np.array([theta_guess_rad, 0.0, math.log(length)]), np.zeros(n)
+    lam_lo, lam_hi = math.log(min_length_m), math.log(max_length_m)
+    xs = _simulate(x0, u, c_l, h, omega)
+    best = _merit(xs, theta_band_rad)
+    radius = 0.05
+    eye = np.eye(3)
+    # LP variables (sparse): dx_0..dx_n (3 (n + 1)), du (n), t_hi, t_lo, periodicity slack s+ (3), s- (3),
+    # band excess e
+    iu, it = 3 * (n + 1), 4 * n + 3
+    ie = it + 8
+    nv = ie + 1
+    cost = np.zeros(nv)
+    cost[it], cost[it + 1] = 1.0, -1.0
+    cost[it + 2:] = PERIODIC_PENALTY
+    # rows: theta_k + dtheta_k <= t_hi and >= t_lo (k < n); t_hi - e <= band hi, -t_lo - e <= -band lo
+    kk = np.arange(n)
+    band = sparse.coo_matrix((np.concatenate([np.ones(n), -np.ones(n), -np.ones(n), np.ones(n), [1, -1, -1, -1]]),
+                              (np.concatenate([kk, kk, n + kk, n + kk, [2 * n, 2 * n, 2 * n + 1, 2 * n + 1]]),
+                               np.concatenate([3 * kk, np.full(n, it), 3 * kk, np.full(n, it + 1),
+                                               [it, ie, it + 1, ie]]))),
+                             shape=(2 * n + 2, nv)).tocsr()
+    band_rhs = [theta_band_rad[1] if math.isfinite(theta_band_rad[1]) else 1e3,
+                -theta_band_rad[0] if math.isfinite(theta_band_rad[0]) else 1e3]
+    # dynamics rows: dx_{k+1} - A_k dx_k - b_k du_k = 0, then the periodicity dx_n - dx_0 - s+ + s- = x_0 - x_n
+    rows_d = np.repeat(np.arange(3 * n), 5)
+    cols_d = np.empty((n, 3, 5), dtype=int)
+    cols_d[:, :, 0] = 3 * (kk[:, None] + 1) + np.arange(3)[None, :]
+    cols_d[:, :, 1:4] = 3 * kk[:, None, None] + np.arange(3)[None, None, :]
+    cols_d[:, :, 4] = iu + kk[:, None]
+    rows_p = np.repeat(np.arange(3 * n, 3 * n + 3), 4)
+    cols_p = np.array([[3 * n + i, i, it + 2 + i, it + 5 + i] for i in range(3)]).ravel()
+    vals_p = np.tile([1.0, -1.0, -1.0, 1.0], 3)
+    iterations = 0
+    for iterations in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
+        # Jacobians of every step map at once: the base point and 4 perturbations (3 state, 1 rate)
+        eps_x, eps_u = 1e-6, 1e-5
+        xp = np.repeat(xs[:-1, None, :], 5, axis=1)
+        xp[:, 1:4, :] += eps_x * eye
+        up = np.repeat(u[:, None], 5, axis=1)
+        up[:, 4] += eps_u
+        fx = _step(xp, up, c_l[:, None], h[:, None], omega)
+        a_k = np.transpose((fx[:, 1:4, :] - fx[:, :1, :]) / eps_x, (0, 2, 1))  # (n, 3, 3): d x_{k+1} / d x_k
+        b_k = (fx[:, 4, :] - fx[:, 0, :]) / eps_u                                # (n, 3)
+        vals_d = np.empty((n, 3, 5))
+        vals_d[:, :, 0] = 1.0
+        vals_d[:, :, 1:4] = -a_k
+        vals_d[:, :, 4] = -b_k
+        a_eq = sparse.coo_matrix((np.concatenate([vals_d.ravel(), vals_p]),
+                                  (np.concatenate([rows_d, rows_p]), np.concatenate([cols_d.ravel(), cols_p]))),
+                                 shape=(3 * n + 3, nv)).tocsr()
+        b_eq = np.concatenate([np.zeros(3 * n), xs[0] - xs[-1]])
+        b_ub = np.concatenate([-xs[:-1, 0], xs[:-1, 0], band_rhs])
+        lo = np.full(nv, -np.inf)
+        hi = np.full(nv, np.inf)
+        lo[:3], hi[:3] = -radius, radius                                         # trust region on the start
+        lo[2:iu:3], hi[2:iu:3] = np.maximum(lam_lo - xs[:, 2], lo[2:iu:3]), np.minimum(lam_hi - xs[:, 2], hi[2:iu:3])
+        lo[2], hi[2] = max(-radius, lam_lo - xs[0, 2]), min(radius, lam_hi - xs[0, 2])
+        lo[iu:it] = np.maximum(-max_rate_m_s - u, -4.0 * radius)                 # the rate limit, trust region
+        hi[iu:it] = np.minimum(max_rate_m_s - u, 4.0 * radius)
+        lo[it + 2:] = 0.0
+        res = linprog(cost, A_ub=band, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]),
+                      method="highs", options={"time_limit": LP_TIME_LIMIT_S})
+        if res.status != 0:
+            radius *= 0.5
+        else:
+            x0_new = xs[0] + res.x[:3]
+            u_new = np.clip(u + res.x[iu:it], -max_rate_m_s, max_rate_m_s)
+            xs_new = _simulate(x0_new, u_new, c_l, h, omega)
+            merit = _merit(xs_new, theta_band_rad)
+            if merit < best - 1e-9:
+                gain = best - merit
+                xs, u, best = xs_new, u_new, merit
+                radius = min(1.5 * radius, 0.2)
+                if best < GOOD_ENOUGH_RAD or (gain < 1e-6 and radius >= 0.2):
+                    break
+            else:
+                radius *= 0.5
+        if radius < 1e-4:
+            break
+    if not np.all(np.isfinite(xs)):
+        return None
+    return PeriodicOrbit(xs, u, h, n_day, (float(rho_day), float(rho_night)), iterations)
