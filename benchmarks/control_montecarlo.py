@@ -26,7 +26,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from tether_sim.control.analysis import LAWS, band_pairs, monte_carlo, run_case, worst_history  # noqa: E402
+from tether_sim.control.analysis import (LAWS, band_pairs, monte_carlo, run_case, schedule_floor,  # noqa: E402
+                                         worst_history)
 
 TRACK = {"density_model": "nrlmsis_track"}
 TRACK_INCLINED = {"density_model": "nrlmsis_track", "orbit_model": "inclined", "inclination_deg": 51.6,
@@ -115,6 +116,18 @@ def main() -> int:
         print(f"worst history for {w['law']} ({w['evaluations']} runs): "
               f"{(np.array(w['history']) * 1e9).round(3).tolist()} (1e-9 kg/m^3, day/night per orbit)")
     print(f"Monte Carlo + worst-history search: {t_mc:.0f} s on {args.workers} Dask workers")
+    print()
+    # what the reel can do at all against the corners, and the robust law without its periodic schedule
+    print("| band corner (day/night, 1e-9 kg/m^3) | (P1) schedule at 0.2 m/s, deg | (P1) at 0.18 m/s, deg | "
+          f"robust, deg | robust without the schedule, deg ({args.orbits:g} orbits) |")
+    print("|---|---|---|---|---|")
+    for d, nt in ((0.8e-9, 1.25e-9), (1.25e-9, 0.8e-9)):
+        fl = [schedule_floor(d, nt, {"controller_max_reel_rate_m_s": r}) for r in (0.2, 0.18)]
+        cells = [f"{s.pp_deg:.2f}" if s is not None else "none in the region" for s in fl]
+        pair = {"rho_day_kg_m3": d, "rho_night_kg_m3": nt, "orbits": args.orbits}
+        on = run_case("robust", pair)[1]["pp_deg"]
+        off = run_case("robust", {**pair, "controller_periodic": False})[1]["pp_deg"]
+        print(f"| {d * 1e9:.3g}/{nt * 1e9:.3g} | {cells[0]} | {cells[1]} | {on:.2f} | {off:.2f} |")
 
     _figure(args.figure, fig4, mc, on_worst, worst_hist)
     print(f"wrote {args.figure}")

@@ -21,11 +21,10 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import solve_discrete_are
 
 from tether_sim.control import make_controller
-from tether_sim.control.analysis import DensityHistory, band_pairs, run_case
+from tether_sim.control.analysis import DensityHistory, band_pairs, run_case, schedule_floor
 from tether_sim.control.hinf import closed_loop_norm, hinf_state_feedback, min_gamma
 from tether_sim.control.laws import REGION, DensityEstimator, ReelLimits, RobustLaw
 from tether_sim.control.model import DesignModel, rhs
-from tether_sim.control.periodic import periodic_optimum
 from tether_sim.physics import TetherConfig, drag_parameter
 from tether_sim.schema import ParameterError, load_scenario
 
@@ -237,11 +236,8 @@ def test_band_corners_robust_within_the_bounds(day, night):
 # --- the periodic schedule (P1) -------------------------------------------------------------------------------
 def _corner_schedule(day=0.8e-9, night=1.25e-9, rate=0.2):
     cfg = TetherConfig.from_params(params())
-    psi1 = cfg.shadow[0]
     k_rho = float(drag_parameter(cfg.drag_coefficient * cfg.area_m2 / cfg.mass_kg, 1.0, cfg.orbit_radius_m))
-    sched = periodic_optimum(k_rho, cfg.omega_rad_s, day, night, 2 * psi1, 2 * math.pi - 2 * psi1, H, rate,
-                             996.0, 3000.0, math.radians(39.0))
-    return cfg, k_rho, sched
+    return cfg, k_rho, schedule_floor(day, night, {"controller_max_reel_rate_m_s": rate})
 
 
 @pytest.mark.slow
@@ -270,9 +266,10 @@ def test_periodic_schedule_of_the_corner_is_periodic_feasible_and_within_5_deg()
 
 
 def test_periodic_schedule_needs_the_whole_rate():
-    # the same search with 10 % less rate does not reach 5 deg at the corner (README: 7.4 deg at 0.18 m/s)
+    # the same search with 10 % less rate does not reach 5 deg at the corner (README: 7.4 deg at 0.18 m/s,
+    # or no schedule inside the region)
     _, _, sched = _corner_schedule(rate=0.18)
-    assert sched is not None and sched.pp_deg > 5.0
+    assert sched is None or sched.pp_deg > 5.0
 
 
 def test_worst_history_robust_no_worse_than_classical():

@@ -158,17 +158,26 @@ RUN = ["--ros-args", "--params-file", FIG4, "-p", "realtime_factor:=0.0", "-p", 
        "-p", "orbits:=2.0"]
 
 
-def _library(orbits: float = 2.0):
-    params = load_scenario(FIG4, {"orbits": orbits, "controller": "robust"})
+def _library(orbits: float = 2.0, **overrides):
+    params = load_scenario(FIG4, {"orbits": orbits, "controller": "robust", **overrides})
     sim = Simulation(params)
-    return sim.run(controller=make_controller("robust", params))
+    law = make_controller("robust", params)
+    return sim.run(controller=law), law
 
 
-def test_bringup_with_the_controller_equals_the_library(procs, states):
+# paper_fig4 (day/night step 7 %: the (H3) preview alone), and the band's corner, where the law solves its
+# periodic schedule (P1) at the first night (~1 s inside the controller's callback; command_timeout_s 10 s)
+CASES = {"paper_fig4": {}, "corner_schedule": {"rho_day_kg_m3": 0.8e-9, "rho_night_kg_m3": 1.25e-9}}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bringup_with_the_controller_equals_the_library(procs, states, case):
     """bringup --controller robust: simulator, density model and controller close the loop over DDS."""
-    lib = _library()
+    lib, law = _library(**CASES[case])
+    assert (law.schedule is not None) == (case == "corner_schedule")
+    extra = [a for k, v in CASES[case].items() for a in ("-p", f"{k}:={v:.6e}")]  # a YAML float (with a dot)
     log = Tail(procs.module("tether_sim.nodes.bringup", "--controller", "robust", "--no-scene", "--no-monitor",
-                            "--exit-when-done", *RUN))
+                            "--exit-when-done", *RUN, *extra))
     states.wait_connected(monitor=False)
     assert states.call("/simulator/resume").success
     n = lib.theta.size  # the initial sample and every step end
@@ -189,7 +198,7 @@ def test_simulator_holds_the_length_when_the_controller_stops(procs, states):
     ctl_log = Tail(ctl)
     ctl_log.wait("answering", 60)  # up before the simulator's first sample goes out
     sim = Tail(procs.module("tether_sim.nodes.simulator", *RUN, "-p", "reel_rate_source:=command", "-p",
-                            "density_timeout_s:=0.5", "-p", "density_source:=internal"))
+                            "command_timeout_s:=0.5", "-p", "density_source:=internal"))
     states.wait_connected(monitor=False)
     assert states.call("/simulator/resume").success
     states.wait(lambda: len(states.samples) >= 60, 60, "60 closed-loop samples")
@@ -213,7 +222,7 @@ def test_simulator_holds_the_length_when_the_controller_stops(procs, states):
 def test_simulator_refuses_bad_commands_with_a_warning(procs, states):
     """NaN, inf and beyond controller_max_reel_rate_m_s: refused with the reason; the step never uses them."""
     sim = Tail(procs.module("tether_sim.nodes.simulator", *RUN, "-p", "reel_rate_source:=command", "-p",
-                            "density_timeout_s:=6.0", "-p", "density_source:=internal"))
+                            "command_timeout_s:=6.0", "-p", "density_source:=internal"))
     pub = states.node.create_publisher(JointState, qos.REEL_RATE_CMD, qos.STATE_QOS)
     states.wait_connected(monitor=False)
     states.wait(lambda: pub.get_subscription_count() > 0, 30, "the simulator's command subscription")

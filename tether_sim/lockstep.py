@@ -94,7 +94,7 @@ class Lockstep:
     def __init__(self, run_id: str, now: float, *, source: str = "auto", timeout_s: float = 2.0,
                  realtime_factor: float = 0.0, running: bool = True, start_wait_s: float = 3.5,
                  start_timeout_s: float = 10.0, wait_for_subscribers: int = 0, reel: str = "schema",
-                 max_reel_rate_m_s: float = math.inf):
+                 max_reel_rate_m_s: float = math.inf, command_timeout_s: float | None = None):
         if source not in SOURCES:
             raise ValueError(f"density_source must be one of {SOURCES}, got {source!r}")
         if reel not in REEL_SOURCES:
@@ -102,6 +102,9 @@ class Lockstep:
         self.run_id = run_id
         self.mode = source
         self.timeout_s = timeout_s
+        # the wait for a reel-rate command (None: timeout_s); longer by default in the node, since a law may
+        # think (the robust law's periodic schedule takes ~1 s to solve when the densities change)
+        self.command_timeout_s = timeout_s if command_timeout_s is None else command_timeout_s
         self.realtime_factor = realtime_factor
         self.running = running
         self.reel = reel
@@ -268,8 +271,8 @@ class Lockstep:
         if self.reel == "command":
             if self._cmd is None and self._awaiting is not None and not self.controller_lost:
                 waited = now - self._cmd_since
-                if waited < self.timeout_s:
-                    return Action("wait", wake_at=self._cmd_since + self.timeout_s)
+                if waited < self.command_timeout_s:
+                    return Action("wait", wake_at=self._cmd_since + self.command_timeout_s)
                 self.controller_lost = True
                 return Action("log", level="warning", text=(
                     f"no reel-rate command answering the sample at t = {self._awaiting * 1e-9:.3f} s for "

@@ -258,8 +258,10 @@ PARAMS: tuple[Param, ...] = (
           0.0, 3600.0, group="runtime", cli=False),
     Param("publish_every", int, 1, "step", "Publish the state every N integration steps", 1, 1000000,
           group="runtime", cli=False),
-    Param("density_timeout_s", float, 2.0, "s", "Wall-clock wait for a density (or a reel-rate command) "
-          "before the simulator warns that its source is gone", 0.0, 3600.0, exclusive_min=True,
+    Param("density_timeout_s", float, 2.0, "s", "Wall-clock wait for a density before the simulator warns "
+          "that its source is gone", 0.0, 3600.0, exclusive_min=True, group="runtime", cli=False),
+    Param("command_timeout_s", float, 10.0, "s", "Wall-clock wait for the reel-rate command (reel_rate_source: "
+          "command) before the simulator holds the safe rate 0 m/s", 0.0, 3600.0, exclusive_min=True,
           group="runtime", cli=False),
     Param("autostart", bool, True, "", "Start stepping as soon as the node is up (false: wait for resume)",
           group="runtime", cli=False),

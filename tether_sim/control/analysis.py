@@ -26,7 +26,7 @@ from ..simulation import SimResult, Simulation
 from . import make_controller
 from .metrics import closed_loop_metrics
 
-__all__ = ["DensityHistory", "run_case", "band_pairs", "monte_carlo", "worst_history", "LAWS"]
+__all__ = ["DensityHistory", "run_case", "band_pairs", "monte_carlo", "worst_history", "schedule_floor", "LAWS"]
 
 LAWS = ("none", "rupp", "robust")
 TWO_PI = 2.0 * math.pi
@@ -75,6 +75,24 @@ def run_case(law: str, overrides: Mapping[str, Any] | None = None,
     sim = Simulation(params, model=model)
     res = sim.run(controller=make_controller(law, sim.params))
     return res, closed_loop_metrics(res)
+
+
+def schedule_floor(rho_day: float, rho_night: float, overrides: Mapping[str, Any] | None = None,
+                   scenario: str = "paper_fig4") -> Any:
+    """The robust law's periodic schedule (P1) for a constant (day, night) pair on the run's first orbit.
+
+    The least peak to peak the reel can hold against that pair within the law's limits (a local optimum of
+    (P1)): a :class:`~tether_sim.control.periodic.PeriodicOrbit`, or None when none stays in the region.
+    """
+    from .laws import RobustLaw
+
+    params = load_scenario(scenario, {**(overrides or {}), "rho_day_kg_m3": rho_day,
+                                      "rho_night_kg_m3": rho_night, "controller": "robust"})
+    law = RobustLaw(Simulation(params).params)
+    arcs = law._arcs(law._edges[0] + 0.5 * law.step_rad)
+    if arcs is None:
+        raise ValueError("schedule_floor: the run's orbit has no day/night switches")
+    return law.solve_schedule(rho_day, rho_night, arcs[2], arcs[3])
 
 
 def band_pairs(n_random: int, seed: int = 10, rho_min: float = 0.8e-9, rho_max: float = 1.25e-9,

@@ -473,18 +473,26 @@ class RobustLaw(ControlLaw):
         if old is not None and old[2:] == key[2:] and all(abs(x / y - 1.0) < SCHEDULE_TOL
                                                           for x, y in zip(key[:2], old[:2])):
             return self.schedule
+        self.schedule = self.solve_schedule(rho_d, rho_n, day_arc, night_arc, start=self.schedule)
+        self._schedule_key = key
+        return self.schedule
+
+    def solve_schedule(self, rho_day: float, rho_night: float, day_arc_rad: float, night_arc_rad: float,
+                       start: PeriodicOrbit | None = None) -> PeriodicOrbit | None:
+        """(P1) within this law's limits (rate, length, the C_i guard) about theta_r; None outside the region.
+
+        The schedule is kept only inside the region where Delta_1 is bounded (REGION: |theta - theta_r| <=
+        0.1 rad), where the tracking feedback is the certified design; the band of (P1) is a penalty, so a
+        schedule can leave it.
+        """
         lim = self.limits
         band = self.design.region[0]
         sched = periodic_optimum(
-            self.k_rho, self.omega, rho_d, rho_n, day_arc, night_arc, self.step_rad, lim.max_rate_m_s,
-            max(lim.min_length_m, lim.guard_length_m(self.rho_guard())), lim.max_length_m, self.theta_r,
-            start=self.schedule, theta_band_rad=(self.theta_r - band, self.theta_r + band))
-        # kept only inside the region where Delta_1 is bounded (REGION: |theta - theta_r| <= 0.1 rad), where the
-        # tracking feedback is the certified design (the band of (P1) is a penalty, so it can be exceeded)
-        if sched is not None and not np.max(np.abs(sched.x[:, 0] - self.theta_r)) <= self.design.region[0]:
-            sched = None
-        self.schedule = sched
-        self._schedule_key = key
+            self.k_rho, self.omega, rho_day, rho_night, day_arc_rad, night_arc_rad, self.step_rad,
+            lim.max_rate_m_s, max(lim.min_length_m, lim.guard_length_m(self.rho_guard())), lim.max_length_m,
+            self.theta_r, start=start, theta_band_rad=(self.theta_r - band, self.theta_r + band))
+        if sched is not None and not np.max(np.abs(sched.x[:, 0] - self.theta_r)) <= band:
+            return None
         return sched
 
     def _steps(self, arc: float) -> int:

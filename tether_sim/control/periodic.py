@@ -124,7 +124,7 @@ def _simulate(x0: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, ome
     for k in range(u.size):
         uk, ck, hh = float(u[k]), float(c_l[k]), float(h[k]) / RK4_SUBSTEPS
 
-        def f(a: float, b: float, c: float) -> tuple[float, float, float]:
+        def f(a: float, b: float, c: float, uk: float = uk, ck: float = ck) -> tuple[float, float, float]:
             length = math.exp(c)
             lr = uk / (omega * length)
             return b, float(rhs(a, b, ck / length, lr)), lr

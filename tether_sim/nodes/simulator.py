@@ -51,7 +51,7 @@ WATCHDOG_S = 0.05
 """Period of the graph / re-send / timeout check, s (steady clock)."""
 SLICE_S = 0.02
 """At full speed the simulator yields to the executor after this much stepping, s."""
-RUNTIME = {"realtime_factor", "publish_every", "density_timeout_s", "autostart", "warn_angle_deg",
+RUNTIME = {"realtime_factor", "publish_every", "density_timeout_s", "command_timeout_s", "autostart", "warn_angle_deg",
            "out_of_plane_warn_deg", "density_source", "start_wait_s", "start_timeout_s", "wait_for_subscribers"}
 """Parameters that take effect at once; all others at the next reset."""
 
@@ -112,7 +112,8 @@ class SimulatorNode(Node):
                              timeout_s=v["density_timeout_s"], realtime_factor=v["realtime_factor"],
                              running=bool(v["autostart"]), start_wait_s=v["start_wait_s"],
                              start_timeout_s=v["start_timeout_s"], wait_for_subscribers=v["wait_for_subscribers"],
-                             reel=v["reel_rate_source"], max_reel_rate_m_s=self._max_reel_rate())
+                             reel=v["reel_rate_source"], max_reel_rate_m_s=self._max_reel_rate(),
+                             command_timeout_s=v["command_timeout_s"])
         self._publish_scenario()
         self.get_logger().info(f"{self._describe()}; "
                                + ("starting" if v["autostart"] else "paused (autostart false): call ~/resume"))
@@ -345,7 +346,7 @@ class SimulatorNode(Node):
             lock.set_realtime_factor(v["realtime_factor"], now, self._stepper.time_s)
         if "density_source" in names:
             lock.set_source(v["density_source"])
-        lock.timeout_s = v["density_timeout_s"]
+        lock.timeout_s, lock.command_timeout_s = v["density_timeout_s"], v["command_timeout_s"]
         lock.start_wait_s, lock.start_timeout_s = v["start_wait_s"], v["start_timeout_s"]
         lock.wait_for_subscribers = v["wait_for_subscribers"]
         if "autostart" in names and self._stepper.steps == 0 and v["autostart"] and not lock.running:
