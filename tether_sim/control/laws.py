@@ -189,8 +189,16 @@ class ControlLaw:
         self.rho_arc: dict[bool, float] = {}
         self._arc_estimates: list[float] = []
         self.rho_open: dict[bool, float] = {}
+        self.rho_spread: dict[bool, float] = {}  # (max - min) / mean of the estimates of the last arc of a type
         self._prev_day: bool | None = None
         self.last_command_m_s = 0.0
+
+    def arc_spread(self) -> float:
+        """(max - min) / mean of the density estimates of the arc in progress (0 with fewer than two)."""
+        e = self._arc_estimates
+        if len(e) < 2:
+            return 0.0
+        return (max(e) - min(e)) * len(e) / math.fsum(e)
 
     def is_day(self, psi: float) -> bool:
         """Day arc for a step starting at ``psi``, from the orbit geometry (Fig. 2; lit fraction > 1/2)."""
@@ -246,6 +254,7 @@ class ControlLaw:
         day = self.is_day(state.psi_rad)
         if self._prev_day is not None and day != self._prev_day and self._arc_estimates:
             self.rho_arc[self._prev_day] = math.fsum(self._arc_estimates) / len(self._arc_estimates)
+            self.rho_spread[self._prev_day] = self.arc_spread()
             self._arc_estimates = []
         u = self.limits.clip(self.raw_rate(state, theta_prime, day), state.length_m, self.rho_guard())
         self._prev_day = day
@@ -316,9 +325,11 @@ Q_ANGLE, Q_RATE, Q_LENGTH, R_REEL = 2.0, 1.0, 0.01, 1.0
 REGION = (0.1, 0.1, 0.25, 0.17)
 GAMMA_MARGIN = 2.0
 # The periodic schedule (P1) is tracked once both arc densities are estimated and their step |ln(rho_d/rho_n)|
-# is at least SCHEDULE_MIN_STEP; it is solved again when an estimate moves by more than SCHEDULE_TOL.
+# is at least SCHEDULE_MIN_STEP, while every arc measured varied by at most SCHEDULE_MAX_SPREAD (relative
+# max - min: the two-level density (P1) assumes); it is solved again when an estimate moves by > SCHEDULE_TOL.
 SCHEDULE_MIN_STEP = 0.1
 SCHEDULE_TOL = 0.01
+SCHEDULE_MAX_SPREAD = 0.05
 # The tracking feedback is the H-infinity gain times TRACK_GAIN: the schedule already uses the whole rate, so the
 # full gain saturates; on the band's corners (8 orbits) 0.2 / 0.35 / 0.5 / 1 / 2 gave 5.5 / 4.1 / 4.5 / 5.0 / 5.3
 # deg (day thin) and 3.3 / 2.7 / 2.5 / 2.5 / 2.5 deg (day dense) peak to peak after orbit 2.
@@ -469,6 +480,10 @@ class RobustLaw(ControlLaw):
         """
         arcs = self._arcs(psi)
         if not self.periodic or arcs is None or True not in self.rho_arc or False not in self.rho_arc:
+            return None
+        # (P1) holds the density constant on each arc: only when the arcs measured so far were (NRLMSIS along
+        # the track varies by ~20 % within an arc; a two-level model or a density history by ~1e-3)
+        if not self.rho_spread or max([*self.rho_spread.values(), self.arc_spread()]) > SCHEDULE_MAX_SPREAD:
             return None
         rho_d, rho_n = self.rho_arc[True], self.rho_arc[False]
         day_now = arcs[0]
