@@ -121,15 +121,18 @@ def main() -> int:
     print("| band corner (day/night, 1e-9 kg/m^3) | (P1) schedule at 0.2 m/s, deg | (P1) at 0.18 m/s, deg | "
           f"robust, deg | robust without the schedule, deg ({args.orbits:g} orbits) |")
     print("|---|---|---|---|---|")
+    corner = {}
     for d, nt in ((0.8e-9, 1.25e-9), (1.25e-9, 0.8e-9)):
         fl = [schedule_floor(d, nt, {"controller_max_reel_rate_m_s": r}) for r in (0.2, 0.18)]
         cells = [f"{s.pp_deg:.2f}" if s is not None else "none in the region" for s in fl]
         pair = {"rho_day_kg_m3": d, "rho_night_kg_m3": nt, "orbits": args.orbits}
-        on = run_case("robust", pair)[1]["pp_deg"]
-        off = run_case("robust", {**pair, "controller_periodic": False})[1]["pp_deg"]
-        print(f"| {d * 1e9:.3g}/{nt * 1e9:.3g} | {cells[0]} | {cells[1]} | {on:.2f} | {off:.2f} |")
+        corner[(d, "robust")] = on = run_case("robust", pair)
+        corner[(d, "no schedule")] = off = run_case("robust", {**pair, "controller_periodic": False})
+        corner[(d, "rupp")] = run_case("rupp", pair)
+        print(f"| {d * 1e9:.3g}/{nt * 1e9:.3g} | {cells[0]} | {cells[1]} | {on[1]['pp_deg']:.2f} | "
+              f"{off[1]['pp_deg']:.2f} |")
 
-    _figure(args.figure, fig4, mc, on_worst, worst_hist)
+    _figure(args.figure, fig4, mc, on_worst, corner)
     print(f"wrote {args.figure}")
     if args.json:
         Path(args.json).write_text(json.dumps({"table": table, "summary": summary, "worst": worst, "mc": mc},
@@ -138,7 +141,7 @@ def main() -> int:
     return 0
 
 
-def _figure(path: str, fig4: dict, mc: list, on_worst: dict, worst_hist: dict) -> None:
+def _figure(path: str, fig4: dict, mc: list, on_worst: dict, corner: dict) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -154,17 +157,21 @@ def _figure(path: str, fig4: dict, mc: list, on_worst: dict, worst_hist: dict) -
     a.axhline(90, color="k", ls=":", lw=0.8)
     a.set(xlabel="orbit", ylabel="theta, deg", title="paper_fig4: open loop crosses at orbit 8.58", ylim=(-20, 200))
     a.legend(loc="upper left")
-    a = ax[0, 1]
-    res = fig4["robust"][0]
-    keep = res.orbit <= 6
-    a.plot(res.orbit[keep], res.length_m[keep], color="tab:red", label="robust: length l, m")
-    a.plot(fig4["rupp"][0].orbit[fig4["rupp"][0].orbit <= 6], fig4["rupp"][0].length_m[fig4["rupp"][0].orbit <= 6],
-           color="tab:blue", label="rupp: length l, m")
-    a.set(xlabel="orbit", ylabel="l, m", title="paper_fig4: tether length and reel rate")
+    a = ax[0, 1]  # the band's corner: the robust law with its periodic schedule (P1), without it, classical
+    for key, col, ls in (("robust", "tab:red", "-"), ("no schedule", "tab:orange", "--"), ("rupp", "tab:blue", "-")):
+        res = corner[(0.8e-9, key)][0]
+        keep = res.orbit <= 8
+        a.plot(res.orbit[keep], np.degrees(res.theta[keep]), color=col, ls=ls, lw=1,
+               label=f"{'robust, (H3) only' if key == 'no schedule' else key}")
+    a.set(xlabel="orbit", ylabel="theta, deg", ylim=(0, 100),
+          title="band corner: day 0.8e-9, night 1.25e-9 kg/m^3 (robust: the periodic schedule from orbit 0.6)")
     b = a.twinx()
-    b.plot(res.orbit[keep], res.length_rate_m_s[keep], color="tab:red", lw=0.6, ls="--", label="robust dl/dt")
-    b.set(ylabel="dl/dt, m/s", ylim=(-0.25, 0.25))
-    a.legend(loc="upper right")
+    res = corner[(0.8e-9, "robust")][0]
+    keep = res.orbit <= 8
+    b.plot(res.orbit[keep], res.length_m[keep], color="k", lw=0.6, label="robust: length l, m")
+    b.set(ylabel="l, m (robust)", ylim=(900, 2200))
+    a.legend(loc="upper left", fontsize=8)
+    b.legend(loc="upper right", fontsize=8)
     a = ax[1, 0]
     for law, mk in (("rupp", "o"), ("robust", "s")):
         rows = [r for r in mc if r["law"] == law]

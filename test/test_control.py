@@ -27,13 +27,14 @@ from tether_sim.control.laws import REGION, DensityEstimator, ReelLimits, Robust
 from tether_sim.control.model import DesignModel, rhs
 from tether_sim.physics import TetherConfig, drag_parameter
 from tether_sim.schema import ParameterError, load_scenario
+from tether_sim.simulation import Simulation
 
 REPO = Path(__file__).resolve().parent.parent
 H = math.radians(2.0)
 
 # The worst density history found by `benchmarks/control_montecarlo.py` for the robust law (per orbit: day,
 # night, kg/m^3; the last pair holds).  Kept here so the suite re-checks the worst case on every run.
-WORST_HISTORY = np.array([[0.9125, 1.1375], [0.8, 0.8], [1.25, 0.8], [1.25, 0.8], [1.25, 1.25], [0.8, 0.8],
+WORST_HISTORY = np.array([[0.8, 1.1375], [0.8, 0.8], [1.25, 0.8], [1.25, 0.8], [1.25, 1.25], [1.1375, 0.8],
                           [0.8, 1.25], [0.8, 1.25]]) * 1e-9
 
 
@@ -265,6 +266,26 @@ def test_periodic_schedule_of_the_corner_is_periodic_feasible_and_within_5_deg()
     assert np.max(np.abs(y - sched.x[0])) < 1e-7
 
 
+def _law_run(orbits, **kw):
+    p = params(orbits=orbits, controller="robust", **kw)
+    sim = Simulation(p)
+    law = make_controller("robust", sim.params)
+    return sim.run(controller=law), law
+
+
+def test_schedule_is_solved_once_for_a_constant_pair_and_never_for_a_small_step_or_a_varying_density():
+    _, law = _law_run(4.0, rho_day_kg_m3=0.8e-9, rho_night_kg_m3=1.25e-9)
+    assert law.schedule is not None and law.schedule_solves == 1  # at the first night, then tracked
+    assert max(law.rho_spread.values()) < 1e-2
+    _, law = _law_run(4.0)  # paper_fig4: a 7.5 % step, the (H3) law alone
+    assert law.schedule is None and law.schedule_solves == 0
+    _, law = _law_run(3.0, density_model="nrlmsis_track")  # ~20 % within an arc: not two-level
+    assert law.schedule is None and law.schedule_solves == 0
+    assert max(law.rho_spread.values()) > 0.05
+    _, law = _law_run(3.0, rho_day_kg_m3=0.8e-9, rho_night_kg_m3=1.25e-9, controller_periodic=False)
+    assert law.schedule is None and law.schedule_solves == 0
+
+
 def test_periodic_schedule_needs_the_whole_rate():
     # the same search with 10 % less rate does not reach 5 deg at the corner (README: 7.4 deg at 0.18 m/s,
     # or no schedule inside the region)
@@ -277,7 +298,7 @@ def test_worst_history_robust_no_worse_than_classical():
     _, cls = run_case("rupp", {"orbits": 8.0}, history=WORST_HISTORY)
     assert rob["crossings"] == 0
     assert rob["max_after_deg"] < 75.0
-    assert rob["pp_deg"] < cls["pp_deg"]  # measured 23.3 vs 35.9 deg
+    assert rob["pp_deg"] < cls["pp_deg"]  # measured 24.4 vs 36.6 deg
     assert rob["max_after_deg"] < cls["max_after_deg"]
 
 

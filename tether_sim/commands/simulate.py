@@ -90,6 +90,11 @@ def text_report(rep: dict[str, Any]) -> str:
         lines.append(f"Controller {c['name']}: theta {c['pp_deg']:.3f} deg peak to peak after orbit 2 (max "
                      f"{c['max_after_deg']:.2f} deg), peak reel rate {c['peak_rate_m_s']:.3f} m/s, reel travel "
                      f"{c['travel_m']:.0f} m, length {c['length_min_m']:.1f}-{c['length_max_m']:.1f} m")
+        if c.get("schedule"):
+            s = c["schedule"]
+            lines.append(f"  tracking the periodic schedule (P1) for rho day/night {s['rho_day_kg_m3']:.4g}/"
+                         f"{s['rho_night_kg_m3']:.4g} kg/m^3: {s['pp_deg']:.2f} deg peak to peak "
+                         f"({s['solves']} solve(s))")
     f = rep["first_crossing"]
     if f is None:
         lines.append(f"No crossing of the local horizontal in {p['orbits']:g} orbits "
@@ -124,5 +129,10 @@ def run(args: argparse.Namespace) -> int:
         from ..control.metrics import closed_loop_metrics
 
         rep["controller"] = {"name": sim.params["controller"], **closed_loop_metrics(result)}
+        sched = getattr(controller, "schedule", None)  # the robust law's periodic schedule (P1), when it tracks one
+        if hasattr(controller, "schedule_solves"):
+            rep["controller"]["schedule"] = None if sched is None else {
+                "pp_deg": sched.pp_deg, "rho_day_kg_m3": sched.rho_kg_m3[0], "rho_night_kg_m3": sched.rho_kg_m3[1],
+                "solves": controller.schedule_solves}
     print(dump_json(rep) if args.json else text_report(rep))
     return 0

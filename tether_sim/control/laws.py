@@ -404,6 +404,11 @@ class RobustLaw(ControlLaw):
         v_ff = -(R + B_u' X B_u)^-1 B_u' sum_j (A_cl')^j X B_w w_{k+j},  A_cl = A + B_u K   (H3)
 
     over ``PREVIEW_STEPS`` steps (one orbit).  An arc never seen yet is assumed to keep the last estimate.
+
+    Periodic schedule: once a day and a night arc are measured, two-level (each within SCHEDULE_MAX_SPREAD)
+    and a step of at least SCHEDULE_MIN_STEP apart, the law tracks the periodic schedule of least libration
+    (P1, :mod:`tether_sim.control.periodic`) for those densities instead of (H3): the schedule's rate plus
+    TRACK_GAIN times the feedback on the deviation from the schedule's state at the same point of the arc.
     """
 
     name = "robust"
@@ -452,6 +457,7 @@ class RobustLaw(ControlLaw):
         super().reset()
         self.schedule: PeriodicOrbit | None = None
         self._schedule_key: tuple[float, float, int, int] | None = None
+        self.schedule_solves = 0
 
     def _arcs(self, psi: float) -> tuple[bool, float, float, float] | None:
         """(day, fraction of the arc done, day arc, night arc) at ``psi``; None without a switch ahead and behind."""
@@ -499,6 +505,7 @@ class RobustLaw(ControlLaw):
             return self.schedule
         self.schedule = self.solve_schedule(rho_d, rho_n, day_arc, night_arc, start=self.schedule)
         self._schedule_key = key
+        self.schedule_solves += 1
         return self.schedule
 
     def solve_schedule(self, rho_day: float, rho_night: float, day_arc_rad: float, night_arc_rad: float,
