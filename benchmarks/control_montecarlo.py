@@ -8,8 +8,12 @@ Run: ``.venv/bin/python benchmarks/control_montecarlo.py [--pairs 40] [--orbits 
    density in [0.8e-9, 1.25e-9] kg/m^3, each law, ``--orbits`` orbits, on a Dask LocalCluster (127.0.0.1).
 4. The worst density history per law: per-orbit day/night densities in the band that maximise the
    peak-to-peak angle after the second orbit (tether_sim.control.analysis.worst_history, ``--worst-orbits``).
-Prints one markdown table (peak-to-peak theta after orbit 2, max |theta| after orbit 2, reel travel, peak
+5. At the band's corners: the periodic schedule (P1) at 0.2 and 0.18 m/s, the robust law with and without it.
+Prints the markdown tables (peak-to-peak theta after orbit 2, max |theta| after orbit 2, reel travel, peak
 rate, crossings) and writes the figure ``docs/img/control.png`` and the numbers to ``--json``.
+
+``--grid N`` runs only the robust law on an N x N grid of constant pairs over the band (exit 1 if a pair
+misses a bound).
 """
 
 from __future__ import annotations
@@ -55,7 +59,11 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=10)
     ap.add_argument("--figure", default=str(REPO / "docs" / "img" / "control.png"))
     ap.add_argument("--json", help="also write every number (table, Monte Carlo rows, worst histories) to this file")
+    ap.add_argument("--grid", type=int, default=0, metavar="N",
+                    help="instead: only the robust law on an N x N grid of (day, night) pairs over the band")
     args = ap.parse_args()
+    if args.grid:
+        return _grid(args)
     t0 = time.perf_counter()
     from dask.distributed import Client, LocalCluster
 
@@ -141,6 +149,25 @@ def main() -> int:
     return 0
 
 
+def _grid(args: argparse.Namespace) -> int:
+    """The robust law on an N x N grid of constant pairs over the band (corners included): the bounds' margins."""
+    t0 = time.perf_counter()
+    levels = np.linspace(0.8e-9, 1.25e-9, args.grid)
+    pairs = np.array([(d, nt) for d in levels for nt in levels])
+    rows = monte_carlo(pairs, ["robust"], orbits=args.orbits, workers=args.workers)
+    bad = [r for r in rows if r["crossings"] or r["pp_deg"] >= 5.0 or r["max_after_deg"] >= 75.0
+           or r["peak_rate_m_s"] > 0.2 + 1e-12]
+    worst = max(rows, key=lambda r: r["pp_deg"])
+    print(f"robust on a {args.grid} x {args.grid} grid over [0.8e-9, 1.25e-9] kg/m^3, {args.orbits:g} orbits: "
+          f"{len(rows) - len(bad)}/{len(rows)} pairs meet every bound; largest p-p {worst['pp_deg']:.2f} deg at "
+          f"{worst['rho_day_kg_m3']:.4g}/{worst['rho_night_kg_m3']:.4g}, largest theta after orbit 2 "
+          f"{max(r['max_after_deg'] for r in rows):.1f} deg ({time.perf_counter() - t0:.0f} s)")
+    for r in bad:
+        print(f"  not met: {r['rho_day_kg_m3']:.4g}/{r['rho_night_kg_m3']:.4g}: p-p {r['pp_deg']:.2f} deg, "
+              f"max {r['max_after_deg']:.1f} deg, {int(r['crossings'])} crossings")
+    return 0 if not bad else 1
+
+
 def _figure(path: str, fig4: dict, mc: list, on_worst: dict, corner: dict) -> None:
     import matplotlib
 
@@ -163,13 +190,13 @@ def _figure(path: str, fig4: dict, mc: list, on_worst: dict, corner: dict) -> No
         keep = res.orbit <= 8
         a.plot(res.orbit[keep], np.degrees(res.theta[keep]), color=col, ls=ls, lw=1,
                label=f"{'robust, (H3) only' if key == 'no schedule' else key}")
-    a.set(xlabel="orbit", ylabel="theta, deg", ylim=(0, 100),
-          title="band corner: day 0.8e-9, night 1.25e-9 kg/m^3 (robust: the periodic schedule from orbit 0.6)")
+    a.set(xlabel="orbit", ylabel="theta, deg", ylim=(20, 65),
+          title="band corner, day 0.8e-9 / night 1.25e-9 kg/m^3")
     b = a.twinx()
     res = corner[(0.8e-9, "robust")][0]
     keep = res.orbit <= 8
     b.plot(res.orbit[keep], res.length_m[keep], color="k", lw=0.6, label="robust: length l, m")
-    b.set(ylabel="l, m (robust)", ylim=(900, 2200))
+    b.set(ylabel="l, m (robust)", ylim=(900, 2400))
     a.legend(loc="upper left", fontsize=8)
     b.legend(loc="upper right", fontsize=8)
     a = ax[1, 0]
@@ -181,6 +208,9 @@ def _figure(path: str, fig4: dict, mc: list, on_worst: dict, corner: dict) -> No
     a.axhline(5, color="k", ls=":", lw=0.8)
     a.set(xscale="log", yscale="log", xlabel="rho_day / rho_night", ylabel="theta p-p after orbit 2, deg",
           title="Monte Carlo over [0.8e-9, 1.25e-9] kg/m^3 (constant pairs)")
+    ticks = [0.64, 0.8, 1.0, 1.25, 1.5625]
+    a.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    a.minorticks_off()
     a.legend()
     a = ax[1, 1]
     for law in ("rupp", "robust"):

@@ -48,9 +48,10 @@ __all__ = ["PeriodicOrbit", "arc_steps", "periodic_optimum"]
 
 RK4_SUBSTEPS = 4
 """RK4 substeps per schedule step (2 deg): the step map to ~1e-10 rad, far below what the LP resolves."""
-LP_TIME_LIMIT_S = 1.0
-"""HiGHS time limit per LP (a timed-out LP counts as failed).  The interior-point solver is used: the dual
-simplex stalls on the degenerate LPs of a near-constant density (~1 s against ~0.1 s)."""
+LP_TIME_LIMIT_S = 30.0
+"""HiGHS time limit per LP, a safeguard only (a timed-out LP counts as failed): the LPs take ~50 ms, and a
+limit that can be reached would make the schedule depend on the machine's load (the controller node and the
+library must compute the same schedule)."""
 GOOD_ENOUGH_RAD = 1e-4
 """Stop once the merit is below this (0.006 deg peak to peak): a near-constant density needs no more."""
 PERIODIC_PENALTY = 50.0
