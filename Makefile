@@ -25,7 +25,7 @@ $(STAMP): requirements.txt requirements-test.txt setup.py
 demo: venv
 	$(BIN)/python -m tether_sim.demo
 
-# Gates: ruff on the whole tree, mypy (strict on the ROS-free core; see setup.cfg).
+# Gates: ruff on the whole tree, mypy (strict on the whole package, the @njit kernels relaxed; see setup.cfg).
 lint: venv
 	$(BIN)/ruff check .
 	$(BIN)/mypy

@@ -13,8 +13,11 @@ from __future__ import annotations
 
 import bisect
 from array import array
+from typing import Generic, TypeVar
 
 __all__ = ["ClockIndex"]
+
+_T = TypeVar("_T")
 
 
 class ClockIndex:
@@ -62,7 +65,7 @@ class ClockIndex:
         return 0
 
 
-class HeldMessages:
+class HeldMessages(Generic[_T]):
     """Messages waiting for their log time to be certain (ROS-free; the recorder's hot path).
 
     A message's log time is the simulated time of the last /clock sent before it.  While no
@@ -82,12 +85,12 @@ class HeldMessages:
         self.index = index
         self.hold_ns = hold_ns
         self.max_held = max_held
-        self._held: list[tuple[int, int, object]] = []  # (source ns, arrival ns, item)
+        self._held: list[tuple[int, int, _T]] = []  # (source ns, arrival ns, item)
 
     def __len__(self) -> int:
         return len(self._held)
 
-    def offer(self, item: object, source_ns: int, now_ns: int) -> int | None:
+    def offer(self, item: _T, source_ns: int, now_ns: int) -> int | None:
         """The log time of ``item`` if it is certain now (then nothing is held), else None (held)."""
         latest = self.index.latest_source_ns
         if not self._held and latest is not None and source_ns < latest:
@@ -95,13 +98,13 @@ class HeldMessages:
         self._held.append((source_ns, now_ns, item))
         return None
 
-    def release(self, now_ns: int, everything: bool = False) -> list[tuple[object, int]]:
+    def release(self, now_ns: int, everything: bool = False) -> list[tuple[_T, int]]:
         """(item, log time) of every held message whose log time is certain or that waited long enough."""
         if not self._held:
             return []
         latest = self.index.latest_source_ns
-        out: list[tuple[object, int]] = []
-        keep: list[tuple[int, int, object]] = []
+        out: list[tuple[_T, int]] = []
+        keep: list[tuple[int, int, _T]] = []
         overflow = len(self._held) - self.max_held
         for i, (source, arrival, item) in enumerate(self._held):
             # once one message stays held, every later one stays too (arrival order per topic)

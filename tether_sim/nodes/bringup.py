@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from typing import Sequence
+from typing import Any, Sequence
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -53,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def make_nodes(args: argparse.Namespace, **node_kwargs) -> list[Node]:
+def make_nodes(args: argparse.Namespace, **node_kwargs: Any) -> list[Node]:
     """The nodes of one bringup (the simulator first)."""
     sim_kwargs = dict(node_kwargs)
     if getattr(args, "controller", "none") != "none":  # the simulator takes its reel rate from the controller
@@ -97,6 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def loop(executor: SingleThreadedExecutor, nodes: list[Node]) -> None:
         sim = nodes[0]
+        assert isinstance(sim, SimulatorNode)  # make_nodes puts the simulator first
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.5)
             if args.exit_when_done and sim.done:

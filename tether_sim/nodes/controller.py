@@ -74,10 +74,10 @@ class ControllerNode(Node):
         self._pub.publish(out)
         self.published += 1
 
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+    def _on_set_parameters(self, params: list[Parameter[Any]]) -> SetParametersResult:
         return answer_set_parameters(self._values, params, build=ControllerSession)
 
-    def _after_set_parameters(self, params: list[Parameter]) -> None:
+    def _after_set_parameters(self, params: list[Parameter[Any]]) -> None:
         changed = {p.name: p.value for p in params if p.name in self._values}
         if changed:
             self._values.update(changed)

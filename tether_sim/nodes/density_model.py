@@ -102,7 +102,7 @@ class DensityModelNode(Node):
         self._pub_density.publish(Float64(data=rho))
         self._pub_day.publish(Bool(data=self._model.is_day(0.5 * (a + b))))
 
-    def _after_set_parameters(self, params: list[Parameter]) -> None:
+    def _after_set_parameters(self, params: list[Parameter[Any]]) -> None:
         if {p.name for p in params} & set(self._values):
             self._values = check_update(self._values, params)
             self._model = build_model(self._values)

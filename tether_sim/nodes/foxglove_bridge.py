@@ -29,7 +29,6 @@ import sys
 from typing import Any, Sequence
 
 from rclpy.callback_groups import CallbackGroup
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
@@ -39,6 +38,7 @@ from ..errors import TetherSimError
 from ..foxglove_live import DEFAULT_HOST, DEFAULT_PORT, LiveServer
 from . import qos
 from .params import run_node
+from .stamps import steady_clock
 
 __all__ = ["FoxgloveBridge", "POLL_S", "build_parser", "main"]
 
@@ -75,9 +75,9 @@ class FoxgloveBridge(Node):
         self._subs: dict[str, Any] = {}
         self._stamped = {t: has_leading_stamp(ty) for t, ty in self.server.types.items()}
         self._sim_ns = 0
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        steady = steady_clock()
         self.create_timer(RECONCILE_S, self._reconcile, clock=steady)
-        self.create_timer(POLL_S, self.forward, clock=steady)
+        self.create_timer(POLL_S, self._poll, clock=steady)
         self.forwarded = 0
         """Messages handed to the server so far."""
         self.get_logger().info(f"Foxglove WebSocket server on ws://{host}:{self.server.port} "
@@ -100,6 +100,9 @@ class FoxgloveBridge(Node):
                 continue
             self._subs[topic] = self.create_subscription(cls, topic, lambda _m: None, qos.TOPICS[topic][1],
                                                          raw=True, callback_group=self._group)
+
+    def _poll(self) -> None:  # a timer callback takes no argument and returns nothing
+        self.forward()
 
     def forward(self, limit: int = 20000) -> int:
         """Hand everything queued on the subscriptions to the server (at most ``limit`` per topic); returns how many.

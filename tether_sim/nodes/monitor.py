@@ -15,11 +15,10 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any
+from typing import Any, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -29,7 +28,7 @@ from ..pairing import ERROR, OK, WARN, Event, Watch, hermite_crossings
 from ..topics import JOINT_NAMES
 from . import qos
 from .params import answer_set_parameters, check_update, declare_schema_parameters, run_node, use_sim_time_by_default
-from .stamps import sim_time_msg
+from .stamps import sim_time_msg, steady_clock
 
 __all__ = ["MonitorNode", "hermite_crossings", "main"]
 
@@ -54,7 +53,7 @@ class MonitorNode(Node):
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_QOS)
         self.add_on_set_parameters_callback(lambda params: answer_set_parameters(self._values, params))
         self.add_post_set_parameters_callback(self._after_set_parameters)
-        self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady_clock())
         self._level = OK
         self.crossings: list[tuple[float, float, int, float]] = []
         """Crossings flagged (the latest 10000): (orbit, horizontal rad, direction, sim time s)."""
@@ -66,7 +65,7 @@ class MonitorNode(Node):
         names = list(msg.name)
         idx = [(names.index(n) if n in names else -1) if names else i for i, n in enumerate(JOINT_NAMES)]
 
-        def get(seq, i: int, default: float) -> float:
+        def get(seq: Sequence[float], i: int, default: float) -> float:
             return float(seq[i]) if 0 <= i < len(seq) else default
 
         if idx[0] < 0 or idx[0] >= min(len(msg.position), len(msg.velocity)):
@@ -121,14 +120,14 @@ class MonitorNode(Node):
                                       f"{math.degrees(ev.ref):g} deg {where}")
 
     def _publish_diagnostics(self) -> None:
-        st = self.watch.status()
-        if st is None:
+        st, last = self.watch.status(), self.watch.last
+        if st is None or last is None:  # (last is set whenever status() is not None)
             return
         level, message, values = st
         status = DiagnosticStatus(level=_LEVEL[level], name="tether_sim: libration", hardware_id="tether",
                                   message=message, values=[KeyValue(key=k, value=v) for k, v in values.items()])
         arr = DiagnosticArray(status=[status])
-        arr.header.stamp = sim_time_msg(self.watch.last[0] * 1e-9)
+        arr.header.stamp = sim_time_msg(last[0] * 1e-9)
         self._pub_diag.publish(arr)
 
     @property
@@ -136,7 +135,7 @@ class MonitorNode(Node):
         """Current diagnostic level: OK, WARN or ERROR."""
         return _LEVEL_NAME[self.watch.level]
 
-    def _after_set_parameters(self, params: list[Parameter]) -> None:
+    def _after_set_parameters(self, params: list[Parameter[Any]]) -> None:
         """Only after the on-set check accepted the whole set: change the state."""
         if {p.name for p in params} & set(self._values):
             self._values = check_update(self._values, params)

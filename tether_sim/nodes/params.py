@@ -126,7 +126,7 @@ def warn_unknown_overrides(node: Node) -> list[str]:
     return unknown
 
 
-def check_update(current: Mapping[str, Any], params: Sequence[Parameter],
+def check_update(current: Mapping[str, Any], params: Sequence[Parameter[Any]],
                  build: Callable[[dict[str, Any]], Any] | None = None) -> dict[str, Any]:
     """The value set after applying ``params`` to ``current``; raises ParameterError when it is not valid.
 
@@ -146,7 +146,7 @@ def check_update(current: Mapping[str, Any], params: Sequence[Parameter],
     return new
 
 
-def answer_set_parameters(current: Mapping[str, Any], params: Sequence[Parameter],
+def answer_set_parameters(current: Mapping[str, Any], params: Sequence[Parameter[Any]],
                           build: Callable[[dict[str, Any]], Any] | None = None) -> SetParametersResult:
     """The reply to a SetParameters request: refused with the one-line reason when the new set is invalid."""
     try:
@@ -201,7 +201,7 @@ def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] 
         print(f"{name}: invalid ROS arguments: {_first_line(exc)}", file=sys.stderr, flush=True)
         return 2
     nodes: list[Node] = []
-    previous: dict[int, Any] = {}
+    previous: dict[signal.Signals, Any] = {}
     closing = False
     signals = [0]
     stop: Any = None

@@ -42,13 +42,13 @@ from typing import Any, Callable, Iterable, Sequence
 import rclpy
 import rclpy.executors
 from rclpy.callback_groups import CallbackGroup
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .. import topics as topic_table
 from ..bag import BagError, BagWriter, clock_ns, get_message_class, has_leading_stamp, qos_to_dict
 from ..bag.clock_index import ClockIndex, HeldMessages
+from .stamps import steady_clock
 
 __all__ = ["Recorder", "TOPICS", "main"]
 
@@ -139,13 +139,14 @@ class Recorder(Node):
         # was shut down (Ctrl-C) is registered with these, since the graph can no longer be asked
         self._offers: dict[str, tuple[list[dict[str, Any]], str]] = {}
         self._clock_index = ClockIndex()  # source (wall) time -> simulated time of the /clock messages
-        self._held = HeldMessages(self._clock_index)  # messages whose /clock may still be in flight
+        # messages whose /clock may still be in flight: (the topic's write function, the message bytes)
+        self._held: HeldMessages[tuple[Callable[[bytes, int], None], bytes]] = HeldMessages(self._clock_index)
         self._lock = threading.Lock()
         self.error: BagError | None = None
         self._on_error = on_error
         self.closed = False
         self._flushed_count = 0
-        steady = Clock(clock_type=ClockType.STEADY_TIME)  # wall-clock timers, whatever use_sim_time says
+        steady = steady_clock()  # wall-clock timers, whatever use_sim_time says
         self._group = _Polled() if poll_period_s > 0 else None
         self._discover()
         self._discovery_timer = self.create_timer(0.1, self._discover, clock=steady)

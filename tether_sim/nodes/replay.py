@@ -111,6 +111,7 @@ class Player:
         self.stop = threading.Event()
 
     def _publish_clock(self, ns: int) -> None:
+        assert self.clock_pub is not None  # play() calls this only when it publishes /clock
         self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = divmod(ns, 1_000_000_000)
         self.clock_pub.publish(self._clock_msg)
 

@@ -32,12 +32,11 @@ from __future__ import annotations
 
 import math
 import struct
-from typing import Any, Sequence
+from typing import Any, Iterable, Sequence
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
@@ -51,6 +50,7 @@ from ..errors import TetherSimError
 from ..scene_geometry import FRAME, SceneScenario, SceneState, parse_scenario, scene_state
 from . import qos
 from .params import answer_set_parameters, check_update, declare_schema_parameters, run_node
+from .stamps import steady_clock
 
 __all__ = ["SceneNode", "build_markers", "joint_values", "main"]
 
@@ -84,7 +84,7 @@ def _z_to(v: Sequence[float], sign: float = 1.0) -> tuple[float, float, float, f
         return (1.0, 0.0, 0.0, 0.0)
     q = (-a[1], a[0], 0.0, w)  # (z x a, 1 + z . a), normalised
     k = math.sqrt(sum(c * c for c in q))
-    return tuple(c / k for c in q)  # type: ignore[return-value]
+    return (q[0] / k, q[1] / k, q[2] / k, q[3] / k)
 
 
 def joint_values(msg: JointState, default_length_m: float) -> tuple[float, float, float]:
@@ -110,7 +110,7 @@ def joint_values(msg: JointState, default_length_m: float) -> tuple[float, float
     return get(_IN, None), get(_OUT, 0.0), get(_LEN, default_length_m)
 
 
-_STATIC: dict[tuple, Marker] = {}
+_STATIC: dict[tuple[object, ...], Marker] = {}
 """Markers that change only with the scenario (main body, inset Earth, orbit, label), built once."""
 
 
@@ -123,8 +123,10 @@ def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> Marker
     day = s.is_day
     markers: list[Marker] = []
 
-    def add(ns: str, kind: int, color: ColorRGBA, scale: tuple[float, float, float], *, points=(), position=None,
-            orientation=None, text: str = "", static: tuple | None = None) -> Marker:
+    def add(ns: str, kind: int, color: ColorRGBA, scale: tuple[float, float, float], *,
+            points: Iterable[Sequence[float]] = (), position: Sequence[float] | None = None,
+            orientation: tuple[float, float, float, float] | None = None, text: str = "",
+            static: tuple[object, ...] | None = None) -> Marker:
         if static is not None:  # a marker that only changes with the scenario: built once, restamped
             key = (ns, *static)
             cached = _STATIC.get(key)
@@ -215,8 +217,8 @@ class SceneNode(Node):
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.TOPICS[qos.SCENARIO][1])
         self._js_sub = self._subscribe_joint_states()
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.create_timer(SETTLE_S / 2, self._settle, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(SETTLE_S / 2, self._settle, clock=steady_clock())
+        self._steady = steady_clock()
         self._scenario: SceneScenario | None = None
         self._next_ns: int | None = None  # stamp from which the next scene is due
         self._last_ns = -1  # stamp of the last sample seen
@@ -265,7 +267,7 @@ class SceneNode(Node):
     def period_ns(self) -> int:
         return int(round(self._values["scene_period_s"] * 1e9))
 
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+    def _on_set_parameters(self, params: list[Parameter[Any]]) -> SetParametersResult:
         result = answer_set_parameters(self._values, params)
         if result.successful:
             self._values = check_update(self._values, params)
@@ -299,11 +301,10 @@ class SceneNode(Node):
         if self._next_ns is not None and t_ns < self._next_ns and not last:  # the run's last sample: at once
             self._pending, self._pending_since = data, self._steady.now().nanoseconds
             return
-        self._draw(data, t_ns)
+        self._draw(data, t_ns, self._scenario)
 
-    def _draw(self, data: bytes, t_ns: int) -> None:
+    def _draw(self, data: bytes, t_ns: int, scenario: SceneScenario) -> None:
         self._pending = None
-        scenario = self._scenario
         try:
             msg = deserialize_message(data, JointState)
             theta, phi, length = joint_values(msg, scenario.tether_length_m)
@@ -330,7 +331,7 @@ class SceneNode(Node):
             except (ValueError, IndexError, struct.error):
                 self._pending = None
                 return
-            self._draw(data, t_ns)
+            self._draw(data, t_ns, self._scenario)
 
 
 def main(argv: list[str] | None = None) -> int:

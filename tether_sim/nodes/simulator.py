@@ -24,7 +24,6 @@ import uuid
 from typing import Any
 
 from geometry_msgs.msg import PointStamped, Vector3Stamped
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -33,16 +32,16 @@ from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
 from .. import kernels
-from ..lockstep import Lockstep
+from ..lockstep import Lockstep, Request
 from ..errors import TetherSimError
-from ..simulation import Simulation
+from ..simulation import Simulation, Stepper
 from ..topics import JOINT_NAMES
 from . import qos
 from .params import (
     GROUPS, answer_set_parameters, check_update, declare_schema_parameters, json_safe, run_node,
     warn_unknown_overrides,
 )
-from .stamps import sim_time_msg, stamp_ns
+from .stamps import sim_time_msg, stamp_ns, steady_clock
 from .state import joint_state_values
 
 __all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "count_steps", "build", "main"]  # stamps re-exported
@@ -102,7 +101,7 @@ class SimulatorNode(Node):
         self.add_on_set_parameters_callback(
             lambda params: answer_set_parameters(self._values, params, build=build))
         self.add_post_set_parameters_callback(self._after_set_parameters)
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._steady = steady_clock()
         self._wake = self.create_timer(1.0, self._woken, clock=self._steady)
         self._wake.cancel()
         self._kick = self.create_guard_condition(self._pump)
@@ -125,7 +124,7 @@ class SimulatorNode(Node):
         return self._stepper.done or self._failed
 
     @property
-    def stepper(self):
+    def stepper(self) -> Stepper:
         return self._stepper
 
     # --- helpers -------------------------------------------------------------------------------------------
@@ -179,6 +178,7 @@ class SimulatorNode(Node):
             elif a.kind == "reset":
                 self._apply_reset(now)
             elif a.kind in ("request", "resend"):
+                assert a.request is not None  # the lockstep's request and resend actions carry the open request
                 self._send(a.request, a.internal)
             elif a.kind == "step":
                 self._step(a.request, a.rho, a.command)
@@ -198,7 +198,7 @@ class SimulatorNode(Node):
         self._wake.cancel()
         self._pump()
 
-    def _send(self, req, internal: bool) -> None:
+    def _send(self, req: Request, internal: bool) -> None:
         msg = PointStamped()
         msg.header.stamp = sim_time_msg(req.time_a_s)
         msg.header.frame_id = self.run_id
@@ -215,7 +215,7 @@ class SimulatorNode(Node):
         self._pubs[qos.DENSITY].publish(Float64(data=rho))
         self._pubs[qos.IS_DAY].publish(Bool(data=model.is_day(mid)))
 
-    def _step(self, req, rho: float, command: float | None) -> None:
+    def _step(self, req: Request | None, rho: float, command: float | None) -> None:
         st = self._stepper
         try:
             events = st.advance(rho) if command is None else st.advance(rho, command)
@@ -335,7 +335,7 @@ class SimulatorNode(Node):
             self._publish_sample()
 
     # --- parameters ----------------------------------------------------------------------------------------
-    def _after_set_parameters(self, params: list[Parameter]) -> None:
+    def _after_set_parameters(self, params: list[Parameter[Any]]) -> None:
         self._values = check_update(self._values, params, build=None)
         names = {p.name for p in params} & set(self._values)
         v, lock, now = self._values, self.lock, time.monotonic()
