@@ -223,13 +223,16 @@ def test_paper_fig4_rupp_keeps_it_bounded_but_not_within_5_deg():
 
 # Reduced uncertainty set: the corners of the band (the largest day/night steps) and the worst history; the
 # issue's bounds, measured as in the Monte Carlo (README "Libration control").
-@pytest.mark.parametrize("day,night", [(0.8e-9, 0.8e-9), (1.25e-9, 1.25e-9), (0.8e-9, 1.25e-9), (1.25e-9, 0.8e-9)])
+# (0.85625e-9, 1.25e-9): a dense pair whose schedule lies on the edge of (P1)'s band (found by `--grid 9`; it
+# was dropped for the (H3) law, 5.22 deg, before SCHEDULE_BAND kept the band inside the region)
+@pytest.mark.parametrize("day,night", [(0.8e-9, 0.8e-9), (1.25e-9, 1.25e-9), (0.8e-9, 1.25e-9), (1.25e-9, 0.8e-9),
+                                       (0.85625e-9, 1.25e-9)])
 def test_band_corners_robust_within_the_bounds(day, night):
     res, m = run_case("robust", {"orbits": 12.0, "rho_day_kg_m3": day, "rho_night_kg_m3": night})
     assert m["crossings"] == 0
     assert m["peak_rate_m_s"] <= 0.2 + 1e-12
     assert m["max_after_deg"] < 75.0
-    assert m["pp_deg"] < (0.5 if day == night else 5.0)  # measured 0.0 / 0.0 / 4.5 / 2.5 deg
+    assert m["pp_deg"] < (0.5 if day == night else 5.0)  # measured 0.0 / 0.0 / 4.5 / 2.5 / 1.5 deg
     lim = ReelLimits.from_params(params())
     assert np.max(lim.drag_parameter(1.25e-9, res.length_m)) <= 2.95 + 1e-9  # the C_i guard holds throughout
 

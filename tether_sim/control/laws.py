@@ -330,6 +330,9 @@ GAMMA_MARGIN = 2.0
 SCHEDULE_MIN_STEP = 0.1
 SCHEDULE_TOL = 0.01
 SCHEDULE_MAX_SPREAD = 0.05
+# (P1)'s band |theta - theta_r| <= SCHEDULE_BAND x REGION[0]: within the region by a margin, since a schedule is
+# kept only inside the region and the optimum of a dense pair lies on the band's edge
+SCHEDULE_BAND = 0.95
 # The tracking feedback is the H-infinity gain times TRACK_GAIN: the schedule already uses the whole rate, so the
 # full gain saturates; on the band's corners (8 orbits) 0.2 / 0.35 / 0.5 / 1 / 2 gave 5.5 / 4.1 / 4.5 / 5.0 / 5.3
 # deg (day thin) and 3.3 / 2.7 / 2.5 / 2.5 / 2.5 deg (day dense) peak to peak after orbit 2.
@@ -517,12 +520,13 @@ class RobustLaw(ControlLaw):
         schedule can leave it.
         """
         lim = self.limits
-        band = self.design.region[0]
+        region = self.design.region[0]
+        band = SCHEDULE_BAND * region  # inside the region: an optimum pressed against the band's edge is kept
         sched = periodic_optimum(
             self.k_rho, self.omega, rho_day, rho_night, day_arc_rad, night_arc_rad, self.step_rad,
             lim.max_rate_m_s, max(lim.min_length_m, lim.guard_length_m(self.rho_guard())), lim.max_length_m,
             self.theta_r, start=start, theta_band_rad=(self.theta_r - band, self.theta_r + band))
-        if sched is not None and not np.max(np.abs(sched.x[:, 0] - self.theta_r)) <= band:
+        if sched is not None and not np.max(np.abs(sched.x[:, 0] - self.theta_r)) <= region:
             return None
         return sched
 
