@@ -34,7 +34,7 @@ H = math.radians(2.0)
 
 # The worst density history found by `benchmarks/control_montecarlo.py` for the robust law (per orbit: day,
 # night, kg/m^3; the last pair holds).  Kept here so the suite re-checks the worst case on every run.
-WORST_HISTORY = np.array([[0.8, 1.1375], [0.8, 0.8], [1.25, 0.8], [1.25, 0.8], [1.25, 1.25], [1.1375, 0.8],
+WORST_HISTORY = np.array([[0.9125, 1.1375], [0.9125, 0.8], [1.25, 0.8], [1.25, 0.8], [1.25, 1.25], [1.1375, 0.8],
                           [0.8, 1.25], [0.8, 1.25]]) * 1e-9
 
 
@@ -301,7 +301,7 @@ def test_worst_history_robust_no_worse_than_classical():
     _, cls = run_case("rupp", {"orbits": 8.0}, history=WORST_HISTORY)
     assert rob["crossings"] == 0
     assert rob["max_after_deg"] < 75.0
-    assert rob["pp_deg"] < cls["pp_deg"]  # measured 24.4 vs 36.6 deg
+    assert rob["pp_deg"] < cls["pp_deg"]  # measured 28.0 vs 40.0 deg
     assert rob["max_after_deg"] < cls["max_after_deg"]
 
 
