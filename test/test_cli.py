@@ -67,8 +67,8 @@ def assert_usage_error(proc: Run | subprocess.CompletedProcess[str], *needles: s
     ("--tether-length-m", "0", "tether_length_m", "> 0"),
     ("--area-m2", "-1", "area_m2", "> 0"),
     ("--drag-coefficient", "0", "drag_coefficient", "> 0"),
-    ("--rho-day", "-1e-9", "rho_day_kg_m3", ">= 0"),
-    ("--rho-night", "-1.5E-9", "rho_night_kg_m3", ">= 0"),
+    ("--rho-day", "-1e-9", "rho_day_kg_m3", "[0, 10]"),
+    ("--rho-night", "-1.5E-9", "rho_night_kg_m3", "[0, 10]"),
     ("--altitude-km", "-5", "altitude_km", "[0, 100000]"),
     ("--orbits", "0", "orbits", "(0, 100000]"),
 ])

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import warnings
 import math
 
 import pytest
@@ -40,15 +41,21 @@ ANY = st.recursive(st.one_of(st.none(), st.booleans(), st.integers(), st.floats(
 
 
 def run_cli(argv: list[str]) -> tuple[int, str, str]:
+    """main(argv) in-process: (exit code, stdout, stderr); a RuntimeWarning (numpy overflow, ...) counts as
+    stderr text, as it would in a real run (two more lines before the message, or a 'success' with noise)."""
     out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always", RuntimeWarning)
         rc = main(argv)  # an exception here is the bug this file looks for
-    return rc, out.getvalue(), err.getvalue()
+    noise = "".join(f"{x.filename}:{x.lineno}: RuntimeWarning: {x.message}\n" for x in w
+                    if issubclass(x.category, RuntimeWarning))
+    return rc, out.getvalue(), noise + err.getvalue()
 
 
 def assert_clean(rc: int, err: str, argv: list[str]) -> None:
     assert rc in (0, 2), (rc, argv, err)
     assert "Traceback" not in err, (argv, err)
+    assert "RuntimeWarning" not in err, (argv, err)
     if rc == 2:
         lines = err.strip().splitlines()
         assert lines, argv

@@ -60,9 +60,9 @@ def test_resonance_without_steady_state_says_so(capsys):
 
 
 def test_resonance_huge_density_is_one_line(capsys):
-    """--rho-night 1e308: Eq. (10) underflows to 0 (was: ZeroDivisionError)."""
+    """--rho-night 1e308 (Eq. (10) would underflow to 0; was: ZeroDivisionError): beyond the schema's 10 kg/m^3."""
     line = one_error(capsys, "resonance", "--rho-night", "1e308")
-    assert "rho_night_kg_m3" in line and "too large" in line
+    assert "rho_night_kg_m3" in line and "[0, 10]" in line
 
 
 @pytest.mark.parametrize("argv", [("--drag-coefficient", "1e-320"), ("--mass-kg", "1e308")])

@@ -136,6 +136,10 @@ def intervals(x: np.ndarray, mask: np.ndarray, min_points: int = 1) -> list[list
     return [[float(x[a]), float(x[b - 1])] for a, b in zip(e[::2], e[1::2]) if b - a >= min_points]
 
 
+CUT_RATIO_MAX = 1e6
+"""Largest multiple of Eq. (10)'s C_D A/(m l) a cut scans (C_i ~ 1e6: far past any steady state already)."""
+
+
 def cut_report(params: Mapping[str, Any], ratio_min: float, ratio_max: float, points: int
                ) -> tuple[np.ndarray, dict[str, Any], dict[str, Any]]:
     """:func:`cut_scan` over ``linspace(ratio_min, ratio_max, points)``: (ratio, scan, summary).
@@ -144,8 +148,8 @@ def cut_report(params: Mapping[str, Any], ratio_min: float, ratio_max: float, po
     parametric-instability intervals, the share of steady-state points with the same crossing verdict
     and the error of the linear peak where neither crosses.
     """
-    if not (math.isfinite(ratio_min) and math.isfinite(ratio_max) and 0.0 < ratio_min < ratio_max):
-        raise ParameterError("ratio_min", f"need 0 < ratio_min < ratio_max (finite), got {ratio_min:g}, "
+    if not (math.isfinite(ratio_min) and math.isfinite(ratio_max) and 0.0 < ratio_min < ratio_max <= CUT_RATIO_MAX):
+        raise ParameterError("ratio_min", f"need 0 < ratio_min < ratio_max <= {CUT_RATIO_MAX:g}, got {ratio_min:g}, "
                              f"{ratio_max:g}")
     points = _check_points(points)
     ratio = np.linspace(ratio_min, ratio_max, points)

@@ -165,6 +165,18 @@ class Nrlmsis(TwoLevel):
 
 
 DEFAULT_SCALE_HEIGHT_KM = 22.0
+SCALE_HEIGHT_RANGE_KM = (1.0, 1000.0)
+"""Scale heights a sweep may use (0 aside): thinner than 1 km is no atmosphere, and exp(-dh/H) would overflow."""
+
+
+def check_scale_height(scale_height_km: Any) -> float:
+    """``scale_height_km`` as a float: 0 (the same levels at every altitude) or within SCALE_HEIGHT_RANGE_KM."""
+    lo, hi = SCALE_HEIGHT_RANGE_KM
+    if isinstance(scale_height_km, bool) or not isinstance(scale_height_km, (int, float)) or not (
+            scale_height_km == 0 or lo <= scale_height_km <= hi):
+        raise ParameterError("scale_height_km", f"must be 0 (constant densities) or in [{lo:g}, {hi:g}] km, "
+                             f"got {scale_height_km!r}")
+    return float(scale_height_km)
 """Scale height (km) that carries the two-level densities to other altitudes (NRLMSIS's near 160 km)."""
 
 
@@ -177,6 +189,7 @@ def densities_at_altitude(params: Mapping[str, Any], altitude_km: float | np.nda
     (``scale_height_km`` 0: the same levels at every altitude).
     """
     h = np.asarray(altitude_km, dtype=float)
+    scale_height_km = check_scale_height(scale_height_km)
     if params["density_model"] == "nrlmsis":
         args = (params["msis_epoch"], params["f107_sfu"], params["f107a_sfu"], params["ap"])
         return msis_density(h, *args, night=False), msis_density(h, *args, night=True)

@@ -27,7 +27,7 @@ import numpy as np
 
 from .density import DEFAULT_SCALE_HEIGHT_KM, densities_at_altitude
 from .physics import TetherConfig, steady_angle
-from .schema import ParameterError, validate
+from .schema import PARAM_BY_NAME, ParameterError, validate
 from .simulation import Simulation
 
 __all__ = ["ReelMap", "reel_map", "cell_params", "MODES", "MAX_CELLS"]
@@ -83,6 +83,10 @@ def cell_params(params: Mapping[str, Any], altitude_km: float, rate_m_s: float, 
         raise ParameterError("short_m", f"must be > 0 and below long_m = {long_m:g} m, got {short_m:g}")
     if not (rate_m_s > 0 and math.isfinite(rate_m_s)):
         raise ParameterError("rate_m_s", f"reel rates are magnitudes > 0 m/s, got {rate_m_s!r}")
+    alt = PARAM_BY_NAME["altitude_km"]
+    if not (alt.minimum or 0.0) <= altitude_km <= (alt.maximum or math.inf):
+        raise ParameterError("altitudes", f"{altitude_km:g} km is outside altitude_km's [{alt.minimum:g}, "
+                             f"{alt.maximum:g}] km")
     p = dict(validate(params))
     levels = densities_at_altitude(p, altitude_km, scale_height_km)
     rho_d, rho_n = float(np.asarray(levels[0])), float(np.asarray(levels[1]))
@@ -95,6 +99,10 @@ def cell_params(params: Mapping[str, Any], altitude_km: float, rate_m_s: float, 
     cfg = TetherConfig.from_params(p)
     c_day = cfg.drag_parameter(rho_d)
     p["initial_theta_deg"] = math.degrees(steady_angle(c_day)) if c_day < 3.0 else 0.0
+    max_orbits = float(PARAM_BY_NAME["orbits"].maximum or math.inf)
+    if long_m - short_m > rate_m_s * cfg.period_s * (max_orbits - settle_orbits):
+        raise ParameterError("rates", f"{rate_m_s:g} m/s needs more than {max_orbits:g} orbits (the longest run) "
+                             f"to reel {long_m - short_m:g} m")
     p["orbits"] = (long_m - short_m) / rate_m_s / cfg.period_s + settle_orbits
     return p
 
@@ -107,8 +115,9 @@ def reel_map(params: Mapping[str, Any], altitudes_km: np.ndarray, rates_m_s: np.
     rates = np.atleast_1d(np.asarray(rates_m_s, dtype=float))
     if alts.size * rates.size > MAX_CELLS:
         raise ParameterError("altitudes", f"{alts.size} x {rates.size} cells is more than {MAX_CELLS}")
-    if not math.isfinite(settle_orbits) or settle_orbits < 0:
-        raise ParameterError("settle_orbits", f"must be finite and >= 0, got {settle_orbits!r}")
+    max_orbits = float(PARAM_BY_NAME["orbits"].maximum or math.inf)
+    if not 0 <= settle_orbits < max_orbits:
+        raise ParameterError("settle_orbits", f"must be >= 0 and below {max_orbits:g} orbits, got {settle_orbits!r}")
     shape = (alts.size, rates.size)
     first = np.full(shape, np.nan)
     slack = np.full(shape, np.nan)

@@ -160,10 +160,11 @@ PARAMS: tuple[Param, ...] = (
           "with the Earth (false: the paper's, opposite the orbital velocity)", group="atmosphere"),
     Param("earth_rotation_rad_s", float, 7.2921159e-5, "rad/s", "Earth rotation rate omega_E (co-rotating "
           "atmosphere, track longitudes)", 0.0, 1e-3, group="atmosphere"),
+    # at most 10 kg/m^3 (8x sea level): anything denser is no atmosphere, and 1e308 would overflow the sweeps
     Param("rho_day_kg_m3", float, 1.1177e-9, "kg/m^3", "Day density rho_1 (two_level and smooth models)",
-          0.0, None, group="atmosphere"),
+          0.0, 10.0, group="atmosphere"),
     Param("rho_night_kg_m3", float, 1.04e-9, "kg/m^3", "Night (Earth-shadow) density rho_2 (two_level and smooth)",
-          0.0, None, group="atmosphere"),
+          0.0, 10.0, group="atmosphere"),
     Param("transition_width_deg", float, 5.0, "deg", "Angular width of the smooth day/night transition",
           0.0, 90.0, exclusive_min=True, group="atmosphere"),
     Param("f107_sfu", float, 150.0, "sfu", "NRLMSIS daily F10.7 solar flux (always explicit: nothing is downloaded)",

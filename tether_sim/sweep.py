@@ -35,7 +35,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .density import DEFAULT_SCALE_HEIGHT_KM, check_transition_width, densities_at_altitude
+from .density import DEFAULT_SCALE_HEIGHT_KM, check_scale_height, check_transition_width, densities_at_altitude
 from .physics import drag_parameter, libration_frequency, required_ballistic, shadow_angles
 from .errors import clip
 from .schema import ParameterError, validate
@@ -89,13 +89,10 @@ class SweepSpec:
                      unit="km")
         _check_range("ballistic", "ballistic_points", b_lo, b_hi, nb, minimum=BALLISTIC_RANGE[0],
                      maximum=BALLISTIC_RANGE[1], unit="m^2/(kg m)")
-        if isinstance(scale_height_km, bool) or not isinstance(scale_height_km, (int, float)) or not (
-                scale_height_km >= 0.0 and math.isfinite(scale_height_km)):
-            raise ParameterError("scale_height_km",
-                                 f"must be >= 0 km (0: constant densities), got {scale_height_km!r}")
+        scale_height_km = check_scale_height(scale_height_km)
         check_memory(nh, nb)
         p = validate(params)
-        return cls(np.linspace(h_lo, h_hi, nh), np.geomspace(b_lo, b_hi, nb), p, float(scale_height_km))
+        return cls(np.linspace(h_lo, h_hi, nh), np.geomspace(b_lo, b_hi, nb), p, scale_height_km)
 
     @property
     def shape(self) -> tuple[int, int]:
