@@ -25,6 +25,7 @@ from tether_sim.control.analysis import DensityHistory, band_pairs, run_case, sc
 from tether_sim.control.hinf import closed_loop_norm, hinf_state_feedback, min_gamma
 from tether_sim.control.laws import REGION, DensityEstimator, ReelLimits, RobustLaw
 from tether_sim.control.model import DesignModel, rhs
+from tether_sim.control.periodic import periodic_optimum
 from tether_sim.physics import TetherConfig, drag_parameter
 from tether_sim.schema import ParameterError, load_scenario
 from tether_sim.simulation import Simulation
@@ -287,6 +288,20 @@ def test_schedule_is_solved_once_for_a_constant_pair_and_never_for_a_small_step_
     assert max(law.rho_spread.values()) > 0.05
     _, law = _law_run(3.0, rho_day_kg_m3=0.8e-9, rho_night_kg_m3=1.25e-9, controller_periodic=False)
     assert law.schedule is None and law.schedule_solves == 0
+
+
+def test_periodic_schedule_with_impossible_or_far_limits():
+    cfg = TetherConfig.from_params(params())
+    k_rho = float(drag_parameter(cfg.drag_coefficient * cfg.area_m2 / cfg.mass_kg, 1.0, cfg.orbit_radius_m))
+    psi1 = cfg.shadow[0]
+    args = (k_rho, cfg.omega_rad_s, 0.8e-9, 1.25e-9, 2 * psi1, 2 * math.pi - 2 * psi1, H, 0.2)
+    assert periodic_optimum(*args, 2000.0, 1500.0, math.radians(39.0)) is None  # no length fits both limits
+    # theta_guess's equilibrium length (~1245 m) far below a 2000 m minimum: the start is clamped to the limits
+    # (it raised in HiGHS's bounds before), and a result is a schedule within them or None, never a violation
+    far = periodic_optimum(*args, 2000.0, 3000.0, math.radians(39.0), max_iter=40)
+    assert far is None or (far.residual < 1e-3 and np.exp(far.x[:, 2]).min() >= 2000.0 * (1 - 1e-9))
+    unconverged = periodic_optimum(*args, 996.0, 3000.0, math.radians(39.0), max_iter=1)
+    assert unconverged is None  # one iteration from the equilibrium is not periodic
 
 
 def test_periodic_schedule_needs_the_whole_rate():

@@ -52,6 +52,8 @@ LP_TIME_LIMIT_S = 30.0
 """HiGHS time limit per LP, a safeguard only (a timed-out LP counts as failed): the LPs take ~50 ms, and a
 limit that can be reached would make the schedule depend on the machine's load (the controller node and the
 library must compute the same schedule)."""
+MAX_RESIDUAL = 1e-3
+"""A result further than this from periodic (|x_N - x_0|_1) is no schedule."""
 GOOD_ENOUGH_RAD = 1e-4
 """Stop once the merit is below this (0.006 deg peak to peak): a near-constant density needs no more."""
 PERIODIC_PENALTY = 50.0
@@ -155,7 +157,7 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
                      max_length_m: float, theta_guess_rad: float, max_iter: int = 60,
                      start: PeriodicOrbit | None = None,
                      theta_band_rad: tuple[float, float] = (-math.inf, math.inf)) -> PeriodicOrbit | None:
-    """Solve (P1) from the equilibrium at ``theta_guess_rad`` (or from ``start``); None when no LP solves.
+    """Solve (P1) from the equilibrium at ``theta_guess_rad`` (or from ``start``); None when none was found.
 
     ``k_rho`` = C l / rho (m^4/kg), ``omega`` the orbit rate (rad/s).  The start guess holds theta at
     ``theta_guess_rad`` at the geometric-mean density with the reel still; ``start`` (an earlier schedule on
@@ -171,7 +173,10 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
         x0, u = start.x[0].copy(), np.clip(start.u_m_s, -max_rate_m_s, max_rate_m_s)
     else:
         length = k_rho * math.sqrt(rho_day * rho_night) / (3.0 * math.sin(theta_guess_rad))
+        length = min(max(length, min_length_m), max_length_m)
         x0, u = np.array([theta_guess_rad, 0.0, math.log(length)]), np.zeros(n)
+    if not 0.0 < min_length_m <= max_length_m:
+        return None  # no length satisfies both (the C_i guard asks for more tether than there is)
     lam_lo, lam_hi = math.log(min_length_m), math.log(max_length_m)
     xs = _simulate(x0, u, c_l, h, omega)
     best = _merit(xs, theta_band_rad)
@@ -227,7 +232,9 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
         hi = np.full(nv, np.inf)
         lo[:3], hi[:3] = -radius, radius                                         # trust region on the start
         lo[2:iu:3], hi[2:iu:3] = np.maximum(lam_lo - xs[:, 2], lo[2:iu:3]), np.minimum(lam_hi - xs[:, 2], hi[2:iu:3])
-        lo[2], hi[2] = max(-radius, lam_lo - xs[0, 2]), min(radius, lam_hi - xs[0, 2])
+        # the start's length: within the limits, at most the trust radius away (a start outside them moves in)
+        lo[2] = min(max(-radius, lam_lo - xs[0, 2]), radius)
+        hi[2] = max(min(radius, lam_hi - xs[0, 2]), -radius)
         lo[iu:it] = np.maximum(-max_rate_m_s - u, -4.0 * radius)                 # the rate limit, trust region
         hi[iu:it] = np.minimum(max_rate_m_s - u, 4.0 * radius)
         lo[it + 2:] = 0.0
@@ -250,6 +257,9 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
                 radius *= 0.5
         if radius < 1e-4:
             break
-    if not np.all(np.isfinite(xs)):
+    # a schedule only when it is one: periodic and within the limits (else the search found none from here)
+    lengths = np.exp(xs[:, 2])
+    if not (np.all(np.isfinite(xs)) and np.abs(xs[-1] - xs[0]).sum() <= MAX_RESIDUAL
+            and lengths.min() >= min_length_m * (1 - 1e-9) and lengths.max() <= max_length_m * (1 + 1e-9)):
         return None
     return PeriodicOrbit(xs, u, h, n_day, (float(rho_day), float(rho_night)), iterations)
