@@ -480,12 +480,12 @@ class RobustLaw(ControlLaw):
         first estimate of an arc type before one has completed), so a density that varies along the track
         (NRLMSIS) is tracked in its arc means, and a constant pair gives one solve per run; for the arc in
         progress its own first estimate (:attr:`rho_open`) replaces the last mean once it exists, so a density
-        that changed since the last orbit is planned for within a step (on the worst histories found this
-        brings the schedule from 32.5 to 23.1 deg, the (H3) law's 22.4).
+        that changed since the last orbit is planned for within a step (on one worst history found this
+        took the law from 32.5 to 23.1 deg, the (H3) law's 22.4).
 
-        None before both arcs have an estimate, when the day/night step is below SCHEDULE_MIN_STEP (the (H3)
-        preview alone is then within a degree), on an orbit without shadow, or when (P1) found nothing better
-        than the (H3) law would do.
+        None before both arcs have an estimate, while an arc was not two-level, when the day/night step is
+        below SCHEDULE_MIN_STEP (the (H3) preview alone is then within a degree), on an orbit without shadow,
+        or when (P1) found no schedule inside the region (:meth:`solve_schedule`).
         """
         arcs = self._arcs(psi)
         if not self.periodic or arcs is None or True not in self.rho_arc or False not in self.rho_arc:
