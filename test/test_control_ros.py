@@ -190,6 +190,7 @@ def test_bringup_with_the_controller_equals_the_library(procs, states, case):
     assert np.max(np.abs(length - lib.length_m)) < 1e-6
     assert np.max(np.abs([s[3] for s in states.samples])) <= 0.2 + 1e-12
     assert "no reel-rate command" not in log.text() and "Traceback" not in log.text()
+    assert ("periodic schedule solved in" in log.text()) == (case == "corner_schedule")  # the node says so
 
 
 def test_simulator_holds_the_length_when_the_controller_stops(procs, states):

@@ -18,6 +18,7 @@ the law, which starts over.
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
@@ -54,6 +55,9 @@ class ControllerNode(Node):
                                f"{qos.REEL_RATE_CMD} (|dl/dt| <= {self._values['controller_max_reel_rate_m_s']:g} m/s)")
 
     def _on_sample(self, msg: JointState) -> None:
+        law = self.session.law
+        solves = getattr(law, "schedule_solves", 0)
+        t0 = time.monotonic()
         try:
             stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
             ans = self.session.answer(stamp_ns, list(msg.name), list(msg.position), list(msg.velocity))
@@ -66,6 +70,12 @@ class ControllerNode(Node):
             return
         if ans.reset:
             self.get_logger().info("the simulator started over (stamp went back): the law starts over")
+        if getattr(law, "schedule_solves", 0) != solves:  # the robust law solved its periodic schedule (P1)
+            sched = getattr(law, "schedule", None)
+            what = ("none inside the region: the (H3) preview law" if sched is None else
+                    f"{sched.pp_deg:.2f} deg peak to peak for rho day/night {sched.rho_kg_m3[0]:.4g}/"
+                    f"{sched.rho_kg_m3[1]:.4g} kg/m^3")
+            self.get_logger().info(f"periodic schedule solved in {time.monotonic() - t0:.2f} s: {what}")
         out = JointState()
         out.header.stamp = msg.header.stamp
         out.header.frame_id = msg.header.frame_id
