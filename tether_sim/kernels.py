@@ -35,8 +35,8 @@ from numba import njit, prange
 from . import physics
 from .physics import HALF_PI, SNAP, TWO_PI
 
-__all__ = ["TWO_PI", "HALF_PI", "SNAP", "order_for", "series", "poly", "day_weight", "next_switch", "arc_steps",
-           "taylor_step", "step_crossings", "run", "run_batch", "run_batch_threads"]
+__all__ = ["TWO_PI", "HALF_PI", "SNAP", "order_for", "series", "poly", "day_weight", "next_switch", "steps_in",
+           "arc_steps", "taylor_step", "step_crossings", "run", "run_batch", "run_batch_threads"]
 ORDER_MIN = 6
 ORDER_MAX = 36
 TRUNCATION_TOL = 1e-17
@@ -119,11 +119,16 @@ def next_switch(psi: float, psi1: float) -> float:
 
 
 @njit(cache=True)
+def steps_in(arc: float, step: float) -> int:
+    """Steps of an arc cut into equal steps <= ``step`` (at least one): the schedule rule of every run."""
+    return max(int(math.ceil(arc / step * (1.0 - 1e-12))), 1)
+
+
+@njit(cache=True)
 def arc_steps(psi: float, psi_end: float, psi1: float, step: float) -> tuple[float, int]:
     """End of the current arc (capped at ``psi_end``) and its equal step count."""
     b = min(next_switch(psi, psi1), psi_end)
-    n = int(math.ceil((b - psi) / step * (1.0 - 1e-12)))
-    return b, max(n, 1)
+    return b, steps_in(b - psi, step)
 
 
 @njit(cache=True)

@@ -35,6 +35,9 @@ __all__ = ["ReelMap", "reel_map", "cell_params", "MODES", "MAX_CELLS"]
 MODES = ("deploy", "retrieve")
 MAX_CELLS = 20000
 
+MAX_ORBITS = float(PARAM_BY_NAME["orbits"].maximum or math.inf)
+"""The longest run (schema ``orbits``): a manoeuvre and its settling must fit in it."""
+
 
 @dataclass
 class ReelMap:
@@ -84,9 +87,11 @@ def cell_params(params: Mapping[str, Any], altitude_km: float, rate_m_s: float, 
     if not (rate_m_s > 0 and math.isfinite(rate_m_s)):
         raise ParameterError("rate_m_s", f"reel rates are magnitudes > 0 m/s, got {rate_m_s!r}")
     alt = PARAM_BY_NAME["altitude_km"]
-    if not (alt.minimum or 0.0) <= altitude_km <= (alt.maximum or math.inf):
-        raise ParameterError("altitudes", f"{altitude_km:g} km is outside altitude_km's [{alt.minimum:g}, "
-                             f"{alt.maximum:g}] km")
+    try:
+        alt.check(float(altitude_km))
+    except ParameterError:  # the schema's range, under the option's name
+        raise ParameterError("altitudes", f"{altitude_km:g} km is outside altitude_km's {alt.range_text()} km") \
+            from None
     p = dict(validate(params))
     levels = densities_at_altitude(p, altitude_km, scale_height_km)
     rho_d, rho_n = float(np.asarray(levels[0])), float(np.asarray(levels[1]))
@@ -99,9 +104,8 @@ def cell_params(params: Mapping[str, Any], altitude_km: float, rate_m_s: float, 
     cfg = TetherConfig.from_params(p)
     c_day = cfg.drag_parameter(rho_d)
     p["initial_theta_deg"] = math.degrees(steady_angle(c_day)) if c_day < 3.0 else 0.0
-    max_orbits = float(PARAM_BY_NAME["orbits"].maximum or math.inf)
-    if long_m - short_m > rate_m_s * cfg.period_s * (max_orbits - settle_orbits):
-        raise ParameterError("rates", f"{rate_m_s:g} m/s needs more than {max_orbits:g} orbits (the longest run) "
+    if long_m - short_m > rate_m_s * cfg.period_s * (MAX_ORBITS - settle_orbits):
+        raise ParameterError("rates", f"{rate_m_s:g} m/s needs more than {MAX_ORBITS:g} orbits (the longest run) "
                              f"to reel {long_m - short_m:g} m")
     p["orbits"] = (long_m - short_m) / rate_m_s / cfg.period_s + settle_orbits
     return p
@@ -115,9 +119,8 @@ def reel_map(params: Mapping[str, Any], altitudes_km: np.ndarray, rates_m_s: np.
     rates = np.atleast_1d(np.asarray(rates_m_s, dtype=float))
     if alts.size * rates.size > MAX_CELLS:
         raise ParameterError("altitudes", f"{alts.size} x {rates.size} cells is more than {MAX_CELLS}")
-    max_orbits = float(PARAM_BY_NAME["orbits"].maximum or math.inf)
-    if not 0 <= settle_orbits < max_orbits:
-        raise ParameterError("settle_orbits", f"must be >= 0 and below {max_orbits:g} orbits, got {settle_orbits!r}")
+    if not 0 <= settle_orbits < MAX_ORBITS:
+        raise ParameterError("settle_orbits", f"must be >= 0 and below {MAX_ORBITS:g} orbits, got {settle_orbits!r}")
     shape = (alts.size, rates.size)
     first = np.full(shape, np.nan)
     slack = np.full(shape, np.nan)

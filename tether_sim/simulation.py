@@ -325,7 +325,7 @@ class Simulation:
             edges = np.concatenate([[self.psi_start], self.switches(), [self.psi_end]])
             a_parts, b_parts = [], []
             for a, b in zip(edges[:-1], edges[1:]):
-                n = max(int(math.ceil((b - a) / self.step_rad * (1.0 - 1e-12))), 1)
+                n = kernels.steps_in(b - a, self.step_rad)
                 h = (b - a) / n
                 pts = a + h * np.arange(n + 1)
                 pts[-1] = b

@@ -32,7 +32,7 @@ from ..schema import ParameterError, validate
 from ..simulation import Simulation
 from .hinf import HinfResult, hinf_state_feedback
 from .model import DesignModel
-from .periodic import PeriodicOrbit, arc_steps, periodic_optimum
+from .periodic import PeriodicOrbit, periodic_optimum
 
 __all__ = ["StateLike", "ReelLimits", "DensityEstimator", "ControlLaw", "RuppLaw", "RobustLaw", "robust_design",
            "RobustDesign"]
@@ -209,7 +209,7 @@ class ControlLaw:
         e = self._edges
         i = min(max(bisect.bisect_right(e, psi + kernels.SNAP) - 1, 0), len(e) - 2)
         a, b = e[i], e[i + 1]
-        n = max(int(math.ceil((b - a) / self.step_rad * (1.0 - 1e-12))), 1)
+        n = kernels.steps_in(b - a, self.step_rad)
         return a, b, n, (b - a) / n
 
     def steps_to(self, psi: float, target: float) -> int:
@@ -487,7 +487,10 @@ class RobustLaw(ControlLaw):
         below SCHEDULE_MIN_STEP (the (H3) preview alone is then within a degree), on an orbit without shadow,
         or when (P1) found no schedule inside the region (:meth:`solve_schedule`).
         """
-        arcs = self._arcs(psi)
+        return self._schedule_at(self._arcs(psi))
+
+    def _schedule_at(self, arcs: tuple[bool, float, float, float] | None) -> PeriodicOrbit | None:
+        """:meth:`periodic_schedule` from the arcs of :meth:`_arcs` (the caller has them already)."""
         if not self.periodic or arcs is None or True not in self.rho_arc or False not in self.rho_arc:
             return None
         # (P1) holds the density constant on each arc: only when the arcs measured so far were (NRLMSIS along
@@ -501,7 +504,7 @@ class RobustLaw(ControlLaw):
         if abs(math.log(rho_d / rho_n)) < SCHEDULE_MIN_STEP:
             return None
         _, _, day_arc, night_arc = arcs
-        key = (rho_d, rho_n, arc_steps(day_arc, self.step_rad), arc_steps(night_arc, self.step_rad))
+        key = (rho_d, rho_n, kernels.steps_in(day_arc, self.step_rad), kernels.steps_in(night_arc, self.step_rad))
         old = self._schedule_key
         if old is not None and old[2:] == key[2:] and all(abs(x / y - 1.0) < SCHEDULE_TOL
                                                           for x, y in zip(key[:2], old[:2])):
@@ -530,9 +533,6 @@ class RobustLaw(ControlLaw):
             return None
         return sched
 
-    def _steps(self, arc: float) -> int:
-        return max(int(math.ceil(arc / self.step_rad * (1.0 - 1e-12))), 0)
-
     def feedforward(self, psi: float, day: bool) -> float:
         """v_ff of (H3) from the remembered arc densities (0 before any estimate)."""
         if not self.preview or self.rho_last is None:
@@ -543,15 +543,15 @@ class RobustLaw(ControlLaw):
         n = self.PREVIEW_STEPS
         s1, s2 = self.next_switches(psi)
         n1 = min(self.steps_to(psi, s1), n) if math.isfinite(s1) else n
-        n2 = min(n1 + self._steps(s2 - s1), n) if math.isfinite(s2) else n
+        n2 = min(n1 + kernels.steps_in(s2 - s1, self.step_rad), n) if math.isfinite(s2) else n
         g = self._g
         w_cur = math.log(cur / self.rho_nominal)
         w_nxt = math.log(nxt / self.rho_nominal)
         return float(w_cur * (g[n1] - g[0]) + w_nxt * (g[n2] - g[n1]) + w_cur * (g[n] - g[n2]))
 
     def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
-        sched = self.periodic_schedule(state.psi_rad)
-        arcs = self._arcs(state.psi_rad) if sched is not None else None
+        arcs = self._arcs(state.psi_rad)
+        sched = self._schedule_at(arcs)
         if sched is not None and arcs is not None:
             # track (P1): its rate plus the feedback on the deviation from its state at this point of the arc
             j = sched.index(arcs[0], arcs[1])

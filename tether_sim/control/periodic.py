@@ -42,9 +42,10 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
+from .. import kernels
 from .model import rhs
 
-__all__ = ["PeriodicOrbit", "arc_steps", "periodic_optimum"]
+__all__ = ["PeriodicOrbit", "periodic_optimum"]
 
 RK4_SUBSTEPS = 4
 """RK4 substeps per schedule step (2 deg): the step map to ~1e-10 rad, far below what the LP resolves."""
@@ -97,11 +98,6 @@ class PeriodicOrbit:
         return j if day else self.n_day + j
 
 
-def arc_steps(arc_rad: float, step_rad: float) -> int:
-    """Steps of an arc cut into equal steps <= ``step_rad`` (the simulator's schedule rule)."""
-    return max(int(math.ceil(arc_rad / step_rad * (1.0 - 1e-12))), 1)
-
-
 def _step(x: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: float) -> np.ndarray:
     """F_k of (P1) for arrays of states ``x`` (..., 3): RK4 on (C1), ``c_l`` = k_rho rho (C times l)."""
     hh = h / RK4_SUBSTEPS
@@ -122,7 +118,11 @@ def _step(x: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: f
 
 
 def _simulate(x0: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: float) -> np.ndarray:
-    """The states at every step end from ``x0``: :func:`_step`'s RK4 on scalars (the sequential part)."""
+    """The states at every step end from ``x0``: :func:`_step`'s RK4 written on scalars.
+
+    The same arithmetic as :func:`_step` on a (1, 3) array, kept separate because this part is sequential
+    and numpy's per-call overhead on one state made it ~7x slower (1.7 s against 0.23 s of a corner solve).
+    """
     xs = np.empty((u.size + 1, 3))
     xs[0] = x0
     th, w, lam = (float(v) for v in x0)
@@ -165,7 +165,7 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
     within (lo, hi) (an L1 penalty like the periodicity): without it a small day/night step has schedules of
     ~0 peak to peak at many mean angles, and the search drifts among them.
     """
-    n_day, n_night = arc_steps(day_arc_rad, step_rad), arc_steps(night_arc_rad, step_rad)
+    n_day, n_night = kernels.steps_in(day_arc_rad, step_rad), kernels.steps_in(night_arc_rad, step_rad)
     n = n_day + n_night
     h = np.concatenate([np.full(n_day, day_arc_rad / n_day), np.full(n_night, night_arc_rad / n_night)])
     c_l = k_rho * np.concatenate([np.full(n_day, rho_day), np.full(n_night, rho_night)])
