@@ -23,7 +23,7 @@ $(STAMP): requirements.txt requirements-test.txt setup.py
 	touch $(STAMP)
 
 demo: venv
-	$(BIN)/python -m tether_sim.demo
+	$(BIN)/python -m tether_sim.cli.demo
 
 # Gates: ruff on the whole tree, mypy (strict on the whole package, the @njit kernels relaxed; see setup.cfg).
 lint: venv

@@ -33,7 +33,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "tether-sim = tether_sim.cli:main",
+            "tether-sim = tether_sim.cli.main:main",
             "simulator = tether_sim.nodes.simulator:main",
             "density_model = tether_sim.nodes.density_model:main",
             "monitor = tether_sim.nodes.monitor:main",

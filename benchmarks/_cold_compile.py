@@ -6,7 +6,7 @@ Prints three numbers (seconds); run with an empty NUMBA_CACHE_DIR to measure com
 import time
 
 t0 = time.perf_counter()
-from tether_sim.simulation import Simulation, simulate_batch  # noqa: E402
+from tether_sim.core.simulation import Simulation, simulate_batch  # noqa: E402
 
 t1 = time.perf_counter()
 s = Simulation.from_scenario("paper_fig4")

@@ -4,7 +4,7 @@ The scenario: the paper's subsatellite on an inclined orbit (51.6 deg, 200 km) w
 track (F10.7 = 150, Ap = 4, 2024-03-20), the atmosphere co-rotating (cross wind on phi), phi_0 = 5 deg and a
 deployment 1000 m -> 1500 m at 0.01 m/s (9.4 orbits), 100 orbits in all.
 
-Both integrators solve the same equations (E1, E2 and l' of tether_sim.dynamics) with the same density
+Both integrators solve the same equations (E1, E2 and l' of tether_sim.core.integrators.extended) with the same density
 (NRLMSIS on the track, held per step at the step's midpoint, the library's rule):
 
 * tether_sim: the compiled fixed-step RK8 run (``Simulation.run``), default step 2 deg;
@@ -26,7 +26,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from tether_sim.simulation import Simulation
+from tether_sim.core.simulation import Simulation
 
 SCENARIO = dict(orbits=100.0, altitude_km=200.0, orbit_model="inclined", inclination_deg=51.6, raan_deg=0.0,
                 density_model="nrlmsis_track", msis_epoch="2024-03-20T00:00:00", f107_sfu=150.0, f107a_sfu=150.0,

@@ -156,9 +156,9 @@ def scene_cost(args, n: int = 300) -> tuple[float, int]:
 
     from tether_sim.nodes.params import json_safe
     from tether_sim.nodes.scene import build_markers
-    from tether_sim.scene_geometry import parse_scenario, scene_state
-    from tether_sim.schema import load_scenario
-    from tether_sim.simulation import Simulation
+    from tether_sim.protocol.scene import parse_scenario, scene_state
+    from tether_sim.config.schema import load_scenario
+    from tether_sim.core.simulation import Simulation
     import json
 
     sim = Simulation(load_scenario(args.scenario, {"step_deg": args.step_deg}))

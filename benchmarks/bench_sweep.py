@@ -26,8 +26,8 @@ from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from tether_sim.schema import load_scenario  # noqa: E402
-from tether_sim.sweep import STATUS_NO_STEADY_STATE, SweepSpec, run_sweep  # noqa: E402
+from tether_sim.config.schema import load_scenario  # noqa: E402
+from tether_sim.studies.sweep import STATUS_NO_STEADY_STATE, SweepSpec, run_sweep  # noqa: E402
 
 TWO_PI = 2.0 * math.pi
 
@@ -137,7 +137,7 @@ def main() -> int:
             if ij in pick_c:
                 err[name][0] = max(err[name][0], abs(fc - ref[0]))
         if ij in pick_q:
-            from tether_sim.simulation import simulate_batch
+            from tether_sim.core.simulation import simulate_batch
 
             for s in results:
                 r = simulate_batch(np.array([psi1]), np.array([c1]), np.array([c2]), args.orbits, math.radians(s))

@@ -7,7 +7,7 @@ Run: ``.venv/bin/python benchmarks/control_montecarlo.py [--pairs 40] [--orbits 
 3. Monte Carlo over the set: the band's 8 corner/edge pairs and ``--pairs`` uniform draws of (day, night)
    density in [0.8e-9, 1.25e-9] kg/m^3, each law, ``--orbits`` orbits, on a Dask LocalCluster (127.0.0.1).
 4. The worst density history per law: per-orbit day/night densities in the band that maximise the
-   peak-to-peak angle after the second orbit (tether_sim.control.analysis.worst_history, ``--worst-orbits``).
+   peak-to-peak angle after the second orbit (tether_sim.control.uncertainty.worst_history, ``--worst-orbits``).
 5. At the band's corners: the periodic schedule (P1) at 0.2 and 0.18 m/s, the robust law with and without it.
 Prints the markdown tables (peak-to-peak theta after orbit 2, max |theta| after orbit 2, reel travel, peak
 rate, crossings) and writes the figure ``docs/img/control.png`` and the numbers to ``--json``.
@@ -30,8 +30,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from tether_sim.control.analysis import (LAWS, band_pairs, monte_carlo, run_case, schedule_floor,  # noqa: E402
-                                         worst_history)
+from tether_sim.control.uncertainty import (  # noqa: E402
+    LAWS, band_pairs, monte_carlo, run_case, schedule_floor, worst_history)
 
 TRACK = {"density_model": "nrlmsis_track"}
 TRACK_INCLINED = {"density_model": "nrlmsis_track", "orbit_model": "inclined", "inclination_deg": 51.6,

@@ -21,7 +21,9 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_STATIC_PEERS", None)
 # This pytest process's base domain; every test that starts ROS nodes takes its own next to it.
 # TETHER_SIM_TEST_DOMAIN_BASE pins it, so that test runs in parallel checkouts never share a domain.
-_BASE = int(os.environ.get("TETHER_SIM_TEST_DOMAIN_BASE", 100 + (os.getpid() % 60) * 2))
+# Under pytest-xdist each worker (gw0, gw1, ...) takes its own half of the range, so workers never share one.
+_WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0")[2:] or 0)
+_BASE = int(os.environ.get("TETHER_SIM_TEST_DOMAIN_BASE", 100 + (os.getpid() % 60) * 2)) + 115 * _WORKER
 _COUNTER = itertools.count()
 os.environ["ROS_DOMAIN_ID"] = str(_BASE)
 
@@ -126,7 +128,7 @@ def procs(ros_env: dict[str, str]):
 def figures(monkeypatch) -> list:
     """Every matplotlib Figure a tether_sim plot function saves during the test (then written as usual), so a
     test can check what was drawn (the artists' data), not only that a PNG exists."""
-    from tether_sim import plots
+    from tether_sim.plots import figures as plots
 
     saved: list = []
     original = plots.save_figure

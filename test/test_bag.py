@@ -20,7 +20,7 @@ import yaml
 
 from conftest import REPO, SCENARIOS
 from tether_sim import bag as tbag
-from tether_sim.bag_analysis import load_series
+from tether_sim.bag.report import load_series
 from tether_sim.bag import BagError, BagReader, BagWriter
 
 REFERENCE = REPO / "bags" / "reference" / "paper_fig4"
@@ -234,8 +234,8 @@ def test_independent_readers_accept_it(bag):
 @pytest.mark.slow  # several seconds: `make test` only
 def test_reference_bag_equals_library_run():
     """The committed Fig. 4 bag: every reader takes it, and its theta series is the library run's."""
-    from tether_sim.schema import load_scenario
-    from tether_sim.simulation import Simulation
+    from tether_sim.config.schema import load_scenario
+    from tether_sim.core.simulation import Simulation
 
     r = BagReader(REFERENCE).open()
     res = Simulation(load_scenario(str(SCENARIOS / "paper_fig4.yaml"))).run()
@@ -302,7 +302,7 @@ def test_bad_files_are_one_clear_error(tmp_path, bag):
 def test_cli_and_replay_bad_file_exit_2(tmp_path, bag, ros_env):
     files = _bad_files(tmp_path, bag[0])
     for kind in ("missing", "truncated", "corrupt", "not_ros2"):
-        for cmd in ([sys.executable, "-m", "tether_sim.cli", "bag", "info", str(files[kind])],
+        for cmd in ([sys.executable, "-m", "tether_sim.cli.main", "bag", "info", str(files[kind])],
                     [sys.executable, "-m", "tether_sim.nodes.replay", str(files[kind])]):
             p = subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=ros_env)
             assert p.returncode == 2, (kind, cmd, p.stderr)
@@ -378,7 +378,7 @@ def _dev_full(tmp_path: Path) -> Path:
 # --- the recorder's clock index (ROS-free) ---------------------------------------------------------------------
 
 def test_clock_index_gives_the_last_clock_sent_before():
-    from tether_sim.bag.clock_index import ClockIndex
+    from tether_sim.protocol.recorder import ClockIndex
 
     idx = ClockIndex()
     assert idx.sim_time_at(5) == 0 and idx.latest_source_ns is None  # before the first /clock: 0 (rosbag2)
@@ -392,7 +392,7 @@ def test_clock_index_gives_the_last_clock_sent_before():
 
 
 def test_clock_index_memory_is_bounded():
-    from tether_sim.bag.clock_index import ClockIndex
+    from tether_sim.protocol.recorder import ClockIndex
 
     idx = ClockIndex(max_entries=1000)
     for i in range(10_000):
@@ -404,7 +404,7 @@ def test_clock_index_memory_is_bounded():
 
 def test_held_messages_wait_for_the_clock_sent_after_them():
     """A message whose /clock is still in flight gets that /clock's time once a later /clock arrives."""
-    from tether_sim.bag.clock_index import ClockIndex, HeldMessages
+    from tether_sim.protocol.recorder import ClockIndex, HeldMessages
 
     idx = ClockIndex()
     held = HeldMessages(idx, hold_ns=1000, max_held=5)

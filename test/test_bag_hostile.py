@@ -29,7 +29,7 @@ from hypothesis import strategies as st
 from test_bag import _qos, _synthetic
 from tether_sim import topics as T
 from tether_sim.bag import BagError, BagReader, BagWriter
-from tether_sim.cli import main as cli_main
+from tether_sim.cli.main import main as cli_main
 
 MAX_SECONDS_PER_RUN = 20.0
 MAX_RSS_GROWTH_MB = 600

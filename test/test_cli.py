@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from tether_sim.cli import main
+from tether_sim.cli.main import main
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -44,8 +44,8 @@ def cli(*args: str) -> Run:
 
 
 def cli_subprocess(*args: str) -> subprocess.CompletedProcess[str]:
-    """Run ``python -m tether_sim.cli ARGS`` as a user does; 60 s is far above the ~1 s a run takes."""
-    return subprocess.run([sys.executable, "-m", "tether_sim.cli", *args], capture_output=True, text=True,
+    """Run ``python -m tether_sim.cli.main ARGS`` as a user does; 60 s is far above the ~1 s a run takes."""
+    return subprocess.run([sys.executable, "-m", "tether_sim.cli.main", *args], capture_output=True, text=True,
                           timeout=60, cwd=REPO)
 
 
@@ -204,7 +204,7 @@ def test_scenario_file_scientific_notation_without_dot(tmp_path):
 
 @pytest.mark.subprocess
 def test_console_run_as_a_user_does():
-    """``python -m tether_sim.cli``: the paper run and a usage error, exit codes as the shell sees them."""
+    """``python -m tether_sim.cli.main``: the paper run and a usage error, exit codes as the shell sees them."""
     ok = cli_subprocess("simulate", "--scenario", "paper_fig4", "--json")
     assert ok.returncode == 0, ok.stderr
     assert 8.0 <= json.loads(ok.stdout)["first_crossing"]["orbit"] < 9.0

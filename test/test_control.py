@@ -21,14 +21,14 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import solve_discrete_are
 
 from tether_sim.control import make_controller
-from tether_sim.control.analysis import DensityHistory, band_pairs, run_case, schedule_floor
+from tether_sim.control.uncertainty import DensityHistory, band_pairs, run_case, schedule_floor
 from tether_sim.control.hinf import closed_loop_norm, hinf_state_feedback, min_gamma
 from tether_sim.control.laws import REGION, DensityEstimator, ReelLimits, RobustLaw
 from tether_sim.control.model import DesignModel, rhs
 from tether_sim.control.periodic import periodic_optimum
-from tether_sim.physics import TetherConfig, drag_parameter
-from tether_sim.schema import ParameterError, load_scenario
-from tether_sim.simulation import Simulation
+from tether_sim.core.physics import TetherConfig, drag_parameter
+from tether_sim.config.schema import ParameterError, load_scenario
+from tether_sim.core.simulation import Simulation
 
 REPO = Path(__file__).resolve().parent.parent
 H = math.radians(2.0)
@@ -334,7 +334,7 @@ def test_density_history_model_switches_per_orbit():
 @pytest.mark.subprocess
 def test_cli_simulate_controller_robust_json_and_csv(tmp_path):
     out = tmp_path / "run.csv"
-    proc = subprocess.run([sys.executable, "-m", "tether_sim.cli", "simulate", "--controller", "robust",
+    proc = subprocess.run([sys.executable, "-m", "tether_sim.cli.main", "simulate", "--controller", "robust",
                            "--orbits", "6", "--json", "--csv", str(out)], capture_output=True, text=True,
                           timeout=120, cwd=REPO)
     assert proc.returncode == 0, proc.stderr
@@ -345,6 +345,6 @@ def test_cli_simulate_controller_robust_json_and_csv(tmp_path):
     assert "length_m" in header and "length_rate_m_s" in header
     data = np.loadtxt(out, delimiter=",", skiprows=1)
     assert np.max(np.abs(data[:, header.index("length_rate_m_s")])) <= 0.2 + 1e-12
-    bad = subprocess.run([sys.executable, "-m", "tether_sim.cli", "simulate", "--controller", "pid"],
+    bad = subprocess.run([sys.executable, "-m", "tether_sim.cli.main", "simulate", "--controller", "pid"],
                          capture_output=True, text=True, timeout=60, cwd=REPO)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "controller" in bad.stderr

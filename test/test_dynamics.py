@@ -2,7 +2,7 @@
 
 The reference (test/scipy_reference.cartesian_reference) integrates the subsatellite's position in the
 rotating orbital frame (Clohessy-Wiltshire gravity, the tether as a rigid constraint of prescribed length)
-with solve_ivp(DOP853, rtol=1e-12); it shares no code with tether_sim.dynamics.
+with solve_ivp(DOP853, rtol=1e-12); it shares no code with tether_sim.core.integrators.extended.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import pytest
 from scipy_reference import cartesian_reference
 
 from tether_sim.errors import ParameterError
-from tether_sim.simulation import Crossing, SlackEvent, Simulation, State, jacobi_integral
+from tether_sim.core.simulation import Crossing, SlackEvent, Simulation, State, jacobi_integral
 
 
 def _reference_for(sim: Simulation, r, per_step: bool = False) -> dict[str, np.ndarray]:
@@ -290,7 +290,7 @@ def test_stepper_equals_compiled_run_for_an_extended_scenario():
 
 def test_simulate_cli_reports_an_extended_run(capsys, tmp_path):
     """`tether-sim simulate` on a deployment from a length without steady angle: text, JSON and CSV contract."""
-    from tether_sim.cli import main
+    from tether_sim.cli.main import main
 
     args = ["simulate", "--tether-length-m", "300", "--length-rate-m-s", "0.1", "--length-max-m", "1000",
             "--initial-theta-deg", "10", "--orbits", "1"]

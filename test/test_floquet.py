@@ -9,10 +9,16 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from tether_sim.floquet import (floquet, linear_crossing_orbit, linear_response, monodromy, orbit_phase,
-                                segment_matrix)
-from tether_sim.physics import shadow_angles
-from tether_sim.simulation import Simulation, simulate_batch
+from tether_sim.studies.floquet import (
+    floquet,
+    linear_crossing_orbit,
+    linear_response,
+    monodromy,
+    orbit_phase,
+    segment_matrix,
+)
+from tether_sim.core.physics import shadow_angles
+from tether_sim.core.simulation import Simulation, simulate_batch
 
 PSI1, PSI2 = shadow_angles(6378e3, 6538e3)  # h = 160 km
 
@@ -22,7 +28,7 @@ def p_of(c: float) -> float:
 
 
 def linear_rhs(c: float):
-    """theta'' = -p^2 (theta - theta0): Eq. (5) in absolute theta (independent of tether_sim.floquet)."""
+    """theta'' = -p^2 (theta - theta0): Eq. (5) in absolute theta (independent of tether_sim.studies.floquet)."""
     p2, t0 = 3.0 - c * c / 3.0, math.asin(c / 3.0)
     return lambda _s, y: [y[1], -p2 * (y[0] - t0)]
 
@@ -144,8 +150,8 @@ def test_linear_crossing_orbit_against_dense_scipy_integration():
 
 
 def test_floquet_resonance_line_is_eq10_for_equal_densities():
-    from tether_sim.floquet import resonance_ballistic
-    from tether_sim.physics import required_ballistic
+    from tether_sim.studies.floquet import resonance_ballistic
+    from tether_sim.core.physics import required_ballistic
 
     r = 6378e3 + np.array([130e3, 160e3, 240e3])
     psi1, _ = shadow_angles(6378e3, r)
@@ -159,8 +165,8 @@ def test_floquet_resonance_line_is_eq10_for_equal_densities():
 
 def test_sweep_floquet_comparison_small_amplitudes_agree():
     """Far from resonance (small libration) the linear max |theta| is the simulated one."""
-    from tether_sim.schema import load_scenario
-    from tether_sim.sweep import SweepSpec, run_sweep
+    from tether_sim.config.schema import load_scenario
+    from tether_sim.studies.sweep import SweepSpec, run_sweep
 
     p = load_scenario("paper_fig4", {"orbits": 8.0, "step_deg": 5.0})
     res = run_sweep(SweepSpec.from_ranges(p, (150.0, 170.0, 3), (1e-5, 3e-5, 6)), progress=False)

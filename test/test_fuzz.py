@@ -20,10 +20,10 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from tether_sim.cli import build_parser, main
+from tether_sim.cli.main import build_parser, main
 from tether_sim.errors import TetherSimError
-from tether_sim.schema import PARAMS, ParameterError, load_yaml, rcl_scalar, validate
-from tether_sim.sweep import SweepResult, SweepSpec, check_workers
+from tether_sim.config.schema import PARAMS, ParameterError, load_yaml, rcl_scalar, validate
+from tether_sim.studies.sweep import SweepResult, SweepSpec, check_workers
 
 pytestmark = pytest.mark.fuzz
 

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tether_sim.cli import main
-from tether_sim.schema import MAX_FILE_BYTES, ParameterError, load_yaml, parse_parameter_file, rcl_scalar
-from tether_sim.sweep import SweepResult
+from tether_sim.cli.main import main
+from tether_sim.config.schema import MAX_FILE_BYTES, ParameterError, load_yaml, parse_parameter_file, rcl_scalar
+from tether_sim.studies.sweep import SweepResult
 
 HEADER = "/**:\n  ros__parameters:\n"
 
@@ -83,7 +83,7 @@ def test_integer_parameter_infinite_in_a_file(tmp_path):
     with pytest.raises(ParameterError, match="publish_every: must be an integer"):
         load_yaml(scenario(tmp_path, "    publish_every: .inf\n"))
     with pytest.raises(ParameterError, match="publish_every: must be a whole number|must be finite"):
-        from tether_sim.schema import validate
+        from tether_sim.config.schema import validate
         validate({"publish_every": math.inf})
 
 
@@ -342,7 +342,7 @@ def test_floquet_map_with_a_vanishing_density_draws(capsys, tmp_path):
                                   ["simulate", "--orbits=--"]])
 def test_an_option_value_of_double_dash_is_one_line(argv, capsys):
     """Python 3.11's argparse turns ``--opt=--`` into [] (found by test_fuzz): one line, exit 2."""
-    from tether_sim.cli import main
+    from tether_sim.cli.main import main
 
     assert main(argv) == 2
     err = capsys.readouterr().err

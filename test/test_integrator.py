@@ -3,7 +3,7 @@
 The reference (test/scipy_reference.py) recomputes the switch angles from the
 paper's geometry and integrates each day/night arc separately with
 ``solve_ivp(DOP853, rtol=1e-12, atol=1e-14)``; it shares no code with
-tether_sim.kernels.
+tether_sim.core.integrators.taylor.
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy_reference import arc_bounds, reference, rhs
 
-from tether_sim import kernels
+from tether_sim.core.integrators import taylor as kernels
 from tether_sim.errors import ParameterError
-from tether_sim.simulation import IntegrationError, Simulation, simulate_batch
+from tether_sim.core.simulation import IntegrationError, Simulation, simulate_batch
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,8 @@ CORE = sorted(m.name for m in pkgutil.walk_packages(tether_sim.__path__, "tether
 
 
 def test_the_core_modules_are_found():
-    assert {"tether_sim.simulation", "tether_sim.schema", "tether_sim.physics", "tether_sim.cli"} <= set(CORE)
+    assert {"tether_sim.core.simulation", "tether_sim.config.schema", "tether_sim.core.physics",
+            "tether_sim.cli.main"} <= set(CORE)
 
 
 def _child(code: str) -> str:
@@ -28,7 +29,7 @@ def test_importing_the_core_loads_no_rclpy():
     """One child interpreter imports every core module (and runs the CLI's parser) and checks sys.modules."""
     code = ("import sys, importlib\n"
             f"for m in {CORE!r}: importlib.import_module(m)\n"
-            "from tether_sim.cli import build_parser\n"
+            "from tether_sim.cli.main import build_parser\n"
             "build_parser()\n"
             "ros = sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rcl_interfaces', 'rosidl_runtime_py',"
             " 'std_msgs', 'geometry_msgs', 'sensor_msgs'))\n"
@@ -38,23 +39,23 @@ def test_importing_the_core_loads_no_rclpy():
 
 
 def test_the_commands_do_not_import_the_cli():
-    """No cycle: tether_sim.cli imports the command modules, never the other way round (static check)."""
+    """No cycle: tether_sim.cli.main imports the command modules, never the other way round (static check)."""
     import ast
     from pathlib import Path
 
-    import tether_sim.commands as commands
+    import tether_sim.cli as commands
 
     for path in Path(commands.__file__).parent.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom):
                 target = ("." * node.level) + (node.module or "")
-                assert target not in ("..cli", "tether_sim.cli"), (path.name, target)
+                assert target not in ("..cli", "tether_sim.cli.main"), (path.name, target)
                 assert not (target == ".." and any(a.name == "cli" for a in node.names)), path.name
 
 
 def test_build_parser_alone_has_every_subcommand():
     """A static command list: a fresh interpreter's build_parser() knows every command and plot kind."""
-    code = ("from tether_sim.cli import build_parser\n"
+    code = ("from tether_sim.cli.main import build_parser\n"
             "import argparse\n"
             "p = build_parser()\n"
             "sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))\n"

@@ -1,5 +1,5 @@
-"""The simulator's protocol (tether_sim.lockstep.Lockstep) and the monitor's watch (tether_sim.pairing.Watch),
-ROS-free with an injected clock: milliseconds per case, properties checked by hypothesis."""
+"""The simulator's protocol (tether_sim.protocol.simulator.Lockstep) and the monitor's watch
+(tether_sim.protocol.monitor.Watch), ROS-free with an injected clock: milliseconds per case, properties checked by hypothesis."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tether_sim.lockstep import LATE_S, QUIET_S, RESEND_S, Lockstep
-from tether_sim.pairing import MAX_CROSSINGS_PER_SAMPLE, MAX_WAITING, Watch
+from tether_sim.protocol.simulator import LATE_S, QUIET_S, RESEND_S, Lockstep
+from tether_sim.protocol.monitor import MAX_CROSSINGS_PER_SAMPLE, MAX_WAITING, Watch
 
 DT = 10.0  # sim seconds per step of the test schedule
 H = 0.01  # Psi per step

@@ -9,8 +9,8 @@ import pytest
 from scipy.interpolate import CubicHermiteSpline
 from scipy_reference import reference
 
-from tether_sim.physics import libration_frequency, steady_angle
-from tether_sim.simulation import Simulation, energy, simulate_batch
+from tether_sim.core.physics import libration_frequency, steady_angle
+from tether_sim.core.simulation import Simulation, energy, simulate_batch
 
 RHO_2 = 1.04e-9
 

@@ -7,10 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from tether_sim.density import Nrlmsis, make_model, msis_density
-from tether_sim.physics import (TetherConfig, drag_parameter, libration_frequency, required_ballistic,
-                                resonance_altitude_km, shadow_angles, steady_angle)
-from tether_sim.schema import ParameterError, defaults
+from tether_sim.core.density import Nrlmsis, make_model, msis_density
+from tether_sim.core.physics import (
+    TetherConfig,
+    drag_parameter,
+    libration_frequency,
+    required_ballistic,
+    resonance_altitude_km,
+    shadow_angles,
+    steady_angle,
+)
+from tether_sim.config.schema import ParameterError, defaults
 
 R_E = 6378e3
 H = 160e3
@@ -160,11 +167,11 @@ def test_msis_responds_to_solar_flux():
 
 
 def test_density_module_does_not_load_numba():
-    """The density node imports tether_sim.density: it must not pay for numba (day_weight is pure Python)."""
+    """The density node imports tether_sim.core.density: it must not pay for numba (day_weight is pure Python)."""
     import subprocess
     import sys
 
-    code = ("import sys; from tether_sim.schema import validate; import tether_sim.density as d; "
+    code = ("import sys; from tether_sim.config.schema import validate; import tether_sim.core.density as d; "
             "d.make_model(validate({})); print('numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "False"
@@ -174,7 +181,7 @@ def test_simulation_docstring_example_is_a_real_doctest():
     """The module example prints the paper_fig4 crossing orbit 8.5806 (it said 8.4)."""
     import doctest
 
-    import tether_sim.simulation as sim_mod
+    import tether_sim.core.simulation as sim_mod
 
     res = doctest.testmod(sim_mod)
     assert res.attempted >= 3 and res.failed == 0

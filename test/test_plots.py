@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from conftest import mesh_data
-from tether_sim.cli import main
-from tether_sim.plots import night_intervals, plot_floquet, plot_libration, plot_sweep
-from tether_sim.schema import ParameterError, load_scenario
-from tether_sim.simulation import Simulation
-from tether_sim.sweep import SweepSpec, run_sweep
+from tether_sim.cli.main import main
+from tether_sim.plots.figures import night_intervals, plot_floquet, plot_libration, plot_sweep
+from tether_sim.config.schema import ParameterError, load_scenario
+from tether_sim.core.simulation import Simulation
+from tether_sim.studies.sweep import SweepSpec, run_sweep
 
 REPO = Path(__file__).resolve().parent.parent
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

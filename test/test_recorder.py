@@ -21,11 +21,11 @@ import yaml
 from conftest import SCENARIOS, wait_for
 from rosutil import Listener, Tail
 from tether_sim import bag as tbag
-from tether_sim.bag_analysis import load_series
+from tether_sim.bag.report import load_series
 from tether_sim.bag import BagError, BagReader
 from tether_sim.nodes import qos
-from tether_sim.schema import load_scenario
-from tether_sim.simulation import Simulation
+from tether_sim.config.schema import load_scenario
+from tether_sim.core.simulation import Simulation
 
 pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
 
@@ -188,7 +188,7 @@ def test_signal_during_bringup_recording_closes_a_complete_bag(procs, listener, 
     assert np.max(np.abs(theta - res.theta[1:theta.size + 1])) < 1e-9
     with Reader(bag) as rb:  # rosbags: the directory, metadata.yaml and summary
         assert {c.topic: c.msgcount for c in rb.connections}[qos.THETA] == published
-    info = subprocess.run([sys.executable, "-m", "tether_sim.cli", "bag", "info", str(bag)],
+    info = subprocess.run([sys.executable, "-m", "tether_sim.cli.main", "bag", "info", str(bag)],
                           capture_output=True, text=True, timeout=60)
     assert info.returncode == 0 and "complete" in info.stdout, info.stderr
 
@@ -220,7 +220,7 @@ def test_sigkill_keeps_everything_but_the_open_chunk(procs, tmp_path):
     assert r.message_count == n_mcap >= flushed > 0
     theta = load_series(r).theta
     assert theta.size >= 300 and np.max(np.abs(theta - res.theta[1:theta.size + 1])) < 1e-9
-    info = subprocess.run([sys.executable, "-m", "tether_sim.cli", "bag", "info", str(bag), "--recover"],
+    info = subprocess.run([sys.executable, "-m", "tether_sim.cli.main", "bag", "info", str(bag), "--recover"],
                           capture_output=True, text=True, timeout=60)
     assert info.returncode == 0 and "RECOVERED" in info.stdout and f"Messages:       {n_mcap}" in info.stdout
 

@@ -1,4 +1,4 @@
-"""The deployment/retrieval map (tether_sim.reel_map) and its CLI (``tether-sim reelmap``)."""
+"""The deployment/retrieval map (tether_sim.studies.reelmap) and its CLI (``tether-sim reelmap``)."""
 
 from __future__ import annotations
 
@@ -7,11 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from tether_sim.cli import main
+from tether_sim.cli.main import main
 from tether_sim.errors import ParameterError
-from tether_sim.reel_map import cell_params, reel_map
-from tether_sim.schema import load_scenario
-from tether_sim.simulation import Simulation
+from tether_sim.studies.reelmap import cell_params, reel_map
+from tether_sim.config.schema import load_scenario
+from tether_sim.core.simulation import Simulation
 
 
 @pytest.fixture(scope="module")

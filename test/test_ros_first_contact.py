@@ -12,8 +12,8 @@ import pytest
 
 from conftest import REPO, SCENARIOS, wait_for
 from rosutil import Listener, Tail
-from tether_sim.schema import load_scenario
-from tether_sim.simulation import Simulation
+from tether_sim.config.schema import load_scenario
+from tether_sim.core.simulation import Simulation
 
 pytestmark = pytest.mark.ros
 FIG4 = str(SCENARIOS / "paper_fig4.yaml")

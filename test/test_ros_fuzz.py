@@ -12,8 +12,8 @@ import pytest
 
 from conftest import SCENARIOS, wait_for
 from rosutil import Listener, Tail
-from tether_sim.schema import PARAMS, load_scenario
-from tether_sim.simulation import Simulation
+from tether_sim.config.schema import PARAMS, load_scenario
+from tether_sim.core.simulation import Simulation
 from tether_sim.topics import JOINT_NAMES
 
 pytestmark = [pytest.mark.ros, pytest.mark.fuzz]

@@ -16,8 +16,8 @@ import pytest
 
 from conftest import SCENARIOS
 from rosutil import Listener, Tail, max_diff
-from tether_sim.schema import load_scenario
-from tether_sim.simulation import Simulation
+from tether_sim.config.schema import load_scenario
+from tether_sim.core.simulation import Simulation
 
 pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from conftest import REPO
-from tether_sim.schema import PARAMS
+from tether_sim.config.schema import PARAMS
 
 pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
 

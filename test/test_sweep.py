@@ -10,11 +10,17 @@ import numpy as np
 import pytest
 
 from conftest import mesh_data
-from tether_sim.cli import main
-from tether_sim.schema import ParameterError, load_scenario
-from tether_sim.simulation import Simulation
-from tether_sim.sweep import (STATUS_CROSSED, STATUS_NO_CROSSING, STATUS_NO_STEADY_STATE, SweepSpec, check_memory,
-                              run_sweep)
+from tether_sim.cli.main import main
+from tether_sim.config.schema import ParameterError, load_scenario
+from tether_sim.core.simulation import Simulation
+from tether_sim.studies.sweep import (
+    STATUS_CROSSED,
+    STATUS_NO_CROSSING,
+    STATUS_NO_STEADY_STATE,
+    SweepSpec,
+    check_memory,
+    run_sweep,
+)
 
 # A small grid around the paper's point that holds all three statuses (checked below).
 ALT = (140.0, 190.0, 6)
@@ -105,7 +111,7 @@ def test_unreachable_scheduler_is_a_parameter_error(params):
 def test_progress_bar_only_on_a_terminal(monkeypatch):
     import io
 
-    from tether_sim.sweep import _progress
+    from tether_sim.studies.sweep import _progress
 
     class Tty(io.StringIO):
         def isatty(self) -> bool:

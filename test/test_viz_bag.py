@@ -11,9 +11,9 @@ import numpy as np
 
 from conftest import REPO, SCENARIOS
 from test_viz_scene import expected_scenes, scenario_json
-from tether_sim.scene_geometry import parse_scenario, scene_state
-from tether_sim.schema import PARAM_BY_NAME
-from tether_sim.simulation import Simulation
+from tether_sim.protocol.scene import parse_scenario, scene_state
+from tether_sim.config.schema import PARAM_BY_NAME
+from tether_sim.core.simulation import Simulation
 
 
 def test_scene_in_the_bag(procs, tmp_path):

@@ -102,7 +102,7 @@ def test_live_server_protocol():
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
 
-    from tether_sim.foxglove_live import FoxgloveError, LiveServer
+    from tether_sim.protocol.foxglove_bridge import FoxgloveError, LiveServer
 
     topics = [("/tether/theta", "std_msgs/msg/Float64"), ("/tether/joint_states", "sensor_msgs/msg/JointState"),
               ("/tether/scene", "visualization_msgs/msg/MarkerArray"), ("/x/bad", "nopkg/msg/Nothing")]
@@ -168,7 +168,7 @@ def test_bringup_foxglove_serves_theta(ros_env, procs):
 
     from rosutil import Listener, Tail
     from tether_sim import topics
-    from tether_sim.simulation import Simulation
+    from tether_sim.core.simulation import Simulation
 
     sim = Simulation.from_scenario("paper_fig4", orbits=2.0)
     res = sim.run()
@@ -238,7 +238,7 @@ def test_bringup_foxglove_serves_theta(ros_env, procs):
 
 def test_bringup_foxglove_port_taken(ros_env, procs):
     """A port already in use: bringup exits with status 2 and one line naming the option, before any run."""
-    from tether_sim.foxglove_live import LiveServer
+    from tether_sim.protocol.foxglove_bridge import LiveServer
 
     server = LiveServer([("/tether/theta", "std_msgs/msg/Float64")], port=0)
     try:

@@ -10,7 +10,7 @@ import pytest
 
 from conftest import REPO
 from tether_sim import topics
-from tether_sim.simulation import Simulation
+from tether_sim.core.simulation import Simulation
 
 LAYOUT = REPO / "foxglove" / "tether_sim_layout.json"
 SCRIPT_PREFIX = "/studio_script/"

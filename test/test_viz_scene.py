@@ -10,10 +10,8 @@ import numpy as np
 import pytest
 
 from tether_sim.errors import ParameterError
-from tether_sim.scene_geometry import (
-    FRAME, orbit_axes, parse_scenario, scene_state, subsatellite_position,
-)
-from tether_sim.simulation import Simulation
+from tether_sim.protocol.scene import FRAME, orbit_axes, parse_scenario, scene_state, subsatellite_position
+from tether_sim.core.simulation import Simulation
 
 
 def scenario_json(sim: Simulation, run: int = 0) -> str:
@@ -112,7 +110,7 @@ def test_inclined_orbit_sun_and_shadow(shadow):
     angle, day/night is the core's lit fraction, and with the cylindrical shadow the inset's drawn shadow
     (a cylinder of the Earth's radius along -Sun) contains the main body's dot exactly when the core says
     night (away from 1e-6 rad of the switches)."""
-    from tether_sim.orbit import OrbitGeometry
+    from tether_sim.core.orbit import OrbitGeometry
 
     sim = Simulation.from_scenario("paper_fig4", orbit_model="inclined", inclination_deg=51.6, raan_deg=30.0,
                                    shadow_model=shadow, orbits=1.0)

@@ -10,7 +10,7 @@ import pytest
 
 from conftest import REPO
 from tether_sim import topics
-from tether_sim.scene_geometry import orbit_axes, subsatellite_position
+from tether_sim.protocol.scene import orbit_axes, subsatellite_position
 
 URDF_PATH = REPO / "urdf" / "tether_sim.urdf"
 

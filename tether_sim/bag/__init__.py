@@ -26,19 +26,19 @@ with a file is a :class:`~tether_sim.errors.BagError` with a one-line
 message.  Readers and writers do no I/O in their constructors: ``open()``
 (or ``with``) does it, ``close()`` finishes, as in ``rosbags.rosbag2``.
 Nothing here imports rclpy at import time.  The analysis of a recorded run
-(the libration series) is :mod:`tether_sim.bag_analysis`.
+(the libration series) is :mod:`tether_sim.bag.report`.
 """
 
 from __future__ import annotations
 
-from ..errors import BagError
-from .cdr import clock_ns, has_leading_stamp, stamp_ns
-from .metadata import METADATA_VERSION, TopicInfo
-from .msgdefs import get_message_class, message_definition, type_hash
-from .qos import MAX_DEPTH, check_qos_profile, dump_qos_yaml, parse_qos_yaml, qos_from_dict, qos_to_dict
-from .reader import BagMessage, BagReader
-from .writer import BagWriter
-from .yaml_emit import dump_yaml
+from tether_sim.errors import BagError
+from tether_sim.bag.cdr import clock_ns, has_leading_stamp, stamp_ns
+from tether_sim.bag.metadata import METADATA_VERSION, TopicInfo
+from tether_sim.bag.msgdefs import get_message_class, message_definition, type_hash
+from tether_sim.bag.qos import MAX_DEPTH, check_qos_profile, dump_qos_yaml, parse_qos_yaml, qos_from_dict, qos_to_dict
+from tether_sim.bag.reader import BagMessage, BagReader
+from tether_sim.bag.writer import BagWriter
+from tether_sim.bag.yaml_emit import dump_yaml
 
 __all__ = [
     "BagError", "BagWriter", "BagReader", "BagMessage", "TopicInfo", "message_definition", "qos_to_dict",

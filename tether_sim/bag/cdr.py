@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import struct
 
-from ..errors import BagError
-from .msgdefs import get_message_class
+from tether_sim.errors import BagError
+from tether_sim.bag.msgdefs import get_message_class
 
 __all__ = ["clock_ns", "stamp_ns", "has_leading_stamp"]
 

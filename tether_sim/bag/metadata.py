@@ -16,7 +16,7 @@ from typing import Any
 
 import yaml
 
-from ..errors import BagError
+from tether_sim.errors import BagError
 
 __all__ = ["METADATA_VERSION", "PROFILE", "SCHEMA_ENCODING", "MESSAGE_ENCODING", "STORAGE_ID", "TopicInfo",
            "bagfile_information", "read_metadata_yaml", "first_line", "short", "MAX_METADATA_BYTES"]

@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..errors import BagError
+from tether_sim.errors import BagError
 
 __all__ = ["SEPARATOR", "message_definition", "type_hash", "get_message_class", "parse_type_name"]
 

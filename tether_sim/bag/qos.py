@@ -14,9 +14,9 @@ from typing import Any, Mapping, Sequence
 
 import yaml
 
-from ..errors import BagError
-from .metadata import short
-from .yaml_emit import dump_yaml
+from tether_sim.errors import BagError
+from tether_sim.bag.metadata import short
+from tether_sim.bag.yaml_emit import dump_yaml
 
 __all__ = ["INFINITE", "MAX_DEPTH", "qos_to_dict", "qos_from_dict", "check_qos_profile", "dump_qos_yaml",
            "parse_qos_yaml"]

@@ -16,10 +16,17 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, BinaryIO, Iterable, Iterator, NamedTuple
 
-from ..errors import BagError
-from .metadata import MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING, TopicInfo, first_line, read_metadata_yaml
-from .msgdefs import get_message_class
-from .qos import parse_qos_yaml
+from tether_sim.errors import BagError
+from tether_sim.bag.metadata import (
+    MESSAGE_ENCODING,
+    PROFILE,
+    SCHEMA_ENCODING,
+    TopicInfo,
+    first_line,
+    read_metadata_yaml,
+)
+from tether_sim.bag.msgdefs import get_message_class
+from tether_sim.bag.qos import parse_qos_yaml
 
 __all__ = ["BagReader", "BagMessage"]
 

@@ -19,11 +19,11 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence, TypeVar
 
-from ..errors import BagError
-from .metadata import MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING, TopicInfo, bagfile_information
-from .msgdefs import message_definition, type_hash
-from .qos import dump_qos_yaml
-from .yaml_emit import dump_yaml
+from tether_sim.errors import BagError
+from tether_sim.bag.metadata import MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING, TopicInfo, bagfile_information
+from tether_sim.bag.msgdefs import message_definition, type_hash
+from tether_sim.bag.qos import dump_qos_yaml
+from tether_sim.bag.yaml_emit import dump_yaml
 
 __all__ = ["BagWriter", "COMPRESSIONS"]
 
@@ -32,7 +32,7 @@ _T = TypeVar("_T")
 
 
 def _library() -> str:
-    from .. import __version__
+    from tether_sim import __version__
     try:
         from mcap import __version__ as mv
     except ImportError:  # pragma: no cover - an mcap without a version attribute

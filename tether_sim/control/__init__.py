@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from ..schema import CONTROLLERS, ParameterError, validate
-from .laws import ControlLaw, ReelLimits, RobustLaw, RuppLaw
+from tether_sim.config.schema import CONTROLLERS, ParameterError, validate
+from tether_sim.control.laws import ControlLaw, ReelLimits, RobustLaw, RuppLaw
 
 __all__ = ["CONTROLLERS", "make_controller", "ControlLaw", "ReelLimits", "RobustLaw", "RuppLaw"]
 

@@ -1,9 +1,9 @@
 """Reel-rate control laws: the classical Rupp-type law and the robust worst-case design (no ROS).
 
 A law is a callable ``law(state) -> dl/dt`` (m/s) taking the state at the
-START of a step (:class:`tether_sim.simulation.State`, or anything with its
+START of a step (:class:`tether_sim.core.simulation.State`, or anything with its
 attribute names) and returning the reel rate held over that step, as
-:meth:`Simulation.run(controller=...) <tether_sim.simulation.Simulation.run>`
+:meth:`Simulation.run(controller=...) <tether_sim.core.simulation.Simulation.run>`
 and the ``controller`` node call it.  Laws keep memory between calls (the
 density estimate and the preview); :meth:`ControlLaw.reset` starts over.
 
@@ -25,14 +25,14 @@ from typing import Any, Mapping, Protocol
 
 import numpy as np
 
-from .. import kernels
-from ..density import run_span
-from ..physics import TetherConfig, drag_parameter
-from ..schema import ParameterError, validate
-from ..simulation import Simulation
-from .hinf import HinfResult, hinf_state_feedback
-from .model import DesignModel
-from .periodic import PeriodicOrbit, periodic_optimum
+from tether_sim.core.integrators import taylor as kernels
+from tether_sim.core.density import run_span
+from tether_sim.core.physics import TetherConfig, drag_parameter
+from tether_sim.config.schema import ParameterError, validate
+from tether_sim.core.simulation import Simulation
+from tether_sim.control.hinf import HinfResult, hinf_state_feedback
+from tether_sim.control.model import DesignModel
+from tether_sim.control.periodic import PeriodicOrbit, periodic_optimum
 
 __all__ = ["StateLike", "ReelLimits", "DensityEstimator", "ControlLaw", "RuppLaw", "RobustLaw", "robust_design",
            "RobustDesign"]

@@ -28,7 +28,7 @@ This is the minimum the reel can do against a known, repeating density step
 at the band corners of issue 10 (0.8e-9 and 1.25e-9 kg/m^3 at 160 km, 0.2 m/s)
 the least peak to peak found is 3.6 deg (day thin) and 2.45 deg (day dense), and
 it needs all of the rate: at 0.18 m/s the same search finds 7.4 and 6.9 deg
-(:func:`tether_sim.control.analysis.schedule_floor`, with the robust law's band
+(:func:`tether_sim.control.uncertainty.schedule_floor`, with the robust law's band
 |theta - theta_r| <= 0.1 rad and C_i guard).
 :class:`~tether_sim.control.laws.RobustLaw` tracks this schedule.
 """
@@ -42,8 +42,8 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
-from .. import kernels
-from .model import rhs
+from tether_sim.core.integrators import taylor as kernels
+from tether_sim.control.model import rhs
 
 __all__ = ["PeriodicOrbit", "periodic_optimum"]
 

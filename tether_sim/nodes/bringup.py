@@ -23,10 +23,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
-from .density_model import DensityModelNode
-from .monitor import MonitorNode
-from .params import run_nodes
-from .simulator import SimulatorNode
+from tether_sim.nodes.density_model import DensityModelNode
+from tether_sim.nodes.monitor import MonitorNode
+from tether_sim.nodes.params import run_nodes
+from tether_sim.nodes.simulator import SimulatorNode
 
 __all__ = ["build_parser", "make_nodes", "main"]
 
@@ -67,24 +67,24 @@ def make_nodes(args: argparse.Namespace, **node_kwargs: Any) -> list[Node]:
     if not args.no_monitor:
         nodes.append(MonitorNode(**node_kwargs))
     if not args.no_scene:
-        from .scene import SceneNode
+        from tether_sim.nodes.scene import SceneNode
 
         nodes.append(SceneNode(**node_kwargs))
     if args.foxglove:
-        from .foxglove_bridge import FoxgloveBridge  # foxglove-sdk only when asked for
+        from tether_sim.nodes.foxglove_bridge import FoxgloveBridge  # foxglove-sdk only when asked for
 
         nodes.append(FoxgloveBridge(args.foxglove_host, args.foxglove_port, **node_kwargs))
     if getattr(args, "controller", "none") != "none":
         from rclpy.parameter import Parameter
 
-        from .controller import ControllerNode  # python-control and slycot only when a law is asked for
+        from tether_sim.nodes.controller import ControllerNode  # python-control and slycot only when a law is asked for
 
         kw = dict(node_kwargs)
         kw["parameter_overrides"] = list(kw.get("parameter_overrides", [])) + [
             Parameter("controller", Parameter.Type.STRING, args.controller)]
         nodes.append(ControllerNode(**kw))
     if args.record:
-        from .recorder import Recorder  # the recorder (and MCAP) only when asked for
+        from tether_sim.nodes.recorder import Recorder  # the recorder (and MCAP) only when asked for
 
         nodes.append(Recorder(output=args.record, **node_kwargs))
     return nodes

@@ -10,7 +10,7 @@ sample it publishes one /tether/reel_rate_cmd (sensor_msgs/JointState, name
 the law's command for the step that starts at that sample; the simulator in
 ``reel_rate_source: command`` holds it over that step (lockstep).  The protocol
 state (stamps, repeats, resets, bad samples) is
-:class:`tether_sim.control.session.ControllerSession`; a sample it cannot use
+:class:`tether_sim.protocol.controller.ControllerSession`; a sample it cannot use
 gets no command and a throttled warning.  Parameters: the schema's physics,
 atmosphere, orbit, initial, integration and control groups; a change rebuilds
 the law, which starts over.
@@ -26,10 +26,15 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from ..control.session import LENGTH, ControllerSession
-from ..schema import PARAMS
-from . import qos
-from .params import answer_set_parameters, declare_schema_parameters, run_node, use_sim_time_by_default
+from tether_sim.protocol.controller import LENGTH, ControllerSession
+from tether_sim.config.schema import PARAMS
+from tether_sim.nodes import qos
+from tether_sim.nodes.params import (
+    answer_set_parameters,
+    declare_schema_parameters,
+    run_node,
+    use_sim_time_by_default,
+)
 
 __all__ = ["ControllerNode", "main", "CONTROLLER_GROUPS"]
 

@@ -35,11 +35,17 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Bool, Float64
 
-from ..density import DensityModel, make_model
-from ..physics import TetherConfig
-from ..schema import validate
-from . import qos
-from .params import answer_set_parameters, check_update, declare_schema_parameters, run_node, use_sim_time_by_default
+from tether_sim.core.density import DensityModel, make_model
+from tether_sim.core.physics import TetherConfig
+from tether_sim.config.schema import validate
+from tether_sim.nodes import qos
+from tether_sim.nodes.params import (
+    answer_set_parameters,
+    check_update,
+    declare_schema_parameters,
+    run_node,
+    use_sim_time_by_default,
+)
 
 __all__ = ["DensityModelNode", "build_model", "main"]
 
@@ -55,7 +61,7 @@ def build_model(values: dict[str, Any]) -> DensityModel:
     cfg = TetherConfig.from_params(p)
     for rho, name in ((model.rho_day, "rho_day_kg_m3"), (model.rho_night, "rho_night_kg_m3")):
         if not math.isfinite(cfg.drag_parameter(rho)):
-            from ..errors import ParameterError
+            from tether_sim.errors import ParameterError
             raise ParameterError(name, f"gives a drag parameter that is not finite ({rho!r} kg/m^3)")
         cfg.check_density(rho, name)
     return model

@@ -8,7 +8,7 @@
 
 Foxglove app: *Open connection* -> *Foxglove WebSocket* -> ``ws://127.0.0.1:8765``.  No ROS is needed on
 the viewing side: the channels carry the serialized CDR bytes with ``ros2msg`` schemas, as
-foxglove_bridge's do (:mod:`tether_sim.foxglove_live`).
+foxglove_bridge's do (:mod:`tether_sim.protocol.foxglove_bridge`).
 
 Every topic of :data:`tether_sim.topics.TOPICS` is advertised at start.  A ROS subscription
 (``raw=True``: the bytes are forwarded as received, never decoded) exists only while a client
@@ -32,13 +32,13 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
-from .. import topics
-from ..bag import clock_ns, get_message_class, has_leading_stamp
-from ..errors import TetherSimError
-from ..foxglove_live import DEFAULT_HOST, DEFAULT_PORT, LiveServer
-from . import qos
-from .params import run_node
-from .stamps import steady_clock
+from tether_sim import topics
+from tether_sim.bag import clock_ns, get_message_class, has_leading_stamp
+from tether_sim.errors import TetherSimError
+from tether_sim.protocol.foxglove_bridge import DEFAULT_HOST, DEFAULT_PORT, LiveServer
+from tether_sim.nodes import qos
+from tether_sim.nodes.params import run_node
+from tether_sim.nodes.stamps import steady_clock
 
 __all__ = ["FoxgloveBridge", "POLL_S", "build_parser", "main"]
 
@@ -61,7 +61,7 @@ class _Polled(CallbackGroup):
 class FoxgloveBridge(Node):
     """Forwards the tether_sim topics that Foxglove clients subscribe to (see the module docstring).
 
-    Raises :class:`~tether_sim.foxglove_live.FoxgloveError` when the server cannot listen on ``host:port``.
+    Raises :class:`~tether_sim.protocol.foxglove_bridge.FoxgloveError` when the server cannot listen on ``host:port``.
     """
 
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, **node_kwargs: Any):

@@ -1,5 +1,5 @@
 """``monitor``: flags every crossing of the local horizontal, a slack tether and a large out-of-plane angle,
-and reports the libration on /diagnostics; wiring over :class:`tether_sim.pairing.Watch`.
+and reports the libration on /diagnostics; wiring over :class:`tether_sim.protocol.monitor.Watch`.
 
 Run alone::
 
@@ -24,11 +24,17 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from ..pairing import ERROR, OK, WARN, Event, Watch, hermite_crossings
-from ..topics import JOINT_NAMES
-from . import qos
-from .params import answer_set_parameters, check_update, declare_schema_parameters, run_node, use_sim_time_by_default
-from .stamps import sim_time_msg, steady_clock
+from tether_sim.protocol.monitor import ERROR, OK, WARN, Event, Watch, hermite_crossings
+from tether_sim.topics import JOINT_NAMES
+from tether_sim.nodes import qos
+from tether_sim.nodes.params import (
+    answer_set_parameters,
+    check_update,
+    declare_schema_parameters,
+    run_node,
+    use_sim_time_by_default,
+)
+from tether_sim.nodes.stamps import sim_time_msg, steady_clock
 
 __all__ = ["MonitorNode", "hermite_crossings", "main"]
 

@@ -1,7 +1,7 @@
-"""Declare a node's ROS parameters from :mod:`tether_sim.schema` and validate them the same way as the CLI.
+"""Declare a node's ROS parameters from :mod:`tether_sim.config.schema` and validate them the same way as the CLI.
 
 Every node uses :func:`declare_schema_parameters` at start (bad values raise
-:class:`~tether_sim.schema.ParameterError`, which :func:`run_node` turns into
+:class:`~tether_sim.config.schema.ParameterError`, which :func:`run_node` turns into
 one error line and exit status 2) and :func:`check_update` in its
 on-set-parameters callback (bad values: ``SetParametersResult(successful=False)``
 and nothing changes).
@@ -20,8 +20,8 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..errors import TetherSimError
-from ..schema import PARAMS, Param, ParameterError, check_params_files, json_safe, validate
+from tether_sim.errors import TetherSimError
+from tether_sim.config.schema import PARAMS, Param, ParameterError, check_params_files, json_safe, validate
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
            "use_sim_time_by_default", "warn_unknown_overrides", "run_node", "run_nodes", "answer_set_parameters",

@@ -9,10 +9,27 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .. import topics as _t
-from ..topics import (  # noqa: F401  (re-exported: the nodes import names from here)
-    CLOCK, CROSSING, DENSITY, DENSITY_REQUEST, DENSITY_STAMPED, DIAGNOSTICS, DRAG, EVENT_DEPTH, IS_DAY,
-    JOINT_STATES, OUT_OF_PLANE, PSI, REEL_RATE_CMD, SCENARIO, SCENE, SLACK, STATE_DEPTH, THETA, THETA_RATE,
+from tether_sim import topics as _t
+from tether_sim.topics import (
+    CLOCK,
+    CROSSING,
+    DENSITY,
+    DENSITY_REQUEST,
+    DENSITY_STAMPED,
+    DIAGNOSTICS,
+    DRAG,
+    EVENT_DEPTH,
+    IS_DAY,
+    JOINT_STATES,
+    OUT_OF_PLANE,
+    PSI,
+    REEL_RATE_CMD,
+    SCENARIO,
+    SCENE,
+    SLACK,
+    STATE_DEPTH,
+    THETA,
+    THETA_RATE,
 )
 
 __all__ = [

@@ -45,10 +45,10 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .. import topics as topic_table
-from ..bag import BagError, BagWriter, clock_ns, get_message_class, has_leading_stamp, qos_to_dict
-from ..bag.clock_index import ClockIndex, HeldMessages
-from .stamps import steady_clock
+from tether_sim import topics as topic_table
+from tether_sim.bag import BagError, BagWriter, clock_ns, get_message_class, has_leading_stamp, qos_to_dict
+from tether_sim.protocol.recorder import ClockIndex, HeldMessages
+from tether_sim.nodes.stamps import steady_clock
 
 __all__ = ["Recorder", "TOPICS", "main"]
 

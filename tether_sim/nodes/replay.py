@@ -32,7 +32,7 @@ import threading
 import time
 from typing import Any, Iterable, Iterator, Sequence
 
-from ..bag import MAX_DEPTH, BagError, BagMessage, BagReader, get_message_class, qos_from_dict
+from tether_sim.bag import MAX_DEPTH, BagError, BagMessage, BagReader, get_message_class, qos_from_dict
 
 __all__ = ["Player", "main"]
 

@@ -8,7 +8,7 @@
 It listens to ``/tether/joint_states`` (theta, phi, l with the sim-time stamp) and
 ``/tether/scenario`` (Psi at the start, omega, the day/night arcs) and publishes, every
 ``scene_period_s`` of simulated time, one MarkerArray in the fixed frame ``orbit_frame``
-(:mod:`tether_sim.scene_geometry`): main body, tether, subsatellite, local vertical and
+(:mod:`tether_sim.protocol.scene`): main body, tether, subsatellite, local vertical and
 horizontal, the steady-state direction theta_0 of the current arc, the Sun direction, an
 orbit inset to scale (Earth, orbit, the Earth's shadow, the main body's place) and a text saying
 day or night.  Every marker's header.stamp is the sim time of the sample it draws; the markers keep
@@ -44,13 +44,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .. import topics
-from ..bag import stamp_ns
-from ..errors import TetherSimError
-from ..scene_geometry import FRAME, SceneScenario, SceneState, parse_scenario, scene_state
-from . import qos
-from .params import answer_set_parameters, check_update, declare_schema_parameters, run_node
-from .stamps import steady_clock
+from tether_sim import topics
+from tether_sim.bag import stamp_ns
+from tether_sim.errors import TetherSimError
+from tether_sim.protocol.scene import FRAME, SceneScenario, SceneState, parse_scenario, scene_state
+from tether_sim.nodes import qos
+from tether_sim.nodes.params import answer_set_parameters, check_update, declare_schema_parameters, run_node
+from tether_sim.nodes.stamps import steady_clock
 
 __all__ = ["SceneNode", "build_markers", "joint_values", "main"]
 

@@ -1,5 +1,5 @@
 """``simulator``: steps the libration and publishes the state (the time authority); wiring over
-:class:`tether_sim.lockstep.Lockstep`, which holds every protocol decision (see its docstring).
+:class:`tether_sim.protocol.simulator.Lockstep`, which holds every protocol decision (see its docstring).
 
 Run alone (its own density model, paced so one orbit takes about 5 s)::
 
@@ -31,18 +31,23 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
-from .. import kernels
-from ..lockstep import Lockstep, Request
-from ..errors import TetherSimError
-from ..simulation import Simulation, Stepper
-from ..topics import JOINT_NAMES
-from . import qos
-from .params import (
-    GROUPS, answer_set_parameters, check_update, declare_schema_parameters, json_safe, run_node,
+from tether_sim.core.integrators import taylor as kernels
+from tether_sim.protocol.simulator import Lockstep, Request
+from tether_sim.errors import TetherSimError
+from tether_sim.core.simulation import Simulation, Stepper
+from tether_sim.topics import JOINT_NAMES
+from tether_sim.nodes import qos
+from tether_sim.nodes.params import (
+    GROUPS,
+    answer_set_parameters,
+    check_update,
+    declare_schema_parameters,
+    json_safe,
+    run_node,
     warn_unknown_overrides,
 )
-from .stamps import sim_time_msg, stamp_ns, steady_clock
-from .state import joint_state_values
+from tether_sim.nodes.stamps import sim_time_msg, stamp_ns, steady_clock
+from tether_sim.protocol.joint_state import joint_state_values
 
 __all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "count_steps", "build", "main"]  # stamps re-exported
 
@@ -68,7 +73,7 @@ def build(values: dict[str, Any]) -> Simulation:
     """The full check of a value set (the run must be possible), as at start and on every parameter change."""
     f = values.get("realtime_factor", 0.0)
     if 0.0 < f < 1e-3:
-        from ..errors import ParameterError
+        from tether_sim.errors import ParameterError
         raise ParameterError("realtime_factor", f"must be 0 (full speed) or >= 0.001, got {f:g}")
     return Simulation(values)
 

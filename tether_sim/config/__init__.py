@@ -1,0 +1,1 @@
+"""Configuration: the parameter schema, scenario files and the typed run configuration."""

@@ -1,0 +1,620 @@
+"""The one parameter schema of tether_sim.
+
+Every knob of a run is declared here once: its name (ROS parameter naming,
+unit in the name where it has one), type, default, unit, allowed range and a
+description.  The CLI builds its options from it, the YAML files in
+``msg_configs/`` are checked against it and the ROS nodes declare their
+parameters (with descriptors) from it, so the three can never disagree.
+
+A scenario file is a ROS 2 parameter file, so the same file works for
+``tether-sim simulate --scenario FILE`` and for
+``ros2 run tether_sim simulator --ros-args --params-file FILE``::
+
+    /**:
+      ros__parameters:
+        altitude_km: 160.0
+        rho_night_kg_m3: 1.04e-9
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import stat
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence, cast
+
+import yaml
+
+from tether_sim.errors import ParameterError, clip, short_repr
+
+__all__ = [
+    "ParameterError",
+    "Param",
+    "PARAMS",
+    "PARAM_BY_NAME",
+    "DENSITY_MODELS",
+    "CONTROLLERS",
+    "defaults",
+    "validate",
+    "load_yaml",
+    "parse_parameter_file",
+    "check_params_files",
+    "ros_params_files",
+    "rcl_scalar",
+    "MAX_FILE_BYTES",
+    "scenario_path",
+    "list_scenarios",
+    "load_scenario",
+    "dump_yaml",
+    "json_safe",
+]
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: name, type, default, unit, range and description.
+
+    ``minimum``/``maximum`` are inclusive unless ``exclusive_min`` /
+    ``exclusive_max`` is set; ``choices`` restricts a string.
+    """
+
+    name: str
+    type: type
+    default: Any
+    unit: str
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    exclusive_min: bool = False
+    exclusive_max: bool = False
+    choices: tuple[str, ...] = ()
+    group: str = "physics"
+    cli: bool = True
+
+    def range_text(self) -> str:
+        """The allowed values in words, e.g. ``> 0`` or ``[0, 2000]``."""
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        lo, hi = self.minimum, self.maximum
+        if lo is not None and hi is not None:
+            return f"{'(' if self.exclusive_min else '['}{lo:g}, {hi:g}{')' if self.exclusive_max else ']'}"
+        if lo is not None:
+            return f"{'>' if self.exclusive_min else '>='} {lo:g}"
+        if hi is not None:
+            return f"{'<' if self.exclusive_max else '<='} {hi:g}"
+        return "any"
+
+    def check(self, value: Any, *, strict: bool = False) -> Any:
+        """Return ``value`` coerced to the parameter's type, or raise ParameterError.
+
+        ``strict`` (parameter files): the value must already have the parameter's ROS 2 type, as rcl
+        types it (a float parameter refuses the integer ``160``, an integer one the double ``1.0``).
+        """
+        unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
+        if self.type is bool:
+            if not isinstance(value, bool):
+                raise ParameterError(self.name, f"must be true or false, got {short_repr(value)}")
+            return value
+        if self.type is str:
+            if not isinstance(value, str):
+                raise ParameterError(self.name, f"must be a string, got {short_repr(value)}")
+            if self.choices and value not in self.choices:
+                raise ParameterError(self.name, f"must be {self.range_text()}, got {short_repr(value)}")
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(self.name, f"must be a number ({self.range_text()}{unit}), got {short_repr(value)}")
+        if strict and self.type is float and not isinstance(value, float):
+            raise ParameterError(self.name, f"must be a floating-point number, got the integer {short_repr(value)} "
+                                 f"(ROS 2 types it as an integer: write {short_repr(value)}.0)")
+        if strict and self.type is int and not isinstance(value, int):
+            raise ParameterError(self.name, f"must be an integer, got {short_repr(value)} (ROS 2 types it as a "
+                                 "double)")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ParameterError(self.name, f"must be finite ({self.range_text()}{unit}), got {value!r}")
+        if self.type is int:
+            if value != int(value):
+                raise ParameterError(self.name, f"must be a whole number, got {short_repr(value)}")
+            value = int(value)
+        else:
+            try:
+                value = float(value)
+            except OverflowError:  # an integer beyond the double range
+                raise ParameterError(self.name, f"must be {self.range_text()}{unit}, got {short_repr(value)}") \
+                    from None
+        lo, hi = self.minimum, self.maximum
+        bad = (
+            (lo is not None and (value <= lo if self.exclusive_min else value < lo))
+            or (hi is not None and (value >= hi if self.exclusive_max else value > hi))
+        )
+        if bad:
+            raise ParameterError(self.name, f"must be {self.range_text()}{unit}, got {short_repr(value, 40)}")
+        return value
+
+
+DENSITY_MODELS = ("two_level", "nrlmsis", "smooth", "nrlmsis_track")
+ORBIT_MODELS = ("ecliptic", "inclined")
+SHADOW_MODELS = ("cylindrical", "conical")
+LENGTH_LAWS = ("rate", "exponential")
+CONTROLLERS = ("none", "rupp", "robust")
+
+PARAMS: tuple[Param, ...] = (
+    # --- orbit and tether (paper, Nomenclature and Eqs. 2-3) ---
+    Param("earth_radius_km", float, 6378.0, "km", "Earth radius R_E (paper: 6378 km)", 1000.0, 100000.0),
+    Param("altitude_km", float, 160.0, "km", "Circular-orbit altitude h; R = R_E + h (Eq. 3)", 0.0, 100000.0),
+    Param("gravitational_parameter_m3_s2", float, 3.986004418e14, "m^3/s^2",
+          "Earth gravitational parameter mu; omega = sqrt(mu / R^3)", 0.0, None, exclusive_min=True),
+    Param("drag_coefficient", float, 2.2, "1", "Aerodynamic drag coefficient C_D", 0.0, None, exclusive_min=True),
+    Param("area_m2", float, 1.0, "m^2", "Subsatellite area A normal to its velocity", 0.0, None, exclusive_min=True),
+    Param("mass_kg", float, 20.0, "kg", "Subsatellite mass m", 0.0, None, exclusive_min=True),
+    Param("tether_length_m", float, 1000.0, "m", "Tether length l", 0.0, None, exclusive_min=True),
+    # --- atmosphere ---
+    Param("density_model", str, "two_level", "", "Density model: two_level (paper), nrlmsis (NRLMSIS 2.1 at the "
+          "subsolar and antisolar points), smooth (two levels blended over transition_width_deg), nrlmsis_track "
+          "(NRLMSIS 2.1 along the actual track: latitude, longitude, local time)", choices=DENSITY_MODELS,
+          group="atmosphere"),
+    Param("corotating_atmosphere", bool, False, "", "Drag from the wind relative to an atmosphere co-rotating "
+          "with the Earth (false: the paper's, opposite the orbital velocity)", group="atmosphere"),
+    Param("earth_rotation_rad_s", float, 7.2921159e-5, "rad/s", "Earth rotation rate omega_E (co-rotating "
+          "atmosphere, track longitudes)", 0.0, 1e-3, group="atmosphere"),
+    # at most 10 kg/m^3 (8x sea level): anything denser is no atmosphere, and 1e308 would overflow the sweeps
+    Param("rho_day_kg_m3", float, 1.1177e-9, "kg/m^3", "Day density rho_1 (two_level and smooth models)",
+          0.0, 10.0, group="atmosphere"),
+    Param("rho_night_kg_m3", float, 1.04e-9, "kg/m^3", "Night (Earth-shadow) density rho_2 (two_level and smooth)",
+          0.0, 10.0, group="atmosphere"),
+    Param("transition_width_deg", float, 5.0, "deg", "Angular width of the smooth day/night transition",
+          0.0, 90.0, exclusive_min=True, group="atmosphere"),
+    Param("f107_sfu", float, 150.0, "sfu", "NRLMSIS daily F10.7 solar flux (always explicit: nothing is downloaded)",
+          0.0, 1000.0, exclusive_min=True, group="atmosphere"),
+    Param("f107a_sfu", float, 150.0, "sfu", "NRLMSIS 81-day mean F10.7", 0.0, 1000.0, exclusive_min=True,
+          group="atmosphere"),
+    Param("ap", float, 4.0, "1", "NRLMSIS daily geomagnetic Ap index", 0.0, 400.0, group="atmosphere"),
+    Param("msis_epoch", str, "2000-03-20T12:00:00", "UTC", "NRLMSIS date and time (ISO 8601, UTC); fixes the "
+          "subsolar point and season; also the epoch of the run's start for the orbit and the Sun",
+          group="atmosphere"),
+    # --- orbit and shadow (beyond the paper; the defaults are the paper's) ---
+    Param("orbit_model", str, "ecliptic", "", "Orbit: ecliptic (paper: the Sun fixed in the orbit plane), "
+          "inclined (inclination_deg, raan_deg at msis_epoch, Sun from an offline ephemeris)",
+          choices=ORBIT_MODELS, group="orbit"),
+    Param("inclination_deg", float, 51.6, "deg", "Inclination of the inclined orbit to the equator", 0.0, 180.0,
+          group="orbit"),
+    Param("raan_deg", float, 0.0, "deg", "Right ascension of the ascending node of the inclined orbit", 0.0,
+          360.0, group="orbit"),
+    Param("shadow_model", str, "cylindrical", "", "Earth shadow: cylindrical (paper) or conical (umbra and "
+          "penumbra, density weighted by the lit fraction of the solar disk)", choices=SHADOW_MODELS,
+          group="orbit"),
+    # --- tether length law (beyond the paper; the defaults keep the paper's constant length) ---
+    Param("length_law", str, "rate", "", "Tether length law: rate (dl/dt = length_rate_m_s until a length limit), "
+          "exponential (dl/dt = length_rate_m_s * l / tether_length_m until a limit); a controller's command "
+          "overrides either", choices=LENGTH_LAWS, group="tether"),
+    Param("length_rate_m_s", float, 0.0, "m/s", "Reel rate dl/dt at the start (> 0 deploys, < 0 retrieves; "
+          "0 = the paper's constant length)", -100.0, 100.0, group="tether"),
+    Param("length_min_m", float, 1.0, "m", "Shortest tether: retrieval stops here", 0.0, None,
+          exclusive_min=True, group="tether"),
+    Param("length_max_m", float, 100000.0, "m", "Longest tether: deployment stops here", 0.0, None,
+          exclusive_min=True, group="tether"),
+    # --- initial condition (paper Fig. 4: Psi = -Psi1, theta = theta_01, theta' = 0) ---
+    Param("initial_psi_deg", float, float("nan"), "deg", "Initial true anomaly Psi; NaN = -Psi1 (start of day, "
+          "as in the paper)", -360.0, 360.0, group="initial"),
+    Param("initial_theta_deg", float, float("nan"), "deg", "Initial libration angle theta; NaN = theta_0 of the "
+          "initial arc (the paper's theta_01)", -180.0, 180.0, group="initial"),
+    Param("initial_theta_rate_rad_s", float, 0.0, "rad/s", "Initial libration rate dtheta/dt", -1.0, 1.0,
+          group="initial"),
+    Param("initial_phi_deg", float, 0.0, "deg", "Initial out-of-plane angle phi (0 = the paper's in-plane motion)",
+          -89.0, 89.0, group="initial"),
+    Param("initial_phi_rate_rad_s", float, 0.0, "rad/s", "Initial out-of-plane rate dphi/dt", -1.0, 1.0,
+          group="initial"),
+    # --- integration ---
+    Param("orbits", float, 12.0, "orbit", "Length of the run in orbits", 0.0, 100000.0, exclusive_min=True,
+          group="integration"),
+    Param("step_deg", float, 2.0, "deg", "Integration step in true anomaly Psi (steps also end at every day/night "
+          "switch, so a step may be shorter)", 0.0, 30.0, exclusive_min=True, group="integration"),
+    # --- libration control by reel rate (tether_sim.control; CLI --controller, the controller node) ---
+    Param("controller", str, "none", "", "Reel-rate control law: none (the scenario's own length law), rupp "
+          "(classical Rupp-type length/libration-rate law), robust (H-infinity worst-case design with day/night "
+          "preview)", choices=CONTROLLERS, group="control"),
+    Param("controller_max_reel_rate_m_s", float, 0.2, "m/s", "Largest reel rate |dl/dt| the controller commands",
+          0.0, 100.0, exclusive_min=True, group="control"),
+    Param("controller_min_length_m", float, 100.0, "m", "Shortest tether the controller reels in to",
+          0.0, None, exclusive_min=True, group="control"),
+    Param("controller_max_length_m", float, 3000.0, "m", "Longest tether the controller deploys to",
+          0.0, None, exclusive_min=True, group="control"),
+    Param("controller_max_drag_parameter", float, 2.95, "1", "C_i guard: the controller never shortens the tether "
+          "below the length where C_i (Eq. 2) at controller_rho_max_kg_m3 reaches this (< 3: a steady state "
+          "exists)", 0.0, 3.0, exclusive_min=True, exclusive_max=True, group="control"),
+    Param("controller_rho_min_kg_m3", float, 0.8e-9, "kg/m^3", "Lowest density the robust design must handle "
+          "(uncertainty band; default: 160 km)", 0.0, None, exclusive_min=True, group="control"),
+    Param("controller_rho_max_kg_m3", float, 1.25e-9, "kg/m^3", "Highest density the robust design must handle "
+          "(uncertainty band; also the C_i guard's density)", 0.0, None, exclusive_min=True, group="control"),
+    Param("controller_theta_ref_deg", float, float("nan"), "deg", "Angle the robust law holds; NaN = the largest "
+          "whose length at controller_rho_min_kg_m3 passes the C_i guard at controller_rho_max_kg_m3",
+          0.0, 90.0, group="control"),
+    Param("controller_length_ref_m", float, float("nan"), "m", "Length the rupp law regulates to; NaN = "
+          "tether_length_m", 0.0, None, exclusive_min=True, group="control"),
+    Param("controller_preview", bool, True, "", "Robust law: use the day/night switch times (orbit geometry) and "
+          "the remembered arc densities as preview feedforward", group="control"),
+    Param("controller_periodic", bool, True, "", "Robust law (with preview): track the periodic reel schedule "
+          "of least libration for the estimated day/night densities (control/periodic.py, P1)", group="control"),
+    # --- ROS runtime (simulator node) ---
+    Param("realtime_factor", float, 1000.0, "1", "Simulated seconds per wall-clock second (default: one orbit in "
+          "about 5 s, so a person can watch and a depth-10 subscriber keeps up); 0 = as fast as possible; "
+          "values in (0, 0.001) are refused", 0.0, 1e9, group="runtime", cli=False),
+    Param("density_source", str, "auto", "", "Simulator: where the density of each step comes from: auto (an "
+          "external source on the graph, else the internal model), internal (the core model, no requests), "
+          "external (lockstep requests only)", choices=("auto", "internal", "external"), group="runtime",
+          cli=False),
+    Param("reel_rate_source", str, "schema", "", "Simulator: the reel rate of each step: schema (the scenario's "
+          "own length law) or command (lockstep with /tether/reel_rate_cmd)", choices=("schema", "command"),
+          group="runtime", cli=False),
+    Param("start_wait_s", float, 3.5, "s", "Simulator: discovery settle time before the first step, longer than "
+          "Fast DDS's 3 s participant announcement period, so subscribers started before the run get every "
+          "sample (0: start at once)", 0.0, 60.0, group="runtime", cli=False),
+    Param("wait_for_subscribers", int, 0, "1", "Simulator: before the first step also wait until this many "
+          "subscriptions are matched on /tether/joint_states and /tether/theta together", 0, 1000,
+          group="runtime", cli=False),
+    Param("start_timeout_s", float, 10.0, "s", "Simulator: the longest start-up wait (then it warns and starts)",
+          0.0, 3600.0, group="runtime", cli=False),
+    Param("publish_every", int, 1, "step", "Publish the state every N integration steps", 1, 1000000,
+          group="runtime", cli=False),
+    Param("density_timeout_s", float, 2.0, "s", "Wall-clock wait for a density before the simulator warns "
+          "that its source is gone", 0.0, 3600.0, exclusive_min=True, group="runtime", cli=False),
+    Param("command_timeout_s", float, 10.0, "s", "Wall-clock wait for the reel-rate command (reel_rate_source: "
+          "command) before the simulator holds the safe rate 0 m/s", 0.0, 3600.0, exclusive_min=True,
+          group="runtime", cli=False),
+    Param("autostart", bool, True, "", "Start stepping as soon as the node is up (false: wait for resume)",
+          group="runtime", cli=False),
+    Param("warn_angle_deg", float, 75.0, "deg", "Monitor: |theta| above which /diagnostics turns WARN",
+          0.0, 90.0, group="runtime", cli=False),
+    Param("out_of_plane_warn_deg", float, 30.0, "deg", "Monitor: |phi| above which the out-of-plane angle is "
+          "flagged (event and /diagnostics WARN)", 0.0, 90.0, group="runtime", cli=False),
+    Param("scene_period_s", float, 240.0, "s", "Scene: simulated time between two /tether/scene MarkerArrays "
+          "(0 = one per sample)", 0.0, 1e9, group="runtime", cli=False),
+)
+
+PARAM_BY_NAME: dict[str, Param] = {p.name: p for p in PARAMS}
+
+
+def defaults(names: Iterable[str] | None = None) -> dict[str, Any]:
+    """Default values of the named parameters (all when ``names`` is None)."""
+    names = PARAM_BY_NAME if names is None else names
+    return {n: PARAM_BY_NAME[n].default for n in names}
+
+
+def validate(values: Mapping[str, Any], *, partial: bool = False, strict: bool = False) -> dict[str, Any]:
+    """Check and coerce ``values`` against the schema.
+
+    Unknown keys are an error.  With ``partial`` the result holds only the
+    given keys; otherwise missing keys take their defaults.  ``strict``: every
+    value must already have its parameter's ROS 2 type (see :meth:`Param.check`).
+    Cross-field rules that need the physics (e.g. C_i < 3) live in
+    :func:`tether_sim.core.physics.TetherConfig.check`.
+    """
+    out: dict[str, Any] = {} if partial else defaults()
+    for key, value in values.items():
+        if key not in PARAM_BY_NAME:
+            raise ParameterError(clip(str(key), 80), "unknown parameter (known: " + ", ".join(PARAM_BY_NAME) + ")")
+        p = PARAM_BY_NAME[key]
+        if p.type is float and isinstance(value, float) and math.isnan(value) and math.isnan(p.default):
+            out[key] = value  # NaN means "derive it", allowed where the default is NaN
+            continue
+        out[key] = p.check(value, strict=strict)
+    return out
+
+
+# --- parameter files: one reader for the CLI and the nodes ------------------------------------------------------
+#
+# A scenario file is a ROS 2 parameter file, so it must mean the same to `tether-sim --scenario` and to a
+# node's `--ros-args --params-file` (rcl_yaml_param_parser).  This reader types every scalar the way rcl
+# does (below), and it refuses what rcl would read differently or not at all: an alias, a duplicate key
+# (rcl: the last wins, silently), several documents, an empty file, a key that is not a tether_sim
+# parameter.  The nodes validate their --params-file with it before rcl reads the file, so a file is
+# either accepted by both, with the same values, or refused by both with the same one-line reason.
+
+MAX_FILE_BYTES = 1 << 20
+"""The largest parameter file read (1 MiB; the packaged ones are < 2 kB). Only this much is ever read."""
+MAX_DEPTH = 16
+"""Nesting levels of mappings/sequences a parameter file may use."""
+ROS_OWN_PARAMETERS = ("use_sim_time", "start_type_description_service")
+"""rclpy's own node parameters: allowed in a file, ignored by the CLI."""
+
+_STR_TAG = "tag:yaml.org,2002:str"
+_TRUE = frozenset({"Y", "y", "yes", "Yes", "YES", "true", "True", "TRUE", "on", "On", "ON"})
+_FALSE = frozenset({"N", "n", "no", "No", "NO", "false", "False", "FALSE", "off", "Off", "OFF"})
+_INT = re.compile(r"[+-]?(?:0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)\Z")  # C strtol, base 0
+_DEC = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")  # C strtod, decimal
+_HEX = re.compile(r"[+-]?0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)(?:[pP][+-]?[0-9]+)?\Z")
+_WORD = re.compile(r"[+-]?(?:inf|infinity|nan(?:\([0-9A-Za-z_]*\))?)\Z", re.IGNORECASE)
+_SPECIAL = {f"{sign}.{word}": float(f"{sign}{word[:3]}") for sign in ("", "+", "-")
+            for word in ("inf", "Inf", "INF", "nan", "NaN", "NAN")}
+
+
+def rcl_scalar(text: str, quoted: bool = False) -> bool | int | float | str:
+    """The value rcl_yaml_param_parser gives a YAML scalar.
+
+    Quoted (or tagged ``!!str``): the string.  Else, in this order: a bool (``true``/``yes``/``on``/``y``
+    and their False words, in the three spellings rcl lists); an int64 (C ``strtol`` base 0: ``017`` is
+    octal, ``0x1F`` hex; no ``_`` or ``:``); a double (C ``strtod``: ``1e-9``, ``.5``, ``0x1p3``,
+    ``inf``, ``nan``, plus YAML's ``.inf``/``.nan``; a value that over- or underflows a double stays
+    text); otherwise the string (``1:30``, ``1_000``, ``null``, ``~`` and ISO dates are strings).
+    """
+    if quoted:
+        return text
+    if text in _TRUE:
+        return True
+    if text in _FALSE:
+        return False
+    if _INT.match(text):
+        digits = text.lstrip("+-")
+        sign = -1 if text.startswith("-") else 1
+        if digits[:2] in ("0x", "0X"):
+            n = int(digits[2:], 16)
+        elif len(digits) > 1 and digits[0] == "0":
+            n = int(digits, 8)
+        else:
+            n = int(digits)
+        n *= sign
+        if -(2**63) <= n < 2**63:
+            return n  # beyond int64 strtol fails with ERANGE and rcl tries a double
+    if text in _SPECIAL:
+        return _SPECIAL[text]
+    hexa = bool(_HEX.match(text))
+    if hexa or _DEC.match(text) or _WORD.match(text):
+        x = float.fromhex(text) if hexa else float(text)
+        if _WORD.match(text):
+            return x
+        mantissa = re.split(r"[pP]" if hexa else r"[eE]", text.lstrip("+-")[2:] if hexa else text)[0]
+        if math.isinf(x) or (x == 0.0 and re.search(r"[1-9a-fA-F]" if hexa else r"[1-9]", mantissa)) or (
+                x != 0.0 and abs(x) < sys.float_info.min):
+            return text  # strtod's ERANGE (overflow, underflow, subnormal): rcl keeps the text
+        return x
+    return text
+
+
+class _Refused(Exception):
+    """A parameter file this reader does not accept (the message says why and where)."""
+
+
+def _at(mark: Any) -> str:
+    return f" at line {mark.line + 1}" if mark is not None else ""
+
+
+class _RclComposer(yaml.SafeLoader):
+    """PyYAML's parser and composer only: aliases and deep nesting refused, explicit ``!!str`` tags kept."""
+
+    _depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            mark = cast(Any, self).peek_event().start_mark
+            raise _Refused(f"YAML aliases are not supported (rcl refuses them too){_at(mark)}")
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise _Refused(f"nested deeper than {MAX_DEPTH} levels{_at(cast(Any, self).peek_event().start_mark)}")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def compose_scalar_node(self, anchor: Any) -> Any:
+        tag = cast(Any, self).peek_event().tag
+        node = super().compose_scalar_node(anchor)
+        setattr(node, "explicit_str", tag == _STR_TAG)  # noqa: B010 (a flag of our own on a PyYAML node)
+        return node
+
+
+def _to_python(node: Any) -> Any:
+    if isinstance(node, yaml.ScalarNode):
+        quoted = node.style in ("'", '"') or getattr(node, "explicit_str", False)
+        if node.value == "" and not quoted:
+            raise _Refused(f"a key without a value{_at(node.start_mark)}")
+        return rcl_scalar(node.value, quoted)
+    if isinstance(node, yaml.SequenceNode):
+        return [_to_python(n) for n in node.value]
+    out: dict[str, Any] = {}
+    for k, v in node.value:
+        if not isinstance(k, yaml.ScalarNode):
+            raise _Refused(f"a key must be a name, not a mapping or sequence{_at(k.start_mark)}")
+        if k.value in out:
+            raise _Refused(f"duplicate key {short_repr(k.value)}{_at(k.start_mark)} (rcl would keep the last one "
+                           "silently)")
+        out[k.value] = _to_python(v)
+    return out
+
+
+def _flatten(block: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested mappings as rcl's dotted parameter names (``a: {b: 1}`` is ``a.b``)."""
+    out: dict[str, Any] = {}
+    for k, v in block.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _read_bytes(path: Path, source: str) -> bytes:
+    try:
+        st = os.stat(path)
+        if not stat.S_ISREG(st.st_mode):
+            raise ParameterError(source, "cannot read scenario file (not a regular file)")
+        with open(path, "rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ParameterError(source, f"cannot read scenario file ({exc.strerror or exc})") from None
+    except ValueError as exc:  # an embedded NUL in the name
+        raise ParameterError(source, f"cannot read scenario file ({exc})") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ParameterError(source, f"larger than {MAX_FILE_BYTES >> 20} MiB: not a parameter file")
+    return data
+
+
+def parse_parameter_file(path: str | Path) -> dict[str, Any]:
+    """Every parameter a ROS 2 parameter file sets, typed as rcl types them (no schema check).
+
+    The file is a mapping of node names (``/**``, ``/simulator``, ...) to exactly one key
+    ``ros__parameters``; the blocks are merged (a name set in two blocks must have one value).
+    Raises ParameterError naming the file for anything the reader refuses (see the module's rules).
+    """
+    path = Path(path)
+    source = clip(str(path), 120)
+    data = _read_bytes(path, source)
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ParameterError(source, f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})") \
+            from None
+    loader = None
+    try:
+        loader = _RclComposer(text)  # its reader already refuses control characters
+        docs = []
+        while loader.check_node():
+            docs.append(loader.get_node())
+            if len(docs) > 1:
+                raise _Refused("holds several YAML documents (one is allowed)")
+        empty = not docs or (isinstance(docs[0], yaml.ScalarNode) and docs[0].value == "" and docs[0].style is None)
+        tree = None if empty else _to_python(docs[0])
+    except _Refused as exc:
+        raise ParameterError(source, str(exc)) from None
+    except yaml.YAMLError as exc:
+        where = getattr(exc, "problem_mark", None)
+        raise ParameterError(source, f"malformed YAML{_at(where)}: {clip(str(getattr(exc, 'problem', exc)))}") \
+            from None
+    finally:
+        if loader is not None:
+            loader.dispose()
+    if not isinstance(tree, dict) or not tree:
+        raise ParameterError(source, "not a ROS 2 parameter file (expected '<node or /**>: ros__parameters: {...}'"
+                             + (", the file is empty)" if tree is None else ")"))
+    merged: dict[str, Any] = {}
+    for node_name, block in tree.items():
+        if not isinstance(block, dict) or set(block) != {"ros__parameters"} or not isinstance(
+                block["ros__parameters"], dict):
+            raise ParameterError(f"{source}: {clip(node_name, 60)}", "must hold exactly one key 'ros__parameters' "
+                                 "mapping parameter names to values")
+        for k, v in _flatten(block["ros__parameters"]).items():
+            if k in merged and merged[k] != v and not (v != v and merged[k] != merged[k]):  # NaN == NaN here
+                raise ParameterError(f"{source}: {clip(k, 60)}", f"set twice, to {short_repr(merged[k], 30)} and "
+                                     f"{short_repr(v, 30)} (in two node blocks)")
+            merged[k] = v
+    return merged
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read and validate a scenario / ROS 2 parameter file (partial: only the keys it sets).
+
+    One rule for the CLI and the nodes (:func:`parse_parameter_file`): values typed as rcl types them
+    and of their parameter's ROS 2 type (``altitude_km: 160.0``, not ``160``); unknown keys refused
+    (rclpy's own ``use_sim_time``, ``start_type_description_service`` and ``qos_overrides.*`` are
+    allowed and left out of the result).
+    """
+    path = Path(path)
+    values = {k: v for k, v in parse_parameter_file(path).items()
+              if k not in ROS_OWN_PARAMETERS and not k.startswith("qos_overrides.")}
+    try:
+        return validate(values, partial=True, strict=True)
+    except ParameterError as exc:
+        raise ParameterError(f"{clip(path.name, 80)}: {exc.field}", str(exc).split(": ", 1)[1]) from None
+
+
+def ros_params_files(argv: Sequence[str]) -> list[str]:
+    """The ``--params-file FILE`` arguments of a node's command line (inside ``--ros-args ... [--]``)."""
+    files: list[str] = []
+    in_ros = False
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg == "--params-file" and i + 1 < len(argv):
+            files.append(argv[i + 1])
+            i += 1
+        i += 1
+    return files
+
+
+def check_params_files(argv: Sequence[str]) -> None:
+    """Validate every ``--params-file`` of a node's command line with :func:`load_yaml` (the CLI's reader).
+
+    Raises ParameterError for the first file the reader refuses, before rcl reads any of them, so a node
+    refuses exactly the files ``tether-sim --scenario`` refuses, with the same message.
+    """
+    for f in ros_params_files(argv):
+        load_yaml(f)
+
+
+def scenario_dir() -> Path:
+    """Where the packaged scenario files live (installed share/ or the source tree)."""
+    here = Path(__file__).resolve().parent
+    candidates = [here.parent.parent / "msg_configs"]
+    try:  # an ament install: share/tether_sim/msg_configs
+        from ament_index_python.packages import get_package_share_directory
+
+        candidates.append(Path(get_package_share_directory("tether_sim")) / "msg_configs")
+    except Exception:  # not installed in an ament index: the source tree is enough
+        pass
+    for c in candidates:
+        if c.is_dir():
+            return c
+    return candidates[0]
+
+
+def list_scenarios() -> list[str]:
+    """Names of the packaged scenarios (msg_configs/*.yaml)."""
+    return sorted(p.stem for p in scenario_dir().glob("*.yaml"))
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """Resolve a scenario name (``paper_fig4``) or a path to its YAML file."""
+    if not isinstance(name_or_path, (str, Path)) or not str(name_or_path):
+        raise ParameterError("scenario", f"needs a packaged scenario name or a YAML path, got "
+                             f"{short_repr(name_or_path)}")
+    p = Path(name_or_path)
+    try:
+        exists = p.exists()
+    except (OSError, ValueError):  # a name too long for the file system, a NUL: not a file here
+        exists = False
+    if p.suffix in (".yaml", ".yml") or exists or "/" in str(name_or_path):
+        return p
+    candidate = scenario_dir() / f"{name_or_path}.yaml"
+    try:
+        known = candidate.is_file()
+    except (OSError, ValueError):
+        known = False
+    if not known:
+        raise ParameterError("scenario", f"unknown scenario {short_repr(str(name_or_path), 60)} "
+                             f"(known: {', '.join(list_scenarios())})")
+    return candidate
+
+
+def load_scenario(name_or_path: str | None, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Full validated parameter set: defaults, then the scenario file (None: none), then ``overrides``."""
+    values = defaults()
+    if name_or_path is not None:
+        values.update(load_yaml(scenario_path(name_or_path)))
+    if overrides:
+        values.update(validate({k: v for k, v in overrides.items() if v is not None}, partial=True))
+    return values
+
+
+def json_safe(x: Any) -> Any:
+    """``x`` with every NaN/inf float (in dicts, lists, tuples) as None, so ``json.dumps`` gives strict JSON."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, Mapping):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    return x
+
+
+def dump_yaml(values: Mapping[str, Any], node: str = "/**") -> str:
+    """A ROS 2 parameter file holding ``values``."""
+    clean = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in values.items()}
+    clean = {k: v for k, v in clean.items() if v is not None}
+    return yaml.safe_dump({node: {"ros__parameters": clean}}, sort_keys=False)
+

@@ -1,0 +1,1 @@
+"""The physics core (no ROS): the paper's equations, density, orbit, integrators, the run."""

@@ -1,0 +1,739 @@
+"""Library entry points: one run, a batch of runs, and a step-by-step stepper.
+
+>>> from tether_sim.core.simulation import Simulation
+>>> sim = Simulation.from_scenario("paper_fig4")
+>>> result = sim.run()
+>>> round(result.first_crossing.orbit, 4)
+8.5806
+
+All three use the same step schedule (arcs between switches cut into equal
+steps no longer than ``step_deg``) and the same density rule (the density at
+a step's midpoint, :meth:`DensityModel.step_density`).  The paper's model
+(constant length, in-plane, paper drag) is integrated by the Taylor-series
+kernel of :mod:`tether_sim.core.integrators.taylor`; a step with a reel rate, out-of-plane
+motion or a beyond-the-paper drag by the RK8 integrator of
+:mod:`tether_sim.core.integrators.extended` (equations E1-E3 there).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from tether_sim.core.integrators import extended as dynamics
+from tether_sim.core.integrators import taylor as kernels
+from tether_sim.core.density import DensityModel, make_model, needs_geometry, run_span
+from tether_sim.errors import TetherSimError
+from tether_sim.core.physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
+from tether_sim.config.schema import ParameterError, load_scenario, validate
+
+__all__ = ["Crossing", "SlackEvent", "State", "SimResult", "Simulation", "Stepper", "BatchResult",
+           "simulate_batch", "BATCH_STEP_DEG", "energy", "jacobi_integral", "IntegrationError", "MAX_SAMPLES"]
+
+MAX_SAMPLES = 20_000_000
+"""Largest number of recorded samples a run may ask for (160 MB per array); more is a ParameterError."""
+MAX_EXTENDED_STEPS = 2_000_000
+"""Largest schedule of the extended model (about 1 GB of state, schedule and parameters at the limit)."""
+
+
+class IntegrationError(TetherSimError):
+    """The integration produced a non-finite state (never returned as a silent NaN)."""
+
+    def __init__(self, message: str):
+        self.field = "integration"
+        ValueError.__init__(self, message)  # the message names what went wrong itself (like BagError)
+
+
+def energy(theta: np.ndarray | float, theta_prime: np.ndarray | float) -> np.ndarray:
+    """Drag-free energy integral 0.5 theta'^2 + 1.5 sin^2 theta (theta' = dtheta/dPsi)."""
+    return np.asarray(0.5 * np.asarray(theta_prime) ** 2 + 1.5 * np.sin(theta) ** 2)
+
+
+def jacobi_integral(theta: np.ndarray | float, theta_prime: np.ndarray | float, phi: np.ndarray | float,
+                    phi_prime: np.ndarray | float) -> np.ndarray:
+    """Jacobi integral of (E1)-(E2) per l^2 (constant length, no drag): conserved.
+
+    J = 1/2 (phi'^2 + cos^2 phi theta'^2) - 3/2 cos^2 phi cos^2 theta + 1/2 sin^2 phi; at phi = 0 it is
+    :func:`energy` - 3/2.
+    """
+    cp2 = np.cos(phi) ** 2
+    return np.asarray(0.5 * (np.asarray(phi_prime) ** 2 + cp2 * np.asarray(theta_prime) ** 2)
+                      - 1.5 * cp2 * np.cos(theta) ** 2 + 0.5 * np.sin(phi) ** 2)
+
+
+@dataclass(frozen=True)
+class State:
+    """The state of a run at one instant (the controller's input, the ROS joint state)."""
+
+    psi_rad: float
+    """True anomaly, rad (unwrapped)."""
+    time_s: float
+    """Simulated time since the start of the run, s."""
+    theta_rad: float
+    """In-plane angle from the local vertical, rad (positive: the subsatellite trails)."""
+    theta_rate_rad_s: float
+    """dtheta/dt, rad/s."""
+    phi_rad: float
+    """Out-of-plane angle, rad."""
+    phi_rate_rad_s: float
+    """dphi/dt, rad/s."""
+    length_m: float
+    """Tether length l, m."""
+    length_rate_m_s: float
+    """dl/dt, m/s (of the step that ended here; at the start, of the first step's law)."""
+    tension_n: float
+    """Tether tension (Eq. E3), N; <= 0 means slack."""
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """One crossing of the local horizontal (theta = +-90 deg + k 180 deg)."""
+
+    psi_rad: float
+    """True anomaly at the crossing, rad (unwrapped: grows by 2 pi per orbit)."""
+    orbit: float
+    """Orbits since the start of the run (Psi - Psi_start) / 2 pi."""
+    time_s: float
+    """Simulated time since the start of the run, s."""
+    theta_rad: float
+    """The horizontal crossed, rad (pi/2 or -pi/2 for the first crossing)."""
+    theta_rate_rad_s: float
+    """dtheta/dt at the crossing, rad/s."""
+
+    @property
+    def direction(self) -> int:
+        """+1 when theta increases through the horizontal, -1 when it decreases."""
+        return 1 if self.theta_rate_rad_s > 0 else -1
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"orbit": self.orbit, "orbit_number": int(math.floor(self.orbit)) + 1, "psi_rad": self.psi_rad,
+                "time_s": self.time_s, "theta_rad": self.theta_rad, "theta_rate_rad_s": self.theta_rate_rad_s,
+                "direction": self.direction}
+
+
+@dataclass(frozen=True)
+class SlackEvent:
+    """The tether went slack (tension reached 0): the run stops there (the rigid-tether model ends)."""
+
+    psi_rad: float
+    orbit: float
+    time_s: float
+    theta_rad: float
+    theta_rate_rad_s: float
+    length_m: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"orbit": self.orbit, "psi_rad": self.psi_rad, "time_s": self.time_s, "theta_rad": self.theta_rad,
+                "theta_rate_rad_s": self.theta_rate_rad_s, "length_m": self.length_m}
+
+
+Event = Crossing | SlackEvent
+
+
+@dataclass
+class SimResult:
+    """Samples at every step end (index 0: the initial state) and every horizontal crossing."""
+
+    psi: np.ndarray
+    theta: np.ndarray
+    theta_prime: np.ndarray
+    omega_rad_s: float
+    psi_start: float
+    crossings: list[Crossing] = field(default_factory=list)
+    max_abs_theta: float = math.nan
+    """Largest |theta| of the run, rad, including turning points inside steps (not only the samples)."""
+    phi: np.ndarray | None = None
+    """Out-of-plane angle of every sample, rad (zeros for an in-plane run)."""
+    phi_prime: np.ndarray | None = None
+    """dphi/dPsi of every sample."""
+    length_m: np.ndarray | None = None
+    """Tether length of every sample, m."""
+    length_rate_m_s: np.ndarray | None = None
+    """dl/dt of every sample, m/s (the law of the step ending at the sample; sample 0: the first step's)."""
+    tension_values: np.ndarray | None = None
+    """Tether tension of every sample, N (Eq. E3); None until :attr:`tension_n` computes it."""
+    slack_events: list[SlackEvent] = field(default_factory=list)
+    """The slack event that ended the run (empty: the tether stayed taut)."""
+    tension_fn: Callable[[], np.ndarray] | None = field(default=None, repr=False, compare=False)
+    """Computes the tensions on first use (the paper path: a run costs nothing for them)."""
+
+    @property
+    def tension_n(self) -> np.ndarray:
+        """Tether tension of every sample, N (Eq. E3)."""
+        if self.tension_values is None:
+            self.tension_values = self.tension_fn() if self.tension_fn is not None else np.full(self.psi.size,
+                                                                                                 math.nan)
+        return self.tension_values
+
+    def __post_init__(self) -> None:
+        n = self.psi.size
+        if self.phi is None:
+            self.phi = np.zeros(n)
+        if self.phi_prime is None:
+            self.phi_prime = np.zeros(n)
+
+    @property
+    def phi_rate(self) -> np.ndarray:
+        """dphi/dt of every sample, rad/s."""
+        assert self.phi_prime is not None
+        return self.phi_prime * self.omega_rad_s
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """Simulated time of every sample, s."""
+        return (self.psi - self.psi_start) / self.omega_rad_s
+
+    @property
+    def orbit(self) -> np.ndarray:
+        """Orbits since the start for every sample."""
+        return (self.psi - self.psi_start) / TWO_PI
+
+    @property
+    def theta_rate(self) -> np.ndarray:
+        """dtheta/dt of every sample, rad/s."""
+        return self.theta_prime * self.omega_rad_s
+
+    @property
+    def first_crossing(self) -> Crossing | None:
+        return self.crossings[0] if self.crossings else None
+
+
+class Simulation:
+    """One configured run: tether, orbit, density model, initial state and step.
+
+    Parameters
+    ----------
+    params : mapping
+        Schema values (see :mod:`tether_sim.config.schema`); missing keys take defaults.
+    model : DensityModel, optional
+        A density model to use instead of the one named in ``params``.
+    """
+
+    def __init__(self, params: Mapping[str, Any], model: DensityModel | None = None):
+        self.params = validate(params)
+        p = self.params
+        self.config = TetherConfig.from_params(p)
+        self.model = model if model is not None else make_model(p)
+        self.psi1, self.psi2 = self.config.shadow
+        # Name the knob the user turned: the densities of nrlmsis come from altitude and solar activity.
+        day, night = ("rho_day_kg_m3", "rho_night_kg_m3") if self.model.name != "nrlmsis" else (
+            "nrlmsis day density (set by altitude_km, f107_sfu, f107a_sfu, ap)",
+            "nrlmsis night density (set by altitude_km, f107_sfu, f107a_sfu, ap)")
+        # C_i < 3 (a steady angle exists) is needed by the paper's model and to derive theta_01; a run with a
+        # reel rate or out-of-plane motion and an explicit initial theta may start where drag wins (deployment)
+        free = math.isfinite(p["initial_theta_deg"]) and bool(
+            p["length_rate_m_s"] != 0.0 or p["initial_phi_deg"] != 0.0 or p["initial_phi_rate_rad_s"] != 0.0)
+        check = self.config.drag_parameter if free else None
+        self.c_day = check(self.model.rho_day) if check else self.config.check_density(self.model.rho_day, day)
+        self.c_night = check(self.model.rho_night) if check else self.config.check_density(
+            self.model.rho_night, night)
+        self.geometry, self.psi_start, self.psi_end = run_span(p)
+        self.step_rad = math.radians(p["step_deg"])
+        self._check_size()
+        # beyond the paper: length law, out-of-plane motion, orbit, shadow, wind
+        self.length_start_m = p["tether_length_m"]
+        self.length_min_m, self.length_max_m = p["length_min_m"], p["length_max_m"]
+        if not self.length_min_m <= self.length_start_m <= self.length_max_m:
+            raise ParameterError("tether_length_m", f"must lie within [length_min_m, length_max_m] = "
+                                 f"[{self.length_min_m:g}, {self.length_max_m:g}] m, got {self.length_start_m:g}")
+        self.length_law = p["length_law"]
+        self.length_rate_m_s = p["length_rate_m_s"]
+        self.phi_start = math.radians(p["initial_phi_deg"])
+        self.phi_prime_start = p["initial_phi_rate_rad_s"] / self.config.omega_rad_s
+        self.psi_length_limit = self._length_limit_psi()
+        self.corotating = bool(p["corotating_atmosphere"])
+        if needs_geometry(p) or self.corotating or self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or \
+                self.phi_prime_start != 0.0:
+            steps = (self.psi_end - self.psi_start) / self.step_rad
+            if steps > MAX_EXTENDED_STEPS:
+                raise ParameterError("step_deg", f"with orbits = {p['orbits']:g} asks for {steps:.3g} steps of the "
+                                     f"extended model (at most {MAX_EXTENDED_STEPS:.0e}): raise step_deg or lower "
+                                     "orbits")
+        self.wind: tuple[float, float, float] = (self.geometry.wind(p["earth_rotation_rad_s"]) if self.corotating
+                                                 else (1.0, 0.0, 0.0))
+        self.extended = bool(self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or self.phi_prime_start != 0.0
+                             or self.corotating or needs_geometry(p))
+        """True when the run needs the extended model (dynamics); False: the paper's Taylor kernel."""
+        self._schedule: tuple[np.ndarray, np.ndarray] | None = None
+        self._switches: np.ndarray | None = None
+        # theta_0 of the initial arc: C at the middle of the arc the run starts on (the day arc's centre for the
+        # paper's start), so a smooth blend centred on the start switch does not halve the start density
+        if self.extended:
+            sw = self.switches()
+            first_end = float(sw[0]) if sw.size else self.psi_end
+        else:
+            first_end = float(kernels.next_switch(self.psi_start, self.psi1))
+        c0 = self.drag_parameter_at(0.5 * (self.psi_start + first_end))
+        if math.isnan(p["initial_theta_deg"]) and c0 >= 3.0:
+            raise ParameterError("initial_theta_deg", f"NaN asks for the steady angle of the initial arc, but its "
+                                 f"C = {c0:.4g} >= 3 has none: give initial_theta_deg")
+        self.theta_start = steady_angle(c0) if math.isnan(p["initial_theta_deg"]) else math.radians(
+            p["initial_theta_deg"])
+        self.theta_prime_start = p["initial_theta_rate_rad_s"] / self.config.omega_rad_s
+
+    @classmethod
+    def from_scenario(cls, scenario: str | None, **overrides: Any) -> "Simulation":
+        """From a packaged scenario name or YAML path, with schema-named overrides."""
+        return cls(load_scenario(scenario, overrides))
+
+    def _check_size(self) -> None:
+        """Refuse a run whose samples would not fit in memory (issue 11, item 6), before any allocation."""
+        steps = (self.psi_end - self.psi_start) / self.step_rad
+        if not steps < MAX_SAMPLES:
+            raise ParameterError("step_deg", f"with orbits = {self.params['orbits']:g} asks for {steps:.3g} steps "
+                                 f"(at most {MAX_SAMPLES:.0e}): raise step_deg or lower orbits")
+
+    def drag_parameter_at(self, psi: float) -> float:
+        """C of the density at true anomaly ``psi`` (a step uses the value at its midpoint, see step_density)."""
+        return self.config.drag_parameter(self.model.density(psi))
+
+    # --- length law -----------------------------------------------------------------------------------------
+    def _length_limit_psi(self) -> float:
+        """Psi at which the scenario's length law reaches its limit (inf: never)."""
+        rate = self.length_rate_m_s
+        if rate == 0.0:
+            return math.inf
+        target = self.length_max_m if rate > 0 else self.length_min_m
+        om = self.config.omega_rad_s
+        l0 = self.length_start_m
+        if self.length_law == "rate":
+            return float(self.psi_start + (target - l0) / (rate / om))
+        return float(self.psi_start + math.log(target / l0) / (rate / l0 / om))
+
+    def law_coefficients(self, psi_a: float) -> tuple[float, float]:
+        """(la, lb) of l' = la + lb l (per rad of Psi) for a step starting at ``psi_a``, from the scenario's law."""
+        if self.length_rate_m_s == 0.0 or psi_a >= self.psi_length_limit - kernels.SNAP:
+            return 0.0, 0.0
+        om = self.config.omega_rad_s
+        if self.length_law == "rate":
+            return self.length_rate_m_s / om, 0.0
+        return 0.0, self.length_rate_m_s / self.length_start_m / om
+
+    def switches(self) -> np.ndarray:
+        """Every switch of the run inside (psi_start, psi_end): shadow entries and exits, the length limit."""
+        if self._switches is None:
+            sw = np.concatenate([self.geometry.switches(self.psi_start, self.psi_end), [self.psi_length_limit]])
+            sw = sw[(sw > self.psi_start + kernels.SNAP) & (sw < self.psi_end - kernels.SNAP)]
+            self._switches = np.unique(sw)
+        return self._switches
+
+    def schedule(self) -> tuple[np.ndarray, np.ndarray]:
+        """(psi_a, psi_b) of every step of the extended model: equal steps <= step_deg between switches."""
+        if self._schedule is None:
+            edges = np.concatenate([[self.psi_start], self.switches(), [self.psi_end]])
+            a_parts, b_parts = [], []
+            for a, b in zip(edges[:-1], edges[1:]):
+                n = kernels.steps_in(b - a, self.step_rad)
+                h = (b - a) / n
+                pts = a + h * np.arange(n + 1)
+                pts[-1] = b
+                a_parts.append(pts[:-1])
+                b_parts.append(pts[1:])
+            self._schedule = (np.concatenate(a_parts), np.concatenate(b_parts))
+        return self._schedule
+
+    def step_q(self, psi_a: float, psi_b: float, rho: float, la: float, lb: float) -> np.ndarray:
+        """The dynamics parameter vector of a step (drag of density ``rho``, length law la, lb)."""
+        return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), *self.wind, psi_a)
+
+    def summary(self) -> dict[str, Any]:
+        """Derived quantities of the configuration (Eqs. 2-10), for reports and JSON."""
+        cfg = self.config
+        return {
+            "orbit_radius_m": cfg.orbit_radius_m,
+            "omega_rad_s": cfg.omega_rad_s,
+            "period_s": cfg.period_s,
+            "psi1_deg": math.degrees(self.psi1),
+            "psi2_deg": math.degrees(self.psi2),
+            **self.model.describe(),
+            "C_day": self.c_day,
+            "C_night": self.c_night,
+            "theta0_day_deg": math.degrees(steady_angle(self.c_day)) if self.c_day < 3 else None,
+            "theta0_night_deg": math.degrees(steady_angle(self.c_night)) if self.c_night < 3 else None,
+            "p_day": libration_frequency(self.c_day) if self.c_day < 3 else None,
+            "p_night": libration_frequency(self.c_night) if self.c_night < 3 else None,
+            "ballistic": cfg.ballistic,
+            "required_ballistic_day": cfg.required_ballistic(self.model.rho_day) if self.model.rho_day > 0 else None,
+            "required_ballistic_night": (cfg.required_ballistic(self.model.rho_night)
+                                         if self.model.rho_night > 0 else None),
+            "extended_model": self.extended,
+            "orbit_model": self.geometry.model,
+            "beta_deg_at_start": math.degrees(self.geometry.beta0),
+            "eclipse_fraction_first_orbit": self.geometry.eclipse_fraction(self.psi_start, 3600),
+        }
+
+    def _max_samples(self) -> int:
+        arcs = 2 * (int(self.params["orbits"]) + 2)
+        return int(math.ceil((self.psi_end - self.psi_start) / self.step_rad)) + arcs + 2
+
+    def run(self, max_crossings: int = 10000, controller: Callable[[State], float] | None = None, *,
+            stop_at_first_crossing: bool = False) -> SimResult:
+        """Integrate the whole run; every step end is recorded.
+
+        ``controller(state) -> dl/dt`` (m/s), called with the state at the start of every step, commands the
+        reel rate held over that step (the arithmetic of :meth:`Stepper.advance` step by step).
+        ``stop_at_first_crossing`` (extended model without a controller): end with the step of the first
+        crossing of the horizontal (the reel map's question is only whether there is one).
+        """
+        if controller is not None:
+            return self._run_stepper(controller, max_crossings)
+        if self.extended:
+            return self._run_extended(max_crossings, stop_at_first_crossing)
+        m = self._max_samples()
+        out = [np.empty(m) for _ in range(3)]
+        xs = [np.empty(max_crossings) for _ in range(3)]
+        n, nx, _, _, max_abs = kernels.run(self.theta_start, self.theta_prime_start, self.psi_start, self.psi_end,
+                                           self.psi1, self.c_day, self.c_night, self.model.width_rad, self.step_rad,
+                                           True, *out, *xs)
+        psi, theta, w = out[0][:n].copy(), out[1][:n].copy(), out[2][:n].copy()
+        self._check_finite(theta, w)
+        res = SimResult(psi, theta, w, self.config.omega_rad_s, self.psi_start, max_abs_theta=float(max_abs))
+        res.crossings = [self._crossing(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, max_crossings))]
+        l0 = self.length_start_m
+        res.length_m = np.full(n, l0)
+        res.length_rate_m_s = np.zeros(n)
+        res.tension_fn = lambda: self._paper_tension(psi, theta, w)
+        return res
+
+    def _paper_tension(self, psi: np.ndarray, theta: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Eq. (E3) at the samples of a paper-model run (phi = 0, constant length, the kernel's densities)."""
+        n = psi.size
+        l0 = self.length_start_m
+        # the density of the step ending at each sample (sample 0: the first step's), as the kernel used it
+        mid = 0.5 * (np.concatenate([[psi[0]], psi[:-1]]) + psi)
+        if n > 1:
+            mid[0] = mid[1]
+        dm = self.model
+        if type(dm).density is DensityModel.density and type(dm).day_weight is DensityModel.day_weight:
+            wgt = np.empty(n)  # the models of the paper path: their day_weight compiled, same bits, ~100x faster
+            kernels.day_weights(mid, dm.psi1, dm.width_rad, wgt)
+            rho = dm.rho_night + (dm.rho_day - dm.rho_night) * wgt
+        else:
+            rho = dm.step_density_array(mid)
+        d0 = self.config.drag_scale_m(rho)
+        return np.asarray(self.config.tension_scale_n_per_m * (
+            l0 * ((1.0 + w) ** 2 + 3.0 * np.cos(theta) ** 2 - 1.0) + d0 * np.sin(theta)))
+
+    def _check_finite(self, theta: np.ndarray, w: np.ndarray) -> None:
+        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(w))):
+            bad = int(np.argmin(np.isfinite(theta) & np.isfinite(w)))
+            raise IntegrationError(f"the integration diverged (non-finite theta at sample {bad}): lower step_deg "
+                                   "or initial_theta_rate_rad_s")
+
+    def _step_densities(self, psi_a: np.ndarray, psi_b: np.ndarray) -> np.ndarray:
+        return self.model.step_density_array(0.5 * (psi_a + psi_b))
+
+    def _run_extended(self, max_events: int, stop_on_crossing: bool = False) -> SimResult:
+        """The extended model's compiled run over the schedule (the arithmetic of Stepper.advance)."""
+        pa, pb = self.schedule()
+        rho = self._step_densities(pa, pb)
+        # the parameter rows of step_q / law_coefficients, built at once (the same operations, the same bits)
+        qs = np.empty((pa.size, dynamics.NQ))
+        active = pa < self.psi_length_limit - kernels.SNAP if self.length_rate_m_s != 0.0 else np.zeros(pa.size, bool)
+        la, lb = self.law_coefficients(self.psi_start) if self.length_rate_m_s != 0.0 else (0.0, 0.0)
+        qs[:, 0] = np.where(active, la, 0.0)
+        qs[:, 1] = np.where(active, lb, 0.0)
+        qs[:, 2] = self.config.drag_scale_m(rho)
+        qs[:, 3], qs[:, 4], qs[:, 5] = self.wind
+        qs[:, 6] = pa
+        y0 = np.array([self.theta_start, self.theta_prime_start, self.phi_start, self.phi_prime_start,
+                       self.length_start_m])
+        out_y = np.empty((pa.size + 1, dynamics.NSTATE))
+        out_t = np.empty(pa.size + 1)
+        x = [np.empty(max_events), np.empty(max_events, dtype=np.int64), np.empty(max_events),
+             np.empty(max_events)]
+        try:
+            n, nx, slack, max_abs = dynamics.run(y0, pa, pb, qs, True, out_y, out_t, *x, stop_on_crossing)
+        except ValueError as exc:  # dynamics.SPIN_UP_MESSAGE: the substep bound
+            raise IntegrationError(str(exc)) from None
+        psi = np.concatenate([[self.psi_start], pb[:n - 1]])
+        events = [(float(x[0][i]), int(x[1][i]), float(x[2][i]), float(x[3][i])) for i in range(min(nx, max_events))]
+        if slack:
+            psi[-1] = next(e[0] for e in events if e[1] == dynamics.KIND_SLACK)
+        y = out_y[:n]
+        self._check_finite(y[:, 0], y[:, 1])
+        lr = qs[:n - 1, 0] + qs[:n - 1, 1] * y[1:, 4]
+        lr0 = qs[0][0] + qs[0][1] * y0[4]
+        res = self._result(psi, y, np.concatenate([[lr0], lr]) * self.config.omega_rad_s,
+                           out_t[:n] * self.config.tension_scale_n_per_m, float(max_abs))
+        for e in events:
+            self._add_event(res, e)
+        return res
+
+    def _result(self, psi: np.ndarray, y: np.ndarray, lrate: np.ndarray, tension: np.ndarray,
+                max_abs: float) -> SimResult:
+        return SimResult(psi, y[:, 0].copy(), y[:, 1].copy(), self.config.omega_rad_s, self.psi_start,
+                         max_abs_theta=max_abs, phi=y[:, 2].copy(), phi_prime=y[:, 3].copy(),
+                         length_m=y[:, 4].copy(), length_rate_m_s=lrate, tension_values=tension)
+
+    def _add_event(self, res: SimResult, e: tuple[float, int, float, float], length_m: float = math.nan) -> None:
+        psi, kind, val, w = e
+        if kind == dynamics.KIND_CROSSING:
+            res.crossings.append(self._crossing(psi, val, w))
+        else:
+            res.slack_events.append(self._slack(psi, w, res.theta[-1], float(res.length_m[-1])
+                                                if res.length_m is not None else length_m))
+
+    def _slack(self, psi: float, w: float, theta: float, length_m: float) -> SlackEvent:
+        om = self.config.omega_rad_s
+        return SlackEvent(float(psi), float((psi - self.psi_start) / TWO_PI), float((psi - self.psi_start) / om),
+                          float(theta), float(w * om), float(length_m))
+
+    def _run_stepper(self, controller: Callable[[State], float], max_events: int) -> SimResult:
+        st = self.stepper()
+        rows = [st._row()]
+        crossings: list[Crossing] = []
+        slacks: list[SlackEvent] = []
+        while not st.done:
+            cmd = float(controller(st.state))
+            a, b = st.peek()
+            for ev in st.advance(self.model.step_density(a, b), cmd):
+                if isinstance(ev, Crossing):
+                    if len(crossings) < max_events:
+                        crossings.append(ev)
+                else:
+                    slacks.append(ev)
+            rows.append(st._row())
+        arr = np.array(rows)
+        res = self._result(arr[:, 0], arr[:, 1:6], arr[:, 6], arr[:, 7], st.max_abs_theta)
+        res.crossings, res.slack_events = crossings, slacks
+        return res
+
+    def _crossing(self, psi: float, theta: float, theta_prime: float) -> Crossing:
+        om = self.config.omega_rad_s
+        return Crossing(float(psi), float((psi - self.psi_start) / TWO_PI),
+                        float((psi - self.psi_start) / om), float(theta), float(theta_prime * om))
+
+    def stepper(self) -> "Stepper":
+        """A step-at-a-time view of this run with the same schedule (for the ROS simulator)."""
+        return Stepper(self)
+
+
+class Stepper:
+    """Advance one run one step at a time, with the density of each step supplied from outside.
+
+    The schedule and the arithmetic are those of :meth:`Simulation.run`:
+    ``peek()`` says where the next step starts and ends, ``advance(rho)``
+    integrates it with density ``rho`` (kg/m^3) and returns the events
+    (crossings of the horizontal, a slack tether) it contained;
+    ``advance(rho, length_rate_cmd_m_s)`` holds a commanded reel rate over
+    the step instead of the scenario's length law (clipped at the length
+    limits).  A paper-model step (in-plane, constant length) is a Taylor
+    step of :mod:`tether_sim.core.integrators.taylor`; any other an RK8 step of
+    :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack tether)
+    ``done`` is true and ``advance`` raises, as scipy's solvers do.
+    """
+
+    CAPACITY = 4096  # events one step can report (a fast rotor crosses at most once per substep)
+
+    def __init__(self, sim: Simulation):
+        self.sim = sim
+        self._u = np.empty(kernels.ORDER_MAX + 2)
+        self._s = np.empty(kernels.ORDER_MAX + 2)
+        self._c = np.empty(kernels.ORDER_MAX + 2)
+        self._cx = [np.empty(2) for _ in range(3)]
+        self._x = [np.empty(self.CAPACITY) for _ in range(3)]
+        self._ex = [np.empty(64), np.empty(64, dtype=np.int64), np.empty(64), np.empty(64)]
+        self._work = np.empty((12, dynamics.NSTATE))
+        self._ws = np.empty((5, dynamics.NSTATE))
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial state."""
+        s = self.sim
+        self.psi = s.psi_start
+        self.theta = s.theta_start
+        self.theta_prime = s.theta_prime_start
+        self.phi = s.phi_start
+        self.phi_prime = s.phi_prime_start
+        self.length_m = s.length_start_m
+        la, lb = s.law_coefficients(s.psi_start)
+        self.length_prime = la + lb * self.length_m
+        self.steps = 0
+        self.slack: SlackEvent | None = None
+        self.max_abs_theta = abs(self.theta)
+        self._arc_start = self.psi
+        self._arc_end = self.psi
+        self._arc_n = 0
+        self._arc_j = 0
+        self._h = 0.0
+        self._j = 0
+        a, b = self.peek() if not self.done else (self.psi, self.psi)
+        self.tension_n = self._tension(self.sim.model.step_density(a, b), la, lb)
+
+    def _tension(self, rho: float, la: float, lb: float) -> float:
+        q = self.sim.step_q(self.psi, self.psi, rho, la, lb)
+        y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
+        return float(dynamics.tension_scaled(0.0, y, q)) * self.sim.config.tension_scale_n_per_m
+
+    @property
+    def done(self) -> bool:
+        return bool(self.slack is not None or self.psi >= self.sim.psi_end - kernels.SNAP)
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time of the current state, s."""
+        return (self.psi - self.sim.psi_start) / self.sim.config.omega_rad_s
+
+    @property
+    def state(self) -> State:
+        """The current state."""
+        om = self.sim.config.omega_rad_s
+        return State(self.psi, self.time_s, self.theta, self.theta_prime * om, self.phi, self.phi_prime * om,
+                     self.length_m, self.length_prime * om, self.tension_n)
+
+    def _row(self) -> list[float]:
+        om = self.sim.config.omega_rad_s
+        return [self.psi, self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m,
+                self.length_prime * om, self.tension_n]
+
+    def peek(self) -> tuple[float, float]:
+        """(psi at the start, psi at the end) of the next step, rad."""
+        if self.sim.extended:
+            pa, pb = self.sim.schedule()
+            j = min(self._j, pa.size - 1)
+            return float(pa[j]), float(pb[j])
+        if self._arc_j >= self._arc_n:
+            b, n = kernels.arc_steps(self.psi, self.sim.psi_end, self.sim.psi1, self.sim.step_rad)
+            self._arc_start, self._arc_end, self._arc_n, self._arc_j = self.psi, b, n, 0
+            self._h = (b - self.psi) / n
+        j = self._arc_j
+        end = self._arc_end if j + 1 == self._arc_n else self._arc_start + (j + 1) * self._h
+        return self._arc_start + j * self._h, end
+
+    def _segments(self, h: float, cmd: float) -> list[tuple[float, float]]:
+        """(length of Psi, la) pieces of a commanded step: the command, then 0 once a length limit is reached."""
+        la = cmd / self.sim.config.omega_rad_s
+        lim = self.sim.length_max_m if la > 0 else self.sim.length_min_m
+        if la == 0.0:
+            return [(h, 0.0)]
+        room = (lim - self.length_m) / la  # Psi until the limit (<= 0: already there)
+        if room <= 1e-12 * h:
+            return [(h, 0.0)]
+        if room >= h:
+            return [(h, la)]
+        return [(room, la), (h - room, 0.0)]
+
+    def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
+        """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
+
+        ``length_rate_cmd_m_s``: a commanded reel rate dl/dt (m/s), held over the step (None: the scenario's
+        length law).
+        """
+        if self.done:
+            raise RuntimeError("Stepper.advance after the run is done (end reached or tether slack): reset() first")
+        if rho < 0 or not math.isfinite(rho):
+            raise ParameterError("density", f"must be a finite density >= 0 kg/m^3, got {rho!r}")
+        if length_rate_cmd_m_s is not None and not math.isfinite(length_rate_cmd_m_s):
+            raise ParameterError("length_rate_cmd_m_s", f"must be a finite reel rate, got {length_rate_cmd_m_s!r}")
+        sim = self.sim
+        psi_a, psi_b = self.peek()
+        h = psi_b - psi_a if sim.extended else self._h
+        if length_rate_cmd_m_s is None:
+            segments = [(h, *sim.law_coefficients(psi_a))]
+        else:
+            segments = [(hh, la, 0.0) for hh, la in self._segments(h, float(length_rate_cmd_m_s))]
+        taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
+                  and self.phi == 0.0 and self.phi_prime == 0.0)
+        found: list[Event] = []
+        if taylor:
+            c = sim.config.drag_parameter_at_length(rho, self.length_m)
+            th1, w1, nx, self.max_abs_theta = kernels.taylor_step(self.theta, self.theta_prime, c, h,
+                                                                  kernels.order_for(h), psi_a, self._u,
+                                                                  self._s, self._c, *self._cx, *self._x, 0,
+                                                                  self.max_abs_theta)
+            found += [sim._crossing(self._x[0][i], self._x[1][i], self._x[2][i])
+                      for i in range(min(nx, self.CAPACITY))]
+            self.theta, self.theta_prime = float(th1), float(w1)
+            la = lb = 0.0
+        else:
+            y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
+            x0 = psi_a
+            la = lb = 0.0
+            for hh, la, lb in segments:
+                q = sim.step_q(x0, x0 + hh, rho, la, lb)
+                try:
+                    m, stop = dynamics.advance(y, x0, hh, q, *self._ex, self._work, self._ws)
+                except ValueError as exc:  # dynamics.SPIN_UP_MESSAGE: the substep bound
+                    raise IntegrationError(str(exc)) from None
+                for i in range(m):
+                    if self._ex[1][i] == dynamics.KIND_CROSSING:
+                        found.append(sim._crossing(x0 + self._ex[0][i], self._ex[2][i], self._ex[3][i]))
+                if stop >= 0.0:
+                    psi_b = x0 + stop
+                    self.slack = sim._slack(psi_b, float(y[1]), float(y[0]), float(y[4]))
+                    found.append(self.slack)
+                    break
+                x0 += hh
+            self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in y)
+            self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
+            if not all(math.isfinite(v) for v in y):
+                raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
+        self.length_prime = la + lb * self.length_m
+        self.psi = psi_b
+        self._arc_j += 1
+        self._j += 1
+        self.steps += 1
+        self.tension_n = self._tension(rho, la, lb)
+        return found
+
+
+@dataclass
+class BatchResult:
+    """Per-parameter-set results of :func:`simulate_batch` (arrays of one length)."""
+
+    first_crossing_psi: np.ndarray
+    """True anomaly of the first horizontal crossing, rad (NaN: none)."""
+    first_crossing_orbit: np.ndarray
+    """Orbits from the start to the first crossing (NaN: none)."""
+    n_crossings: np.ndarray
+    theta_end: np.ndarray
+    theta_prime_end: np.ndarray
+    max_abs_theta: np.ndarray
+    """Largest |theta| over the run, rad."""
+
+
+BATCH_STEP_DEG = 10.0
+"""Default step of :func:`simulate_batch`, deg: the Taylor order rule keeps the truncation below 1e-17 per
+step up to it (order 26 at 10 deg), so the accuracy is that of 2 deg (benchmarks/bench_core.py measures both)
+at about half the cost; at 30 deg the order cap (36) no longer holds the bound."""
+BATCH_STEP_RAD = math.radians(BATCH_STEP_DEG)
+
+
+def simulate_batch(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orbits: float | np.ndarray,
+                   step_rad: float | np.ndarray = BATCH_STEP_RAD, *, theta0: np.ndarray | None = None,
+                   theta_prime0: np.ndarray | float = 0.0, psi0: np.ndarray | None = None,
+                   width_rad: np.ndarray | float = 0.0, threads: bool = True) -> BatchResult:
+    """Many runs at once, each with its own switch angle and drag parameters (compiled loop).
+
+    Defaults are the paper's initial condition: ``psi0 = -psi1``,
+    ``theta0 = asin(C_day / 3)``, ``theta' = 0``.  Any C >= 3 is an error.
+    ``threads`` spreads the trajectories over the cores (numba threads; same
+    numbers); pass False inside worker processes or threads of your own.
+    """
+    psi1 = np.asarray(psi1, dtype=float)
+    shape = psi1.shape
+    flat = [np.broadcast_to(np.asarray(x, dtype=float), shape).ravel().copy()
+            for x in (psi1, c_day, c_night, orbits, step_rad, theta_prime0, width_rad)]
+    psi1f, cdf, cnf, orbf, stepf, wf, widthf = flat
+    if np.any(cdf >= 3) or np.any(cnf >= 3):
+        raise ParameterError("rho", "a parameter set has C_i >= 3: no steady state (drag beats gravity gradient)")
+    if np.any(stepf <= 0):
+        raise ParameterError("step_deg", "must be > 0")
+    p0 = -psi1f if psi0 is None else np.broadcast_to(np.asarray(psi0, float), shape).ravel().copy()
+    if theta0 is None:  # math.asin, as Simulation does, so a batch member is bit-identical to a single run
+        th0 = np.array([math.asin(c / 3.0) for c in cdf])
+    else:
+        th0 = np.broadcast_to(np.asarray(theta0, float), shape).ravel().copy()
+    pend = p0 + kernels.TWO_PI * orbf
+    k = psi1f.size
+    out = [np.empty(k) for _ in range(5)]
+    ncross = np.empty(k, dtype=np.int64)
+    kernel = kernels.run_batch_threads if threads and k > 1 else kernels.run_batch
+    kernel(th0, wf, p0, pend, psi1f, cdf, cnf, widthf, stepf, out[0], ncross, out[1], out[2], out[3])
+    first_psi, th_end, w_end, mx = out[0], out[1], out[2], out[3]
+    return BatchResult(first_psi.reshape(shape), ((first_psi - p0) / kernels.TWO_PI).reshape(shape),
+                       ncross.reshape(shape), th_end.reshape(shape), w_end.reshape(shape), mx.reshape(shape))

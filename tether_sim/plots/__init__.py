@@ -1,0 +1,1 @@
+"""Figures of tether_sim (matplotlib, Agg backend, PNG files)."""

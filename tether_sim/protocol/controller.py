@@ -1,0 +1,96 @@
+"""The controller node's protocol state, ROS-free: one answer per stamped state sample.
+
+The node receives /tether/joint_states samples (names, position, velocity,
+stamp in integer nanoseconds of sim time) and answers each with one reel-rate
+command carrying the sample's stamp.  This class does everything but the
+messaging, so it is tested without ROS:
+
+* Psi of a sample from its stamp: Psi = Psi_start + omega t (the simulator
+  stamps t = (Psi - Psi_start) / omega; the 1 ns stamp resolution is 6e-13 rad);
+* the law sees every sample once, in order: a repeated stamp (a re-sent sample)
+  gets the command already given, a stamp earlier than the last one means the
+  simulator was reset, and the law starts over;
+* a sample that cannot be used (joint missing, NaN/inf, zero or negative length)
+  gets no command, and the reason is returned for a (throttled) warning.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+from tether_sim.config.schema import ParameterError, validate
+from tether_sim.core.simulation import Simulation
+from tether_sim.control import make_controller
+from tether_sim.control.laws import ControlLaw
+
+__all__ = ["ControllerSession", "SampleState", "Answer"]
+
+THETA, PHI, LENGTH = "in_plane_libration", "out_of_plane_libration", "tether_length"
+
+
+@dataclass(frozen=True)
+class SampleState:
+    """The law's view of one sample (the attribute names of :class:`tether_sim.core.simulation.State`)."""
+
+    psi_rad: float
+    time_s: float
+    theta_rad: float
+    theta_rate_rad_s: float
+    length_m: float
+    length_rate_m_s: float
+
+
+@dataclass(frozen=True)
+class Answer:
+    command_m_s: float | None
+    """The reel rate to publish (None: nothing, see ``problem``)."""
+    problem: str = ""
+    repeated: bool = False
+    reset: bool = False
+
+
+class ControllerSession:
+    """Turns stamped samples into reel-rate commands with the law named by ``params['controller']``."""
+
+    def __init__(self, params: Mapping[str, Any]):
+        p = validate(params)
+        if p["controller"] == "none":
+            raise ParameterError("controller", "the controller node needs a law: rupp or robust (none = no node)")
+        sim = Simulation(p)
+        self.params = p
+        self.psi_start = sim.psi_start
+        self.omega = sim.config.omega_rad_s
+        self.law: ControlLaw = make_controller(p["controller"], p)  # type: ignore[assignment]
+        self.last_stamp_ns: int | None = None
+        self.last_command: float | None = None
+        self.answered = 0
+
+    def answer(self, stamp_ns: int, names: Sequence[str], position: Sequence[float],
+               velocity: Sequence[float]) -> Answer:
+        """The command for the sample stamped ``stamp_ns`` (sim time, ns)."""
+        try:
+            it, il = list(names).index(THETA), list(names).index(LENGTH)
+        except ValueError:
+            return Answer(None, f"joint_states sample without joints {THETA!r} and {LENGTH!r}: ignored")
+        if len(position) <= max(it, il) or len(velocity) <= max(it, il):
+            return Answer(None, "joint_states sample with fewer positions/velocities than names: ignored")
+        theta, rate, length, lrate = (float(position[it]), float(velocity[it]), float(position[il]),
+                                      float(velocity[il]))
+        if not all(math.isfinite(x) for x in (theta, rate, length, lrate)) or length <= 0.0:
+            return Answer(None, f"joint_states sample with a non-finite value or length <= 0 "
+                                f"(theta={theta!r}, l={length!r}): ignored")
+        reset = False
+        if self.last_stamp_ns is not None:
+            if stamp_ns == self.last_stamp_ns and self.last_command is not None:
+                return Answer(self.last_command, repeated=True)
+            if stamp_ns < self.last_stamp_ns:  # the simulator started over
+                self.law.reset()
+                reset = True
+        t = stamp_ns * 1e-9
+        st = SampleState(self.law.snap_psi(self.psi_start + t * self.omega), t, theta, rate, length, lrate)
+        u = float(self.law(st))
+        self.last_stamp_ns, self.last_command = stamp_ns, u
+        self.answered += 1
+        return Answer(u, reset=reset)

@@ -1,0 +1,207 @@
+"""The monitor's logic, ROS-free: samples ordered by their sim-time stamp, crossings of the local horizontal,
+slack tether and out-of-plane events, the diagnostic level.  Tested in milliseconds (``test/test_pairing.py``).
+
+Pairing by stamp: one /tether/joint_states message is a whole sample (stamp = sim
+time t, theta, dtheta/dt, phi, l, tension), so nothing depends on DDS sequence
+numbers or on the middleware, and a replayed bag is watched like a live run.  A
+sample whose stamp is the last one's is a duplicate (ignored); an earlier stamp
+starts a new run (a reset, or a replay from the start).  Samples that arrive before
+the scenario (which gives omega) wait, at most :data:`MAX_WAITING` of them.
+
+Between consecutive samples the crossing of theta = pi/2 + k pi is the root of the
+cubic Hermite interpolant of (t, theta, dtheta/dt); at most
+:data:`MAX_CROSSINGS_PER_SAMPLE` crossings are located per pair of samples (a
+diverged run that jumps across more is counted, not enumerated), so the work per
+message is bounded whatever arrives.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+from tether_sim.core.physics import TWO_PI
+
+__all__ = ["Event", "Watch", "hermite_crossings", "MAX_WAITING", "MAX_CROSSINGS_PER_SAMPLE",
+           "OK", "WARN", "ERROR"]
+
+MAX_WAITING = 5000
+MAX_CROSSINGS_PER_SAMPLE = 8
+OK, WARN, ERROR = 0, 1, 2
+
+
+def _hermite(x0: float, y0: float, d0: float, x1: float, y1: float, d1: float, x: float) -> tuple[float, float]:
+    """Cubic Hermite value and slope at ``x`` through (x0, y0, y0') and (x1, y1, y1')."""
+    h = x1 - x0
+    s = (x - x0) / h
+    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+    y = h00 * y0 + h10 * h * d0 + h01 * y1 + h11 * h * d1
+    dy = ((6 * s**2 - 6 * s) * y0 + (3 * s**2 - 4 * s + 1) * h * d0 + (-6 * s**2 + 6 * s) * y1
+          + (3 * s**2 - 2 * s) * h * d1) / h
+    return y, dy
+
+
+def hermite_crossings(x0: float, y0: float, d0: float, x1: float, y1: float, d1: float,
+                      limit: int = MAX_CROSSINGS_PER_SAMPLE) -> list[tuple[float, float, int]]:
+    """Crossings of y = pi/2 + k pi between two samples: list of (x, horizontal crossed, direction +-1).
+
+    At most ``limit`` crossings (the first ones); all inputs must be finite with x1 > x0.
+    """
+    k0 = math.floor((y0 - math.pi / 2) / math.pi)
+    k1 = math.floor((y1 - math.pi / 2) / math.pi)
+    out: list[tuple[float, float, int]] = []
+    step = 1 if k1 > k0 else -1
+    for k in range(k0, k0 + step * min(abs(k1 - k0), limit), step):
+        target = math.pi / 2 + math.pi * (k + 1 if step > 0 else k)
+        lo, hi = x0, x1
+        flo = y0 - target
+        for _ in range(80):  # bisection on the bracket, then Newton polish
+            mid = 0.5 * (lo + hi)
+            fm = _hermite(x0, y0, d0, x1, y1, d1, mid)[0] - target
+            if (fm > 0) == (flo > 0):
+                lo, flo = mid, fm
+            else:
+                hi = mid
+            if hi - lo < 1e-13 * max(1.0, abs(x1)):
+                break
+        x = 0.5 * (lo + hi)
+        y, dy = _hermite(x0, y0, d0, x1, y1, d1, x)
+        if dy != 0.0 and math.isfinite(dy) and lo <= x - (y - target) / dy <= hi:
+            x -= (y - target) / dy
+        out.append((x, target, step))
+    return out
+
+
+@dataclass(frozen=True)
+class Event:
+    """One flagged event: ``kind`` crossing | slack | out_of_plane, at sim time ``time_s`` (orbit ``orbit``).
+
+    crossing: ``value`` = direction (+1 / -1), ``ref`` = horizontal crossed (rad);
+    slack: ``value`` = tension (N), ``ref`` = length (m); out_of_plane: ``value`` = phi (rad), ``ref`` = threshold.
+    """
+
+    kind: str
+    time_s: float
+    orbit: float
+    value: float
+    ref: float
+
+
+class Watch:
+    """Watches one stream of samples (see the module docstring)."""
+
+    def __init__(self, warn_angle_rad: float, out_of_plane_rad: float):
+        self.warn_angle_rad = warn_angle_rad
+        self.out_of_plane_rad = out_of_plane_rad
+        self.omega: float | None = None
+        self.waiting: deque[tuple[int, tuple[float, ...]]] = deque(maxlen=MAX_WAITING)
+        self.events: deque[Event] = deque(maxlen=10000)
+        """The latest events flagged (bounded)."""
+        self.dropped_waiting = 0
+        self._new_run()
+
+    def _new_run(self) -> None:
+        self.last: tuple[int, tuple[float, ...]] | None = None
+        self.crossings = 0
+        self.crossings_skipped = 0
+        self.slack = False
+        self.slack_events = 0
+        self.out_of_plane = False
+        self.max_abs_theta = 0.0
+        self.max_abs_phi = 0.0
+        self.level = OK
+
+    # --- inputs --------------------------------------------------------------------------------------------
+    def on_scenario(self, doc: Any) -> tuple[list[Event], str | None]:
+        """The /tether/scenario document; (events of the samples that waited for it, reason it was refused)."""
+        try:
+            omega = float(doc["derived"]["omega_rad_s"])
+        except (TypeError, KeyError, ValueError):
+            return [], "need a JSON object with derived.omega_rad_s"
+        if not (math.isfinite(omega) and omega > 0.0):
+            return [], f"derived.omega_rad_s must be finite and > 0, got {omega!r}"
+        self.omega = omega
+        events: list[Event] = []
+        while self.waiting:
+            stamp, values = self.waiting.popleft()
+            events += self._use(stamp, values)
+        return events, None
+
+    def on_sample(self, stamp_ns: int, theta: float, rate: float, phi: float = 0.0, length: float = math.nan,
+                  tension: float = math.nan) -> tuple[list[Event], str | None]:
+        """One sample; (events, reason it was ignored or None)."""
+        if not (math.isfinite(theta) and math.isfinite(rate) and math.isfinite(phi)) or stamp_ns < 0:
+            return [], f"sample at {stamp_ns} ns is not finite (theta {theta!r}, rate {rate!r}, phi {phi!r})"
+        values = (theta, rate, phi, length, tension)
+        if self.omega is None:
+            if len(self.waiting) == self.waiting.maxlen:
+                self.dropped_waiting += 1
+            self.waiting.append((stamp_ns, values))
+            return [], None
+        return self._use(stamp_ns, values), None
+
+    # --- the watch -----------------------------------------------------------------------------------------
+    def _use(self, stamp: int, values: tuple[float, ...]) -> list[Event]:
+        assert self.omega is not None
+        if self.last is not None:
+            if stamp == self.last[0]:
+                return []  # a duplicate
+            if stamp < self.last[0]:
+                self._new_run()  # the stamps went back: a new run
+        theta, rate, phi, length, tension = values
+        t = stamp * 1e-9
+        orbit = t * self.omega / TWO_PI
+        events: list[Event] = []
+        prev, self.last = self.last, (stamp, values)
+        if prev is not None:
+            t0 = prev[0] * 1e-9
+            th0, r0 = prev[1][0], prev[1][1]
+            k0 = math.floor((th0 - math.pi / 2) / math.pi)
+            k1 = math.floor((theta - math.pi / 2) / math.pi)
+            self.crossings_skipped += max(0, abs(k1 - k0) - MAX_CROSSINGS_PER_SAMPLE)
+            for x, target, direction in hermite_crossings(t0, th0, r0, t, theta, rate):
+                events.append(Event("crossing", x, x * self.omega / TWO_PI, float(direction), target))
+            self.crossings += abs(k1 - k0)
+        slack = math.isfinite(tension) and tension <= 0.0
+        if slack and not self.slack:
+            events.append(Event("slack", t, orbit, tension, length))
+            self.slack_events += 1
+        self.slack = slack
+        oop = abs(phi) > self.out_of_plane_rad
+        if oop and not self.out_of_plane:
+            events.append(Event("out_of_plane", t, orbit, phi, self.out_of_plane_rad))
+        self.out_of_plane = oop
+        self.max_abs_theta = max(self.max_abs_theta, abs(theta))
+        self.max_abs_phi = max(self.max_abs_phi, abs(phi))
+        self.events.extend(events)
+        self.level = self._level(theta)
+        return events
+
+    def _level(self, theta: float) -> int:
+        if self.crossings or self.slack_events:
+            return ERROR
+        if abs(theta) > self.warn_angle_rad or self.out_of_plane:
+            return WARN
+        return OK
+
+    def status(self) -> tuple[int, str, dict[str, str]] | None:
+        """(level, message, values) of the latest sample, or None before the first."""
+        if self.last is None or self.omega is None:
+            return None
+        t = self.last[0] * 1e-9
+        theta, _r, phi, length, tension = self.last[1]
+        msg = {OK: "libration bounded",
+               WARN: (f"|phi| above {math.degrees(self.out_of_plane_rad):g} deg" if self.out_of_plane else
+                      f"|theta| above {math.degrees(self.warn_angle_rad):g} deg"),
+               ERROR: ("tether crossed the local horizontal" if self.crossings else "slack tether (tension <= 0)")
+               }[self.level]
+        values = {"theta_deg": f"{math.degrees(theta):.4f}",
+                  "max_abs_theta_deg": f"{math.degrees(self.max_abs_theta):.4f}",
+                  "phi_deg": f"{math.degrees(phi):.4f}", "max_abs_phi_deg": f"{math.degrees(self.max_abs_phi):.4f}",
+                  "length_m": f"{length:.3f}", "tension_n": f"{tension:.6g}",
+                  "orbit": f"{t * self.omega / TWO_PI:.5f}", "horizontal_crossings": str(self.crossings),
+                  "slack_events": str(self.slack_events)}
+        return self.level, msg, values
+
