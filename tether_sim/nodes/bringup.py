@@ -14,18 +14,16 @@ block reaches every node; each node takes the schema parameters it needs.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from typing import Any, Sequence
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.utilities import remove_ros_args
 
 from tether_sim.nodes.density_model import DensityModelNode
 from tether_sim.nodes.monitor import MonitorNode
-from tether_sim.nodes.params import run_nodes
+from tether_sim.nodes import runner
+from tether_sim.config.schema import PARAMS
 from tether_sim.nodes.simulator import SimulatorNode
 
 __all__ = ["build_parser", "make_nodes", "main"]
@@ -61,7 +59,23 @@ def make_nodes(args: argparse.Namespace, **node_kwargs: Any) -> list[Node]:
 
         sim_kwargs["parameter_overrides"] = list(sim_kwargs.get("parameter_overrides", [])) + [
             Parameter("reel_rate_source", Parameter.Type.STRING, "command")]
-    nodes: list[Node] = [SimulatorNode(**sim_kwargs)]
+    nodes: list[Node] = []
+    recorder: Node | None = None
+    try:
+        if args.record:  # first: a recording path that cannot be written is refused before any node starts
+            from tether_sim.nodes.recorder import Recorder  # the recorder (and MCAP) only when asked for
+
+            recorder = Recorder(output=args.record, **node_kwargs)
+        nodes.append(SimulatorNode(**sim_kwargs))
+        _add_others(args, nodes, node_kwargs)
+    except BaseException:
+        for n in reversed(nodes + ([recorder] if recorder is not None else [])):
+            n.destroy_node()
+        raise
+    return nodes + ([recorder] if recorder is not None else [])
+
+
+def _add_others(args: argparse.Namespace, nodes: list[Node], node_kwargs: dict[str, Any]) -> None:
     if not args.no_density:
         nodes.append(DensityModelNode(**node_kwargs))
     if not args.no_monitor:
@@ -83,31 +97,25 @@ def make_nodes(args: argparse.Namespace, **node_kwargs: Any) -> list[Node]:
         kw["parameter_overrides"] = list(kw.get("parameter_overrides", [])) + [
             Parameter("controller", Parameter.Type.STRING, args.controller)]
         nodes.append(ControllerNode(**kw))
-    if args.record:
-        from tether_sim.nodes.recorder import Recorder  # the recorder (and MCAP) only when asked for
-
-        nodes.append(Recorder(output=args.record, **node_kwargs))
-    return nodes
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Console script ``bringup``."""
-    argv = list(sys.argv if argv is None else argv)
-    args = build_parser().parse_args(remove_ros_args(argv)[1:])
+    """Console script ``bringup`` (``argv`` without the program name; see :mod:`tether_sim.nodes.runner`)."""
 
-    def loop(executor: SingleThreadedExecutor, nodes: list[Node]) -> None:
-        sim = nodes[0]
+    def loop(run: runner.Run, args: argparse.Namespace) -> None:
+        sim = run.nodes[0]
         assert isinstance(sim, SimulatorNode)  # make_nodes puts the simulator first
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.5)
+        while rclpy.ok() and not run.stop.is_set():
+            run.executor.spin_once(timeout_sec=0.5)
             if args.exit_when_done and sim.done:
                 # let the last samples reach the monitor and recorder of this process before leaving
                 end = time.monotonic() + DRAIN_S
-                while rclpy.ok() and time.monotonic() < end:
-                    executor.spin_once(timeout_sec=0.05)
+                while rclpy.ok() and time.monotonic() < end and not run.stop.is_set():
+                    run.executor.spin_once(timeout_sec=0.05)
                 return
 
-    return run_nodes(lambda: make_nodes(args), "bringup", argv, loop)
+    return runner.main("bringup", make_nodes, argv, runner.first_line(__doc__), PARAMS,
+                       build_parser(), loop)
 
 
 if __name__ == "__main__":

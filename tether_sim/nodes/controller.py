@@ -19,22 +19,24 @@ the law, which starts over.
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any, Sequence
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from tether_sim.protocol.controller import LENGTH, ControllerSession
 from tether_sim.config.schema import PARAMS
-from tether_sim.nodes import qos
+from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
     answer_set_parameters,
     declare_schema_parameters,
-    run_node,
+    schema_params,
     use_sim_time_by_default,
 )
+
+if TYPE_CHECKING:
+    from tether_sim.protocol.controller import ControllerSession
 
 __all__ = ["ControllerNode", "main", "CONTROLLER_GROUPS"]
 
@@ -47,8 +49,13 @@ class ControllerNode(Node):
     """Subscribes to the stamped state, publishes the reel-rate command of the configured law."""
 
     def __init__(self, **node_kwargs: Any):
+        # python-control and slycot are imported with the first node, not with the module (``--help`` is quick)
+        from tether_sim.protocol.controller import LENGTH, ControllerSession
+
         super().__init__("controller", **node_kwargs)
         use_sim_time_by_default(self)
+        self._session_class: type[ControllerSession] = ControllerSession
+        self._length_name = LENGTH
         self._values = declare_schema_parameters(self, CONTROLLER_GROUPS, names=_EXTRA, build=ControllerSession)
         self.session = ControllerSession(self._values)
         self._pub = self.create_publisher(JointState, qos.REEL_RATE_CMD, qos.STATE_QOS)
@@ -84,25 +91,26 @@ class ControllerNode(Node):
         out = JointState()
         out.header.stamp = msg.header.stamp
         out.header.frame_id = msg.header.frame_id
-        out.name = [LENGTH]
+        out.name = [self._length_name]
         out.velocity = [float(ans.command_m_s)]
         self._pub.publish(out)
         self.published += 1
 
     def _on_set_parameters(self, params: list[Parameter[Any]]) -> SetParametersResult:
-        return answer_set_parameters(self._values, params, build=ControllerSession)
+        return answer_set_parameters(self._values, params, build=self._session_class)
 
     def _after_set_parameters(self, params: list[Parameter[Any]]) -> None:
         changed = {p.name: p.value for p in params if p.name in self._values}
         if changed:
             self._values.update(changed)
-            self.session = ControllerSession(self._values)
+            self.session = self._session_class(self._values)
             self.get_logger().info(f"parameters changed ({', '.join(sorted(changed))}): the law starts over")
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Console script ``controller``."""
-    return run_node(lambda: ControllerNode(), "controller", argv)
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``controller`` (``argv`` without the program name)."""
+    return runner.main("controller", lambda _args: ControllerNode(), argv, runner.first_line(__doc__),
+                       schema_params(CONTROLLER_GROUPS, _EXTRA))
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from typing import Any
+from typing import Any, Sequence
 
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
@@ -38,16 +38,19 @@ from std_msgs.msg import Bool, Float64
 from tether_sim.core.density import DensityModel, make_model
 from tether_sim.core.physics import TetherConfig
 from tether_sim.config.schema import validate
-from tether_sim.nodes import qos
+from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
     answer_set_parameters,
     check_update,
     declare_schema_parameters,
-    run_node,
+    schema_params,
     use_sim_time_by_default,
 )
 
 __all__ = ["DensityModelNode", "build_model", "main"]
+
+DECLARED_GROUPS = ("physics", "atmosphere")
+"""The schema groups this node declares."""
 
 MAX_REQUESTERS = 64
 """Requesters remembered for the one-answer-per-request rule (least recently seen dropped first)."""
@@ -73,7 +76,7 @@ class DensityModelNode(Node):
     def __init__(self, **node_kwargs: Any):
         super().__init__("density_model", **node_kwargs)
         use_sim_time_by_default(self)
-        self._values = declare_schema_parameters(self, ("physics", "atmosphere"), build=build_model)
+        self._values = declare_schema_parameters(self, DECLARED_GROUPS, build=build_model)
         self._model = build_model(self._values)
         self._pub = self.create_publisher(PointStamped, qos.DENSITY_STAMPED, qos.DENSITY_QOS)
         self._pub_density = self.create_publisher(Float64, qos.DENSITY, qos.DENSITY_QOS)
@@ -115,9 +118,10 @@ class DensityModelNode(Node):
             self.get_logger().info(f"density model now {self._model.describe()}")
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Console script ``density_model``."""
-    return run_node(DensityModelNode, "density_model", argv)
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``density_model`` (``argv`` without the program name)."""
+    return runner.main("density_model", lambda _args: DensityModelNode(), argv, runner.first_line(__doc__),
+                       schema_params(DECLARED_GROUPS))
 
 
 if __name__ == "__main__":

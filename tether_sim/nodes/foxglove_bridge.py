@@ -25,19 +25,16 @@ loses the oldest messages beyond the sdk's per-client backlog (1024), not the pi
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any, Sequence
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
-from rclpy.utilities import remove_ros_args
 
 from tether_sim import topics
 from tether_sim.bag import clock_ns, get_message_class, has_leading_stamp
 from tether_sim.errors import TetherSimError
 from tether_sim.protocol.foxglove_bridge import DEFAULT_HOST, DEFAULT_PORT, LiveServer
-from tether_sim.nodes import qos
-from tether_sim.nodes.params import run_node
+from tether_sim.nodes import qos, runner
 from tether_sim.nodes.stamps import steady_clock
 
 __all__ = ["FoxgloveBridge", "POLL_S", "build_parser", "main"]
@@ -151,10 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Console script ``foxglove_bridge``."""
-    argv = list(sys.argv if argv is None else argv)
-    args = build_parser().parse_args(remove_ros_args(argv)[1:])
-    return run_node(lambda: FoxgloveBridge(args.host, args.port), "foxglove_bridge", argv)
+    """Console script ``foxglove_bridge`` (``argv`` without the program name)."""
+    return runner.main("foxglove_bridge", lambda args: FoxgloveBridge(args.host, args.port), argv,
+                       runner.first_line(__doc__), parser=build_parser())
 
 
 if __name__ == "__main__":

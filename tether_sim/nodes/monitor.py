@@ -26,17 +26,20 @@ from std_msgs.msg import String
 
 from tether_sim.protocol.monitor import ERROR, OK, WARN, Event, Watch, hermite_crossings
 from tether_sim.topics import JOINT_NAMES
-from tether_sim.nodes import qos
+from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
     answer_set_parameters,
     check_update,
     declare_schema_parameters,
-    run_node,
+    schema_params,
     use_sim_time_by_default,
 )
 from tether_sim.nodes.stamps import sim_time_msg, steady_clock
 
 __all__ = ["MonitorNode", "hermite_crossings", "main"]
+
+DECLARED_NAMES = ("warn_angle_deg", "out_of_plane_warn_deg")
+"""The schema parameters this node declares."""
 
 _LEVEL = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
 _LEVEL_NAME = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
@@ -49,7 +52,7 @@ class MonitorNode(Node):
     def __init__(self, **node_kwargs: Any):
         super().__init__("monitor", **node_kwargs)
         use_sim_time_by_default(self)
-        self._values = declare_schema_parameters(self, (), names=("warn_angle_deg", "out_of_plane_warn_deg"))
+        self._values = declare_schema_parameters(self, (), names=DECLARED_NAMES)
         self.watch = Watch(math.radians(self._values["warn_angle_deg"]),
                            math.radians(self._values["out_of_plane_warn_deg"]))
         self._pubs = {t: self.create_publisher(PointStamped, t, qos.EVENT_QOS)
@@ -149,9 +152,10 @@ class MonitorNode(Node):
             self.watch.out_of_plane_rad = math.radians(self._values["out_of_plane_warn_deg"])
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Console script ``monitor``."""
-    return run_node(MonitorNode, "monitor", argv)
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``monitor`` (``argv`` without the program name)."""
+    return runner.main("monitor", lambda _args: MonitorNode(), argv, runner.first_line(__doc__),
+                       schema_params((), DECLARED_NAMES))
 
 
 if __name__ == "__main__":

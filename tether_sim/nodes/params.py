@@ -1,8 +1,8 @@
 """Declare a node's ROS parameters from :mod:`tether_sim.config.schema` and validate them the same way as the CLI.
 
 Every node uses :func:`declare_schema_parameters` at start (bad values raise
-:class:`~tether_sim.config.schema.ParameterError`, which :func:`run_node` turns into
-one error line and exit status 2) and :func:`check_update` in its
+:class:`~tether_sim.config.schema.ParameterError`, which :func:`tether_sim.nodes.runner.run` turns
+into one error line and exit status 2) and :func:`check_update` in its
 on-set-parameters callback (bad values: ``SetParametersResult(successful=False)``
 and nothing changes).
 """
@@ -10,7 +10,6 @@ and nothing changes).
 from __future__ import annotations
 
 import math
-import sys
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from rcl_interfaces.msg import (
@@ -21,10 +20,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from tether_sim.errors import TetherSimError
-from tether_sim.config.schema import PARAMS, Param, ParameterError, check_params_files, json_safe, validate
+from tether_sim.config.schema import PARAMS, Param, ParameterError, json_safe, validate
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
-           "use_sim_time_by_default", "warn_unknown_overrides", "run_node", "run_nodes", "answer_set_parameters",
+           "use_sim_time_by_default", "warn_unknown_overrides", "answer_set_parameters",
            "checked_build"]
 
 GROUPS = ("physics", "atmosphere", "orbit", "tether", "initial", "integration", "runtime")
@@ -50,7 +49,10 @@ def descriptor(p: Param) -> ParameterDescriptor:
     is NaN ("derive it") get no ROS range, since NaN is outside every range.
     """
     unit = f" [{p.unit}]" if p.unit else ""
-    d = ParameterDescriptor(name=p.name, type=_ROS_TYPE[p.type],
+    # dynamic_typing: a value of the wrong type reaches the schema's check, whose refusal says what to write
+    # ("must be a floating-point number, got the integer 5 ... write 5.0"), not rclpy's "expected '3' got '2'";
+    # the type stays declared (ros2 param describe) and nothing of another type is ever accepted.
+    d = ParameterDescriptor(name=p.name, type=_ROS_TYPE[p.type], dynamic_typing=True,
                             description=f"{p.description}{unit}; allowed: {p.range_text()}")
     if p.choices:
         d.additional_constraints = "one of: " + ", ".join(p.choices)
@@ -98,7 +100,7 @@ def declare_schema_parameters(node: Node, groups: Iterable[str], names: Iterable
             raw = node._parameter_overrides.get(p.name)  # noqa: SLF001 (the value rclpy refused)
             p.check(raw.value if raw is not None else p.default)
             raise ParameterError(p.name, f"must be {p.range_text()}") from None
-    values = validate(values, partial=True)
+    values = validate(values, partial=True, strict=True)
     if build is not None:
         checked_build(build, values)
     return values
@@ -133,16 +135,23 @@ def check_update(current: Mapping[str, Any], params: Sequence[Parameter[Any]],
     Parameters this node did not take from the schema (``use_sim_time`` ...) are passed through untouched.
     """
     new = dict(current)
+    changed: dict[str, Any] = {}
     for prm in params:
         if prm.name not in current:
             continue
-        value = prm.value
         if prm.type_ == Parameter.Type.NOT_SET:
             raise ParameterError(prm.name, "cannot be undeclared")
-        new[prm.name] = value
-    new = validate(new, partial=True)
-    if build is not None:
-        checked_build(build, new)
+        new[prm.name] = changed[prm.name] = prm.value
+    try:
+        new = validate(new, partial=True, strict=True)
+        if build is not None:
+            checked_build(build, new)
+    except ParameterError as exc:
+        if not changed or exc.field in changed:
+            raise
+        # a cross-field rule refused the set under another field's name: say which change it refuses
+        what = ", ".join(f"{k} = {v!r}" for k, v in changed.items())
+        raise ParameterError(", ".join(changed), f"refused: with {what}, {exc}") from None
     return new
 
 
@@ -166,93 +175,3 @@ def use_sim_time_by_default(node: Node) -> None:
 
 def _first_line(exc: BaseException) -> str:
     return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-
-
-class _Stop(Exception):
-    """Raised by the stop guard condition's callback: SIGINT/SIGTERM, between two callbacks."""
-
-
-def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] | None = None,
-              loop: Callable[[Any, list[Node]], None] | None = None) -> int:
-    """``main()`` of one or more nodes on one executor: init, build, spin (or ``loop(executor, nodes)``).
-
-    An invalid parameter is one error line and exit status 2; on the way out every
-    node is closed (``close()`` where it has one, e.g. the recorder) and destroyed.
-    SIGINT and SIGTERM end the spin between two callbacks (a guard condition, not
-    rclpy's signal handler, which shuts the context down under running callbacks),
-    so the nodes are closed while the context is still valid (the recorder's final
-    flush) and the exit status is 0.  A second signal while a callback does not return
-    interrupts it (KeyboardInterrupt); signals during the close are ignored.
-    """
-    import signal
-
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    try:  # the CLI's reader and rule for every --params-file, before rcl reads it (see schema.load_yaml)
-        check_params_files(argv if argv is not None else sys.argv)
-    except TetherSimError as exc:
-        print(f"{name}: invalid parameter: {exc}", file=sys.stderr, flush=True)
-        return 2
-    try:
-        rclpy.init(args=argv if argv is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # noqa: BLE001 - rcl refuses the command line (params file unreadable, a trailing -p)
-        print(f"{name}: invalid ROS arguments: {_first_line(exc)}", file=sys.stderr, flush=True)
-        return 2
-    nodes: list[Node] = []
-    previous: dict[signal.Signals, Any] = {}
-    closing = False
-    signals = [0]
-    stop: Any = None
-
-    def on_signal(_signum: int, _frame: Any) -> None:
-        signals[0] += 1
-        if signals[0] > 1 and not closing:  # a second one: a callback (or the start) does not return
-            raise KeyboardInterrupt
-        if stop is not None:
-            stop.trigger()
-
-    try:
-        # installed before the nodes are made, so a signal during a slow start is not lost (nor ignored,
-        # as SIGINT is in a background job of a non-interactive shell)
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            previous[sig] = signal.signal(sig, on_signal)
-        made = make()
-        nodes = made if isinstance(made, list) else [made]
-        executor = SingleThreadedExecutor()
-        for n in nodes:
-            executor.add_node(n)
-
-        def stop_now() -> None:
-            raise _Stop()
-
-        stop = nodes[0].create_guard_condition(stop_now)
-        if signals[0]:
-            stop.trigger()  # a signal came during the start: stop at once (the nodes are closed cleanly)
-        if loop is None:
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)  # a signal's Python handler runs when the wait returns
-        else:
-            loop(executor, nodes)
-    except TetherSimError as exc:
-        print(f"{name}: invalid parameter: {exc}", file=sys.stderr, flush=True)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException, _Stop):
-        pass
-    finally:
-        closing = True  # signals from here on only trigger the (unused) guard: the close must finish
-        for n in reversed(nodes):
-            close = getattr(n, "close", None)
-            if callable(close):
-                close()
-            n.destroy_node()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        rclpy.try_shutdown()
-    return 0
-
-
-def run_node(make: Callable[[], Node], name: str, argv: list[str] | None = None) -> int:
-    """``main()`` of one node (see :func:`run_nodes`)."""
-    return run_nodes(make, name, argv)

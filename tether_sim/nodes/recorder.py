@@ -31,7 +31,6 @@ bag cleanly (also in the bringup, whose nodes are closed before the context).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import threading
 import time
@@ -39,8 +38,6 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-import rclpy
-import rclpy.executors
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -428,54 +425,41 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from rclpy.utilities import remove_ros_args
-    from rclpy.signals import SignalHandlerOptions
+    """Console script ``recorder`` (``argv`` without the program name; see :mod:`tether_sim.nodes.runner`)."""
+    from tether_sim.nodes import runner
 
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(remove_ros_args(["recorder"] + argv)[1:])
+    args, full = runner.parse("recorder", argv, runner.first_line(__doc__), parser=build_parser())
     stop = threading.Event()
 
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop.set()
+    def make() -> Recorder:
+        return Recorder(args.output or _default_output(), topics=args.topics, chunk_size=args.chunk_size,
+                        flush_interval_s=args.flush_interval, compression=args.compression,
+                        poll_period_s=args.poll_period, on_error=lambda exc: stop.set())
 
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    rclpy.init(args=["recorder"] + argv, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        try:
-            rec = Recorder(args.output or _default_output(), topics=args.topics, chunk_size=args.chunk_size,
-                           flush_interval_s=args.flush_interval, compression=args.compression,
-                           poll_period_s=args.poll_period,
-                           on_error=lambda exc: stop.set())
-        except BagError as exc:
-            print(f"recorder: error: {exc}", file=sys.stderr)
-            return 2
-        executor = rclpy.executors.SingleThreadedExecutor()
-        executor.add_node(rec)
+    def loop(run: runner.Run) -> int:
+        rec = run.nodes[0]
+        assert isinstance(rec, Recorder)
         print(f"recorder: recording to {rec.writer.mcap_path}", flush=True)
-        while not stop.is_set() and rec.error is None:
-            executor.spin_once(timeout_sec=0.1)
+        while not run.stop.is_set() and rec.error is None:
+            run.executor.spin_once(timeout_sec=0.1)
         # Take what is already queued before closing.
         last, quiet, deadline = -1, 0, time.monotonic() + 2.0
         while rec.error is None and quiet < 3 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.02)
+            run.executor.spin_once(timeout_sec=0.02)
             quiet = quiet + 1 if rec.message_count == last else 0
             last = rec.message_count
         err = rec.error
         rec.close()
         err = err or rec.error
         counts = rec.counts()
-        executor.remove_node(rec)
-        rec.destroy_node()
         if err is not None:
             print(f"recorder: error: {err}", file=sys.stderr)
             return 1
         print(f"recorder: wrote {sum(counts.values())} messages on {len(counts)} topics to {rec.writer.path}",
               flush=True)
         return 0
-    finally:
-        if rclpy.ok():
-            rclpy.shutdown()
+
+    return runner.run("recorder", make, full, loop, stop)
 
 
 if __name__ == "__main__":

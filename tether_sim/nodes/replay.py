@@ -26,13 +26,15 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 import threading
 import time
-from typing import Any, Iterable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any, Iterable, Iterator, Sequence
 
 from tether_sim.bag import MAX_DEPTH, BagError, BagMessage, BagReader, get_message_class, qos_from_dict
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
 
 __all__ = ["Player", "main"]
 
@@ -242,13 +244,13 @@ def check_args(args: argparse.Namespace) -> str | None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``replay`` (``argv`` without the program name; see :mod:`tether_sim.nodes.runner`)."""
     import rclpy
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.utilities import remove_ros_args
 
-    argv = list(sys.argv[1:] if argv is None else argv)
+    from tether_sim.nodes import runner
+
     parser = build_parser()
-    args = parser.parse_args(remove_ros_args(["replay"] + argv)[1:])
+    args, full = runner.parse("replay", argv, runner.first_line(__doc__), parser=parser)
     problem = check_args(args)
     if problem:
         parser.exit(EXIT_BAD_FILE, f"replay: error: {problem}\n")
@@ -259,16 +261,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"replay: error: {exc}", file=sys.stderr)
         return EXIT_BAD_FILE
     stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=["replay"] + argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("replay")
-    try:
+    players: list[Player] = []
+
+    def make() -> Node:
+        node = rclpy.create_node("replay")
         try:
-            player = Player(node, reader, topics=args.topics, depth=args.depth, clock=not args.no_clock)
-        except BagError as exc:
-            print(f"replay: error: {exc}", file=sys.stderr)
-            return EXIT_BAD_FILE
-        player.stop = stop
+            players.append(Player(node, reader, topics=args.topics, depth=args.depth, clock=not args.no_clock))
+        except BaseException:
+            node.destroy_node()
+            raise
+        players[0].stop = stop
+        return node
+
+    def loop(run: runner.Run) -> int:
+        player = players[0]
         if args.wait_for_subscribers is not None:
             wait = args.wait_for_subscribers or player.topics
             deadline = time.monotonic() + args.wait_timeout
@@ -300,12 +306,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"({player.published / ps if ps > 0 else 0:.0f} msg/s); reading the bag took {player.load_s:.3f} s, "
               f"{dt:.3f} s in all", flush=True)
         return 0
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+
+    return runner.run("replay", make, full, loop, stop)
 
 
 if __name__ == "__main__":

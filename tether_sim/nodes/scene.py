@@ -48,11 +48,14 @@ from tether_sim import topics
 from tether_sim.bag import stamp_ns
 from tether_sim.errors import TetherSimError
 from tether_sim.protocol.scene import FRAME, SceneScenario, SceneState, parse_scenario, scene_state
-from tether_sim.nodes import qos
-from tether_sim.nodes.params import answer_set_parameters, check_update, declare_schema_parameters, run_node
+from tether_sim.nodes import qos, runner
+from tether_sim.nodes.params import answer_set_parameters, check_update, declare_schema_parameters, schema_params
 from tether_sim.nodes.stamps import steady_clock
 
 __all__ = ["SceneNode", "build_markers", "joint_values", "main"]
+
+DECLARED_NAMES = ("scene_period_s",)
+"""The schema parameters this node declares."""
 
 SETTLE_S = 0.5
 """Wall seconds without a new sample after which the latest (undrawn) sample is drawn."""
@@ -212,7 +215,7 @@ class SceneNode(Node):
         super().__init__("scene", **node_kwargs)
         # no use_sim_time: the scene needs no clock (its times are the samples' stamps), and a time source would
         # add a /clock subscription, i.e. one more executor callback per sample
-        self._values = declare_schema_parameters(self, (), names=("scene_period_s",))
+        self._values = declare_schema_parameters(self, (), names=DECLARED_NAMES)
         self._pub = self.create_publisher(MarkerArray, qos.SCENE, qos.TOPICS[qos.SCENE][1])
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.TOPICS[qos.SCENARIO][1])
         self._js_sub = self._subscribe_joint_states()
@@ -334,9 +337,10 @@ class SceneNode(Node):
             self._draw(data, t_ns, self._scenario)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Console script ``scene``."""
-    return run_node(lambda: SceneNode(), "scene", argv)
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``scene`` (``argv`` without the program name)."""
+    return runner.main("scene", lambda _args: SceneNode(), argv, runner.first_line(__doc__),
+                       schema_params((), DECLARED_NAMES))
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ import json
 import math
 import time
 import uuid
-from typing import Any
+from typing import Any, Sequence
 
 from geometry_msgs.msg import PointStamped, Vector3Stamped
 from rclpy.node import Node
@@ -36,20 +36,23 @@ from tether_sim.protocol.simulator import Lockstep, Request
 from tether_sim.errors import TetherSimError
 from tether_sim.core.simulation import Simulation, Stepper
 from tether_sim.topics import JOINT_NAMES
-from tether_sim.nodes import qos
+from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
     GROUPS,
     answer_set_parameters,
     check_update,
     declare_schema_parameters,
     json_safe,
-    run_node,
+    schema_params,
     warn_unknown_overrides,
 )
 from tether_sim.nodes.stamps import sim_time_msg, stamp_ns, steady_clock
 from tether_sim.protocol.joint_state import joint_state_values
 
 __all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "count_steps", "build", "main"]  # stamps re-exported
+
+DECLARED_NAMES = ("controller_max_reel_rate_m_s",)
+"""Declared beside the groups: the simulator refuses reel-rate commands beyond the controller's limit."""
 
 WATCHDOG_S = 0.05
 """Period of the graph / re-send / timeout check, s (steady clock)."""
@@ -84,7 +87,7 @@ class SimulatorNode(Node):
     def __init__(self, **node_kwargs: Any):
         super().__init__("simulator", **node_kwargs)
         # controller_max_reel_rate_m_s (issue 10): the simulator refuses commands beyond the controller's limit
-        self._values = declare_schema_parameters(self, GROUPS, names=("controller_max_reel_rate_m_s",), build=build)
+        self._values = declare_schema_parameters(self, GROUPS, names=DECLARED_NAMES, build=build)
         warn_unknown_overrides(self)
         self._sim = Simulation(self._values)
         self._stepper = self._sim.stepper()
@@ -359,9 +362,10 @@ class SimulatorNode(Node):
         self._kick.trigger()
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Console script ``simulator``."""
-    return run_node(SimulatorNode, "simulator", argv)
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``simulator`` (``argv`` without the program name; see :mod:`tether_sim.nodes.runner`)."""
+    return runner.main("simulator", lambda _args: SimulatorNode(), argv, runner.first_line(__doc__),
+                       schema_params(GROUPS, DECLARED_NAMES))
 
 
 if __name__ == "__main__":
