@@ -1,4 +1,4 @@
-"""``tether-sim``: the offline command line (no ROS needed).
+"""``tether-sim``: the command line (no ROS needed, except by ``watch``, which imports rclpy when it runs).
 
 The subcommands are the static list :data:`COMMANDS` of plain modules in
 :mod:`tether_sim.cli` (each with ``NAME``, ``HELP``, ``add_arguments`` and
@@ -30,6 +30,7 @@ from tether_sim.cli import reelmap
 from tether_sim.cli import resonance
 from tether_sim.cli import simulate
 from tether_sim.cli import sweep
+from tether_sim.cli import watch
 from tether_sim.cli.options import add_param_options, dump_json, params_from_args
 from tether_sim.errors import TetherSimError
 from tether_sim.config.schema import PARAM_BY_NAME
@@ -41,7 +42,7 @@ EXIT_OK = 0
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
-COMMANDS: tuple[ModuleType, ...] = (simulate, resonance, sweep, plot, bag, reelmap)
+COMMANDS: tuple[ModuleType, ...] = (simulate, resonance, sweep, plot, bag, reelmap, watch)
 """The subcommands, in the order ``tether-sim --help`` lists them."""
 
 # A negative number, scientific notation included (argparse before 3.13 takes "-1e-9" for an option and
