@@ -81,6 +81,7 @@ class Watch:
     def sample(self, t_s: float, theta_rad: float, now: float) -> None:
         """A /tether/joint_states sample at sim time ``t_s``, received at wall time ``now``."""
         self.samples += 1
+        psi: float | None
         if self.omega_rad_s is not None and self.psi_start_rad is not None:
             psi = self.psi_start_rad + self.omega_rad_s * t_s
             orbit = f"orbit {self.omega_rad_s * t_s / TWO_PI:8.4f}  "
