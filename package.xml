@@ -22,25 +22,22 @@
   <!-- launch/tether_sim.launch.py (ROS installs only) -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <!-- rosdep keys (rosdistro rosdep/python.yaml) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
-  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
-  <exec_depend>python3-pymsis-pip</exec_depend>
-  <exec_depend>python3-dask-distributed-pip</exec_depend>
-  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
-  <exec_depend>python3-control-pip</exec_depend>
-  <exec_depend>python3-slycot-pip</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <!-- the URDF for robot_state_publisher / RViz (launch file) -->
-  <exec_depend>robot_state_publisher</exec_depend>
+  <exec_depend>python3-websockets</exec_depend>
+  <!-- No rosdep key exists for mcap, mcap-ros2-support, pymsis, foxglove-sdk, control (python-control),
+       slycot nor dask[distributed] (optional: sweep workers): on a ROS install, after rosdep,
+       `python3 -m pip install -r requirements.txt` installs them (docs/troubleshooting.md). -->
+  <!-- robot_state_publisher is optional: the launch file uses it when it is installed (/robot_description,
+       /tf for RViz) and says so in one line when it is not. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
-  <test_depend>python3-websockets</test_depend>
   <test_depend>python3-lxml</test_depend>
 
   <export>

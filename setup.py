@@ -23,14 +23,13 @@ setup(
     ],
     python_requires=">=3.10",
     install_requires=["numpy", "numba", "PyYAML", "pymsis", "mcap", "mcap-ros2-support", "matplotlib", "tqdm",
-                      "foxglove-sdk", "control", "slycot", "scipy"],
+                      "foxglove-sdk", "websockets", "control", "slycot", "scipy"],
     extras_require={"dask": ["dask[distributed]"]},
     zip_safe=True,
     maintainer="tether_sim developers",
     maintainer_email="tether-sim@example.com",
     description="Tethered-subsatellite libration under day/night atmospheric density: ROS 2 nodes and CLI",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "tether-sim = tether_sim.cli.main:main",

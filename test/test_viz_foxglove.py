@@ -1,7 +1,8 @@
 """The live Foxglove WebSocket server: the protocol as a real WebSocket client sees it, and ``bringup --foxglove``.
 
 The client is ``websockets`` speaking the Foxglove WebSocket protocol (subprotocol ``foxglove.sdk.v1``, the
-one foxglove-sdk serves): serverInfo, advertise, subscribe, binary message data (opcode 1: subscription
+one foxglove-sdk serves, or ``foxglove.websocket.v1``, its older name, which the server's front also accepts):
+serverInfo, advertise, subscribe, binary message data (opcode 1: subscription
 id u32, log time u64, payload), time (opcode 2).  Payloads are decoded twice: by rclpy and by mcap_ros2's
 decoder built from the advertised ros2msg schema only (as the Foxglove app decodes them).
 """
@@ -9,6 +10,7 @@ decoder built from the advertised ros2msg schema only (as the Foxglove app decod
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import re
 import struct
@@ -34,12 +36,12 @@ class Client:
         self.times: list[int] = []
 
     @classmethod
-    async def connect(cls, port: int) -> "Client":
+    async def connect(cls, port: int, subprotocol: str = SUBPROTOCOL) -> "Client":
         import websockets
 
-        ws = await asyncio.wait_for(websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL],
+        ws = await asyncio.wait_for(websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[subprotocol],
                                                        max_size=None), TIMEOUT)
-        assert ws.subprotocol == SUBPROTOCOL
+        assert ws.subprotocol == subprotocol
         return cls(ws)
 
     def _handle(self, frame) -> None:
@@ -147,6 +149,107 @@ def test_live_server_protocol():
         with pytest.raises(FoxgloveError) as exc:
             LiveServer(topics[:1], port=server.port)
         assert str(server.port) in str(exc.value) and "\n" not in str(exc.value)
+    finally:
+        server.stop()
+
+
+THETA = [("/tether/theta", "std_msgs/msg/Float64")]
+
+
+@pytest.mark.parametrize("subprotocol", ["foxglove.sdk.v1", "foxglove.websocket.v1"])
+def test_each_subprotocol_name_alone_gets_theta(subprotocol):
+    """A client that asks for only one of the two names (Foxglove Studio 1.x and ws-protocol's FoxgloveClient ask
+    for foxglove.websocket.v1 only) is served on the same port and decodes theta from the advertised schema."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    from tether_sim.protocol.foxglove_bridge import LiveServer
+
+    server = LiveServer(THETA, port=0)
+    try:
+        async def run():
+            c = await Client.connect(server.port, subprotocol)
+            try:
+                await c.until(lambda: "/tether/theta" in c.channels, "advertise")
+                await c.subscribe(1, "/tether/theta")
+                await asyncio.to_thread(_wait, lambda: server.subscribed() == {"/tether/theta"})
+                server.log("/tether/theta", serialize_message(Float64(data=0.25)), 7)
+                await c.until(lambda: 1 in c.messages, "theta")
+                (t, payload), = c.messages[1]
+                assert t == 7 and _mcap_decode(c.channels["/tether/theta"], payload).data == 0.25
+            finally:
+                await c.ws.close()
+
+        asyncio.run(run())
+    finally:
+        server.stop()
+
+
+def test_a_client_without_a_served_subprotocol_is_refused():
+    import websockets
+
+    from tether_sim.protocol.foxglove_bridge import LiveServer
+
+    server = LiveServer(THETA, port=0)
+    try:
+        async def run():
+            with pytest.raises(websockets.exceptions.InvalidStatus) as exc:
+                await websockets.connect(f"ws://127.0.0.1:{server.port}", subprotocols=["foxglove.other.v9"])
+            assert exc.value.response.status_code == 400
+
+        asyncio.run(run())
+    finally:
+        server.stop()
+
+
+def test_a_flooding_client_is_limited_and_throttled_and_stalls_no_one():
+    """One client sends subscribe messages with thousands of unknown channels, unknown operations, binary frames
+    and one message beyond the size limit; the warnings stay a handful of lines, the oversize message closes
+    that client (1009), and meanwhile another client keeps its stream and a new client connects."""
+    import websockets
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    from tether_sim.protocol.foxglove_bridge import MAX_CLIENT_MESSAGE_BYTES, LiveServer
+
+    lines: list[str] = []
+    server = LiveServer(THETA, port=0, log=lines.append)
+    try:
+        async def run():
+            good = await Client.connect(server.port)
+            bad = await Client.connect(server.port)
+            try:
+                await good.until(lambda: "/tether/theta" in good.channels, "advertise")
+                await good.subscribe(1, "/tether/theta")
+                await asyncio.to_thread(_wait, lambda: server.subscribed() == {"/tether/theta"})
+                entries = [{"id": i, "channelId": 10_000 + i} for i in range(6000)]
+                flood = json.dumps({"op": "subscribe", "subscriptions": entries})
+                assert len(flood) < MAX_CLIENT_MESSAGE_BYTES
+                for k in range(20):
+                    await bad.ws.send(flood)
+                    await bad.ws.send(json.dumps({"op": "unsubscribe", "subscriptionIds": list(range(5000))}))
+                    await bad.ws.send(json.dumps({"op": f"noSuchOp{k}"}))
+                    await bad.ws.send(b"\x01" + bytes(100))
+                    server.log("/tether/theta", serialize_message(Float64(data=float(k))), k)
+                await bad.ws.send("x" * (MAX_CLIENT_MESSAGE_BYTES + 1))
+                await bad.until(lambda: False, "the close", closing_ok=True)
+                assert bad.ws.close_code == 1009
+                late = await Client.connect(server.port)  # new connections are served during and after a flood
+                await late.until(lambda: "/tether/theta" in late.channels, "advertise to a new client", timeout=5)
+                await late.ws.close()
+                await good.until(lambda: len(good.messages.get(1, [])) == 20, "every theta of the good client")
+                assert [round(_mcap_decode(good.channels["/tether/theta"], p).data) for _t, p in good.messages[1]] \
+                    == list(range(20))
+            finally:
+                await good.ws.close()
+                with contextlib.suppress(websockets.exceptions.ConnectionClosed):
+                    await bad.ws.close()
+
+        asyncio.run(run())
+        assert server.subscribed() == frozenset()
+        # 20 x (6000 unknown channels + 5000 unknown unsubscribes + 1 op + 1 binary frame): one line per kind
+        assert 1 <= len(lines) <= 8, lines
+        assert any("ignoring 6000 subscribe entries naming unknown channels" in ln for ln in lines), lines
     finally:
         server.stop()
 

@@ -6,7 +6,10 @@
     bringup --foxglove --foxglove-host 0.0.0.0 --foxglove-port 9000   # other interfaces, on request only
     python -m tether_sim.nodes.foxglove_bridge [--host H] [--port P]  # beside running nodes
 
-Foxglove app: *Open connection* -> *Foxglove WebSocket* -> ``ws://127.0.0.1:8765``.  No ROS is needed on
+Foxglove app: *Open connection* -> *Foxglove WebSocket* -> ``ws://127.0.0.1:8765``.  Both subprotocol
+names are served on that port (``foxglove.sdk.v1`` and ``foxglove.websocket.v1``: Foxglove Studio 1.x,
+Lichtblick, @foxglove/ws-protocol clients), with a size limit on client messages and throttled warnings
+(:class:`tether_sim.protocol.foxglove_bridge.Front`).  No ROS is needed on
 the viewing side: the channels carry the serialized CDR bytes with ``ros2msg`` schemas, as
 foxglove_bridge's do (:mod:`tether_sim.protocol.foxglove_bridge`).
 
@@ -33,7 +36,7 @@ from rclpy.node import Node
 from tether_sim import topics
 from tether_sim.bag import clock_ns, get_message_class, has_leading_stamp
 from tether_sim.errors import TetherSimError
-from tether_sim.protocol.foxglove_bridge import DEFAULT_HOST, DEFAULT_PORT, LiveServer
+from tether_sim.protocol.foxglove_bridge import DEFAULT_HOST, DEFAULT_PORT, SUBPROTOCOLS, LiveServer
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.stamps import steady_clock
 
@@ -65,7 +68,7 @@ class FoxgloveBridge(Node):
         node_kwargs.setdefault("start_parameter_services", False)
         super().__init__("foxglove_bridge", **node_kwargs)
         wanted = [(t.name, t.type) for t in topics.TOPICS]
-        self.server = LiveServer(wanted, host=host, port=port)
+        self.server = LiveServer(wanted, host=host, port=port, log=self.get_logger().warning)
         for topic, why in self.server.skipped.items():
             self.get_logger().warning(f"not serving {topic}: {why}")
         self._group = _Polled()
@@ -78,7 +81,7 @@ class FoxgloveBridge(Node):
         self.forwarded = 0
         """Messages handed to the server so far."""
         self.get_logger().info(f"Foxglove WebSocket server on ws://{host}:{self.server.port} "
-                               f"({len(self.server.channels)} topics)")
+                               f"({len(self.server.channels)} topics; subprotocol {' or '.join(SUBPROTOCOLS)})")
 
     def _reconcile(self) -> None:
         want = set(self.server.subscribed())
