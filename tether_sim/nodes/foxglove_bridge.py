@@ -68,7 +68,8 @@ class FoxgloveBridge(Node):
         node_kwargs.setdefault("start_parameter_services", False)
         super().__init__("foxglove_bridge", **node_kwargs)
         wanted = [(t.name, t.type) for t in topics.TOPICS]
-        self.server = LiveServer(wanted, host=host, port=port, log=self.get_logger().warning)
+        logger = self.get_logger()
+        self.server = LiveServer(wanted, host=host, port=port, log=lambda text: logger.warning(text) and None)
         for topic, why in self.server.skipped.items():
             self.get_logger().warning(f"not serving {topic}: {why}")
         self._group = _Polled()
