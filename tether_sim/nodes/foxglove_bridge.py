@@ -69,7 +69,11 @@ class FoxgloveBridge(Node):
         super().__init__("foxglove_bridge", **node_kwargs)
         wanted = [(t.name, t.type) for t in topics.TOPICS]
         logger = self.get_logger()
-        self.server = LiveServer(wanted, host=host, port=port, log=lambda text: logger.warning(text) and None)
+
+        def warn(text: str) -> None:  # the front's own throttle decides how often
+            logger.warning(text)
+
+        self.server = LiveServer(wanted, host=host, port=port, log=warn)
         for topic, why in self.server.skipped.items():
             self.get_logger().warning(f"not serving {topic}: {why}")
         self._group = _Polled()
