@@ -16,7 +16,10 @@ bringup, recorder, replay, foxglove_bridge) goes through :func:`parse` and :func
 4. SIGINT and SIGTERM set :attr:`Run.stop` and wake the executor through a guard condition, so the
    spin ends between two callbacks while the context is still valid; a second signal while a
    callback does not return interrupts it (KeyboardInterrupt); signals during the close are ignored;
-5. on the way out every node is closed (``close()`` where it has one: the recorder's final flush,
+5. with ``TETHER_SIM_EXIT_WITH_PARENT=1`` in the environment (the launch file sets it) the process
+   gets SIGTERM when its parent dies (Linux ``PR_SET_PDEATHSIG``), so a launch that is killed or
+   fails never leaves nodes running on the domain;
+6. on the way out every node is closed (``close()`` where it has one: the recorder's final flush,
    the Foxglove server) and destroyed, the previous signal handlers are restored and rclpy is shut
    down.  The exit status is the loop's (0 when it returns None).
 """
@@ -25,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 import sys
 import threading
@@ -38,7 +42,8 @@ if TYPE_CHECKING:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
-__all__ = ["EXIT_USAGE", "ROS_ARGS_HINT", "Run", "parameters_help", "make_parser", "parse", "run", "main", "first_line"]
+__all__ = ["EXIT_USAGE", "ROS_ARGS_HINT", "Run", "parameters_help", "make_parser", "parse", "run", "main",
+           "first_line", "exit_with_parent"]
 
 EXIT_USAGE = 2
 """Exit status of a bad command line, an invalid parameter or an unusable file (as argparse and the CLI)."""
@@ -160,6 +165,8 @@ def run(prog: str, make: Callable[[], Node | list[Node]], argv: Sequence[str],
         print(f"{prog}: invalid parameter: {exc}", file=sys.stderr, flush=True)
         return EXIT_USAGE
     stop = stop if stop is not None else threading.Event()
+    if os.environ.get("TETHER_SIM_EXIT_WITH_PARENT") == "1" and not exit_with_parent():
+        return 0  # the parent is already gone: nobody would ever stop this process
     try:
         rclpy.init(args=[prog, *argv], signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl refuses the command line (params file unreadable, ...)
@@ -175,7 +182,9 @@ def run(prog: str, make: Callable[[], Node | list[Node]], argv: Sequence[str],
     def on_signal(_signum: int, _frame: Any) -> None:
         signals[0] += 1
         stop.set()
-        if signals[0] > 1 and not closing:  # a second one: a callback (or the start) does not return
+        if closing:  # the nodes (and the guard condition) are being destroyed: the close must finish
+            return
+        if signals[0] > 1:  # a second one: a callback (or the start) does not return
             raise KeyboardInterrupt
         if wake is not None:
             wake.trigger()
@@ -224,6 +233,20 @@ def main(prog: str, make: Callable[[argparse.Namespace], Node | list[Node]], arg
     """:func:`parse` then :func:`run`: the whole ``main()`` of a node entry point."""
     args, full = parse(prog, argv, description, params, parser)
     return run(prog, lambda: make(args), full, None if loop is None else (lambda r: loop(r, args)))
+
+
+def exit_with_parent() -> bool:
+    """Ask the kernel for SIGTERM when the parent process dies (Linux); False when it already has."""
+    parent = os.getppid()
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
+        except (OSError, AttributeError):  # no prctl: the launch's own shutdown still ends the process
+            pass
+    return parent != 1 and os.getppid() == parent
 
 
 def first_line(doc: str | None) -> str:
