@@ -118,3 +118,41 @@ def test_parameters_help_lists_type_default_unit_and_range() -> None:
     line = next(x for x in text.splitlines() if x.strip().startswith("warn_angle_deg"))
     assert "float" in line and "default 75.0 deg" in line and "[0, 90]" in line
     assert "none of tether_sim's own" in runner.parameters_help([])
+
+
+@pytest.mark.subprocess
+def test_a_node_ends_when_its_parent_is_killed(ros_env, tmp_path):
+    """TETHER_SIM_EXIT_WITH_PARENT=1 (set by the launch file): a SIGKILLed launch leaves no node running."""
+    import signal
+
+    from conftest import wait_for
+
+    pid_file = tmp_path / "child.pid"
+    parent_code = ("import subprocess, sys, time, pathlib\n"
+                   "p = subprocess.Popen([sys.executable, '-m', 'tether_sim.nodes.monitor'])\n"
+                   f"pathlib.Path({str(pid_file)!r}).write_text(str(p.pid))\n"
+                   "time.sleep(600)\n")
+    env = dict(ros_env, TETHER_SIM_EXIT_WITH_PARENT="1", PYTHONPATH=os.pathsep.join(sys.path))
+    parent = subprocess.Popen([sys.executable, "-c", parent_code], env=env)
+    try:
+        wait_for(lambda: pid_file.exists() and pid_file.read_text() != "", 30, "the child's pid")
+        child = int(pid_file.read_text())
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(timeout=10)
+
+        def gone() -> bool:
+            try:
+                os.kill(child, 0)
+            except ProcessLookupError:
+                return True
+            with open(f"/proc/{child}/stat") as f:  # a zombie reparented to init counts as gone
+                return f.read().split(")")[-1].split()[0] == "Z"
+
+        wait_for(gone, 60, "the node to end after its parent was killed")
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait(timeout=10)
+        if pid_file.exists() and pid_file.read_text():
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(int(pid_file.read_text()), signal.SIGKILL)  # never leave it running if the test fails
