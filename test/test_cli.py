@@ -211,3 +211,10 @@ def test_console_run_as_a_user_does():
     assert_usage_error(cli_subprocess("simulate", "--mass-kg", "0"), "mass_kg", "> 0")
     bad = cli_subprocess("simulate", "--no-such-option")
     assert bad.returncode == 2 and "unrecognized arguments" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_simulate_csv_creates_the_parent_directories(tmp_path):
+    out = tmp_path / "out" / "deeper" / "run.csv"
+    run = cli("simulate", "--orbits", "0.05", "--csv", str(out))
+    assert run.returncode == 0, run.stderr
+    assert out.read_text().splitlines()[0].startswith("psi_rad,orbit,time_s")

@@ -156,3 +156,17 @@ def test_a_node_ends_when_its_parent_is_killed(ros_env, tmp_path):
         if pid_file.exists() and pid_file.read_text():
             with contextlib.suppress(ProcessLookupError):
                 os.kill(int(pid_file.read_text()), signal.SIGKILL)  # never leave it running if the test fails
+
+
+@pytest.mark.subprocess
+def test_bringup_refuses_a_used_recording_path_before_any_node_starts(procs, tmp_path):
+    used = tmp_path / "run1"
+    used.mkdir()
+    (used / "metadata.yaml").write_text("x")
+    p = procs.module("tether_sim.nodes.bringup", "--record", str(used), "--exit-when-done", "--no-scene",
+                     stderr=subprocess.PIPE)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 2, out + err
+    assert err.strip().splitlines() == [f"bringup: error: cannot record to {used}: it exists and is not an empty "
+                                        "directory"], err
+    assert "starting" not in out + err and "invalid parameter" not in err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import math
 from typing import Any
 
@@ -31,6 +32,7 @@ def write_csv(path: str, result: SimResult) -> None:
             result.phi_rate, result.length_m, result.length_rate_m_s, result.tension_n]
     table = np.column_stack([np.full(result.psi.size, np.nan) if c is None else c for c in cols])
     try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)  # `--csv out/run.csv` in a fresh clone
         np.savetxt(path, table, delimiter=",", fmt="%.17g", comments="",
                    header="psi_rad,orbit,time_s,theta_rad,theta_rate_rad_s,phi_rad,phi_rate_rad_s,length_m,"
                    "length_rate_m_s,tension_n")
