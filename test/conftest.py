@@ -1,6 +1,7 @@
 """Shared test set-up: loopback-only DDS, a ROS domain of each test's own, condition waits.
 
-Imported by pytest before any test module, so ROS_AUTOMATIC_DISCOVERY_RANGE is
+Imported by pytest before any test module, so the loopback variable of the distro
+(ROS_AUTOMATIC_DISCOVERY_RANGE, or ROS_LOCALHOST_ONLY on Humble: tether_sim.rosenv) is
 set before rclpy (and Fast DDS) is ever loaded in this process.
 """
 
@@ -17,8 +18,10 @@ from typing import Callable
 import pytest
 from hypothesis import HealthCheck, settings
 
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+from tether_sim.rosenv import apply_loopback
+
 os.environ.pop("ROS_STATIC_PEERS", None)
+apply_loopback(os.environ)
 # This pytest process's base domain; every test that starts ROS nodes takes its own next to it.
 # TETHER_SIM_TEST_DOMAIN_BASE pins it, so that test runs in parallel checkouts never share a domain.
 # Under pytest-xdist each worker (gw0, gw1, ...) takes its own half of the range, so workers never share one.
@@ -78,8 +81,9 @@ def domain_id() -> int:
 @pytest.fixture
 def ros_env(domain_id: int) -> dict[str, str]:
     """Environment for ROS child processes of this test: loopback discovery, the test's own domain."""
-    env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    from tether_sim.rosenv import loopback_env
+
+    env = loopback_env()  # the variable each distro reads (ROS_LOCALHOST_ONLY on Humble)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["PYTHONUNBUFFERED"] = "1"
     return env

@@ -25,12 +25,13 @@ from tether_sim.cli.simulate import report, text_report
 from tether_sim.errors import TetherSimError
 from tether_sim.config.schema import load_scenario, scenario_path
 from tether_sim.core.simulation import Simulation
+from tether_sim.rosenv import loopback_env
 
 
 def _ros_env() -> dict[str, str]:
-    """Loopback-only discovery and a domain of this run's own (unless the caller chose one)."""
-    env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    """Loopback-only discovery (in the variable this distro reads) and a domain of this run's own (unless the
+    caller chose one)."""
+    env = loopback_env()
     env.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
     return env
 
@@ -57,7 +58,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     cmd = [sys.executable, "-m", "tether_sim.nodes.bringup", "--record", str(bag), "--exit-when-done",
            "--ros-args", "--params-file", str(yaml_path), "-p", "realtime_factor:=0.0",  # full speed, explicitly
            "--log-level", "warn"]
-    print(f"\n== ROS 2 pipeline (bringup, ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery LOCALHOST) ==")
+    print(f"\n== ROS 2 pipeline (bringup, ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery loopback only) ==")
     print("$ " + " ".join(cmd), flush=True)
     t0 = time.monotonic()
     try:
