@@ -20,6 +20,7 @@ setup(
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
         (f"share/{PACKAGE}/urdf", glob("urdf/*.urdf")),
         (f"share/{PACKAGE}/foxglove", glob("foxglove/*.json")),
+        (f"share/{PACKAGE}/rviz", glob("rviz/*.rviz")),
     ],
     python_requires=">=3.10",
     install_requires=["numpy", "numba", "PyYAML", "pymsis", "mcap", "mcap-ros2-support", "matplotlib", "tqdm",

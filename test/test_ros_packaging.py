@@ -33,13 +33,14 @@ def colcon_install(tmp_path_factory) -> Path:
     for name in ("setup.py", "setup.cfg", "package.xml"):
         (src / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(REPO / name, src / name)
-    for name in ("tether_sim", "resource", "msg_configs", "launch", "urdf", "foxglove"):
+    for name in ("tether_sim", "resource", "msg_configs", "launch", "urdf", "foxglove", "rviz"):
         shutil.copytree(REPO / name, src / name, ignore=ignore)
     env = dict(os.environ, PATH=f"{COLCON.parent}{os.pathsep}{os.environ.get('PATH', '')}")
     cmd = [str(COLCON), "--log-base", str(tmp / "log"), "build", "--base-paths", str(tmp / "src"),
            "--build-base", str(tmp / "build"), "--install-base", str(tmp / "install")]
     done = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True, timeout=240)
     assert done.returncode == 0, done.stdout + done.stderr
+    assert "Unknown distribution option" not in done.stdout + done.stderr  # e.g. tests_require
     return tmp / "install"
 
 
@@ -55,6 +56,7 @@ def test_colcon_layout_and_ament_index(colcon_install, monkeypatch):
     assert (share / "launch" / "tether_sim.launch.py").is_file()
     assert (share / "urdf" / "tether_sim.urdf").is_file()
     assert (share / "foxglove" / "tether_sim_layout.json").is_file()
+    assert (share / "rviz" / "tether_sim.rviz").is_file()
     for exe in INSTALLED:
         path = prefix / "lib" / "tether_sim" / exe
         assert path.is_file() and os.access(path, os.X_OK), path
@@ -127,3 +129,22 @@ def test_density_node_and_monitor_load_no_numba():
             "print('numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_rviz_config_shows_the_urdf_and_the_scene():
+    """rviz/tether_sim.rviz: fixed frame = the URDF's root link, the model from /robot_description, the scene topic."""
+    import xml.etree.ElementTree as ET
+
+    import yaml
+
+    from tether_sim import topics
+
+    cfg = yaml.safe_load((REPO / "rviz" / "tether_sim.rviz").read_text())
+    manager = cfg["Visualization Manager"]
+    root_links = {j.find("parent").get("link") for j in ET.parse(REPO / "urdf" / "tether_sim.urdf").iter("joint")} - {
+        j.find("child").get("link") for j in ET.parse(REPO / "urdf" / "tether_sim.urdf").iter("joint")}
+    assert manager["Global Options"]["Fixed Frame"] in root_links == {"lvlh"}
+    displays = {d["Class"]: d for d in manager["Displays"]}
+    assert displays["rviz_default_plugins/RobotModel"]["Description Topic"]["Value"] == "/robot_description"
+    assert displays["rviz_default_plugins/MarkerArray"]["Topic"]["Value"] == topics.SCENE
+

@@ -29,6 +29,7 @@ from sensor_msgs.msg import JointState
 from tether_sim.config.schema import PARAMS
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
+    add_parameter_callbacks,
     answer_set_parameters,
     declare_schema_parameters,
     schema_params,
@@ -60,8 +61,7 @@ class ControllerNode(Node):
         self.session = ControllerSession(self._values)
         self._pub = self.create_publisher(JointState, qos.REEL_RATE_CMD, qos.STATE_QOS)
         self.create_subscription(JointState, qos.JOINT_STATES, self._on_sample, qos.STATE_QOS)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.add_post_set_parameters_callback(self._after_set_parameters)
+        add_parameter_callbacks(self, self._on_set_parameters, self._after_set_parameters)
         self.published = 0
         self.get_logger().info(f"controller {self._values['controller']}: answering {qos.JOINT_STATES} on "
                                f"{qos.REEL_RATE_CMD} (|dl/dt| <= {self._values['controller_max_reel_rate_m_s']:g} m/s)")

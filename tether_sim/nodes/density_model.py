@@ -40,6 +40,7 @@ from tether_sim.core.physics import TetherConfig
 from tether_sim.config.schema import validate
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
+    add_parameter_callbacks,
     answer_set_parameters,
     check_update,
     declare_schema_parameters,
@@ -82,9 +83,8 @@ class DensityModelNode(Node):
         self._pub_density = self.create_publisher(Float64, qos.DENSITY, qos.DENSITY_QOS)
         self._pub_day = self.create_publisher(Bool, qos.IS_DAY, qos.STATE_QOS)
         self.create_subscription(PointStamped, qos.DENSITY_REQUEST, self._on_request, qos.REQUEST_QOS)
-        self.add_on_set_parameters_callback(
-            lambda params: answer_set_parameters(self._values, params, build=build_model))
-        self.add_post_set_parameters_callback(self._after_set_parameters)
+        add_parameter_callbacks(self, lambda params: answer_set_parameters(self._values, params, build=build_model),
+                                self._after_set_parameters)
         self._answered: OrderedDict[str, float] = OrderedDict()  # requester run id -> last number answered
         d = self._model.describe()
         self.get_logger().info(f"density model {d['model']}: day {d['rho_day_kg_m3']:.4e}, "

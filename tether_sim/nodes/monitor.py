@@ -28,6 +28,7 @@ from tether_sim.protocol.monitor import ERROR, OK, WARN, Event, Watch, hermite_c
 from tether_sim.topics import JOINT_NAMES
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
+    add_parameter_callbacks,
     answer_set_parameters,
     check_update,
     declare_schema_parameters,
@@ -60,8 +61,8 @@ class MonitorNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
         self.create_subscription(JointState, qos.JOINT_STATES, self._on_joint_state, qos.STATE_QOS)
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_QOS)
-        self.add_on_set_parameters_callback(lambda params: answer_set_parameters(self._values, params))
-        self.add_post_set_parameters_callback(self._after_set_parameters)
+        add_parameter_callbacks(self, lambda params: answer_set_parameters(self._values, params),
+                                self._after_set_parameters)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady_clock())
         self._level = OK
         self.crossings: list[tuple[float, float, int, float]] = []

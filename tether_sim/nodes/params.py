@@ -23,7 +23,7 @@ from tether_sim.errors import TetherSimError
 from tether_sim.config.schema import PARAMS, Param, ParameterError, json_safe, validate
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
-           "use_sim_time_by_default", "warn_unknown_overrides", "answer_set_parameters",
+           "use_sim_time_by_default", "warn_unknown_overrides", "answer_set_parameters", "add_parameter_callbacks",
            "checked_build"]
 
 GROUPS = ("physics", "atmosphere", "orbit", "tether", "initial", "integration", "runtime")
@@ -175,3 +175,26 @@ def use_sim_time_by_default(node: Node) -> None:
 
 def _first_line(exc: BaseException) -> str:
     return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+
+
+def add_parameter_callbacks(node: Node, check: Callable[[list[Parameter[Any]]], SetParametersResult],
+                            after: Callable[[list[Parameter[Any]]], None]) -> None:
+    """``check`` decides every parameter set, ``after`` applies an accepted one, on every distro.
+
+    Jazzy and later run ``after`` as a post-set callback (once the values are set); Humble has no
+    post-set callbacks, so there ``after`` runs inside the (only) on-set callback once ``check`` accepted
+    the set (``after`` uses the parameters it is given, never ``get_parameter``, so both orders agree).
+    """
+    if hasattr(node, "add_post_set_parameters_callback"):
+        node.add_on_set_parameters_callback(check)
+        node.add_post_set_parameters_callback(after)
+        return
+
+    def check_then_apply(params: list[Parameter[Any]]) -> SetParametersResult:
+        result = check(params)
+        if result.successful:
+            after(params)
+        return result
+
+    node.add_on_set_parameters_callback(check_then_apply)
+

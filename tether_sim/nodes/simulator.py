@@ -38,6 +38,7 @@ from tether_sim.core.simulation import Simulation, Stepper
 from tether_sim.topics import JOINT_NAMES
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
+    add_parameter_callbacks,
     GROUPS,
     answer_set_parameters,
     check_update,
@@ -106,9 +107,8 @@ class SimulatorNode(Node):
         self.create_subscription(JointState, qos.REEL_RATE_CMD, self._on_command, qos.STATE_QOS)
         for name, cb in (("pause", self._srv_pause), ("resume", self._srv_resume), ("reset", self._srv_reset)):
             self.create_service(Trigger, "~/" + name, cb)
-        self.add_on_set_parameters_callback(
-            lambda params: answer_set_parameters(self._values, params, build=build))
-        self.add_post_set_parameters_callback(self._after_set_parameters)
+        add_parameter_callbacks(self, lambda params: answer_set_parameters(self._values, params, build=build),
+                                self._after_set_parameters)
         self._steady = steady_clock()
         self._wake = self.create_timer(1.0, self._woken, clock=self._steady)
         self._wake.cancel()
