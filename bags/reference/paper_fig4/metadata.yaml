@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 63133461398660
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 22204
+  message_count: 22089
   topics_with_message_count:
     - topic_metadata:
         name: /tether/scenario
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_4c0296af86e01e562e9e0405d138a01537247580076c58ea38d7923ac1045897
-      message_count: 2174
+      message_count: 2178
     - topic_metadata:
         name: /atmosphere/density_stamped
         type: geometry_msgs/msg/PointStamped
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
-      message_count: 436
+      message_count: 264
     - topic_metadata:
         name: /clock
         type: rosgraph_msgs/msg/Clock
@@ -292,7 +292,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-      message_count: 40
+      message_count: 93
     - topic_metadata:
         name: /tether/horizontal_crossing
         type: geometry_msgs/msg/PointStamped
@@ -369,6 +369,6 @@ rosbag2_bagfile_information:
         nanoseconds_since_epoch: 0
       duration:
         nanoseconds: 63133461398660
-      message_count: 22204
+      message_count: 22089
   custom_data: ~
   ros_distro: kilted
