@@ -55,7 +55,7 @@ class Pipeline:
         from std_srvs.srv import Trigger
 
         from tether_sim.nodes import qos
-        from tether_sim.config.schema import load_scenario
+        from tether_sim.config.scenario import load_scenario
         from tether_sim.core.simulation import Simulation
 
         self._trigger = Trigger

@@ -41,7 +41,7 @@ def scipy_run(sim: Simulation, rtol: float, atol: float) -> tuple[np.ndarray, in
     One ``solve_ivp`` per library step (on one call over the whole run the 18,000 small density jumps cost
     DOP853 11.7 million evaluations at rtol 1e-13 and 665 s); state at the library's step ends.
     """
-    pa, pb = sim.schedule()
+    pa, pb = sim.schedule.intervals()
     rho = sim.model.step_density_array(0.5 * (pa + pb))
     d0s = sim.config.drag_scale_m(rho)
     wy, wz_amp, u_off = sim.wind
@@ -78,7 +78,7 @@ def main() -> None:
     sim = Simulation.from_scenario("paper_fig4", **SCENARIO)
     t_model = time.perf_counter() - t0
     t0 = time.perf_counter()
-    sim.schedule()
+    sim.schedule.intervals()
     t_sched = time.perf_counter() - t0
     sim.run()  # compile / load the numba cache
     times = []

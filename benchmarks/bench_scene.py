@@ -157,7 +157,7 @@ def scene_cost(args, n: int = 300) -> tuple[float, int]:
     from tether_sim.nodes.params import json_safe
     from tether_sim.nodes.scene import build_markers
     from tether_sim.protocol.scene import parse_scenario, scene_state
-    from tether_sim.config.schema import load_scenario
+    from tether_sim.config.scenario import load_scenario
     from tether_sim.core.simulation import Simulation
     import json
 

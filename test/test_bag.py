@@ -234,7 +234,7 @@ def test_independent_readers_accept_it(bag):
 @pytest.mark.slow  # several seconds: `make test` only
 def test_reference_bag_equals_library_run():
     """The committed Fig. 4 bag: every reader takes it, and its theta series is the library run's."""
-    from tether_sim.config.schema import load_scenario
+    from tether_sim.config.scenario import load_scenario
     from tether_sim.core.simulation import Simulation
 
     r = BagReader(REFERENCE).open()

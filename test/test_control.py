@@ -26,8 +26,10 @@ from tether_sim.control.hinf import closed_loop_norm, hinf_state_feedback, min_g
 from tether_sim.control.laws import REGION, DensityEstimator, ReelLimits, RobustLaw
 from tether_sim.control.model import DesignModel, rhs
 from tether_sim.control.periodic import periodic_optimum
+from tether_sim.config.run_config import RunConfig
 from tether_sim.core.physics import TetherConfig, drag_parameter
-from tether_sim.config.schema import ParameterError, load_scenario
+from tether_sim.config.scenario import load_scenario
+from tether_sim.errors import ParameterError
 from tether_sim.core.simulation import Simulation
 
 REPO = Path(__file__).resolve().parent.parent
@@ -40,7 +42,7 @@ WORST_HISTORY = np.array([[0.9125, 1.1375], [0.9125, 0.8], [1.25, 0.8], [1.25, 0
 
 
 def params(**kw):
-    return load_scenario("paper_fig4", kw)
+    return RunConfig.from_mapping(load_scenario("paper_fig4", kw))
 
 
 def state(psi=0.0, theta=0.5, rate=0.0, length=1000.0):
@@ -321,7 +323,7 @@ def test_worst_history_robust_no_worse_than_classical():
 
 
 def test_density_history_model_switches_per_orbit():
-    psi1 = TetherConfig().shadow[0]
+    psi1 = TetherConfig.from_params(RunConfig.from_mapping({})).shadow[0]
     m = DensityHistory(psi1, [[1.0, 2.0], [3.0, 4.0]])
     assert m.density(-psi1 + 0.1) == 1.0 and m.density(psi1 + 0.1) == 2.0
     assert m.density(2 * math.pi - psi1 + 0.1) == 3.0 and m.density(2 * math.pi + psi1 + 0.1) == 4.0

@@ -21,7 +21,7 @@ from rosutil import Listener, PlainNode, Tail
 from tether_sim.control import make_controller
 from tether_sim.protocol.controller import ControllerSession
 from tether_sim.nodes import qos
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
 
 pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
@@ -111,7 +111,7 @@ def test_controller_node_over_dds_equals_the_library_and_refuses_bad_samples(pro
 
 def test_controller_needs_a_law():
     """controller: none is refused with a one-line reason (the node exits 2 with it, as every node)."""
-    from tether_sim.config.schema import ParameterError
+    from tether_sim.errors import ParameterError
 
     with pytest.raises(ParameterError, match="controller: the controller node needs a law"):
         ControllerSession(load_scenario(FIG4, {"controller": "none"}))

@@ -23,7 +23,7 @@ def _reference_for(sim: Simulation, r, per_step: bool = False) -> dict[str, np.n
     ``per_step``: one arc per library step (a density that varies along the track, held per step).
     """
     if per_step:
-        pa, pb = sim.schedule()
+        pa, pb = sim.schedule.intervals()
         edges = [*pa.tolist(), float(pb[-1])]
     else:
         edges = [sim.psi_start, *sim.switches().tolist(), sim.psi_end]
@@ -76,7 +76,7 @@ def test_nrlmsis_track_run_matches_cartesian_reference():
                                    altitude_km=180, density_model="nrlmsis_track", corotating_atmosphere=True,
                                    msis_epoch="2003-10-29T00:00:00", f107_sfu=250.0, f107a_sfu=180.0, ap=40.0)
     r = sim.run()
-    pa, pb = sim.schedule()
+    pa, pb = sim.schedule.intervals()
     rho = sim.model.step_density_array(0.5 * (pa + pb))
     assert rho.max() / rho.min() > 1.2  # the track density really varies along the orbit
     ref = _reference_for(sim, r, per_step=True)

@@ -165,7 +165,7 @@ def test_floquet_resonance_line_is_eq10_for_equal_densities():
 
 def test_sweep_floquet_comparison_small_amplitudes_agree():
     """Far from resonance (small libration) the linear max |theta| is the simulated one."""
-    from tether_sim.config.schema import load_scenario
+    from tether_sim.config.scenario import load_scenario
     from tether_sim.studies.sweep import SweepSpec, run_sweep
 
     p = load_scenario("paper_fig4", {"orbits": 8.0, "step_deg": 5.0})

@@ -22,7 +22,9 @@ from hypothesis import strategies as st
 
 from tether_sim.cli.main import build_parser, main
 from tether_sim.errors import TetherSimError
-from tether_sim.config.schema import PARAMS, ParameterError, load_yaml, rcl_scalar, validate
+from tether_sim.config.schema import PARAMS, validate
+from tether_sim.config.scenario import load_yaml, rcl_scalar
+from tether_sim.errors import ParameterError
 from tether_sim.studies.sweep import SweepResult, SweepSpec, check_workers
 
 pytestmark = pytest.mark.fuzz

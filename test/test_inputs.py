@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from tether_sim.cli.main import main
-from tether_sim.config.schema import MAX_FILE_BYTES, ParameterError, load_yaml, parse_parameter_file, rcl_scalar
+from tether_sim.config.scenario import MAX_FILE_BYTES, load_yaml, parse_parameter_file, rcl_scalar
+from tether_sim.errors import ParameterError
 from tether_sim.studies.sweep import SweepResult
 
 HEADER = "/**:\n  ros__parameters:\n"

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from tether_sim.config.run_config import RunConfig
 from tether_sim.core.density import Nrlmsis, make_model, msis_density
 from tether_sim.core.physics import (
     TetherConfig,
@@ -17,7 +18,8 @@ from tether_sim.core.physics import (
     shadow_angles,
     steady_angle,
 )
-from tether_sim.config.schema import ParameterError, defaults
+from tether_sim.config.schema import defaults
+from tether_sim.errors import ParameterError
 
 R_E = 6378e3
 H = 160e3
@@ -34,7 +36,8 @@ def test_numerical_example_required_ballistic():
 
 def test_numerical_example_tether_ballistic_and_p2():
     """C_D A/(m l) = 2.2 * 1 / (20 * 1000) = 1.10e-4; p_2 within 0.01 of 1 (once per orbit)."""
-    cfg = TetherConfig(R_E, H, drag_coefficient=2.2, area_m2=1.0, mass_kg=20.0, tether_length_m=1000.0)
+    cfg = TetherConfig(R_E, H, mu_m3_s2=3.986004418e14, drag_coefficient=2.2, area_m2=1.0, mass_kg=20.0,
+                       tether_length_m=1000.0)
     assert cfg.ballistic == pytest.approx(1.10e-4, rel=1e-14)
     c2 = cfg.drag_parameter(RHO_2)
     assert c2 == pytest.approx(0.5 * 1.1e-4 * RHO_2 * (R_E + H) ** 2, rel=1e-14)  # Eq. (2)
@@ -112,7 +115,7 @@ def test_resonance_altitude_none_outside_range():
 
 def test_check_density_no_steady_state_message():
     """C_i >= 3 is refused with the physical reason and the largest allowed density."""
-    cfg = TetherConfig()
+    cfg = TetherConfig.from_params(RunConfig.from_mapping({}))  # the schema's defaults: the paper's example
     rho_max = 3.0 / cfg.drag_parameter(1.0)
     assert cfg.check_density(0.999 * rho_max, "rho_day_kg_m3") == pytest.approx(2.997, rel=1e-12)
     with pytest.raises(ParameterError) as info:
@@ -152,8 +155,8 @@ def test_msis_deterministic_and_offline(monkeypatch):
     monkeypatch.setattr(socket, "create_connection", no_network)
     p = defaults()
     p.update(density_model="nrlmsis", altitude_km=160.0, f107_sfu=120.0, f107a_sfu=130.0, ap=7.0)
-    m1 = make_model(p)
-    m2 = make_model(p)
+    m1 = make_model(RunConfig.from_mapping(p))
+    m2 = make_model(RunConfig.from_mapping(p))
     assert isinstance(m1, Nrlmsis)
     assert (m1.rho_day, m1.rho_night) == (m2.rho_day, m2.rho_night)
     assert m1.rho_day > m1.rho_night > 0
@@ -171,8 +174,8 @@ def test_density_module_does_not_load_numba():
     import subprocess
     import sys
 
-    code = ("import sys; from tether_sim.config.schema import validate; import tether_sim.core.density as d; "
-            "d.make_model(validate({})); print('numba' in sys.modules)")
+    code = ("import sys; from tether_sim.config.run_config import RunConfig; import tether_sim.core.density as d; "
+            "d.make_model(RunConfig.from_mapping({})); print('numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "False"
 

@@ -24,7 +24,7 @@ from tether_sim import bag as tbag
 from tether_sim.bag.report import load_series
 from tether_sim.bag import BagError, BagReader
 from tether_sim.nodes import qos
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
 
 pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`

@@ -12,7 +12,7 @@ import pytest
 
 from conftest import REPO, SCENARIOS, wait_for
 from rosutil import Listener, Tail
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
 
 pytestmark = pytest.mark.ros

@@ -15,7 +15,7 @@ from std_msgs.msg import String
 from conftest import SCENARIOS
 from tether_sim.nodes.monitor import MonitorNode, hermite_crossings
 from tether_sim.nodes.stamps import sim_time_msg
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
 from tether_sim.topics import JOINT_NAMES
 

@@ -16,7 +16,7 @@ import pytest
 
 from conftest import SCENARIOS
 from rosutil import Listener, Tail, max_diff
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
 
 pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
@@ -94,6 +94,17 @@ def test_multi_process(procs, listener, library):
     check_run(listener, library, "three processes")
     sim.wait("run 0 complete", 10)
     assert "ignoring parameter 'altitude_kmm'" in sim.text()
+
+
+def test_scenario_steps_equal_the_library_run_of_an_extended_scenario(procs, listener):
+    """retrieve_160km cuts its grid where the reel stops too: /tether/scenario announces the run's 363 steps."""
+    retrieve = str(SCENARIOS / "retrieve_160km.yaml")
+    res = Simulation(load_scenario(retrieve)).run()
+    log = Tail(procs.module("tether_sim.nodes.simulator", "--ros-args", "--params-file", retrieve, "-p",
+                            "autostart:=false"))
+    listener.wait(lambda: listener.scenario is not None, 30, "/tether/scenario")
+    assert listener.scenario is not None and listener.scenario["steps"] == res.psi.size - 1 == 363
+    log.wait(f"({res.psi.size - 1} steps)", 10)
 
 
 @pytest.mark.parametrize("override, field", [

@@ -1,6 +1,6 @@
 """The CLI and the nodes read a parameter file the same way (issue 11: one reader, one rule).
 
-Against real rcl (rclpy 9.1.2's rcl_yaml_param_parser): the typing of :func:`tether_sim.config.schema.rcl_scalar`
+Against real rcl (rclpy 9.1.2's rcl_yaml_param_parser): the typing of :func:`tether_sim.config.scenario.rcl_scalar`
 equals rcl's for every scalar of test_inputs.RCL_TYPING, and a node refuses a file the CLI refuses, with
 the same one-line reason, exit status 2, before rcl reads it.
 """
@@ -18,7 +18,7 @@ from test_inputs import RCL_TYPING
 
 from conftest import SCENARIOS
 from tether_sim.cli.main import main
-from tether_sim.config.schema import rcl_scalar
+from tether_sim.config.scenario import rcl_scalar
 
 pytestmark = pytest.mark.ros
 

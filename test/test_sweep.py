@@ -11,7 +11,8 @@ import pytest
 
 from conftest import mesh_data
 from tether_sim.cli.main import main
-from tether_sim.config.schema import ParameterError, load_scenario
+from tether_sim.config.scenario import load_scenario
+from tether_sim.errors import ParameterError
 from tether_sim.core.simulation import Simulation
 from tether_sim.studies.sweep import (
     STATUS_CROSSED,

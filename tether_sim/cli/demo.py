@@ -23,7 +23,7 @@ from typing import Sequence
 
 from tether_sim.cli.simulate import report, text_report
 from tether_sim.errors import TetherSimError
-from tether_sim.config.schema import load_scenario, scenario_path
+from tether_sim.config.scenario import load_scenario, scenario_path
 from tether_sim.core.simulation import Simulation
 
 

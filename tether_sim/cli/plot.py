@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from tether_sim.config.schema import PARAM_BY_NAME, ParameterError
+from tether_sim.config.schema import PARAM_BY_NAME
+from tether_sim.errors import ParameterError
 from tether_sim.cli import bag as bag_command
 from tether_sim.cli.options import add_output_options, add_param_options, dump_json, input_path, params_from_args
 

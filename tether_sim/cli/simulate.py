@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from tether_sim.config.schema import ParameterError
+from tether_sim.errors import ParameterError
 from tether_sim.core.simulation import SimResult, Simulation
 from tether_sim.cli.options import add_param_options, dump_json, output_path, params_from_args
 

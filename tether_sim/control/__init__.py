@@ -12,7 +12,9 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from tether_sim.config.schema import CONTROLLERS, ParameterError, validate
+from tether_sim.config.run_config import RunConfig
+from tether_sim.config.schema import CONTROLLERS
+from tether_sim.errors import ParameterError
 from tether_sim.control.laws import ControlLaw, ReelLimits, RobustLaw, RuppLaw
 
 __all__ = ["CONTROLLERS", "make_controller", "ControlLaw", "ReelLimits", "RobustLaw", "RuppLaw"]
@@ -20,11 +22,11 @@ __all__ = ["CONTROLLERS", "make_controller", "ControlLaw", "ReelLimits", "Robust
 _LAWS = {"rupp": RuppLaw, "robust": RobustLaw}
 
 
-def make_controller(name: str | None, params: Mapping[str, Any]) -> ControlLaw | None:
+def make_controller(name: str | None, params: RunConfig | Mapping[str, Any]) -> ControlLaw | None:
     """The law ``name`` (``none``/None: no controller) configured from schema ``params``."""
     name = "none" if name is None else name
     if name not in CONTROLLERS:
         raise ParameterError("controller", f"must be one of {', '.join(CONTROLLERS)}, got {name!r}")
     if name == "none":
         return None
-    return _LAWS[name](validate(params))
+    return _LAWS[name](RunConfig.from_mapping(params))

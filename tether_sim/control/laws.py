@@ -25,11 +25,11 @@ from typing import Any, Mapping, Protocol
 
 import numpy as np
 
-from tether_sim.core.integrators import taylor as kernels
+from tether_sim.config.run_config import RunConfig
 from tether_sim.core.density import run_span
-from tether_sim.core.physics import TetherConfig, drag_parameter
-from tether_sim.config.schema import ParameterError, validate
-from tether_sim.core.simulation import Simulation
+from tether_sim.core.physics import SNAP, TetherConfig, drag_parameter
+from tether_sim.core.schedule import Schedule, run_schedule, steps_in
+from tether_sim.errors import ParameterError
 from tether_sim.control.hinf import HinfResult, hinf_state_feedback
 from tether_sim.control.model import DesignModel
 from tether_sim.control.periodic import PeriodicOrbit, periodic_optimum
@@ -52,7 +52,7 @@ class StateLike(Protocol):
     def length_rate_m_s(self) -> float: ...
 
 
-def _plant(params: Mapping[str, Any]) -> tuple[TetherConfig, float, float]:
+def _plant(params: RunConfig) -> tuple[TetherConfig, float, float]:
     """(config, omega, k_rho) where C = k_rho * rho / l (Eq. 2 by :func:`physics.drag_parameter`)."""
     cfg = TetherConfig.from_params(params)
     k_rho = float(drag_parameter(cfg.drag_coefficient * cfg.area_m2 / cfg.mass_kg, 1.0, cfg.orbit_radius_m))
@@ -75,18 +75,17 @@ class ReelLimits:
     """Longest step, s: a rate held this long must keep the length within the limits."""
 
     @classmethod
-    def from_params(cls, params: Mapping[str, Any]) -> "ReelLimits":
-        p = validate(params)
-        if not p["controller_min_length_m"] < p["controller_max_length_m"]:
+    def from_params(cls, p: RunConfig) -> ReelLimits:
+        if not p.controller_min_length_m < p.controller_max_length_m:
             raise ParameterError("controller_min_length_m", f"must be < controller_max_length_m "
                                  f"({p['controller_max_length_m']:g} m), got {p['controller_min_length_m']:g} m")
-        if not p["controller_rho_min_kg_m3"] <= p["controller_rho_max_kg_m3"]:
+        if not p.controller_rho_min_kg_m3 <= p.controller_rho_max_kg_m3:
             raise ParameterError("controller_rho_min_kg_m3", f"must be <= controller_rho_max_kg_m3 "
                                  f"({p['controller_rho_max_kg_m3']:g}), got {p['controller_rho_min_kg_m3']:g}")
         cfg, om, k_rho = _plant(p)
-        return cls(p["controller_max_reel_rate_m_s"], p["controller_min_length_m"], p["controller_max_length_m"],
-                   p["controller_max_drag_parameter"], p["controller_rho_max_kg_m3"], k_rho,
-                   math.radians(p["step_deg"]) / om)
+        return cls(p.controller_max_reel_rate_m_s, p.controller_min_length_m, p.controller_max_length_m,
+                   p.controller_max_drag_parameter, p.controller_rho_max_kg_m3, k_rho,
+                   math.radians(p.step_deg) / om)
 
     def drag_parameter(self, rho: float, length_m: float) -> float:
         """C_i of Eq. (2) at density ``rho`` and length ``length_m``."""
@@ -159,8 +158,8 @@ class ControlLaw:
 
     name = "base"
 
-    def __init__(self, params: Mapping[str, Any]):
-        self.params = validate(params)
+    def __init__(self, params: RunConfig | Mapping[str, Any]):
+        self.params = RunConfig.from_mapping(params)
         self.limits = ReelLimits.from_params(self.params)
         self.config, self.omega, self.k_rho = _plant(self.params)
         # the orbit geometry of the run (the paper's, or an inclined orbit / conical shadow): switch times
@@ -172,11 +171,11 @@ class ControlLaw:
         self._arc_day_list = [bool(x) for x in np.asarray(self.geometry.lit_fraction(0.5 * (edges[:-1] + edges[1:])),
                                                              float) > 0.5]
         self._switch_list = [float(x) for x in self.switches]  # bisect on a list: the per-step lookups are cheap
-        # the simulator's step schedule (arcs between the run's switches cut into equal steps <= step_deg): the
-        # law counts preview steps on it, and a Psi rebuilt from a ROS stamp snaps to it (same arithmetic)
-        sim = Simulation(self.params)
-        self._edges = [float(sim.psi_start)] + [float(x) for x in sim.switches()] + [float(sim.psi_end)]
-        self.step_rad = math.radians(self.params["step_deg"])
+        # the simulator's step schedule: the law counts preview steps on it, and a Psi rebuilt from a ROS stamp
+        # snaps to it
+        self.grid: Schedule = run_schedule(self.params, self.config, self.geometry, psi0, psi_end)
+        self.psi_start = self.grid.psi_start
+        self.step_rad = self.grid.step_rad
         self.estimator = DensityEstimator(self.k_rho, self.omega)
         self.reset()
 
@@ -202,34 +201,20 @@ class ControlLaw:
 
     def is_day(self, psi: float) -> bool:
         """Day arc for a step starting at ``psi``, from the orbit geometry (Fig. 2; lit fraction > 1/2)."""
-        return bool(self._arc_day_list[bisect.bisect_right(self._switch_list, psi + kernels.SNAP)])
-
-    def _arc_of(self, psi: float) -> tuple[float, float, int, float]:
-        """(start, end, steps, step) of the schedule arc holding a step that starts at ``psi``."""
-        e = self._edges
-        i = min(max(bisect.bisect_right(e, psi + kernels.SNAP) - 1, 0), len(e) - 2)
-        a, b = e[i], e[i + 1]
-        n = kernels.steps_in(b - a, self.step_rad)
-        return a, b, n, (b - a) / n
+        return bool(self._arc_day_list[bisect.bisect_right(self._switch_list, psi + SNAP)])
 
     def steps_to(self, psi: float, target: float) -> int:
-        """Schedule steps from ``psi`` to ``target`` when ``target`` ends the current arc, else ~(target-psi)/step."""
-        a, b, n, h = self._arc_of(psi)
-        if abs(b - target) < 1e-9:
-            return max(n - int(round((psi - a) / h)), 0)
-        return max(int(math.ceil((target - psi) / self.step_rad * (1.0 - 1e-12))), 0)
+        """Schedule steps from ``psi`` to ``target`` (see :meth:`Schedule.steps_to`)."""
+        return self.grid.steps_to(psi, target)
 
     def snap_psi(self, psi: float) -> float:
-        """The schedule point within 1e-9 rad of ``psi`` (a Psi rebuilt from a 1 ns stamp), else ``psi``."""
-        a, b, n, h = self._arc_of(psi)
-        j = int(round((psi - a) / h))
-        x = b if j >= n else a + j * h  # the schedule's own arithmetic (Simulation.schedule, Stepper.peek)
-        return x if abs(x - psi) < 1e-9 else psi
+        """``psi`` snapped onto the schedule (see :meth:`Schedule.snap`)."""
+        return self.grid.snap(psi)
 
     def next_switches(self, psi: float) -> tuple[float, float]:
         """The next two shadow switches after ``psi`` (rad; inf when the orbit has none left)."""
         sw = self._switch_list
-        i = bisect.bisect_right(sw, psi + kernels.SNAP)
+        i = bisect.bisect_right(sw, psi + SNAP)
         return (sw[i] if i < len(sw) else math.inf), (sw[i + 1] if i + 1 < len(sw) else math.inf)
 
     def rho_guard(self) -> float:
@@ -287,8 +272,8 @@ class RuppLaw(ControlLaw):
     def __init__(self, params: Mapping[str, Any]):
         super().__init__(params)
         p = self.params
-        self.l_ref = p["tether_length_m"] if math.isnan(p["controller_length_ref_m"]) else p["controller_length_ref_m"]
-        c0 = self.config.drag_parameter(p["rho_day_kg_m3"])
+        self.l_ref = p.tether_length_m if math.isnan(p.controller_length_ref_m) else p.controller_length_ref_m
+        c0 = self.config.drag_parameter(p.rho_day_kg_m3)
         p0 = math.sqrt(max(3.0 - c0 * c0 / 3.0, 1e-6))
         self.k_rate = self.ZETA * p0  # theta'' + 2 k_rate theta' + p0^2 theta: zeta = k_rate / p0
 
@@ -421,22 +406,22 @@ class RobustLaw(ControlLaw):
         super().__init__(params)
         p = self.params
         lim = self.limits
-        rho_min, rho_max = p["controller_rho_min_kg_m3"], p["controller_rho_max_kg_m3"]
+        rho_min, rho_max = p.controller_rho_min_kg_m3, p.controller_rho_max_kg_m3
         self.rho_nominal = math.sqrt(rho_min * rho_max)
-        if math.isnan(p["controller_theta_ref_deg"]):
+        if math.isnan(p.controller_theta_ref_deg):
             # the largest angle whose length at the thinnest air of the band still satisfies the C_i guard
             # at its densest: l(rho_min) = k rho_min / (3 sin theta_r) >= k rho_max / C_max
             s = lim.max_drag_parameter * rho_min / (3.0 * rho_max)
             theta_r = math.asin(min(s, 0.99))
         else:
-            theta_r = math.radians(p["controller_theta_ref_deg"])
+            theta_r = math.radians(p.controller_theta_ref_deg)
             if not 0.0 < theta_r < math.asin(lim.max_drag_parameter / 3.0):
                 top = math.degrees(math.asin(lim.max_drag_parameter / 3.0))
                 raise ParameterError("controller_theta_ref_deg", f"must be in (0, {top:.2f}) deg (C_r = 3 sin "
                                      "theta_r below controller_max_drag_parameter), got "
                                      f"{p['controller_theta_ref_deg']:g}")
-        self.preview = bool(p["controller_preview"])
-        self.periodic = self.preview and bool(p["controller_periodic"])
+        self.preview = bool(p.controller_preview)
+        self.periodic = self.preview and bool(p.controller_periodic)
         self.design = robust_design(theta_r, self.step_rad, self.k_rho, self.rho_nominal)
         d = self.design
         a, bu, bw, _ = d.model.discrete()
@@ -465,7 +450,7 @@ class RobustLaw(ControlLaw):
     def _arcs(self, psi: float) -> tuple[bool, float, float, float] | None:
         """(day, fraction of the arc done, day arc, night arc) at ``psi``; None without a switch ahead and behind."""
         sw = self._switch_list
-        i = bisect.bisect_right(sw, psi + kernels.SNAP)
+        i = bisect.bisect_right(sw, psi + SNAP)
         if i < 1 or i + 1 >= len(sw):
             return None
         a, b, c = sw[i - 1], sw[i], sw[i + 1]
@@ -504,7 +489,7 @@ class RobustLaw(ControlLaw):
         if abs(math.log(rho_d / rho_n)) < SCHEDULE_MIN_STEP:
             return None
         _, _, day_arc, night_arc = arcs
-        key = (rho_d, rho_n, kernels.steps_in(day_arc, self.step_rad), kernels.steps_in(night_arc, self.step_rad))
+        key = (rho_d, rho_n, steps_in(day_arc, self.step_rad), steps_in(night_arc, self.step_rad))
         old = self._schedule_key
         if old is not None and old[2:] == key[2:] and all(abs(x / y - 1.0) < SCHEDULE_TOL
                                                           for x, y in zip(key[:2], old[:2])):
@@ -543,7 +528,7 @@ class RobustLaw(ControlLaw):
         n = self.PREVIEW_STEPS
         s1, s2 = self.next_switches(psi)
         n1 = min(self.steps_to(psi, s1), n) if math.isfinite(s1) else n
-        n2 = min(n1 + kernels.steps_in(s2 - s1, self.step_rad), n) if math.isfinite(s2) else n
+        n2 = min(n1 + steps_in(s2 - s1, self.step_rad), n) if math.isfinite(s2) else n
         g = self._g
         w_cur = math.log(cur / self.rho_nominal)
         w_nxt = math.log(nxt / self.rho_nominal)

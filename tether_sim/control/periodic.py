@@ -42,7 +42,7 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
-from tether_sim.core.integrators import taylor as kernels
+from tether_sim.core.schedule import steps_in
 from tether_sim.control.model import rhs
 
 __all__ = ["PeriodicOrbit", "periodic_optimum"]
@@ -165,7 +165,7 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
     within (lo, hi) (an L1 penalty like the periodicity): without it a small day/night step has schedules of
     ~0 peak to peak at many mean angles, and the search drifts among them.
     """
-    n_day, n_night = kernels.steps_in(day_arc_rad, step_rad), kernels.steps_in(night_arc_rad, step_rad)
+    n_day, n_night = steps_in(day_arc_rad, step_rad), steps_in(night_arc_rad, step_rad)
     n = n_day + n_night
     h = np.concatenate([np.full(n_day, day_arc_rad / n_day), np.full(n_night, night_arc_rad / n_night)])
     c_l = k_rho * np.concatenate([np.full(n_day, rho_day), np.full(n_night, rho_night)])

@@ -20,8 +20,9 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from tether_sim.config.run_config import RunConfig
 from tether_sim.core.density import DensityModel
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import SimResult, Simulation
 from tether_sim.control import make_controller
 from tether_sim.control.metrics import closed_loop_metrics
@@ -71,7 +72,7 @@ def run_case(law: str, overrides: Mapping[str, Any] | None = None,
     if history is not None:
         from tether_sim.core.physics import TetherConfig
 
-        model = DensityHistory(TetherConfig.from_params(params).shadow[0], history)
+        model = DensityHistory(TetherConfig.from_params(RunConfig.from_mapping(params)).shadow[0], history)
     sim = Simulation(params, model=model)
     res = sim.run(controller=make_controller(law, sim.params))
     return res, closed_loop_metrics(res)
@@ -89,7 +90,7 @@ def schedule_floor(rho_day: float, rho_night: float, overrides: Mapping[str, Any
     params = load_scenario(scenario, {**(overrides or {}), "rho_day_kg_m3": rho_day,
                                       "rho_night_kg_m3": rho_night, "controller": "robust"})
     law = RobustLaw(Simulation(params).params)
-    arcs = law._arcs(law._edges[0] + 0.5 * law.step_rad)
+    arcs = law._arcs(law.psi_start + 0.5 * law.step_rad)
     if arcs is None:
         raise ValueError("schedule_floor: the run's orbit has no day/night switches")
     return law.solve_schedule(rho_day, rho_night, arcs[2], arcs[3])

@@ -16,9 +16,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from tether_sim.config.run_config import RunConfig
 from tether_sim.core.ephemeris import parse_epoch, subsolar_point
-from tether_sim.core.physics import day_weight, shadow_angles
-from tether_sim.config.schema import PARAM_BY_NAME, ParameterError
+from tether_sim.core.orbit import OrbitGeometry
+from tether_sim.core.physics import TetherConfig, day_weight, shadow_angles
+from tether_sim.config.schema import PARAM_BY_NAME
+from tether_sim.errors import ParameterError
 
 __all__ = ["DensityModel", "TwoLevel", "Nrlmsis", "SmoothTransition", "GeometricTwoLevel", "NrlmsisTrack",
            "make_model", "run_span", "needs_geometry", "check_transition_width",
@@ -277,57 +280,54 @@ class NrlmsisTrack(DensityModel):
         return np.asarray(np.interp(np.asarray(psi_mid, dtype=float), self.grid, self.rho))
 
 
-def run_span(params: Mapping[str, Any]) -> tuple[Any, float, float]:
+def run_span(cfg: RunConfig) -> tuple[OrbitGeometry, float, float]:
     """(orbit geometry, psi_start, psi_end) of a run: the start Psi the Simulation will use (rad)."""
-    from tether_sim.core.orbit import OrbitGeometry
-    from tether_sim.core.physics import TetherConfig
-
-    cfg = TetherConfig.from_params(params)
-    geo = OrbitGeometry(params, cfg.omega_rad_s)
-    if math.isnan(params["initial_psi_deg"]):
+    tc = TetherConfig.from_params(cfg)
+    geo = OrbitGeometry(cfg, tc.omega_rad_s)
+    if math.isnan(cfg.initial_psi_deg):
         if geo.model == "ecliptic":
-            psi0 = -shadow_angles(cfg.earth_radius_m, cfg.orbit_radius_m)[0]
+            psi0 = -shadow_angles(tc.earth_radius_m, tc.orbit_radius_m)[0]
         else:  # the dawn moves with the Sun, whose clock starts at the dawn: a fixed point, 4 passes to 1e-15
             psi0 = geo.psi_ref = -math.pi
             for _ in range(4):
                 psi0 = geo.first_dawn(-math.pi)
                 geo.psi_ref = psi0
     else:
-        psi0 = math.radians(params["initial_psi_deg"])
+        psi0 = math.radians(cfg.initial_psi_deg)
     geo.psi_ref = psi0
-    return geo, psi0, psi0 + 2.0 * math.pi * params["orbits"]
+    return geo, psi0, psi0 + 2.0 * math.pi * cfg.orbits
 
 
-def needs_geometry(params: Mapping[str, Any]) -> bool:
+def needs_geometry(cfg: RunConfig) -> bool:
     """True when the density depends on the orbit beyond the paper's (inclined orbit, conical shadow, track)."""
-    return bool(params["orbit_model"] != "ecliptic" or params["shadow_model"] != "cylindrical"
-                or params["density_model"] == "nrlmsis_track")
+    return bool(cfg.orbit_model != "ecliptic" or cfg.shadow_model != "cylindrical"
+                or cfg.density_model == "nrlmsis_track")
 
 
-def make_model(params: Mapping[str, Any]) -> DensityModel:
-    """The density model named by ``params['density_model']``, built from schema values."""
-    name = params["density_model"]
-    if needs_geometry(params):
-        geo, psi0, psi_end = run_span(params)
+def make_model(cfg: RunConfig) -> DensityModel:
+    """The density model named by ``cfg.density_model``, built from schema values."""
+    name = cfg.density_model
+    if needs_geometry(cfg):
+        geo, psi0, psi_end = run_span(cfg)
         if name == "nrlmsis_track":
-            return NrlmsisTrack(geo, psi0, psi_end, params["altitude_km"], params["f107_sfu"], params["f107a_sfu"],
-                                params["ap"])
+            return NrlmsisTrack(geo, psi0, psi_end, cfg.altitude_km, cfg.f107_sfu, cfg.f107a_sfu,
+                                cfg.ap)
         if name == "smooth":
             raise ParameterError("density_model", "smooth blends the paper's shadow only: on an inclined orbit or "
                                  "with shadow_model conical use two_level (the conical shadow has a penumbra)")
         if name == "nrlmsis":
-            args = (params["msis_epoch"], params["f107_sfu"], params["f107a_sfu"], params["ap"])
-            return GeometricTwoLevel(geo, float(msis_density(params["altitude_km"], *args, night=False)[0]),
-                                     float(msis_density(params["altitude_km"], *args, night=True)[0]), "nrlmsis")
-        return GeometricTwoLevel(geo, params["rho_day_kg_m3"], params["rho_night_kg_m3"])
-    r_e = params["earth_radius_km"] * 1e3
-    psi1, _ = shadow_angles(r_e, r_e + params["altitude_km"] * 1e3)
+            args = (cfg.msis_epoch, cfg.f107_sfu, cfg.f107a_sfu, cfg.ap)
+            return GeometricTwoLevel(geo, float(msis_density(cfg.altitude_km, *args, night=False)[0]),
+                                     float(msis_density(cfg.altitude_km, *args, night=True)[0]), "nrlmsis")
+        return GeometricTwoLevel(geo, cfg.rho_day_kg_m3, cfg.rho_night_kg_m3)
+    r_e = cfg.earth_radius_km * 1e3
+    psi1, _ = shadow_angles(r_e, r_e + cfg.altitude_km * 1e3)
     if name == "two_level":
-        return TwoLevel(psi1, params["rho_day_kg_m3"], params["rho_night_kg_m3"])
+        return TwoLevel(psi1, cfg.rho_day_kg_m3, cfg.rho_night_kg_m3)
     if name == "smooth":
-        return SmoothTransition(psi1, params["rho_day_kg_m3"], params["rho_night_kg_m3"],
-                                math.radians(params["transition_width_deg"]))
+        return SmoothTransition(psi1, cfg.rho_day_kg_m3, cfg.rho_night_kg_m3,
+                                math.radians(cfg.transition_width_deg))
     if name == "nrlmsis":
-        return Nrlmsis(psi1, params["altitude_km"], params["msis_epoch"], params["f107_sfu"],
-                       params["f107a_sfu"], params["ap"])
+        return Nrlmsis(psi1, cfg.altitude_km, cfg.msis_epoch, cfg.f107_sfu,
+                       cfg.f107a_sfu, cfg.ap)
     raise ParameterError("density_model", f"must be {PARAM_BY_NAME['density_model'].range_text()}, got {name!r}")

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Callable
 
 import numpy as np
 
-from tether_sim.config.schema import ParameterError, validate
+from tether_sim.config.run_config import RunConfig
+from tether_sim.errors import ParameterError
 
 __all__ = [
     "TetherConfig",
@@ -151,29 +152,28 @@ def resonance_altitude_km(ballistic: float, density_at_km: Callable[[float], flo
 class TetherConfig:
     """Geometry and mass properties of one tethered subsatellite on its orbit (SI units).
 
-    Build it with :meth:`from_params` from a schema parameter dict.
+    Build it with :meth:`from_params` from a run configuration (the schema holds the defaults).
     """
 
-    earth_radius_m: float = 6378e3
-    altitude_m: float = 160e3
-    mu_m3_s2: float = 3.986004418e14
-    drag_coefficient: float = 2.2
-    area_m2: float = 1.0
-    mass_kg: float = 20.0
-    tether_length_m: float = 1000.0
+    earth_radius_m: float
+    altitude_m: float
+    mu_m3_s2: float
+    drag_coefficient: float
+    area_m2: float
+    mass_kg: float
+    tether_length_m: float
 
     @classmethod
-    def from_params(cls, params: Mapping[str, Any]) -> "TetherConfig":
-        """From validated schema values (``altitude_km`` etc.)."""
-        p = validate(params)
+    def from_params(cls, p: RunConfig) -> TetherConfig:
+        """From a run configuration (``altitude_km`` etc., converted to SI)."""
         cfg = cls(
-            earth_radius_m=p["earth_radius_km"] * 1e3,
-            altitude_m=p["altitude_km"] * 1e3,
-            mu_m3_s2=p["gravitational_parameter_m3_s2"],
-            drag_coefficient=p["drag_coefficient"],
-            area_m2=p["area_m2"],
-            mass_kg=p["mass_kg"],
-            tether_length_m=p["tether_length_m"],
+            earth_radius_m=p.earth_radius_km * 1e3,
+            altitude_m=p.altitude_km * 1e3,
+            mu_m3_s2=p.gravitational_parameter_m3_s2,
+            drag_coefficient=p.drag_coefficient,
+            area_m2=p.area_m2,
+            mass_kg=p.mass_kg,
+            tether_length_m=p.tether_length_m,
         )
         if not (cfg.omega_rad_s > 0.0 and math.isfinite(cfg.period_s)):  # every rate is a multiple of omega
             raise ParameterError("gravitational_parameter_m3_s2", f"gives an orbital rate sqrt(mu/R^3) of "

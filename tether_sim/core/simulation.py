@@ -17,18 +17,21 @@ motion or a beyond-the-paper drag by the RK8 integrator of
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from tether_sim.config.run_config import RunConfig
+from tether_sim.config.scenario import load_scenario
+from tether_sim.core.density import DensityModel, make_model, run_span
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
-from tether_sim.core.density import DensityModel, make_model, needs_geometry, run_span
-from tether_sim.errors import TetherSimError
 from tether_sim.core.physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
-from tether_sim.config.schema import ParameterError, load_scenario, validate
+from tether_sim.core.schedule import Schedule, is_extended, length_limit_psi, next_switch, run_schedule
+from tether_sim.errors import ParameterError, TetherSimError
 
 __all__ = ["Crossing", "SlackEvent", "State", "SimResult", "Simulation", "Stepper", "BatchResult",
            "simulate_batch", "BATCH_STEP_DEG", "energy", "jacobi_integral", "IntegrationError", "MAX_SAMPLES"]
@@ -212,11 +215,10 @@ class Simulation:
         A density model to use instead of the one named in ``params``.
     """
 
-    def __init__(self, params: Mapping[str, Any], model: DensityModel | None = None):
-        self.params = validate(params)
-        p = self.params
-        self.config = TetherConfig.from_params(p)
-        self.model = model if model is not None else make_model(p)
+    def __init__(self, params: RunConfig | Mapping[str, Any], model: DensityModel | None = None):
+        cfg = self.params = RunConfig.from_mapping(params)  # validated once, here at the library's boundary
+        self.config = TetherConfig.from_params(cfg)
+        self.model = model if model is not None else make_model(cfg)
         self.psi1, self.psi2 = self.config.shadow
         # Name the knob the user turned: the densities of nrlmsis come from altitude and solar activity.
         day, night = ("rho_day_kg_m3", "rho_night_kg_m3") if self.model.name != "nrlmsis" else (
@@ -224,66 +226,67 @@ class Simulation:
             "nrlmsis night density (set by altitude_km, f107_sfu, f107a_sfu, ap)")
         # C_i < 3 (a steady angle exists) is needed by the paper's model and to derive theta_01; a run with a
         # reel rate or out-of-plane motion and an explicit initial theta may start where drag wins (deployment)
-        free = math.isfinite(p["initial_theta_deg"]) and bool(
-            p["length_rate_m_s"] != 0.0 or p["initial_phi_deg"] != 0.0 or p["initial_phi_rate_rad_s"] != 0.0)
+        free = math.isfinite(cfg.initial_theta_deg) and bool(
+            cfg.length_rate_m_s != 0.0 or cfg.initial_phi_deg != 0.0 or cfg.initial_phi_rate_rad_s != 0.0)
         check = self.config.drag_parameter if free else None
         self.c_day = check(self.model.rho_day) if check else self.config.check_density(self.model.rho_day, day)
         self.c_night = check(self.model.rho_night) if check else self.config.check_density(
             self.model.rho_night, night)
-        self.geometry, self.psi_start, self.psi_end = run_span(p)
-        self.step_rad = math.radians(p["step_deg"])
+        self.geometry, self.psi_start, self.psi_end = run_span(cfg)
+        self.step_rad = math.radians(cfg.step_deg)
         self._check_size()
         # beyond the paper: length law, out-of-plane motion, orbit, shadow, wind
-        self.length_start_m = p["tether_length_m"]
-        self.length_min_m, self.length_max_m = p["length_min_m"], p["length_max_m"]
+        self.length_start_m = cfg.tether_length_m
+        self.length_min_m, self.length_max_m = cfg.length_min_m, cfg.length_max_m
         if not self.length_min_m <= self.length_start_m <= self.length_max_m:
             raise ParameterError("tether_length_m", f"must lie within [length_min_m, length_max_m] = "
                                  f"[{self.length_min_m:g}, {self.length_max_m:g}] m, got {self.length_start_m:g}")
-        self.length_law = p["length_law"]
-        self.length_rate_m_s = p["length_rate_m_s"]
-        self.phi_start = math.radians(p["initial_phi_deg"])
-        self.phi_prime_start = p["initial_phi_rate_rad_s"] / self.config.omega_rad_s
-        self.psi_length_limit = self._length_limit_psi()
-        self.corotating = bool(p["corotating_atmosphere"])
-        if needs_geometry(p) or self.corotating or self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or \
-                self.phi_prime_start != 0.0:
+        self.length_law = cfg.length_law
+        self.length_rate_m_s = cfg.length_rate_m_s
+        self.phi_start = math.radians(cfg.initial_phi_deg)
+        self.phi_prime_start = cfg.initial_phi_rate_rad_s / self.config.omega_rad_s
+        self.psi_length_limit = length_limit_psi(cfg, self.psi_start, self.config.omega_rad_s)
+        self.corotating = bool(cfg.corotating_atmosphere)
+        self.extended = is_extended(cfg, self.config.omega_rad_s)
+        """True when the run needs the extended model (dynamics); False: the paper's Taylor kernel."""
+        if self.extended:
             steps = (self.psi_end - self.psi_start) / self.step_rad
             if steps > MAX_EXTENDED_STEPS:
-                raise ParameterError("step_deg", f"with orbits = {p['orbits']:g} asks for {steps:.3g} steps of the "
+                raise ParameterError("step_deg", f"with orbits = {cfg.orbits:g} asks for {steps:.3g} steps of the "
                                      f"extended model (at most {MAX_EXTENDED_STEPS:.0e}): raise step_deg or lower "
                                      "orbits")
-        self.wind: tuple[float, float, float] = (self.geometry.wind(p["earth_rotation_rad_s"]) if self.corotating
+        self.wind: tuple[float, float, float] = (self.geometry.wind(cfg.earth_rotation_rad_s) if self.corotating
                                                  else (1.0, 0.0, 0.0))
-        self.extended = bool(self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or self.phi_prime_start != 0.0
-                             or self.corotating or needs_geometry(p))
-        """True when the run needs the extended model (dynamics); False: the paper's Taylor kernel."""
-        self._schedule: tuple[np.ndarray, np.ndarray] | None = None
-        self._switches: np.ndarray | None = None
         # theta_0 of the initial arc: C at the middle of the arc the run starts on (the day arc's centre for the
         # paper's start), so a smooth blend centred on the start switch does not halve the start density
         if self.extended:
-            sw = self.switches()
+            sw = self.schedule.switches
             first_end = float(sw[0]) if sw.size else self.psi_end
         else:
-            first_end = float(kernels.next_switch(self.psi_start, self.psi1))
+            first_end = float(next_switch(self.psi_start, self.psi1))
         c0 = self.drag_parameter_at(0.5 * (self.psi_start + first_end))
-        if math.isnan(p["initial_theta_deg"]) and c0 >= 3.0:
+        if math.isnan(cfg.initial_theta_deg) and c0 >= 3.0:
             raise ParameterError("initial_theta_deg", f"NaN asks for the steady angle of the initial arc, but its "
                                  f"C = {c0:.4g} >= 3 has none: give initial_theta_deg")
-        self.theta_start = steady_angle(c0) if math.isnan(p["initial_theta_deg"]) else math.radians(
-            p["initial_theta_deg"])
-        self.theta_prime_start = p["initial_theta_rate_rad_s"] / self.config.omega_rad_s
+        self.theta_start = steady_angle(c0) if math.isnan(cfg.initial_theta_deg) else math.radians(
+            cfg.initial_theta_deg)
+        self.theta_prime_start = cfg.initial_theta_rate_rad_s / self.config.omega_rad_s
 
     @classmethod
-    def from_scenario(cls, scenario: str | None, **overrides: Any) -> "Simulation":
+    def from_scenario(cls, scenario: str | None, **overrides: Any) -> Simulation:
         """From a packaged scenario name or YAML path, with schema-named overrides."""
         return cls(load_scenario(scenario, overrides))
 
+    @functools.cached_property
+    def schedule(self) -> Schedule:
+        """The run's step schedule (the sample grid every path of this run steps on)."""
+        return run_schedule(self.params, self.config, self.geometry, self.psi_start, self.psi_end)
+
     def _check_size(self) -> None:
-        """Refuse a run whose samples would not fit in memory (issue 11, item 6), before any allocation."""
+        """Refuse a run whose samples would not fit in memory, before any allocation."""
         steps = (self.psi_end - self.psi_start) / self.step_rad
         if not steps < MAX_SAMPLES:
-            raise ParameterError("step_deg", f"with orbits = {self.params['orbits']:g} asks for {steps:.3g} steps "
+            raise ParameterError("step_deg", f"with orbits = {self.params.orbits:g} asks for {steps:.3g} steps "
                                  f"(at most {MAX_SAMPLES:.0e}): raise step_deg or lower orbits")
 
     def drag_parameter_at(self, psi: float) -> float:
@@ -291,18 +294,6 @@ class Simulation:
         return self.config.drag_parameter(self.model.density(psi))
 
     # --- length law -----------------------------------------------------------------------------------------
-    def _length_limit_psi(self) -> float:
-        """Psi at which the scenario's length law reaches its limit (inf: never)."""
-        rate = self.length_rate_m_s
-        if rate == 0.0:
-            return math.inf
-        target = self.length_max_m if rate > 0 else self.length_min_m
-        om = self.config.omega_rad_s
-        l0 = self.length_start_m
-        if self.length_law == "rate":
-            return float(self.psi_start + (target - l0) / (rate / om))
-        return float(self.psi_start + math.log(target / l0) / (rate / l0 / om))
-
     def law_coefficients(self, psi_a: float) -> tuple[float, float]:
         """(la, lb) of l' = la + lb l (per rad of Psi) for a step starting at ``psi_a``, from the scenario's law."""
         if self.length_rate_m_s == 0.0 or psi_a >= self.psi_length_limit - kernels.SNAP:
@@ -313,27 +304,8 @@ class Simulation:
         return 0.0, self.length_rate_m_s / self.length_start_m / om
 
     def switches(self) -> np.ndarray:
-        """Every switch of the run inside (psi_start, psi_end): shadow entries and exits, the length limit."""
-        if self._switches is None:
-            sw = np.concatenate([self.geometry.switches(self.psi_start, self.psi_end), [self.psi_length_limit]])
-            sw = sw[(sw > self.psi_start + kernels.SNAP) & (sw < self.psi_end - kernels.SNAP)]
-            self._switches = np.unique(sw)
-        return self._switches
-
-    def schedule(self) -> tuple[np.ndarray, np.ndarray]:
-        """(psi_a, psi_b) of every step of the extended model: equal steps <= step_deg between switches."""
-        if self._schedule is None:
-            edges = np.concatenate([[self.psi_start], self.switches(), [self.psi_end]])
-            a_parts, b_parts = [], []
-            for a, b in zip(edges[:-1], edges[1:]):
-                n = kernels.steps_in(b - a, self.step_rad)
-                h = (b - a) / n
-                pts = a + h * np.arange(n + 1)
-                pts[-1] = b
-                a_parts.append(pts[:-1])
-                b_parts.append(pts[1:])
-            self._schedule = (np.concatenate(a_parts), np.concatenate(b_parts))
-        return self._schedule
+        """Every switch of the run inside (psi_start, psi_end) the schedule is cut at, rad."""
+        return self.schedule.switches
 
     def step_q(self, psi_a: float, psi_b: float, rho: float, la: float, lb: float) -> np.ndarray:
         """The dynamics parameter vector of a step (drag of density ``rho``, length law la, lb)."""
@@ -366,7 +338,7 @@ class Simulation:
         }
 
     def _max_samples(self) -> int:
-        arcs = 2 * (int(self.params["orbits"]) + 2)
+        arcs = 2 * (int(self.params.orbits) + 2)
         return int(math.ceil((self.psi_end - self.psi_start) / self.step_rad)) + arcs + 2
 
     def run(self, max_crossings: int = 10000, controller: Callable[[State], float] | None = None, *,
@@ -428,7 +400,7 @@ class Simulation:
 
     def _run_extended(self, max_events: int, stop_on_crossing: bool = False) -> SimResult:
         """The extended model's compiled run over the schedule (the arithmetic of Stepper.advance)."""
-        pa, pb = self.schedule()
+        pa, pb = self.schedule.intervals()
         rho = self._step_densities(pa, pb)
         # the parameter rows of step_q / law_coefficients, built at once (the same operations, the same bits)
         qs = np.empty((pa.size, dynamics.NQ))
@@ -555,11 +527,6 @@ class Stepper:
         self.steps = 0
         self.slack: SlackEvent | None = None
         self.max_abs_theta = abs(self.theta)
-        self._arc_start = self.psi
-        self._arc_end = self.psi
-        self._arc_n = 0
-        self._arc_j = 0
-        self._h = 0.0
         self._j = 0
         a, b = self.peek() if not self.done else (self.psi, self.psi)
         self.tension_n = self._tension(self.sim.model.step_density(a, b), la, lb)
@@ -591,18 +558,9 @@ class Stepper:
                 self.length_prime * om, self.tension_n]
 
     def peek(self) -> tuple[float, float]:
-        """(psi at the start, psi at the end) of the next step, rad."""
-        if self.sim.extended:
-            pa, pb = self.sim.schedule()
-            j = min(self._j, pa.size - 1)
-            return float(pa[j]), float(pb[j])
-        if self._arc_j >= self._arc_n:
-            b, n = kernels.arc_steps(self.psi, self.sim.psi_end, self.sim.psi1, self.sim.step_rad)
-            self._arc_start, self._arc_end, self._arc_n, self._arc_j = self.psi, b, n, 0
-            self._h = (b - self.psi) / n
-        j = self._arc_j
-        end = self._arc_end if j + 1 == self._arc_n else self._arc_start + (j + 1) * self._h
-        return self._arc_start + j * self._h, end
+        """(psi at the start, psi at the end) of the next step, rad (the run's :class:`Schedule`)."""
+        sched = self.sim.schedule
+        return sched.interval(min(self._j, sched.n_steps - 1)) if sched.n_steps else (self.psi, self.psi)
 
     def _segments(self, h: float, cmd: float) -> list[tuple[float, float]]:
         """(length of Psi, la) pieces of a commanded step: the command, then 0 once a length limit is reached."""
@@ -631,7 +589,8 @@ class Stepper:
             raise ParameterError("length_rate_cmd_m_s", f"must be a finite reel rate, got {length_rate_cmd_m_s!r}")
         sim = self.sim
         psi_a, psi_b = self.peek()
-        h = psi_b - psi_a if sim.extended else self._h
+        # the Taylor kernel steps by its arc's equal step, the extended model from psi_a to psi_b (as their runs do)
+        h = psi_b - psi_a if sim.extended else sim.schedule.arc_step(self._j)
         if length_rate_cmd_m_s is None:
             segments = [(h, *sim.law_coefficients(psi_a))]
         else:
@@ -674,7 +633,6 @@ class Stepper:
                 raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
         self.length_prime = la + lb * self.length_m
         self.psi = psi_b
-        self._arc_j += 1
         self._j += 1
         self.steps += 1
         self.tension_n = self._tension(rho, la, lb)

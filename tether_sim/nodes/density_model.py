@@ -35,9 +35,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Bool, Float64
 
+from tether_sim.config.run_config import RunConfig
 from tether_sim.core.density import DensityModel, make_model
 from tether_sim.core.physics import TetherConfig
-from tether_sim.config.schema import validate
 from tether_sim.nodes import qos
 from tether_sim.nodes.params import (
     answer_set_parameters,
@@ -56,7 +56,7 @@ MAX_PSI_RAD = 1e9
 
 def build_model(values: dict[str, Any]) -> DensityModel:
     """The core density model for (partial) schema values, with the simulator's physics check (C_i < 3)."""
-    p = validate(values)
+    p = RunConfig.from_mapping(values)
     model = make_model(p)
     cfg = TetherConfig.from_params(p)
     for rho, name in ((model.rho_day, "rho_day_kg_m3"), (model.rho_night, "rho_night_kg_m3")):

@@ -1,7 +1,7 @@
 """Declare a node's ROS parameters from :mod:`tether_sim.config.schema` and validate them the same way as the CLI.
 
 Every node uses :func:`declare_schema_parameters` at start (bad values raise
-:class:`~tether_sim.config.schema.ParameterError`, which :func:`run_node` turns into
+:class:`~tether_sim.errors.ParameterError`, which :func:`run_node` turns into
 one error line and exit status 2) and :func:`check_update` in its
 on-set-parameters callback (bad values: ``SetParametersResult(successful=False)``
 and nothing changes).
@@ -21,7 +21,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from tether_sim.errors import TetherSimError
-from tether_sim.config.schema import PARAMS, Param, ParameterError, check_params_files, json_safe, validate
+from tether_sim.config.schema import PARAMS, Param, json_safe, validate
+from tether_sim.config.scenario import check_params_files
+from tether_sim.errors import ParameterError
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
            "use_sim_time_by_default", "warn_unknown_overrides", "run_node", "run_nodes", "answer_set_parameters",
@@ -190,7 +192,7 @@ def run_nodes(make: Callable[[], Node | list[Node]], name: str, argv: list[str] 
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    try:  # the CLI's reader and rule for every --params-file, before rcl reads it (see schema.load_yaml)
+    try:  # the CLI's reader and rule for every --params-file, before rcl reads it (see scenario.load_yaml)
         check_params_files(argv if argv is not None else sys.argv)
     except TetherSimError as exc:
         print(f"{name}: invalid parameter: {exc}", file=sys.stderr, flush=True)

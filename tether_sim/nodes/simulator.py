@@ -31,8 +31,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
-from tether_sim.core.integrators import taylor as kernels
-from tether_sim.protocol.simulator import Lockstep, Request
+from tether_sim.core.physics import TWO_PI
+from tether_sim.protocol.simulator import Lockstep, Request, scenario_document
 from tether_sim.errors import TetherSimError
 from tether_sim.core.simulation import Simulation, Stepper
 from tether_sim.topics import JOINT_NAMES
@@ -42,14 +42,13 @@ from tether_sim.nodes.params import (
     answer_set_parameters,
     check_update,
     declare_schema_parameters,
-    json_safe,
     run_node,
     warn_unknown_overrides,
 )
 from tether_sim.nodes.stamps import sim_time_msg, stamp_ns, steady_clock
 from tether_sim.protocol.joint_state import joint_state_values
 
-__all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "count_steps", "build", "main"]  # stamps re-exported
+__all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "build", "main"]  # stamps re-exported
 
 WATCHDOG_S = 0.05
 """Period of the graph / re-send / timeout check, s (steady clock)."""
@@ -58,15 +57,6 @@ SLICE_S = 0.02
 RUNTIME = {"realtime_factor", "publish_every", "density_timeout_s", "command_timeout_s", "autostart", "warn_angle_deg",
            "out_of_plane_warn_deg", "density_source", "start_wait_s", "start_timeout_s", "wait_for_subscribers"}
 """Parameters that take effect at once; all others at the next reset."""
-
-
-def count_steps(sim: Simulation) -> int:
-    """Number of integration steps of ``sim`` (the library schedule)."""
-    psi, n = sim.psi_start, 0
-    while psi < sim.psi_end - kernels.SNAP:
-        b, k = kernels.arc_steps(psi, sim.psi_end, sim.psi1, sim.step_rad)
-        psi, n = b, n + k
-    return n
 
 
 def build(values: dict[str, Any]) -> Simulation:
@@ -136,7 +126,7 @@ class SimulatorNode(Node):
     def _describe(self) -> str:
         p = self._values
         return (f"run {self._run}: {p['orbits']:g} orbits, step <= {p['step_deg']:g} deg "
-                f"({count_steps(self._sim)} steps), density model {p['density_model']}, "
+                f"({self._sim.schedule.n_steps} steps), density model {p['density_model']}, "
                 f"realtime_factor {p['realtime_factor']:g}, density_source {p['density_source']}")
 
     def _max_reel_rate(self) -> float:
@@ -144,12 +134,7 @@ class SimulatorNode(Node):
         return float(self._values["controller_max_reel_rate_m_s"])
 
     def _publish_scenario(self) -> None:
-        sim = self._sim
-        doc = {"run": self._run, "run_id": self.run_id,
-               "parameters": json_safe(self._values), "derived": json_safe(sim.summary()),
-               "psi_start_rad": sim.psi_start, "psi_end_rad": sim.psi_end, "theta_start_rad": sim.theta_start,
-               "theta_rate_start_rad_s": sim.theta_prime_start * sim.config.omega_rad_s,
-               "steps": count_steps(sim), "frame_id": "lvlh"}
+        doc = scenario_document(self._sim, self._values, self._run, self.run_id)
         self._pubs[qos.SCENARIO].publish(String(data=json.dumps(doc)))
 
     def _next_step(self) -> tuple[float, float, float, float]:
@@ -301,7 +286,7 @@ class SimulatorNode(Node):
     # --- services ------------------------------------------------------------------------------------------
     def _status(self) -> str:
         st = self._stepper
-        return (f"run {self._run}, step {st.steps}, orbit {(st.psi - self._sim.psi_start) / kernels.TWO_PI:.4f}, "
+        return (f"run {self._run}, step {st.steps}, orbit {(st.psi - self._sim.psi_start) / TWO_PI:.4f}, "
                 f"t = {st.time_s:.1f} s" + (", done" if st.done else ""))
 
     def _srv_pause(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from tether_sim.core.physics import TWO_PI
-from tether_sim.config.schema import ParameterError
+from tether_sim.errors import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes

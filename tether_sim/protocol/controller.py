@@ -20,8 +20,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-from tether_sim.config.schema import ParameterError, validate
-from tether_sim.core.simulation import Simulation
+from tether_sim.config.run_config import RunConfig
+from tether_sim.errors import ParameterError
 from tether_sim.control import make_controller
 from tether_sim.control.laws import ControlLaw
 
@@ -54,15 +54,15 @@ class Answer:
 class ControllerSession:
     """Turns stamped samples into reel-rate commands with the law named by ``params['controller']``."""
 
-    def __init__(self, params: Mapping[str, Any]):
-        p = validate(params)
-        if p["controller"] == "none":
+    def __init__(self, params: RunConfig | Mapping[str, Any]):
+        p = RunConfig.from_mapping(params)
+        law = make_controller(p.controller, p)
+        if law is None:
             raise ParameterError("controller", "the controller node needs a law: rupp or robust (none = no node)")
-        sim = Simulation(p)
         self.params = p
-        self.psi_start = sim.psi_start
-        self.omega = sim.config.omega_rad_s
-        self.law: ControlLaw = make_controller(p["controller"], p)  # type: ignore[assignment]
+        self.law: ControlLaw = law
+        self.psi_start = law.psi_start
+        self.omega = law.omega
         self.last_stamp_ns: int | None = None
         self.last_command: float | None = None
         self.answered = 0

@@ -40,9 +40,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable, Mapping
 
-__all__ = ["Lockstep", "Action", "Request", "QUIET_S", "LATE_S", "RESEND_S", "SOURCES", "REEL_SOURCES"]
+from tether_sim.config.schema import json_safe
+from tether_sim.core.simulation import Simulation
+
+__all__ = ["Lockstep", "Action", "Request", "scenario_document", "QUIET_S", "LATE_S", "RESEND_S", "SOURCES",
+           "REEL_SOURCES"]
 
 QUIET_S = 0.25
 """Start gate: no new subscription matched for this long, s."""
@@ -344,3 +348,11 @@ class Lockstep:
 
     def _log(self, level: str, text: str) -> None:
         self._logs.append(Action("log", level=level, text=text))
+
+
+def scenario_document(sim: Simulation, values: Mapping[str, Any], run: int, run_id: str) -> dict[str, Any]:
+    """The JSON document of ``/tether/scenario`` for run ``run`` of ``sim`` (``steps``: its schedule's steps)."""
+    return {"run": run, "run_id": run_id, "parameters": json_safe(values), "derived": json_safe(sim.summary()),
+            "psi_start_rad": sim.psi_start, "psi_end_rad": sim.psi_end, "theta_start_rad": sim.theta_start,
+            "theta_rate_start_rad_s": sim.theta_prime_start * sim.config.omega_rad_s,
+            "steps": sim.schedule.n_steps, "frame_id": "lvlh"}

@@ -25,9 +25,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from tether_sim.config.run_config import RunConfig
 from tether_sim.core.density import DEFAULT_SCALE_HEIGHT_KM, densities_at_altitude
 from tether_sim.core.physics import TetherConfig, steady_angle
-from tether_sim.config.schema import PARAM_BY_NAME, ParameterError, validate
+from tether_sim.config.schema import PARAM_BY_NAME, validate
+from tether_sim.errors import ParameterError
 from tether_sim.core.simulation import Simulation
 
 __all__ = ["ReelMap", "reel_map", "cell_params", "MODES", "MAX_CELLS"]
@@ -101,7 +103,7 @@ def cell_params(params: Mapping[str, Any], altitude_km: float, rate_m_s: float, 
     p.update(altitude_km=float(altitude_km), density_model="two_level", rho_day_kg_m3=rho_d,
              rho_night_kg_m3=rho_n, tether_length_m=start, length_law="rate",
              length_rate_m_s=rate_m_s if mode == "deploy" else -rate_m_s, length_min_m=short_m, length_max_m=long_m)
-    cfg = TetherConfig.from_params(p)
+    cfg = TetherConfig.from_params(RunConfig.from_mapping(p))
     c_day = cfg.drag_parameter(rho_d)
     p["initial_theta_deg"] = math.degrees(steady_angle(c_day)) if c_day < 3.0 else 0.0
     if long_m - short_m > rate_m_s * cfg.period_s * (MAX_ORBITS - settle_orbits):

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from tether_sim.config.run_config import RunConfig
 from tether_sim.core.density import DEFAULT_SCALE_HEIGHT_KM, densities_at_altitude, make_model
 from tether_sim.errors import ParameterError
 from tether_sim.core.physics import (
@@ -52,7 +53,7 @@ def sensitivity_scan(params: Mapping[str, Any], rho_day: np.ndarray) -> np.ndarr
 
     The paper's initial condition (Psi = -Psi1, theta = theta_01, theta' = 0), two-level density.
     """
-    cfg = TetherConfig.from_params(params)
+    cfg = TetherConfig.from_params(RunConfig.from_mapping(params))
     psi1, _ = cfg.shadow
     rho_day = np.asarray(rho_day, dtype=float)
     c_day = np.asarray(drag_parameter(cfg.ballistic, rho_day, cfg.orbit_radius_m), dtype=float)
@@ -102,8 +103,9 @@ def cut_scan(params: Mapping[str, Any], ratio: np.ndarray) -> dict[str, Any]:
     """
     from tether_sim.studies.floquet import floquet, linear_response, resonance_ballistic
 
-    cfg = TetherConfig.from_params(params)
-    model = make_model(params)
+    run = RunConfig.from_mapping(params)
+    cfg = TetherConfig.from_params(run)
+    model = make_model(run)
     if not model.rho_night > 0:
         raise ParameterError("rho_night_kg_m3", "must be > 0 for a cut along Eq. (10) (it divides by it)")
     psi1, _ = cfg.shadow
@@ -185,8 +187,9 @@ def resonance_report(params: Mapping[str, Any], order: int = 1) -> dict[str, Any
     searched over :data:`RESONANCE_SEARCH_KM` (``resonance_search_km`` in the report) and is None when
     no altitude there resonates.
     """
-    cfg = TetherConfig.from_params(params)
-    model = make_model(params)
+    run = RunConfig.from_mapping(params)
+    cfg = TetherConfig.from_params(run)
+    model = make_model(run)
     rho = model.rho_night
     if rho <= 0:
         raise ParameterError("rho_night_kg_m3", "must be > 0 for a resonance condition (Eq. 10 divides by it)")

@@ -43,7 +43,8 @@ from tether_sim.core.density import (
 )
 from tether_sim.core.physics import drag_parameter, libration_frequency, required_ballistic, shadow_angles
 from tether_sim.errors import clip
-from tether_sim.config.schema import ParameterError, validate
+from tether_sim.config.schema import validate
+from tether_sim.errors import ParameterError
 from tether_sim.core.simulation import simulate_batch
 
 __all__ = ["SweepSpec", "SweepResult", "grid_densities", "run_sweep", "run_chunk", "check_memory", "check_workers",

@@ -13,16 +13,17 @@ polynomial is a dense output: the crossings of the local horizontal
 (cos theta = 0) are roots of it, found by bisection and Newton on the
 polynomial itself.
 
-Steps never straddle a day/night switch: every arc between switches is cut
-into equal steps no longer than the requested step, and the density of a
-step is the density at its midpoint (exact for the two-level models, whose
-density is constant on an arc; the midpoint rule, second order in the step,
-across the blend of the smooth model).  A Psi within SNAP of a switch
-belongs to the arc that starts there (the paper's half-open intervals).
+The steps are those of :mod:`tether_sim.core.schedule` (every arc between
+switches cut into equal steps no longer than the requested step, found with
+its compiled rule :func:`~tether_sim.core.schedule.arc_steps`), and the
+density of a step is the density at its midpoint (exact for the two-level
+models, whose density is constant on an arc; the midpoint rule, second order
+in the step, across the blend of the smooth model).
 
-Every function here is also callable from plain Python (the ROS simulator
-steps with :func:`series` / :func:`poly` and :func:`next_switch`, so a ROS
-run and a library run make the same arithmetic).
+Every function here is also callable from plain Python: the
+:class:`~tether_sim.core.stepper.Stepper` (which the ROS simulator drives)
+makes each paper-model step with :func:`taylor_step`, the arithmetic of a step
+of :func:`run`, so a ROS run and a library run give the same numbers.
 """
 
 from __future__ import annotations
@@ -34,9 +35,10 @@ from numba import njit, prange
 
 from tether_sim.core import physics
 from tether_sim.core.physics import HALF_PI, SNAP, TWO_PI
+from tether_sim.core.schedule import arc_steps
 
-__all__ = ["TWO_PI", "HALF_PI", "SNAP", "order_for", "series", "poly", "day_weight", "next_switch", "steps_in",
-           "arc_steps", "taylor_step", "step_crossings", "run", "run_batch", "run_batch_threads"]
+__all__ = ["TWO_PI", "HALF_PI", "SNAP", "order_for", "series", "poly", "day_weight",
+           "taylor_step", "step_crossings", "run", "run_batch", "run_batch_threads"]
 ORDER_MIN = 6
 ORDER_MAX = 36
 TRUNCATION_TOL = 1e-17
@@ -105,30 +107,6 @@ def day_weights(psi: np.ndarray, psi1: float, width: float, out: np.ndarray) -> 
     """:func:`day_weight` of every element of ``psi`` into ``out`` (compiled loop, same bits)."""
     for i in range(psi.shape[0]):
         out[i] = day_weight(psi[i], psi1, width)
-
-
-@njit(cache=True)
-def next_switch(psi: float, psi1: float) -> float:
-    """The first day/night switch angle after ``psi`` (a switch within SNAP counts as passed)."""
-    x = (psi + psi1) % TWO_PI
-    if x > TWO_PI - SNAP:  # on the start of day (from below)
-        x -= TWO_PI
-    if x < 2.0 * psi1 - SNAP:
-        return psi - x + 2.0 * psi1
-    return psi - x + TWO_PI
-
-
-@njit(cache=True)
-def steps_in(arc: float, step: float) -> int:
-    """Steps of an arc cut into equal steps <= ``step`` (at least one): the schedule rule of every run."""
-    return max(int(math.ceil(arc / step * (1.0 - 1e-12))), 1)
-
-
-@njit(cache=True)
-def arc_steps(psi: float, psi_end: float, psi1: float, step: float) -> tuple[float, int]:
-    """End of the current arc (capped at ``psi_end``) and its equal step count."""
-    b = min(next_switch(psi, psi1), psi_end)
-    return b, steps_in(b - psi, step)
 
 
 @njit(cache=True)
