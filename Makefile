@@ -9,7 +9,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export PYTHONDONTWRITEBYTECODE :=
 
-.PHONY: venv demo lint test test-fast test-fuzz bench clean reference-bag
+.PHONY: venv demo lint docs test test-fast test-fuzz bench clean reference-bag
 
 venv: $(STAMP)
 
@@ -25,10 +25,16 @@ $(STAMP): requirements.txt requirements-test.txt setup.py
 demo: venv
 	$(BIN)/python -m tether_sim.cli.demo
 
-# Gates: ruff on the whole tree, mypy (strict on the whole package, the @njit kernels relaxed; see setup.cfg).
+# Gates: ruff on the whole tree, mypy (strict on the whole package, the @njit kernels relaxed; see setup.cfg),
+# and the documentation built strictly (a missing page, a broken link or an unknown table marker fails).
 lint: venv
 	$(BIN)/ruff check .
 	$(BIN)/mypy
+	$(BIN)/mkdocs build --strict --quiet -d build/site
+
+# The documentation alone, into build/site (open build/site/index.html).
+docs: venv
+	$(BIN)/mkdocs build --strict -d build/site
 
 # Everything: lint, then every test (DDS, subprocess and fuzz tiers included).
 test: lint

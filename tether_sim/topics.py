@@ -77,12 +77,14 @@ TOPICS: tuple[Topic, ...] = (
           "the whole state per sample, header.stamp = sim time; names JOINT_NAMES; position [theta rad, phi rad, "
           "l m], velocity [dtheta/dt, dphi/dt rad/s, dl/dt m/s], effort [in-plane, out-of-plane drag torque N m, "
           "tension N]"),
-    Topic(THETA, "std_msgs/msg/Float64", "state", "simulator", "theta, rad (one per sample, unstamped)"),
-    Topic(THETA_RATE, "std_msgs/msg/Float64", "state", "simulator", "dtheta/dt, rad/s (one per sample)"),
-    Topic(PSI, "std_msgs/msg/Float64", "state", "simulator", "true anomaly Psi, rad, unwrapped (one per sample)"),
+    Topic(THETA, "std_msgs/msg/Float64", "state", "simulator",
+          "theta, rad (one per step, unstamped; the initial state is on /tether/joint_states only)"),
+    Topic(THETA_RATE, "std_msgs/msg/Float64", "state", "simulator", "dtheta/dt, rad/s (one per step)"),
+    Topic(PSI, "std_msgs/msg/Float64", "state", "simulator", "true anomaly Psi, rad, unwrapped (one per step)"),
     Topic(DRAG, "geometry_msgs/msg/Vector3Stamped", "state", "simulator",
           "drag force on the subsatellite in frame lvlh, N (x along the orbital velocity); stamp = sim time"),
-    Topic(CLOCK, "rosgraph_msgs/msg/Clock", "state", "simulator", "sim time of every sample (the time authority)"),
+    Topic(CLOCK, "rosgraph_msgs/msg/Clock", "state", "simulator",
+          "sim time of every step (the time authority; the initial state at t = 0 has none)"),
     Topic(SCENARIO, "std_msgs/msg/String", "static", "simulator",
           "JSON: the run's parameters, derived quantities, Psi/theta at the start, step count"),
     Topic(DENSITY_REQUEST, "geometry_msgs/msg/PointStamped", "state", "simulator",

@@ -1,0 +1,204 @@
+"""MkDocs hook: the tables and numbers of the docs, generated from the code at build time.
+
+A page asks for a table with a marker on a line of its own, ``<!-- table: NAME -->``, and for one
+number inline with ``<!-- value: NAME -->``.  NAME is a key of :data:`TABLES` or :func:`values`;
+an unknown NAME fails the build, so a page can never show a table that is not generated.
+
+* ``topics``, ``qos``: :data:`tether_sim.topics.TOPICS` and :data:`tether_sim.topics.DEPTH`;
+* ``parameters``: :data:`tether_sim.config.schema.PARAMS`;
+* ``node-parameters``, ``node-parameter-counts``: ``docs/data/node_parameters.json``, which
+  ``docs/gen_node_parameters.py`` writes from the nodes themselves (each node started in-process and
+  asked for its parameters; ``test/test_docs.py`` checks that the file equals a fresh run);
+* ``reference-bag`` and the ``bag.*`` values: ``tether-sim bag info --json`` of
+  ``bags/reference/paper_fig4`` (the same function, :func:`tether_sim.bag.report.bag_info`).
+
+The repository root goes first on ``sys.path``, so a build documents the checkout it runs in.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path[:1]:
+    sys.path.insert(0, str(ROOT))
+
+NODE_PARAMETERS = ROOT / "docs" / "data" / "node_parameters.json"
+REFERENCE_BAG = ROOT / "bags" / "reference" / "paper_fig4"
+
+_TABLE = re.compile(r"^<!-- table: ([a-z0-9-]+) -->$", re.MULTILINE)
+_VALUE = re.compile(r"<!-- value: ([a-z0-9_.-]+) -->")
+
+
+def _cell(text: Any) -> str:
+    """A Markdown table cell: pipes escaped, no line breaks."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _table(header: list[str], rows: list[list[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def _type_short(ros_type: str) -> str:
+    pkg, _, name = ros_type.split("/")
+    return f"{pkg}/{name}"
+
+
+def topics_table() -> str:
+    """Every topic of :data:`tether_sim.topics.TOPICS`: name, type, QoS class, latched, publisher, meaning."""
+    from tether_sim.topics import TOPICS
+
+    rows = [[f"`{t.name}`", _type_short(t.type), f"{t.qos} (depth {t.depth})", "yes" if t.latched else "no",
+             t.publisher, t.description] for t in TOPICS]
+    return _table(["topic", "type", "QoS class", "latched", "publisher", "meaning"], rows)
+
+
+def qos_table() -> str:
+    """Each QoS class of :data:`tether_sim.topics.DEPTH` with its profile and its topics."""
+    from tether_sim.topics import DEPTH, TOPICS
+
+    rows = []
+    for cls, depth in DEPTH.items():
+        names = [t.name for t in TOPICS if t.qos == cls]
+        latched = cls in ("event", "static")
+        rows.append([cls, "reliable", "transient local" if latched else "volatile", f"keep last {depth}",
+                     ", ".join(f"`{n}`" for n in names)])
+    return _table(["class", "reliability", "durability", "history", "topics"], rows)
+
+
+def _default_text(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float) and math.isnan(value):
+        return "NaN"
+    return f"`{value}`" if isinstance(value, str) and value else str(value)
+
+
+def parameters_table() -> str:
+    """Every schema parameter: group, name, type, default, unit, allowed values, description."""
+    from tether_sim.config.schema import PARAMS
+
+    rows = [[p.group, f"`{p.name}`", p.type.__name__, _default_text(p.default), p.unit or "-", p.range_text(),
+             p.description] for p in PARAMS]
+    return _table(["group", "name", "type", "default", "unit", "allowed", "description"], rows)
+
+
+def node_parameters() -> dict[str, list[str]]:
+    """node name -> the schema parameters it declares (``docs/data/node_parameters.json``)."""
+    data: dict[str, list[str]] = json.loads(NODE_PARAMETERS.read_text(encoding="utf-8"))
+    return data
+
+
+def node_parameters_table() -> str:
+    """Parameter x node: which node declares which schema parameter."""
+    from tether_sim.config.schema import PARAMS
+
+    nodes = node_parameters()
+    rows = [[f"`{p.name}`", p.group] + ["x" if p.name in nodes[n] else "" for n in nodes] for p in PARAMS]
+    return _table(["parameter", "group"] + [f"`{n}`" for n in nodes], rows)
+
+
+def node_parameter_counts_table() -> str:
+    """How many schema parameters each node declares, and which groups they cover in full."""
+    from tether_sim.config.schema import PARAMS
+
+    nodes = node_parameters()
+    groups: dict[str, list[str]] = {}
+    for p in PARAMS:
+        groups.setdefault(p.group, []).append(p.name)
+    rows = []
+    for node, names in nodes.items():
+        full = [g for g, members in groups.items() if set(members) <= set(names)]
+        rest = [n for n in names if not any(n in groups[g] for g in full)]
+        rows.append([f"`{node}`", len(names), ", ".join(full) or "-", ", ".join(f"`{n}`" for n in rest) or "-"])
+    rows.append(["(schema)", len(PARAMS), ", ".join(groups), "-"])
+    return _table(["node", "schema parameters", "whole groups", "single parameters"], rows)
+
+
+def _bag_info() -> dict[str, Any]:
+    from tether_sim.bag.reader import BagReader
+    from tether_sim.bag.report import bag_info
+
+    with BagReader(REFERENCE_BAG) as reader:
+        info: dict[str, Any] = bag_info(reader)
+    return info
+
+
+def reference_bag_table() -> str:
+    """Topics, types and message counts of the reference bag (``tether-sim bag info --json``)."""
+    info = _bag_info()
+    rows = [[f"`{t['name']}`", _type_short(t["type"]), t["count"]] for t in info["topics"]]
+    return _table(["topic", "type", "messages"], rows)
+
+
+def values() -> dict[str, Callable[[], str]]:
+    """Inline values: name -> function giving the text."""
+    def bag(key: Callable[[dict[str, Any]], str]) -> Callable[[], str]:
+        return lambda: key(_bag_info())
+
+    def count(name: str) -> Callable[[], str]:
+        return bag(lambda i: str(next(t["count"] for t in i["topics"] if t["name"] == name)))
+
+    return {
+        "bag.size_mb": bag(lambda i: f"{i['size_bytes'] / 1e6:.2f} MB"),
+        "bag.messages": bag(lambda i: str(i["message_count"])),
+        "bag.topics": bag(lambda i: str(len(i["topics"]))),
+        "bag.duration_s": bag(lambda i: f"{i['duration_s']:.0f} s"),
+        "bag.first_crossing_orbit": bag(lambda i: f"{i['first_crossing']['orbit']:.4f}"),
+        "bag.crossings": bag(lambda i: str(i["crossings"])),
+        "bag.theta": count("/tether/theta"),
+        "bag.joint_states": count("/tether/joint_states"),
+        "bag.density_requests": count("/atmosphere/density_request"),
+        "bag.scenes": count("/tether/scene"),
+        "params.count": lambda: str(len(_params())),
+        "params.simulator": lambda: str(len(node_parameters()["simulator"])),
+        "params.simulator_missing": lambda: ", ".join(
+            f"`{p.name}`" for p in _params() if p.name not in node_parameters()["simulator"]),
+    }
+
+
+def _params() -> tuple[Any, ...]:
+    from tether_sim.config.schema import PARAMS
+
+    return PARAMS
+
+
+TABLES: dict[str, Callable[[], str]] = {
+    "topics": topics_table,
+    "qos": qos_table,
+    "parameters": parameters_table,
+    "node-parameters": node_parameters_table,
+    "node-parameter-counts": node_parameter_counts_table,
+    "reference-bag": reference_bag_table,
+}
+
+
+def render(markdown: str, where: str = "page") -> str:
+    """``markdown`` with every marker replaced; an unknown marker raises ``ValueError`` naming it."""
+    def table(m: re.Match[str]) -> str:
+        name = m.group(1)
+        if name not in TABLES:
+            raise ValueError(f"{where}: unknown table marker {name!r} (known: {', '.join(TABLES)})")
+        return TABLES[name]()
+
+    known = values()
+
+    def value(m: re.Match[str]) -> str:
+        name = m.group(1)
+        if name not in known:
+            raise ValueError(f"{where}: unknown value marker {name!r} (known: {', '.join(known)})")
+        return known[name]()
+
+    return _VALUE.sub(value, _TABLE.sub(table, markdown))
+
+
+def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
+    """MkDocs event: replace the markers of one page."""
+    return render(markdown, page.file.src_path)

@@ -1,0 +1,206 @@
+"""The README and the MkDocs pages (docs/): short README, present-tense prose, generated tables that follow the code."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import subprocess
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+README = REPO / "README.md"
+DOCS = REPO / "docs"
+README_MAX_LINES = 220
+
+# Narration of history, which belongs in CHANGELOG.md. Whole words, case-insensitive, in prose only.
+# "used to" after a form of "be" ("is used to locate") describes a purpose, not a past habit.
+NARRATION = re.compile(
+    r"\bissues?\s*#?\s*\d+"                            # issue 9, issues 9/10, issue #12
+    r"|(?<!\bis )(?<!\bare )(?<!\bbe )(?<!\bbeen )(?<!\bbeing )\bused to\b"
+    r"|\bnow\b"
+    r"|\bwas\b"
+    r"|\b(?:as|than|unlike|like) before\b"           # "as before", "faster than before"
+    r"|\bbefore (?:this|that|these|the (?:change|fix|rewrite|layout|refactor|rework))\b"
+    r"|\bbefore\s*[),;]",                            # "... the code before)"
+    re.IGNORECASE,
+)
+_FENCE = re.compile(r"^(\s*)(```|~~~).*?^\1\2[ \t]*$", re.MULTILINE | re.DOTALL)
+_INDENTED = re.compile(r"(?:^(?: {4}|\t).*\n?)+", re.MULTILINE)
+_INLINE = re.compile(r"`[^`\n]*`")
+_COMMENT = re.compile(r"<!--.*?-->", re.DOTALL)
+_LINK_TARGET = re.compile(r"\]\([^)]*\)")
+
+
+def prose(markdown: str) -> str:
+    """``markdown`` without code (fenced, indented, inline), HTML comments and link targets."""
+    text = _FENCE.sub("", markdown)
+    text = _COMMENT.sub("", text)
+    text = _INDENTED.sub("", text)
+    text = _INLINE.sub("", text)
+    return _LINK_TARGET.sub("]", text)
+
+
+def narration(markdown: str) -> list[str]:
+    """The narrating phrases in the prose of ``markdown`` (empty: none)."""
+    return [m.group(0) for m in NARRATION.finditer(prose(markdown))]
+
+
+def pages() -> list[Path]:
+    return [README] + sorted(DOCS.glob("**/*.md"))
+
+
+def _hooks() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("tether_sim_docs_hooks", DOCS / "hooks.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+# --- the README -----------------------------------------------------------------------------------------------
+
+def test_readme_is_short():
+    n = len(README.read_text(encoding="utf-8").splitlines())
+    assert n <= README_MAX_LINES, f"README.md has {n} lines (at most {README_MAX_LINES}): move detail to docs/"
+
+
+def test_readme_opens_with_make_demo_and_make_test():
+    lines = README.read_text(encoding="utf-8").splitlines()
+    head = [ln for ln in lines[:8] if ln.strip() and not ln.startswith(("#", "```"))]
+    assert head[0].startswith("make demo"), head
+    assert head[1].startswith("make test"), head
+
+
+def test_readme_console_scripts_name_their_path():
+    """A console script in a command block is .venv/bin/X or ros2 run tether_sim X (a bare name resolves on
+    neither the pip path nor a sourced ROS workspace)."""
+    scripts = ("tether-sim", "simulator", "density_model", "monitor", "bringup", "recorder", "replay", "controller",
+               "scene", "foxglove_bridge")
+    bare = re.compile(r"^\s*(?:\$ )?(" + "|".join(re.escape(s) for s in scripts) + r")\b")
+    text = README.read_text(encoding="utf-8")
+    for block in re.findall(r"^```sh\n(.*?)^```", text, re.MULTILINE | re.DOTALL):
+        for line in block.splitlines():
+            assert not bare.match(line), f"bare console script in README: {line!r}"
+
+
+def test_readme_library_snippet_runs():
+    """The README's Python block runs as written and prints the paper's first crossing."""
+    text = README.read_text(encoding="utf-8")
+    blocks = re.findall(r"^```python\n(.*?)^```", text, re.MULTILINE | re.DOTALL)
+    assert blocks, "README has no Python snippet"
+    out = subprocess.run([sys.executable, "-c", blocks[0]], capture_output=True, text=True, timeout=300,
+                         cwd=REPO, env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.splitlines()[0].startswith("8.5806"), out.stdout
+
+
+def test_readme_links_resolve():
+    text = README.read_text(encoding="utf-8")
+    for target in re.findall(r"\]\(([^)#\s]+)\)", text):
+        if "://" not in target:
+            assert (REPO / target).exists(), f"README links to a missing file: {target}"
+
+
+# --- no narration ---------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("text", [
+    "The batch's default step is now 10 deg.",
+    "This was measured on issue 9's code.",
+    "It used to take 2 s.",
+    "Issues 10 and 11 ask for it.",
+    "Faster than before.",
+    "The code before this change took 64 s.",
+    "See issue #12.",
+])
+def test_narration_is_found(text):
+    assert narration(text), text
+
+
+@pytest.mark.parametrize("text", [
+    "Before the first step the simulator waits for its subscribers.",
+    "The root is used to locate the crossing.",
+    "A known issue of rclpy: `ros2 topic echo` needs the type.",
+    "The option `--now` and the code `x = 1  # was` are code.",
+    "```sh\necho now\n```\n",
+    "    indented code: was now\n",
+    "<!-- a comment that was written now -->",
+    "Nowhere, snow, wasp, Washington.",
+])
+def test_present_tense_is_not_narration(text):
+    assert not narration(text), text
+
+
+def test_readme_and_docs_explain_the_present():
+    """README.md and docs/*.md carry no issue numbers and no narrated history (that is CHANGELOG.md's job)."""
+    found = {str(p.relative_to(REPO)): narration(p.read_text(encoding="utf-8")) for p in pages()}
+    found = {k: v for k, v in found.items() if v}
+    assert not found, found
+
+
+# --- generated tables -----------------------------------------------------------------------------------------
+
+def test_every_marker_renders_and_unknown_markers_fail():
+    hooks = _hooks()
+    for page in DOCS.glob("**/*.md"):
+        rendered = hooks.render(page.read_text(encoding="utf-8"), page.name)
+        assert "<!-- table:" not in rendered and "<!-- value:" not in rendered, page
+    with pytest.raises(ValueError, match="no-such-table"):
+        hooks.render("<!-- table: no-such-table -->")
+    with pytest.raises(ValueError, match="no.such"):
+        hooks.render("x <!-- value: no.such --> y")
+
+
+def test_topic_and_parameter_tables_cover_the_code():
+    """The rendered node page has a row for every topic of TOPICS and every parameter of PARAMS."""
+    from tether_sim.config.schema import PARAMS
+    from tether_sim.topics import TOPICS
+
+    hooks = _hooks()
+    text = hooks.render((DOCS / "nodes.md").read_text(encoding="utf-8"))
+    for t in TOPICS:
+        pkg, _, name = t.type.split("/")
+        assert f"| `{t.name}` | {pkg}/{name} |" in text, t.name
+    for p in PARAMS:
+        assert f"| `{p.name}` |" in text, p.name
+
+
+def test_reference_bag_numbers_come_from_the_bag():
+    """The reference-bag table and values are the bag's own (read with rosbags, independently of tether_sim)."""
+    from rosbags.rosbag2 import Reader
+
+    hooks = _hooks()
+    with Reader(REPO / "bags" / "reference" / "paper_fig4") as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        size = sum(p.stat().st_size for p in reader.paths)
+    table = hooks.render("<!-- table: reference-bag -->")
+    for topic, n in counts.items():
+        assert re.search(rf"\| `{re.escape(topic)}` \| [^|]+ \| {n} \|", table), (topic, n)
+    assert hooks.render("<!-- value: bag.size_mb -->") == f"{size / 1e6:.2f} MB"
+    assert hooks.render("<!-- value: bag.theta -->") == str(counts["/tether/theta"])
+
+
+def test_node_parameter_file_lists_every_node_that_declares_schema_parameters():
+    """Every node module that declares schema parameters is in the generator's list (so in the table)."""
+    spec = importlib.util.spec_from_file_location("gen_node_parameters", DOCS / "gen_node_parameters.py")
+    assert spec is not None and spec.loader is not None
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    declaring = {p.stem for p in (REPO / "tether_sim" / "nodes").glob("*.py")
+                 if p.stem not in ("params", "runner") and "declare_schema_parameters" in p.read_text(encoding="utf-8")}
+    assert declaring == set(gen.NODES), declaring ^ set(gen.NODES)
+    assert set(_hooks().node_parameters()) == set(gen.NODES)
+
+
+def test_node_parameter_file_equals_the_nodes(domain_id):
+    """docs/data/node_parameters.json is what the nodes declare (regenerate: docs/gen_node_parameters.py)."""
+    spec = importlib.util.spec_from_file_location("gen_node_parameters", DOCS / "gen_node_parameters.py")
+    assert spec is not None and spec.loader is not None
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    committed = gen.OUT.read_text(encoding="utf-8")
+    fresh = gen.text(gen.declared(domain_id))
+    assert committed == fresh, "docs/data/node_parameters.json is stale: run docs/gen_node_parameters.py"
