@@ -30,7 +30,7 @@ demo: venv
 lint: venv
 	$(BIN)/ruff check .
 	$(BIN)/mypy
-	$(BIN)/mkdocs build --strict --quiet -d build/site
+	$(BIN)/mkdocs build --strict -d build/site
 
 # The documentation alone, into build/site (open build/site/index.html).
 docs: venv

@@ -153,6 +153,7 @@ def values() -> dict[str, Callable[[], str]]:
         "bag.duration_s": bag(lambda i: f"{i['duration_s']:.0f} s"),
         "bag.first_crossing_orbit": bag(lambda i: f"{i['first_crossing']['orbit']:.4f}"),
         "bag.crossings": bag(lambda i: str(i["crossings"])),
+        "bag.library": bag(lambda i: f"`{i['library']}`"),
         "bag.theta": count("/tether/theta"),
         "bag.joint_states": count("/tether/joint_states"),
         "bag.density_requests": count("/atmosphere/density_request"),
