@@ -223,7 +223,7 @@ def test_paper_fig4_rupp_keeps_it_bounded_but_not_within_5_deg():
 
 
 # Reduced uncertainty set: the corners of the band (the largest day/night steps) and the worst history; the
-# issue's bounds, measured as in the Monte Carlo (README "Libration control").
+# issue's bounds, measured as in the Monte Carlo (docs/control.md).
 # (0.85625e-9, 1.25e-9): a dense pair whose schedule lies on the edge of (P1)'s band (found by `--grid 9`; it
 # was dropped for the (H3) law, 5.22 deg, before SCHEDULE_BAND kept the band inside the region)
 @pytest.mark.parametrize("day,night", [(0.8e-9, 0.8e-9), (1.25e-9, 1.25e-9), (0.8e-9, 1.25e-9), (1.25e-9, 0.8e-9),
@@ -305,7 +305,7 @@ def test_periodic_schedule_with_impossible_or_far_limits():
 
 
 def test_periodic_schedule_needs_the_whole_rate():
-    # the same search with 10 % less rate does not reach 5 deg at the corner (README: 7.4 deg at 0.18 m/s,
+    # the same search with 10 % less rate does not reach 5 deg at the corner (docs/control.md: 7.4 deg at 0.18 m/s,
     # or no schedule inside the region)
     _, _, sched = _corner_schedule(rate=0.18)
     assert sched is None or sched.pp_deg > 5.0

@@ -173,9 +173,10 @@ def test_reference_bag_numbers_come_from_the_bag():
     from rosbags.rosbag2 import Reader
 
     hooks = _hooks()
-    with Reader(REPO / "bags" / "reference" / "paper_fig4") as reader:
+    bag = REPO / "bags" / "reference" / "paper_fig4"
+    with Reader(bag) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        size = sum(p.stat().st_size for p in reader.paths)
+    size = sum(p.stat().st_size for p in bag.glob("*.mcap"))
     table = hooks.render("<!-- table: reference-bag -->")
     for topic, n in counts.items():
         assert re.search(rf"\| `{re.escape(topic)}` \| [^|]+ \| {n} \|", table), (topic, n)

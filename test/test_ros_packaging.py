@@ -106,18 +106,6 @@ def test_descriptors_from_schema():
             assert d.integer_range[0].from_value == p.minimum
 
 
-def test_docs_cover_every_topic_and_parameter():
-    """The README has a row for every topic of the QoS module and every schema parameter."""
-    from tether_sim.nodes import qos
-
-    text = (REPO / "README.md").read_text()
-    for topic, (type_name, _) in qos.TOPICS.items():
-        pkg, _, name = type_name.split("/")
-        assert f"| `{topic}` | {pkg}/{name} |" in text, topic
-    for p in PARAMS:
-        assert f"| `{p.name}` |" in text, p.name
-
-
 def test_density_node_and_monitor_load_no_numba():
     """The density node and the monitor need no compiled kernels (fast start, issue 12)."""
     import subprocess

@@ -1,10 +1,13 @@
-"""ROS 2 nodes of tether_sim: thin rclpy adapters around the physics core.
+"""ROS 2 nodes of tether_sim: thin rclpy adapters around the physics core and the protocol logic.
 
-``simulator`` (time authority, lockstep with the density source),
-``density_model`` (atmosphere authority), ``monitor`` (horizontal crossings,
-diagnostics) and ``bringup`` (all of them in one process).  Topic names and
-QoS profiles live in :mod:`tether_sim.nodes.qos`; parameter declaration and
-validation from the schema in :mod:`tether_sim.nodes.params`.
+One module per node: ``simulator`` (time authority, lockstep with the density source and the
+controller), ``density_model`` (atmosphere authority), ``monitor`` (horizontal crossings, slack,
+out-of-plane angle, diagnostics), ``controller`` (reel-rate commands of a control law), ``scene``
+(the 3D MarkerArray scene), ``foxglove_bridge`` (the Foxglove WebSocket server), ``recorder`` (MCAP
+bags) and ``replay`` (bags back onto their topics); ``bringup`` runs several of them in one process.
+The ROS-free logic of each lives in the module of the same name under :mod:`tether_sim.protocol`.
+QoS profiles come from :mod:`tether_sim.nodes.qos` (derived from :mod:`tether_sim.topics`);
+parameters are declared and validated from the schema by :mod:`tether_sim.nodes.params`.
 
 Importing this package does not import rclpy; the node modules do.
 """
