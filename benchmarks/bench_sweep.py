@@ -27,7 +27,8 @@ from scipy.integrate import solve_ivp
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from tether_sim.config.schema import load_scenario  # noqa: E402
-from tether_sim.studies.sweep import STATUS_NO_STEADY_STATE, SweepSpec, run_sweep  # noqa: E402
+from tether_sim.studies.sweep import SweepSpec, run_sweep  # noqa: E402
+from tether_sim.studies.sweep_map import STATUS_NO_STEADY_STATE  # noqa: E402
 
 TWO_PI = 2.0 * math.pi
 

@@ -23,7 +23,8 @@ from hypothesis import strategies as st
 from tether_sim.cli.main import build_parser, main
 from tether_sim.errors import TetherSimError
 from tether_sim.config.schema import PARAMS, ParameterError, load_yaml, rcl_scalar, validate
-from tether_sim.studies.sweep import SweepResult, SweepSpec, check_workers
+from tether_sim.studies.sweep import SweepSpec, check_workers
+from tether_sim.studies.sweep_map import SweepResult
 
 pytestmark = pytest.mark.fuzz
 

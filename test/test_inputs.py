@@ -21,7 +21,7 @@ import pytest
 
 from tether_sim.cli.main import main
 from tether_sim.config.schema import MAX_FILE_BYTES, ParameterError, load_yaml, parse_parameter_file, rcl_scalar
-from tether_sim.studies.sweep import SweepResult
+from tether_sim.studies.sweep_map import SweepResult
 
 HEADER = "/**:\n  ros__parameters:\n"
 

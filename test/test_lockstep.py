@@ -1,5 +1,6 @@
 """The simulator's protocol (tether_sim.protocol.simulator.Lockstep) and the monitor's watch
-(tether_sim.protocol.monitor.Watch), ROS-free with an injected clock: milliseconds per case, properties checked by hypothesis."""
+(tether_sim.protocol.monitor.Watch), ROS-free with an injected clock: milliseconds per case, properties checked by
+hypothesis."""
 
 from __future__ import annotations
 

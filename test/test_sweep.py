@@ -13,14 +13,8 @@ from conftest import mesh_data
 from tether_sim.cli.main import main
 from tether_sim.config.schema import ParameterError, load_scenario
 from tether_sim.core.simulation import Simulation
-from tether_sim.studies.sweep import (
-    STATUS_CROSSED,
-    STATUS_NO_CROSSING,
-    STATUS_NO_STEADY_STATE,
-    SweepSpec,
-    check_memory,
-    run_sweep,
-)
+from tether_sim.studies.sweep import SweepSpec, check_memory, run_sweep
+from tether_sim.studies.sweep_map import STATUS_CROSSED, STATUS_NO_CROSSING, STATUS_NO_STEADY_STATE
 
 # A small grid around the paper's point that holds all three statuses (checked below).
 ALT = (140.0, 190.0, 6)

@@ -162,7 +162,7 @@ def _sweep_args(p: argparse.ArgumentParser) -> None:
 
 def _sweep_run(args: argparse.Namespace) -> int:
     from tether_sim.plots.figures import plot_floquet, plot_sweep
-    from tether_sim.studies.sweep import SweepResult
+    from tether_sim.studies.sweep_map import SweepResult
 
     res = SweepResult.read_npz(args.npz_path)
     outs = [str(plot_sweep(res, out=args.out, title=args.title, floquet_overlay=not args.no_floquet_overlay))]

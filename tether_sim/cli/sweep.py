@@ -8,7 +8,9 @@ import sys
 import time
 from typing import Any
 
-from tether_sim.studies.sweep import DEFAULT_SCALE_HEIGHT_KM, SweepResult, SweepSpec, check_workers, run_sweep
+from tether_sim.core.density import DEFAULT_SCALE_HEIGHT_KM
+from tether_sim.studies.sweep import SweepSpec, check_workers, run_sweep
+from tether_sim.studies.sweep_map import SweepResult
 from tether_sim.cli.options import add_param_options, dump_json, output_path, params_from_args
 
 __all__ = ["NAME", "HELP", "add_arguments", "run", "spec_from_args", "SCHEMA_GROUPS"]

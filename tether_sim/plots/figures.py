@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from tether_sim.studies.sweep import SweepResult
+    from tether_sim.studies.sweep_map import SweepResult
 
 __all__ = ["plot_libration", "plot_sweep", "plot_floquet", "plot_density", "plot_sensitivity", "plot_cut",
            "night_intervals", "new_figure", "save_figure"]
@@ -181,7 +181,7 @@ def plot_sweep(result: "SweepResult", *, out: str | Path, title: str = "", floqu
     from matplotlib.colors import ListedColormap
 
     from tether_sim.studies.floquet import floquet, orbit_phase
-    from tether_sim.studies.sweep import STATUS_NO_STEADY_STATE
+    from tether_sim.studies.sweep_map import STATUS_NO_STEADY_STATE
 
     fig, ax = new_figure(8.4, 5.2)
     h, b = result.altitude_km, result.ballistic
@@ -240,7 +240,7 @@ def plot_floquet(result: "SweepResult", *, out: str | Path, title: str = "") -> 
     from matplotlib.figure import Figure
 
     from tether_sim.studies.floquet import floquet, linear_response
-    from tether_sim.studies.sweep import STATUS_CROSSED, STATUS_NO_STEADY_STATE
+    from tether_sim.studies.sweep_map import STATUS_CROSSED, STATUS_NO_STEADY_STATE
 
     fig = Figure(figsize=(11.0, 4.6), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)

@@ -144,7 +144,7 @@ def linear_response(c_day: np.ndarray | float, c_night: np.ndarray | float, psi1
     The linear solution is exact on each segment (theta = theta_0i + x cos(p s) + x'/p sin(p s)), so it is
     sampled at ``samples`` points per segment and the crossing interpolated linearly.  The crossing orbit
     is NaN where there is none in ``orbits`` orbits; both are NaN where there is no steady state.  Both are
-    directly comparable with the simulated :class:`~tether_sim.studies.sweep.SweepResult` fields, which shows where
+    directly comparable with the simulated :class:`~tether_sim.studies.sweep_map.SweepResult` fields, which shows where
     the linear analysis predicts the nonlinear motion and where it does not.
     """
     c1, c2, psi1 = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (c_day, c_night, psi1)))
