@@ -32,11 +32,11 @@ lint: venv
 
 # Everything: lint, then every test (DDS, subprocess and fuzz tiers included).
 test: lint
-	$(BIN)/python -m pytest -ra
+	$(BIN)/python -m pytest -ra -n 2
 
 # The inner loop: no DDS, no child process per case, the fuzz tier at its small profile (well under a minute).
 test-fast: venv
-	HYPOTHESIS_PROFILE=fast $(BIN)/python -m pytest -ra -q -m "not ros and not subprocess and not slow"
+	HYPOTHESIS_PROFILE=fast $(BIN)/python -m pytest -ra -q -n 2 -m "not ros and not subprocess and not slow"
 
 # A longer hostile-input run for release checks (minutes): many more examples per property.
 test-fuzz: venv

@@ -191,12 +191,13 @@ def test_density_source_loss(procs, listener, library):
 
 
 def test_realtime_factor_paces_wall_clock(procs, listener):
-    """realtime_factor N: simulated time runs N times faster than the wall clock (here 1 orbit in ~2 s)."""
+    """realtime_factor N: simulated time runs N times faster than the wall clock (here 1 orbit in ~4 s, a pace
+    with headroom on a loaded 2-core machine, so the test measures the pacing, not the machine)."""
     import time
 
     sim = Simulation(load_scenario(FIG4, {"orbits": 1.0}))
     period = 2 * math.pi / sim.config.omega_rad_s
-    rtf = period / 2.0
+    rtf = period / 4.0
     arrivals: list[float] = []
     from std_msgs.msg import Float64
 
