@@ -78,6 +78,8 @@ def _default_text(value: Any) -> str:
         return "true" if value else "false"
     if isinstance(value, float) and math.isnan(value):
         return "NaN"
+    if isinstance(value, float) and len(repr(value)) > 12:
+        return f"{value:.10g}"  # 3.986004418e+14, not 398600441800000.0
     return f"`{value}`" if isinstance(value, str) and value else str(value)
 
 
