@@ -21,6 +21,7 @@ import json
 import math
 import re
 import sys
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable
 
@@ -124,7 +125,9 @@ def node_parameter_counts_table() -> str:
     return _table(["node", "schema parameters", "whole groups", "single parameters"], rows)
 
 
+@lru_cache(maxsize=1)
 def _bag_info() -> dict[str, Any]:
+    """The reference bag's summary (read once per build)."""
     from tether_sim.bag.reader import BagReader
     from tether_sim.bag.report import bag_info
 
