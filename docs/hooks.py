@@ -9,6 +9,8 @@ an unknown NAME fails the build, so a page can never show a table that is not ge
 * ``node-parameters``, ``node-parameter-counts``: ``docs/data/node_parameters.json``, which
   ``docs/gen_node_parameters.py`` writes from the nodes themselves (each node started in-process and
   asked for its parameters; ``test/test_docs.py`` checks that the file equals a fresh run);
+* ``img.FILE.KEY...`` values: the number at that key path of ``docs/img/FILE.json``, the JSON summary the
+  command under each figure writes beside it;
 * ``reference-bag`` and the ``bag.*`` values: ``tether-sim bag info --json`` of
   ``bags/reference/paper_fig4`` (the same function, :func:`tether_sim.bag.report.bag_info`).
 
@@ -176,6 +178,21 @@ def _params() -> tuple[Any, ...]:
     return PARAMS
 
 
+def image_json_value(name: str, where: str = "page") -> str:
+    """``img.FILE.KEY.KEY``: the value at that key path of ``docs/img/FILE.json`` (ints as they are)."""
+    _, stem, *keys = name.split(".")
+    path = ROOT / "docs" / "img" / f"{stem}.json"
+    try:
+        node: Any = json.loads(path.read_text(encoding="utf-8"))
+        for key in keys:
+            node = node[key]
+    except (OSError, KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: value marker {name!r}: {type(exc).__name__}: {exc}") from None
+    if isinstance(node, bool) or not isinstance(node, (int, float)):
+        raise ValueError(f"{where}: value marker {name!r} is not a number: {node!r}")
+    return str(node) if isinstance(node, int) else f"{node:.4g}"
+
+
 TABLES: dict[str, Callable[[], str]] = {
     "topics": topics_table,
     "qos": qos_table,
@@ -198,6 +215,8 @@ def render(markdown: str, where: str = "page") -> str:
 
     def value(m: re.Match[str]) -> str:
         name = m.group(1)
+        if name.startswith("img."):
+            return image_json_value(name, where)
         if name not in known:
             raise ValueError(f"{where}: unknown value marker {name!r} (known: {', '.join(known)})")
         return known[name]()

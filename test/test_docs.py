@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import re
 import subprocess
 import sys
@@ -152,6 +153,10 @@ def test_every_marker_renders_and_unknown_markers_fail():
         hooks.render("<!-- table: no-such-table -->")
     with pytest.raises(ValueError, match="no.such"):
         hooks.render("x <!-- value: no.such --> y")
+    with pytest.raises(ValueError, match="img.sweep_nrlmsis.no_such_key"):
+        hooks.render("<!-- value: img.sweep_nrlmsis.no_such_key -->")
+    assert hooks.render("<!-- value: img.sweep_nrlmsis.points -->") == str(
+        json.loads((DOCS / "img" / "sweep_nrlmsis.json").read_text(encoding="utf-8"))["points"])
 
 
 def test_topic_and_parameter_tables_cover_the_code():
