@@ -20,13 +20,22 @@ _STAMPED_TYPES = {"geometry_msgs/msg/Vector3Stamped", "geometry_msgs/msg/PointSt
 
 
 def clock_ns(data: bytes) -> int:
-    """Nanoseconds of a serialized rosgraph_msgs/Clock (or builtin_interfaces/Time) message."""
+    """Nanoseconds of a serialized rosgraph_msgs/Clock (or builtin_interfaces/Time) message.
+
+    Raises :class:`ValueError` when ``data`` is not a CDR payload with a time: shorter than the
+    header and the time (12 bytes), an unknown encapsulation, or ``nanosec`` >= 1e9.  A negative
+    ``sec`` is well formed and returned as it is (the caller decides what it means).
+    """
+    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
+        raise ValueError(f"not a serialized time ({len(data)} bytes, encapsulation {bytes(data[:2]).hex() or '-'})")
     sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+    if nsec >= 1_000_000_000:
+        raise ValueError(f"nanosec {nsec} is not below 1e9")
     return int(sec) * 1_000_000_000 + int(nsec)
 
 
 def stamp_ns(data: bytes) -> int:
-    """Header stamp (ns) of a serialized message that starts with std_msgs/Header."""
+    """Header stamp (ns) of a serialized message that starts with std_msgs/Header (:func:`clock_ns`'s errors)."""
     return clock_ns(data)
 
 

@@ -15,11 +15,14 @@ request (reliable when every publisher is reliable, transient local when
 every publisher is, so latched events still arrive), with a deep queue
 (:data:`REQUEST_DEPTH`) so a burst is queued, not dropped.  Log time is the simulated time of the
 last /clock message, publish time the message's header stamp where it has
-one.  "The last /clock message" is the one its publisher sent last before
-the message (by the DDS source timestamps), so the log time does not depend
-on the order in which the executor serves the subscriptions.  The executor
-does not dispatch the recorder's subscriptions one message at a time: a
-timer (every ``poll_period_s``, 5 ms) takes everything queued on every
+one.  A recorder stores bytes: a message whose stamp cannot be read (a
+malformed payload, a /clock with negative seconds) is recorded as received
+(log time = the run's sim time at its arrival, publish time = log time)
+with a throttled warning, and never becomes the clock.  "The last /clock
+message" is the one its publisher sent last before the message (by the DDS
+source timestamps), so the log time does not depend on the order in which
+the executor serves the subscriptions.  The executor does not dispatch the
+recorder's subscriptions one message at a time: a timer (every ``poll_period_s``, 5 ms) takes everything queued on every
 topic, a small fraction of an executor cycle per message.  Recording still
 costs the pipeline it records: benchmarks/bench_bag.py measures it 13-24 %
 slower with the recorder (in the bringup's executor or in its own process).
@@ -143,6 +146,8 @@ class Recorder(Node):
         self._held: HeldMessages[tuple[Callable[[bytes, int], None], bytes]] = HeldMessages(self._clock_index)
         self._lock = threading.Lock()
         self.error: BagError | None = None
+        self.unreadable = 0
+        """Messages recorded without a readable stamp (malformed payloads, negative /clock)."""
         self._on_error = on_error
         self.closed = False
         self._flushed_count = 0
@@ -254,9 +259,32 @@ class Recorder(Node):
     def _clock_writer(self, data: bytes, source_ns: int) -> None:
         if "/clock" not in self.writer.topics:
             self._register("/clock", self._wanted.get("/clock") or "rosgraph_msgs/msg/Clock")
-        sim = clock_ns(data)
+        try:
+            sim = clock_ns(data)
+        except ValueError as exc:
+            sim, why = -1, str(exc)
+        else:
+            why = f"negative time {sim} ns"
+        if sim < 0:  # recorded as received (log time = the run's sim time then), never taken as the clock
+            self._unreadable("/clock", why)
+            log = self._clock_index.sim_time_at(source_ns)
+            self.writer.write("/clock", data, log, log)
+            return
         self._clock_index.add(source_ns, sim)
         self.writer.write("/clock", data, sim, sim)
+
+    def _unreadable(self, topic: str, why: str) -> None:
+        self.unreadable += 1
+        self.get_logger().warning(f"{topic}: recording a message without a readable stamp as received ({why}; "
+                                  f"{self.unreadable} so far)", throttle_duration_sec=2.0)
+
+    def _stamp_or(self, topic: str, data: bytes, log: int) -> int:
+        """The header stamp of ``data``, or ``log`` when it has none that can be read."""
+        try:
+            return clock_ns(data)
+        except ValueError as exc:
+            self._unreadable(topic, str(exc))
+            return log
 
     def _callback_handle(self, topic: str) -> Callable[[bytes, int], None]:
         """Write one message of ``topic`` given its bytes and DDS source timestamp."""
@@ -272,7 +300,7 @@ class Recorder(Node):
                 self._clock_writer(data, source_ns)
         else:
             def write(data: bytes, log: int) -> None:
-                writer.write(topic, data, log, clock_ns(data) if stamped else log)
+                writer.write(topic, data, log, self._stamp_or(topic, data, log) if stamped else log)
 
             def handle(data: bytes, source_ns: int) -> None:
                 if topic not in writer.topics:
@@ -383,7 +411,11 @@ class Recorder(Node):
             except BagError as exc:
                 if self.error is None:
                     self.error = exc
-        self._log_safely("info", f"closed {self.writer.mcap_path}: {self.writer.message_count} messages")
+        written = self.writer.message_count_flushed
+        lost = self.writer.message_count - written
+        self._log_safely("info" if not lost else "error",
+                         f"closed {self.writer.mcap_path}: {written} messages written"
+                         + (f", {lost} taken but not written ({self.error})" if lost else ""))
 
     def _drain_until_quiet(self, quiet_s: float = 0.03, limit_s: float = 1.0) -> None:
         """Take queued messages until none has arrived for ``quiet_s`` (the last ones may still be in
