@@ -14,6 +14,9 @@ state (stamps, repeats, resets, bad samples) is
 gets no command and a throttled warning.  Parameters: the schema's physics,
 atmosphere, orbit, initial, integration and control groups; a change rebuilds
 the law, which starts over.
+Clock: none needed (every time it uses is a message stamp; its timers are steady): no /clock
+subscription unless ``use_sim_time:=true`` is given, and then a /clock that is not a time is ignored
+with a warning (:func:`tether_sim.nodes.stamps.guard_time_source`).
 """
 
 from __future__ import annotations
@@ -29,11 +32,11 @@ from sensor_msgs.msg import JointState
 from tether_sim.protocol.controller import LENGTH, ControllerSession
 from tether_sim.config.schema import PARAMS
 from tether_sim.nodes import qos
+from tether_sim.nodes.stamps import guard_time_source
 from tether_sim.nodes.params import (
     answer_set_parameters,
     declare_schema_parameters,
     run_node,
-    use_sim_time_by_default,
 )
 
 __all__ = ["ControllerNode", "main", "CONTROLLER_GROUPS"]
@@ -48,7 +51,7 @@ class ControllerNode(Node):
 
     def __init__(self, **node_kwargs: Any):
         super().__init__("controller", **node_kwargs)
-        use_sim_time_by_default(self)
+        guard_time_source(self)  # no foreign clock needed (tether_sim.nodes.stamps)
         self._values = declare_schema_parameters(self, CONTROLLER_GROUPS, names=_EXTRA, build=ControllerSession)
         self.session = ControllerSession(self._values)
         self._pub = self.create_publisher(JointState, qos.REEL_RATE_CMD, qos.STATE_QOS)

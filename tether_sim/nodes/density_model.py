@@ -22,6 +22,9 @@ use (a Psi that is not finite, end before start, beyond 1e9 rad) are ignored wit
 throttled warning.  Parameters are checked as the simulator checks them (C_i < 3 for
 both densities).  Use the same parameter file as the simulator so both agree on the
 orbit (the day/night switch angles).  No numba here: the model's day weight is pure Python.
+Clock: none needed (every time it uses is a message stamp; its timers are steady): no /clock
+subscription unless ``use_sim_time:=true`` is given, and then a /clock that is not a time is ignored
+with a warning (:func:`tether_sim.nodes.stamps.guard_time_source`).
 """
 
 from __future__ import annotations
@@ -39,12 +42,12 @@ from tether_sim.core.density import DensityModel, make_model
 from tether_sim.core.physics import TetherConfig
 from tether_sim.config.schema import validate
 from tether_sim.nodes import qos
+from tether_sim.nodes.stamps import guard_time_source
 from tether_sim.nodes.params import (
     answer_set_parameters,
     check_update,
     declare_schema_parameters,
     run_node,
-    use_sim_time_by_default,
 )
 
 __all__ = ["DensityModelNode", "build_model", "main"]
@@ -72,7 +75,7 @@ class DensityModelNode(Node):
 
     def __init__(self, **node_kwargs: Any):
         super().__init__("density_model", **node_kwargs)
-        use_sim_time_by_default(self)
+        guard_time_source(self)  # no foreign clock needed (tether_sim.nodes.stamps)
         self._values = declare_schema_parameters(self, ("physics", "atmosphere"), build=build_model)
         self._model = build_model(self._values)
         self._pub = self.create_publisher(PointStamped, qos.DENSITY_STAMPED, qos.DENSITY_QOS)

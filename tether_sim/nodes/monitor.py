@@ -9,6 +9,9 @@ Input: /tether/joint_states (one whole sample per message, stamp = sim time: pai
 stamp, so it works with any middleware and with a replayed bag) and /tether/scenario
 (omega).  Events: /tether/horizontal_crossing, /tether/slack, /tether/out_of_plane
 (transient local).  A message it cannot use is ignored with a throttled warning.
+Clock: none needed (every time it uses is a message stamp; its timers are steady): no /clock
+subscription unless ``use_sim_time:=true`` is given, and then a /clock that is not a time is ignored
+with a warning (:func:`tether_sim.nodes.stamps.guard_time_source`).
 """
 
 from __future__ import annotations
@@ -32,9 +35,8 @@ from tether_sim.nodes.params import (
     check_update,
     declare_schema_parameters,
     run_node,
-    use_sim_time_by_default,
 )
-from tether_sim.nodes.stamps import sim_time_msg, steady_clock
+from tether_sim.nodes.stamps import guard_time_source, sim_time_msg, steady_clock
 
 __all__ = ["MonitorNode", "hermite_crossings", "main"]
 
@@ -48,7 +50,7 @@ class MonitorNode(Node):
 
     def __init__(self, **node_kwargs: Any):
         super().__init__("monitor", **node_kwargs)
-        use_sim_time_by_default(self)
+        guard_time_source(self)  # no foreign clock needed (tether_sim.nodes.stamps)
         self._values = declare_schema_parameters(self, (), names=("warn_angle_deg", "out_of_plane_warn_deg"))
         self.watch = Watch(math.radians(self._values["warn_angle_deg"]),
                            math.radians(self._values["out_of_plane_warn_deg"]))

@@ -24,7 +24,7 @@ from tether_sim.errors import TetherSimError
 from tether_sim.config.schema import PARAMS, Param, ParameterError, check_params_files, json_safe, validate
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
-           "use_sim_time_by_default", "warn_unknown_overrides", "run_node", "run_nodes", "answer_set_parameters",
+           "warn_unknown_overrides", "run_node", "run_nodes", "answer_set_parameters",
            "checked_build"]
 
 GROUPS = ("physics", "atmosphere", "orbit", "tether", "initial", "integration", "runtime")
@@ -156,12 +156,6 @@ def answer_set_parameters(current: Mapping[str, Any], params: Sequence[Parameter
     except Exception as exc:  # noqa: BLE001 - a callback must never raise: refuse with the reason
         return SetParametersResult(successful=False, reason=f"refused: {type(exc).__name__}: {exc}")
     return SetParametersResult(successful=True)
-
-
-def use_sim_time_by_default(node: Node) -> None:
-    """Follow /clock (the simulator is the time authority) unless ``use_sim_time`` was given explicitly."""
-    if "use_sim_time" not in node._parameter_overrides:  # noqa: SLF001 (explicit overrides win)
-        node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
 
 
 def _first_line(exc: BaseException) -> str:

@@ -51,7 +51,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from tether_sim import topics as topic_table
 from tether_sim.bag import BagError, BagWriter, clock_ns, get_message_class, has_leading_stamp, qos_to_dict
 from tether_sim.protocol.recorder import ClockIndex, HeldMessages
-from tether_sim.nodes.stamps import steady_clock
+from tether_sim.nodes.stamps import guard_time_source, steady_clock
 
 __all__ = ["Recorder", "TOPICS", "main"]
 
@@ -129,6 +129,7 @@ class Recorder(Node):
         # No parameter services: six fewer entities in every wait of a shared executor.
         node_kwargs.setdefault("start_parameter_services", False)
         super().__init__(node_name, **node_kwargs)
+        guard_time_source(self)  # /clock with use_sim_time:=true (tether_sim.nodes.stamps)
         self.output = Path(output)
         self._explicit = list(topics) if topics is not None else None
         self._wanted: dict[str, str | None] = ({t: TOPICS.get(t) for t in self._explicit}

@@ -50,7 +50,7 @@ from tether_sim.errors import TetherSimError
 from tether_sim.protocol.scene import FRAME, SceneScenario, SceneState, parse_scenario, scene_state
 from tether_sim.nodes import qos
 from tether_sim.nodes.params import answer_set_parameters, check_update, declare_schema_parameters, run_node
-from tether_sim.nodes.stamps import steady_clock
+from tether_sim.nodes.stamps import guard_time_source, steady_clock
 
 __all__ = ["SceneNode", "build_markers", "joint_values", "main"]
 
@@ -210,6 +210,7 @@ class SceneNode(Node):
         # turn scans them all); scene_period_s is set at start (-p)
         node_kwargs.setdefault("start_parameter_services", False)
         super().__init__("scene", **node_kwargs)
+        guard_time_source(self)  # /clock with use_sim_time:=true (tether_sim.nodes.stamps)
         # no use_sim_time: the scene needs no clock (its times are the samples' stamps), and a time source would
         # add a /clock subscription, i.e. one more executor callback per sample
         self._values = declare_schema_parameters(self, (), names=("scene_period_s",))

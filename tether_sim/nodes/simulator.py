@@ -46,7 +46,7 @@ from tether_sim.nodes.params import (
     run_node,
     warn_unknown_overrides,
 )
-from tether_sim.nodes.stamps import sim_time_msg, stamp_ns, steady_clock
+from tether_sim.nodes.stamps import guard_time_source, sim_time_msg, stamp_ns, steady_clock
 from tether_sim.protocol.joint_state import joint_state_values
 
 __all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "count_steps", "build", "main"]  # stamps re-exported
@@ -83,6 +83,7 @@ class SimulatorNode(Node):
 
     def __init__(self, **node_kwargs: Any):
         super().__init__("simulator", **node_kwargs)
+        guard_time_source(self)  # /clock with use_sim_time:=true (tether_sim.nodes.stamps)
         # controller_max_reel_rate_m_s (issue 10): the simulator refuses commands beyond the controller's limit
         self._values = declare_schema_parameters(self, GROUPS, names=("controller_max_reel_rate_m_s",), build=build)
         warn_unknown_overrides(self)
