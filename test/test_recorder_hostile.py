@@ -8,8 +8,11 @@ serves every hypothesis example of a test.
 
 from __future__ import annotations
 
+import re
+import resource
 import signal
 import struct
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -21,10 +24,10 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from conftest import wait_for
+from conftest import SCENARIOS, wait_for
 from rosutil import PlainNode, Tail
 from tether_sim import topics as T
-from tether_sim.bag import BagReader
+from tether_sim.bag import BagError, BagReader
 
 pytestmark = [pytest.mark.ros, pytest.mark.fuzz]
 
@@ -123,3 +126,71 @@ def test_malformed_payloads_are_recorded_as_received(procs, domain_id, tmp_path)
     with Reader(bag) as rb:
         assert {c.topic: c.msgcount for c in rb.connections} == {t: len(v) for t, v in sent.items()}
         assert sum(1 for _ in rb.messages()) == total
+
+
+def _tmpfs(path: Path, size_kb: int) -> bool:
+    """Mount a tmpfs of ``size_kb`` at ``path`` (root only); False when this machine does not allow it."""
+    path.mkdir()
+    try:
+        res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size_kb}k", "tmpfs", str(path)],
+                             capture_output=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return res.returncode == 0
+
+
+def _limit_file_size(limit: int):
+    def apply() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write beyond the limit fails with EFBIG instead
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return apply
+
+
+def test_a_full_disk_ends_bringup_with_an_error_and_a_described_prefix(procs, tmp_path):
+    """``bringup --record D/run --exit-when-done`` into a 150 kB filesystem (a tmpfs where mount is allowed, else a
+    150 kB file-size limit, EFBIG): exit 1 with one line naming the failure, no metadata.yaml.tmp, and a
+    metadata.yaml that describes exactly the prefix the recovering reader reads."""
+    import numpy as np
+    import yaml
+
+    from tether_sim.bag.report import load_series
+    from tether_sim.config.schema import load_scenario
+    from tether_sim.core.simulation import Simulation
+
+    fig4 = str(SCENARIOS / "paper_fig4.yaml")
+    mnt = tmp_path / "small"
+    mounted = _tmpfs(mnt, 150)
+    try:
+        bag = mnt / "run"
+        proc = procs.module("tether_sim.nodes.bringup", "--record", str(bag), "--exit-when-done", "--no-scene",
+                            "--ros-args", "--params-file", fig4, "-p", "realtime_factor:=0.0",
+                            **({} if mounted else {"preexec_fn": _limit_file_size(150_000)}))
+        log = Tail(proc)
+        wait_for(lambda: proc.poll() is not None, 120, "the bringup to end")
+        log._thread.join(10)
+        text = log.text()
+        assert proc.returncode == 1, text[-3000:]
+        assert "Traceback" not in text
+        errors = [ln for ln in text.splitlines() if ln.startswith("bringup: error:")]
+        why = "No space left on device" if mounted else "File too large"
+        assert len(errors) == 1 and why in errors[0], text[-3000:]
+        assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "run_0.mcap"]
+        closed = re.search(r"closed \S+: (\d+) messages written", text)
+        assert closed, text[-3000:]
+        written = int(closed.group(1))
+        info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        assert info["message_count"] == written > 1000
+        assert "--recover" in info["custom_data"]["tether_sim.incomplete"]
+        with pytest.raises(BagError, match="truncated or unfinished"):
+            BagReader(bag).open()
+        r = BagReader(bag, recover=True).open()
+        assert r.message_count == written
+        assert {t.name: t.message_count for t in r.topics.values() if t.message_count} == {
+            t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]
+            if t["message_count"]}
+        theta = load_series(r).theta
+        res = Simulation(load_scenario(fig4, {})).run()
+        assert theta.size > 100 and np.max(np.abs(theta - res.theta[1:theta.size + 1])) < 1e-9
+    finally:
+        if mounted:
+            subprocess.run(["umount", "-l", str(mnt)], capture_output=True, timeout=30)

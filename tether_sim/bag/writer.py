@@ -16,6 +16,7 @@ from __future__ import annotations
 import os
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence, TypeVar
 
@@ -57,7 +58,10 @@ class BagWriter:
         ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
 
     :meth:`open` raises :class:`BagError` when the path cannot be written; a write that fails
-    later (disk full) raises it at the failure, and everything written before stays readable.
+    later (disk full, file too large) raises it at the failure.  :meth:`close` then cuts the file
+    back to the end of the last successful flush (a torn chunk frees its space) and writes a
+    metadata.yaml of exactly that prefix, whose ``custom_data`` names the failure; the prefix is read
+    with recovery (``BagReader(path, recover=True)``, ``--recover``).  No ``metadata.yaml.tmp`` is left.
     """
 
     def __init__(self, path: str | Path, *, chunk_size: int = 512 * 1024, flush_interval_s: float = 1.0,
@@ -84,6 +88,9 @@ class BagWriter:
         self._writer: Any = None
         self._failed: BagError | None = None
         self._last_flush = time.monotonic()
+        # the end of the file and the topics' counts at the last successful flush: what a failure keeps
+        self._prefix: tuple[int, dict[str, int], int | None, int | None] = (0, {}, None, None)
+        self._described = self._prefix  # the prefix that the metadata.yaml on disk describes
 
     @property
     def is_open(self) -> bool:
@@ -116,8 +123,14 @@ class BagWriter:
             self._last_flush = time.monotonic()
             self._guard(lambda: self._writer.start(profile=PROFILE, library=_library()))
             self._guard(self._file.flush)
+            self._mark_prefix()
             self._write_metadata_yaml()
+            self._described = self._prefix
         return self
+
+    def _mark_prefix(self) -> None:
+        self._prefix = (self._file.tell(), {n: t.message_count for n, t in self.topics.items()},
+                        self.start_ns, self.end_ns)
 
     # -- error handling -------------------------------------------------------------------------------------
     def _guard(self, fn: Callable[[], _T]) -> _T:
@@ -183,25 +196,56 @@ class BagWriter:
             self._guard(self._writer.flush)
             self.message_count_flushed = self.message_count
             self._last_flush = time.monotonic()
+            self._mark_prefix()
             self._write_metadata_yaml()
+            self._described = self._prefix
 
     def metadata(self) -> dict[str, Any]:
         """rosbag2_bagfile_information of what was written so far."""
         return bagfile_information(self.mcap_path.name, list(self.topics.values()), self.message_count,
                                    self.start_ns, self.end_ns)
 
-    def _write_metadata_yaml(self) -> None:
+    def _write_metadata_yaml(self, info: dict[str, Any] | None = None) -> None:
         if self.dir is None:
             return
-        text = dump_yaml({"rosbag2_bagfile_information": self.metadata()}) + "\n"
+        text = dump_yaml({"rosbag2_bagfile_information": self.metadata() if info is None else info}) + "\n"
         tmp = self.dir / "metadata.yaml.tmp"
         try:
             tmp.write_text(text, encoding="utf-8")
             os.replace(tmp, self.dir / "metadata.yaml")
         except OSError as exc:
+            try:
+                tmp.unlink(missing_ok=True)
+            except OSError:
+                pass
             if self._failed is None:
                 self._failed = BagError(f"writing {self.dir / 'metadata.yaml'} failed: {exc.strerror or exc}")
             raise self._failed from None
+
+    def _salvage(self) -> None:
+        """After a failed write: cut the file back to the last flush and describe that prefix in metadata.yaml;
+        when even metadata.yaml cannot be written (no space), cut it back to the prefix the metadata.yaml on
+        disk describes (which frees the space) and try once more, so the two always agree."""
+        try:
+            self._file.close()  # its buffer cannot be written: the data after the prefix is dropped
+        except OSError:
+            pass
+        for prefix in (self._prefix, self._described):
+            offset, counts, start, end = prefix
+            try:
+                os.truncate(self.mcap_path, offset)
+            except OSError:
+                return  # the file stays as it is; recovery reads its complete records
+            self.message_count_flushed = sum(counts.values())
+            topics = [replace(t, message_count=counts.get(n, 0)) for n, t in self.topics.items() if n in counts]
+            info = bagfile_information(self.mcap_path.name, topics, self.message_count_flushed, start, end)
+            info["custom_data"] = {"tether_sim.incomplete": f"{self._failed}; the first {self.message_count_flushed}"
+                                                            " messages are read with recovery (--recover)"}
+            try:
+                self._write_metadata_yaml(info)
+                return
+            except BagError:
+                continue
 
     def close(self) -> None:
         """Write the last chunk, the rosbag2 metadata record, the summary and metadata.yaml; close the file.
@@ -220,6 +264,8 @@ class BagWriter:
                     self.message_count_flushed = self.message_count
                     self._write_metadata_yaml()
             finally:
+                if self._failed is not None and self._file is not None and self._writer is not None:
+                    self._salvage()
                 self.closed = True
                 if self._file is not None:
                     try:

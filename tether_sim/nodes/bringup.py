@@ -7,7 +7,10 @@
 
 ``--record DIR`` adds the MCAP recorder (:mod:`tether_sim.nodes.recorder`, imported
 only then) to the same executor.  ``--exit-when-done`` ends the process once the
-run is complete (for scripts and benchmarks).  The parameter file's ``/**``
+run is complete (for scripts and benchmarks).  A recording that fails (disk
+full, file too large) stops the run: the bag keeps its readable prefix
+(:class:`tether_sim.bag.BagWriter`) and the exit status is 1, with one
+``bringup: error:`` line naming the failure.  The parameter file's ``/**``
 block reaches every node; each node takes the schema parameters it needs.
 """
 
@@ -95,11 +98,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv if argv is None else argv)
     args = build_parser().parse_args(remove_ros_args(argv)[1:])
 
+    made: list[Node] = []
+
+    def make() -> list[Node]:
+        made[:] = make_nodes(args)
+        return made
+
+    def failed() -> Exception | None:
+        return next((e for e in (getattr(n, "error", None) for n in made) if isinstance(e, Exception)), None)
+
     def loop(executor: SingleThreadedExecutor, nodes: list[Node]) -> None:
         sim = nodes[0]
         assert isinstance(sim, SimulatorNode)  # make_nodes puts the simulator first
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.5)
+            if failed() is not None:  # the recording failed: the run is not what was asked for
+                return
             if args.exit_when_done and sim.done:
                 # let the last samples reach the monitor and recorder of this process before leaving
                 end = time.monotonic() + DRAIN_S
@@ -107,7 +121,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                     executor.spin_once(timeout_sec=0.05)
                 return
 
-    return run_nodes(lambda: make_nodes(args), "bringup", argv, loop)
+    status = run_nodes(make, "bringup", argv, loop)
+    err = failed()
+    if status == 0 and err is not None:
+        print(f"bringup: error: {err}", file=sys.stderr, flush=True)
+        return 1
+    return status
 
 
 if __name__ == "__main__":
