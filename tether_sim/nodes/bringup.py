@@ -7,13 +7,17 @@
 
 ``--record DIR`` adds the MCAP recorder (:mod:`tether_sim.nodes.recorder`, imported
 only then) to the same executor.  ``--exit-when-done`` ends the process once the
-run is complete (for scripts and benchmarks).  The parameter file's ``/**``
+run is complete (for scripts and benchmarks).  A recording that fails (disk
+full, file too large) stops the run: the bag keeps its readable prefix
+(:class:`tether_sim.bag.BagWriter`) and the exit status is 1, with one
+``bringup: error:`` line naming the failure.  The parameter file's ``/**``
 block reaches every node; each node takes the schema parameters it needs.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from typing import Any, Sequence
 
@@ -102,11 +106,22 @@ def _add_others(args: argparse.Namespace, nodes: list[Node], node_kwargs: dict[s
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``bringup`` (``argv`` without the program name; see :mod:`tether_sim.nodes.runner`)."""
 
+    made: list[Node] = []
+
+    def make(args: argparse.Namespace) -> list[Node]:
+        made[:] = make_nodes(args)
+        return made
+
+    def failed() -> Exception | None:
+        return next((e for e in (getattr(n, "error", None) for n in made) if isinstance(e, Exception)), None)
+
     def loop(run: runner.Run, args: argparse.Namespace) -> None:
         sim = run.nodes[0]
         assert isinstance(sim, SimulatorNode)  # make_nodes puts the simulator first
         while rclpy.ok() and not run.stop.is_set():
             run.executor.spin_once(timeout_sec=0.5)
+            if failed() is not None:  # the recording failed: the run is not what was asked for
+                return
             if args.exit_when_done and sim.done:
                 # let the last samples reach the monitor and recorder of this process before leaving
                 end = time.monotonic() + DRAIN_S
@@ -114,8 +129,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                     run.executor.spin_once(timeout_sec=0.05)
                 return
 
-    return runner.main("bringup", make_nodes, argv, runner.first_line(__doc__), PARAMS,
-                       build_parser(), loop)
+    status = runner.main("bringup", make, argv, runner.first_line(__doc__), PARAMS, build_parser(), loop)
+    err = failed()
+    if status == 0 and err is not None:
+        print(f"bringup: error: {err}", file=sys.stderr, flush=True)
+        return 1
+    return status
 
 
 if __name__ == "__main__":

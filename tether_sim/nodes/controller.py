@@ -14,6 +14,9 @@ state (stamps, repeats, resets, bad samples) is
 gets no command and a throttled warning.  Parameters: the schema's physics,
 atmosphere, orbit, initial, integration and control groups; a change rebuilds
 the law, which starts over.
+Clock: none needed (every time it uses is a message stamp; its timers are steady): no /clock
+subscription unless ``use_sim_time:=true`` is given, and then a /clock that is not a time is ignored
+with a warning (:func:`tether_sim.nodes.stamps.guard_time_source`).
 """
 
 from __future__ import annotations
@@ -28,11 +31,11 @@ from sensor_msgs.msg import JointState
 
 from tether_sim.config.schema import PARAMS
 from tether_sim.nodes import qos, runner
+from tether_sim.nodes.stamps import guard_time_source
 from tether_sim.nodes.params import (
     answer_set_parameters,
     declare_schema_parameters,
     schema_params,
-    use_sim_time_by_default,
 )
 
 if TYPE_CHECKING:
@@ -53,7 +56,7 @@ class ControllerNode(Node):
         from tether_sim.protocol.controller import LENGTH, ControllerSession
 
         super().__init__("controller", **node_kwargs)
-        use_sim_time_by_default(self)
+        guard_time_source(self)  # no foreign clock needed (tether_sim.nodes.stamps)
         self._session_class: type[ControllerSession] = ControllerSession
         self._length_name = LENGTH
         self._values = declare_schema_parameters(self, CONTROLLER_GROUPS, names=_EXTRA, build=ControllerSession)
