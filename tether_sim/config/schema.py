@@ -238,6 +238,38 @@ PARAMS: tuple[Param, ...] = (
           "the remembered arc densities as preview feedforward", group="control"),
     Param("controller_periodic", bool, True, "", "Robust law (with preview): track the periodic reel schedule "
           "of least libration for the estimated day/night densities (control/periodic.py, P1)", group="control"),
+    Param("sensing", str, "perfect", "", "What the law sees: perfect (the true state) or realistic (the sensor "
+          "model of control/sensor.py through the Kalman filter of control/estimator.py)",
+          choices=("perfect", "realistic"), group="control"),
+    Param("seed", int, 0, "1", "Seed of the sensor noise (numpy Generator): a run is reproducible for a seed",
+          0, 2**31 - 1, group="control"),
+    Param("sensor_rate_hz", float, 1.0, "Hz", "Sensor: tether-angle and encoder sample rate", 0.0, 1000.0,
+          exclusive_min=True, group="control"),
+    Param("sensor_latency_s", float, 0.5, "s", "Sensor: delay from a sample to its use by the estimator",
+          0.0, 60.0, group="control"),
+    Param("sensor_angle_sigma_deg", float, 0.1, "deg", "Sensor: white noise (1 sigma) of theta and phi",
+          0.0, 10.0, group="control"),
+    Param("sensor_angle_bias_deg", float, 0.05, "deg", "Sensor: constant bias of theta and phi", -10.0, 10.0,
+          group="control"),
+    Param("sensor_angle_quantum_deg", float, 0.01, "deg", "Sensor: angle quantisation step (0: none)", 0.0, 1.0,
+          group="control"),
+    Param("sensor_length_sigma_m", float, 0.001, "m", "Sensor: reel-encoder length white noise (1 sigma)", 0.0, 100.0,
+          group="control"),
+    Param("sensor_length_quantum_m", float, 0.001, "m", "Sensor: reel-encoder length quantisation step (0: none)",
+          0.0, 10.0, group="control"),
+    Param("design_drag_coefficient", float, float("nan"), "1", "Controller's design model C_D; NaN = the plant's "
+          "drag_coefficient", 0.0, None, exclusive_min=True, group="control"),
+    Param("design_mass_kg", float, float("nan"), "kg", "Controller's design model subsatellite mass; NaN = the "
+          "plant's mass_kg", 0.0, None, exclusive_min=True, group="control"),
+    Param("design_area_m2", float, float("nan"), "m^2", "Controller's design model area; NaN = the plant's area_m2",
+          0.0, None, exclusive_min=True, group="control"),
+    # --- reel actuator of the plant (core/reel.py; applies to every commanded reel rate) ---
+    Param("reel_lag_s", float, 0.0, "s", "Reel: first-order lag time constant tau of the commanded rate (0: the "
+          "reel follows the command)", 0.0, 3600.0, group="tether"),
+    Param("reel_max_rate_m_s", float, 0.0, "m/s", "Reel: motor rate limit |dl/dt| (0: none)", 0.0, 100.0,
+          group="tether"),
+    Param("reel_max_accel_m_s2", float, 0.0, "m/s^2", "Reel: acceleration limit |d2l/dt2| (0: none)", 0.0, 100.0,
+          group="tether"),
     # --- ROS runtime (simulator node) ---
     Param("realtime_factor", float, 1000.0, "1", "Simulated seconds per wall-clock second (default: one orbit in "
           "about 5 s, so a person can watch and a depth-10 subscriber keeps up); 0 = as fast as possible; "

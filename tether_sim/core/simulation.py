@@ -23,6 +23,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from tether_sim.core.reel import ReelActuator
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
 from tether_sim.core.density import DensityModel, make_model, needs_geometry, run_span
@@ -539,6 +540,7 @@ class Stepper:
         self._ex = [np.empty(64), np.empty(64, dtype=np.int64), np.empty(64), np.empty(64)]
         self._work = np.empty((12, dynamics.NSTATE))
         self._ws = np.empty((5, dynamics.NSTATE))
+        self.reel = ReelActuator.from_params(sim.params)  # (R1): what the winch makes of a commanded rate
         self.reset()
 
     def reset(self) -> None:
@@ -552,6 +554,7 @@ class Stepper:
         self.length_m = s.length_start_m
         la, lb = s.law_coefficients(s.psi_start)
         self.length_prime = la + lb * self.length_m
+        self.reel.reset(self.length_prime * s.config.omega_rad_s)
         self.steps = 0
         self.slack: SlackEvent | None = None
         self.max_abs_theta = abs(self.theta)
@@ -635,7 +638,10 @@ class Stepper:
         if length_rate_cmd_m_s is None:
             segments = [(h, *sim.law_coefficients(psi_a))]
         else:
-            segments = [(hh, la, 0.0) for hh, la in self._segments(h, float(length_rate_cmd_m_s))]
+            rate = self.reel.apply(float(length_rate_cmd_m_s), h / sim.config.omega_rad_s)
+            segments = [(hh, la, 0.0) for hh, la in self._segments(h, rate)]
+            if len(segments) > 1 or (rate != 0.0 and segments[0][1] == 0.0):
+                self.reel.stop()  # a length limit stopped the reel within the step
         taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
                   and self.phi == 0.0 and self.phi_prime == 0.0)
         found: list[Event] = []

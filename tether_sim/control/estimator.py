@@ -1,0 +1,154 @@
+"""Extended Kalman filter of the libration on the design model (C1), from the sensor's samples (no ROS).
+
+State x = (theta, theta', kappa), ' = d/dPsi, with the drag parameter of Eq. (2) written
+C = kappa l_s / l (l_s the run's initial length, so kappa is C at l_s: the density times the design model's
+C_D A R^2 / (2 m l_s), unknown, a random walk).  Between samples, (C1) with the encoder's reel rate::
+
+    theta'' = C cos theta - 3/2 sin 2 theta - 2 (l'/l) (1 + theta'),   kappa' = 0 + noise      (E1)
+
+integrated by RK4 (substeps <= 0.01 rad), the covariance by the Jacobian F = I + A h + A^2 h^2 / 2 of (E1);
+the measurement is the sensed theta (H = (1, 0, 0), R = sigma^2 + quantum^2 / 12).  The density jumps at
+the day/night switches (known from the orbit geometry): the kappa variance is raised by SWITCH_SPREAD^2 kappa^2
+there.  The filter starts at the first sample with the steady-state covariance of the linearised filter
+(python-control's :func:`control.dlqe`, the one place its estimator tools fit: :func:`control.create_estimator_iosystem`
+is a linear time-invariant system for :func:`control.input_output_response`, not a per-sample nonlinear filter
+with a variable interval and latency, so the EKF steps are the few lines below).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from typing import Sequence
+
+import numpy as np
+
+from tether_sim.control.sensor import Measurement
+
+__all__ = ["LibrationEKF", "Q_RATE", "Q_KAPPA", "SWITCH_SPREAD"]
+
+Q_RATE = 1e-6
+"""Process noise on theta'' (1/rad): what (E1) leaves out between samples (per rad of Psi)."""
+Q_KAPPA = 1e-4
+"""Relative random walk of kappa (1/rad): the density's drift along an arc (NRLMSIS: ~20 % per arc)."""
+SWITCH_SPREAD = 0.3
+"""Relative kappa spread added at a day/night switch (the band's day/night ratio is up to 1.56)."""
+MAX_SUBSTEP_RAD = 0.01
+
+
+def _f(theta: float, w: float, c: float, lam: float) -> tuple[float, float]:
+    cos = math.cos(theta)
+    return w, c * cos - 3.0 * math.sin(theta) * cos - 2.0 * lam * (1.0 + w)
+
+
+class LibrationEKF:
+    """(E1) filtered from :class:`~tether_sim.control.sensor.Measurement` samples."""
+
+    def __init__(self, omega_rad_s: float, psi_start: float, length_scale_m: float, kappa0: float,
+                 angle_sigma_rad: float, angle_quantum_rad: float, switches: Sequence[float] = ()):
+        self.omega = float(omega_rad_s)
+        self.psi_start = float(psi_start)
+        self.l_s = float(length_scale_m)
+        self.kappa0 = float(kappa0)
+        self.r = angle_sigma_rad ** 2 + angle_quantum_rad ** 2 / 12.0
+        self.switches = [float(s) for s in switches]
+        self.reset()
+
+    def reset(self) -> None:
+        self.x: np.ndarray | None = None
+        self.p = np.zeros((3, 3))
+        self.psi = self.psi_start
+        self.length_m = self.l_s
+        self.length_rate_m_s = 0.0
+        self.stamp_s = 0.0
+        self.updates = 0
+
+    def _lam(self, length_m: float) -> float:
+        return self.length_rate_m_s / (self.omega * length_m)
+
+    def _propagate(self, x: np.ndarray, psi_a: float, psi_b: float) -> tuple[np.ndarray, np.ndarray]:
+        """The mean and the transition F from ``psi_a`` to ``psi_b`` (RK4 for the mean, Jacobian for F)."""
+        th, w, kap = float(x[0]), float(x[1]), float(x[2])
+        span = psi_b - psi_a
+        n = max(1, int(math.ceil(span / MAX_SUBSTEP_RAD)))
+        h = span / n
+        f_tot = np.eye(3)
+        for i in range(n):
+            t_s = (psi_a + i * h - self.psi_start) / self.omega
+            length = self.length_m + self.length_rate_m_s * (t_s - self.stamp_s)
+            c = kap * self.l_s / length
+            lam = self._lam(length)
+            a = np.array([[0.0, 1.0, 0.0],
+                          [-c * math.sin(th) - 3.0 * math.cos(2.0 * th), -2.0 * lam, self.l_s / length * math.cos(th)],
+                          [0.0, 0.0, 0.0]])
+            f_tot = (np.eye(3) + a * h + a @ a * (0.5 * h * h)) @ f_tot
+            k1 = _f(th, w, c, lam)
+            k2 = _f(th + 0.5 * h * k1[0], w + 0.5 * h * k1[1], c, lam)
+            k3 = _f(th + 0.5 * h * k2[0], w + 0.5 * h * k2[1], c, lam)
+            k4 = _f(th + h * k3[0], w + h * k3[1], c, lam)
+            th += h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            w += h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        return np.array([th, w, kap]), f_tot
+
+    def _q(self, span: float, kappa: float) -> np.ndarray:
+        q = np.zeros((3, 3))
+        q[1, 1] = Q_RATE * span
+        q[2, 2] = (Q_KAPPA * kappa) ** 2 * span
+        return q
+
+    def _start(self, m: Measurement) -> None:
+        """The first sample: theta measured, theta' = 0, kappa the design's nominal, the dlqe covariance."""
+        import control  # python-control: only when a realistic run is asked for
+
+        self.x = np.array([m.theta_rad, 0.0, self.kappa0])
+        h = self.omega / 1.0  # one second of Psi: the covariance of a filter sampling each second
+        th = m.theta_rad
+        c = self.kappa0 * self.l_s / m.length_m
+        a = np.array([[0.0, 1.0, 0.0], [-c * math.sin(th) - 3.0 * math.cos(2.0 * th), 0.0,
+                                        self.l_s / m.length_m * math.cos(th)], [0.0, 0.0, 0.0]])
+        fd = np.eye(3) + a * h + a @ a * (0.5 * h * h)
+        _, p, _ = control.dlqe(fd, np.eye(3), np.array([[1.0, 0.0, 0.0]]), self._q(h, self.kappa0), [[self.r]])
+        self.p = np.asarray(p, float)
+        self.p[1, 1] = max(self.p[1, 1], 1e-4)
+        self.p[2, 2] += (SWITCH_SPREAD * self.kappa0) ** 2
+
+    def update(self, m: Measurement) -> None:
+        """Predict to the sample's stamp and fuse its theta; the encoder's l, l' are taken as they are."""
+        psi_m = self.psi_start + self.omega * m.stamp_s
+        if self.x is None:
+            self.length_m, self.length_rate_m_s, self.stamp_s, self.psi = m.length_m, 0.0, m.stamp_s, psi_m
+            self._start(m)
+            self.updates += 1
+            return
+        if psi_m > self.psi:
+            self._predict_to(psi_m)
+        self.length_m, self.length_rate_m_s, self.stamp_s = m.length_m, m.length_rate_m_s, m.stamp_s
+        assert self.x is not None
+        p = self.p
+        s = p[0, 0] + self.r
+        k = p[:, 0] / s
+        self.x = self.x + k * (m.theta_rad - self.x[0])
+        self.p = p - np.outer(k, p[0, :])
+        self.p = 0.5 * (self.p + self.p.T)
+        self.updates += 1
+
+    def _predict_to(self, psi: float) -> None:
+        assert self.x is not None
+        i = bisect.bisect_right(self.switches, self.psi)
+        j = bisect.bisect_right(self.switches, psi)
+        x, f = self._propagate(self.x, self.psi, psi)
+        self.p = f @ self.p @ f.T + self._q(psi - self.psi, float(x[2]))
+        if j > i:  # a day/night switch in between: the density jumped by an unknown amount
+            self.p[2, 2] += (SWITCH_SPREAD * float(x[2])) ** 2
+        self.x, self.psi = x, psi
+
+    def estimate(self, psi: float) -> tuple[float, float, float, float] | None:
+        """(theta, theta' per rad, l m, dl/dt m/s) predicted to ``psi`` without changing the filter (None: no sample)."""
+        if self.x is None:
+            return None
+        x = self.x
+        if psi > self.psi:
+            x, _ = self._propagate(self.x, self.psi, psi)
+        t_s = (psi - self.psi_start) / self.omega
+        length = self.length_m + self.length_rate_m_s * (t_s - self.stamp_s)
+        return float(x[0]), float(x[1]), length, self.length_rate_m_s

@@ -1,0 +1,152 @@
+"""Tether-angle sensor and reel encoder at the deployer (no ROS): what flight software would measure.
+
+Each sample, taken at t_n = n / sensor_rate_hz of sim time, reports
+
+    theta_m = Q(theta(t_n) + b + sigma e_theta),   phi_m = Q(phi(t_n) + b + sigma e_phi)     (S1)
+    l_m = Q_l(l(t_n) + sigma_l e_l),                l'_m = (l_m,n - l_m,n-1) sensor_rate_hz   (S2)
+
+with e ~ N(0, 1) white (a numpy Generator seeded by ``seed``: a run is
+reproducible), b the constant bias, Q the rounding to the quantum, and it is
+usable ``sensor_latency_s`` after t_n (:class:`SampleStream` keeps the samples
+until then).  The plant is known at step ends only; theta and phi between two
+step ends are the cubic Hermite interpolant of the two end states (error
+O(h^4), ~1e-9 rad at 2 deg steps, far below sigma), the length is linear
+(a held reel rate).
+
+Defaults (schema ``sensor_*``), the class of the numbers: a tether-exit angle
+sensor of a deployer (a potentiometer or optical encoder on a boom or
+level-wind arm, as on SEDS and TSS) or a camera tracking the subsatellite
+resolves ~0.1 deg: sigma = 0.1 deg, a residual alignment bias of 0.05 deg,
+a 15-bit angle quantum (0.01 deg), 1 Hz after on-board filtering, 0.5 s of
+processing and bus latency; a reel turns-counter encoder: 1 mm quantum and
+noise (tether stretch and slip are slow, not white, and not modelled).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+__all__ = ["Measurement", "SensorModel", "SampleStream", "hermite"]
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One sample of (S1)/(S2): taken at ``stamp_s`` (sim time), usable from ``stamp_s + latency``."""
+
+    stamp_s: float
+    theta_rad: float
+    phi_rad: float
+    length_m: float
+    length_rate_m_s: float
+
+
+def hermite(t: float, ta: float, tb: float, ya: float, va: float, yb: float, vb: float) -> float:
+    """Cubic Hermite interpolant at ``t`` of y (values ya, yb and slopes va, vb at ta, tb)."""
+    h = tb - ta
+    if h <= 0.0:
+        return yb
+    s = (t - ta) / h
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * ya + (s3 - 2 * s2 + s) * h * va + (-2 * s3 + 3 * s2) * yb
+            + (s3 - s2) * h * vb)
+
+
+def _quantise(x: float, q: float) -> float:
+    return x if q <= 0.0 else q * round(x / q)
+
+
+class SensorModel:
+    """(S1)/(S2) with the schema's ``sensor_*`` parameters and ``seed``."""
+
+    def __init__(self, rate_hz: float = 1.0, latency_s: float = 0.5, angle_sigma_rad: float = math.radians(0.1),
+                 angle_bias_rad: float = math.radians(0.05), angle_quantum_rad: float = math.radians(0.01),
+                 length_sigma_m: float = 0.001, length_quantum_m: float = 0.001, seed: int = 0):
+        self.rate_hz = float(rate_hz)
+        self.period_s = 1.0 / self.rate_hz
+        self.latency_s = float(latency_s)
+        self.angle_sigma_rad = float(angle_sigma_rad)
+        self.angle_bias_rad = float(angle_bias_rad)
+        self.angle_quantum_rad = float(angle_quantum_rad)
+        self.length_sigma_m = float(length_sigma_m)
+        self.length_quantum_m = float(length_quantum_m)
+        self.seed = int(seed)
+        self.reset()
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any]) -> "SensorModel":
+        return cls(p["sensor_rate_hz"], p["sensor_latency_s"], math.radians(p["sensor_angle_sigma_deg"]),
+                   math.radians(p["sensor_angle_bias_deg"]), math.radians(p["sensor_angle_quantum_deg"]),
+                   p["sensor_length_sigma_m"], p["sensor_length_quantum_m"], p["seed"])
+
+    def reset(self) -> None:
+        """Start over: the same seed gives the same noise."""
+        self.rng = np.random.default_rng(self.seed)
+        self._last_length: float | None = None
+
+    def measure(self, stamp_s: float, theta: float, phi: float, length_m: float) -> Measurement:
+        """One sample of the true ``theta``, ``phi`` (rad) and ``length_m`` taken at ``stamp_s``."""
+        e = self.rng.standard_normal(3)
+        qa = self.angle_quantum_rad
+        th = _quantise(theta + self.angle_bias_rad + self.angle_sigma_rad * float(e[0]), qa)
+        ph = _quantise(phi + self.angle_bias_rad + self.angle_sigma_rad * float(e[1]), qa)
+        lm = _quantise(length_m + self.length_sigma_m * float(e[2]), self.length_quantum_m)
+        rate = 0.0 if self._last_length is None else (lm - self._last_length) * self.rate_hz
+        self._last_length = lm
+        return Measurement(stamp_s, th, ph, lm, rate)
+
+
+class SampleStream:
+    """The samples of a :class:`SensorModel` over a run known at step ends, released after the latency.
+
+    :meth:`advance` takes the true state at the end of each step (any object with ``time_s``, ``theta_rad``,
+    ``theta_rate_rad_s``, ``phi_rad``, ``phi_rate_rad_s``, ``length_m``); :meth:`ready` gives the samples
+    usable at a time, in stamp order, once each.
+    """
+
+    def __init__(self, sensor: SensorModel):
+        self.sensor = sensor
+        self.reset()
+
+    def reset(self) -> None:
+        self.sensor.reset()
+        self._prev: tuple[float, float, float, float, float, float] | None = None
+        self._next_n = 0
+        self._pending: deque[Measurement] = deque()
+        self.taken = 0
+
+    def advance(self, time_s: float, theta: float, theta_rate: float, phi: float, phi_rate: float,
+                length_m: float) -> None:
+        """The true state at ``time_s`` (a step end): take every sample in (previous time, ``time_s``]."""
+        cur = (time_s, theta, theta_rate, phi, phi_rate, length_m)
+        s = self.sensor
+        if self._prev is None:
+            # the first state: the samples at or before it are taken at it
+            while self._next_n * s.period_s <= time_s + 1e-12:
+                self._pending.append(s.measure(self._next_n * s.period_s, theta, phi, length_m))
+                self._next_n += 1
+                self.taken += 1
+            self._prev = cur
+            return
+        ta, tha, wa, pha, pwa, la = self._prev
+        while self._next_n * s.period_s <= time_s + 1e-12:
+            t = self._next_n * s.period_s
+            th = hermite(t, ta, time_s, tha, wa, theta, theta_rate)
+            ph = hermite(t, ta, time_s, pha, pwa, phi, phi_rate)
+            f = 1.0 if time_s <= ta else (t - ta) / (time_s - ta)
+            self._pending.append(s.measure(t, th, ph, la + f * (length_m - la)))
+            self._next_n += 1
+            self.taken += 1
+        self._prev = cur
+
+    def ready(self, time_s: float) -> list[Measurement]:
+        """The samples usable at ``time_s`` (stamp + latency <= time_s), removed from the stream."""
+        out = []
+        lat = self.sensor.latency_s
+        while self._pending and self._pending[0].stamp_s + lat <= time_s + 1e-12:
+            out.append(self._pending.popleft())
+        return out
