@@ -134,5 +134,8 @@ def run(args: argparse.Namespace) -> int:
             rep["controller"]["schedule"] = None if sched is None else {
                 "pp_deg": sched.pp_deg, "rho_day_kg_m3": sched.rho_kg_m3[0], "rho_night_kg_m3": sched.rho_kg_m3[1],
                 "solves": controller.schedule_solves}
+        errors = getattr(controller, "errors", None)  # sensing: realistic: the estimator's RMS errors
+        rep["controller"]["sensing"] = sim.params["sensing"]
+        rep["controller"]["estimator"] = errors() if callable(errors) else None
     print(dump_json(rep) if args.json else text_report(rep))
     return 0

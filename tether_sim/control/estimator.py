@@ -143,7 +143,7 @@ class LibrationEKF:
         self.x, self.psi = x, psi
 
     def estimate(self, psi: float) -> tuple[float, float, float, float] | None:
-        """(theta, theta' per rad, l m, dl/dt m/s) predicted to ``psi`` without changing the filter (None: no sample)."""
+        """(theta, theta' per rad, l m, dl/dt m/s) predicted to ``psi``, the filter unchanged (None: no sample)."""
         if self.x is None:
             return None
         x = self.x
