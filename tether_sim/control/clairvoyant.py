@@ -1,0 +1,182 @@
+"""The clairvoyant bound: the least peak to peak any reel schedule reaches knowing the whole density history.
+
+For one density history (the densities of every step known in advance), the run's initial state, and the
+simulator's step schedule, find the reel rates u_k held over each step::
+
+    minimise   max_{k late} theta_k - min_{k late} theta_k       (late: from orbit SETTLE_ORBITS on)
+    subject to x_{k+1} = F_k(x_k, u_k)  ((C1) over step k, the RK4 map of control/periodic.py),
+               x_0 the run's initial state,  |u_k| <= u_max,  l_lo <= l_k <= l_max                  (P2)
+
+with x = (theta, theta', ln l), the same limits as the laws (the rate, the length limits and the C_i guard
+of :class:`~tether_sim.control.laws.ReelLimits`).  Like (P1), (P2) is solved by sequential linear
+programming (HiGHS through :func:`scipy.optimize.linprog`, multiple shooting: every state is a variable,
+the linearised step maps are the equality rows, a trust region on the rates), started from a law's own
+schedule so that the result is never worse than that law.  It is local: the result is an achievable
+peak to peak (the schedule is replayed in the library's integrator, :func:`replay`), an upper bound on
+the true minimum of (P2), and so the regret law - bound is a lower bound on the true regret.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from scipy import sparse
+from scipy.optimize import linprog
+
+from tether_sim.config.schema import load_scenario
+from tether_sim.control.laws import ReelLimits
+from tether_sim.control.metrics import SETTLE_ORBITS, closed_loop_metrics
+from tether_sim.control.periodic import _simulate, _step
+from tether_sim.control.uncertainty import DensityHistory
+from tether_sim.core.physics import TetherConfig
+from tether_sim.core.simulation import SimResult, Simulation
+
+__all__ = ["ClairvoyantBound", "clairvoyant_bound", "replay", "Replay"]
+
+LP_TIME_LIMIT_S = 60.0
+LENGTH_PENALTY = 50.0
+
+
+@dataclass
+class ClairvoyantBound:
+    pp_deg: float
+    """Peak to peak after orbit SETTLE_ORBITS of the best schedule found, in (P2)'s RK4 model, deg."""
+    u_m_s: np.ndarray
+    """(n,) reel rate of each step."""
+    x: np.ndarray
+    """(n + 1, 3) states of the schedule."""
+    start_pp_deg: float
+    """The same for the starting schedule."""
+    iterations: int
+    replay_pp_deg: float = math.nan
+    """Peak to peak of the schedule replayed in the library's integrator (:func:`replay`), deg."""
+
+
+class Replay:
+    """A 'law' that plays a fixed schedule, one rate per step (the clairvoyant schedule in the real plant)."""
+
+    name = "replay"
+
+    def __init__(self, u_m_s: np.ndarray):
+        self.u = np.asarray(u_m_s, float)
+        self.k = 0
+
+    def __call__(self, state: Any) -> float:
+        u = float(self.u[min(self.k, self.u.size - 1)])
+        self.k += 1
+        return u
+
+
+def _setup(history: np.ndarray, overrides: Mapping[str, Any] | None, scenario: str
+           ) -> tuple[Simulation, ReelLimits, float, np.ndarray, np.ndarray, np.ndarray]:
+    params = load_scenario(scenario, {**(overrides or {}), "controller": "robust"})
+    model = DensityHistory(TetherConfig.from_params(params).shadow[0], history)
+    sim = Simulation(params, model=model)
+    lim = ReelLimits.from_params(sim.params)
+    pa, pb = sim.schedule()
+    rho = np.array([model.step_density(a, b) for a, b in zip(pa, pb)])
+    cfg = sim.config
+    k_rho = lim.k_rho
+    return sim, lim, cfg.omega_rad_s, pb - pa, k_rho * rho, np.concatenate([[pa[0]], pb])
+
+
+def replay(u_m_s: np.ndarray, history: np.ndarray, overrides: Mapping[str, Any] | None = None,
+           scenario: str = "paper_fig4") -> tuple[SimResult, dict[str, float]]:
+    """The schedule ``u_m_s`` played in the library's closed loop on ``history``: its result and metrics."""
+    sim, *_ = _setup(history, overrides, scenario)
+    res = sim.run(controller=Replay(u_m_s))
+    return res, closed_loop_metrics(res)
+
+
+def clairvoyant_bound(history: np.ndarray, u_start_m_s: Sequence[float] | np.ndarray | None = None,
+                      overrides: Mapping[str, Any] | None = None, scenario: str = "paper_fig4",
+                      max_iter: int = 40, check: bool = True) -> ClairvoyantBound:
+    """Solve (P2) for ``history`` ((orbits, 2) day/night densities), from ``u_start_m_s`` (default: reel still)."""
+    sim, lim, omega, h, c_l, psi = _setup(np.asarray(history, float), overrides, scenario)
+    n = h.size
+    u = np.zeros(n) if u_start_m_s is None else np.clip(np.asarray(u_start_m_s, float)[:n], -lim.max_rate_m_s,
+                                                          lim.max_rate_m_s)
+    if u.size < n:
+        u = np.concatenate([u, np.zeros(n - u.size)])
+    x0 = np.array([sim.theta_start, sim.theta_prime_start, math.log(sim.length_start_m)])
+    late = (psi - psi[0]) / (2.0 * math.pi) >= SETTLE_ORBITS - 1e-12
+    late_idx = np.flatnonzero(late)
+    lam_lo = math.log(max(lim.min_length_m, lim.guard_length_m()))
+    lam_hi = math.log(lim.max_length_m)
+
+    def merit(xs: np.ndarray) -> float:
+        th = xs[late_idx, 0]
+        viol = np.maximum(0.0, xs[:, 2] - lam_hi).sum() + np.maximum(0.0, lam_lo - xs[:, 2]).sum()
+        return float(np.ptp(th) + LENGTH_PENALTY * viol)
+
+    xs = _simulate(x0, u, c_l, h, omega)
+    best = merit(xs)
+    start_pp = math.degrees(float(np.ptp(xs[late_idx, 0])))
+    nx = 3 * (n + 1)
+    iu, it = nx, nx + n
+    nv = it + 2
+    cost = np.zeros(nv)
+    cost[it], cost[it + 1] = 1.0, -1.0
+    m = late_idx.size
+    rows = np.concatenate([np.arange(m), np.arange(m), m + np.arange(m), m + np.arange(m)])
+    cols = np.concatenate([3 * late_idx, np.full(m, it), 3 * late_idx, np.full(m, it + 1)])
+    vals = np.concatenate([np.ones(m), -np.ones(m), -np.ones(m), np.ones(m)])
+    a_ub = sparse.coo_matrix((vals, (rows, cols)), shape=(2 * m, nv)).tocsr()
+    kk = np.arange(n)
+    rows_d = np.repeat(np.arange(3 * n), 5)
+    cols_d = np.empty((n, 3, 5), dtype=int)
+    cols_d[:, :, 0] = 3 * (kk[:, None] + 1) + np.arange(3)[None, :]
+    cols_d[:, :, 1:4] = 3 * kk[:, None, None] + np.arange(3)[None, None, :]
+    cols_d[:, :, 4] = iu + kk[:, None]
+    eye = np.eye(3)
+    radius = 0.05
+    iterations = 0
+    for iterations in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
+        eps_x, eps_u = 1e-6, 1e-5
+        xp = np.repeat(xs[:-1, None, :], 5, axis=1)
+        xp[:, 1:4, :] += eps_x * eye
+        up = np.repeat(u[:, None], 5, axis=1)
+        up[:, 4] += eps_u
+        fx = _step(xp, up, c_l[:, None], h[:, None], omega)
+        a_k = np.transpose((fx[:, 1:4, :] - fx[:, :1, :]) / eps_x, (0, 2, 1))
+        b_k = (fx[:, 4, :] - fx[:, 0, :]) / eps_u
+        vals_d = np.empty((n, 3, 5))
+        vals_d[:, :, 0] = 1.0
+        vals_d[:, :, 1:4] = -a_k
+        vals_d[:, :, 4] = -b_k
+        a_eq = sparse.coo_matrix((vals_d.ravel(), (rows_d, cols_d.ravel())), shape=(3 * n, nv)).tocsr()
+        b_eq = np.zeros(3 * n)
+        b_ub = np.concatenate([-xs[late_idx, 0], xs[late_idx, 0]])
+        lo = np.full(nv, -np.inf)
+        hi = np.full(nv, np.inf)
+        lo[:3] = hi[:3] = 0.0  # the initial state is given
+        lo[2:iu:3] = np.minimum(lam_lo - xs[:, 2], 0.0)
+        hi[2:iu:3] = np.maximum(lam_hi - xs[:, 2], 0.0)
+        lo[2], hi[2] = 0.0, 0.0
+        lo[iu:it] = np.maximum(-lim.max_rate_m_s - u, -radius)
+        hi[iu:it] = np.minimum(lim.max_rate_m_s - u, radius)
+        res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]),
+                      method="highs", options={"time_limit": LP_TIME_LIMIT_S})
+        if res.status != 0:
+            radius *= 0.5
+        else:
+            u_new = np.clip(u + res.x[iu:it], -lim.max_rate_m_s, lim.max_rate_m_s)
+            xs_new = _simulate(x0, u_new, c_l, h, omega)
+            mer = merit(xs_new)
+            if mer < best - 1e-9:
+                gain = best - mer
+                xs, u, best = xs_new, u_new, mer
+                radius = min(1.5 * radius, 0.2)
+                if gain < 1e-6:
+                    break
+            else:
+                radius *= 0.5
+        if radius < 1e-4:
+            break
+    out = ClairvoyantBound(math.degrees(float(np.ptp(xs[late_idx, 0]))), u, xs, start_pp, iterations)
+    if check:
+        out.replay_pp_deg = replay(u, history, overrides, scenario)[1]["pp_deg"]
+    return out
