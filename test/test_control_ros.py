@@ -241,3 +241,26 @@ def test_simulator_refuses_bad_commands_with_a_warning(procs, states):
     states.wait(lambda: len(states.samples) >= 2, 30, "the step after the timeout")
     assert states.samples[1][3] == 0.0 and states.samples[1][2] == states.samples[0][2]  # the safe rate
     assert "Traceback" not in sim.text()
+
+
+def test_bringup_realistic_sensing_equals_the_library_for_a_seed(procs, states):
+    """bringup --controller robust --sensing realistic (sensor and EKF in the controller node, the lagging
+    reel in the simulator): the same seed gives the library's closed loop to 1e-9 rad."""
+    real = str(SCENARIOS / "realistic.yaml")
+    params = load_scenario(real, {"orbits": 0.3, "seed": 11})
+    sim = Simulation(params)
+    lib = sim.run(controller=make_controller("robust", sim.params))
+    log = Tail(procs.module("tether_sim.nodes.bringup", "--controller", "robust", "--sensing", "realistic",
+                            "--no-scene", "--no-monitor", "--exit-when-done", "--ros-args", "--params-file", real,
+                            "-p", "realtime_factor:=0.0", "-p", "autostart:=false", "-p", "orbits:=0.3",
+                            "-p", "seed:=11"))
+    states.wait_connected(monitor=False)
+    assert states.call("/simulator/resume").success
+    n = lib.theta.size
+    states.wait(lambda: len(states.samples) >= n, 120, f"{n} joint_states samples")
+    states.hold(0.3)
+    theta = np.array([s[1] for s in states.samples])
+    assert theta.size == n
+    assert np.max(np.abs(theta - lib.theta)) < 1e-9
+    assert np.max(np.abs(np.array([s[2] for s in states.samples]) - lib.length_m)) < 1e-6
+    assert "Traceback" not in log.text()

@@ -4,6 +4,8 @@
 
     python -m tether_sim.nodes.bringup --ros-args --params-file msg_configs/paper_fig4.yaml
     python -m tether_sim.nodes.bringup --record bags/run --ros-args --params-file msg_configs/paper_fig4.yaml
+    python -m tether_sim.nodes.bringup --controller robust --sensing realistic --ros-args \
+        --params-file msg_configs/realistic.yaml
 
 ``--record DIR`` adds the MCAP recorder (:mod:`tether_sim.nodes.recorder`, imported
 only then) to the same executor.  ``--exit-when-done`` ends the process once the
@@ -50,6 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--controller", choices=("none", "rupp", "robust"), default="none",
                         help="also run the controller node with this reel-rate law (tether_sim.control), closing "
                         "the loop over /tether/reel_rate_cmd (default none: the scenario's own length law)")
+    parser.add_argument("--sensing", choices=("perfect", "realistic"), default=None,
+                        help="what the controller's law sees: perfect (the true state) or realistic (the sensor "
+                        "model and the Kalman filter inside the controller node; default: the parameter file's)")
     return parser
 
 
@@ -82,6 +87,8 @@ def make_nodes(args: argparse.Namespace, **node_kwargs: Any) -> list[Node]:
         kw = dict(node_kwargs)
         kw["parameter_overrides"] = list(kw.get("parameter_overrides", [])) + [
             Parameter("controller", Parameter.Type.STRING, args.controller)]
+        if getattr(args, "sensing", None) is not None:
+            kw["parameter_overrides"].append(Parameter("sensing", Parameter.Type.STRING, args.sensing))
         nodes.append(ControllerNode(**kw))
     if args.record:
         from tether_sim.nodes.recorder import Recorder  # the recorder (and MCAP) only when asked for

@@ -11,7 +11,17 @@ the law's command for the step that starts at that sample; the simulator in
 ``reel_rate_source: command`` holds it over that step (lockstep).  The protocol
 state (stamps, repeats, resets, bad samples) is
 :class:`tether_sim.protocol.controller.ControllerSession`; a sample it cannot use
-gets no command and a throttled warning.  Parameters: the schema's physics,
+gets no command and a throttled warning.
+
+With ``sensing: realistic`` the sensor model (:mod:`tether_sim.control.sensor`) and
+the Kalman filter (:mod:`tether_sim.control.estimator`) run inside this node, in
+front of the law (:class:`tether_sim.control.sensing.SensedLaw`): the node turns
+each true state of the simulator into the samples a deployer's angle sensor and
+reel encoder would give by then (seeded by ``seed``), filters them, and the law
+sees the estimate only.  Inside one node the chain is lockstep by construction
+and equals the library closed loop of the same seed (a separate sensor node
+would add a DDS hop per sample at 1 Hz, ~30 per step, for no other reader).
+Parameters: the schema's physics,
 atmosphere, orbit, initial, integration and control groups; a change rebuilds
 the law, which starts over.
 """

@@ -24,6 +24,7 @@ from tether_sim.config.schema import ParameterError, validate
 from tether_sim.core.simulation import Simulation
 from tether_sim.control import make_controller
 from tether_sim.control.laws import ControlLaw
+from tether_sim.control.sensing import SensedLaw
 
 __all__ = ["ControllerSession", "SampleState", "Answer"]
 
@@ -62,7 +63,8 @@ class ControllerSession:
         self.params = p
         self.psi_start = sim.psi_start
         self.omega = sim.config.omega_rad_s
-        self.law: ControlLaw = make_controller(p["controller"], p)  # type: ignore[assignment]
+        # sensing: realistic puts the sensor model and the estimator in front of the law (control/sensing.py)
+        self.law: ControlLaw | SensedLaw = make_controller(p["controller"], p)  # type: ignore[assignment]
         self.last_stamp_ns: int | None = None
         self.last_command: float | None = None
         self.answered = 0

@@ -1,0 +1,152 @@
+"""Libration control as flight software meets it: realistic sensing, a lagging reel, a wrong model, the worst case.
+
+Sections (each optional, all by default):
+
+* ``fig4``: paper_fig4 with the realistic scenario's sensor and reel (msg_configs/realistic.yaml), 12 orbits:
+  goal <= 1 deg peak to peak after orbit 2.
+* ``grid``: N x N constant (day, night) pairs of the band [0.8e-9, 1.25e-9] kg/m^3 (goal: N = 17), each run
+  with realistic sensing (seed = its index), the realistic reel, and a model mismatch drawn per run
+  (design C_D = plant x U(0.8, 1.2), design m = plant x U(0.9, 1.1), plant density level x U(0.7, 1.3)
+  beyond the band): goal <= 5 deg peak to peak after orbit 2, no crossing, |theta| < 75 deg, |dl/dt| <= 0.2.
+* ``adversary``: differential evolution over per-arc histories (``--orbits`` orbits) for each law of
+  ``--laws`` (perfect sensing), then the clairvoyant bound (P2) on the worst history found, started from the
+  law's own schedule: goal <= 10 deg and <= 1.5 x the bound.
+
+    nice python benchmarks/control_realistic.py --grid 5 --popsize 1 --maxiter 1 --workers 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from multiprocessing import Pool
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from tether_sim.config.schema import load_scenario  # noqa: E402
+from tether_sim.control.metrics import closed_loop_metrics  # noqa: E402
+
+WORST_HISTORY = np.array([[0.9125, 1.1375], [0.9125, 0.8], [1.25, 0.8], [1.25, 0.8], [1.25, 1.25], [1.1375, 0.8],
+                          [0.8, 1.25], [0.8, 1.25]]) * 1e-9
+C3_RHO = 1.276e-9
+"""Density at which C_i of paper_fig4's subsatellite reaches 3 at 1000 m (Eq. 2: 2.2 x 1 m^2, 20 kg, 160 km)."""
+REALISTIC = {k: v for k, v in load_scenario("realistic").items()
+             if k.startswith(("sensor_", "reel_")) or k in ("sensing",)}
+
+
+def _run(overrides: dict[str, Any]) -> dict[str, Any]:
+    from tether_sim.control import make_controller
+    from tether_sim.core.simulation import Simulation
+
+    t0 = time.perf_counter()
+    try:
+        p = load_scenario("paper_fig4", overrides)
+        sim = Simulation(p)
+        law = make_controller(p["controller"], sim.params)
+        res = sim.run(controller=law)
+    except Exception as exc:  # a refused or failed run is a row with its reason (exceptions may not pickle)
+        return {**overrides, "error": f"{type(exc).__name__}: {exc}", "pp_deg": math.inf, "crossings": math.nan,
+                "max_deg": math.nan, "peak_rate_m_s": math.nan, "estimator": None}
+    m = closed_loop_metrics(res)
+    errors = getattr(law, "errors", None)
+    return {**{k: overrides[k] for k in overrides if k.startswith(("rho_", "design_", "seed"))}, **m,
+            "estimator": errors() if callable(errors) else None, "wall_s": time.perf_counter() - t0}
+
+
+def grid_cases(n: int, seed: int = 20) -> list[dict[str, Any]]:
+    rng = np.random.default_rng(seed)
+    levels = np.linspace(0.8e-9, 1.25e-9, n)
+    cases = []
+    for i, d in enumerate(levels):
+        for j, nt in enumerate(levels):
+            cd, mass, level = rng.uniform(0.8, 1.2), rng.uniform(0.9, 1.1), rng.uniform(0.7, 1.3)
+            # the plant has no steady state at 1000 m once C_i >= 3 (level x rho > 1.276e-9): such a run
+            # starts at the length where the densest arc gives C_i = 2.5
+            length = max(1000.0, 1000.0 * 3.0 / 2.5 * max(d, nt) * level / C3_RHO)
+            cases.append({"controller": "robust", "orbits": 8.0, **REALISTIC, "seed": i * n + j,
+                          "tether_length_m": float(length),
+                          "rho_day_kg_m3": float(d * level), "rho_night_kg_m3": float(nt * level),
+                          "design_drag_coefficient": 2.2 * cd, "design_mass_kg": 20.0 * mass})
+    return cases
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sections", default="fig4,grid,adversary")
+    ap.add_argument("--grid", type=int, default=17)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--orbits", type=int, default=8)
+    ap.add_argument("--laws", default="robust,rupp")
+    ap.add_argument("--popsize", type=int, default=1)
+    ap.add_argument("--maxiter", type=int, default=1)
+    ap.add_argument("--bound-iter", type=int, default=40)
+    ap.add_argument("--json", dest="json_path", default=None)
+    args = ap.parse_args()
+    sections = args.sections.split(",")
+    out: dict[str, Any] = {"loadavg_start": open("/proc/loadavg").read().split()[:3]}
+    if "fig4" in sections:
+        perfect = _run({"controller": "robust", "orbits": 12.0})
+        real = _run({"controller": "robust", "orbits": 12.0, **REALISTIC})
+        out["fig4"] = {"perfect_pp_deg": perfect["pp_deg"], "realistic_pp_deg": real["pp_deg"],
+                       "realistic_crossings": real["crossings"], "estimator": real["estimator"]}
+        print(f"fig4: perfect {perfect['pp_deg']:.3f} deg, realistic {real['pp_deg']:.3f} deg p-p "
+              f"(goal <= 1), estimator {real['estimator']}", flush=True)
+    if "grid" in sections:
+        cases = grid_cases(args.grid)
+        t0 = time.perf_counter()
+        with Pool(args.workers) as pool:
+            rows = pool.map(_run, cases, chunksize=1)
+        for r in rows:
+            if "error" in r:
+                print("refused:", r["error"], flush=True)
+        pp = np.array([r["pp_deg"] for r in rows])
+        ok = [r["pp_deg"] <= 5.0 and r["crossings"] == 0 and r["max_deg"] < 75.0 and r["peak_rate_m_s"] <= 0.2 + 1e-9
+              for r in rows]
+        worst = rows[int(np.argmax(pp))]
+        out["grid"] = {"n": args.grid, "runs": len(rows), "met": int(sum(ok)), "worst_pp_deg": float(pp.max()),
+                       "median_pp_deg": float(np.median(pp)), "worst_case": worst,
+                       "max_theta_rms_deg": max(r["estimator"]["theta_rms_deg"] for r in rows if r["estimator"]),
+                       "wall_s": time.perf_counter() - t0}
+        print(f"grid {args.grid}x{args.grid}: {sum(ok)}/{len(rows)} within the goals; worst {pp.max():.2f} deg, "
+              f"median {np.median(pp):.2f} deg; worst case {json.dumps(worst)}", flush=True)
+    if "adversary" in sections:
+        from tether_sim.control.adversary import Adversary
+        from tether_sim.control.clairvoyant import clairvoyant_bound
+        from tether_sim.control.uncertainty import run_case
+
+        out["adversary"] = {}
+        for law in args.laws.split(","):
+            t0 = time.perf_counter()
+            adv = Adversary(law, orbits=args.orbits)
+            r = adv.search(popsize=args.popsize, maxiter=args.maxiter, init_histories=[WORST_HISTORY],
+                           workers=args.workers)
+            res, m = run_case(law, {"orbits": float(args.orbits)}, history=r.history)
+            b = clairvoyant_bound(r.history, res.length_rate_m_s[1:], {"orbits": float(args.orbits)},
+                                  max_iter=args.bound_iter)
+            entry = {"worst_pp_deg": r.score_deg, "evaluations": r.evaluations, "budget": r.budget,
+                     "history_kg_m3": r.history.tolist(), "bound_pp_deg": b.pp_deg,
+                     "bound_replay_pp_deg": b.replay_pp_deg, "bound_iterations": b.iterations,
+                     "regret_deg": r.score_deg - b.pp_deg,
+                     "ratio": r.score_deg / b.pp_deg if b.pp_deg > 0 else math.inf,
+                     "wall_s": time.perf_counter() - t0}
+            out["adversary"][law] = entry
+            print(f"adversary {law}: worst found {r.score_deg:.2f} deg ({r.evaluations} runs), clairvoyant bound "
+                  f"{b.pp_deg:.2f} deg (replayed {b.replay_pp_deg:.2f}), regret {entry['regret_deg']:.2f} deg, "
+                  f"ratio {entry['ratio']:.2f}", flush=True)
+    out["loadavg_end"] = open("/proc/loadavg").read().split()[:3]
+    print("load average", out["loadavg_start"], "->", out["loadavg_end"])
+    if args.json_path:
+        with open(args.json_path, "w") as f:
+            json.dump(out, f, indent=1, default=float)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
