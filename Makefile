@@ -42,7 +42,9 @@ test-fast: venv
 test-fuzz: venv
 	HYPOTHESIS_PROFILE=release $(BIN)/python -m pytest -ra -q -m fuzz
 
+# Benchmarks: heyoka (bench_peers.py's peer) is installed here only, never by the package or `make test`.
 bench: venv
+	$(BIN)/python -m pip install --quiet -r requirements-bench.txt
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 # The committed reference bag (bags/reference/paper_fig4): the Fig. 4 run of the real nodes.

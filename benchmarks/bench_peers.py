@@ -1,0 +1,342 @@
+"""tether_sim against its peers, heyoka and scipy's DOP853, in one run (a script, not a test).
+
+The same problem for every contender: Eq. (1) with Psi as the independent
+variable, the drag parameter C switched exactly at every day/night switch
+(a runtime parameter of heyoka, set at each switch; the arc's constant of
+scipy), the crossings of the local horizontal (theta = pi/2 + k pi) located
+as events.  heyoka runs at tol 1e-14, scipy's DOP853 at rtol 1e-13,
+atol 1e-15.  Accuracy of every contender is measured against a sharp
+reference: heyoka in extended precision (80-bit long double, tol 1e-19) when
+the platform has it, else heyoka at machine epsilon.
+
+Workloads:
+
+1. Fig. 4 (paper_fig4, 12 orbits): theta at every recorded sample of
+   ``Simulation.run()`` (2,173 on the 2-degree grid) and every crossing.
+2. Fig. 4, final state and crossings only (``taylor.run`` without samples).
+3. The batch of ``benchmarks/bench_core.py`` (10,000 parameter sets,
+   altitude 140-220 km, 12 orbits): crossing yes/no (first crossing) and the
+   final state.  tether_sim: ``simulate_batch`` (numba threads over the cores);
+   heyoka: ``taylor_adaptive_batch`` with its recommended SIMD width, one
+   thread; scipy: a random sample of trajectories, scaled to 10,000.
+
+Timings are interleaved (each repeat runs every contender once, in turn) and
+the fastest repeat is kept: the least disturbed by other load on a shared
+machine.  The load average is printed at the start and the end.
+
+heyoka is a benchmark-only dependency (requirements-bench.txt, ``make bench``)::
+
+    .venv/bin/python benchmarks/bench_peers.py [--repeat 30] [--batch-repeat 3] [--sample 40]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "test"))  # the independent scipy arc bounds shared with the tests
+
+from scipy_reference import arc_bounds, rhs  # noqa: E402
+
+try:
+    import heyoka as hy
+except ImportError:  # pragma: no cover - the benchmark's own dependency
+    raise SystemExit("bench_peers.py needs heyoka: pip install -r requirements-bench.txt (make bench does)")
+
+from tether_sim.core.integrators import taylor as kernels  # noqa: E402
+from tether_sim.core.simulation import Simulation, simulate_batch  # noqa: E402
+
+HEYOKA_TOL = 1e-14
+SCIPY_RTOL, SCIPY_ATOL = 1e-13, 1e-15
+N_BATCH = 10_000
+ORBITS_BATCH = 12.0
+GOALS = {"fig4 samples": 1.0, "fig4 final": 0.8, "batch": 0.67}
+"""Goal of each workload: tether_sim time / heyoka time at most this."""
+
+
+def load() -> str:
+    return ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def interleaved(fns: dict[str, Callable[[], object]], repeat: int) -> dict[str, float]:
+    """Fastest wall time (s) of each function over ``repeat`` rounds, every round calling each once in turn."""
+    best = {k: math.inf for k in fns}
+    for _ in range(repeat):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return best
+
+
+# --- heyoka -------------------------------------------------------------------------------------------------
+def heyoka_system():
+    th, w = hy.make_vars("th", "w")
+    return [(th, w), (w, hy.cos(th) * (hy.par[0] - 3.0 * hy.sin(th)))], hy.cos(th)
+
+
+class HeyokaScalar:
+    """Eq. (1) in heyoka: C = par[0], set at each switch; crossings as non-terminal events on cos(theta)."""
+
+    def __init__(self, tol: float = HEYOKA_TOL, fp_type: type = float):
+        sys_, ev = heyoka_system()
+        self.crossings: list[float] = []
+
+        def cb(_ta, t, _d_sgn) -> None:
+            self.crossings.append(float(t))
+
+        self.fp = fp_type
+        self.ta = hy.taylor_adaptive(sys_, np.array([0.0, 0.0], dtype=fp_type), pars=np.array([0.0], dtype=fp_type),
+                                     tol=fp_type(tol), fp_type=fp_type, nt_events=[hy.nt_event(ev, cb, fp_type=fp_type)])
+
+    def reset(self, psi0: float, theta0: float, w0: float) -> None:
+        self.ta.time = self.fp(psi0)
+        self.ta.state[:] = np.array([theta0, w0], dtype=self.fp)
+        self.ta.reset_cooldowns()
+        self.crossings = []
+
+    def fig4(self, sim: Simulation, arcs: list[tuple[float, float, bool]], grid_per_arc: list[np.ndarray] | None
+             ) -> np.ndarray | None:
+        """Arc by arc; theta at every sample (``grid_per_arc``: each arc's samples in (a, b], its end last)."""
+        self.reset(sim.psi_start, sim.theta_start, sim.theta_prime_start)
+        ta = self.ta
+        out = [np.array([sim.theta_start])] if grid_per_arc is not None else None
+        for i, (a, b, day) in enumerate(arcs):
+            ta.pars[0] = self.fp(sim.c_day if day else sim.c_night)
+            if grid_per_arc is None:
+                ta.propagate_until(self.fp(b))
+            else:
+                g = grid_per_arc[i]
+                res = ta.propagate_grid(np.concatenate([[ta.time], g]).astype(self.fp))
+                out.append(res[-1][1:, 0])  # type: ignore[union-attr]
+        return None if out is None else np.concatenate(out).astype(float)
+
+
+class HeyokaBatch:
+    """Eq. (1) in heyoka's batch mode: ``size`` SIMD lanes, each with its own switches, C and first crossing."""
+
+    def __init__(self, size: int):
+        sys_, ev = heyoka_system()
+        self.size = size
+        self.first = np.full(size, np.nan)
+
+        def cb(_ta, t, _d_sgn, lane) -> None:
+            if math.isnan(self.first[lane]):
+                self.first[lane] = t
+
+        self.ta = hy.taylor_adaptive_batch(sys_, np.zeros((2, size)), pars=np.zeros((1, size)), tol=HEYOKA_TOL,
+                                           nt_events=[hy.nt_event_batch(ev, cb)])
+
+    def run(self, psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orbits: float
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(first crossing psi or NaN, theta_end, theta'_end) of every set, ``size`` sets at a time.
+
+        Every set starts at dawn (psi0 = -psi1) and runs whole orbits, so each has 2 * orbits arcs, in step.
+        """
+        n = psi1.size
+        first, th_end, w_end = np.full(n, np.nan), np.empty(n), np.empty(n)
+        ta, m = self.ta, self.size
+        narcs = int(round(2 * orbits))
+        for s in range(0, n, m):
+            sl = slice(s, min(s + m, n))
+            k = sl.stop - sl.start
+            p1 = np.resize(psi1[sl], m)
+            cd, cn = np.resize(c_day[sl], m), np.resize(c_night[sl], m)
+            ta.set_time(-p1)
+            ta.state[0] = np.arcsin(cd / 3.0)
+            ta.state[1] = 0.0
+            ta.reset_cooldowns()
+            self.first[:] = np.nan
+            for j in range(narcs):
+                day = j % 2 == 0
+                ta.pars[0] = cd if day else cn
+                # arc j ends at dusk (psi1 + 2 pi q) or dawn (2 pi (q+1) - psi1)
+                q = j // 2
+                ta.propagate_until(p1 + 2 * math.pi * q if day else 2 * math.pi * (q + 1) - p1)
+            first[sl] = self.first[:k]
+            th_end[sl] = ta.state[0][:k]
+            w_end[sl] = ta.state[1][:k]
+        return first, th_end, w_end
+
+
+# --- scipy ------------------------------------------------------------------------------------------------
+def _horizon(_t, yy, _c):
+    return math.cos(yy[0])
+
+
+def scipy_fig4(sim: Simulation, arcs, grid_per_arc) -> tuple[np.ndarray | None, list[float]]:
+    y = np.array([sim.theta_start, sim.theta_prime_start])
+    out = [np.array([sim.theta_start])] if grid_per_arc is not None else None
+    cross: list[float] = []
+    for i, (a, b, day) in enumerate(arcs):
+        t_eval = None if grid_per_arc is None else np.clip(grid_per_arc[i], a, b)
+        sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=SCIPY_RTOL, atol=SCIPY_ATOL, t_eval=t_eval,
+                        events=_horizon, args=(sim.c_day if day else sim.c_night,))
+        if out is not None:
+            out.append(sol.y[0])
+        cross.extend(float(t) for t in sol.t_events[0])
+        y = sol.y[:, -1]
+    return (None if out is None else np.concatenate(out)), cross
+
+
+def scipy_final(psi1: float, c_day: float, c_night: float, orbits: float) -> tuple[float, float, float]:
+    y = np.array([math.asin(c_day / 3.0), 0.0])
+    first = math.nan
+    for a, b, day in arc_bounds(-psi1, -psi1 + 2 * math.pi * orbits, psi1):
+        sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=SCIPY_RTOL, atol=SCIPY_ATOL, events=_horizon,
+                        args=(c_day if day else c_night,))
+        if math.isnan(first) and sol.t_events[0].size:
+            first = float(sol.t_events[0][0])
+        y = sol.y[:, -1]
+    return first, float(y[0]), float(y[1])
+
+
+# --- tether_sim ---------------------------------------------------------------------------------------------
+def ts_final(sim: Simulation, xs: list[np.ndarray]) -> tuple[int, float, float]:
+    """The Fig. 4 run without samples: (crossings, theta_end, theta'_end) from ``taylor.run``."""
+    dummy = np.empty(1)
+    _, nx, th, w, _ = kernels.run(sim.theta_start, sim.theta_prime_start, sim.psi_start, sim.psi_end, sim.psi1,
+                                  sim.c_day, sim.c_night, sim.model.width_rad, sim.step_rad, False, dummy, dummy,
+                                  dummy, *xs)
+    return nx, th, w
+
+
+def batch_sets(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """bench_core.py's batch: (psi1, c_day, c_night) of ``n`` sets (same generator and seed)."""
+    rng = np.random.default_rng(2)
+    alt_km = rng.uniform(140.0, 220.0, n)
+    r_e = 6378e3
+    psi1 = math.pi - np.arcsin(r_e / (r_e + alt_km * 1e3))
+    c_night = rng.uniform(0.5, 2.6, n)
+    c_day = np.minimum(c_night * rng.uniform(1.0, 1.12, n), 2.95)
+    return psi1, c_day, c_night
+
+
+def ratio_line(name: str, t_ts: float, t_hy: float) -> str:
+    r = t_ts / t_hy
+    goal = GOALS.get(name)
+    verdict = "" if goal is None else f"  goal <= {goal:g}x: {'met' if r <= goal else 'NOT met'}"
+    return f"    tether_sim / heyoka = {r:.2f}x{verdict}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description="tether_sim vs heyoka vs scipy DOP853")
+    ap.add_argument("--repeat", type=int, default=30, help="interleaved rounds of the Fig. 4 timings")
+    ap.add_argument("--batch-repeat", type=int, default=3, help="interleaved rounds of the batch timings")
+    ap.add_argument("--sample", type=int, default=40, help="scipy trajectories timed for the batch (scaled)")
+    ap.add_argument("--batch", type=int, default=N_BATCH, help="parameter sets of the batch")
+    args = ap.parse_args()
+
+    print(f"python {platform.python_version()}, numpy {np.__version__}, scipy {__import__('scipy').__version__}, "
+          f"numba {__import__('numba').__version__}, heyoka {hy.__version__}, {platform.machine()}, "
+          f"{os.cpu_count()} CPUs")
+    print(f"load average at start: {load()}")
+    sim = Simulation.from_scenario("paper_fig4")
+    res = sim.run()
+    simulate_batch([sim.psi1], [sim.c_day], [sim.c_night], 1.0)  # numba warm-up (cache load)
+    arcs = arc_bounds(sim.psi_start, sim.psi_end, sim.psi1)
+    samples = res.psi
+    grid = [samples[(samples > a + 1e-12) & (samples <= b + 1e-12)] for a, b, _ in arcs]
+    for g, (_, b, _) in zip(grid, arcs):
+        g[-1] = b  # the kernel's arc end may differ from the reference's switch by ~1e-15
+    assert sum(g.size for g in grid) + 1 == samples.size
+
+    t0 = time.perf_counter()
+    hs = HeyokaScalar()
+    print(f"heyoka JIT compile of the scalar integrator: {time.perf_counter() - t0:.2f} s (not timed below)")
+    fp_ref: type = np.longdouble if np.finfo(np.longdouble).eps < 1e-17 else float
+    ref = HeyokaScalar(tol=1e-19 if fp_ref is not float else np.finfo(float).eps, fp_type=fp_ref)
+    th_ref = ref.fig4(sim, arcs, grid)
+    x_ref = np.array(ref.crossings, dtype=float)
+    print(f"reference: heyoka {'long double, tol 1e-19' if fp_ref is not float else 'double, tol = eps'}; "
+          f"{x_ref.size} crossings, first at orbit {(x_ref[0] - sim.psi_start) / (2 * math.pi):.6f}")
+
+    # --- 1 and 2: Fig. 4 ---------------------------------------------------------------------------------
+    th_hy = hs.fig4(sim, arcs, grid)
+    x_hy = np.array(hs.crossings)
+    th_sc, x_sc = scipy_fig4(sim, arcs, grid)
+    xs = [np.empty(10000) for _ in range(3)]
+    nx, th_end_ts, _ = ts_final(sim, xs)
+    x_ts_final = xs[0][:nx].copy()
+    x_ts = np.array([c.psi_rad for c in res.crossings])
+    hs.fig4(sim, arcs, None)
+    th_end_hy = float(hs.ta.state[0])
+    _, x_sc_final = scipy_fig4(sim, arcs, None)
+
+    def acc(th, x) -> str:
+        e_th = float(np.max(np.abs(th - th_ref))) if th is not None else math.nan
+        same = len(x) == x_ref.size
+        e_x = float(np.max(np.abs(np.asarray(x) - x_ref))) if same else math.nan
+        return (f"max |theta error| {e_th:.1e} rad over {samples.size} samples, " if th is not None else "") + (
+            f"{len(x)} crossings, max crossing error {e_x:.1e} rad" if same else f"{len(x)} crossings (ref {x_ref.size})")
+
+    print(f"\n[1] Fig. 4 with samples: {samples.size} samples + crossings (12 orbits)")
+    print(f"    accuracy: tether_sim {acc(res.theta, x_ts)}")
+    print(f"              heyoka     {acc(th_hy, x_hy)}")
+    print(f"              scipy      {acc(th_sc, x_sc)}")
+    t = interleaved({"tether_sim": sim.run, "heyoka": lambda: hs.fig4(sim, arcs, grid)}, args.repeat)
+    t_sc = interleaved({"scipy": lambda: scipy_fig4(sim, arcs, grid)}, max(3, args.repeat // 10))["scipy"]
+    print(f"    time (fastest of {args.repeat} interleaved): tether_sim Simulation.run {t['tether_sim'] * 1e3:.3f} ms, "
+          f"heyoka propagate_grid {t['heyoka'] * 1e3:.3f} ms, scipy DOP853 {t_sc * 1e3:.1f} ms")
+    print(ratio_line("fig4 samples", t["tether_sim"], t["heyoka"]))
+    print(f"    scipy / tether_sim = {t_sc / t['tether_sim']:.0f}x")
+
+    print("\n[2] Fig. 4, final state + crossings only")
+    th_end_ref = float(th_ref[-1])
+    print(f"    accuracy: tether_sim final theta error {abs(th_end_ts - th_end_ref):.1e} rad, {acc(None, x_ts_final)}")
+    print(f"              heyoka     final theta error {abs(th_end_hy - th_end_ref):.1e} rad, {acc(None, hs.crossings)}")
+    print(f"              scipy      {acc(None, x_sc_final)}")
+    t = interleaved({"tether_sim": lambda: ts_final(sim, xs), "heyoka": lambda: hs.fig4(sim, arcs, None)}, args.repeat)
+    t_sc = interleaved({"scipy": lambda: scipy_fig4(sim, arcs, None)}, max(3, args.repeat // 10))["scipy"]
+    print(f"    time (fastest of {args.repeat} interleaved): tether_sim taylor.run {t['tether_sim'] * 1e3:.3f} ms, "
+          f"heyoka propagate_until {t['heyoka'] * 1e3:.3f} ms, scipy DOP853 {t_sc * 1e3:.1f} ms")
+    print(ratio_line("fig4 final", t["tether_sim"], t["heyoka"]))
+    print(f"    scipy / tether_sim = {t_sc / t['tether_sim']:.0f}x")
+
+    # --- 3: batch -----------------------------------------------------------------------------------------
+    psi1, c_day, c_night = batch_sets(args.batch)
+    simd = hy.recommended_simd_size()
+    t0 = time.perf_counter()
+    hb = HeyokaBatch(simd)
+    print(f"\n[3] batch: {args.batch} parameter sets (bench_core.py's), {ORBITS_BATCH:g} orbits, first crossing + "
+          f"final state  (heyoka batch JIT compile {time.perf_counter() - t0:.2f} s, not timed)")
+    b = simulate_batch(psi1, c_day, c_night, ORBITS_BATCH)
+    f_hy, th_hy_b, _ = hb.run(psi1, c_day, c_night, ORBITS_BATCH)
+    idx = np.random.default_rng(5).choice(args.batch, size=min(args.sample, args.batch), replace=False)
+    sc = np.array([scipy_final(psi1[i], c_day[i], c_night[i], ORBITS_BATCH) for i in idx])
+    yes_ts, yes_hy = ~np.isnan(b.first_crossing_psi), ~np.isnan(f_hy)
+    lib = ~yes_ts & ~yes_hy
+    print(f"    crossing yes/no: tether_sim {int(yes_ts.sum())}, heyoka {int(yes_hy.sum())} of {args.batch}; agree on "
+          f"{int(np.sum(yes_ts == yes_hy))}/{args.batch}; first crossing max |diff| "
+          f"{np.nanmax(np.abs(b.first_crossing_psi - f_hy)):.1e} rad; final theta max |diff| (librating) "
+          f"{np.max(np.abs(b.theta_end[lib] - th_hy_b[lib])):.1e} rad")
+    print(f"    scipy sample ({idx.size}): crossing yes/no agrees with tether_sim on "
+          f"{int(np.sum(np.isnan(sc[:, 0]) == np.isnan(b.first_crossing_psi[idx])))}/{idx.size}")
+    t = interleaved({"tether_sim threads": lambda: simulate_batch(psi1, c_day, c_night, ORBITS_BATCH),
+                     "tether_sim serial": lambda: simulate_batch(psi1, c_day, c_night, ORBITS_BATCH, threads=False),
+                     "heyoka": lambda: hb.run(psi1, c_day, c_night, ORBITS_BATCH)}, args.batch_repeat)
+    t_sc = interleaved({"scipy": lambda: [scipy_final(psi1[i], c_day[i], c_night[i], ORBITS_BATCH) for i in idx]},
+                       1)["scipy"] / idx.size * args.batch
+    print(f"    time (fastest of {args.batch_repeat} interleaved): tether_sim simulate_batch {t['tether_sim threads']:.3f} s "
+          f"(numba threads, {os.cpu_count()} cores) / {t['tether_sim serial']:.3f} s (serial), heyoka "
+          f"taylor_adaptive_batch ({simd} lanes, 1 thread) {t['heyoka']:.3f} s, scipy DOP853 {t_sc:.0f} s "
+          f"(scaled from {idx.size})")
+    print(ratio_line("batch", t["tether_sim threads"], t["heyoka"]))
+    print(f"    serial tether_sim / heyoka = {t['tether_sim serial'] / t['heyoka']:.2f}x; "
+          f"scipy / tether_sim = {t_sc / t['tether_sim threads']:.0f}x")
+    print(f"\nload average at end: {load()}")
+
+
+if __name__ == "__main__":
+    main()
