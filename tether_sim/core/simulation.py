@@ -539,6 +539,11 @@ class Stepper:
         self._ex = [np.empty(64), np.empty(64, dtype=np.int64), np.empty(64), np.empty(64)]
         self._work = np.empty((12, dynamics.NSTATE))
         self._ws = np.empty((5, dynamics.NSTATE))
+        # the adaptive steps of a two-level density (those of Simulation.run): the step covering the next
+        # sample, and its crossings not yet reported (a step may span several samples)
+        self._adaptive = not sim.extended and sim.model.width_rad == 0.0
+        self._st = np.zeros(8)
+        self._cbuf = np.empty((3, kernels.CROSS_ROOM))
         self.reset()
 
     def reset(self) -> None:
@@ -561,6 +566,8 @@ class Stepper:
         self._arc_j = 0
         self._h = 0.0
         self._j = 0
+        self._ad_valid = False
+        self._pending: list[tuple[float, float, float]] = []
         a, b = self.peek() if not self.done else (self.psi, self.psi)
         self.tension_n = self._tension(self.sim.model.step_density(a, b), la, lb)
 
@@ -617,6 +624,30 @@ class Stepper:
             return [(h, la)]
         return [(room, la), (h - room, 0.0)]
 
+    def _adaptive_advance(self, c: float, psi_a: float, psi_b: float, found: list[Event]) -> None:
+        """The samples of :func:`kernels.run_adaptive`, one at a time: its very steps and polynomials.
+
+        A step begins the arc at its first sample (or again when C differs from the step's, e.g. after a
+        reel command changed the length); crossings are reported with the sample interval holding them.
+        """
+        st, x = self._st, self._x
+        b = self._arc_end
+        if not self._ad_valid or self._arc_j == 0 or st[kernels.AD_C] != c:
+            st[kernels.AD_MAX] = self.max_abs_theta
+            nx = kernels.adaptive_begin(st, self._u, self._s, self._c, self._cbuf, psi_a, self.theta,
+                                        self.theta_prime, c, b, *x, 0)
+            self._pending += [(x[0][i], x[1][i], x[2][i]) for i in range(min(nx, self.CAPACITY))]
+            self._ad_valid = True
+        th, w, nx = kernels.adaptive_to(st, self._u, self._s, self._c, self._cbuf, psi_b, b, *x, 0)
+        self._pending += [(x[0][i], x[1][i], x[2][i]) for i in range(min(nx, self.CAPACITY))]
+        if self._pending:
+            end = psi_b >= b
+            due = [p for p in self._pending if end or p[0] <= psi_b]
+            self._pending = [p for p in self._pending if not (end or p[0] <= psi_b)]
+            found += [self.sim._crossing(*p) for p in due]
+        self.theta, self.theta_prime = float(th), float(w)
+        self.max_abs_theta = float(st[kernels.AD_MAX])
+
     def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
         """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
 
@@ -639,7 +670,11 @@ class Stepper:
         taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
                   and self.phi == 0.0 and self.phi_prime == 0.0)
         found: list[Event] = []
-        if taylor:
+        if taylor and self._adaptive:
+            c = sim.config.drag_parameter_at_length(rho, self.length_m)
+            self._adaptive_advance(c, psi_a, psi_b, found)
+            la = lb = 0.0
+        elif taylor:
             c = sim.config.drag_parameter_at_length(rho, self.length_m)
             th1, w1, nx, self.max_abs_theta = kernels.taylor_step(self.theta, self.theta_prime, c, h,
                                                                   kernels.order_for(h), psi_a, self._u,
@@ -650,6 +685,7 @@ class Stepper:
             self.theta, self.theta_prime = float(th1), float(w1)
             la = lb = 0.0
         else:
+            self._ad_valid = False
             y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
             x0 = psi_a
             la = lb = 0.0

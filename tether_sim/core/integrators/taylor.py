@@ -265,8 +265,13 @@ def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day:
 
     Writes every step end to ``out_*`` when ``record`` (index 0 is the
     initial state) and up to ``len(x_psi)`` horizontal crossings to ``x_*``.
-    Returns (samples written, crossings found, theta, theta', max |theta|).
+    Returns (samples written, crossings found, theta, theta', max |theta|).  A two-level density
+    (``width`` 0: C constant on each arc) takes adaptive steps (:func:`run_adaptive`, same samples); a smooth
+    blend the fixed steps of the schedule, each with the density at its midpoint.
     """
+    if width == 0.0:
+        return run_adaptive(theta, w, psi0, psi_end, psi1, c_day, c_night, step, record, out_psi, out_theta,
+                            out_w, x_psi, x_theta, x_w)
     u = np.empty(ORDER_MAX + 2)
     s = np.empty(ORDER_MAX + 2)
     co = np.empty(ORDER_MAX + 2)
@@ -318,6 +323,245 @@ def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day:
                 i += 1
         psi = b
     return i, nx, theta, w, max_abs
+
+
+# --- adaptive steps (two-level density: C constant on every arc) -------------------------------------------
+ADAPTIVE_ORDER = 20
+"""Taylor order of an adaptive step: the truncation term exp(-2 (n + 1)) ~ 1e-19 per step (see adaptive_h)."""
+_ADAPTIVE_SAFETY = math.exp(-2.0) * math.exp(-0.7 / (ADAPTIVE_ORDER - 1))
+_SCAN = 16  # sample intervals of a step the crossing bound cannot exclude
+CROSS_ROOM = 2 * _SCAN + 2  # crossings one adaptive step can hold (two per sample interval: touch and return)
+AD_X, AD_XE, AD_TH0, AD_W0, AD_TH1, AD_W1, AD_C, AD_MAX = 0, 1, 2, 3, 4, 5, 6, 7
+"""Slots of an adaptive step's record (float64[8]): start and end Psi, state at both ends, its C, max |theta|."""
+
+
+@njit(cache=True)
+def adaptive_h(u: np.ndarray, n: int) -> float:
+    """Step from the series' own convergence radius: rho = min(|u_m|^(-1/m), m = n-1, n); h = rho e^-2 e^(-0.7/(n-1)).
+
+    The rule of Jorba & Zou (2005) as heyoka uses it: with h = rho / e^2 the truncation term (h / rho)^(n+1)
+    is exp(-2 (n + 1)); the last two coefficients guard against a vanishing odd or even term.
+    A series with both coefficients zero (a steady state) has no bound: inf.
+    """
+    rho = math.inf
+    a = abs(u[n - 1])
+    if a > 0.0:
+        rho = a ** (-1.0 / (n - 1))
+    b = abs(u[n])
+    if b > 0.0:
+        rho = min(rho, b ** (-1.0 / n))
+    return rho * _ADAPTIVE_SAFETY
+
+
+@njit(cache=True)
+def reach(u: np.ndarray, n: int, h: float) -> float:
+    """sum_{k>=1} |u_k| h^k: a bound on |theta(x) - theta(0)| over the whole step 0 <= x <= h (exact for the polynomial)."""
+    r = abs(u[n])
+    for k in range(n - 1, 0, -1):
+        r = r * h + abs(u[k])
+    return r * h
+
+
+@njit(cache=True)
+def scan_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_x: np.ndarray,
+                   out_th: np.ndarray, out_w: np.ndarray) -> int:
+    """Crossings of the local horizontal inside one adaptive step, after the cheap exact exclusion.
+
+    A step whose :func:`reach` stays short of both neighbouring horizontals of theta(0) has none; any other
+    is sampled at _SCAN intervals, and an interval where theta' changes sign without a change of
+    :func:`horizontal_index` is checked at its turning point (a touch and return: two crossings).
+    """
+    k0 = horizontal_index(th0)
+    below = HALF_PI + math.pi * k0
+    room = min(th0 - below, below + math.pi - th0)
+    if reach(u, n, h) * (1.0 + 1e-12) + 1e-14 < room:
+        return 0
+    m = 0
+    xa = 0.0
+    ta = th0
+    wa = poly(u, n, 0.0)[1]
+    ka = k0
+    for i in range(1, _SCAN + 1):
+        xb = h * i / _SCAN
+        tb, wb = poly(u, n, xb)
+        if i == _SCAN:
+            tb = th1
+        kb = horizontal_index(tb)
+        if kb != ka:
+            target = HALF_PI + math.pi * max(ka, kb)
+            xr = _root(u, n, xa, xb, target)
+            if m < out_x.shape[0]:
+                out_x[m] = xr
+                out_th[m] = target
+                out_w[m] = poly(u, n, xr)[1]
+                m += 1
+        elif wa * wb < 0.0:
+            lo, hi = xa, xb
+            flo = wa
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                fm = poly(u, n, mid)[1]
+                if (fm > 0.0) == (flo > 0.0):
+                    lo, flo = mid, fm
+                else:
+                    hi = mid
+                if hi - lo < 1e-15 * (abs(hi) + 1.0):
+                    break
+            xt = 0.5 * (lo + hi)
+            kt = horizontal_index(poly(u, n, xt)[0])
+            if kt != ka and m + 1 < out_x.shape[0]:
+                target = HALF_PI + math.pi * max(ka, kt)
+                for (p, q) in ((xa, xt), (xt, xb)):
+                    xr = _root(u, n, p, q, target)
+                    out_x[m] = xr
+                    out_th[m] = target
+                    out_w[m] = poly(u, n, xr)[1]
+                    m += 1
+        xa, ta, wa, ka = xb, tb, wb, kb
+    return m
+
+
+@njit(cache=True)
+def _turning_theta_newton(u: np.ndarray, n: int, h: float, w0: float, w1: float) -> float:
+    """theta at the root of theta'(x) = 0 on [0, h] (w0, w1 of opposite signs): safeguarded Newton.
+
+    Only the extremum's value is wanted, and it is second order in the root's error, so a few Newton
+    iterations (the second derivative from the polynomial) replace a bisection to the last bit.
+    """
+    lo, hi = 0.0, h
+    x = h * w0 / (w0 - w1)
+    for _ in range(8):
+        d1 = n * u[n]
+        d2 = n * (n - 1) * u[n]
+        for k in range(n - 1, 1, -1):
+            d1 = d1 * x + k * u[k]
+            d2 = d2 * x + k * (k - 1) * u[k]
+        d1 = d1 * x + u[1]
+        if (d1 > 0.0) == (w0 > 0.0):
+            lo = x
+        else:
+            hi = x
+        xn = x - d1 / d2 if d2 != 0.0 else 0.5 * (lo + hi)
+        if not lo < xn < hi:
+            xn = 0.5 * (lo + hi)
+        done = abs(xn - x) < 1e-9 * abs(h)
+        x = xn
+        if done:
+            break
+    return poly(u, n, x)[0]
+
+
+@njit(cache=True)
+def adaptive_step(st: np.ndarray, u: np.ndarray, s: np.ndarray, co: np.ndarray, cbuf: np.ndarray, b: float,
+                  x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray, nx: int) -> int:
+    """Build the step that starts at st[AD_X] from st[AD_TH0], st[AD_W0] with C = st[AD_C] (Eq. 1).
+
+    Its length is :func:`adaptive_h`, cut to end exactly at ``b`` (the arc's end: a switch or the run's end);
+    its end state, crossings (appended to ``x_*`` from ``nx``; the count goes on past their size) and
+    max |theta| are written.  ``cbuf`` (3 x CROSS_ROOM) is scratch for the step's crossings.
+    Returns the new crossing count.
+    """
+    n = ADAPTIVE_ORDER
+    x = st[AD_X]
+    th0 = st[AD_TH0]
+    w0 = st[AD_W0]
+    series(th0, w0, st[AD_C], n, u, s, co)
+    h = adaptive_h(u, n)
+    if not x + h < b - SNAP:  # the last step of the arc (also a non-finite series: it ends the arc)
+        h = b - x
+        st[AD_XE] = b
+    else:
+        st[AD_XE] = x + h
+    th1, w1 = poly(u, n, h)
+    st[AD_TH1] = th1
+    st[AD_W1] = w1
+    cx, cth, cw = cbuf[0], cbuf[1], cbuf[2]
+    m = scan_crossings(u, n, h, th0, th1, cx, cth, cw)
+    for q in range(m):
+        if nx < x_psi.shape[0]:
+            x_psi[nx] = x + cx[q]
+            x_theta[nx] = cth[q]
+            x_w[nx] = cw[q]
+        nx += 1
+    mx = st[AD_MAX]
+    if w0 * w1 < 0.0:  # a turning point inside the step: its |theta| may exceed both ends
+        mx = max(mx, abs(_turning_theta_newton(u, n, h, w0, w1)))
+    st[AD_MAX] = max(mx, abs(th1))
+    return nx
+
+
+@njit(cache=True)
+def adaptive_begin(st: np.ndarray, u: np.ndarray, s: np.ndarray, co: np.ndarray, cbuf: np.ndarray, psi: float,
+                   theta: float,
+                   w: float, c: float, b: float, x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray,
+                   nx: int) -> int:
+    """Start an arc (or restart after a state set from outside) at ``psi`` with C = ``c``: its first step."""
+    st[AD_X] = psi
+    st[AD_TH0] = theta
+    st[AD_W0] = w
+    st[AD_C] = c
+    st[AD_MAX] = max(st[AD_MAX], abs(theta))
+    return adaptive_step(st, u, s, co, cbuf, b, x_psi, x_theta, x_w, nx)
+
+
+@njit(cache=True)
+def adaptive_to(st: np.ndarray, u: np.ndarray, s: np.ndarray, co: np.ndarray, cbuf: np.ndarray, psi: float, b: float,
+                x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray, nx: int) -> tuple[float, float, int]:
+    """(theta, theta', crossings) at ``psi`` on the arc ending at ``b``: steps on until one covers ``psi``.
+
+    theta at ``psi`` is the covering step's polynomial (the samples of a fixed grid come from the steps, not
+    the other way round); at the arc's end it is the last step's end state, which starts the next arc.
+    """
+    while psi > st[AD_XE] and st[AD_XE] < b:
+        st[AD_X] = st[AD_XE]
+        st[AD_TH0] = st[AD_TH1]
+        st[AD_W0] = st[AD_W1]
+        nx = adaptive_step(st, u, s, co, cbuf, b, x_psi, x_theta, x_w, nx)
+    if psi >= b:
+        return st[AD_TH1], st[AD_W1], nx
+    th, w = poly(u, ADAPTIVE_ORDER, psi - st[AD_X])
+    return th, w, nx
+
+
+@njit(cache=True)
+def run_adaptive(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day: float, c_night: float,
+                 step: float, record: bool, out_psi: np.ndarray, out_theta: np.ndarray, out_w: np.ndarray,
+                 x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray) -> tuple[int, int, float, float, float]:
+    """:func:`run` of a two-level density (C constant on each arc) with adaptive steps cut at the switches.
+
+    The samples (when ``record``) are those of :func:`run`: each arc cut into :func:`steps_in` equal
+    intervals <= ``step``, theta and theta' there from the polynomial of the adaptive step covering them.
+    """
+    u = np.empty(ORDER_MAX + 2)
+    s = np.empty(ORDER_MAX + 2)
+    co = np.empty(ORDER_MAX + 2)
+    st = np.zeros(8)
+    cbuf = np.empty((3, CROSS_ROOM))
+    if record:
+        out_psi[0] = psi0
+        out_theta[0] = theta
+        out_w[0] = w
+    i = 1
+    nx = 0
+    st[AD_MAX] = abs(theta)
+    psi = psi0
+    while psi < psi_end - SNAP:
+        b, nsteps = arc_steps(psi, psi_end, psi1, step)
+        h = (b - psi) / nsteps
+        c = c_night + (c_day - c_night) * day_weight(psi + 0.5 * h, psi1, 0.0)
+        nx = adaptive_begin(st, u, s, co, cbuf, psi, theta, w, c, b, x_psi, x_theta, x_w, nx)
+        if record:
+            a = psi
+            for j in range(1, nsteps + 1):
+                p = a + j * h if j < nsteps else b
+                th, wj, nx = adaptive_to(st, u, s, co, cbuf, p, b, x_psi, x_theta, x_w, nx)
+                out_psi[i] = p
+                out_theta[i] = th
+                out_w[i] = wj
+                i += 1
+        theta, w, nx = adaptive_to(st, u, s, co, cbuf, b, b, x_psi, x_theta, x_w, nx)
+        psi = b
+    return i, nx, theta, w, st[AD_MAX]
 
 
 @njit(cache=True)
