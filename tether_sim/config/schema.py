@@ -140,6 +140,8 @@ ORBIT_MODELS = ("ecliptic", "inclined")
 SHADOW_MODELS = ("cylindrical", "conical")
 LENGTH_LAWS = ("rate", "exponential")
 CONTROLLERS = ("none", "rupp", "robust")
+DRAG_ALTITUDES = ("main_body", "subsatellite")
+TETHER_MODELS = ("rigid", "beads")
 
 PARAMS: tuple[Param, ...] = (
     # --- orbit and tether (paper, Nomenclature and Eqs. 2-3) ---
@@ -196,6 +198,27 @@ PARAMS: tuple[Param, ...] = (
           exclusive_min=True, group="tether"),
     Param("length_max_m", float, 100000.0, "m", "Longest tether: deployment stops here", 0.0, None,
           exclusive_min=True, group="tether"),
+    # --- real tether (beyond the paper; the defaults keep the rigid massless tether; core/tether.py) ---
+    Param("drag_altitude", str, "main_body", "", "Where the density acts: main_body (paper: every drag at the "
+          "orbit altitude) or subsatellite (the subsatellite, each tether element and each bead at its own "
+          "altitude, through the density model's local scale height)", choices=DRAG_ALTITUDES, group="tether"),
+    Param("density_scale_height_km", float, 22.0, "km", "Scale height carrying the two_level and smooth "
+          "densities below the orbit (drag_altitude subsatellite; the NRLMSIS models use their own)",
+          1.0, 1000.0, group="tether"),
+    Param("tether_linear_density_kg_m", float, 0.0, "kg/m", "Tether mass per length lambda (0: massless, the "
+          "paper); the tether may weigh at most 10 times the subsatellite", 0.0, 10.0, group="tether"),
+    Param("tether_diameter_m", float, 0.0, "m", "Tether diameter d for its distributed drag (0: no tether drag, "
+          "the paper)", 0.0, 0.1, group="tether"),
+    Param("tether_drag_coefficient", float, 2.2, "1", "Tether drag coefficient C_Dt on d x length (free-molecular "
+          "cylinder, diffuse re-emission: about 2.2)", 0.0, 10.0, exclusive_min=True, group="tether"),
+    Param("tether_model", str, "rigid", "", "Tether: rigid (straight, inextensible: the dumbbell) or beads "
+          "(lumped masses joined by tension-only elastic segments)", choices=TETHER_MODELS, group="tether"),
+    Param("tether_segments", int, 20, "1", "Segments N of the beads tether (N - 1 inner beads)", 1, 200,
+          group="tether"),
+    Param("tether_axial_stiffness_n", float, 4.0e4, "N", "Axial stiffness EA of the beads tether (default: 1 mm "
+          "Dyneema braid class)", 0.0, 1e10, exclusive_min=True, group="tether"),
+    Param("tether_damping_ratio", float, 0.0, "1", "Damping ratio of each beads segment's axial mode (Kelvin-Voigt "
+          "dashpot; acts only while the segment is taut)", 0.0, 10.0, group="tether"),
     # --- initial condition (paper Fig. 4: Psi = -Psi1, theta = theta_01, theta' = 0) ---
     Param("initial_psi_deg", float, float("nan"), "deg", "Initial true anomaly Psi; NaN = -Psi1 (start of day, "
           "as in the paper)", -360.0, 360.0, group="initial"),

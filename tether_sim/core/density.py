@@ -22,7 +22,8 @@ from tether_sim.config.schema import PARAM_BY_NAME, ParameterError
 
 __all__ = ["DensityModel", "TwoLevel", "Nrlmsis", "SmoothTransition", "GeometricTwoLevel", "NrlmsisTrack",
            "make_model", "run_span", "needs_geometry", "check_transition_width",
-           "subsolar_point", "msis_density", "densities_at_altitude", "DEFAULT_SCALE_HEIGHT_KM"]
+           "subsolar_point", "msis_density", "densities_at_altitude", "DEFAULT_SCALE_HEIGHT_KM",
+           "inverse_scale_height"]
 
 
 class DensityModel(ABC):
@@ -331,3 +332,42 @@ def make_model(params: Mapping[str, Any]) -> DensityModel:
         return Nrlmsis(psi1, params["altitude_km"], params["msis_epoch"], params["f107_sfu"],
                        params["f107a_sfu"], params["ap"])
     raise ParameterError("density_model", f"must be {PARAM_BY_NAME['density_model'].range_text()}, got {name!r}")
+
+
+def inverse_scale_height(params: Mapping[str, Any], model: DensityModel, psi_mid: np.ndarray) -> np.ndarray:
+    """kappa = 1/H (1/m) of every step: rho(h - dh) = rho(h) exp(kappa dh) below the orbit (drag_altitude).
+
+    0 everywhere for ``drag_altitude: main_body`` (the paper).  two_level and smooth:
+    1 / ``density_scale_height_km``.  nrlmsis and nrlmsis_track: the model's own secant over the tether's
+    initial length, ln(rho(h - l0) / rho(h)) / l0, day and night blended as the step's density blends
+    them (nrlmsis) or along the track (nrlmsis_track), so the subsatellite at its initial length
+    feels NRLMSIS at its own altitude.
+    """
+    psi_mid = np.asarray(psi_mid, dtype=float)
+    if params["drag_altitude"] == "main_body":
+        return np.zeros(psi_mid.shape)
+    dh = float(params["tether_length_m"])
+    low_km = params["altitude_km"] - dh / 1e3
+    if model.name == "nrlmsis" and low_km >= 0.0:
+        args = (params["msis_epoch"], params["f107_sfu"], params["f107a_sfu"], params["ap"])
+        day = float(msis_density(low_km, *args, night=False)[0])
+        night = float(msis_density(low_km, *args, night=True)[0])
+        rho = model.step_density_array(psi_mid)
+        span = model.rho_day - model.rho_night
+        wgt = (rho - model.rho_night) / span if span != 0.0 else np.ones(psi_mid.shape)
+        low = night + (day - night) * wgt
+    elif isinstance(model, NrlmsisTrack) and low_km >= 0.0:
+        import pymsis
+
+        lat, lon, when = model.geometry.track(model.grid)
+        k = model.grid.size
+        out = pymsis.calculate(when.astype("datetime64[s]"), lon, lat, np.full(k, float(low_km)),
+                               np.full(k, float(params["f107_sfu"])), np.full(k, float(params["f107a_sfu"])),
+                               np.full((k, 7), float(params["ap"])), version=2.1)
+        low = np.interp(psi_mid, model.grid, np.asarray(out[:, pymsis.Variable.MASS_DENSITY], dtype=float))
+        rho = model.step_density_array(psi_mid)
+    else:
+        return np.full(psi_mid.shape, 1.0 / (params["density_scale_height_km"] * 1e3))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kappa = np.log(low / rho) / dh
+    return np.asarray(np.where(np.isfinite(kappa), kappa, 1.0 / (params["density_scale_height_km"] * 1e3)))

@@ -25,7 +25,8 @@ import numpy as np
 
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
-from tether_sim.core.density import DensityModel, make_model, needs_geometry, run_span
+from tether_sim.core.density import DensityModel, inverse_scale_height, make_model, needs_geometry, run_span
+from tether_sim.core.tether import TetherPhysics
 from tether_sim.errors import TetherSimError
 from tether_sim.core.physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
 from tether_sim.config.schema import ParameterError, load_scenario, validate
@@ -245,8 +246,9 @@ class Simulation:
         self.phi_prime_start = p["initial_phi_rate_rad_s"] / self.config.omega_rad_s
         self.psi_length_limit = self._length_limit_psi()
         self.corotating = bool(p["corotating_atmosphere"])
-        if needs_geometry(p) or self.corotating or self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or \
-                self.phi_prime_start != 0.0:
+        self.tether = TetherPhysics.from_params(p, self.config.orbit_radius_m)
+        if needs_geometry(p) or self.tether.active or self.corotating or self.length_rate_m_s != 0.0 or \
+                self.phi_start != 0.0 or self.phi_prime_start != 0.0:
             steps = (self.psi_end - self.psi_start) / self.step_rad
             if steps > MAX_EXTENDED_STEPS:
                 raise ParameterError("step_deg", f"with orbits = {p['orbits']:g} asks for {steps:.3g} steps of the "
@@ -255,7 +257,7 @@ class Simulation:
         self.wind: tuple[float, float, float] = (self.geometry.wind(p["earth_rotation_rad_s"]) if self.corotating
                                                  else (1.0, 0.0, 0.0))
         self.extended = bool(self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or self.phi_prime_start != 0.0
-                             or self.corotating or needs_geometry(p))
+                             or self.corotating or needs_geometry(p) or self.tether.active)
         """True when the run needs the extended model (dynamics); False: the paper's Taylor kernel."""
         self._schedule: tuple[np.ndarray, np.ndarray] | None = None
         self._switches: np.ndarray | None = None
@@ -272,6 +274,14 @@ class Simulation:
                                  f"C = {c0:.4g} >= 3 has none: give initial_theta_deg")
         self.theta_start = steady_angle(c0) if math.isnan(p["initial_theta_deg"]) else math.radians(
             p["initial_theta_deg"])
+        if self.tether.active and math.isnan(p["initial_theta_deg"]):  # (4') of core/tether.py
+            mid = 0.5 * (self.psi_start + first_end)
+            try:
+                self.theta_start = self.tether.steady_angle(c0, self.model.density(mid), self.length_start_m,
+                                                            float(self._kappa(np.array([mid]))[0]))
+            except ValueError as exc:
+                raise ParameterError("initial_theta_deg", f"NaN asks for the steady angle of the initial arc, "
+                                     f"but the tether's drag has none ({exc}): give initial_theta_deg") from None
         self.theta_prime_start = p["initial_theta_rate_rad_s"] / self.config.omega_rad_s
 
     @classmethod
@@ -335,9 +345,19 @@ class Simulation:
             self._schedule = (np.concatenate(a_parts), np.concatenate(b_parts))
         return self._schedule
 
+    def _kappa(self, psi_mid: np.ndarray) -> np.ndarray:
+        """1/H of the steps with midpoints ``psi_mid`` (1/m; 0 for drag_altitude main_body)."""
+        if not self.tether.at_subsatellite:
+            return np.zeros(np.shape(psi_mid))
+        return inverse_scale_height(self.params, self.model, psi_mid)
+
     def step_q(self, psi_a: float, psi_b: float, rho: float, la: float, lb: float) -> np.ndarray:
         """The dynamics parameter vector of a step (drag of density ``rho``, length law la, lb)."""
-        return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), *self.wind, psi_a)
+        if not self.tether.active:
+            return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), *self.wind, psi_a)
+        kappa = float(self._kappa(np.array([0.5 * (psi_a + psi_b)]))[0])
+        return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), *self.wind, psi_a, kappa,
+                               self.tether.drag_per_rho * rho, self.tether.mu_per_m)
 
     def summary(self) -> dict[str, Any]:
         """Derived quantities of the configuration (Eqs. 2-10), for reports and JSON."""
@@ -439,6 +459,9 @@ class Simulation:
         qs[:, 2] = self.config.drag_scale_m(rho)
         qs[:, 3], qs[:, 4], qs[:, 5] = self.wind
         qs[:, 6] = pa
+        qs[:, 7] = self._kappa(0.5 * (pa + pb))
+        qs[:, 8] = self.tether.drag_per_rho * rho
+        qs[:, 9] = self.tether.mu_per_m
         y0 = np.array([self.theta_start, self.theta_prime_start, self.phi_start, self.phi_prime_start,
                        self.length_start_m])
         out_y = np.empty((pa.size + 1, dynamics.NSTATE))

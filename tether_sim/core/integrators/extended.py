@@ -30,6 +30,15 @@ w = (0, 1 - (omega_E/omega) cos i, (omega_E/omega) sin i cos u) on an orbit
 of inclination i at argument of latitude u.  At phi = 0 and l' = 0, (E1) is
 the paper's Eq. (1), theta'' = cos(theta) (C - 3 sin(theta)).
 
+A real tether (:mod:`tether_sim.core.tether`, derivation there): with
+kI = 1 + mu l / 3 (mu = lambda / m, the tether's inertia and gravity-gradient
+torque) the factor 2 l'/l of (E1)-(E2) becomes I'/I = (2 l'/l)(1 + mu l/2)/kI
+and the generalised forces are divided by kI; drag at the subsatellite's
+altitude multiplies a by exp(kappa l cos(phi) cos(theta)) (kappa = 1/H); the
+tether's drag adds Q_t = -dt |w_n| (w . dr_hat) l^2 F1(kappa l cos(phi) cos(theta))
+with dt = rho C_Dt d R^2 / (2 m) and w_n the wind normal to the tether.  With
+mu = kappa = dt = 0 the code takes the paper's arithmetic unchanged.
+
 The length obeys l' = la + lb l over a step (la, lb fixed per step: a
 constant reel rate, an exponential law, or a commanded rate held over the
 step), so l'' = lb l'.
@@ -56,9 +65,12 @@ from numba import njit
 from tether_sim.core.integrators.dop853_tableau import A12, B, C12
 from tether_sim.core.integrators.taylor import horizontal_index
 from tether_sim.core.physics import HALF_PI
+from tether_sim.core.tether import moment
+
+_moment = njit(cache=True)(moment)
 
 NSTATE = 5  # theta, theta', phi, phi', l
-NQ = 7  # per-step parameters, see _q_doc
+NQ = 10  # per-step parameters, see _q_doc
 MAX_PHASE_STEP = 0.1  # rad of theta or phi per substep: RK8 truncation ~ (2 x 0.1)^9 / 9! ~ 1e-12 at worst
 # Substeps one step may take: 20000 x 0.1 rad is ~300 turns of the tether in one step, far above any rate the
 # schema admits at the start (1 rad/s, 30 deg steps: ~6000); reached only by a rotor spun up by retrieval.
@@ -75,30 +87,38 @@ _C = np.ascontiguousarray(C12)
 
 _q_doc = """q[0] la (m/rad), q[1] lb (1/rad): l' = la + lb l;  q[2] d0 = rho C_D A R^2/(2 m) (m);
 q[3] wy, q[4] wz amplitude (wind in units of R omega; wz = q[4] cos(Psi + q[5]));  q[5] u - Psi (rad);
-q[6] Psi at the start of the step (rad)."""
+q[6] Psi at the start of the step (rad);  q[7] kappa = 1/H (1/m; 0: every density at the main body);
+q[8] dt = rho C_Dt d R^2/(2 m) (tether drag, 1);  q[9] mu = lambda / m (1/m)."""
 
 
 def make_q(la: float, lb: float, d0: float, wy: float = 1.0, wz_amp: float = 0.0, u_offset: float = 0.0,
-           psi_a: float = 0.0) -> np.ndarray:
+           psi_a: float = 0.0, kappa: float = 0.0, dt: float = 0.0, mu: float = 0.0) -> np.ndarray:
     """The per-step parameter vector of :func:`rhs` (see the module docstring)."""
-    return np.array([la, lb, d0, wy, wz_amp, u_offset, psi_a], dtype=np.float64)
+    return np.array([la, lb, d0, wy, wz_amp, u_offset, psi_a, kappa, dt, mu], dtype=np.float64)
 
 
 @njit(cache=True)
-def _drag(x: float, q: np.ndarray) -> tuple[float, float]:
-    """(a_y, a_z): drag acceleration / omega^2 (m) at offset x from the step start."""
-    wy = q[3]
-    wz = q[4] * math.cos(q[6] + x + q[5]) if q[4] != 0.0 else 0.0
+def _wind(x: float, q: np.ndarray) -> tuple[float, float]:
+    """(w_y, w_z): the wind relative to the atmosphere (units of R omega) at offset x from the step start."""
+    return q[3], q[4] * math.cos(q[6] + x + q[5]) if q[4] != 0.0 else 0.0
+
+
+@njit(cache=True)
+def _drag(x: float, q: np.ndarray, drop: float) -> tuple[float, float]:
+    """(a_y, a_z): drag acceleration / omega^2 (m) at offset x, ``drop`` m below the main body."""
+    wy, wz = _wind(x, q)
     wn = math.sqrt(wy * wy + wz * wz)
-    return -q[2] * wn * wy, -q[2] * wn * wz
+    d0 = q[2] * math.exp(q[7] * drop) if q[7] != 0.0 else q[2]
+    return -d0 * wn * wy, -d0 * wn * wz
 
 
 @njit(cache=True)
 def _terms(x: float, y: np.ndarray, q: np.ndarray) -> tuple[float, float, float, float, float, float, float, float]:
     """What (E1)-(E3) share at offset ``x``: l', the drag (ay, az), sin/cos of theta and phi, 1 + theta'."""
     ldot = q[0] + q[1] * y[4]
-    ay, az = _drag(x, q)
-    return ldot, ay, az, math.sin(y[0]), math.cos(y[0]), math.sin(y[2]), math.cos(y[2]), 1.0 + y[1]
+    s, c, sp, cp = math.sin(y[0]), math.cos(y[0]), math.sin(y[2]), math.cos(y[2])
+    ay, az = _drag(x, q, y[4] * cp * c)
+    return ldot, ay, az, s, c, sp, cp, 1.0 + y[1]
 
 
 @njit(cache=True)
@@ -107,10 +127,26 @@ def rhs(x: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
     w, v, ln = y[1], y[3], y[4]
     ldot, ay, az, s, c, sp, cp, one = _terms(x, y, q)
     out[0] = w
-    out[1] = -2.0 * (ldot / ln - sp / cp * v) * one - 3.0 * s * c - ay * c / (ln * cp)
     out[2] = v
-    out[3] = -2.0 * (ldot / ln) * v - (one * one + 3.0 * c * c) * sp * cp + (ay * sp * s + az * cp) / ln
     out[4] = ldot
+    if q[8] == 0.0 and q[9] == 0.0:
+        out[1] = -2.0 * (ldot / ln - sp / cp * v) * one - 3.0 * s * c - ay * c / (ln * cp)
+        out[3] = -2.0 * (ldot / ln) * v - (one * one + 3.0 * c * c) * sp * cp + (ay * sp * s + az * cp) / ln
+        return
+    mul = q[9] * ln
+    ki = 1.0 + mul / 3.0
+    g = ldot / ln * (1.0 + 0.5 * mul) / ki  # (I'/I) / 2
+    qt = 0.0  # tether drag: Q_theta / (m l^2 cos^2 phi) and Q_phi / (m l^2), over the factor -dt |w_n| F1
+    qp = 0.0
+    if q[8] != 0.0:
+        wy, wz = _wind(x, q)
+        wr = -cp * s * wy + sp * wz  # w . r_hat
+        wn = math.sqrt(max(wy * wy + wz * wz - wr * wr, 0.0))
+        f = -q[8] * wn * _moment(1, q[7] * ln * cp * c)
+        qt = f * (-wy * c) / cp
+        qp = f * (sp * s * wy + cp * wz)
+    out[1] = -2.0 * (g - sp / cp * v) * one - 3.0 * s * c + (-ay * c / (ln * cp) + qt) / ki
+    out[3] = -2.0 * g * v - (one * one + 3.0 * c * c) * sp * cp + ((ay * sp * s + az * cp) / ln + qp) / ki
 
 
 @njit(cache=True)
