@@ -25,7 +25,8 @@ from tether_sim.errors import TetherSimError
 from tether_sim.config.schema import PARAMS, validate
 from tether_sim.config.scenario import load_yaml, rcl_scalar
 from tether_sim.errors import ParameterError
-from tether_sim.studies.sweep import SweepResult, SweepSpec, check_workers
+from tether_sim.studies.sweep import SweepSpec, check_workers
+from tether_sim.studies.sweep_map import SweepResult
 
 pytestmark = pytest.mark.fuzz
 

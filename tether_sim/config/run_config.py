@@ -60,6 +60,15 @@ class RunConfig(Mapping[str, Any]):
     length_rate_m_s: float
     length_min_m: float
     length_max_m: float
+    drag_altitude: str
+    density_scale_height_km: float
+    tether_linear_density_kg_m: float
+    tether_diameter_m: float
+    tether_drag_coefficient: float
+    tether_model: str
+    tether_segments: int
+    tether_axial_stiffness_n: float
+    tether_damping_ratio: float
     # --- initial ---
     initial_psi_deg: float
     initial_theta_deg: float
@@ -81,6 +90,22 @@ class RunConfig(Mapping[str, Any]):
     controller_length_ref_m: float
     controller_preview: bool
     controller_periodic: bool
+    sensing: str
+    seed: int
+    sensor_rate_hz: float
+    sensor_latency_s: float
+    sensor_angle_sigma_deg: float
+    sensor_angle_bias_deg: float
+    sensor_angle_quantum_deg: float
+    sensor_length_sigma_m: float
+    sensor_length_quantum_m: float
+    design_drag_coefficient: float
+    design_mass_kg: float
+    design_area_m2: float
+    # --- tether ---
+    reel_lag_s: float
+    reel_max_rate_m_s: float
+    reel_max_accel_m_s2: float
     # --- runtime ---
     realtime_factor: float
     density_source: str

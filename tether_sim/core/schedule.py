@@ -35,6 +35,7 @@ from tether_sim.config.run_config import RunConfig
 from tether_sim.core.density import needs_geometry, run_span
 from tether_sim.core.orbit import OrbitGeometry
 from tether_sim.core.physics import SNAP, TWO_PI, TetherConfig
+from tether_sim.core.tether import TetherPhysics
 
 __all__ = ["Schedule", "next_switch", "steps_in", "arc_steps", "arc_counts", "paper_edges", "SNAP_TOLERANCE_RAD",
            "is_extended", "length_limit_psi", "run_schedule"]
@@ -164,7 +165,12 @@ class Schedule:
         """The arc holding a step that starts at ``psi`` (clipped to the first and last arcs)."""
         return min(max(bisect.bisect_right(self._edges, psi + SNAP) - 1, 0), max(len(self.counts) - 1, 0))
 
-    def _arc_of_step(self, k: int) -> int:
+    def first_step(self, i: int) -> int:
+        """Index of the first step of arc ``i``."""
+        return self._first[i]
+
+    def arc_of_step(self, k: int) -> int:
+        """The arc holding step ``k``."""
         f = self._first
         i = self._arc
         if not f[i] <= k < f[i + 1]:  # not the arc of the last call (steps are asked for in order)
@@ -173,14 +179,14 @@ class Schedule:
 
     def interval(self, k: int) -> tuple[float, float]:
         """(psi at the start, psi at the end) of step ``k`` (0-based), rad."""
-        i = self._arc_of_step(k)
+        i = self.arc_of_step(k)
         a, b, n, h = self.arc(i)
         j = k - self._first[i]
         return a + j * h, (b if j + 1 == n else a + (j + 1) * h)
 
     def arc_step(self, k: int) -> float:
         """The equal step (b - a) / n of the arc holding step ``k``, rad (the Taylor kernel's step width)."""
-        return self.arc(self._arc_of_step(k))[3]
+        return self.arc(self.arc_of_step(k))[3]
 
     def intervals(self) -> tuple[np.ndarray, np.ndarray]:
         """(psi_a, psi_b) of every step, as arrays (the same values as :meth:`interval`)."""
@@ -216,12 +222,13 @@ class Schedule:
         return x if abs(x - psi) < SNAP_TOLERANCE_RAD else psi
 
 
-def is_extended(cfg: RunConfig, omega_rad_s: float) -> bool:
+def is_extended(cfg: RunConfig, tether: TetherConfig) -> bool:
     """True when the run needs the extended model (reel rate, out-of-plane motion, co-rotating air, orbit
-    geometry beyond the paper's); False: the paper's model and its Taylor kernel."""
+    geometry beyond the paper's, a tether with mass or drag of its own); False: the paper's model and its
+    Taylor kernel."""
     return bool(cfg.length_rate_m_s != 0.0 or math.radians(cfg.initial_phi_deg) != 0.0
-                or cfg.initial_phi_rate_rad_s / omega_rad_s != 0.0 or cfg.corotating_atmosphere
-                or needs_geometry(cfg))
+                or cfg.initial_phi_rate_rad_s / tether.omega_rad_s != 0.0 or cfg.corotating_atmosphere
+                or needs_geometry(cfg) or TetherPhysics.from_params(cfg, tether.orbit_radius_m).active)
 
 
 def length_limit_psi(cfg: RunConfig, psi_start: float, omega_rad_s: float) -> float:
@@ -242,7 +249,7 @@ def run_schedule(cfg: RunConfig, tether: TetherConfig, geometry: OrbitGeometry, 
     entries and exits and the length law's limit."""
     step = math.radians(cfg.step_deg)
     omega = tether.omega_rad_s
-    if not is_extended(cfg, omega):
+    if not is_extended(cfg, tether):
         return Schedule.paper(psi_start, psi_end, tether.shadow[0], step)
     switches = np.concatenate([geometry.switches(psi_start, psi_end), [length_limit_psi(cfg, psi_start, omega)]])
     return Schedule.between(psi_start, psi_end, switches, step)

@@ -26,11 +26,13 @@ import numpy as np
 
 from tether_sim.config.run_config import RunConfig
 from tether_sim.config.scenario import load_scenario
-from tether_sim.core.density import DensityModel, make_model, run_span
+from tether_sim.core.density import DensityModel, inverse_scale_height, make_model, run_span
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
 from tether_sim.core.physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
+from tether_sim.core.reel import ReelActuator
 from tether_sim.core.schedule import Schedule, is_extended, length_limit_psi, next_switch, run_schedule
+from tether_sim.core.tether import TetherPhysics
 from tether_sim.errors import ParameterError, TetherSimError
 
 __all__ = ["Crossing", "SlackEvent", "State", "SimResult", "Simulation", "Stepper", "BatchResult",
@@ -247,7 +249,8 @@ class Simulation:
         self.phi_prime_start = cfg.initial_phi_rate_rad_s / self.config.omega_rad_s
         self.psi_length_limit = length_limit_psi(cfg, self.psi_start, self.config.omega_rad_s)
         self.corotating = bool(cfg.corotating_atmosphere)
-        self.extended = is_extended(cfg, self.config.omega_rad_s)
+        self.tether = TetherPhysics.from_params(cfg, self.config.orbit_radius_m)
+        self.extended = is_extended(cfg, self.config)
         """True when the run needs the extended model (dynamics); False: the paper's Taylor kernel."""
         if self.extended:
             steps = (self.psi_end - self.psi_start) / self.step_rad
@@ -270,6 +273,14 @@ class Simulation:
                                  f"C = {c0:.4g} >= 3 has none: give initial_theta_deg")
         self.theta_start = steady_angle(c0) if math.isnan(cfg.initial_theta_deg) else math.radians(
             cfg.initial_theta_deg)
+        if self.tether.active and math.isnan(cfg.initial_theta_deg):  # (4') of core/tether.py
+            mid = 0.5 * (self.psi_start + first_end)
+            try:
+                self.theta_start = self.tether.steady_angle(c0, self.model.density(mid), self.length_start_m,
+                                                            float(self._kappa(np.array([mid]))[0]))
+            except ValueError as exc:
+                raise ParameterError("initial_theta_deg", f"NaN asks for the steady angle of the initial arc, "
+                                     f"but the tether's drag has none ({exc}): give initial_theta_deg") from None
         self.theta_prime_start = cfg.initial_theta_rate_rad_s / self.config.omega_rad_s
 
     @classmethod
@@ -307,9 +318,19 @@ class Simulation:
         """Every switch of the run inside (psi_start, psi_end) the schedule is cut at, rad."""
         return self.schedule.switches
 
+    def _kappa(self, psi_mid: np.ndarray) -> np.ndarray:
+        """1/H of the steps with midpoints ``psi_mid`` (1/m; 0 for drag_altitude main_body)."""
+        if not self.tether.at_subsatellite:
+            return np.zeros(np.shape(psi_mid))
+        return inverse_scale_height(self.params, self.model, psi_mid)
+
     def step_q(self, psi_a: float, psi_b: float, rho: float, la: float, lb: float) -> np.ndarray:
         """The dynamics parameter vector of a step (drag of density ``rho``, length law la, lb)."""
-        return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), *self.wind, psi_a)
+        if not self.tether.active:
+            return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), *self.wind, psi_a)
+        kappa = float(self._kappa(np.array([0.5 * (psi_a + psi_b)]))[0])
+        return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), *self.wind, psi_a, kappa,
+                               self.tether.drag_per_rho * rho, self.tether.mu_per_m)
 
     def summary(self) -> dict[str, Any]:
         """Derived quantities of the configuration (Eqs. 2-10), for reports and JSON."""
@@ -411,6 +432,9 @@ class Simulation:
         qs[:, 2] = self.config.drag_scale_m(rho)
         qs[:, 3], qs[:, 4], qs[:, 5] = self.wind
         qs[:, 6] = pa
+        qs[:, 7] = self._kappa(0.5 * (pa + pb))
+        qs[:, 8] = self.tether.drag_per_rho * rho
+        qs[:, 9] = self.tether.mu_per_m
         y0 = np.array([self.theta_start, self.theta_prime_start, self.phi_start, self.phi_prime_start,
                        self.length_start_m])
         out_y = np.empty((pa.size + 1, dynamics.NSTATE))
@@ -511,6 +535,12 @@ class Stepper:
         self._ex = [np.empty(64), np.empty(64, dtype=np.int64), np.empty(64), np.empty(64)]
         self._work = np.empty((12, dynamics.NSTATE))
         self._ws = np.empty((5, dynamics.NSTATE))
+        self.reel = ReelActuator.from_params(sim.params)  # (R1): what the winch makes of a commanded rate
+        # the adaptive steps of a two-level density (those of Simulation.run): the step covering the next
+        # sample, and its crossings not yet reported (a step may span several samples)
+        self._adaptive = not sim.extended and sim.model.width_rad == 0.0
+        self._st = np.zeros(8)
+        self._cbuf = np.empty((3, kernels.CROSS_ROOM))
         self.reset()
 
     def reset(self) -> None:
@@ -524,10 +554,12 @@ class Stepper:
         self.length_m = s.length_start_m
         la, lb = s.law_coefficients(s.psi_start)
         self.length_prime = la + lb * self.length_m
+        self.reel.reset(self.length_prime * s.config.omega_rad_s)
         self.steps = 0
         self.slack: SlackEvent | None = None
         self.max_abs_theta = abs(self.theta)
-        self._j = 0
+        self._ad_valid = False
+        self._pending: list[tuple[float, float, float]] = []
         a, b = self.peek() if not self.done else (self.psi, self.psi)
         self.tension_n = self._tension(self.sim.model.step_density(a, b), la, lb)
 
@@ -560,7 +592,7 @@ class Stepper:
     def peek(self) -> tuple[float, float]:
         """(psi at the start, psi at the end) of the next step, rad (the run's :class:`Schedule`)."""
         sched = self.sim.schedule
-        return sched.interval(min(self._j, sched.n_steps - 1)) if sched.n_steps else (self.psi, self.psi)
+        return sched.interval(min(self.steps, sched.n_steps - 1)) if sched.n_steps else (self.psi, self.psi)
 
     def _segments(self, h: float, cmd: float) -> list[tuple[float, float]]:
         """(length of Psi, la) pieces of a commanded step: the command, then 0 once a length limit is reached."""
@@ -574,6 +606,32 @@ class Stepper:
         if room >= h:
             return [(h, la)]
         return [(room, la), (h - room, 0.0)]
+
+    def _adaptive_advance(self, c: float, psi_a: float, psi_b: float, found: list[Event]) -> None:
+        """The samples of :func:`kernels.run_adaptive`, one at a time: its very steps and polynomials.
+
+        A step begins the arc at its first sample (or again when C differs from the step's, e.g. after a
+        reel command changed the length); crossings are reported with the sample interval holding them.
+        """
+        st, x = self._st, self._x
+        sched = self.sim.schedule
+        arc = sched.arc_of_step(self.steps)
+        b = sched.arc(arc)[1]
+        if not self._ad_valid or self.steps == sched.first_step(arc) or st[kernels.AD_C] != c:
+            st[kernels.AD_MAX] = self.max_abs_theta
+            nx = kernels.adaptive_begin(st, self._u, self._s, self._c, self._cbuf, psi_a, self.theta,
+                                        self.theta_prime, c, b, *x, 0)
+            self._pending += [(x[0][i], x[1][i], x[2][i]) for i in range(min(nx, self.CAPACITY))]
+            self._ad_valid = True
+        th, w, nx = kernels.adaptive_to(st, self._u, self._s, self._c, self._cbuf, psi_b, b, *x, 0)
+        self._pending += [(x[0][i], x[1][i], x[2][i]) for i in range(min(nx, self.CAPACITY))]
+        if self._pending:
+            end = psi_b >= b
+            due = [p for p in self._pending if end or p[0] <= psi_b]
+            self._pending = [p for p in self._pending if not (end or p[0] <= psi_b)]
+            found += [self.sim._crossing(*p) for p in due]
+        self.theta, self.theta_prime = float(th), float(w)
+        self.max_abs_theta = float(st[kernels.AD_MAX])
 
     def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
         """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
@@ -590,15 +648,22 @@ class Stepper:
         sim = self.sim
         psi_a, psi_b = self.peek()
         # the Taylor kernel steps by its arc's equal step, the extended model from psi_a to psi_b (as their runs do)
-        h = psi_b - psi_a if sim.extended else sim.schedule.arc_step(self._j)
+        h = psi_b - psi_a if sim.extended else sim.schedule.arc_step(self.steps)
         if length_rate_cmd_m_s is None:
             segments = [(h, *sim.law_coefficients(psi_a))]
         else:
-            segments = [(hh, la, 0.0) for hh, la in self._segments(h, float(length_rate_cmd_m_s))]
+            rate = self.reel.apply(float(length_rate_cmd_m_s), h / sim.config.omega_rad_s)
+            segments = [(hh, la, 0.0) for hh, la in self._segments(h, rate)]
+            if len(segments) > 1 or (rate != 0.0 and segments[0][1] == 0.0):
+                self.reel.stop()  # a length limit stopped the reel within the step
         taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
                   and self.phi == 0.0 and self.phi_prime == 0.0)
         found: list[Event] = []
-        if taylor:
+        if taylor and self._adaptive:
+            c = sim.config.drag_parameter_at_length(rho, self.length_m)
+            self._adaptive_advance(c, psi_a, psi_b, found)
+            la = lb = 0.0
+        elif taylor:
             c = sim.config.drag_parameter_at_length(rho, self.length_m)
             th1, w1, nx, self.max_abs_theta = kernels.taylor_step(self.theta, self.theta_prime, c, h,
                                                                   kernels.order_for(h), psi_a, self._u,
@@ -609,6 +674,7 @@ class Stepper:
             self.theta, self.theta_prime = float(th1), float(w1)
             la = lb = 0.0
         else:
+            self._ad_valid = False
             y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
             x0 = psi_a
             la = lb = 0.0
@@ -633,7 +699,6 @@ class Stepper:
                 raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
         self.length_prime = la + lb * self.length_m
         self.psi = psi_b
-        self._j += 1
         self.steps += 1
         self.tension_n = self._tension(rho, la, lb)
         return found

@@ -15,11 +15,14 @@ request (reliable when every publisher is reliable, transient local when
 every publisher is, so latched events still arrive), with a deep queue
 (:data:`REQUEST_DEPTH`) so a burst is queued, not dropped.  Log time is the simulated time of the
 last /clock message, publish time the message's header stamp where it has
-one.  "The last /clock message" is the one its publisher sent last before
-the message (by the DDS source timestamps), so the log time does not depend
-on the order in which the executor serves the subscriptions.  The executor
-does not dispatch the recorder's subscriptions one message at a time: a
-timer (every ``poll_period_s``, 5 ms) takes everything queued on every
+one.  A recorder stores bytes: a message whose stamp cannot be read (a
+malformed payload, a /clock with negative seconds) is recorded as received
+(log time = the run's sim time at its arrival, publish time = log time)
+with a throttled warning, and never becomes the clock.  "The last /clock
+message" is the one its publisher sent last before the message (by the DDS
+source timestamps), so the log time does not depend on the order in which
+the executor serves the subscriptions.  The executor does not dispatch the
+recorder's subscriptions one message at a time: a timer (every ``poll_period_s``, 5 ms) takes everything queued on every
 topic, a small fraction of an executor cycle per message.  Recording still
 costs the pipeline it records: benchmarks/bench_bag.py measures it 13-24 %
 slower with the recorder (in the bringup's executor or in its own process).
@@ -31,7 +34,6 @@ bag cleanly (also in the bringup, whose nodes are closed before the context).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import threading
 import time
@@ -39,8 +41,6 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-import rclpy
-import rclpy.executors
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -48,7 +48,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from tether_sim import topics as topic_table
 from tether_sim.bag import BagError, BagWriter, clock_ns, get_message_class, has_leading_stamp, qos_to_dict
 from tether_sim.protocol.recorder import ClockIndex, HeldMessages
-from tether_sim.nodes.stamps import steady_clock
+from tether_sim.nodes.stamps import guard_time_source, steady_clock
 
 __all__ = ["Recorder", "TOPICS", "main"]
 
@@ -126,6 +126,7 @@ class Recorder(Node):
         # No parameter services: six fewer entities in every wait of a shared executor.
         node_kwargs.setdefault("start_parameter_services", False)
         super().__init__(node_name, **node_kwargs)
+        guard_time_source(self)  # /clock with use_sim_time:=true (tether_sim.nodes.stamps)
         self.output = Path(output)
         self._explicit = list(topics) if topics is not None else None
         self._wanted: dict[str, str | None] = ({t: TOPICS.get(t) for t in self._explicit}
@@ -143,6 +144,8 @@ class Recorder(Node):
         self._held: HeldMessages[tuple[Callable[[bytes, int], None], bytes]] = HeldMessages(self._clock_index)
         self._lock = threading.Lock()
         self.error: BagError | None = None
+        self.unreadable = 0
+        """Messages recorded without a readable stamp (malformed payloads, negative /clock)."""
         self._on_error = on_error
         self.closed = False
         self._flushed_count = 0
@@ -254,9 +257,32 @@ class Recorder(Node):
     def _clock_writer(self, data: bytes, source_ns: int) -> None:
         if "/clock" not in self.writer.topics:
             self._register("/clock", self._wanted.get("/clock") or "rosgraph_msgs/msg/Clock")
-        sim = clock_ns(data)
+        try:
+            sim = clock_ns(data)
+        except ValueError as exc:
+            sim, why = -1, str(exc)
+        else:
+            why = f"negative time {sim} ns"
+        if sim < 0:  # recorded as received (log time = the run's sim time then), never taken as the clock
+            self._unreadable("/clock", why)
+            log = self._clock_index.sim_time_at(source_ns)
+            self.writer.write("/clock", data, log, log)
+            return
         self._clock_index.add(source_ns, sim)
         self.writer.write("/clock", data, sim, sim)
+
+    def _unreadable(self, topic: str, why: str) -> None:
+        self.unreadable += 1
+        self.get_logger().warning(f"{topic}: recording a message without a readable stamp as received ({why}; "
+                                  f"{self.unreadable} so far)", throttle_duration_sec=2.0)
+
+    def _stamp_or(self, topic: str, data: bytes, log: int) -> int:
+        """The header stamp of ``data``, or ``log`` when it has none that can be read."""
+        try:
+            return clock_ns(data)
+        except ValueError as exc:
+            self._unreadable(topic, str(exc))
+            return log
 
     def _callback_handle(self, topic: str) -> Callable[[bytes, int], None]:
         """Write one message of ``topic`` given its bytes and DDS source timestamp."""
@@ -272,7 +298,7 @@ class Recorder(Node):
                 self._clock_writer(data, source_ns)
         else:
             def write(data: bytes, log: int) -> None:
-                writer.write(topic, data, log, clock_ns(data) if stamped else log)
+                writer.write(topic, data, log, self._stamp_or(topic, data, log) if stamped else log)
 
             def handle(data: bytes, source_ns: int) -> None:
                 if topic not in writer.topics:
@@ -383,7 +409,11 @@ class Recorder(Node):
             except BagError as exc:
                 if self.error is None:
                     self.error = exc
-        self._log_safely("info", f"closed {self.writer.mcap_path}: {self.writer.message_count} messages")
+        written = self.writer.message_count_flushed
+        lost = self.writer.message_count - written
+        self._log_safely("info" if not lost else "error",
+                         f"closed {self.writer.mcap_path}: {written} messages written"
+                         + (f", {lost} taken but not written ({self.error})" if lost else ""))
 
     def _drain_until_quiet(self, quiet_s: float = 0.03, limit_s: float = 1.0) -> None:
         """Take queued messages until none has arrived for ``quiet_s`` (the last ones may still be in
@@ -428,54 +458,41 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from rclpy.utilities import remove_ros_args
-    from rclpy.signals import SignalHandlerOptions
+    """Console script ``recorder`` (``argv`` without the program name; see :mod:`tether_sim.nodes.runner`)."""
+    from tether_sim.nodes import runner
 
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(remove_ros_args(["recorder"] + argv)[1:])
+    args, full = runner.parse("recorder", argv, runner.first_line(__doc__), parser=build_parser())
     stop = threading.Event()
 
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop.set()
+    def make() -> Recorder:
+        return Recorder(args.output or _default_output(), topics=args.topics, chunk_size=args.chunk_size,
+                        flush_interval_s=args.flush_interval, compression=args.compression,
+                        poll_period_s=args.poll_period, on_error=lambda exc: stop.set())
 
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    rclpy.init(args=["recorder"] + argv, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        try:
-            rec = Recorder(args.output or _default_output(), topics=args.topics, chunk_size=args.chunk_size,
-                           flush_interval_s=args.flush_interval, compression=args.compression,
-                           poll_period_s=args.poll_period,
-                           on_error=lambda exc: stop.set())
-        except BagError as exc:
-            print(f"recorder: error: {exc}", file=sys.stderr)
-            return 2
-        executor = rclpy.executors.SingleThreadedExecutor()
-        executor.add_node(rec)
+    def loop(run: runner.Run) -> int:
+        rec = run.nodes[0]
+        assert isinstance(rec, Recorder)
         print(f"recorder: recording to {rec.writer.mcap_path}", flush=True)
-        while not stop.is_set() and rec.error is None:
-            executor.spin_once(timeout_sec=0.1)
+        while not run.stop.is_set() and rec.error is None:
+            run.executor.spin_once(timeout_sec=0.1)
         # Take what is already queued before closing.
         last, quiet, deadline = -1, 0, time.monotonic() + 2.0
         while rec.error is None and quiet < 3 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.02)
+            run.executor.spin_once(timeout_sec=0.02)
             quiet = quiet + 1 if rec.message_count == last else 0
             last = rec.message_count
         err = rec.error
         rec.close()
         err = err or rec.error
         counts = rec.counts()
-        executor.remove_node(rec)
-        rec.destroy_node()
         if err is not None:
             print(f"recorder: error: {err}", file=sys.stderr)
             return 1
         print(f"recorder: wrote {sum(counts.values())} messages on {len(counts)} topics to {rec.writer.path}",
               flush=True)
         return 0
-    finally:
-        if rclpy.ok():
-            rclpy.shutdown()
+
+    return runner.run("recorder", make, full, loop, stop)
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ from tether_sim.config.run_config import RunConfig
 from tether_sim.errors import ParameterError
 from tether_sim.control import make_controller
 from tether_sim.control.laws import ControlLaw
+from tether_sim.control.sensing import SensedLaw
 
 __all__ = ["ControllerSession", "SampleState", "Answer"]
 
@@ -60,9 +61,10 @@ class ControllerSession:
         if law is None:
             raise ParameterError("controller", "the controller node needs a law: rupp or robust (none = no node)")
         self.params = p
-        self.law: ControlLaw = law
+        # sensing: realistic puts the sensor model and the estimator in front of the law (control/sensing.py)
+        self.law: ControlLaw | SensedLaw = law
         self.psi_start = law.psi_start
-        self.omega = law.omega
+        self.omega = float(law.omega)
         self.last_stamp_ns: int | None = None
         self.last_command: float | None = None
         self.answered = 0
