@@ -26,8 +26,10 @@ from tether_sim.control.hinf import closed_loop_norm, hinf_state_feedback, min_g
 from tether_sim.control.laws import REGION, DensityEstimator, ReelLimits, RobustLaw
 from tether_sim.control.model import DesignModel, rhs
 from tether_sim.control.periodic import periodic_optimum
+from tether_sim.config.run_config import RunConfig
 from tether_sim.core.physics import TetherConfig, drag_parameter
-from tether_sim.config.schema import ParameterError, load_scenario
+from tether_sim.config.scenario import load_scenario
+from tether_sim.errors import ParameterError
 from tether_sim.core.simulation import Simulation
 
 REPO = Path(__file__).resolve().parent.parent
@@ -40,7 +42,7 @@ WORST_HISTORY = np.array([[0.9125, 1.1375], [0.9125, 0.8], [1.25, 0.8], [1.25, 0
 
 
 def params(**kw):
-    return load_scenario("paper_fig4", kw)
+    return RunConfig.from_mapping(load_scenario("paper_fig4", kw))
 
 
 def state(psi=0.0, theta=0.5, rate=0.0, length=1000.0):
@@ -223,7 +225,7 @@ def test_paper_fig4_rupp_keeps_it_bounded_but_not_within_5_deg():
 
 
 # Reduced uncertainty set: the corners of the band (the largest day/night steps) and the worst history; the
-# issue's bounds, measured as in the Monte Carlo (README "Libration control").
+# issue's bounds, measured as in the Monte Carlo (docs/control.md).
 # (0.85625e-9, 1.25e-9): a dense pair whose schedule lies on the edge of (P1)'s band (found by `--grid 9`; it
 # was dropped for the (H3) law, 5.22 deg, before SCHEDULE_BAND kept the band inside the region)
 @pytest.mark.parametrize("day,night", [(0.8e-9, 0.8e-9), (1.25e-9, 1.25e-9), (0.8e-9, 1.25e-9), (1.25e-9, 0.8e-9),
@@ -305,7 +307,7 @@ def test_periodic_schedule_with_impossible_or_far_limits():
 
 
 def test_periodic_schedule_needs_the_whole_rate():
-    # the same search with 10 % less rate does not reach 5 deg at the corner (README: 7.4 deg at 0.18 m/s,
+    # the same search with 10 % less rate does not reach 5 deg at the corner (docs/control.md: 7.4 deg at 0.18 m/s,
     # or no schedule inside the region)
     _, _, sched = _corner_schedule(rate=0.18)
     assert sched is None or sched.pp_deg > 5.0
@@ -321,7 +323,7 @@ def test_worst_history_robust_no_worse_than_classical():
 
 
 def test_density_history_model_switches_per_orbit():
-    psi1 = TetherConfig().shadow[0]
+    psi1 = TetherConfig.from_params(RunConfig.from_mapping({})).shadow[0]
     m = DensityHistory(psi1, [[1.0, 2.0], [3.0, 4.0]])
     assert m.density(-psi1 + 0.1) == 1.0 and m.density(psi1 + 0.1) == 2.0
     assert m.density(2 * math.pi - psi1 + 0.1) == 3.0 and m.density(2 * math.pi + psi1 + 0.1) == 4.0

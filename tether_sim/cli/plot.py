@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from tether_sim.config.schema import PARAM_BY_NAME, ParameterError
+from tether_sim.config.schema import PARAM_BY_NAME
+from tether_sim.errors import ParameterError
 from tether_sim.cli import bag as bag_command
 from tether_sim.cli.options import add_output_options, add_param_options, dump_json, input_path, params_from_args
 
@@ -162,7 +163,7 @@ def _sweep_args(p: argparse.ArgumentParser) -> None:
 
 def _sweep_run(args: argparse.Namespace) -> int:
     from tether_sim.plots.figures import plot_floquet, plot_sweep
-    from tether_sim.studies.sweep import SweepResult
+    from tether_sim.studies.sweep_map import SweepResult
 
     res = SweepResult.read_npz(args.npz_path)
     outs = [str(plot_sweep(res, out=args.out, title=args.title, floquet_overlay=not args.no_floquet_overlay))]

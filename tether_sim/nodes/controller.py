@@ -11,9 +11,22 @@ the law's command for the step that starts at that sample; the simulator in
 ``reel_rate_source: command`` holds it over that step (lockstep).  The protocol
 state (stamps, repeats, resets, bad samples) is
 :class:`tether_sim.protocol.controller.ControllerSession`; a sample it cannot use
-gets no command and a throttled warning.  Parameters: the schema's physics,
+gets no command and a throttled warning.
+
+With ``sensing: realistic`` the sensor model (:mod:`tether_sim.control.sensor`) and
+the Kalman filter (:mod:`tether_sim.control.estimator`) run inside this node, in
+front of the law (:class:`tether_sim.control.sensing.SensedLaw`): the node turns
+each true state of the simulator into the samples a deployer's angle sensor and
+reel encoder would give by then (seeded by ``seed``), filters them, and the law
+sees the estimate only.  Inside one node the chain is lockstep by construction
+and equals the library closed loop of the same seed (a separate sensor node
+would add a DDS hop per sample at 1 Hz, ~30 per step, for no other reader).
+Parameters: the schema's physics,
 atmosphere, orbit, initial, integration and control groups; a change rebuilds
 the law, which starts over.
+Clock: none needed (every time it uses is a message stamp; its timers are steady): no /clock
+subscription unless ``use_sim_time:=true`` is given, and then a /clock that is not a time is ignored
+with a warning (:func:`tether_sim.nodes.stamps.guard_time_source`).
 """
 
 from __future__ import annotations
@@ -28,12 +41,12 @@ from sensor_msgs.msg import JointState
 
 from tether_sim.config.schema import PARAMS
 from tether_sim.nodes import qos, runner
+from tether_sim.nodes.stamps import guard_time_source
 from tether_sim.nodes.params import (
     add_parameter_callbacks,
     answer_set_parameters,
     declare_schema_parameters,
     schema_params,
-    use_sim_time_by_default,
 )
 
 if TYPE_CHECKING:
@@ -54,7 +67,7 @@ class ControllerNode(Node):
         from tether_sim.protocol.controller import LENGTH, ControllerSession
 
         super().__init__("controller", **node_kwargs)
-        use_sim_time_by_default(self)
+        guard_time_source(self)  # no foreign clock needed (tether_sim.nodes.stamps)
         self._session_class: type[ControllerSession] = ControllerSession
         self._length_name = LENGTH
         self._values = declare_schema_parameters(self, CONTROLLER_GROUPS, names=_EXTRA, build=ControllerSession)

@@ -1,7 +1,7 @@
 """Declare a node's ROS parameters from :mod:`tether_sim.config.schema` and validate them the same way as the CLI.
 
 Every node uses :func:`declare_schema_parameters` at start (bad values raise
-:class:`~tether_sim.config.schema.ParameterError`, which :func:`tether_sim.nodes.runner.run` turns
+:class:`~tether_sim.errors.ParameterError`, which :func:`tether_sim.nodes.runner.run` turns
 into one error line and exit status 2) and :func:`check_update` in its
 on-set-parameters callback (bad values: ``SetParametersResult(successful=False)``
 and nothing changes).
@@ -20,10 +20,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from tether_sim.errors import TetherSimError
-from tether_sim.config.schema import PARAMS, Param, ParameterError, json_safe, validate
+from tether_sim.config.schema import PARAMS, Param, json_safe, validate
+from tether_sim.errors import ParameterError
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
-           "use_sim_time_by_default", "warn_unknown_overrides", "answer_set_parameters", "add_parameter_callbacks",
+           "warn_unknown_overrides", "answer_set_parameters", "add_parameter_callbacks",
            "checked_build"]
 
 GROUPS = ("physics", "atmosphere", "orbit", "tether", "initial", "integration", "runtime")
@@ -165,12 +166,6 @@ def answer_set_parameters(current: Mapping[str, Any], params: Sequence[Parameter
     except Exception as exc:  # noqa: BLE001 - a callback must never raise: refuse with the reason
         return SetParametersResult(successful=False, reason=f"refused: {type(exc).__name__}: {exc}")
     return SetParametersResult(successful=True)
-
-
-def use_sim_time_by_default(node: Node) -> None:
-    """Follow /clock (the simulator is the time authority) unless ``use_sim_time`` was given explicitly."""
-    if "use_sim_time" not in node._parameter_overrides:  # noqa: SLF001 (explicit overrides win)
-        node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
 
 
 def _first_line(exc: BaseException) -> str:

@@ -35,7 +35,8 @@ import threading
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
 
-from tether_sim.config.schema import Param, check_params_files
+from tether_sim.config.schema import Param
+from tether_sim.config.scenario import check_params_files
 from tether_sim.errors import ParameterError, TetherSimError
 
 if TYPE_CHECKING:
