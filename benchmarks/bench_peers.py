@@ -52,7 +52,7 @@ from scipy_reference import arc_bounds, rhs  # noqa: E402
 try:
     import heyoka as hy
 except ImportError:  # pragma: no cover - the benchmark's own dependency
-    raise SystemExit("bench_peers.py needs heyoka: pip install -r requirements-bench.txt (make bench does)")
+    raise SystemExit("bench_peers.py needs heyoka: pip install -r requirements-bench.txt (make bench does)") from None
 
 from tether_sim.core.integrators import taylor as kernels  # noqa: E402
 from tether_sim.core.simulation import Simulation, simulate_batch  # noqa: E402
@@ -97,8 +97,9 @@ class HeyokaScalar:
             self.crossings.append(float(t))
 
         self.fp = fp_type
-        self.ta = hy.taylor_adaptive(sys_, np.array([0.0, 0.0], dtype=fp_type), pars=np.array([0.0], dtype=fp_type),
-                                     tol=fp_type(tol), fp_type=fp_type, nt_events=[hy.nt_event(ev, cb, fp_type=fp_type)])
+        self.ta = hy.taylor_adaptive(sys_, np.array([0.0, 0.0], dtype=fp_type),
+                                     pars=np.array([0.0], dtype=fp_type), tol=fp_type(tol), fp_type=fp_type,
+                                     nt_events=[hy.nt_event(ev, cb, fp_type=fp_type)])
 
     def reset(self, psi0: float, theta0: float, w0: float) -> None:
         self.ta.time = self.fp(psi0)
@@ -112,7 +113,7 @@ class HeyokaScalar:
         self.reset(sim.psi_start, sim.theta_start, sim.theta_prime_start)
         ta = self.ta
         out = [np.array([sim.theta_start])] if grid_per_arc is not None else None
-        for i, (a, b, day) in enumerate(arcs):
+        for i, (_a, b, day) in enumerate(arcs):
             ta.pars[0] = self.fp(sim.c_day if day else sim.c_night)
             if grid_per_arc is None:
                 ta.propagate_until(self.fp(b))
@@ -278,8 +279,10 @@ def main() -> None:
         e_th = float(np.max(np.abs(th - th_ref))) if th is not None else math.nan
         same = len(x) == x_ref.size
         e_x = float(np.max(np.abs(np.asarray(x) - x_ref))) if same else math.nan
-        return (f"max |theta error| {e_th:.1e} rad over {samples.size} samples, " if th is not None else "") + (
-            f"{len(x)} crossings, max crossing error {e_x:.1e} rad" if same else f"{len(x)} crossings (ref {x_ref.size})")
+        head = f"max |theta error| {e_th:.1e} rad over {samples.size} samples, " if th is not None else ""
+        tail = f"{len(x)} crossings, max crossing error {e_x:.1e} rad" if same else (
+            f"{len(x)} crossings (ref {x_ref.size})")
+        return head + tail
 
     print(f"\n[1] Fig. 4 with samples: {samples.size} samples + crossings (12 orbits)")
     print(f"    accuracy: tether_sim {acc(res.theta, x_ts)}")
@@ -294,8 +297,10 @@ def main() -> None:
 
     print("\n[2] Fig. 4, final state + crossings only")
     th_end_ref = float(th_ref[-1])
-    print(f"    accuracy: tether_sim final theta error {abs(th_end_ts - th_end_ref):.1e} rad, {acc(None, x_ts_final)}")
-    print(f"              heyoka     final theta error {abs(th_end_hy - th_end_ref):.1e} rad, {acc(None, hs.crossings)}")
+    print(f"    accuracy: tether_sim final theta error {abs(th_end_ts - th_end_ref):.1e} rad, "
+          f"{acc(None, x_ts_final)}")
+    print(f"              heyoka     final theta error {abs(th_end_hy - th_end_ref):.1e} rad, "
+          f"{acc(None, hs.crossings)}")
     print(f"              scipy      {acc(None, x_sc_final)}")
     t = interleaved({"tether_sim": lambda: ts_final(sim, xs), "heyoka": lambda: hs.fig4(sim, arcs, None)}, args.repeat)
     t_sc = interleaved({"scipy": lambda: scipy_fig4(sim, arcs, None)}, max(3, args.repeat // 10))["scipy"]
@@ -328,7 +333,8 @@ def main() -> None:
                      "heyoka": lambda: hb.run(psi1, c_day, c_night, ORBITS_BATCH)}, args.batch_repeat)
     t_sc = interleaved({"scipy": lambda: [scipy_final(psi1[i], c_day[i], c_night[i], ORBITS_BATCH) for i in idx]},
                        1)["scipy"] / idx.size * args.batch
-    print(f"    time (fastest of {args.batch_repeat} interleaved): tether_sim simulate_batch {t['tether_sim threads']:.3f} s "
+    print(f"    time (fastest of {args.batch_repeat} interleaved): tether_sim simulate_batch "
+          f"{t['tether_sim threads']:.3f} s "
           f"(numba threads, {os.cpu_count()} cores) / {t['tether_sim serial']:.3f} s (serial), heyoka "
           f"taylor_adaptive_batch ({simd} lanes, 1 thread) {t['heyoka']:.3f} s, scipy DOP853 {t_sc:.0f} s "
           f"(scaled from {idx.size})")

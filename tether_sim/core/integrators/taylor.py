@@ -63,25 +63,33 @@ def series(theta: float, w: float, c: float, n: int, u: np.ndarray, s: np.ndarra
 
     Uses k s_k = sum_j j u_j c_{k-j}, k c_k = -sum_j j u_j s_{k-j} for the
     series of sin/cos(theta), and u_{k+2} = (C c_k - 3 (s*c)_k) / ((k+1)(k+2)).
+    The interior terms of the three sums share one loop (s_k, c_k enter (s*c)_k only at its ends), so
+    the three accumulations run side by side.
     """
     u[0] = theta
     u[1] = w
-    s[0] = math.sin(theta)
-    co[0] = math.cos(theta)
-    for k in range(n - 1):
-        if k > 0:
-            ss = 0.0
-            cc = 0.0
-            for j in range(1, k + 1):
-                ju = j * u[j]
-                ss += ju * co[k - j]
-                cc -= ju * s[k - j]
-            s[k] = ss / k
-            co[k] = cc / k
+    s0 = math.sin(theta)
+    c0 = math.cos(theta)
+    s[0] = s0
+    co[0] = c0
+    u[2] = (c * c0 - 3.0 * (s0 * c0)) / 2.0
+    for k in range(1, n - 1):
+        ku = k * u[k]
+        ss = ku * c0
+        cc = ku * s0
         pp = 0.0
-        for j in range(k + 1):
-            pp += s[j] * co[k - j]
-        u[k + 2] = (c * co[k] - 3.0 * pp) / ((k + 1) * (k + 2))
+        for j in range(1, k):
+            ju = j * u[j]
+            cj = co[k - j]
+            ss += ju * cj
+            cc += ju * s[k - j]
+            pp += s[j] * cj
+        sk = ss / k
+        ck = -cc / k
+        s[k] = sk
+        co[k] = ck
+        pp += s0 * ck + sk * c0
+        u[k + 2] = (c * ck - 3.0 * pp) / ((k + 1) * (k + 2))
 
 
 @njit(cache=True)
@@ -331,6 +339,10 @@ ADAPTIVE_ORDER = 20
 _ADAPTIVE_SAFETY = math.exp(-2.0) * math.exp(-0.7 / (ADAPTIVE_ORDER - 1))
 _SCAN = 16  # sample intervals of a step the crossing bound cannot exclude
 CROSS_ROOM = 2 * _SCAN + 2  # crossings one adaptive step can hold (two per sample interval: touch and return)
+STEP_MAX_RAD = 1.0
+"""Longest adaptive step, rad: below the shortest half period of a libration (pi / sqrt(3) at C = 0), so a
+step holds at most one turning point, and the crossing scan's intervals stay <= 1/16 rad."""
+_LOG_STEP_MAX = math.log(STEP_MAX_RAD / _ADAPTIVE_SAFETY)
 AD_X, AD_XE, AD_TH0, AD_W0, AD_TH1, AD_W1, AD_C, AD_MAX = 0, 1, 2, 3, 4, 5, 6, 7
 """Slots of an adaptive step's record (float64[8]): start and end Psi, state at both ends, its C, max |theta|."""
 
@@ -341,21 +353,23 @@ def adaptive_h(u: np.ndarray, n: int) -> float:
 
     The rule of Jorba & Zou (2005) as heyoka uses it: with h = rho / e^2 the truncation term (h / rho)^(n+1)
     is exp(-2 (n + 1)); the last two coefficients guard against a vanishing odd or even term.
-    A series with both coefficients zero (a steady state) has no bound: inf.
+    A series with both coefficients zero (a steady state) has no bound: STEP_MAX_RAD caps every step.
     """
-    rho = math.inf
+    log_rho = math.inf  # min of the two radii, in logs: one exp instead of two powers
     a = abs(u[n - 1])
     if a > 0.0:
-        rho = a ** (-1.0 / (n - 1))
+        log_rho = -math.log(a) / (n - 1)
     b = abs(u[n])
     if b > 0.0:
-        rho = min(rho, b ** (-1.0 / n))
-    return rho * _ADAPTIVE_SAFETY
+        log_rho = min(log_rho, -math.log(b) / n)
+    if log_rho > _LOG_STEP_MAX:
+        return STEP_MAX_RAD
+    return math.exp(log_rho) * _ADAPTIVE_SAFETY
 
 
 @njit(cache=True)
 def reach(u: np.ndarray, n: int, h: float) -> float:
-    """sum_{k>=1} |u_k| h^k: a bound on |theta(x) - theta(0)| over the whole step 0 <= x <= h (exact for the polynomial)."""
+    """sum_{k>=1} |u_k| h^k: a bound on |theta(x) - theta(0)| over 0 <= x <= h (exact for the polynomial)."""
     r = abs(u[n])
     for k in range(n - 1, 0, -1):
         r = r * h + abs(u[k])
@@ -363,22 +377,37 @@ def reach(u: np.ndarray, n: int, h: float) -> float:
 
 
 @njit(cache=True)
+def poly_reach(u: np.ndarray, n: int, h: float) -> tuple[float, float, float]:
+    """theta(h), theta'(h) (as :func:`poly`) and :func:`reach` of h, in one pass over the coefficients."""
+    th = u[n]
+    dth = n * u[n]
+    r = abs(u[n])
+    for k in range(n - 1, 0, -1):
+        th = th * h + u[k]
+        dth = dth * h + k * u[k]
+        r = r * h + abs(u[k])
+    return th * h + u[0], dth, r * h
+
+
+@njit(cache=True)
+def may_cross(th0: float, reach_rad: float) -> bool:
+    """False when a step starting at ``th0`` that moves theta by at most ``reach_rad`` meets no horizontal."""
+    below = HALF_PI + math.pi * horizontal_index(th0)
+    room = min(th0 - below, below + math.pi - th0)
+    return not reach_rad * (1.0 + 1e-12) + 1e-14 < room
+
+
+@njit(cache=True)
 def scan_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_x: np.ndarray,
                    out_th: np.ndarray, out_w: np.ndarray) -> int:
-    """Crossings of the local horizontal inside one adaptive step, after the cheap exact exclusion.
+    """Crossings of the local horizontal inside one adaptive step that :func:`may_cross` did not exclude.
 
-    A step whose :func:`reach` stays short of both neighbouring horizontals of theta(0) has none; any other
-    is sampled at _SCAN intervals, and an interval where theta' changes sign without a change of
+    The step is sampled at _SCAN intervals, and an interval where theta' changes sign without a change of
     :func:`horizontal_index` is checked at its turning point (a touch and return: two crossings).
     """
     k0 = horizontal_index(th0)
-    below = HALF_PI + math.pi * k0
-    room = min(th0 - below, below + math.pi - th0)
-    if reach(u, n, h) * (1.0 + 1e-12) + 1e-14 < room:
-        return 0
     m = 0
     xa = 0.0
-    ta = th0
     wa = poly(u, n, 0.0)[1]
     ka = k0
     for i in range(1, _SCAN + 1):
@@ -417,34 +446,36 @@ def scan_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_
                     out_th[m] = target
                     out_w[m] = poly(u, n, xr)[1]
                     m += 1
-        xa, ta, wa, ka = xb, tb, wb, kb
+        xa, wa, ka = xb, wb, kb
     return m
 
 
 @njit(cache=True)
 def _turning_theta_newton(u: np.ndarray, n: int, h: float, w0: float, w1: float) -> float:
-    """theta at the root of theta'(x) = 0 on [0, h] (w0, w1 of opposite signs): safeguarded Newton.
+    """theta at the root of theta'(x) = 0 on [0, h] (w0, w1 of opposite signs): Newton kept in a bracket.
 
-    Only the extremum's value is wanted, and it is second order in the root's error, so a few Newton
-    iterations (the second derivative from the polynomial) replace a bisection to the last bit.
+    Only the extremum's value is wanted, and it is second order in the root's error, so Newton
+    iterations (the second derivative from the polynomial) stop at a relative step of 1e-10.
     """
     lo, hi = 0.0, h
     x = h * w0 / (w0 - w1)
-    for _ in range(8):
+    for _ in range(100):
         d1 = n * u[n]
         d2 = n * (n - 1) * u[n]
         for k in range(n - 1, 1, -1):
             d1 = d1 * x + k * u[k]
             d2 = d2 * x + k * (k - 1) * u[k]
         d1 = d1 * x + u[1]
+        if d1 == 0.0:
+            break
         if (d1 > 0.0) == (w0 > 0.0):
             lo = x
         else:
             hi = x
         xn = x - d1 / d2 if d2 != 0.0 else 0.5 * (lo + hi)
-        if not lo < xn < hi:
+        if not lo <= xn <= hi:
             xn = 0.5 * (lo + hi)
-        done = abs(xn - x) < 1e-9 * abs(h)
+        done = abs(xn - x) <= 1e-10 * abs(h) or hi - lo <= 1e-10 * abs(h)
         x = xn
         if done:
             break
@@ -472,19 +503,20 @@ def adaptive_step(st: np.ndarray, u: np.ndarray, s: np.ndarray, co: np.ndarray, 
         st[AD_XE] = b
     else:
         st[AD_XE] = x + h
-    th1, w1 = poly(u, n, h)
+    th1, w1, r = poly_reach(u, n, h)
     st[AD_TH1] = th1
     st[AD_W1] = w1
-    cx, cth, cw = cbuf[0], cbuf[1], cbuf[2]
-    m = scan_crossings(u, n, h, th0, th1, cx, cth, cw)
-    for q in range(m):
-        if nx < x_psi.shape[0]:
-            x_psi[nx] = x + cx[q]
-            x_theta[nx] = cth[q]
-            x_w[nx] = cw[q]
-        nx += 1
+    if may_cross(th0, r):  # the exact exclusion: most steps stop here
+        cx, cth, cw = cbuf[0], cbuf[1], cbuf[2]
+        m = scan_crossings(u, n, h, th0, th1, cx, cth, cw)
+        for q in range(m):
+            if nx < x_psi.shape[0]:
+                x_psi[nx] = x + cx[q]
+                x_theta[nx] = cth[q]
+                x_w[nx] = cw[q]
+            nx += 1
     mx = st[AD_MAX]
-    if w0 * w1 < 0.0:  # a turning point inside the step: its |theta| may exceed both ends
+    if w0 * w1 < 0.0 and abs(th0) + r > mx:  # a turning point inside the step that may set a new max |theta|
         mx = max(mx, abs(_turning_theta_newton(u, n, h, w0, w1)))
     st[AD_MAX] = max(mx, abs(th1))
     return nx
@@ -550,16 +582,34 @@ def run_adaptive(theta: float, w: float, psi0: float, psi_end: float, psi1: floa
         h = (b - psi) / nsteps
         c = c_night + (c_day - c_night) * day_weight(psi + 0.5 * h, psi1, 0.0)
         nx = adaptive_begin(st, u, s, co, cbuf, psi, theta, w, c, b, x_psi, x_theta, x_w, nx)
+        j = 1  # the next sample of the arc (the samples of adaptive_to, evaluated step by step)
+        while True:
+            if record:
+                xs = st[AD_X]
+                xe = st[AD_XE]
+                while j < nsteps:
+                    p = psi + j * h
+                    if p > xe:
+                        break
+                    th, wj = poly(u, ADAPTIVE_ORDER, p - xs)
+                    out_psi[i] = p
+                    out_theta[i] = th
+                    out_w[i] = wj
+                    i += 1
+                    j += 1
+            if st[AD_XE] >= b:
+                break
+            st[AD_X] = st[AD_XE]
+            st[AD_TH0] = st[AD_TH1]
+            st[AD_W0] = st[AD_W1]
+            nx = adaptive_step(st, u, s, co, cbuf, b, x_psi, x_theta, x_w, nx)
+        theta = st[AD_TH1]
+        w = st[AD_W1]
         if record:
-            a = psi
-            for j in range(1, nsteps + 1):
-                p = a + j * h if j < nsteps else b
-                th, wj, nx = adaptive_to(st, u, s, co, cbuf, p, b, x_psi, x_theta, x_w, nx)
-                out_psi[i] = p
-                out_theta[i] = th
-                out_w[i] = wj
-                i += 1
-        theta, w, nx = adaptive_to(st, u, s, co, cbuf, b, b, x_psi, x_theta, x_w, nx)
+            out_psi[i] = b
+            out_theta[i] = theta
+            out_w[i] = w
+            i += 1
         psi = b
     return i, nx, theta, w, st[AD_MAX]
 
