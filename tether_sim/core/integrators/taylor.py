@@ -6,23 +6,31 @@ Eq. (1) with Psi = omega t as the independent variable and ' = d/dPsi::
 
 is integrated by a Taylor-series method: on each step the series of theta,
 sin(theta) and cos(theta) are built by the standard recurrences for sin and
-cos of a series, so one step is exact to the truncation order (chosen from
-the step so the truncation term is below 1e-17 for a convergence radius of
-0.8 rad, below the separatrix value of this pendulum) and the step's
-polynomial is a dense output: the crossings of the local horizontal
-(cos theta = 0) are roots of it, found by bisection and Newton on the
-polynomial itself.
+cos of a series, and the step's polynomial is a dense output: the samples
+are its values, and the crossings of the local horizontal (cos theta = 0)
+are its roots, found by bisection and Newton on the polynomial itself.
 
-Steps never straddle a day/night switch: every arc between switches is cut
-into equal steps no longer than the requested step, and the density of a
-step is the density at its midpoint (exact for the two-level models, whose
-density is constant on an arc; the midpoint rule, second order in the step,
-across the blend of the smooth model).  A Psi within SNAP of a switch
-belongs to the arc that starts there (the paper's half-open intervals).
+Steps never straddle a day/night switch.  The samples of a run are the
+schedule: every arc between switches cut into equal intervals no longer than
+the requested step (:func:`steps_in`).  Two step rules:
 
-Every function here is also callable from plain Python (the ROS simulator
-steps with :func:`series` / :func:`poly` and :func:`next_switch`, so a ROS
-run and a library run make the same arithmetic).
+- two-level density (C constant on each arc): adaptive steps of order
+  ADAPTIVE_ORDER whose length comes from the series itself (:func:`adaptive_h`,
+  the last two coefficients), the last step of an arc cut to end exactly at
+  the switch; the samples are the covering step's polynomial.  A step is
+  scanned for crossings only when :func:`reach` (sum |u_k| h^k, a bound on
+  how far theta can move in it) can take theta to a horizontal.
+- smooth blend of the densities: every schedule interval is one step (order
+  from :func:`order_for`: truncation term below 1e-17 for a convergence
+  radius of 0.8 rad) with the density at its midpoint (the midpoint rule,
+  second order in the step, across the blend).
+
+A Psi within SNAP of a switch belongs to the arc that starts there (the
+paper's half-open intervals).
+
+Every function here is also callable from plain Python (the Stepper of the
+ROS simulator steps with :func:`adaptive_begin` / :func:`adaptive_to` or
+:func:`taylor_step`, so a ROS run and a library run make the same arithmetic).
 """
 
 from __future__ import annotations
@@ -36,7 +44,8 @@ from tether_sim.core import physics
 from tether_sim.core.physics import HALF_PI, SNAP, TWO_PI
 
 __all__ = ["TWO_PI", "HALF_PI", "SNAP", "order_for", "series", "poly", "day_weight", "next_switch", "steps_in",
-           "arc_steps", "taylor_step", "step_crossings", "run", "run_batch", "run_batch_threads"]
+           "arc_steps", "taylor_step", "step_crossings", "run", "run_fixed", "run_adaptive", "run_batch",
+           "run_batch_threads", "adaptive_begin", "adaptive_to", "may_cross", "reach"]
 ORDER_MIN = 6
 ORDER_MAX = 36
 TRUNCATION_TOL = 1e-17
@@ -271,15 +280,29 @@ def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day:
         ) -> tuple[int, int, float, float, float]:
     """Integrate one trajectory from ``psi0`` to ``psi_end`` (rad).
 
-    Writes every step end to ``out_*`` when ``record`` (index 0 is the
-    initial state) and up to ``len(x_psi)`` horizontal crossings to ``x_*``.
+    Writes the samples to ``out_*`` when ``record`` (index 0 is the initial state; then every point of the
+    schedule: each arc between switches cut into :func:`steps_in` equal intervals <= ``step``) and up to
+    ``len(x_psi)`` horizontal crossings to ``x_*``.
     Returns (samples written, crossings found, theta, theta', max |theta|).  A two-level density
     (``width`` 0: C constant on each arc) takes adaptive steps (:func:`run_adaptive`, same samples); a smooth
-    blend the fixed steps of the schedule, each with the density at its midpoint.
+    blend the schedule's fixed steps (:func:`run_fixed`), each with the density at its midpoint.
     """
     if width == 0.0:
         return run_adaptive(theta, w, psi0, psi_end, psi1, c_day, c_night, step, record, out_psi, out_theta,
                             out_w, x_psi, x_theta, x_w)
+    return run_fixed(theta, w, psi0, psi_end, psi1, c_day, c_night, width, step, record, out_psi, out_theta,
+                     out_w, x_psi, x_theta, x_w)
+
+
+@njit(cache=True)
+def run_fixed(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day: float, c_night: float,
+              width: float, step: float, record: bool, out_psi: np.ndarray, out_theta: np.ndarray,
+              out_w: np.ndarray, x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray
+              ) -> tuple[int, int, float, float, float]:
+    """:func:`run` on the fixed steps of the schedule (each step one Taylor step of :func:`order_for` its length).
+
+    The density of a step is the density at its midpoint; every step end is a sample.
+    """
     u = np.empty(ORDER_MAX + 2)
     s = np.empty(ORDER_MAX + 2)
     co = np.empty(ORDER_MAX + 2)
