@@ -11,6 +11,8 @@ an unknown NAME fails the build, so a page can never show a table that is not ge
   asked for its parameters; ``test/test_docs.py`` checks that the file equals a fresh run);
 * ``img.FILE.KEY...`` values: the number at that key path of ``docs/img/FILE.json``, the JSON summary the
   command under each figure writes beside it;
+* ``paper-example``: the paper's numerical example, computed by the core (``Simulation.summary()`` of the
+  ``paper_fig4`` scenario) beside the paper's own values;
 * ``reference-bag`` and the ``bag.*`` values: ``tether-sim bag info --json`` of
   ``bags/reference/paper_fig4`` (the same function, :func:`tether_sim.bag.report.bag_info`).
 
@@ -23,6 +25,7 @@ import json
 import math
 import re
 import sys
+import warnings
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable
@@ -30,6 +33,9 @@ from typing import Any, Callable
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path[:1]:
     sys.path.insert(0, str(ROOT))
+
+# lark (under mcap_ros2's message parser) imports sre_parse; the warning is noise in every build log
+warnings.filterwarnings("ignore", message="module 'sre_(parse|constants)' is deprecated", category=DeprecationWarning)
 
 NODE_PARAMETERS = ROOT / "docs" / "data" / "node_parameters.json"
 REFERENCE_BAG = ROOT / "bags" / "reference" / "paper_fig4"
@@ -145,6 +151,27 @@ def reference_bag_table() -> str:
     return _table(["topic", "type", "messages"], rows)
 
 
+def paper_example_table() -> str:
+    """The paper's numerical example (Eqs. 2, 4, 6, 10) beside the values the core computes for paper_fig4."""
+    from tether_sim.core.simulation import Simulation
+
+    d = Simulation.from_scenario("paper_fig4").summary()
+    ratio = d["ballistic"] / d["required_ballistic_night"]
+    rows = [
+        ["`2 sqrt(6) / [rho_2 (R_E + h)^2]` (Eq. 10), h = 160 km, rho_2 = 1.04e-9 kg/m^3", "1.10e-4",
+         f"{d['required_ballistic_night']:.4e}"],
+        ["`C_D A / (m l)` for 2.2, 1.0 m^2, 20 kg, 1000 m", "1.10e-4",
+         f"{d['ballistic']:.4e} (ratio to Eq. 10: {ratio:.4f})"],
+        ["`C_2` (Eq. 2), `theta_02` (Eq. 4), `p_2` (Eq. 6)", "(p_2 = 1)",
+         f"{d['C_night']:.5f}, {d['theta0_night_deg']:.3f} deg, {d['p_night']:.5f}"],
+        [f"`C_1`, `theta_01`, `p_1` with the paper_fig4 `rho_1 = {d['rho_day_kg_m3']:g}`", "-",
+         f"{d['C_day']:.5f}, {d['theta0_day_deg']:.3f} deg, {d['p_day']:.5f}"],
+        ["orbit period, day arc `2 Psi1`, night arc `Psi2`", "-",
+         f"{d['period_s']:.1f} s, {2 * d['psi1_deg']:.2f} deg, {d['psi2_deg']:.2f} deg"],
+    ]
+    return _table(["quantity", "paper", "tether_sim"], rows)
+
+
 def values() -> dict[str, Callable[[], str]]:
     """Inline values: name -> function giving the text."""
     def bag(key: Callable[[dict[str, Any]], str]) -> Callable[[], str]:
@@ -200,6 +227,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "node-parameters": node_parameters_table,
     "node-parameter-counts": node_parameter_counts_table,
     "reference-bag": reference_bag_table,
+    "paper-example": paper_example_table,
 }
 
 
