@@ -76,16 +76,18 @@ def test_readme_opens_with_make_demo_and_make_test():
     assert head[1].startswith("make test"), head
 
 
-def test_readme_console_scripts_name_their_path():
-    """A console script in a command block is .venv/bin/X or ros2 run tether_sim X (a bare name resolves on
-    neither the pip path nor a sourced ROS workspace)."""
+def test_console_scripts_name_their_path():
+    """A console script in a command of the README or docs/ is .venv/bin/X or ros2 run tether_sim X (a bare name
+    resolves on neither the pip path nor a sourced ROS workspace)."""
     scripts = ("tether-sim", "simulator", "density_model", "monitor", "bringup", "recorder", "replay", "controller",
                "scene", "foxglove_bridge")
     bare = re.compile(r"^\s*(?:\$ )?(" + "|".join(re.escape(s) for s in scripts) + r")\b")
-    text = README.read_text(encoding="utf-8")
-    for block in re.findall(r"^```sh\n(.*?)^```", text, re.MULTILINE | re.DOTALL):
-        for line in block.splitlines():
-            assert not bare.match(line), f"bare console script in README: {line!r}"
+    for page in pages():
+        text = page.read_text(encoding="utf-8")
+        blocks = re.findall(r"^\s*```(?:sh)?\n(.*?)^\s*```", text, re.MULTILINE | re.DOTALL)
+        lines = [ln for b in blocks for ln in b.splitlines()] + re.findall(r"(?m)^    (\S.*)$", _FENCE.sub("", text))
+        for line in lines:
+            assert not bare.match(line), f"{page.name}: bare console script: {line!r}"
 
 
 def test_readme_library_snippet_runs():
