@@ -10,7 +10,8 @@ an unknown NAME fails the build, so a page can never show a table that is not ge
   ``docs/gen_node_parameters.py`` writes from the nodes themselves (each node started in-process and
   asked for its parameters; ``test/test_docs.py`` checks that the file equals a fresh run);
 * ``img.FILE.KEY...`` values: the number at that key path of ``docs/img/FILE.json``, the JSON summary the
-  command under each figure writes beside it;
+  command under each figure writes beside it, optionally with a format spec after the name
+  (``<!-- value: img.sweep_nrlmsis.floquet_comparison.crossing_agreement .1% -->`` -> ``93.7%``);
 * ``paper-example``: the paper's numerical example, computed by the core (``Simulation.summary()`` of the
   ``paper_fig4`` scenario) beside the paper's own values;
 * ``reference-bag`` and the ``bag.*`` values: ``tether-sim bag info --json`` of
@@ -41,7 +42,7 @@ NODE_PARAMETERS = ROOT / "docs" / "data" / "node_parameters.json"
 REFERENCE_BAG = ROOT / "bags" / "reference" / "paper_fig4"
 
 _TABLE = re.compile(r"^<!-- table: ([a-z0-9-]+) -->$", re.MULTILINE)
-_VALUE = re.compile(r"<!-- value: ([a-z0-9_.-]+) -->")
+_VALUE = re.compile(r"<!-- value: ([a-z0-9_.-]+)(?: ([^ ]+))? -->")
 
 
 def _cell(text: Any) -> str:
@@ -205,8 +206,9 @@ def _params() -> tuple[Any, ...]:
     return PARAMS
 
 
-def image_json_value(name: str, where: str = "page") -> str:
-    """``img.FILE.KEY.KEY``: the value at that key path of ``docs/img/FILE.json`` (ints as they are)."""
+def image_json_value(name: str, where: str = "page", spec: str = "") -> str:
+    """``img.FILE.KEY.KEY``: the value at that key path of ``docs/img/FILE.json``, formatted by ``spec``
+    (default: ints as they are, floats to 4 significant digits)."""
     _, stem, *keys = name.split(".")
     path = ROOT / "docs" / "img" / f"{stem}.json"
     try:
@@ -217,6 +219,11 @@ def image_json_value(name: str, where: str = "page") -> str:
         raise ValueError(f"{where}: value marker {name!r}: {type(exc).__name__}: {exc}") from None
     if isinstance(node, bool) or not isinstance(node, (int, float)):
         raise ValueError(f"{where}: value marker {name!r} is not a number: {node!r}")
+    if spec:
+        try:
+            return format(node, spec)
+        except ValueError as exc:
+            raise ValueError(f"{where}: value marker {name!r}: format {spec!r}: {exc}") from None
     return str(node) if isinstance(node, int) else f"{node:.4g}"
 
 
@@ -244,9 +251,11 @@ def render(markdown: str, where: str = "page") -> str:
     def value(m: re.Match[str]) -> str:
         name = m.group(1)
         if name.startswith("img."):
-            return image_json_value(name, where)
+            return image_json_value(name, where, m.group(2) or "")
         if name not in known:
             raise ValueError(f"{where}: unknown value marker {name!r} (known: {', '.join(known)})")
+        if m.group(2):
+            raise ValueError(f"{where}: value marker {name!r} takes no format")
         return known[name]()
 
     return _VALUE.sub(value, _TABLE.sub(table, markdown))

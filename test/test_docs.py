@@ -157,6 +157,14 @@ def test_every_marker_renders_and_unknown_markers_fail():
         hooks.render("x <!-- value: no.such --> y")
     with pytest.raises(ValueError, match="img.sweep_nrlmsis.no_such_key"):
         hooks.render("<!-- value: img.sweep_nrlmsis.no_such_key -->")
+    with pytest.raises(ValueError, match="format"):
+        hooks.render("<!-- value: img.sweep_nrlmsis.points %%bad -->")
+    with pytest.raises(ValueError, match="takes no format"):
+        hooks.render("<!-- value: bag.theta .1f -->")
+    summary = json.loads((DOCS / "img" / "sweep_nrlmsis.json").read_text(encoding="utf-8"))
+    share = summary["floquet_comparison"]["crossing_agreement"]
+    assert hooks.render("<!-- value: img.sweep_nrlmsis.floquet_comparison.crossing_agreement .1% -->") == \
+        f"{100 * share:.1f}%"
     assert hooks.render("<!-- value: img.sweep_nrlmsis.points -->") == str(
         json.loads((DOCS / "img" / "sweep_nrlmsis.json").read_text(encoding="utf-8"))["points"])
 
