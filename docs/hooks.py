@@ -14,6 +14,8 @@ an unknown NAME fails the build, so a page can never show a table that is not ge
   (``<!-- value: img.sweep_nrlmsis.floquet_comparison.crossing_agreement .1% -->`` -> ``93.7%``);
 * ``paper-example``: the paper's numerical example, computed by the core (``Simulation.summary()`` of the
   ``paper_fig4`` scenario) beside the paper's own values;
+* ``simulator.runtime``: the parameters the simulator applies at once (``RUNTIME`` in
+  ``tether_sim/nodes/simulator.py``, read from the source: the docs build imports no ROS);
 * ``reference-bag`` and the ``bag.*`` values: ``tether-sim bag info --json`` of
   ``bags/reference/paper_fig4`` (the same function, :func:`tether_sim.bag.report.bag_info`).
 
@@ -22,6 +24,7 @@ The repository root goes first on ``sys.path``, so a build documents the checkou
 
 from __future__ import annotations
 
+import ast
 import json
 import math
 import re
@@ -194,10 +197,30 @@ def values() -> dict[str, Callable[[], str]]:
         "bag.density_requests": count("/atmosphere/density_request"),
         "bag.scenes": count("/tether/scene"),
         "params.count": lambda: str(len(_params())),
+        "simulator.runtime": lambda: ", ".join(f"`{n}`" for n in simulator_runtime()),
         "params.simulator": lambda: str(len(node_parameters()["simulator"])),
         "params.simulator_missing": lambda: ", ".join(
             f"`{p.name}`" for p in _params() if p.name not in node_parameters()["simulator"]),
     }
+
+
+def simulator_runtime() -> list[str]:
+    """The names in ``RUNTIME = {...}`` of ``tether_sim/nodes/simulator.py`` (a literal set), in schema order."""
+    from tether_sim.config.schema import PARAMS
+
+    source = (ROOT / "tether_sim" / "nodes" / "simulator.py").read_text(encoding="utf-8")
+    for node in ast.parse(source).body:
+        value: ast.expr | None
+        if isinstance(node, ast.Assign):
+            targets, value = node.targets, node.value
+        elif isinstance(node, ast.AnnAssign):
+            targets, value = [node.target], node.value
+        else:
+            continue
+        if value is not None and any(isinstance(t, ast.Name) and t.id == "RUNTIME" for t in targets):
+            names = set(ast.literal_eval(value))
+            return [p.name for p in PARAMS if p.name in names] + sorted(names - {p.name for p in PARAMS})
+    raise ValueError("tether_sim/nodes/simulator.py has no literal RUNTIME set")
 
 
 def _params() -> tuple[Any, ...]:

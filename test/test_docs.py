@@ -220,3 +220,10 @@ def test_node_parameter_file_equals_the_nodes(domain_id):
     committed = gen.OUT.read_text(encoding="utf-8")
     fresh = gen.text(gen.declared(domain_id))
     assert committed == fresh, "docs/data/node_parameters.json is stale: run docs/gen_node_parameters.py"
+
+
+def test_runtime_parameter_list_is_the_simulators():
+    """The runtime list the docs read from the simulator's source is the one the simulator applies at once."""
+    from tether_sim.nodes.simulator import RUNTIME
+
+    assert set(_hooks().simulator_runtime()) == set(RUNTIME)
