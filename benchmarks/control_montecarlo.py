@@ -1,4 +1,4 @@
-"""Libration control over the uncertainty set (issue 10): the README table and figure (not a timed benchmark).
+"""Libration control over the uncertainty set : the docs/control.md tables and figure (not a timed benchmark).
 
 Run: ``.venv/bin/python benchmarks/control_montecarlo.py [--pairs 40] [--orbits 30] [--workers 2]``
 

@@ -38,7 +38,7 @@ def input_path(text: str) -> str:
     """A file or name to read: non-empty, no NUL, at most :data:`MAX_PATH_CHARS` (argparse ``type=``)."""
     return _path(text, "input")
 
-# Short aliases the issues and README use; every schema option exists under its full name too.
+# Short aliases (--rho-day, ...) kept for the commands people type; every schema option exists under its full name too.
 ALIASES = {"rho_day_kg_m3": "--rho-day", "rho_night_kg_m3": "--rho-night"}
 
 

@@ -317,7 +317,7 @@ class RobustDesign:
 
 # Weights of the performance output z = (Q_ANGLE delta, Q_RATE theta', Q_LENGTH lam, R_REEL v): the length is
 # almost free (it has to follow the density); the reel rate costs 1 per tether length per radian (v ~ 0.17 at
-# 0.2 m/s and 1 km).  Q_ANGLE and GAMMA_MARGIN were chosen on the worst case (README "Libration control",
+# 0.2 m/s and 1 km).  Q_ANGLE and GAMMA_MARGIN were chosen on the worst case (docs/control.md,
 # tuning): a stiffer angle weight saturates the reel and, at Q_ANGLE = 30, crosses the horizontal at the
 # band's corner; 2 with the gain at twice the optimal gamma gives the smallest worst-case swings.
 Q_ANGLE, Q_RATE, Q_LENGTH, R_REEL = 2.0, 1.0, 0.01, 1.0

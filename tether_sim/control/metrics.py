@@ -1,4 +1,4 @@
-"""Closed-loop figures of merit of one run (no ROS): what the README table and the tests compare."""
+"""Closed-loop figures of merit of one run (no ROS): what the docs/control.md table and the tests compare."""
 
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ The node (:mod:`tether_sim.nodes.simulator`) is wiring: it feeds events in
 actions :meth:`Lockstep.poll` returns, one at a time, until ``poll`` says ``wait``.
 Every decision lives here and is tested in milliseconds (``test/test_lockstep.py``).
 
-Rules (the README's "Lockstep" section says the same):
+Rules (docs/nodes.md, "Lockstep with the density source", says the same):
 
 * **Start gate** (nobody misses the start): the first step waits until
   ``start_wait_s`` has passed since the node came up *and* no subscription has
