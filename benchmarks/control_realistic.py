@@ -79,7 +79,7 @@ def grid_cases(n: int, seed: int = 20) -> list[dict[str, Any]]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sections", default="fig4,grid,adversary")
+    ap.add_argument("--sections", default="fig4,grid,history,adversary")
     ap.add_argument("--grid", type=int, default=17)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--orbits", type=int, default=8)
@@ -113,9 +113,33 @@ def main() -> int:
         out["grid"] = {"n": args.grid, "runs": len(rows), "met": int(sum(ok)), "worst_pp_deg": float(pp.max()),
                        "median_pp_deg": float(np.median(pp)), "worst_case": worst,
                        "max_theta_rms_deg": max(r["estimator"]["theta_rms_deg"] for r in rows if r["estimator"]),
-                       "wall_s": time.perf_counter() - t0}
+                       "wall_s": time.perf_counter() - t0,
+                       "rows": [{k: r.get(k) for k in ("rho_day_kg_m3", "rho_night_kg_m3", "design_drag_coefficient",
+                                                       "design_mass_kg", "pp_deg", "crossings", "max_deg",
+                                                       "peak_rate_m_s", "error")} for r in rows]}
         print(f"grid {args.grid}x{args.grid}: {sum(ok)}/{len(rows)} within the goals; worst {pp.max():.2f} deg, "
               f"median {np.median(pp):.2f} deg; worst case {json.dumps(worst)}", flush=True)
+    if "history" in sections:  # every law on the worst history kept in test_control.py, and its bound
+        from tether_sim.control.clairvoyant import clairvoyant_bound
+        from tether_sim.control.uncertainty import run_case
+
+        out["history"] = {}
+        sched = None
+        for law in args.laws.split(","):
+            t0 = time.perf_counter()
+            res, m = run_case(law, {"orbits": float(args.orbits)}, history=WORST_HISTORY[: args.orbits])
+            out["history"][law] = {**m, "wall_s": time.perf_counter() - t0}
+            if law == "robust":
+                sched = res.length_rate_m_s[1:]
+            print(f"history {law}: {m['pp_deg']:.2f} deg p-p, crossings {m['crossings']:g}, max {m['max_deg']:.1f} "
+                  f"deg, peak rate {m['peak_rate_m_s']:.3f} m/s ({time.perf_counter() - t0:.0f} s)", flush=True)
+        b = clairvoyant_bound(WORST_HISTORY[: args.orbits], sched, {"orbits": float(args.orbits)},
+                              max_iter=args.bound_iter)
+        out["history"]["bound_pp_deg"] = b.pp_deg
+        out["history"]["bound_replay_pp_deg"] = b.replay_pp_deg
+        out["history"]["bound_iterations"] = b.iterations
+        print(f"history clairvoyant bound: {b.pp_deg:.2f} deg (replayed {b.replay_pp_deg:.2f}, {b.iterations} SLP "
+              "iterations)", flush=True)
     if "adversary" in sections:
         from tether_sim.control.adversary import Adversary
         from tether_sim.control.clairvoyant import clairvoyant_bound

@@ -19,6 +19,7 @@ from typing import Any, Mapping
 
 from tether_sim.config.schema import CONTROLLERS, ParameterError, validate
 from tether_sim.control.laws import ControlLaw, ReelLimits, RobustLaw, RuppLaw
+from tether_sim.control.mpc import MinMaxMPCLaw
 from tether_sim.control.sensing import SensedLaw
 
 __all__ = ["CONTROLLERS", "make_controller", "design_params", "ControlLaw", "ReelLimits", "RobustLaw", "RuppLaw",
@@ -27,15 +28,19 @@ __all__ = ["CONTROLLERS", "make_controller", "design_params", "ControlLaw", "Ree
 DESIGN = {"design_drag_coefficient": "drag_coefficient", "design_mass_kg": "mass_kg", "design_area_m2": "area_m2"}
 """Design-model overrides and the plant parameter each replaces in the law's model (NaN: the plant's)."""
 
-_LAWS = {"rupp": RuppLaw, "robust": RobustLaw}
+_LAWS: dict[str, type[ControlLaw]] = {"rupp": RuppLaw, "robust": RobustLaw, "mpc": MinMaxMPCLaw}
 
 
 def design_params(params: Mapping[str, Any]) -> dict[str, Any]:
     """``params`` with the plant's C_D, m, A replaced by the design model's where those are set."""
     p = validate(params)
-    for k, plant in DESIGN.items():
-        if not math.isnan(p[k]):
-            p[plant] = p[k]
+    if any(not math.isnan(p[k]) for k in DESIGN):
+        for k, plant in DESIGN.items():
+            if not math.isnan(p[k]):
+                p[plant] = p[k]
+        # a wrong model knows the band, not the plant's densities (its Eq. 2 check is the band's middle)
+        p["rho_day_kg_m3"] = p["rho_night_kg_m3"] = math.sqrt(p["controller_rho_min_kg_m3"]
+                                                              * p["controller_rho_max_kg_m3"])
     return p
 
 

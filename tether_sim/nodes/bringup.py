@@ -25,6 +25,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
+from tether_sim.config.schema import CONTROLLERS
 from tether_sim.nodes.density_model import DensityModelNode
 from tether_sim.nodes.monitor import MonitorNode
 from tether_sim.nodes.params import run_nodes
@@ -49,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="also serve every topic live to the Foxglove app (WebSocket, default ws://127.0.0.1:8765)")
     parser.add_argument("--foxglove-host", default="127.0.0.1", help="interface for --foxglove (default loopback)")
     parser.add_argument("--foxglove-port", type=int, default=8765, help="port for --foxglove (0 = any free port)")
-    parser.add_argument("--controller", choices=("none", "rupp", "robust"), default="none",
+    parser.add_argument("--controller", choices=CONTROLLERS, default="none",
                         help="also run the controller node with this reel-rate law (tether_sim.control), closing "
                         "the loop over /tether/reel_rate_cmd (default none: the scenario's own length law)")
     parser.add_argument("--sensing", choices=("perfect", "realistic"), default=None,

@@ -1,0 +1,270 @@
+"""Receding-horizon min-max reel schedule (robust MPC) for a density that changes from arc to arc (no ROS).
+
+Once per arc, as soon as the arc's density is measured (after its first step, :class:`DensityEstimator`),
+the law plans the reel rates over the rest of this arc and the next two arcs on the design model (C1)
+(the RK4 step maps of control/periodic.py) against every density of the next two arcs at the band's edges
+(4 scenarios; the band widened to every density measured so far)::
+
+    minimise   t_hi - t_lo + W_T sum_s |theta'_{s,N}|
+    subject to x_{s,k+1} = F_k(x_{s,k}, u_{s,k}; rho_s,k),  x_{s,0} = the state now,
+               t_lo <= theta_{s,k} <= t_hi  (and the extremes already reached after orbit 2),
+               |u_{s,k}| <= u_max,  l_lo <= l_{s,k} <= l_max,
+               u_{s,k} equal across scenarios where they cannot yet differ (non-anticipativity:
+               the rest of this arc, the first step of the next arc, the first step of the one after
+               among the scenarios that share the next arc's density)                         (M1)
+
+by a few sequential LPs (HiGHS through :func:`scipy.optimize.linprog`) about the last plan.  Between plans
+the law holds the plan of the scenario that comes true (the measured density of each arc picks the branch
+at the band edge nearest to it) plus TRACK_GAIN times the robust H-infinity feedback on the deviation from
+that branch's state.  Before the first plan it is the robust law's (H3) feedback.  The C_i guard, the rate
+and the length limits are those of every law (:class:`ReelLimits`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+from scipy import sparse
+from scipy.optimize import linprog
+
+from tether_sim.control.laws import TRACK_GAIN, RobustLaw, StateLike
+from tether_sim.control.periodic import _simulate, _step
+from tether_sim.core.integrators import taylor as kernels
+
+__all__ = ["MinMaxMPCLaw"]
+
+SLP_ITERATIONS = 6
+TERMINAL_WEIGHT = 0.5
+LP_TIME_LIMIT_S = 30.0
+
+
+class MinMaxMPCLaw(RobustLaw):
+    """(M1) re-planned once per arc, tracked with the robust feedback between plans."""
+
+    name = "mpc"
+
+    def __init__(self, params: Mapping[str, Any]):
+        super().__init__(params)
+        self.rho_band = (float(self.params["controller_rho_min_kg_m3"]), float(self.params["controller_rho_max_kg_m3"]))
+
+    def reset(self) -> None:
+        super().reset()
+        self.plan: dict[str, Any] | None = None
+        self.plans = 0
+        self._late_theta: list[float] = []
+
+    def _horizon(self, psi: float) -> tuple[list[np.ndarray], int] | None:
+        """Step lengths of the rest of this arc and of the next two arcs (fewer at the end of the run)."""
+        e = self._edges
+        a, b, n, h = self._arc_of(psi)
+        n0 = self.steps_to(psi, b)
+        if n0 <= 0:
+            return None
+        parts = [np.full(n0, h)]
+        i = e.index(b) if b in e else -1
+        for j in range(2):
+            if i < 0 or i + j + 1 >= len(e):
+                break
+            lo, hi = e[i + j], e[i + j + 1]
+            m = kernels.steps_in(hi - lo, self.step_rad)
+            parts.append(np.full(m, (hi - lo) / m))
+        return parts, n0
+
+    def _solve(self, x_now: np.ndarray, psi: float, rho_now: float) -> dict[str, Any] | None:
+        hz = self._horizon(psi)
+        if hz is None:
+            return None
+        parts, n0 = hz
+        h = np.concatenate(parts)
+        n = h.size
+        seen = [r for r in self.rho_hat.values() if math.isfinite(r)]
+        lo_r, hi_r = min([self.rho_band[0], *seen]), max([self.rho_band[1], *seen])
+        n1 = parts[1].size if len(parts) > 1 else 0
+        scen = [(r1, r2) for r1 in (lo_r, hi_r) for r2 in (lo_r, hi_r)] if len(parts) > 2 else \
+            [(r1, r1) for r1 in (lo_r, hi_r)] if len(parts) > 1 else [(rho_now, rho_now)]
+        ns = len(scen)
+        c_l = np.empty((ns, n))
+        for s, (r1, r2) in enumerate(scen):
+            c_l[s, :n0] = rho_now
+            c_l[s, n0:n0 + n1] = r1
+            c_l[s, n0 + n1:] = r2
+        c_l *= self.k_rho
+        lim = self.limits
+        umax = lim.max_rate_m_s
+        lam_lo = math.log(max(lim.min_length_m, lim.guard_length_m(self.rho_guard())))
+        lam_hi = math.log(lim.max_length_m)
+        # the start guess: the robust feedback steering each scenario to its equilibrium length (l_r rho / rho_n)
+        u, xs = self._rollout(x_now, c_l, h, umax, n0, n1)
+        nx = 3 * (n + 1)
+        per = nx + n
+        it = ns * per
+        ie = it + 2
+        nv = ie + ns
+        cost = np.zeros(nv)
+        cost[it], cost[it + 1] = 1.0, -1.0
+        cost[ie:] = TERMINAL_WEIGHT
+        past = self._late_theta
+        # inequality rows: theta_{s,k} + d - t_hi <= 0, t_lo - theta - d <= 0, +-theta'_N - e_s <= 0
+        r_ub, c_ub, v_ub = [], [], []
+        row = 0
+        kk = np.arange(1, n + 1)
+        for s in range(ns):
+            base = s * per
+            r_ub += [np.arange(row, row + n)] * 2 + [np.arange(row + n, row + 2 * n)] * 2
+            c_ub += [base + 3 * kk, np.full(n, it), base + 3 * kk, np.full(n, it + 1)]
+            v_ub += [np.ones(n), -np.ones(n), -np.ones(n), np.ones(n)]
+            row += 2 * n
+            for sign in (1.0, -1.0):
+                r_ub += [np.array([row, row])]
+                c_ub += [np.array([base + 3 * n + 1, ie + s])]
+                v_ub += [np.array([sign, -1.0])]
+                row += 1
+        a_ub = sparse.coo_matrix((np.concatenate(v_ub), (np.concatenate(r_ub), np.concatenate(c_ub))),
+                                 shape=(row, nv)).tocsr()
+        # non-anticipativity: u_s = u_0 over this arc and the next arc's first step; the third arc's first
+        # step equal between the scenarios sharing the next arc's density
+        # (s, t, k): u_s[k] = u_t[k]
+        triples = [(sc, 0, k) for sc in range(1, ns) for k in range(min(n0 + 1, n))]
+        if ns == 4 and n0 + n1 < n:
+            triples += [(1, 0, n0 + n1), (3, 2, n0 + n1)]
+        rn = len(triples)
+        r_na = [i for i in range(rn) for _ in (0, 1)]
+        c_na = [c for sc, t, k in triples for c in (sc * per + nx + k, t * per + nx + k)]
+        v_na = [1.0, -1.0] * rn
+        eye = np.eye(3)
+        radius = 0.1
+
+        def merit(xs_: np.ndarray) -> float:
+            th = xs_[:, 1:, 0]
+            top, bot = float(th.max()), float(th.min())
+            if past:
+                top, bot = max(top, max(past)), min(bot, min(past))
+            viol = float(np.maximum(0.0, xs_[:, :, 2] - lam_hi).sum() + np.maximum(0.0, lam_lo - xs_[:, :, 2]).sum())
+            return top - bot + TERMINAL_WEIGHT * float(np.abs(xs_[:, -1, 1]).sum()) + 50.0 * viol
+
+        m_best = merit(xs) + 1e3  # the start need not be non-anticipative: any LP step is better
+        for _ in range(SLP_ITERATIONS):
+            rows_d, cols_d, vals_d = [], [], []
+            for s in range(ns):
+                base = s * per
+                xp = np.repeat(xs[s, :-1, None, :], 5, axis=1)
+                xp[:, 1:4, :] += 1e-6 * eye
+                up = np.repeat(u[s, :, None], 5, axis=1)
+                up[:, 4] += 1e-5
+                fx = _step(xp, up, c_l[s, :, None], h[:, None], self.omega)
+                a_k = np.transpose((fx[:, 1:4, :] - fx[:, :1, :]) / 1e-6, (0, 2, 1))
+                b_k = (fx[:, 4, :] - fx[:, 0, :]) / 1e-5
+                k = np.arange(n)
+                cd = np.empty((n, 3, 5), dtype=int)
+                cd[:, :, 0] = base + 3 * (k[:, None] + 1) + np.arange(3)[None, :]
+                cd[:, :, 1:4] = base + 3 * k[:, None, None] + np.arange(3)[None, None, :]
+                cd[:, :, 4] = base + nx + k[:, None]
+                vd = np.empty((n, 3, 5))
+                vd[:, :, 0] = 1.0
+                vd[:, :, 1:4] = -a_k
+                vd[:, :, 4] = -b_k
+                rows_d.append(s * 3 * n + np.repeat(np.arange(3 * n), 5))
+                cols_d.append(cd.ravel())
+                vals_d.append(vd.ravel())
+            a_eq = sparse.coo_matrix((np.concatenate(vals_d + [np.array(v_na)]),
+                                      (np.concatenate(rows_d + [ns * 3 * n + np.array(r_na, dtype=int)]),
+                                       np.concatenate(cols_d + [np.array(c_na, dtype=int)]))),
+                                     shape=(ns * 3 * n + rn, nv)).tocsr()
+            b_eq = np.zeros(ns * 3 * n + rn)
+            # non-anticipativity: the guesses differ, the perturbations make them equal
+            b_eq[ns * 3 * n:] = [u[t, k] - u[sc, k] for sc, t, k in triples]
+            b_ub = np.concatenate([np.concatenate([-xs[s, 1:, 0], xs[s, 1:, 0], [-xs[s, -1, 1], xs[s, -1, 1]]])
+                                   for s in range(ns)])
+            lo = np.full(nv, -np.inf)
+            hi = np.full(nv, np.inf)
+            for s in range(ns):
+                base = s * per
+                lo[base:base + 3] = hi[base:base + 3] = 0.0
+                lo[base + 2:base + nx:3] = np.minimum(lam_lo - xs[s, :, 2], 0.0)
+                hi[base + 2:base + nx:3] = np.maximum(lam_hi - xs[s, :, 2], 0.0)
+                lo[base + 2] = hi[base + 2] = 0.0
+                lo[base + nx:base + per] = np.maximum(-umax - u[s], -radius)
+                hi[base + nx:base + per] = np.minimum(umax - u[s], radius)
+            if past:
+                hi[it + 1] = min(past)  # t_lo below the lowest angle already reached after orbit 2
+                lo[it] = max(past)
+            lo[ie:] = 0.0
+            res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]),
+                          method="highs", options={"time_limit": LP_TIME_LIMIT_S})
+            if res.status != 0:
+                radius *= 0.5
+                continue
+            du = np.array([res.x[s * per + nx:(s + 1) * per] for s in range(ns)])
+            u_new = np.clip(u + du, -umax, umax)
+            xs_new = np.array([_simulate(x_now, u_new[s], c_l[s], h, self.omega) for s in range(ns)])
+            m_new = merit(xs_new)
+            if m_new < m_best - 1e-9:
+                u, xs, m_best = u_new, xs_new, m_new
+                radius = min(2.0 * radius, 0.4)
+            else:
+                radius *= 0.5
+        if any(abs(u[sc, k] - u[t, k]) > 1e-9 for sc, t, k in triples):
+            return None  # no LP step made the branches agree where they must
+        return {"u": u, "x": xs, "scen": scen, "n0": n0, "n1": n1, "psi": psi, "j": 0,
+                "pp_deg": math.degrees(float(np.ptp(xs[:, 1:, 0])))}
+
+    def _rollout(self, x_now: np.ndarray, c_l: np.ndarray, h: np.ndarray, umax: float, n0: int, n1: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Rates and states of the H-infinity feedback on every scenario of the design model (the SLP start),
+        non-anticipative: where the branches cannot differ yet they take the rate of the first that can."""
+        ns, n = c_l.shape
+        u = np.zeros((ns, n))
+        xs = np.empty((ns, n + 1, 3))
+        k = self._k
+        for s in range(ns):
+            x = x_now.copy()
+            xs[s, 0] = x
+            for j in range(n):
+                lam = x[2] - math.log(self.l_ref * c_l[s, j] / (self.k_rho * self.rho_nominal))
+                v = float(k[0] * (x[0] - self.theta_r) + k[1] * x[1] + k[2] * lam)
+                u[s, j] = min(max(v * self.omega * math.exp(x[2]), -umax), umax)
+                if s > 0 and j <= n0:
+                    u[s, j] = u[0, j]
+                elif ns == 4 and s in (1, 3) and j == n0 + n1:
+                    u[s, j] = u[s - 1, j]
+                x = _simulate(x, u[s, j:j + 1], c_l[s, j:j + 1], h[j:j + 1], self.omega)[1]
+                xs[s, j + 1] = x
+        return u, xs
+
+    def _branch(self) -> int:
+        """The plan's scenario to follow: 0 on this arc (all agree), then the one whose next-arc density is
+        nearest (in log) to the last measured one (a plan normally ends at the next arc's first measurement)."""
+        p = self.plan
+        assert p is not None
+        scen = p["scen"]
+        if p["j"] <= p["n0"] or len(scen) == 1 or self.rho_last is None:
+            return 0
+        lo, hi = scen[0][0], scen[-1][0]
+        a = 0 if abs(math.log(self.rho_last / lo)) <= abs(math.log(self.rho_last / hi)) else 1
+        return a if len(scen) == 2 else 2 * a
+
+    def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
+        psi = state.psi_rad
+        if (psi - self._edges[0]) / (2.0 * math.pi) >= 2.0 - 1e-12:
+            self._late_theta.append(state.theta_rad)
+        x_now = np.array([state.theta_rad, theta_prime, math.log(state.length_m)])
+        if len(self._arc_estimates) == 1 and self.rho_last is not None:  # this arc's density just measured
+            plan = self._solve(x_now, psi, self.rho_last)
+            if plan is not None:
+                self.plan = plan
+                self.plans += 1
+        p = self.plan
+        if p is None or p["j"] >= p["u"].shape[1]:
+            self.plan = None
+            x = (state.theta_rad - self.theta_r, theta_prime, math.log(state.length_m / self.l_ref))
+            v = float(self._k[0] * x[0] + self._k[1] * x[1] + self._k[2] * x[2]) + self.feedforward(psi, day)
+            return v * self.omega * state.length_m
+        s = self._branch()
+        j = p["j"]
+        xr = p["x"][s, j]
+        dx = (state.theta_rad - xr[0], theta_prime - xr[1], math.log(state.length_m) - xr[2])
+        v = TRACK_GAIN * float(self._k[0] * dx[0] + self._k[1] * dx[1] + self._k[2] * dx[2])
+        p["j"] = j + 1
+        return float(p["u"][s, j]) + v * self.omega * state.length_m
