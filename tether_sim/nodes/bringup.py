@@ -9,7 +9,10 @@
 
 ``--record DIR`` adds the MCAP recorder (:mod:`tether_sim.nodes.recorder`, imported
 only then) to the same executor.  ``--exit-when-done`` ends the process once the
-run is complete (for scripts and benchmarks).  The parameter file's ``/**``
+run is complete (for scripts and benchmarks).  A recording that fails (disk
+full, file too large) stops the run: the bag keeps its readable prefix
+(:class:`tether_sim.bag.BagWriter`) and the exit status is 1, with one
+``bringup: error:`` line naming the failure.  The parameter file's ``/**``
 block reaches every node; each node takes the schema parameters it needs.
 """
 
@@ -21,14 +24,13 @@ import time
 from typing import Any, Sequence
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.utilities import remove_ros_args
 
 from tether_sim.config.schema import CONTROLLERS
 from tether_sim.nodes.density_model import DensityModelNode
 from tether_sim.nodes.monitor import MonitorNode
-from tether_sim.nodes.params import run_nodes
+from tether_sim.nodes import runner
+from tether_sim.config.schema import PARAMS
 from tether_sim.nodes.simulator import SimulatorNode
 
 __all__ = ["build_parser", "make_nodes", "main"]
@@ -67,7 +69,23 @@ def make_nodes(args: argparse.Namespace, **node_kwargs: Any) -> list[Node]:
 
         sim_kwargs["parameter_overrides"] = list(sim_kwargs.get("parameter_overrides", [])) + [
             Parameter("reel_rate_source", Parameter.Type.STRING, "command")]
-    nodes: list[Node] = [SimulatorNode(**sim_kwargs)]
+    nodes: list[Node] = []
+    recorder: Node | None = None
+    try:
+        if args.record:  # first: a recording path that cannot be written is refused before any node starts
+            from tether_sim.nodes.recorder import Recorder  # the recorder (and MCAP) only when asked for
+
+            recorder = Recorder(output=args.record, **node_kwargs)
+        nodes.append(SimulatorNode(**sim_kwargs))
+        _add_others(args, nodes, node_kwargs)
+    except BaseException:
+        for n in reversed(nodes + ([recorder] if recorder is not None else [])):
+            n.destroy_node()
+        raise
+    return nodes + ([recorder] if recorder is not None else [])
+
+
+def _add_others(args: argparse.Namespace, nodes: list[Node], node_kwargs: dict[str, Any]) -> None:
     if not args.no_density:
         nodes.append(DensityModelNode(**node_kwargs))
     if not args.no_monitor:
@@ -91,31 +109,40 @@ def make_nodes(args: argparse.Namespace, **node_kwargs: Any) -> list[Node]:
         if getattr(args, "sensing", None) is not None:
             kw["parameter_overrides"].append(Parameter("sensing", Parameter.Type.STRING, args.sensing))
         nodes.append(ControllerNode(**kw))
-    if args.record:
-        from tether_sim.nodes.recorder import Recorder  # the recorder (and MCAP) only when asked for
-
-        nodes.append(Recorder(output=args.record, **node_kwargs))
-    return nodes
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Console script ``bringup``."""
-    argv = list(sys.argv if argv is None else argv)
-    args = build_parser().parse_args(remove_ros_args(argv)[1:])
+    """Console script ``bringup`` (``argv`` without the program name; see :mod:`tether_sim.nodes.runner`)."""
 
-    def loop(executor: SingleThreadedExecutor, nodes: list[Node]) -> None:
-        sim = nodes[0]
+    made: list[Node] = []
+
+    def make(args: argparse.Namespace) -> list[Node]:
+        made[:] = make_nodes(args)
+        return made
+
+    def failed() -> Exception | None:
+        return next((e for e in (getattr(n, "error", None) for n in made) if isinstance(e, Exception)), None)
+
+    def loop(run: runner.Run, args: argparse.Namespace) -> None:
+        sim = run.nodes[0]
         assert isinstance(sim, SimulatorNode)  # make_nodes puts the simulator first
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.5)
+        while rclpy.ok() and not run.stop.is_set():
+            run.executor.spin_once(timeout_sec=0.5)
+            if failed() is not None:  # the recording failed: the run is not what was asked for
+                return
             if args.exit_when_done and sim.done:
                 # let the last samples reach the monitor and recorder of this process before leaving
                 end = time.monotonic() + DRAIN_S
-                while rclpy.ok() and time.monotonic() < end:
-                    executor.spin_once(timeout_sec=0.05)
+                while rclpy.ok() and time.monotonic() < end and not run.stop.is_set():
+                    run.executor.spin_once(timeout_sec=0.05)
                 return
 
-    return run_nodes(lambda: make_nodes(args), "bringup", argv, loop)
+    status = runner.main("bringup", make, argv, runner.first_line(__doc__), PARAMS, build_parser(), loop)
+    err = failed()
+    if status == 0 and err is not None:
+        print(f"bringup: error: {err}", file=sys.stderr, flush=True)
+        return 1
+    return status
 
 
 if __name__ == "__main__":
