@@ -322,3 +322,51 @@ def test_long_inclined_run_finds_switches_chunk_by_chunk():
     sim = Simulation.from_scenario("paper_fig4", orbits=250, orbit_model="inclined", step_deg=10.0)
     sw = sim.switches()
     assert abs(sw.size - 500) <= 2 and np.all(np.diff(sw) > 0.1)
+
+
+@pytest.mark.parametrize("overrides, field", [
+    # the exponential law at 100 m/s pushes (T = -199.9 N at t = 0) and, unbounded, reaches 1.8e117 m
+    (dict(orbits=0.5, length_law="exponential", length_rate_m_s=100.0, length_max_m=1e300), "length_max_m"),
+    (dict(orbits=0.5, length_law="exponential", length_rate_m_s=100.0, length_max_m=5000.0), "length_rate_m_s"),
+    # a 264 km tether at 160 km altitude: the subsatellite below the ground
+    (dict(orbits=0.5, tether_length_m=264_000.0, length_max_m=300_000.0), "tether_length_m"),
+    (dict(orbits=0.5, tether_length_m=80_001.0), "tether_length_m"),
+    # at the horizontal with theta' = -omega, drag pulling it up: T = m omega^2 (l (0 + 0 - 1) - d0) < 0
+    (dict(orbits=0.5, initial_theta_deg=-90.0, initial_theta_rate_rad_s=-1.19e-3, initial_phi_deg=1e-6),
+     "initial_theta_rate_rad_s"),
+])
+def test_a_slack_or_underground_tether_is_refused(overrides, field):
+    with pytest.raises(ParameterError) as err:
+        Simulation.from_scenario("paper_fig4", **overrides)
+    assert err.value.field == field and "\n" not in str(err.value)
+
+
+def test_the_longest_tether_above_80_km_runs():
+    sim = Simulation.from_scenario("paper_fig4", orbits=0.05, tether_length_m=80_000.0, length_max_m=80_000.0)
+    assert sim.run().theta.size > 1
+
+
+def test_a_state_slack_at_a_step_start_is_the_event_there():
+    """A state given from outside (a commanded or perturbed step start) that is already slack: the slack event at
+    that very point, not an integration on through negative tension."""
+    om = Simulation.from_scenario("paper_fig4").config.omega_rad_s
+    sim = Simulation.from_scenario("paper_fig4", orbits=1, initial_phi_deg=1e-6)
+    st = sim.stepper()
+    a, b = st.peek()
+    st.advance(sim.model.step_density(a, b))
+    psi0 = st.psi
+    st.theta, st.theta_prime = 0.1 - math.pi / 2, -1.0  # (1 + theta')^2 + 3 cos^2 theta - 1 < 0, drag too: T < 0
+    assert st.state.theta_rad == 0.1 - math.pi / 2
+    a, b = st.peek()
+    events = st.advance(sim.model.step_density(a, b))
+    assert [type(e) for e in events] == [SlackEvent] and st.done
+    assert events[0].psi_rad == pytest.approx(psi0, abs=1e-15) and events[0].theta_rate_rad_s == -om
+
+
+def test_the_cli_refuses_a_pushing_tether_with_one_line(capsys):
+    from tether_sim.cli.main import main as cli_main
+
+    code = cli_main(["simulate", "--orbits", "0.5", "--length-law", "exponential", "--length-rate-m-s", "100",
+                     "--length-max-m", "1e300"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "length_max_m" in err and "below 80 km" in err

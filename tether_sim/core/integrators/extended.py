@@ -43,7 +43,10 @@ are detected on a quintic Hermite interpolant of the substep and located by
 the Illinois method on the integrator itself (a fresh RK8 step from the
 substep start to the trial point), so they carry the integrator's accuracy.
 A slack tether ends the run at the located event: the dumbbell model (a
-rigid tether) does not hold past it.
+rigid tether) does not hold past it.  A substep that starts with T <= 0 (a
+state or reel rate given from outside, or a dip between two event samples)
+is the slack event at its start, so a tension that crosses zero is never
+integrated on.
 """
 
 from __future__ import annotations
@@ -217,6 +220,14 @@ def substep(xs: float, y: np.ndarray, h: float, q: np.ndarray, ex_x: np.ndarray,
     rhs(xs + h, y1, q, f1)
     # slack: T at the end and on the Hermite interpolant (state derivatives from the equations)
     t_start = tension_scaled(xs, y, q)
+    if not t_start > 0.0:  # slack where the substep starts (a run's start, a commanded reel rate): the event here
+        if n_ex < ex_x.shape[0]:
+            ex_x[n_ex] = xs
+            ex_kind[n_ex] = KIND_SLACK
+            ex_val[n_ex] = t_start
+            ex_w[n_ex] = y[1]
+            n_ex += 1
+        return n_ex, xs
     slack_lo = -1.0
     slack_hi = -1.0
     g_prev = t_start
