@@ -90,7 +90,8 @@ class BagWriter:
         self._last_flush = time.monotonic()
         # the end of the file and the topics' counts at the last successful flush: what a failure keeps
         self._prefix: tuple[int, dict[str, int], int | None, int | None] = (0, {}, None, None)
-        self._described = self._prefix  # the prefix that the metadata.yaml on disk describes
+        # the prefix that the metadata.yaml on disk describes
+        self._described: tuple[int, dict[str, int], int | None, int | None] = self._prefix
 
     @property
     def is_open(self) -> bool:

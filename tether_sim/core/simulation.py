@@ -23,9 +23,11 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from tether_sim.core.reel import ReelActuator
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
-from tether_sim.core.density import DensityModel, make_model, needs_geometry, run_span
+from tether_sim.core.density import DensityModel, inverse_scale_height, make_model, needs_geometry, run_span
+from tether_sim.core.tether import TetherPhysics
 from tether_sim.errors import TetherSimError
 from tether_sim.core.physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
 from tether_sim.config.schema import ParameterError, load_scenario, validate
@@ -249,8 +251,9 @@ class Simulation:
         self.phi_prime_start = p["initial_phi_rate_rad_s"] / self.config.omega_rad_s
         self.psi_length_limit = self._length_limit_psi()
         self.corotating = bool(p["corotating_atmosphere"])
-        if needs_geometry(p) or self.corotating or self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or \
-                self.phi_prime_start != 0.0:
+        self.tether = TetherPhysics.from_params(p, self.config.orbit_radius_m)
+        if needs_geometry(p) or self.tether.active or self.corotating or self.length_rate_m_s != 0.0 or \
+                self.phi_start != 0.0 or self.phi_prime_start != 0.0:
             steps = (self.psi_end - self.psi_start) / self.step_rad
             if steps > MAX_EXTENDED_STEPS:
                 raise ParameterError("step_deg", f"with orbits = {p['orbits']:g} asks for {steps:.3g} steps of the "
@@ -259,7 +262,7 @@ class Simulation:
         self.wind: tuple[float, float, float] = (self.geometry.wind(p["earth_rotation_rad_s"]) if self.corotating
                                                  else (1.0, 0.0, 0.0))
         self.extended = bool(self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or self.phi_prime_start != 0.0
-                             or self.corotating or needs_geometry(p))
+                             or self.corotating or needs_geometry(p) or self.tether.active)
         """True when the run needs the extended model (dynamics); False: the paper's Taylor kernel."""
         self._schedule: tuple[np.ndarray, np.ndarray] | None = None
         self._switches: np.ndarray | None = None
@@ -276,6 +279,14 @@ class Simulation:
                                  f"C = {c0:.4g} >= 3 has none: give initial_theta_deg")
         self.theta_start = steady_angle(c0) if math.isnan(p["initial_theta_deg"]) else math.radians(
             p["initial_theta_deg"])
+        if self.tether.active and math.isnan(p["initial_theta_deg"]):  # (4') of core/tether.py
+            mid = 0.5 * (self.psi_start + first_end)
+            try:
+                self.theta_start = self.tether.steady_angle(c0, self.model.density(mid), self.length_start_m,
+                                                            float(self._kappa(np.array([mid]))[0]))
+            except ValueError as exc:
+                raise ParameterError("initial_theta_deg", f"NaN asks for the steady angle of the initial arc, "
+                                     f"but the tether's drag has none ({exc}): give initial_theta_deg") from None
         self.theta_prime_start = p["initial_theta_rate_rad_s"] / self.config.omega_rad_s
         self._check_taut_above_ground()
 
@@ -376,9 +387,19 @@ class Simulation:
             self._schedule = (np.concatenate(a_parts), np.concatenate(b_parts))
         return self._schedule
 
+    def _kappa(self, psi_mid: np.ndarray) -> np.ndarray:
+        """1/H of the steps with midpoints ``psi_mid`` (1/m; 0 for drag_altitude main_body)."""
+        if not self.tether.at_subsatellite:
+            return np.zeros(np.shape(psi_mid))
+        return inverse_scale_height(self.params, self.model, psi_mid)
+
     def step_q(self, psi_a: float, psi_b: float, rho: float, la: float, lb: float) -> np.ndarray:
         """The dynamics parameter vector of a step (drag of density ``rho``, length law la, lb)."""
-        return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), *self.wind, psi_a)
+        if not self.tether.active:
+            return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), *self.wind, psi_a)
+        kappa = float(self._kappa(np.array([0.5 * (psi_a + psi_b)]))[0])
+        return dynamics.make_q(la, lb, self.config.drag_scale_m(rho), *self.wind, psi_a, kappa,
+                               self.tether.drag_per_rho * rho, self.tether.mu_per_m)
 
     def summary(self) -> dict[str, Any]:
         """Derived quantities of the configuration (Eqs. 2-10), for reports and JSON."""
@@ -480,6 +501,9 @@ class Simulation:
         qs[:, 2] = self.config.drag_scale_m(rho)
         qs[:, 3], qs[:, 4], qs[:, 5] = self.wind
         qs[:, 6] = pa
+        qs[:, 7] = self._kappa(0.5 * (pa + pb))
+        qs[:, 8] = self.tether.drag_per_rho * rho
+        qs[:, 9] = self.tether.mu_per_m
         y0 = np.array([self.theta_start, self.theta_prime_start, self.phi_start, self.phi_prime_start,
                        self.length_start_m])
         out_y = np.empty((pa.size + 1, dynamics.NSTATE))
@@ -580,6 +604,12 @@ class Stepper:
         self._ex = [np.empty(64), np.empty(64, dtype=np.int64), np.empty(64), np.empty(64)]
         self._work = np.empty((12, dynamics.NSTATE))
         self._ws = np.empty((5, dynamics.NSTATE))
+        self.reel = ReelActuator.from_params(sim.params)  # (R1): what the winch makes of a commanded rate
+        # the adaptive steps of a two-level density (those of Simulation.run): the step covering the next
+        # sample, and its crossings not yet reported (a step may span several samples)
+        self._adaptive = not sim.extended and sim.model.width_rad == 0.0
+        self._st = np.zeros(8)
+        self._cbuf = np.empty((3, kernels.CROSS_ROOM))
         self.reset()
 
     def reset(self) -> None:
@@ -593,6 +623,7 @@ class Stepper:
         self.length_m = s.length_start_m
         la, lb = s.law_coefficients(s.psi_start)
         self.length_prime = la + lb * self.length_m
+        self.reel.reset(self.length_prime * s.config.omega_rad_s)
         self.steps = 0
         self.slack: SlackEvent | None = None
         self.max_abs_theta = abs(self.theta)
@@ -602,6 +633,8 @@ class Stepper:
         self._arc_j = 0
         self._h = 0.0
         self._j = 0
+        self._ad_valid = False
+        self._pending: list[tuple[float, float, float]] = []
         a, b = self.peek() if not self.done else (self.psi, self.psi)
         self.tension_n = self._tension(self.sim.model.step_density(a, b), la, lb)
 
@@ -658,6 +691,30 @@ class Stepper:
             return [(h, la)]
         return [(room, la), (h - room, 0.0)]
 
+    def _adaptive_advance(self, c: float, psi_a: float, psi_b: float, found: list[Event]) -> None:
+        """The samples of :func:`kernels.run_adaptive`, one at a time: its very steps and polynomials.
+
+        A step begins the arc at its first sample (or again when C differs from the step's, e.g. after a
+        reel command changed the length); crossings are reported with the sample interval holding them.
+        """
+        st, x = self._st, self._x
+        b = self._arc_end
+        if not self._ad_valid or self._arc_j == 0 or st[kernels.AD_C] != c:
+            st[kernels.AD_MAX] = self.max_abs_theta
+            nx = kernels.adaptive_begin(st, self._u, self._s, self._c, self._cbuf, psi_a, self.theta,
+                                        self.theta_prime, c, b, *x, 0)
+            self._pending += [(x[0][i], x[1][i], x[2][i]) for i in range(min(nx, self.CAPACITY))]
+            self._ad_valid = True
+        th, w, nx = kernels.adaptive_to(st, self._u, self._s, self._c, self._cbuf, psi_b, b, *x, 0)
+        self._pending += [(x[0][i], x[1][i], x[2][i]) for i in range(min(nx, self.CAPACITY))]
+        if self._pending:
+            end = psi_b >= b
+            due = [p for p in self._pending if end or p[0] <= psi_b]
+            self._pending = [p for p in self._pending if not (end or p[0] <= psi_b)]
+            found += [self.sim._crossing(*p) for p in due]
+        self.theta, self.theta_prime = float(th), float(w)
+        self.max_abs_theta = float(st[kernels.AD_MAX])
+
     def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
         """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
 
@@ -676,11 +733,18 @@ class Stepper:
         if length_rate_cmd_m_s is None:
             segments = [(h, *sim.law_coefficients(psi_a))]
         else:
-            segments = [(hh, la, 0.0) for hh, la in self._segments(h, float(length_rate_cmd_m_s))]
+            rate = self.reel.apply(float(length_rate_cmd_m_s), h / sim.config.omega_rad_s)
+            segments = [(hh, la, 0.0) for hh, la in self._segments(h, rate)]
+            if len(segments) > 1 or (rate != 0.0 and segments[0][1] == 0.0):
+                self.reel.stop()  # a length limit stopped the reel within the step
         taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
                   and self.phi == 0.0 and self.phi_prime == 0.0)
         found: list[Event] = []
-        if taylor:
+        if taylor and self._adaptive:
+            c = sim.config.drag_parameter_at_length(rho, self.length_m)
+            self._adaptive_advance(c, psi_a, psi_b, found)
+            la = lb = 0.0
+        elif taylor:
             c = sim.config.drag_parameter_at_length(rho, self.length_m)
             th1, w1, nx, self.max_abs_theta = kernels.taylor_step(self.theta, self.theta_prime, c, h,
                                                                   kernels.order_for(h), psi_a, self._u,
@@ -691,6 +755,7 @@ class Stepper:
             self.theta, self.theta_prime = float(th1), float(w1)
             la = lb = 0.0
         else:
+            self._ad_valid = False
             y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
             x0 = psi_a
             la = lb = 0.0
