@@ -34,7 +34,7 @@ demo: venv
 	$(BIN)/python -m tether_sim.cli.demo
 
 # Gates: ruff on the whole tree, mypy (strict on the whole package, the @njit kernels relaxed; see setup.cfg),
-# vermin: nothing newer than Python 3.10 (Humble's Python; Jazzy has 3.12, the Kilted wheels 3.11),
+# vermin: nothing newer than Python 3.10 (Humble's Python; Jazzy has 3.12, the Kilted wheels 3.11);
 # and the documentation built strictly (a missing page, a broken link or an unknown table marker fails).
 lint: venv
 	$(BIN)/ruff check .

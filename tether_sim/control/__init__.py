@@ -21,22 +21,27 @@ from tether_sim.config.run_config import RunConfig
 from tether_sim.config.schema import CONTROLLERS
 from tether_sim.errors import ParameterError
 from tether_sim.control.laws import ControlLaw, ReelLimits, RobustLaw, RuppLaw
+from tether_sim.control.mpc import MinMaxMPCLaw
 from tether_sim.control.sensing import SensedLaw
 
 __all__ = ["CONTROLLERS", "make_controller", "design_params", "ControlLaw", "ReelLimits", "RobustLaw", "RuppLaw",
-           "SensedLaw"]
+           "MinMaxMPCLaw", "SensedLaw"]
 
 DESIGN = {"design_drag_coefficient": "drag_coefficient", "design_mass_kg": "mass_kg", "design_area_m2": "area_m2"}
 """Design-model overrides and the plant parameter each replaces in the law's model (NaN: the plant's)."""
 
-_LAWS = {"rupp": RuppLaw, "robust": RobustLaw}
+_LAWS: dict[str, type[ControlLaw]] = {"rupp": RuppLaw, "robust": RobustLaw, "mpc": MinMaxMPCLaw}
 
 
 def design_params(params: RunConfig | Mapping[str, Any]) -> RunConfig:
     """``params`` with the plant's C_D, m, A replaced by the design model's where those are set."""
     p = RunConfig.from_mapping(params)
-    changes = {plant: p[k] for k, plant in DESIGN.items() if not math.isnan(p[k])}
-    return p.replace(**changes) if changes else p
+    changes: dict[str, Any] = {plant: p[k] for k, plant in DESIGN.items() if not math.isnan(p[k])}
+    if not changes:
+        return p
+    # a wrong model knows the band, not the plant's densities (its Eq. 2 check is the band's middle)
+    mid = math.sqrt(p["controller_rho_min_kg_m3"] * p["controller_rho_max_kg_m3"])
+    return p.replace(**changes, rho_day_kg_m3=mid, rho_night_kg_m3=mid)
 
 
 def make_controller(name: str | None, params: RunConfig | Mapping[str, Any]) -> ControlLaw | SensedLaw | None:
