@@ -1,4 +1,4 @@
-"""Benchmark of the extended model (issue 9): a 100-orbit run with phi, a reel law and NRLMSIS along the track.
+"""Benchmark of the extended model: a 100-orbit run with phi, a reel law and NRLMSIS along the track.
 
 The scenario: the paper's subsatellite on an inclined orbit (51.6 deg, 200 km) with NRLMSIS 2.1 along the
 track (F10.7 = 150, Ap = 4, 2024-03-20), the atmosphere co-rotating (cross wind on phi), phi_0 = 5 deg and a

@@ -13,7 +13,7 @@ lost) and every /tether/scene (serialized, not decoded), and reads the bringup's
 /proc) over the run: on this shared machine the CPU time is the robust measure of the cost, the wall
 time moves with other jobs' load.  It also times, in this process, building one
 scene (:func:`tether_sim.nodes.scene.build_markers`) and serializing it, the per-scene cost.
-Aim (issue 8): with the scene on, still >= 2000x real time; cost of the default scene small (printed as a ratio).
+Aim: with the scene on, still >= 2000x real time; cost of the default scene small (printed as a ratio).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""How the paper_fig4 day density rho_1 was found: crossing orbit vs rho_1 (a script, not a test).
+"""Where the paper_fig4 day density rho_1 comes from: crossing orbit vs rho_1 (a script, not a test).
 
 The paper gives rho_2 = 1.04e-9 kg/m^3 at h = 160 km but not rho_1.  This
 script integrates Eq. (1) from the paper's initial condition (Psi = -Psi1,

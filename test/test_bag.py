@@ -340,7 +340,7 @@ def test_unfinished_file_recovers_complete_chunks(tmp_path):
         except Exception:  # noqa: BLE001 -- it stops at the end of the complete records
             pass
     assert n == 200
-    # metadata.yaml was rewritten at every flush: it names what the file holds
+    # metadata.yaml is rewritten at every flush: it names what the file holds
     info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["message_count"] == 200
     w.close()

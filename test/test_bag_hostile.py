@@ -1,4 +1,4 @@
-"""Hostile bags (issue 11): every damaged file, hostile metadata.yaml or wrong content is one BagError line.
+"""Hostile bags: every damaged file, hostile metadata.yaml or wrong content is one BagError line.
 
 The tools are run in-process through their ``main([...])`` (``tether-sim bag info|export|plot`` and
 ``replay``), so hundreds of cases take seconds: exit status 2 and exactly one ``error:`` line on
@@ -120,7 +120,7 @@ def series_items(thetas: list[float], scenario: Any = None, crossing_x: float | 
     return items
 
 
-# --- metadata.yaml (issue 11.10) ----------------------------------------------------------------------------------
+# --- metadata.yaml ----------------------------------------------------------------------------------------------
 
 HOSTILE_METADATA = {
     "info is 5": "rosbag2_bagfile_information: 5\n",
@@ -159,7 +159,7 @@ def test_hostile_metadata_yaml_is_one_error(capsys, good, tmp_path, case):
     assert _digest(bag) == before
 
 
-# --- content (issue 11.10) ----------------------------------------------------------------------------------------
+# --- content ----------------------------------------------------------------------------------------------------
 
 def test_non_finite_or_huge_theta_is_refused_by_plot(capsys, tmp_path):
     for value in (math.nan, 1e308, -math.inf):
@@ -203,7 +203,7 @@ def test_a_hostile_scenario_is_refused(capsys, tmp_path, scenario, needle):
 
 
 def test_hostile_qos_metadata_is_refused(capsys, tmp_path):
-    """Channel QoS that a player could not use (issue 11.10): refused when the bag is opened, naming the field."""
+    """Channel QoS that a player could not use: refused when the bag is opened, naming the field."""
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
@@ -220,7 +220,7 @@ def test_hostile_qos_metadata_is_refused(capsys, tmp_path):
         assert_refused(results, "offered_qos_profiles")
 
 
-# --- replay's options (issue 11.11) ------------------------------------------------------------------------------
+# --- replay's options ------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("option", [["--start-offset", "nan"], ["--start-offset", "inf"], ["--start-offset", "-1"],
                                     ["--depth", "100000000000"], ["--depth", "0"], ["--wait-timeout", "nan"],

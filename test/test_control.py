@@ -1,4 +1,4 @@
-"""Libration control by reel rate (issue 10): design model, H-infinity synthesis, limits, closed-loop bounds.
+"""Libration control by reel rate: design model, H-infinity synthesis, limits, closed-loop bounds.
 
 Independent checks: the linearisation against finite differences of (C1), the zero-order-hold model against
 scipy's solve_ivp of the continuous linear system, the Riccati solution against scipy's DARE solver, and the
@@ -225,9 +225,10 @@ def test_paper_fig4_rupp_keeps_it_bounded_but_not_within_5_deg():
 
 
 # Reduced uncertainty set: the corners of the band (the largest day/night steps) and the worst history; the
-# issue's bounds, measured as in the Monte Carlo (docs/control.md).
-# (0.85625e-9, 1.25e-9): a dense pair whose schedule lies on the edge of (P1)'s band (found by `--grid 9`; it
-# was dropped for the (H3) law, 5.22 deg, before SCHEDULE_BAND kept the band inside the region)
+# control bounds, measured as in the Monte Carlo (docs/control.md).
+# (0.85625e-9, 1.25e-9): a dense pair whose schedule lies on the edge of (P1)'s band (found by `--grid 9`;
+# SCHEDULE_BAND keeps the band inside the region, so the schedule is kept rather than
+# falling back to the (H3) law, 5.22 deg)
 @pytest.mark.parametrize("day,night", [(0.8e-9, 0.8e-9), (1.25e-9, 1.25e-9), (0.8e-9, 1.25e-9), (1.25e-9, 0.8e-9),
                                        (0.85625e-9, 1.25e-9)])
 def test_band_corners_robust_within_the_bounds(day, night):

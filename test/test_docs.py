@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import ast
 import importlib.util
+import io
 import json
 import re
 import subprocess
 import sys
+import tokenize
 from pathlib import Path
 from types import ModuleType
 
@@ -18,9 +21,9 @@ DOCS = REPO / "docs"
 README_MAX_LINES = 220
 
 # Narration of history, which belongs in CHANGELOG.md. Whole words, case-insensitive, in prose only.
-# "used to" after a form of "be" ("is used to locate") describes a purpose, not a past habit.
+# After a form of "be" ("is used to locate") the phrase describes a purpose, not a past habit.
 NARRATION = re.compile(
-    r"\bissues?\s*#?\s*\d+"                            # issue 9, issues 9/10, issue #12
+    r"\bissues?\s*#?\s*\d+"                            # an issue number, singular or plural, with or without #
     r"|(?<!\bis )(?<!\bare )(?<!\bbe )(?<!\bbeen )(?<!\bbeing )\bused to\b"
     r"|\bnow\b"
     r"|\bwas\b"
@@ -141,6 +144,66 @@ def test_readme_and_docs_explain_the_present():
     """README.md and docs/*.md carry no issue numbers and no narrated history (that is CHANGELOG.md's job)."""
     found = {str(p.relative_to(REPO)): narration(p.read_text(encoding="utf-8")) for p in pages()}
     found = {k: v for k, v in found.items() if v}
+    assert not found, found
+
+
+# Narration in code: an issue number, or the phrase for a past habit, in a comment or docstring.
+CODE_NARRATION = re.compile(
+    r"\bissues?\s*#?\s*\d+"
+    r"|(?<!\bis )(?<!\bare )(?<!\bbe )(?<!\bbeen )(?<!\bbeing )\bused to\b",
+    re.IGNORECASE,
+)
+CODE_ROOTS = ("tether_sim", "test", "benchmarks")
+
+
+def code_narration(source: str) -> list[tuple[int, str]]:
+    """(line, text) of every comment (found with tokenize) and docstring (module, class, function) of ``source``
+    that cites an issue number or narrates a past habit; other strings (messages, test data) are code, not prose."""
+    found: list[tuple[int, str]] = []
+    for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+        if tok.type == tokenize.COMMENT and CODE_NARRATION.search(tok.string):
+            found.append((tok.start[0], tok.string))
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+                    and isinstance(first.value.value, str)):
+                for i, line in enumerate(first.value.value.splitlines()):
+                    if CODE_NARRATION.search(line):
+                        found.append((first.lineno + i, line.strip()))
+    return sorted(found)
+
+
+@pytest.mark.parametrize("source", [
+    "x = 1  # see issue 9\n",
+    "# Issues 10 and 11\n",
+    '"""Module (issue #12)."""\n',
+    'def f():\n    """It used to return None."""\n',
+    'class C:\n    """The bound of issue 10."""\n',
+    'async def g():\n    """Refused.\n\n    Was a traceback in issue 11.\n    """\n',
+])
+def test_code_narration_is_found(source):
+    assert code_narration(source), source
+
+
+@pytest.mark.parametrize("source", [
+    'x = "see issue 9"  # a message, not prose\n',
+    'def f():\n    """The root is used to locate the crossing."""\n',
+    "# the tissue 9 layers\n",
+    'def f():\n    return 1\n\n\n"""not a docstring: issue 9"""\n',
+])
+def test_present_tense_code_is_not_narration(source):
+    assert not code_narration(source), source
+
+
+def test_code_comments_and_docstrings_explain_the_present():
+    """No comment or docstring in tether_sim/, test/ or benchmarks/ cites an issue or narrates a past habit."""
+    found = {}
+    for root in CODE_ROOTS:
+        for path in sorted((REPO / root).glob("**/*.py")):
+            hits = code_narration(path.read_text(encoding="utf-8"))
+            if hits:
+                found[str(path.relative_to(REPO))] = hits
     assert not found, found
 
 

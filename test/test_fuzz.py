@@ -1,4 +1,4 @@
-"""The hostile tester, made permanent (issue 11): property-based tests with hypothesis.
+"""The hostile tester, made permanent: property-based tests with hypothesis.
 
 For the schema (any value of any type for every key), the parameter-file reader (hostile YAML, binary,
 huge files), every option of every offline command (NaN, inf, 0, negatives, 1e308, 1e-320, text) and

@@ -1,4 +1,4 @@
-"""Hostile input to the offline CLI and the parameter-file reader (issue 11, items 8, 9, 11 and the small ones).
+"""Hostile input to the offline CLI and the parameter-file reader.
 
 Every case runs ``main([...])`` in this process and expects either success or exit status 2 with exactly
 one line on stderr that names the field; each test here failed (traceback, hang, silent acceptance or a
@@ -52,7 +52,7 @@ def scenario(tmp_path: Path, body: str, name: str = "s.yaml") -> str:
 # --- 8. resonance -----------------------------------------------------------------------------------------------
 
 def test_resonance_without_steady_state_says_so(capsys):
-    """--mass-kg 5: C_night = 9.8 >= 3, no libration frequency (was: TypeError formatting None)."""
+    """--mass-kg 5: C_night = 9.8 >= 3, no libration frequency: the report says so, no traceback."""
     rc, out, err = run(capsys, "resonance", "--mass-kg", "5")
     assert rc == 0 and err == ""
     assert "p2 = none (C2 >= 3: no steady state)" in out
@@ -61,26 +61,26 @@ def test_resonance_without_steady_state_says_so(capsys):
 
 
 def test_resonance_huge_density_is_one_line(capsys):
-    """--rho-night 1e308 (Eq. (10) would underflow to 0; was: ZeroDivisionError): beyond the schema's 10 kg/m^3."""
+    """--rho-night 1e308 (Eq. (10) would underflow to 0 and divide by it): beyond the schema's 10 kg/m^3."""
     line = one_error(capsys, "resonance", "--rho-night", "1e308")
     assert "rho_night_kg_m3" in line and "[0, 10]" in line
 
 
 @pytest.mark.parametrize("argv", [("--drag-coefficient", "1e-320"), ("--mass-kg", "1e308")])
 def test_resonance_vanishing_ballistic_has_no_altitude(capsys, argv):
-    """A ballistic parameter that underflows: no resonance altitude (was: math domain error)."""
+    """A ballistic parameter that underflows: no resonance altitude, reported as none."""
     rc, out, err = run(capsys, "resonance", *argv, "--json")
     assert rc == 0 and err == ""
     rep = json.loads(out)
     assert rep["resonance_altitude_km"] is None and rep["resonance_search_km"] == [0.0, 1000.0]
     rc, out, _ = run(capsys, "resonance", *argv)
-    assert "none in 0-1000 km" in out  # the searched range, from the schema (was: a hard-coded 80-1000)
+    assert "none in 0-1000 km" in out  # the searched range, from the schema's altitude bounds
 
 
 # --- 9. scenario and parameter files -----------------------------------------------------------------------------
 
 def test_integer_parameter_infinite_in_a_file(tmp_path):
-    """publish_every: .inf (was: OverflowError before the finiteness check)."""
+    """publish_every: .inf is refused as a non-integer, and validate() refuses it as not finite."""
     with pytest.raises(ParameterError, match="publish_every: must be an integer"):
         load_yaml(scenario(tmp_path, "    publish_every: .inf\n"))
     with pytest.raises(ParameterError, match="publish_every: must be a whole number|must be finite"):
@@ -94,7 +94,7 @@ def test_integer_parameter_infinite_in_a_file(tmp_path):
     (b"\x00" * 100, "malformed YAML"),
 ])
 def test_binary_or_non_utf8_file(capsys, tmp_path, blob, needle):
-    """Was: UnicodeDecodeError traceback."""
+    """A binary or non-UTF-8 file: one line naming the file and the first bad byte, not a traceback."""
     p = tmp_path / "bin.yaml"
     p.write_bytes(blob)
     line = one_error(capsys, "simulate", "--scenario", str(p))
@@ -102,7 +102,7 @@ def test_binary_or_non_utf8_file(capsys, tmp_path, blob, needle):
 
 
 def test_alias_bomb_is_refused_at_once(capsys, tmp_path):
-    """A billion-laughs file (was: MemoryError after 43 s and 3.5 GB expanding the error's repr)."""
+    """A billion-laughs file: refused at once, without expanding the aliases (time and memory bounded)."""
     lines = ['a0: &a0 ["x", "x", "x", "x", "x", "x", "x", "x", "x"]']
     lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, 10)]
     p = scenario(tmp_path, "".join(f"    {ln}\n" for ln in lines) + "    mass_kg: *a9\n")
@@ -121,7 +121,7 @@ def test_huge_value_repr_is_bounded(capsys, tmp_path):
 
 
 def test_dev_zero_and_big_files_are_not_read_whole(capsys, tmp_path):
-    """--scenario /dev/zero read without limit before; now: not a regular file; a big file: at most 1 MiB."""
+    """--scenario /dev/zero: not a regular file; a big file: refused beyond 1 MiB, never read whole."""
     assert "not a regular file" in one_error(capsys, "simulate", "--scenario", "/dev/zero")
     big = tmp_path / "big.yaml"
     big.write_text(HEADER + "    # " + "x" * (MAX_FILE_BYTES + 10) + "\n")
@@ -129,7 +129,7 @@ def test_dev_zero_and_big_files_are_not_read_whole(capsys, tmp_path):
 
 
 def test_long_and_empty_scenario_names(capsys, tmp_path):
-    """A 300-character --scenario (was: OSError traceback); --scenario "" (was: silently the defaults)."""
+    """A 300-character --scenario is an unknown scenario, not an OSError; an empty path is refused, not the defaults."""
     line = one_error(capsys, "simulate", "--scenario", "s" * 300)
     assert "unknown scenario" in line and len(line) < 400
     assert "cannot read" in one_error(capsys, "simulate", "--scenario", str(tmp_path / ("d" * 300 + ".yaml")))
@@ -147,12 +147,12 @@ def test_long_and_empty_scenario_names(capsys, tmp_path):
     ("    publish_every: 1.0\n", "publish_every: must be an integer"),
 ])
 def test_one_rule_for_cli_and_nodes(capsys, tmp_path, body, needle):
-    """What rcl reads differently from the old CLI reader is refused by both (the nodes use this reader)."""
+    """What rcl and a plain YAML reader would read differently is refused (the nodes use this reader too)."""
     assert needle in one_error(capsys, "simulate", "--scenario", scenario(tmp_path, body))
 
 
 def test_unquoted_iso_date_is_a_string(tmp_path):
-    """msis_epoch: 2000-03-20T12:00:00 unquoted is a string to rcl, and now to the CLI (was: refused)."""
+    """msis_epoch: 2000-03-20T12:00:00 unquoted is a string to rcl and to the CLI alike."""
     assert load_yaml(scenario(tmp_path, "    msis_epoch: 2000-03-20T12:00:00\n")) == {
         "msis_epoch": "2000-03-20T12:00:00"}
 
@@ -225,7 +225,7 @@ def saved_map(tmp_path_factory) -> Path:
 
 
 def test_npz_written_where_asked_and_reported(saved_map, capsys):
-    """--npz out wrote out.npz and reported "wrote out"; now the file is exactly the path given."""
+    """--npz out writes the file at exactly the path given (no .npz appended) and reports that path."""
     assert saved_map.exists() and not saved_map.with_suffix(".npz").exists()
     assert zipfile.is_zipfile(saved_map)
     res = SweepResult.read_npz(saved_map)
@@ -233,7 +233,7 @@ def test_npz_written_where_asked_and_reported(saved_map, capsys):
 
 
 def test_npz_to_a_full_device_fails(capsys, tmp_path):
-    """--npz /dev/full silently created /dev/full.npz (we run as root in CI); now: ENOSPC, exit 2."""
+    """--npz /dev/full writes to the device itself (no /dev/full.npz: we run as root in CI): ENOSPC, exit 2."""
     if not os.path.exists("/dev/full"):
         pytest.skip("no /dev/full here")
     stray = Path("/dev/full.npz")
@@ -252,7 +252,7 @@ def test_workers_capped_at_the_cpu_count(capsys, tmp_path):
 
 @pytest.mark.parametrize("value", ["1e308", "inf", "nan", "1e-320"])
 def test_ballistic_range_is_bounded(capsys, tmp_path, value):
-    """--ballistic-max 1e308 reached matplotlib and crashed there; now refused before any work."""
+    """--ballistic-max 1e308 is refused before any work, so matplotlib never sees it."""
     out = tmp_path / "never.png"
     line = one_error(capsys, "sweep", "--ballistic-max", value, "--out", str(out))
     assert "--ballistic-max" in line and not out.exists()
@@ -315,15 +315,15 @@ def test_plot_sweep_on_damaged_maps_is_one_line(saved_map, tmp_path, capsys):
 # --- found by test_fuzz.py ---------------------------------------------------------------------------------------
 
 def test_vanishing_gravity_is_one_line(capsys):
-    """--gravitational-parameter-m3-s2 1e-320: omega = 0 (was: ZeroDivisionError in Simulation)."""
+    """--gravitational-parameter-m3-s2 1e-320: omega = 0, refused in one line before Simulation divides by it."""
     line = one_error(capsys, "simulate", "--gravitational-parameter-m3-s2", "1e-320")
     assert "gravitational_parameter_m3_s2" in line and "too small" in line
 
 
 @pytest.mark.parametrize("option", ["--rho-day", "--rho-night"])
 def test_sweep_map_with_a_vanishing_density_draws(capsys, tmp_path, option):
-    """A density of 1e-320 puts Eq. (10) at ~1e307: the line is left off the map (was: matplotlib's
-    'Axis limits cannot be NaN or Inf' traceback)."""
+    """A density of 1e-320 puts Eq. (10) at ~1e307: the line is left off the map, so
+    matplotlib's axis limits stay finite."""
     out = tmp_path / "m.png"
     rc, _, err = run(capsys, "sweep", *SMALL, option, "1e-320", "--out", str(out))
     assert rc == 0, err

@@ -251,7 +251,7 @@ def test_backward_rotation_crossings_match_scipy():
 def test_fast_initial_rotation_matches_dop853(rate):
     """initial_theta_rate_rad_s over its whole range [-1, 1]: substeps keep the Taylor steps accurate.
 
-    Before the fix: 1.1e-8 rad at 0.03 rad/s, 0.049 rad at 0.1 rad/s, NaN at 1.0.  Now within 1e-9 rad
+    Without substeps: 1.1e-8 rad at 0.03 rad/s, 0.049 rad at 0.1 rad/s, NaN at 1.0; with them within 1e-9 rad
     (relative to max(1, |theta|): at 1 rad/s theta reaches 1e4 rad, where DOP853 rtol 1e-12 itself is 1e-8).
     """
     s = Simulation.from_scenario("paper_fig4", orbits=2, initial_theta_rate_rad_s=rate)
@@ -293,7 +293,7 @@ def test_non_finite_state_is_an_error_not_a_silent_nan():
 def test_smooth_model_starts_at_theta01_and_crosses_with_the_paper():
     """The start angle is theta_0 of the initial arc's centre (not of the blend's 0.5 at the start switch).
 
-    Issue 11 item 7: it used to start at 57.72 deg and cross in orbit 1.80; now theta_01 = 61.152 deg, and the
+    Starting at the blend's midpoint would give 57.72 deg and a crossing in orbit 1.80; theta_01 = 61.152 deg, and the
     5 deg blend crosses at orbit 8.5756, 0.005 orbit from the paper's step (8.5806).
     """
     two = Simulation.from_scenario("paper_fig4")

@@ -167,7 +167,7 @@ def test_plot_sweep_replots_a_saved_map(tmp_path, capsys, figures):
 
 
 def test_plot_bag_shorthand(tmp_path, figures):
-    """`tether-sim plot BAG -o fig.png` (issue 4's form) plots a recorded bag like `plot bag BAG`: the drawn
+    """`tether-sim plot BAG -o fig.png` (the shorthand) plots a recorded bag like `plot bag BAG`: the drawn
     theta is the bag's, which is the library's Fig. 4 run (the reference bag was recorded from it)."""
     out = tmp_path / "bag.png"
     assert main(["plot", str(REPO / "bags" / "reference" / "paper_fig4"), "-o", str(out)]) == 0

@@ -155,7 +155,7 @@ def test_recorder_process_at_10x_rate_closes_on_sigterm(procs, listener, tmp_pat
                                           (signal.SIGTERM, 600)],
                          ids=["sigint-150", "sigterm-250", "sigint-420", "sigterm-600"])
 def test_signal_during_bringup_recording_closes_a_complete_bag(procs, listener, tmp_path, sig, stop_at):
-    """Ctrl-C / SIGTERM on ``bringup --record`` mid-run (issue 11.1): exit 0, a complete bag that rosbags reads,
+    """Ctrl-C / SIGTERM on ``bringup --record`` mid-run: exit 0, a complete bag that rosbags reads,
     holding every sample the simulator published (counted by an independent subscriber in this process)."""
     from rosbags.rosbag2 import Reader
 

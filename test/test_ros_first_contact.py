@@ -1,4 +1,4 @@
-"""First contact (issue 8) over real DDS: the simulator alone runs its own density model (bit-identical to the
+"""First contact over real DDS: the simulator alone runs its own density model (bit-identical to the
 library), paced by default so a depth-10 subscriber loses nothing; a plain subscriber started in another process
 before any layout gets every sample; a foreign density request or reply never drives a step."""
 
@@ -109,7 +109,7 @@ def test_foreign_requests_and_replies_never_drive_a_step(procs, domain_id):
 @pytest.mark.parametrize("law", ["rupp"])
 def test_closed_loop_over_dds_equals_the_library(procs, domain_id, law):
     """bringup --controller: the simulator in reel_rate_source command steps in lockstep with the controller's
-    /tether/reel_rate_cmd; theta and the tether length equal Simulation.run(controller) (issue 9, ROS part)."""
+    /tether/reel_rate_cmd; theta and the tether length equal Simulation.run(controller)."""
     from sensor_msgs.msg import JointState
 
     from tether_sim.control import make_controller

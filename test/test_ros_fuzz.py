@@ -1,4 +1,4 @@
-"""Bounded hostile-input fuzz against live nodes (issue 11): runtime parameters of any value on every node, and
+"""Bounded hostile-input fuzz against live nodes: runtime parameters of any value on every node, and
 messages of any content on every topic a node subscribes.  No node dies, every bad value is refused with a
 reason, and the run afterwards is still the library's.  A few seconds (HYPOTHESIS_PROFILE only sets the count)."""
 

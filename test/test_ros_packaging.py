@@ -109,7 +109,7 @@ def test_descriptors_from_schema():
 
 
 def test_density_node_and_monitor_load_no_numba():
-    """The density node and the monitor need no compiled kernels (fast start, issue 12)."""
+    """The density node and the monitor need no compiled kernels (a fast start)."""
     import subprocess
     import sys
 

@@ -1,4 +1,4 @@
-"""The CLI and the nodes read a parameter file the same way (issue 11: one reader, one rule).
+"""The CLI and the nodes read a parameter file the same way (one reader, one rule).
 
 Against real rcl (rclpy 9.1.2's rcl_yaml_param_parser): the typing of :func:`tether_sim.config.scenario.rcl_scalar`
 equals rcl's for every scalar of test_inputs.RCL_TYPING, and a node refuses a file the CLI refuses, with

@@ -468,7 +468,7 @@ class RobustLaw(ControlLaw):
         that changed since the last orbit is planned for within a step (on one worst history found this
         took the law from 32.5 to 23.1 deg, the (H3) law's 22.4).
 
-        None before both arcs have an estimate, while an arc was not two-level, when the day/night step is
+        None before both arcs have an estimate, while an arc is not two-level, when the day/night step is
         below SCHEDULE_MIN_STEP (the (H3) preview alone is then within a degree), on an orbit without shadow,
         or when (P1) found no schedule inside the region (:meth:`solve_schedule`).
         """

@@ -10,7 +10,7 @@ import numpy as np
 __all__ = ["SETTLE_ORBITS", "closed_loop_metrics"]
 
 SETTLE_ORBITS = 2.0
-"""The bounds of issue 10 apply after this many orbits (the transient of the first two is free)."""
+"""The control bounds (docs/control.md) apply after this many orbits (the transient of the first two is free)."""
 
 
 def closed_loop_metrics(result: Any, settle_orbits: float = SETTLE_ORBITS) -> dict[str, float]:

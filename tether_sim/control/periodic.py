@@ -25,7 +25,7 @@ result is the best schedule near the start guess (the equilibrium at
 
 This is the minimum the reel can do against a known, repeating density step
 (the worst case of a constant day/night pair is its own periodic solution):
-at the band corners of issue 10 (0.8e-9 and 1.25e-9 kg/m^3 at 160 km, 0.2 m/s)
+at the corners of the density band (0.8e-9 and 1.25e-9 kg/m^3 at 160 km, 0.2 m/s)
 the least peak to peak found is 3.6 deg (day thin) and 2.45 deg (day dense), and
 it needs all of the rate: at 0.18 m/s the same search finds 7.4 and 6.9 deg
 (:func:`tether_sim.control.uncertainty.schedule_floor`, with the robust law's band

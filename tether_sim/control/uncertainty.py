@@ -1,6 +1,6 @@
 """The uncertainty-set analysis of the laws (no ROS): Monte Carlo over the density band, worst density history.
 
-The uncertainty set of issue 10: day and night densities anywhere in the band
+The uncertainty set: day and night densities anywhere in the band
 [controller_rho_min_kg_m3, controller_rho_max_kg_m3] (default [0.8e-9, 1.25e-9]
 kg/m^3, 160 km), each pair constant over the run (two-level model), or varying
 from orbit to orbit (:class:`DensityHistory`: one day and one night density

@@ -78,7 +78,7 @@ class SimulatorNode(Node):
     def __init__(self, **node_kwargs: Any):
         super().__init__("simulator", **node_kwargs)
         guard_time_source(self)  # /clock with use_sim_time:=true (tether_sim.nodes.stamps)
-        # controller_max_reel_rate_m_s (issue 10): the simulator refuses commands beyond the controller's limit
+        # controller_max_reel_rate_m_s: the simulator refuses commands beyond the controller's limit
         self._values = declare_schema_parameters(self, GROUPS, names=DECLARED_NAMES, build=build)
         warn_unknown_overrides(self)
         self._sim = Simulation(self._values)

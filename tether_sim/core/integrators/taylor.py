@@ -204,7 +204,7 @@ def step_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_
 
 
 FAST_PHASE_RAD = 0.5
-"""Largest turn of theta per Taylor step (rad): a faster rotor is cut into substeps (issue 11, item 5)."""
+"""Largest turn of theta per Taylor step (rad): a faster rotor is cut into substeps."""
 
 
 @njit(cache=True)
