@@ -142,6 +142,67 @@ def parse(prog: str, argv: Sequence[str] | None, description: str, params: Itera
     return args, full
 
 
+class _Signals:
+    """SIGINT / SIGTERM while a runner lives: the first sets ``stop`` and wakes the executor, a second interrupts."""
+
+    def __init__(self, stop: threading.Event) -> None:
+        self.stop = stop
+        self.count = 0
+        self.closing = False  # the nodes (and the guard condition) are being destroyed: the close must finish
+        self.wake: Any = None
+        self._previous: dict[signal.Signals, Any] = {}
+
+    def __call__(self, _signum: int, _frame: Any) -> None:
+        self.count += 1
+        self.stop.set()
+        if self.closing:
+            return
+        if self.count > 1:  # a second one: a callback (or the start) does not return
+            raise KeyboardInterrupt
+        if self.wake is not None:
+            self.wake.trigger()
+
+    def install(self) -> None:
+        """Handle SIGINT and SIGTERM here, keeping the previous handlers."""
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self)
+
+    def restore(self) -> None:
+        """Put the previous handlers back."""
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+def _init_rclpy(prog: str, argv: list[str]) -> int | None:
+    """Check the parameter files and initialize rclpy; an exit status when the run ends here, else None."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    try:  # the CLI's reader and rule for every --params-file, before rcl reads it (see schema.load_yaml)
+        check_params_files([prog, *argv])
+    except TetherSimError as exc:
+        print(f"{prog}: invalid parameter: {exc}", file=sys.stderr, flush=True)
+        return EXIT_USAGE
+    if os.environ.get("TETHER_SIM_EXIT_WITH_PARENT") == "1" and not exit_with_parent():
+        return 0  # the parent is already gone: nobody would ever stop this process
+    try:
+        rclpy.init(args=[prog, *argv], signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl refuses the command line (params file unreadable, ...)
+        hint = f"; {ROS_ARGS_HINT.replace('PROG', prog)}" if type(exc).__name__ == "UnknownROSArgsError" else ""
+        print(f"{prog}: error: invalid ROS arguments: {_first_line(exc)}{hint}", file=sys.stderr, flush=True)
+        return EXIT_USAGE
+    return None
+
+
+def _close(nodes: list[Node]) -> None:
+    """Close (when they can) and destroy ``nodes``, the last made first."""
+    for n in reversed(nodes):
+        close = getattr(n, "close", None)
+        if callable(close):
+            close()
+        n.destroy_node()
+
+
 def run(prog: str, make: Callable[[], Node | list[Node]], argv: Sequence[str],
         loop: Callable[[Run], int | None] | None = None, stop: threading.Event | None = None) -> int:
     """Initialize rclpy with ``argv`` (no program name), make the nodes, spin (or ``loop``), close; the exit status.
@@ -157,51 +218,25 @@ def run(prog: str, make: Callable[[], Node | list[Node]], argv: Sequence[str],
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
     argv = list(argv)
-    try:  # the CLI's reader and rule for every --params-file, before rcl reads it (see schema.load_yaml)
-        check_params_files([prog, *argv])
-    except TetherSimError as exc:
-        print(f"{prog}: invalid parameter: {exc}", file=sys.stderr, flush=True)
-        return EXIT_USAGE
+    early = _init_rclpy(prog, argv)
+    if early is not None:
+        return early
     stop = stop if stop is not None else threading.Event()
-    if os.environ.get("TETHER_SIM_EXIT_WITH_PARENT") == "1" and not exit_with_parent():
-        return 0  # the parent is already gone: nobody would ever stop this process
-    try:
-        rclpy.init(args=[prog, *argv], signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # noqa: BLE001 - rcl refuses the command line (params file unreadable, ...)
-        hint = f"; {ROS_ARGS_HINT.replace('PROG', prog)}" if type(exc).__name__ == "UnknownROSArgsError" else ""
-        print(f"{prog}: error: invalid ROS arguments: {_first_line(exc)}{hint}", file=sys.stderr, flush=True)
-        return EXIT_USAGE
     nodes: list[Node] = []
-    previous: dict[signal.Signals, Any] = {}
-    closing = False
-    signals = [0]
-    wake: Any = None
-
-    def on_signal(_signum: int, _frame: Any) -> None:
-        signals[0] += 1
-        stop.set()
-        if closing:  # the nodes (and the guard condition) are being destroyed: the close must finish
-            return
-        if signals[0] > 1:  # a second one: a callback (or the start) does not return
-            raise KeyboardInterrupt
-        if wake is not None:
-            wake.trigger()
-
+    signals = _Signals(stop)
     status: int | None = 0
     try:
         # installed before the nodes are made, so a signal during a slow start is not lost (nor ignored,
         # as SIGINT is in a background job of a non-interactive shell)
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            previous[sig] = signal.signal(sig, on_signal)
+        signals.install()
         made = make()
         nodes = made if isinstance(made, list) else [made]
         executor = SingleThreadedExecutor()
         for n in nodes:
             executor.add_node(n)
-        wake = nodes[0].create_guard_condition(lambda: None)  # wakes the executor's wait on a signal
+        signals.wake = nodes[0].create_guard_condition(lambda: None)  # wakes the executor's wait on a signal
         current = Run(executor, nodes, stop)
         if loop is None:
             current.spin()
@@ -216,14 +251,9 @@ def run(prog: str, make: Callable[[], Node | list[Node]], argv: Sequence[str],
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        closing = True  # signals from here on only set the stop event: the close must finish
-        for n in reversed(nodes):
-            close = getattr(n, "close", None)
-            if callable(close):
-                close()
-            n.destroy_node()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        signals.closing = True  # signals from here on only set the stop event: the close must finish
+        _close(nodes)
+        signals.restore()
         rclpy.try_shutdown()
     return status or 0
 
