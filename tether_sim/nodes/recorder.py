@@ -172,42 +172,50 @@ class Recorder(Node):
     def _discover(self) -> None:
         if self.error is not None or self.closed:
             return
-        for topic, sub in self._subs.items():
-            n = sub.get_publisher_count()
-            if n != self._matched.get(topic, 0):
-                self._matched[topic] = n
-                self.get_logger().info(f"{topic}: {n} publisher{'s' if n != 1 else ''} matched")
+        self._log_matches()
         if self._explicit is None:
             for name, types in self.get_topic_names_and_types():
                 if name.startswith(PREFIXES) and name not in self._wanted and len(types) == 1:
                     self._wanted[name] = types[0]
         for topic, type_name in list(self._wanted.items()):
-            infos = self.get_publishers_info_by_topic(topic)
-            if infos:
-                self._offers[topic] = self._offer_of(infos, type_name or infos[0].topic_type)
-            if type_name is None:
-                if not infos:
-                    continue
-                type_name = self._wanted[topic] = infos[0].topic_type
-            if infos:
-                self._seen[topic] = type_name
-            want = adapt_request([i.qos_profile for i in infos], topic)
-            if self._sub_qos.get(topic) == want:
-                continue
-            if topic in self._subs:
-                if not infos:
-                    continue  # publishers gone: keep the subscription for when they return
-                self.destroy_subscription(self._subs.pop(topic))
-            try:
-                cls = get_message_class(type_name)
-            except BagError as exc:
-                self.get_logger().warning(f"not recording {topic}: {exc}")
-                self._wanted.pop(topic)
-                continue
-            self._sub_qos[topic] = want
-            self._subs[topic] = self.create_subscription(cls, topic, self._callback(topic, type_name),
-                                                         _request_qos(*want), raw=True,
-                                                         callback_group=self._group)
+            self._follow(topic, type_name)
+
+    def _log_matches(self) -> None:
+        """Log each change in a subscription's matched publisher count."""
+        for topic, sub in self._subs.items():
+            n = sub.get_publisher_count()
+            if n != self._matched.get(topic, 0):
+                self._matched[topic] = n
+                self.get_logger().info(f"{topic}: {n} publisher{'s' if n != 1 else ''} matched")
+
+    def _follow(self, topic: str, type_name: str | None) -> None:
+        """Subscribe to ``topic`` (again) when its publishers ask for a different QoS than the subscription has."""
+        infos = self.get_publishers_info_by_topic(topic)
+        if infos:
+            self._offers[topic] = self._offer_of(infos, type_name or infos[0].topic_type)
+        if type_name is None:
+            if not infos:
+                return
+            type_name = self._wanted[topic] = infos[0].topic_type
+        if infos:
+            self._seen[topic] = type_name
+        want = adapt_request([i.qos_profile for i in infos], topic)
+        if self._sub_qos.get(topic) == want:
+            return
+        if topic in self._subs:
+            if not infos:
+                return  # publishers gone: keep the subscription for when they return
+            self.destroy_subscription(self._subs.pop(topic))
+        try:
+            cls = get_message_class(type_name)
+        except BagError as exc:
+            self.get_logger().warning(f"not recording {topic}: {exc}")
+            self._wanted.pop(topic)
+            return
+        self._sub_qos[topic] = want
+        self._subs[topic] = self.create_subscription(cls, topic, self._callback(topic, type_name),
+                                                     _request_qos(*want), raw=True,
+                                                     callback_group=self._group)
 
     @staticmethod
     def _offer_of(infos: Sequence[Any], type_name: str) -> tuple[list[dict[str, Any]], str]:
