@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import sparse
@@ -152,38 +153,29 @@ def _merit(xs: np.ndarray, band: tuple[float, float]) -> float:
     return float(np.ptp(th) + PERIODIC_PENALTY * (np.abs(xs[-1] - xs[0]).sum() + excess))
 
 
-def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: float, day_arc_rad: float,
-                     night_arc_rad: float, step_rad: float, max_rate_m_s: float, min_length_m: float,
-                     max_length_m: float, theta_guess_rad: float, max_iter: int = 60,
-                     start: PeriodicOrbit | None = None,
-                     theta_band_rad: tuple[float, float] = (-math.inf, math.inf)) -> PeriodicOrbit | None:
-    """Solve (P1) from the equilibrium at ``theta_guess_rad`` (or from ``start``); None when none was found.
+@dataclass(frozen=True)
+class _LP:
+    """What the LPs of one (P1) solve share: variable indices, cost, band rows, sparsity of the equality rows.
 
-    ``k_rho`` = C l / rho (m^4/kg), ``omega`` the orbit rate (rad/s).  The start guess holds theta at
-    ``theta_guess_rad`` at the geometric-mean density with the reel still; ``start`` (an earlier schedule on
-    the same arcs) warm-starts a re-solve after the densities change.  ``theta_band_rad`` keeps the angle
-    within (lo, hi) (an L1 penalty like the periodicity): without it a small day/night step has schedules of
-    ~0 peak to peak at many mean angles, and the search drifts among them.
+    Variables: dx_0..dx_n (3 (n + 1)), du (n), t_hi, t_lo, periodicity slack s+ (3), s- (3), band excess e.
     """
-    n_day, n_night = steps_in(day_arc_rad, step_rad), steps_in(night_arc_rad, step_rad)
-    n = n_day + n_night
-    h = np.concatenate([np.full(n_day, day_arc_rad / n_day), np.full(n_night, night_arc_rad / n_night)])
-    c_l = k_rho * np.concatenate([np.full(n_day, rho_day), np.full(n_night, rho_night)])
-    if start is not None and start.u_m_s.size == n and start.n_day == n_day:
-        x0, u = start.x[0].copy(), np.clip(start.u_m_s, -max_rate_m_s, max_rate_m_s)
-    else:
-        length = k_rho * math.sqrt(rho_day * rho_night) / (3.0 * math.sin(theta_guess_rad))
-        length = min(max(length, min_length_m), max_length_m)
-        x0, u = np.array([theta_guess_rad, 0.0, math.log(length)]), np.zeros(n)
-    if not 0.0 < min_length_m <= max_length_m:
-        return None  # no length satisfies both (the C_i guard asks for more tether than there is)
-    lam_lo, lam_hi = math.log(min_length_m), math.log(max_length_m)
-    xs = _simulate(x0, u, c_l, h, omega)
-    best = _merit(xs, theta_band_rad)
-    radius = 0.05
-    eye = np.eye(3)
-    # LP variables (sparse): dx_0..dx_n (3 (n + 1)), du (n), t_hi, t_lo, periodicity slack s+ (3), s- (3),
-    # band excess e
+
+    n: int
+    iu: int
+    it: int
+    nv: int
+    cost: np.ndarray
+    band: sparse.csr_matrix
+    band_rhs: list[float]
+    rows_d: np.ndarray
+    cols_d: np.ndarray
+    rows_p: np.ndarray
+    cols_p: np.ndarray
+    vals_p: np.ndarray
+
+
+def _lp_structure(n: int, theta_band_rad: tuple[float, float]) -> _LP:
+    """The LP of a schedule of ``n`` steps, all but the step maps' Jacobians and the bounds."""
     iu, it = 3 * (n + 1), 4 * n + 3
     ie = it + 8
     nv = ie + 1
@@ -208,43 +200,104 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
     rows_p = np.repeat(np.arange(3 * n, 3 * n + 3), 4)
     cols_p = np.array([[3 * n + i, i, it + 2 + i, it + 5 + i] for i in range(3)]).ravel()
     vals_p = np.tile([1.0, -1.0, -1.0, 1.0], 3)
+    return _LP(n, iu, it, nv, cost, band, band_rhs, rows_d, cols_d, rows_p, cols_p, vals_p)
+
+
+def _start_guess(k_rho: float, rho_day: float, rho_night: float, n: int, n_day: int, max_rate_m_s: float,
+                 min_length_m: float, max_length_m: float, theta_guess_rad: float,
+                 start: PeriodicOrbit | None) -> tuple[np.ndarray, np.ndarray]:
+    """(x_0, u) to start from: ``start``'s schedule when it has the same steps, else the equilibrium guess."""
+    if start is not None and start.u_m_s.size == n and start.n_day == n_day:
+        return start.x[0].copy(), np.clip(start.u_m_s, -max_rate_m_s, max_rate_m_s)
+    length = k_rho * math.sqrt(rho_day * rho_night) / (3.0 * math.sin(theta_guess_rad))
+    length = min(max(length, min_length_m), max_length_m)
+    return np.array([theta_guess_rad, 0.0, math.log(length)]), np.zeros(n)
+
+
+def _jacobians(xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray,
+               omega: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A_k, b_k) of every step map at once by finite differences: the base point and 4 perturbations."""
+    eps_x, eps_u = 1e-6, 1e-5
+    xp = np.repeat(xs[:-1, None, :], 5, axis=1)
+    xp[:, 1:4, :] += eps_x * np.eye(3)
+    up = np.repeat(u[:, None], 5, axis=1)
+    up[:, 4] += eps_u
+    fx = _step(xp, up, c_l[:, None], h[:, None], omega)
+    a_k = np.transpose((fx[:, 1:4, :] - fx[:, :1, :]) / eps_x, (0, 2, 1))  # (n, 3, 3): d x_{k+1} / d x_k
+    b_k = (fx[:, 4, :] - fx[:, 0, :]) / eps_u                                # (n, 3)
+    return a_k, b_k
+
+
+def _solve_lp(lp: _LP, xs: np.ndarray, u: np.ndarray, a_k: np.ndarray, b_k: np.ndarray, radius: float,
+              lam_lo: float, lam_hi: float, max_rate_m_s: float) -> Any:
+    """The LP of the perturbation about (``xs``, ``u``) in the trust region ``radius`` (scipy's result)."""
+    n, iu, it, nv = lp.n, lp.iu, lp.it, lp.nv
+    vals_d = np.empty((n, 3, 5))
+    vals_d[:, :, 0] = 1.0
+    vals_d[:, :, 1:4] = -a_k
+    vals_d[:, :, 4] = -b_k
+    a_eq = sparse.coo_matrix((np.concatenate([vals_d.ravel(), lp.vals_p]),
+                              (np.concatenate([lp.rows_d, lp.rows_p]),
+                               np.concatenate([lp.cols_d.ravel(), lp.cols_p]))),
+                             shape=(3 * n + 3, nv)).tocsr()
+    b_eq = np.concatenate([np.zeros(3 * n), xs[0] - xs[-1]])
+    b_ub = np.concatenate([-xs[:-1, 0], xs[:-1, 0], lp.band_rhs])
+    lo = np.full(nv, -np.inf)
+    hi = np.full(nv, np.inf)
+    lo[:3], hi[:3] = -radius, radius                                         # trust region on the start
+    lo[2:iu:3], hi[2:iu:3] = np.maximum(lam_lo - xs[:, 2], lo[2:iu:3]), np.minimum(lam_hi - xs[:, 2], hi[2:iu:3])
+    # the start's length: within the limits, at most the trust radius away (a start outside them moves in)
+    lo[2] = min(max(-radius, lam_lo - xs[0, 2]), radius)
+    hi[2] = max(min(radius, lam_hi - xs[0, 2]), -radius)
+    lo[iu:it] = np.maximum(-max_rate_m_s - u, -4.0 * radius)                 # the rate limit, trust region
+    hi[iu:it] = np.minimum(max_rate_m_s - u, 4.0 * radius)
+    lo[it + 2:] = 0.0
+    return linprog(lp.cost, A_ub=lp.band, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]),
+                   method="highs", options={"time_limit": LP_TIME_LIMIT_S})
+
+
+def _is_schedule(xs: np.ndarray, min_length_m: float, max_length_m: float) -> bool:
+    """Whether ``xs`` is a schedule: finite, periodic and within the length limits."""
+    lengths = np.exp(xs[:, 2])
+    return bool(np.all(np.isfinite(xs)) and np.abs(xs[-1] - xs[0]).sum() <= MAX_RESIDUAL
+                and lengths.min() >= min_length_m * (1 - 1e-9) and lengths.max() <= max_length_m * (1 + 1e-9))
+
+
+def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: float, day_arc_rad: float,
+                     night_arc_rad: float, step_rad: float, max_rate_m_s: float, min_length_m: float,
+                     max_length_m: float, theta_guess_rad: float, max_iter: int = 60,
+                     start: PeriodicOrbit | None = None,
+                     theta_band_rad: tuple[float, float] = (-math.inf, math.inf)) -> PeriodicOrbit | None:
+    """Solve (P1) from the equilibrium at ``theta_guess_rad`` (or from ``start``); None when none was found.
+
+    ``k_rho`` = C l / rho (m^4/kg), ``omega`` the orbit rate (rad/s).  The start guess holds theta at
+    ``theta_guess_rad`` at the geometric-mean density with the reel still; ``start`` (an earlier schedule on
+    the same arcs) warm-starts a re-solve after the densities change.  ``theta_band_rad`` keeps the angle
+    within (lo, hi) (an L1 penalty like the periodicity): without it a small day/night step has schedules of
+    ~0 peak to peak at many mean angles, and the search drifts among them.
+    """
+    n_day, n_night = steps_in(day_arc_rad, step_rad), steps_in(night_arc_rad, step_rad)
+    n = n_day + n_night
+    h = np.concatenate([np.full(n_day, day_arc_rad / n_day), np.full(n_night, night_arc_rad / n_night)])
+    c_l = k_rho * np.concatenate([np.full(n_day, rho_day), np.full(n_night, rho_night)])
+    x0, u = _start_guess(k_rho, rho_day, rho_night, n, n_day, max_rate_m_s, min_length_m, max_length_m,
+                         theta_guess_rad, start)
+    if not 0.0 < min_length_m <= max_length_m:
+        return None  # no length satisfies both (the C_i guard asks for more tether than there is)
+    lam_lo, lam_hi = math.log(min_length_m), math.log(max_length_m)
+    xs = _simulate(x0, u, c_l, h, omega)
+    best = _merit(xs, theta_band_rad)
+    radius = 0.05
+    lp = _lp_structure(n, theta_band_rad)
     iterations = 0
     for iterations in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
-        # Jacobians of every step map at once: the base point and 4 perturbations (3 state, 1 rate)
-        eps_x, eps_u = 1e-6, 1e-5
-        xp = np.repeat(xs[:-1, None, :], 5, axis=1)
-        xp[:, 1:4, :] += eps_x * eye
-        up = np.repeat(u[:, None], 5, axis=1)
-        up[:, 4] += eps_u
-        fx = _step(xp, up, c_l[:, None], h[:, None], omega)
-        a_k = np.transpose((fx[:, 1:4, :] - fx[:, :1, :]) / eps_x, (0, 2, 1))  # (n, 3, 3): d x_{k+1} / d x_k
-        b_k = (fx[:, 4, :] - fx[:, 0, :]) / eps_u                                # (n, 3)
-        vals_d = np.empty((n, 3, 5))
-        vals_d[:, :, 0] = 1.0
-        vals_d[:, :, 1:4] = -a_k
-        vals_d[:, :, 4] = -b_k
-        a_eq = sparse.coo_matrix((np.concatenate([vals_d.ravel(), vals_p]),
-                                  (np.concatenate([rows_d, rows_p]), np.concatenate([cols_d.ravel(), cols_p]))),
-                                 shape=(3 * n + 3, nv)).tocsr()
-        b_eq = np.concatenate([np.zeros(3 * n), xs[0] - xs[-1]])
-        b_ub = np.concatenate([-xs[:-1, 0], xs[:-1, 0], band_rhs])
-        lo = np.full(nv, -np.inf)
-        hi = np.full(nv, np.inf)
-        lo[:3], hi[:3] = -radius, radius                                         # trust region on the start
-        lo[2:iu:3], hi[2:iu:3] = np.maximum(lam_lo - xs[:, 2], lo[2:iu:3]), np.minimum(lam_hi - xs[:, 2], hi[2:iu:3])
-        # the start's length: within the limits, at most the trust radius away (a start outside them moves in)
-        lo[2] = min(max(-radius, lam_lo - xs[0, 2]), radius)
-        hi[2] = max(min(radius, lam_hi - xs[0, 2]), -radius)
-        lo[iu:it] = np.maximum(-max_rate_m_s - u, -4.0 * radius)                 # the rate limit, trust region
-        hi[iu:it] = np.minimum(max_rate_m_s - u, 4.0 * radius)
-        lo[it + 2:] = 0.0
-        res = linprog(cost, A_ub=band, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]),
-                      method="highs", options={"time_limit": LP_TIME_LIMIT_S})
+        a_k, b_k = _jacobians(xs, u, c_l, h, omega)
+        res = _solve_lp(lp, xs, u, a_k, b_k, radius, lam_lo, lam_hi, max_rate_m_s)
         if res.status != 0:
             radius *= 0.5
         else:
             x0_new = xs[0] + res.x[:3]
-            u_new = np.clip(u + res.x[iu:it], -max_rate_m_s, max_rate_m_s)
+            u_new = np.clip(u + res.x[lp.iu:lp.it], -max_rate_m_s, max_rate_m_s)
             xs_new = _simulate(x0_new, u_new, c_l, h, omega)
             merit = _merit(xs_new, theta_band_rad)
             if merit < best - 1e-9:
@@ -258,8 +311,6 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
         if radius < 1e-4:
             break
     # a schedule only when it is one: periodic and within the limits (else the search found none from here)
-    lengths = np.exp(xs[:, 2])
-    if not (np.all(np.isfinite(xs)) and np.abs(xs[-1] - xs[0]).sum() <= MAX_RESIDUAL
-            and lengths.min() >= min_length_m * (1 - 1e-9) and lengths.max() <= max_length_m * (1 + 1e-9)):
+    if not _is_schedule(xs, min_length_m, max_length_m):
         return None
     return PeriodicOrbit(xs, u, h, n_day, (float(rho_day), float(rho_night)), iterations)
