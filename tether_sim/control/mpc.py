@@ -23,6 +23,7 @@ and the length limits are those of every law (:class:`ReelLimits`).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
@@ -78,134 +79,34 @@ class MinMaxMPCLaw(RobustLaw):
             return None
         parts, n0 = hz
         h = np.concatenate(parts)
-        n = h.size
         seen = [r for r in self.rho_hat.values() if math.isfinite(r)]
         lo_r, hi_r = min([self.rho_band[0], *seen]), max([self.rho_band[1], *seen])
-        n1 = parts[1].size if len(parts) > 1 else 0
-        scen = [(r1, r2) for r1 in (lo_r, hi_r) for r2 in (lo_r, hi_r)] if len(parts) > 2 else \
-            [(r1, r1) for r1 in (lo_r, hi_r)] if len(parts) > 1 else [(rho_now, rho_now)]
-        ns = len(scen)
-        c_l = np.empty((ns, n))
-        for s, (r1, r2) in enumerate(scen):
-            c_l[s, :n0] = rho_now
-            c_l[s, n0:n0 + n1] = r1
-            c_l[s, n0 + n1:] = r2
-        c_l *= self.k_rho
+        scen, c_l, n1 = _scenarios(parts, n0, rho_now, lo_r, hi_r, self.k_rho)
         lim = self.limits
         umax = lim.max_rate_m_s
         lam_lo = math.log(max(lim.min_length_m, lim.guard_length_m(self.rho_guard())))
         lam_hi = math.log(lim.max_length_m)
         # the start guess: the robust feedback steering each scenario to its equilibrium length (l_r rho / rho_n)
         u, xs = self._rollout(x_now, c_l, h, umax, n0, n1)
-        nx = 3 * (n + 1)
-        per = nx + n
-        it = ns * per
-        ie = it + 2
-        nv = ie + ns
-        cost = np.zeros(nv)
-        cost[it], cost[it + 1] = 1.0, -1.0
-        cost[ie:] = TERMINAL_WEIGHT
+        tree = _tree_lp(h.size, len(scen), n0, n1)
         past = self._late_theta
-        # inequality rows: theta_{s,k} + d - t_hi <= 0, t_lo - theta - d <= 0, +-theta'_N - e_s <= 0
-        r_ub, c_ub, v_ub = [], [], []
-        row = 0
-        kk = np.arange(1, n + 1)
-        for s in range(ns):
-            base = s * per
-            r_ub += [np.arange(row, row + n)] * 2 + [np.arange(row + n, row + 2 * n)] * 2
-            c_ub += [base + 3 * kk, np.full(n, it), base + 3 * kk, np.full(n, it + 1)]
-            v_ub += [np.ones(n), -np.ones(n), -np.ones(n), np.ones(n)]
-            row += 2 * n
-            for sign in (1.0, -1.0):
-                r_ub += [np.array([row, row])]
-                c_ub += [np.array([base + 3 * n + 1, ie + s])]
-                v_ub += [np.array([sign, -1.0])]
-                row += 1
-        a_ub = sparse.coo_matrix((np.concatenate(v_ub), (np.concatenate(r_ub), np.concatenate(c_ub))),
-                                 shape=(row, nv)).tocsr()
-        # non-anticipativity: u_s = u_0 over this arc and the next arc's first step; the third arc's first
-        # step equal between the scenarios sharing the next arc's density
-        # (s, t, k): u_s[k] = u_t[k]
-        triples = [(sc, 0, k) for sc in range(1, ns) for k in range(min(n0 + 1, n))]
-        if ns == 4 and n0 + n1 < n:
-            triples += [(1, 0, n0 + n1), (3, 2, n0 + n1)]
-        rn = len(triples)
-        r_na = [i for i in range(rn) for _ in (0, 1)]
-        c_na = [c for sc, t, k in triples for c in (sc * per + nx + k, t * per + nx + k)]
-        v_na = [1.0, -1.0] * rn
-        eye = np.eye(3)
         radius = 0.1
-
-        def merit(xs_: np.ndarray) -> float:
-            th = xs_[:, 1:, 0]
-            top, bot = float(th.max()), float(th.min())
-            if past:
-                top, bot = max(top, max(past)), min(bot, min(past))
-            viol = float(np.maximum(0.0, xs_[:, :, 2] - lam_hi).sum() + np.maximum(0.0, lam_lo - xs_[:, :, 2]).sum())
-            return top - bot + TERMINAL_WEIGHT * float(np.abs(xs_[:, -1, 1]).sum()) + 50.0 * viol
-
-        m_best = merit(xs) + 1e3  # the start need not be non-anticipative: any LP step is better
+        m_best = _merit(xs, past, lam_lo, lam_hi) + 1e3  # the start need not be non-anticipative: any LP step is better
         for _ in range(SLP_ITERATIONS):
-            rows_d, cols_d, vals_d = [], [], []
-            for s in range(ns):
-                base = s * per
-                xp = np.repeat(xs[s, :-1, None, :], 5, axis=1)
-                xp[:, 1:4, :] += 1e-6 * eye
-                up = np.repeat(u[s, :, None], 5, axis=1)
-                up[:, 4] += 1e-5
-                fx = _step(xp, up, c_l[s, :, None], h[:, None], self.omega)
-                a_k = np.transpose((fx[:, 1:4, :] - fx[:, :1, :]) / 1e-6, (0, 2, 1))
-                b_k = (fx[:, 4, :] - fx[:, 0, :]) / 1e-5
-                k = np.arange(n)
-                cd = np.empty((n, 3, 5), dtype=int)
-                cd[:, :, 0] = base + 3 * (k[:, None] + 1) + np.arange(3)[None, :]
-                cd[:, :, 1:4] = base + 3 * k[:, None, None] + np.arange(3)[None, None, :]
-                cd[:, :, 4] = base + nx + k[:, None]
-                vd = np.empty((n, 3, 5))
-                vd[:, :, 0] = 1.0
-                vd[:, :, 1:4] = -a_k
-                vd[:, :, 4] = -b_k
-                rows_d.append(s * 3 * n + np.repeat(np.arange(3 * n), 5))
-                cols_d.append(cd.ravel())
-                vals_d.append(vd.ravel())
-            a_eq = sparse.coo_matrix((np.concatenate(vals_d + [np.array(v_na)]),
-                                      (np.concatenate(rows_d + [ns * 3 * n + np.array(r_na, dtype=int)]),
-                                       np.concatenate(cols_d + [np.array(c_na, dtype=int)]))),
-                                     shape=(ns * 3 * n + rn, nv)).tocsr()
-            b_eq = np.zeros(ns * 3 * n + rn)
-            # non-anticipativity: the guesses differ, the perturbations make them equal
-            b_eq[ns * 3 * n:] = [u[t, k] - u[sc, k] for sc, t, k in triples]
-            b_ub = np.concatenate([np.concatenate([-xs[s, 1:, 0], xs[s, 1:, 0], [-xs[s, -1, 1], xs[s, -1, 1]]])
-                                   for s in range(ns)])
-            lo = np.full(nv, -np.inf)
-            hi = np.full(nv, np.inf)
-            for s in range(ns):
-                base = s * per
-                lo[base:base + 3] = hi[base:base + 3] = 0.0
-                lo[base + 2:base + nx:3] = np.minimum(lam_lo - xs[s, :, 2], 0.0)
-                hi[base + 2:base + nx:3] = np.maximum(lam_hi - xs[s, :, 2], 0.0)
-                lo[base + 2] = hi[base + 2] = 0.0
-                lo[base + nx:base + per] = np.maximum(-umax - u[s], -radius)
-                hi[base + nx:base + per] = np.minimum(umax - u[s], radius)
-            if past:
-                hi[it + 1] = min(past)  # t_lo below the lowest angle already reached after orbit 2
-                lo[it] = max(past)
-            lo[ie:] = 0.0
-            res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]),
-                          method="highs", options={"time_limit": LP_TIME_LIMIT_S})
+            res = _solve_lp(tree, xs, u, c_l, h, self.omega, lam_lo, lam_hi, umax, radius, past)
             if res.status != 0:
                 radius *= 0.5
                 continue
-            du = np.array([res.x[s * per + nx:(s + 1) * per] for s in range(ns)])
+            du = np.array([res.x[s * tree.per + tree.nx:(s + 1) * tree.per] for s in range(tree.ns)])
             u_new = np.clip(u + du, -umax, umax)
-            xs_new = np.array([_simulate(x_now, u_new[s], c_l[s], h, self.omega) for s in range(ns)])
-            m_new = merit(xs_new)
+            xs_new = np.array([_simulate(x_now, u_new[s], c_l[s], h, self.omega) for s in range(tree.ns)])
+            m_new = _merit(xs_new, past, lam_lo, lam_hi)
             if m_new < m_best - 1e-9:
                 u, xs, m_best = u_new, xs_new, m_new
                 radius = min(2.0 * radius, 0.4)
             else:
                 radius *= 0.5
-        if any(abs(u[sc, k] - u[t, k]) > 1e-9 for sc, t, k in triples):
+        if any(abs(u[sc, k] - u[t, k]) > 1e-9 for sc, t, k in tree.triples):
             return None  # no LP step made the branches agree where they must
         return {"u": u, "x": xs, "scen": scen, "n0": n0, "n1": n1, "psi": psi, "j": 0,
                 "pp_deg": math.degrees(float(np.ptp(xs[:, 1:, 0])))}
@@ -268,3 +169,155 @@ class MinMaxMPCLaw(RobustLaw):
         v = TRACK_GAIN * float(self._k[0] * dx[0] + self._k[1] * dx[1] + self._k[2] * dx[2])
         p["j"] = j + 1
         return float(p["u"][s, j]) + v * self.omega * state.length_m
+
+
+def _scenarios(parts: list[np.ndarray], n0: int, rho_now: float, lo_r: float, hi_r: float,
+               k_rho: float) -> tuple[list[tuple[float, float]], np.ndarray, int]:
+    """(the scenarios' densities of the next two arcs, C l of every scenario and step, steps of the next arc)."""
+    n = sum(part.size for part in parts)
+    n1 = parts[1].size if len(parts) > 1 else 0
+    scen = [(r1, r2) for r1 in (lo_r, hi_r) for r2 in (lo_r, hi_r)] if len(parts) > 2 else \
+        [(r1, r1) for r1 in (lo_r, hi_r)] if len(parts) > 1 else [(rho_now, rho_now)]
+    c_l = np.empty((len(scen), n))
+    for s, (r1, r2) in enumerate(scen):
+        c_l[s, :n0] = rho_now
+        c_l[s, n0:n0 + n1] = r1
+        c_l[s, n0 + n1:] = r2
+    c_l *= k_rho
+    return scen, c_l, n1
+
+
+@dataclass(frozen=True)
+class _Tree:
+    """What the LPs of one (M1) plan share: sizes, variable offsets, cost, inequality rows, non-anticipativity.
+
+    Per scenario s (offset s * per): dx_0..dx_n (nx = 3 (n + 1)), du (n); then t_hi, t_lo (it, it + 1) and
+    the terminal-rate excess e_s (ie + s).
+    """
+
+    n: int
+    ns: int
+    nx: int
+    per: int
+    it: int
+    ie: int
+    nv: int
+    cost: np.ndarray
+    a_ub: sparse.csr_matrix
+    triples: list[tuple[int, int, int]]
+    """(s, t, k): u_s[k] = u_t[k]."""
+    r_na: list[int]
+    c_na: list[int]
+    v_na: list[float]
+
+
+def _tree_lp(n: int, ns: int, n0: int, n1: int) -> _Tree:
+    """The LP of a plan of ``n`` steps on ``ns`` scenarios, all but the step maps' Jacobians and the bounds."""
+    nx = 3 * (n + 1)
+    per = nx + n
+    it = ns * per
+    ie = it + 2
+    nv = ie + ns
+    cost = np.zeros(nv)
+    cost[it], cost[it + 1] = 1.0, -1.0
+    cost[ie:] = TERMINAL_WEIGHT
+    # inequality rows: theta_{s,k} + d - t_hi <= 0, t_lo - theta - d <= 0, +-theta'_N - e_s <= 0
+    r_ub, c_ub, v_ub = [], [], []
+    row = 0
+    kk = np.arange(1, n + 1)
+    for s in range(ns):
+        base = s * per
+        r_ub += [np.arange(row, row + n)] * 2 + [np.arange(row + n, row + 2 * n)] * 2
+        c_ub += [base + 3 * kk, np.full(n, it), base + 3 * kk, np.full(n, it + 1)]
+        v_ub += [np.ones(n), -np.ones(n), -np.ones(n), np.ones(n)]
+        row += 2 * n
+        for sign in (1.0, -1.0):
+            r_ub += [np.array([row, row])]
+            c_ub += [np.array([base + 3 * n + 1, ie + s])]
+            v_ub += [np.array([sign, -1.0])]
+            row += 1
+    a_ub = sparse.coo_matrix((np.concatenate(v_ub), (np.concatenate(r_ub), np.concatenate(c_ub))),
+                             shape=(row, nv)).tocsr()
+    # non-anticipativity: u_s = u_0 over this arc and the next arc's first step; the third arc's first
+    # step equal between the scenarios sharing the next arc's density
+    triples = [(sc, 0, k) for sc in range(1, ns) for k in range(min(n0 + 1, n))]
+    if ns == 4 and n0 + n1 < n:
+        triples += [(1, 0, n0 + n1), (3, 2, n0 + n1)]
+    rn = len(triples)
+    r_na = [i for i in range(rn) for _ in (0, 1)]
+    c_na = [c for sc, t, k in triples for c in (sc * per + nx + k, t * per + nx + k)]
+    v_na = [1.0, -1.0] * rn
+    return _Tree(n, ns, nx, per, it, ie, nv, cost, a_ub, triples, r_na, c_na, v_na)
+
+
+def _merit(xs: np.ndarray, past: list[float], lam_lo: float, lam_hi: float) -> float:
+    """The plan's nonlinear merit: peak to peak (with the extremes of ``past``), terminal rates, length excess."""
+    th = xs[:, 1:, 0]
+    top, bot = float(th.max()), float(th.min())
+    if past:
+        top, bot = max(top, max(past)), min(bot, min(past))
+    viol = float(np.maximum(0.0, xs[:, :, 2] - lam_hi).sum() + np.maximum(0.0, lam_lo - xs[:, :, 2]).sum())
+    return top - bot + TERMINAL_WEIGHT * float(np.abs(xs[:, -1, 1]).sum()) + 50.0 * viol
+
+
+def _equality_rows(tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray,
+                   omega: float) -> tuple[sparse.csr_matrix, np.ndarray]:
+    """(A_eq, b_eq): every scenario's linearised step maps (finite differences), then non-anticipativity."""
+    n, ns, nx, per = tree.n, tree.ns, tree.nx, tree.per
+    eye = np.eye(3)
+    rows_d, cols_d, vals_d = [], [], []
+    for s in range(ns):
+        base = s * per
+        xp = np.repeat(xs[s, :-1, None, :], 5, axis=1)
+        xp[:, 1:4, :] += 1e-6 * eye
+        up = np.repeat(u[s, :, None], 5, axis=1)
+        up[:, 4] += 1e-5
+        fx = _step(xp, up, c_l[s, :, None], h[:, None], omega)
+        a_k = np.transpose((fx[:, 1:4, :] - fx[:, :1, :]) / 1e-6, (0, 2, 1))
+        b_k = (fx[:, 4, :] - fx[:, 0, :]) / 1e-5
+        k = np.arange(n)
+        cd = np.empty((n, 3, 5), dtype=int)
+        cd[:, :, 0] = base + 3 * (k[:, None] + 1) + np.arange(3)[None, :]
+        cd[:, :, 1:4] = base + 3 * k[:, None, None] + np.arange(3)[None, None, :]
+        cd[:, :, 4] = base + nx + k[:, None]
+        vd = np.empty((n, 3, 5))
+        vd[:, :, 0] = 1.0
+        vd[:, :, 1:4] = -a_k
+        vd[:, :, 4] = -b_k
+        rows_d.append(s * 3 * n + np.repeat(np.arange(3 * n), 5))
+        cols_d.append(cd.ravel())
+        vals_d.append(vd.ravel())
+    rn = len(tree.triples)
+    a_eq = sparse.coo_matrix((np.concatenate(vals_d + [np.array(tree.v_na)]),
+                              (np.concatenate(rows_d + [ns * 3 * n + np.array(tree.r_na, dtype=int)]),
+                               np.concatenate(cols_d + [np.array(tree.c_na, dtype=int)]))),
+                             shape=(ns * 3 * n + rn, tree.nv)).tocsr()
+    b_eq = np.zeros(ns * 3 * n + rn)
+    # non-anticipativity: the guesses differ, the perturbations make them equal
+    b_eq[ns * 3 * n:] = [u[t, k] - u[sc, k] for sc, t, k in tree.triples]
+    return a_eq, b_eq
+
+
+def _solve_lp(tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: float,
+              lam_lo: float, lam_hi: float, umax: float, radius: float, past: list[float]) -> Any:
+    """The LP of the perturbation about (``xs``, ``u``) in the trust region ``radius`` (scipy's result)."""
+    ns, nx, per, it, ie, nv = tree.ns, tree.nx, tree.per, tree.it, tree.ie, tree.nv
+    a_eq, b_eq = _equality_rows(tree, xs, u, c_l, h, omega)
+    b_ub = np.concatenate([np.concatenate([-xs[s, 1:, 0], xs[s, 1:, 0], [-xs[s, -1, 1], xs[s, -1, 1]]])
+                           for s in range(ns)])
+    lo = np.full(nv, -np.inf)
+    hi = np.full(nv, np.inf)
+    for s in range(ns):
+        base = s * per
+        lo[base:base + 3] = hi[base:base + 3] = 0.0
+        lo[base + 2:base + nx:3] = np.minimum(lam_lo - xs[s, :, 2], 0.0)
+        hi[base + 2:base + nx:3] = np.maximum(lam_hi - xs[s, :, 2], 0.0)
+        lo[base + 2] = hi[base + 2] = 0.0
+        lo[base + nx:base + per] = np.maximum(-umax - u[s], -radius)
+        hi[base + nx:base + per] = np.minimum(umax - u[s], radius)
+    if past:
+        hi[it + 1] = min(past)  # t_lo below the lowest angle already reached after orbit 2
+        lo[it] = max(past)
+    lo[ie:] = 0.0
+    return linprog(tree.cost, A_ub=tree.a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]),
+                   method="highs", options={"time_limit": LP_TIME_LIMIT_S})
