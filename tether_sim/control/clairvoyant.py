@@ -30,7 +30,7 @@ from tether_sim.config.run_config import RunConfig
 from tether_sim.config.scenario import load_scenario
 from tether_sim.control.laws import ReelLimits
 from tether_sim.control.metrics import SETTLE_ORBITS, closed_loop_metrics
-from tether_sim.control.periodic import _simulate, _step
+from tether_sim.control.periodic import _jacobians, _simulate
 from tether_sim.control.uncertainty import DensityHistory
 from tether_sim.core.physics import TetherConfig
 from tether_sim.core.simulation import SimResult, Simulation
@@ -92,30 +92,29 @@ def replay(u_m_s: np.ndarray, history: np.ndarray, overrides: Mapping[str, Any] 
     return res, closed_loop_metrics(res)
 
 
-def clairvoyant_bound(history: np.ndarray, u_start_m_s: Sequence[float] | np.ndarray | None = None,
-                      overrides: Mapping[str, Any] | None = None, scenario: str = "paper_fig4",
-                      max_iter: int = 40, check: bool = True) -> ClairvoyantBound:
-    """Solve (P2) for ``history`` ((orbits, 2) day/night densities), from ``u_start_m_s`` (default: reel still)."""
-    sim, lim, omega, h, c_l, psi = _setup(np.asarray(history, float), overrides, scenario)
-    n = h.size
-    u = np.zeros(n) if u_start_m_s is None else np.clip(np.asarray(u_start_m_s, float)[:n], -lim.max_rate_m_s,
-                                                          lim.max_rate_m_s)
-    if u.size < n:
-        u = np.concatenate([u, np.zeros(n - u.size)])
-    x0 = np.array([sim.theta_start, sim.theta_prime_start, math.log(sim.length_start_m)])
-    late = (psi - psi[0]) / (2.0 * math.pi) >= SETTLE_ORBITS - 1e-12
-    late_idx = np.flatnonzero(late)
-    lam_lo = math.log(max(lim.min_length_m, lim.guard_length_m()))
-    lam_hi = math.log(lim.max_length_m)
+def _merit(xs: np.ndarray, late_idx: np.ndarray, lam_lo: float, lam_hi: float) -> float:
+    """Peak to peak of theta after orbit SETTLE_ORBITS plus the penalised length excess."""
+    th = xs[late_idx, 0]
+    viol = np.maximum(0.0, xs[:, 2] - lam_hi).sum() + np.maximum(0.0, lam_lo - xs[:, 2]).sum()
+    return float(np.ptp(th) + LENGTH_PENALTY * viol)
 
-    def merit(xs: np.ndarray) -> float:
-        th = xs[late_idx, 0]
-        viol = np.maximum(0.0, xs[:, 2] - lam_hi).sum() + np.maximum(0.0, lam_lo - xs[:, 2]).sum()
-        return float(np.ptp(th) + LENGTH_PENALTY * viol)
 
-    xs = _simulate(x0, u, c_l, h, omega)
-    best = merit(xs)
-    start_pp = math.degrees(float(np.ptp(xs[late_idx, 0])))
+@dataclass(frozen=True)
+class _LP:
+    """What the LPs of one (P2) solve share: dx_0..dx_n (nx), du (n) from ``iu``, t_hi and t_lo from ``it``."""
+
+    n: int
+    iu: int
+    it: int
+    nv: int
+    cost: np.ndarray
+    a_ub: sparse.csr_matrix
+    rows_d: np.ndarray
+    cols_d: np.ndarray
+
+
+def _lp_structure(n: int, late_idx: np.ndarray) -> _LP:
+    """The LP of ``n`` steps whose angles after the settling (``late_idx``) lie between t_lo and t_hi."""
     nx = 3 * (n + 1)
     iu, it = nx, nx + n
     nv = it + 2
@@ -132,41 +131,62 @@ def clairvoyant_bound(history: np.ndarray, u_start_m_s: Sequence[float] | np.nda
     cols_d[:, :, 0] = 3 * (kk[:, None] + 1) + np.arange(3)[None, :]
     cols_d[:, :, 1:4] = 3 * kk[:, None, None] + np.arange(3)[None, None, :]
     cols_d[:, :, 4] = iu + kk[:, None]
-    eye = np.eye(3)
+    return _LP(n, iu, it, nv, cost, a_ub, rows_d, cols_d)
+
+
+def _solve_lp(lp: _LP, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: float,
+              late_idx: np.ndarray, lam_lo: float, lam_hi: float, max_rate_m_s: float, radius: float) -> Any:
+    """The LP of the perturbation about (``xs``, ``u``) in the trust region ``radius`` (scipy's result)."""
+    n, iu, it, nv = lp.n, lp.iu, lp.it, lp.nv
+    a_k, b_k = _jacobians(xs, u, c_l, h, omega)
+    vals_d = np.empty((n, 3, 5))
+    vals_d[:, :, 0] = 1.0
+    vals_d[:, :, 1:4] = -a_k
+    vals_d[:, :, 4] = -b_k
+    a_eq = sparse.coo_matrix((vals_d.ravel(), (lp.rows_d, lp.cols_d.ravel())), shape=(3 * n, nv)).tocsr()
+    b_eq = np.zeros(3 * n)
+    b_ub = np.concatenate([-xs[late_idx, 0], xs[late_idx, 0]])
+    lo = np.full(nv, -np.inf)
+    hi = np.full(nv, np.inf)
+    lo[:3] = hi[:3] = 0.0  # the initial state is given
+    lo[2:iu:3] = np.minimum(lam_lo - xs[:, 2], 0.0)
+    hi[2:iu:3] = np.maximum(lam_hi - xs[:, 2], 0.0)
+    lo[2], hi[2] = 0.0, 0.0
+    lo[iu:it] = np.maximum(-max_rate_m_s - u, -radius)
+    hi[iu:it] = np.minimum(max_rate_m_s - u, radius)
+    return linprog(lp.cost, A_ub=lp.a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]),
+                   method="highs", options={"time_limit": LP_TIME_LIMIT_S})
+
+
+def clairvoyant_bound(history: np.ndarray, u_start_m_s: Sequence[float] | np.ndarray | None = None,
+                      overrides: Mapping[str, Any] | None = None, scenario: str = "paper_fig4",
+                      max_iter: int = 40, check: bool = True) -> ClairvoyantBound:
+    """Solve (P2) for ``history`` ((orbits, 2) day/night densities), from ``u_start_m_s`` (default: reel still)."""
+    sim, lim, omega, h, c_l, psi = _setup(np.asarray(history, float), overrides, scenario)
+    n = h.size
+    u = np.zeros(n) if u_start_m_s is None else np.clip(np.asarray(u_start_m_s, float)[:n], -lim.max_rate_m_s,
+                                                          lim.max_rate_m_s)
+    if u.size < n:
+        u = np.concatenate([u, np.zeros(n - u.size)])
+    x0 = np.array([sim.theta_start, sim.theta_prime_start, math.log(sim.length_start_m)])
+    late = (psi - psi[0]) / (2.0 * math.pi) >= SETTLE_ORBITS - 1e-12
+    late_idx = np.flatnonzero(late)
+    lam_lo = math.log(max(lim.min_length_m, lim.guard_length_m()))
+    lam_hi = math.log(lim.max_length_m)
+    xs = _simulate(x0, u, c_l, h, omega)
+    best = _merit(xs, late_idx, lam_lo, lam_hi)
+    start_pp = math.degrees(float(np.ptp(xs[late_idx, 0])))
+    lp = _lp_structure(n, late_idx)
     radius = 0.05
     iterations = 0
     for iterations in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
-        eps_x, eps_u = 1e-6, 1e-5
-        xp = np.repeat(xs[:-1, None, :], 5, axis=1)
-        xp[:, 1:4, :] += eps_x * eye
-        up = np.repeat(u[:, None], 5, axis=1)
-        up[:, 4] += eps_u
-        fx = _step(xp, up, c_l[:, None], h[:, None], omega)
-        a_k = np.transpose((fx[:, 1:4, :] - fx[:, :1, :]) / eps_x, (0, 2, 1))
-        b_k = (fx[:, 4, :] - fx[:, 0, :]) / eps_u
-        vals_d = np.empty((n, 3, 5))
-        vals_d[:, :, 0] = 1.0
-        vals_d[:, :, 1:4] = -a_k
-        vals_d[:, :, 4] = -b_k
-        a_eq = sparse.coo_matrix((vals_d.ravel(), (rows_d, cols_d.ravel())), shape=(3 * n, nv)).tocsr()
-        b_eq = np.zeros(3 * n)
-        b_ub = np.concatenate([-xs[late_idx, 0], xs[late_idx, 0]])
-        lo = np.full(nv, -np.inf)
-        hi = np.full(nv, np.inf)
-        lo[:3] = hi[:3] = 0.0  # the initial state is given
-        lo[2:iu:3] = np.minimum(lam_lo - xs[:, 2], 0.0)
-        hi[2:iu:3] = np.maximum(lam_hi - xs[:, 2], 0.0)
-        lo[2], hi[2] = 0.0, 0.0
-        lo[iu:it] = np.maximum(-lim.max_rate_m_s - u, -radius)
-        hi[iu:it] = np.minimum(lim.max_rate_m_s - u, radius)
-        res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]),
-                      method="highs", options={"time_limit": LP_TIME_LIMIT_S})
+        res = _solve_lp(lp, xs, u, c_l, h, omega, late_idx, lam_lo, lam_hi, lim.max_rate_m_s, radius)
         if res.status != 0:
             radius *= 0.5
         else:
-            u_new = np.clip(u + res.x[iu:it], -lim.max_rate_m_s, lim.max_rate_m_s)
+            u_new = np.clip(u + res.x[lp.iu:lp.it], -lim.max_rate_m_s, lim.max_rate_m_s)
             xs_new = _simulate(x0, u_new, c_l, h, omega)
-            mer = merit(xs_new)
+            mer = _merit(xs_new, late_idx, lam_lo, lam_hi)
             if mer < best - 1e-9:
                 gain = best - mer
                 xs, u, best = xs_new, u_new, mer

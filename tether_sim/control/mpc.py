@@ -31,7 +31,7 @@ from scipy import sparse
 from scipy.optimize import linprog
 
 from tether_sim.control.laws import TRACK_GAIN, RobustLaw, StateLike
-from tether_sim.control.periodic import _simulate, _step
+from tether_sim.control.periodic import _jacobians, _simulate
 from tether_sim.core.schedule import steps_in
 
 __all__ = ["MinMaxMPCLaw"]
@@ -264,17 +264,10 @@ def _equality_rows(tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, 
                    omega: float) -> tuple[sparse.csr_matrix, np.ndarray]:
     """(A_eq, b_eq): every scenario's linearised step maps (finite differences), then non-anticipativity."""
     n, ns, nx, per = tree.n, tree.ns, tree.nx, tree.per
-    eye = np.eye(3)
     rows_d, cols_d, vals_d = [], [], []
     for s in range(ns):
         base = s * per
-        xp = np.repeat(xs[s, :-1, None, :], 5, axis=1)
-        xp[:, 1:4, :] += 1e-6 * eye
-        up = np.repeat(u[s, :, None], 5, axis=1)
-        up[:, 4] += 1e-5
-        fx = _step(xp, up, c_l[s, :, None], h[:, None], omega)
-        a_k = np.transpose((fx[:, 1:4, :] - fx[:, :1, :]) / 1e-6, (0, 2, 1))
-        b_k = (fx[:, 4, :] - fx[:, 0, :]) / 1e-5
+        a_k, b_k = _jacobians(xs[s], u[s], c_l[s], h, omega)
         k = np.arange(n)
         cd = np.empty((n, 3, 5), dtype=int)
         cd[:, :, 0] = base + 3 * (k[:, None] + 1) + np.arange(3)[None, :]
