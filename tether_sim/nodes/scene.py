@@ -117,29 +117,28 @@ _STATIC: dict[tuple[object, ...], Marker] = {}
 """Markers that change only with the scenario (main body, inset Earth, orbit, label), built once."""
 
 
-def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> MarkerArray:
-    """The MarkerArray of one scene (ROS messages only; every marker in :data:`FRAME`, stamped ``stamp``).
+class _Markers:
+    """One scene's markers in the order they are added; those that change only with the scenario are cached."""
 
-    The markers that change only with the scenario are the same objects from call to call (restamped and
-    renumbered here), so a returned array is valid until the next call: publish it, do not keep it."""
-    l0 = scenario.tether_length_m
-    day = s.is_day
-    markers: list[Marker] = []
+    def __init__(self, stamp: Time) -> None:
+        self.stamp = stamp
+        self.markers: list[Marker] = []
 
-    def add(ns: str, kind: int, color: ColorRGBA, scale: tuple[float, float, float], *,
+    def add(self, ns: str, kind: int, color: ColorRGBA, scale: tuple[float, float, float], *,
             points: Iterable[Sequence[float]] = (), position: Sequence[float] | None = None,
             orientation: tuple[float, float, float, float] | None = None, text: str = "",
             static: tuple[object, ...] | None = None) -> Marker:
+        """Append a marker in :data:`FRAME` (``static``: the cache key of one that only changes with the scenario)."""
         if static is not None:  # a marker that only changes with the scenario: built once, restamped
             key = (ns, *static)
             cached = _STATIC.get(key)
             if cached is not None:
-                cached.header.stamp = stamp
-                markers.append(cached)
+                cached.header.stamp = self.stamp
+                self.markers.append(cached)
                 return cached
         m = Marker()
         m.header.frame_id = FRAME
-        m.header.stamp = stamp
+        m.header.stamp = self.stamp
         m.ns, m.id, m.type, m.action = ns, 0, kind, Marker.ADD
         m.scale.x, m.scale.y, m.scale.z = scale
         m.color = color
@@ -151,58 +150,76 @@ def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> Marker
             q.x, q.y, q.z, q.w = orientation
         m.points = [_p(p) for p in points]
         m.text = text
-        markers.append(m)
+        self.markers.append(m)
         if static is not None:
             if len(_STATIC) > 64:  # bounded: a long session of many scenarios
                 _STATIC.clear()
             _STATIC[key] = m
         return m
 
+
+def _add_tether(mk: _Markers, s: SceneState, l0: float) -> None:
+    """Main body, tether, subsatellite, the local vertical and horizontal, the arc's steady state."""
     origin = (0.0, 0.0, 0.0)
     nadir = tuple(-c for c in s.zenith)
-    add("main_body", Marker.CUBE, _color(0.75, 0.75, 0.8), (0.06 * l0, 0.06 * l0, 0.06 * l0), static=(l0,))
-    add("tether", Marker.LINE_STRIP, _color(1.0, 0.55, 0.1), (0.006 * l0, 0.0, 0.0),
-        points=(origin, s.subsatellite_m))
-    add("subsatellite", Marker.SPHERE, _color(0.9, 0.2, 0.2), (0.05 * l0,) * 3, position=s.subsatellite_m)
-    add("local_vertical", Marker.LINE_LIST, _color(1.0, 1.0, 1.0, 0.8), (0.003 * l0, 0.0, 0.0),
-        points=([0.5 * l0 * c for c in s.zenith], [1.3 * l0 * c for c in nadir]))
-    add("local_horizontal", Marker.LINE_LIST, _color(0.2, 0.8, 1.0, 0.8), (0.003 * l0, 0.0, 0.0),
-        points=([1.3 * l0 * c for c in s.along_track], [-1.3 * l0 * c for c in s.along_track]))
+    mk.add("main_body", Marker.CUBE, _color(0.75, 0.75, 0.8), (0.06 * l0, 0.06 * l0, 0.06 * l0), static=(l0,))
+    mk.add("tether", Marker.LINE_STRIP, _color(1.0, 0.55, 0.1), (0.006 * l0, 0.0, 0.0),
+           points=(origin, s.subsatellite_m))
+    mk.add("subsatellite", Marker.SPHERE, _color(0.9, 0.2, 0.2), (0.05 * l0,) * 3, position=s.subsatellite_m)
+    mk.add("local_vertical", Marker.LINE_LIST, _color(1.0, 1.0, 1.0, 0.8), (0.003 * l0, 0.0, 0.0),
+           points=([0.5 * l0 * c for c in s.zenith], [1.3 * l0 * c for c in nadir]))
+    mk.add("local_horizontal", Marker.LINE_LIST, _color(0.2, 0.8, 1.0, 0.8), (0.003 * l0, 0.0, 0.0),
+           points=([1.3 * l0 * c for c in s.along_track], [-1.3 * l0 * c for c in s.along_track]))
     # the steady state theta_0 of the arc (Eq. 4): where the drag and the gravity gradient balance
     if math.isfinite(s.equilibrium_rad):  # none where C_i >= 3
         eq = (-math.sin(s.equilibrium_rad), -math.cos(s.equilibrium_rad))
         eq_dir = [eq[0] * a + eq[1] * b for a, b in zip(s.along_track, s.zenith)]
-        add("steady_state", Marker.LINE_LIST, _color(0.6, 1.0, 0.6, 0.6), (0.002 * l0, 0.0, 0.0),
-            points=(origin, [1.1 * l0 * c for c in eq_dir]))
-    sun = _color(1.0, 0.9, 0.1) if day else _color(0.35, 0.35, 0.35)
-    add("sun_direction", Marker.ARROW, sun, (0.01 * l0, 0.025 * l0, 0.05 * l0),
-        points=([0.2 * l0 * c for c in s.sun], [1.8 * l0 * c for c in s.sun]))
-    add("sun_label", Marker.TEXT_VIEW_FACING, sun, (0.0, 0.0, 0.15 * l0), position=[1.95 * l0 * c for c in s.sun],
-        text="Sun" if day else "Sun (eclipsed)")
-    # the orbit inset, to scale (scene_geometry): Earth, its cylindrical shadow (axis -x), orbit, main body
+        mk.add("steady_state", Marker.LINE_LIST, _color(0.6, 1.0, 0.6, 0.6), (0.002 * l0, 0.0, 0.0),
+               points=(origin, [1.1 * l0 * c for c in eq_dir]))
+
+
+def _add_inset(mk: _Markers, s: SceneState, l0: float, sun: ColorRGBA) -> None:
+    """The orbit inset, to scale (scene_geometry): Earth, its cylindrical shadow (axis -x), orbit, main body."""
     c, re_, ro = s.inset_center_m, s.inset_earth_radius_m, s.inset_orbit_radius_m
-    add("inset_earth", Marker.SPHERE, _color(0.15, 0.35, 0.9), (2 * re_, 2 * re_, 2 * re_), position=c,
-        static=(c, re_))
+    mk.add("inset_earth", Marker.SPHERE, _color(0.15, 0.35, 0.9), (2 * re_, 2 * re_, 2 * re_), position=c,
+           static=(c, re_))
     shadow_len = 1.5 * ro
-    add("inset_shadow", Marker.CYLINDER, _color(0.05, 0.05, 0.15, 0.35), (2 * re_, 2 * re_, shadow_len),
-        position=[c[i] - 0.5 * shadow_len * s.sun[i] for i in range(3)], orientation=_z_to(s.sun, -1.0))
+    mk.add("inset_shadow", Marker.CYLINDER, _color(0.05, 0.05, 0.15, 0.35), (2 * re_, 2 * re_, shadow_len),
+           position=[c[i] - 0.5 * shadow_len * s.sun[i] for i in range(3)], orientation=_z_to(s.sun, -1.0))
     ring = [(c[0] + ro * math.cos(a), c[1] + ro * math.sin(a), c[2])
             for a in (2 * math.pi * i / 48 for i in range(49))]
-    add("inset_orbit", Marker.LINE_STRIP, _color(0.8, 0.8, 0.8, 0.7), (0.004 * l0, 0.0, 0.0), points=ring,
-        static=(c, ro, l0))
-    add("inset_main_body", Marker.SPHERE, sun, (0.3 * l0,) * 3, position=s.inset_main_body_m)
-    add("inset_label", Marker.TEXT_VIEW_FACING, _color(0.8, 0.8, 0.8), (0.0, 0.0, 0.15 * l0),
-        position=(c[0], c[1] - ro - 0.3 * l0, c[2]), text="orbit, Earth and shadow to scale; Sun along +x",
-        static=(c, ro, l0))
+    mk.add("inset_orbit", Marker.LINE_STRIP, _color(0.8, 0.8, 0.8, 0.7), (0.004 * l0, 0.0, 0.0), points=ring,
+           static=(c, ro, l0))
+    mk.add("inset_main_body", Marker.SPHERE, sun, (0.3 * l0,) * 3, position=s.inset_main_body_m)
+    mk.add("inset_label", Marker.TEXT_VIEW_FACING, _color(0.8, 0.8, 0.8), (0.0, 0.0, 0.15 * l0),
+           position=(c[0], c[1] - ro - 0.3 * l0, c[2]), text="orbit, Earth and shadow to scale; Sun along +x",
+           static=(c, ro, l0))
+
+
+def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> MarkerArray:
+    """The MarkerArray of one scene (ROS messages only; every marker in :data:`FRAME`, stamped ``stamp``).
+
+    The markers that change only with the scenario are the same objects from call to call (restamped and
+    renumbered here), so a returned array is valid until the next call: publish it, do not keep it."""
+    l0 = scenario.tether_length_m
+    day = s.is_day
+    mk = _Markers(stamp)
+    _add_tether(mk, s, l0)
+    sun = _color(1.0, 0.9, 0.1) if day else _color(0.35, 0.35, 0.35)
+    mk.add("sun_direction", Marker.ARROW, sun, (0.01 * l0, 0.025 * l0, 0.05 * l0),
+           points=([0.2 * l0 * c for c in s.sun], [1.8 * l0 * c for c in s.sun]))
+    mk.add("sun_label", Marker.TEXT_VIEW_FACING, sun, (0.0, 0.0, 0.15 * l0),
+           position=[1.95 * l0 * c for c in s.sun], text="Sun" if day else "Sun (eclipsed)")
+    _add_inset(mk, s, l0, sun)
     where = "DAY" if day else "NIGHT (Earth shadow)"
-    add("status", Marker.TEXT_VIEW_FACING, _color(1.0, 1.0, 1.0), (0.0, 0.0, 0.15 * l0),
-        position=(0.0, 1.6 * l0, 0.0),
-        text=(f"{where}  orbit {s.orbit:.3f}  theta {math.degrees(s.theta_rad):+.1f} deg"
-              + (f"  phi {math.degrees(s.phi_rad):+.1f} deg" if s.phi_rad else "")
-              + (f"  l {s.length_m:.0f} m" if abs(s.length_m - l0) > 1e-9 * l0 else "")))
-    for i, m in enumerate(markers):
+    mk.add("status", Marker.TEXT_VIEW_FACING, _color(1.0, 1.0, 1.0), (0.0, 0.0, 0.15 * l0),
+           position=(0.0, 1.6 * l0, 0.0),
+           text=(f"{where}  orbit {s.orbit:.3f}  theta {math.degrees(s.theta_rad):+.1f} deg"
+                 + (f"  phi {math.degrees(s.phi_rad):+.1f} deg" if s.phi_rad else "")
+                 + (f"  l {s.length_m:.0f} m" if abs(s.length_m - l0) > 1e-9 * l0 else "")))
+    for i, m in enumerate(mk.markers):
         m.id = i
-    return MarkerArray(markers=markers)
+    return MarkerArray(markers=mk.markers)
 
 
 class SceneNode(Node):
