@@ -241,31 +241,23 @@ def _locate(kind: int, target: float, xs: float, ys: np.ndarray, lo: float, hi: 
     return x
 
 
-@njit(cache=True)
-def substep(xs: float, y: np.ndarray, h: float, q: np.ndarray, ex_x: np.ndarray, ex_kind: np.ndarray,
-            ex_val: np.ndarray, ex_w: np.ndarray, n_ex: int, k: np.ndarray, tmp: np.ndarray, y1: np.ndarray,
-            yt: np.ndarray, f0: np.ndarray, f1: np.ndarray) -> tuple[int, float]:
-    """One RK8 substep from offset ``xs`` with event detection; ``y`` is updated in place.
+@njit(cache=True, inline="always")  # inlined into substep: no call in the hot loop
+def _record(ex_x: np.ndarray, ex_kind: np.ndarray, ex_val: np.ndarray, ex_w: np.ndarray, n_ex: int, x: float,
+            kind: int, val: float, w: float) -> int:
+    """Store one event at index ``n_ex`` when there is room; the new event count."""
+    if n_ex < ex_x.shape[0]:
+        ex_x[n_ex] = x
+        ex_kind[n_ex] = kind
+        ex_val[n_ex] = val
+        ex_w[n_ex] = w
+        n_ex += 1
+    return n_ex
 
-    Events go to ``ex_*`` from index ``n_ex`` (offset x, kind, theta or T/(m omega^2), theta').
-    Returns (new event count, -1.0) or, when the tether goes slack, (count, offset of the slack point),
-    with ``y`` at that point.
-    """
-    rk8(xs, y, h, q, k, tmp, y1)
-    rhs(xs, y, q, f0)
-    rhs(xs + h, y1, q, f1)
-    # slack: T at the end and on the Hermite interpolant (state derivatives from the equations)
-    t_start = tension_scaled(xs, y, q)
-    if not t_start > 0.0:  # slack where the substep starts (a run's start, a commanded reel rate): the event here
-        if n_ex < ex_x.shape[0]:
-            ex_x[n_ex] = xs
-            ex_kind[n_ex] = KIND_SLACK
-            ex_val[n_ex] = t_start
-            ex_w[n_ex] = y[1]
-            n_ex += 1
-        return n_ex, xs
-    slack_lo = -1.0
-    slack_hi = -1.0
+
+@njit(cache=True, inline="always")  # inlined into substep: no call in the hot loop
+def _slack_bracket(xs: float, y: np.ndarray, y1: np.ndarray, h: float, q: np.ndarray, f0: np.ndarray,
+                   f1: np.ndarray, yt: np.ndarray, t_start: float) -> tuple[float, float]:
+    """(lo, hi) offsets where T/(m omega^2) first falls to 0 on the Hermite interpolant, or (-1, -1)."""
     g_prev = t_start
     for i in range(1, EVENT_SAMPLES + 1):
         t = h * i / EVENT_SAMPLES
@@ -279,29 +271,36 @@ def substep(xs: float, y: np.ndarray, h: float, q: np.ndarray, ex_x: np.ndarray,
             yt[0], yt[1], yt[2], yt[3], yt[4] = th, dth, ph, dph, ll
         g = tension_scaled(xs + t, yt, q)
         if g <= 0.0 < g_prev:
-            slack_lo = h * (i - 1) / EVENT_SAMPLES
-            slack_hi = t
-            break
+            return h * (i - 1) / EVENT_SAMPLES, t
         g_prev = g
-    x_stop = h
-    if slack_hi > 0.0:
-        glo = t_start if slack_lo == 0.0 else 1.0
-        if slack_lo > 0.0:
-            rk8(xs, y, slack_lo, q, k, tmp, yt)
-            glo = tension_scaled(xs + slack_lo, yt, q)
-        rk8(xs, y, slack_hi, q, k, tmp, yt)
-        ghi = tension_scaled(xs + slack_hi, yt, q)
-        if glo > 0.0 >= ghi:
-            x_stop = _locate(KIND_SLACK, 0.0, xs, y, slack_lo, slack_hi, glo, ghi, q, k, tmp, yt)
-        elif ghi <= 0.0:
-            x_stop = slack_lo if slack_lo > 0.0 else 0.0
-        else:
-            slack_hi = -1.0  # the interpolant dipped, the integrator does not: no event
-    # horizontal crossings on [0, x_stop]
-    k0 = horizontal_index(y[0])
-    prev_k = k0
+    return -1.0, -1.0
+
+
+@njit(cache=True, inline="always")  # inlined into substep: no call in the hot loop
+def _slack_stop(xs: float, y: np.ndarray, h: float, q: np.ndarray, k: np.ndarray, tmp: np.ndarray,
+                yt: np.ndarray, t_start: float, slack_lo: float, slack_hi: float) -> tuple[float, float]:
+    """(offset where the substep stops, slack_hi): the slack point in the bracket by RK8 trials, or (h, -1)
+    when the integrator stays taut where the interpolant dipped."""
+    glo = t_start if slack_lo == 0.0 else 1.0
+    if slack_lo > 0.0:
+        rk8(xs, y, slack_lo, q, k, tmp, yt)
+        glo = tension_scaled(xs + slack_lo, yt, q)
+    rk8(xs, y, slack_hi, q, k, tmp, yt)
+    ghi = tension_scaled(xs + slack_hi, yt, q)
+    if glo > 0.0 >= ghi:
+        return _locate(KIND_SLACK, 0.0, xs, y, slack_lo, slack_hi, glo, ghi, q, k, tmp, yt), slack_hi
+    if ghi <= 0.0:
+        return (slack_lo if slack_lo > 0.0 else 0.0), slack_hi
+    return h, -1.0  # the interpolant dipped, the integrator does not: no event
+
+
+@njit(cache=True, inline="always")  # inlined into substep: no call in the hot loop
+def _crossings(xs: float, y: np.ndarray, y1: np.ndarray, h: float, x_stop: float, q: np.ndarray, f0: np.ndarray,
+               f1: np.ndarray, ex_x: np.ndarray, ex_kind: np.ndarray, ex_val: np.ndarray, ex_w: np.ndarray,
+               n_ex: int, k: np.ndarray, tmp: np.ndarray, yt: np.ndarray) -> int:
+    """Record the horizontal crossings on [0, ``x_stop``] of the substep; the new event count."""
+    prev_k = horizontal_index(y[0])
     prev_t = 0.0
-    prev_th = y[0]
     for i in range(1, EVENT_SAMPLES + 1):
         t = x_stop * i / EVENT_SAMPLES
         th, _ = _hermite5(t, h, y[0], y[1], f0[1], y1[0], y1[1], f1[1])
@@ -320,26 +319,41 @@ def substep(xs: float, y: np.ndarray, h: float, q: np.ndarray, ex_x: np.ndarray,
             if (glo > 0.0) != (ghi > 0.0) and n_ex < ex_x.shape[0]:
                 xr = _locate(KIND_CROSSING, target, xs, y, prev_t, t, glo, ghi, q, k, tmp, yt)
                 rk8(xs, y, xr, q, k, tmp, yt)
-                ex_x[n_ex] = xs + xr
-                ex_kind[n_ex] = KIND_CROSSING
-                ex_val[n_ex] = target
-                ex_w[n_ex] = yt[1]
-                n_ex += 1
+                n_ex = _record(ex_x, ex_kind, ex_val, ex_w, n_ex, xs + xr, KIND_CROSSING, target, yt[1])
         prev_k = kk
         prev_t = t
-        prev_th = th
-    _ = prev_th
+    return n_ex
+
+
+@njit(cache=True)
+def substep(xs: float, y: np.ndarray, h: float, q: np.ndarray, ex_x: np.ndarray, ex_kind: np.ndarray,
+            ex_val: np.ndarray, ex_w: np.ndarray, n_ex: int, k: np.ndarray, tmp: np.ndarray, y1: np.ndarray,
+            yt: np.ndarray, f0: np.ndarray, f1: np.ndarray) -> tuple[int, float]:
+    """One RK8 substep from offset ``xs`` with event detection; ``y`` is updated in place.
+
+    Events go to ``ex_*`` from index ``n_ex`` (offset x, kind, theta or T/(m omega^2), theta').
+    Returns (new event count, -1.0) or, when the tether goes slack, (count, offset of the slack point),
+    with ``y`` at that point.
+    """
+    rk8(xs, y, h, q, k, tmp, y1)
+    rhs(xs, y, q, f0)
+    rhs(xs + h, y1, q, f1)
+    # slack: T at the end and on the Hermite interpolant (state derivatives from the equations)
+    t_start = tension_scaled(xs, y, q)
+    if not t_start > 0.0:  # slack where the substep starts (a run's start, a commanded reel rate): the event here
+        return _record(ex_x, ex_kind, ex_val, ex_w, n_ex, xs, KIND_SLACK, t_start, y[1]), xs
+    slack_lo, slack_hi = _slack_bracket(xs, y, y1, h, q, f0, f1, yt, t_start)
+    x_stop = h
+    if slack_hi > 0.0:
+        x_stop, slack_hi = _slack_stop(xs, y, h, q, k, tmp, yt, t_start, slack_lo, slack_hi)
+    n_ex = _crossings(xs, y, y1, h, x_stop, q, f0, f1, ex_x, ex_kind, ex_val, ex_w, n_ex, k, tmp, yt)
     if slack_hi > 0.0:
         if x_stop > 0.0:
             rk8(xs, y, x_stop, q, k, tmp, yt)
             for m in range(NSTATE):
                 y[m] = yt[m]
-        if n_ex < ex_x.shape[0]:
-            ex_x[n_ex] = xs + x_stop
-            ex_kind[n_ex] = KIND_SLACK
-            ex_val[n_ex] = tension_scaled(xs + x_stop, y, q)
-            ex_w[n_ex] = y[1]
-            n_ex += 1
+        n_ex = _record(ex_x, ex_kind, ex_val, ex_w, n_ex, xs + x_stop, KIND_SLACK, tension_scaled(xs + x_stop, y, q),
+                       y[1])
         return n_ex, xs + x_stop
     for m in range(NSTATE):
         y[m] = y1[m]
