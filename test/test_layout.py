@@ -64,3 +64,30 @@ def test_build_parser_alone_has_every_subcommand():
     commands, kinds = _child(code).strip().split(" | ")
     assert {"simulate", "resonance", "sweep", "plot", "bag"} <= set(commands.split())
     assert {"density", "fig4", "sensitivity", "cut", "sweep", "bag"} <= set(kinds.split())
+
+
+def test_the_public_api_is_importable_from_the_top():
+    """``from tether_sim import ...``: every name of ``__all__``, each the object of its own module."""
+    import importlib
+
+    public = tether_sim._PUBLIC
+    assert set(tether_sim.__all__) == set(public) | {"__version__"}
+    for name, module in public.items():
+        assert getattr(tether_sim, name) is getattr(importlib.import_module(module), name)
+
+
+def test_the_public_api_docstring_example_runs():
+    import doctest
+
+    assert doctest.testmod(tether_sim, verbose=False).attempted >= 5
+    assert doctest.testmod(tether_sim).failed == 0
+
+
+def test_importing_tether_sim_loads_neither_ros_nor_the_kernels():
+    """The public names load on first use: a node needing only the density model never compiles the kernels."""
+    code = ("import sys, tether_sim\n"
+            "assert not [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'numba')], 'loaded at import'\n"
+            "from tether_sim import Simulation, simulate_batch, load_scenario, TetherSimError, RunConfig, Schedule\n"
+            "assert 'rclpy' not in sys.modules\n"
+            "print('ok')\n")
+    assert _child(code).startswith("ok")
