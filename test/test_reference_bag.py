@@ -25,7 +25,8 @@ import pytest
 
 from conftest import REPO, SCENARIOS
 from tether_sim import topics
-from tether_sim.config.schema import json_safe, load_scenario
+from tether_sim.config.scenario import load_scenario
+from tether_sim.config.schema import json_safe
 from tether_sim.core.simulation import Simulation
 from tether_sim.nodes.params import GROUPS, schema_params
 from tether_sim.nodes.simulator import DECLARED_NAMES

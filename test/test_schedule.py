@@ -33,13 +33,22 @@ def announced_steps(sim: Simulation) -> int:
 
 
 def check_grid(sim: Simulation) -> None:
-    """Announced steps == recorded steps, and the grid's step ends are the run's samples, bit for bit."""
+    """Announced steps == recorded steps, and the grid's step ends are the run's samples, bit for bit.
+
+    A run that ends on a slack tether stops inside its last step: its samples are the grid's up to there.
+    """
     res = sim.run()
     pa, pb = sim.schedule.intervals()
-    assert announced_steps(sim) == sim.schedule.n_steps == res.psi.size - 1 == pa.size
+    assert announced_steps(sim) == sim.schedule.n_steps == pa.size
     assert res.psi[0] == sim.psi_start
-    assert np.array_equal(res.psi[1:], pb)
     assert np.array_equal(pa[1:], pb[:-1])
+    if res.slack_events:
+        n = res.psi.size - 1
+        assert n <= pa.size and np.array_equal(res.psi[1:-1], pb[:n - 1])
+        assert pa[n - 1] <= res.psi[-1] <= pb[n - 1] and res.psi[-1] == res.slack_events[0].psi_rad
+        return
+    assert res.psi.size - 1 == pa.size
+    assert np.array_equal(res.psi[1:], pb)
 
 
 def test_the_shipped_scenarios_are_found():
