@@ -27,7 +27,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from tether_sim.protocol.monitor import ERROR, OK, WARN, Event, Watch, hermite_crossings
+from tether_sim.protocol.monitor import ERROR, OK, WARN, Event, EventKind, Watch, hermite_crossings
 from tether_sim.topics import JOINT_NAMES
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
@@ -116,14 +116,14 @@ class MonitorNode(Node):
         out.header.frame_id = "orbit"
         out.point.x, out.point.y, out.point.z = ev.orbit, ev.value, ev.ref
         where = f"at orbit {ev.orbit:.4f} (during orbit {math.floor(ev.orbit) + 1}), t = {ev.time_s:.1f} s"
-        if ev.kind == "crossing":
+        if ev.kind is EventKind.CROSSING:
             self._pubs[qos.CROSSING].publish(out)
             self.crossings.append((ev.orbit, ev.ref, int(ev.value), ev.time_s))
             del self.crossings[:-10000]
             self.get_logger().warning(
                 f"tether crossed the local horizontal (theta = {math.degrees(ev.ref):+.0f} deg, "
                 f"{'increasing' if ev.value > 0 else 'decreasing'}) {where}")
-        elif ev.kind == "slack":
+        elif ev.kind is EventKind.SLACK:
             self._pubs[qos.SLACK].publish(out)
             self.get_logger().warning(f"slack tether (tension {ev.value:.4g} N, length {ev.ref:.1f} m) {where}")
         else:

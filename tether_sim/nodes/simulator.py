@@ -32,9 +32,9 @@ from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
 from tether_sim.core.physics import TWO_PI
-from tether_sim.protocol.simulator import Lockstep, Request, scenario_document
+from tether_sim.protocol.simulator import ActionKind, Lockstep, LockstepConfig, Request, scenario_document
 from tether_sim.errors import TetherSimError
-from tether_sim.core.simulation import Simulation, Stepper
+from tether_sim.core.simulation import Simulation, SlackEvent, Stepper
 from tether_sim.topics import JOINT_NAMES
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
@@ -78,7 +78,7 @@ class SimulatorNode(Node):
     def __init__(self, **node_kwargs: Any):
         super().__init__("simulator", **node_kwargs)
         guard_time_source(self)  # /clock with use_sim_time:=true (tether_sim.nodes.stamps)
-        # controller_max_reel_rate_m_s (issue 10): the simulator refuses commands beyond the controller's limit
+        # controller_max_reel_rate_m_s: the simulator refuses commands beyond the controller's limit
         self._values = declare_schema_parameters(self, GROUPS, names=DECLARED_NAMES, build=build)
         warn_unknown_overrides(self)
         self._sim = Simulation(self._values)
@@ -106,12 +106,7 @@ class SimulatorNode(Node):
         self._kick = self.create_guard_condition(self._pump)
         v = self._values
         self.run_id = f"{self.get_fully_qualified_name()}#{uuid.uuid4().hex[:8]}"
-        self.lock = Lockstep(self.run_id, time.monotonic(), source=v["density_source"],
-                             timeout_s=v["density_timeout_s"], realtime_factor=v["realtime_factor"],
-                             running=bool(v["autostart"]), start_wait_s=v["start_wait_s"],
-                             start_timeout_s=v["start_timeout_s"], wait_for_subscribers=v["wait_for_subscribers"],
-                             reel=v["reel_rate_source"], max_reel_rate_m_s=self._max_reel_rate(),
-                             command_timeout_s=v["command_timeout_s"])
+        self.lock = Lockstep(self.run_id, time.monotonic(), LockstepConfig.from_values(v), running=bool(v["autostart"]))
         self._publish_scenario()
         self.get_logger().info(f"{self._describe()}; "
                                + ("starting" if v["autostart"] else "paused (autostart false): call ~/resume"))
@@ -133,10 +128,6 @@ class SimulatorNode(Node):
                 f"({self._sim.schedule.n_steps} steps), density model {p['density_model']}, "
                 f"realtime_factor {p['realtime_factor']:g}, density_source {p['density_source']}")
 
-    def _max_reel_rate(self) -> float:
-        """The largest commanded |dl/dt| accepted: ``controller_max_reel_rate_m_s`` (the controller's limit), m/s."""
-        return float(self._values["controller_max_reel_rate_m_s"])
-
     def _publish_scenario(self) -> None:
         doc = scenario_document(self._sim, self._values, self._run, self.run_id)
         self._pubs[qos.SCENARIO].publish(String(data=json.dumps(doc)))
@@ -155,30 +146,31 @@ class SimulatorNode(Node):
         while True:
             now = time.monotonic()
             a = self.lock.poll(now, self._stepper.time_s, self._next_step)
-            if a.kind == "wait":
-                self._schedule(a.wake_at, now)
-                return
-            if a.kind == "log" and a.level == "warning":  # one call site per severity (rclpy insists)
-                self.get_logger().warning(a.text)
-            elif a.kind == "log":
-                self.get_logger().info(a.text)
-            elif a.kind == "prepare" and a.internal and qos.DENSITY not in self._pubs:
-                # the internal source's writers exist only while it is used (one density publisher per run)
-                for n, t in ((qos.DENSITY_STAMPED, PointStamped), (qos.DENSITY, Float64), (qos.IS_DAY, Bool)):
-                    self._pubs[n] = self.create_publisher(t, n, qos.STATE_QOS)
-            elif a.kind == "start":
-                self.get_logger().info(a.text)
-                self._publish_sample()  # the initial state, once the start gate is open
-            elif a.kind == "reset":
-                self._apply_reset(now)
-            elif a.kind in ("request", "resend"):
-                assert a.request is not None  # the lockstep's request and resend actions carry the open request
-                self._send(a.request, a.internal)
-            elif a.kind == "step":
-                self._step(a.request, a.rho, a.command)
-                if now - start > SLICE_S:  # full speed: let services, parameters and signals in
-                    self._kick.trigger()
+            match a.kind:
+                case ActionKind.WAIT:
+                    self._schedule(a.wake_at, now)
                     return
+                case ActionKind.LOG if a.level == "warning":  # one call site per severity (rclpy insists)
+                    self.get_logger().warning(a.text)
+                case ActionKind.LOG:
+                    self.get_logger().info(a.text)
+                case ActionKind.PREPARE if a.internal and qos.DENSITY not in self._pubs:
+                    # the internal source's writers exist only while it is used (one density publisher per run)
+                    for n, t in ((qos.DENSITY_STAMPED, PointStamped), (qos.DENSITY, Float64), (qos.IS_DAY, Bool)):
+                        self._pubs[n] = self.create_publisher(t, n, qos.STATE_QOS)
+                case ActionKind.START:
+                    self.get_logger().info(a.text)
+                    self._publish_sample()  # the initial state, once the start gate is open
+                case ActionKind.RESET:
+                    self._apply_reset(now)
+                case ActionKind.REQUEST | ActionKind.RESEND:
+                    assert a.request is not None  # the lockstep's request and resend actions carry the open request
+                    self._send(a.request, a.internal)
+                case ActionKind.STEP:
+                    self._step(a.request, a.rho, a.command)
+                    if now - start > SLICE_S:  # full speed: let services, parameters and signals in
+                        self._kick.trigger()
+                        return
 
     def _schedule(self, wake_at: float | None, now: float) -> None:
         """One persistent one-shot timer, re-armed (creating timers per step would rebuild the wait set)."""
@@ -220,27 +212,27 @@ class SimulatorNode(Node):
             return
         self._rho, self._command = rho, command
         self.lock.stepped(st.done)
-        if any(type(e).__name__ == "SlackEvent" for e in events):
+        if any(isinstance(e, SlackEvent) for e in events):
             self.get_logger().warning(f"tether slack at t = {st.time_s:.1f} s: the run ends there (rigid tether)")
         if st.steps % self._values["publish_every"] == 0 or st.done:
-            self._publish_sample(legacy=True)
+            self._publish_sample(after_step=True)
         if st.done:
             self.get_logger().info(f"run {self._run} complete: {st.steps} steps, t = {st.time_s:.1f} s, "
                                    f"theta = {math.degrees(st.theta):.3f} deg")
 
-    def _publish_sample(self, legacy: bool = False) -> None:
-        """/clock, the JointState and (after a step) the legacy Float64 topics and the drag."""
+    def _publish_sample(self, after_step: bool = False) -> None:
+        """The JointState; after a step (not for the initial sample) also /clock, the Float64 topics and the drag."""
         st, cfg = self._stepper, self._sim.config
         t = st.time_s
         stamp = sim_time_msg(t)
-        if legacy:  # /clock first: a recorder stamps the sample with it (the initial sample: t = 0, no /clock)
+        if after_step:  # /clock first: a recorder stamps the sample with it (the initial sample: t = 0, no /clock)
             self._pubs[qos.CLOCK].publish(ClockMsg(clock=stamp))
         js = JointState(name=list(JOINT_NAMES))
         js.header.stamp = stamp
         js.position, js.velocity, js.effort = joint_state_values(st, cfg, self._rho)
         self._pubs[qos.JOINT_STATES].publish(js)
         self.lock.published(stamp_ns(t), time.monotonic())
-        if not legacy:
+        if not after_step:
             return
         self._pubs[qos.THETA].publish(Float64(data=st.theta))
         self._pubs[qos.THETA_RATE].publish(Float64(data=st.theta_prime * cfg.omega_rad_s))
@@ -320,8 +312,6 @@ class SimulatorNode(Node):
         self._run += 1
         self._failed = False
         self._rho = self._sim.model.density(self._sim.psi_start)
-        self.lock.reel = self._values["reel_rate_source"]
-        self.lock.max_reel_rate_m_s = self._max_reel_rate()
         self.lock.reset_applied(now, self._stepper.done)
         self._publish_scenario()
         self.get_logger().info("reset: " + self._describe())
@@ -336,13 +326,7 @@ class SimulatorNode(Node):
         if names - RUNTIME:
             self._physics_dirty = True
             self.get_logger().info(f"{', '.join(sorted(names - RUNTIME))} changed: applies at the next reset")
-        if "realtime_factor" in names:
-            lock.set_realtime_factor(v["realtime_factor"], now, self._stepper.time_s)
-        if "density_source" in names:
-            lock.set_source(v["density_source"])
-        lock.timeout_s, lock.command_timeout_s = v["density_timeout_s"], v["command_timeout_s"]
-        lock.start_wait_s, lock.start_timeout_s = v["start_wait_s"], v["start_timeout_s"]
-        lock.wait_for_subscribers = v["wait_for_subscribers"]
+        lock.configure(LockstepConfig.from_values(v), now, self._stepper.time_s)
         if "autostart" in names and self._stepper.steps == 0 and v["autostart"] and not lock.running:
             lock.resume(now, self._stepper.time_s)
         self._kick.trigger()

@@ -1,5 +1,5 @@
 """The monitor's logic, ROS-free: samples ordered by their sim-time stamp, crossings of the local horizontal,
-slack tether and out-of-plane events, the diagnostic level.  Tested in milliseconds (``test/test_pairing.py``).
+slack tether and out-of-plane events, the diagnostic level.  Tested in milliseconds (``test/test_protocol_monitor.py``).
 
 Pairing by stamp: one /tether/joint_states message is a whole sample (stamp = sim
 time t, theta, dtheta/dt, phi, l, tension), so nothing depends on DDS sequence
@@ -17,6 +17,7 @@ message is bounded whatever arrives.
 
 from __future__ import annotations
 
+import enum
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -24,7 +25,7 @@ from typing import Any
 
 from tether_sim.core.physics import TWO_PI
 
-__all__ = ["Event", "Watch", "hermite_crossings", "MAX_WAITING", "MAX_CROSSINGS_PER_SAMPLE",
+__all__ = ["Event", "EventKind", "Watch", "hermite_crossings", "MAX_WAITING", "MAX_CROSSINGS_PER_SAMPLE",
            "OK", "WARN", "ERROR"]
 
 MAX_WAITING = 5000
@@ -74,15 +75,26 @@ def hermite_crossings(x0: float, y0: float, d0: float, x1: float, y1: float, d1:
     return out
 
 
+class EventKind(enum.Enum):
+    """What a flagged :class:`Event` is."""
+
+    CROSSING = "crossing"
+    """theta crossed the local horizontal."""
+    SLACK = "slack"
+    """The tether tension reached zero."""
+    OUT_OF_PLANE = "out_of_plane"
+    """|phi| went beyond ``out_of_plane_warn_deg``."""
+
+
 @dataclass(frozen=True)
 class Event:
-    """One flagged event: ``kind`` crossing | slack | out_of_plane, at sim time ``time_s`` (orbit ``orbit``).
+    """One flagged event of ``kind``, at sim time ``time_s`` (orbit ``orbit``).
 
     crossing: ``value`` = direction (+1 / -1), ``ref`` = horizontal crossed (rad);
     slack: ``value`` = tension (N), ``ref`` = length (m); out_of_plane: ``value`` = phi (rad), ``ref`` = threshold.
     """
 
-    kind: str
+    kind: EventKind
     time_s: float
     orbit: float
     value: float
@@ -162,16 +174,16 @@ class Watch:
             k1 = math.floor((theta - math.pi / 2) / math.pi)
             self.crossings_skipped += max(0, abs(k1 - k0) - MAX_CROSSINGS_PER_SAMPLE)
             for x, target, direction in hermite_crossings(t0, th0, r0, t, theta, rate):
-                events.append(Event("crossing", x, x * self.omega / TWO_PI, float(direction), target))
+                events.append(Event(EventKind.CROSSING, x, x * self.omega / TWO_PI, float(direction), target))
             self.crossings += abs(k1 - k0)
         slack = math.isfinite(tension) and tension <= 0.0
         if slack and not self.slack:
-            events.append(Event("slack", t, orbit, tension, length))
+            events.append(Event(EventKind.SLACK, t, orbit, tension, length))
             self.slack_events += 1
         self.slack = slack
         oop = abs(phi) > self.out_of_plane_rad
         if oop and not self.out_of_plane:
-            events.append(Event("out_of_plane", t, orbit, phi, self.out_of_plane_rad))
+            events.append(Event(EventKind.OUT_OF_PLANE, t, orbit, phi, self.out_of_plane_rad))
         self.out_of_plane = oop
         self.max_abs_theta = max(self.max_abs_theta, abs(theta))
         self.max_abs_phi = max(self.max_abs_phi, abs(phi))

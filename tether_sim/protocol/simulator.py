@@ -4,7 +4,7 @@ request identity, pause / resume / reset, timeouts, pacing and the reel-rate com
 The node (:mod:`tether_sim.nodes.simulator`) is wiring: it feeds events in
 (``graph``, ``on_density``, ``on_command``, ``pause`` ...) and carries out the
 actions :meth:`Lockstep.poll` returns, one at a time, until ``poll`` says ``wait``.
-Every decision lives here and is tested in milliseconds (``test/test_lockstep.py``).
+Every decision lives here and is tested in milliseconds (``test/test_protocol_simulator.py``).
 
 Rules (docs/nodes.md, "Lockstep with the density source", says the same):
 
@@ -18,7 +18,7 @@ Rules (docs/nodes.md, "Lockstep with the density source", says the same):
   opens, otherwise the internal model (the core's ``DensityModel.step_density``,
   the same rule, so the run is bit-identical); an external source that appears
   later takes over at the next step.  An external source that vanishes with a
-  request open: warn after ``timeout_s`` and hold (a run never switches from an
+  request open: warn after ``density_timeout_s`` and hold (a run never switches from an
   external source to the internal one on its own, and never steps with a stale
   density); set ``density_source`` to ``internal`` to go on.  ``internal``: never
   asks; ``external``: always asks, holds while nobody answers.
@@ -29,15 +29,21 @@ Rules (docs/nodes.md, "Lockstep with the density source", says the same):
   published at wall time anchor + (t - t_anchor) / f; a step that is late by more
   than :data:`LATE_S` re-anchors (no catch-up burst that would overflow a
   shallow subscriber).  f = 0: as fast as possible.
-* **Reel-rate command** (``reel="command"``): each step also waits for the command
-  whose stamp is that of the last published sample.  After ``timeout_s`` without
+* **Reel-rate command** (``reel_rate_source="command"``): each step also waits for the command
+  whose stamp is that of the last published sample.  After ``command_timeout_s`` without
   one: warn, and step with the safe command 0 m/s (hold the length) until the
   controller answers again.  Commands that are not finite or beyond
   ``max_reel_rate_m_s`` are refused with the reason.
+
+The settings are those of :class:`LockstepConfig` (the simulator's schema parameters of the same
+names); :meth:`Lockstep.configure` applies a new set at once, except ``reel_rate_source`` and
+``max_reel_rate_m_s``, which hold for a whole run and apply at the next reset.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import enum
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
@@ -45,8 +51,8 @@ from typing import Any, Callable, Mapping
 from tether_sim.config.schema import json_safe
 from tether_sim.core.simulation import Simulation
 
-__all__ = ["Lockstep", "Action", "Request", "scenario_document", "QUIET_S", "LATE_S", "RESEND_S", "SOURCES",
-           "REEL_SOURCES"]
+__all__ = ["Lockstep", "LockstepConfig", "Action", "ActionKind", "Request", "scenario_document", "QUIET_S", "LATE_S",
+           "RESEND_S", "SOURCES", "REEL_SOURCES"]
 
 QUIET_S = 0.25
 """Start gate: no new subscription matched for this long, s."""
@@ -71,15 +77,66 @@ class Request:
     time_b_s: float
 
 
+class ActionKind(enum.Enum):
+    """What the node does next (the ``kind`` of an :class:`Action`)."""
+
+    WAIT = "wait"
+    """Nothing until ``wake_at`` (or an event)."""
+    PREPARE = "prepare"
+    """The gate opened and the source is chosen: create the internal source's writers when ``internal``."""
+    START = "start"
+    """:data:`QUIET_S` after PREPARE: log ``text``, publish the initial sample."""
+    RESET = "reset"
+    """Back to the start of the run."""
+    REQUEST = "request"
+    """Open ``request``: publish it, or answer it internally when ``internal``."""
+    RESEND = "resend"
+    """Publish the open ``request`` again."""
+    STEP = "step"
+    """Integrate with ``rho`` and ``command``, then publish."""
+    LOG = "log"
+    """Log ``text`` at ``level``."""
+
+
+@dataclass(frozen=True)
+class LockstepConfig:
+    """The settings of one simulator's lockstep, named as the simulator's schema parameters."""
+
+    density_source: str = "auto"
+    density_timeout_s: float = 2.0
+    command_timeout_s: float | None = None
+    """The wait for a reel-rate command (None: ``density_timeout_s``); the node's is longer, since a law may
+    think (the robust law's periodic schedule takes ~1 s to solve when the densities change)."""
+    realtime_factor: float = 0.0
+    start_wait_s: float = 3.5
+    start_timeout_s: float = 10.0
+    wait_for_subscribers: int = 0
+    reel_rate_source: str = "schema"
+    max_reel_rate_m_s: float = math.inf
+    """The largest |dl/dt| command accepted (the node's: ``controller_max_reel_rate_m_s``)."""
+
+    def __post_init__(self) -> None:
+        if self.density_source not in SOURCES:
+            raise ValueError(f"density_source must be one of {SOURCES}, got {self.density_source!r}")
+        if self.reel_rate_source not in REEL_SOURCES:
+            raise ValueError(f"reel_rate_source must be one of {REEL_SOURCES}, got {self.reel_rate_source!r}")
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> LockstepConfig:
+        """From the simulator's (validated) schema values."""
+        names = {f.name for f in dataclasses.fields(cls)} - {"max_reel_rate_m_s"}
+        return cls(**{k: values[k] for k in names}, max_reel_rate_m_s=float(values["controller_max_reel_rate_m_s"]))
+
+    @property
+    def command_wait_s(self) -> float:
+        return self.density_timeout_s if self.command_timeout_s is None else self.command_timeout_s
+
+
 @dataclass(frozen=True)
 class Action:
-    """What the node does next: ``wait`` (until ``wake_at``, or an event), ``prepare`` (the gate opened and the
-    source is chosen: create the internal source's writers when ``internal``), ``start`` (:data:`QUIET_S` later: log
-    ``text``, publish the initial sample), ``reset``, ``request`` (open
-    ``request``: publish it, or answer it internally when ``internal``), ``resend``, ``step`` (integrate
-    with ``rho`` and ``command``, then publish), ``log`` (``level``, ``text``)."""
+    """What the node does next (see :class:`ActionKind` for what each kind carries)."""
 
-    kind: str
+    kind: ActionKind
     request: Request | None = None
     rho: float = math.nan
     command: float | None = None
@@ -89,32 +146,19 @@ class Action:
     text: str = ""
 
 
-WAIT = Action("wait")
+WAIT = Action(ActionKind.WAIT)
 
 
 class Lockstep:
     """Protocol state of one simulator (see the module docstring)."""
 
-    def __init__(self, run_id: str, now: float, *, source: str = "auto", timeout_s: float = 2.0,
-                 realtime_factor: float = 0.0, running: bool = True, start_wait_s: float = 3.5,
-                 start_timeout_s: float = 10.0, wait_for_subscribers: int = 0, reel: str = "schema",
-                 max_reel_rate_m_s: float = math.inf, command_timeout_s: float | None = None):
-        if source not in SOURCES:
-            raise ValueError(f"density_source must be one of {SOURCES}, got {source!r}")
-        if reel not in REEL_SOURCES:
-            raise ValueError(f"reel_rate_source must be one of {REEL_SOURCES}, got {reel!r}")
+    def __init__(self, run_id: str, now: float, config: LockstepConfig | None = None, *, running: bool = True):
         self.run_id = run_id
-        self.mode = source
-        self.timeout_s = timeout_s
-        # the wait for a reel-rate command (None: timeout_s); longer by default in the node, since a law may
-        # think (the robust law's periodic schedule takes ~1 s to solve when the densities change)
-        self.command_timeout_s = timeout_s if command_timeout_s is None else command_timeout_s
-        self.realtime_factor = realtime_factor
+        self.config = config if config is not None else LockstepConfig()
         self.running = running
-        self.reel = reel
-        self.max_reel_rate_m_s = max_reel_rate_m_s
-        self.start_wait_s, self.start_timeout_s = start_wait_s, start_timeout_s
-        self.wait_for_subscribers = wait_for_subscribers
+        # per run (a change applies at the next reset): the reel-rate source and the command limit
+        self.reel = self.config.reel_rate_source
+        self.max_reel_rate_m_s = self.config.max_reel_rate_m_s
         self._t0 = now
         self._prepared: float | None = None
         self.started = False
@@ -161,30 +205,40 @@ class Lockstep:
 
     def reset_applied(self, now: float, done: bool) -> None:
         self.reset_pending = False
+        self.reel, self.max_reel_rate_m_s = self.config.reel_rate_source, self.config.max_reel_rate_m_s
         self.open, self._rho = None, None
         self.done = done
         self._awaiting, self._cmd, self.controller_lost = None, None, False
         self.anchor(now, 0.0)
 
+    def configure(self, config: LockstepConfig, now: float, sim_time_s: float) -> None:
+        """New settings at run time: all at once, ``reel_rate_source`` and ``max_reel_rate_m_s`` at the next reset.
+
+        A new ``realtime_factor`` restarts the pacing from this state; a new ``density_source`` drops an
+        unanswered request (it is asked again).
+        """
+        old, self.config = self.config, config
+        if config.realtime_factor != old.realtime_factor:
+            self.anchor(now, sim_time_s)
+        if config.density_source != old.density_source:
+            self._source_changed()
+
     def set_source(self, mode: str) -> None:
         """Change ``density_source`` at run time; an unanswered request is dropped and asked again."""
-        if mode not in SOURCES:
-            raise ValueError(f"density_source must be one of {SOURCES}, got {mode!r}")
-        self.mode = mode
+        self.config = dataclasses.replace(self.config, density_source=mode)
+        self._source_changed()
+
+    def _source_changed(self) -> None:
         if self.started:
             new = self._choose()
             if new != self.source:
                 self._log("info", f"density source now {self._name(new)}")
                 self.source = new
                 if new == "internal":
-                    self._logs.append(Action("prepare", internal=True))
+                    self._logs.append(Action(ActionKind.PREPARE, internal=True))
                 if self.open is not None and self._rho is None:
                     self.open = None
                     self._warned = False
-
-    def set_realtime_factor(self, f: float, now: float, sim_time_s: float) -> None:
-        self.realtime_factor = f
-        self.anchor(now, sim_time_s)
 
     def anchor(self, now: float, sim_time_s: float) -> None:
         """Restart the pacing from this state (start, resume, a factor change, after a hold)."""
@@ -240,22 +294,23 @@ class Lockstep:
         if self._logs:
             return self._logs.pop(0)
         if self.reset_pending:
-            return Action("reset")
+            return Action(ActionKind.RESET)
         if not self.started:
             if self._prepared is None:
                 if not self._gate(now):
-                    return Action("wait", wake_at=now + 0.05)
+                    return Action(ActionKind.WAIT, wake_at=now + 0.05)
                 self._prepared = now
                 self.source = self._choose()
-                return Action("prepare", internal=self.source == "internal")
+                return Action(ActionKind.PREPARE, internal=self.source == "internal")
             if now - self._prepared < QUIET_S:  # the internal source's new writers get matched too
-                return Action("wait", wake_at=self._prepared + QUIET_S)
+                return Action(ActionKind.WAIT, wake_at=self._prepared + QUIET_S)
             self.started = True
             self.anchor(now, sim_time_s)
-            why = ("a source is on the graph" if self.source == "external" and self.mode == "auto" else
-                   f"density_source {self.mode}" if self.mode != "auto" else "no external source on the graph")
-            return Action("start", text=f"density source: {self._name(self.source)} ({why}); start-up wait "
-                                      f"{now - self._t0:.2f} s, {self.subscribers} subscriptions matched")
+            mode = self.config.density_source
+            why = ("a source is on the graph" if self.source == "external" and mode == "auto" else
+                   f"density_source {mode}" if mode != "auto" else "no external source on the graph")
+            return Action(ActionKind.START, text=f"density source: {self._name(self.source)} ({why}); start-up wait "
+                                                 f"{now - self._t0:.2f} s, {self.subscribers} subscriptions matched")
         if self.open is None:
             if not self.running or self.done:
                 return WAIT  # paused: no new step (a step already asked for completes first)
@@ -268,29 +323,29 @@ class Lockstep:
             self.open = Request(self._number, psi_a, psi_b, t_a, t_b)
             self._rho = None
             self._open_since = self._last_send = now
-            return Action("request", request=self.open, internal=self.source == "internal")
+            return Action(ActionKind.REQUEST, request=self.open, internal=self.source == "internal")
         if self._rho is None:
             return self._waiting_density(now)
         command = None
         if self.reel == "command":
             if self._cmd is None and self._awaiting is not None and not self.controller_lost:
                 waited = now - self._cmd_since
-                if waited < self.command_timeout_s:
-                    return Action("wait", wake_at=self._cmd_since + self.command_timeout_s)
+                if waited < self.config.command_wait_s:
+                    return Action(ActionKind.WAIT, wake_at=self._cmd_since + self.config.command_wait_s)
                 self.controller_lost = True
-                return Action("log", level="warning", text=(
+                return Action(ActionKind.LOG, level="warning", text=(
                     f"no reel-rate command answering the sample at t = {self._awaiting * 1e-9:.3f} s for "
                     f"{waited:.1f} s: stepping with the safe reel rate {SAFE_REEL_RATE_M_S:g} m/s "
                     "(length held) until the controller answers"))
             command = self._cmd if self._cmd is not None else (
                 SAFE_REEL_RATE_M_S if (self.controller_lost or self._awaiting is not None) else None)
-        if self.realtime_factor > 0.0:
-            due = self._anchor_wall + (self.open.time_b_s - self._anchor_sim) / self.realtime_factor
+        if self.config.realtime_factor > 0.0:
+            due = self._anchor_wall + (self.open.time_b_s - self._anchor_sim) / self.config.realtime_factor
             if due > now + 1e-4:
-                return Action("wait", wake_at=due)
+                return Action(ActionKind.WAIT, wake_at=due)
             if now - due > LATE_S:
                 self.anchor(now, self.open.time_b_s)
-        act = Action("step", request=self.open, rho=self._rho, command=command)
+        act = Action(ActionKind.STEP, request=self.open, rho=self._rho, command=command)
         self.open, self._rho = None, None
         return act
 
@@ -301,20 +356,20 @@ class Lockstep:
     # --- helpers -------------------------------------------------------------------------------------------------
     def _gate(self, now: float) -> bool:
         waited = now - self._t0
-        if waited >= self.start_timeout_s:
-            if self.subscribers < self.wait_for_subscribers:
+        if waited >= self.config.start_timeout_s:
+            if self.subscribers < self.config.wait_for_subscribers:
                 self._log("warning", f"starting after {waited:.1f} s with {self.subscribers} of "
-                                     f"{self.wait_for_subscribers} subscriptions (start_timeout_s)")
+                                     f"{self.config.wait_for_subscribers} subscriptions (start_timeout_s)")
             return True
-        return (waited >= self.start_wait_s and now - self._last_match >= QUIET_S
-                and self.subscribers >= self.wait_for_subscribers)
+        return (waited >= self.config.start_wait_s and now - self._last_match >= QUIET_S
+                and self.subscribers >= self.config.wait_for_subscribers)
 
     def _choose(self) -> str:
-        if self.mode == "auto":
+        if self.config.density_source == "auto":
             if self.source == "external":
                 return "external"  # never back to internal on its own (see the module docstring)
             return "external" if self.external_sources > 0 else "internal"
-        return self.mode
+        return self.config.density_source
 
     @staticmethod
     def _name(source: str | None) -> str:
@@ -325,17 +380,18 @@ class Lockstep:
         assert self.open is not None
         if now - self._last_send >= RESEND_S:
             self._last_send = now
-            return Action("resend", request=self.open)
+            return Action(ActionKind.RESEND, request=self.open)
         waited = now - self._open_since
-        if waited >= self.timeout_s and now - self._last_warn >= self.timeout_s:
+        timeout = self.config.density_timeout_s
+        if waited >= timeout and now - self._last_warn >= timeout:
             self._last_warn = now
             self._warned = True
             hint = ("; set density_source to internal to go on with the internal model"
-                    if self.mode != "internal" else "")
-            return Action("log", level="warning", text=(
+                    if self.config.density_source != "internal" else "")
+            return Action(ActionKind.LOG, level="warning", text=(
                 f"no density for step at Psi = {self.open.psi_a:.6f} rad (request {self.open.number}) for "
                 f"{waited:.1f} s: holding until a density source answers ({self.external_sources} sources){hint}"))
-        return Action("wait", wake_at=min(self._last_send + RESEND_S, self._open_since + self.timeout_s)
+        return Action(ActionKind.WAIT, wake_at=min(self._last_send + RESEND_S, self._open_since + timeout)
                       if not self._warned else self._last_send + RESEND_S)
 
     def note_answered(self, now: float) -> None:
@@ -347,7 +403,7 @@ class Lockstep:
                 self.anchor(now, self.open.time_a_s)
 
     def _log(self, level: str, text: str) -> None:
-        self._logs.append(Action("log", level=level, text=text))
+        self._logs.append(Action(ActionKind.LOG, level=level, text=text))
 
 
 def scenario_document(sim: Simulation, values: Mapping[str, Any], run: int, run_id: str) -> dict[str, Any]:

@@ -1,6 +1,5 @@
-"""The simulator's protocol (tether_sim.protocol.simulator.Lockstep) and the monitor's watch
-(tether_sim.protocol.monitor.Watch), ROS-free with an injected clock: milliseconds per case, properties checked by
-hypothesis."""
+"""The simulator's protocol (tether_sim.protocol.simulator.Lockstep), ROS-free with an injected clock:
+milliseconds per case, properties checked by hypothesis."""
 
 from __future__ import annotations
 
@@ -10,8 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tether_sim.protocol.simulator import LATE_S, QUIET_S, RESEND_S, Lockstep
-from tether_sim.protocol.monitor import MAX_CROSSINGS_PER_SAMPLE, MAX_WAITING, Watch
+from tether_sim.protocol.simulator import LATE_S, QUIET_S, RESEND_S, ActionKind, Lockstep, LockstepConfig
 
 DT = 10.0  # sim seconds per step of the test schedule
 H = 0.01  # Psi per step
@@ -34,27 +32,27 @@ class Driver:
     def pump(self, now: float, internal_rho: float = 1e-9) -> None:
         for _ in range(1000):
             a = self.lock.poll(now, self.k * DT, self.next_step)
-            if a.kind == "wait":
+            if a.kind is ActionKind.WAIT:
                 return
-            if a.kind == "prepare":
+            if a.kind is ActionKind.PREPARE:
                 self.logs.append(f"prepare internal={a.internal}")
-            elif a.kind in ("log", "start"):
+            elif a.kind in (ActionKind.LOG, ActionKind.START):
                 self.logs.append(a.text)
-                if a.kind == "start":
+                if a.kind is ActionKind.START:
                     self.started_at = now
                     self.lock.published(0, now)
-            elif a.kind == "reset":
+            elif a.kind is ActionKind.RESET:
                 self.k = 0
                 self.resets += 1
                 self.lock.reset_applied(now, False)
                 self.lock.published(0, now)
-            elif a.kind == "request":
+            elif a.kind is ActionKind.REQUEST:
                 self.sent.append(a.request.number)
                 if a.internal:
                     self.lock.answer_internally(a.request.number, internal_rho)
-            elif a.kind == "resend":
+            elif a.kind is ActionKind.RESEND:
                 self.sent.append(a.request.number)
-            elif a.kind == "step":
+            elif a.kind is ActionKind.STEP:
                 self.stepped.append((a.request.number, a.rho, a.command, now))
                 self.k += 1
                 self.lock.stepped(self.k >= self.steps)
@@ -72,7 +70,7 @@ def start(d: "Driver") -> None:
 
 def make(now: float = 0.0, **kw) -> Lockstep:
     kw.setdefault("start_wait_s", 0.0)
-    return Lockstep("sim#1", now, **kw)
+    return Lockstep("sim#1", now, LockstepConfig(**kw))
 
 
 def test_alone_uses_the_internal_model_and_runs_to_the_end():
@@ -108,7 +106,7 @@ def test_start_gate_waits_for_subscribers_within_a_bound():
 
 
 def test_external_source_present_at_start_lockstep_and_identity():
-    lock = make(source="auto")
+    lock = make(density_source="auto")
     lock.graph(0.0, 1, 0)
     d = Driver(lock, steps=5)
     start(d)
@@ -124,11 +122,11 @@ def test_external_source_present_at_start_lockstep_and_identity():
 
 
 def test_source_appearing_takes_over_and_vanishing_holds():
-    lock = make(source="auto", timeout_s=1.0)
+    lock = make(density_source="auto", density_timeout_s=1.0)
     d = Driver(lock, steps=100)
     lock.graph(0.0, 0, 0)
     d.pump(T0)  # internal: the whole run would go at once; stop it after a few steps by pausing
-    lock2 = make(source="auto", timeout_s=1.0)
+    lock2 = make(density_source="auto", density_timeout_s=1.0)
     d2 = Driver(lock2, steps=100)
     lock2.pause()
     start(d2)
@@ -149,7 +147,7 @@ def test_source_appearing_takes_over_and_vanishing_holds():
 
 
 def test_pause_resume_reset():
-    lock = make(source="external")
+    lock = make(density_source="external")
     d = Driver(lock, steps=10)
     start(d)
     lock.on_density("sim#1", 1, 1e-9)
@@ -169,7 +167,7 @@ def test_pause_resume_reset():
 
 
 def test_pacing_and_no_catch_up_burst():
-    lock = make(source="internal", realtime_factor=100.0)  # DT = 10 s sim -> 0.1 s wall per step
+    lock = make(density_source="internal", realtime_factor=100.0)  # DT = 10 s sim -> 0.1 s wall per step
     d = Driver(lock, steps=10)
     start(d)
     assert not d.stepped
@@ -186,7 +184,8 @@ def test_pacing_and_no_catch_up_burst():
 
 
 def test_reel_command_lockstep_timeout_and_refusals():
-    lock = make(source="internal", reel="command", timeout_s=1.0, max_reel_rate_m_s=10.0)
+    lock = make(density_source="internal", reel_rate_source="command", density_timeout_s=1.0,
+                max_reel_rate_m_s=10.0)
     d = Driver(lock, steps=10)
     start(d)
     assert not d.stepped  # waits for the command answering the initial sample (stamp 0)
@@ -205,7 +204,7 @@ def test_reel_command_lockstep_timeout_and_refusals():
 
 
 def test_reset_reapplies_gate_free_and_keeps_numbers_increasing():
-    lock = make(source="internal")
+    lock = make(density_source="internal")
     d = Driver(lock, steps=3)
     start(d)
     lock.reset()
@@ -232,8 +231,8 @@ events = st.one_of(
 def test_properties_under_any_event_sequence(evs, source, reel, rtf):
     """Whatever arrives: a step only follows an accepted reply (or an internal answer) to its own open request,
     request numbers only grow, nothing steps while paused or before the gate, and poll never raises."""
-    lock = make(0.0, source=source, reel=reel, realtime_factor=rtf, timeout_s=1.0, start_wait_s=0.5,
-                max_reel_rate_m_s=10.0)
+    lock = make(0.0, density_source=source, reel_rate_source=reel, realtime_factor=rtf, density_timeout_s=1.0,
+                start_wait_s=0.5, max_reel_rate_m_s=10.0)
     d = Driver(lock, steps=30)
     now, accepted, internal_answers = 0.0, {}, set()
     real_answer = lock.answer_internally
@@ -286,52 +285,41 @@ def test_properties_under_any_event_sequence(evs, source, reel, rtf):
     assert all(n == i + 1 for i, n in enumerate(sorted(set(d.sent))))
 
 
-# --- the monitor's watch ------------------------------------------------------------------------------------------
-
-def test_watch_events_and_levels():
-    w = Watch(math.radians(75.0), math.radians(30.0))
-    assert w.on_sample(0, 0.1, 0.0) == ([], None) and w.status() is None  # waits for omega
-    evs, why = w.on_scenario({"derived": {"omega_rad_s": 1e-3}})
-    assert evs == [] and why is None and w.level == 0
-    evs, _ = w.on_sample(10**9, 0.2, 0.0, phi=0.6, length=1000.0, tension=1.0)
-    assert [e.kind for e in evs] == ["out_of_plane"] and w.level == 1
-    evs, _ = w.on_sample(2 * 10**9, 0.2, 0.0, phi=0.0, length=1000.0, tension=-0.5)
-    assert [e.kind for e in evs] == ["slack"] and w.level == 2
-    evs, _ = w.on_sample(3 * 10**9, math.pi, 1.0)
-    assert [e.kind for e in evs] == ["crossing"] and evs[0].ref == pytest.approx(math.pi / 2)
-
-
-@pytest.mark.fuzz
-@settings(deadline=None)
-@given(st.lists(st.tuples(st.integers(0, 10**15), st.floats(allow_nan=True, allow_infinity=True, width=64),
-                          st.floats(-1e6, 1e6), st.floats(allow_nan=True, allow_infinity=True)), max_size=80),
-       st.one_of(st.none(), st.floats(allow_nan=True, allow_infinity=True)))
-def test_watch_never_raises_and_work_is_bounded(samples, omega):
-    w = Watch(math.radians(75.0), math.radians(30.0))
-    if omega is not None:
-        w.on_scenario({"derived": {"omega_rad_s": omega}})
-    w.on_scenario([1, 2])
-    w.on_scenario({"derived": 5})
-    for stamp, theta, rate, tension in samples:
-        evs, _ = w.on_sample(stamp, theta, rate, tension=tension)
-        assert len(evs) <= MAX_CROSSINGS_PER_SAMPLE + 2
-    assert len(w.waiting) <= MAX_WAITING
-
-
-def test_watch_reset_and_duplicates():
-    w = Watch(1.0, 1.0)
-    w.on_scenario({"derived": {"omega_rad_s": 1.0}})
-    w.on_sample(0, 1.5, 1.0)
-    assert len(w.on_sample(10**8, 1.7, 1.0)[0]) == 1
-    assert w.on_sample(10**8, 1.7, 1.0)[0] == []  # duplicate
-    w.on_sample(0, 1.5, 1.0)  # stamp back: a new run
-    assert w.crossings == 0 and len(w.on_sample(10**8, 1.7, 1.0)[0]) == 1
-
-
 def test_resend_period():
-    lock = make(source="external")
+    lock = make(density_source="external")
     d = Driver(lock, steps=3)
     start(d)
     d.pump(T0 + RESEND_S * 0.5)
     d.pump(T0 + RESEND_S)
     assert d.sent == [1, 1]
+
+
+def test_configure_applies_the_settings_at_once_and_the_reel_source_at_the_reset():
+    """One call sets every lockstep setting; reel_rate_source and max_reel_rate_m_s wait for the next run."""
+    lock = make(density_source="internal", realtime_factor=100.0)  # DT = 10 s sim -> 0.1 s wall per step
+    d = Driver(lock, steps=30)
+    start(d)
+    assert len(d.stepped) <= 1  # paced
+    cfg = LockstepConfig(density_source="internal", density_timeout_s=5.0, command_timeout_s=7.0,
+                         realtime_factor=0.0, start_wait_s=0.0, reel_rate_source="command", max_reel_rate_m_s=1.0)
+    lock.configure(cfg, T0, d.k * DT)
+    assert lock.config is cfg and lock.config.command_wait_s == 7.0
+    assert lock.reel == "schema" and lock.max_reel_rate_m_s == math.inf  # this run keeps its reel source
+    assert lock.on_command(0, 0.1, T0) == "reel_rate_source is schema: commands are not used"
+    d.pump(T0 + 0.01)  # as fast as possible now: the rest of the run at once
+    assert len(d.stepped) == 30
+    lock.reset()
+    d.pump(T0 + 0.02)
+    assert d.resets == 1 and lock.reel == "command" and lock.max_reel_rate_m_s == 1.0
+    with pytest.raises(ValueError, match="density_source must be one of"):
+        LockstepConfig(density_source="elsewhere")
+
+
+def test_from_values_takes_the_simulators_schema_parameters():
+    from tether_sim.config.schema import defaults
+
+    v = defaults()
+    cfg = LockstepConfig.from_values(v)
+    assert (cfg.density_source, cfg.density_timeout_s, cfg.command_timeout_s, cfg.reel_rate_source) == (
+        v["density_source"], v["density_timeout_s"], v["command_timeout_s"], v["reel_rate_source"])
+    assert cfg.max_reel_rate_m_s == v["controller_max_reel_rate_m_s"]
