@@ -34,11 +34,14 @@ demo: venv
 	$(BIN)/python -m tether_sim.cli.demo
 
 # Gates: ruff on the whole tree, mypy (strict on the whole package, the @njit kernels relaxed; see setup.cfg),
+# import-linter: the layers of setup.cfg (nodes, cli > protocol, bag, plots > control, studies > core > config)
+# and no static ROS import outside tether_sim.nodes;
 # vermin: nothing newer than Python 3.10 (Humble's Python; Jazzy has 3.12, the Kilted wheels 3.11);
 # and the documentation built strictly (a missing page, a broken link or an unknown table marker fails).
 lint: venv
 	$(BIN)/ruff check .
 	$(BIN)/mypy
+	$(BIN)/lint-imports setup.cfg
 	$(BIN)/vermin -t=3.10- --no-tips --violations tether_sim
 	$(BIN)/mkdocs build --strict -d build/site
 

@@ -91,3 +91,19 @@ def test_importing_tether_sim_loads_neither_ros_nor_the_kernels():
             "assert 'rclpy' not in sys.modules\n"
             "print('ok')\n")
     assert _child(code).startswith("ok")
+
+
+def test_the_layer_contracts_hold():
+    """setup.cfg's import-linter contracts (the layers, no static ROS import outside tether_sim.nodes), as
+    ``make lint`` checks them."""
+    import os
+    import shutil
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name("lint-imports")
+    cmd = [str(exe)] if exe.exists() else [shutil.which("lint-imports") or "lint-imports"]
+    repo = Path(tether_sim.__file__).resolve().parent.parent
+    p = subprocess.run([*cmd, "setup.cfg"], capture_output=True, text=True, timeout=300, cwd=repo,
+                       env={**os.environ, "PYTHONPATH": str(repo)})
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    assert "2 kept, 0 broken" in p.stdout

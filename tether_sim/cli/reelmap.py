@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from tether_sim.studies.reelmap import MODES, plot_reel_maps, reel_map
+from tether_sim.plots.figures import plot_reel_maps
+from tether_sim.studies.reelmap import MODES, reel_map
 from tether_sim.errors import ParameterError
 from tether_sim.cli.options import add_param_options, dump_json, params_from_args
 

@@ -20,10 +20,11 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from tether_sim.studies.reelmap import ReelMap
     from tether_sim.studies.sweep_map import SweepResult
 
 __all__ = ["plot_libration", "plot_sweep", "plot_floquet", "plot_density", "plot_sensitivity", "plot_cut",
-           "night_intervals", "new_figure", "save_figure"]
+           "plot_reel_maps", "night_intervals", "new_figure", "save_figure"]
 
 NIGHT_COLOR = "0.82"
 DPI = 110
@@ -381,3 +382,31 @@ def plot_cut(ratio: np.ndarray, crossing_orbit: np.ndarray, max_theta_sim: np.nd
     if title:
         top.set_title(title, fontsize=10)
     return save_figure(fig, out)
+
+
+def plot_reel_maps(maps: list["ReelMap"], out: str) -> str:
+    """One panel per map: bounded cells green, others coloured by the orbit of their first crossing."""
+    from matplotlib.colors import ListedColormap
+
+    n = len(maps)
+    cols = 2 if n > 1 else 1
+    rows = int(math.ceil(n / cols))
+    fig, _ = new_figure(5.2 * cols, 3.6 * rows)
+    fig.clear()
+    for k, m in enumerate(maps):
+        ax = fig.add_subplot(rows, cols, k + 1)
+        x = np.log10(m.rate_m_s)
+        z = np.where(m.bounded, np.nan, np.fmin(np.nan_to_num(m.first_crossing_orbit, nan=np.inf),
+                                                np.nan_to_num(m.slack_orbit, nan=np.inf)))
+        ax.pcolormesh(x, m.altitude_km, np.where(m.bounded, 1.0, np.nan), cmap=ListedColormap(["#7fc97f"]),
+                      shading="nearest", vmin=0, vmax=1)
+        pc = ax.pcolormesh(x, m.altitude_km, z, cmap="magma", shading="nearest", vmin=0,
+                           vmax=max(1.0, float(np.nanmax(np.where(np.isfinite(z), z, np.nan))) if np.any(
+                               np.isfinite(z)) else 1.0))
+        fig.colorbar(pc, ax=ax, label="orbit of first horizontal crossing")
+        ax.set_xlabel("log10 reel rate (m/s)")
+        ax.set_ylabel("altitude (km)")
+        dens = "day/night densities" if m.day_night else "uniform (mean) density"
+        ax.set_title(f"{m.mode} {m.short_m:g} m <-> {m.long_m:g} m, {dens}\n(green: bounded)", fontsize=9)
+    fig.tight_layout()
+    return str(save_figure(fig, out))
