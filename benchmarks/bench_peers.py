@@ -19,6 +19,10 @@ Workloads:
    final state.  tether_sim: ``simulate_batch`` (numba threads over the cores);
    heyoka: ``taylor_adaptive_batch`` with its recommended SIMD width, one
    thread; scipy: a random sample of trajectories, scaled to 10,000.
+4. The extended model (out-of-plane phi, a reel law, two-level density):
+   paper_fig4 with 5 deg out of plane and a 1 cm/s deployment, theta at every
+   sample; tether_sim's fixed-step RK8 (core/integrators/extended.py) against
+   heyoka on the same equations (E1), (E2), l' = la.
 
 Timings are interleaved (each repeat runs every contender once, in turn) and
 the fastest repeat is kept: the least disturbed by other load on a shared
@@ -61,7 +65,7 @@ HEYOKA_TOL = 1e-14
 SCIPY_RTOL, SCIPY_ATOL = 1e-13, 1e-15
 N_BATCH = 10_000
 ORBITS_BATCH = 12.0
-GOALS = {"fig4 samples": 1.0, "fig4 final": 0.8, "batch": 0.67}
+GOALS = {"fig4 samples": 1.0, "fig4 final": 0.8, "batch": 0.67, "extended": 1.0}
 """Goal of each workload: tether_sim time / heyoka time at most this."""
 
 
@@ -224,6 +228,93 @@ def batch_sets(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return psi1, c_day, c_night
 
 
+# --- extended model (E1, E2 and a reel law, paper drag, two-level density) --------------------------------------
+EXTENDED = {"initial_phi_deg": 5.0, "length_rate_m_s": 0.01}
+"""The extended workload: paper_fig4 with 5 deg out of plane and a 1 cm/s deployment (rate law)."""
+
+
+class HeyokaExtended:
+    """(E1), (E2) of core/integrators/extended.py with l' = la and the paper's drag (wind (0, 1, 0)):
+
+    theta'' = -2 (l'/l - tan(phi) phi') (1 + theta') - 3 sin(theta) cos(theta) + d0 cos(theta) / (l cos(phi))
+    phi''   = -2 (l'/l) phi' - ((1 + theta')^2 + 3 cos^2(theta)) sin(phi) cos(phi) - d0 sin(phi) sin(theta) / l
+
+    d0 = par[0] (switched at every switch), la = par[1]; crossings of the horizontal as non-terminal events.
+    """
+
+    def __init__(self, tol: float = HEYOKA_TOL, fp_type: type = float):
+        th, w, ph, v, ln = hy.make_vars("th", "w", "ph", "v", "l")
+        d0, la = hy.par[0], hy.par[1]
+        one = 1.0 + w
+        sys_ = [(th, w), (w, -2.0 * (la / ln - hy.tan(ph) * v) * one - 3.0 * hy.sin(th) * hy.cos(th)
+                          + d0 * hy.cos(th) / (ln * hy.cos(ph))),
+                (ph, v), (v, -2.0 * (la / ln) * v - (one * one + 3.0 * hy.cos(th) ** 2) * hy.sin(ph) * hy.cos(ph)
+                          - d0 * hy.sin(ph) * hy.sin(th) / ln),
+                (ln, la)]
+        self.crossings: list[float] = []
+
+        def cb(_ta, t, _d_sgn) -> None:
+            self.crossings.append(float(t))
+
+        self.fp = fp_type
+        self.ta = hy.taylor_adaptive(sys_, np.zeros(5, dtype=fp_type), pars=np.zeros(2, dtype=fp_type),
+                                     tol=fp_type(tol), fp_type=fp_type,
+                                     nt_events=[hy.nt_event(hy.cos(th), cb, fp_type=fp_type)])
+
+    def run(self, sim: Simulation, arcs: list[tuple[float, float, float]], grid_per_arc: list[np.ndarray]
+            ) -> np.ndarray:
+        """theta at every sample, arc by arc (``arcs``: start, end, d0 of each arc)."""
+        ta = self.ta
+        ta.time = self.fp(sim.psi_start)
+        ta.state[:] = np.array([sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start,
+                                sim.length_start_m], dtype=self.fp)
+        ta.reset_cooldowns()
+        self.crossings = []
+        la = sim.law_coefficients(sim.psi_start)[0]
+        out = [np.array([sim.theta_start])]
+        for (_a, _b, d0), g in zip(arcs, grid_per_arc):
+            ta.pars[0] = self.fp(d0)
+            ta.pars[1] = self.fp(la)
+            res = ta.propagate_grid(np.concatenate([[ta.time], g]).astype(self.fp))
+            out.append(res[-1][1:, 0])
+        return np.concatenate(out).astype(float)
+
+
+def extended_workload(repeat: int) -> None:
+    sim = Simulation.from_scenario("paper_fig4", **EXTENDED)
+    assert sim.extended and sim.params["length_law"] == "rate"
+    res = sim.run()
+    edges = np.concatenate([[sim.psi_start], sim.switches(), [sim.psi_end]])
+    arcs = [(a, b, sim.config.drag_scale_m(sim.model.density(0.5 * (a + b)))) for a, b in zip(edges[:-1], edges[1:])]
+    samples = res.psi
+    grid = [samples[(samples > a + 1e-12) & (samples <= b + 1e-12)] for a, b, _ in arcs]
+    for g, (_, b, _) in zip(grid, arcs):
+        g[-1] = b
+    t0 = time.perf_counter()
+    he = HeyokaExtended()
+    print(f"\n[4] extended model: paper_fig4 with initial_phi_deg 5, length_rate_m_s 0.01 (rate law), two-level "
+          f"density; {samples.size} samples + crossings  (heyoka JIT {time.perf_counter() - t0:.2f} s, not timed)")
+    fp_ref: type = np.longdouble if np.finfo(np.longdouble).eps < 1e-17 else float
+    ref = HeyokaExtended(tol=1e-19 if fp_ref is not float else np.finfo(float).eps, fp_type=fp_ref)
+    th_ref = ref.run(sim, arcs, grid)
+    th_hy = he.run(sim, arcs, grid)
+    x_ts = [c.psi_rad for c in res.crossings]
+
+    def xerr(x: list[float]) -> str:
+        if len(x) != len(ref.crossings):
+            return f"{len(x)} crossings (ref {len(ref.crossings)})"
+        return f"{len(x)} crossings, max crossing error {np.max(np.abs(np.subtract(x, ref.crossings))):.1e} rad"
+
+    print(f"    accuracy: tether_sim (RK8, fixed {sim.params['step_deg']:g} deg) max |theta error| "
+          f"{np.max(np.abs(res.theta - th_ref)):.1e} rad, {xerr(x_ts)}")
+    print(f"              heyoka tol {HEYOKA_TOL:g}  max |theta error| {np.max(np.abs(th_hy - th_ref)):.1e} rad, "
+          f"{xerr(he.crossings)}")
+    t = interleaved({"tether_sim": sim.run, "heyoka": lambda: he.run(sim, arcs, grid)}, repeat)
+    print(f"    time (fastest of {repeat} interleaved): tether_sim Simulation.run {t['tether_sim'] * 1e3:.3f} ms, "
+          f"heyoka propagate_grid {t['heyoka'] * 1e3:.3f} ms")
+    print(ratio_line("extended", t["tether_sim"], t["heyoka"]))
+
+
 def ratio_line(name: str, t_ts: float, t_hy: float) -> str:
     r = t_ts / t_hy
     goal = GOALS.get(name)
@@ -237,7 +328,13 @@ def main() -> None:
     ap.add_argument("--batch-repeat", type=int, default=3, help="interleaved rounds of the batch timings")
     ap.add_argument("--sample", type=int, default=40, help="scipy trajectories timed for the batch (scaled)")
     ap.add_argument("--batch", type=int, default=N_BATCH, help="parameter sets of the batch")
+    ap.add_argument("--only-extended", action="store_true", help="run workload 4 only")
     args = ap.parse_args()
+    if args.only_extended:
+        print(f"load average at start: {load()}")
+        extended_workload(args.repeat)
+        print(f"\nload average at end: {load()}")
+        return
 
     print(f"python {platform.python_version()}, numpy {np.__version__}, scipy {__import__('scipy').__version__}, "
           f"numba {__import__('numba').__version__}, heyoka {hy.__version__}, {platform.machine()}, "
@@ -341,6 +438,7 @@ def main() -> None:
     print(ratio_line("batch", t["tether_sim threads"], t["heyoka"]))
     print(f"    serial tether_sim / heyoka = {t['tether_sim serial'] / t['heyoka']:.2f}x; "
           f"scipy / tether_sim = {t_sc / t['tether_sim threads']:.0f}x")
+    extended_workload(args.repeat)
     print(f"\nload average at end: {load()}")
 
 

@@ -358,7 +358,8 @@ def run_fixed(theta: float, w: float, psi0: float, psi_end: float, psi1: float, 
 
 # --- adaptive steps (two-level density: C constant on every arc) -------------------------------------------
 ADAPTIVE_ORDER = 20
-"""Taylor order of an adaptive step: the truncation term exp(-2 (n + 1)) ~ 1e-19 per step (see adaptive_h)."""
+"""Taylor order of an adaptive step: the truncation term exp(-2 (n + 1)) ~ 6e-19 per step (see adaptive_h); at 19
+the worst first crossing of the benchmark batch moves 3x further from a long double reference."""
 _ADAPTIVE_SAFETY = math.exp(-2.0) * math.exp(-0.7 / (ADAPTIVE_ORDER - 1))
 _SCAN = 16  # sample intervals of a step the crossing bound cannot exclude
 CROSS_ROOM = 2 * _SCAN + 2  # crossings one adaptive step can hold (two per sample interval: touch and return)
