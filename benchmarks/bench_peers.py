@@ -84,6 +84,17 @@ def interleaved(fns: dict[str, Callable[[], object]], repeat: int) -> dict[str, 
     return best
 
 
+def interleaved_cpu(fns: dict[str, Callable[[], object]], repeat: int) -> dict[str, float]:
+    """As :func:`interleaved` with the calling thread's CPU time (s): not counting time the thread waits for a core."""
+    best = {k: math.inf for k in fns}
+    for _ in range(repeat):
+        for k, fn in fns.items():
+            t0 = time.thread_time()
+            fn()
+            best[k] = min(best[k], time.thread_time() - t0)
+    return best
+
+
 # --- heyoka -------------------------------------------------------------------------------------------------
 def heyoka_system():
     th, w = hy.make_vars("th", "w")
@@ -436,6 +447,12 @@ def main() -> None:
           f"taylor_adaptive_batch ({simd} lanes, 1 thread) {t['heyoka']:.3f} s, scipy DOP853 {t_sc:.0f} s "
           f"(scaled from {idx.size})")
     print(ratio_line("batch", t["tether_sim threads"], t["heyoka"]))
+    cpu = interleaved_cpu({"tether_sim serial": lambda: simulate_batch(psi1, c_day, c_night, ORBITS_BATCH,
+                                                                       threads=False),
+                           "heyoka": lambda: hb.run(psi1, c_day, c_night, ORBITS_BATCH)}, args.batch_repeat)
+    print(f"    CPU time of the one thread (least disturbed by other load): tether_sim serial "
+          f"{cpu['tether_sim serial']:.3f} s, heyoka {cpu['heyoka']:.3f} s: serial tether_sim / heyoka = "
+          f"{cpu['tether_sim serial'] / cpu['heyoka']:.2f}x (threads on {os.cpu_count()} free cores: about half)")
     print(f"    serial tether_sim / heyoka = {t['tether_sim serial'] / t['heyoka']:.2f}x; "
           f"scipy / tether_sim = {t_sc / t['tether_sim threads']:.0f}x")
     extended_workload(args.repeat)
