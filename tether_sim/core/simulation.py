@@ -6,13 +6,16 @@
 >>> round(result.first_crossing.orbit, 4)
 8.5806
 
-All three use the same step schedule (arcs between switches cut into equal
-steps no longer than ``step_deg``) and the same density rule (the density at
-a step's midpoint, :meth:`DensityModel.step_density`).  The paper's model
-(constant length, in-plane, paper drag) is integrated by the Taylor-series
-kernel of :mod:`tether_sim.core.integrators.taylor`; a step with a reel rate, out-of-plane
-motion or a beyond-the-paper drag by the RK8 integrator of
-:mod:`tether_sim.core.integrators.extended` (equations E1-E3 there).
+All three use the same schedule (arcs between switches cut into equal
+intervals no longer than ``step_deg``: the samples) and the same density rule
+(the density at an interval's midpoint, :meth:`DensityModel.step_density`).
+The paper's model (constant length, in-plane, paper drag) is integrated by the
+Taylor-series kernel of :mod:`tether_sim.core.integrators.taylor`: with a
+two-level density in adaptive steps cut at the switches, the samples taken
+from the steps' polynomials; with a smooth blend one step per interval.  A
+step with a reel rate, out-of-plane motion or a beyond-the-paper drag is one
+of the RK8 integrator of :mod:`tether_sim.core.integrators.extended`
+(equations E1-E3 there).
 """
 
 from __future__ import annotations
@@ -545,8 +548,10 @@ class Stepper:
     (crossings of the horizontal, a slack tether) it contained;
     ``advance(rho, length_rate_cmd_m_s)`` holds a commanded reel rate over
     the step instead of the scenario's length law (clipped at the length
-    limits).  A paper-model step (in-plane, constant length) is a Taylor
-    step of :mod:`tether_sim.core.integrators.taylor`; any other an RK8 step of
+    limits).  A paper-model step (in-plane, constant length) is the Taylor
+    arithmetic of :meth:`Simulation.run` (two-level density: the adaptive step
+    covering the step's end, carried from one call to the next, and its
+    crossings reported with the step that holds them); any other an RK8 step of
     :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack tether)
     ``done`` is true and ``advance`` raises, as scipy's solvers do.
     """
@@ -762,9 +767,10 @@ class BatchResult:
 
 
 BATCH_STEP_DEG = 10.0
-"""Default step of :func:`simulate_batch`, deg: the Taylor order rule keeps the truncation below 1e-17 per
-step up to it (order 26 at 10 deg), so the accuracy is that of 2 deg (benchmarks/bench_core.py measures both)
-at about half the cost; at 30 deg the order cap (36) no longer holds the bound."""
+"""Default step of :func:`simulate_batch`, deg, for a smooth density blend (``width_rad`` > 0): the Taylor order
+rule keeps the truncation below 1e-17 per step up to it (order 26 at 10 deg); at 30 deg the order cap (36) no
+longer holds the bound.  A two-level batch (``width_rad`` 0) takes the adaptive steps of taylor.run_adaptive,
+whatever the step."""
 BATCH_STEP_RAD = math.radians(BATCH_STEP_DEG)
 
 
