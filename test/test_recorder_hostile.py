@@ -154,7 +154,7 @@ def test_a_full_disk_ends_bringup_with_an_error_and_a_described_prefix(procs, tm
     import yaml
 
     from tether_sim.bag.report import load_series
-    from tether_sim.config.schema import load_scenario
+    from tether_sim.config.scenario import load_scenario
     from tether_sim.core.simulation import Simulation
 
     fig4 = str(SCENARIOS / "paper_fig4.yaml")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.scenario import load_scenario
 from tether_sim.control import make_controller
 from tether_sim.core.reel import ReelActuator
 from tether_sim.core.simulation import Simulation

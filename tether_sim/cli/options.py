@@ -11,7 +11,8 @@ import json
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from tether_sim.config.schema import PARAMS, json_safe, list_scenarios, load_scenario
+from tether_sim.config.schema import PARAMS, json_safe
+from tether_sim.config.scenario import list_scenarios, load_scenario
 
 __all__ = ["ALIASES", "add_param_options", "params_from_args", "add_output_options", "dump_json", "option_name",
            "parse_bool", "output_path", "input_path", "MAX_PATH_CHARS"]
@@ -38,7 +39,7 @@ def input_path(text: str) -> str:
     """A file or name to read: non-empty, no NUL, at most :data:`MAX_PATH_CHARS` (argparse ``type=``)."""
     return _path(text, "input")
 
-# Short aliases the issues and README use; every schema option exists under its full name too.
+# Short aliases (--rho-day, ...) kept for the commands people type; every schema option exists under its full name too.
 ALIASES = {"rho_day_kg_m3": "--rho-day", "rho_night_kg_m3": "--rho-night"}
 
 

@@ -38,7 +38,8 @@ from tether_sim.core.density import (
 )
 from tether_sim.core.physics import drag_parameter, shadow_angles
 from tether_sim.errors import clip
-from tether_sim.config.schema import ParameterError, validate
+from tether_sim.config.schema import validate
+from tether_sim.errors import ParameterError
 from tether_sim.studies.sweep_map import (
     BALLISTIC_RANGE,
     BYTES_PER_POINT,

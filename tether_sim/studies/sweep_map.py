@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from tether_sim.config.schema import ParameterError, validate
+from tether_sim.config.schema import validate
+from tether_sim.errors import ParameterError
 from tether_sim.core.density import DEFAULT_SCALE_HEIGHT_KM
 from tether_sim.core.physics import libration_frequency, required_ballistic
 from tether_sim.core.simulation import simulate_batch

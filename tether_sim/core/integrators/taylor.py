@@ -10,9 +10,10 @@ cos of a series, and the step's polynomial is a dense output: the samples
 are its values, and the crossings of the local horizontal (cos theta = 0)
 are its roots, found by bisection and Newton on the polynomial itself.
 
-Steps never straddle a day/night switch.  The samples of a run are the
-schedule: every arc between switches cut into equal intervals no longer than
-the requested step (:func:`steps_in`).  Two step rules:
+The samples of a run are those of :mod:`tether_sim.core.schedule` (every arc
+between switches cut into equal intervals no longer than the requested step,
+found with its compiled rule :func:`~tether_sim.core.schedule.arc_steps`);
+steps never straddle a day/night switch.  Two step rules:
 
 - two-level density (C constant on each arc): adaptive steps of order
   ADAPTIVE_ORDER whose length comes from the series itself (:func:`adaptive_h`,
@@ -28,9 +29,10 @@ the requested step (:func:`steps_in`).  Two step rules:
 A Psi within SNAP of a switch belongs to the arc that starts there (the
 paper's half-open intervals).
 
-Every function here is also callable from plain Python (the Stepper of the
-ROS simulator steps with :func:`adaptive_begin` / :func:`adaptive_to` or
-:func:`taylor_step`, so a ROS run and a library run make the same arithmetic).
+Every function here is also callable from plain Python (the
+:class:`~tether_sim.core.stepper.Stepper` of the ROS simulator steps with
+:func:`adaptive_begin` / :func:`adaptive_to` or :func:`taylor_step`, so a ROS
+run and a library run make the same arithmetic).
 """
 
 from __future__ import annotations
@@ -42,10 +44,11 @@ from numba import njit, prange
 
 from tether_sim.core import physics
 from tether_sim.core.physics import HALF_PI, SNAP, TWO_PI
+from tether_sim.core.schedule import arc_steps
 
-__all__ = ["TWO_PI", "HALF_PI", "SNAP", "order_for", "series", "poly", "day_weight", "next_switch", "steps_in",
-           "arc_steps", "taylor_step", "step_crossings", "run", "run_fixed", "run_adaptive", "run_batch",
-           "run_batch_threads", "adaptive_begin", "adaptive_to", "may_cross", "reach"]
+__all__ = ["TWO_PI", "HALF_PI", "SNAP", "order_for", "series", "poly", "day_weight", "taylor_step",
+           "step_crossings", "run", "run_fixed", "run_adaptive", "run_batch", "run_batch_threads", "adaptive_begin",
+           "adaptive_to", "may_cross", "reach"]
 ORDER_MIN = 6
 ORDER_MAX = 36
 TRUNCATION_TOL = 1e-17
@@ -122,30 +125,6 @@ def day_weights(psi: np.ndarray, psi1: float, width: float, out: np.ndarray) -> 
     """:func:`day_weight` of every element of ``psi`` into ``out`` (compiled loop, same bits)."""
     for i in range(psi.shape[0]):
         out[i] = day_weight(psi[i], psi1, width)
-
-
-@njit(cache=True)
-def next_switch(psi: float, psi1: float) -> float:
-    """The first day/night switch angle after ``psi`` (a switch within SNAP counts as passed)."""
-    x = (psi + psi1) % TWO_PI
-    if x > TWO_PI - SNAP:  # on the start of day (from below)
-        x -= TWO_PI
-    if x < 2.0 * psi1 - SNAP:
-        return psi - x + 2.0 * psi1
-    return psi - x + TWO_PI
-
-
-@njit(cache=True)
-def steps_in(arc: float, step: float) -> int:
-    """Steps of an arc cut into equal steps <= ``step`` (at least one): the schedule rule of every run."""
-    return max(int(math.ceil(arc / step * (1.0 - 1e-12))), 1)
-
-
-@njit(cache=True)
-def arc_steps(psi: float, psi_end: float, psi1: float, step: float) -> tuple[float, int]:
-    """End of the current arc (capped at ``psi_end``) and its equal step count."""
-    b = min(next_switch(psi, psi1), psi_end)
-    return b, steps_in(b - psi, step)
 
 
 @njit(cache=True)
@@ -585,8 +564,9 @@ def run_adaptive(theta: float, w: float, psi0: float, psi_end: float, psi1: floa
                  x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray) -> tuple[int, int, float, float, float]:
     """:func:`run` of a two-level density (C constant on each arc) with adaptive steps cut at the switches.
 
-    The samples (when ``record``) are those of :func:`run`: each arc cut into :func:`steps_in` equal
-    intervals <= ``step``, theta and theta' there from the polynomial of the adaptive step covering them.
+    The samples (when ``record``) are those of :func:`run`: each arc cut into
+    :func:`~tether_sim.core.schedule.steps_in` equal intervals <= ``step``, theta and theta' there from the
+    polynomial of the adaptive step covering them.
     """
     u = np.empty(ORDER_MAX + 2)
     s = np.empty(ORDER_MAX + 2)
