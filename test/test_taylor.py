@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from scipy_reference import arc_bounds
 
+from tether_sim.core import schedule
 from tether_sim.core.integrators import taylor as kernels
 from tether_sim.core.simulation import Simulation, simulate_batch
 
@@ -147,7 +148,7 @@ def test_samples_are_the_schedule_grid_and_steps_are_long(fig4):
     grid = [sim.psi_start]
     psi = sim.psi_start
     while psi < sim.psi_end - kernels.SNAP:
-        b, n = kernels.arc_steps(psi, sim.psi_end, sim.psi1, sim.step_rad)
+        b, n = schedule.arc_steps(psi, sim.psi_end, sim.psi1, sim.step_rad)
         h = (b - psi) / n
         grid += [psi + j * h for j in range(1, n)] + [b]
         psi = b
@@ -160,7 +161,7 @@ def test_samples_are_the_schedule_grid_and_steps_are_long(fig4):
     steps, lengths = 0, []
     th, w, psi = sim.theta_start, sim.theta_prime_start, sim.psi_start
     while psi < sim.psi_end - kernels.SNAP:
-        b = min(kernels.next_switch(psi, sim.psi1), sim.psi_end)
+        b = min(schedule.next_switch(psi, sim.psi1), sim.psi_end)
         kernels.adaptive_begin(st, u, s, co, cbuf, psi, th, w, sim.drag_parameter_at(0.5 * (psi + b)), b, *xs, 0)
         steps += 1
         lengths.append(st[kernels.AD_XE] - st[kernels.AD_X])

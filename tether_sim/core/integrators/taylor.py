@@ -260,7 +260,8 @@ def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day:
     """Integrate one trajectory from ``psi0`` to ``psi_end`` (rad).
 
     Writes the samples to ``out_*`` when ``record`` (index 0 is the initial state; then every point of the
-    schedule: each arc between switches cut into :func:`steps_in` equal intervals <= ``step``) and up to
+    schedule: each arc between switches cut into :func:`~tether_sim.core.schedule.steps_in` equal intervals
+    <= ``step``) and up to
     ``len(x_psi)`` horizontal crossings to ``x_*``.
     Returns (samples written, crossings found, theta, theta', max |theta|).  A two-level density
     (``width`` 0: C constant on each arc) takes adaptive steps (:func:`run_adaptive`, same samples); a smooth
