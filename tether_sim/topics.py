@@ -74,7 +74,8 @@ OUT_OF_PLANE = "/tether/out_of_plane"
 
 TOPICS: tuple[Topic, ...] = (
     Topic(JOINT_STATES, "sensor_msgs/msg/JointState", "state", "simulator",
-          "the whole state per sample, header.stamp = sim time; names JOINT_NAMES; position [theta rad, phi rad, "
+          "the whole state per sample, header.stamp = sim time, header.frame_id = the run identity "
+          "'<run_id>:<run number>'; names JOINT_NAMES; position [theta rad, phi rad, "
           "l m], velocity [dtheta/dt, dphi/dt rad/s, dl/dt m/s], effort [in-plane, out-of-plane drag torque N m, "
           "tension N]"),
     Topic(THETA, "std_msgs/msg/Float64", "state", "simulator",

@@ -12,7 +12,12 @@ only then) to the same executor.  ``--exit-when-done`` ends the process once the
 run is complete (for scripts and benchmarks).  A recording that fails (disk
 full, file too large) stops the run: the bag keeps its readable prefix
 (:class:`tether_sim.bag.BagWriter`) and the exit status is 1, with one
-``bringup: error:`` line naming the failure.  The parameter file's ``/**``
+``bringup: error:`` line naming the failure.  The monitor and the controller
+follow this launch's simulator only (its run id, :mod:`tether_sim.protocol.run`);
+every 2 s the bringup looks for other publishers of the run's topics on the
+domain (nodes left by another launch, a replay) and warns when it finds some:
+their samples are ignored, a recorder records them too (it stores what the
+domain carries; the run id in /tether/joint_states tells them apart).  The parameter file's ``/**``
 block reaches every node; each node takes the schema parameters it needs.
 """
 
@@ -29,12 +34,18 @@ from rclpy.node import Node
 from tether_sim.nodes.density_model import DensityModelNode
 from tether_sim.nodes.monitor import MonitorNode
 from tether_sim.nodes import runner
+from tether_sim import topics as topic_table
 from tether_sim.config.schema import PARAMS
 from tether_sim.nodes.simulator import SimulatorNode
+from tether_sim.nodes.stamps import stamp_ns
 
 __all__ = ["build_parser", "make_nodes", "main"]
 
 DRAIN_S = 0.5
+DRAIN_MAX_S = 30.0
+"""With --exit-when-done: the longest wait for a monitor still behind the last sample, s."""
+FOREIGN_CHECK_S = 2.0
+"""How often the bringup looks for other publishers of the run's topics on the domain, s (wall)."""
 """With --exit-when-done: how long the executor keeps serving callbacks after the last step, s."""
 
 
@@ -81,7 +92,36 @@ def make_nodes(args: argparse.Namespace, **node_kwargs: Any) -> list[Node]:
         for n in reversed(nodes + ([recorder] if recorder is not None else [])):
             n.destroy_node()
         raise
+    sim = nodes[0]
+    assert isinstance(sim, SimulatorNode)
+    for n in nodes:  # follow this launch's simulator only (tether_sim.protocol.run)
+        runs = getattr(getattr(n, "watch", None) or getattr(n, "session", None), "runs", None)
+        if runs is not None:
+            runs.pin(sim.run_id)
     return nodes + ([recorder] if recorder is not None else [])
+
+
+def _behind(node: Node, final_ns: int) -> bool:
+    """A monitor that has not watched the sample stamped ``final_ns`` yet."""
+    if not isinstance(node, MonitorNode):
+        return False
+    last = node.watch.last
+    return last is None or last[0] < final_ns
+
+
+def foreign_publishers(nodes: Sequence[Node]) -> dict[str, int]:
+    """Publishers of the run's topics on the domain beyond this process's own: topic -> how many more."""
+    ours: dict[str, int] = {}
+    for n in nodes:
+        for pub in n.publishers:
+            ours[pub.topic_name] = ours.get(pub.topic_name, 0) + 1
+    out: dict[str, int] = {}
+    for t in topic_table.TOPICS:
+        if t.name in ours:
+            extra = nodes[0].count_publishers(t.name) - ours[t.name]
+            if extra > 0:
+                out[t.name] = extra
+    return out
 
 
 def _add_others(args: argparse.Namespace, nodes: list[Node], node_kwargs: dict[str, Any]) -> None:
@@ -125,14 +165,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     def loop(run: runner.Run, args: argparse.Namespace) -> None:
         sim = run.nodes[0]
         assert isinstance(sim, SimulatorNode)  # make_nodes puts the simulator first
+        check_at, foreign = time.monotonic() + FOREIGN_CHECK_S, {}
         while rclpy.ok() and not run.stop.is_set():
             run.executor.spin_once(timeout_sec=0.5)
+            if time.monotonic() >= check_at:
+                check_at = time.monotonic() + FOREIGN_CHECK_S
+                now = foreign_publishers(run.nodes)
+                if now and now != foreign:
+                    sim.get_logger().warning(
+                        "another run publishes on this domain: " + ", ".join(f"{t} (+{k})" for t, k in now.items())
+                        + "; this run's monitor and controller ignore its samples (run id), a recorder records "
+                        "them too (use a ROS_DOMAIN_ID of its own)")
+                foreign = now
             if failed() is not None:  # the recording failed: the run is not what was asked for
                 return
             if args.exit_when_done and sim.done:
-                # let the last samples reach the monitor and recorder of this process before leaving
-                end = time.monotonic() + DRAIN_S
-                while rclpy.ok() and time.monotonic() < end and not run.stop.is_set():
+                # let the last samples reach the monitor and recorder of this process before leaving; a monitor
+                # behind (foreign traffic on the executor) is waited for, at most DRAIN_MAX_S
+                final = stamp_ns(sim.stepper.time_s)
+                end, latest = time.monotonic() + DRAIN_S, time.monotonic() + DRAIN_MAX_S
+                while rclpy.ok() and not run.stop.is_set() and time.monotonic() < latest and (
+                        time.monotonic() < end or any(_behind(n, final) for n in run.nodes)):
                     run.executor.spin_once(timeout_sec=0.05)
                 return
 

@@ -11,7 +11,8 @@ the law's command for the step that starts at that sample; the simulator in
 ``reel_rate_source: command`` holds it over that step (lockstep).  The protocol
 state (stamps, repeats, resets, bad samples) is
 :class:`tether_sim.protocol.controller.ControllerSession`; a sample it cannot use
-gets no command and a throttled warning.
+gets no command and a throttled warning, and so does a sample of another run (the run id in
+``header.frame_id``, :mod:`tether_sim.protocol.run`).
 
 With ``sensing: realistic`` the sensor model (:mod:`tether_sim.control.sensor`) and
 the Kalman filter (:mod:`tether_sim.control.estimator`) run inside this node, in
@@ -31,6 +32,7 @@ with a warning (:func:`tether_sim.nodes.stamps.guard_time_source`).
 
 from __future__ import annotations
 
+import json
 import time
 from typing import TYPE_CHECKING, Any, Sequence
 
@@ -38,6 +40,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from tether_sim.config.schema import PARAMS
 from tether_sim.nodes import qos, runner
@@ -73,11 +76,21 @@ class ControllerNode(Node):
         self.session = ControllerSession(self._values)
         self._pub = self.create_publisher(JointState, qos.REEL_RATE_CMD, qos.STATE_QOS)
         self.create_subscription(JointState, qos.JOINT_STATES, self._on_sample, qos.STATE_QOS)
+        self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.published = 0
         self.get_logger().info(f"controller {self._values['controller']}: answering {qos.JOINT_STATES} on "
                                f"{qos.REEL_RATE_CMD} (|dl/dt| <= {self._values['controller_max_reel_rate_m_s']:g} m/s)")
+
+    def _on_scenario(self, msg: String) -> None:
+        """The scenario names the run to follow (its run_id) until a sample of it has come."""
+        try:
+            run_id = json.loads(msg.data).get("run_id") if len(msg.data) <= 1_000_000 else None
+        except (ValueError, AttributeError):
+            run_id = None
+        if isinstance(run_id, str) and run_id:
+            self.session.runs.expected = run_id[:1000]
 
     def _on_sample(self, msg: JointState) -> None:
         law = self.session.law
@@ -85,7 +98,8 @@ class ControllerNode(Node):
         t0 = time.monotonic()
         try:
             stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-            ans = self.session.answer(stamp_ns, list(msg.name), list(msg.position), list(msg.velocity))
+            ans = self.session.answer(stamp_ns, list(msg.name), list(msg.position), list(msg.velocity),
+                                      run=msg.header.frame_id, now_s=time.monotonic())
         except Exception as exc:  # a callback never raises: a law failure is a warning, not a crash
             self.get_logger().warning(f"no command for a {qos.JOINT_STATES} sample: {exc}",
                                       throttle_duration_sec=WARN_PERIOD_S)
@@ -94,7 +108,7 @@ class ControllerNode(Node):
             self.get_logger().warning(ans.problem, throttle_duration_sec=WARN_PERIOD_S)
             return
         if ans.reset:
-            self.get_logger().info("the simulator started over (stamp went back): the law starts over")
+            self.get_logger().info("the simulator started over (a new run): the law starts over")
         if getattr(law, "schedule_solves", 0) != solves:  # the robust law solved its periodic schedule (P1)
             sched = getattr(law, "schedule", None)
             what = ("none inside the region: the (H3) preview law" if sched is None else
@@ -116,7 +130,10 @@ class ControllerNode(Node):
         changed = {p.name: p.value for p in params if p.name in self._values}
         if changed:
             self._values.update(changed)
+            runs = self.session.runs
             self.session = self._session_class(self._values)
+            # the same simulator: the law starts over, the identity stays
+            self.session.runs.pinned, self.session.runs.expected = runs.pinned, runs.expected
             self.get_logger().info(f"parameters changed ({', '.join(sorted(changed))}): the law starts over")
 
 

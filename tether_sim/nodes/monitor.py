@@ -8,7 +8,10 @@ Run alone::
 Input: /tether/joint_states (one whole sample per message, stamp = sim time: paired by
 stamp, so it works with any middleware and with a replayed bag) and /tether/scenario
 (omega).  Events: /tether/horizontal_crossing, /tether/slack, /tether/out_of_plane
-(transient local).  A message it cannot use is ignored with a throttled warning.
+(transient local).  A message it cannot use is ignored with a throttled warning, and so is a
+sample that is not the run's own: the run is identified by the run id in ``header.frame_id``
+(:mod:`tether_sim.protocol.run`), and its stamps advance along the run's schedule
+(:mod:`tether_sim.protocol.monitor`); a latched ERROR stays latched until a new run starts.
 Clock: none needed (every time it uses is a message stamp; its timers are steady): no /clock
 subscription unless ``use_sim_time:=true`` is given, and then a /clock that is not a time is ignored
 with a warning (:func:`tether_sim.nodes.stamps.guard_time_source`).
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from typing import Any, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -46,6 +50,8 @@ DECLARED_NAMES = ("warn_angle_deg", "out_of_plane_warn_deg")
 _LEVEL = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
 _LEVEL_NAME = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
 MAX_SCENARIO_CHARS = 1_000_000
+WARN_PERIOD_S = 2.0
+"""Ignored messages: at most one warning per topic and kind of reason in this many seconds."""
 
 
 class MonitorNode(Node):
@@ -66,11 +72,23 @@ class MonitorNode(Node):
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady_clock())
         self._level = OK
+        self._warned_at: dict[tuple[str, str], float] = {}
+        self._ignored: dict[tuple[str, str], int] = {}
         self.crossings: list[tuple[float, float, int, float]] = []
         """Crossings flagged (the latest 10000): (orbit, horizontal rad, direction, sim time s)."""
 
     def _ignore(self, topic: str, reason: str) -> None:
-        self.get_logger().warning(f"ignoring a message on {topic}: {reason}", throttle_duration_sec=2.0)
+        """A warning per topic and kind of reason at most every :data:`WARN_PERIOD_S` (one flood hides no other)."""
+        key = (topic, " ".join(reason.split()[:3]))
+        now = time.monotonic()
+        self._ignored[key] = self._ignored.get(key, 0) + 1
+        if now - self._warned_at.get(key, -math.inf) >= WARN_PERIOD_S:
+            self._warned_at[key] = now
+            n, self._ignored[key] = self._ignored[key], 0
+            if len(self._warned_at) > 1000:  # bounded, whatever the reasons
+                self._warned_at.clear()
+            self.get_logger().warning(f"ignoring a message on {topic}: {reason}"
+                                      + (f" ({n} like it since the last warning)" if n > 1 else ""))
 
     def _on_joint_state(self, msg: JointState) -> None:
         names = list(msg.name)
@@ -86,7 +104,8 @@ class MonitorNode(Node):
         phi = get(msg.position, idx[1], 0.0)
         length, tension = get(msg.position, idx[2], math.nan), get(msg.effort, idx[2], math.nan)
         ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        events, reason = self.watch.on_sample(ns, theta, rate, phi, length, tension)
+        events, reason = self.watch.on_sample(ns, theta, rate, phi, length, tension, run=msg.header.frame_id,
+                                              now_s=time.monotonic())
         if reason:
             self._ignore(qos.JOINT_STATES, reason)
         self._handle(events)
@@ -97,7 +116,7 @@ class MonitorNode(Node):
         except ValueError as exc:
             self._ignore(qos.SCENARIO, f"not JSON ({exc})")
             return
-        events, reason = self.watch.on_scenario(doc)
+        events, reason = self.watch.on_scenario(doc, now_s=time.monotonic())
         if reason:
             self._ignore(qos.SCENARIO, reason)
         self._handle(events)

@@ -18,7 +18,11 @@ last /clock message, publish time the message's header stamp where it has
 one.  A recorder stores bytes: a message whose stamp cannot be read (a
 malformed payload, a /clock with negative seconds) is recorded as received
 (log time = the run's sim time at its arrival, publish time = log time)
-with a throttled warning, and never becomes the clock.  "The last /clock
+with a throttled warning, and never becomes the clock.  A second publisher
+of a topic the simulator alone publishes (another run on the domain) is
+warned about at once; its messages are recorded too (a recorder stores what
+the domain carries; the run id in /tether/joint_states' frame_id tells the
+runs apart).  "The last /clock
 message" is the one its publisher sent last before the message (by the DDS
 source timestamps), so the log time does not depend on the order in which
 the executor serves the subscriptions.  The executor does not dispatch the
@@ -58,6 +62,9 @@ recorded by default."""
 
 LATCHED = topic_table.LATCHED
 """Topics the contract publishes transient local (subscribed transient local before any publisher is seen)."""
+
+SINGLE_PUBLISHER = frozenset(t.name for t in topic_table.TOPICS if t.publisher == "simulator")
+"""Topics one node of a run publishes: a second publisher is another run on the domain (warned at once)."""
 
 PREFIXES = ("/tether/", "/atmosphere/")
 """Topics under these namespaces that appear later are recorded too (with the type the graph reports)."""
@@ -177,6 +184,10 @@ class Recorder(Node):
             if n != self._matched.get(topic, 0):
                 self._matched[topic] = n
                 self.get_logger().info(f"{topic}: {n} publisher{'s' if n != 1 else ''} matched")
+                if n > 1 and topic in SINGLE_PUBLISHER:
+                    self.get_logger().warning(
+                        f"{topic}: {n} publishers, the run has one: another run publishes on this domain; its "
+                        "messages are recorded too (the run id in /tether/joint_states' frame_id tells them apart)")
         if self._explicit is None:
             for name, types in self.get_topic_names_and_types():
                 if name.startswith(PREFIXES) and name not in self._wanted and len(types) == 1:

@@ -12,6 +12,9 @@ a geometry_msgs/PointStamped request on ``/atmosphere/density_request`` (``point
 run id), answered by one PointStamped on ``/atmosphere/density_stamped`` that copies
 the header and the number (``point.x`` = rho kg/m^3 at the step midpoint, ``point.y`` =
 midpoint Psi).  Only the reply to the open request of this simulator drives a step.
+Every /tether/joint_states sample carries the run identity ``header.frame_id =
+"<run_id>:<run number>"`` (:mod:`tether_sim.protocol.run`; /tether/scenario carries both too),
+so the monitor and the controller follow this run and ignore any other publisher's samples.
 With the internal model the simulator publishes the same density topics itself.
 """
 
@@ -32,6 +35,7 @@ from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
 from tether_sim.core.integrators import taylor as kernels
+from tether_sim.protocol.run import run_frame_id
 from tether_sim.protocol.simulator import Lockstep, Request
 from tether_sim.errors import TetherSimError
 from tether_sim.core.simulation import Simulation, Stepper
@@ -252,6 +256,7 @@ class SimulatorNode(Node):
             self._pubs[qos.CLOCK].publish(ClockMsg(clock=stamp))
         js = JointState(name=list(JOINT_NAMES))
         js.header.stamp = stamp
+        js.header.frame_id = run_frame_id(self.run_id, self._run)  # the run identity (tether_sim.protocol.run)
         js.position, js.velocity, js.effort = joint_state_values(st, cfg, self._rho)
         self._pubs[qos.JOINT_STATES].publish(js)
         self.lock.published(stamp_ns(t), time.monotonic())

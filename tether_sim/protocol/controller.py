@@ -7,9 +7,13 @@ messaging, so it is tested without ROS:
 
 * Psi of a sample from its stamp: Psi = Psi_start + omega t (the simulator
   stamps t = (Psi - Psi_start) / omega; the 1 ns stamp resolution is 6e-13 rad);
-* the law sees every sample once, in order: a repeated stamp (a re-sent sample)
-  gets the command already given, a stamp earlier than the last one means the
-  simulator was reset, and the law starts over;
+* the law sees every sample of the run it follows once, in order: the run is the
+  run id in ``header.frame_id`` (:mod:`tether_sim.protocol.run`); a sample of
+  another run (a second simulator, a replayed bag, a hostile publisher) gets no
+  command, a new run of the followed simulator (a reset) starts the law over;
+  within the run a repeated stamp (a re-sent sample) gets the command already
+  given, and a stamp earlier than the last one gets no command (for a stream
+  without run ids an earlier stamp means a reset, as it cannot be told apart);
 * a sample that cannot be used (joint missing, NaN/inf, zero or negative length)
   gets no command, and the reason is returned for a (throttled) warning.
 """
@@ -25,6 +29,7 @@ from tether_sim.core.simulation import Simulation
 from tether_sim.control import make_controller
 from tether_sim.control.laws import ControlLaw
 from tether_sim.control.sensing import SensedLaw
+from tether_sim.protocol.run import FOREIGN, NEW, RunFilter
 
 __all__ = ["ControllerSession", "SampleState", "Answer"]
 
@@ -68,10 +73,18 @@ class ControllerSession:
         self.last_stamp_ns: int | None = None
         self.last_command: float | None = None
         self.answered = 0
+        self.runs = RunFilter(strict=True)
+        """The run followed (bringup pins it to its own simulator)."""
 
     def answer(self, stamp_ns: int, names: Sequence[str], position: Sequence[float],
-               velocity: Sequence[float]) -> Answer:
-        """The command for the sample stamped ``stamp_ns`` (sim time, ns)."""
+               velocity: Sequence[float], run: str = "", now_s: float = 0.0) -> Answer:
+        """The command for the sample stamped ``stamp_ns`` (sim time, ns) of run ``run`` (its frame_id), taken at
+        wall time ``now_s``."""
+        verdict, why = self.runs.classify(run, now_s)
+        if verdict == FOREIGN:
+            return Answer(None, f"{why}: ignored")
+        if stamp_ns < 0:
+            return Answer(None, f"joint_states sample stamped {stamp_ns} ns < 0: ignored")
         try:
             it, il = list(names).index(THETA), list(names).index(LENGTH)
         except ValueError:
@@ -84,15 +97,22 @@ class ControllerSession:
             return Answer(None, f"joint_states sample with a non-finite value or length <= 0 "
                                 f"(theta={theta!r}, l={length!r}): ignored")
         reset = False
-        if self.last_stamp_ns is not None:
+        if verdict == NEW and self.last_stamp_ns is not None:  # a reset of the followed simulator
+            self.law.reset()
+            reset = True
+        elif self.last_stamp_ns is not None:
             if stamp_ns == self.last_stamp_ns and self.last_command is not None:
                 return Answer(self.last_command, repeated=True)
-            if stamp_ns < self.last_stamp_ns:  # the simulator started over
-                self.law.reset()
+            if stamp_ns < self.last_stamp_ns:
+                if self.runs.source != "":
+                    return Answer(None, f"joint_states sample stamped {stamp_ns} ns, before the run's last one "
+                                        f"({self.last_stamp_ns} ns): ignored")
+                self.law.reset()  # a stream without run ids: the simulator started over
                 reset = True
         t = stamp_ns * 1e-9
         st = SampleState(self.law.snap_psi(self.psi_start + t * self.omega), t, theta, rate, length, lrate)
         u = float(self.law(st))
         self.last_stamp_ns, self.last_command = stamp_ns, u
+        self.runs.follow(run, now_s)
         self.answered += 1
         return Answer(u, reset=reset)

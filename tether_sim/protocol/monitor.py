@@ -3,10 +3,18 @@ slack tether and out-of-plane events, the diagnostic level.  Tested in milliseco
 
 Pairing by stamp: one /tether/joint_states message is a whole sample (stamp = sim
 time t, theta, dtheta/dt, phi, l, tension), so nothing depends on DDS sequence
-numbers or on the middleware, and a replayed bag is watched like a live run.  A
-sample whose stamp is the last one's is a duplicate (ignored); an earlier stamp
-starts a new run (a reset, or a replay from the start).  Samples that arrive before
-the scenario (which gives omega) wait, at most :data:`MAX_WAITING` of them.
+numbers or on the middleware, and a replayed bag is watched like a live run.
+
+Which samples belong to the run: the run id in ``header.frame_id``
+(:mod:`tether_sim.protocol.run`): samples of another run are ignored (with the reason, for a
+throttled warning), a new run of the followed simulator (a reset) starts afresh.  Within the
+run a sample whose stamp is the last one's is a duplicate (ignored), one stamped beyond the
+run's end (``psi_end_rad`` of the scenario) is ignored, and an earlier stamp starts a new pass
+only when /tether/scenario came again since the last sample (a replay from the start or a
+loop announces itself so; for a stream without run ids, an earlier stamp alone does);
+otherwise it is ignored.  So foreign traffic never clears a latched ERROR, invents a crossing
+or hides one.  Samples that arrive before the scenario (which gives omega) wait, at most
+:data:`MAX_WAITING` of them.
 
 Between consecutive samples the crossing of theta = pi/2 + k pi is the root of the
 cubic Hermite interpolant of (t, theta, dtheta/dt); at most
@@ -23,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from tether_sim.core.physics import TWO_PI
+from tether_sim.protocol.run import FOREIGN, NEW, RunFilter
 
 __all__ = ["Event", "Watch", "hermite_crossings", "MAX_WAITING", "MAX_CROSSINGS_PER_SAMPLE",
            "OK", "WARN", "ERROR"]
@@ -96,7 +105,14 @@ class Watch:
         self.warn_angle_rad = warn_angle_rad
         self.out_of_plane_rad = out_of_plane_rad
         self.omega: float | None = None
-        self.waiting: deque[tuple[int, tuple[float, ...]]] = deque(maxlen=MAX_WAITING)
+        self.end_ns: int | None = None
+        """The run's last stamp (from the scenario), ns; None: unknown."""
+        self.runs = RunFilter()
+        """The run followed (:mod:`tether_sim.protocol.run`)."""
+        self.ignored = 0
+        """Samples ignored as not the run's own (another run, beyond its end, earlier than the last)."""
+        self._announced = False  # a scenario came since the last sample: an earlier stamp is a new pass
+        self.waiting: deque[tuple[int, tuple[float, ...], str, float]] = deque(maxlen=MAX_WAITING)
         self.events: deque[Event] = deque(maxlen=10000)
         """The latest events flagged (bounded)."""
         self.dropped_waiting = 0
@@ -114,42 +130,72 @@ class Watch:
         self.level = OK
 
     # --- inputs --------------------------------------------------------------------------------------------
-    def on_scenario(self, doc: Any) -> tuple[list[Event], str | None]:
-        """The /tether/scenario document; (events of the samples that waited for it, reason it was refused)."""
+    def on_scenario(self, doc: Any, now_s: float = 0.0) -> tuple[list[Event], str | None]:
+        """The /tether/scenario document (at wall time ``now_s``); (events of the samples that waited for it,
+        reason it was refused)."""
         try:
             omega = float(doc["derived"]["omega_rad_s"])
         except (TypeError, KeyError, ValueError):
             return [], "need a JSON object with derived.omega_rad_s"
         if not (math.isfinite(omega) and omega > 0.0):
             return [], f"derived.omega_rad_s must be finite and > 0, got {omega!r}"
+        run_id, number = doc.get("run_id"), doc.get("run", 0)
+        if isinstance(run_id, str) and isinstance(number, int) and number >= 0 and \
+                not self.runs.accepts_scenario(run_id, number, now_s):
+            return [], f"scenario of another run ({run_id[:80]!r}, following {self.runs.current!r})"
+        try:
+            span_s = (float(doc["psi_end_rad"]) - float(doc["psi_start_rad"])) / omega
+        except (TypeError, KeyError, ValueError):
+            span_s = math.nan
+        # the last stamp of the run, with 1 ms for the stamps' rounding (unknown: no bound)
+        if isinstance(run_id, str):
+            self.runs.expected = run_id
+        self.end_ns = int(span_s * 1e9) + 1_000_000 if math.isfinite(span_s) and 0.0 <= span_s < 1e10 else None
         self.omega = omega
+        self._announced = True
         events: list[Event] = []
         while self.waiting:
-            stamp, values = self.waiting.popleft()
-            events += self._use(stamp, values)
+            stamp, values, run, at = self.waiting.popleft()
+            events += self._use(stamp, values, run, at)[0]
         return events, None
 
     def on_sample(self, stamp_ns: int, theta: float, rate: float, phi: float = 0.0, length: float = math.nan,
-                  tension: float = math.nan) -> tuple[list[Event], str | None]:
-        """One sample; (events, reason it was ignored or None)."""
+                  tension: float = math.nan, run: str = "", now_s: float = 0.0) -> tuple[list[Event], str | None]:
+        """One sample of run ``run`` (its frame_id) at wall time ``now_s``; (events, reason it was ignored or None)."""
         if not (math.isfinite(theta) and math.isfinite(rate) and math.isfinite(phi)) or stamp_ns < 0:
             return [], f"sample at {stamp_ns} ns is not finite (theta {theta!r}, rate {rate!r}, phi {phi!r})"
         values = (theta, rate, phi, length, tension)
         if self.omega is None:
             if len(self.waiting) == self.waiting.maxlen:
                 self.dropped_waiting += 1
-            self.waiting.append((stamp_ns, values))
+            self.waiting.append((stamp_ns, values, run, now_s))
             return [], None
-        return self._use(stamp_ns, values), None
+        return self._use(stamp_ns, values, run, now_s)
 
     # --- the watch -----------------------------------------------------------------------------------------
-    def _use(self, stamp: int, values: tuple[float, ...]) -> list[Event]:
+    def _use(self, stamp: int, values: tuple[float, ...], run: str = "",
+             now_s: float = 0.0) -> tuple[list[Event], str | None]:
         assert self.omega is not None
-        if self.last is not None:
+        verdict, why = self.runs.classify(run, now_s)
+        if verdict == FOREIGN:
+            self.ignored += 1
+            return [], why
+        if self.end_ns is not None and stamp > self.end_ns:
+            self.ignored += 1
+            return [], f"sample stamped {stamp} ns, beyond the run's end ({self.end_ns} ns): not this run's"
+        if verdict == NEW and self.last is not None:
+            self._new_run()  # a reset of the followed simulator, or another run once this one went silent
+        elif self.last is not None:
             if stamp == self.last[0]:
-                return []  # a duplicate
+                return [], None  # a duplicate
             if stamp < self.last[0]:
-                self._new_run()  # the stamps went back: a new run
+                if not (self._announced or self.runs.source == ""):
+                    self.ignored += 1
+                    return [], (f"sample stamped {stamp} ns, before the run's last one ({self.last[0]} ns): not "
+                                "this run's (a new pass announces itself with /tether/scenario)")
+                self._new_run()  # a replay from the start, a loop
+        self.runs.follow(run, now_s)
+        self._announced = False
         theta, rate, phi, length, tension = values
         t = stamp * 1e-9
         orbit = t * self.omega / TWO_PI
@@ -177,7 +223,7 @@ class Watch:
         self.max_abs_phi = max(self.max_abs_phi, abs(phi))
         self.events.extend(events)
         self.level = self._level(theta)
-        return events
+        return events, None
 
     def _level(self, theta: float) -> int:
         if self.crossings or self.slack_events:
