@@ -165,7 +165,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     def loop(run: runner.Run, args: argparse.Namespace) -> None:
         sim = run.nodes[0]
         assert isinstance(sim, SimulatorNode)  # make_nodes puts the simulator first
-        check_at, foreign = time.monotonic() + FOREIGN_CHECK_S, {}
+        check_at = time.monotonic() + FOREIGN_CHECK_S
+        foreign: dict[str, int] = {}
         while rclpy.ok() and not run.stop.is_set():
             run.executor.spin_once(timeout_sec=0.5)
             if time.monotonic() >= check_at:
