@@ -76,16 +76,18 @@ def test_readme_opens_with_make_demo_and_make_test():
     assert head[1].startswith("make test"), head
 
 
-def test_readme_console_scripts_name_their_path():
-    """A console script in a command block is .venv/bin/X or ros2 run tether_sim X (a bare name resolves on
-    neither the pip path nor a sourced ROS workspace)."""
+def test_console_scripts_name_their_path():
+    """A console script in a command of the README or docs/ is .venv/bin/X or ros2 run tether_sim X (a bare name
+    resolves on neither the pip path nor a sourced ROS workspace)."""
     scripts = ("tether-sim", "simulator", "density_model", "monitor", "bringup", "recorder", "replay", "controller",
                "scene", "foxglove_bridge")
     bare = re.compile(r"^\s*(?:\$ )?(" + "|".join(re.escape(s) for s in scripts) + r")\b")
-    text = README.read_text(encoding="utf-8")
-    for block in re.findall(r"^```sh\n(.*?)^```", text, re.MULTILINE | re.DOTALL):
-        for line in block.splitlines():
-            assert not bare.match(line), f"bare console script in README: {line!r}"
+    for page in pages():
+        text = page.read_text(encoding="utf-8")
+        blocks = re.findall(r"^\s*```(?:sh)?\n(.*?)^\s*```", text, re.MULTILINE | re.DOTALL)
+        lines = [ln for b in blocks for ln in b.splitlines()] + re.findall(r"(?m)^    (\S.*)$", _FENCE.sub("", text))
+        for line in lines:
+            assert not bare.match(line), f"{page.name}: bare console script: {line!r}"
 
 
 def test_readme_library_snippet_runs():
@@ -155,6 +157,14 @@ def test_every_marker_renders_and_unknown_markers_fail():
         hooks.render("x <!-- value: no.such --> y")
     with pytest.raises(ValueError, match="img.sweep_nrlmsis.no_such_key"):
         hooks.render("<!-- value: img.sweep_nrlmsis.no_such_key -->")
+    with pytest.raises(ValueError, match="format"):
+        hooks.render("<!-- value: img.sweep_nrlmsis.points %%bad -->")
+    with pytest.raises(ValueError, match="takes no format"):
+        hooks.render("<!-- value: bag.theta .1f -->")
+    summary = json.loads((DOCS / "img" / "sweep_nrlmsis.json").read_text(encoding="utf-8"))
+    share = summary["floquet_comparison"]["crossing_agreement"]
+    assert hooks.render("<!-- value: img.sweep_nrlmsis.floquet_comparison.crossing_agreement .1% -->") == \
+        f"{100 * share:.1f}%"
     assert hooks.render("<!-- value: img.sweep_nrlmsis.points -->") == str(
         json.loads((DOCS / "img" / "sweep_nrlmsis.json").read_text(encoding="utf-8"))["points"])
 
@@ -210,3 +220,10 @@ def test_node_parameter_file_equals_the_nodes(domain_id):
     committed = gen.OUT.read_text(encoding="utf-8")
     fresh = gen.text(gen.declared(domain_id))
     assert committed == fresh, "docs/data/node_parameters.json is stale: run docs/gen_node_parameters.py"
+
+
+def test_runtime_parameter_list_is_the_simulators():
+    """The runtime list the docs read from the simulator's source is the one the simulator applies at once."""
+    from tether_sim.nodes.simulator import RUNTIME
+
+    assert set(_hooks().simulator_runtime()) == set(RUNTIME)

@@ -14,7 +14,7 @@ import sys
 
 import numpy as np
 
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.scenario import load_scenario
 from tether_sim.control import make_controller
 from tether_sim.control.metrics import closed_loop_metrics
 from tether_sim.control.sensing import SensedLaw

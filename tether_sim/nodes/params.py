@@ -1,7 +1,7 @@
 """Declare a node's ROS parameters from :mod:`tether_sim.config.schema` and validate them the same way as the CLI.
 
 Every node uses :func:`declare_schema_parameters` at start (bad values raise
-:class:`~tether_sim.config.schema.ParameterError`, which :func:`tether_sim.nodes.runner.run` turns
+:class:`~tether_sim.errors.ParameterError`, which :func:`tether_sim.nodes.runner.run` turns
 into one error line and exit status 2) and :func:`check_update` in its
 on-set-parameters callback (bad values: ``SetParametersResult(successful=False)``
 and nothing changes).
@@ -20,10 +20,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from tether_sim.errors import TetherSimError
-from tether_sim.config.schema import PARAMS, Param, ParameterError, json_safe, validate
+from tether_sim.config.schema import PARAMS, Param, json_safe, validate
+from tether_sim.errors import ParameterError
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
-           "warn_unknown_overrides", "answer_set_parameters",
+           "warn_unknown_overrides", "answer_set_parameters", "add_parameter_callbacks",
            "checked_build"]
 
 GROUPS = ("physics", "atmosphere", "orbit", "tether", "initial", "integration", "runtime")
@@ -169,3 +170,26 @@ def answer_set_parameters(current: Mapping[str, Any], params: Sequence[Parameter
 
 def _first_line(exc: BaseException) -> str:
     return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+
+
+def add_parameter_callbacks(node: Node, check: Callable[[list[Parameter[Any]]], SetParametersResult],
+                            after: Callable[[list[Parameter[Any]]], None]) -> None:
+    """``check`` decides every parameter set, ``after`` applies an accepted one, on every distro.
+
+    Jazzy and later run ``after`` as a post-set callback (once the values are set); Humble has no
+    post-set callbacks, so there ``after`` runs inside the (only) on-set callback once ``check`` accepted
+    the set (``after`` uses the parameters it is given, never ``get_parameter``, so both orders agree).
+    """
+    if hasattr(node, "add_post_set_parameters_callback"):
+        node.add_on_set_parameters_callback(check)
+        node.add_post_set_parameters_callback(after)
+        return
+
+    def check_then_apply(params: list[Parameter[Any]]) -> SetParametersResult:
+        result = check(params)
+        if result.successful:
+            after(params)
+        return result
+
+    node.add_on_set_parameters_callback(check_then_apply)
+

@@ -34,26 +34,26 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
-from tether_sim.core.integrators import taylor as kernels
+from tether_sim.core.physics import TWO_PI
 from tether_sim.protocol.run import run_frame_id
-from tether_sim.protocol.simulator import Lockstep, Request
+from tether_sim.protocol.simulator import Lockstep, Request, scenario_document
 from tether_sim.errors import TetherSimError
 from tether_sim.core.simulation import Simulation, Stepper
 from tether_sim.topics import JOINT_NAMES
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
+    add_parameter_callbacks,
     GROUPS,
     answer_set_parameters,
     check_update,
     declare_schema_parameters,
-    json_safe,
     schema_params,
     warn_unknown_overrides,
 )
 from tether_sim.nodes.stamps import guard_time_source, sim_time_msg, stamp_ns, steady_clock
 from tether_sim.protocol.joint_state import joint_state_values
 
-__all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "count_steps", "build", "main"]  # stamps re-exported
+__all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "build", "main"]  # stamps re-exported
 
 DECLARED_NAMES = ("controller_max_reel_rate_m_s",)
 """Declared beside the groups: the simulator refuses reel-rate commands beyond the controller's limit."""
@@ -65,15 +65,6 @@ SLICE_S = 0.02
 RUNTIME = {"realtime_factor", "publish_every", "density_timeout_s", "command_timeout_s", "autostart", "warn_angle_deg",
            "out_of_plane_warn_deg", "density_source", "start_wait_s", "start_timeout_s", "wait_for_subscribers"}
 """Parameters that take effect at once; all others at the next reset."""
-
-
-def count_steps(sim: Simulation) -> int:
-    """Number of integration steps of ``sim`` (the library schedule)."""
-    psi, n = sim.psi_start, 0
-    while psi < sim.psi_end - kernels.SNAP:
-        b, k = kernels.arc_steps(psi, sim.psi_end, sim.psi1, sim.step_rad)
-        psi, n = b, n + k
-    return n
 
 
 def build(values: dict[str, Any]) -> Simulation:
@@ -111,9 +102,8 @@ class SimulatorNode(Node):
         self.create_subscription(JointState, qos.REEL_RATE_CMD, self._on_command, qos.STATE_QOS)
         for name, cb in (("pause", self._srv_pause), ("resume", self._srv_resume), ("reset", self._srv_reset)):
             self.create_service(Trigger, "~/" + name, cb)
-        self.add_on_set_parameters_callback(
-            lambda params: answer_set_parameters(self._values, params, build=build))
-        self.add_post_set_parameters_callback(self._after_set_parameters)
+        add_parameter_callbacks(self, lambda params: answer_set_parameters(self._values, params, build=build),
+                                self._after_set_parameters)
         self._steady = steady_clock()
         self._wake = self.create_timer(1.0, self._woken, clock=self._steady)
         self._wake.cancel()
@@ -144,7 +134,7 @@ class SimulatorNode(Node):
     def _describe(self) -> str:
         p = self._values
         return (f"run {self._run}: {p['orbits']:g} orbits, step <= {p['step_deg']:g} deg "
-                f"({count_steps(self._sim)} steps), density model {p['density_model']}, "
+                f"({self._sim.schedule.n_steps} steps), density model {p['density_model']}, "
                 f"realtime_factor {p['realtime_factor']:g}, density_source {p['density_source']}")
 
     def _max_reel_rate(self) -> float:
@@ -152,12 +142,7 @@ class SimulatorNode(Node):
         return float(self._values["controller_max_reel_rate_m_s"])
 
     def _publish_scenario(self) -> None:
-        sim = self._sim
-        doc = {"run": self._run, "run_id": self.run_id,
-               "parameters": json_safe(self._values), "derived": json_safe(sim.summary()),
-               "psi_start_rad": sim.psi_start, "psi_end_rad": sim.psi_end, "theta_start_rad": sim.theta_start,
-               "theta_rate_start_rad_s": sim.theta_prime_start * sim.config.omega_rad_s,
-               "steps": count_steps(sim), "frame_id": "lvlh"}
+        doc = scenario_document(self._sim, self._values, self._run, self.run_id)
         self._pubs[qos.SCENARIO].publish(String(data=json.dumps(doc)))
 
     def _next_step(self) -> tuple[float, float, float, float]:
@@ -310,7 +295,7 @@ class SimulatorNode(Node):
     # --- services ------------------------------------------------------------------------------------------
     def _status(self) -> str:
         st = self._stepper
-        return (f"run {self._run}, step {st.steps}, orbit {(st.psi - self._sim.psi_start) / kernels.TWO_PI:.4f}, "
+        return (f"run {self._run}, step {st.steps}, orbit {(st.psi - self._sim.psi_start) / TWO_PI:.4f}, "
                 f"t = {st.time_s:.1f} s" + (", done" if st.done else ""))
 
     def _srv_pause(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:

@@ -6,22 +6,32 @@ Eq. (1) with Psi = omega t as the independent variable and ' = d/dPsi::
 
 is integrated by a Taylor-series method: on each step the series of theta,
 sin(theta) and cos(theta) are built by the standard recurrences for sin and
-cos of a series, so one step is exact to the truncation order (chosen from
-the step so the truncation term is below 1e-17 for a convergence radius of
-0.8 rad, below the separatrix value of this pendulum) and the step's
-polynomial is a dense output: the crossings of the local horizontal
-(cos theta = 0) are roots of it, found by bisection and Newton on the
-polynomial itself.
+cos of a series, and the step's polynomial is a dense output: the samples
+are its values, and the crossings of the local horizontal (cos theta = 0)
+are its roots, found by bisection and Newton on the polynomial itself.
 
-Steps never straddle a day/night switch: every arc between switches is cut
-into equal steps no longer than the requested step, and the density of a
-step is the density at its midpoint (exact for the two-level models, whose
-density is constant on an arc; the midpoint rule, second order in the step,
-across the blend of the smooth model).  A Psi within SNAP of a switch
-belongs to the arc that starts there (the paper's half-open intervals).
+The samples of a run are those of :mod:`tether_sim.core.schedule` (every arc
+between switches cut into equal intervals no longer than the requested step,
+found with its compiled rule :func:`~tether_sim.core.schedule.arc_steps`);
+steps never straddle a day/night switch.  Two step rules:
 
-Every function here is also callable from plain Python (the ROS simulator
-steps with :func:`series` / :func:`poly` and :func:`next_switch`, so a ROS
+- two-level density (C constant on each arc): adaptive steps of order
+  ADAPTIVE_ORDER whose length comes from the series itself (:func:`adaptive_h`,
+  the last two coefficients), the last step of an arc cut to end exactly at
+  the switch; the samples are the covering step's polynomial.  A step is
+  scanned for crossings only when :func:`reach` (sum |u_k| h^k, a bound on
+  how far theta can move in it) can take theta to a horizontal.
+- smooth blend of the densities: every schedule interval is one step (order
+  from :func:`order_for`: truncation term below 1e-17 for a convergence
+  radius of 0.8 rad) with the density at its midpoint (the midpoint rule,
+  second order in the step, across the blend).
+
+A Psi within SNAP of a switch belongs to the arc that starts there (the
+paper's half-open intervals).
+
+Every function here is also callable from plain Python (the
+:class:`~tether_sim.core.stepper.Stepper` of the ROS simulator steps with
+:func:`adaptive_begin` / :func:`adaptive_to` or :func:`taylor_step`, so a ROS
 run and a library run make the same arithmetic).
 """
 
@@ -34,9 +44,11 @@ from numba import njit, prange
 
 from tether_sim.core import physics
 from tether_sim.core.physics import HALF_PI, SNAP, TWO_PI
+from tether_sim.core.schedule import arc_steps
 
-__all__ = ["TWO_PI", "HALF_PI", "SNAP", "order_for", "series", "poly", "day_weight", "next_switch", "steps_in",
-           "arc_steps", "taylor_step", "step_crossings", "run", "run_batch", "run_batch_threads"]
+__all__ = ["TWO_PI", "HALF_PI", "SNAP", "order_for", "series", "poly", "day_weight", "taylor_step",
+           "step_crossings", "run", "run_fixed", "run_adaptive", "run_batch", "run_batch_threads", "adaptive_begin",
+           "adaptive_to", "may_cross", "reach"]
 ORDER_MIN = 6
 ORDER_MAX = 36
 TRUNCATION_TOL = 1e-17
@@ -63,25 +75,33 @@ def series(theta: float, w: float, c: float, n: int, u: np.ndarray, s: np.ndarra
 
     Uses k s_k = sum_j j u_j c_{k-j}, k c_k = -sum_j j u_j s_{k-j} for the
     series of sin/cos(theta), and u_{k+2} = (C c_k - 3 (s*c)_k) / ((k+1)(k+2)).
+    The interior terms of the three sums share one loop (s_k, c_k enter (s*c)_k only at its ends), so
+    the three accumulations run side by side.
     """
     u[0] = theta
     u[1] = w
-    s[0] = math.sin(theta)
-    co[0] = math.cos(theta)
-    for k in range(n - 1):
-        if k > 0:
-            ss = 0.0
-            cc = 0.0
-            for j in range(1, k + 1):
-                ju = j * u[j]
-                ss += ju * co[k - j]
-                cc -= ju * s[k - j]
-            s[k] = ss / k
-            co[k] = cc / k
+    s0 = math.sin(theta)
+    c0 = math.cos(theta)
+    s[0] = s0
+    co[0] = c0
+    u[2] = (c * c0 - 3.0 * (s0 * c0)) / 2.0
+    for k in range(1, n - 1):
+        ku = k * u[k]
+        ss = ku * c0
+        cc = ku * s0
         pp = 0.0
-        for j in range(k + 1):
-            pp += s[j] * co[k - j]
-        u[k + 2] = (c * co[k] - 3.0 * pp) / ((k + 1) * (k + 2))
+        for j in range(1, k):
+            ju = j * u[j]
+            cj = co[k - j]
+            ss += ju * cj
+            cc += ju * s[k - j]
+            pp += s[j] * cj
+        sk = ss / k
+        ck = -cc / k
+        s[k] = sk
+        co[k] = ck
+        pp += s0 * ck + sk * c0
+        u[k + 2] = (c * ck - 3.0 * pp) / ((k + 1) * (k + 2))
 
 
 @njit(cache=True)
@@ -105,30 +125,6 @@ def day_weights(psi: np.ndarray, psi1: float, width: float, out: np.ndarray) -> 
     """:func:`day_weight` of every element of ``psi`` into ``out`` (compiled loop, same bits)."""
     for i in range(psi.shape[0]):
         out[i] = day_weight(psi[i], psi1, width)
-
-
-@njit(cache=True)
-def next_switch(psi: float, psi1: float) -> float:
-    """The first day/night switch angle after ``psi`` (a switch within SNAP counts as passed)."""
-    x = (psi + psi1) % TWO_PI
-    if x > TWO_PI - SNAP:  # on the start of day (from below)
-        x -= TWO_PI
-    if x < 2.0 * psi1 - SNAP:
-        return psi - x + 2.0 * psi1
-    return psi - x + TWO_PI
-
-
-@njit(cache=True)
-def steps_in(arc: float, step: float) -> int:
-    """Steps of an arc cut into equal steps <= ``step`` (at least one): the schedule rule of every run."""
-    return max(int(math.ceil(arc / step * (1.0 - 1e-12))), 1)
-
-
-@njit(cache=True)
-def arc_steps(psi: float, psi_end: float, psi1: float, step: float) -> tuple[float, int]:
-    """End of the current arc (capped at ``psi_end``) and its equal step count."""
-    b = min(next_switch(psi, psi1), psi_end)
-    return b, steps_in(b - psi, step)
 
 
 @njit(cache=True)
@@ -263,15 +259,29 @@ def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day:
         ) -> tuple[int, int, float, float, float]:
     """Integrate one trajectory from ``psi0`` to ``psi_end`` (rad).
 
-    Writes every step end to ``out_*`` when ``record`` (index 0 is the
-    initial state) and up to ``len(x_psi)`` horizontal crossings to ``x_*``.
+    Writes the samples to ``out_*`` when ``record`` (index 0 is the initial state; then every point of the
+    schedule: each arc between switches cut into :func:`steps_in` equal intervals <= ``step``) and up to
+    ``len(x_psi)`` horizontal crossings to ``x_*``.
     Returns (samples written, crossings found, theta, theta', max |theta|).  A two-level density
     (``width`` 0: C constant on each arc) takes adaptive steps (:func:`run_adaptive`, same samples); a smooth
-    blend the fixed steps of the schedule, each with the density at its midpoint.
+    blend the schedule's fixed steps (:func:`run_fixed`), each with the density at its midpoint.
     """
     if width == 0.0:
         return run_adaptive(theta, w, psi0, psi_end, psi1, c_day, c_night, step, record, out_psi, out_theta,
                             out_w, x_psi, x_theta, x_w)
+    return run_fixed(theta, w, psi0, psi_end, psi1, c_day, c_night, width, step, record, out_psi, out_theta,
+                     out_w, x_psi, x_theta, x_w)
+
+
+@njit(cache=True)
+def run_fixed(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day: float, c_night: float,
+              width: float, step: float, record: bool, out_psi: np.ndarray, out_theta: np.ndarray,
+              out_w: np.ndarray, x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray
+              ) -> tuple[int, int, float, float, float]:
+    """:func:`run` on the fixed steps of the schedule (each step one Taylor step of :func:`order_for` its length).
+
+    The density of a step is the density at its midpoint; every step end is a sample.
+    """
     u = np.empty(ORDER_MAX + 2)
     s = np.empty(ORDER_MAX + 2)
     co = np.empty(ORDER_MAX + 2)
@@ -331,6 +341,10 @@ ADAPTIVE_ORDER = 20
 _ADAPTIVE_SAFETY = math.exp(-2.0) * math.exp(-0.7 / (ADAPTIVE_ORDER - 1))
 _SCAN = 16  # sample intervals of a step the crossing bound cannot exclude
 CROSS_ROOM = 2 * _SCAN + 2  # crossings one adaptive step can hold (two per sample interval: touch and return)
+STEP_MAX_RAD = 1.0
+"""Longest adaptive step, rad: below the shortest half period of a libration (pi / sqrt(3) at C = 0), so a
+step holds at most one turning point, and the crossing scan's intervals stay <= 1/16 rad."""
+_LOG_STEP_MAX = math.log(STEP_MAX_RAD / _ADAPTIVE_SAFETY)
 AD_X, AD_XE, AD_TH0, AD_W0, AD_TH1, AD_W1, AD_C, AD_MAX = 0, 1, 2, 3, 4, 5, 6, 7
 """Slots of an adaptive step's record (float64[8]): start and end Psi, state at both ends, its C, max |theta|."""
 
@@ -341,21 +355,23 @@ def adaptive_h(u: np.ndarray, n: int) -> float:
 
     The rule of Jorba & Zou (2005) as heyoka uses it: with h = rho / e^2 the truncation term (h / rho)^(n+1)
     is exp(-2 (n + 1)); the last two coefficients guard against a vanishing odd or even term.
-    A series with both coefficients zero (a steady state) has no bound: inf.
+    A series with both coefficients zero (a steady state) has no bound: STEP_MAX_RAD caps every step.
     """
-    rho = math.inf
+    log_rho = math.inf  # min of the two radii, in logs: one exp instead of two powers
     a = abs(u[n - 1])
     if a > 0.0:
-        rho = a ** (-1.0 / (n - 1))
+        log_rho = -math.log(a) / (n - 1)
     b = abs(u[n])
     if b > 0.0:
-        rho = min(rho, b ** (-1.0 / n))
-    return rho * _ADAPTIVE_SAFETY
+        log_rho = min(log_rho, -math.log(b) / n)
+    if log_rho > _LOG_STEP_MAX:
+        return STEP_MAX_RAD
+    return math.exp(log_rho) * _ADAPTIVE_SAFETY
 
 
 @njit(cache=True)
 def reach(u: np.ndarray, n: int, h: float) -> float:
-    """sum_{k>=1} |u_k| h^k: a bound on |theta(x) - theta(0)| over the whole step 0 <= x <= h (exact for the polynomial)."""
+    """sum_{k>=1} |u_k| h^k: a bound on |theta(x) - theta(0)| over 0 <= x <= h (exact for the polynomial)."""
     r = abs(u[n])
     for k in range(n - 1, 0, -1):
         r = r * h + abs(u[k])
@@ -363,22 +379,37 @@ def reach(u: np.ndarray, n: int, h: float) -> float:
 
 
 @njit(cache=True)
+def poly_reach(u: np.ndarray, n: int, h: float) -> tuple[float, float, float]:
+    """theta(h), theta'(h) (as :func:`poly`) and :func:`reach` of h, in one pass over the coefficients."""
+    th = u[n]
+    dth = n * u[n]
+    r = abs(u[n])
+    for k in range(n - 1, 0, -1):
+        th = th * h + u[k]
+        dth = dth * h + k * u[k]
+        r = r * h + abs(u[k])
+    return th * h + u[0], dth, r * h
+
+
+@njit(cache=True)
+def may_cross(th0: float, reach_rad: float) -> bool:
+    """False when a step starting at ``th0`` that moves theta by at most ``reach_rad`` meets no horizontal."""
+    below = HALF_PI + math.pi * horizontal_index(th0)
+    room = min(th0 - below, below + math.pi - th0)
+    return not reach_rad * (1.0 + 1e-12) + 1e-14 < room
+
+
+@njit(cache=True)
 def scan_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_x: np.ndarray,
                    out_th: np.ndarray, out_w: np.ndarray) -> int:
-    """Crossings of the local horizontal inside one adaptive step, after the cheap exact exclusion.
+    """Crossings of the local horizontal inside one adaptive step that :func:`may_cross` did not exclude.
 
-    A step whose :func:`reach` stays short of both neighbouring horizontals of theta(0) has none; any other
-    is sampled at _SCAN intervals, and an interval where theta' changes sign without a change of
+    The step is sampled at _SCAN intervals, and an interval where theta' changes sign without a change of
     :func:`horizontal_index` is checked at its turning point (a touch and return: two crossings).
     """
     k0 = horizontal_index(th0)
-    below = HALF_PI + math.pi * k0
-    room = min(th0 - below, below + math.pi - th0)
-    if reach(u, n, h) * (1.0 + 1e-12) + 1e-14 < room:
-        return 0
     m = 0
     xa = 0.0
-    ta = th0
     wa = poly(u, n, 0.0)[1]
     ka = k0
     for i in range(1, _SCAN + 1):
@@ -417,34 +448,36 @@ def scan_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_
                     out_th[m] = target
                     out_w[m] = poly(u, n, xr)[1]
                     m += 1
-        xa, ta, wa, ka = xb, tb, wb, kb
+        xa, wa, ka = xb, wb, kb
     return m
 
 
 @njit(cache=True)
 def _turning_theta_newton(u: np.ndarray, n: int, h: float, w0: float, w1: float) -> float:
-    """theta at the root of theta'(x) = 0 on [0, h] (w0, w1 of opposite signs): safeguarded Newton.
+    """theta at the root of theta'(x) = 0 on [0, h] (w0, w1 of opposite signs): Newton kept in a bracket.
 
-    Only the extremum's value is wanted, and it is second order in the root's error, so a few Newton
-    iterations (the second derivative from the polynomial) replace a bisection to the last bit.
+    Only the extremum's value is wanted, and it is second order in the root's error, so Newton
+    iterations (the second derivative from the polynomial) stop at a relative step of 1e-10.
     """
     lo, hi = 0.0, h
     x = h * w0 / (w0 - w1)
-    for _ in range(8):
+    for _ in range(100):
         d1 = n * u[n]
         d2 = n * (n - 1) * u[n]
         for k in range(n - 1, 1, -1):
             d1 = d1 * x + k * u[k]
             d2 = d2 * x + k * (k - 1) * u[k]
         d1 = d1 * x + u[1]
+        if d1 == 0.0:
+            break
         if (d1 > 0.0) == (w0 > 0.0):
             lo = x
         else:
             hi = x
         xn = x - d1 / d2 if d2 != 0.0 else 0.5 * (lo + hi)
-        if not lo < xn < hi:
+        if not lo <= xn <= hi:
             xn = 0.5 * (lo + hi)
-        done = abs(xn - x) < 1e-9 * abs(h)
+        done = abs(xn - x) <= 1e-10 * abs(h) or hi - lo <= 1e-10 * abs(h)
         x = xn
         if done:
             break
@@ -472,19 +505,20 @@ def adaptive_step(st: np.ndarray, u: np.ndarray, s: np.ndarray, co: np.ndarray, 
         st[AD_XE] = b
     else:
         st[AD_XE] = x + h
-    th1, w1 = poly(u, n, h)
+    th1, w1, r = poly_reach(u, n, h)
     st[AD_TH1] = th1
     st[AD_W1] = w1
-    cx, cth, cw = cbuf[0], cbuf[1], cbuf[2]
-    m = scan_crossings(u, n, h, th0, th1, cx, cth, cw)
-    for q in range(m):
-        if nx < x_psi.shape[0]:
-            x_psi[nx] = x + cx[q]
-            x_theta[nx] = cth[q]
-            x_w[nx] = cw[q]
-        nx += 1
+    if may_cross(th0, r):  # the exact exclusion: most steps stop here
+        cx, cth, cw = cbuf[0], cbuf[1], cbuf[2]
+        m = scan_crossings(u, n, h, th0, th1, cx, cth, cw)
+        for q in range(m):
+            if nx < x_psi.shape[0]:
+                x_psi[nx] = x + cx[q]
+                x_theta[nx] = cth[q]
+                x_w[nx] = cw[q]
+            nx += 1
     mx = st[AD_MAX]
-    if w0 * w1 < 0.0:  # a turning point inside the step: its |theta| may exceed both ends
+    if w0 * w1 < 0.0 and abs(th0) + r > mx:  # a turning point inside the step that may set a new max |theta|
         mx = max(mx, abs(_turning_theta_newton(u, n, h, w0, w1)))
     st[AD_MAX] = max(mx, abs(th1))
     return nx
@@ -529,8 +563,9 @@ def run_adaptive(theta: float, w: float, psi0: float, psi_end: float, psi1: floa
                  x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray) -> tuple[int, int, float, float, float]:
     """:func:`run` of a two-level density (C constant on each arc) with adaptive steps cut at the switches.
 
-    The samples (when ``record``) are those of :func:`run`: each arc cut into :func:`steps_in` equal
-    intervals <= ``step``, theta and theta' there from the polynomial of the adaptive step covering them.
+    The samples (when ``record``) are those of :func:`run`: each arc cut into
+    :func:`~tether_sim.core.schedule.steps_in` equal intervals <= ``step``, theta and theta' there from the
+    polynomial of the adaptive step covering them.
     """
     u = np.empty(ORDER_MAX + 2)
     s = np.empty(ORDER_MAX + 2)
@@ -550,16 +585,34 @@ def run_adaptive(theta: float, w: float, psi0: float, psi_end: float, psi1: floa
         h = (b - psi) / nsteps
         c = c_night + (c_day - c_night) * day_weight(psi + 0.5 * h, psi1, 0.0)
         nx = adaptive_begin(st, u, s, co, cbuf, psi, theta, w, c, b, x_psi, x_theta, x_w, nx)
+        j = 1  # the next sample of the arc (the samples of adaptive_to, evaluated step by step)
+        while True:
+            if record:
+                xs = st[AD_X]
+                xe = st[AD_XE]
+                while j < nsteps:
+                    p = psi + j * h
+                    if p > xe:
+                        break
+                    th, wj = poly(u, ADAPTIVE_ORDER, p - xs)
+                    out_psi[i] = p
+                    out_theta[i] = th
+                    out_w[i] = wj
+                    i += 1
+                    j += 1
+            if st[AD_XE] >= b:
+                break
+            st[AD_X] = st[AD_XE]
+            st[AD_TH0] = st[AD_TH1]
+            st[AD_W0] = st[AD_W1]
+            nx = adaptive_step(st, u, s, co, cbuf, b, x_psi, x_theta, x_w, nx)
+        theta = st[AD_TH1]
+        w = st[AD_W1]
         if record:
-            a = psi
-            for j in range(1, nsteps + 1):
-                p = a + j * h if j < nsteps else b
-                th, wj, nx = adaptive_to(st, u, s, co, cbuf, p, b, x_psi, x_theta, x_w, nx)
-                out_psi[i] = p
-                out_theta[i] = th
-                out_w[i] = wj
-                i += 1
-        theta, w, nx = adaptive_to(st, u, s, co, cbuf, b, b, x_psi, x_theta, x_w, nx)
+            out_psi[i] = b
+            out_theta[i] = theta
+            out_w[i] = w
+            i += 1
         psi = b
     return i, nx, theta, w, st[AD_MAX]
 
