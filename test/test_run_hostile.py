@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
 from tether_sim.protocol.monitor import ERROR, Watch
 from tether_sim.protocol.run import FOREIGN, NEW, SAME, RunFilter, run_frame_id
