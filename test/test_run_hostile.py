@@ -162,8 +162,7 @@ def test_a_hostile_publisher_beside_bringup_changes_nothing(procs, domain_id):
         k = 0
         next_at = time.monotonic()
         while proc.poll() is None:
-            # paced at 200 samples/s, a second run's pace (a flood beyond what the monitor reads fills its
-            # keep-last queue: see the report)
+            # paced at 200 samples/s, a second run's pace
             while time.monotonic() < next_at:
                 lst.spin()
             next_at += 0.005
@@ -180,6 +179,6 @@ def test_a_hostile_publisher_beside_bringup_changes_nothing(procs, domain_id):
         got = [float(x) for x in re.findall(r"tether crossed the local horizontal .*? at orbit ([0-9.]+)", text)]
         assert len(got) == 2 and abs(got[0] - 8.5806) < 1e-3, text[-6000:]  # the library's: orbits 8.58, 9.46
         assert "another run publishes on this domain: /tether/joint_states (+1)" in text
-        assert "ignoring a message on /tether/joint_states" in text and k > 100
+        assert k > 100  # (dropped by DDS before the monitor's queue: a content filter on the run id)
     finally:
         lst.close()

@@ -96,9 +96,9 @@ def make_nodes(args: argparse.Namespace, **node_kwargs: Any) -> list[Node]:
     sim = nodes[0]
     assert isinstance(sim, SimulatorNode)
     for n in nodes:  # follow this launch's simulator only (tether_sim.protocol.run)
-        runs = getattr(getattr(n, "watch", None) or getattr(n, "session", None), "runs", None)
-        if runs is not None:
-            runs.pin(sim.run_id)
+        follow_only = getattr(n, "follow_only", None)
+        if callable(follow_only):
+            follow_only(sim.run_id)
     return nodes + ([recorder] if recorder is not None else [])
 
 

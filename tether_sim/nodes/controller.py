@@ -76,12 +76,16 @@ class ControllerNode(Node):
         self._values = declare_schema_parameters(self, CONTROLLER_GROUPS, names=_EXTRA, build=ControllerSession)
         self.session = ControllerSession(self._values)
         self._pub = self.create_publisher(JointState, qos.REEL_RATE_CMD, qos.STATE_QOS)
-        self.create_subscription(JointState, qos.JOINT_STATES, self._on_sample, qos.STATE_QOS)
+        self._js_sub = self.create_subscription(JointState, qos.JOINT_STATES, self._on_sample, qos.STATE_QOS)
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_QOS)
         add_parameter_callbacks(self, self._on_set_parameters, self._after_set_parameters)
         self.published = 0
         self.get_logger().info(f"controller {self._values['controller']}: answering {qos.JOINT_STATES} on "
                                f"{qos.REEL_RATE_CMD} (|dl/dt| <= {self._values['controller_max_reel_rate_m_s']:g} m/s)")
+
+    def follow_only(self, run_id: str) -> None:
+        """Answer only the runs of simulator ``run_id`` (bringup: its own; :func:`tether_sim.nodes.qos.follow_only`)."""
+        self._js_sub = qos.follow_only(self, self._js_sub, self.session.runs, run_id)
 
     def _on_scenario(self, msg: String) -> None:
         """The scenario names the run to follow (its run_id) until a sample of it has come."""

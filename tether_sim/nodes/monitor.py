@@ -67,7 +67,7 @@ class MonitorNode(Node):
         self._pubs = {t: self.create_publisher(PointStamped, t, qos.EVENT_QOS)
                       for t in (qos.CROSSING, qos.SLACK, qos.OUT_OF_PLANE)}
         self._pub_diag = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
-        self.create_subscription(JointState, qos.JOINT_STATES, self._on_joint_state, qos.STATE_QOS)
+        self._js_sub = self.create_subscription(JointState, qos.JOINT_STATES, self._on_joint_state, qos.STATE_QOS)
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_QOS)
         add_parameter_callbacks(self, lambda params: answer_set_parameters(self._values, params),
                                 self._after_set_parameters)
@@ -77,6 +77,10 @@ class MonitorNode(Node):
         self._ignored: dict[tuple[str, str], int] = {}
         self.crossings: list[tuple[float, float, int, float]] = []
         """Crossings flagged (the latest 10000): (orbit, horizontal rad, direction, sim time s)."""
+
+    def follow_only(self, run_id: str) -> None:
+        """Watch only the runs of simulator ``run_id`` (bringup: its own; :func:`tether_sim.nodes.qos.follow_only`)."""
+        self._js_sub = qos.follow_only(self, self._js_sub, self.watch.runs, run_id)
 
     def _ignore(self, topic: str, reason: str) -> None:
         """A warning per topic and kind of reason at most every :data:`WARN_PERIOD_S` (one flood hides no other)."""
