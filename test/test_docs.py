@@ -30,17 +30,47 @@ NARRATION = re.compile(
     re.IGNORECASE,
 )
 _FENCE = re.compile(r"^(\s*)(```|~~~).*?^\1\2[ \t]*$", re.MULTILINE | re.DOTALL)
-_INDENTED = re.compile(r"(?:^(?: {4}|\t).*\n?)+", re.MULTILINE)
+_FENCE_INFO = re.compile(r"^(\s*)```([^\n`]*)\n(.*?)^\1```[ \t]*$", re.MULTILINE | re.DOTALL)
+_LIST_ITEM = re.compile(r"^\s*(?:[*+-]|\d+[.)])\s")
 _INLINE = re.compile(r"`[^`\n]*`")
 _COMMENT = re.compile(r"<!--.*?-->", re.DOTALL)
 _LINK_TARGET = re.compile(r"\]\([^)]*\)")
+
+
+def split_indented_code(markdown: str) -> tuple[str, list[str]]:
+    """(``markdown`` without its indented code blocks, the lines of those blocks).
+
+    An indented code block starts after a blank line with 4 spaces (or a tab) and is not the continuation of
+    a list item (a list item's following paragraphs are indented too, and they are prose).
+    """
+    kept: list[str] = []
+    code: list[str] = []
+    in_list = in_code = False
+    previous_blank = True
+    for line in markdown.split("\n"):
+        indented = line.startswith(("    ", "\t")) and line.strip() != ""
+        if in_code and (indented or not line.strip()):
+            code.append(line)
+            continue
+        in_code = indented and previous_blank and not in_list
+        if in_code:
+            code.append(line)
+            continue
+        if line.strip():
+            if _LIST_ITEM.match(line):
+                in_list = True
+            elif not line.startswith((" ", "\t")):
+                in_list = False
+        kept.append(line)
+        previous_blank = not line.strip()
+    return "\n".join(kept), [ln for ln in code if ln.strip()]
 
 
 def prose(markdown: str) -> str:
     """``markdown`` without code (fenced, indented, inline), HTML comments and link targets."""
     text = _FENCE.sub("", markdown)
     text = _COMMENT.sub("", text)
-    text = _INDENTED.sub("", text)
+    text = split_indented_code(text)[0]
     text = _INLINE.sub("", text)
     return _LINK_TARGET.sub("]", text)
 
@@ -84,8 +114,8 @@ def test_console_scripts_name_their_path():
     bare = re.compile(r"^\s*(?:\$ )?(" + "|".join(re.escape(s) for s in scripts) + r")\b")
     for page in pages():
         text = page.read_text(encoding="utf-8")
-        blocks = re.findall(r"^\s*```(?:sh)?\n(.*?)^\s*```", text, re.MULTILINE | re.DOTALL)
-        lines = [ln for b in blocks for ln in b.splitlines()] + re.findall(r"(?m)^    (\S.*)$", _FENCE.sub("", text))
+        blocks = [m.group(3) for m in _FENCE_INFO.finditer(text) if m.group(2).strip() in ("", "sh", "bash", "shell")]
+        lines = [ln for b in blocks for ln in b.splitlines()] + split_indented_code(_FENCE.sub("", text))[1]
         for line in lines:
             assert not bare.match(line), f"{page.name}: bare console script: {line!r}"
 
@@ -118,6 +148,7 @@ def test_readme_links_resolve():
     "Faster than before.",
     "The code before this change took 64 s.",
     "See issue #12.",
+    "* a list item\n\n    whose indented paragraph says it was different\n",
 ])
 def test_narration_is_found(text):
     assert narration(text), text
@@ -129,7 +160,8 @@ def test_narration_is_found(text):
     "A known issue of rclpy: `ros2 topic echo` needs the type.",
     "The option `--now` and the code `x = 1  # was` are code.",
     "```sh\necho now\n```\n",
-    "    indented code: was now\n",
+    "Text.\n\n    indented code: was now\n",
+    "* a list item\n\n    continued prose of the item, an indented paragraph\n",
     "<!-- a comment that was written now -->",
     "Nowhere, snow, wasp, Washington.",
 ])
