@@ -55,7 +55,9 @@ def report(sim: Simulation, result: SimResult) -> dict[str, Any]:
         "final": {"orbit": float(result.orbit[-1]), "theta_rad": float(result.theta[-1]),
                   "theta_rate_rad_s": float(result.theta_rate[-1]), "phi_rad": _last(result.phi),
                   "phi_rate_rad_s": _last(result.phi_rate), "length_m": _last(result.length_m),
-                  "length_rate_m_s": _last(result.length_rate_m_s), "tension_n": _last(result.tension_n)},
+                  "length_rate_m_s": _last(result.length_rate_m_s), "tension_n": _last(result.tension_n),
+                  **({"tether_shape_m": result.tether_shape_m.tolist(), "max_bow_m": result.max_bow_m}
+                     if result.tether_shape_m is not None else {})},
         "slack": [e.as_dict() for e in result.slack_events],
         "max_abs_theta_deg": float(np.degrees(np.max(np.abs(result.theta)))),
     }

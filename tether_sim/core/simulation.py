@@ -158,6 +158,11 @@ class SimResult:
     """Tether tension of every sample, N (Eq. E3); None until :attr:`tension_n` computes it."""
     slack_events: list[SlackEvent] = field(default_factory=list)
     """The slack event that ended the run (empty: the tether stayed taut)."""
+    tether_shape_m: np.ndarray | None = None
+    """Bead positions at the end, (beads + 1, 3) from the main body in (radial, along-track, normal), m
+    (``tether_model: beads``; None for the rigid tether)."""
+    max_bow_m: float = math.nan
+    """Largest distance of a bead from the chord over the samples, m (beads)."""
     tension_fn: Callable[[], np.ndarray] | None = field(default=None, repr=False, compare=False)
     """Computes the tensions on first use (the paper path: a run costs nothing for them)."""
 
@@ -256,6 +261,9 @@ class Simulation:
                                      "orbits")
         self.wind: tuple[float, float, float] = (self.geometry.wind(p["earth_rotation_rad_s"]) if self.corotating
                                                  else (1.0, 0.0, 0.0))
+        if self.tether.model == "beads" and p["tether_linear_density_kg_m"] == 0.0 and p["tether_segments"] > 1:
+            raise ParameterError("tether_linear_density_kg_m", "must be > 0 for tether_model beads with "
+                                 "tether_segments > 1 (massless inner beads have no dynamics)")
         self.extended = bool(self.length_rate_m_s != 0.0 or self.phi_start != 0.0 or self.phi_prime_start != 0.0
                              or self.corotating or needs_geometry(p) or self.tether.active)
         """True when the run needs the extended model (dynamics); False: the paper's Taylor kernel."""
@@ -398,6 +406,11 @@ class Simulation:
         ``stop_at_first_crossing`` (extended model without a controller): end with the step of the first
         crossing of the horizontal (the reel map's question is only whether there is one).
         """
+        if self.tether.model == "beads":
+            if controller is not None:
+                raise ParameterError("tether_model", "beads runs take the scenario's length law only (no "
+                                     "controller): use tether_model rigid with a controller")
+            return self._run_beads(max_crossings)
         if controller is not None:
             return self._run_stepper(controller, max_crossings)
         if self.extended:
@@ -484,6 +497,22 @@ class Simulation:
                            out_t[:n] * self.config.tension_scale_n_per_m, float(max_abs))
         for e in events:
             self._add_event(res, e)
+        return res
+
+    def _run_beads(self, max_events: int) -> SimResult:
+        """The flexible tether of :mod:`tether_sim.core.beads`; theta, phi and l are the chord's."""
+        from tether_sim.core import beads
+
+        model = beads.BeadModel.from_sim(self)
+        br = beads.integrate(model, self, max_events)
+        ch = br.chord
+        y = np.column_stack([ch[:, 0], ch[:, 1], ch[:, 2], ch[:, 3], ch[:, 4]])
+        self._check_finite(y[:, 0], y[:, 1])
+        res = self._result(br.psi, y, ch[:, 5] * self.config.omega_rad_s, br.tension_n,
+                           float(np.max(np.abs(ch[:, 0]))))
+        res.crossings = [self._crossing(p, t, w) for p, t, w in br.crossings]
+        res.tether_shape_m = beads.shape(br.states[-1], model.n)[0]
+        res.max_bow_m = max(beads.shape(st, model.n)[1] for st in br.states)
         return res
 
     def _result(self, psi: np.ndarray, y: np.ndarray, lrate: np.ndarray, tension: np.ndarray,
