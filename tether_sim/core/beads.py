@@ -279,7 +279,6 @@ class BeadModel:
         segment j carries T_j = T_sub + omega^2 Lambda (sum_{k >= j} m_k s_k - m l), T_sub the rigid model's
         tension at the subsatellite: the axial modes start at rest.
         """
-        n = self.n
         rest = self.rest_lengths(length_m)
         s_rest = np.cumsum(rest)
         ct, st, cp, sp = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)
@@ -381,6 +380,7 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
     calls = 0
     theta_prev = chord(y, n)[0]
     buf = np.empty(6 * n + 1)
+    jbuf = np.empty((6 * n + 1, 6 * n + 1))
     for a, b in zip(edges[:-1], edges[1:]):
         la, lb = sim.law_coefficients(a)
         total_a = total
@@ -404,8 +404,6 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
                  model.omega_rad_s, model.drag_scale_m_per_rho * r, model.tether_drag_per_rho * r, kappa, wy,
                  wz_amp, u_off, model.hill, buf)
             return buf.copy()
-
-        jbuf = np.empty((6 * n + 1, 6 * n + 1))
 
         def jac(t: float, yy: np.ndarray, a: float = a, la: float = la, lb: float = lb,
                 total_a: float = total_a) -> np.ndarray:
