@@ -361,7 +361,7 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
     step's midpoint) linearly: on the paper's two-level arcs it is the arc's constant level.
     """
     n = model.n
-    pa, pb = sim.schedule()
+    pa, pb = sim.schedule.intervals()
     mids = 0.5 * (pa + pb)
     rho_steps = sim._step_densities(pa, pb)
     kappa_steps = sim._kappa(mids)

@@ -22,32 +22,39 @@ use (a Psi that is not finite, end before start, beyond 1e9 rad) are ignored wit
 throttled warning.  Parameters are checked as the simulator checks them (C_i < 3 for
 both densities).  Use the same parameter file as the simulator so both agree on the
 orbit (the day/night switch angles).  No numba here: the model's day weight is pure Python.
+Clock: none needed (every time it uses is a message stamp; its timers are steady): no /clock
+subscription unless ``use_sim_time:=true`` is given, and then a /clock that is not a time is ignored
+with a warning (:func:`tether_sim.nodes.stamps.guard_time_source`).
 """
 
 from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from typing import Any
+from typing import Any, Sequence
 
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Bool, Float64
 
+from tether_sim.config.run_config import RunConfig
 from tether_sim.core.density import DensityModel, make_model
 from tether_sim.core.physics import TetherConfig
-from tether_sim.config.schema import validate
-from tether_sim.nodes import qos
+from tether_sim.nodes import qos, runner
+from tether_sim.nodes.stamps import guard_time_source
 from tether_sim.nodes.params import (
+    add_parameter_callbacks,
     answer_set_parameters,
     check_update,
     declare_schema_parameters,
-    run_node,
-    use_sim_time_by_default,
+    schema_params,
 )
 
 __all__ = ["DensityModelNode", "build_model", "main"]
+
+DECLARED_GROUPS = ("physics", "atmosphere")
+"""The schema groups this node declares."""
 
 MAX_REQUESTERS = 64
 """Requesters remembered for the one-answer-per-request rule (least recently seen dropped first)."""
@@ -56,7 +63,7 @@ MAX_PSI_RAD = 1e9
 
 def build_model(values: dict[str, Any]) -> DensityModel:
     """The core density model for (partial) schema values, with the simulator's physics check (C_i < 3)."""
-    p = validate(values)
+    p = RunConfig.from_mapping(values)
     model = make_model(p)
     cfg = TetherConfig.from_params(p)
     for rho, name in ((model.rho_day, "rho_day_kg_m3"), (model.rho_night, "rho_night_kg_m3")):
@@ -72,16 +79,15 @@ class DensityModelNode(Node):
 
     def __init__(self, **node_kwargs: Any):
         super().__init__("density_model", **node_kwargs)
-        use_sim_time_by_default(self)
-        self._values = declare_schema_parameters(self, ("physics", "atmosphere"), build=build_model)
+        guard_time_source(self)  # no foreign clock needed (tether_sim.nodes.stamps)
+        self._values = declare_schema_parameters(self, DECLARED_GROUPS, build=build_model)
         self._model = build_model(self._values)
         self._pub = self.create_publisher(PointStamped, qos.DENSITY_STAMPED, qos.DENSITY_QOS)
         self._pub_density = self.create_publisher(Float64, qos.DENSITY, qos.DENSITY_QOS)
         self._pub_day = self.create_publisher(Bool, qos.IS_DAY, qos.STATE_QOS)
         self.create_subscription(PointStamped, qos.DENSITY_REQUEST, self._on_request, qos.REQUEST_QOS)
-        self.add_on_set_parameters_callback(
-            lambda params: answer_set_parameters(self._values, params, build=build_model))
-        self.add_post_set_parameters_callback(self._after_set_parameters)
+        add_parameter_callbacks(self, lambda params: answer_set_parameters(self._values, params, build=build_model),
+                                self._after_set_parameters)
         self._answered: OrderedDict[str, float] = OrderedDict()  # requester run id -> last number answered
         d = self._model.describe()
         self.get_logger().info(f"density model {d['model']}: day {d['rho_day_kg_m3']:.4e}, "
@@ -115,9 +121,10 @@ class DensityModelNode(Node):
             self.get_logger().info(f"density model now {self._model.describe()}")
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Console script ``density_model``."""
-    return run_node(DensityModelNode, "density_model", argv)
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``density_model`` (``argv`` without the program name)."""
+    return runner.main("density_model", lambda _args: DensityModelNode(), argv, runner.first_line(__doc__),
+                       schema_params(DECLARED_GROUPS))
 
 
 if __name__ == "__main__":

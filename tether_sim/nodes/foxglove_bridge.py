@@ -6,7 +6,10 @@
     bringup --foxglove --foxglove-host 0.0.0.0 --foxglove-port 9000   # other interfaces, on request only
     python -m tether_sim.nodes.foxglove_bridge [--host H] [--port P]  # beside running nodes
 
-Foxglove app: *Open connection* -> *Foxglove WebSocket* -> ``ws://127.0.0.1:8765``.  No ROS is needed on
+Foxglove app: *Open connection* -> *Foxglove WebSocket* -> ``ws://127.0.0.1:8765``.  Both subprotocol
+names are served on that port (``foxglove.sdk.v1`` and ``foxglove.websocket.v1``: Foxglove Studio 1.x,
+Lichtblick, @foxglove/ws-protocol clients), with a size limit on client messages and throttled warnings
+(:class:`tether_sim.protocol.foxglove_bridge.Front`).  No ROS is needed on
 the viewing side: the channels carry the serialized CDR bytes with ``ros2msg`` schemas, as
 foxglove_bridge's do (:mod:`tether_sim.protocol.foxglove_bridge`).
 
@@ -25,19 +28,16 @@ loses the oldest messages beyond the sdk's per-client backlog (1024), not the pi
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any, Sequence
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
-from rclpy.utilities import remove_ros_args
 
 from tether_sim import topics
 from tether_sim.bag import clock_ns, get_message_class, has_leading_stamp
 from tether_sim.errors import TetherSimError
-from tether_sim.protocol.foxglove_bridge import DEFAULT_HOST, DEFAULT_PORT, LiveServer
-from tether_sim.nodes import qos
-from tether_sim.nodes.params import run_node
+from tether_sim.protocol.foxglove_bridge import DEFAULT_HOST, DEFAULT_PORT, SUBPROTOCOLS, LiveServer
+from tether_sim.nodes import qos, runner
 from tether_sim.nodes.stamps import steady_clock
 
 __all__ = ["FoxgloveBridge", "POLL_S", "build_parser", "main"]
@@ -68,7 +68,12 @@ class FoxgloveBridge(Node):
         node_kwargs.setdefault("start_parameter_services", False)
         super().__init__("foxglove_bridge", **node_kwargs)
         wanted = [(t.name, t.type) for t in topics.TOPICS]
-        self.server = LiveServer(wanted, host=host, port=port)
+        logger = self.get_logger()
+
+        def warn(text: str) -> None:  # the front's own throttle decides how often
+            logger.warning(text)
+
+        self.server = LiveServer(wanted, host=host, port=port, log=warn)
         for topic, why in self.server.skipped.items():
             self.get_logger().warning(f"not serving {topic}: {why}")
         self._group = _Polled()
@@ -81,7 +86,7 @@ class FoxgloveBridge(Node):
         self.forwarded = 0
         """Messages handed to the server so far."""
         self.get_logger().info(f"Foxglove WebSocket server on ws://{host}:{self.server.port} "
-                               f"({len(self.server.channels)} topics)")
+                               f"({len(self.server.channels)} topics; subprotocol {' or '.join(SUBPROTOCOLS)})")
 
     def _reconcile(self) -> None:
         want = set(self.server.subscribed())
@@ -151,10 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Console script ``foxglove_bridge``."""
-    argv = list(sys.argv if argv is None else argv)
-    args = build_parser().parse_args(remove_ros_args(argv)[1:])
-    return run_node(lambda: FoxgloveBridge(args.host, args.port), "foxglove_bridge", argv)
+    """Console script ``foxglove_bridge`` (``argv`` without the program name)."""
+    return runner.main("foxglove_bridge", lambda args: FoxgloveBridge(args.host, args.port), argv,
+                       runner.first_line(__doc__), parser=build_parser())
 
 
 if __name__ == "__main__":
