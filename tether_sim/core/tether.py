@@ -114,7 +114,7 @@ def drag_torque_slope(theta: float, c: float, c_t: float = 0.0, k_i: float = 1.0
     ct, st = math.cos(theta), math.sin(theta)
     x = a * ct
     sub = -c * a * st * math.exp(x)
-    teth = c_t * (-2.0 * ct * st * 2.0 * moment(1, x) - ct * ct * 2.0 * moment(2, x) * a * st)
+    teth = c_t * (-st * 2.0 * moment(1, x) - ct * 2.0 * moment(2, x) * a * st)
     return (sub + teth) / k_i
 
 
