@@ -1,0 +1,134 @@
+"""A real tether on the paper's system: does the libration still cross the horizontal, and when?
+
+Rigid tether with its mass and drag (core/tether.py, the extended integrator) for 0.5 and 1 mm Dyneema
+(tether_sim.core.tether.DYNEEMA: braid class, fibre 975 kg/m^3, 110 GPa, 60 % fill; C_Dt = 2.2, a
+free-molecular cylinder), with the drag at the main body and at each body's own altitude; the resonant
+ballistic parameter of (10'); run times against the paper's rigid run; the beads model (core/beads.py) and
+its error against a finer reference.  Prints a table and writes docs/img/tether.png.
+
+    PYTHONPATH=. python benchmarks/bench_tether.py [--beads-orbits 3] [--no-beads] [--limit-table]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tether_sim.core import beads
+from tether_sim.core import tether as tt
+from tether_sim.core.simulation import SimResult, Simulation
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def dyneema(d_m: float) -> dict[str, Any]:
+    lam, ea = tt.DYNEEMA[d_m]
+    return {"tether_diameter_m": d_m, "tether_linear_density_kg_m": lam, "tether_axial_stiffness_n": ea,
+            "tether_drag_coefficient": 2.2}
+
+
+def timed(sim: Simulation, repeat: int = 5) -> tuple[SimResult, float]:
+    sim.run()  # compile / warm
+    t0 = time.perf_counter()
+    for _ in range(repeat):
+        res = sim.run()
+    return res, (time.perf_counter() - t0) / repeat
+
+
+def resonant_ballistic(sim: Simulation, rho: float) -> float:
+    """C_D A / (m l) of (10') at density ``rho`` with this run's tether (Eq. 2 turns C into it)."""
+    p = sim.params
+    r = sim.config.orbit_radius_m
+    c_t = 0.5 * sim.tether.drag_per_rho * rho
+    k_i = tt.inertia_ratio(p["tether_linear_density_kg_m"], p["tether_length_m"], p["mass_kg"])
+    a = p["tether_length_m"] / (p["density_scale_height_km"] * 1e3) if sim.tether.at_subsatellite else 0.0
+    c, _ = tt.resonant_drag_parameter(c_t, k_i, a)
+    return 2.0 * c / (rho * r * r)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--orbits", type=float, default=10.0)
+    ap.add_argument("--beads-orbits", type=float, default=3.0)
+    ap.add_argument("--no-beads", action="store_true")
+    ap.add_argument("--limit-table", action="store_true", help="beads vs rigid in the stiff light limit")
+    args = ap.parse_args()
+    print(f"load average: {open('/proc/loadavg').read().split()[:3]}")
+    cases: list[tuple[str, dict[str, Any]]] = [("paper (rigid, massless)", {})]
+    cases.append(("paper, drag at subsatellite altitude", {"drag_altitude": "subsatellite"}))
+    for d in (0.5e-3, 1.0e-3):
+        for alt in ("main_body", "subsatellite"):
+            cases.append((f"rigid, {d * 1e3:g} mm Dyneema, drag at {alt}", {**dyneema(d), "drag_altitude": alt}))
+    runs: dict[str, SimResult] = {}
+    base_t = math.nan
+    print(f"{'case':48s} {'first crossing (orbit)':>22s} {'B_res night (m^2/kg/m)':>22s} {'run s':>8s} "
+          f"{'x paper':>8s}")
+    for name, kw in cases:
+        sim = Simulation.from_scenario("paper_fig4", orbits=args.orbits, **kw)
+        res, t = timed(sim)
+        if not kw:
+            base_t = t
+        runs[name] = res
+        fc = res.first_crossing
+        b_res = resonant_ballistic(sim, sim.model.rho_night)
+        print(f"{name:48s} {fc.orbit if fc else math.nan:22.4f} {b_res:22.4e} {t:8.4f} {t / base_t:8.2f}")
+    sim = Simulation.from_scenario("paper_fig4", orbits=args.orbits)
+    print(f"paper's ballistic C_D A/(m l) = {sim.config.ballistic:.4e}")
+    fig_beads: dict[str, SimResult] = {}
+    if not args.no_beads:
+        for d in (1.0e-3,):
+            for n in (20, 40):
+                kw = {**dyneema(d), "tether_model": "beads", "tether_segments": n, "orbits": args.beads_orbits}
+                bsim = Simulation.from_scenario("paper_fig4", **kw)
+                t0 = time.perf_counter()
+                res = bsim.run()
+                t = time.perf_counter() - t0
+                fig_beads[f"beads N={n}, {d * 1e3:g} mm"] = res
+                fc = res.first_crossing
+                print(f"beads N={n:3d} {d * 1e3:g} mm: {args.beads_orbits:g} orbits in {t:.1f} s, first crossing "
+                      f"{fc.orbit if fc else math.nan:.4f}, max bow {res.max_bow_m:.2f} m")
+            a, b = fig_beads[f"beads N=20, {d * 1e3:g} mm"], fig_beads[f"beads N=40, {d * 1e3:g} mm"]
+            print(f"  N=20 vs N=40: max |d theta| = {np.max(np.abs(a.theta - b.theta)):.3e} rad")
+            rig = Simulation.from_scenario("paper_fig4", orbits=args.beads_orbits, **dyneema(d)).run()
+            print(f"  N=40 vs rigid with tether mass and drag: max |d theta| = "
+                  f"{np.max(np.abs(b.theta - rig.theta)):.3e} rad")
+    if args.limit_table:
+        rig = Simulation.from_scenario("paper_fig4", orbits=0.5).run()
+        print("stiff light limit (Hill gravity, lambda = 1e-4 kg/m, 0.5 orbit): max |theta_beads - theta_rigid|")
+        for n in (2, 4, 8):
+            for ea in (1e4, 1e5, 1e6):
+                bsim = Simulation.from_scenario("paper_fig4", orbits=0.5, tether_model="beads", tether_segments=n,
+                                                tether_linear_density_kg_m=1e-4, tether_axial_stiffness_n=ea)
+                t0 = time.perf_counter()
+                br = beads.integrate(beads.BeadModel.from_sim(bsim, hill=True), bsim)
+                err = np.max(np.abs(br.chord[:, 0] - rig.theta))
+                print(f"  N={n:3d} EA={ea:8.0e} N: {err:.3e} rad ({time.perf_counter() - t0:.1f} s)")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 4.8))
+    for name, res in runs.items():
+        ax.plot(res.orbit, np.degrees(res.theta), lw=1.0, label=name)
+    for name, res in fig_beads.items():
+        ax.plot(res.orbit, np.degrees(res.theta), "--", lw=1.4, label=name)
+    ax.axhline(90.0, color="k", lw=0.6)
+    ax.set_xlabel("orbit")
+    ax.set_ylabel("theta (deg)")
+    ax.set_ylim(20, 120)
+    ax.set_title("Paper's Fig. 4 system with a real tether (Dyneema braid, C_Dt = 2.2)")
+    ax.legend(fontsize=7, loc="lower right")
+    out = ROOT / "docs" / "img" / "tether.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
