@@ -354,6 +354,16 @@ class BeadRun:
     rhs_calls: int
 
 
+def _rigid_tension_n(sim: Any, la: float, lb: float) -> float:
+    """Eq. (E3) of the rigid model at the start of ``sim`` (N): the subsatellite's quasi-static tension."""
+    from tether_sim.core.integrators import extended
+
+    a, b = sim.schedule.intervals()
+    q = sim.step_q(sim.psi_start, sim.psi_start, sim.model.step_density(float(a[0]), float(b[0])), la, lb)
+    y = np.array([sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start, sim.length_start_m])
+    return float(extended.tension_scaled(0.0, y, q)) * sim.config.tension_scale_n_per_m
+
+
 def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
     """Integrate (B1)-(B2) over the run of ``sim`` arc by arc (between its switches), sampling at step ends.
 
@@ -369,7 +379,7 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
     la0, lb0 = sim.law_coefficients(sim.psi_start)
     total = sim.length_start_m
     y = model.initial_state(sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start, total,
-                            la0 + lb0 * total, sim.stepper().tension_n)
+                            la0 + lb0 * total, _rigid_tension_n(sim, la0, lb0))
     inv_m = 1.0 / model.masses_kg
     ratio = model.mass_sub_kg / model.masses_kg[-1]
     wy, wz_amp, u_off = model.wind
