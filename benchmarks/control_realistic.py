@@ -30,7 +30,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from tether_sim.config.schema import load_scenario  # noqa: E402
+from tether_sim.config.scenario import load_scenario  # noqa: E402
 from tether_sim.control.metrics import closed_loop_metrics  # noqa: E402
 
 WORST_HISTORY = np.array([[0.9125, 1.1375], [0.9125, 0.8], [1.25, 0.8], [1.25, 0.8], [1.25, 1.25], [1.1375, 0.8],

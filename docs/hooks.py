@@ -10,7 +10,12 @@ an unknown NAME fails the build, so a page can never show a table that is not ge
   ``docs/gen_node_parameters.py`` writes from the nodes themselves (each node started in-process and
   asked for its parameters; ``test/test_docs.py`` checks that the file equals a fresh run);
 * ``img.FILE.KEY...`` values: the number at that key path of ``docs/img/FILE.json``, the JSON summary the
-  command under each figure writes beside it;
+  command under each figure writes beside it, optionally with a format spec after the name
+  (``<!-- value: img.sweep_nrlmsis.floquet_comparison.crossing_agreement .1% -->`` -> ``93.7%``);
+* ``paper-example``: the paper's numerical example, computed by the core (``Simulation.summary()`` of the
+  ``paper_fig4`` scenario) beside the paper's own values;
+* ``simulator.runtime``: the parameters the simulator applies at once (``RUNTIME`` in
+  ``tether_sim/nodes/simulator.py``, read from the source: the docs build imports no ROS);
 * ``reference-bag`` and the ``bag.*`` values: ``tether-sim bag info --json`` of
   ``bags/reference/paper_fig4`` (the same function, :func:`tether_sim.bag.report.bag_info`).
 
@@ -19,10 +24,12 @@ The repository root goes first on ``sys.path``, so a build documents the checkou
 
 from __future__ import annotations
 
+import ast
 import json
 import math
 import re
 import sys
+import warnings
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable
@@ -31,11 +38,14 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path[:1]:
     sys.path.insert(0, str(ROOT))
 
+# lark (under mcap_ros2's message parser) imports sre_parse; the warning is noise in every build log
+warnings.filterwarnings("ignore", message="module 'sre_(parse|constants)' is deprecated", category=DeprecationWarning)
+
 NODE_PARAMETERS = ROOT / "docs" / "data" / "node_parameters.json"
 REFERENCE_BAG = ROOT / "bags" / "reference" / "paper_fig4"
 
 _TABLE = re.compile(r"^<!-- table: ([a-z0-9-]+) -->$", re.MULTILINE)
-_VALUE = re.compile(r"<!-- value: ([a-z0-9_.-]+) -->")
+_VALUE = re.compile(r"<!-- value: ([a-z0-9_.-]+)(?: ([^ ]+))? -->")
 
 
 def _cell(text: Any) -> str:
@@ -145,6 +155,27 @@ def reference_bag_table() -> str:
     return _table(["topic", "type", "messages"], rows)
 
 
+def paper_example_table() -> str:
+    """The paper's numerical example (Eqs. 2, 4, 6, 10) beside the values the core computes for paper_fig4."""
+    from tether_sim.core.simulation import Simulation
+
+    d = Simulation.from_scenario("paper_fig4").summary()
+    ratio = d["ballistic"] / d["required_ballistic_night"]
+    rows = [
+        ["`2 sqrt(6) / [rho_2 (R_E + h)^2]` (Eq. 10), h = 160 km, rho_2 = 1.04e-9 kg/m^3", "1.10e-4",
+         f"{d['required_ballistic_night']:.4e}"],
+        ["`C_D A / (m l)` for 2.2, 1.0 m^2, 20 kg, 1000 m", "1.10e-4",
+         f"{d['ballistic']:.4e} (ratio to Eq. 10: {ratio:.4f})"],
+        ["`C_2` (Eq. 2), `theta_02` (Eq. 4), `p_2` (Eq. 6)", "(p_2 = 1)",
+         f"{d['C_night']:.5f}, {d['theta0_night_deg']:.3f} deg, {d['p_night']:.5f}"],
+        [f"`C_1`, `theta_01`, `p_1` with the paper_fig4 `rho_1 = {d['rho_day_kg_m3']:g}`", "-",
+         f"{d['C_day']:.5f}, {d['theta0_day_deg']:.3f} deg, {d['p_day']:.5f}"],
+        ["orbit period, day arc `2 Psi1`, night arc `Psi2`", "-",
+         f"{d['period_s']:.1f} s, {2 * d['psi1_deg']:.2f} deg, {d['psi2_deg']:.2f} deg"],
+    ]
+    return _table(["quantity", "paper", "tether_sim"], rows)
+
+
 def values() -> dict[str, Callable[[], str]]:
     """Inline values: name -> function giving the text."""
     def bag(key: Callable[[dict[str, Any]], str]) -> Callable[[], str]:
@@ -166,10 +197,30 @@ def values() -> dict[str, Callable[[], str]]:
         "bag.density_requests": count("/atmosphere/density_request"),
         "bag.scenes": count("/tether/scene"),
         "params.count": lambda: str(len(_params())),
+        "simulator.runtime": lambda: ", ".join(f"`{n}`" for n in simulator_runtime()),
         "params.simulator": lambda: str(len(node_parameters()["simulator"])),
         "params.simulator_missing": lambda: ", ".join(
             f"`{p.name}`" for p in _params() if p.name not in node_parameters()["simulator"]),
     }
+
+
+def simulator_runtime() -> list[str]:
+    """The names in ``RUNTIME = {...}`` of ``tether_sim/nodes/simulator.py`` (a literal set), in schema order."""
+    from tether_sim.config.schema import PARAMS
+
+    source = (ROOT / "tether_sim" / "nodes" / "simulator.py").read_text(encoding="utf-8")
+    for node in ast.parse(source).body:
+        value: ast.expr | None
+        if isinstance(node, ast.Assign):
+            targets, value = node.targets, node.value
+        elif isinstance(node, ast.AnnAssign):
+            targets, value = [node.target], node.value
+        else:
+            continue
+        if value is not None and any(isinstance(t, ast.Name) and t.id == "RUNTIME" for t in targets):
+            names = set(ast.literal_eval(value))
+            return [p.name for p in PARAMS if p.name in names] + sorted(names - {p.name for p in PARAMS})
+    raise ValueError("tether_sim/nodes/simulator.py has no literal RUNTIME set")
 
 
 def _params() -> tuple[Any, ...]:
@@ -178,8 +229,9 @@ def _params() -> tuple[Any, ...]:
     return PARAMS
 
 
-def image_json_value(name: str, where: str = "page") -> str:
-    """``img.FILE.KEY.KEY``: the value at that key path of ``docs/img/FILE.json`` (ints as they are)."""
+def image_json_value(name: str, where: str = "page", spec: str = "") -> str:
+    """``img.FILE.KEY.KEY``: the value at that key path of ``docs/img/FILE.json``, formatted by ``spec``
+    (default: ints as they are, floats to 4 significant digits)."""
     _, stem, *keys = name.split(".")
     path = ROOT / "docs" / "img" / f"{stem}.json"
     try:
@@ -190,6 +242,11 @@ def image_json_value(name: str, where: str = "page") -> str:
         raise ValueError(f"{where}: value marker {name!r}: {type(exc).__name__}: {exc}") from None
     if isinstance(node, bool) or not isinstance(node, (int, float)):
         raise ValueError(f"{where}: value marker {name!r} is not a number: {node!r}")
+    if spec:
+        try:
+            return format(node, spec)
+        except ValueError as exc:
+            raise ValueError(f"{where}: value marker {name!r}: format {spec!r}: {exc}") from None
     return str(node) if isinstance(node, int) else f"{node:.4g}"
 
 
@@ -200,6 +257,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "node-parameters": node_parameters_table,
     "node-parameter-counts": node_parameter_counts_table,
     "reference-bag": reference_bag_table,
+    "paper-example": paper_example_table,
 }
 
 
@@ -216,9 +274,11 @@ def render(markdown: str, where: str = "page") -> str:
     def value(m: re.Match[str]) -> str:
         name = m.group(1)
         if name.startswith("img."):
-            return image_json_value(name, where)
+            return image_json_value(name, where, m.group(2) or "")
         if name not in known:
             raise ValueError(f"{where}: unknown value marker {name!r} (known: {', '.join(known)})")
+        if m.group(2):
+            raise ValueError(f"{where}: value marker {name!r} takes no format")
         return known[name]()
 
     return _VALUE.sub(value, _TABLE.sub(table, markdown))

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.scenario import load_scenario
 from tether_sim.control.estimator import LibrationEKF
 from tether_sim.control.sensor import SampleStream, SensorModel
 from tether_sim.core.simulation import Simulation

@@ -11,7 +11,7 @@ import pytest
 
 from conftest import SCENARIOS
 from tether_sim.cli.watch import Watch
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
 from tether_sim.rosenv import apply_loopback, loopback_variables
 

@@ -17,13 +17,15 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-from tether_sim.config.schema import CONTROLLERS, ParameterError, validate
+from tether_sim.config.run_config import RunConfig
+from tether_sim.config.schema import CONTROLLERS
+from tether_sim.errors import ParameterError
 from tether_sim.control.laws import ControlLaw, ReelLimits, RobustLaw, RuppLaw
 from tether_sim.control.mpc import MinMaxMPCLaw
 from tether_sim.control.sensing import SensedLaw
 
 __all__ = ["CONTROLLERS", "make_controller", "design_params", "ControlLaw", "ReelLimits", "RobustLaw", "RuppLaw",
-           "SensedLaw"]
+           "MinMaxMPCLaw", "SensedLaw"]
 
 DESIGN = {"design_drag_coefficient": "drag_coefficient", "design_mass_kg": "mass_kg", "design_area_m2": "area_m2"}
 """Design-model overrides and the plant parameter each replaces in the law's model (NaN: the plant's)."""
@@ -31,28 +33,26 @@ DESIGN = {"design_drag_coefficient": "drag_coefficient", "design_mass_kg": "mass
 _LAWS: dict[str, type[ControlLaw]] = {"rupp": RuppLaw, "robust": RobustLaw, "mpc": MinMaxMPCLaw}
 
 
-def design_params(params: Mapping[str, Any]) -> dict[str, Any]:
+def design_params(params: RunConfig | Mapping[str, Any]) -> RunConfig:
     """``params`` with the plant's C_D, m, A replaced by the design model's where those are set."""
-    p = validate(params)
-    if any(not math.isnan(p[k]) for k in DESIGN):
-        for k, plant in DESIGN.items():
-            if not math.isnan(p[k]):
-                p[plant] = p[k]
-        # a wrong model knows the band, not the plant's densities (its Eq. 2 check is the band's middle)
-        p["rho_day_kg_m3"] = p["rho_night_kg_m3"] = math.sqrt(p["controller_rho_min_kg_m3"]
-                                                              * p["controller_rho_max_kg_m3"])
-    return p
+    p = RunConfig.from_mapping(params)
+    changes: dict[str, Any] = {plant: p[k] for k, plant in DESIGN.items() if not math.isnan(p[k])}
+    if not changes:
+        return p
+    # a wrong model knows the band, not the plant's densities (its Eq. 2 check is the band's middle)
+    mid = math.sqrt(p["controller_rho_min_kg_m3"] * p["controller_rho_max_kg_m3"])
+    return p.replace(**changes, rho_day_kg_m3=mid, rho_night_kg_m3=mid)
 
 
-def make_controller(name: str | None, params: Mapping[str, Any]) -> ControlLaw | SensedLaw | None:
+def make_controller(name: str | None, params: RunConfig | Mapping[str, Any]) -> ControlLaw | SensedLaw | None:
     """The law ``name`` (``none``/None: no controller) configured from schema ``params``."""
     name = "none" if name is None else name
     if name not in CONTROLLERS:
         raise ParameterError("controller", f"must be one of {', '.join(CONTROLLERS)}, got {name!r}")
     if name == "none":
         return None
-    p = validate(params)
+    p = RunConfig.from_mapping(params)
     law = _LAWS[name](design_params(p))
-    if p["sensing"] == "realistic":
-        return SensedLaw(law, law._edges[0], p["tether_length_m"])
+    if p.sensing == "realistic":
+        return SensedLaw(law, law.psi_start, p.tether_length_m)
     return law

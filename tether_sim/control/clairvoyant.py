@@ -26,7 +26,8 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.run_config import RunConfig
+from tether_sim.config.scenario import load_scenario
 from tether_sim.control.laws import ReelLimits
 from tether_sim.control.metrics import SETTLE_ORBITS, closed_loop_metrics
 from tether_sim.control.periodic import _simulate, _step
@@ -72,11 +73,11 @@ class Replay:
 
 def _setup(history: np.ndarray, overrides: Mapping[str, Any] | None, scenario: str
            ) -> tuple[Simulation, ReelLimits, float, np.ndarray, np.ndarray, np.ndarray]:
-    params = load_scenario(scenario, {**(overrides or {}), "controller": "robust"})
+    params = RunConfig.from_mapping(load_scenario(scenario, {**(overrides or {}), "controller": "robust"}))
     model = DensityHistory(TetherConfig.from_params(params).shadow[0], history)
     sim = Simulation(params, model=model)
     lim = ReelLimits.from_params(sim.params)
-    pa, pb = sim.schedule()
+    pa, pb = sim.schedule.intervals()
     rho = np.array([model.step_density(a, b) for a, b in zip(pa, pb)])
     cfg = sim.config
     k_rho = lim.k_rho

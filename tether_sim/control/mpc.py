@@ -31,7 +31,7 @@ from scipy.optimize import linprog
 
 from tether_sim.control.laws import TRACK_GAIN, RobustLaw, StateLike
 from tether_sim.control.periodic import _simulate, _step
-from tether_sim.core.integrators import taylor as kernels
+from tether_sim.core.schedule import steps_in
 
 __all__ = ["MinMaxMPCLaw"]
 
@@ -57,8 +57,8 @@ class MinMaxMPCLaw(RobustLaw):
 
     def _horizon(self, psi: float) -> tuple[list[np.ndarray], int] | None:
         """Step lengths of the rest of this arc and of the next two arcs (fewer at the end of the run)."""
-        e = self._edges
-        a, b, n, h = self._arc_of(psi)
+        e = self.grid.edges.tolist()
+        a, b, n, h = self.grid.arc(self.grid.arc_index(psi))
         n0 = self.steps_to(psi, b)
         if n0 <= 0:
             return None
@@ -68,7 +68,7 @@ class MinMaxMPCLaw(RobustLaw):
             if i < 0 or i + j + 1 >= len(e):
                 break
             lo, hi = e[i + j], e[i + j + 1]
-            m = kernels.steps_in(hi - lo, self.step_rad)
+            m = steps_in(hi - lo, self.step_rad)
             parts.append(np.full(m, (hi - lo) / m))
         return parts, n0
 
@@ -247,7 +247,7 @@ class MinMaxMPCLaw(RobustLaw):
 
     def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
         psi = state.psi_rad
-        if (psi - self._edges[0]) / (2.0 * math.pi) >= 2.0 - 1e-12:
+        if (psi - self.grid.psi_start) / (2.0 * math.pi) >= 2.0 - 1e-12:
             self._late_theta.append(state.theta_rad)
         x_now = np.array([state.theta_rad, theta_prime, math.log(state.length_m)])
         if len(self._arc_estimates) == 1 and self.rho_last is not None:  # this arc's density just measured
