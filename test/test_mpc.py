@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from tether_sim.config.schema import load_scenario
+from tether_sim.config.scenario import load_scenario
 from tether_sim.control.mpc import MinMaxMPCLaw
 from tether_sim.control.periodic import _simulate
 from tether_sim.control.uncertainty import run_case
@@ -21,7 +21,7 @@ HISTORY = np.array([[0.9125, 1.1375], [0.9125, 0.8], [1.25, 0.8]]) * 1e-9
 def test_plan_is_non_anticipative_within_limits_and_consistent_with_the_model():
     p = load_scenario("paper_fig4", {"controller": "mpc", "orbits": 2.0})
     law = MinMaxMPCLaw(Simulation(p).params)
-    psi = law.snap_psi(law._edges[0] + 3 * (law._arc_of(law._edges[0])[3]))
+    psi = law.snap_psi(law.grid.psi_start + 3 * law.grid.arc(0)[3])
     x_now = np.array([math.radians(40.0), 0.0, math.log(1100.0)])
     plan = law._solve(x_now, psi, 1.0e-9)
     assert plan is not None
@@ -31,7 +31,7 @@ def test_plan_is_non_anticipative_within_limits_and_consistent_with_the_model():
     assert np.all(u[:, : n0 + 1] == u[0, : n0 + 1])
     assert np.max(np.abs(u)) <= law.limits.max_rate_m_s + 1e-12
     # the stored states are the model's own trajectory of the stored rates (the tracked reference)
-    h = np.full(n0, law._arc_of(psi)[3])
+    h = np.full(n0, law.grid.arc(law.grid.arc_index(psi))[3])
     ref = _simulate(x_now, u[0, :n0], np.full(n0, law.k_rho * 1.0e-9), h, law.omega)
     assert np.max(np.abs(ref - xs[0, : n0 + 1])) < 1e-12
 
