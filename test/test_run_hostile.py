@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
-from tether_sim.protocol.monitor import ERROR, Watch
+from tether_sim.protocol.monitor import ERROR, EventKind, Watch
 from tether_sim.protocol.run import FOREIGN, NEW, SAME, RunFilter, run_frame_id
 
 RUN = "/simulator#0123abcd"
@@ -107,11 +107,11 @@ def test_a_reset_and_a_replayed_pass_start_afresh_but_reversed_stamps_do_not():
         w.on_sample(stamp, th, r, run=OWN)
     for stamp, th, r in SAMPLES:  # a reset: the next run number, the same crossings once more
         w.on_sample(stamp, th, r, run=run_frame_id(RUN, 1))
-    assert sum(e.kind == "crossing" for e in w.events) == 2 * CROSSINGS
+    assert sum(e.kind is EventKind.CROSSING for e in w.events) == 2 * CROSSINGS
     w.on_scenario({**DOC, "run": 1})  # a replay from the start announces itself with the scenario
     for stamp, th, r in SAMPLES:
         w.on_sample(stamp, th, r, run=run_frame_id(RUN, 1))
-    assert sum(e.kind == "crossing" for e in w.events) == 3 * CROSSINGS
+    assert sum(e.kind is EventKind.CROSSING for e in w.events) == 3 * CROSSINGS
     rev = _watch()
     reasons = [rev.on_sample(stamp, th, r, run=OWN)[1] for stamp, th, r in reversed(SAMPLES)]
     assert rev.crossings == 0 and all("before the run's last one" in x for x in reasons[1:])
