@@ -6,13 +6,16 @@
 >>> round(result.first_crossing.orbit, 4)
 8.5806
 
-All three use the same step schedule (arcs between switches cut into equal
-steps no longer than ``step_deg``) and the same density rule (the density at
-a step's midpoint, :meth:`DensityModel.step_density`).  The paper's model
-(constant length, in-plane, paper drag) is integrated by the Taylor-series
-kernel of :mod:`tether_sim.core.integrators.taylor`; a step with a reel rate, out-of-plane
-motion or a beyond-the-paper drag by the RK8 integrator of
-:mod:`tether_sim.core.integrators.extended` (equations E1-E3 there).
+All three use the same schedule (arcs between switches cut into equal
+intervals no longer than ``step_deg``: the samples) and the same density rule
+(the density at an interval's midpoint, :meth:`DensityModel.step_density`).
+The paper's model (constant length, in-plane, paper drag) is integrated by the
+Taylor-series kernel of :mod:`tether_sim.core.integrators.taylor`: with a
+two-level density in adaptive steps cut at the switches, the samples taken
+from the steps' polynomials; with a smooth blend one step per interval.  A
+step with a reel rate, out-of-plane motion or a beyond-the-paper drag is one
+of the RK8 integrator of :mod:`tether_sim.core.integrators.extended`
+(equations E1-E3 there).
 """
 
 from __future__ import annotations
@@ -166,6 +169,11 @@ class SimResult:
     """Tether tension of every sample, N (Eq. E3); None until :attr:`tension_n` computes it."""
     slack_events: list[SlackEvent] = field(default_factory=list)
     """The slack event that ended the run (empty: the tether stayed taut)."""
+    tether_shape_m: np.ndarray | None = None
+    """Bead positions at the end, (beads + 1, 3) from the main body in (radial, along-track, normal), m
+    (``tether_model: beads``; None for the rigid tether)."""
+    max_bow_m: float = math.nan
+    """Largest distance of a bead from the chord over the samples, m (beads)."""
     tension_fn: Callable[[], np.ndarray] | None = field(default=None, repr=False, compare=False)
     """Computes the tensions on first use (the paper path: a run costs nothing for them)."""
 
@@ -264,6 +272,9 @@ class Simulation:
                                      "orbits")
         self.wind: tuple[float, float, float] = (self.geometry.wind(cfg.earth_rotation_rad_s) if self.corotating
                                                  else (1.0, 0.0, 0.0))
+        if self.tether.model == "beads" and cfg["tether_linear_density_kg_m"] == 0.0 and cfg["tether_segments"] > 1:
+            raise ParameterError("tether_linear_density_kg_m", "must be > 0 for tether_model beads with "
+                                 "tether_segments > 1 (massless inner beads have no dynamics)")
         # theta_0 of the initial arc: C at the middle of the arc the run starts on (the day arc's centre for the
         # paper's start), so a smooth blend centred on the start switch does not halve the start density
         if self.extended:
@@ -412,6 +423,11 @@ class Simulation:
         ``stop_at_first_crossing`` (extended model without a controller): end with the step of the first
         crossing of the horizontal (the reel map's question is only whether there is one).
         """
+        if self.tether.model == "beads":
+            if controller is not None:
+                raise ParameterError("tether_model", "beads runs take the scenario's length law only (no "
+                                     "controller): use tether_model rigid with a controller")
+            return self._run_beads(max_crossings)
         if controller is not None:
             return self._run_stepper(controller, max_crossings)
         if self.extended:
@@ -500,6 +516,22 @@ class Simulation:
             self._add_event(res, e)
         return res
 
+    def _run_beads(self, max_events: int) -> SimResult:
+        """The flexible tether of :mod:`tether_sim.core.beads`; theta, phi and l are the chord's."""
+        from tether_sim.core import beads
+
+        model = beads.BeadModel.from_sim(self)
+        br = beads.integrate(model, self, max_events)
+        ch = br.chord
+        y = np.column_stack([ch[:, 0], ch[:, 1], ch[:, 2], ch[:, 3], ch[:, 4]])
+        self._check_finite(y[:, 0], y[:, 1])
+        res = self._result(br.psi, y, ch[:, 5] * self.config.omega_rad_s, br.tension_n,
+                           float(np.max(np.abs(ch[:, 0]))))
+        res.crossings = [self._crossing(p, t, w) for p, t, w in br.crossings]
+        res.tether_shape_m = beads.shape(br.states[-1], model.n)[0]
+        res.max_bow_m = max(beads.shape(st, model.n)[1] for st in br.states)
+        return res
+
     def _result(self, psi: np.ndarray, y: np.ndarray, lrate: np.ndarray, tension: np.ndarray,
                 max_abs: float) -> SimResult:
         return SimResult(psi, y[:, 0].copy(), y[:, 1].copy(), self.config.omega_rad_s, self.psi_start,
@@ -546,6 +578,9 @@ class Simulation:
 
     def stepper(self) -> "Stepper":
         """A step-at-a-time view of this run with the same schedule (for the ROS simulator)."""
+        if self.tether.model == "beads":
+            raise ParameterError("tether_model", "beads runs whole (Simulation.run), not step by step: the ROS "
+                                 "simulator takes tether_model rigid (with tether mass, drag and drag_altitude)")
         return Stepper(self)
 
 
@@ -558,8 +593,10 @@ class Stepper:
     (crossings of the horizontal, a slack tether) it contained;
     ``advance(rho, length_rate_cmd_m_s)`` holds a commanded reel rate over
     the step instead of the scenario's length law (clipped at the length
-    limits).  A paper-model step (in-plane, constant length) is a Taylor
-    step of :mod:`tether_sim.core.integrators.taylor`; any other an RK8 step of
+    limits).  A paper-model step (in-plane, constant length) is the Taylor
+    arithmetic of :meth:`Simulation.run` (two-level density: the adaptive step
+    covering the step's end, carried from one call to the next, and its
+    crossings reported with the step that holds them); any other an RK8 step of
     :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack tether)
     ``done`` is true and ``advance`` raises, as scipy's solvers do.
     """
@@ -761,9 +798,10 @@ class BatchResult:
 
 
 BATCH_STEP_DEG = 10.0
-"""Default step of :func:`simulate_batch`, deg: the Taylor order rule keeps the truncation below 1e-17 per
-step up to it (order 26 at 10 deg), so the accuracy is that of 2 deg (benchmarks/bench_core.py measures both)
-at about half the cost; at 30 deg the order cap (36) no longer holds the bound."""
+"""Default step of :func:`simulate_batch`, deg, for a smooth density blend (``width_rad`` > 0): the Taylor order
+rule keeps the truncation below 1e-17 per step up to it (order 26 at 10 deg); at 30 deg the order cap (36) no
+longer holds the bound.  A two-level batch (``width_rad`` 0) takes the adaptive steps of taylor.run_adaptive,
+whatever the step."""
 BATCH_STEP_RAD = math.radians(BATCH_STEP_DEG)
 
 
