@@ -296,47 +296,67 @@ class Lockstep:
         if self.reset_pending:
             return Action(ActionKind.RESET)
         if not self.started:
-            if self._prepared is None:
-                if not self._gate(now):
-                    return Action(ActionKind.WAIT, wake_at=now + 0.05)
-                self._prepared = now
-                self.source = self._choose()
-                return Action(ActionKind.PREPARE, internal=self.source == "internal")
-            if now - self._prepared < QUIET_S:  # the internal source's new writers get matched too
-                return Action(ActionKind.WAIT, wake_at=self._prepared + QUIET_S)
-            self.started = True
-            self.anchor(now, sim_time_s)
-            mode = self.config.density_source
-            why = ("a source is on the graph" if self.source == "external" and mode == "auto" else
-                   f"density_source {mode}" if mode != "auto" else "no external source on the graph")
-            return Action(ActionKind.START, text=f"density source: {self._name(self.source)} ({why}); start-up wait "
-                                                 f"{now - self._t0:.2f} s, {self.subscribers} subscriptions matched")
+            return self._start_up(now, sim_time_s)
         if self.open is None:
             if not self.running or self.done:
                 return WAIT  # paused: no new step (a step already asked for completes first)
-            new = self._choose()
-            if new != self.source:
-                self._log("info", f"density source now {self._name(new)} (a source appeared)")
-                self.source = new
-            psi_a, psi_b, t_a, t_b = next_step()
-            self._number += 1
-            self.open = Request(self._number, psi_a, psi_b, t_a, t_b)
-            self._rho = None
-            self._open_since = self._last_send = now
-            return Action(ActionKind.REQUEST, request=self.open, internal=self.source == "internal")
+            return self._open_step(now, next_step)
         if self._rho is None:
             return self._waiting_density(now)
+        return self._step(now)
+
+    def _start_up(self, now: float, sim_time_s: float) -> Action:
+        """Before the first step: wait at the gate, prepare the density source, let it settle, start."""
+        if self._prepared is None:
+            if not self._gate(now):
+                return Action(ActionKind.WAIT, wake_at=now + 0.05)
+            self._prepared = now
+            self.source = self._choose()
+            return Action(ActionKind.PREPARE, internal=self.source == "internal")
+        if now - self._prepared < QUIET_S:  # the internal source's new writers get matched too
+            return Action(ActionKind.WAIT, wake_at=self._prepared + QUIET_S)
+        self.started = True
+        self.anchor(now, sim_time_s)
+        mode = self.config.density_source
+        why = ("a source is on the graph" if self.source == "external" and mode == "auto" else
+               f"density_source {mode}" if mode != "auto" else "no external source on the graph")
+        return Action(ActionKind.START, text=f"density source: {self._name(self.source)} ({why}); start-up wait "
+                                             f"{now - self._t0:.2f} s, {self.subscribers} subscriptions matched")
+
+    def _open_step(self, now: float, next_step: Callable[[], tuple[float, float, float, float]]) -> Action:
+        """Open the next step's density request (switching to a source that appeared)."""
+        new = self._choose()
+        if new != self.source:
+            self._log("info", f"density source now {self._name(new)} (a source appeared)")
+            self.source = new
+        psi_a, psi_b, t_a, t_b = next_step()
+        self._number += 1
+        self.open = Request(self._number, psi_a, psi_b, t_a, t_b)
+        self._rho = None
+        self._open_since = self._last_send = now
+        return Action(ActionKind.REQUEST, request=self.open, internal=self.source == "internal")
+
+    def _command_wait(self, now: float) -> Action | None:
+        """A wait for the controller's command (or the warning that it is lost), None when none is due."""
+        if self._cmd is None and self._awaiting is not None and not self.controller_lost:
+            waited = now - self._cmd_since
+            if waited < self.config.command_wait_s:
+                return Action(ActionKind.WAIT, wake_at=self._cmd_since + self.config.command_wait_s)
+            self.controller_lost = True
+            return Action(ActionKind.LOG, level="warning", text=(
+                f"no reel-rate command answering the sample at t = {self._awaiting * 1e-9:.3f} s for "
+                f"{waited:.1f} s: stepping with the safe reel rate {SAFE_REEL_RATE_M_S:g} m/s "
+                "(length held) until the controller answers"))
+        return None
+
+    def _step(self, now: float) -> Action:
+        """The open step with its density and reel command, once the command is in and the pace allows."""
+        assert self.open is not None and self._rho is not None
         command = None
         if self.reel == "command":
-            if self._cmd is None and self._awaiting is not None and not self.controller_lost:
-                waited = now - self._cmd_since
-                if waited < self.config.command_wait_s:
-                    return Action(ActionKind.WAIT, wake_at=self._cmd_since + self.config.command_wait_s)
-                self.controller_lost = True
-                return Action(ActionKind.LOG, level="warning", text=(
-                    f"no reel-rate command answering the sample at t = {self._awaiting * 1e-9:.3f} s for "
-                    f"{waited:.1f} s: stepping with the safe reel rate {SAFE_REEL_RATE_M_S:g} m/s "
-                    "(length held) until the controller answers"))
+            wait = self._command_wait(now)
+            if wait is not None:
+                return wait
             command = self._cmd if self._cmd is not None else (
                 SAFE_REEL_RATE_M_S if (self.controller_lost or self._awaiting is not None) else None)
         if self.config.realtime_factor > 0.0:
