@@ -224,6 +224,49 @@ events = st.one_of(
 )
 
 
+def _answer(lock, ev, now, accepted, reel):
+    """Feed a density reply or a reel command; accepted replies go to ``accepted`` (number -> rho)."""
+    kind = ev[0]
+    if kind == "reply":
+        if lock.on_density(ev[1], ev[2], ev[3]) is None:
+            assert ev[1] == "sim#1" and math.isfinite(ev[3]) and ev[3] >= 0
+            accepted[ev[2]] = ev[3]
+    elif kind == "reply_open" and lock.open is not None:
+        if lock.on_density("sim#1", lock.open.number, ev[1]) is None:
+            accepted[lock.open.number] = ev[1]
+    elif kind == "command":
+        stamp = lock._awaiting if ev[2] and lock._awaiting is not None else 123
+        reason = lock.on_command(stamp, ev[1], now)
+        if reason is None:
+            assert math.isfinite(ev[1]) and abs(ev[1]) <= 10.0 and reel == "command"
+
+
+def _apply(lock, d, ev, now, accepted, reel):
+    """Feed one event of the fuzzed sequence to the lockstep; the wall time after it."""
+    kind = ev[0]
+    if kind in ("reply", "reply_open", "command"):
+        _answer(lock, ev, now, accepted, reel)
+    elif kind == "pause":
+        lock.pause()
+        n = len(d.stepped)
+        d.pump(now)
+        d.pump(now + 10.0)
+        d.pump(now + 20.0)
+        assert len(d.stepped) <= n + 1  # at most the step already asked for completes (paced)
+        now += 20.0
+    elif kind == "resume":
+        lock.resume(now, d.k * DT)
+    elif kind == "reset":
+        lock.reset()
+    elif kind == "graph":
+        lock.graph(now, ev[1], ev[2])
+    elif kind == "tick":
+        now += ev[1]
+    elif kind == "source":
+        lock.set_source(ev[1])
+    return now
+
+
 @pytest.mark.fuzz
 @settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(events, max_size=60), st.sampled_from(["auto", "internal", "external"]),
@@ -243,37 +286,7 @@ def test_properties_under_any_event_sequence(evs, source, reel, rtf):
 
     lock.answer_internally = spy
     for ev in evs:
-        kind = ev[0]
-        if kind == "reply":
-            if lock.on_density(ev[1], ev[2], ev[3]) is None:
-                assert ev[1] == "sim#1" and math.isfinite(ev[3]) and ev[3] >= 0
-                accepted[ev[2]] = ev[3]
-        elif kind == "reply_open" and lock.open is not None:
-            if lock.on_density("sim#1", lock.open.number, ev[1]) is None:
-                accepted[lock.open.number] = ev[1]
-        elif kind == "pause":
-            lock.pause()
-            n = len(d.stepped)
-            d.pump(now)
-            d.pump(now + 10.0)
-            d.pump(now + 20.0)
-            assert len(d.stepped) <= n + 1  # at most the step already asked for completes (paced)
-            now += 20.0
-        elif kind == "resume":
-            lock.resume(now, d.k * DT)
-        elif kind == "reset":
-            lock.reset()
-        elif kind == "graph":
-            lock.graph(now, ev[1], ev[2])
-        elif kind == "tick":
-            now += ev[1]
-        elif kind == "source":
-            lock.set_source(ev[1])
-        elif kind == "command":
-            stamp = lock._awaiting if ev[2] and lock._awaiting is not None else 123
-            reason = lock.on_command(stamp, ev[1], now)
-            if reason is None:
-                assert math.isfinite(ev[1]) and abs(ev[1]) <= 10.0 and reel == "command"
+        now = _apply(lock, d, ev, now, accepted, reel)
         d.pump(now)
         if d.stepped:
             assert d.started_at is not None and d.started_at >= 0.5 + QUIET_S - 1e-12
