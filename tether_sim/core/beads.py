@@ -364,6 +364,67 @@ def _rigid_tension_n(sim: Any, la: float, lb: float) -> float:
     return float(extended.tension_scaled(0.0, y, q)) * sim.config.tension_scale_n_per_m
 
 
+def _rest_total(total_a: float, la: float, lb: float, t: float, a: float) -> float:
+    """Rest length of the whole tether at ``t`` on an arc that starts at ``a`` with ``total_a`` (m)."""
+    return total_a * math.exp(lb * (t - a)) if lb != 0.0 else total_a + la * (t - a)
+
+
+class _Arc:
+    """(B1)-(B2) on one arc for solve_ivp: right-hand side, sparse Jacobian, the chord's crossing event."""
+
+    def __init__(self, model: BeadModel, a: float, la: float, lb: float, total_a: float, xp: np.ndarray,
+                 rp: np.ndarray, kp: np.ndarray, buf: np.ndarray, jbuf: np.ndarray) -> None:
+        self.model, self.a, self.la, self.lb, self.total_a = model, a, la, lb, total_a
+        self.xp, self.rp, self.kp = xp, rp, kp
+        self.buf, self.jbuf = buf, jbuf
+        self.inv_m = 1.0 / model.masses_kg
+        self.ratio = model.mass_sub_kg / model.masses_kg[-1]
+        self.calls = 0
+
+    def fun(self, t: float, yy: np.ndarray) -> np.ndarray:
+        """dy/dPsi at ``t``, with the density and kappa interpolated between the step midpoints."""
+        m, n, a, la, lb, total_a = self.model, self.model.n, self.a, self.la, self.lb, self.total_a
+        self.calls += 1
+        r = float(np.interp(t, self.xp, self.rp))
+        kappa = float(np.interp(t, self.xp, self.kp))
+        if lb != 0.0:
+            tot = total_a * math.exp(lb * (t - a))
+            rate = lb * tot
+        else:
+            tot = total_a + la * (t - a)
+            rate = la
+        rest = m.rest_lengths(tot)
+        wy, wz_amp, u_off = m.wind
+        _rhs(t, yy, n, m.radius_m, self.inv_m, self.ratio, rest, rate, m.ea_n, m.damping(rest), m.omega_rad_s,
+             m.drag_scale_m_per_rho * r, m.tether_drag_per_rho * r, kappa, wy, wz_amp, u_off, m.hill, self.buf)
+        return self.buf.copy()
+
+    def jac(self, t: float, yy: np.ndarray) -> csc_matrix:
+        """The Jacobian of :meth:`fun` in y, sparse (SuperLU, no multithreaded dense LU on a shared machine)."""
+        m, la, lb = self.model, self.la, self.lb
+        tot = _rest_total(self.total_a, la, lb, t, self.a)
+        rest = m.rest_lengths(tot)
+        _jac(yy, m.n, m.radius_m, self.inv_m, rest, lb * tot if lb != 0.0 else la, m.ea_n, m.damping(rest),
+             m.omega_rad_s, m.hill, self.jbuf)
+        return csc_matrix(self.jbuf)
+
+    def radial(self, t: float, yy: np.ndarray) -> float:
+        """The subsatellite's radial x: the chord crosses the horizontal where it is 0."""
+        return float(yy[3 * self.model.n - 3])
+
+
+def _tensions(model: BeadModel, states: np.ndarray, rest_totals: list[float]) -> tuple[np.ndarray, int]:
+    """(tension of the subsatellite's segment at every sample (N), samples with a slack segment)."""
+    ten = np.empty(states.shape[0])
+    slack = 0
+    for i, st in enumerate(states):
+        rest = model.rest_lengths(rest_totals[i])
+        e = segment_lengths(st, model.n) - rest
+        ten[i] = max(0.0, model.ea_n * e[-1] / rest[-1])
+        slack += int(np.any(e <= 0.0))
+    return ten, slack
+
+
 def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
     """Integrate (B1)-(B2) over the run of ``sim`` arc by arc (between its switches), sampling at step ends.
 
@@ -380,9 +441,6 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
     total = sim.length_start_m
     y = model.initial_state(sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start, total,
                             la0 + lb0 * total, _rigid_tension_n(sim, la0, lb0))
-    inv_m = 1.0 / model.masses_kg
-    ratio = model.mass_sub_kg / model.masses_kg[-1]
-    wy, wz_amp, u_off = model.wind
     out_psi = [sim.psi_start]
     out_y = [y.copy()]
     out_rest = [total]
@@ -395,40 +453,11 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
         la, lb = sim.law_coefficients(a)
         total_a = total
         inside = (mids > a) & (mids < b)
-        xp, rp, kp = mids[inside], rho_steps[inside], kappa_steps[inside]
-
-        def fun(t: float, yy: np.ndarray, a: float = a, la: float = la, lb: float = lb, total_a: float = total_a,
-                xp: np.ndarray = xp, rp: np.ndarray = rp, kp: np.ndarray = kp) -> np.ndarray:
-            nonlocal calls
-            calls += 1
-            r = float(np.interp(t, xp, rp))
-            kappa = float(np.interp(t, xp, kp))
-            if lb != 0.0:
-                tot = total_a * math.exp(lb * (t - a))
-                rate = lb * tot
-            else:
-                tot = total_a + la * (t - a)
-                rate = la
-            rest = model.rest_lengths(tot)
-            _rhs(t, yy, n, model.radius_m, inv_m, ratio, rest, rate, model.ea_n, model.damping(rest),
-                 model.omega_rad_s, model.drag_scale_m_per_rho * r, model.tether_drag_per_rho * r, kappa, wy,
-                 wz_amp, u_off, model.hill, buf)
-            return buf.copy()
-
-        def jac(t: float, yy: np.ndarray, a: float = a, la: float = la, lb: float = lb,
-                total_a: float = total_a) -> np.ndarray:
-            tot = total_a * math.exp(lb * (t - a)) if lb != 0.0 else total_a + la * (t - a)
-            rest = model.rest_lengths(tot)
-            _jac(yy, n, model.radius_m, inv_m, rest, lb * tot if lb != 0.0 else la, model.ea_n,
-                 model.damping(rest), model.omega_rad_s, model.hill, jbuf)
-            return csc_matrix(jbuf)  # sparse: SuperLU, no multithreaded dense LU on a shared machine
-
-        def radial(t: float, yy: np.ndarray) -> float:
-            return float(yy[3 * n - 3])  # the chord crosses the horizontal where the subsatellite's x is 0
-
+        arc = _Arc(model, a, la, lb, total_a, mids[inside], rho_steps[inside], kappa_steps[inside], buf, jbuf)
         t_eval = pb[(pb > a + 1e-12) & (pb <= b + 1e-12)]
-        sol = solve_ivp(fun, (a, b), y, method="Radau", t_eval=t_eval, events=radial, rtol=RTOL, atol=ATOL_M,
-                        jac=jac)
+        sol = solve_ivp(arc.fun, (a, b), y, method="Radau", t_eval=t_eval, events=arc.radial, rtol=RTOL,
+                        atol=ATOL_M, jac=arc.jac)
+        calls += arc.calls
         if sol.status != 0:
             from tether_sim.core.simulation import IntegrationError
             raise IntegrationError(f"the bead tether's integration failed at Psi = {sol.t[-1]:.6g}: {sol.message}")
@@ -442,21 +471,15 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
             t = float(sol.t[k])
             out_psi.append(t)
             out_y.append(sol.y[:, k].copy())
-            out_rest.append(total_a * math.exp(lb * (t - a)) if lb != 0.0 else total_a + la * (t - a))
+            out_rest.append(_rest_total(total_a, la, lb, t, a))
             th = chord(sol.y[:, k], n)[0]
             theta_prev = theta_prev + math.remainder(th - theta_prev, 2.0 * math.pi)
         y = sol.y[:, -1].copy()
-        total = total_a * math.exp(lb * (b - a)) if lb != 0.0 else total_a + la * (b - a)
+        total = _rest_total(total_a, la, lb, b, a)
     states = np.array(out_y)
     chords = np.array([chord(st, n) for st in states])
     chords[:, 0] = np.unwrap(chords[:, 0])
-    ten = np.empty(states.shape[0])
-    slack = 0
-    for i, st in enumerate(states):
-        rest = model.rest_lengths(out_rest[i])
-        e = segment_lengths(st, n) - rest
-        ten[i] = max(0.0, model.ea_n * e[-1] / rest[-1])
-        slack += int(np.any(e <= 0.0))
+    ten, slack = _tensions(model, states, out_rest)
     return BeadRun(np.array(out_psi), chords, ten, states, np.array(out_rest), crossings, slack, calls)
 
 
