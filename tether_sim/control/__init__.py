@@ -20,7 +20,8 @@ from typing import Any, Mapping
 from tether_sim.config.run_config import RunConfig
 from tether_sim.config.schema import CONTROLLERS
 from tether_sim.errors import ParameterError
-from tether_sim.control.laws import ControlLaw, ReelLimits, RobustLaw, RuppLaw
+from tether_sim.control.laws import ControlLaw, ReelLimits, RuppLaw
+from tether_sim.control.robust import RobustLaw
 from tether_sim.control.mpc import MinMaxMPCLaw
 from tether_sim.control.sensing import SensedLaw
 

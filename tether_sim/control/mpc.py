@@ -30,7 +30,8 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
-from tether_sim.control.laws import TRACK_GAIN, RobustLaw, StateLike
+from tether_sim.control.laws import StateLike
+from tether_sim.control.robust import TRACK_GAIN, RobustLaw
 from tether_sim.control.periodic import _jacobians, _simulate
 from tether_sim.core.schedule import steps_in
 

@@ -30,7 +30,7 @@ the least peak to peak found is 3.6 deg (day thin) and 2.45 deg (day dense), and
 it needs all of the rate: at 0.18 m/s the same search finds 7.4 and 6.9 deg
 (:func:`tether_sim.control.uncertainty.schedule_floor`, with the robust law's band
 |theta - theta_r| <= 0.1 rad and C_i guard).
-:class:`~tether_sim.control.laws.RobustLaw` tracks this schedule.
+:class:`~tether_sim.control.robust.RobustLaw` tracks this schedule.
 """
 
 from __future__ import annotations

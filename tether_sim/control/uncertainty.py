@@ -85,7 +85,7 @@ def schedule_floor(rho_day: float, rho_night: float, overrides: Mapping[str, Any
     The least peak to peak the reel can hold against that pair within the law's limits (a local optimum of
     (P1)): a :class:`~tether_sim.control.periodic.PeriodicOrbit`, or None when none stays in the region.
     """
-    from tether_sim.control.laws import RobustLaw
+    from tether_sim.control.robust import RobustLaw
 
     params = load_scenario(scenario, {**(overrides or {}), "rho_day_kg_m3": rho_day,
                                       "rho_night_kg_m3": rho_night, "controller": "robust"})
