@@ -127,7 +127,8 @@ def main() -> None:
     print(f"numba cold compile (empty cache, fresh process): import {imp:.2f} s, first Simulation.run() "
           f"{c_run:.2f} s, first simulate_batch() {c_batch:.2f} s (not included below)")
 
-    from tether_sim.core.simulation import BATCH_STEP_DEG, Simulation, simulate_batch
+    from tether_sim.core.batch import BATCH_STEP_DEG, simulate_batch
+    from tether_sim.core.simulation import Simulation
 
     t0 = time.perf_counter()
     sim = Simulation.from_scenario("paper_fig4")

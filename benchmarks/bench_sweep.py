@@ -138,7 +138,7 @@ def main() -> int:
             if ij in pick_c:
                 err[name][0] = max(err[name][0], abs(fc - ref[0]))
         if ij in pick_q:
-            from tether_sim.core.simulation import simulate_batch
+            from tether_sim.core.batch import simulate_batch
 
             for s in results:
                 r = simulate_batch(np.array([psi1]), np.array([c1]), np.array([c2]), args.orbits, math.radians(s))

@@ -18,7 +18,8 @@ from tether_sim.studies.floquet import (
     segment_matrix,
 )
 from tether_sim.core.physics import shadow_angles
-from tether_sim.core.simulation import Simulation, simulate_batch
+from tether_sim.core.batch import simulate_batch
+from tether_sim.core.simulation import Simulation
 
 PSI1, PSI2 = shadow_angles(6378e3, 6538e3)  # h = 160 km
 

@@ -17,7 +17,9 @@ from scipy_reference import arc_bounds, reference, rhs
 
 from tether_sim.core.integrators import taylor as kernels
 from tether_sim.errors import ParameterError
-from tether_sim.core.simulation import IntegrationError, Simulation, simulate_batch
+from tether_sim.core.batch import simulate_batch
+from tether_sim.core.results import IntegrationError
+from tether_sim.core.simulation import Simulation
 
 
 @pytest.fixture(scope="module")

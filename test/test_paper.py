@@ -10,7 +10,9 @@ from scipy.interpolate import CubicHermiteSpline
 from scipy_reference import reference
 
 from tether_sim.core.physics import libration_frequency, steady_angle
-from tether_sim.core.simulation import Simulation, energy, simulate_batch
+from tether_sim.core.batch import simulate_batch
+from tether_sim.core.results import energy
+from tether_sim.core.simulation import Simulation
 
 RHO_2 = 1.04e-9
 

@@ -18,7 +18,8 @@ from scipy_reference import arc_bounds
 
 from tether_sim.core.integrators import taylor as kernels
 from tether_sim.core.schedule import arc_steps, next_switch
-from tether_sim.core.simulation import Simulation, simulate_batch
+from tether_sim.core.batch import simulate_batch
+from tether_sim.core.simulation import Simulation
 
 LD = np.longdouble
 PI_LD = LD("3.14159265358979323846264338327950288")

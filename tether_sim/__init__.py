@@ -37,14 +37,14 @@ __version__ = "0.1.0"
 
 _PUBLIC = {
     "Simulation": "tether_sim.core.simulation",
-    "SimResult": "tether_sim.core.simulation",
-    "Stepper": "tether_sim.core.simulation",
-    "State": "tether_sim.core.simulation",
-    "Crossing": "tether_sim.core.simulation",
-    "SlackEvent": "tether_sim.core.simulation",
-    "BatchResult": "tether_sim.core.simulation",
-    "simulate_batch": "tether_sim.core.simulation",
-    "IntegrationError": "tether_sim.core.simulation",
+    "SimResult": "tether_sim.core.results",
+    "Stepper": "tether_sim.core.stepper",
+    "State": "tether_sim.core.results",
+    "Crossing": "tether_sim.core.results",
+    "SlackEvent": "tether_sim.core.results",
+    "BatchResult": "tether_sim.core.results",
+    "simulate_batch": "tether_sim.core.batch",
+    "IntegrationError": "tether_sim.core.results",
     "Schedule": "tether_sim.core.schedule",
     "RunConfig": "tether_sim.config.run_config",
     "PARAMS": "tether_sim.config.schema",
@@ -65,17 +65,10 @@ if TYPE_CHECKING:
     from tether_sim.config.schema import PARAMS
     from tether_sim.control import make_controller
     from tether_sim.core.schedule import Schedule
-    from tether_sim.core.simulation import (
-        BatchResult,
-        Crossing,
-        IntegrationError,
-        SimResult,
-        SlackEvent,
-        State,
-        Stepper,
-        Simulation,
-        simulate_batch,
-    )
+    from tether_sim.core.batch import simulate_batch
+    from tether_sim.core.results import BatchResult, Crossing, IntegrationError, SimResult, SlackEvent, State
+    from tether_sim.core.simulation import Simulation
+    from tether_sim.core.stepper import Stepper
     from tether_sim.errors import ParameterError, TetherSimError
 
 

@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 
 from tether_sim.errors import ParameterError
-from tether_sim.core.simulation import SimResult, Simulation
+from tether_sim.core.results import SimResult
+from tether_sim.core.simulation import Simulation
 from tether_sim.cli.options import add_param_options, dump_json, output_path, params_from_args
 
 __all__ = ["NAME", "HELP", "add_arguments", "run", "report", "text_report", "write_csv"]

@@ -33,7 +33,8 @@ from tether_sim.control.metrics import SETTLE_ORBITS, closed_loop_metrics
 from tether_sim.control.periodic import _simulate, _step
 from tether_sim.control.uncertainty import DensityHistory
 from tether_sim.core.physics import TetherConfig
-from tether_sim.core.simulation import SimResult, Simulation
+from tether_sim.core.results import SimResult
+from tether_sim.core.simulation import Simulation
 
 __all__ = ["ClairvoyantBound", "clairvoyant_bound", "replay", "Replay"]
 

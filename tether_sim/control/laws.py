@@ -1,7 +1,7 @@
 """Reel-rate control laws: the classical Rupp-type law and the robust worst-case design (no ROS).
 
 A law is a callable ``law(state) -> dl/dt`` (m/s) taking the state at the
-START of a step (:class:`tether_sim.core.simulation.State`, or anything with its
+START of a step (:class:`tether_sim.core.results.State`, or anything with its
 attribute names) and returning the reel rate held over that step, as
 :meth:`Simulation.run(controller=...) <tether_sim.core.simulation.Simulation.run>`
 and the ``controller`` node call it.  Laws keep memory between calls (the

@@ -23,7 +23,8 @@ import numpy as np
 from tether_sim.config.run_config import RunConfig
 from tether_sim.core.density import DensityModel
 from tether_sim.config.scenario import load_scenario
-from tether_sim.core.simulation import SimResult, Simulation
+from tether_sim.core.results import SimResult
+from tether_sim.core.simulation import Simulation
 from tether_sim.control import make_controller
 from tether_sim.control.metrics import closed_loop_metrics
 

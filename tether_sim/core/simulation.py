@@ -1,4 +1,4 @@
-"""Library entry points: one run, a batch of runs, and a step-by-step stepper.
+"""One configured run of the library: :class:`Simulation`.
 
 >>> from tether_sim.core.simulation import Simulation
 >>> sim = Simulation.from_scenario("paper_fig4")
@@ -6,9 +6,12 @@
 >>> round(result.first_crossing.orbit, 4)
 8.5806
 
-All three use the same step schedule (arcs between switches cut into equal
-steps no longer than ``step_deg``) and the same density rule (the density at
-a step's midpoint, :meth:`DensityModel.step_density`).  The paper's model
+A run, its step-by-step :class:`~tether_sim.core.stepper.Stepper` and the
+batch of :mod:`tether_sim.core.batch` use the same step schedule
+(:mod:`tether_sim.core.schedule`: arcs between switches cut into equal steps no
+longer than ``step_deg``) and the same density rule (the density at a step's
+midpoint, :meth:`DensityModel.step_density`); the results are the classes of
+:mod:`tether_sim.core.results`.  The paper's model
 (constant length, in-plane, paper drag) is integrated by the Taylor-series
 kernel of :mod:`tether_sim.core.integrators.taylor`; a step with a reel rate, out-of-plane
 motion or a beyond-the-paper drag by the RK8 integrator of
@@ -19,7 +22,6 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -30,14 +32,13 @@ from tether_sim.core.density import DensityModel, inverse_scale_height, make_mod
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
 from tether_sim.core.physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
-from tether_sim.core.reel import ReelActuator
+from tether_sim.core.results import Crossing, IntegrationError, SimResult, SlackEvent, State
 from tether_sim.core.schedule import Schedule, is_extended, length_limit_psi, next_switch, run_schedule
+from tether_sim.core.stepper import Stepper
 from tether_sim.core.tether import TetherPhysics
-from tether_sim.errors import ParameterError, TetherSimError
+from tether_sim.errors import ParameterError
 
-__all__ = ["Crossing", "SlackEvent", "State", "SimResult", "Simulation", "Stepper", "BatchResult",
-           "simulate_batch", "BATCH_STEP_DEG", "energy", "jacobi_integral", "IntegrationError", "MAX_SAMPLES",
-           "MIN_SUBSATELLITE_ALTITUDE_M"]
+__all__ = ["Simulation", "MAX_SAMPLES", "MIN_SUBSATELLITE_ALTITUDE_M", "MAX_EXTENDED_STEPS"]
 
 MAX_SAMPLES = 20_000_000
 """Largest number of recorded samples a run may ask for (160 MB per array); more is a ParameterError."""
@@ -46,168 +47,6 @@ MIN_SUBSATELLITE_ALTITUDE_M = 80_000.0
 density and a rigid tether describe nothing; a run whose tether reaches lower is refused."""
 MAX_EXTENDED_STEPS = 2_000_000
 """Largest schedule of the extended model (about 1 GB of state, schedule and parameters at the limit)."""
-
-
-class IntegrationError(TetherSimError):
-    """The integration produced a non-finite state (never returned as a silent NaN)."""
-
-    def __init__(self, message: str):
-        self.field = "integration"
-        ValueError.__init__(self, message)  # the message names what went wrong itself (like BagError)
-
-
-def energy(theta: np.ndarray | float, theta_prime: np.ndarray | float) -> np.ndarray:
-    """Drag-free energy integral 0.5 theta'^2 + 1.5 sin^2 theta (theta' = dtheta/dPsi)."""
-    return np.asarray(0.5 * np.asarray(theta_prime) ** 2 + 1.5 * np.sin(theta) ** 2)
-
-
-def jacobi_integral(theta: np.ndarray | float, theta_prime: np.ndarray | float, phi: np.ndarray | float,
-                    phi_prime: np.ndarray | float) -> np.ndarray:
-    """Jacobi integral of (E1)-(E2) per l^2 (constant length, no drag): conserved.
-
-    J = 1/2 (phi'^2 + cos^2 phi theta'^2) - 3/2 cos^2 phi cos^2 theta + 1/2 sin^2 phi; at phi = 0 it is
-    :func:`energy` - 3/2.
-    """
-    cp2 = np.cos(phi) ** 2
-    return np.asarray(0.5 * (np.asarray(phi_prime) ** 2 + cp2 * np.asarray(theta_prime) ** 2)
-                      - 1.5 * cp2 * np.cos(theta) ** 2 + 0.5 * np.sin(phi) ** 2)
-
-
-@dataclass(frozen=True)
-class State:
-    """The state of a run at one instant (the controller's input, the ROS joint state)."""
-
-    psi_rad: float
-    """True anomaly, rad (unwrapped)."""
-    time_s: float
-    """Simulated time since the start of the run, s."""
-    theta_rad: float
-    """In-plane angle from the local vertical, rad (positive: the subsatellite trails)."""
-    theta_rate_rad_s: float
-    """dtheta/dt, rad/s."""
-    phi_rad: float
-    """Out-of-plane angle, rad."""
-    phi_rate_rad_s: float
-    """dphi/dt, rad/s."""
-    length_m: float
-    """Tether length l, m."""
-    length_rate_m_s: float
-    """dl/dt, m/s (of the step that ended here; at the start, of the first step's law)."""
-    tension_n: float
-    """Tether tension (Eq. E3), N; <= 0 means slack."""
-
-
-@dataclass(frozen=True)
-class Crossing:
-    """One crossing of the local horizontal (theta = +-90 deg + k 180 deg)."""
-
-    psi_rad: float
-    """True anomaly at the crossing, rad (unwrapped: grows by 2 pi per orbit)."""
-    orbit: float
-    """Orbits since the start of the run (Psi - Psi_start) / 2 pi."""
-    time_s: float
-    """Simulated time since the start of the run, s."""
-    theta_rad: float
-    """The horizontal crossed, rad (pi/2 or -pi/2 for the first crossing)."""
-    theta_rate_rad_s: float
-    """dtheta/dt at the crossing, rad/s."""
-
-    @property
-    def direction(self) -> int:
-        """+1 when theta increases through the horizontal, -1 when it decreases."""
-        return 1 if self.theta_rate_rad_s > 0 else -1
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"orbit": self.orbit, "orbit_number": int(math.floor(self.orbit)) + 1, "psi_rad": self.psi_rad,
-                "time_s": self.time_s, "theta_rad": self.theta_rad, "theta_rate_rad_s": self.theta_rate_rad_s,
-                "direction": self.direction}
-
-
-@dataclass(frozen=True)
-class SlackEvent:
-    """The tether went slack (tension reached 0): the run stops there (the rigid-tether model ends)."""
-
-    psi_rad: float
-    orbit: float
-    time_s: float
-    theta_rad: float
-    theta_rate_rad_s: float
-    length_m: float
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"orbit": self.orbit, "psi_rad": self.psi_rad, "time_s": self.time_s, "theta_rad": self.theta_rad,
-                "theta_rate_rad_s": self.theta_rate_rad_s, "length_m": self.length_m}
-
-
-Event = Crossing | SlackEvent
-
-
-@dataclass
-class SimResult:
-    """Samples at every step end (index 0: the initial state) and every horizontal crossing."""
-
-    psi: np.ndarray
-    theta: np.ndarray
-    theta_prime: np.ndarray
-    omega_rad_s: float
-    psi_start: float
-    crossings: list[Crossing] = field(default_factory=list)
-    max_abs_theta: float = math.nan
-    """Largest |theta| of the run, rad, including turning points inside steps (not only the samples)."""
-    phi: np.ndarray | None = None
-    """Out-of-plane angle of every sample, rad (zeros for an in-plane run)."""
-    phi_prime: np.ndarray | None = None
-    """dphi/dPsi of every sample."""
-    length_m: np.ndarray | None = None
-    """Tether length of every sample, m."""
-    length_rate_m_s: np.ndarray | None = None
-    """dl/dt of every sample, m/s (the law of the step ending at the sample; sample 0: the first step's)."""
-    tension_values: np.ndarray | None = None
-    """Tether tension of every sample, N (Eq. E3); None until :attr:`tension_n` computes it."""
-    slack_events: list[SlackEvent] = field(default_factory=list)
-    """The slack event that ended the run (empty: the tether stayed taut)."""
-    tension_fn: Callable[[], np.ndarray] | None = field(default=None, repr=False, compare=False)
-    """Computes the tensions on first use (the paper path: a run costs nothing for them)."""
-
-    @property
-    def tension_n(self) -> np.ndarray:
-        """Tether tension of every sample, N (Eq. E3)."""
-        if self.tension_values is None:
-            self.tension_values = self.tension_fn() if self.tension_fn is not None else np.full(self.psi.size,
-                                                                                                 math.nan)
-        return self.tension_values
-
-    def __post_init__(self) -> None:
-        n = self.psi.size
-        if self.phi is None:
-            self.phi = np.zeros(n)
-        if self.phi_prime is None:
-            self.phi_prime = np.zeros(n)
-
-    @property
-    def phi_rate(self) -> np.ndarray:
-        """dphi/dt of every sample, rad/s."""
-        assert self.phi_prime is not None
-        return self.phi_prime * self.omega_rad_s
-
-    @property
-    def time_s(self) -> np.ndarray:
-        """Simulated time of every sample, s."""
-        return (self.psi - self.psi_start) / self.omega_rad_s
-
-    @property
-    def orbit(self) -> np.ndarray:
-        """Orbits since the start for every sample."""
-        return (self.psi - self.psi_start) / TWO_PI
-
-    @property
-    def theta_rate(self) -> np.ndarray:
-        """dtheta/dt of every sample, rad/s."""
-        return self.theta_prime * self.omega_rad_s
-
-    @property
-    def first_crossing(self) -> Crossing | None:
-        return self.crossings[0] if self.crossings else None
 
 
 class Simulation:
@@ -549,255 +388,3 @@ class Simulation:
         return Stepper(self)
 
 
-class Stepper:
-    """Advance one run one step at a time, with the density of each step supplied from outside.
-
-    The schedule and the arithmetic are those of :meth:`Simulation.run`:
-    ``peek()`` says where the next step starts and ends, ``advance(rho)``
-    integrates it with density ``rho`` (kg/m^3) and returns the events
-    (crossings of the horizontal, a slack tether) it contained;
-    ``advance(rho, length_rate_cmd_m_s)`` holds a commanded reel rate over
-    the step instead of the scenario's length law (clipped at the length
-    limits).  A paper-model step (in-plane, constant length) is a Taylor
-    step of :mod:`tether_sim.core.integrators.taylor`; any other an RK8 step of
-    :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack tether)
-    ``done`` is true and ``advance`` raises, as scipy's solvers do.
-    """
-
-    CAPACITY = 4096  # events one step can report (a fast rotor crosses at most once per substep)
-
-    def __init__(self, sim: Simulation):
-        self.sim = sim
-        self._u = np.empty(kernels.ORDER_MAX + 2)
-        self._s = np.empty(kernels.ORDER_MAX + 2)
-        self._c = np.empty(kernels.ORDER_MAX + 2)
-        self._cx = [np.empty(2) for _ in range(3)]
-        self._x = [np.empty(self.CAPACITY) for _ in range(3)]
-        self._ex = [np.empty(64), np.empty(64, dtype=np.int64), np.empty(64), np.empty(64)]
-        self._work = np.empty((12, dynamics.NSTATE))
-        self._ws = np.empty((5, dynamics.NSTATE))
-        self.reel = ReelActuator.from_params(sim.params)  # (R1): what the winch makes of a commanded rate
-        # the adaptive steps of a two-level density (those of Simulation.run): the step covering the next
-        # sample, and its crossings not yet reported (a step may span several samples)
-        self._adaptive = not sim.extended and sim.model.width_rad == 0.0
-        self._st = np.zeros(8)
-        self._cbuf = np.empty((3, kernels.CROSS_ROOM))
-        self.reset()
-
-    def reset(self) -> None:
-        """Back to the initial state."""
-        s = self.sim
-        self.psi = s.psi_start
-        self.theta = s.theta_start
-        self.theta_prime = s.theta_prime_start
-        self.phi = s.phi_start
-        self.phi_prime = s.phi_prime_start
-        self.length_m = s.length_start_m
-        la, lb = s.law_coefficients(s.psi_start)
-        self.length_prime = la + lb * self.length_m
-        self.reel.reset(self.length_prime * s.config.omega_rad_s)
-        self.steps = 0
-        self.slack: SlackEvent | None = None
-        self.max_abs_theta = abs(self.theta)
-        self._ad_valid = False
-        self._pending: list[tuple[float, float, float]] = []
-        a, b = self.peek() if not self.done else (self.psi, self.psi)
-        self.tension_n = self._tension(self.sim.model.step_density(a, b), la, lb)
-
-    def _tension(self, rho: float, la: float, lb: float) -> float:
-        q = self.sim.step_q(self.psi, self.psi, rho, la, lb)
-        y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
-        return float(dynamics.tension_scaled(0.0, y, q)) * self.sim.config.tension_scale_n_per_m
-
-    @property
-    def done(self) -> bool:
-        return bool(self.slack is not None or self.psi >= self.sim.psi_end - kernels.SNAP)
-
-    @property
-    def time_s(self) -> float:
-        """Simulated time of the current state, s."""
-        return (self.psi - self.sim.psi_start) / self.sim.config.omega_rad_s
-
-    @property
-    def state(self) -> State:
-        """The current state."""
-        om = self.sim.config.omega_rad_s
-        return State(self.psi, self.time_s, self.theta, self.theta_prime * om, self.phi, self.phi_prime * om,
-                     self.length_m, self.length_prime * om, self.tension_n)
-
-    def _row(self) -> list[float]:
-        om = self.sim.config.omega_rad_s
-        return [self.psi, self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m,
-                self.length_prime * om, self.tension_n]
-
-    def peek(self) -> tuple[float, float]:
-        """(psi at the start, psi at the end) of the next step, rad (the run's :class:`Schedule`)."""
-        sched = self.sim.schedule
-        return sched.interval(min(self.steps, sched.n_steps - 1)) if sched.n_steps else (self.psi, self.psi)
-
-    def _segments(self, h: float, cmd: float) -> list[tuple[float, float]]:
-        """(length of Psi, la) pieces of a commanded step: the command, then 0 once a length limit is reached."""
-        la = cmd / self.sim.config.omega_rad_s
-        lim = self.sim.length_max_m if la > 0 else self.sim.length_min_m
-        if la == 0.0:
-            return [(h, 0.0)]
-        room = (lim - self.length_m) / la  # Psi until the limit (<= 0: already there)
-        if room <= 1e-12 * h:
-            return [(h, 0.0)]
-        if room >= h:
-            return [(h, la)]
-        return [(room, la), (h - room, 0.0)]
-
-    def _adaptive_advance(self, c: float, psi_a: float, psi_b: float, found: list[Event]) -> None:
-        """The samples of :func:`kernels.run_adaptive`, one at a time: its very steps and polynomials.
-
-        A step begins the arc at its first sample (or again when C differs from the step's, e.g. after a
-        reel command changed the length); crossings are reported with the sample interval holding them.
-        """
-        st, x = self._st, self._x
-        sched = self.sim.schedule
-        arc = sched.arc_of_step(self.steps)
-        b = sched.arc(arc)[1]
-        if not self._ad_valid or self.steps == sched.first_step(arc) or st[kernels.AD_C] != c:
-            st[kernels.AD_MAX] = self.max_abs_theta
-            nx = kernels.adaptive_begin(st, self._u, self._s, self._c, self._cbuf, psi_a, self.theta,
-                                        self.theta_prime, c, b, *x, 0)
-            self._pending += [(x[0][i], x[1][i], x[2][i]) for i in range(min(nx, self.CAPACITY))]
-            self._ad_valid = True
-        th, w, nx = kernels.adaptive_to(st, self._u, self._s, self._c, self._cbuf, psi_b, b, *x, 0)
-        self._pending += [(x[0][i], x[1][i], x[2][i]) for i in range(min(nx, self.CAPACITY))]
-        if self._pending:
-            end = psi_b >= b
-            due = [p for p in self._pending if end or p[0] <= psi_b]
-            self._pending = [p for p in self._pending if not (end or p[0] <= psi_b)]
-            found += [self.sim._crossing(*p) for p in due]
-        self.theta, self.theta_prime = float(th), float(w)
-        self.max_abs_theta = float(st[kernels.AD_MAX])
-
-    def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
-        """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
-
-        ``length_rate_cmd_m_s``: a commanded reel rate dl/dt (m/s), held over the step (None: the scenario's
-        length law).
-        """
-        if self.done:
-            raise RuntimeError("Stepper.advance after the run is done (end reached or tether slack): reset() first")
-        if rho < 0 or not math.isfinite(rho):
-            raise ParameterError("density", f"must be a finite density >= 0 kg/m^3, got {rho!r}")
-        if length_rate_cmd_m_s is not None and not math.isfinite(length_rate_cmd_m_s):
-            raise ParameterError("length_rate_cmd_m_s", f"must be a finite reel rate, got {length_rate_cmd_m_s!r}")
-        sim = self.sim
-        psi_a, psi_b = self.peek()
-        # the Taylor kernel steps by its arc's equal step, the extended model from psi_a to psi_b (as their runs do)
-        h = psi_b - psi_a if sim.extended else sim.schedule.arc_step(self.steps)
-        if length_rate_cmd_m_s is None:
-            segments = [(h, *sim.law_coefficients(psi_a))]
-        else:
-            rate = self.reel.apply(float(length_rate_cmd_m_s), h / sim.config.omega_rad_s)
-            segments = [(hh, la, 0.0) for hh, la in self._segments(h, rate)]
-            if len(segments) > 1 or (rate != 0.0 and segments[0][1] == 0.0):
-                self.reel.stop()  # a length limit stopped the reel within the step
-        taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
-                  and self.phi == 0.0 and self.phi_prime == 0.0)
-        found: list[Event] = []
-        if taylor and self._adaptive:
-            c = sim.config.drag_parameter_at_length(rho, self.length_m)
-            self._adaptive_advance(c, psi_a, psi_b, found)
-            la = lb = 0.0
-        elif taylor:
-            c = sim.config.drag_parameter_at_length(rho, self.length_m)
-            th1, w1, nx, self.max_abs_theta = kernels.taylor_step(self.theta, self.theta_prime, c, h,
-                                                                  kernels.order_for(h), psi_a, self._u,
-                                                                  self._s, self._c, *self._cx, *self._x, 0,
-                                                                  self.max_abs_theta)
-            found += [sim._crossing(self._x[0][i], self._x[1][i], self._x[2][i])
-                      for i in range(min(nx, self.CAPACITY))]
-            self.theta, self.theta_prime = float(th1), float(w1)
-            la = lb = 0.0
-        else:
-            self._ad_valid = False
-            y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
-            x0 = psi_a
-            la = lb = 0.0
-            for hh, la, lb in segments:
-                q = sim.step_q(x0, x0 + hh, rho, la, lb)
-                try:
-                    m, stop = dynamics.advance(y, x0, hh, q, *self._ex, self._work, self._ws)
-                except ValueError as exc:  # dynamics.SPIN_UP_MESSAGE: the substep bound
-                    raise IntegrationError(str(exc)) from None
-                for i in range(m):
-                    if self._ex[1][i] == dynamics.KIND_CROSSING:
-                        found.append(sim._crossing(x0 + self._ex[0][i], self._ex[2][i], self._ex[3][i]))
-                if stop >= 0.0:
-                    psi_b = x0 + stop
-                    self.slack = sim._slack(psi_b, float(y[1]), float(y[0]), float(y[4]))
-                    found.append(self.slack)
-                    break
-                x0 += hh
-            self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in y)
-            self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
-            if not all(math.isfinite(v) for v in y):
-                raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
-        self.length_prime = la + lb * self.length_m
-        self.psi = psi_b
-        self.steps += 1
-        self.tension_n = self._tension(rho, la, lb)
-        return found
-
-
-@dataclass
-class BatchResult:
-    """Per-parameter-set results of :func:`simulate_batch` (arrays of one length)."""
-
-    first_crossing_psi: np.ndarray
-    """True anomaly of the first horizontal crossing, rad (NaN: none)."""
-    first_crossing_orbit: np.ndarray
-    """Orbits from the start to the first crossing (NaN: none)."""
-    n_crossings: np.ndarray
-    theta_end: np.ndarray
-    theta_prime_end: np.ndarray
-    max_abs_theta: np.ndarray
-    """Largest |theta| over the run, rad."""
-
-
-BATCH_STEP_DEG = 10.0
-"""Default step of :func:`simulate_batch`, deg: the Taylor order rule keeps the truncation below 1e-17 per
-step up to it (order 26 at 10 deg), so the accuracy is that of 2 deg (benchmarks/bench_core.py measures both)
-at about half the cost; at 30 deg the order cap (36) no longer holds the bound."""
-BATCH_STEP_RAD = math.radians(BATCH_STEP_DEG)
-
-
-def simulate_batch(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orbits: float | np.ndarray,
-                   step_rad: float | np.ndarray = BATCH_STEP_RAD, *, theta0: np.ndarray | None = None,
-                   theta_prime0: np.ndarray | float = 0.0, psi0: np.ndarray | None = None,
-                   width_rad: np.ndarray | float = 0.0, threads: bool = True) -> BatchResult:
-    """Many runs at once, each with its own switch angle and drag parameters (compiled loop).
-
-    Defaults are the paper's initial condition: ``psi0 = -psi1``,
-    ``theta0 = asin(C_day / 3)``, ``theta' = 0``.  Any C >= 3 is an error.
-    ``threads`` spreads the trajectories over the cores (numba threads; same
-    numbers); pass False inside worker processes or threads of your own.
-    """
-    psi1 = np.asarray(psi1, dtype=float)
-    shape = psi1.shape
-    flat = [np.broadcast_to(np.asarray(x, dtype=float), shape).ravel().copy()
-            for x in (psi1, c_day, c_night, orbits, step_rad, theta_prime0, width_rad)]
-    psi1f, cdf, cnf, orbf, stepf, wf, widthf = flat
-    if np.any(cdf >= 3) or np.any(cnf >= 3):
-        raise ParameterError("rho", "a parameter set has C_i >= 3: no steady state (drag beats gravity gradient)")
-    if np.any(stepf <= 0):
-        raise ParameterError("step_deg", "must be > 0")
-    p0 = -psi1f if psi0 is None else np.broadcast_to(np.asarray(psi0, float), shape).ravel().copy()
-    if theta0 is None:  # math.asin, as Simulation does, so a batch member is bit-identical to a single run
-        th0 = np.array([math.asin(c / 3.0) for c in cdf])
-    else:
-        th0 = np.broadcast_to(np.asarray(theta0, float), shape).ravel().copy()
-    pend = p0 + kernels.TWO_PI * orbf
-    k = psi1f.size
-    out = [np.empty(k) for _ in range(5)]
-    ncross = np.empty(k, dtype=np.int64)
-    kernel = kernels.run_batch_threads if threads and k > 1 else kernels.run_batch
-    kernel(th0, wf, p0, pend, psi1f, cdf, cnf, widthf, stepf, out[0], ncross, out[1], out[2], out[3])
-    first_psi, th_end, w_end, mx = out[0], out[1], out[2], out[3]
-    return BatchResult(first_psi.reshape(shape), ((first_psi - p0) / kernels.TWO_PI).reshape(shape),
-                       ncross.reshape(shape), th_end.reshape(shape), w_end.reshape(shape), mx.reshape(shape))

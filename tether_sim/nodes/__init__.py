@@ -5,7 +5,9 @@ controller), ``density_model`` (atmosphere authority), ``monitor`` (horizontal c
 out-of-plane angle, diagnostics), ``controller`` (reel-rate commands of a control law), ``scene``
 (the 3D MarkerArray scene), ``foxglove_bridge`` (the Foxglove WebSocket server), ``recorder`` (MCAP
 bags) and ``replay`` (bags back onto their topics); ``bringup`` runs several of them in one process.
-The ROS-free logic of each lives in the module of the same name under :mod:`tether_sim.protocol`.
+The ROS-free logic of the simulator, monitor, controller, recorder, scene and foxglove_bridge lives in
+the module of the same name under :mod:`tether_sim.protocol` (the density model's is the core's
+:mod:`tether_sim.core.density`, the replay's the bag reader of :mod:`tether_sim.bag`).
 QoS profiles come from :mod:`tether_sim.nodes.qos` (derived from :mod:`tether_sim.topics`);
 parameters are declared and validated from the schema by :mod:`tether_sim.nodes.params`.
 

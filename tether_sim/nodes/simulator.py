@@ -34,7 +34,9 @@ from std_srvs.srv import Trigger
 from tether_sim.core.physics import TWO_PI
 from tether_sim.protocol.simulator import ActionKind, Lockstep, LockstepConfig, Request, scenario_document
 from tether_sim.errors import TetherSimError
-from tether_sim.core.simulation import Simulation, SlackEvent, Stepper
+from tether_sim.core.results import SlackEvent
+from tether_sim.core.simulation import Simulation
+from tether_sim.core.stepper import Stepper
 from tether_sim.topics import JOINT_NAMES
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (

@@ -33,7 +33,7 @@ THETA, PHI, LENGTH = "in_plane_libration", "out_of_plane_libration", "tether_len
 
 @dataclass(frozen=True)
 class SampleState:
-    """The law's view of one sample (the attribute names of :class:`tether_sim.core.simulation.State`)."""
+    """The law's view of one sample (the attribute names of :class:`tether_sim.core.results.State`)."""
 
     psi_rad: float
     time_s: float

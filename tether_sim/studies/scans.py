@@ -29,7 +29,7 @@ from tether_sim.core.physics import (
     resonance_altitude_km,
 )
 from tether_sim.config.schema import PARAM_BY_NAME
-from tether_sim.core.simulation import simulate_batch
+from tether_sim.core.batch import simulate_batch
 
 __all__ = ["sensitivity_scan", "sensitivity_report", "cut_scan", "cut_report", "intervals", "resonance_report",
            "RESONANCE_SEARCH_KM", "MAX_SCAN_POINTS"]

@@ -2,7 +2,7 @@
 
 Every grid point is one run of Eq. (1) from the paper's initial condition
 (Psi = -Psi1, theta = theta_01, theta' = 0) for ``orbits`` orbits, on the
-compiled batch core (:func:`tether_sim.core.simulation.simulate_batch`).  The
+compiled batch core (:func:`tether_sim.core.batch.simulate_batch`).  The
 points are cut into chunks that run in this process, in local worker
 processes (``workers``) or on a dask.distributed cluster
 (``dask_scheduler``); every point is independent, so the numbers do not

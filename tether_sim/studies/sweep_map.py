@@ -22,7 +22,7 @@ from tether_sim.config.schema import validate
 from tether_sim.errors import ParameterError
 from tether_sim.core.density import DEFAULT_SCALE_HEIGHT_KM
 from tether_sim.core.physics import libration_frequency, required_ballistic
-from tether_sim.core.simulation import simulate_batch
+from tether_sim.core.batch import simulate_batch
 from tether_sim.errors import clip
 
 __all__ = ["SweepResult", "run_chunk", "STATUS_NO_CROSSING", "STATUS_CROSSED", "STATUS_NO_STEADY_STATE",

@@ -1,0 +1,220 @@
+"""Advance one run one step at a time, with the density of each step given from outside (the ROS simulator's path).
+
+The steps are those of the run's :class:`~tether_sim.core.schedule.Schedule` and the arithmetic that of
+:meth:`Simulation.run <tether_sim.core.simulation.Simulation.run>`, so a ROS run and a library run give the same
+numbers (test_dynamics.py, test_integrator.py).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from tether_sim.core.integrators import extended as dynamics
+from tether_sim.core.integrators import taylor as kernels
+from tether_sim.core.reel import ReelActuator
+from tether_sim.core.results import Event, IntegrationError, SlackEvent, State
+from tether_sim.errors import ParameterError
+
+if TYPE_CHECKING:
+    from tether_sim.core.simulation import Simulation
+
+__all__ = ["Stepper"]
+
+
+class Stepper:
+    """Advance one run one step at a time, with the density of each step supplied from outside.
+
+    The schedule and the arithmetic are those of :meth:`Simulation.run`:
+    ``peek()`` says where the next step starts and ends, ``advance(rho)``
+    integrates it with density ``rho`` (kg/m^3) and returns the events
+    (crossings of the horizontal, a slack tether) it contained;
+    ``advance(rho, length_rate_cmd_m_s)`` holds a commanded reel rate over
+    the step instead of the scenario's length law (clipped at the length
+    limits).  A paper-model step (in-plane, constant length) is a Taylor
+    step of :mod:`tether_sim.core.integrators.taylor`; any other an RK8 step of
+    :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack tether)
+    ``done`` is true and ``advance`` raises, as scipy's solvers do.
+    """
+
+    CAPACITY = 4096  # events one step can report (a fast rotor crosses at most once per substep)
+
+    def __init__(self, sim: Simulation):
+        self.sim = sim
+        self._u = np.empty(kernels.ORDER_MAX + 2)
+        self._s = np.empty(kernels.ORDER_MAX + 2)
+        self._c = np.empty(kernels.ORDER_MAX + 2)
+        self._cx = [np.empty(2) for _ in range(3)]
+        self._x = [np.empty(self.CAPACITY) for _ in range(3)]
+        self._ex = [np.empty(64), np.empty(64, dtype=np.int64), np.empty(64), np.empty(64)]
+        self._work = np.empty((12, dynamics.NSTATE))
+        self._ws = np.empty((5, dynamics.NSTATE))
+        self.reel = ReelActuator.from_params(sim.params)  # (R1): what the winch makes of a commanded rate
+        # the adaptive steps of a two-level density (those of Simulation.run): the step covering the next
+        # sample, and its crossings not yet reported (a step may span several samples)
+        self._adaptive = not sim.extended and sim.model.width_rad == 0.0
+        self._st = np.zeros(8)
+        self._cbuf = np.empty((3, kernels.CROSS_ROOM))
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial state."""
+        s = self.sim
+        self.psi = s.psi_start
+        self.theta = s.theta_start
+        self.theta_prime = s.theta_prime_start
+        self.phi = s.phi_start
+        self.phi_prime = s.phi_prime_start
+        self.length_m = s.length_start_m
+        la, lb = s.law_coefficients(s.psi_start)
+        self.length_prime = la + lb * self.length_m
+        self.reel.reset(self.length_prime * s.config.omega_rad_s)
+        self.steps = 0
+        self.slack: SlackEvent | None = None
+        self.max_abs_theta = abs(self.theta)
+        self._ad_valid = False
+        self._pending: list[tuple[float, float, float]] = []
+        a, b = self.peek() if not self.done else (self.psi, self.psi)
+        self.tension_n = self._tension(self.sim.model.step_density(a, b), la, lb)
+
+    def _tension(self, rho: float, la: float, lb: float) -> float:
+        q = self.sim.step_q(self.psi, self.psi, rho, la, lb)
+        y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
+        return float(dynamics.tension_scaled(0.0, y, q)) * self.sim.config.tension_scale_n_per_m
+
+    @property
+    def done(self) -> bool:
+        return bool(self.slack is not None or self.psi >= self.sim.psi_end - kernels.SNAP)
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time of the current state, s."""
+        return (self.psi - self.sim.psi_start) / self.sim.config.omega_rad_s
+
+    @property
+    def state(self) -> State:
+        """The current state."""
+        om = self.sim.config.omega_rad_s
+        return State(self.psi, self.time_s, self.theta, self.theta_prime * om, self.phi, self.phi_prime * om,
+                     self.length_m, self.length_prime * om, self.tension_n)
+
+    def _row(self) -> list[float]:
+        om = self.sim.config.omega_rad_s
+        return [self.psi, self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m,
+                self.length_prime * om, self.tension_n]
+
+    def peek(self) -> tuple[float, float]:
+        """(psi at the start, psi at the end) of the next step, rad (the run's :class:`Schedule`)."""
+        sched = self.sim.schedule
+        return sched.interval(min(self.steps, sched.n_steps - 1)) if sched.n_steps else (self.psi, self.psi)
+
+    def _segments(self, h: float, cmd: float) -> list[tuple[float, float]]:
+        """(length of Psi, la) pieces of a commanded step: the command, then 0 once a length limit is reached."""
+        la = cmd / self.sim.config.omega_rad_s
+        lim = self.sim.length_max_m if la > 0 else self.sim.length_min_m
+        if la == 0.0:
+            return [(h, 0.0)]
+        room = (lim - self.length_m) / la  # Psi until the limit (<= 0: already there)
+        if room <= 1e-12 * h:
+            return [(h, 0.0)]
+        if room >= h:
+            return [(h, la)]
+        return [(room, la), (h - room, 0.0)]
+
+    def _adaptive_advance(self, c: float, psi_a: float, psi_b: float, found: list[Event]) -> None:
+        """The samples of :func:`kernels.run_adaptive`, one at a time: its very steps and polynomials.
+
+        A step begins the arc at its first sample (or again when C differs from the step's, e.g. after a
+        reel command changed the length); crossings are reported with the sample interval holding them.
+        """
+        st, x = self._st, self._x
+        sched = self.sim.schedule
+        arc = sched.arc_of_step(self.steps)
+        b = sched.arc(arc)[1]
+        if not self._ad_valid or self.steps == sched.first_step(arc) or st[kernels.AD_C] != c:
+            st[kernels.AD_MAX] = self.max_abs_theta
+            nx = kernels.adaptive_begin(st, self._u, self._s, self._c, self._cbuf, psi_a, self.theta,
+                                        self.theta_prime, c, b, *x, 0)
+            self._pending += [(x[0][i], x[1][i], x[2][i]) for i in range(min(nx, self.CAPACITY))]
+            self._ad_valid = True
+        th, w, nx = kernels.adaptive_to(st, self._u, self._s, self._c, self._cbuf, psi_b, b, *x, 0)
+        self._pending += [(x[0][i], x[1][i], x[2][i]) for i in range(min(nx, self.CAPACITY))]
+        if self._pending:
+            end = psi_b >= b
+            due = [p for p in self._pending if end or p[0] <= psi_b]
+            self._pending = [p for p in self._pending if not (end or p[0] <= psi_b)]
+            found += [self.sim._crossing(*p) for p in due]
+        self.theta, self.theta_prime = float(th), float(w)
+        self.max_abs_theta = float(st[kernels.AD_MAX])
+
+    def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
+        """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
+
+        ``length_rate_cmd_m_s``: a commanded reel rate dl/dt (m/s), held over the step (None: the scenario's
+        length law).
+        """
+        if self.done:
+            raise RuntimeError("Stepper.advance after the run is done (end reached or tether slack): reset() first")
+        if rho < 0 or not math.isfinite(rho):
+            raise ParameterError("density", f"must be a finite density >= 0 kg/m^3, got {rho!r}")
+        if length_rate_cmd_m_s is not None and not math.isfinite(length_rate_cmd_m_s):
+            raise ParameterError("length_rate_cmd_m_s", f"must be a finite reel rate, got {length_rate_cmd_m_s!r}")
+        sim = self.sim
+        psi_a, psi_b = self.peek()
+        # the Taylor kernel steps by its arc's equal step, the extended model from psi_a to psi_b (as their runs do)
+        h = psi_b - psi_a if sim.extended else sim.schedule.arc_step(self.steps)
+        if length_rate_cmd_m_s is None:
+            segments = [(h, *sim.law_coefficients(psi_a))]
+        else:
+            rate = self.reel.apply(float(length_rate_cmd_m_s), h / sim.config.omega_rad_s)
+            segments = [(hh, la, 0.0) for hh, la in self._segments(h, rate)]
+            if len(segments) > 1 or (rate != 0.0 and segments[0][1] == 0.0):
+                self.reel.stop()  # a length limit stopped the reel within the step
+        taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
+                  and self.phi == 0.0 and self.phi_prime == 0.0)
+        found: list[Event] = []
+        if taylor and self._adaptive:
+            c = sim.config.drag_parameter_at_length(rho, self.length_m)
+            self._adaptive_advance(c, psi_a, psi_b, found)
+            la = lb = 0.0
+        elif taylor:
+            c = sim.config.drag_parameter_at_length(rho, self.length_m)
+            th1, w1, nx, self.max_abs_theta = kernels.taylor_step(self.theta, self.theta_prime, c, h,
+                                                                  kernels.order_for(h), psi_a, self._u,
+                                                                  self._s, self._c, *self._cx, *self._x, 0,
+                                                                  self.max_abs_theta)
+            found += [sim._crossing(self._x[0][i], self._x[1][i], self._x[2][i])
+                      for i in range(min(nx, self.CAPACITY))]
+            self.theta, self.theta_prime = float(th1), float(w1)
+            la = lb = 0.0
+        else:
+            self._ad_valid = False
+            y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
+            x0 = psi_a
+            la = lb = 0.0
+            for hh, la, lb in segments:
+                q = sim.step_q(x0, x0 + hh, rho, la, lb)
+                try:
+                    m, stop = dynamics.advance(y, x0, hh, q, *self._ex, self._work, self._ws)
+                except ValueError as exc:  # dynamics.SPIN_UP_MESSAGE: the substep bound
+                    raise IntegrationError(str(exc)) from None
+                for i in range(m):
+                    if self._ex[1][i] == dynamics.KIND_CROSSING:
+                        found.append(sim._crossing(x0 + self._ex[0][i], self._ex[2][i], self._ex[3][i]))
+                if stop >= 0.0:
+                    psi_b = x0 + stop
+                    self.slack = sim._slack(psi_b, float(y[1]), float(y[0]), float(y[4]))
+                    found.append(self.slack)
+                    break
+                x0 += hh
+            self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in y)
+            self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
+            if not all(math.isfinite(v) for v in y):
+                raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
+        self.length_prime = la + lb * self.length_m
+        self.psi = psi_b
+        self.steps += 1
+        self.tension_n = self._tension(rho, la, lb)
+        return found
