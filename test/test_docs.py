@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import ast
 import importlib.util
+import io
 import json
 import re
 import subprocess
 import sys
+import tokenize
 from pathlib import Path
 from types import ModuleType
 
@@ -18,9 +21,9 @@ DOCS = REPO / "docs"
 README_MAX_LINES = 220
 
 # Narration of history, which belongs in CHANGELOG.md. Whole words, case-insensitive, in prose only.
-# "used to" after a form of "be" ("is used to locate") describes a purpose, not a past habit.
+# After a form of "be" ("is used to locate") the phrase describes a purpose, not a past habit.
 NARRATION = re.compile(
-    r"\bissues?\s*#?\s*\d+"                            # issue 9, issues 9/10, issue #12
+    r"\bissues?\s*#?\s*\d+"                            # an issue number, singular or plural, with or without #
     r"|(?<!\bis )(?<!\bare )(?<!\bbe )(?<!\bbeen )(?<!\bbeing )\bused to\b"
     r"|\bnow\b"
     r"|\bwas\b"
@@ -30,17 +33,47 @@ NARRATION = re.compile(
     re.IGNORECASE,
 )
 _FENCE = re.compile(r"^(\s*)(```|~~~).*?^\1\2[ \t]*$", re.MULTILINE | re.DOTALL)
-_INDENTED = re.compile(r"(?:^(?: {4}|\t).*\n?)+", re.MULTILINE)
+_FENCE_INFO = re.compile(r"^(\s*)```([^\n`]*)\n(.*?)^\1```[ \t]*$", re.MULTILINE | re.DOTALL)
+_LIST_ITEM = re.compile(r"^\s*(?:[*+-]|\d+[.)])\s")
 _INLINE = re.compile(r"`[^`\n]*`")
 _COMMENT = re.compile(r"<!--.*?-->", re.DOTALL)
 _LINK_TARGET = re.compile(r"\]\([^)]*\)")
+
+
+def split_indented_code(markdown: str) -> tuple[str, list[str]]:
+    """(``markdown`` without its indented code blocks, the lines of those blocks).
+
+    An indented code block starts after a blank line with 4 spaces (or a tab) and is not the continuation of
+    a list item (a list item's following paragraphs are indented too, and they are prose).
+    """
+    kept: list[str] = []
+    code: list[str] = []
+    in_list = in_code = False
+    previous_blank = True
+    for line in markdown.split("\n"):
+        indented = line.startswith(("    ", "\t")) and line.strip() != ""
+        if in_code and (indented or not line.strip()):
+            code.append(line)
+            continue
+        in_code = indented and previous_blank and not in_list
+        if in_code:
+            code.append(line)
+            continue
+        if line.strip():
+            if _LIST_ITEM.match(line):
+                in_list = True
+            elif not line.startswith((" ", "\t")):
+                in_list = False
+        kept.append(line)
+        previous_blank = not line.strip()
+    return "\n".join(kept), [ln for ln in code if ln.strip()]
 
 
 def prose(markdown: str) -> str:
     """``markdown`` without code (fenced, indented, inline), HTML comments and link targets."""
     text = _FENCE.sub("", markdown)
     text = _COMMENT.sub("", text)
-    text = _INDENTED.sub("", text)
+    text = split_indented_code(text)[0]
     text = _INLINE.sub("", text)
     return _LINK_TARGET.sub("]", text)
 
@@ -84,8 +117,8 @@ def test_console_scripts_name_their_path():
     bare = re.compile(r"^\s*(?:\$ )?(" + "|".join(re.escape(s) for s in scripts) + r")\b")
     for page in pages():
         text = page.read_text(encoding="utf-8")
-        blocks = re.findall(r"^\s*```(?:sh)?\n(.*?)^\s*```", text, re.MULTILINE | re.DOTALL)
-        lines = [ln for b in blocks for ln in b.splitlines()] + re.findall(r"(?m)^    (\S.*)$", _FENCE.sub("", text))
+        blocks = [m.group(3) for m in _FENCE_INFO.finditer(text) if m.group(2).strip() in ("", "sh", "bash", "shell")]
+        lines = [ln for b in blocks for ln in b.splitlines()] + split_indented_code(_FENCE.sub("", text))[1]
         for line in lines:
             assert not bare.match(line), f"{page.name}: bare console script: {line!r}"
 
@@ -118,6 +151,7 @@ def test_readme_links_resolve():
     "Faster than before.",
     "The code before this change took 64 s.",
     "See issue #12.",
+    "* a list item\n\n    whose indented paragraph says it was different\n",
 ])
 def test_narration_is_found(text):
     assert narration(text), text
@@ -129,7 +163,8 @@ def test_narration_is_found(text):
     "A known issue of rclpy: `ros2 topic echo` needs the type.",
     "The option `--now` and the code `x = 1  # was` are code.",
     "```sh\necho now\n```\n",
-    "    indented code: was now\n",
+    "Text.\n\n    indented code: was now\n",
+    "* a list item\n\n    continued prose of the item, an indented paragraph\n",
     "<!-- a comment that was written now -->",
     "Nowhere, snow, wasp, Washington.",
 ])
@@ -141,6 +176,66 @@ def test_readme_and_docs_explain_the_present():
     """README.md and docs/*.md carry no issue numbers and no narrated history (that is CHANGELOG.md's job)."""
     found = {str(p.relative_to(REPO)): narration(p.read_text(encoding="utf-8")) for p in pages()}
     found = {k: v for k, v in found.items() if v}
+    assert not found, found
+
+
+# Narration in code: an issue number, or the phrase for a past habit, in a comment or docstring.
+CODE_NARRATION = re.compile(
+    r"\bissues?\s*#?\s*\d+"
+    r"|(?<!\bis )(?<!\bare )(?<!\bbe )(?<!\bbeen )(?<!\bbeing )\bused to\b",
+    re.IGNORECASE,
+)
+CODE_ROOTS = ("tether_sim", "test", "benchmarks")
+
+
+def code_narration(source: str) -> list[tuple[int, str]]:
+    """(line, text) of every comment (found with tokenize) and docstring (module, class, function) of ``source``
+    that cites an issue number or narrates a past habit; other strings (messages, test data) are code, not prose."""
+    found: list[tuple[int, str]] = []
+    for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+        if tok.type == tokenize.COMMENT and CODE_NARRATION.search(tok.string):
+            found.append((tok.start[0], tok.string))
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+                    and isinstance(first.value.value, str)):
+                for i, line in enumerate(first.value.value.splitlines()):
+                    if CODE_NARRATION.search(line):
+                        found.append((first.lineno + i, line.strip()))
+    return sorted(found)
+
+
+@pytest.mark.parametrize("source", [
+    "x = 1  # see issue 9\n",
+    "# Issues 10 and 11\n",
+    '"""Module (issue #12)."""\n',
+    'def f():\n    """It used to return None."""\n',
+    'class C:\n    """The bound of issue 10."""\n',
+    'async def g():\n    """Refused.\n\n    Was a traceback in issue 11.\n    """\n',
+])
+def test_code_narration_is_found(source):
+    assert code_narration(source), source
+
+
+@pytest.mark.parametrize("source", [
+    'x = "see issue 9"  # a message, not prose\n',
+    'def f():\n    """The root is used to locate the crossing."""\n',
+    "# the tissue 9 layers\n",
+    'def f():\n    return 1\n\n\n"""not a docstring: issue 9"""\n',
+])
+def test_present_tense_code_is_not_narration(source):
+    assert not code_narration(source), source
+
+
+def test_code_comments_and_docstrings_explain_the_present():
+    """No comment or docstring in tether_sim/, test/ or benchmarks/ cites an issue or narrates a past habit."""
+    found = {}
+    for root in CODE_ROOTS:
+        for path in sorted((REPO / root).glob("**/*.py")):
+            hits = code_narration(path.read_text(encoding="utf-8"))
+            if hits:
+                found[str(path.relative_to(REPO))] = hits
     assert not found, found
 
 

@@ -14,9 +14,10 @@ __all__ = ["simulate_batch", "BATCH_STEP_DEG", "BATCH_STEP_RAD"]
 
 
 BATCH_STEP_DEG = 10.0
-"""Default step of :func:`simulate_batch`, deg: the Taylor order rule keeps the truncation below 1e-17 per
-step up to it (order 26 at 10 deg), so the accuracy is that of 2 deg (benchmarks/bench_core.py measures both)
-at about half the cost; at 30 deg the order cap (36) no longer holds the bound."""
+"""Default step of :func:`simulate_batch`, deg, for a smooth density blend (``width_rad`` > 0): the Taylor order
+rule keeps the truncation below 1e-17 per step up to it (order 26 at 10 deg); at 30 deg the order cap (36) no
+longer holds the bound.  A two-level batch (``width_rad`` 0) takes the adaptive steps of taylor.run_adaptive,
+whatever the step."""
 BATCH_STEP_RAD = math.radians(BATCH_STEP_DEG)
 
 

@@ -140,6 +140,11 @@ class SimResult:
     """Tether tension of every sample, N (Eq. E3); None until :attr:`tension_n` computes it."""
     slack_events: list[SlackEvent] = field(default_factory=list)
     """The slack event that ended the run (empty: the tether stayed taut)."""
+    tether_shape_m: np.ndarray | None = None
+    """Bead positions at the end, (beads + 1, 3) from the main body in (radial, along-track, normal), m
+    (``tether_model: beads``; None for the rigid tether)."""
+    max_bow_m: float = math.nan
+    """Largest distance of a bead from the chord over the samples, m (beads)."""
     tension_fn: Callable[[], np.ndarray] | None = field(default=None, repr=False, compare=False)
     """Computes the tensions on first use (the paper path: a run costs nothing for them)."""
 

@@ -33,8 +33,10 @@ class Stepper:
     (crossings of the horizontal, a slack tether) it contained;
     ``advance(rho, length_rate_cmd_m_s)`` holds a commanded reel rate over
     the step instead of the scenario's length law (clipped at the length
-    limits).  A paper-model step (in-plane, constant length) is a Taylor
-    step of :mod:`tether_sim.core.integrators.taylor`; any other an RK8 step of
+    limits).  A paper-model step (in-plane, constant length) is the Taylor
+    arithmetic of :meth:`Simulation.run` (two-level density: the adaptive step
+    covering the step's end, carried from one call to the next, and its
+    crossings reported with the step that holds them); any other an RK8 step of
     :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack tether)
     ``done`` is true and ``advance`` raises, as scipy's solvers do.
     """

@@ -204,7 +204,7 @@ def step_crossings(u: np.ndarray, n: int, h: float, th0: float, th1: float, out_
 
 
 FAST_PHASE_RAD = 0.5
-"""Largest turn of theta per Taylor step (rad): a faster rotor is cut into substeps (issue 11, item 5)."""
+"""Largest turn of theta per Taylor step (rad): a faster rotor is cut into substeps."""
 
 
 @njit(cache=True)
@@ -260,7 +260,8 @@ def run(theta: float, w: float, psi0: float, psi_end: float, psi1: float, c_day:
     """Integrate one trajectory from ``psi0`` to ``psi_end`` (rad).
 
     Writes the samples to ``out_*`` when ``record`` (index 0 is the initial state; then every point of the
-    schedule: each arc between switches cut into :func:`steps_in` equal intervals <= ``step``) and up to
+    schedule: each arc between switches cut into :func:`~tether_sim.core.schedule.steps_in` equal intervals
+    <= ``step``) and up to
     ``len(x_psi)`` horizontal crossings to ``x_*``.
     Returns (samples written, crossings found, theta, theta', max |theta|).  A two-level density
     (``width`` 0: C constant on each arc) takes adaptive steps (:func:`run_adaptive`, same samples); a smooth
@@ -337,7 +338,8 @@ def run_fixed(theta: float, w: float, psi0: float, psi_end: float, psi1: float, 
 
 # --- adaptive steps (two-level density: C constant on every arc) -------------------------------------------
 ADAPTIVE_ORDER = 20
-"""Taylor order of an adaptive step: the truncation term exp(-2 (n + 1)) ~ 1e-19 per step (see adaptive_h)."""
+"""Taylor order of an adaptive step: the truncation term exp(-2 (n + 1)) ~ 6e-19 per step (see adaptive_h); at 19
+the worst first crossing of the benchmark batch moves 3x further from a long double reference."""
 _ADAPTIVE_SAFETY = math.exp(-2.0) * math.exp(-0.7 / (ADAPTIVE_ORDER - 1))
 _SCAN = 16  # sample intervals of a step the crossing bound cannot exclude
 CROSS_ROOM = 2 * _SCAN + 2  # crossings one adaptive step can hold (two per sample interval: touch and return)
