@@ -59,7 +59,8 @@ except ImportError:  # pragma: no cover - the benchmark's own dependency
     raise SystemExit("bench_peers.py needs heyoka: pip install -r requirements-bench.txt (make bench does)") from None
 
 from tether_sim.core.integrators import taylor as kernels  # noqa: E402
-from tether_sim.core.simulation import Simulation, simulate_batch  # noqa: E402
+from tether_sim.core.batch import simulate_batch  # noqa: E402
+from tether_sim.core.simulation import Simulation  # noqa: E402
 
 HEYOKA_TOL = 1e-14
 SCIPY_RTOL, SCIPY_ATOL = 1e-13, 1e-15

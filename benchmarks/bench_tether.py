@@ -21,7 +21,8 @@ import numpy as np
 
 from tether_sim.core import beads
 from tether_sim.core import tether as tt
-from tether_sim.core.simulation import SimResult, Simulation
+from tether_sim.core.results import SimResult
+from tether_sim.core.simulation import Simulation
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -430,7 +430,7 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
         sol = solve_ivp(fun, (a, b), y, method="Radau", t_eval=t_eval, events=radial, rtol=RTOL, atol=ATOL_M,
                         jac=jac)
         if sol.status != 0:
-            from tether_sim.core.simulation import IntegrationError
+            from tether_sim.core.results import IntegrationError
             raise IntegrationError(f"the bead tether's integration failed at Psi = {sol.t[-1]:.6g}: {sol.message}")
         for te, ye in zip(sol.t_events[0], sol.y_events[0]):
             th, thp = chord(ye, n)[:2]
