@@ -459,7 +459,7 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
                         atol=ATOL_M, jac=arc.jac)
         calls += arc.calls
         if sol.status != 0:
-            from tether_sim.core.simulation import IntegrationError
+            from tether_sim.core.results import IntegrationError
             raise IntegrationError(f"the bead tether's integration failed at Psi = {sol.t[-1]:.6g}: {sol.message}")
         for te, ye in zip(sol.t_events[0], sol.y_events[0]):
             th, thp = chord(ye, n)[:2]
