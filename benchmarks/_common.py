@@ -54,9 +54,9 @@ class Pipeline:
         from std_msgs.msg import Float64
         from std_srvs.srv import Trigger
 
-        from tether_sim.nodes import qos
         from tether_sim.config.scenario import load_scenario
         from tether_sim.core.simulation import Simulation
+        from tether_sim.nodes import qos
 
         self._trigger = Trigger
         self.node = node

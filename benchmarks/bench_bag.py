@@ -39,9 +39,9 @@ import _common  # noqa: E402
 
 _common.loopback_only("bench_bag")
 
+from _common import REPO  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402  (after the discovery range is fixed)
 
-from _common import REPO  # noqa: E402
 from tether_sim.bag import BagReader  # noqa: E402
 from tether_sim.nodes import qos  # noqa: E402
 from tether_sim.nodes.recorder import Recorder  # noqa: E402

@@ -41,8 +41,8 @@ import os
 import platform
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -58,8 +58,8 @@ try:
 except ImportError:  # pragma: no cover - the benchmark's own dependency
     raise SystemExit("bench_peers.py needs heyoka: pip install -r requirements-bench.txt (make bench does)") from None
 
-from tether_sim.core.integrators import taylor as kernels  # noqa: E402
 from tether_sim.core.batch import simulate_batch  # noqa: E402
+from tether_sim.core.integrators import taylor as kernels  # noqa: E402
 from tether_sim.core.simulation import Simulation  # noqa: E402
 
 HEYOKA_TOL = 1e-14

@@ -151,15 +151,16 @@ def run_once(node, executor, args, bringup_args) -> dict:
 
 def scene_cost(args, n: int = 300) -> tuple[float, int]:
     """Median time to build one scene and serialize it (what a publish converts), s; and its size, bytes."""
+    import json
+
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
 
+    from tether_sim.config.scenario import load_scenario
+    from tether_sim.core.simulation import Simulation
     from tether_sim.nodes.params import json_safe
     from tether_sim.nodes.scene import build_markers
     from tether_sim.protocol.scene import parse_scenario, scene_state
-    from tether_sim.config.scenario import load_scenario
-    from tether_sim.core.simulation import Simulation
-    import json
 
     sim = Simulation(load_scenario(args.scenario, {"step_deg": args.step_deg}))
     sc = parse_scenario(json.dumps({"parameters": json_safe(sim.params), "derived": json_safe(sim.summary()),

@@ -59,7 +59,7 @@ def main() -> None:
     ap.add_argument("--no-beads", action="store_true")
     ap.add_argument("--limit-table", action="store_true", help="beads vs rigid in the stiff light limit")
     args = ap.parse_args()
-    print(f"load average: {open('/proc/loadavg').read().split()[:3]}")
+    print(f"load average: {Path('/proc/loadavg').read_text().split()[:3]}")
     cases: list[tuple[str, dict[str, Any]]] = [("paper (rigid, massless)", {})]
     cases.append(("paper, drag at subsatellite altitude", {"drag_altitude": "subsatellite"}))
     for d in (0.5e-3, 1.0e-3):

@@ -30,8 +30,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from tether_sim.control.uncertainty import (  # noqa: E402
-    LAWS, band_pairs, monte_carlo, run_case, schedule_floor, worst_history)
+from tether_sim.control.uncertainty import LAWS, band_pairs, monte_carlo, run_case, schedule_floor, worst_history  # noqa: E402
 
 TRACK = {"density_model": "nrlmsis_track"}
 TRACK_INCLINED = {"density_model": "nrlmsis_track", "orbit_model": "inclined", "inclination_deg": 51.6,

@@ -24,6 +24,7 @@ import os
 import sys
 import time
 from multiprocessing import Pool
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -90,7 +91,7 @@ def main() -> int:
     ap.add_argument("--json", dest="json_path", default=None)
     args = ap.parse_args()
     sections = args.sections.split(",")
-    out: dict[str, Any] = {"loadavg_start": open("/proc/loadavg").read().split()[:3]}
+    out: dict[str, Any] = {"loadavg_start": Path("/proc/loadavg").read_text().split()[:3]}
     if "fig4" in sections:
         perfect = _run({"controller": "robust", "orbits": 12.0})
         real = _run({"controller": "robust", "orbits": 12.0, **REALISTIC})
@@ -164,7 +165,7 @@ def main() -> int:
             print(f"adversary {law}: worst found {r.score_deg:.2f} deg ({r.evaluations} runs), clairvoyant bound "
                   f"{b.pp_deg:.2f} deg (replayed {b.replay_pp_deg:.2f}), regret {entry['regret_deg']:.2f} deg, "
                   f"ratio {entry['ratio']:.2f}", flush=True)
-    out["loadavg_end"] = open("/proc/loadavg").read().split()[:3]
+    out["loadavg_end"] = Path("/proc/loadavg").read_text().split()[:3]
     print("load average", out["loadavg_start"], "->", out["loadavg_end"])
     if args.json_path:
         with open(args.json_path, "w") as f:

@@ -20,8 +20,8 @@ import time
 
 import numpy as np
 
-from tether_sim.studies.scans import sensitivity_scan
 from tether_sim.core.simulation import Simulation
+from tether_sim.studies.scans import sensitivity_scan
 
 ORBITS = 30.0  # "never crosses" means: not within 30 orbits
 

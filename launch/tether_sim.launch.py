@@ -24,11 +24,12 @@ tether_sim process ends itself if the launch process dies (``TETHER_SIM_EXIT_WIT
 import os
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix, get_package_share_directory
-from launch import LaunchContext, LaunchDescription
 from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction, SetEnvironmentVariable, Shutdown
 from launch.conditions import IfCondition, UnlessCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+from launch import LaunchContext, LaunchDescription
 
 LEGACY_DISTROS = ("foxy", "galactic", "humble", "iron")
 """Distros whose middleware reads ROS_LOCALHOST_ONLY (as tether_sim.rosenv; repeated so the file stands alone)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import subprocess
@@ -10,6 +11,7 @@ import time
 from typing import Any
 
 import rclpy
+from conftest import wait_for
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.context import Context
@@ -17,7 +19,6 @@ from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
-from conftest import wait_for
 from tether_sim.nodes import qos
 
 
@@ -94,10 +95,8 @@ class Listener(PlainNode):
         ]
 
     def _on_scenario(self, msg: String) -> None:
-        try:
+        with contextlib.suppress(ValueError):  # a hostile test's own junk
             self.scenario = json.loads(msg.data)
-        except ValueError:  # a hostile test's own junk
-            pass
 
     def wait_connected(self, timeout: float = 30.0, monitor: bool = True) -> None:
         """Until the simulator's state writers (and the monitor's events) are matched to this node."""

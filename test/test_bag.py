@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-
 from conftest import REPO, SCENARIOS
+
 from tether_sim import bag as tbag
-from tether_sim.bag.report import load_series
 from tether_sim.bag import BagError, BagReader, BagWriter
+from tether_sim.bag.report import load_series
 
 REFERENCE = REPO / "bags" / "reference" / "paper_fig4"
 SEP = "=" * 80 + "\n"
@@ -130,8 +130,8 @@ def test_qos_yaml_like_rosbag2():
 
 def test_mcap_records_as_rosbag2_writes_them(bag):
     from mcap.reader import make_reader
-    from mcap.stream_reader import StreamReader
     from mcap.records import Chunk, ChunkIndex, MessageIndex, Metadata, Statistics, SummaryOffset
+    from mcap.stream_reader import StreamReader
 
     path, counts = bag
     mcap_file = path / "synthetic_0.mcap"

@@ -25,8 +25,8 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
 from test_bag import _qos, _synthetic
+
 from tether_sim import topics as T
 from tether_sim.bag import BagError, BagReader, BagWriter
 from tether_sim.cli.main import main as cli_main

@@ -20,18 +20,18 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import solve_discrete_are
 
+from tether_sim.config.run_config import RunConfig
+from tether_sim.config.scenario import load_scenario
 from tether_sim.control import make_controller
-from tether_sim.control.uncertainty import DensityHistory, band_pairs, run_case, schedule_floor
 from tether_sim.control.hinf import closed_loop_norm, hinf_state_feedback, min_gamma
 from tether_sim.control.laws import DensityEstimator, ReelLimits
-from tether_sim.control.robust import REGION, RobustLaw
 from tether_sim.control.model import DesignModel, rhs
 from tether_sim.control.periodic import periodic_optimum
-from tether_sim.config.run_config import RunConfig
+from tether_sim.control.robust import REGION, RobustLaw
+from tether_sim.control.uncertainty import DensityHistory, band_pairs, run_case, schedule_floor
 from tether_sim.core.physics import TetherConfig, drag_parameter
-from tether_sim.config.scenario import load_scenario
-from tether_sim.errors import ParameterError
 from tether_sim.core.simulation import Simulation
+from tether_sim.errors import ParameterError
 
 REPO = Path(__file__).resolve().parent.parent
 H = math.radians(2.0)

@@ -14,15 +14,15 @@ import signal
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
-from sensor_msgs.msg import JointState
-
 from conftest import SCENARIOS, wait_for
 from rosutil import Listener, PlainNode, Tail
-from tether_sim.control import make_controller
-from tether_sim.protocol.controller import ControllerSession
-from tether_sim.nodes import qos
+from sensor_msgs.msg import JointState
+
 from tether_sim.config.scenario import load_scenario
+from tether_sim.control import make_controller
 from tether_sim.core.simulation import Simulation
+from tether_sim.nodes import qos
+from tether_sim.protocol.controller import ControllerSession
 
 pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from scipy_reference import cartesian_reference
 
-from tether_sim.errors import ParameterError
 from tether_sim.core.results import Crossing, SlackEvent, State, jacobi_integral
 from tether_sim.core.simulation import Simulation
+from tether_sim.errors import ParameterError
 
 
 def _reference_for(sim: Simulation, r, per_step: bool = False) -> dict[str, np.ndarray]:

@@ -9,6 +9,9 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
+from tether_sim.core.batch import simulate_batch
+from tether_sim.core.physics import shadow_angles
+from tether_sim.core.simulation import Simulation
 from tether_sim.studies.floquet import (
     floquet,
     linear_crossing_orbit,
@@ -17,9 +20,6 @@ from tether_sim.studies.floquet import (
     orbit_phase,
     segment_matrix,
 )
-from tether_sim.core.physics import shadow_angles
-from tether_sim.core.batch import simulate_batch
-from tether_sim.core.simulation import Simulation
 
 PSI1, PSI2 = shadow_angles(6378e3, 6538e3)  # h = 160 km
 
@@ -151,8 +151,8 @@ def test_linear_crossing_orbit_against_dense_scipy_integration():
 
 
 def test_floquet_resonance_line_is_eq10_for_equal_densities():
-    from tether_sim.studies.floquet import resonance_ballistic
     from tether_sim.core.physics import required_ballistic
+    from tether_sim.studies.floquet import resonance_ballistic
 
     r = 6378e3 + np.array([130e3, 160e3, 240e3])
     psi1, _ = shadow_angles(6378e3, r)

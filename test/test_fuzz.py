@@ -13,18 +13,17 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
-import warnings
 import math
+import warnings
 
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from tether_sim.cli.main import build_parser, main
-from tether_sim.errors import TetherSimError
-from tether_sim.config.schema import PARAMS, validate
 from tether_sim.config.scenario import load_yaml, rcl_scalar
-from tether_sim.errors import ParameterError
+from tether_sim.config.schema import PARAMS, validate
+from tether_sim.errors import ParameterError, TetherSimError
 from tether_sim.studies.sweep import SweepSpec, check_workers
 from tether_sim.studies.sweep_map import SweepResult
 

@@ -15,11 +15,11 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy_reference import arc_bounds, reference, rhs
 
-from tether_sim.core.integrators import taylor as kernels
-from tether_sim.errors import ParameterError
 from tether_sim.core.batch import simulate_batch
+from tether_sim.core.integrators import taylor as kernels
 from tether_sim.core.results import IntegrationError
 from tether_sim.core.simulation import Simulation
+from tether_sim.errors import ParameterError
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,8 @@ import pytest
 from scipy.interpolate import CubicHermiteSpline
 from scipy_reference import reference
 
-from tether_sim.core.physics import libration_frequency, steady_angle
 from tether_sim.core.batch import simulate_batch
+from tether_sim.core.physics import libration_frequency, steady_angle
 from tether_sim.core.results import energy
 from tether_sim.core.simulation import Simulation
 

@@ -5,9 +5,8 @@ from __future__ import annotations
 
 from rclpy.parameter import Parameter
 
-from tether_sim.config.schema import defaults
+from tether_sim.config.schema import PARAM_BY_NAME, defaults
 from tether_sim.nodes.params import answer_set_parameters, descriptor
-from tether_sim.config.schema import PARAM_BY_NAME
 from tether_sim.nodes.simulator import build
 
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tether_sim.config.run_config import RunConfig
+from tether_sim.config.schema import defaults
 from tether_sim.core.density import Nrlmsis, make_model, msis_density
 from tether_sim.core.physics import (
     TetherConfig,
@@ -18,7 +19,6 @@ from tether_sim.core.physics import (
     shadow_angles,
     steady_angle,
 )
-from tether_sim.config.schema import defaults
 from tether_sim.errors import ParameterError
 
 R_E = 6378e3

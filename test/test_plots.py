@@ -9,13 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import mesh_data
+
 from tether_sim.cli.main import main
-from tether_sim.plots.figures import night_intervals, plot_floquet, plot_libration, plot_sweep
 from tether_sim.config.scenario import load_scenario
-from tether_sim.errors import ParameterError
 from tether_sim.core.simulation import Simulation
+from tether_sim.errors import ParameterError
+from tether_sim.plots.figures import night_intervals, plot_floquet, plot_libration, plot_sweep
 from tether_sim.studies.sweep import SweepSpec, run_sweep
 
 REPO = Path(__file__).resolve().parent.parent

@@ -63,7 +63,7 @@ class Driver:
 T0 = 2 * QUIET_S  # the start gate (start_wait_s 0): quiet, then the source's writers matched
 
 
-def start(d: "Driver") -> None:
+def start(d: Driver) -> None:
     d.pump(QUIET_S)
     d.pump(T0)
 

@@ -17,15 +17,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-
 from conftest import SCENARIOS, wait_for
 from rosutil import Listener, Tail
+
 from tether_sim import bag as tbag
-from tether_sim.bag.report import load_series
 from tether_sim.bag import BagError, BagReader
-from tether_sim.nodes import qos
+from tether_sim.bag.report import load_series
 from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
+from tether_sim.nodes import qos
 
 pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`
 

@@ -16,16 +16,16 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from conftest import SCENARIOS, wait_for
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
+from rosutil import PlainNode, Tail
 from sensor_msgs.msg import JointState
 
-from conftest import SCENARIOS, wait_for
-from rosutil import PlainNode, Tail
 from tether_sim import topics as T
 from tether_sim.bag import BagError, BagReader
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from tether_sim.cli.main import main
-from tether_sim.errors import ParameterError
-from tether_sim.studies.reelmap import cell_params, reel_map
 from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
+from tether_sim.errors import ParameterError
+from tether_sim.studies.reelmap import cell_params, reel_map
 
 
 @pytest.fixture(scope="module")

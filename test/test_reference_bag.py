@@ -22,8 +22,8 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
-
 from conftest import REPO, SCENARIOS
+
 from tether_sim import topics
 from tether_sim.config.scenario import load_scenario
 from tether_sim.config.schema import json_safe

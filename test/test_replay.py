@@ -9,11 +9,11 @@ import re
 import signal
 
 import pytest
+from conftest import REPO, SCENARIOS, wait_for
 from geometry_msgs.msg import PointStamped
+from rosutil import PlainNode, Tail
 from std_msgs.msg import String
 
-from conftest import REPO, SCENARIOS, wait_for
-from rosutil import PlainNode, Tail
 from tether_sim.bag import BagReader
 from tether_sim.nodes import qos
 

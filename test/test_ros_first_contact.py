@@ -9,9 +9,9 @@ import random
 import sys
 
 import pytest
-
 from conftest import REPO, SCENARIOS, wait_for
 from rosutil import Listener, Tail
+
 from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
 
@@ -75,6 +75,7 @@ def test_foreign_requests_and_replies_never_drive_a_step(procs, domain_id):
     """Another process floods /atmosphere/density_request and /atmosphere/density_stamped: the density model
     answers the foreign requests, the simulator takes none of those replies, and the run is the library's."""
     from geometry_msgs.msg import PointStamped
+
     from tether_sim.nodes import qos
 
     _, res = library(orbits=2.0)

@@ -9,11 +9,11 @@ import random
 import signal
 
 import pytest
-
 from conftest import SCENARIOS, wait_for
 from rosutil import Listener, Tail
-from tether_sim.config.schema import PARAMS
+
 from tether_sim.config.scenario import load_scenario
+from tether_sim.config.schema import PARAMS
 from tether_sim.core.simulation import Simulation
 from tether_sim.topics import JOINT_NAMES
 

@@ -14,16 +14,16 @@ import json
 import math
 
 import pytest
+from conftest import SCENARIOS, wait_for
 from geometry_msgs.msg import PointStamped
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
+from rosutil import PlainNode, Tail
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from conftest import SCENARIOS, wait_for
-from rosutil import PlainNode, Tail
 from tether_sim import topics as T
 from tether_sim.bag import BagReader
 from tether_sim.nodes import qos

@@ -8,15 +8,15 @@ import math
 
 import pytest
 import rclpy
+from conftest import SCENARIOS
 from rclpy.context import Context
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from conftest import SCENARIOS
-from tether_sim.nodes.monitor import MonitorNode, hermite_crossings
-from tether_sim.nodes.stamps import sim_time_msg
 from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
+from tether_sim.nodes.monitor import MonitorNode, hermite_crossings
+from tether_sim.nodes.stamps import sim_time_msg
 from tether_sim.topics import JOINT_NAMES
 
 pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`

@@ -13,9 +13,9 @@ import signal
 
 import numpy as np
 import pytest
-
 from conftest import SCENARIOS
 from rosutil import Listener, Tail, max_diff
+
 from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation
 

@@ -11,8 +11,8 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from conftest import REPO
+
 from tether_sim.config.schema import PARAMS
 
 pytestmark = pytest.mark.ros  # DDS: deselected by `make test-fast`

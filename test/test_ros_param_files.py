@@ -14,9 +14,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import SCENARIOS
 from test_inputs import RCL_TYPING
 
-from conftest import SCENARIOS
 from tether_sim.cli.main import main
 from tether_sim.config.scenario import rcl_scalar
 

@@ -142,11 +142,11 @@ def test_a_hostile_publisher_beside_bringup_changes_nothing(procs, domain_id):
     """Foreign JointStates (no run id, future stamps, the run's own frame_id with stamps going back) beside a real
     bringup: its monitor reports exactly the library's crossings, and the bringup warns about the other
     publisher."""
+    from conftest import SCENARIOS, wait_for
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosutil import Listener, Tail
     from sensor_msgs.msg import JointState
 
-    from conftest import SCENARIOS, wait_for
-    from rosutil import Listener, Tail
     from tether_sim import topics as T
     from tether_sim.nodes.stamps import sim_time_msg
 

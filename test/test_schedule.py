@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 import pytest
+from conftest import SCENARIOS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import SCENARIOS
 from tether_sim.config.run_config import RunConfig
 from tether_sim.config.scenario import load_scenario
 from tether_sim.control import make_controller

@@ -11,11 +11,11 @@ import signal
 import struct
 
 import pytest
+from conftest import SCENARIOS, wait_for
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-
-from conftest import SCENARIOS, wait_for
 from rosutil import PlainNode, Tail
+
 from tether_sim import topics as T
 from tether_sim.bag import BagWriter, qos_to_dict
 

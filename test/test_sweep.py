@@ -8,12 +8,12 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import mesh_data
+
 from tether_sim.cli.main import main
 from tether_sim.config.scenario import load_scenario
-from tether_sim.errors import ParameterError
 from tether_sim.core.simulation import Simulation
+from tether_sim.errors import ParameterError
 from tether_sim.studies.sweep import SweepSpec, check_memory, run_sweep
 from tether_sim.studies.sweep_map import STATUS_CROSSED, STATUS_NO_CROSSING, STATUS_NO_STEADY_STATE
 

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy_reference import arc_bounds
 
+from tether_sim.core.batch import simulate_batch
 from tether_sim.core.integrators import taylor as kernels
 from tether_sim.core.schedule import arc_steps, next_switch
-from tether_sim.core.batch import simulate_batch
 from tether_sim.core.simulation import Simulation
 
 LD = np.longdouble

@@ -8,12 +8,12 @@ from __future__ import annotations
 import json
 
 import numpy as np
-
 from conftest import REPO, SCENARIOS
 from test_viz_scene import expected_scenes, scenario_json
-from tether_sim.protocol.scene import parse_scenario, scene_state
+
 from tether_sim.config.schema import PARAM_BY_NAME
 from tether_sim.core.simulation import Simulation
+from tether_sim.protocol.scene import parse_scenario, scene_state
 
 
 def test_scene_in_the_bag(procs, tmp_path):

@@ -17,8 +17,8 @@ import struct
 
 import numpy as np
 import pytest
-
 from conftest import SCENARIOS
+
 from tether_sim.bag import message_definition
 
 SUBPROTOCOL = "foxglove.sdk.v1"
@@ -36,7 +36,7 @@ class Client:
         self.times: list[int] = []
 
     @classmethod
-    async def connect(cls, port: int, subprotocol: str = SUBPROTOCOL) -> "Client":
+    async def connect(cls, port: int, subprotocol: str = SUBPROTOCOL) -> Client:
         import websockets
 
         ws = await asyncio.wait_for(websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[subprotocol],
@@ -266,10 +266,10 @@ def test_bringup_foxglove_serves_theta(ros_env, procs):
     receives every sample: theta decoded from the CDR (Float64 and JointState) equals the library run to 1e-12 rad,
     log times = sim times (1 us; the joint states' = their stamps), and the scene decodes from its schema."""
     from rclpy.serialization import deserialize_message
+    from rosutil import Listener, Tail
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
 
-    from rosutil import Listener, Tail
     from tether_sim import topics
     from tether_sim.core.simulation import Simulation
 

@@ -7,8 +7,8 @@ import json
 import re
 
 import pytest
-
 from conftest import REPO
+
 from tether_sim import topics
 from tether_sim.core.simulation import Simulation
 

@@ -9,9 +9,9 @@ import os
 import numpy as np
 import pytest
 
+from tether_sim.core.simulation import Simulation
 from tether_sim.errors import ParameterError
 from tether_sim.protocol.scene import FRAME, orbit_axes, parse_scenario, scene_state, subsatellite_position
-from tether_sim.core.simulation import Simulation
 
 
 def scenario_json(sim: Simulation, run: int = 0) -> str:
@@ -209,13 +209,13 @@ def test_scene_node_draws_the_run(fig4, domain_id):
     """A real SceneNode fed the library run's samples as /tether/joint_states (from another context): one scene
     per scene_period_s of sim time plus the last sample, each drawing its sample (1e-9 m); bad messages ignored."""
     import rclpy
+    from conftest import wait_for
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
     from visualization_msgs.msg import MarkerArray
 
-    from conftest import wait_for
     from tether_sim import topics
     from tether_sim.nodes import qos
     from tether_sim.nodes.scene import SETTLE_S, SceneNode

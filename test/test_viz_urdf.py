@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import REPO
+
 from tether_sim import topics
 from tether_sim.protocol.scene import orbit_axes, subsatellite_position
 

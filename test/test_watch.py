@@ -8,8 +8,8 @@ import math
 import re
 
 import pytest
-
 from conftest import SCENARIOS
+
 from tether_sim.cli.watch import Watch
 from tether_sim.config.scenario import load_scenario
 from tether_sim.core.simulation import Simulation

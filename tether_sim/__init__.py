@@ -64,9 +64,9 @@ if TYPE_CHECKING:
     from tether_sim.config.scenario import list_scenarios, load_scenario
     from tether_sim.config.schema import PARAMS
     from tether_sim.control import make_controller
-    from tether_sim.core.schedule import Schedule
     from tether_sim.core.batch import simulate_batch
     from tether_sim.core.results import BatchResult, Crossing, IntegrationError, SimResult, SlackEvent, State
+    from tether_sim.core.schedule import Schedule
     from tether_sim.core.simulation import Simulation
     from tether_sim.core.stepper import Stepper
     from tether_sim.errors import ParameterError, TetherSimError

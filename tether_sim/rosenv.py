@@ -9,7 +9,7 @@ wheels from PyPI) it is Kilted.  No ROS import here: the CLI, the demo, the laun
 from __future__ import annotations
 
 import os
-from typing import Mapping, MutableMapping
+from collections.abc import Mapping, MutableMapping
 
 __all__ = ["LEGACY_DISTROS", "distro", "loopback_variables", "apply_loopback", "loopback_env"]
 

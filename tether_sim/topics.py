@@ -51,6 +51,7 @@ class Topic:
 
     @property
     def depth(self) -> int:
+        """History depth of the topic's QoS profile."""
         return DEPTH[self.qos]
 
 

@@ -31,7 +31,6 @@ Nothing here imports rclpy at import time.  The analysis of a recorded run
 
 from __future__ import annotations
 
-from tether_sim.errors import BagError
 from tether_sim.bag.cdr import clock_ns, has_leading_stamp, stamp_ns
 from tether_sim.bag.metadata import METADATA_VERSION, TopicInfo
 from tether_sim.bag.msgdefs import get_message_class, message_definition, type_hash
@@ -39,6 +38,7 @@ from tether_sim.bag.qos import MAX_DEPTH, check_qos_profile, dump_qos_yaml, pars
 from tether_sim.bag.reader import BagMessage, BagReader
 from tether_sim.bag.writer import BagWriter
 from tether_sim.bag.yaml_emit import dump_yaml
+from tether_sim.errors import BagError
 
 __all__ = [
     "BagError", "BagWriter", "BagReader", "BagMessage", "TopicInfo", "message_definition", "qos_to_dict",

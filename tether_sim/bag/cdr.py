@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import struct
 
-from tether_sim.errors import BagError
 from tether_sim.bag.msgdefs import get_message_class
+from tether_sim.errors import BagError
 
 __all__ = ["clock_ns", "stamp_ns", "has_leading_stamp"]
 

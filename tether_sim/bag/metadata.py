@@ -60,6 +60,7 @@ class TopicInfo:
     message_count: int = 0
 
     def as_metadata(self) -> dict[str, Any]:
+        """This topic's entry of rosbag2_bagfile_information's topics_with_message_count."""
         return {"topic_metadata": {"name": self.name, "type": self.type,
                                    "serialization_format": self.serialization_format,
                                    "offered_qos_profiles": list(self.offered_qos_profiles),

@@ -10,13 +10,14 @@ that need it.
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import yaml
 
-from tether_sim.errors import BagError
 from tether_sim.bag.metadata import short
 from tether_sim.bag.yaml_emit import dump_yaml
+from tether_sim.errors import BagError
 
 __all__ = ["INFINITE", "MAX_DEPTH", "qos_to_dict", "qos_from_dict", "check_qos_profile", "dump_qos_yaml",
            "parse_qos_yaml"]

@@ -13,10 +13,10 @@ file, reads its summary (or, with ``recover``, its complete records) and, with
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any, BinaryIO, Iterable, Iterator, NamedTuple
+from typing import Any, BinaryIO, NamedTuple
 
-from tether_sim.errors import BagError
 from tether_sim.bag.metadata import (
     MESSAGE_ENCODING,
     PROFILE,
@@ -27,6 +27,7 @@ from tether_sim.bag.metadata import (
 )
 from tether_sim.bag.msgdefs import get_message_class
 from tether_sim.bag.qos import parse_qos_yaml
+from tether_sim.errors import BagError
 
 __all__ = ["BagReader", "BagMessage"]
 
@@ -84,7 +85,7 @@ class BagReader:
         self._size = 0
 
     # -- open / close ---------------------------------------------------------------------------------------
-    def open(self) -> "BagReader":
+    def open(self) -> BagReader:
         """Find the MCAP file, read its summary (or recover its complete records); returns ``self``."""
         if self._open_state:
             raise BagError(f"bag {self.path} is already open")
@@ -98,7 +99,7 @@ class BagReader:
         self._open_state = False
         self._recovered = []
 
-    def __enter__(self) -> "BagReader":
+    def __enter__(self) -> BagReader:
         return self.open()
 
     def __exit__(self, *exc: Any) -> None:
@@ -111,50 +112,60 @@ class BagReader:
     # -- what open() found ----------------------------------------------------------------------------------
     @property
     def is_open(self) -> bool:
+        """Whether :meth:`open` succeeded and :meth:`close` has not been called."""
         return self._open_state
 
     @property
     def mcap_path(self) -> Path:
+        """The MCAP file read."""
         self._check_open()
         assert self._mcap_path is not None
         return self._mcap_path
 
     @property
     def topics(self) -> dict[str, TopicInfo]:
+        """Topic name -> its metadata and message count."""
         self._check_open()
         return self._topics
 
     @property
     def message_count(self) -> int:
+        """Messages in the bag, all topics."""
         self._check_open()
         return self._message_count
 
     @property
     def start_ns(self) -> int:
+        """Log time of the first message, ns."""
         self._check_open()
         return self._start_ns
 
     @property
     def end_ns(self) -> int:
+        """Log time of the last message, ns."""
         self._check_open()
         return self._end_ns
 
     @property
     def duration_ns(self) -> int:
+        """Log time from the first message to the last, ns (0 for an empty bag)."""
         return max(self.end_ns - self.start_ns, 0)
 
     @property
     def complete(self) -> bool:
+        """Whether the file has its summary (the recording finished)."""
         self._check_open()
         return self._complete
 
     @property
     def library(self) -> str:
+        """The writing library named in the MCAP header."""
         self._check_open()
         return self._library
 
     @property
     def size_bytes(self) -> int:
+        """Size of the MCAP file, bytes."""
         self._check_open()
         return self._size
 

@@ -14,15 +14,16 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from tether_sim import topics as T
 from tether_sim.bag import BagReader
-from tether_sim.errors import BagError, TetherSimError
 from tether_sim.core.physics import TWO_PI
+from tether_sim.errors import BagError, TetherSimError
 
 __all__ = ["LibrationSeries", "load_series", "libration_arrays", "bag_info", "first_crossing", "write_csv",
            "plot_bag", "CSV_COLUMNS", "MAX_ABS_THETA_RAD"]
@@ -52,6 +53,7 @@ class LibrationSeries:
 
     @property
     def orbit(self) -> Any:
+        """Orbits since the first sample, (Psi - Psi_0) / 2 pi."""
         if self.psi.size == 0:
             return np.empty(0)
         return (self.psi - self.psi[0]) / TWO_PI

@@ -13,18 +13,20 @@ As a context manager it opens on entry and closes on exit::
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence, TypeVar
+from typing import Any, TypeVar
 
-from tether_sim.errors import BagError
 from tether_sim.bag.metadata import MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING, TopicInfo, bagfile_information
 from tether_sim.bag.msgdefs import message_definition, type_hash
 from tether_sim.bag.qos import dump_qos_yaml
 from tether_sim.bag.yaml_emit import dump_yaml
+from tether_sim.errors import BagError
 
 __all__ = ["BagWriter", "COMPRESSIONS"]
 
@@ -95,9 +97,10 @@ class BagWriter:
 
     @property
     def is_open(self) -> bool:
+        """Whether the writer is open and not closed."""
         return self._writer is not None and not self.closed
 
-    def open(self) -> "BagWriter":
+    def open(self) -> BagWriter:
         """Create the directory and the file, write the MCAP header and a first metadata.yaml."""
         from mcap.writer import CompressionType, IndexType, Writer
 
@@ -113,7 +116,7 @@ class BagWriter:
                     raise BagError(f"cannot record to {self.mcap_path}: it is a directory")
                 elif self.mcap_path.is_file() and self.mcap_path.stat().st_size > 0:
                     raise BagError(f"cannot record to {self.mcap_path}: the file exists (not overwriting a bag)")
-                self._file = open(self.mcap_path, "xb" if self.dir is not None else "wb")
+                self._file = open(self.mcap_path, "xb" if self.dir is not None else "wb")  # noqa: SIM115 - held until close()
             except OSError as exc:
                 raise BagError(f"cannot record to {self.path}: {exc.strerror or exc}") from None
             comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
@@ -215,10 +218,8 @@ class BagWriter:
             tmp.write_text(text, encoding="utf-8")
             os.replace(tmp, self.dir / "metadata.yaml")
         except OSError as exc:
-            try:
+            with contextlib.suppress(OSError):
                 tmp.unlink(missing_ok=True)
-            except OSError:
-                pass
             if self._failed is None:
                 self._failed = BagError(f"writing {self.dir / 'metadata.yaml'} failed: {exc.strerror or exc}")
             raise self._failed from None
@@ -227,10 +228,8 @@ class BagWriter:
         """After a failed write: cut the file back to the last flush and describe that prefix in metadata.yaml;
         when even metadata.yaml cannot be written (no space), cut it back to the prefix the metadata.yaml on
         disk describes (which frees the space) and try once more, so the two always agree."""
-        try:
+        with contextlib.suppress(OSError):
             self._file.close()  # its buffer cannot be written: the data after the prefix is dropped
-        except OSError:
-            pass
         for prefix in (self._prefix, self._described):
             offset, counts, start, end = prefix
             try:
@@ -269,12 +268,10 @@ class BagWriter:
                     self._salvage()
                 self.closed = True
                 if self._file is not None:
-                    try:
+                    with contextlib.suppress(OSError):
                         self._file.close()
-                    except OSError:
-                        pass
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> BagWriter:
         return self.open()
 
     def __exit__(self, *exc: Any) -> None:

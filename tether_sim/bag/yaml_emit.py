@@ -8,7 +8,8 @@ back as the same string and quoted otherwise.
 from __future__ import annotations
 
 import json
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import yaml
 

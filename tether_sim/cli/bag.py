@@ -73,6 +73,7 @@ def _bag_arg(p: argparse.ArgumentParser) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``bag`` subcommands (info, export, plot) and their options to ``parser``."""
     sub = parser.add_subparsers(dest="bag_command", required=True, parser_class=type(parser))
     p = sub.add_parser("info", help="topics, types, counts, QoS, duration, first crossing")
     _bag_arg(p)
@@ -88,6 +89,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``tether-sim bag``; returns the exit status."""
     reader = _open(args)
     if args.bag_command == "info":
         info = bag_info(reader)
@@ -106,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
 
 # `tether-sim plot bag BAG --out PNG` beside the plot command's other kinds.
 def plot_kind_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of ``tether-sim plot bag`` to ``p``."""
     _bag_arg(p)
     p.add_argument("-o", "--out", default="fig4_bag.png", metavar="PNG", help="image to write")
     p.add_argument("--title", default="", help="figure title")
@@ -113,6 +116,7 @@ def plot_kind_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def plot_kind_run(args: argparse.Namespace) -> int:
+    """Run ``tether-sim plot bag`` as ``bag plot``; returns the exit status."""
     args.bag_command = "plot"
     return run(args)
 

@@ -17,14 +17,14 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Sequence
 
 from tether_sim.cli.simulate import report, text_report
-from tether_sim.errors import TetherSimError
 from tether_sim.config.scenario import load_scenario, scenario_path
 from tether_sim.core.simulation import Simulation
+from tether_sim.errors import TetherSimError
 from tether_sim.rosenv import loopback_env
 
 
@@ -37,6 +37,7 @@ def _ros_env() -> dict[str, str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the demo (``make demo``); returns the exit status."""
     parser = argparse.ArgumentParser(prog="tether_sim.cli.demo", description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="paper_fig4", help="scenario name or YAML path (default paper_fig4)")
     parser.add_argument("--bag", help="bag directory to write (default bags/demo_<UTC time>)")

@@ -24,16 +24,10 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from tether_sim.cli import bag
-from tether_sim.cli import plot
-from tether_sim.cli import reelmap
-from tether_sim.cli import resonance
-from tether_sim.cli import simulate
-from tether_sim.cli import sweep
-from tether_sim.cli import watch
+from tether_sim.cli import bag, plot, reelmap, resonance, simulate, sweep, watch
 from tether_sim.cli.options import add_param_options, dump_json, params_from_args
-from tether_sim.errors import TetherSimError
 from tether_sim.config.schema import PARAM_BY_NAME
+from tether_sim.errors import TetherSimError
 
 __all__ = ["main", "build_parser", "COMMANDS", "EXIT_OK", "EXIT_USAGE", "EXIT_INTERRUPTED", "add_param_options",
            "params_from_args", "dump_json"]

@@ -11,8 +11,8 @@ import json
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from tether_sim.config.schema import PARAMS, json_safe
 from tether_sim.config.scenario import list_scenarios, load_scenario
+from tether_sim.config.schema import PARAMS, json_safe
 
 __all__ = ["ALIASES", "add_param_options", "params_from_args", "add_output_options", "dump_json", "option_name",
            "parse_bool", "output_path", "input_path", "MAX_PATH_CHARS"]

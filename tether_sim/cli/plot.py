@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from tether_sim.config.schema import PARAM_BY_NAME
-from tether_sim.errors import ParameterError
 from tether_sim.cli import bag as bag_command
 from tether_sim.cli.options import add_output_options, add_param_options, dump_json, input_path, params_from_args
+from tether_sim.config.schema import PARAM_BY_NAME
+from tether_sim.errors import ParameterError
 
 __all__ = ["NAME", "HELP", "KINDS", "add_arguments", "run"]
 
@@ -82,8 +82,8 @@ def _fig4_args(p: argparse.ArgumentParser) -> None:
 
 
 def _fig4_run(args: argparse.Namespace) -> int:
-    from tether_sim.plots.figures import plot_libration
     from tether_sim.core.simulation import Simulation
+    from tether_sim.plots.figures import plot_libration
 
     sim = Simulation(params_from_args(args))
     res = sim.run()
@@ -107,8 +107,8 @@ def _sens_args(p: argparse.ArgumentParser) -> None:
 
 
 def _sens_run(args: argparse.Namespace) -> int:
-    from tether_sim.studies.scans import sensitivity_report
     from tether_sim.plots.figures import plot_sensitivity
+    from tether_sim.studies.scans import sensitivity_report
 
     params = params_from_args(args)
     rho, fc, rep = sensitivity_report(params, args.span, args.points)
@@ -131,8 +131,8 @@ def _cut_args(p: argparse.ArgumentParser) -> None:
 
 
 def _cut_run(args: argparse.Namespace) -> int:
-    from tether_sim.studies.scans import cut_report
     from tether_sim.plots.figures import plot_cut
+    from tether_sim.studies.scans import cut_report
 
     params = params_from_args(args)
     ratio, scan, rep = cut_report(params, args.ratio_min, args.ratio_max, args.points)
@@ -192,10 +192,12 @@ KINDS: dict[str, Kind] = {
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add one subcommand per plot kind to ``parser``."""
     sub = parser.add_subparsers(dest="plot_kind", required=True, metavar="KIND", parser_class=type(parser))
     for name, (help_text, add, _run) in KINDS.items():
         add(sub.add_parser(name, help=help_text, description=help_text))
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the chosen plot kind; returns the exit status."""
     return KINDS[args.plot_kind][2](args)

@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 
+from tether_sim.cli.options import add_param_options, dump_json, params_from_args
+from tether_sim.errors import ParameterError
 from tether_sim.plots.figures import plot_reel_maps
 from tether_sim.studies.reelmap import MODES, reel_map
-from tether_sim.errors import ParameterError
-from tether_sim.cli.options import add_param_options, dump_json, params_from_args
 
 __all__ = ["NAME", "HELP", "add_arguments", "run"]
 
@@ -37,6 +37,7 @@ def _span(text: str, name: str, log: bool) -> np.ndarray:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``tether-sim reelmap`` to ``parser``."""
     add_param_options(parser, groups=("physics", "atmosphere"))
     parser.add_argument("--mode", choices=(*MODES, "both"), default="both", help="deploy, retrieve or both")
     parser.add_argument("--altitudes", default="140:300:9", help="altitudes, km: lo:hi:n or a comma list")
@@ -51,6 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``tether-sim reelmap``; returns the exit status."""
     params = params_from_args(args)
     alts = _span(args.altitudes, "altitudes", log=False)
     rates = _span(args.rates, "rates", log=True)

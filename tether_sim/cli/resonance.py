@@ -8,8 +8,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from tether_sim.studies.scans import resonance_report
 from tether_sim.cli.options import add_param_options, dump_json, params_from_args
+from tether_sim.studies.scans import resonance_report
 
 __all__ = ["NAME", "HELP", "add_arguments", "run", "text_report"]
 
@@ -18,6 +18,7 @@ HELP = "Resonance condition (Eq. 10): required C_D A/(m l) and resonance altitud
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``tether-sim resonance`` to ``parser``."""
     add_param_options(parser, groups=("physics", "atmosphere"))
     parser.add_argument("--order", type=int, default=1, help="resonance order n of Eq. (8) (only n = 1 is real)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -35,6 +36,7 @@ def text_report(rep: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Print the resonance report; returns the exit status."""
     rep = resonance_report(params_from_args(args), args.order)
     print(dump_json(rep) if args.json else text_report(rep))
     return 0

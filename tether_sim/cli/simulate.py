@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tether_sim.errors import ParameterError
+from tether_sim.cli.options import add_param_options, dump_json, output_path, params_from_args
 from tether_sim.core.results import SimResult
 from tether_sim.core.simulation import Simulation
-from tether_sim.cli.options import add_param_options, dump_json, output_path, params_from_args
+from tether_sim.errors import ParameterError
 
 __all__ = ["NAME", "HELP", "add_arguments", "run", "report", "text_report", "write_csv"]
 
@@ -21,6 +21,7 @@ HELP = "Integrate Eq. (1) for one configuration and report the crossings of the 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``tether-sim simulate`` to ``parser``."""
     add_param_options(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     parser.add_argument("--csv", dest="csv_path", metavar="FILE", type=output_path,
@@ -77,6 +78,7 @@ def _fmt(x: float | None, spec: str) -> str:
 
 
 def text_report(rep: dict[str, Any]) -> str:
+    """The human-readable form of the ``simulate --json`` report ``rep``."""
     d, p = rep["derived"], rep["parameters"]
     lines = [
         f"Orbit: h = {p['altitude_km']:g} km, R = {d['orbit_radius_m'] / 1e3:.1f} km, period "
@@ -119,6 +121,7 @@ def text_report(rep: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``tether-sim simulate``; returns the exit status."""
     sim = Simulation(params_from_args(args))
     # --controller NAME (schema parameter `controller`): a reel-rate law of tether_sim.control closes the loop
     controller = None

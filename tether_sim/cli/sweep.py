@@ -8,10 +8,10 @@ import sys
 import time
 from typing import Any
 
+from tether_sim.cli.options import add_param_options, dump_json, output_path, params_from_args
 from tether_sim.core.density import DEFAULT_SCALE_HEIGHT_KM
 from tether_sim.studies.sweep import SweepSpec, check_workers, run_sweep
 from tether_sim.studies.sweep_map import SweepResult
-from tether_sim.cli.options import add_param_options, dump_json, output_path, params_from_args
 
 __all__ = ["NAME", "HELP", "add_arguments", "run", "spec_from_args", "SCHEMA_GROUPS"]
 
@@ -23,6 +23,7 @@ SCHEMA_GROUPS = ("atmosphere", "integration")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the grid, run and output options of ``tether-sim sweep`` to ``parser``."""
     g = parser.add_argument_group("grid")
     g.add_argument("--altitude-km-min", type=float, default=120.0, metavar="KM", help="lowest altitude (default 120)")
     g.add_argument("--altitude-km-max", type=float, default=250.0, metavar="KM", help="highest altitude (default 250)")
@@ -102,6 +103,7 @@ def _text(summary: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``tether-sim sweep``; returns the exit status."""
     from tether_sim.plots.figures import plot_floquet, plot_sweep
 
     spec = spec_from_args(args)

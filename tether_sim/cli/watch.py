@@ -25,8 +25,9 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 __all__ = ["NAME", "HELP", "add_arguments", "run", "Watch"]
 
@@ -113,6 +114,7 @@ class Watch:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``tether-sim watch`` to ``parser``."""
     parser.add_argument("--count", type=int, default=0, metavar="N", help="stop after N samples (default: no limit)")
     parser.add_argument("--timeout", type=float, default=0.0, metavar="S",
                         help="stop after S wall seconds (default: no limit; exit 1 if no sample came)")
@@ -133,6 +135,7 @@ def _check(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace, emit: Callable[[str], None] | None = None) -> int:
+    """Print /tether/joint_states samples as they arrive (``emit`` receives each line); returns the exit status."""
     _check(args)
     from tether_sim.rosenv import apply_loopback
 

@@ -14,8 +14,9 @@ frozen run configuration built from validated values.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 from tether_sim.errors import ParameterError, clip, short_repr
 

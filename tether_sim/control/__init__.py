@@ -15,15 +15,16 @@ realistic`` that law sits behind the sensor and the estimator
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from tether_sim.config.run_config import RunConfig
 from tether_sim.config.schema import CONTROLLERS
-from tether_sim.errors import ParameterError
 from tether_sim.control.laws import ControlLaw, ReelLimits, RuppLaw
-from tether_sim.control.robust import RobustLaw
 from tether_sim.control.mpc import MinMaxMPCLaw
+from tether_sim.control.robust import RobustLaw
 from tether_sim.control.sensing import SensedLaw
+from tether_sim.errors import ParameterError
 
 __all__ = ["CONTROLLERS", "make_controller", "design_params", "ControlLaw", "ReelLimits", "RobustLaw", "RuppLaw",
            "MinMaxMPCLaw", "SensedLaw"]

@@ -13,8 +13,9 @@ and any history found before).  The result is the worst history FOUND: a lower b
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.optimize import differential_evolution
@@ -41,6 +42,7 @@ def score(metrics: Mapping[str, float]) -> float:
 
 @dataclass
 class AdversaryResult:
+    """The worst density history the adversary found for one law, with its score and metrics."""
     law: str
     history: np.ndarray
     """(orbits, 2) day/night densities of the worst history found, kg/m^3."""
@@ -76,6 +78,7 @@ class Adversary:
         return np.clip(np.log(h / self.rho_min) / math.log(self.rho_max / self.rho_min), 0.0, 1.0).ravel()
 
     def objective(self, z: np.ndarray) -> float:
+        """The quantity minimised: minus the law's score under the density history coded by ``z``."""
         self.evaluations += 1
         return _evaluate((self.law, z, self.rho_min, self.rho_max, self.extra, self.scenario))
 

@@ -19,8 +19,9 @@ the true minimum of (P2), and so the regret law - bound is a lower bound on the 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from scipy import sparse
@@ -44,6 +45,7 @@ LENGTH_PENALTY = 50.0
 
 @dataclass
 class ClairvoyantBound:
+    """The best reel schedule that knows the whole density history, and its peak to peak."""
     pp_deg: float
     """Peak to peak after orbit SETTLE_ORBITS of the best schedule found, in (P2)'s RK4 model, deg."""
     u_m_s: np.ndarray
@@ -67,6 +69,7 @@ class Replay:
         self.k = 0
 
     def __call__(self, state: Any) -> float:
+        """The next reel rate of the schedule, m/s (the last one after its end)."""
         u = float(self.u[min(self.k, self.u.size - 1)])
         self.k += 1
         return u

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -55,6 +55,7 @@ class LibrationEKF:
         self.reset()
 
     def reset(self) -> None:
+        """Forget the estimate: start over at the run's start."""
         self.x: np.ndarray | None = None
         self.p = np.zeros((3, 3))
         self.psi = self.psi_start

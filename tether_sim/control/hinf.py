@@ -37,6 +37,7 @@ __all__ = ["HinfResult", "hinf_state_feedback", "min_gamma", "closed_loop_norm"]
 
 @dataclass(frozen=True)
 class HinfResult:
+    """An H-infinity state-feedback synthesis: gamma, gain, Riccati solution and the measured closed-loop norm."""
     gamma: float
     gain: np.ndarray
     """K of (H2), shape (n_u, n_x): u = K x."""

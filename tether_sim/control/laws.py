@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -35,17 +36,23 @@ __all__ = ["StateLike", "ReelLimits", "DensityEstimator", "ControlLaw", "RuppLaw
 
 
 class StateLike(Protocol):
+    """What a control law reads of a state (:class:`~tether_sim.core.simulation.State` conforms)."""
     # read-only members, so that a frozen State (or any object with these attributes) conforms
     @property
-    def psi_rad(self) -> float: ...
+    def psi_rad(self) -> float:
+        """Orbit angle Psi, rad."""
     @property
-    def theta_rad(self) -> float: ...
+    def theta_rad(self) -> float:
+        """Libration angle theta, rad."""
     @property
-    def theta_rate_rad_s(self) -> float: ...
+    def theta_rate_rad_s(self) -> float:
+        """Libration rate d theta / dt, rad/s."""
     @property
-    def length_m(self) -> float: ...
+    def length_m(self) -> float:
+        """Tether length l, m."""
     @property
-    def length_rate_m_s(self) -> float: ...
+    def length_rate_m_s(self) -> float:
+        """Reel rate dl / dt, m/s."""
 
 
 def _plant(params: RunConfig) -> tuple[TetherConfig, float, float]:
@@ -72,6 +79,7 @@ class ReelLimits:
 
     @classmethod
     def from_params(cls, p: RunConfig) -> ReelLimits:
+        """The limits of the run configuration ``p``; ParameterError when they contradict each other."""
         if not p.controller_min_length_m < p.controller_max_length_m:
             raise ParameterError("controller_min_length_m", f"must be < controller_max_length_m "
                                  f"({p['controller_max_length_m']:g} m), got {p['controller_min_length_m']:g} m")
@@ -123,6 +131,7 @@ class DensityEstimator:
         self.prev: tuple[float, float, float, float, float] | None = None
 
     def reset(self) -> None:
+        """Forget the previous sample."""
         self.prev = None
 
     def update(self, psi: float, theta: float, theta_prime: float, length_m: float) -> float | None:
@@ -223,6 +232,7 @@ class ControlLaw:
         raise NotImplementedError
 
     def __call__(self, state: StateLike) -> float:
+        """The reel-rate command for ``state`` within the limits, m/s."""
         theta_prime = state.theta_rate_rad_s / self.omega
         est = self.estimator.update(state.psi_rad, state.theta_rad, theta_prime, state.length_m)
         if est is not None and self._prev_day is not None and math.isfinite(est) and est > 0:
@@ -274,5 +284,6 @@ class RuppLaw(ControlLaw):
         self.k_rate = self.ZETA * p0  # theta'' + 2 k_rate theta' + p0^2 theta: zeta = k_rate / p0
 
     def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
+        """Rupp's rate law before the limits, m/s."""
         lam_rate = self.k_rate * theta_prime - self.K_LEN * math.log(state.length_m / self.l_ref)
         return lam_rate * self.omega * state.length_m

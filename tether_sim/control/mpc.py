@@ -23,16 +23,17 @@ and the length limits are those of every law (:class:`ReelLimits`).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
 from tether_sim.control.laws import StateLike
-from tether_sim.control.robust import TRACK_GAIN, RobustLaw
 from tether_sim.control.periodic import _jacobians, _simulate
+from tether_sim.control.robust import TRACK_GAIN, RobustLaw
 from tether_sim.core.schedule import steps_in
 
 __all__ = ["MinMaxMPCLaw"]
@@ -52,6 +53,7 @@ class MinMaxMPCLaw(RobustLaw):
         self.rho_band = (float(self.params["controller_rho_min_kg_m3"]), float(self.params["controller_rho_max_kg_m3"]))
 
     def reset(self) -> None:
+        """Start over: no plan, no density estimates."""
         super().reset()
         self.plan: dict[str, Any] | None = None
         self.plans = 0
@@ -148,6 +150,7 @@ class MinMaxMPCLaw(RobustLaw):
         return a if len(scen) == 2 else 2 * a
 
     def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
+        """The min-max plan's rate before the limits, m/s (re-planned when an arc's density is measured)."""
         psi = state.psi_rad
         if (psi - self.grid.psi_start) / (2.0 * math.pi) >= 2.0 - 1e-12:
             self._late_theta.append(state.theta_rad)

@@ -43,8 +43,8 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
-from tether_sim.core.schedule import steps_in
 from tether_sim.control.model import rhs
+from tether_sim.core.schedule import steps_in
 
 __all__ = ["PeriodicOrbit", "periodic_optimum"]
 
@@ -80,6 +80,7 @@ class PeriodicOrbit:
 
     @property
     def n_night(self) -> int:
+        """Steps of the night arc."""
         return int(self.u_m_s.size - self.n_day)
 
     @property

@@ -9,18 +9,19 @@ from __future__ import annotations
 import bisect
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
+from tether_sim.control.hinf import HinfResult, hinf_state_feedback
+from tether_sim.control.laws import ControlLaw, StateLike
+from tether_sim.control.model import DesignModel
+from tether_sim.control.periodic import PeriodicOrbit, periodic_optimum
 from tether_sim.core.physics import SNAP
 from tether_sim.core.schedule import steps_in
 from tether_sim.errors import ParameterError
-from tether_sim.control.hinf import HinfResult, hinf_state_feedback
-from tether_sim.control.model import DesignModel
-from tether_sim.control.laws import ControlLaw, StateLike
-from tether_sim.control.periodic import PeriodicOrbit, periodic_optimum
 
 __all__ = ["RobustDesign", "RobustLaw", "robust_design"]
 
@@ -39,6 +40,7 @@ class RobustDesign:
 
     @property
     def gain(self) -> np.ndarray:
+        """The feedback gain K of (H2) as one row (one reel-rate input)."""
         return np.asarray(self.result.gain[0])
 
 
@@ -184,6 +186,7 @@ class RobustLaw(ControlLaw):
         self.l_ref = d.length_ref_m
 
     def reset(self) -> None:
+        """Start over: no density estimates, no periodic schedule."""
         super().reset()
         self.schedule: PeriodicOrbit | None = None
         self._schedule_key: tuple[float, float, int, int] | None = None
@@ -277,6 +280,7 @@ class RobustLaw(ControlLaw):
         return float(w_cur * (g[n1] - g[0]) + w_nxt * (g[n2] - g[n1]) + w_cur * (g[n] - g[n2]))
 
     def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
+        """The (H3) rate before the limits, m/s: the schedule of (P1) plus feedback, or the feedback alone."""
         arcs = self._arcs(state.psi_rad)
         sched = self._schedule_at(arcs)
         if sched is not None and arcs is not None:

@@ -58,6 +58,7 @@ class SensedLaw:
         return getattr(self.law, name)
 
     def reset(self) -> None:
+        """Start over: law, sensor stream and filter."""
         self.law.reset()
         self.stream.reset()
         self.ekf.reset()
@@ -65,9 +66,11 @@ class SensedLaw:
         self.last_command_m_s = 0.0
 
     def snap_psi(self, psi: float) -> float:
+        """``psi`` snapped onto the law's step grid."""
         return self.law.snap_psi(psi)
 
     def __call__(self, state: StateLike) -> float:
+        """The law's reel-rate command from the filter's estimate of ``state``, m/s."""
         psi = state.psi_rad
         t = (psi - self.psi_start) / self.law.omega
         self.stream.advance(t, state.theta_rad, state.theta_rate_rad_s, float(getattr(state, "phi_rad", 0.0)),

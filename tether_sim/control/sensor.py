@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -78,7 +79,8 @@ class SensorModel:
         self.reset()
 
     @classmethod
-    def from_params(cls, p: Mapping[str, Any]) -> "SensorModel":
+    def from_params(cls, p: Mapping[str, Any]) -> SensorModel:
+        """The sensor of the schema parameters ``p``."""
         return cls(p["sensor_rate_hz"], p["sensor_latency_s"], math.radians(p["sensor_angle_sigma_deg"]),
                    math.radians(p["sensor_angle_bias_deg"]), math.radians(p["sensor_angle_quantum_deg"]),
                    p["sensor_length_sigma_m"], p["sensor_length_quantum_m"], p["seed"])
@@ -113,6 +115,7 @@ class SampleStream:
         self.reset()
 
     def reset(self) -> None:
+        """Start over: no samples taken or pending."""
         self.sensor.reset()
         self._prev: tuple[float, float, float, float, float, float] | None = None
         self._next_n = 0

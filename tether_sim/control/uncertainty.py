@@ -15,18 +15,19 @@ designs the robust law once (the design is cached per process).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from tether_sim.config.run_config import RunConfig
-from tether_sim.core.density import DensityModel
 from tether_sim.config.scenario import load_scenario
-from tether_sim.core.results import SimResult
-from tether_sim.core.simulation import Simulation
 from tether_sim.control import make_controller
 from tether_sim.control.metrics import closed_loop_metrics
+from tether_sim.core.density import DensityModel
+from tether_sim.core.results import SimResult
+from tether_sim.core.simulation import Simulation
 
 __all__ = ["DensityHistory", "run_case", "band_pairs", "monte_carlo", "worst_history", "schedule_floor", "LAWS"]
 
@@ -52,13 +53,16 @@ class DensityHistory(DensityModel):
 
     @property
     def rho_day(self) -> float:
+        """The largest day density of the history, kg/m^3."""
         return float(self.history[:, 0].max())
 
     @property
     def rho_night(self) -> float:
+        """The largest night density of the history, kg/m^3."""
         return float(self.history[:, 1].max())
 
     def density(self, psi: float) -> float:
+        """Density at orbit angle ``psi``: the day or night value of that orbit, kg/m^3."""
         k = int(math.floor((psi + self.psi1) / TWO_PI + 1e-12))
         day, night = self.history[min(max(k, 0), len(self.history) - 1)]
         return float(day if self.day_weight(psi) > 0.5 else night)

@@ -242,7 +242,8 @@ class BeadModel:
     """Linearised (Hill) gravity instead of the central field (verification against the rigid model)."""
 
     @classmethod
-    def from_sim(cls, sim: Any, hill: bool = False) -> "BeadModel":
+    def from_sim(cls, sim: Any, hill: bool = False) -> BeadModel:
+        """The bead tether of the run ``sim`` (its parameters, start length); ``hill``: linearised (Hill) gravity."""
         p = sim.params
         n = int(p["tether_segments"])
         lam = p["tether_linear_density_kg_m"]
@@ -266,6 +267,7 @@ class BeadModel:
         return np.asarray(2.0 * self.zeta * np.sqrt(self.ea_n / rest * mu))
 
     def rest_lengths(self, total_m: float) -> np.ndarray:
+        """Rest length of every segment for a whole tether of ``total_m`` (the reel takes up the first), m."""
         rest = np.full(self.n, self.rest0_m)
         rest[0] = total_m - (self.n - 1) * self.rest0_m
         return rest

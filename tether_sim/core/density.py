@@ -11,16 +11,17 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from datetime import datetime
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from tether_sim.config.run_config import RunConfig
+from tether_sim.config.schema import PARAM_BY_NAME
 from tether_sim.core.ephemeris import parse_epoch, subsolar_point
 from tether_sim.core.orbit import OrbitGeometry
 from tether_sim.core.physics import TetherConfig, day_weight, shadow_angles
-from tether_sim.config.schema import PARAM_BY_NAME
 from tether_sim.errors import ParameterError
 
 __all__ = ["DensityModel", "TwoLevel", "Nrlmsis", "SmoothTransition", "GeometricTwoLevel", "NrlmsisTrack",
@@ -101,10 +102,12 @@ class TwoLevel(DensityModel):
 
     @property
     def rho_day(self) -> float:
+        """Day density rho_1, kg/m^3."""
         return self._day
 
     @property
     def rho_night(self) -> float:
+        """Night density rho_2, kg/m^3."""
         return self._night
 
 
@@ -214,12 +217,15 @@ class GeometricTwoLevel(TwoLevel):
         self.name = name
 
     def day_weight(self, psi: float) -> float:
+        """Lit fraction of the subsatellite at ``psi`` (0 in the shadow, 1 in the sun)."""
         return float(self.geometry.lit_fraction(float(psi)))
 
     def is_day(self, psi: float) -> bool:
+        """Whether the subsatellite is more lit than shadowed at ``psi``."""
         return self.day_weight(psi) > 0.5
 
     def step_density_array(self, psi_mid: np.ndarray) -> np.ndarray:
+        """Density at each step midpoint ``psi_mid``, blended by the lit fraction, kg/m^3."""
         w = self.geometry.lit_fraction(np.asarray(psi_mid, dtype=float))
         return np.asarray(self.rho_night + (self.rho_day - self.rho_night) * w)
 
@@ -272,12 +278,15 @@ class NrlmsisTrack(DensityModel):
         return float(self.rho.min())
 
     def day_weight(self, psi: float) -> float:
+        """Lit fraction of the subsatellite at ``psi`` (0 in the shadow, 1 in the sun)."""
         return float(self.geometry.lit_fraction(float(psi)))
 
     def density(self, psi: float) -> float:
+        """NRLMSIS density at ``psi``, interpolated on the track, kg/m^3."""
         return float(np.interp(float(psi), self.grid, self.rho))
 
     def step_density_array(self, psi_mid: np.ndarray) -> np.ndarray:
+        """NRLMSIS density at each step midpoint ``psi_mid``, interpolated on the track, kg/m^3."""
         return np.asarray(np.interp(np.asarray(psi_mid, dtype=float), self.grid, self.rho))
 
 

@@ -28,7 +28,8 @@ bracketed on a 0.25 deg grid and bisected to 1e-13 rad.
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 

@@ -21,7 +21,8 @@ plus spool inertia: a few seconds to reach a commanded rate of tenths of m/s).
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 __all__ = ["ReelActuator"]
 
@@ -37,7 +38,8 @@ class ReelActuator:
         self.rate_m_s = 0.0
 
     @classmethod
-    def from_params(cls, params: Mapping[str, Any]) -> "ReelActuator":
+    def from_params(cls, params: Mapping[str, Any]) -> ReelActuator:
+        """The reel actuator of the schema parameters ``params``."""
         return cls(params.get("reel_lag_s", 0.0), params.get("reel_max_rate_m_s", 0.0),
                    params.get("reel_max_accel_m_s2", 0.0))
 

@@ -10,8 +10,9 @@ conserved quantities the tests check the integrators with.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -92,6 +93,7 @@ class Crossing:
         return 1 if self.theta_rate_rad_s > 0 else -1
 
     def as_dict(self) -> dict[str, Any]:
+        """The crossing as a JSON object."""
         return {"orbit": self.orbit, "orbit_number": int(math.floor(self.orbit)) + 1, "psi_rad": self.psi_rad,
                 "time_s": self.time_s, "theta_rad": self.theta_rad, "theta_rate_rad_s": self.theta_rate_rad_s,
                 "direction": self.direction}
@@ -109,6 +111,7 @@ class SlackEvent:
     length_m: float
 
     def as_dict(self) -> dict[str, Any]:
+        """The slack event as a JSON object."""
         return {"orbit": self.orbit, "psi_rad": self.psi_rad, "time_s": self.time_s, "theta_rad": self.theta_rad,
                 "theta_rate_rad_s": self.theta_rate_rad_s, "length_m": self.length_m}
 
@@ -186,6 +189,7 @@ class SimResult:
 
     @property
     def first_crossing(self) -> Crossing | None:
+        """The first horizontal crossing, or None."""
         return self.crossings[0] if self.crossings else None
 
 

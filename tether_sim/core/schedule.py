@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
@@ -140,10 +140,12 @@ class Schedule:
 
     @property
     def psi_start(self) -> float:
+        """Orbit angle of the first edge, rad."""
         return self._edges[0]
 
     @property
     def psi_end(self) -> float:
+        """Orbit angle of the last edge, rad."""
         return self._edges[-1]
 
     @property

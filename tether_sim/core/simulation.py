@@ -25,7 +25,8 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -410,7 +411,7 @@ class Simulation:
         return Crossing(float(psi), float((psi - self.psi_start) / TWO_PI),
                         float((psi - self.psi_start) / om), float(theta), float(theta_prime * om))
 
-    def stepper(self) -> "Stepper":
+    def stepper(self) -> Stepper:
         """A step-at-a-time view of this run with the same schedule (for the ROS simulator)."""
         if self.tether.model == "beads":
             raise ParameterError("tether_model", "beads runs whole (Simulation.run), not step by step: the ROS "

@@ -88,6 +88,7 @@ class Stepper:
 
     @property
     def done(self) -> bool:
+        """Whether the run is over (the end reached or the tether slack)."""
         return bool(self.slack is not None or self.psi >= self.sim.psi_end - kernels.SNAP)
 
     @property

@@ -54,8 +54,9 @@ and the resonance of one libration per orbit is
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from tether_sim.errors import ParameterError
 
@@ -190,7 +191,7 @@ class TetherPhysics:
     model: str = "rigid"
 
     @classmethod
-    def from_params(cls, params: Mapping[str, Any], orbit_radius_m: float) -> "TetherPhysics":
+    def from_params(cls, params: Mapping[str, Any], orbit_radius_m: float) -> TetherPhysics:
         """From validated schema values; refuses a tether heavier than MAX_TETHER_MASS_RATIO subsatellites."""
         m = params["mass_kg"]
         lam = params["tether_linear_density_kg_m"]

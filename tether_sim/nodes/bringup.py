@@ -26,17 +26,17 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import rclpy
 from rclpy.node import Node
 
-from tether_sim.config.schema import CONTROLLERS
+from tether_sim import topics as topic_table
+from tether_sim.config.schema import CONTROLLERS, PARAMS
+from tether_sim.nodes import runner
 from tether_sim.nodes.density_model import DensityModelNode
 from tether_sim.nodes.monitor import MonitorNode
-from tether_sim.nodes import runner
-from tether_sim import topics as topic_table
-from tether_sim.config.schema import PARAMS
 from tether_sim.nodes.simulator import SimulatorNode
 from tether_sim.nodes.stamps import stamp_ns
 
@@ -51,6 +51,7 @@ FOREIGN_CHECK_S = 2.0
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``bringup``."""
     parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--record", metavar="DIR", help="also record every topic to an MCAP bag in DIR")

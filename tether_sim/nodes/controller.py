@@ -34,7 +34,8 @@ from __future__ import annotations
 
 import json
 import time
-from typing import TYPE_CHECKING, Any, Sequence
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -44,13 +45,13 @@ from std_msgs.msg import String
 
 from tether_sim.config.schema import PARAMS
 from tether_sim.nodes import qos, runner
-from tether_sim.nodes.stamps import guard_time_source
 from tether_sim.nodes.params import (
     add_parameter_callbacks,
     answer_set_parameters,
     declare_schema_parameters,
     schema_params,
 )
+from tether_sim.nodes.stamps import guard_time_source
 
 if TYPE_CHECKING:
     from tether_sim.protocol.controller import ControllerSession

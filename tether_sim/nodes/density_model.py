@@ -31,7 +31,8 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
@@ -42,7 +43,6 @@ from tether_sim.config.run_config import RunConfig
 from tether_sim.core.density import DensityModel, make_model
 from tether_sim.core.physics import TetherConfig
 from tether_sim.nodes import qos, runner
-from tether_sim.nodes.stamps import guard_time_source
 from tether_sim.nodes.params import (
     add_parameter_callbacks,
     answer_set_parameters,
@@ -50,6 +50,7 @@ from tether_sim.nodes.params import (
     declare_schema_parameters,
     schema_params,
 )
+from tether_sim.nodes.stamps import guard_time_source
 
 __all__ = ["DensityModelNode", "build_model", "main"]
 

@@ -28,7 +28,8 @@ loses the oldest messages beyond the sdk's per-client backlog (1024), not the pi
 from __future__ import annotations
 
 import argparse
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
@@ -36,9 +37,9 @@ from rclpy.node import Node
 from tether_sim import topics
 from tether_sim.bag import clock_ns, get_message_class, has_leading_stamp
 from tether_sim.errors import TetherSimError
-from tether_sim.protocol.foxglove_bridge import DEFAULT_HOST, DEFAULT_PORT, SUBPROTOCOLS, LiveServer
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.stamps import steady_clock
+from tether_sim.protocol.foxglove_bridge import DEFAULT_HOST, DEFAULT_PORT, SUBPROTOCOLS, LiveServer
 
 __all__ = ["FoxgloveBridge", "POLL_S", "build_parser", "main"]
 
@@ -143,11 +144,13 @@ class FoxgloveBridge(Node):
         self.server.stop()
 
     def destroy_node(self) -> None:
+        """Stop the server, then destroy the node."""
         self.close()
         super().destroy_node()
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``foxglove_bridge``."""
     p = argparse.ArgumentParser(prog="foxglove_bridge", description="Serve the tether_sim topics to the Foxglove "
                                 "app over its WebSocket protocol (cdr / ros2msg, like foxglove_bridge).")
     p.add_argument("--host", default=DEFAULT_HOST, help=f"interface to listen on (default {DEFAULT_HOST})")

@@ -22,7 +22,8 @@ from __future__ import annotations
 import json
 import math
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
@@ -31,8 +32,6 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from tether_sim.protocol.monitor import ERROR, OK, WARN, Event, EventKind, Watch, hermite_crossings
-from tether_sim.topics import JOINT_NAMES
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
     add_parameter_callbacks,
@@ -42,6 +41,8 @@ from tether_sim.nodes.params import (
     schema_params,
 )
 from tether_sim.nodes.stamps import guard_time_source, sim_time_msg, steady_clock
+from tether_sim.protocol.monitor import ERROR, OK, WARN, Event, EventKind, Watch, hermite_crossings
+from tether_sim.topics import JOINT_NAMES
 
 __all__ = ["MonitorNode", "hermite_crossings", "main"]
 

@@ -10,18 +10,22 @@ and nothing changes).
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 from rcl_interfaces.msg import (
-    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult,
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
 )
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from tether_sim.errors import TetherSimError
 from tether_sim.config.schema import PARAMS, Param, json_safe, validate
-from tether_sim.errors import ParameterError
+from tether_sim.errors import ParameterError, TetherSimError
 
 __all__ = ["GROUPS", "schema_params", "descriptor", "declare_schema_parameters", "check_update", "json_safe",
            "warn_unknown_overrides", "answer_set_parameters", "add_parameter_callbacks",

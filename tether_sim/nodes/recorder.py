@@ -38,12 +38,14 @@ bag cleanly (also in the bringup, whose nodes are closed before the context).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterable, Sequence
 from datetime import datetime
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
@@ -51,8 +53,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from tether_sim import topics as topic_table
 from tether_sim.bag import BagError, BagWriter, clock_ns, get_message_class, has_leading_stamp, qos_to_dict
-from tether_sim.protocol.recorder import ClockIndex, HeldMessages
 from tether_sim.nodes.stamps import guard_time_source, steady_clock
+from tether_sim.protocol.recorder import ClockIndex, HeldMessages
 
 __all__ = ["Recorder", "TOPICS", "main"]
 
@@ -169,6 +171,7 @@ class Recorder(Node):
     # -- state ----------------------------------------------------------------------------------------------
     @property
     def message_count(self) -> int:
+        """Messages written so far."""
         return self.writer.message_count
 
     def counts(self) -> dict[str, int]:
@@ -418,10 +421,8 @@ class Recorder(Node):
         finally:
             self.closed = True
             for sub in self._subs.values():
-                try:
+                with contextlib.suppress(Exception):  # already invalid after shutdown
                     self.destroy_subscription(sub)
-                except Exception:  # noqa: BLE001 -- already invalid after shutdown
-                    pass
             self._subs.clear()
             try:
                 self.writer.close()
@@ -453,6 +454,7 @@ class Recorder(Node):
             print(f"[{level.upper()}] [{self.get_name()}]: {text}", file=sys.stderr, flush=True)
 
     def destroy_node(self) -> None:
+        """Close the bag, then destroy the node."""
         self.close()
         super().destroy_node()
 

@@ -29,7 +29,8 @@ import math
 import sys
 import threading
 import time
-from typing import TYPE_CHECKING, Any, Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any
 
 from tether_sim.bag import MAX_DEPTH, BagError, BagMessage, BagReader, get_message_class, qos_from_dict
 

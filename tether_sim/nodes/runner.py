@@ -27,16 +27,18 @@ bringup, recorder, replay, foxglove_bridge) goes through :func:`parse` and :func
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import signal
 import sys
 import threading
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any
 
-from tether_sim.config.schema import Param
 from tether_sim.config.scenario import check_params_files
+from tether_sim.config.schema import Param
 from tether_sim.errors import ParameterError, TetherSimError
 
 if TYPE_CHECKING:
@@ -273,10 +275,8 @@ def exit_with_parent() -> bool:
         import ctypes
 
         pr_set_pdeathsig = 1
-        try:
+        with contextlib.suppress(OSError, AttributeError):  # no prctl: the launch's own shutdown still ends the process
             ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
-        except (OSError, AttributeError):  # no prctl: the launch's own shutdown still ends the process
-            pass
     return parent != 1 and os.getppid() == parent
 
 

@@ -30,9 +30,11 @@ a joint state without ``in_plane_libration`` or with non-finite values.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import struct
-from typing import Any, Iterable, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
@@ -47,10 +49,10 @@ from visualization_msgs.msg import Marker, MarkerArray
 from tether_sim import topics
 from tether_sim.bag import stamp_ns
 from tether_sim.errors import TetherSimError
-from tether_sim.protocol.scene import FRAME, SceneScenario, SceneState, parse_scenario, scene_state
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import answer_set_parameters, check_update, declare_schema_parameters, schema_params
 from tether_sim.nodes.stamps import guard_time_source, steady_clock
+from tether_sim.protocol.scene import FRAME, SceneScenario, SceneState, parse_scenario, scene_state
 
 __all__ = ["SceneNode", "build_markers", "joint_values", "main"]
 
@@ -278,14 +280,13 @@ class SceneNode(Node):
             self._filter_sec = sec
         except Exception as exc:  # keep every sample coming (the stamp is checked in the callback anyway)
             self.get_logger().warning(f"content filter on {qos.JOINT_STATES} failed ({exc}): unfiltered")
-            try:
+            with contextlib.suppress(Exception):
                 self._js_sub.set_content_filter(FILTER, ["0"])
-            except Exception:
-                pass
             self._filter_sec = None
 
     @property
     def period_ns(self) -> int:
+        """Sim time between two scenes, ns."""
         return int(round(self._values["scene_period_s"] * 1e9))
 
     def _on_set_parameters(self, params: list[Parameter[Any]]) -> SetParametersResult:

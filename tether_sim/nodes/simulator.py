@@ -24,7 +24,8 @@ import json
 import math
 import time
 import uuid
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from geometry_msgs.msg import PointStamped, Vector3Stamped
 from rclpy.node import Node
@@ -35,17 +36,14 @@ from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
 from tether_sim.core.physics import TWO_PI
-from tether_sim.protocol.run import run_frame_id
-from tether_sim.protocol.simulator import ActionKind, Lockstep, LockstepConfig, Request, scenario_document
-from tether_sim.errors import TetherSimError
 from tether_sim.core.results import SlackEvent
 from tether_sim.core.simulation import Simulation
 from tether_sim.core.stepper import Stepper
-from tether_sim.topics import JOINT_NAMES
+from tether_sim.errors import TetherSimError
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import (
-    add_parameter_callbacks,
     GROUPS,
+    add_parameter_callbacks,
     answer_set_parameters,
     check_update,
     declare_schema_parameters,
@@ -54,6 +52,9 @@ from tether_sim.nodes.params import (
 )
 from tether_sim.nodes.stamps import guard_time_source, sim_time_msg, stamp_ns, steady_clock
 from tether_sim.protocol.joint_state import joint_state_values
+from tether_sim.protocol.run import run_frame_id
+from tether_sim.protocol.simulator import ActionKind, Lockstep, LockstepConfig, Request, scenario_document
+from tether_sim.topics import JOINT_NAMES
 
 __all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "build", "main"]  # stamps re-exported
 
@@ -125,6 +126,7 @@ class SimulatorNode(Node):
 
     @property
     def stepper(self) -> Stepper:
+        """The library stepper the node drives."""
         return self._stepper
 
     # --- helpers -------------------------------------------------------------------------------------------

@@ -8,8 +8,9 @@ module is cheap and no display is ever needed.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,7 +31,7 @@ NIGHT_COLOR = "0.82"
 DPI = 110
 
 
-def new_figure(width_in: float = 8.0, height_in: float = 4.2) -> tuple["Figure", "Axes"]:
+def new_figure(width_in: float = 8.0, height_in: float = 4.2) -> tuple[Figure, Axes]:
     """A figure and axes on the Agg canvas (no pyplot state, safe in threads and workers)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -40,7 +41,7 @@ def new_figure(width_in: float = 8.0, height_in: float = 4.2) -> tuple["Figure",
     return fig, fig.add_subplot(1, 1, 1)
 
 
-def save_figure(fig: "Figure", out: str | Path) -> Path:
+def save_figure(fig: Figure, out: str | Path) -> Path:
     """Write ``fig`` as PNG to ``out`` (parent directories created); a write failure is a ParameterError."""
     out = Path(out)
     try:
@@ -171,7 +172,7 @@ def _crosses(z: np.ndarray, level: float) -> bool:
     return bool(f.size) and f.min() < level < f.max()
 
 
-def plot_sweep(result: "SweepResult", *, out: str | Path, title: str = "", floquet_overlay: bool = True) -> Path:
+def plot_sweep(result: SweepResult, *, out: str | Path, title: str = "", floquet_overlay: bool = True) -> Path:
     """Resonance map: orbits to the first horizontal crossing over (altitude, C_D A/(m l)).
 
     Colour: the crossing orbit (the run length where there is none); hatched grey: C_i >= 3 (no steady
@@ -229,7 +230,7 @@ def plot_sweep(result: "SweepResult", *, out: str | Path, title: str = "", floqu
     return save_figure(fig, out)
 
 
-def plot_floquet(result: "SweepResult", *, out: str | Path, title: str = "") -> Path:
+def plot_floquet(result: SweepResult, *, out: str | Path, title: str = "") -> Path:
     """Floquet map beside the simulation: the largest |theta| of the linearized and of the simulated motion.
 
     Both panels show max |theta| over the run (deg, same colour scale), the region |tr M| > 2 (white), the
@@ -384,7 +385,7 @@ def plot_cut(ratio: np.ndarray, crossing_orbit: np.ndarray, max_theta_sim: np.nd
     return save_figure(fig, out)
 
 
-def plot_reel_maps(maps: list["ReelMap"], out: str) -> str:
+def plot_reel_maps(maps: list[ReelMap], out: str) -> str:
     """One panel per map: bounded cells green, others coloured by the orbit of their first crossing."""
     from matplotlib.colors import ListedColormap
 

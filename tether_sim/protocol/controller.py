@@ -21,14 +21,15 @@ messaging, so it is tested without ROS:
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from tether_sim.config.run_config import RunConfig
-from tether_sim.errors import ParameterError
 from tether_sim.control import make_controller
 from tether_sim.control.laws import ControlLaw
 from tether_sim.control.sensing import SensedLaw
+from tether_sim.errors import ParameterError
 from tether_sim.protocol.run import FOREIGN, NEW, RunFilter
 
 __all__ = ["ControllerSession", "SampleState", "Answer"]
@@ -50,6 +51,7 @@ class SampleState:
 
 @dataclass(frozen=True)
 class Answer:
+    """The controller's answer to one sample: a command to publish, or why there is none."""
     command_m_s: float | None
     """The reel rate to publish (None: nothing, see ``problem``)."""
     problem: str = ""

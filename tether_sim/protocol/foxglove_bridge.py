@@ -27,12 +27,14 @@ broadcast with the ``time`` capability so the app's timeline is simulated time).
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import sys
 import threading
 import time
 from collections import Counter
-from typing import Any, Callable, Iterable
+from collections.abc import Callable, Iterable
+from typing import Any
 
 from tether_sim.bag import message_definition
 from tether_sim.errors import TetherSimError
@@ -79,9 +81,10 @@ class LiveServer:
 
     def __init__(self, topics: Iterable[tuple[str, str]], *, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
                  name: str = "tether_sim", log: Callable[[str], None] | None = None):
+        from foxglove.websocket import Capability
+
         import foxglove
         from foxglove import Channel, Context, Schema
-        from foxglove.websocket import Capability
 
         if not isinstance(port, int) or not 0 <= port <= 65535:
             raise FoxgloveError("foxglove port", f"must be 0..65535, got {port!r}")
@@ -121,6 +124,7 @@ class LiveServer:
 
     # -- ServerListener (called on the sdk's threads) ----------------------------------------------------
     def on_subscribe(self, client: Any, channel: Any) -> None:  # foxglove.websocket Client, ChannelView
+        """Count a client's subscription to a channel."""
         topic = self._by_id.get(channel.id)
         if topic is not None:
             with self._lock:
@@ -128,6 +132,7 @@ class LiveServer:
                 self._clients.add(client.id)
 
     def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        """Count a client's unsubscription from a channel."""
         topic = self._by_id.get(channel.id)
         if topic is not None:
             with self._lock:
@@ -348,10 +353,8 @@ class Front:
         """Close the port and every client connection, stop the loop.  Idempotent."""
         if self._loop.is_closed():
             return
-        try:
+        with contextlib.suppress(Exception):  # closing: a connection that does not close cleanly is dropped
             asyncio.run_coroutine_threadsafe(self._close(), self._loop).result(10)
-        except Exception:  # noqa: BLE001 - closing: a connection that does not close cleanly is dropped
-            pass
         self._shutdown_loop()
 
 

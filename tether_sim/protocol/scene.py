@@ -40,11 +40,12 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
-from tether_sim.errors import ParameterError
 from tether_sim.core.physics import TWO_PI
+from tether_sim.errors import ParameterError
 
 __all__ = ["FRAME", "INSET_RADIUS_TETHERS", "INSET_OFFSET_TETHERS", "SceneScenario", "SceneState", "scene_state",
            "orbit_axes", "subsatellite_position", "parse_scenario"]

@@ -45,8 +45,9 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from tether_sim.config.schema import json_safe
 from tether_sim.core.simulation import Simulation
@@ -129,6 +130,7 @@ class LockstepConfig:
 
     @property
     def command_wait_s(self) -> float:
+        """How long to wait for the controller's command: command_timeout_s, else density_timeout_s."""
         return self.density_timeout_s if self.command_timeout_s is None else self.command_timeout_s
 
 
@@ -190,6 +192,7 @@ class Lockstep:
         self.subscribers, self.external_sources = subscribers, external_sources
 
     def pause(self) -> None:
+        """Stop stepping until :meth:`resume`."""
         self.running = False
 
     def resume(self, now: float, sim_time_s: float) -> bool:
@@ -204,6 +207,7 @@ class Lockstep:
         self.reset_pending = True
 
     def reset_applied(self, now: float, done: bool) -> None:
+        """The run was reset at wall time ``now``: clear the pending request and command, pace from sim time 0."""
         self.reset_pending = False
         self.reel, self.max_reel_rate_m_s = self.config.reel_rate_source, self.config.max_reel_rate_m_s
         self.open, self._rho = None, None

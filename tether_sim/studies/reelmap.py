@@ -20,17 +20,18 @@ blown past the horizontal whatever the reel does).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from tether_sim.config.run_config import RunConfig
+from tether_sim.config.schema import PARAM_BY_NAME, validate
 from tether_sim.core.density import DEFAULT_SCALE_HEIGHT_KM, densities_at_altitude
 from tether_sim.core.physics import TetherConfig, steady_angle
-from tether_sim.config.schema import PARAM_BY_NAME, validate
-from tether_sim.errors import ParameterError
 from tether_sim.core.simulation import Simulation
+from tether_sim.errors import ParameterError
 
 __all__ = ["ReelMap", "reel_map", "cell_params", "MODES", "MAX_CELLS"]
 
@@ -68,6 +69,7 @@ class ReelMap:
         return np.asarray(np.isnan(self.first_crossing_orbit) & np.isnan(self.slack_orbit))
 
     def as_dict(self) -> dict[str, Any]:
+        """The map as a JSON object (NaN as null)."""
         def clean(a: np.ndarray) -> list[Any]:
             return [[None if not math.isfinite(float(v)) else float(v) for v in row] for row in a]
 

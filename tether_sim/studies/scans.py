@@ -19,8 +19,9 @@ from typing import Any
 import numpy as np
 
 from tether_sim.config.run_config import RunConfig
+from tether_sim.config.schema import PARAM_BY_NAME
+from tether_sim.core.batch import simulate_batch
 from tether_sim.core.density import DEFAULT_SCALE_HEIGHT_KM, densities_at_altitude, make_model
-from tether_sim.errors import ParameterError
 from tether_sim.core.physics import (
     TetherConfig,
     drag_parameter,
@@ -28,8 +29,7 @@ from tether_sim.core.physics import (
     required_ballistic,
     resonance_altitude_km,
 )
-from tether_sim.config.schema import PARAM_BY_NAME
-from tether_sim.core.batch import simulate_batch
+from tether_sim.errors import ParameterError
 
 __all__ = ["sensitivity_scan", "sensitivity_report", "cut_scan", "cut_report", "intervals", "resonance_report",
            "RESONANCE_SEARCH_KM", "MAX_SCAN_POINTS"]

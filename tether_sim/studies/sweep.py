@@ -25,11 +25,13 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
+from tether_sim.config.schema import validate
 from tether_sim.core.density import (
     DEFAULT_SCALE_HEIGHT_KM,
     check_scale_height,
@@ -37,9 +39,7 @@ from tether_sim.core.density import (
     densities_at_altitude,
 )
 from tether_sim.core.physics import drag_parameter, shadow_angles
-from tether_sim.errors import clip
-from tether_sim.config.schema import validate
-from tether_sim.errors import ParameterError
+from tether_sim.errors import ParameterError, clip
 from tether_sim.studies.sweep_map import (
     BALLISTIC_RANGE,
     BYTES_PER_POINT,
@@ -79,7 +79,7 @@ class SweepSpec:
     @classmethod
     def from_ranges(cls, params: Mapping[str, Any], altitude_km: tuple[float, float, int],
                     ballistic: tuple[float, float, int], scale_height_km: float = DEFAULT_SCALE_HEIGHT_KM
-                    ) -> "SweepSpec":
+                    ) -> SweepSpec:
         """Linear altitude grid and log-spaced ballistic grid from (min, max, points); checks every input."""
         h_lo, h_hi, nh = altitude_km
         b_lo, b_hi, nb = ballistic
@@ -200,7 +200,8 @@ def _execute(tasks: Sequence[ChunkTask], sizes: Sequence[int], workers: int, das
                 client.close()
         return results
     if workers > 1 and len(tasks) > 1:
-        from concurrent.futures import ProcessPoolExecutor, as_completed as cf_completed
+        from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures import as_completed as cf_completed
 
         with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
             futs = {pool.submit(run_chunk, *t): i for i, t in enumerate(tasks)}

@@ -19,11 +19,10 @@ from typing import Any
 import numpy as np
 
 from tether_sim.config.schema import validate
-from tether_sim.errors import ParameterError
+from tether_sim.core.batch import simulate_batch
 from tether_sim.core.density import DEFAULT_SCALE_HEIGHT_KM
 from tether_sim.core.physics import libration_frequency, required_ballistic
-from tether_sim.core.batch import simulate_batch
-from tether_sim.errors import clip
+from tether_sim.errors import ParameterError, clip
 
 __all__ = ["SweepResult", "run_chunk", "STATUS_NO_CROSSING", "STATUS_CROSSED", "STATUS_NO_STEADY_STATE",
            "MAX_ALTITUDE_KM", "BALLISTIC_RANGE", "MAX_POINTS", "BYTES_PER_POINT", "available_memory_bytes"]
@@ -41,6 +40,7 @@ BALLISTIC_RANGE = (1e-12, 1e6)
 
 
 def available_memory_bytes() -> int:
+    """Free physical memory, bytes (4 GiB where the system cannot say)."""
     try:
         return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
     except (ValueError, OSError, AttributeError):  # not POSIX: assume a modest machine
@@ -80,6 +80,7 @@ class SweepResult:
 
     @property
     def shape(self) -> tuple[int, int]:
+        """(altitudes, ballistic parameters) of the map."""
         return self.c_day.shape
 
     @property
@@ -155,7 +156,7 @@ class SweepResult:
         return compare_with_map(self)
 
     @classmethod
-    def read_npz(cls, path: str | Path) -> "SweepResult":
+    def read_npz(cls, path: str | Path) -> SweepResult:
         """A map written by :meth:`write_npz` (for re-plotting without re-running).
 
         Everything is checked before use: a file that is not a complete, consistent map (truncated,
@@ -257,7 +258,7 @@ def _checked_fields(a: dict[str, np.ndarray], bad: Any) -> dict[str, Any]:
     n, m = h.size, b.size
     if n < 1 or m < 1 or n * m > MAX_POINTS:
         raise bad(f"grid of {n} x {m} points (need 1 .. {MAX_POINTS:.0e} points)")
-    if not (np.all(np.isfinite(h)) and np.all(np.diff(h) >= 0) and 0 <= h[0] and h[-1] <= MAX_ALTITUDE_KM):
+    if not (np.all(np.isfinite(h)) and np.all(np.diff(h) >= 0) and h[0] >= 0 and h[-1] <= MAX_ALTITUDE_KM):
         raise bad(f"altitude_km must ascend within [0, {MAX_ALTITUDE_KM:g}] km")
     if not (np.all(np.isfinite(b)) and np.all(np.diff(b) >= 0) and BALLISTIC_RANGE[0] <= b[0]
             and b[-1] <= BALLISTIC_RANGE[1]):

@@ -65,7 +65,7 @@ import math
 import numpy as np
 from numba import njit
 
-from tether_sim.core.integrators.dop853_tableau import A12, B, C12
+from tether_sim.core.integrators.dop853_tableau import A12, C12, B
 from tether_sim.core.integrators.taylor import horizontal_index
 from tether_sim.core.physics import HALF_PI
 from tether_sim.core.tether import moment
