@@ -59,7 +59,7 @@ except ImportError:  # pragma: no cover - the benchmark's own dependency
     raise SystemExit("bench_peers.py needs heyoka: pip install -r requirements-bench.txt (make bench does)") from None
 
 from tether_sim.core.batch import simulate_batch  # noqa: E402
-from tether_sim.core.integrators import taylor as kernels  # noqa: E402
+from tether_sim.core.integrators import taylor_run  # noqa: E402
 from tether_sim.core.simulation import Simulation  # noqa: E402
 
 HEYOKA_TOL = 1e-14
@@ -223,7 +223,7 @@ def scipy_final(psi1: float, c_day: float, c_night: float, orbits: float) -> tup
 def ts_final(sim: Simulation, xs: list[np.ndarray]) -> tuple[int, float, float]:
     """The Fig. 4 run without samples: (crossings, theta_end, theta'_end) from ``taylor.run``."""
     dummy = np.empty(1)
-    _, nx, th, w, _ = kernels.run(sim.theta_start, sim.theta_prime_start, sim.psi_start, sim.psi_end, sim.psi1,
+    _, nx, th, w, _ = taylor_run.run(sim.theta_start, sim.theta_prime_start, sim.psi_start, sim.psi_end, sim.psi1,
                                   sim.c_day, sim.c_night, sim.model.width_rad, sim.step_rad, False, dummy, dummy,
                                   dummy, *xs)
     return nx, th, w

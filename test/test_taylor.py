@@ -18,6 +18,7 @@ from scipy_reference import arc_bounds
 
 from tether_sim.core.batch import simulate_batch
 from tether_sim.core.integrators import taylor as kernels
+from tether_sim.core.integrators import taylor_adaptive
 from tether_sim.core.schedule import arc_steps, next_switch
 from tether_sim.core.simulation import Simulation
 
@@ -157,23 +158,24 @@ def test_samples_are_the_schedule_grid_and_steps_are_long(fig4):
     st = np.zeros(8)
     u = np.empty(kernels.ORDER_MAX + 2)
     s, co = np.empty_like(u), np.empty_like(u)
-    cbuf = np.empty((3, kernels.CROSS_ROOM))
+    cbuf = np.empty((3, taylor_adaptive.CROSS_ROOM))
     xs = [np.empty(8) for _ in range(3)]
     steps, lengths = 0, []
     th, w, psi = sim.theta_start, sim.theta_prime_start, sim.psi_start
     while psi < sim.psi_end - kernels.SNAP:
         b = min(next_switch(psi, sim.psi1), sim.psi_end)
-        kernels.adaptive_begin(st, u, s, co, cbuf, psi, th, w, sim.drag_parameter_at(0.5 * (psi + b)), b, *xs, 0)
+        taylor_adaptive.adaptive_begin(st, u, s, co, cbuf, psi, th, w, sim.drag_parameter_at(0.5 * (psi + b)), b,
+                                       *xs, 0)
         steps += 1
-        lengths.append(st[kernels.AD_XE] - st[kernels.AD_X])
-        while st[kernels.AD_XE] < b:
-            kernels.adaptive_to(st, u, s, co, cbuf, st[kernels.AD_XE] + 1e-9, b, *xs, 0)
+        lengths.append(st[taylor_adaptive.AD_XE] - st[taylor_adaptive.AD_X])
+        while st[taylor_adaptive.AD_XE] < b:
+            taylor_adaptive.adaptive_to(st, u, s, co, cbuf, st[taylor_adaptive.AD_XE] + 1e-9, b, *xs, 0)
             steps += 1
-            lengths.append(st[kernels.AD_XE] - st[kernels.AD_X])
-        th, w, psi = st[kernels.AD_TH1], st[kernels.AD_W1], b
+            lengths.append(st[taylor_adaptive.AD_XE] - st[taylor_adaptive.AD_X])
+        th, w, psi = st[taylor_adaptive.AD_TH1], st[taylor_adaptive.AD_W1], b
     assert th == res.theta[-1]
     assert steps < res.psi.size / 8
-    assert max(lengths) <= kernels.STEP_MAX_RAD
+    assert max(lengths) <= taylor_adaptive.STEP_MAX_RAD
 
 
 def test_stepper_reproduces_run_bit_for_bit_with_crossings():
@@ -237,31 +239,31 @@ def test_crossing_exclusion_is_exact():
     rng = np.random.default_rng(4)
     u = np.empty(kernels.ORDER_MAX + 2)
     s, co = np.empty_like(u), np.empty_like(u)
-    out = [np.empty(kernels.CROSS_ROOM) for _ in range(3)]
-    n = kernels.ADAPTIVE_ORDER
+    out = [np.empty(taylor_adaptive.CROSS_ROOM) for _ in range(3)]
+    n = taylor_adaptive.ADAPTIVE_ORDER
     excluded = reached = 0
     for _ in range(2000):
         th0 = rng.uniform(0.9, 1.7)
         w0 = rng.uniform(-0.6, 0.6)
         c = rng.uniform(0.5, 2.9)
         kernels.series(th0, w0, c, n, u, s, co)
-        h = min(kernels.adaptive_h(u, n), kernels.STEP_MAX_RAD)
-        th1, w1, r = kernels.poly_reach(u, n, h)
+        h = min(taylor_adaptive.adaptive_h(u, n), taylor_adaptive.STEP_MAX_RAD)
+        th1, w1, r = taylor_adaptive.poly_reach(u, n, h)
         dense = np.polyval(u[n::-1], np.linspace(0.0, h, 4001))
         hits = bool(np.any(np.diff(np.floor((dense - math.pi / 2) / math.pi)) != 0))
-        if not kernels.may_cross(th0, r):
+        if not taylor_adaptive.may_cross(th0, r):
             excluded += 1
             assert not hits
         elif hits:
             reached += 1
-            assert kernels.scan_crossings(u, n, h, th0, th1, *out) >= 1
+            assert taylor_adaptive.scan_crossings(u, n, h, th0, th1, *out) >= 1
     assert excluded > 200 and reached > 50
 
 
 def test_touch_and_return_inside_one_scan_interval_gives_two_crossings():
     """A step polynomial whose peak passes the horizontal by 1e-6 rad between two scan samples (both ends and
     every sample below it): the turning-point check finds both crossings."""
-    n = kernels.ADAPTIVE_ORDER
+    n = taylor_adaptive.ADAPTIVE_ORDER
     u = np.zeros(kernels.ORDER_MAX + 2)
     h = 1.0
     x0 = 0.5 + 0.5 / 16  # the middle of a scan interval
@@ -271,10 +273,10 @@ def test_touch_and_return_inside_one_scan_interval_gives_two_crossings():
     th1 = kernels.poly(u, n, h)[0]
     samples = [kernels.poly(u, n, h * i / 16)[0] for i in range(17)]
     assert max(samples) < math.pi / 2
-    _, _, r = kernels.poly_reach(u, n, h)
-    assert kernels.may_cross(th0, r)
-    out = [np.empty(kernels.CROSS_ROOM) for _ in range(3)]
-    m = kernels.scan_crossings(u, n, h, th0, th1, *out)
+    _, _, r = taylor_adaptive.poly_reach(u, n, h)
+    assert taylor_adaptive.may_cross(th0, r)
+    out = [np.empty(taylor_adaptive.CROSS_ROOM) for _ in range(3)]
+    m = taylor_adaptive.scan_crossings(u, n, h, th0, th1, *out)
     assert m == 2
     assert out[0][0] == pytest.approx(x0 - 1e-3, abs=1e-9) and out[0][1] == pytest.approx(x0 + 1e-3, abs=1e-9)
     assert out[1][0] == out[1][1] == pytest.approx(math.pi / 2)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from tether_sim.core.integrators import taylor as kernels
+from tether_sim.core.integrators import taylor_run
 from tether_sim.core.results import BatchResult
 from tether_sim.errors import ParameterError
 
@@ -50,7 +51,7 @@ def simulate_batch(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orb
     k = psi1f.size
     out = [np.empty(k) for _ in range(5)]
     ncross = np.empty(k, dtype=np.int64)
-    kernel = kernels.run_batch_threads if threads and k > 1 else kernels.run_batch
+    kernel = taylor_run.run_batch_threads if threads and k > 1 else taylor_run.run_batch
     kernel(th0, wf, p0, pend, psi1f, cdf, cnf, widthf, stepf, out[0], ncross, out[1], out[2], out[3])
     first_psi, th_end, w_end, mx = out[0], out[1], out[2], out[3]
     return BatchResult(first_psi.reshape(shape), ((first_psi - p0) / kernels.TWO_PI).reshape(shape),

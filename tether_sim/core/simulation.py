@@ -35,6 +35,7 @@ from tether_sim.config.scenario import load_scenario
 from tether_sim.core.density import DensityModel, inverse_scale_height, make_model, run_span
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
+from tether_sim.core.integrators import taylor_run
 from tether_sim.core.physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
 from tether_sim.core.results import Crossing, IntegrationError, SimResult, SlackEvent, State
 from tether_sim.core.schedule import Schedule, is_extended, length_limit_psi, next_switch, run_schedule
@@ -270,7 +271,7 @@ class Simulation:
         m = self._max_samples()
         out = [np.empty(m) for _ in range(3)]
         xs = [np.empty(max_crossings) for _ in range(3)]
-        n, nx, _, _, max_abs = kernels.run(self.theta_start, self.theta_prime_start, self.psi_start, self.psi_end,
+        n, nx, _, _, max_abs = taylor_run.run(self.theta_start, self.theta_prime_start, self.psi_start, self.psi_end,
                                            self.psi1, self.c_day, self.c_night, self.model.width_rad, self.step_rad,
                                            True, *out, *xs)
         psi, theta, w = out[0][:n].copy(), out[1][:n].copy(), out[2][:n].copy()

@@ -14,6 +14,7 @@ import numpy as np
 
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
+from tether_sim.core.integrators import taylor_adaptive
 from tether_sim.core.reel import ReelActuator
 from tether_sim.core.results import Event, IntegrationError, SlackEvent, State
 from tether_sim.errors import ParameterError
@@ -58,7 +59,7 @@ class Stepper:
         # sample, and its crossings not yet reported (a step may span several samples)
         self._adaptive = not sim.extended and sim.model.width_rad == 0.0
         self._st = np.zeros(8)
-        self._cbuf = np.empty((3, kernels.CROSS_ROOM))
+        self._cbuf = np.empty((3, taylor_adaptive.CROSS_ROOM))
         self.reset()
 
     def reset(self) -> None:
@@ -127,7 +128,7 @@ class Stepper:
         return [(room, la), (h - room, 0.0)]
 
     def _adaptive_advance(self, c: float, psi_a: float, psi_b: float, found: list[Event]) -> None:
-        """The samples of :func:`kernels.run_adaptive`, one at a time: its very steps and polynomials.
+        """The samples of :func:`taylor_adaptive.run_adaptive`, one at a time: its very steps and polynomials.
 
         A step begins the arc at its first sample (or again when C differs from the step's, e.g. after a
         reel command changed the length); crossings are reported with the sample interval holding them.
@@ -136,13 +137,13 @@ class Stepper:
         sched = self.sim.schedule
         arc = sched.arc_of_step(self.steps)
         b = sched.arc(arc)[1]
-        if not self._ad_valid or self.steps == sched.first_step(arc) or st[kernels.AD_C] != c:
-            st[kernels.AD_MAX] = self.max_abs_theta
-            nx = kernels.adaptive_begin(st, self._u, self._s, self._c, self._cbuf, psi_a, self.theta,
+        if not self._ad_valid or self.steps == sched.first_step(arc) or st[taylor_adaptive.AD_C] != c:
+            st[taylor_adaptive.AD_MAX] = self.max_abs_theta
+            nx = taylor_adaptive.adaptive_begin(st, self._u, self._s, self._c, self._cbuf, psi_a, self.theta,
                                         self.theta_prime, c, b, *x, 0)
             self._pending += [(x[0][i], x[1][i], x[2][i]) for i in range(min(nx, self.CAPACITY))]
             self._ad_valid = True
-        th, w, nx = kernels.adaptive_to(st, self._u, self._s, self._c, self._cbuf, psi_b, b, *x, 0)
+        th, w, nx = taylor_adaptive.adaptive_to(st, self._u, self._s, self._c, self._cbuf, psi_b, b, *x, 0)
         self._pending += [(x[0][i], x[1][i], x[2][i]) for i in range(min(nx, self.CAPACITY))]
         if self._pending:
             end = psi_b >= b
@@ -150,7 +151,7 @@ class Stepper:
             self._pending = [p for p in self._pending if not (end or p[0] <= psi_b)]
             found += [self.sim._crossing(*p) for p in due]
         self.theta, self.theta_prime = float(th), float(w)
-        self.max_abs_theta = float(st[kernels.AD_MAX])
+        self.max_abs_theta = float(st[taylor_adaptive.AD_MAX])
 
     def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
         """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
