@@ -7,6 +7,7 @@ state depth of 5000 covers a subscriber that stalls for several seconds.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -36,7 +37,7 @@ from tether_sim.topics import (
 
 __all__ = [
     "STATE_DEPTH", "STATE_QOS", "CLOCK_QOS", "DENSITY_QOS", "REQUEST_QOS", "EVENT_QOS", "EVENT_DEPTH",
-    "STATIC_QOS", "DIAGNOSTICS_QOS", "PROFILES", "TOPICS", "follow_only",
+    "STATIC_QOS", "DIAGNOSTICS_QOS", "PROFILES", "TOPICS", "follow_only", "REQUEST_DEPTH", "request_qos", "adapt_request",
     "THETA", "THETA_RATE", "PSI", "DRAG", "CLOCK", "SCENARIO", "DENSITY", "DENSITY_STAMPED", "DENSITY_REQUEST",
     "IS_DAY", "CROSSING", "DIAGNOSTICS", "JOINT_STATES", "REEL_RATE_CMD", "SCENE", "SLACK", "OUT_OF_PLANE",
 ]
@@ -91,3 +92,29 @@ def follow_only(node: Any, subscription: Any, runs: Any, run_id: str) -> Any:
         return subscription
     node.destroy_subscription(subscription)
     return filtered
+
+
+# --- the recorder's subscriptions ------------------------------------------------------------------------------
+REQUEST_DEPTH = 20000
+"""Subscription queue depth: DDS keeps this many unread messages per topic for the recorder.  (KEEP_ALL
+would be capped by Fast DDS's default resource limits, 400 samples per instance; a reader whose queue is
+full stops acknowledging and a publisher with a short KEEP_LAST history then overwrites what it has not
+delivered.)"""
+
+
+def request_qos(durability: DurabilityPolicy, reliability: ReliabilityPolicy) -> QoSProfile:
+    """The recorder's subscription QoS: ``durability`` and ``reliability`` at depth REQUEST_DEPTH."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=REQUEST_DEPTH, reliability=reliability,
+                      durability=durability)
+
+
+def adapt_request(offers: Sequence[Any], topic: str) -> tuple[DurabilityPolicy, ReliabilityPolicy]:
+    """rosbag2's Rosbag2QoS::adapt_request_to_offers: the request that connects to every publisher."""
+    if not offers:
+        return (DurabilityPolicy.TRANSIENT_LOCAL if topic in _t.LATCHED else DurabilityPolicy.VOLATILE,
+                ReliabilityPolicy.RELIABLE)
+    rel = ReliabilityPolicy.RELIABLE if all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers) \
+        else ReliabilityPolicy.BEST_EFFORT
+    dur = DurabilityPolicy.TRANSIENT_LOCAL if all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                                  for o in offers) else DurabilityPolicy.VOLATILE
+    return dur, rel

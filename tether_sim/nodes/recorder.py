@@ -49,10 +49,11 @@ from typing import Any
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
 from tether_sim import topics as topic_table
 from tether_sim.bag import BagError, BagWriter, clock_ns, get_message_class, has_leading_stamp, qos_to_dict
+from tether_sim.nodes import qos
 from tether_sim.nodes.stamps import guard_time_source, steady_clock
 from tether_sim.protocol.recorder import ClockIndex, HeldMessages
 
@@ -72,13 +73,6 @@ PREFIXES = ("/tether/", "/atmosphere/")
 """Topics under these namespaces that appear later are recorded too (with the type the graph reports)."""
 
 
-REQUEST_DEPTH = 20000
-"""Subscription queue depth: DDS keeps this many unread messages per topic for the recorder.  (KEEP_ALL
-would be capped by Fast DDS's default resource limits, 400 samples per instance; a reader whose queue is
-full stops acknowledging and a publisher with a short KEEP_LAST history then overwrites what it has not
-delivered.)"""
-
-
 class _Polled(CallbackGroup):
     """A callback group the executor never waits on: the recorder's timer takes these subscriptions' messages."""
 
@@ -87,23 +81,6 @@ class _Polled(CallbackGroup):
 
     def beginning_execution(self, entity: Any) -> bool:
         return False
-
-
-def _request_qos(durability: DurabilityPolicy, reliability: ReliabilityPolicy) -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=REQUEST_DEPTH, reliability=reliability,
-                      durability=durability)
-
-
-def adapt_request(offers: Sequence[Any], topic: str) -> tuple[DurabilityPolicy, ReliabilityPolicy]:
-    """rosbag2's Rosbag2QoS::adapt_request_to_offers: the request that connects to every publisher."""
-    if not offers:
-        return (DurabilityPolicy.TRANSIENT_LOCAL if topic in LATCHED else DurabilityPolicy.VOLATILE,
-                ReliabilityPolicy.RELIABLE)
-    rel = ReliabilityPolicy.RELIABLE if all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers) \
-        else ReliabilityPolicy.BEST_EFFORT
-    dur = DurabilityPolicy.TRANSIENT_LOCAL if all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                                                  for o in offers) else DurabilityPolicy.VOLATILE
-    return dur, rel
 
 
 class Recorder(Node):
@@ -213,7 +190,7 @@ class Recorder(Node):
             type_name = self._wanted[topic] = infos[0].topic_type
         if infos:
             self._seen[topic] = type_name
-        want = adapt_request([i.qos_profile for i in infos], topic)
+        want = qos.adapt_request([i.qos_profile for i in infos], topic)
         if self._sub_qos.get(topic) == want:
             return
         if topic in self._subs:
@@ -228,7 +205,7 @@ class Recorder(Node):
             return
         self._sub_qos[topic] = want
         self._subs[topic] = self.create_subscription(cls, topic, self._callback(topic, type_name),
-                                                     _request_qos(*want), raw=True,
+                                                     qos.request_qos(*want), raw=True,
                                                      callback_group=self._group)
 
     @staticmethod
