@@ -37,7 +37,8 @@ from tether_sim.topics import (
 
 __all__ = [
     "STATE_DEPTH", "STATE_QOS", "CLOCK_QOS", "DENSITY_QOS", "REQUEST_QOS", "EVENT_QOS", "EVENT_DEPTH",
-    "STATIC_QOS", "DIAGNOSTICS_QOS", "PROFILES", "TOPICS", "follow_only", "REQUEST_DEPTH", "request_qos", "adapt_request",
+    "STATIC_QOS", "DIAGNOSTICS_QOS", "PROFILES", "TOPICS", "follow_only",
+    "REQUEST_DEPTH", "request_qos", "adapt_request",
     "THETA", "THETA_RATE", "PSI", "DRAG", "CLOCK", "SCENARIO", "DENSITY", "DENSITY_STAMPED", "DENSITY_REQUEST",
     "IS_DAY", "CROSSING", "DIAGNOSTICS", "JOINT_STATES", "REEL_RATE_CMD", "SCENE", "SLACK", "OUT_OF_PLANE",
 ]
