@@ -109,6 +109,11 @@ def _split_ros_args(prog: str, argv: Sequence[str]) -> list[str]:
     """The tool's own arguments of ``argv`` (without the program name); exits 2 on bad ROS arguments."""
     from rclpy.utilities import remove_ros_args
 
+    try:  # the CLI's reader and rule for every --params-file, before rcl parses any of them
+        check_params_files([prog, *argv])
+    except TetherSimError as exc:
+        print(f"{prog}: invalid parameter: {exc}", file=sys.stderr, flush=True)
+        raise SystemExit(EXIT_USAGE) from None
     try:
         return list(remove_ros_args([prog, *argv])[1:])
     except Exception as exc:  # noqa: BLE001 - rcl's UnknownROSArgsError / RCLInvalidROSArgsError
@@ -159,12 +164,7 @@ def run(prog: str, make: Callable[[], Node | list[Node]], argv: Sequence[str],
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    argv = list(argv)
-    try:  # the CLI's reader and rule for every --params-file, before rcl reads it (see schema.load_yaml)
-        check_params_files([prog, *argv])
-    except TetherSimError as exc:
-        print(f"{prog}: invalid parameter: {exc}", file=sys.stderr, flush=True)
-        return EXIT_USAGE
+    argv = list(argv)  # its --params-file arguments were checked by parse()
     stop = stop if stop is not None else threading.Event()
     if os.environ.get("TETHER_SIM_EXIT_WITH_PARENT") == "1" and not exit_with_parent():
         return 0  # the parent is already gone: nobody would ever stop this process
