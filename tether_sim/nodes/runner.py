@@ -111,6 +111,11 @@ def _split_ros_args(prog: str, argv: Sequence[str]) -> list[str]:
     """The tool's own arguments of ``argv`` (without the program name); exits 2 on bad ROS arguments."""
     from rclpy.utilities import remove_ros_args
 
+    try:  # the CLI's reader and rule for every --params-file, before rcl parses any of them
+        check_params_files([prog, *argv])
+    except TetherSimError as exc:
+        print(f"{prog}: invalid parameter: {exc}", file=sys.stderr, flush=True)
+        raise SystemExit(EXIT_USAGE) from None
     try:
         return list(remove_ros_args([prog, *argv])[1:])
     except Exception as exc:  # noqa: BLE001 - rcl's UnknownROSArgsError / RCLInvalidROSArgsError
@@ -176,15 +181,10 @@ class _Signals:
 
 
 def _init_rclpy(prog: str, argv: list[str]) -> int | None:
-    """Check the parameter files and initialize rclpy; an exit status when the run ends here, else None."""
+    """Initialize rclpy with ``argv``; an exit status when the run ends here, else None."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    try:  # the CLI's reader and rule for every --params-file, before rcl reads it (see schema.load_yaml)
-        check_params_files([prog, *argv])
-    except TetherSimError as exc:
-        print(f"{prog}: invalid parameter: {exc}", file=sys.stderr, flush=True)
-        return EXIT_USAGE
     if os.environ.get("TETHER_SIM_EXIT_WITH_PARENT") == "1" and not exit_with_parent():
         return 0  # the parent is already gone: nobody would ever stop this process
     try:
@@ -221,7 +221,7 @@ def run(prog: str, make: Callable[[], Node | list[Node]], argv: Sequence[str],
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    argv = list(argv)
+    argv = list(argv)  # its --params-file arguments were checked by parse()
     early = _init_rclpy(prog, argv)
     if early is not None:
         return early
