@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import ast
 import pkgutil
 import subprocess
 import sys
+from pathlib import Path
 
 import tether_sim
 
@@ -107,3 +109,36 @@ def test_the_layer_contracts_hold():
                        env={**os.environ, "PYTHONPATH": str(repo)})
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
     assert "2 kept, 0 broken" in p.stdout
+
+
+MAX_FUNCTION_LINES = 80
+MAX_MODULE_LINES = 500
+
+
+def oversized(root: Path) -> list[str]:
+    """Modules of ``root`` over MAX_MODULE_LINES lines and functions over MAX_FUNCTION_LINES (empty: none)."""
+    found = []
+    for path in sorted(root.glob("**/*.py")):
+        src = path.read_text(encoding="utf-8")
+        n = len(src.splitlines())
+        if n > MAX_MODULE_LINES:
+            found.append(f"{path.relative_to(root.parent)}: {n} lines")
+        for node in ast.walk(ast.parse(src)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                k = (node.end_lineno or node.lineno) - node.lineno + 1
+                if k > MAX_FUNCTION_LINES:
+                    found.append(f"{path.relative_to(root.parent)}:{node.lineno} {node.name}: {k} lines")
+    return found
+
+
+def test_oversized_is_found(tmp_path):
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "long.py").write_text("def f():\n" + "    x = 1\n" * MAX_FUNCTION_LINES + "\n" * MAX_MODULE_LINES)
+    (pkg / "short.py").write_text("def g():\n    return 1\n")
+    assert [s.split(":")[0] for s in oversized(pkg)] == ["pkg/long.py", "pkg/long.py"]
+
+
+def test_no_long_modules_or_functions():
+    """Every module of tether_sim/ is at most ~500 lines and every function at most ~80: split by concern."""
+    assert not oversized(Path(tether_sim.__file__).parent)

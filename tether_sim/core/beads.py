@@ -377,10 +377,8 @@ class _Arc:
     def __init__(self, model: BeadModel, a: float, la: float, lb: float, total_a: float, xp: np.ndarray,
                  rp: np.ndarray, kp: np.ndarray, buf: np.ndarray, jbuf: np.ndarray) -> None:
         self.model, self.a, self.la, self.lb, self.total_a = model, a, la, lb, total_a
-        self.xp, self.rp, self.kp = xp, rp, kp
-        self.buf, self.jbuf = buf, jbuf
-        self.inv_m = 1.0 / model.masses_kg
-        self.ratio = model.mass_sub_kg / model.masses_kg[-1]
+        self.xp, self.rp, self.kp, self.buf, self.jbuf = xp, rp, kp, buf, jbuf
+        self.inv_m, self.ratio = 1.0 / model.masses_kg, model.mass_sub_kg / model.masses_kg[-1]
         self.calls = 0
 
     def fun(self, t: float, yy: np.ndarray) -> np.ndarray:
