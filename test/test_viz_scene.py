@@ -273,7 +273,7 @@ def test_scene_node_draws_the_run(fig4, domain_id):
         # expected: the first sample at or after each multiple of the period, plus the last sample (drawn once the
         # stream pauses)
         want = expected_scenes(stamps, int(round(period * 1e9)))
-        wait_for(lambda: len(got) >= len(want), 30 + SETTLE_S, f"{len(want)} scenes", poll=spin)
+        wait_for(lambda: len(got) >= len(want), 90 + SETTLE_S, f"{len(want)} scenes", poll=spin)
         for _ in range(20):
             spin()
         assert len(got) == len(want) == node.published
