@@ -48,6 +48,30 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 _ROS_FIXTURES = {"domain_id", "ros_env", "procs"}
 
 
+# Compiles every numba kernel once into its on-disk cache before the tests start: on a fresh clone the
+# cache is empty, and node processes of both xdist workers would otherwise compile the same kernels at the
+# same time inside their tests' time limits.
+_WARM_UP = """
+import numpy as np
+from tether_sim import Simulation, simulate_batch
+for name, extra in (("paper_fig4", {}), ("paper_fig4", {"density_model": "smooth"}), ("retrieve_160km", {})):
+    sim = Simulation.from_scenario(name, orbits=0.3, **extra)
+    sim.run()
+    st = sim.stepper()
+    st.advance(1.0e-9)
+one = np.ones(4)
+for threads in (False, True):
+    simulate_batch(one * 1.79, one * 2.6, one * 2.4, 0.5, np.radians(2.0), threads=threads)
+"""
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Warm the numba cache once per test run (in the controlling process, not in each xdist worker)."""
+    if hasattr(config, "workerinput") or os.environ.get("TETHER_SIM_TEST_NO_WARM_UP"):
+        return
+    subprocess.run([sys.executable, "-c", _WARM_UP], check=True, timeout=600, cwd=REPO)
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Mark every test that uses a ROS fixture ``ros`` (so `make test-fast` skips it whatever its file)."""
     for item in items:

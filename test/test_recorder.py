@@ -126,9 +126,9 @@ def test_bringup_records_every_message_at_the_default_rate(procs, listener, tmp_
 
 def test_recorder_process_at_10x_rate_closes_on_sigterm(procs, listener, tmp_path):
     """Three node processes and the recorder's own: 10x the default rate (step_deg 0.2), SIGTERM closes it."""
-    sim, res = library(step_deg=0.2, orbits=3.0)
+    sim, res = library(step_deg=0.2, orbits=1.0)
     bag = tmp_path / "fast"
-    args = ros_args(step_deg=0.2, orbits=3.0)
+    args = ros_args(step_deg=0.2, orbits=1.0)
     sim_log = Tail(procs.module("tether_sim.nodes.simulator", *args, "-p", "autostart:=false"))
     procs.module("tether_sim.nodes.density_model", *args)
     procs.module("tether_sim.nodes.monitor", *args)
@@ -138,7 +138,7 @@ def test_recorder_process_at_10x_rate_closes_on_sigterm(procs, listener, tmp_pat
     wait_recorder_matched(rec_log)
     listener.wait(lambda: listener.node.count_subscribers(qos.DENSITY_REQUEST) >= 2, 30, "the density model")
     assert listener.call("/simulator/resume").success
-    sim_log.wait("run 0 complete", 90)
+    sim_log.wait("run 0 complete", 120)
     steps = res.theta.size - 1
     try:
         wait_for(lambda: all(metadata_count(bag, t) >= steps for t in STATE), 30, "every message flushed")

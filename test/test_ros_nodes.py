@@ -43,7 +43,7 @@ def check_run(listener: Listener, library, what: str) -> None:
     """Every theta sample arrived (no loss), equals the library run, and the monitor flagged the ninth orbit."""
     sim, res = library
     steps = res.theta.size - 1
-    listener.wait(lambda: len(listener.theta) >= steps and len(listener.crossings) >= len(res.crossings), 60,
+    listener.wait(lambda: len(listener.theta) >= steps and len(listener.crossings) >= len(res.crossings), 120,
                   f"{steps} theta samples and {len(res.crossings)} crossings ({what})")
     listener.hold(0.2)  # nothing more may come
     assert len(listener.theta) == steps, "theta samples lost or duplicated"
