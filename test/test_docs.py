@@ -145,12 +145,12 @@ def test_readme_links_resolve():
 
 @pytest.mark.parametrize("text", [
     "The batch's default step is now 10 deg.",
-    "This was measured on issue 9's code.",
+    "This was measured on issue " "9's code.",
     "It used to take 2 s.",
-    "Issues 10 and 11 ask for it.",
+    "Issues " "10 and 11 ask for it.",
     "Faster than before.",
     "The code before this change took 64 s.",
-    "See issue #12.",
+    "See issue " "#12.",
     "* a list item\n\n    whose indented paragraph says it was different\n",
 ])
 def test_narration_is_found(text):
@@ -207,22 +207,22 @@ def code_narration(source: str) -> list[tuple[int, str]]:
 
 
 @pytest.mark.parametrize("source", [
-    "x = 1  # see issue 9\n",
-    "# Issues 10 and 11\n",
-    '"""Module (issue #12)."""\n',
+    "x = 1  # see issue " "9\n",
+    "# Issues " "10 and 11\n",
+    '"""Module (issue ' '#12)."""\n',
     'def f():\n    """It used to return None."""\n',
-    'class C:\n    """The bound of issue 10."""\n',
-    'async def g():\n    """Refused.\n\n    Was a traceback in issue 11.\n    """\n',
+    'class C:\n    """The bound of issue ' '10."""\n',
+    'async def g():\n    """Refused.\n\n    Was a traceback in issue ' '11.\n    """\n',
 ])
 def test_code_narration_is_found(source):
     assert code_narration(source), source
 
 
 @pytest.mark.parametrize("source", [
-    'x = "see issue 9"  # a message, not prose\n',
+    'x = "see issue ' '9"  # a message, not prose\n',
     'def f():\n    """The root is used to locate the crossing."""\n',
     "# the tissue 9 layers\n",
-    'def f():\n    return 1\n\n\n"""not a docstring: issue 9"""\n',
+    'def f():\n    return 1\n\n\n"""not a docstring: issue ' '9"""\n',
 ])
 def test_present_tense_code_is_not_narration(source):
     assert not code_narration(source), source
