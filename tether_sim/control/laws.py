@@ -32,7 +32,7 @@ from tether_sim.core.physics import SNAP, TetherConfig, drag_parameter
 from tether_sim.core.schedule import Schedule, run_schedule
 from tether_sim.errors import ParameterError
 
-__all__ = ["StateLike", "ReelLimits", "DensityEstimator", "ControlLaw", "RuppLaw"]
+__all__ = ["StateLike", "LawInput", "ReelLimits", "DensityEstimator", "ControlLaw", "RuppLaw"]
 
 
 class StateLike(Protocol):
@@ -53,6 +53,19 @@ class StateLike(Protocol):
     @property
     def length_rate_m_s(self) -> float:
         """Reel rate dl / dt, m/s."""
+
+
+@dataclass(frozen=True)
+class LawInput:
+    """A law's view of one sample when it is not the run's own :class:`~tether_sim.core.results.State`: the
+    controller node's received sample, or the estimate of ``realistic`` sensing (:class:`StateLike`)."""
+
+    psi_rad: float
+    time_s: float
+    theta_rad: float
+    theta_rate_rad_s: float
+    length_m: float
+    length_rate_m_s: float
 
 
 def _plant(params: RunConfig) -> tuple[TetherConfig, float, float]:

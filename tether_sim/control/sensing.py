@@ -15,26 +15,14 @@ dtheta/dt reported in ``tether-sim simulate --json`` (``controller.estimator``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 from tether_sim.control.estimator import LibrationEKF
-from tether_sim.control.laws import ControlLaw, StateLike
+from tether_sim.control.laws import ControlLaw, LawInput, StateLike
 from tether_sim.control.sensor import SampleStream, SensorModel
 
-__all__ = ["SensedLaw", "EstimatedState"]
+__all__ = ["SensedLaw"]
 
-
-@dataclass(frozen=True)
-class EstimatedState:
-    """What the law sees in ``realistic`` sensing (the attribute names of :class:`State`)."""
-
-    psi_rad: float
-    time_s: float
-    theta_rad: float
-    theta_rate_rad_s: float
-    length_m: float
-    length_rate_m_s: float
 
 
 class SensedLaw:
@@ -84,7 +72,7 @@ class SensedLaw:
         th, w, length, lrate = est
         om = self.law.omega
         self._err.append((th - state.theta_rad, w * om - state.theta_rate_rad_s, length - state.length_m))
-        u = float(self.law(EstimatedState(psi, t, th, w * om, length, lrate)))
+        u = float(self.law(LawInput(psi, t, th, w * om, length, lrate)))
         self.last_command_m_s = u
         return u
 

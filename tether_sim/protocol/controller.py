@@ -27,26 +27,15 @@ from typing import Any
 
 from tether_sim.config.run_config import RunConfig
 from tether_sim.control import make_controller
-from tether_sim.control.laws import ControlLaw
+from tether_sim.control.laws import ControlLaw, LawInput
 from tether_sim.control.sensing import SensedLaw
 from tether_sim.errors import ParameterError
 from tether_sim.protocol.run import FOREIGN, NEW, RunFilter
 
-__all__ = ["ControllerSession", "SampleState", "Answer"]
+__all__ = ["ControllerSession", "Answer"]
 
 THETA, PHI, LENGTH = "in_plane_libration", "out_of_plane_libration", "tether_length"
 
-
-@dataclass(frozen=True)
-class SampleState:
-    """The law's view of one sample (the attribute names of :class:`tether_sim.core.results.State`)."""
-
-    psi_rad: float
-    time_s: float
-    theta_rad: float
-    theta_rate_rad_s: float
-    length_m: float
-    length_rate_m_s: float
 
 
 @dataclass(frozen=True)
@@ -112,7 +101,7 @@ class ControllerSession:
                 self.law.reset()  # a stream without run ids: the simulator started over
                 reset = True
         t = stamp_ns * 1e-9
-        st = SampleState(self.law.snap_psi(self.psi_start + t * self.omega), t, theta, rate, length, lrate)
+        st = LawInput(self.law.snap_psi(self.psi_start + t * self.omega), t, theta, rate, length, lrate)
         u = float(self.law(st))
         self.last_stamp_ns, self.last_command = stamp_ns, u
         self.runs.follow(run, now_s)
