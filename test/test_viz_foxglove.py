@@ -246,7 +246,7 @@ def test_a_flooding_client_is_limited_and_throttled_and_stalls_no_one():
                     await bad.ws.close()
 
         asyncio.run(run())
-        assert server.subscribed() == frozenset()
+        _wait(lambda: server.subscribed() == frozenset())  # the close reaches the server after run() returns
         # 20 x (6000 unknown channels + 5000 unknown unsubscribes + 1 op + 1 binary frame): one line per kind
         assert 1 <= len(lines) <= 8, lines
         assert any("ignoring 6000 subscribe entries naming unknown channels" in ln for ln in lines), lines
