@@ -12,16 +12,17 @@ the day/night switches (known from the orbit geometry): the kappa variance is ra
 there.  The filter starts at the first sample with the steady-state covariance of the linearised filter
 (python-control's :func:`control.dlqe`, the one place its estimator tools fit: :func:`control.create_estimator_iosystem`
 is a linear time-invariant system for :func:`control.input_output_response`, not a per-sample nonlinear filter
-with a variable interval and latency, so the EKF steps are the few lines below).
+with a variable interval and latency, so the EKF steps are the few lines below, compiled by numba: a
+block of samples is predicted and fused in one call, :meth:`LibrationEKF.update_block`).
 """
 
 from __future__ import annotations
 
-import bisect
 import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from tether_sim.control.sensor import Measurement
 
@@ -36,9 +37,81 @@ SWITCH_SPREAD = 0.3
 MAX_SUBSTEP_RAD = 0.01
 
 
+@njit(cache=True, inline="always")
 def _f(theta: float, w: float, c: float, lam: float) -> tuple[float, float]:
     cos = math.cos(theta)
     return w, c * cos - 3.0 * math.sin(theta) * cos - 2.0 * lam * (1.0 + w)
+
+
+@njit(cache=True)
+def _propagate(x: np.ndarray, psi_a: float, psi_b: float, f_tot: np.ndarray, with_f: bool, omega: float,
+               psi_start: float, l_s: float, length_m: float, length_rate_m_s: float, stamp_s: float) -> np.ndarray:
+    """The mean of (E1) from ``psi_a`` to ``psi_b`` by RK4; with ``with_f`` the transition F into ``f_tot``."""
+    th, w, kap = x[0], x[1], x[2]
+    span = psi_b - psi_a
+    n = max(1, int(math.ceil(span / MAX_SUBSTEP_RAD)))
+    h = span / n
+    if with_f:
+        f_tot[:, :] = np.eye(3)
+    a = np.zeros((3, 3))
+    a[0, 1] = 1.0
+    step = np.empty((3, 3))
+    for i in range(n):
+        t_s = (psi_a + i * h - psi_start) / omega
+        length = length_m + length_rate_m_s * (t_s - stamp_s)
+        c = kap * l_s / length
+        lam = length_rate_m_s / (omega * length)
+        if with_f:
+            a[1, 0] = -c * math.sin(th) - 3.0 * math.cos(2.0 * th)
+            a[1, 1] = -2.0 * lam
+            a[1, 2] = l_s / length * math.cos(th)
+            aa = a @ a
+            for r in range(3):
+                for q in range(3):
+                    step[r, q] = (1.0 if r == q else 0.0) + a[r, q] * h + aa[r, q] * (0.5 * h * h)
+            f_tot[:, :] = step @ f_tot
+        k1 = _f(th, w, c, lam)
+        k2 = _f(th + 0.5 * h * k1[0], w + 0.5 * h * k1[1], c, lam)
+        k3 = _f(th + 0.5 * h * k2[0], w + 0.5 * h * k2[1], c, lam)
+        k4 = _f(th + h * k3[0], w + h * k3[1], c, lam)
+        th += h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        w += h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    out = np.empty(3)
+    out[0], out[1], out[2] = th, w, kap
+    return out
+
+
+@njit(cache=True)
+def _filter_block(x: np.ndarray, p: np.ndarray, clock: np.ndarray, block: np.ndarray, omega: float,
+                  psi_start: float, l_s: float, r: float, switches: np.ndarray) -> None:
+    """Predict to and fuse each sample of ``block`` (rows of sensor.FIELDS) in order, in place.
+
+    ``clock`` is (psi, l, l', stamp) of the last sample fused; the encoder's l, l' are taken as they are.
+    """
+    f = np.empty((3, 3))
+    for row in range(block.shape[0]):
+        stamp = block[row, 0]
+        psi_m = psi_start + omega * stamp
+        if psi_m > clock[0]:
+            xn = _propagate(x, clock[0], psi_m, f, True, omega, psi_start, l_s, clock[1], clock[2], clock[3])
+            span = psi_m - clock[0]
+            pn = f @ p @ f.T
+            pn[1, 1] += Q_RATE * span
+            pn[2, 2] += (Q_KAPPA * xn[2]) ** 2 * span
+            # a day/night switch in between: the density jumped by an unknown amount
+            if np.searchsorted(switches, psi_m, side="right") > np.searchsorted(switches, clock[0], side="right"):
+                pn[2, 2] += (SWITCH_SPREAD * xn[2]) ** 2
+            x[:] = xn
+            p[:, :] = pn
+            clock[0] = psi_m
+        clock[1], clock[2], clock[3] = block[row, 3], block[row, 4], stamp
+        s = p[0, 0] + r
+        innov = block[row, 1] - x[0]
+        k = p[:, 0] / s
+        for i in range(3):
+            x[i] = x[i] + k[i] * innov
+        pn = p - np.outer(k, p[0, :])
+        p[:, :] = 0.5 * (pn + pn.T)
 
 
 class LibrationEKF:
@@ -52,6 +125,8 @@ class LibrationEKF:
         self.kappa0 = float(kappa0)
         self.r = angle_sigma_rad ** 2 + angle_quantum_rad ** 2 / 12.0
         self.switches = [float(s) for s in switches]
+        self._switches = np.array(self.switches, dtype=float)
+        self._f_unused = np.empty((3, 3))
         self.reset()
 
     def reset(self) -> None:
@@ -63,33 +138,6 @@ class LibrationEKF:
         self.length_rate_m_s = 0.0
         self.stamp_s = 0.0
         self.updates = 0
-
-    def _lam(self, length_m: float) -> float:
-        return self.length_rate_m_s / (self.omega * length_m)
-
-    def _propagate(self, x: np.ndarray, psi_a: float, psi_b: float) -> tuple[np.ndarray, np.ndarray]:
-        """The mean and the transition F from ``psi_a`` to ``psi_b`` (RK4 for the mean, Jacobian for F)."""
-        th, w, kap = float(x[0]), float(x[1]), float(x[2])
-        span = psi_b - psi_a
-        n = max(1, int(math.ceil(span / MAX_SUBSTEP_RAD)))
-        h = span / n
-        f_tot = np.eye(3)
-        for i in range(n):
-            t_s = (psi_a + i * h - self.psi_start) / self.omega
-            length = self.length_m + self.length_rate_m_s * (t_s - self.stamp_s)
-            c = kap * self.l_s / length
-            lam = self._lam(length)
-            a = np.array([[0.0, 1.0, 0.0],
-                          [-c * math.sin(th) - 3.0 * math.cos(2.0 * th), -2.0 * lam, self.l_s / length * math.cos(th)],
-                          [0.0, 0.0, 0.0]])
-            f_tot = (np.eye(3) + a * h + a @ a * (0.5 * h * h)) @ f_tot
-            k1 = _f(th, w, c, lam)
-            k2 = _f(th + 0.5 * h * k1[0], w + 0.5 * h * k1[1], c, lam)
-            k3 = _f(th + 0.5 * h * k2[0], w + 0.5 * h * k2[1], c, lam)
-            k4 = _f(th + h * k3[0], w + h * k3[1], c, lam)
-            th += h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-            w += h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        return np.array([th, w, kap]), f_tot
 
     def _q(self, span: float, kappa: float) -> np.ndarray:
         q = np.zeros((3, 3))
@@ -109,39 +157,31 @@ class LibrationEKF:
                                         self.l_s / m.length_m * math.cos(th)], [0.0, 0.0, 0.0]])
         fd = np.eye(3) + a * h + a @ a * (0.5 * h * h)
         _, p, _ = control.dlqe(fd, np.eye(3), np.array([[1.0, 0.0, 0.0]]), self._q(h, self.kappa0), [[self.r]])
-        self.p = np.asarray(p, float)
+        self.p = np.ascontiguousarray(p, dtype=float)
         self.p[1, 1] = max(self.p[1, 1], 1e-4)
         self.p[2, 2] += (SWITCH_SPREAD * self.kappa0) ** 2
 
     def update(self, m: Measurement) -> None:
         """Predict to the sample's stamp and fuse its theta; the encoder's l, l' are taken as they are."""
-        psi_m = self.psi_start + self.omega * m.stamp_s
+        self.update_block(np.array([[m.stamp_s, m.theta_rad, m.phi_rad, m.length_m, m.length_rate_m_s]]))
+
+    def update_block(self, block: np.ndarray) -> None:
+        """:meth:`update` with each sample of ``block`` (rows of :data:`~tether_sim.control.sensor.FIELDS`)."""
+        if block.shape[0] == 0:
+            return
         if self.x is None:
-            self.length_m, self.length_rate_m_s, self.stamp_s, self.psi = m.length_m, 0.0, m.stamp_s, psi_m
+            m = Measurement(*(float(v) for v in block[0]))
+            self.length_m, self.length_rate_m_s, self.stamp_s = m.length_m, 0.0, m.stamp_s
+            self.psi = self.psi_start + self.omega * m.stamp_s
             self._start(m)
             self.updates += 1
-            return
-        if psi_m > self.psi:
-            self._predict_to(psi_m)
-        self.length_m, self.length_rate_m_s, self.stamp_s = m.length_m, m.length_rate_m_s, m.stamp_s
+            block = block[1:]
         assert self.x is not None
-        p = self.p
-        s = p[0, 0] + self.r
-        k = p[:, 0] / s
-        self.x = self.x + k * (m.theta_rad - self.x[0])
-        self.p = p - np.outer(k, p[0, :])
-        self.p = 0.5 * (self.p + self.p.T)
-        self.updates += 1
-
-    def _predict_to(self, psi: float) -> None:
-        assert self.x is not None
-        i = bisect.bisect_right(self.switches, self.psi)
-        j = bisect.bisect_right(self.switches, psi)
-        x, f = self._propagate(self.x, self.psi, psi)
-        self.p = f @ self.p @ f.T + self._q(psi - self.psi, float(x[2]))
-        if j > i:  # a day/night switch in between: the density jumped by an unknown amount
-            self.p[2, 2] += (SWITCH_SPREAD * float(x[2])) ** 2
-        self.x, self.psi = x, psi
+        clock = np.array([self.psi, self.length_m, self.length_rate_m_s, self.stamp_s])
+        _filter_block(self.x, self.p, clock, np.ascontiguousarray(block), self.omega, self.psi_start, self.l_s,
+                      self.r, self._switches)
+        self.psi, self.length_m, self.length_rate_m_s, self.stamp_s = (float(v) for v in clock)
+        self.updates += block.shape[0]
 
     def estimate(self, psi: float) -> tuple[float, float, float, float] | None:
         """(theta, theta' per rad, l m, dl/dt m/s) predicted to ``psi``, the filter unchanged (None: no sample)."""
@@ -149,7 +189,8 @@ class LibrationEKF:
             return None
         x = self.x
         if psi > self.psi:
-            x, _ = self._propagate(self.x, self.psi, psi)
+            x = _propagate(self.x, self.psi, psi, self._f_unused, False, self.omega, self.psi_start, self.l_s,
+                           self.length_m, self.length_rate_m_s, self.stamp_s)
         t_s = (psi - self.psi_start) / self.omega
         length = self.length_m + self.length_rate_m_s * (t_s - self.stamp_s)
         return float(x[0]), float(x[1]), length, self.length_rate_m_s

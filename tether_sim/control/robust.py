@@ -71,6 +71,19 @@ TRACK_GAIN = 0.5
 @functools.lru_cache(maxsize=32)
 def robust_design(theta_r_rad: float, h_rad: float, k_rho: float, rho_nominal: float,
                   region: tuple[float, float, float, float] = REGION) -> RobustDesign:
+    """Robust H-infinity state feedback for (C3) with the norm-bounded Delta_1 (:func:`robust_synthesis`).
+
+    The synthesis is dimensionless (theta_r, the step and the region); k_rho and the nominal density give
+    the reference length l_r = k_rho rho_nominal / C_r only, so laws of other design models share one synthesis.
+    """
+    m, res, gamma_min, eps, f = robust_synthesis(theta_r_rad, h_rad, region)
+    l_ref = k_rho * rho_nominal / m.c_ref
+    return RobustDesign(m, rho_nominal, l_ref, res, gamma_min, eps, f, region)
+
+
+@functools.lru_cache(maxsize=32)
+def robust_synthesis(theta_r_rad: float, h_rad: float, region: tuple[float, float, float, float] = REGION
+                     ) -> tuple[DesignModel, HinfResult, float, float, np.ndarray]:
     """Robust H-infinity state feedback for (C3) with the norm-bounded Delta_1 (the worst-case frame).
 
     Delta_1 enters theta'' through B_x with |Delta_1| <= |eta|, eta = 2 diag(f) (delta, theta', w - lam, v)
@@ -80,6 +93,7 @@ def robust_design(theta_r_rad: float, h_rad: float, k_rho: float, rho_nominal: f
     ||T||_inf < gamma then ||z|| < gamma ||w|| for EVERY Delta_1 with |Delta_1| <= |eta| (small gain:
     gamma^2 ||zeta||^2 <= ||(gamma/epsilon) eta||^2 cancels).  gamma is minimised over epsilon on a grid and
     bisection; the gain is synthesised at GAMMA_MARGIN times the smallest gamma (less aggressive).
+    Returns (design model, synthesis at GAMMA_MARGIN gamma_min, gamma_min, epsilon, uncertainty gains f).
     """
     m = DesignModel(theta_r_rad, h_rad)
     a, bu, bw, bx = m.discrete()
@@ -117,8 +131,7 @@ def robust_design(theta_r_rad: float, h_rad: float, k_rho: float, rho_nominal: f
     gamma_min, eps = best
     res = solve(GAMMA_MARGIN * gamma_min, eps)
     assert res is not None  # feasible at gamma_min, so at every larger gamma
-    l_ref = k_rho * rho_nominal / m.c_ref
-    return RobustDesign(m, rho_nominal, l_ref, res, gamma_min, eps, f, region)
+    return m, res, gamma_min, eps, f
 
 
 class RobustLaw(ControlLaw):

@@ -63,8 +63,7 @@ class SensedLaw:
         t = (psi - self.psi_start) / self.law.omega
         self.stream.advance(t, state.theta_rad, state.theta_rate_rad_s, float(getattr(state, "phi_rad", 0.0)),
                             float(getattr(state, "phi_rate_rad_s", 0.0)), state.length_m)
-        for m in self.stream.ready(t):
-            self.ekf.update(m)
+        self.ekf.update_block(self.stream.ready_block(t))
         est = self.ekf.estimate(psi)
         if est is None:
             self.last_command_m_s = 0.0

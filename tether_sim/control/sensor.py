@@ -25,14 +25,16 @@ noise (tether stretch and slip are slow, not white, and not modelled).
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["Measurement", "SensorModel", "SampleStream", "hermite"]
+__all__ = ["FIELDS", "Measurement", "SensorModel", "SampleStream", "hermite"]
+
+FIELDS = ("stamp_s", "theta_rad", "phi_rad", "length_m", "length_rate_m_s")
+"""The columns of a block of samples (:meth:`SensorModel.measure_block`), the fields of :class:`Measurement`."""
 
 
 @dataclass(frozen=True)
@@ -46,19 +48,23 @@ class Measurement:
     length_rate_m_s: float
 
 
-def hermite(t: float, ta: float, tb: float, ya: float, va: float, yb: float, vb: float) -> float:
-    """Cubic Hermite interpolant at ``t`` of y (values ya, yb and slopes va, vb at ta, tb)."""
+T = TypeVar("T", float, np.ndarray)
+
+
+def hermite(t: T, ta: float, tb: float, ya: float, va: float, yb: float, vb: float) -> T:
+    """Cubic Hermite interpolant at ``t`` (a time or an array of them) of y (values ya, yb, slopes va, vb at ta, tb)."""
     h = tb - ta
     if h <= 0.0:
-        return yb
+        return yb + 0.0 * t
     s = (t - ta) / h
     s2, s3 = s * s, s * s * s
     return ((2 * s3 - 3 * s2 + 1) * ya + (s3 - 2 * s2 + s) * h * va + (-2 * s3 + 3 * s2) * yb
             + (s3 - s2) * h * vb)
 
 
-def _quantise(x: float, q: float) -> float:
-    return x if q <= 0.0 else q * round(x / q)
+def _quantise(x: np.ndarray, q: float) -> np.ndarray:
+    # np.round rounds half to even, as round() does: the same quantum for a scalar and for a block
+    return x if q <= 0.0 else q * np.round(x / q)
 
 
 class SensorModel:
@@ -92,14 +98,31 @@ class SensorModel:
 
     def measure(self, stamp_s: float, theta: float, phi: float, length_m: float) -> Measurement:
         """One sample of the true ``theta``, ``phi`` (rad) and ``length_m`` taken at ``stamp_s``."""
-        e = self.rng.standard_normal(3)
-        qa = self.angle_quantum_rad
-        th = _quantise(theta + self.angle_bias_rad + self.angle_sigma_rad * float(e[0]), qa)
-        ph = _quantise(phi + self.angle_bias_rad + self.angle_sigma_rad * float(e[1]), qa)
-        lm = _quantise(length_m + self.length_sigma_m * float(e[2]), self.length_quantum_m)
-        rate = 0.0 if self._last_length is None else (lm - self._last_length) * self.rate_hz
-        self._last_length = lm
-        return Measurement(stamp_s, th, ph, lm, rate)
+        row = self.measure_block(np.array([stamp_s]), np.array([theta]), np.array([phi]), np.array([length_m]))[0]
+        return Measurement(*(float(v) for v in row))
+
+    def measure_block(self, stamp_s: np.ndarray, theta: np.ndarray, phi: np.ndarray,
+                      length_m: np.ndarray) -> np.ndarray:
+        """Samples of (S1)/(S2) at the stamps, in order: rows (stamp, theta, phi, l, l') of :data:`FIELDS`.
+
+        The noise of k samples is one draw of k x 3 normals, the same numbers (and so the same samples) as
+        k draws of 3 (numpy's Generator fills both in the same order).
+        """
+        e = self.rng.standard_normal((stamp_s.size, 3))
+        qa, sig, bias = self.angle_quantum_rad, self.angle_sigma_rad, self.angle_bias_rad
+        out = np.empty((stamp_s.size, 5))
+        out[:, 0] = stamp_s
+        out[:, 1] = _quantise(theta + bias + sig * e[:, 0], qa)
+        out[:, 2] = _quantise(phi + bias + sig * e[:, 1], qa)
+        lm = _quantise(length_m + self.length_sigma_m * e[:, 2], self.length_quantum_m)
+        out[:, 3] = lm
+        if stamp_s.size:
+            prev = np.empty_like(lm)
+            prev[1:] = lm[:-1]
+            prev[0] = lm[0] if self._last_length is None else self._last_length
+            out[:, 4] = (lm - prev) * self.rate_hz
+            self._last_length = float(lm[-1])
+        return out
 
 
 class SampleStream:
@@ -119,37 +142,48 @@ class SampleStream:
         self.sensor.reset()
         self._prev: tuple[float, float, float, float, float, float] | None = None
         self._next_n = 0
-        self._pending: deque[Measurement] = deque()
+        self._pending = np.empty((0, 5))
         self.taken = 0
+
+    def _stamps(self, time_s: float) -> np.ndarray:
+        """The sample times n / rate not taken yet and at or before ``time_s``."""
+        period = self.sensor.period_s
+        n = self._next_n
+        end = max(n, int((time_s + 1e-12) / period) - 1)
+        while end * period <= time_s + 1e-12:
+            end += 1
+        while end > n and (end - 1) * period > time_s + 1e-12:
+            end -= 1
+        self._next_n = end
+        return np.arange(n, end, dtype=float) * period
 
     def advance(self, time_s: float, theta: float, theta_rate: float, phi: float, phi_rate: float,
                 length_m: float) -> None:
         """The true state at ``time_s`` (a step end): take every sample in (previous time, ``time_s``]."""
         cur = (time_s, theta, theta_rate, phi, phi_rate, length_m)
-        s = self.sensor
-        if self._prev is None:
+        t = self._stamps(time_s)
+        if self._prev is None or t.size == 0:
             # the first state: the samples at or before it are taken at it
-            while self._next_n * s.period_s <= time_s + 1e-12:
-                self._pending.append(s.measure(self._next_n * s.period_s, theta, phi, length_m))
-                self._next_n += 1
-                self.taken += 1
-            self._prev = cur
-            return
-        ta, tha, wa, pha, pwa, la = self._prev
-        while self._next_n * s.period_s <= time_s + 1e-12:
-            t = self._next_n * s.period_s
-            th = hermite(t, ta, time_s, tha, wa, theta, theta_rate)
-            ph = hermite(t, ta, time_s, pha, pwa, phi, phi_rate)
-            f = 1.0 if time_s <= ta else (t - ta) / (time_s - ta)
-            self._pending.append(s.measure(t, th, ph, la + f * (length_m - la)))
-            self._next_n += 1
-            self.taken += 1
+            one = np.ones_like(t)
+            block = self.sensor.measure_block(t, theta * one, phi * one, length_m * one)
+        else:
+            ta, tha, wa, pha, pwa, la = self._prev
+            f = (t - ta) / (time_s - ta) if time_s > ta else np.ones_like(t)
+            block = self.sensor.measure_block(t, hermite(t, ta, time_s, tha, wa, theta, theta_rate),
+                                              hermite(t, ta, time_s, pha, pwa, phi, phi_rate),
+                                              la + f * (length_m - la))
+        self.taken += t.size
+        if t.size:
+            self._pending = np.concatenate([self._pending, block]) if self._pending.size else block
         self._prev = cur
+
+    def ready_block(self, time_s: float) -> np.ndarray:
+        """The samples usable at ``time_s`` (stamp + latency <= time_s) as rows of :data:`FIELDS`, removed."""
+        pend = self._pending
+        k = int(np.searchsorted(pend[:, 0] + self.sensor.latency_s, time_s + 1e-12, side="right"))
+        out, self._pending = pend[:k], pend[k:]
+        return out
 
     def ready(self, time_s: float) -> list[Measurement]:
         """The samples usable at ``time_s`` (stamp + latency <= time_s), removed from the stream."""
-        out = []
-        lat = self.sensor.latency_s
-        while self._pending and self._pending[0].stamp_s + lat <= time_s + 1e-12:
-            out.append(self._pending.popleft())
-        return out
+        return [Measurement(*(float(v) for v in row)) for row in self.ready_block(time_s)]
