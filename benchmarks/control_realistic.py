@@ -61,7 +61,8 @@ def _run(overrides: dict[str, Any]) -> dict[str, Any]:
             "estimator": errors() if callable(errors) else None, "wall_s": time.perf_counter() - t0}
 
 
-def grid_cases(n: int, seed: int = 20) -> list[dict[str, Any]]:
+def grid_cases(n: int, seed: int = 20, law: str = "robust", band: tuple[float, float] | None = None
+               ) -> list[dict[str, Any]]:
     rng = np.random.default_rng(seed)
     levels = np.linspace(0.8e-9, 1.25e-9, n)
     cases = []
@@ -71,7 +72,8 @@ def grid_cases(n: int, seed: int = 20) -> list[dict[str, Any]]:
             # the plant has no steady state at 1000 m once C_i >= 3 (level x rho > 1.276e-9): such a run
             # starts at the length where the densest arc gives C_i = 2.5
             length = max(1000.0, 1000.0 * 3.0 / 2.5 * max(d, nt) * level / C3_RHO)
-            cases.append({"controller": "robust", "orbits": 8.0, **REALISTIC, "seed": i * n + j,
+            design = {} if band is None else {"controller_rho_min_kg_m3": band[0], "controller_rho_max_kg_m3": band[1]}
+            cases.append({"controller": law, "orbits": 8.0, **REALISTIC, **design, "seed": i * n + j,
                           "tether_length_m": float(length),
                           "rho_day_kg_m3": float(d * level), "rho_night_kg_m3": float(nt * level),
                           "design_drag_coefficient": 2.2 * cd, "design_mass_kg": 20.0 * mass})
@@ -82,6 +84,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sections", default="fig4,grid,history,adversary")
     ap.add_argument("--grid", type=int, default=17)
+    ap.add_argument("--grid-law", default="robust", help="the law of the grid section")
+    ap.add_argument("--band", default=None, help="LO,HI: the design band of the grid's law, kg/m^3 (default: the "
+                    "schema's 0.8e-9,1.25e-9)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--orbits", type=int, default=8)
     ap.add_argument("--laws", default="robust,rupp")
@@ -100,7 +105,8 @@ def main() -> int:
         print(f"fig4: perfect {perfect['pp_deg']:.3f} deg, realistic {real['pp_deg']:.3f} deg p-p "
               f"(goal <= 1), estimator {real['estimator']}", flush=True)
     if "grid" in sections:
-        cases = grid_cases(args.grid)
+        band = None if args.band is None else tuple(float(v) for v in args.band.split(","))
+        cases = grid_cases(args.grid, law=args.grid_law, band=band)  # type: ignore[arg-type]
         t0 = time.perf_counter()
         with Pool(args.workers) as pool:
             rows = pool.map(_run, cases, chunksize=1)
@@ -111,7 +117,8 @@ def main() -> int:
         ok = [r["pp_deg"] <= 5.0 and r["crossings"] == 0 and r["max_deg"] < 75.0 and r["peak_rate_m_s"] <= 0.2 + 1e-9
               for r in rows]
         worst = rows[int(np.argmax(pp))]
-        out["grid"] = {"n": args.grid, "runs": len(rows), "met": int(sum(ok)), "worst_pp_deg": float(pp.max()),
+        out["grid"] = {"n": args.grid, "law": args.grid_law, "band": band,
+                       "runs": len(rows), "met": int(sum(ok)), "worst_pp_deg": float(pp.max()),
                        "median_pp_deg": float(np.median(pp)), "worst_case": worst,
                        "max_theta_rms_deg": max(r["estimator"]["theta_rms_deg"] for r in rows if r["estimator"]),
                        "wall_s": time.perf_counter() - t0,

@@ -9,8 +9,9 @@ simulator's step schedule, find the reel rates u_k held over each step::
 
 with x = (theta, theta', ln l), the same limits as the laws (the rate, the length limits and the C_i guard
 of :class:`~tether_sim.control.laws.ReelLimits`).  Like (P1), (P2) is solved by sequential linear
-programming (HiGHS through :func:`scipy.optimize.linprog`, multiple shooting: every state is a variable,
-the linearised step maps are the equality rows, a trust region on the rates), started from a law's own
+programming (HiGHS, each LP from the last one's basis, :class:`~tether_sim.control.lp.WarmLP`; multiple
+shooting: every state is a variable, the linearised step maps are the equality rows, a trust region on the
+rates), started from a law's own
 schedule so that the result is never worse than that law.  It is local: the result is an achievable
 peak to peak (the schedule is replayed in the library's integrator, :func:`replay`), an upper bound on
 the true minimum of (P2), and so the regret law - bound is a lower bound on the true regret.
@@ -25,11 +26,11 @@ from typing import Any
 
 import numpy as np
 from scipy import sparse
-from scipy.optimize import linprog
 
 from tether_sim.config.run_config import RunConfig
 from tether_sim.config.scenario import load_scenario
 from tether_sim.control.laws import ReelLimits
+from tether_sim.control.lp import LPResult, WarmLP
 from tether_sim.control.metrics import SETTLE_ORBITS, closed_loop_metrics
 from tether_sim.control.periodic import _jacobians, _simulate
 from tether_sim.control.uncertainty import DensityHistory
@@ -138,9 +139,9 @@ def _lp_structure(n: int, late_idx: np.ndarray) -> _LP:
     return _LP(n, iu, it, nv, cost, a_ub, rows_d, cols_d)
 
 
-def _solve_lp(lp: _LP, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: float,
-              late_idx: np.ndarray, lam_lo: float, lam_hi: float, max_rate_m_s: float, radius: float) -> Any:
-    """The LP of the perturbation about (``xs``, ``u``) in the trust region ``radius`` (scipy's result)."""
+def _solve_lp(warm: WarmLP, lp: _LP, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: float,
+              late_idx: np.ndarray, lam_lo: float, lam_hi: float, max_rate_m_s: float, radius: float) -> LPResult:
+    """The LP of the perturbation about (``xs``, ``u``) in the trust region ``radius`` (from ``warm``'s last basis)."""
     n, iu, it, nv = lp.n, lp.iu, lp.it, lp.nv
     a_k, b_k = _jacobians(xs, u, c_l, h, omega)
     vals_d = np.empty((n, 3, 5))
@@ -158,8 +159,7 @@ def _solve_lp(lp: _LP, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.nda
     lo[2], hi[2] = 0.0, 0.0
     lo[iu:it] = np.maximum(-max_rate_m_s - u, -radius)
     hi[iu:it] = np.minimum(max_rate_m_s - u, radius)
-    return linprog(lp.cost, A_ub=lp.a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]),
-                   method="highs", options={"time_limit": LP_TIME_LIMIT_S})
+    return warm.solve(lp.cost, lp.a_ub, b_ub, a_eq, b_eq, lo, hi)
 
 
 def clairvoyant_bound(history: np.ndarray, u_start_m_s: Sequence[float] | np.ndarray | None = None,
@@ -183,8 +183,9 @@ def clairvoyant_bound(history: np.ndarray, u_start_m_s: Sequence[float] | np.nda
     lp = _lp_structure(n, late_idx)
     radius = 0.05
     iterations = 0
+    warm = WarmLP(LP_TIME_LIMIT_S)
     for iterations in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
-        res = _solve_lp(lp, xs, u, c_l, h, omega, late_idx, lam_lo, lam_hi, lim.max_rate_m_s, radius)
+        res = _solve_lp(warm, lp, xs, u, c_l, h, omega, late_idx, lam_lo, lam_hi, lim.max_rate_m_s, radius)
         if res.status != 0:
             radius *= 0.5
         else:

@@ -13,7 +13,11 @@ the law plans the reel rates over the rest of this arc and the next two arcs on 
                the rest of this arc, the first step of the next arc, the first step of the one after
                among the scenarios that share the next arc's density)                         (M1)
 
-by a few sequential LPs (HiGHS through :func:`scipy.optimize.linprog`) about the last plan.  Between plans
+by a few sequential LPs (HiGHS, each from the last one's basis: :class:`~tether_sim.control.lp.WarmLP`)
+about the last plan, until a step
+gains less than SLP_TOL_RAD.  Only this arc's steps and each future arc's first are executed before the next
+plan, so the future arcs are planned on merged steps (FUTURE_BLOCK steps held at one rate after the first):
+the LPs are ~2x smaller.  Between plans
 the law holds the plan of the scenario that comes true (the measured density of each arc picks the branch
 at the band edge nearest to it) plus TRACK_GAIN times the robust H-infinity feedback on the deviation from
 that branch's state.  Before the first plan it is the robust law's (H3) feedback.  The C_i guard, the rate
@@ -29,9 +33,9 @@ from typing import Any
 
 import numpy as np
 from scipy import sparse
-from scipy.optimize import linprog
 
 from tether_sim.control.laws import StateLike
+from tether_sim.control.lp import LPResult, WarmLP
 from tether_sim.control.periodic import _jacobians, _simulate
 from tether_sim.control.robust import TRACK_GAIN, RobustLaw
 from tether_sim.core.schedule import steps_in
@@ -39,6 +43,10 @@ from tether_sim.core.schedule import steps_in
 __all__ = ["MinMaxMPCLaw"]
 
 SLP_ITERATIONS = 6
+SLP_TOL_RAD = 1e-5
+"""An SLP step that improves the merit by less than this ends the plan's iterations (~6e-4 deg)."""
+FUTURE_BLOCK = 4
+"""Steps of a future arc merged into one planning step (after its first, which stays a step of its own)."""
 TERMINAL_WEIGHT = 0.5
 LP_TIME_LIMIT_S = 30.0
 
@@ -80,7 +88,8 @@ class MinMaxMPCLaw(RobustLaw):
         hz = self._horizon(psi)
         if hz is None:
             return None
-        parts, n0 = hz
+        fine, n0 = hz
+        parts = [fine[0], *(_coarsen(part, FUTURE_BLOCK) for part in fine[1:])]
         h = np.concatenate(parts)
         seen = [r for r in self.rho_hat.values() if math.isfinite(r)]
         lo_r, hi_r = min([self.rho_band[0], *seen]), max([self.rho_band[1], *seen])
@@ -95,8 +104,9 @@ class MinMaxMPCLaw(RobustLaw):
         past = self._late_theta
         radius = 0.1
         m_best = _merit(xs, past, lam_lo, lam_hi) + 1e3  # the start need not be non-anticipative: any LP step is better
+        warm = WarmLP(LP_TIME_LIMIT_S)
         for _ in range(SLP_ITERATIONS):
-            res = _solve_lp(tree, xs, u, c_l, h, self.omega, lam_lo, lam_hi, umax, radius, past)
+            res = _solve_lp(warm, tree, xs, u, c_l, h, self.omega, lam_lo, lam_hi, umax, radius, past)
             if res.status != 0:
                 radius *= 0.5
                 continue
@@ -105,14 +115,24 @@ class MinMaxMPCLaw(RobustLaw):
             xs_new = np.array([_simulate(x_now, u_new[s], c_l[s], h, self.omega) for s in range(tree.ns)])
             m_new = _merit(xs_new, past, lam_lo, lam_hi)
             if m_new < m_best - 1e-9:
+                gain = m_best - m_new
                 u, xs, m_best = u_new, xs_new, m_new
                 radius = min(2.0 * radius, 0.4)
+                if gain < SLP_TOL_RAD:
+                    break
             else:
                 radius *= 0.5
         if any(abs(u[sc, k] - u[t, k]) > 1e-9 for sc, t, k in tree.triples):
             return None  # no LP step made the branches agree where they must
-        return {"u": u, "x": xs, "scen": scen, "n0": n0, "n1": n1, "psi": psi, "j": 0,
-                "pp_deg": math.degrees(float(np.ptp(xs[:, 1:, 0])))}
+        # the plan step by step (the tracked reference): each merged step's rate held over its steps
+        counts = np.concatenate([np.ones(n0, dtype=int), *(_block_counts(part.size, FUTURE_BLOCK)
+                                                           for part in fine[1:])])
+        u_f = np.repeat(u, counts, axis=1)
+        c_f = np.repeat(c_l, counts, axis=1)
+        h_f = np.concatenate(fine)
+        xs_f = np.array([_simulate(x_now, u_f[s], c_f[s], h_f, self.omega) for s in range(tree.ns)])
+        return {"u": u_f, "x": xs_f, "scen": scen, "n0": n0, "n1": int(counts[n0:n0 + n1].sum()), "psi": psi,
+                "j": 0, "pp_deg": math.degrees(float(np.ptp(xs_f[:, 1:, 0])))}
 
     def _rollout(self, x_now: np.ndarray, c_l: np.ndarray, h: np.ndarray, umax: float, n0: int, n1: int
                  ) -> tuple[np.ndarray, np.ndarray]:
@@ -173,6 +193,20 @@ class MinMaxMPCLaw(RobustLaw):
         v = TRACK_GAIN * float(self._k[0] * dx[0] + self._k[1] * dx[1] + self._k[2] * dx[2])
         p["j"] = j + 1
         return float(p["u"][s, j]) + v * self.omega * state.length_m
+
+
+def _block_counts(m: int, block: int) -> np.ndarray:
+    """Steps in each planning step of an arc of ``m`` steps: its first alone, then ``block`` at a time."""
+    if m <= 1:
+        return np.ones(m, dtype=int)
+    rest = m - 1
+    return np.array([1] + [block] * (rest // block) + ([rest % block] if rest % block else []), dtype=int)
+
+
+def _coarsen(part: np.ndarray, block: int) -> np.ndarray:
+    """The planning steps of an arc's steps ``part`` (:func:`_block_counts`): their lengths."""
+    counts = _block_counts(part.size, block)
+    return np.add.reduceat(part, np.concatenate([[0], np.cumsum(counts)[:-1]]))
 
 
 def _scenarios(parts: list[np.ndarray], n0: int, rho_now: float, lo_r: float, hi_r: float,
@@ -295,9 +329,9 @@ def _equality_rows(tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, 
     return a_eq, b_eq
 
 
-def _solve_lp(tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: float,
-              lam_lo: float, lam_hi: float, umax: float, radius: float, past: list[float]) -> Any:
-    """The LP of the perturbation about (``xs``, ``u``) in the trust region ``radius`` (scipy's result)."""
+def _solve_lp(warm: WarmLP, tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray,
+              omega: float, lam_lo: float, lam_hi: float, umax: float, radius: float, past: list[float]) -> LPResult:
+    """The LP of the perturbation about (``xs``, ``u``) in the trust region ``radius`` (from ``warm``'s last basis)."""
     ns, nx, per, it, ie, nv = tree.ns, tree.nx, tree.per, tree.it, tree.ie, tree.nv
     a_eq, b_eq = _equality_rows(tree, xs, u, c_l, h, omega)
     b_ub = np.concatenate([np.concatenate([-xs[s, 1:, 0], xs[s, 1:, 0], [-xs[s, -1, 1], xs[s, -1, 1]]])
@@ -316,5 +350,4 @@ def _solve_lp(tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np
         hi[it + 1] = min(past)  # t_lo below the lowest angle already reached after orbit 2
         lo[it] = max(past)
     lo[ie:] = 0.0
-    return linprog(tree.cost, A_ub=tree.a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]),
-                   method="highs", options={"time_limit": LP_TIME_LIMIT_S})
+    return warm.solve(tree.cost, tree.a_ub, b_ub, a_eq, b_eq, lo, hi)
