@@ -31,7 +31,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-websockets</exec_depend>
   <!-- No rosdep key exists for mcap, mcap-ros2-support, pymsis, foxglove-sdk, control (python-control),
-       slycot nor dask[distributed] (optional: sweep workers): on a ROS install, after rosdep,
+       slycot, highspy nor dask[distributed] (optional: sweep workers): on a ROS install, after rosdep,
        `python3 -m pip install -r requirements.txt` installs them (docs/troubleshooting.md). -->
   <!-- robot_state_publisher is optional: the launch file uses it when it is installed (/robot_description,
        /tf for RViz) and says so in one line when it is not. -->

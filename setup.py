@@ -24,7 +24,7 @@ setup(
     ],
     python_requires=">=3.10",
     install_requires=["numpy", "numba", "PyYAML", "pymsis", "mcap", "mcap-ros2-support", "matplotlib", "tqdm",
-                      "foxglove-sdk", "websockets", "control", "slycot", "scipy"],
+                      "foxglove-sdk", "websockets", "control", "slycot", "scipy", "highspy"],
     extras_require={"dask": ["dask[distributed]"]},
     zip_safe=True,
     maintainer="tether_sim developers",
