@@ -132,13 +132,13 @@ def main() -> int:
         from tether_sim.control.uncertainty import run_case
 
         out["history"] = {}
-        sched = None
+        sched, best = None, math.inf
         for law in args.laws.split(","):
             t0 = time.perf_counter()
             res, m = run_case(law, {"orbits": float(args.orbits)}, history=WORST_HISTORY[: args.orbits])
             out["history"][law] = {**m, "wall_s": time.perf_counter() - t0}
-            if law == "robust":
-                sched = res.length_rate_m_s[1:]
+            if m["pp_deg"] < best:  # the bound starts from the best law's schedule
+                sched, best = res.length_rate_m_s[1:], m["pp_deg"]
             print(f"history {law}: {m['pp_deg']:.2f} deg p-p, crossings {m['crossings']:g}, max {m['max_deg']:.1f} "
                   f"deg, peak rate {m['peak_rate_m_s']:.3f} m/s ({time.perf_counter() - t0:.0f} s)", flush=True)
         b = clairvoyant_bound(WORST_HISTORY[: args.orbits], sched, {"orbits": float(args.orbits)},
@@ -146,8 +146,9 @@ def main() -> int:
         out["history"]["bound_pp_deg"] = b.pp_deg
         out["history"]["bound_replay_pp_deg"] = b.replay_pp_deg
         out["history"]["bound_iterations"] = b.iterations
+        out["history"]["bound_start_pp_deg"] = b.start_pp_deg
         print(f"history clairvoyant bound: {b.pp_deg:.2f} deg (replayed {b.replay_pp_deg:.2f}, {b.iterations} SLP "
-              "iterations)", flush=True)
+              f"iterations of at most {args.bound_iter}, from {b.start_pp_deg:.2f} deg)", flush=True)
     if "adversary" in sections:
         from tether_sim.control.adversary import Adversary
         from tether_sim.control.clairvoyant import clairvoyant_bound

@@ -105,3 +105,15 @@ def test_simulate_json_reports_the_estimator():
     bad = subprocess.run([sys.executable, "-m", "tether_sim.cli.main", "simulate", "--sensing", "exact"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "sensing" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_a_block_of_samples_equals_the_samples_one_by_one():
+    # the stream draws the noise of a step's samples at once: the same numbers as one draw per sample
+    one, block = SensorModel(seed=9), SensorModel(seed=9)
+    stamps = np.arange(12.0)
+    theta, phi, length = 0.3 + 0.01 * stamps, -0.1 + 0.0 * stamps, 1000.0 + 0.2 * stamps
+    singles = [one.measure(float(t), float(a), float(b), float(c)) for t, a, b, c in zip(stamps, theta, phi, length)]
+    rows = np.vstack([block.measure_block(stamps[:5], theta[:5], phi[:5], length[:5]),
+                      block.measure_block(stamps[5:], theta[5:], phi[5:], length[5:])])
+    assert [tuple(r) for r in rows] == [(m.stamp_s, m.theta_rad, m.phi_rad, m.length_m, m.length_rate_m_s)
+                                        for m in singles]
