@@ -37,10 +37,18 @@ SWITCH_SPREAD = 0.3
 MAX_SUBSTEP_RAD = 0.01
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _f(theta: float, w: float, c: float, lam: float) -> tuple[float, float]:
     cos = math.cos(theta)
     return w, c * cos - 3.0 * math.sin(theta) * cos - 2.0 * lam * (1.0 + w)
+
+
+@njit(cache=True)
+def _mat3(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = a b for 3 x 3 arrays (loops: no BLAS call to compile)."""
+    for r in range(3):
+        for q in range(3):
+            out[r, q] = a[r, 0] * b[0, q] + a[r, 1] * b[1, q] + a[r, 2] * b[2, q]
 
 
 @njit(cache=True)
@@ -51,11 +59,15 @@ def _propagate(x: np.ndarray, psi_a: float, psi_b: float, f_tot: np.ndarray, wit
     span = psi_b - psi_a
     n = max(1, int(math.ceil(span / MAX_SUBSTEP_RAD)))
     h = span / n
-    if with_f:
-        f_tot[:, :] = np.eye(3)
     a = np.zeros((3, 3))
     a[0, 1] = 1.0
+    aa = np.empty((3, 3))
     step = np.empty((3, 3))
+    tmp = np.empty((3, 3))
+    if with_f:
+        for r in range(3):
+            for q in range(3):
+                f_tot[r, q] = 1.0 if r == q else 0.0
     for i in range(n):
         t_s = (psi_a + i * h - psi_start) / omega
         length = length_m + length_rate_m_s * (t_s - stamp_s)
@@ -65,11 +77,12 @@ def _propagate(x: np.ndarray, psi_a: float, psi_b: float, f_tot: np.ndarray, wit
             a[1, 0] = -c * math.sin(th) - 3.0 * math.cos(2.0 * th)
             a[1, 1] = -2.0 * lam
             a[1, 2] = l_s / length * math.cos(th)
-            aa = a @ a
+            _mat3(a, a, aa)
             for r in range(3):
                 for q in range(3):
                     step[r, q] = (1.0 if r == q else 0.0) + a[r, q] * h + aa[r, q] * (0.5 * h * h)
-            f_tot[:, :] = step @ f_tot
+            _mat3(step, f_tot, tmp)
+            f_tot[:, :] = tmp
         k1 = _f(th, w, c, lam)
         k2 = _f(th + 0.5 * h * k1[0], w + 0.5 * h * k1[1], c, lam)
         k3 = _f(th + 0.5 * h * k2[0], w + 0.5 * h * k2[1], c, lam)
@@ -89,29 +102,44 @@ def _filter_block(x: np.ndarray, p: np.ndarray, clock: np.ndarray, block: np.nda
     ``clock`` is (psi, l, l', stamp) of the last sample fused; the encoder's l, l' are taken as they are.
     """
     f = np.empty((3, 3))
+    ft = np.empty((3, 3))
+    fp = np.empty((3, 3))
+    k = np.empty(3)
     for row in range(block.shape[0]):
         stamp = block[row, 0]
         psi_m = psi_start + omega * stamp
         if psi_m > clock[0]:
             xn = _propagate(x, clock[0], psi_m, f, True, omega, psi_start, l_s, clock[1], clock[2], clock[3])
             span = psi_m - clock[0]
-            pn = f @ p @ f.T
-            pn[1, 1] += Q_RATE * span
-            pn[2, 2] += (Q_KAPPA * xn[2]) ** 2 * span
+            _mat3(f, p, fp)
+            for i in range(3):
+                for j in range(3):
+                    ft[i, j] = f[j, i]
+            _mat3(fp, ft, p)
+            p[1, 1] += Q_RATE * span
+            p[2, 2] += (Q_KAPPA * xn[2]) ** 2 * span
             # a day/night switch in between: the density jumped by an unknown amount
-            if np.searchsorted(switches, psi_m, side="right") > np.searchsorted(switches, clock[0], side="right"):
-                pn[2, 2] += (SWITCH_SPREAD * xn[2]) ** 2
+            crossed = False
+            for sw in switches:
+                if clock[0] < sw <= psi_m:
+                    crossed = True
+            if crossed:
+                p[2, 2] += (SWITCH_SPREAD * xn[2]) ** 2
             x[:] = xn
-            p[:, :] = pn
             clock[0] = psi_m
         clock[1], clock[2], clock[3] = block[row, 3], block[row, 4], stamp
         s = p[0, 0] + r
         innov = block[row, 1] - x[0]
-        k = p[:, 0] / s
+        for i in range(3):
+            k[i] = p[i, 0] / s
         for i in range(3):
             x[i] = x[i] + k[i] * innov
-        pn = p - np.outer(k, p[0, :])
-        p[:, :] = 0.5 * (pn + pn.T)
+        for i in range(3):
+            for j in range(3):
+                fp[i, j] = p[i, j] - k[i] * p[0, j]
+        for i in range(3):
+            for j in range(3):
+                p[i, j] = 0.5 * (fp[i, j] + fp[j, i])
 
 
 class LibrationEKF:
