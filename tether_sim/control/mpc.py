@@ -124,6 +124,8 @@ class MinMaxMPCLaw(RobustLaw):
                 radius *= 0.5
         if any(abs(u[sc, k] - u[t, k]) > 1e-9 for sc, t, k in tree.triples):
             return None  # no LP step made the branches agree where they must
+        for sc, t, k in tree.triples:  # equal within the LP's tolerance: the very same rate
+            u[sc, k] = u[t, k]
         # the plan step by step (the tracked reference): each merged step's rate held over its steps
         counts = np.concatenate([np.ones(n0, dtype=int), *(_block_counts(part.size, FUTURE_BLOCK)
                                                            for part in fine[1:])])
