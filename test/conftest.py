@@ -7,6 +7,7 @@ set before rclpy (and Fast DDS) is ever loaded in this process.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import os
 import subprocess
@@ -24,11 +25,14 @@ os.environ.pop("ROS_STATIC_PEERS", None)
 apply_loopback(os.environ)
 # This pytest process's base domain; every test that starts ROS nodes takes its own next to it.
 # TETHER_SIM_TEST_DOMAIN_BASE pins it, so that test runs in parallel checkouts never share a domain.
-# Under pytest-xdist each worker (gw0, gw1, ...) takes its own half of the range, so workers never share one.
+# Under pytest-xdist each worker (gw0, gw1, ...) takes its own share of the range above one base that every
+# worker of the run derives alike (from the run's uid, not from its own pid), so workers never share one.
 _WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0")[2:] or 0)
-_BASE = int(os.environ.get("TETHER_SIM_TEST_DOMAIN_BASE", 100 + (os.getpid() % 60) * 2)) + 115 * _WORKER
+_RUN_SEED = int(hashlib.sha256(os.environ.get("PYTEST_XDIST_TESTRUNUID", str(os.getpid())).encode()).hexdigest(), 16)
+_SPAN = 230 // max(1, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "2")))
+_BASE = int(os.environ.get("TETHER_SIM_TEST_DOMAIN_BASE", _RUN_SEED % 230)) + _SPAN * _WORKER
 _COUNTER = itertools.count()
-os.environ["ROS_DOMAIN_ID"] = str(_BASE)
+os.environ["ROS_DOMAIN_ID"] = str(1 + (_BASE + next(_COUNTER)) % 230)  # the first of its range: its own
 
 REPO = Path(__file__).resolve().parent.parent
 SCENARIOS = REPO / "msg_configs"

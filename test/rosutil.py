@@ -122,3 +122,12 @@ class Listener(PlainNode):
 
 def max_diff(a, b) -> float:
     return max((abs(x - y) for x, y in zip(a, b, strict=True)), default=0.0) if len(a) == len(b) else math.inf
+
+
+def by_topic(reader) -> dict:
+    """Every message of an open BagReader grouped by topic, in log-time order: one pass over the file (each
+    ``messages([topic])`` call reads the whole file again)."""
+    out: dict = {}
+    for m in reader.messages():
+        out.setdefault(m.topic, []).append(m)
+    return out

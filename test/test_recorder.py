@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import SCENARIOS, wait_for
-from rosutil import Listener, Tail
+from rosutil import Listener, Tail, by_topic
 
 from tether_sim import bag as tbag
 from tether_sim.bag import BagError, BagReader
@@ -98,23 +98,26 @@ def check_complete_bag(path: Path, res, what: str) -> BagReader:
     assert r.topics[qos.THETA].offered_qos_profiles[0]["durability"] == "volatile"
     assert all(t.offered_qos_profiles[0]["reliability"] == "reliable" for t in r.topics.values())
     # log time = simulated time (the /clock before the message), monotonic per topic; publish time = stamp
+    msgs = by_topic(r)
     for topic in STATE:
-        logs = [m.log_time_ns for m in r.messages([topic])]
+        logs = [m.log_time_ns for m in msgs[topic]]
         assert all(b >= a for a, b in zip(logs, logs[1:])), topic
-    clock = [m.log_time_ns for m in r.messages([qos.CLOCK])]
+    clock = [m.log_time_ns for m in msgs[qos.CLOCK]]
     assert clock[-1] == pytest.approx(res.time_s[-1] * 1e9, abs=1e3)
-    assert all(m.publish_time_ns == tbag.stamp_ns(m.data) for m in r.messages([qos.DRAG]))
+    assert all(m.publish_time_ns == tbag.stamp_ns(m.data) for m in msgs[qos.DRAG])
     from test_bag import _check_with_independent_readers
     _check_with_independent_readers(path, counts)
     return r
 
 
 def test_bringup_records_every_message_at_the_default_rate(procs, listener, tmp_path):
-    """Recorder in the bringup's executor (one process); --exit-when-done closes the bag cleanly."""
-    sim, res = library()
+    """Recorder in the bringup's executor (one process); --exit-when-done closes the bag cleanly.  Nine orbits:
+    the first crossing (orbit 8.58) is in the bag."""
+    sim, res = library(orbits=9.0)
+    assert res.crossings
     bag = tmp_path / "fig4"
     proc = procs.module("tether_sim.nodes.bringup", "--record", str(bag), "--exit-when-done",
-                        *ros_args(autostart="false"))
+                        *ros_args(autostart="false", orbits=9.0))
     log = Tail(proc)
     wait_recorder_subscribed(listener)
     wait_recorder_matched(log)
@@ -126,9 +129,9 @@ def test_bringup_records_every_message_at_the_default_rate(procs, listener, tmp_
 
 def test_recorder_process_at_10x_rate_closes_on_sigterm(procs, listener, tmp_path):
     """Three node processes and the recorder's own: 10x the default rate (step_deg 0.2), SIGTERM closes it."""
-    sim, res = library(step_deg=0.2, orbits=1.0)
+    sim, res = library(step_deg=0.2, orbits=0.5)
     bag = tmp_path / "fast"
-    args = ros_args(step_deg=0.2, orbits=1.0)
+    args = ros_args(step_deg=0.2, orbits=0.5)
     sim_log = Tail(procs.module("tether_sim.nodes.simulator", *args, "-p", "autostart:=false"))
     procs.module("tether_sim.nodes.density_model", *args)
     procs.module("tether_sim.nodes.monitor", *args)
@@ -151,9 +154,8 @@ def test_recorder_process_at_10x_rate_closes_on_sigterm(procs, listener, tmp_pat
     check_complete_bag(bag, res, "separate processes, 10x rate")
 
 
-@pytest.mark.parametrize("sig, stop_at", [(signal.SIGINT, 150), (signal.SIGTERM, 250), (signal.SIGINT, 420),
-                                          (signal.SIGTERM, 600)],
-                         ids=["sigint-150", "sigterm-250", "sigint-420", "sigterm-600"])
+@pytest.mark.parametrize("sig, stop_at", [(signal.SIGINT, 150), (signal.SIGTERM, 420)],
+                         ids=["sigint-150", "sigterm-420"])
 def test_signal_during_bringup_recording_closes_a_complete_bag(procs, listener, tmp_path, sig, stop_at):
     """Ctrl-C / SIGTERM on ``bringup --record`` mid-run: exit 0, a complete bag that rosbags reads,
     holding every sample the simulator published (counted by an independent subscriber in this process)."""

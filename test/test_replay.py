@@ -11,7 +11,7 @@ import signal
 import pytest
 from conftest import REPO, SCENARIOS, wait_for
 from geometry_msgs.msg import PointStamped
-from rosutil import PlainNode, Tail
+from rosutil import PlainNode, Tail, by_topic
 from std_msgs.msg import String
 
 from tether_sim.bag import BagReader
@@ -95,10 +95,11 @@ def test_replay_then_record_is_the_same_bag(procs, probe, tmp_path):
     rec.send_signal(signal.SIGINT)
     assert rec.wait(30) == 0, rec_log.text()
     got = BagReader(out).open()
+    got_msgs, src_msgs = by_topic(got), by_topic(src)
     for name, t in src.topics.items():
         g = got.topics[name]
         assert (g.type, g.message_count) == (t.type, t.message_count), name
-        for a, b in zip([m.data for m in got.messages([name])], [m.data for m in src.messages([name])],
+        for a, b in zip([m.data for m in got_msgs.get(name, [])], [m.data for m in src_msgs.get(name, [])],
                         strict=True):
             # the bytes as published; across processes Fast DDS may pad the payload to a multiple of 4
             assert a[:len(b)] == b and a[len(b):] == bytes(len(a) - len(b)) and len(a) - len(b) < 4, name
@@ -108,7 +109,7 @@ def test_replay_then_record_is_the_same_bag(procs, probe, tmp_path):
         o, n = t.offered_qos_profiles[0], g.offered_qos_profiles[0]
         assert (n["reliability"], n["durability"]) == (o["reliability"], o["durability"]), name
         if name in STATE or name == qos.CROSSING:
-            got_t, src_t = [m.log_time_ns for m in got.messages([name])], [m.log_time_ns for m in src.messages([name])]
+            got_t, src_t = [m.log_time_ns for m in got_msgs[name]], [m.log_time_ns for m in src_msgs[name]]
             assert got_t == src_t, (name, [(i, a, b) for i, (a, b) in enumerate(zip(got_t, src_t)) if a != b][:5])
     assert got.topics[qos.SCENARIO].offered_qos_profiles[0]["durability"] == "transient_local"
 

@@ -169,13 +169,13 @@ def test_runtime_parameters_pause_resume_reset(procs, listener, library):
     assert max_diff(listener.psi[i:], res.psi[1:]) < 1e-9
 
 
-def test_density_source_loss(procs, listener, library):
+def test_density_source_loss(procs, listener):
     """Kill the density node mid-run: the simulator holds and warns, resumes with a new one, result unchanged."""
-    _, res = library
+    res = Simulation(load_scenario(FIG4, {"orbits": 3.0})).run()  # 540 steps: the kill comes at step 300
     steps = res.theta.size - 1
     sim = Tail(procs.module("tether_sim.nodes.simulator", *PARAMS, "-p", "autostart:=false", "-p",
                             "density_timeout_s:=0.5", "-p", "realtime_factor:=8000.0", "-p",
-                            "density_source:=external"))
+                            "density_source:=external", "-p", "orbits:=3.0"))
     first = procs.module("tether_sim.nodes.density_model", *PARAMS)
     listener.wait_connected(monitor=False)
     listener.wait(lambda: listener.node.count_subscribers("/atmosphere/density_request") >= 1, 30,
