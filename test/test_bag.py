@@ -34,7 +34,8 @@ def _qos(durability: str = "volatile") -> dict:
 
 
 def _synthetic(path: Path, steps: int = 500, **kw) -> dict[str, int]:
-    """A bag with every contract type; returns the message count per topic."""
+    """A bag with every contract type; returns the message count per topic.  Chunks are cut by size only (no
+    wall-clock flush), so the file's layout, which the damage tests rely on, is the same on a loaded machine."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from geometry_msgs.msg import PointStamped, Vector3Stamped
     from rclpy.serialization import serialize_message
@@ -42,6 +43,7 @@ def _synthetic(path: Path, steps: int = 500, **kw) -> dict[str, int]:
     from std_msgs.msg import Bool, Float64, String
 
     counts: dict[str, int] = {}
+    kw.setdefault("flush_interval_s", 0)
     with BagWriter(path, **kw) as w:
         topics = {"/clock": "rosgraph_msgs/msg/Clock", "/tether/theta": "std_msgs/msg/Float64",
                   "/tether/drag": "geometry_msgs/msg/Vector3Stamped", "/atmosphere/is_day": "std_msgs/msg/Bool",

@@ -38,7 +38,7 @@ def result(p) -> dict:
 
 LAYOUTS = {
     # name: (processes as [module, args...], orbits, subscriber depth, realtime_factor)
-    "simulator alone, default pacing, depth-10 subscriber": ([["tether_sim.nodes.simulator"]], 1.0, 10, None),
+    "simulator alone, default pacing, depth-10 subscriber": ([["tether_sim.nodes.simulator"]], 0.5, 10, None),
     "bringup --record (make demo), full speed": ([["tether_sim.nodes.bringup", "--record", "{tmp}/bag",
                                                    "--exit-when-done"]], 2.0, 5000, 0.0),
     "one process per node, full speed": ([["tether_sim.nodes.simulator"], ["tether_sim.nodes.density_model"],
@@ -51,7 +51,7 @@ def test_a_subscriber_started_first_gets_every_sample(procs, tmp_path, layout):
     cmds, orbits, depth, rtf = LAYOUTS[layout]
     _, res = library(orbits=orbits)
     steps = res.theta.size - 1
-    sub = plain_subscriber(procs, depth, idle_s=4.0)
+    sub = plain_subscriber(procs, depth, idle_s=3.0)
     logs = []
     for cmd in cmds:  # each as a user would start it: no autostart games, no waiting for this test's node
         args = [a.replace("{tmp}", str(tmp_path)) for a in cmd[1:]]

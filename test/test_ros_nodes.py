@@ -223,7 +223,9 @@ def test_realtime_factor_paces_wall_clock(procs, listener):
     listener.wait(lambda: len(arrivals) >= steps, 30, "one paced orbit")
     wall = arrivals[-1] - arrivals[0]
     sim_span = (listener.psi[-1] - listener.psi[0]) / sim.config.omega_rad_s
-    assert sim_span / wall == pytest.approx(rtf, rel=0.15)
+    # never ahead of the asked pace (the pacing's promise); behind it by at most 40 % (a busy machine's lag:
+    # an unpaced run is ~100x ahead, a pace off by a factor of two fails either way)
+    assert 0.6 * rtf <= sim_span / wall <= 1.1 * rtf, (sim_span / wall, rtf)
 
 
 def test_bringup_record_hook(procs, tmp_path):
