@@ -290,6 +290,7 @@ def _record_offsets(data: bytes) -> list[int]:
 
 
 @pytest.mark.fuzz
+@pytest.mark.slow  # heavy for `make test-fast`'s inner loop; `make test` runs it
 def test_truncated_at_every_record_boundary(capsys, good, tmp_path):
     """Every prefix that ends at a record boundary (and one byte either side): refused as truncated without
     --recover; with --recover, the complete chunks and nothing invented."""

@@ -293,6 +293,7 @@ def _damaged(saved: Path, tmp: Path) -> dict[str, bytes]:
     return out
 
 
+@pytest.mark.slow  # heavy for `make test-fast`'s inner loop; `make test` runs it
 def test_plot_sweep_on_damaged_maps_is_one_line(saved_map, tmp_path, capsys):
     """27 of 28 damaged NPZ files crashed `tether-sim plot sweep` (BadZipFile, zlib.error, KeyError, ...)."""
     cases = _damaged(saved_map, tmp_path)

@@ -249,7 +249,7 @@ def test_backward_rotation_crossings_match_scipy():
     assert np.max(np.abs(r.theta - ref(r.psi))) < 1e-8
 
 
-@pytest.mark.parametrize("rate", [0.03, 0.1, 1.0])
+@pytest.mark.parametrize("rate", [0.03, 0.1, pytest.param(1.0, marks=pytest.mark.slow)])  # 1.0: heavy for test-fast
 def test_fast_initial_rotation_matches_dop853(rate):
     """initial_theta_rate_rad_s over its whole range [-1, 1]: substeps keep the Taylor steps accurate.
 

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import tether_sim
 
 # Everything outside tether_sim.nodes is a plain library (or the offline CLI on top of it).
@@ -27,6 +29,7 @@ def _child(code: str) -> str:
     return p.stdout
 
 
+@pytest.mark.slow  # heavy for `make test-fast`'s inner loop; `make test` runs it
 def test_importing_the_core_loads_no_rclpy():
     """One child interpreter imports every core module (and runs the CLI's parser) and checks sys.modules."""
     code = ("import sys, importlib\n"

@@ -146,6 +146,7 @@ def test_plot_bad_input_is_one_line_exit_2(argv, needle, tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow  # heavy for `make test-fast`'s inner loop; `make test` runs it
 def test_plot_sweep_replots_a_saved_map(tmp_path, capsys, figures):
     npz = tmp_path / "m.npz"
     assert main(["sweep", "--altitude-km-min", "140", "--altitude-km-max", "190", "--altitude-points", "4",

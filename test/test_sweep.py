@@ -173,6 +173,7 @@ def test_memory_guard_direct():
     check_memory(100, 100)
 
 
+@pytest.mark.slow  # heavy for `make test-fast`'s inner loop; `make test` runs it
 def test_grid_without_steady_state_is_marked_not_an_error(tmp_path, capsys, figures):
     rc = main(["sweep", "--altitude-km-min", "120", "--altitude-km-max", "130", "--altitude-points", "3",
                "--ballistic-min", "1e-2", "--ballistic-max", "2e-2", "--ballistic-points", "3", "--json",
