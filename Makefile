@@ -22,7 +22,9 @@ $(STAMP): requirements.txt requirements-test.txt setup.py
 	@echo "== first run: installing ROS 2 Kilted wheels and the dependencies into $(VENV)/ (about 4 minutes, once) =="
 	@test -x $(BIN)/python || { echo "-- creating $(VENV) with $(PYTHON)"; $(PYTHON) -m venv $(VENV); }
 	@echo "-- [1/2] pip install -r requirements-test.txt (one line per package as pip collects it)"
-	$(BIN)/python -m pip install --progress-bar off -r requirements-test.txt
+	@# --no-compile: the modules a run imports are byte-compiled on first import; compiling every file of
+	@# scipy, numba and the ROS wheels up front costs about 40 s of the first install
+	$(BIN)/python -m pip install --progress-bar off --no-compile -r requirements-test.txt
 	@echo "-- [2/2] pip install -e . (tether_sim itself)"
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	@# setup.cfg puts console scripts in lib/tether_sim (where `ros2 run` looks); link them onto the venv's PATH too
