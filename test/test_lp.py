@@ -49,3 +49,11 @@ def test_an_infeasible_lp_is_reported_and_the_next_starts_cold():
     again = warm.solve(cost, a_ub, b_ub, a_eq, b_eq, lo, hi)
     ref = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]), method="highs")
     assert again.status == 0 and abs(cost @ again.x - ref.fun) < 1e-9 * max(1.0, abs(ref.fun))
+
+
+def test_cold_lps_are_linprogs_own():
+    cold = WarmLP(10.0, warm=False)
+    cost, a_ub, b_ub, a_eq, b_eq, lo, hi = _family(1)
+    got = cold.solve(cost, a_ub, b_ub, a_eq, b_eq, lo, hi)
+    ref = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]), method="highs")
+    assert got.status == 0 and np.array_equal(got.x, ref.x)

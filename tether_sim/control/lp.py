@@ -2,10 +2,11 @@
 
 Successive LPs of one SLP solve share their sparsity and differ little, so the optimal basis of one is a
 near-optimal start for the next: :class:`WarmLP` keeps a HiGHS instance (highspy) and its last basis and
-solves the next LP of the same size from it (on the mpc's plans ~130 simplex iterations in place of
-~5900 cold, without presolve, which a given basis skips).  Without highspy, or for an LP of another size,
-the LP is solved cold by :func:`scipy.optimize.linprog` (the same HiGHS), so the result is an optimum of
-the same LP either way (a degenerate LP may return another optimal vertex).
+solves the next LP of the same size from it (on an mpc plan's LPs ~130 simplex iterations in place of
+~5900 cold, without presolve, which a given basis skips).  With ``warm=False``, without highspy, or for an
+LP of another size, the LP is solved cold by :func:`scipy.optimize.linprog` (the same HiGHS after its
+presolve).  Either way the result is an optimum of the same LP, but a degenerate LP may return another
+optimal vertex, and an SLP then follows another path.
 """
 
 from __future__ import annotations
@@ -31,14 +32,16 @@ class LPResult:
 class WarmLP:
     """min c'x subject to A_ub x <= b_ub, A_eq x = b_eq, lo <= x <= hi, each solve started from the last basis."""
 
-    def __init__(self, time_limit_s: float):
+    def __init__(self, time_limit_s: float, warm: bool = True):
         self.time_limit_s = float(time_limit_s)
         self._basis: Any = None
         self._shape: tuple[int, int] | None = None
+        self._highs: Any = None
+        if not warm:  # scipy's HiGHS, cold, every time
+            return
         try:
             import highspy
-        except ImportError:  # scipy's HiGHS, cold
-            self._highs: Any = None
+        except ImportError:
             return
         self._hs = highspy
         self._highs = highspy.Highs()

@@ -13,8 +13,7 @@ the law plans the reel rates over the rest of this arc and the next two arcs on 
                the rest of this arc, the first step of the next arc, the first step of the one after
                among the scenarios that share the next arc's density)                         (M1)
 
-by a few sequential LPs (HiGHS, each from the last one's basis: :class:`~tether_sim.control.lp.WarmLP`)
-about the last plan, until a step
+by a few sequential LPs (HiGHS through :func:`scipy.optimize.linprog`) about the last plan, until a step
 gains less than SLP_TOL_RAD.  Only this arc's steps and each future arc's first are executed before the next
 plan, so the future arcs are planned on merged steps (FUTURE_BLOCK steps held at one rate after the first):
 the LPs are ~2x smaller.  Between plans
@@ -104,7 +103,9 @@ class MinMaxMPCLaw(RobustLaw):
         past = self._late_theta
         radius = 0.1
         m_best = _merit(xs, past, lam_lo, lam_hi) + 1e3  # the start need not be non-anticipative: any LP step is better
-        warm = WarmLP(LP_TIME_LIMIT_S)
+        # cold LPs: from a warm basis these degenerate LPs gave other optimal vertices, whose plans held the
+        # angle worse (the 8-orbit worst history: 7.40 against 6.23 deg) in the same time (69 against 74 s)
+        warm = WarmLP(LP_TIME_LIMIT_S, warm=False)
         for _ in range(SLP_ITERATIONS):
             res = _solve_lp(warm, tree, xs, u, c_l, h, self.omega, lam_lo, lam_hi, umax, radius, past)
             if res.status != 0:
