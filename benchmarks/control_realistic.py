@@ -4,6 +4,8 @@ Sections (each optional, all by default):
 
 * ``fig4``: paper_fig4 with the realistic scenario's sensor and reel (msg_configs/realistic.yaml), 12 orbits:
   goal <= 1 deg peak to peak after orbit 2.
+* ``speed``: one grid case (realistic sensing, reel, mismatch; 8 orbits; no (P1) schedule), best of 3,
+  against the same law with perfect sensing measured in the same run: the cost of the sensor and the EKF.
 * ``grid``: N x N constant (day, night) pairs of the band [0.8e-9, 1.25e-9] kg/m^3 (goal: N = 17), each run
   with realistic sensing (seed = its index), the realistic reel, and a model mismatch drawn per run
   (design C_D = plant x U(0.8, 1.2), design m = plant x U(0.9, 1.1), plant density level x U(0.7, 1.3)
@@ -104,6 +106,15 @@ def main() -> int:
                        "realistic_crossings": real["crossings"], "estimator": real["estimator"]}
         print(f"fig4: perfect {perfect['pp_deg']:.3f} deg, realistic {real['pp_deg']:.3f} deg p-p "
               f"(goal <= 1), estimator {real['estimator']}", flush=True)
+    if "speed" in sections:  # the sensing chain's cost: one grid case realistic against perfect sensing (baseline)
+        case = {**grid_cases(5)[7], "controller_periodic": False}  # (P1) solves would differ between the two
+        perfect = {**case, "sensing": "perfect"}
+        _run(case), _run(perfect)  # the synthesis and the numba kernels once, outside the timing
+        real_s = min(_run(case)["wall_s"] for _ in range(3))
+        base_s = min(_run(perfect)["wall_s"] for _ in range(3))
+        out["speed"] = {"realistic_s": real_s, "perfect_s": base_s, "ratio": real_s / base_s}
+        print(f"speed: one realistic 8-orbit run {real_s:.2f} s, the same law with perfect sensing {base_s:.2f} s "
+              f"(ratio {real_s / base_s:.2f})", flush=True)
     if "grid" in sections:
         band = None if args.band is None else tuple(float(v) for v in args.band.split(","))
         cases = grid_cases(args.grid, law=args.grid_law, band=band)  # type: ignore[arg-type]
