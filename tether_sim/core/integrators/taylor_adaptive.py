@@ -20,6 +20,7 @@ from tether_sim.core.schedule import arc_steps
 
 __all__ = ["ADAPTIVE_ORDER", "CROSS_ROOM", "STEP_MAX_RAD", "AD_X", "AD_XE", "AD_TH0", "AD_W0", "AD_TH1", "AD_W1",
            "AD_C", "AD_MAX", "adaptive_h", "reach", "poly_reach", "may_cross", "scan_crossings", "adaptive_step",
+           "adaptive_finish",
            "adaptive_begin", "adaptive_to", "run_adaptive"]
 
 
@@ -194,11 +195,18 @@ def adaptive_step(st: np.ndarray, u: np.ndarray, s: np.ndarray, co: np.ndarray, 
     max |theta| are written.  ``cbuf`` (3 x CROSS_ROOM) is scratch for the step's crossings.
     Returns the new crossing count.
     """
+    series(st[AD_TH0], st[AD_W0], st[AD_C], ADAPTIVE_ORDER, u, s, co)
+    return adaptive_finish(st, u, cbuf, b, x_psi, x_theta, x_w, nx)
+
+
+@njit(cache=True)
+def adaptive_finish(st: np.ndarray, u: np.ndarray, cbuf: np.ndarray, b: float, x_psi: np.ndarray,
+                    x_theta: np.ndarray, x_w: np.ndarray, nx: int) -> int:
+    """:func:`adaptive_step` once ``u`` holds the series of its start (the batch's lanes build four at once)."""
     n = ADAPTIVE_ORDER
     x = st[AD_X]
     th0 = st[AD_TH0]
     w0 = st[AD_W0]
-    series(th0, w0, st[AD_C], n, u, s, co)
     h = adaptive_h(u, n)
     if not x + h < b - SNAP:  # the last step of the arc (also a non-finite series: it ends the arc)
         h = b - x

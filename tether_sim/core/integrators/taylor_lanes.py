@@ -1,0 +1,252 @@
+"""Batches of two-level runs in lock-step lanes: four trajectories share each series build (numba, no ROS).
+
+A batch spends most of its time building the series of Eq. (1) (:func:`~tether_sim.core.integrators.taylor.series`,
+three sums of k terms for every coefficient k).  Here LANES trajectories advance together, one adaptive step
+each per round: their series are built side by side (:func:`series_lanes`, the same recurrences with the
+lanes' accumulators in separate registers, compiled with LLVM's SLP vectoriser so each sum runs as one
+4-wide vector operation), and everything else of the step (its length, end state, crossing bound and scan,
+max |theta|) is :func:`~tether_sim.core.integrators.taylor_adaptive.adaptive_finish` on each lane in turn.
+A lane whose trajectory ends takes the next one of the batch, so the lanes stay full.
+
+Every lane makes the arithmetic of :func:`~tether_sim.core.integrators.taylor_adaptive.run_adaptive` (the
+series' operations in the same order, each step's rest by the same function), so a batch member equals the
+single run to the bit.  Smooth-blend members (width > 0) take the scalar run.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+from numba.core import config
+
+from tether_sim.core.integrators.taylor import MAX_CROSSINGS_BATCH, day_weight
+from tether_sim.core.integrators.taylor_adaptive import (AD_C, AD_MAX, AD_TH0, AD_TH1, AD_W0, AD_W1, AD_X, AD_XE,
+                                                         ADAPTIVE_ORDER, CROSS_ROOM, adaptive_finish)
+from tether_sim.core.integrators.taylor_run import run
+from tether_sim.core.physics import SNAP
+from tether_sim.core.schedule import arc_steps
+
+__all__ = ["LANES", "series_lanes", "run_lanes", "run_batch_lanes", "run_batch_lanes_threads"]
+
+LANES = 4
+"""Trajectories per series build: one AVX2 register of float64."""
+
+_ROWS = ADAPTIVE_ORDER + 2
+_CHUNK = 64
+"""Trajectories per thread task of :func:`run_batch_lanes_threads` (each task refills its own lanes)."""
+
+
+def _series_lanes(theta: np.ndarray, w: np.ndarray, c: np.ndarray, u: np.ndarray, ju: np.ndarray, s: np.ndarray,
+                  co: np.ndarray) -> None:
+    """:func:`~tether_sim.core.integrators.taylor.series` of order ADAPTIVE_ORDER for LANES states at once.
+
+    Column l of ``u`` (rows 0..ADAPTIVE_ORDER) receives the coefficients of lane l; ``ju`` holds k u_k,
+    ``s``, ``co`` the series of sin and cos theta.  Each lane's operations are those of ``series`` in the
+    same order; the lanes are written out as separate scalars so the SLP vectoriser packs them.
+    """
+    n = ADAPTIVE_ORDER
+    for q in range(LANES):
+        u[0, q] = theta[q]
+        u[1, q] = w[q]
+        s0 = math.sin(theta[q])
+        c0 = math.cos(theta[q])
+        s[0, q] = s0
+        co[0, q] = c0
+        u[2, q] = (c[q] * c0 - 3.0 * (s0 * c0)) / 2.0
+    a0, a1, a2, a3 = s[0, 0], s[0, 1], s[0, 2], s[0, 3]
+    b0, b1, b2, b3 = co[0, 0], co[0, 1], co[0, 2], co[0, 3]
+    for k in range(1, n - 1):
+        ku0, ku1, ku2, ku3 = k * u[k, 0], k * u[k, 1], k * u[k, 2], k * u[k, 3]
+        ju[k, 0], ju[k, 1], ju[k, 2], ju[k, 3] = ku0, ku1, ku2, ku3
+        ss0, ss1, ss2, ss3 = ku0 * b0, ku1 * b1, ku2 * b2, ku3 * b3
+        cc0, cc1, cc2, cc3 = ku0 * a0, ku1 * a1, ku2 * a2, ku3 * a3
+        pp0 = pp1 = pp2 = pp3 = 0.0
+        for j in range(1, k):
+            m = k - j
+            x0, x1, x2, x3 = ju[j, 0], ju[j, 1], ju[j, 2], ju[j, 3]
+            y0, y1, y2, y3 = co[m, 0], co[m, 1], co[m, 2], co[m, 3]
+            ss0 += x0 * y0
+            ss1 += x1 * y1
+            ss2 += x2 * y2
+            ss3 += x3 * y3
+            cc0 += x0 * s[m, 0]
+            cc1 += x1 * s[m, 1]
+            cc2 += x2 * s[m, 2]
+            cc3 += x3 * s[m, 3]
+            pp0 += s[j, 0] * y0
+            pp1 += s[j, 1] * y1
+            pp2 += s[j, 2] * y2
+            pp3 += s[j, 3] * y3
+        d = (k + 1) * (k + 2)
+        sk, ck = ss0 / k, -cc0 / k
+        s[k, 0], co[k, 0] = sk, ck
+        u[k + 2, 0] = (c[0] * ck - 3.0 * (pp0 + (a0 * ck + sk * b0))) / d
+        sk, ck = ss1 / k, -cc1 / k
+        s[k, 1], co[k, 1] = sk, ck
+        u[k + 2, 1] = (c[1] * ck - 3.0 * (pp1 + (a1 * ck + sk * b1))) / d
+        sk, ck = ss2 / k, -cc2 / k
+        s[k, 2], co[k, 2] = sk, ck
+        u[k + 2, 2] = (c[2] * ck - 3.0 * (pp2 + (a2 * ck + sk * b2))) / d
+        sk, ck = ss3 / k, -cc3 / k
+        s[k, 3], co[k, 3] = sk, ck
+        u[k + 2, 3] = (c[3] * ck - 3.0 * (pp3 + (a3 * ck + sk * b3))) / d
+
+
+def _compile_vectorised(fn, signature: str):  # type: ignore[no-untyped-def]
+    """``njit(signature, cache=True)(fn)`` compiled now with LLVM's SLP vectoriser on (numba's default has it
+    off); the setting is restored at once, so no other function is compiled with it."""
+    previous = config.SLP_VECTORIZE
+    config.SLP_VECTORIZE = 1
+    try:
+        return njit(signature, cache=True)(fn)
+    finally:
+        config.SLP_VECTORIZE = previous
+
+
+series_lanes = _compile_vectorised(_series_lanes, "void(float64[::1], float64[::1], float64[::1], float64[:, ::1], "
+                                                  "float64[:, ::1], float64[:, ::1], float64[:, ::1])")
+
+
+@njit(cache=True)
+def _arc_start(st: np.ndarray, psi: float, theta: float, w: float, psi_end: float, psi1: float, c_day: float,
+               c_night: float, step: float) -> float:
+    """Set ``st`` to start the arc holding ``psi`` (run_adaptive's C and adaptive_begin's record); its end."""
+    b, nsteps = arc_steps(psi, psi_end, psi1, step)
+    h = (b - psi) / nsteps
+    st[AD_X] = psi
+    st[AD_TH0] = theta
+    st[AD_W0] = w
+    st[AD_C] = c_night + (c_day - c_night) * day_weight(psi + 0.5 * h, psi1, 0.0)
+    st[AD_MAX] = max(st[AD_MAX], abs(theta))
+    return b
+
+
+@njit(cache=True)
+def _scalar_one(k: int, theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray,
+                psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray, step: np.ndarray,
+                first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray,
+                max_abs: np.ndarray) -> None:
+    """Trajectory ``k`` by the single run (a smooth blend, or a run too short for a step)."""
+    dummy = np.empty(1)
+    xb = np.empty((3, MAX_CROSSINGS_BATCH))
+    _, nx, th, w, mx = run(theta0[k], w0[k], psi0[k], psi_end[k], psi1[k], c_day[k], c_night[k], width[k],
+                           step[k], False, dummy, dummy, dummy, xb[0], xb[1], xb[2])
+    first_psi[k] = xb[0, 0] if nx > 0 else np.nan
+    n_cross[k] = nx
+    theta_end[k] = th
+    w_end[k] = w
+    max_abs[k] = mx
+
+
+@njit(cache=True)
+def _take(q: int, nxt: int, hi: int, st: np.ndarray, bend: np.ndarray, traj: np.ndarray, nx: np.ndarray,
+          theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray, psi1: np.ndarray,
+          c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray, step: np.ndarray, first_psi: np.ndarray,
+          n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray, max_abs: np.ndarray) -> int:
+    """Lane ``q`` takes the next two-level trajectory from ``nxt`` (others run whole on the way); the new ``nxt``.
+
+    ``traj[q]`` is the trajectory taken, or -1 when none is left below ``hi``.
+    """
+    traj[q] = -1
+    while nxt < hi:
+        k = nxt
+        nxt += 1
+        if width[k] != 0.0 or not psi0[k] < psi_end[k] - SNAP:
+            _scalar_one(k, theta0, w0, psi0, psi_end, psi1, c_day, c_night, width, step, first_psi, n_cross,
+                        theta_end, w_end, max_abs)
+            continue
+        st[q, :] = 0.0
+        st[q, AD_MAX] = abs(theta0[k])
+        bend[q] = _arc_start(st[q], psi0[k], theta0[k], w0[k], psi_end[k], psi1[k], c_day[k], c_night[k], step[k])
+        traj[q] = k
+        nx[q] = 0
+        break
+    return nxt
+
+
+@njit(cache=True)
+def run_lanes(lo: int, hi: int, theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray,
+              psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray, step: np.ndarray,
+              first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray,
+              max_abs: np.ndarray) -> None:
+    """Trajectories ``lo`` .. ``hi - 1`` of a batch (the arrays of :func:`run_batch_lanes`), LANES at a time."""
+    st = np.zeros((LANES, 8))
+    bend = np.zeros(LANES)
+    traj = np.full(LANES, -1, dtype=np.int64)
+    nx = np.zeros(LANES, dtype=np.int64)
+    xb = np.empty((LANES, 3, MAX_CROSSINGS_BATCH))
+    u4 = np.zeros((_ROWS, LANES))
+    ju4 = np.zeros((_ROWS, LANES))
+    s4 = np.zeros((_ROWS, LANES))
+    co4 = np.zeros((_ROWS, LANES))
+    ul = np.empty(_ROWS)
+    cbuf = np.empty((3, CROSS_ROOM))
+    th_in = np.zeros(LANES)
+    w_in = np.zeros(LANES)
+    c_in = np.zeros(LANES)
+    nxt = lo
+    busy = 0
+    for q in range(LANES):
+        nxt = _take(q, nxt, hi, st, bend, traj, nx, theta0, w0, psi0, psi_end, psi1, c_day, c_night, width, step,
+                    first_psi, n_cross, theta_end, w_end, max_abs)
+        busy += traj[q] >= 0
+    while busy > 0:
+        for q in range(LANES):  # an idle lane keeps its last inputs: its series is built and not read
+            if traj[q] >= 0:
+                th_in[q] = st[q, AD_TH0]
+                w_in[q] = st[q, AD_W0]
+                c_in[q] = st[q, AD_C]
+        series_lanes(th_in, w_in, c_in, u4, ju4, s4, co4)
+        for q in range(LANES):
+            if traj[q] < 0:
+                continue
+            for i in range(ADAPTIVE_ORDER + 1):
+                ul[i] = u4[i, q]
+            sq = st[q]
+            nx[q] = adaptive_finish(sq, ul, cbuf, bend[q], xb[q, 0], xb[q, 1], xb[q, 2], nx[q])
+            if sq[AD_XE] < bend[q]:  # the arc goes on: the next step starts at this one's end
+                sq[AD_X] = sq[AD_XE]
+                sq[AD_TH0] = sq[AD_TH1]
+                sq[AD_W0] = sq[AD_W1]
+                continue
+            k = traj[q]
+            if bend[q] < psi_end[k] - SNAP:  # the next arc
+                bend[q] = _arc_start(sq, bend[q], sq[AD_TH1], sq[AD_W1], psi_end[k], psi1[k], c_day[k], c_night[k],
+                                     step[k])
+                continue
+            first_psi[k] = xb[q, 0, 0] if nx[q] > 0 else np.nan
+            n_cross[k] = nx[q]
+            theta_end[k] = sq[AD_TH1]
+            w_end[k] = sq[AD_W1]
+            max_abs[k] = sq[AD_MAX]
+            nxt = _take(q, nxt, hi, st, bend, traj, nx, theta0, w0, psi0, psi_end, psi1, c_day, c_night, width,
+                        step, first_psi, n_cross, theta_end, w_end, max_abs)
+            busy -= traj[q] < 0
+
+
+@njit(cache=True)
+def run_batch_lanes(theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray, psi1: np.ndarray,
+                    c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray, step: np.ndarray,
+                    first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray,
+                    max_abs: np.ndarray) -> None:
+    """:func:`~tether_sim.core.integrators.taylor_run.run_batch` in lanes, one thread (same results, bit for bit)."""
+    run_lanes(0, theta0.shape[0], theta0, w0, psi0, psi_end, psi1, c_day, c_night, width, step, first_psi, n_cross,
+              theta_end, w_end, max_abs)
+
+
+@njit(cache=True, parallel=True)
+def run_batch_lanes_threads(theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray,
+                            psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray,
+                            step: np.ndarray, first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray,
+                            w_end: np.ndarray, max_abs: np.ndarray) -> None:
+    """:func:`run_batch_lanes` spread over the cores: chunks of _CHUNK trajectories as numba thread tasks.
+
+    Call it from one thread at a time: numba's default threading layer is not re-entrant.
+    """
+    n = theta0.shape[0]
+    chunks = (n + _CHUNK - 1) // _CHUNK
+    for i in prange(chunks):
+        run_lanes(i * _CHUNK, min((i + 1) * _CHUNK, n), theta0, w0, psi0, psi_end, psi1, c_day, c_night, width,
+                  step, first_psi, n_cross, theta_end, w_end, max_abs)
