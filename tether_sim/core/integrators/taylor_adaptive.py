@@ -20,7 +20,7 @@ from tether_sim.core.schedule import arc_steps
 
 __all__ = ["ADAPTIVE_ORDER", "CROSS_ROOM", "STEP_MAX_RAD", "AD_X", "AD_XE", "AD_TH0", "AD_W0", "AD_TH1", "AD_W1",
            "AD_C", "AD_MAX", "adaptive_h", "reach", "poly_reach", "may_cross", "scan_crossings", "adaptive_step",
-           "adaptive_finish",
+           "adaptive_finish", "adaptive_h_last", "adaptive_cut", "adaptive_close",
            "adaptive_begin", "adaptive_to", "run_adaptive"]
 
 
@@ -58,11 +58,17 @@ def adaptive_h(u: np.ndarray, n: int) -> float:
     is exp(-2 (n + 1)); the last two coefficients guard against a vanishing odd or even term.
     A series with both coefficients zero (a steady state) has no bound: STEP_MAX_RAD caps every step.
     """
+    return adaptive_h_last(u[n - 1], u[n], n)
+
+
+@njit(cache=True)
+def adaptive_h_last(u_before_last: float, u_last: float, n: int) -> float:
+    """:func:`adaptive_h` from the last two coefficients u_{n-1}, u_n themselves."""
     log_rho = math.inf  # min of the two radii, in logs: one exp instead of two powers
-    a = abs(u[n - 1])
+    a = abs(u_before_last)
     if a > 0.0:
         log_rho = -math.log(a) / (n - 1)
-    b = abs(u[n])
+    b = abs(u_last)
     if b > 0.0:
         log_rho = min(log_rho, -math.log(b) / n)
     if log_rho > _LOG_STEP_MAX:
@@ -203,17 +209,32 @@ def adaptive_step(st: np.ndarray, u: np.ndarray, s: np.ndarray, co: np.ndarray, 
 def adaptive_finish(st: np.ndarray, u: np.ndarray, cbuf: np.ndarray, b: float, x_psi: np.ndarray,
                     x_theta: np.ndarray, x_w: np.ndarray, nx: int) -> int:
     """:func:`adaptive_step` once ``u`` holds the series of its start (the batch's lanes build four at once)."""
+    h = adaptive_cut(st, adaptive_h(u, ADAPTIVE_ORDER), b)
+    th1, w1, r = poly_reach(u, ADAPTIVE_ORDER, h)
+    return adaptive_close(st, u, cbuf, h, th1, w1, r, x_psi, x_theta, x_w, nx)
+
+
+@njit(cache=True)
+def adaptive_cut(st: np.ndarray, h: float, b: float) -> float:
+    """The step's length: ``h`` from st[AD_X], cut to end exactly at the arc's end ``b`` when it would reach it
+    (also a non-finite ``h``: it ends the arc); st[AD_XE] set to the step's end."""
+    x = st[AD_X]
+    if not x + h < b - SNAP:
+        st[AD_XE] = b
+        return b - x
+    st[AD_XE] = x + h
+    return h
+
+
+@njit(cache=True)
+def adaptive_close(st: np.ndarray, u: np.ndarray, cbuf: np.ndarray, h: float, th1: float, w1: float, r: float,
+                   x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray, nx: int) -> int:
+    """The rest of :func:`adaptive_finish` once the step's length and :func:`poly_reach` are known: end state,
+    crossings, max |theta|."""
     n = ADAPTIVE_ORDER
     x = st[AD_X]
     th0 = st[AD_TH0]
     w0 = st[AD_W0]
-    h = adaptive_h(u, n)
-    if not x + h < b - SNAP:  # the last step of the arc (also a non-finite series: it ends the arc)
-        h = b - x
-        st[AD_XE] = b
-    else:
-        st[AD_XE] = x + h
-    th1, w1, r = poly_reach(u, n, h)
     st[AD_TH1] = th1
     st[AD_W1] = w1
     if may_cross(th0, r):  # the exact exclusion: most steps stop here

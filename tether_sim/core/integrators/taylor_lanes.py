@@ -23,12 +23,13 @@ from numba.core import config
 
 from tether_sim.core.integrators.taylor import MAX_CROSSINGS_BATCH, day_weight
 from tether_sim.core.integrators.taylor_adaptive import (AD_C, AD_MAX, AD_TH0, AD_TH1, AD_W0, AD_W1, AD_X, AD_XE,
-                                                         ADAPTIVE_ORDER, CROSS_ROOM, adaptive_finish)
+                                                         ADAPTIVE_ORDER, CROSS_ROOM, adaptive_close, adaptive_cut,
+                                                         adaptive_h_last)
 from tether_sim.core.integrators.taylor_run import run
 from tether_sim.core.physics import SNAP
 from tether_sim.core.schedule import arc_steps
 
-__all__ = ["LANES", "series_lanes", "run_lanes", "run_batch_lanes", "run_batch_lanes_threads"]
+__all__ = ["LANES", "series_lanes", "poly_reach_lanes", "run_lanes", "run_batch_lanes", "run_batch_lanes_threads"]
 
 LANES = 4
 """Trajectories per series build: one AVX2 register of float64."""
@@ -109,6 +110,36 @@ series_lanes = _compile_vectorised(_series_lanes, "void(float64[::1], float64[::
                                                   "float64[:, ::1], float64[:, ::1], float64[:, ::1])")
 
 
+def _poly_reach_lanes(u: np.ndarray, h: np.ndarray, th: np.ndarray, dth: np.ndarray, r: np.ndarray) -> None:
+    """:func:`~tether_sim.core.integrators.taylor_adaptive.poly_reach` of order ADAPTIVE_ORDER for LANES columns
+    of ``u``, each at its own ``h``: theta, theta' and the reach into ``th``, ``dth``, ``r`` (same operations)."""
+    n = ADAPTIVE_ORDER
+    h0, h1, h2, h3 = h[0], h[1], h[2], h[3]
+    t0, t1, t2, t3 = u[n, 0], u[n, 1], u[n, 2], u[n, 3]
+    d0, d1, d2, d3 = n * u[n, 0], n * u[n, 1], n * u[n, 2], n * u[n, 3]
+    r0, r1, r2, r3 = abs(u[n, 0]), abs(u[n, 1]), abs(u[n, 2]), abs(u[n, 3])
+    for k in range(n - 1, 0, -1):
+        t0 = t0 * h0 + u[k, 0]
+        t1 = t1 * h1 + u[k, 1]
+        t2 = t2 * h2 + u[k, 2]
+        t3 = t3 * h3 + u[k, 3]
+        d0 = d0 * h0 + k * u[k, 0]
+        d1 = d1 * h1 + k * u[k, 1]
+        d2 = d2 * h2 + k * u[k, 2]
+        d3 = d3 * h3 + k * u[k, 3]
+        r0 = r0 * h0 + abs(u[k, 0])
+        r1 = r1 * h1 + abs(u[k, 1])
+        r2 = r2 * h2 + abs(u[k, 2])
+        r3 = r3 * h3 + abs(u[k, 3])
+    th[0], th[1], th[2], th[3] = t0 * h0 + u[0, 0], t1 * h1 + u[0, 1], t2 * h2 + u[0, 2], t3 * h3 + u[0, 3]
+    dth[0], dth[1], dth[2], dth[3] = d0, d1, d2, d3
+    r[0], r[1], r[2], r[3] = r0 * h0, r1 * h1, r2 * h2, r3 * h3
+
+
+poly_reach_lanes = _compile_vectorised(_poly_reach_lanes, "void(float64[:, ::1], float64[::1], float64[::1], "
+                                                          "float64[::1], float64[::1])")
+
+
 @njit(cache=True)
 def _arc_start(st: np.ndarray, psi: float, theta: float, w: float, psi_end: float, psi1: float, c_day: float,
                c_night: float, step: float) -> float:
@@ -186,6 +217,11 @@ def run_lanes(lo: int, hi: int, theta0: np.ndarray, w0: np.ndarray, psi0: np.nda
     th_in = np.zeros(LANES)
     w_in = np.zeros(LANES)
     c_in = np.zeros(LANES)
+    h4 = np.zeros(LANES)
+    th4 = np.zeros(LANES)
+    w4 = np.zeros(LANES)
+    r4 = np.zeros(LANES)
+    n = ADAPTIVE_ORDER
     nxt = lo
     busy = 0
     for q in range(LANES):
@@ -200,12 +236,16 @@ def run_lanes(lo: int, hi: int, theta0: np.ndarray, w0: np.ndarray, psi0: np.nda
                 c_in[q] = st[q, AD_C]
         series_lanes(th_in, w_in, c_in, u4, ju4, s4, co4)
         for q in range(LANES):
+            if traj[q] >= 0:
+                h4[q] = adaptive_cut(st[q], adaptive_h_last(u4[n - 1, q], u4[n, q], n), bend[q])
+        poly_reach_lanes(u4, h4, th4, w4, r4)
+        for q in range(LANES):
             if traj[q] < 0:
                 continue
-            for i in range(ADAPTIVE_ORDER + 1):
+            for i in range(n + 1):
                 ul[i] = u4[i, q]
             sq = st[q]
-            nx[q] = adaptive_finish(sq, ul, cbuf, bend[q], xb[q, 0], xb[q, 1], xb[q, 2], nx[q])
+            nx[q] = adaptive_close(sq, ul, cbuf, h4[q], th4[q], w4[q], r4[q], xb[q, 0], xb[q, 1], xb[q, 2], nx[q])
             if sq[AD_XE] < bend[q]:  # the arc goes on: the next step starts at this one's end
                 sq[AD_X] = sq[AD_XE]
                 sq[AD_TH0] = sq[AD_TH1]
