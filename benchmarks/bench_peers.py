@@ -16,9 +16,12 @@ Workloads:
 2. Fig. 4, final state and crossings only (``taylor.run`` without samples).
 3. The batch of ``benchmarks/bench_core.py`` (10,000 parameter sets,
    altitude 140-220 km, 12 orbits): crossing yes/no (first crossing) and the
-   final state.  tether_sim: ``simulate_batch`` (numba threads over the cores);
-   heyoka: ``taylor_adaptive_batch`` with its recommended SIMD width, one
-   thread; scipy: a random sample of trajectories, scaled to 10,000.
+   final state.  tether_sim: ``simulate_batch`` (4 lock-step lanes; numba
+   threads over the cores, and one thread); heyoka: ``taylor_adaptive_batch``
+   with its recommended SIMD width, one integrator per Python thread on every
+   core (heyoka releases the GIL while integrating), and one thread.  The
+   goal's ratio has both on all cores.  scipy: a random sample of
+   trajectories, scaled to 10,000.
 4. The extended model (out-of-plane phi, a reel law, two-level density):
    paper_fig4 with 5 deg out of plane and a 1 cm/s deployment, theta at every
    sample; tether_sim's fixed-step RK8 (core/integrators/extended.py) against
@@ -40,6 +43,7 @@ import math
 import os
 import platform
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -60,6 +64,7 @@ except ImportError:  # pragma: no cover - the benchmark's own dependency
 
 from tether_sim.core.batch import simulate_batch  # noqa: E402
 from tether_sim.core.integrators import taylor_run  # noqa: E402
+from tether_sim.core.integrators.taylor_lanes import LANES  # noqa: E402
 from tether_sim.core.simulation import Simulation  # noqa: E402
 
 HEYOKA_TOL = 1e-14
@@ -154,6 +159,27 @@ class HeyokaBatch:
 
         self.ta = hy.taylor_adaptive_batch(sys_, np.zeros((2, size)), pars=np.zeros((1, size)), tol=HEYOKA_TOL,
                                            nt_events=[hy.nt_event_batch(ev, cb)])
+
+    def run_threads(self, others: list[HeyokaBatch], psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray,
+                    orbits: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`run` with the sets split between this integrator and ``others``, one Python thread each.
+
+        heyoka releases the GIL while it integrates (the event callbacks take it back), so the threads run on
+        separate cores: heyoka on as many cores as tether_sim's numba threads.
+        """
+        parts = np.array_split(np.arange(psi1.size), 1 + len(others))
+        results: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = [(np.empty(0),) * 3] * len(parts)
+
+        def work(i: int, hb: HeyokaBatch) -> None:
+            ix = parts[i]
+            results[i] = hb.run(psi1[ix], c_day[ix], c_night[ix], orbits)
+
+        threads = [threading.Thread(target=work, args=(i, hb)) for i, hb in enumerate([self, *others])]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        return tuple(np.concatenate([r[j] for r in results]) for j in range(3))  # type: ignore[return-value]
 
     def run(self, psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orbits: float
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -437,25 +463,33 @@ def main() -> None:
           f"{np.max(np.abs(b.theta_end[lib] - th_hy_b[lib])):.1e} rad")
     print(f"    scipy sample ({idx.size}): crossing yes/no agrees with tether_sim on "
           f"{int(np.sum(np.isnan(sc[:, 0]) == np.isnan(b.first_crossing_psi[idx])))}/{idx.size}")
+    cores = os.cpu_count() or 1
+    hb_more = [HeyokaBatch(simd) for _ in range(cores - 1)]
+    f_hy2, th_hy2, _ = hb.run_threads(hb_more, psi1, c_day, c_night, ORBITS_BATCH)
+    print(f"    heyoka on {cores} threads: crossing yes/no as on one on "
+          f"{int(np.sum(np.isnan(f_hy2) == np.isnan(f_hy)))}/{args.batch}, final theta max |diff| "
+          f"{np.max(np.abs(th_hy2 - th_hy_b)):.1e} rad")
     t = interleaved({"tether_sim threads": lambda: simulate_batch(psi1, c_day, c_night, ORBITS_BATCH),
                      "tether_sim serial": lambda: simulate_batch(psi1, c_day, c_night, ORBITS_BATCH, threads=False),
+                     "heyoka threads": lambda: hb.run_threads(hb_more, psi1, c_day, c_night, ORBITS_BATCH),
                      "heyoka": lambda: hb.run(psi1, c_day, c_night, ORBITS_BATCH)}, args.batch_repeat)
     t_sc = interleaved({"scipy": lambda: [scipy_final(psi1[i], c_day[i], c_night[i], ORBITS_BATCH) for i in idx]},
                        1)["scipy"] / idx.size * args.batch
-    print(f"    time (fastest of {args.batch_repeat} interleaved): tether_sim simulate_batch "
-          f"{t['tether_sim threads']:.3f} s "
-          f"(numba threads, {os.cpu_count()} cores) / {t['tether_sim serial']:.3f} s (serial), heyoka "
-          f"taylor_adaptive_batch ({simd} lanes, 1 thread) {t['heyoka']:.3f} s, scipy DOP853 {t_sc:.0f} s "
-          f"(scaled from {idx.size})")
-    print(ratio_line("batch", t["tether_sim threads"], t["heyoka"]))
+    print(f"    time (fastest of {args.batch_repeat} interleaved, wall): tether_sim simulate_batch "
+          f"{t['tether_sim threads']:.3f} s ({LANES} lanes, numba threads on {cores} cores) / "
+          f"{t['tether_sim serial']:.3f} s ({LANES} lanes, 1 thread); heyoka taylor_adaptive_batch ({simd} lanes) "
+          f"{t['heyoka threads']:.3f} s ({cores} Python threads, one integrator each) / {t['heyoka']:.3f} s "
+          f"(1 thread); scipy DOP853 {t_sc:.0f} s (scaled from {idx.size})")
+    print(f"    both on {cores} cores:")
+    print(ratio_line("batch", t["tether_sim threads"], t["heyoka threads"]))
+    print(f"    both on 1 core: tether_sim / heyoka = {t['tether_sim serial'] / t['heyoka']:.2f}x")
     cpu = interleaved_cpu({"tether_sim serial": lambda: simulate_batch(psi1, c_day, c_night, ORBITS_BATCH,
                                                                        threads=False),
                            "heyoka": lambda: hb.run(psi1, c_day, c_night, ORBITS_BATCH)}, args.batch_repeat)
     print(f"    CPU time of the one thread (least disturbed by other load): tether_sim serial "
-          f"{cpu['tether_sim serial']:.3f} s, heyoka {cpu['heyoka']:.3f} s: serial tether_sim / heyoka = "
-          f"{cpu['tether_sim serial'] / cpu['heyoka']:.2f}x (threads on {os.cpu_count()} free cores: about half)")
-    print(f"    serial tether_sim / heyoka = {t['tether_sim serial'] / t['heyoka']:.2f}x; "
-          f"scipy / tether_sim = {t_sc / t['tether_sim threads']:.0f}x")
+          f"{cpu['tether_sim serial']:.3f} s, heyoka {cpu['heyoka']:.3f} s: tether_sim / heyoka = "
+          f"{cpu['tether_sim serial'] / cpu['heyoka']:.2f}x")
+    print(f"    scipy / tether_sim = {t_sc / t['tether_sim threads']:.0f}x")
     extended_workload(args.repeat)
     print(f"\nload average at end: {load()}")
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from tether_sim.core.integrators import taylor as kernels
-from tether_sim.core.integrators import taylor_run
+from tether_sim.core.integrators import taylor_lanes
 from tether_sim.core.results import BatchResult
 from tether_sim.errors import ParameterError
 
@@ -18,7 +18,7 @@ BATCH_STEP_DEG = 10.0
 """Default step of :func:`simulate_batch`, deg, for a smooth density blend (``width_rad`` > 0): the Taylor order
 rule keeps the truncation below 1e-17 per step up to it (order 26 at 10 deg); at 30 deg the order cap (36) no
 longer holds the bound.  A two-level batch (``width_rad`` 0) takes the adaptive steps of taylor.run_adaptive,
-whatever the step."""
+whatever the step, four trajectories at a time in the lanes of taylor_lanes."""
 BATCH_STEP_RAD = math.radians(BATCH_STEP_DEG)
 
 
@@ -30,7 +30,8 @@ def simulate_batch(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orb
 
     Defaults are the paper's initial condition: ``psi0 = -psi1``,
     ``theta0 = asin(C_day / 3)``, ``theta' = 0``.  Any C >= 3 is an error.
-    ``threads`` spreads the trajectories over the cores (numba threads; same
+    Two-level sets run in lock-step lanes (:mod:`~tether_sim.core.integrators.taylor_lanes`), each equal
+    to its single run to the bit.  ``threads`` spreads the trajectories over the cores (numba threads; same
     numbers); pass False inside worker processes or threads of your own.
     """
     psi1 = np.asarray(psi1, dtype=float)
@@ -51,7 +52,7 @@ def simulate_batch(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orb
     k = psi1f.size
     out = [np.empty(k) for _ in range(5)]
     ncross = np.empty(k, dtype=np.int64)
-    kernel = taylor_run.run_batch_threads if threads and k > 1 else taylor_run.run_batch
+    kernel = taylor_lanes.run_batch_lanes_threads if threads and k > 1 else taylor_lanes.run_batch_lanes
     kernel(th0, wf, p0, pend, psi1f, cdf, cnf, widthf, stepf, out[0], ncross, out[1], out[2], out[3])
     first_psi, th_end, w_end, mx = out[0], out[1], out[2], out[3]
     return BatchResult(first_psi.reshape(shape), ((first_psi - p0) / kernels.TWO_PI).reshape(shape),

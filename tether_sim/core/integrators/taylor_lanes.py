@@ -16,15 +16,29 @@ single run to the bit.  Smooth-blend members (width > 0) take the scalar run.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numba import njit, prange
 from numba.core import config
 
 from tether_sim.core.integrators.taylor import MAX_CROSSINGS_BATCH, day_weight
-from tether_sim.core.integrators.taylor_adaptive import (AD_C, AD_MAX, AD_TH0, AD_TH1, AD_W0, AD_W1, AD_X, AD_XE,
-                                                         ADAPTIVE_ORDER, CROSS_ROOM, adaptive_close, adaptive_cut,
-                                                         adaptive_h_last)
+from tether_sim.core.integrators.taylor_adaptive import (
+    AD_C,
+    AD_MAX,
+    AD_TH0,
+    AD_TH1,
+    AD_W0,
+    AD_W1,
+    AD_X,
+    AD_XE,
+    ADAPTIVE_ORDER,
+    CROSS_ROOM,
+    adaptive_close,
+    adaptive_cut,
+    adaptive_h_last,
+)
 from tether_sim.core.integrators.taylor_run import run
 from tether_sim.core.physics import SNAP
 from tether_sim.core.schedule import arc_steps
@@ -95,7 +109,7 @@ def _series_lanes(theta: np.ndarray, w: np.ndarray, c: np.ndarray, u: np.ndarray
         u[k + 2, 3] = (c[3] * ck - 3.0 * (pp3 + (a3 * ck + sk * b3))) / d
 
 
-def _compile_vectorised(fn, signature: str):  # type: ignore[no-untyped-def]
+def _compile_vectorised(fn: Callable[..., None], signature: str) -> Any:
     """``njit(signature, cache=True)(fn)`` compiled now with LLVM's SLP vectoriser on (numba's default has it
     off); the setting is restored at once, so no other function is compiled with it."""
     previous = config.SLP_VECTORIZE
