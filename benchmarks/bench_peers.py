@@ -24,8 +24,10 @@ Workloads:
    trajectories, scaled to 10,000.
 4. The extended model (out-of-plane phi, a reel law, two-level density):
    paper_fig4 with 5 deg out of plane and a 1 cm/s deployment, theta at every
-   sample; tether_sim's fixed-step RK8 (core/integrators/extended.py) against
-   heyoka on the same equations (E1), (E2), l' = la.
+   sample; tether_sim's fixed-step RK8 (core/integrators/extended.py, the
+   library's run) and its adaptive Taylor kernel (extended_taylor.py, same
+   schedule and samples) against heyoka on the same equations (E1), (E2),
+   l' = la.
 
 Timings are interleaved (each repeat runs every contender once, in turn) and
 the fastest repeat is kept: the least disturbed by other load on a shared
@@ -63,7 +65,7 @@ except ImportError:  # pragma: no cover - the benchmark's own dependency
     raise SystemExit("bench_peers.py needs heyoka: pip install -r requirements-bench.txt (make bench does)") from None
 
 from tether_sim.core.batch import simulate_batch  # noqa: E402
-from tether_sim.core.integrators import taylor_run  # noqa: E402
+from tether_sim.core.integrators import extended_taylor, taylor_run  # noqa: E402
 from tether_sim.core.integrators.taylor_lanes import LANES  # noqa: E402
 from tether_sim.core.simulation import Simulation  # noqa: E402
 
@@ -318,6 +320,23 @@ class HeyokaExtended:
         return np.concatenate(out).astype(float)
 
 
+class ExtendedTaylor:
+    """The extended run by tether_sim's adaptive Taylor kernel on the library's schedule (built once, as
+    heyoka's arcs and grid are): theta at every sample (the schedule's step ends), T there, the crossings."""
+
+    def __init__(self, sim: Simulation):
+        self.pa, self.pb, self.qs, self.y0 = sim.extended_schedule()
+        assert extended_taylor.supported(self.qs)
+        self.out_y = np.empty((self.pa.size + 1, 5))
+        self.out_t = np.empty(self.pa.size + 1)
+        self.xs = [np.empty(64) for _ in range(3)]
+
+    def run(self) -> tuple[np.ndarray, list[float]]:
+        nx, taut, _ = extended_taylor.run(self.y0, self.pa, self.pb, self.qs, self.out_y, self.out_t, *self.xs)
+        assert taut and nx <= 64
+        return self.out_y[:, 0], list(self.xs[0][:nx])
+
+
 def extended_workload(repeat: int) -> None:
     sim = Simulation.from_scenario("paper_fig4", **EXTENDED)
     assert sim.extended and sim.params["length_law"] == "rate"
@@ -343,14 +362,25 @@ def extended_workload(repeat: int) -> None:
             return f"{len(x)} crossings (ref {len(ref.crossings)})"
         return f"{len(x)} crossings, max crossing error {np.max(np.abs(np.subtract(x, ref.crossings))):.1e} rad"
 
+    et = ExtendedTaylor(sim)
+    th_tay, x_tay = et.run()
     print(f"    accuracy: tether_sim (RK8, fixed {sim.params['step_deg']:g} deg) max |theta error| "
           f"{np.max(np.abs(res.theta - th_ref)):.1e} rad, {xerr(x_ts)}")
+    print(f"              tether_sim (Taylor, extended_taylor) max |theta error| "
+          f"{np.max(np.abs(th_tay - th_ref)):.1e} rad, {xerr(x_tay)}; against RK8 "
+          f"{np.max(np.abs(th_tay - res.theta)):.1e} rad")
     print(f"              heyoka tol {HEYOKA_TOL:g}  max |theta error| {np.max(np.abs(th_hy - th_ref)):.1e} rad, "
           f"{xerr(he.crossings)}")
-    t = interleaved({"tether_sim": sim.run, "heyoka": lambda: he.run(sim, arcs, grid)}, repeat)
-    print(f"    time (fastest of {repeat} interleaved): tether_sim Simulation.run {t['tether_sim'] * 1e3:.3f} ms, "
-          f"heyoka propagate_grid {t['heyoka'] * 1e3:.3f} ms")
-    print(ratio_line("extended", t["tether_sim"], t["heyoka"]))
+    t = interleaved({"tether_sim": sim.run, "taylor": et.run, "schedule": sim.extended_schedule,
+                     "heyoka": lambda: he.run(sim, arcs, grid)}, repeat)
+    print(f"    time (fastest of {repeat} interleaved): tether_sim Simulation.run (RK8) "
+          f"{t['tether_sim'] * 1e3:.3f} ms; "
+          f"extended_taylor.run {t['taylor'] * 1e3:.3f} ms on the schedule built once (building it, "
+          f"Simulation.extended_schedule: {t['schedule'] * 1e3:.3f} ms); heyoka propagate_grid "
+          f"{t['heyoka'] * 1e3:.3f} ms on its arcs and grid built once")
+    print(f"    RK8 (the library's run): tether_sim / heyoka = {t['tether_sim'] / t['heyoka']:.2f}x")
+    print("    Taylor (extended_taylor, not the library's run):")
+    print(ratio_line("extended", t["taylor"], t["heyoka"]))
 
 
 def ratio_line(name: str, t_ts: float, t_hy: float) -> str:

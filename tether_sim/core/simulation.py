@@ -312,8 +312,9 @@ class Simulation:
     def _step_densities(self, psi_a: np.ndarray, psi_b: np.ndarray) -> np.ndarray:
         return self.model.step_density_array(0.5 * (psi_a + psi_b))
 
-    def _run_extended(self, max_events: int, stop_on_crossing: bool = False) -> SimResult:
-        """The extended model's compiled run over the schedule (the arithmetic of Stepper.advance)."""
+    def extended_schedule(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(psi_a, psi_b, parameter rows, initial state) of the extended model's compiled run: step i from
+        psi_a[i] to psi_b[i] with the row qs[i] (extended.make_q's layout), from (theta, theta', phi, phi', l)."""
         pa, pb = self.schedule.intervals()
         rho = self._step_densities(pa, pb)
         # the parameter rows of step_q / law_coefficients, built at once (the same operations, the same bits)
@@ -330,6 +331,11 @@ class Simulation:
         qs[:, 9] = self.tether.mu_per_m
         y0 = np.array([self.theta_start, self.theta_prime_start, self.phi_start, self.phi_prime_start,
                        self.length_start_m])
+        return pa, pb, qs, y0
+
+    def _run_extended(self, max_events: int, stop_on_crossing: bool = False) -> SimResult:
+        """The extended model's compiled run over the schedule (the arithmetic of Stepper.advance)."""
+        pa, pb, qs, y0 = self.extended_schedule()
         out_y = np.empty((pa.size + 1, dynamics.NSTATE))
         out_t = np.empty(pa.size + 1)
         x = [np.empty(max_events), np.empty(max_events, dtype=np.int64), np.empty(max_events),

@@ -1,0 +1,255 @@
+"""Adaptive Taylor integrator of the extended model (E1), (E2), l' = la + lb l (numba, no ROS).
+
+The equations of :mod:`tether_sim.core.integrators.extended` with the paper's drag (a = (0, ay, 0) constant on
+an arc: no out-of-plane wind, no density gradient along the tether, a massless tether without drag)::
+
+    theta'' = -2 (g - T phi') (1 + theta') - 3 s c - ay E        g = l'/l, T = tan(phi), E = c / (l cos(phi))
+    phi''   = -2 g phi' - ((1 + theta')^2 + 3 c^2) sin(phi) cos(phi) + ay N,     N = sin(phi) s / l
+    l'      = la + lb l                                                         (s, c = sin, cos theta)
+
+are written as a sequence of series operations (products, sin/cos pairs, quotients), each coefficient k from
+the coefficients below it (automatic Taylor differentiation, as heyoka builds it, here with the sums as
+loops).  1/l is its own series (R l = 1), so g = la R + lb needs no product.  The step of order ORDER comes from
+the last two coefficients of the angles and rates (and of l relative to l0), with the rule of
+:func:`~tether_sim.core.integrators.taylor_adaptive.adaptive_h` (Jorba & Zou), capped at STEP_MAX_RAD and cut
+at every arc end (a switch, the end of the reel law): a step never straddles a change of the parameters.
+Samples are the covering step's polynomial; crossings of the horizontal are the roots of the theta
+polynomial, with the exact exclusion and the scan of the paper's adaptive path
+(:func:`~tether_sim.core.integrators.taylor_adaptive.may_cross`, ``scan_crossings``).
+
+:func:`supported` says whether a schedule's parameter rows are of this form; :func:`run` reports a tension
+<= 0 at a sample or a step end instead of locating a slack event, so a caller that needs the event runs the
+RK8 path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from tether_sim.core.integrators.extended import NSTATE, tension_scaled
+from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, STEP_MAX_RAD, may_cross, poly_reach, scan_crossings
+from tether_sim.core.physics import SNAP
+
+__all__ = ["ORDER", "supported", "series", "step_h", "run"]
+
+ORDER = 20
+"""Taylor order of a step (the paper path's ADAPTIVE_ORDER): truncation ~exp(-2 (n + 1)) of the step's scale."""
+
+_SAFETY = math.exp(-2.0) * math.exp(-0.7 / (ORDER - 1))
+_LOG_STEP_MAX = math.log(STEP_MAX_RAD / _SAFETY)
+
+# rows of the work array: the five states, then the intermediate series
+TH, W, PH, V, L = 0, 1, 2, 3, 4
+S, C, SP, CP, R, G, T, D, E, TV, P1, F1, SC, GV, O2, CC, SPCP, H, HS, M, N = range(5, 26)
+NROWS = 26
+
+
+def supported(qs: np.ndarray) -> bool:
+    """True when every parameter row (extended.make_q's layout) has the paper's drag form: no out-of-plane
+    wind (q[4]), no density gradient (q[7]), no tether drag (q[8]) or tether mass (q[9])."""
+    return bool(qs.shape[0] > 0 and np.all(qs[:, 4] == 0.0) and np.all(qs[:, 7] == 0.0)
+                and np.all(qs[:, 8] == 0.0) and np.all(qs[:, 9] == 0.0))
+
+
+@njit(cache=True)
+def series(y: np.ndarray, la: float, lb: float, ay: float, n: int, x: np.ndarray) -> None:
+    """Fill x[TH..L, 0..n] with the Taylor coefficients of the state ``y`` (theta, theta', phi, phi', l).
+
+    Coefficient k of every product, quotient and sin/cos pair is its interior sum (j = 1 .. k-1: only
+    coefficients below k) plus its end terms; the interior sums of all of them share one loop (independent
+    accumulators), and the end terms follow in the order the equations need them.
+    """
+    for i in range(NSTATE):
+        x[i, 0] = y[i]
+    one0 = 1.0 + y[1]
+    s0 = x[S, 0] = math.sin(y[0])
+    c0 = x[C, 0] = math.cos(y[0])
+    sp0 = x[SP, 0] = math.sin(y[2])
+    cp0 = x[CP, 0] = math.cos(y[2])
+    l0 = y[4]
+    v0 = y[3]
+    r0 = x[R, 0] = 1.0 / l0
+    g0 = x[G, 0] = la * r0 + lb
+    t0 = x[T, 0] = sp0 / cp0
+    d0 = x[D, 0] = l0 * cp0
+    e0 = x[E, 0] = c0 / d0
+    x[TV, 0] = t0 * v0
+    p0 = x[P1, 0] = g0 - x[TV, 0]
+    x[F1, 0] = p0 * one0
+    x[SC, 0] = s0 * c0
+    x[GV, 0] = g0 * v0
+    x[O2, 0] = one0 * one0
+    x[CC, 0] = c0 * c0
+    spcp0 = x[SPCP, 0] = sp0 * cp0
+    h0 = x[H, 0] = x[O2, 0] + 3.0 * x[CC, 0]
+    x[HS, 0] = h0 * spcp0
+    m0 = x[M, 0] = sp0 * s0
+    x[N, 0] = m0 * r0
+    _next_state(x, 0, la, lb, ay)
+    for k in range(1, n):
+        a_s = a_c = a_sp = a_cp = a_r = a_t = a_d = a_e = a_tv = 0.0
+        a_f1 = a_sc = a_gv = a_o2 = a_cc = a_spcp = a_hs = a_m = a_n = 0.0
+        for j in range(1, k):
+            i = k - j
+            jth = j * x[TH, j]
+            jph = j * x[PH, j]
+            a_s += jth * x[C, i]
+            a_c += jth * x[S, i]
+            a_sp += jph * x[CP, i]
+            a_cp += jph * x[SP, i]
+            a_r += x[L, j] * x[R, i]
+            a_t += x[T, j] * x[CP, i]
+            a_d += x[L, j] * x[CP, i]
+            a_e += x[E, j] * x[D, i]
+            a_tv += x[T, j] * x[V, i]
+            a_f1 += x[P1, j] * x[W, i]
+            a_sc += x[S, j] * x[C, i]
+            a_gv += x[G, j] * x[V, i]
+            a_o2 += x[W, j] * x[W, i]
+            a_cc += x[C, j] * x[C, i]
+            a_spcp += x[SP, j] * x[CP, i]
+            a_hs += x[H, j] * x[SPCP, i]
+            a_m += x[SP, j] * x[S, i]
+            a_n += x[M, j] * x[R, i]
+        sk = x[S, k] = (a_s + k * x[TH, k] * c0) / k
+        ck = x[C, k] = -(a_c + k * x[TH, k] * s0) / k
+        spk = x[SP, k] = (a_sp + k * x[PH, k] * cp0) / k
+        cpk = x[CP, k] = -(a_cp + k * x[PH, k] * sp0) / k
+        lk = x[L, k]
+        vk = x[V, k]
+        wk = x[W, k]
+        rk = x[R, k] = -(a_r + lk * r0) / l0
+        gk = x[G, k] = la * rk
+        tk = x[T, k] = (spk - t0 * cpk - a_t) / cp0
+        dk = x[D, k] = a_d + l0 * cpk + lk * cp0
+        x[E, k] = (ck - e0 * dk - a_e) / d0
+        x[TV, k] = a_tv + t0 * vk + tk * v0
+        pk = x[P1, k] = gk - x[TV, k]
+        x[F1, k] = a_f1 + p0 * wk + pk * one0
+        x[SC, k] = a_sc + s0 * ck + sk * c0
+        x[GV, k] = a_gv + g0 * vk + gk * v0
+        o2k = x[O2, k] = a_o2 + 2.0 * one0 * wk
+        cck = x[CC, k] = a_cc + 2.0 * c0 * ck
+        spcpk = x[SPCP, k] = a_spcp + sp0 * cpk + spk * cp0
+        hk = x[H, k] = o2k + 3.0 * cck
+        x[HS, k] = a_hs + h0 * spcpk + hk * spcp0
+        mk = x[M, k] = a_m + sp0 * sk + spk * s0
+        x[N, k] = a_n + m0 * rk + mk * r0
+        _next_state(x, k, la, lb, ay)
+
+
+@njit(cache=True, inline="always")
+def _next_state(x: np.ndarray, k: int, la: float, lb: float, ay: float) -> None:
+    """Coefficient k + 1 of the states from coefficient k of the right-hand sides."""
+    k1 = k + 1.0
+    x[TH, k + 1] = x[W, k] / k1
+    x[W, k + 1] = (-2.0 * x[F1, k] - 3.0 * x[SC, k] - ay * x[E, k]) / k1
+    x[PH, k + 1] = x[V, k] / k1
+    x[V, k + 1] = (-2.0 * x[GV, k] - x[HS, k] + ay * x[N, k]) / k1
+    x[L, k + 1] = ((la + lb * x[L, 0]) if k == 0 else lb * x[L, k]) / k1
+
+
+@njit(cache=True)
+def step_h(x: np.ndarray, n: int) -> float:
+    """Step from the last two coefficients (adaptive_h's rule) over the angles, rates and l / l0."""
+    log_rho = math.inf
+    for m in (n - 1, n):
+        a = max(abs(x[TH, m]), abs(x[W, m]), abs(x[PH, m]), abs(x[V, m]), abs(x[L, m] / x[L, 0]))
+        if a > 0.0:
+            log_rho = min(log_rho, -math.log(a) / m)
+    if log_rho > _LOG_STEP_MAX:
+        return STEP_MAX_RAD
+    return math.exp(log_rho) * _SAFETY
+
+
+@njit(cache=True)
+def _eval(x: np.ndarray, n: int, h: float, out: np.ndarray) -> None:
+    """The state at offset ``h`` from the step start (Horner on each state row)."""
+    for i in range(NSTATE):
+        acc = x[i, n]
+        for k in range(n - 1, -1, -1):
+            acc = acc * h + x[i, k]
+        out[i] = acc
+
+
+@njit(cache=True)
+def _same_arc(qs: np.ndarray, i: int, j: int) -> bool:
+    """Rows i and j of the schedule's parameters are equal but for q[6] (the step's start)."""
+    return all(not (c != 6 and qs[i, c] != qs[j, c]) for c in range(qs.shape[1]))
+
+
+@njit(cache=True)
+def run(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, out_y: np.ndarray, out_t: np.ndarray,
+        x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray) -> tuple[int, bool, float]:
+    """extended.run's schedule (step i from psi_a[i] to psi_b[i] with qs[i]) by adaptive Taylor steps.
+
+    Consecutive steps with the same parameters (all but q[6], the step's start) form one arc; Taylor steps
+    end exactly at every arc end.  out_y[0] is y0 and out_y[i + 1] the state at psi_b[i]; out_t
+    T / (m omega^2) there.  Crossings go to x_* (Psi, theta, theta').  Returns (crossings found, taut:
+    False when the tension is <= 0 at a sample or a step end, max |theta| over the samples).
+    """
+    n = ORDER
+    x = np.zeros((NROWS, n + 2))
+    y = y0.copy()
+    ye = np.empty(NSTATE)
+    cbuf = np.empty((3, CROSS_ROOM))
+    for i in range(NSTATE):
+        out_y[0, i] = y[i]
+    out_t[0] = tension_scaled(0.0, y, qs[0])
+    taut = out_t[0] > 0.0
+    max_abs = abs(y[0])
+    nx = 0
+    m = psi_a.shape[0]
+    i = 0
+    while i < m:
+        j = i  # the arc: steps i .. j - 1 share their parameters
+        while j < m and _same_arc(qs, i, j):
+            j += 1
+        q = qs[i]
+        la, lb = q[0], q[1]
+        wy = q[3]
+        ay = -q[2] * abs(wy) * wy
+        xa = psi_a[i]
+        b = psi_b[j - 1]
+        sample = i
+        while True:
+            series(y, la, lb, ay, n, x)
+            h = step_h(x, n)
+            last = not xa + h < b - SNAP
+            if last:
+                h = b - xa
+            th1, w1, r = poly_reach(x[TH], n, h)
+            if may_cross(y[0], r):
+                k = scan_crossings(x[TH], n, h, y[0], th1, cbuf[0], cbuf[1], cbuf[2])
+                for e in range(k):
+                    if nx < x_psi.shape[0]:
+                        x_psi[nx] = xa + cbuf[0, e]
+                        x_val[nx] = cbuf[1, e]
+                        x_w[nx] = cbuf[2, e]
+                    nx += 1
+            xe = b if last else xa + h
+            while sample < j and (psi_b[sample] <= xe or (last and sample == j - 1)):
+                if last and sample == j - 1:
+                    _eval(x, n, h, ye)
+                else:
+                    _eval(x, n, psi_b[sample] - xa, ye)
+                for c in range(NSTATE):
+                    out_y[sample + 1, c] = ye[c]
+                t = tension_scaled(psi_b[sample] - psi_a[sample], ye, qs[sample])
+                out_t[sample + 1] = t
+                taut = taut and t > 0.0
+                max_abs = max(max_abs, abs(ye[0]))
+                sample += 1
+            _eval(x, n, h, y)
+            if not tension_scaled(0.0, y, q) > 0.0:
+                taut = False
+            if last or not math.isfinite(y[0]):
+                break
+            xa = xe
+        if not math.isfinite(y[0]):
+            return nx, taut, math.nan
+        i = j
+    return nx, taut, max_abs
