@@ -178,7 +178,10 @@ def _eval(x: np.ndarray, n: int, h: float, out: np.ndarray) -> None:
 @njit(cache=True)
 def _same_arc(qs: np.ndarray, i: int, j: int) -> bool:
     """Rows i and j of the schedule's parameters are equal but for q[6] (the step's start)."""
-    return all(not (c != 6 and qs[i, c] != qs[j, c]) for c in range(qs.shape[1]))
+    for c in range(qs.shape[1]):  # noqa: SIM110 - a compiled loop (numba has no generator in all())
+        if c != 6 and qs[i, c] != qs[j, c]:
+            return False
+    return True
 
 
 @njit(cache=True)
