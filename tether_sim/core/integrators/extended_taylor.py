@@ -56,13 +56,8 @@ def supported(qs: np.ndarray) -> bool:
 
 
 @njit(cache=True)
-def series(y: np.ndarray, la: float, lb: float, ay: float, n: int, x: np.ndarray) -> None:
-    """Fill x[TH..L, 0..n] with the Taylor coefficients of the state ``y`` (theta, theta', phi, phi', l).
-
-    Coefficient k of every product, quotient and sin/cos pair is its interior sum (j = 1 .. k-1: only
-    coefficients below k) plus its end terms; the interior sums of all of them share one loop (independent
-    accumulators), and the end terms follow in the order the equations need them.
-    """
+def _series_start(y: np.ndarray, la: float, lb: float, ay: float, x: np.ndarray) -> None:
+    """Coefficient 0 of every series of :func:`series` and coefficient 1 of the states."""
     for i in range(NSTATE):
         x[i, 0] = y[i]
     one0 = 1.0 + y[1]
@@ -70,18 +65,16 @@ def series(y: np.ndarray, la: float, lb: float, ay: float, n: int, x: np.ndarray
     c0 = x[C, 0] = math.cos(y[0])
     sp0 = x[SP, 0] = math.sin(y[2])
     cp0 = x[CP, 0] = math.cos(y[2])
-    l0 = y[4]
-    v0 = y[3]
-    r0 = x[R, 0] = 1.0 / l0
+    r0 = x[R, 0] = 1.0 / y[4]
     g0 = x[G, 0] = la * r0 + lb
     t0 = x[T, 0] = sp0 / cp0
-    d0 = x[D, 0] = l0 * cp0
-    e0 = x[E, 0] = c0 / d0
-    x[TV, 0] = t0 * v0
+    d0 = x[D, 0] = y[4] * cp0
+    x[E, 0] = c0 / d0
+    x[TV, 0] = t0 * y[3]
     p0 = x[P1, 0] = g0 - x[TV, 0]
     x[F1, 0] = p0 * one0
     x[SC, 0] = s0 * c0
-    x[GV, 0] = g0 * v0
+    x[GV, 0] = g0 * y[3]
     x[O2, 0] = one0 * one0
     x[CC, 0] = c0 * c0
     spcp0 = x[SPCP, 0] = sp0 * cp0
@@ -90,6 +83,21 @@ def series(y: np.ndarray, la: float, lb: float, ay: float, n: int, x: np.ndarray
     m0 = x[M, 0] = sp0 * s0
     x[N, 0] = m0 * r0
     _next_state(x, 0, la, lb, ay)
+
+
+@njit(cache=True)
+def series(y: np.ndarray, la: float, lb: float, ay: float, n: int, x: np.ndarray) -> None:
+    """Fill x[TH..L, 0..n] with the Taylor coefficients of the state ``y`` (theta, theta', phi, phi', l).
+
+    Coefficient k of every product, quotient and sin/cos pair is its interior sum (j = 1 .. k-1: only
+    coefficients below k) plus its end terms; the interior sums of all of them share one loop (independent
+    accumulators), and the end terms follow in the order the equations need them.
+    """
+    _series_start(y, la, lb, ay, x)
+    one0 = 1.0 + y[1]
+    s0, c0, sp0, cp0 = x[S, 0], x[C, 0], x[SP, 0], x[CP, 0]
+    l0, v0, r0, g0, t0, d0, e0 = y[4], y[3], x[R, 0], x[G, 0], x[T, 0], x[D, 0], x[E, 0]
+    p0, spcp0, h0, m0 = x[P1, 0], x[SPCP, 0], x[H, 0], x[M, 0]
     for k in range(1, n):
         a_s = a_c = a_sp = a_cp = a_r = a_t = a_d = a_e = a_tv = 0.0
         a_f1 = a_sc = a_gv = a_o2 = a_cc = a_spcp = a_hs = a_m = a_n = 0.0
