@@ -45,7 +45,7 @@ def _run(kernel: Callable[..., None], args: tuple[np.ndarray, ...]) -> tuple[np.
     return out[0], ncross, out[1], out[2], out[3]
 
 
-@pytest.mark.parametrize("n", [1, 3, 4, 5, 203])
+@pytest.mark.parametrize("n", [1, 3, 8, 9, 203])
 def test_lanes_equal_the_single_runs_bit_for_bit(n: int) -> None:
     args = tuple(a[:n].copy() for a in _sets(max(n, 10)))
     ref = _run(taylor_run.run_batch, args)
@@ -65,11 +65,12 @@ def test_series_lanes_equal_the_scalar_series() -> None:
 
     rng = np.random.default_rng(3)
     n = ADAPTIVE_ORDER
+    L = taylor_lanes.LANES
     for _ in range(50):
-        th, w, c = rng.uniform(-3, 3, 4), rng.uniform(-2, 2, 4), rng.uniform(0, 2.99, 4)
-        u4, ju4, s4, co4 = (np.zeros((n + 2, 4)) for _ in range(4))
-        taylor_lanes.series_lanes(th, w, c, u4, ju4, s4, co4)
-        for q in range(4):
+        th, w, c = rng.uniform(-3, 3, L), rng.uniform(-2, 2, L), rng.uniform(0, 2.99, L)
+        u4, ju4, s4, co4 = (np.zeros((n + 2, L)) for _ in range(4))
+        taylor_lanes.series_lanes(th, w, c, u4, ju4, s4, co4, np.zeros((3, L)))
+        for q in range(L):
             u, s, co = np.empty(n + 2), np.empty(n + 2), np.empty(n + 2)
             series(th[q], w[q], c[q], n, u, s, co)
             assert np.array_equal(u[:n + 1], u4[:n + 1, q])
