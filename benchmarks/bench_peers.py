@@ -92,14 +92,18 @@ def interleaved(fns: dict[str, Callable[[], object]], repeat: int) -> dict[str, 
     return best
 
 
-def interleaved_cpu(fns: dict[str, Callable[[], object]], repeat: int) -> dict[str, float]:
-    """As :func:`interleaved` with the calling thread's CPU time (s): not counting time the thread waits for a core."""
+def interleaved_cpu(fns: dict[str, Callable[[], object]], repeat: int,
+                    clock: Callable[[], float] = time.thread_time) -> dict[str, float]:
+    """As :func:`interleaved` with the calling thread's CPU time (s): not counting time the thread waits for a core.
+
+    ``clock=time.process_time``: the CPU time of all the process's threads (numba's, or heyoka's Python threads).
+    """
     best = {k: math.inf for k in fns}
     for _ in range(repeat):
         for k, fn in fns.items():
-            t0 = time.thread_time()
+            t0 = clock()
             fn()
-            best[k] = min(best[k], time.thread_time() - t0)
+            best[k] = min(best[k], clock() - t0)
     return best
 
 
@@ -519,6 +523,12 @@ def main() -> None:
     print(f"    CPU time of the one thread (least disturbed by other load): tether_sim serial "
           f"{cpu['tether_sim serial']:.3f} s, heyoka {cpu['heyoka']:.3f} s: tether_sim / heyoka = "
           f"{cpu['tether_sim serial'] / cpu['heyoka']:.2f}x")
+    cpu2 = interleaved_cpu({"tether_sim threads": lambda: simulate_batch(psi1, c_day, c_night, ORBITS_BATCH),
+                            "heyoka threads": lambda: hb.run_threads(hb_more, psi1, c_day, c_night, ORBITS_BATCH)},
+                           args.batch_repeat, time.process_time)
+    print(f"    CPU time of all threads, {cores} each: tether_sim {cpu2['tether_sim threads']:.3f} s, heyoka "
+          f"{cpu2['heyoka threads']:.3f} s: tether_sim / heyoka = "
+          f"{cpu2['tether_sim threads'] / cpu2['heyoka threads']:.2f}x (the wall ratio on {cores} free cores)")
     print(f"    scipy / tether_sim = {t_sc / t['tether_sim threads']:.0f}x")
     extended_workload(args.repeat)
     print(f"\nload average at end: {load()}")
