@@ -528,7 +528,8 @@ def main() -> None:
                            args.batch_repeat, time.process_time)
     print(f"    CPU time of all threads, {cores} each: tether_sim {cpu2['tether_sim threads']:.3f} s, heyoka "
           f"{cpu2['heyoka threads']:.3f} s: tether_sim / heyoka = "
-          f"{cpu2['tether_sim threads'] / cpu2['heyoka threads']:.2f}x (the wall ratio on {cores} free cores)")
+          f"{cpu2['tether_sim threads'] / cpu2['heyoka threads']:.2f}x (the wall ratio on {cores} free cores when "
+          "both keep every core busy)")
     print(f"    scipy / tether_sim = {t_sc / t['tether_sim threads']:.0f}x")
     extended_workload(args.repeat)
     print(f"\nload average at end: {load()}")
