@@ -175,16 +175,27 @@ def step_h(x: np.ndarray, n: int) -> float:
 
 
 @njit(cache=True)
-def _eval(x: np.ndarray, n: int, h: float, out: np.ndarray) -> None:
-    """The state at offset ``h`` from the step start (Horner on the five state rows side by side)."""
+def _eval(x: np.ndarray, n: int, h: float, la: float, lb: float, ay: float, out: np.ndarray) -> float:
+    """The state at offset ``h`` from the step start into ``out`` and T / (m omega^2) there (Eq. E3).
+
+    Horner on the five state rows and the sin/cos rows side by side; T from the sin/cos polynomials (no
+    libm call per sample; they agree with sin and cos of the state to the series' accuracy).
+    """
     a0, a1, a2, a3, a4 = x[TH, n], x[W, n], x[PH, n], x[V, n], x[L, n]
+    b0, b1, b2, b3 = x[S, n], x[C, n], x[SP, n], x[CP, n]
     for k in range(n - 1, -1, -1):
         a0 = a0 * h + x[TH, k]
         a1 = a1 * h + x[W, k]
         a2 = a2 * h + x[PH, k]
         a3 = a3 * h + x[V, k]
         a4 = a4 * h + x[L, k]
+        b0 = b0 * h + x[S, k]
+        b1 = b1 * h + x[C, k]
+        b2 = b2 * h + x[SP, k]
+        b3 = b3 * h + x[CP, k]
     out[TH], out[W], out[PH], out[V], out[L] = a0, a1, a2, a3, a4
+    one = 1.0 + a1
+    return a4 * (a3 * a3 + b3 * b3 * one * one + 3.0 * b3 * b3 * b1 * b1 - 1.0) - lb * (la + lb * a4) - ay * b3 * b0
 
 
 @njit(cache=True)
@@ -247,19 +258,14 @@ def run(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, ou
                     nx += 1
             xe = b if last else xa + h
             while sample < j and (psi_b[sample] <= xe or (last and sample == j - 1)):
-                if last and sample == j - 1:
-                    _eval(x, n, h, ye)
-                else:
-                    _eval(x, n, psi_b[sample] - xa, ye)
+                t = _eval(x, n, h if last and sample == j - 1 else psi_b[sample] - xa, la, lb, ay, ye)
                 for c in range(NSTATE):
                     out_y[sample + 1, c] = ye[c]
-                t = tension_scaled(psi_b[sample] - psi_a[sample], ye, qs[sample])
                 out_t[sample + 1] = t
                 taut = taut and t > 0.0
                 max_abs = max(max_abs, abs(ye[0]))
                 sample += 1
-            _eval(x, n, h, y)
-            if not tension_scaled(0.0, y, q) > 0.0:
+            if not _eval(x, n, h, la, lb, ay, y) > 0.0:
                 taut = False
             if last or not math.isfinite(y[0]):
                 break
