@@ -274,6 +274,10 @@ class Simulation:
         n, nx, _, _, max_abs = taylor_run.run(self.theta_start, self.theta_prime_start, self.psi_start, self.psi_end,
                                            self.psi1, self.c_day, self.c_night, self.model.width_rad, self.step_rad,
                                            True, *out, *xs)
+        slack = taylor_run.first_slack(out[0], out[1], out[2], n, self.psi1, self.c_day, self.c_night,
+                                       self.model.width_rad)
+        if slack[0] >= 0:
+            return self._paper_slack_result(out, slack, xs, min(nx, max_crossings))
         psi, theta, w = out[0][:n].copy(), out[1][:n].copy(), out[2][:n].copy()
         self._check_finite(theta, w)
         res = SimResult(psi, theta, w, self.config.omega_rad_s, self.psi_start, max_abs_theta=float(max_abs))
@@ -282,6 +286,27 @@ class Simulation:
         res.length_m = np.full(n, l0)
         res.length_rate_m_s = np.zeros(n)
         res.tension_fn = lambda: self._paper_tension(psi, theta, w)
+        return res
+
+    def _paper_slack_result(self, out: list[np.ndarray], slack: tuple[int, float, float, float, float],
+                            xs: list[np.ndarray], nx: int) -> SimResult:
+        """A paper-model run cut at its slack event (:func:`taylor_run.first_slack`): the samples up to the step
+        that holds it, then the slack point itself, as the extended model's run ends (the rigid tether ends)."""
+        k, x, th_s, w_s, max_abs = slack
+        psi_s = float(out[0][k] + x)
+        keep = k + 1 if x > 0.0 else k  # a step slack at its start: that sample is the event point
+        psi = np.append(out[0][:keep], psi_s)
+        theta, w = np.append(out[1][:keep], th_s), np.append(out[2][:keep], w_s)
+        self._check_finite(theta, w)
+        res = SimResult(psi, theta, w, self.config.omega_rad_s, self.psi_start, max_abs_theta=float(max_abs))
+        res.crossings = [self._crossing(xs[0][i], xs[1][i], xs[2][i]) for i in range(nx) if xs[0][i] <= psi_s]
+        res.length_m = np.full(psi.size, self.length_start_m)
+        res.length_rate_m_s = np.zeros(psi.size)
+        tension = self._paper_tension(psi, theta, w)
+        # the event's tension with the density of the step holding it (what the search used)
+        tension[-1] = self._paper_tension(out[0][k:k + 2], np.full(2, th_s), np.full(2, w_s))[1]
+        res.tension_values = tension
+        res.slack_events = [self._slack(psi_s, w_s, th_s, self.length_start_m)]
         return res
 
     def _paper_tension(self, psi: np.ndarray, theta: np.ndarray, w: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ import numpy as np
 
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
-from tether_sim.core.integrators import taylor_adaptive
+from tether_sim.core.integrators import taylor_adaptive, taylor_run
 from tether_sim.core.reel import ReelActuator
 from tether_sim.core.results import Event, IntegrationError, SlackEvent, State
 from tether_sim.errors import ParameterError
@@ -153,6 +153,20 @@ class Stepper:
         self.theta, self.theta_prime = float(th), float(w)
         self.max_abs_theta = float(st[taylor_adaptive.AD_MAX])
 
+    def _paper_slack(self, start: tuple[float, float, float], c: float, psi_a: float, psi_b: float,
+                     found: list[Event]) -> float:
+        """The slack event of a paper-model step (:func:`taylor_run.slack_in_step`, the search of
+        :meth:`Simulation.run`): the state set to it, its crossings after it dropped; the step's end Psi."""
+        x, th, w, mx = taylor_run.slack_in_step(start[0], start[1], c, psi_b - psi_a, self.theta, self.theta_prime)
+        if x < 0.0:
+            return psi_b
+        psi_s = psi_a + x
+        self.theta, self.theta_prime, self.max_abs_theta = float(th), float(w), max(start[2], float(mx))
+        self.slack = self.sim._slack(psi_s, self.theta_prime, self.theta, self.length_m)
+        found[:] = [e for e in found if e.psi_rad <= psi_s] + [self.slack]
+        self._pending = []
+        return psi_s
+
     def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
         """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
 
@@ -179,6 +193,7 @@ class Stepper:
         taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
                   and self.phi == 0.0 and self.phi_prime == 0.0)
         found: list[Event] = []
+        start = (self.theta, self.theta_prime, self.max_abs_theta)
         if taylor and self._adaptive:
             c = sim.config.drag_parameter_at_length(rho, self.length_m)
             self._adaptive_advance(c, psi_a, psi_b, found)
@@ -193,6 +208,8 @@ class Stepper:
                       for i in range(min(nx, self.CAPACITY))]
             self.theta, self.theta_prime = float(th1), float(w1)
             la = lb = 0.0
+        if taylor:
+            psi_b = self._paper_slack(start, c, psi_a, psi_b, found)
         else:
             self._ad_valid = False
             y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])

@@ -1,0 +1,150 @@
+"""The slack tether is the event on every integration path: the paper's Taylor kernel (both step rules), the
+extended model (reel law, tether mass), the Stepper and Simulation.run with a controller.
+
+References, sharing no code with tether_sim's integrators: Eq. (1) by solve_ivp(DOP853, rtol 1e-13,
+max_step 5e-4 so a dip between its steps is not stepped over) with the event g = T / (m omega^2 l) =
+(1 + theta')^2 + 3 cos^2 theta - 1 + C sin theta written out here, and the Cartesian reference of
+test/scipy_reference.py for a reel law.  Tolerances: the event's Psi within 1e-10 rad of scipy's (paper model),
+within 1e-7 rad of the Cartesian reference's zero of T (reel law); the tension at the event below 1e-12 of
+m omega^2 l.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy_reference import cartesian_reference, rhs
+
+from tether_sim.core.results import Crossing, SlackEvent
+from tether_sim.core.simulation import Simulation
+
+OMEGA = Simulation.from_scenario("paper_fig4").config.omega_rad_s
+# theta = 0 with theta' = -2 omega: taut at the start (T = 2.6 m omega^2 l), slack at orbit 0.057
+SWING = dict(orbits=0.2, initial_theta_deg=0.0, initial_theta_rate_rad_s=-2.0 * OMEGA)
+
+
+def _g(theta: float, w: float, c: float) -> float:
+    return (1.0 + w) ** 2 + 3.0 * math.cos(theta) ** 2 - 1.0 + c * math.sin(theta)
+
+
+def _scipy_paper(sim: Simulation, until: float = -math.inf) -> tuple[float, list]:
+    """(Psi of the first zero of g, the per-step solutions): Eq. (1) step by step with each step's C, up to
+    the first zero (or on through the step holding ``until``)."""
+    pa, pb = sim.schedule.intervals()
+    y = np.array([sim.theta_start, sim.theta_prime_start])
+    sols = []
+    first = math.nan
+
+    def slack(_p: float, yy: np.ndarray, c: float) -> float:
+        return _g(yy[0], yy[1], c)
+
+    slack.direction = -1  # type: ignore[attr-defined]
+    for a, b in zip(pa, pb):
+        c = sim.drag_parameter_at(0.5 * (a + b))
+        sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-13, atol=1e-15, args=(c,), events=slack,
+                        dense_output=True, max_step=5e-4)
+        sols.append((a, b, c, sol))
+        if math.isnan(first) and sol.t_events[0].size:
+            first = float(sol.t_events[0][0])
+        if not math.isnan(first) and b >= until:
+            break
+        y = sol.y[:, -1]
+    return first, sols
+
+
+def _stepper_events(sim: Simulation) -> list:
+    st = sim.stepper()
+    events: list = []
+    while not st.done:
+        a, b = st.peek()
+        events += st.advance(sim.model.step_density(a, b))
+    return events
+
+
+def _check_ends_at_slack(sim: Simulation, r) -> SlackEvent:
+    assert len(r.slack_events) == 1
+    ev = r.slack_events[0]
+    assert r.psi[-1] == ev.psi_rad < sim.psi_end and r.theta[-1] == ev.theta_rad
+    scale = sim.config.tension_scale_n_per_m * sim.length_start_m
+    assert abs(r.tension_n[-1]) < 1e-12 * scale and np.all(r.tension_n[:-1] > 0)
+    assert all(c.psi_rad <= ev.psi_rad for c in r.crossings)
+    return ev
+
+
+@pytest.mark.parametrize("density_model", ["two_level", "smooth"])
+def test_the_paper_path_stops_at_the_slack_event(density_model):
+    sim = Simulation.from_scenario("paper_fig4", density_model=density_model, **SWING)
+    assert not sim.extended
+    r = sim.run()
+    ev = _check_ends_at_slack(sim, r)
+    want, _ = _scipy_paper(sim)
+    assert ev.psi_rad == pytest.approx(want, abs=1e-10)
+    assert ev.orbit == pytest.approx(0.057, abs=0.001)
+    # the stepper (the ROS simulator's path) and a controller run holding the length: the same event
+    slack = [e for e in _stepper_events(sim) if isinstance(e, SlackEvent)]
+    assert len(slack) == 1 and slack[0].psi_rad == pytest.approx(ev.psi_rad, abs=1e-12)
+    held = sim.run(controller=lambda _state: 0.0)
+    assert [e.psi_rad for e in held.slack_events] == pytest.approx([ev.psi_rad], abs=1e-12)
+    # the extended model from the same state (phi = 1e-12 rad takes it): the same physics, the same point
+    ext = Simulation.from_scenario("paper_fig4", density_model=density_model, initial_phi_deg=1e-12, **SWING)
+    assert ext.extended
+    assert ext.run().slack_events[0].psi_rad == pytest.approx(ev.psi_rad, abs=1e-10)
+
+
+def test_a_dip_between_two_samples_is_the_event():
+    """g dips to -1e-5 and recovers between two 10-degree samples: both samples are taut, the dip is the event."""
+    w0 = -1.9693268946108544  # found with the reference: min g = -1e-5 on the first swing
+    sim = Simulation.from_scenario("paper_fig4", orbits=0.2, step_deg=10.0, initial_theta_deg=0.0,
+                                   initial_theta_rate_rad_s=w0 * OMEGA)
+    r = sim.run()
+    ev = _check_ends_at_slack(sim, r)
+    want, sols = _scipy_paper(sim, until=ev.psi_rad)
+    assert ev.psi_rad == pytest.approx(want, abs=1e-10)
+    # the tether is taut again at the end of the step that holds the dip: the samples alone never show it
+    a, b, c, sol = next(s for s in sols if s[0] <= ev.psi_rad <= s[1])
+    assert _g(*sol.y[:, -1], c) > 0.0 and b > ev.psi_rad
+    g_dip = [_g(*sol.sol(p), c) for p in np.linspace(a, b, 2001)]
+    assert -2e-5 < min(g_dip) < 0.0
+
+
+def test_a_reel_law_that_makes_the_tether_slack_stops_there():
+    """An exponential deployment at 1.5 m/s starts taut (0.04 N) and slackens at orbit 0.051 (extended model):
+    the event is the Cartesian reference's zero of T."""
+    sim = Simulation.from_scenario("paper_fig4", orbits=0.5, length_law="exponential", length_rate_m_s=1.5,
+                                   length_max_m=20_000.0)
+    r = sim.run()
+    ev = _check_ends_at_slack(sim, r)
+    assert r.tension_n[0] > 0.03 and ev.orbit == pytest.approx(0.0512, abs=1e-3)
+    edges = [sim.psi_start, ev.psi_rad + 0.01]
+    fine = np.linspace(r.psi[-2], r.psi[-1] + 0.005, 4001)
+    ref = cartesian_reference(edges, (sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start,
+                                      sim.length_start_m), [sim.law_coefficients(sim.psi_start)],
+                              [(sim.config.drag_scale_m(sim.model.density(sim.psi_start)), 1.0, 0.0)], fine)
+    t = ref["tension_scaled"]
+    k = int(np.argmax(t <= 0.0))
+    assert k > 0
+    zero = fine[k - 1] + (fine[k] - fine[k - 1]) * t[k - 1] / (t[k - 1] - t[k])
+    assert ev.psi_rad == pytest.approx(zero, abs=1e-7)
+    slack = [e for e in _stepper_events(sim) if isinstance(e, SlackEvent)]
+    assert [e.psi_rad for e in slack] == pytest.approx([ev.psi_rad], abs=1e-12)
+
+
+def test_a_tether_with_mass_goes_slack_as_an_event_on_every_path():
+    sim = Simulation.from_scenario("paper_fig4", tether_linear_density_kg_m=0.005, **SWING)
+    assert sim.extended
+    r = sim.run()
+    ev = _check_ends_at_slack(sim, r)
+    events = _stepper_events(sim)
+    assert [e.psi_rad for e in events if isinstance(e, SlackEvent)] == pytest.approx([ev.psi_rad], abs=1e-12)
+    assert all(isinstance(e, Crossing) for e in events[:-1])
+
+
+def test_a_taut_paper_run_is_untouched_by_the_search():
+    """The paper's run (libration bounded away from slack, min T = 0.054 N) has no event and all its samples."""
+    sim = Simulation.from_scenario("paper_fig4", orbits=12)
+    r = sim.run()
+    assert r.slack_events == [] and r.psi[-1] == pytest.approx(sim.psi_end, abs=1e-12)
+    assert r.tension_n.min() > 0.05
