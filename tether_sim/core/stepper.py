@@ -160,7 +160,7 @@ class Stepper:
         x, th, w, mx = taylor_run.slack_in_step(start[0], start[1], c, psi_b - psi_a, self.theta, self.theta_prime)
         if x < 0.0:
             return psi_b
-        psi_s = psi_a + x
+        psi_s = psi_a + float(x)
         self.theta, self.theta_prime, self.max_abs_theta = float(th), float(w), max(start[2], float(mx))
         self.slack = self.sim._slack(psi_s, self.theta_prime, self.theta, self.length_m)
         found[:] = [e for e in found if e.psi_rad <= psi_s] + [self.slack]
