@@ -69,7 +69,7 @@ def _check_ends_at_slack(sim: Simulation, r) -> SlackEvent:
     ev = r.slack_events[0]
     assert r.psi[-1] == ev.psi_rad < sim.psi_end and r.theta[-1] == ev.theta_rad
     scale = sim.config.tension_scale_n_per_m * sim.length_start_m
-    assert abs(r.tension_n[-1]) < 1e-12 * scale and np.all(r.tension_n[:-1] > 0)
+    assert -1e-12 * scale < r.tension_n[-1] <= 0.0 and np.all(r.tension_n[:-1] > 0)  # a slack sample reads slack
     assert all(c.psi_rad <= ev.psi_rad for c in r.crossings)
     return ev
 
@@ -148,3 +148,97 @@ def test_a_taut_paper_run_is_untouched_by_the_search():
     r = sim.run()
     assert r.slack_events == [] and r.psi[-1] == pytest.approx(sim.psi_end, abs=1e-12)
     assert r.tension_n.min() > 0.05
+
+
+# --- over DDS: the ROS simulator in lockstep ------------------------------------------------------------------
+
+
+@pytest.mark.ros
+def test_bringup_ends_the_run_at_the_slack_event_and_the_monitor_flags_it(procs, tmp_path):
+    """bringup --record on the paper path: the last JointState is the library's slack point (its stamp, theta,
+    tension <= 0), /tether/slack carries one event, and nothing is published past it."""
+    from conftest import SCENARIOS
+
+    from tether_sim.bag import BagReader
+    from tether_sim.nodes import qos
+
+    sim = Simulation.from_scenario("paper_fig4", **SWING)
+    ev = sim.run().slack_events[0]
+    out = tmp_path / "bag"
+    proc = procs.module("tether_sim.nodes.bringup", "--record", str(out), "--exit-when-done", "--no-scene",
+                        "--ros-args", "--params-file", str(SCENARIOS / "paper_fig4.yaml"), "-p",
+                        "realtime_factor:=0.0", "-p", "orbits:=0.2", "-p", "initial_theta_deg:=0.0", "-p",
+                        f"initial_theta_rate_rad_s:={SWING['initial_theta_rate_rad_s']!r}")
+    text, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 0, text
+    assert "tether slack at t = 301.8 s" in text
+    with BagReader(out) as bag:
+        states = [m for _, m in bag.decoded([qos.JOINT_STATES])]
+        slack = [m for _, m in bag.decoded([qos.SLACK])]
+    last = states[-1]
+    stamp_s = last.header.stamp.sec + 1e-9 * last.header.stamp.nanosec
+    assert stamp_s == pytest.approx(ev.time_s, abs=1e-9)
+    assert last.position[0] == pytest.approx(ev.theta_rad, abs=1e-12)
+    assert last.effort[2] <= 0.0 and all(m.effort[2] > 0.0 for m in states[:-1])  # effort 2: the tension
+    assert len(slack) == 1
+
+
+# --- the floor of the model (80 km) for a controller-commanded length -------------------------------------------
+
+NEAR_FLOOR = dict(orbits=0.2, tether_length_m=79_990.0)  # 160 km: room for l <= 80,000 m; length_max_m 100 km
+
+
+def test_a_commanded_length_stops_at_the_floor_of_the_model():
+    """The reel stops where the subsatellite would go below 80 km, as at length_max_m (100 km here)."""
+    sim = Simulation.from_scenario("paper_fig4", **NEAR_FLOOR)
+    assert sim.length_room_m == 80_000.0 < sim.length_max_m
+    r = sim.run(controller=lambda _state: 0.2)
+    assert r.length_m.max() == 80_000.0 and r.length_m[1] > r.length_m[0]
+    step_s = (sim.schedule.interval(0)[1] - sim.schedule.interval(0)[0]) / sim.config.omega_rad_s
+    reason = sim.command_floor_reason(79_999.0, 0.2, step_s)
+    assert reason is not None and "below 80 km" in reason and "l <= 80000" in reason and "\n" not in reason
+    assert sim.command_floor_reason(79_990.0, 0.2, 10.0) is None  # 79,992 m: within
+    assert sim.command_floor_reason(80_000.0, -0.2, step_s) is None  # retrieval is never refused
+
+
+@pytest.mark.ros
+def test_the_simulator_refuses_a_command_beyond_the_floor_with_a_warning(procs, domain_id):
+    """reel_rate_source command, 3 m below the floor: +0.2 m/s over a 28 s step (5.6 m) is refused with the reason; the
+    next command for the same sample (-0.1 m/s) is taken."""
+    from builtin_interfaces.msg import Time
+    from conftest import SCENARIOS
+    from rosutil import PlainNode, Tail
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import Trigger
+
+    from tether_sim.nodes import qos
+
+    node = PlainNode(domain_id, "floor_test")
+    try:
+        samples: list[tuple[int, float]] = []
+        node.node.create_subscription(JointState, qos.JOINT_STATES, lambda m: samples.append(
+            (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, m.position[2])), qos.STATE_QOS)
+        pub = node.node.create_publisher(JointState, qos.REEL_RATE_CMD, qos.STATE_QOS)
+        sim = Tail(procs.module("tether_sim.nodes.simulator", "--ros-args", "--params-file",
+                                str(SCENARIOS / "paper_fig4.yaml"), "-p", "realtime_factor:=0.0", "-p",
+                                "autostart:=false", "-p", "orbits:=0.2", "-p", "tether_length_m:=79997.0", "-p",
+                                "reel_rate_source:=command", "-p", "command_timeout_s:=30.0", "-p",
+                                "density_source:=internal"))
+        node.wait(lambda: pub.get_subscription_count() > 0, 30, "the simulator's command subscription")
+        client = node.node.create_client(Trigger, "/simulator/resume")
+        node.wait(client.service_is_ready, 30, "the resume service")
+        future = client.call_async(Trigger.Request())
+        node.wait(lambda: future.done() and len(samples) >= 1, 30, "the initial sample")
+        stamp = samples[0][0]
+        for rate in (0.2, -0.1):
+            msg = JointState(name=["tether_length"], velocity=[rate])
+            msg.header.stamp = Time(sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000)
+            pub.publish(msg)
+            if rate > 0:
+                node.wait(lambda: sim.count("below 80 km") >= 1, 30, "the refusal")
+        node.wait(lambda: len(samples) >= 2, 30, "the step with the accepted command")
+        assert samples[1][1] < samples[0][1] == 79_997.0  # -0.1 m/s took, +0.2 m/s did not
+        assert "ignoring /tether/reel_rate_cmd: reel rate 0.2 m/s would reach" in sim.text()
+        assert "Traceback" not in sim.text()
+    finally:
+        node.close()

@@ -133,6 +133,8 @@ class Simulation:
                 raise ParameterError("initial_theta_deg", f"NaN asks for the steady angle of the initial arc, "
                                      f"but the tether's drag has none ({exc}): give initial_theta_deg") from None
         self.theta_prime_start = cfg.initial_theta_rate_rad_s / self.config.omega_rad_s
+        self.length_room_m = cfg["altitude_km"] * 1000.0 - MIN_SUBSATELLITE_ALTITUDE_M
+        """The longest tether the model describes, m: the subsatellite :data:`MIN_SUBSATELLITE_ALTITUDE_M` up."""
         self._check_taut_above_ground()
 
     def _check_taut_above_ground(self) -> None:
@@ -155,7 +157,7 @@ class Simulation:
             else:
                 reach = l0 * math.exp(min(700.0, self.length_rate_m_s / l0 / om * span))
             field_name = "length_max_m" if reach > l0 else field_name
-        room = p["altitude_km"] * 1000.0 - MIN_SUBSATELLITE_ALTITUDE_M
+        room = self.length_room_m
         if not reach <= room:
             raise ParameterError(field_name, f"a {reach:.4g} m tether at altitude {p['altitude_km']:g} km puts the "
                                  f"subsatellite below {MIN_SUBSATELLITE_ALTITUDE_M / 1000:g} km (the model needs "
@@ -170,6 +172,19 @@ class Simulation:
             raise ParameterError("length_rate_m_s" if self.length_rate_m_s != 0.0 else "initial_theta_rate_rad_s",
                                  f"the tether starts slack: tension {tension:.4g} N <= 0 at t = 0 (Eq. E3), "
                                  "the rigid-tether model needs it taut")
+
+    def command_floor_reason(self, length_m: float, rate_m_s: float, dt_s: float) -> str | None:
+        """Why a commanded reel rate held for ``dt_s`` from ``length_m`` is refused: it would take the tether past
+        :attr:`length_room_m` (the subsatellite below :data:`MIN_SUBSATELLITE_ALTITUDE_M`); None when it does not.
+
+        The :class:`Stepper` stops the reel there in any case (as at ``length_max_m``); the ROS simulator refuses
+        such a command with this reason."""
+        reach = length_m + rate_m_s * dt_s
+        if not (rate_m_s > 0.0 and reach > self.length_room_m):
+            return None
+        return (f"reel rate {rate_m_s:g} m/s would reach l = {reach:.6g} m in the next {dt_s:.3g} s, the "
+                f"subsatellite below {MIN_SUBSATELLITE_ALTITUDE_M / 1000:g} km (the model needs "
+                f"l <= {self.length_room_m:.6g} m)")
 
     @classmethod
     def from_scenario(cls, scenario: str | None, **overrides: Any) -> Simulation:
@@ -304,7 +319,7 @@ class Simulation:
         res.length_rate_m_s = np.zeros(psi.size)
         tension = self._paper_tension(psi, theta, w)
         # the event's tension with the density of the step holding it (what the search used)
-        tension[-1] = self._paper_tension(out[0][k:k + 2], np.full(2, th_s), np.full(2, w_s))[1]
+        tension[-1] = min(self._paper_tension(out[0][k:k + 2], np.full(2, th_s), np.full(2, w_s))[1], 0.0)
         res.tension_values = tension
         res.slack_events = [self._slack(psi_s, w_s, th_s, self.length_start_m)]
         return res
@@ -367,6 +382,7 @@ class Simulation:
         events = [(float(x[0][i]), int(x[1][i]), float(x[2][i]), float(x[3][i])) for i in range(min(nx, max_events))]
         if slack:
             psi[-1] = next(e[0] for e in events if e[1] == dynamics.KIND_SLACK)
+            out_t[n - 1] = min(out_t[n - 1], 0.0)  # the located zero of T, never a rounding above it
         y = out_y[:n]
         self._check_finite(y[:, 0], y[:, 1])
         lr = qs[:n - 1, 0] + qs[:n - 1, 1] * y[1:, 4]

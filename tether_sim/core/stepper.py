@@ -85,7 +85,9 @@ class Stepper:
     def _tension(self, rho: float, la: float, lb: float) -> float:
         q = self.sim.step_q(self.psi, self.psi, rho, la, lb)
         y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
-        return float(dynamics.tension_scaled(0.0, y, q)) * self.sim.config.tension_scale_n_per_m
+        t = float(dynamics.tension_scaled(0.0, y, q)) * self.sim.config.tension_scale_n_per_m
+        # at the slack event: the located zero of T, never a rounding above it (a slack sample reads slack)
+        return min(t, 0.0) if self.slack is not None else t
 
     @property
     def done(self) -> bool:
@@ -117,7 +119,7 @@ class Stepper:
     def _segments(self, h: float, cmd: float) -> list[tuple[float, float]]:
         """(length of Psi, la) pieces of a commanded step: the command, then 0 once a length limit is reached."""
         la = cmd / self.sim.config.omega_rad_s
-        lim = self.sim.length_max_m if la > 0 else self.sim.length_min_m
+        lim = min(self.sim.length_max_m, self.sim.length_room_m) if la > 0 else self.sim.length_min_m
         if la == 0.0:
             return [(h, 0.0)]
         room = (lim - self.length_m) / la  # Psi until the limit (<= 0: already there)

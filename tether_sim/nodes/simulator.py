@@ -276,7 +276,9 @@ class SimulatorNode(Node):
                                       throttle_duration_sec=2.0)
             return
         ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        reason = self.lock.on_command(ns, rate, time.monotonic())
+        a, b = self._stepper.peek()  # the step the command is for: the floor of the model (80 km) holds
+        reason = (self._sim.command_floor_reason(self._stepper.length_m, rate, (b - a) / self._sim.config.omega_rad_s)
+                  if self.lock.reel == "command" else None) or self.lock.on_command(ns, rate, time.monotonic())
         if reason is not None:
             self.get_logger().warning(f"ignoring {qos.REEL_RATE_CMD}: {reason}", throttle_duration_sec=2.0)
             return
