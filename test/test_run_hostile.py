@@ -182,3 +182,74 @@ def test_a_hostile_publisher_beside_bringup_changes_nothing(procs, domain_id):
         assert k > 100  # (dropped by DDS before the monitor's queue: a content filter on the run id)
     finally:
         lst.close()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("node", ["monitor", "controller"])
+def test_a_standalone_consumer_filters_foreign_runs_in_dds(procs, domain_id, node):
+    """A monitor (or controller) started alone learns the run id from /tether/scenario and sets a DDS content
+    filter on it: 20 foreign samples (other run ids, none, future stamps) after each of the run's own never reach
+    its callback (no warning about them), and the monitor flags exactly the run's 2 crossings."""
+    import contextlib
+    import json
+
+    from conftest import SCENARIOS
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosutil import Listener, Tail
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    from tether_sim import topics as T
+    from tether_sim.nodes import qos
+
+    args = ["--ros-args", "--params-file", str(SCENARIOS / "paper_fig4.yaml")]
+    log = Tail(procs.module(f"tether_sim.nodes.{node}", *args, *(["-p", "controller:=rupp"] if node == "controller"
+                                                                 else [])))
+    lst = Listener(domain_id)
+    try:
+        pub = lst.node.create_publisher(JointState, T.JOINT_STATES,
+                                        QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+        scn = lst.node.create_publisher(String, T.SCENARIO, qos.STATIC_QOS)
+        lst.wait(lambda: pub.get_subscription_count() > 0 and scn.get_subscription_count() > 0, 60, f"the {node}")
+        scn.publish(String(data=json.dumps(DOC)))
+        # the node says when DDS filters (a node that never does is caught by the warnings below)
+        with contextlib.suppress(AssertionError):
+            lst.wait(lambda: log.count(f"DDS passes only the samples of run {RUN!r}") >= 1, 20, "the filter")
+
+        def sample(stamp_ns: int, theta: float, rate: float, frame: str) -> JointState:
+            m = JointState(name=list(T.JOINT_NAMES), position=[theta, 0.0, 1000.0], velocity=[rate, 0.0, 0.0],
+                           effort=[0.0, 0.0, 0.08])
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+            m.header.frame_id = frame
+            return m
+
+        frames = ["", "/simulator#ffffffff:0", "x", RUN, "/simulator#0123abce:0"]
+        for i, (ns, th, r) in enumerate(SAMPLES):
+            pub.publish(sample(ns, th, r, OWN))
+            for j in range(20):
+                # foreign: other ids, no id, a prefix of the run's id; future stamps (2^31 - 1 s)
+                pub.publish(sample([2**31 - 1, ns + 1000 * j + 1][j % 2] * (1 if j % 2 else 1_000_000_000), 1.6,
+                                   1.0, frames[(i + j) % len(frames)]))
+            lst.spin()
+        if node == "monitor":
+            lst.wait(lambda: log.count("tether crossed the local horizontal") >= CROSSINGS, 60, "the crossings")
+        else:
+            lst.wait(lambda: log.count("controller rupp") >= 1, 5, "the controller's start line")
+        lst.hold(2.5)  # a foreign sample reaching the callback would be warned about within this time
+        text = log.text()
+        assert log.count("tether crossed the local horizontal") == (CROSSINGS if node == "monitor" else 0), text
+        for foreign in ("sample of another run", "sample without a run id", "not of the scenario's simulator"):
+            assert foreign not in text, text[-3000:]
+        assert "Traceback" not in text and f"DDS passes only the samples of run {RUN!r}" in text
+    finally:
+        lst.close()
+
+
+def test_a_bare_run_id_is_not_the_runs_own_number():
+    """frame_id "<run_id>" (no ":<n>") is foreign to a followed "<run_id>:0", as DDS's LIKE '<run_id>:%' says."""
+    f = RunFilter()
+    assert f.classify(OWN, 0.0)[0] == NEW
+    f.follow(OWN, 0.0)
+    kind, why = f.classify(RUN, 0.1)
+    assert kind == FOREIGN and why is not None and "earlier run" in why
+    assert f.classify(OWN, 0.2)[0] == SAME

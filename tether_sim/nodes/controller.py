@@ -51,6 +51,7 @@ from tether_sim.nodes.params import (
     declare_schema_parameters,
     schema_params,
 )
+from tether_sim.nodes.run_filter import RunSubscription
 from tether_sim.nodes.stamps import guard_time_source
 
 if TYPE_CHECKING:
@@ -77,7 +78,8 @@ class ControllerNode(Node):
         self._values = declare_schema_parameters(self, CONTROLLER_GROUPS, names=_EXTRA, build=ControllerSession)
         self.session = ControllerSession(self._values)
         self._pub = self.create_publisher(JointState, qos.REEL_RATE_CMD, qos.STATE_QOS)
-        self._js_sub = self.create_subscription(JointState, qos.JOINT_STATES, self._on_sample, qos.STATE_QOS)
+        self._js = RunSubscription(self, JointState, qos.JOINT_STATES, self._on_sample, qos.STATE_QOS,
+                                   self.session.runs)  # DDS drops the samples of other runs (nodes/run_filter.py)
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_QOS)
         add_parameter_callbacks(self, self._on_set_parameters, self._after_set_parameters)
         self.published = 0
@@ -85,8 +87,9 @@ class ControllerNode(Node):
                                f"{qos.REEL_RATE_CMD} (|dl/dt| <= {self._values['controller_max_reel_rate_m_s']:g} m/s)")
 
     def follow_only(self, run_id: str) -> None:
-        """Answer only the runs of simulator ``run_id`` (bringup: its own; :func:`tether_sim.nodes.qos.follow_only`)."""
-        self._js_sub = qos.follow_only(self, self._js_sub, self.session.runs, run_id)
+        """Answer only the runs of simulator ``run_id`` (bringup: its own), in DDS too."""
+        self.session.runs.pin(run_id)
+        self._js.update()
 
     def _on_scenario(self, msg: String) -> None:
         """The scenario names the run to follow (its run_id) until a sample of it has come."""
@@ -96,6 +99,7 @@ class ControllerNode(Node):
             run_id = None
         if isinstance(run_id, str) and run_id:
             self.session.runs.expected = run_id[:1000]
+            self._js.update()
 
     def _on_sample(self, msg: JointState) -> None:
         law = self.session.law
@@ -112,6 +116,7 @@ class ControllerNode(Node):
         if ans.command_m_s is None:
             self.get_logger().warning(ans.problem, throttle_duration_sec=WARN_PERIOD_S)
             return
+        self._js.update()
         if ans.reset:
             self.get_logger().info("the simulator started over (a new run): the law starts over")
         if getattr(law, "schedule_solves", 0) != solves:  # the robust law solved its periodic schedule (P1)
@@ -139,6 +144,7 @@ class ControllerNode(Node):
             self.session = self._session_class(self._values)
             # the same simulator: the law starts over, the identity stays
             self.session.runs.pinned, self.session.runs.expected = runs.pinned, runs.expected
+            self._js.runs = self.session.runs
             self.get_logger().info(f"parameters changed ({', '.join(sorted(changed))}): the law starts over")
 
 

@@ -40,6 +40,7 @@ from tether_sim.nodes.params import (
     declare_schema_parameters,
     schema_params,
 )
+from tether_sim.nodes.run_filter import RunSubscription
 from tether_sim.nodes.stamps import guard_time_source, sim_time_msg, steady_clock
 from tether_sim.protocol.monitor import ERROR, OK, WARN, Event, EventKind, Watch, hermite_crossings
 from tether_sim.topics import JOINT_NAMES
@@ -68,7 +69,8 @@ class MonitorNode(Node):
         self._pubs = {t: self.create_publisher(PointStamped, t, qos.EVENT_QOS)
                       for t in (qos.CROSSING, qos.SLACK, qos.OUT_OF_PLANE)}
         self._pub_diag = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
-        self._js_sub = self.create_subscription(JointState, qos.JOINT_STATES, self._on_joint_state, qos.STATE_QOS)
+        self._js = RunSubscription(self, JointState, qos.JOINT_STATES, self._on_joint_state, qos.STATE_QOS,
+                                   self.watch.runs)  # DDS drops the samples of other runs (nodes/run_filter.py)
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_QOS)
         add_parameter_callbacks(self, lambda params: answer_set_parameters(self._values, params),
                                 self._after_set_parameters)
@@ -80,8 +82,9 @@ class MonitorNode(Node):
         """Crossings flagged (the latest 10000): (orbit, horizontal rad, direction, sim time s)."""
 
     def follow_only(self, run_id: str) -> None:
-        """Watch only the runs of simulator ``run_id`` (bringup: its own; :func:`tether_sim.nodes.qos.follow_only`)."""
-        self._js_sub = qos.follow_only(self, self._js_sub, self.watch.runs, run_id)
+        """Watch only the runs of simulator ``run_id`` (bringup: its own), in DDS too."""
+        self.watch.runs.pin(run_id)
+        self._js.update()
 
     def _ignore(self, topic: str, reason: str) -> None:
         """A warning per topic and kind of reason at most every :data:`WARN_PERIOD_S` (one flood hides no other)."""
@@ -114,6 +117,8 @@ class MonitorNode(Node):
                                               now_s=time.monotonic())
         if reason:
             self._ignore(qos.JOINT_STATES, reason)
+        else:
+            self._js.update()
         self._handle(events)
 
     def _on_scenario(self, msg: String) -> None:
@@ -125,6 +130,7 @@ class MonitorNode(Node):
         events, reason = self.watch.on_scenario(doc, now_s=time.monotonic())
         if reason:
             self._ignore(qos.SCENARIO, reason)
+        self._js.update()
         self._handle(events)
 
     def _handle(self, events: list[Event]) -> None:

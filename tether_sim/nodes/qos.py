@@ -37,7 +37,7 @@ from tether_sim.topics import (
 
 __all__ = [
     "STATE_DEPTH", "STATE_QOS", "CLOCK_QOS", "DENSITY_QOS", "REQUEST_QOS", "EVENT_QOS", "EVENT_DEPTH",
-    "STATIC_QOS", "DIAGNOSTICS_QOS", "PROFILES", "TOPICS", "follow_only",
+    "STATIC_QOS", "DIAGNOSTICS_QOS", "PROFILES", "TOPICS",
     "REQUEST_DEPTH", "request_qos", "adapt_request",
     "THETA", "THETA_RATE", "PSI", "DRAG", "CLOCK", "SCENARIO", "DENSITY", "DENSITY_STAMPED", "DENSITY_REQUEST",
     "IS_DAY", "CROSSING", "DIAGNOSTICS", "JOINT_STATES", "REEL_RATE_CMD", "SCENE", "SLACK", "OUT_OF_PLANE",
@@ -71,28 +71,6 @@ DIAGNOSTICS_QOS = PROFILES["diagnostics"]
 
 TOPICS: dict[str, tuple[str, QoSProfile]] = {t.name: (t.type, PROFILES[t.qos]) for t in _t.TOPICS}
 """name -> (type as "pkg/msg/Type", QoS): what a recorder needs to subscribe to everything."""
-
-
-def follow_only(node: Any, subscription: Any, runs: Any, run_id: str) -> Any:
-    """Pin ``runs`` (a :class:`tether_sim.protocol.run.RunFilter`) to simulator ``run_id`` and let DDS drop the
-    samples of any other run before they reach ``subscription``'s queue (a content filter on
-    ``header.frame_id``), so a flood of foreign samples cannot push the run's own out of a keep-last queue.
-    Returns the subscription to keep (a new one with the filter, or the same one where the middleware has no
-    content filter)."""
-    runs.pin(run_id)
-    if "'" in run_id or "\\" in run_id:
-        return subscription
-    from rclpy.subscription_content_filter_options import ContentFilterOptions
-
-    options = ContentFilterOptions(filter_expression="header.frame_id LIKE %0",
-                                   expression_parameters=[f"'{run_id.replace('%', '_')}:%'"])
-    try:
-        filtered = node.create_subscription(subscription.msg_type, subscription.topic_name, subscription.callback,
-                                            subscription.qos_profile, content_filter_options=options)
-    except Exception:  # noqa: BLE001 -- a middleware without content filters: the RunFilter alone decides
-        return subscription
-    node.destroy_subscription(subscription)
-    return filtered
 
 
 # --- the recorder's subscriptions ------------------------------------------------------------------------------

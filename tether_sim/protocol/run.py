@@ -40,11 +40,12 @@ def run_frame_id(run_id: str, number: int) -> str:
 
 
 def split_run(frame_id: str) -> tuple[str, int]:
-    """(run_id, run number) of a frame_id; one without a ``:<digits>`` tail is (frame_id, 0)."""
+    """(run_id, run number) of a frame_id; one without a ``:<digits>`` tail is (frame_id, -1): never a run
+    number of a simulator, so the bare run id of a run is not taken for its run 0."""
     source, sep, tail = frame_id.rpartition(":")
     if sep and tail.isdigit() and len(tail) < 19:
         return source, int(tail)
-    return frame_id, 0
+    return frame_id, -1
 
 
 class RunFilter:
