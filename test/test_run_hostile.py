@@ -223,9 +223,17 @@ def test_a_standalone_consumer_filters_foreign_runs_in_dds(procs, domain_id, nod
             m.header.frame_id = frame
             return m
 
+        # a second writer copying the run's frame_id, stamped 1 us after each of the run's samples: DDS passes
+        # it (the run id matches), the writer's GID does not
+        copier = lst.node.create_publisher(JointState, T.JOINT_STATES,
+                                           QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
         frames = ["", "/simulator#ffffffff:0", "x", RUN, "/simulator#0123abce:0"]
         for i, (ns, th, r) in enumerate(SAMPLES):
             pub.publish(sample(ns, th, r, OWN))
+            if i == 3:  # the run's writer is the one followed before the copies start
+                lst.hold(1.0)
+            if i > 3 and node == "monitor":
+                copier.publish(sample(ns + 1000, 1.6, 1.0, OWN))
             for j in range(20):
                 # foreign: other ids, no id, a prefix of the run's id; future stamps (2^31 - 1 s)
                 pub.publish(sample([2**31 - 1, ns + 1000 * j + 1][j % 2] * (1 if j % 2 else 1_000_000_000), 1.6,
@@ -240,6 +248,7 @@ def test_a_standalone_consumer_filters_foreign_runs_in_dds(procs, domain_id, nod
         assert log.count("tether crossed the local horizontal") == (CROSSINGS if node == "monitor" else 0), text
         for foreign in ("sample of another run", "sample without a run id", "not of the scenario's simulator"):
             assert foreign not in text, text[-3000:]
+        assert node != "monitor" or "from another writer" in text
         assert "Traceback" not in text and f"DDS passes only the samples of run {RUN!r}" in text
     finally:
         lst.close()
@@ -253,3 +262,21 @@ def test_a_bare_run_id_is_not_the_runs_own_number():
     kind, why = f.classify(RUN, 0.1)
     assert kind == FOREIGN and why is not None and "earlier run" in why
     assert f.classify(OWN, 0.2)[0] == SAME
+
+
+def test_a_copy_of_the_run_id_from_another_writer_is_foreign():
+    """The writer (its GID) whose sample started the run is the run's; another writer of the same frame_id is
+    foreign until the run has been silent RUN_SILENCE_S (a replay of its bag after it ended)."""
+    w = _watch()
+    own, copy = b"\x01" * 16, b"\x02" * 16
+    events = []
+    for k, (ns, th, r) in enumerate(SAMPLES):
+        events += w.on_sample(ns, th, r, run=OWN, now_s=k * 0.01, publisher=own)[0]
+        ev, why = w.on_sample(ns + 1000, 1.6, 1.0, run=OWN, now_s=k * 0.01, publisher=copy)
+        assert ev == [] and why is not None and "another writer" in why
+    assert len([e for e in events if e.kind is EventKind.CROSSING]) == CROSSINGS
+    f = RunFilter()
+    f.follow(OWN, 0.0, own)
+    assert f.classify(OWN, 1.0, copy)[0] == FOREIGN and f.classify(OWN, 1.0, own)[0] == SAME
+    assert f.classify(OWN, 1.0)[0] == SAME  # no GID given (a middleware without one): the other rules decide
+    assert f.classify(OWN, 10.0, copy)[0] == SAME  # the run went silent: a replay of it is followed

@@ -23,12 +23,19 @@ from rclpy.node import Node
 from tether_sim.nodes.stamps import steady_clock
 from tether_sim.protocol.run import RunFilter
 
-__all__ = ["RunSubscription", "FILTER", "filter_parameter"]
+__all__ = ["RunSubscription", "FILTER", "filter_parameter", "publisher_gid"]
 
 FILTER = "header.frame_id LIKE %0"
 """The content filter expression (DDS SQL); %0 is the quoted LIKE pattern."""
 CHECK_PERIOD_S = 1.0
 """How often the filter is compared with the RunFilter (a silent run opens it again), s."""
+
+
+def publisher_gid(info: Any) -> bytes:
+    """The writer's GID of a take's message info (rclpy's ``MessageInfo``; b"" when the middleware gives none)."""
+    gid = info.get("publisher_gid") if isinstance(info, dict) else None
+    data = gid.get("data") if isinstance(gid, dict) else None
+    return bytes(data) if data else b""
 
 
 def filter_parameter(run_id: str | None) -> str:

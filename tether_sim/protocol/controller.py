@@ -68,10 +68,10 @@ class ControllerSession:
         """The run followed (bringup pins it to its own simulator)."""
 
     def answer(self, stamp_ns: int, names: Sequence[str], position: Sequence[float],
-               velocity: Sequence[float], run: str = "", now_s: float = 0.0) -> Answer:
+               velocity: Sequence[float], run: str = "", now_s: float = 0.0, publisher: bytes = b"") -> Answer:
         """The command for the sample stamped ``stamp_ns`` (sim time, ns) of run ``run`` (its frame_id), taken at
-        wall time ``now_s``."""
-        verdict, why = self.runs.classify(run, now_s)
+        wall time ``now_s`` from writer ``publisher`` (its GID)."""
+        verdict, why = self.runs.classify(run, now_s, publisher)
         if verdict == FOREIGN:
             return Answer(None, f"{why}: ignored")
         if stamp_ns < 0:
@@ -104,6 +104,6 @@ class ControllerSession:
         st = LawInput(self.law.snap_psi(self.psi_start + t * self.omega), t, theta, rate, length, lrate)
         u = float(self.law(st))
         self.last_stamp_ns, self.last_command = stamp_ns, u
-        self.runs.follow(run, now_s)
+        self.runs.follow(run, now_s, publisher)
         self.answered += 1
         return Answer(u, reset=reset)

@@ -124,7 +124,7 @@ class Watch:
         self.ignored = 0
         """Samples ignored as not the run's own (another run, beyond its end, earlier than the last)."""
         self._announced = False  # a scenario came since the last sample: an earlier stamp is a new pass
-        self.waiting: deque[tuple[int, tuple[float, ...], str, float]] = deque(maxlen=MAX_WAITING)
+        self.waiting: deque[tuple[int, tuple[float, ...], str, float, bytes]] = deque(maxlen=MAX_WAITING)
         self.events: deque[Event] = deque(maxlen=10000)
         """The latest events flagged (bounded)."""
         self.dropped_waiting = 0
@@ -167,28 +167,30 @@ class Watch:
         self._announced = True
         events: list[Event] = []
         while self.waiting:
-            stamp, values, run, at = self.waiting.popleft()
-            events += self._use(stamp, values, run, at)[0]
+            stamp, values, run, at, writer = self.waiting.popleft()
+            events += self._use(stamp, values, run, at, writer)[0]
         return events, None
 
     def on_sample(self, stamp_ns: int, theta: float, rate: float, phi: float = 0.0, length: float = math.nan,
-                  tension: float = math.nan, run: str = "", now_s: float = 0.0) -> tuple[list[Event], str | None]:
-        """One sample of run ``run`` (its frame_id) at wall time ``now_s``; (events, reason it was ignored or None)."""
+                  tension: float = math.nan, run: str = "", now_s: float = 0.0, publisher: bytes = b""
+                  ) -> tuple[list[Event], str | None]:
+        """One sample of run ``run`` (its frame_id) at wall time ``now_s`` from writer ``publisher`` (its GID);
+        (events, reason it was ignored or None)."""
         if not (math.isfinite(theta) and math.isfinite(rate) and math.isfinite(phi)) or stamp_ns < 0:
             return [], f"sample at {stamp_ns} ns is not finite (theta {theta!r}, rate {rate!r}, phi {phi!r})"
         values = (theta, rate, phi, length, tension)
         if self.omega is None:
             if len(self.waiting) == self.waiting.maxlen:
                 self.dropped_waiting += 1
-            self.waiting.append((stamp_ns, values, run, now_s))
+            self.waiting.append((stamp_ns, values, run, now_s, publisher))
             return [], None
-        return self._use(stamp_ns, values, run, now_s)
+        return self._use(stamp_ns, values, run, now_s, publisher)
 
     # --- the watch -----------------------------------------------------------------------------------------
     def _use(self, stamp: int, values: tuple[float, ...], run: str = "",
-             now_s: float = 0.0) -> tuple[list[Event], str | None]:
+             now_s: float = 0.0, publisher: bytes = b"") -> tuple[list[Event], str | None]:
         assert self.omega is not None
-        verdict, why = self.runs.classify(run, now_s)
+        verdict, why = self.runs.classify(run, now_s, publisher)
         if verdict == FOREIGN:
             self.ignored += 1
             return [], why
@@ -206,7 +208,7 @@ class Watch:
                     return [], (f"sample stamped {stamp} ns, before the run's last one ({self.last[0]} ns): not "
                                 "this run's (a new pass announces itself with /tether/scenario)")
                 self._new_run()  # a replay from the start, a loop
-        self.runs.follow(run, now_s)
+        self.runs.follow(run, now_s, publisher)
         self._announced = False
         theta, rate, phi, length, tension = values
         t = stamp * 1e-9

@@ -13,7 +13,13 @@ the same two values (``run_id``, ``run``).  A consumer (monitor, controller) fol
   hostile publisher) and ignored, until the followed run has been silent for
   :data:`RUN_SILENCE_S` (a restarted simulator, a replay after the run ended: then followed);
 * within a run, stamps advance along the run's schedule: not beyond the run's end, and a stamp
-  earlier than the last one is no sample of this run (the consumers say what they do with it).
+  earlier than the last one is no sample of this run (the consumers say what they do with it);
+* the publisher: the middleware's GID of the writer whose sample started the followed run (the
+  consumers pass ``publisher_gid`` of the take's message info).  A sample with the followed
+  run's id from another writer is foreign (a copy of the run id) until the followed run has been
+  silent for :data:`RUN_SILENCE_S` (a replay of its bag after it ended is then followed).  The
+  GID is assigned by the middleware, so a ROS publisher cannot take another's; the first writer
+  seen is trusted (a copy published before the run's first sample would be followed instead).
 
 A sample with an empty frame_id (a bag recorded before run ids, a third-party publisher) is
 the run ``""``, the weakest identity: followed only while no sample with a run id has come
@@ -60,6 +66,8 @@ class RunFilter:
         self.expected: str | None = None
         """The run_id the scenario names: before a run is followed, samples of another run_id are foreign."""
         self.last_seen_s = -math.inf
+        self.publisher = b""
+        """The GID of the followed run's writer (b"": not known)."""
 
     @property
     def current(self) -> str:
@@ -70,8 +78,17 @@ class RunFilter:
         """Follow only the runs of simulator ``run_id``."""
         self.pinned = run_id
 
-    def classify(self, frame_id: str, now_s: float) -> tuple[str, str | None]:
-        """(SAME | NEW | FOREIGN, why it is foreign) for a sample of run ``frame_id`` at wall time ``now_s``."""
+    def classify(self, frame_id: str, now_s: float, publisher: bytes = b"") -> tuple[str, str | None]:
+        """(SAME | NEW | FOREIGN, why it is foreign) for a sample of run ``frame_id`` at wall time ``now_s`` from
+        the writer with GID ``publisher`` (b"": not known)."""
+        verdict, why = self._classify(frame_id, now_s)
+        if (verdict != FOREIGN and publisher and self.publisher and publisher != self.publisher and self.source
+                and split_run(frame_id)[0] == self.source and now_s - self.last_seen_s <= self.silence_s):
+            return FOREIGN, (f"sample of run {frame_id[:80]!r} from another writer ({publisher.hex()[:32]}) than "
+                             "the run's: a copy of its run id on this domain?")
+        return verdict, why
+
+    def _classify(self, frame_id: str, now_s: float) -> tuple[str, str | None]:
         src, n = split_run(frame_id)
         shown = frame_id[:80] if frame_id else "(no run id)"
         if self.pinned is not None and src != self.pinned:
@@ -101,7 +118,10 @@ class RunFilter:
             return self.pinned is None or run_id == self.pinned
         return self.classify(run_frame_id(run_id, number), now_s)[0] != FOREIGN
 
-    def follow(self, frame_id: str, now_s: float) -> None:
-        """A sample of ``frame_id`` was taken (after :meth:`classify` said SAME or NEW)."""
+    def follow(self, frame_id: str, now_s: float, publisher: bytes = b"") -> None:
+        """A sample of ``frame_id`` from writer ``publisher`` was taken (after :meth:`classify` said SAME or
+        NEW)."""
         self.source, self.number = split_run(frame_id)
         self.last_seen_s = now_s
+        if publisher:
+            self.publisher = publisher
