@@ -212,9 +212,11 @@ def test_a_standalone_consumer_filters_foreign_runs_in_dds(procs, domain_id, nod
         scn = lst.node.create_publisher(String, T.SCENARIO, qos.STATIC_QOS)
         lst.wait(lambda: pub.get_subscription_count() > 0 and scn.get_subscription_count() > 0, 60, f"the {node}")
         scn.publish(String(data=json.dumps(DOC)))
-        # the node says when DDS filters (a node that never does is caught by the warnings below)
-        with contextlib.suppress(AssertionError):
-            lst.wait(lambda: log.count(f"DDS passes only the samples of run {RUN!r}") >= 1, 20, "the filter")
+        filtered = f"DDS passes only the samples of run {RUN!r}"
+
+        def only_the_run() -> bool:  # the node says when DDS filters on the run (and not on samples without id)
+            return any(line.endswith(filtered) for line in log.text().splitlines())
+
 
         def sample(stamp_ns: int, theta: float, rate: float, frame: str) -> JointState:
             m = JointState(name=list(T.JOINT_NAMES), position=[theta, 0.0, 1000.0], velocity=[rate, 0.0, 0.0],
@@ -230,9 +232,14 @@ def test_a_standalone_consumer_filters_foreign_runs_in_dds(procs, domain_id, nod
         frames = ["", "/simulator#ffffffff:0", "x", RUN, "/simulator#0123abce:0"]
         for i, (ns, th, r) in enumerate(SAMPLES):
             pub.publish(sample(ns, th, r, OWN))
-            if i == 3:  # the run's writer is the one followed before the copies start
-                lst.hold(1.0)
-            if i > 3 and node == "monitor":
+            if i < 3:
+                continue
+            if i == 3:  # the run (and its writer) followed before the flood starts; a node that never filters
+                # in DDS is caught by the warnings below
+                with contextlib.suppress(AssertionError):
+                    lst.wait(only_the_run, 20, "the filter")
+                lst.hold(0.5)
+            if node == "monitor":
                 copier.publish(sample(ns + 1000, 1.6, 1.0, OWN))
             for j in range(20):
                 # foreign: other ids, no id, a prefix of the run's id; future stamps (2^31 - 1 s)
@@ -249,7 +256,7 @@ def test_a_standalone_consumer_filters_foreign_runs_in_dds(procs, domain_id, nod
         for foreign in ("sample of another run", "sample without a run id", "not of the scenario's simulator"):
             assert foreign not in text, text[-3000:]
         assert node != "monitor" or "from another writer" in text
-        assert "Traceback" not in text and f"DDS passes only the samples of run {RUN!r}" in text
+        assert "Traceback" not in text and only_the_run()
     finally:
         lst.close()
 

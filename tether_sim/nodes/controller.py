@@ -40,7 +40,6 @@ from typing import TYPE_CHECKING, Any
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.subscription import MessageInfo
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -52,7 +51,7 @@ from tether_sim.nodes.params import (
     declare_schema_parameters,
     schema_params,
 )
-from tether_sim.nodes.run_filter import RunSubscription, publisher_gid
+from tether_sim.nodes.run_filter import RunSubscription
 from tether_sim.nodes.stamps import guard_time_source
 
 if TYPE_CHECKING:
@@ -102,7 +101,8 @@ class ControllerNode(Node):
             self.session.runs.expected = run_id[:1000]
             self._js.update()
 
-    def _on_sample(self, msg: JointState, info: MessageInfo) -> None:
+    def _on_sample(self, msg: JointState, publisher: bytes = b"") -> None:
+        """One sample from the writer with GID ``publisher`` (:class:`RunSubscription` passes it; b"": unknown)."""
         law = self.session.law
         solves = getattr(law, "schedule_solves", 0)
         t0 = time.monotonic()
@@ -110,7 +110,7 @@ class ControllerNode(Node):
             stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
             ans = self.session.answer(stamp_ns, list(msg.name), list(msg.position), list(msg.velocity),
                                       run=msg.header.frame_id, now_s=time.monotonic(),
-                                      publisher=publisher_gid(info))
+                                      publisher=publisher)
         except Exception as exc:  # a callback never raises: a law failure is a warning, not a crash
             self.get_logger().warning(f"no command for a {qos.JOINT_STATES} sample: {exc}",
                                       throttle_duration_sec=WARN_PERIOD_S)

@@ -29,7 +29,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.subscription import MessageInfo
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -41,7 +40,7 @@ from tether_sim.nodes.params import (
     declare_schema_parameters,
     schema_params,
 )
-from tether_sim.nodes.run_filter import RunSubscription, publisher_gid
+from tether_sim.nodes.run_filter import RunSubscription
 from tether_sim.nodes.stamps import guard_time_source, sim_time_msg, steady_clock
 from tether_sim.protocol.monitor import ERROR, OK, WARN, Event, EventKind, Watch, hermite_crossings
 from tether_sim.topics import JOINT_NAMES
@@ -100,7 +99,8 @@ class MonitorNode(Node):
             self.get_logger().warning(f"ignoring a message on {topic}: {reason}"
                                       + (f" ({n} like it since the last warning)" if n > 1 else ""))
 
-    def _on_joint_state(self, msg: JointState, info: MessageInfo) -> None:
+    def _on_joint_state(self, msg: JointState, publisher: bytes = b"") -> None:
+        """One sample from the writer with GID ``publisher`` (:class:`RunSubscription` passes it; b"": unknown)."""
         names = list(msg.name)
         idx = [(names.index(n) if n in names else -1) if names else i for i, n in enumerate(JOINT_NAMES)]
 
@@ -115,7 +115,7 @@ class MonitorNode(Node):
         length, tension = get(msg.position, idx[2], math.nan), get(msg.effort, idx[2], math.nan)
         ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         events, reason = self.watch.on_sample(ns, theta, rate, phi, length, tension, run=msg.header.frame_id,
-                                              now_s=time.monotonic(), publisher=publisher_gid(info))
+                                              now_s=time.monotonic(), publisher=publisher)
         if reason:
             self._ignore(qos.JOINT_STATES, reason)
         else:

@@ -23,10 +23,11 @@ from rclpy.node import Node
 from tether_sim.nodes.stamps import steady_clock
 from tether_sim.protocol.run import RunFilter
 
-__all__ = ["RunSubscription", "FILTER", "filter_parameter", "publisher_gid"]
+__all__ = ["RunSubscription", "FILTER", "filter_parameter", "filter_parameters", "publisher_gid"]
 
-FILTER = "header.frame_id LIKE %0"
-"""The content filter expression (DDS SQL); %0 is the quoted LIKE pattern."""
+FILTER = "header.frame_id LIKE %0 OR header.frame_id = %1"
+"""The content filter expression (DDS SQL): %0 the quoted LIKE pattern of the run, %1 '' where a sample
+without a run id may still be the run's (nothing with a run id followed yet), else the pattern again."""
 CHECK_PERIOD_S = 1.0
 """How often the filter is compared with the RunFilter (a silent run opens it again), s."""
 
@@ -45,57 +46,74 @@ def filter_parameter(run_id: str | None) -> str:
     return "'" + run_id.replace("%", "_") + ":%'"  # '%' in an id: '_' matches it (and any one character)
 
 
+def filter_parameters(run_id: str | None, without_id: bool) -> list[str]:
+    """The parameters of :data:`FILTER`: the runs of ``run_id`` (None: all), and samples without a run id when
+    ``without_id``."""
+    pattern = filter_parameter(run_id)
+    return [pattern, "''" if without_id or run_id is None else pattern]
+
+
 class RunSubscription:
     """``node``'s subscription to ``topic`` whose DDS content filter follows ``runs`` (see the module docstring).
 
-    Call :meth:`update` after the RunFilter changed (a sample taken, a scenario accepted, a pin); a steady
+    ``callback(msg, publisher)`` gets each sample with its writer's GID (:func:`publisher_gid`).  Call
+    :meth:`update` after the RunFilter changed (a sample taken, a scenario accepted, a pin); a steady
     timer calls it too, so a followed run that falls silent opens the filter again.
     """
 
-    def __init__(self, node: Node, msg_type: Any, topic: str, callback: Callable[..., None], profile: Any,
+    def __init__(self, node: Node, msg_type: Any, topic: str, callback: Callable[[Any, bytes], None], profile: Any,
                  runs: RunFilter):
         self.node, self.runs = node, runs
-        self.run_id: str | None = None
-        """The run_id the filter passes (None: every sample)."""
+
+        def take(msg: Any, info: Any) -> None:  # rclpy passes the message info to a two-argument callback
+            callback(msg, publisher_gid(info))
+
+        self.state: tuple[str | None, bool] = (None, True)
+        """What the filter passes: (run_id, None: every sample; samples without a run id too)."""
         self.filtered = False
         """Whether DDS filters (False: a middleware without content filters; the RunFilter alone decides)."""
         self.subscription: Any = None
         with contextlib.suppress(Exception):  # a middleware without content filters: a plain subscription
             from rclpy.subscription_content_filter_options import ContentFilterOptions
 
-            sub = node.create_subscription(msg_type, topic, callback, profile, content_filter_options=(
-                ContentFilterOptions(filter_expression=FILTER, expression_parameters=[filter_parameter(None)])))
+            sub = node.create_subscription(msg_type, topic, take, profile, content_filter_options=(
+                ContentFilterOptions(filter_expression=FILTER, expression_parameters=filter_parameters(None, True))))
             if sub.is_cft_enabled:
                 self.subscription, self.filtered = sub, True
             else:
                 node.destroy_subscription(sub)
         if self.subscription is None:
-            self.subscription = node.create_subscription(msg_type, topic, callback, profile)
+            self.subscription = node.create_subscription(msg_type, topic, take, profile)
         if self.filtered:
             node.create_timer(CHECK_PERIOD_S, self.update, clock=steady_clock())
 
-    def wanted(self, now_s: float) -> str | None:
-        """The run_id the filter should pass now (None: every sample)."""
+    def wanted(self, now_s: float) -> tuple[str | None, bool]:
+        """(the run_id the filter should pass now, None: every sample; whether samples without a run id pass)."""
         r = self.runs
+        # the RunFilter's rule for samples without a run id: the run's only while nothing with an id is followed
+        # (a strict filter: nor once the scenario named one); never beside a pinned run
+        without_id = not r.source and (not r.strict or r.expected is None)
         if r.pinned:
-            return r.pinned
+            return r.pinned, False
         if r.source:
-            return None if now_s - r.last_seen_s > r.silence_s else r.source
-        return r.expected or None
+            return (None, True) if now_s - r.last_seen_s > r.silence_s else (r.source, False)
+        return r.expected or None, without_id
 
     def update(self) -> None:
         """Set the filter to what the RunFilter follows (nothing when it already is)."""
         if not self.filtered:
             return
         want = self.wanted(time.monotonic())
-        if want == self.run_id or (want is not None and ("'" in want or "\\" in want)):
+        if want == self.state or (want[0] is not None and ("'" in want[0] or "\\" in want[0])):
             return  # an id DDS SQL cannot quote: the RunFilter alone decides
         try:
-            self.subscription.set_content_filter(FILTER, [filter_parameter(want)])
+            self.subscription.set_content_filter(FILTER, filter_parameters(*want))
         except Exception as exc:  # noqa: BLE001 -- keep the samples coming; the RunFilter still decides
             self.node.get_logger().warning(f"content filter on {self.subscription.topic_name} failed ({exc}): "
                                            "every sample is looked at", throttle_duration_sec=5.0)
             return
-        self.run_id = want
+        self.state = want
+        run_id = want[0]
         self.node.get_logger().info(f"{self.subscription.topic_name}: DDS passes "
-                                    + (f"only the samples of run {want!r}" if want else "every run's samples"))
+                                    + (f"only the samples of run {run_id!r}" if run_id else "every run's samples")
+                                    + (" and those without a run id" if run_id and want[1] else ""))
