@@ -15,11 +15,14 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy_reference import cartesian_reference, rhs
 
 from tether_sim.core.results import Crossing, SlackEvent
 from tether_sim.core.simulation import Simulation
+from tether_sim.errors import ParameterError
 
 OMEGA = Simulation.from_scenario("paper_fig4").config.omega_rad_s
 # theta = 0 with theta' = -2 omega: taut at the start (T = 2.6 m omega^2 l), slack at orbit 0.057
@@ -30,7 +33,7 @@ def _g(theta: float, w: float, c: float) -> float:
     return (1.0 + w) ** 2 + 3.0 * math.cos(theta) ** 2 - 1.0 + c * math.sin(theta)
 
 
-def _scipy_paper(sim: Simulation, until: float = -math.inf) -> tuple[float, list]:
+def _scipy_paper(sim: Simulation, until: float = -math.inf, max_step: float = 5e-4) -> tuple[float, list]:
     """(Psi of the first zero of g, the per-step solutions): Eq. (1) step by step with each step's C, up to
     the first zero (or on through the step holding ``until``)."""
     pa, pb = sim.schedule.intervals()
@@ -45,7 +48,7 @@ def _scipy_paper(sim: Simulation, until: float = -math.inf) -> tuple[float, list
     for a, b in zip(pa, pb):
         c = sim.drag_parameter_at(0.5 * (a + b))
         sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-13, atol=1e-15, args=(c,), events=slack,
-                        dense_output=True, max_step=5e-4)
+                        dense_output=True, max_step=max_step)
         sols.append((a, b, c, sol))
         if math.isnan(first) and sol.t_events[0].size:
             first = float(sol.t_events[0][0])
@@ -148,6 +151,39 @@ def test_a_taut_paper_run_is_untouched_by_the_search():
     r = sim.run()
     assert r.slack_events == [] and r.psi[-1] == pytest.approx(sim.psi_end, abs=1e-12)
     assert r.tension_n.min() > 0.05
+
+
+@pytest.mark.fuzz
+@settings(max_examples=max(10, settings.default.max_examples // 4))
+@given(theta0_deg=st.floats(-80.0, 80.0), w0=st.floats(-2.6, 1.5),
+       density_model=st.sampled_from(["two_level", "smooth"]), step_deg=st.sampled_from([1.0, 2.0, 10.0]))
+def test_any_paper_swing_is_taut_up_to_its_slack_event(theta0_deg, w0, density_model, step_deg):
+    """Drawn starts on the paper path: every sample before the end is taut; a slack event is a zero of the
+    reference's T (1e-8 of m omega^2 l) with no slack before it, no event means no dip below -1e-6 in the
+    reference; the stepper reports the same event."""
+    try:
+        sim = Simulation.from_scenario("paper_fig4", orbits=0.15, initial_theta_deg=theta0_deg,
+                                       initial_theta_rate_rad_s=w0 * OMEGA, density_model=density_model,
+                                       step_deg=step_deg)
+    except ParameterError as exc:
+        assert exc.field == "initial_theta_rate_rad_s"  # slack at t = 0: refused
+        return
+    r = sim.run()
+    assert np.all(r.tension_n[:-1] > 0.0)
+    ev = r.slack_events[0].psi_rad if r.slack_events else None
+    _, sols = _scipy_paper(sim, until=math.inf if ev is None else ev, max_step=2e-3)
+    g_min = math.inf
+    for a, b, c, sol in sols:
+        hi = b if ev is None else min(b, ev - 1e-6)
+        if hi > a:
+            y = sol.sol(np.linspace(a, hi, 64))
+            g_min = min(g_min, float(np.min((1 + y[1]) ** 2 + 3 * np.cos(y[0]) ** 2 - 1 + c * np.sin(y[0]))))
+    assert g_min > -1e-6
+    if ev is not None:
+        a, b, c, sol = next(x for x in sols if x[0] <= ev <= x[1])
+        assert abs(_g(*sol.sol(ev), c)) < 1e-8
+        slack = [e for e in _stepper_events(sim) if isinstance(e, SlackEvent)]
+        assert [e.psi_rad for e in slack] == pytest.approx([ev], abs=1e-12)
 
 
 # --- over DDS: the ROS simulator in lockstep ------------------------------------------------------------------
