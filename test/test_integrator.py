@@ -235,15 +235,16 @@ def test_order_rule():
 
 
 def test_backward_rotation_crossings_match_scipy():
-    """No drag, theta' = -2 (energy 2 > 1.5: the tether rotates backwards): every crossing of
+    """No drag, theta' = -3 (energy 4.5 > 1.5: the tether rotates backwards, and |theta'| >= sqrt(6) > 2
+    throughout, so it stays taut: T / (m omega^2 l) >= theta' (theta' + 2) > 0): every crossing of
     -pi/2 - k pi in 3 orbits matches the DOP853 events to 1e-9 rad, and theta to 1e-8 rad."""
     omega = Simulation.from_scenario("paper_fig4").config.omega_rad_s
     s = Simulation.from_scenario("paper_fig4", rho_day_kg_m3=0.0, rho_night_kg_m3=0.0, initial_theta_deg=0.0,
-                                 initial_theta_rate_rad_s=-2.0 * omega, orbits=3)
+                                 initial_theta_rate_rad_s=-3.0 * omega, orbits=3)
     r = s.run()
-    ref = reference(s.psi_start, s.psi_end, s.psi1, 0.0, 0.0, 0.0, w0=-2.0, events=True)
-    assert len(r.crossings) == len(ref.crossings) == 9
-    assert [c.theta_rad for c in r.crossings] == pytest.approx([-math.pi / 2 - k * math.pi for k in range(9)])
+    ref = reference(s.psi_start, s.psi_end, s.psi1, 0.0, 0.0, 0.0, w0=-3.0, events=True)
+    assert r.slack_events == [] and len(r.crossings) == len(ref.crossings) == 16
+    assert [c.theta_rad for c in r.crossings] == pytest.approx([-math.pi / 2 - k * math.pi for k in range(16)])
     assert all(c.direction == -1 for c in r.crossings)
     assert max(abs(c.psi_rad - x) for c, x in zip(r.crossings, ref.crossings)) < 1e-9
     assert np.max(np.abs(r.theta - ref(r.psi))) < 1e-8
