@@ -154,7 +154,7 @@ def test_a_taut_paper_run_is_untouched_by_the_search():
 
 
 @pytest.mark.fuzz
-@settings(max_examples=max(10, settings.default.max_examples // 4))
+@settings(max_examples=min(300, max(10, settings.default.max_examples // 4)))  # release: within the timeout
 @given(theta0_deg=st.floats(-80.0, 80.0), w0=st.floats(-2.6, 1.5),
        density_model=st.sampled_from(["two_level", "smooth"]), step_deg=st.sampled_from([1.0, 2.0, 10.0]))
 def test_any_paper_swing_is_taut_up_to_its_slack_event(theta0_deg, w0, density_model, step_deg):
