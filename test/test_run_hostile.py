@@ -185,7 +185,7 @@ def test_a_hostile_publisher_beside_bringup_changes_nothing(procs, domain_id):
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize("node", ["monitor", "controller"])
+@pytest.mark.parametrize("node", ["monitor", pytest.param("controller", marks=pytest.mark.slow)])  # 20 s: its law
 def test_a_standalone_consumer_filters_foreign_runs_in_dds(procs, domain_id, node):
     """A monitor (or controller) started alone learns the run id from /tether/scenario and sets a DDS content
     filter on it: 20 foreign samples (other run ids, none, future stamps) after each of the run's own never reach
