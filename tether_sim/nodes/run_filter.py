@@ -5,10 +5,13 @@ The :class:`~tether_sim.protocol.run.RunFilter` decides in Python which run a no
 step with it, so the samples of any other run are dropped by the middleware before they reach the
 subscription's keep-last queue (a flood of foreign samples cannot push the run's own out of it) and cost the
 executor nothing.  The filter is ``header.frame_id LIKE '<run_id>:%'`` for the run followed (bringup: its own
-simulator, pinned; alone: the run the node follows, or before any sample the one the scenario names) and
+simulator, pinned before the run starts; alone: the run the node follows, from its first sample on) and
 matches every sample (``'%'``) while nothing is followed or once the followed run has been silent for
-``RunFilter.silence_s`` (then any run may be followed, as the RunFilter says).  A middleware without content
-filters gets a plain subscription and the RunFilter alone decides.
+``RunFilter.silence_s`` (then any run may be followed, as the RunFilter says).  The scenario's run id alone
+does not narrow it: a filter changed right after the writer matched, before its first sample came, lost a
+whole replayed stream now and then (measured: 3 of 7 replays of bags/reference delivered no sample), while a
+change once samples flow loses none (3000 of 3000 in a burst, the change made in a callback).  A middleware
+without content filters gets a plain subscription and the RunFilter alone decides.
 """
 
 from __future__ import annotations
@@ -90,14 +93,11 @@ class RunSubscription:
     def wanted(self, now_s: float) -> tuple[str | None, bool]:
         """(the run_id the filter should pass now, None: every sample; whether samples without a run id pass)."""
         r = self.runs
-        # the RunFilter's rule for samples without a run id: the run's only while nothing with an id is followed
-        # (a strict filter: nor once the scenario named one); never beside a pinned run
-        without_id = not r.source and (not r.strict or r.expected is None)
-        if r.pinned:
+        if r.pinned:  # samples without a run id are never the pinned run's
             return r.pinned, False
         if r.source:
             return (None, True) if now_s - r.last_seen_s > r.silence_s else (r.source, False)
-        return r.expected or None, without_id
+        return None, True  # nothing with a run id followed yet: every sample (see the module docstring)
 
     def update(self) -> None:
         """Set the filter to what the RunFilter follows (nothing when it already is)."""
