@@ -141,20 +141,23 @@ def _rhs(psi: float, y: np.ndarray, n: int, big_r: float, inv_m: np.ndarray, m_s
 
 
 @njit(cache=True)
-def _jac(y: np.ndarray, n: int, big_r: float, inv_m: np.ndarray, rest: np.ndarray, rest_rate0: float, ea: float,
-         damp: np.ndarray, omega: float, hill: bool, out: np.ndarray) -> None:
-    """The Jacobian of (B1)-(B2) without the drag (small and not stiff: Radau's Newton needs no more)."""
-    out[:, :] = 0.0
+def _jac_blocks(y: np.ndarray, n: int, big_r: float, inv_m: np.ndarray, rest: np.ndarray, rest_rate0: float,
+                ea: float, damp: np.ndarray, omega: float, hill: bool, kp: np.ndarray, kv: np.ndarray) -> None:
+    """d(acceleration)/d(position) ``kp`` and d(acceleration)/d(velocity) ``kv`` of (B1)-(B2), drag left out.
+
+    Both (n, 3, 3, 3): block [j, k] is the derivative of bead j's acceleration in bead j - 1 + k's position
+    (rate): each bead couples to its neighbours only.  The drag is small and not stiff: Newton needs no more.
+    """
+    kp[:] = 0.0
+    kv[:] = 0.0
     om2 = omega * omega
     for j in range(n):
-        for a in range(3):
-            out[3 * j + a, 3 * n + 3 * j + a] = 1.0
-        out[3 * n + 3 * j, 3 * n + 3 * j + 1] = 2.0
-        out[3 * n + 3 * j + 1, 3 * n + 3 * j] = -2.0
+        kv[j, 1, 0, 1] = 2.0
+        kv[j, 1, 1, 0] = -2.0
         x, yy, z = y[3 * j], y[3 * j + 1], y[3 * j + 2]
         if hill:
-            out[3 * n + 3 * j, 3 * j] += 3.0
-            out[3 * n + 3 * j + 2, 3 * j + 2] -= 1.0
+            kp[j, 1, 0, 0] += 3.0
+            kp[j, 1, 2, 2] -= 1.0
         else:
             px, py, pz = big_r + x, yy, z
             rr = math.sqrt(px * px + py * py + pz * pz)
@@ -162,9 +165,9 @@ def _jac(y: np.ndarray, n: int, big_r: float, inv_m: np.ndarray, rest: np.ndarra
             ph = (px / rr, py / rr, pz / rr)
             for a in range(3):
                 for b in range(3):
-                    out[3 * n + 3 * j + a, 3 * j + b] -= q3 * ((1.0 if a == b else 0.0) - 3.0 * ph[a] * ph[b])
-            out[3 * n + 3 * j, 3 * j] += 1.0
-            out[3 * n + 3 * j + 1, 3 * j + 1] += 1.0
+                    kp[j, 1, a, b] -= q3 * ((1.0 if a == b else 0.0) - 3.0 * ph[a] * ph[b])
+            kp[j, 1, 0, 0] += 1.0
+            kp[j, 1, 1, 1] += 1.0
     px, py, pz, vx0, vy0, vz0 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     gd = np.empty((3, 3))
     gv = np.empty((3, 3))
@@ -195,15 +198,36 @@ def _jac(y: np.ndarray, n: int, big_r: float, inv_m: np.ndarray, rest: np.ndarra
                 gv[a, b] = cw * u[a] * u[b] / om2
         for a in range(3):
             for b in range(3):
-                out[3 * n + 3 * j + a, 3 * j + b] -= gd[a, b] * inv_m[j]
-                out[3 * n + 3 * j + a, 3 * n + 3 * j + b] -= gv[a, b] * inv_m[j]
+                kp[j, 1, a, b] -= gd[a, b] * inv_m[j]
+                kv[j, 1, a, b] -= gv[a, b] * inv_m[j]
                 if j > 0:
-                    out[3 * n + 3 * j + a, 3 * (j - 1) + b] += gd[a, b] * inv_m[j]
-                    out[3 * n + 3 * j + a, 3 * n + 3 * (j - 1) + b] += gv[a, b] * inv_m[j]
-                    out[3 * n + 3 * (j - 1) + a, 3 * (j - 1) + b] -= gd[a, b] * inv_m[j - 1]
-                    out[3 * n + 3 * (j - 1) + a, 3 * n + 3 * (j - 1) + b] -= gv[a, b] * inv_m[j - 1]
-                    out[3 * n + 3 * (j - 1) + a, 3 * j + b] += gd[a, b] * inv_m[j - 1]
-                    out[3 * n + 3 * (j - 1) + a, 3 * n + 3 * j + b] += gv[a, b] * inv_m[j - 1]
+                    kp[j, 0, a, b] += gd[a, b] * inv_m[j]
+                    kv[j, 0, a, b] += gv[a, b] * inv_m[j]
+                    kp[j - 1, 1, a, b] -= gd[a, b] * inv_m[j - 1]
+                    kv[j - 1, 1, a, b] -= gv[a, b] * inv_m[j - 1]
+                    kp[j - 1, 2, a, b] += gd[a, b] * inv_m[j - 1]
+                    kv[j - 1, 2, a, b] += gv[a, b] * inv_m[j - 1]
+
+
+@njit(cache=True)
+def _jac(y: np.ndarray, n: int, big_r: float, inv_m: np.ndarray, rest: np.ndarray, rest_rate0: float, ea: float,
+         damp: np.ndarray, omega: float, hill: bool, out: np.ndarray) -> None:
+    """The Jacobian of (B1)-(B2) without the drag, dense ((6 n + 1) square): the blocks of :func:`_jac_blocks`."""
+    kp = np.empty((n, 3, 3, 3))
+    kv = np.empty((n, 3, 3, 3))
+    _jac_blocks(y, n, big_r, inv_m, rest, rest_rate0, ea, damp, omega, hill, kp, kv)
+    out[:, :] = 0.0
+    for j in range(n):
+        for a in range(3):
+            out[3 * j + a, 3 * n + 3 * j + a] = 1.0
+        for k in range(3):
+            c = j - 1 + k
+            if c < 0 or c >= n:
+                continue
+            for a in range(3):
+                for b in range(3):
+                    out[3 * n + 3 * j + a, 3 * c + b] = kp[j, k, a, b]
+                    out[3 * n + 3 * j + a, 3 * n + 3 * c + b] = kv[j, k, a, b]
 
 
 def chord(y: np.ndarray, n: int) -> tuple[float, float, float, float, float, float]:
@@ -258,13 +282,24 @@ class BeadModel:
                    p["tether_drag_coefficient"] * p["tether_diameter_m"] * cfg.orbit_radius_m ** 2 / 2.0,
                    sim.wind, hill)
 
-    def damping(self, rest: np.ndarray) -> np.ndarray:
-        """c_j of (B2), N s/m."""
+    def reduced_masses(self) -> np.ndarray:
+        """mu_j of (B2): the reduced mass of segment j's end beads (the main body's end fixed), kg."""
         m = self.masses_kg
         mu = np.empty(self.n)
         mu[0] = m[0]
         mu[1:] = m[:-1] * m[1:] / (m[:-1] + m[1:])
-        return np.asarray(2.0 * self.zeta * np.sqrt(self.ea_n / rest * mu))
+        return mu
+
+    def damping(self, rest: np.ndarray) -> np.ndarray:
+        """c_j of (B2), N s/m."""
+        return np.asarray(2.0 * self.zeta * np.sqrt(self.ea_n / rest * self.reduced_masses()))
+
+    def arc_parameters(self, a: float, la: float, lb: float, total_a: float) -> np.ndarray:
+        """The parameter vector of :func:`tether_sim.core.integrators.beads_radau.integrate_arc` per unit density."""
+        wy, wz_amp, u_off = self.wind
+        return np.array([self.radius_m, self.mass_sub_kg / self.masses_kg[-1], self.rest0_m, self.ea_n, self.zeta,
+                         self.omega_rad_s, self.drag_scale_m_per_rho, self.tether_drag_per_rho, wy, wz_amp, u_off,
+                         a, la, lb, total_a])
 
     def rest_lengths(self, total_m: float) -> np.ndarray:
         """Rest length of every segment for a whole tether of ``total_m`` (the reel takes up the first), m."""
@@ -295,6 +330,55 @@ class BeadModel:
         # the reel pays out at the main body: every bead moves outward with l'
         vel = s[:, None] * (d_theta * theta_p + d_phi * phi_p) + length_p * rhat
         return np.concatenate([pos.ravel(), vel.ravel(), [0.0]])
+
+    def bowed_state(self, y: np.ndarray, psi: float, rho_kg_m3: float, kappa: float, rest_rate: float,
+                    tol: float = 1e-12, max_iter: int = 50) -> np.ndarray:
+        """``y`` with the beads moved to their quasi-static equilibrium about the same chord: a bowed start.
+
+        The chord's direction and every velocity stay those of ``y`` (the rigid model's start); the positions
+        of beads 1..N-1 and the subsatellite's distance along the chord solve (B1) with zero acceleration
+        (the subsatellite's along the chord only) under the gravity, the tensions and the drag at ``psi``
+        (density ``rho_kg_m3``, inverse scale height ``kappa``), by Newton on the position block of the
+        Jacobian (drag left out of it: the iteration converges linearly at the small ratio of the drag slope
+        to the tension stiffness).  A straight start is not in equilibrium under a distributed drag: it
+        would excite the transverse string modes (n pi / l sqrt(T / lambda), tens of omega), whose undamped
+        ringing the integrator would have to follow for the whole run; letting the subsatellite's distance
+        follow the bow keeps the tension (the axial modes) at rest too.  Stops when the largest acceleration
+        falls below ``tol`` times the gravity-gradient scale 3 l (rad^-2 m).
+        """
+        n = self.n
+        if n < 2:
+            return y.copy()
+        y = y.copy()
+        total = float(np.sum(self.rest_lengths(self.rest0_m * n)))
+        rest = self.rest_lengths(total)
+        damp = self.damping(rest)
+        inv_m = 1.0 / self.masses_kg
+        wy, wz_amp, u_off = self.wind
+        out = np.empty(6 * n + 1)
+        jac = np.empty((6 * n + 1, 6 * n + 1))
+        inner = np.arange(3 * (n - 1))
+        sub = np.arange(3 * (n - 1), 3 * n)
+        u = y[sub] / np.linalg.norm(y[sub])
+        scale = 3.0 * total
+        k = 3 * (n - 1)
+        mat = np.empty((k + 1, k + 1))
+        for _ in range(max_iter):
+            _rhs(psi, y, n, self.radius_m, inv_m, self.mass_sub_kg / self.masses_kg[-1], rest, rest_rate, self.ea_n,
+                 damp, self.omega_rad_s, self.drag_scale_m_per_rho * rho_kg_m3, self.tether_drag_per_rho * rho_kg_m3,
+                 kappa, wy, wz_amp, u_off, self.hill, out)
+            res = np.concatenate([out[3 * n + inner], [u @ out[3 * n + sub]]])
+            if np.max(np.abs(res)) < tol * scale:
+                break
+            _jac(y, n, self.radius_m, inv_m, rest, rest_rate, self.ea_n, damp, self.omega_rad_s, self.hill, jac)
+            mat[:k, :k] = jac[np.ix_(3 * n + inner, inner)]
+            mat[:k, k] = jac[np.ix_(3 * n + inner, sub)] @ u
+            mat[k, :k] = u @ jac[np.ix_(3 * n + sub, inner)]
+            mat[k, k] = u @ jac[np.ix_(3 * n + sub, sub)] @ u
+            dx = np.linalg.solve(mat, res)
+            y[inner] -= dx[:k]
+            y[sub] -= dx[k] * u
+        return y
 
     def sparsity(self) -> Any:
         """The Jacobian's pattern: bead j's acceleration depends on beads j-1, j, j+1 (positions and rates)."""
@@ -354,6 +438,10 @@ class BeadRun:
     slack_samples: int
     """Samples with at least one slack segment."""
     rhs_calls: int
+    steps: int = 0
+    """Accepted steps of the compiled integrator (0 for scipy's)."""
+    rejected: int = 0
+    """Rejected steps (error or Newton) of the compiled integrator."""
 
 
 def _rigid_tension_n(sim: Any, la: float, lb: float) -> float:
@@ -425,12 +513,25 @@ def _tensions(model: BeadModel, states: np.ndarray, rest_totals: list[float]) ->
     return ten, slack
 
 
-def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
+METHODS = ("radau", "scipy")
+"""Integrators of :func:`integrate`: the compiled Radau IIA of :mod:`tether_sim.core.integrators.beads_radau`
+(the run's), scipy's Radau with the same analytic Jacobian (sparse LU; the independent reference)."""
+
+MAX_STEPS_PER_ARC = 5_000_000
+"""Steps one arc may take before the compiled integrator gives up."""
+
+
+def integrate(model: BeadModel, sim: Any, max_events: int = 10000, rtol: float = RTOL, atol_m: float = ATOL_M,
+              method: str = "radau", start: str = "bowed") -> BeadRun:
     """Integrate (B1)-(B2) over the run of ``sim`` arc by arc (between its switches), sampling at step ends.
 
     The density inside an arc interpolates the step densities of the library's rule (the value at each
-    step's midpoint) linearly: on the paper's two-level arcs it is the arc's constant level.
+    step's midpoint) linearly: on the paper's two-level arcs it is the arc's constant level.  ``method``:
+    one of :data:`METHODS`; ``start``: ``bowed`` (the inner beads in quasi-static equilibrium, see
+    :meth:`BeadModel.bowed_state`) or ``straight`` (:meth:`BeadModel.initial_state`).
     """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, not {method!r}")
     n = model.n
     pa, pb = sim.schedule.intervals()
     mids = 0.5 * (pa + pb)
@@ -441,6 +542,12 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
     total = sim.length_start_m
     y = model.initial_state(sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start, total,
                             la0 + lb0 * total, _rigid_tension_n(sim, la0, lb0))
+    if start == "bowed":
+        first = (mids > edges[0]) & (mids < edges[1])
+        y = model.bowed_state(y, sim.psi_start, float(rho_steps[first][0]), float(kappa_steps[first][0]),
+                              la0 + lb0 * total)
+    elif start != "straight":
+        raise ValueError(f"start must be bowed or straight, not {start!r}")
     out_psi = [sim.psi_start]
     out_y = [y.copy()]
     out_rest = [total]
@@ -449,38 +556,77 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
     theta_prev = chord(y, n)[0]
     buf = np.empty(6 * n + 1)
     jbuf = np.empty((6 * n + 1, 6 * n + 1))
+    h = 1e-4
+    stats = np.zeros(4, dtype=np.int64)
     for a, b in zip(edges[:-1], edges[1:]):
         la, lb = sim.law_coefficients(a)
         total_a = total
         inside = (mids > a) & (mids < b)
-        arc = _Arc(model, a, la, lb, total_a, mids[inside], rho_steps[inside], kappa_steps[inside], buf, jbuf)
         t_eval = pb[(pb > a + 1e-12) & (pb <= b + 1e-12)]
-        sol = solve_ivp(arc.fun, (a, b), y, method="Radau", t_eval=t_eval, events=arc.radial, rtol=RTOL,
-                        atol=ATOL_M, jac=arc.jac)
-        calls += arc.calls
-        if sol.status != 0:
-            from tether_sim.core.results import IntegrationError
-            raise IntegrationError(f"the bead tether's integration failed at Psi = {sol.t[-1]:.6g}: {sol.message}")
-        for te, ye in zip(sol.t_events[0], sol.y_events[0]):
+        if method == "scipy":
+            arc = _Arc(model, a, la, lb, total_a, mids[inside], rho_steps[inside], kappa_steps[inside], buf, jbuf)
+            sol = solve_ivp(arc.fun, (a, b), y, method="Radau", t_eval=t_eval, events=arc.radial, rtol=rtol,
+                            atol=atol_m, jac=arc.jac)
+            calls += arc.calls
+            if sol.status != 0:
+                _fail(float(sol.t[-1]), str(sol.message))
+            ev_t, ev_y, ts, ys = list(sol.t_events[0]), list(sol.y_events[0]), sol.t, sol.y.T
+        else:
+            ts, ys, ev_t, ev_y, h = _radau_arc(model, y, a, b, t_eval, h, la, lb, total_a, mids[inside],
+                                               rho_steps[inside], kappa_steps[inside], rtol, atol_m, stats)
+        for te, ye in zip(ev_t, ev_y):
             th, thp = chord(ye, n)[:2]
             th = theta_prev + math.remainder(th - theta_prev, 2.0 * math.pi)
             target = 0.5 * math.pi + math.pi * round((th - 0.5 * math.pi) / math.pi)
             if len(crossings) < max_events:
                 crossings.append((float(te), target, thp))
-        for k in range(sol.t.size):
-            t = float(sol.t[k])
+        for k in range(len(ts)):
+            t = float(ts[k])
             out_psi.append(t)
-            out_y.append(sol.y[:, k].copy())
+            out_y.append(ys[k].copy())
             out_rest.append(_rest_total(total_a, la, lb, t, a))
-            th = chord(sol.y[:, k], n)[0]
+            th = chord(ys[k], n)[0]
             theta_prev = theta_prev + math.remainder(th - theta_prev, 2.0 * math.pi)
-        y = sol.y[:, -1].copy()
+        y = np.array(ys[-1], dtype=float)
         total = _rest_total(total_a, la, lb, b, a)
+    if method == "radau":
+        calls = int(stats[2])
     states = np.array(out_y)
     chords = np.array([chord(st, n) for st in states])
     chords[:, 0] = np.unwrap(chords[:, 0])
     ten, slack = _tensions(model, states, out_rest)
-    return BeadRun(np.array(out_psi), chords, ten, states, np.array(out_rest), crossings, slack, calls)
+    run = BeadRun(np.array(out_psi), chords, ten, states, np.array(out_rest), crossings, slack, calls)
+    run.steps, run.rejected = int(stats[0]), int(stats[1])
+    return run
+
+
+def _fail(psi: float, why: str) -> None:
+    from tether_sim.core.results import IntegrationError
+    raise IntegrationError(f"the bead tether's integration failed at Psi = {psi:.6g}: {why}")
+
+
+def _radau_arc(model: BeadModel, y: np.ndarray, a: float, b: float, t_eval: np.ndarray, h: float, la: float,
+               lb: float, total_a: float, xp: np.ndarray, rp: np.ndarray, kp: np.ndarray, rtol: float, atol: float,
+               stats: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """One arc by :func:`tether_sim.core.integrators.beads_radau.integrate_arc`: (t, y at t, events, step)."""
+    from tether_sim.core.integrators import beads_radau
+
+    t_eval = np.ascontiguousarray(t_eval, dtype=float)
+    if t_eval.size == 0 or t_eval[-1] < b - 1e-12:
+        t_eval = np.append(t_eval, b)
+    dim = 6 * model.n + 1
+    out_y = np.empty((t_eval.size, dim))
+    ev_t = np.empty(1000)
+    ev_y = np.empty((1000, dim))
+    status, h_last, n_ev = beads_radau.integrate_arc(
+        np.ascontiguousarray(y, dtype=float), a, b, t_eval, h, model.n, model.arc_parameters(a, la, lb, total_a),
+        1.0 / model.masses_kg, model.reduced_masses(), np.ascontiguousarray(xp), np.ascontiguousarray(rp),
+        np.ascontiguousarray(kp), model.hill, rtol, atol, MAX_STEPS_PER_ARC, out_y, ev_t, ev_y, stats)
+    if status != beads_radau.STATUS_OK:
+        why = "step size too small" if status == beads_radau.STATUS_STEP_TOO_SMALL else "too many steps"
+        _fail(a, why)
+    k = min(n_ev, ev_t.size)
+    return t_eval, out_y, ev_t[:k], ev_y[:k], h_last
 
 
 def segment_lengths(y: np.ndarray, n: int) -> np.ndarray:

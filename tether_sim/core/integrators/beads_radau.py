@@ -1,0 +1,414 @@
+"""Radau IIA (order 5) for the bead tether (B1)-(B2), compiled, with Newton on its block-tridiagonal Jacobian.
+
+The state is y = (r, v, W): bead positions and velocities (3 n each, m and m/rad) and the damping work W
+(J).  Each step solves the 3-stage collocation system of :mod:`tether_sim.core.integrators.radau_tableau`
+by simplified Newton in the eigenbasis of the stage matrix (Hairer & Wanner II, IV.8): one real and one
+complex linear system of the form (mu / h - J) dz = f per iteration.  With J = [[0, I], [Kp, Kv]]
+(Kp, Kv the position and rate derivatives of the accelerations, block tridiagonal with 3 x 3 blocks since
+a bead feels its neighbours only) the velocity part eliminates,
+
+    (a^2 I - a Kv - Kp) dr = f_v + (a I - Kv) f_r,   dv = a dr - f_r,   a = mu / h,
+
+a block-tridiagonal system of 3 n unknowns solved by block elimination (Thomas) in O(n).  W enters no
+right-hand side: its stages are the quadrature h A P(Y) of the dashpot power.  The error estimate, the
+step-size control (predictive, Gustafsson) and the dense output (the collocation polynomial: samples and
+the chord's horizontal crossings, where the subsatellite's radial coordinate is 0) are those of RADAU5.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from tether_sim.core.beads import _jac_blocks, _rhs
+from tether_sim.core.integrators import radau_tableau as rt
+
+__all__ = ["integrate_arc", "PAR_SIZE", "STATUS_OK", "STATUS_STEP_TOO_SMALL", "STATUS_MAX_STEPS"]
+
+STATUS_OK = 0
+STATUS_STEP_TOO_SMALL = 1
+STATUS_MAX_STEPS = 2
+
+PAR_SIZE = 15
+"""Length of the arc's parameter vector ``par`` (see :func:`integrate_arc`)."""
+
+_C = rt.C
+_A = rt.A
+_E = rt.E
+_T = rt.T
+_TI = rt.TI
+_P = rt.P
+_MU_REAL = rt.MU_REAL
+_MU_COMPLEX = rt.MU_COMPLEX
+_NEWTON_MAXITER = rt.NEWTON_MAXITER
+_MIN_FACTOR = rt.MIN_FACTOR
+_MAX_FACTOR = rt.MAX_FACTOR
+_SAFETY = rt.SAFETY
+_EPS = 2.220446049250313e-16
+
+
+@njit(cache=True)
+def _rest_and_damping(t: float, n: int, par: np.ndarray, mu: np.ndarray, rest: np.ndarray,
+                      damp: np.ndarray) -> float:
+    """Rest lengths and dashpot constants of every segment at ``t`` (the reel on the first); returns L_1'."""
+    rest0, ea, zeta, a0, la, lb, total_a = par[2], par[3], par[4], par[11], par[12], par[13], par[14]
+    if lb != 0.0:
+        tot = total_a * math.exp(lb * (t - a0))
+        rate = lb * tot
+    else:
+        tot = total_a + la * (t - a0)
+        rate = la
+    for j in range(n):
+        rest[j] = rest0
+    rest[0] = tot - (n - 1) * rest0
+    for j in range(n):
+        damp[j] = 2.0 * zeta * math.sqrt(ea / rest[j] * mu[j])
+    return rate
+
+
+@njit(cache=True)
+def _fun(t: float, y: np.ndarray, n: int, par: np.ndarray, inv_m: np.ndarray, mu: np.ndarray, xp: np.ndarray,
+         rp: np.ndarray, kp: np.ndarray, hill: bool, rest: np.ndarray, damp: np.ndarray, out: np.ndarray) -> None:
+    """dy/dPsi at ``t``: the density and kappa interpolated linearly between the step midpoints ``xp``."""
+    rate = _rest_and_damping(t, n, par, mu, rest, damp)
+    r = np.interp(t, xp, rp)
+    kappa = np.interp(t, xp, kp)
+    _rhs(t, y, n, par[0], inv_m, par[1], rest, rate, par[3], damp, par[5], par[6] * r, par[7] * r, kappa,
+         par[8], par[9], par[10], hill, out)
+
+
+@njit(cache=True)
+def _inv3(g: np.ndarray, out: np.ndarray) -> None:
+    """Inverse of the 3 x 3 matrix ``g`` (adjugate over determinant)."""
+    c00 = g[1, 1] * g[2, 2] - g[1, 2] * g[2, 1]
+    c01 = g[1, 2] * g[2, 0] - g[1, 0] * g[2, 2]
+    c02 = g[1, 0] * g[2, 1] - g[1, 1] * g[2, 0]
+    det = g[0, 0] * c00 + g[0, 1] * c01 + g[0, 2] * c02
+    inv = 1.0 / det
+    out[0, 0] = c00 * inv
+    out[1, 0] = c01 * inv
+    out[2, 0] = c02 * inv
+    out[0, 1] = (g[0, 2] * g[2, 1] - g[0, 1] * g[2, 2]) * inv
+    out[1, 1] = (g[0, 0] * g[2, 2] - g[0, 2] * g[2, 0]) * inv
+    out[2, 1] = (g[0, 1] * g[2, 0] - g[0, 0] * g[2, 1]) * inv
+    out[0, 2] = (g[0, 1] * g[1, 2] - g[0, 2] * g[1, 1]) * inv
+    out[1, 2] = (g[0, 2] * g[1, 0] - g[0, 0] * g[1, 2]) * inv
+    out[2, 2] = (g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]) * inv
+
+
+@njit(cache=True)
+def _factor(a: complex, n: int, kpb: np.ndarray, kvb: np.ndarray, ginv: np.ndarray, ev: np.ndarray,
+            sl: np.ndarray) -> None:
+    """Block elimination of S = a^2 I - a Kv - Kp: ``ginv`` the inverted pivots, ``ev`` = G_j^-1 U_j, ``sl`` L_j."""
+    g = np.empty((3, 3), dtype=np.complex128)
+    su = np.empty((3, 3), dtype=np.complex128)
+    for j in range(n):
+        for r in range(3):
+            for c in range(3):
+                g[r, c] = -a * kvb[j, 1, r, c] - kpb[j, 1, r, c]
+                sl[j, r, c] = -a * kvb[j, 0, r, c] - kpb[j, 0, r, c]
+            g[r, r] += a * a
+        if j > 0:
+            for r in range(3):
+                for c in range(3):
+                    acc = 0.0j
+                    for k in range(3):
+                        acc += sl[j, r, k] * ev[j - 1, k, c]
+                    g[r, c] -= acc
+        _inv3(g, ginv[j])
+        if j < n - 1:
+            for r in range(3):
+                for c in range(3):
+                    su[r, c] = -a * kvb[j, 2, r, c] - kpb[j, 2, r, c]
+            for r in range(3):
+                for c in range(3):
+                    acc = 0.0j
+                    for k in range(3):
+                        acc += ginv[j, r, k] * su[k, c]
+                    ev[j, r, c] = acc
+
+
+@njit(cache=True)
+def _solve(a: complex, n: int, kvb: np.ndarray, ginv: np.ndarray, ev: np.ndarray, sl: np.ndarray,
+           f: np.ndarray, out: np.ndarray) -> None:
+    """(a I - J) out = f for the 6 n positions and velocities (``f``, ``out`` complex)."""
+    m = 3 * n
+    b = np.empty(m, dtype=np.complex128)
+    w = np.empty(3, dtype=np.complex128)
+    for j in range(n):
+        for r in range(3):
+            acc = f[m + 3 * j + r] + a * f[3 * j + r]
+            for k in range(3):
+                c = j - 1 + k
+                if c < 0 or c >= n:
+                    continue
+                for q in range(3):
+                    acc -= kvb[j, k, r, q] * f[3 * c + q]
+            b[3 * j + r] = acc
+    for j in range(n):  # forward: w_j = G_j^-1 (b_j - L_j w_{j-1})
+        for r in range(3):
+            acc = b[3 * j + r]
+            if j > 0:
+                for q in range(3):
+                    acc -= sl[j, r, q] * out[3 * (j - 1) + q]
+            w[r] = acc
+        for r in range(3):
+            out[3 * j + r] = ginv[j, r, 0] * w[0] + ginv[j, r, 1] * w[1] + ginv[j, r, 2] * w[2]
+    for j in range(n - 2, -1, -1):  # back: x_j = w_j - E_j x_{j+1}
+        for r in range(3):
+            acc = 0.0j
+            for q in range(3):
+                acc += ev[j, r, q] * out[3 * (j + 1) + q]
+            w[r] = acc
+        for r in range(3):
+            out[3 * j + r] -= w[r]
+    for i in range(m):
+        out[m + i] = a * out[i] - f[i]
+
+
+@njit(cache=True)
+def _norm(v: np.ndarray, scale: np.ndarray, m: int) -> float:
+    acc = 0.0
+    for i in range(m):
+        q = v[i] / scale[i]
+        acc += q * q
+    return math.sqrt(acc / m)
+
+
+@njit(cache=True)
+def _dense(y: np.ndarray, q: np.ndarray, x: float, out: np.ndarray) -> None:
+    """The collocation polynomial y + Q (x, x^2, x^3) of a step at fraction ``x``."""
+    x2 = x * x
+    x3 = x2 * x
+    for i in range(y.size):
+        out[i] = y[i] + q[i, 0] * x + q[i, 1] * x2 + q[i, 2] * x3
+
+
+@njit(cache=True)
+def integrate_arc(y0: np.ndarray, t0: float, t1: float, t_eval: np.ndarray, h0: float, n: int, par: np.ndarray,
+                  inv_m: np.ndarray, mu: np.ndarray, xp: np.ndarray, rp: np.ndarray, kp: np.ndarray, hill: bool,
+                  rtol: float, atol: float, max_steps: int, out_y: np.ndarray, ev_t: np.ndarray,
+                  ev_y: np.ndarray, stats: np.ndarray) -> tuple[int, float, int]:
+    """Integrate (B1)-(B2) from ``t0`` to ``t1``; returns (status, the last accepted step, events found).
+
+    ``par``: R, m / m_N, L_0, EA, zeta, omega, C_D A R^2 / 2m, C_Dt d R^2 / 2, the wind (w_y, w_z amplitude,
+    its phase), the arc's start, the length law (l' = la + lb l) and the tether's rest length at the start.
+    ``out_y[k]`` receives y at ``t_eval[k]`` (in (t0, t1]); ``ev_t``/``ev_y`` the crossings (up to their
+    size); ``stats`` accumulates steps, rejected steps, right-hand sides and factorisations.
+    """
+    dim = 6 * n + 1
+    m = 6 * n
+    y = y0.copy()
+    y_new = np.empty(dim)
+    f0 = np.empty(dim)
+    fst = np.empty((3, dim))
+    z = np.zeros((3, dim))
+    wz = np.zeros((3, m))
+    dwr = np.empty(m, dtype=np.complex128)
+    dwc = np.empty(m, dtype=np.complex128)
+    fr = np.empty(m, dtype=np.complex128)
+    fc = np.empty(m, dtype=np.complex128)
+    ystage = np.empty(dim)
+    scale = np.empty(m)
+    err = np.empty(m)
+    q = np.zeros((dim, 3))
+    q_old = np.zeros((dim, 3))
+    tmp = np.empty(dim)
+    rest = np.empty(n)
+    damp = np.empty(n)
+    kpb = np.empty((n, 3, 3, 3))
+    kvb = np.empty((n, 3, 3, 3))
+    ginv_r = np.empty((n, 3, 3), dtype=np.complex128)
+    ev_r = np.empty((n, 3, 3), dtype=np.complex128)
+    sl_r = np.empty((n, 3, 3), dtype=np.complex128)
+    ginv_c = np.empty((n, 3, 3), dtype=np.complex128)
+    ev_c = np.empty((n, 3, 3), dtype=np.complex128)
+    sl_c = np.empty((n, 3, 3), dtype=np.complex128)
+    newton_tol = max(10.0 * _EPS / rtol, min(0.03, rtol ** 0.5))
+    t = t0
+    h = min(h0, t1 - t0)
+    h_old = -1.0
+    err_old = -1.0
+    have_old = False
+    y_old_step = y.copy()
+    k_eval = 0
+    n_ev = 0
+    i_sub = 3 * n - 3
+    _fun(t, y, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, f0)
+    stats[2] += 1
+    steps = 0
+    while t < t1:
+        if steps >= max_steps:
+            return STATUS_MAX_STEPS, h, n_ev
+        rate = _rest_and_damping(t, n, par, mu, rest, damp)
+        _jac_blocks(y, n, par[0], inv_m, rest, rate, par[3], damp, par[5], hill, kpb, kvb)
+        rejected = False
+        while True:  # attempts of one step
+            if h < 1e-12 * max(1.0, abs(t)):
+                return STATUS_STEP_TOO_SMALL, h, n_ev
+            if t + h > t1 or t1 - (t + h) < 1e-12 * max(1.0, abs(t1)):
+                h = t1 - t
+            ar = _MU_REAL / h
+            ac = _MU_COMPLEX / h
+            _factor(ar + 0.0j, n, kpb, kvb, ginv_r, ev_r, sl_r)
+            _factor(ac, n, kpb, kvb, ginv_c, ev_c, sl_c)
+            stats[3] += 2
+            for i in range(m):
+                scale[i] = atol + abs(y[i]) * rtol
+            # starting guess: the previous step's collocation polynomial, extrapolated
+            if have_old:
+                for s in range(3):
+                    xs = (t + _C[s] * h - (t - h_old)) / h_old
+                    _dense(y_old_step, q_old, xs, tmp)
+                    for i in range(dim):
+                        z[s, i] = tmp[i] - y[i]
+            else:
+                z[:, :] = 0.0
+            for r in range(3):
+                for i in range(m):
+                    wz[r, i] = _TI[r, 0] * z[0, i] + _TI[r, 1] * z[1, i] + _TI[r, 2] * z[2, i]
+            converged = False
+            dw_old = -1.0
+            n_iter = 0
+            for it in range(_NEWTON_MAXITER):
+                n_iter = it + 1
+                for s in range(3):
+                    for i in range(dim):
+                        ystage[i] = y[i] + z[s, i]
+                    _fun(t + _C[s] * h, ystage, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, fst[s])
+                stats[2] += 3
+                finite = True
+                for i in range(m):
+                    a0 = fst[0, i]
+                    a1 = fst[1, i]
+                    a2 = fst[2, i]
+                    if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(a2)):
+                        finite = False
+                    fr[i] = (a0 * _TI[0, 0] + a1 * _TI[0, 1] + a2 * _TI[0, 2]) - ar * wz[0, i]
+                    fc[i] = (a0 * (_TI[1, 0] + 1j * _TI[2, 0]) + a1 * (_TI[1, 1] + 1j * _TI[2, 1])
+                             + a2 * (_TI[1, 2] + 1j * _TI[2, 2])) - ac * (wz[1, i] + 1j * wz[2, i])
+                if not finite:
+                    break
+                _solve(ar + 0.0j, n, kvb, ginv_r, ev_r, sl_r, fr, dwr)
+                _solve(ac, n, kvb, ginv_c, ev_c, sl_c, fc, dwc)
+                acc = 0.0
+                for i in range(m):
+                    d0 = dwr[i].real / scale[i]
+                    d1 = dwc[i].real / scale[i]
+                    d2 = dwc[i].imag / scale[i]
+                    acc += d0 * d0 + d1 * d1 + d2 * d2
+                dw = math.sqrt(acc / (3 * m))
+                rate_n = dw / dw_old if dw_old > 0.0 else -1.0
+                if rate_n >= 0.0 and (rate_n >= 1.0 or
+                                      rate_n ** (_NEWTON_MAXITER - it) / (1.0 - rate_n) * dw > newton_tol):
+                    break
+                for i in range(m):
+                    wz[0, i] += dwr[i].real
+                    wz[1, i] += dwc[i].real
+                    wz[2, i] += dwc[i].imag
+                for s in range(3):
+                    for i in range(m):
+                        z[s, i] = _T[s, 0] * wz[0, i] + _T[s, 1] * wz[1, i] + _T[s, 2] * wz[2, i]
+                if dw == 0.0 or (rate_n >= 0.0 and rate_n / (1.0 - rate_n) * dw < newton_tol):
+                    converged = True
+                    break
+                dw_old = dw
+            if not converged:
+                h *= 0.5
+                rejected = True
+                stats[1] += 1
+                continue
+            if par[4] != 0.0:  # the damping work: quadrature of the dashpot power at the converged stages
+                for s in range(3):
+                    for i in range(dim):
+                        ystage[i] = y[i] + z[s, i]
+                    _fun(t + _C[s] * h, ystage, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, fst[s])
+                stats[2] += 3
+                for s in range(3):
+                    z[s, m] = h * (_A[s, 0] * fst[0, m] + _A[s, 1] * fst[1, m] + _A[s, 2] * fst[2, m])
+            else:
+                z[0, m] = z[1, m] = z[2, m] = 0.0
+            for i in range(dim):
+                y_new[i] = y[i] + z[2, i]
+            for i in range(m):
+                scale[i] = atol + max(abs(y[i]), abs(y_new[i])) * rtol
+                ze = (z[0, i] * _E[0] + z[1, i] * _E[1] + z[2, i] * _E[2]) / h
+                fr[i] = f0[i] + ze
+            _solve(ar + 0.0j, n, kvb, ginv_r, ev_r, sl_r, fr, dwr)
+            for i in range(m):
+                err[i] = dwr[i].real
+            err_norm = _norm(err, scale, m)
+            safety = _SAFETY * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
+            if rejected and err_norm > 1.0:
+                for i in range(m):
+                    ystage[i] = y[i] + err[i]
+                ystage[m] = y[m]
+                _fun(t, ystage, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, tmp)
+                stats[2] += 1
+                for i in range(m):
+                    ze = (z[0, i] * _E[0] + z[1, i] * _E[1] + z[2, i] * _E[2]) / h
+                    fr[i] = tmp[i] + ze
+                _solve(ar + 0.0j, n, kvb, ginv_r, ev_r, sl_r, fr, dwr)
+                for i in range(m):
+                    err[i] = dwr[i].real
+                err_norm = _norm(err, scale, m)
+            if err_norm > 1.0:
+                mult = 1.0
+                if err_old > 0.0 and h_old > 0.0:
+                    mult = h / h_old * (err_old / err_norm) ** 0.25
+                h *= max(_MIN_FACTOR, safety * min(1.0, mult) * err_norm ** -0.25)
+                rejected = True
+                stats[1] += 1
+                continue
+            break
+        # accepted: dense output, samples, crossings
+        for i in range(dim):
+            for c in range(3):
+                q[i, c] = z[0, i] * _P[0, c] + z[1, i] * _P[1, c] + z[2, i] * _P[2, c]
+        t_new = t + h
+        while k_eval < t_eval.size and t_eval[k_eval] <= t_new + 1e-12 * max(1.0, abs(t_new)):
+            if t_eval[k_eval] >= t_new:
+                out_y[k_eval, :] = y_new
+            else:
+                _dense(y, q, (t_eval[k_eval] - t) / h, out_y[k_eval])
+            k_eval += 1
+        g0 = y[i_sub]
+        g1 = y_new[i_sub]
+        if (g0 < 0.0 <= g1 or g0 > 0.0 >= g1) and g0 != 0.0:
+            lo = 0.0
+            hi = 1.0
+            glo = g0
+            for _ in range(80):  # bisection on the collocation polynomial of the subsatellite's x
+                mid = 0.5 * (lo + hi)
+                gm = y[i_sub] + q[i_sub, 0] * mid + q[i_sub, 1] * mid * mid + q[i_sub, 2] * mid * mid * mid
+                if (gm < 0.0) == (glo < 0.0) and gm != 0.0:
+                    lo = mid
+                    glo = gm
+                else:
+                    hi = mid
+                if hi - lo < 1e-15:
+                    break
+            if n_ev < ev_t.size:
+                ev_t[n_ev] = t + hi * h
+                _dense(y, q, hi, ev_y[n_ev])
+            n_ev += 1
+        err_safe = max(err_norm, 1e-10)
+        mult = 1.0
+        if err_old > 0.0 and h_old > 0.0:
+            mult = h / h_old * (err_old / err_safe) ** 0.25
+        factor = min(_MAX_FACTOR, safety * min(1.0, mult) * err_safe ** -0.25)
+        y_old_step = y.copy()
+        q_old[:, :] = q
+        have_old = True
+        h_old = h
+        err_old = err_safe
+        y[:] = y_new
+        t = t_new
+        _fun(t, y, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, f0)
+        stats[2] += 1
+        stats[0] += 1
+        steps += 1
+        h = h * factor
+    return STATUS_OK, h_old, n_ev
