@@ -47,6 +47,10 @@ _MIN_FACTOR = rt.MIN_FACTOR
 _MAX_FACTOR = rt.MAX_FACTOR
 _SAFETY = rt.SAFETY
 _EPS = 2.220446049250313e-16
+_NEWTON_FLOOR = 1e-2
+"""Newton corrections (in units of the error tolerance) accepted when the iteration stalls: the rounding of
+an axial force EA e / L, e = |r_j - r_{j-1}| - L of positions ~1 km, puts a floor under the stage accuracy
+that a tight tolerance (rtol ~1e-10) on the velocities falls below."""
 
 
 @njit(cache=True)
@@ -303,6 +307,8 @@ def integrate_arc(y0: np.ndarray, t0: float, t1: float, t_eval: np.ndarray, h0: 
                 rate_n = dw / dw_old if dw_old > 0.0 else -1.0
                 if rate_n >= 0.0 and (rate_n >= 1.0 or
                                       rate_n ** (_NEWTON_MAXITER - it) / (1.0 - rate_n) * dw > newton_tol):
+                    # stalled: converged if at the rounding floor of the stiff forces, below the tolerance
+                    converged = dw < _NEWTON_FLOOR
                     break
                 for i in range(m):
                     wz[0, i] += dwr[i].real
