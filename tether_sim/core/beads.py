@@ -340,11 +340,12 @@ class BeadModel:
         (the subsatellite's along the chord only) under the gravity, the tensions and the drag at ``psi``
         (density ``rho_kg_m3``, inverse scale height ``kappa``), by Newton on the position block of the
         Jacobian (drag left out of it: the iteration converges linearly at the small ratio of the drag slope
-        to the tension stiffness).  A straight start is not in equilibrium under a distributed drag: it
-        would excite the transverse string modes (n pi / l sqrt(T / lambda), tens of omega), whose undamped
+        to the tension stiffness) until the largest acceleration falls below ``tol`` times the gravity-gradient
+        scale 3 l (rad^-2 m) or stops halving (the best iterate is returned): the rounding of the stiff elastic forces (EA / (L m omega^2)
+        times the spacing of doubles at l, ~1e-3 rad^-2 m for 0.5 mm Dyneema, N = 20) is a floor.
+        A straight start is not in equilibrium under a distributed drag: it would excite the transverse string modes (n pi / l sqrt(T / lambda), tens of omega), whose undamped
         ringing the integrator would have to follow for the whole run; letting the subsatellite's distance
-        follow the bow keeps the tension (the axial modes) at rest too.  Stops when the largest acceleration
-        falls below ``tol`` times the gravity-gradient scale 3 l (rad^-2 m).
+        follow the bow keeps the tension (the axial modes) at rest too.
         """
         n = self.n
         if n < 2:
@@ -363,12 +364,19 @@ class BeadModel:
         scale = 3.0 * total
         k = 3 * (n - 1)
         mat = np.empty((k + 1, k + 1))
+        best, best_y, stalled = math.inf, y, 0
         for _ in range(max_iter):
             _rhs(psi, y, n, self.radius_m, inv_m, self.mass_sub_kg / self.masses_kg[-1], rest, rest_rate, self.ea_n,
                  damp, self.omega_rad_s, self.drag_scale_m_per_rho * rho_kg_m3, self.tether_drag_per_rho * rho_kg_m3,
                  kappa, wy, wz_amp, u_off, self.hill, out)
             res = np.concatenate([out[3 * n + inner], [u @ out[3 * n + sub]]])
-            if np.max(np.abs(res)) < tol * scale:
+            size = float(np.max(np.abs(res)))
+            if size < best:
+                stalled = stalled + 1 if size > 0.5 * best else 0
+                best, best_y = size, y.copy()
+            else:
+                stalled += 1
+            if size < tol * scale or stalled >= 3:
                 break
             _jac(y, n, self.radius_m, inv_m, rest, rest_rate, self.ea_n, damp, self.omega_rad_s, self.hill, jac)
             mat[:k, :k] = jac[np.ix_(3 * n + inner, inner)]
@@ -378,7 +386,7 @@ class BeadModel:
             dx = np.linalg.solve(mat, res)
             y[inner] -= dx[:k]
             y[sub] -= dx[k] * u
-        return y
+        return best_y
 
     def sparsity(self) -> Any:
         """The Jacobian's pattern: bead j's acceleration depends on beads j-1, j, j+1 (positions and rates)."""

@@ -1,0 +1,101 @@
+"""The bead tether's integration (tether_sim.core.beads, core/integrators/beads_radau.py).
+
+References: scipy's Radau on the same equations, the Jacobi integral (B3) and the damping work, the rigid
+model in the stiff light limit, and the static equilibrium of the bowed start.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tether_sim.core import beads
+from tether_sim.core import tether as tt
+from tether_sim.core.simulation import Simulation
+
+
+def _dyneema_sim(n: int, orbits: float, d_m: float = 0.5e-3, **extra: object) -> Simulation:
+    lam, ea = tt.DYNEEMA[d_m]
+    return Simulation.from_scenario("paper_fig4", orbits=orbits, tether_model="beads", tether_segments=n,
+                                    tether_diameter_m=d_m, tether_linear_density_kg_m=lam,
+                                    tether_axial_stiffness_n=ea, tether_drag_coefficient=2.2, **extra)
+
+
+def test_compiled_radau_matches_scipy_radau() -> None:
+    """The compiled Radau IIA and scipy's (sparse LU) agree to 1e-9 rad on the chord, 1e-6 m on the beads."""
+    sim = _dyneema_sim(4, 0.02)
+    m = beads.BeadModel.from_sim(sim)
+    ours = beads.integrate(m, sim, rtol=1e-9, atol_m=1e-6)
+    ref = beads.integrate(m, sim, rtol=1e-9, atol_m=1e-6, method="scipy")
+    assert np.array_equal(ours.psi, ref.psi)
+    assert np.max(np.abs(ours.chord[:, 0] - ref.chord[:, 0])) < 1e-9
+    assert np.max(np.abs(ours.states[:, :12] - ref.states[:, :12])) < 1e-6  # bead positions, m
+    assert ours.steps > 0 and ours.rhs_calls > 0
+
+
+def test_bowed_start_is_the_static_equilibrium_about_the_rigid_chord() -> None:
+    """Inner beads at rest under gravity, tension and drag; the chord keeps the rigid model's start angle."""
+    sim = _dyneema_sim(20, 0.05)
+    m = beads.BeadModel.from_sim(sim)
+    straight = m.initial_state(sim.theta_start, 0.0, 0.0, 0.0, sim.length_start_m, 0.0,
+                               beads._rigid_tension_n(sim, 0.0, 0.0))
+    mid = 0.5 * np.add(*sim.schedule.intervals())[0]
+    rho = float(sim.model.density(mid))
+    bowed = m.bowed_state(straight, sim.psi_start, rho, 0.0, 0.0)
+    assert beads.chord(bowed, 20)[0] == pytest.approx(sim.theta_start, abs=1e-12)
+    out = np.empty(6 * 20 + 1)
+    rest = m.rest_lengths(sim.length_start_m)
+    beads._rhs(sim.psi_start, bowed, 20, m.radius_m, 1.0 / m.masses_kg, m.mass_sub_kg / m.masses_kg[-1], rest, 0.0,
+               m.ea_n, m.damping(rest), m.omega_rad_s, m.drag_scale_m_per_rho * rho, m.tether_drag_per_rho * rho,
+               0.0, *m.wind, False, out)
+    acc = out[60:120].reshape(20, 3)
+    # the rounding floor of the elastic forces: EA / (L m omega^2) times the spacing of doubles at 1 km
+    floor = m.ea_n / m.rest0_m / m.masses_kg[0] / m.omega_rad_s ** 2 * np.spacing(1000.0)
+    assert floor < 1e-2  # rad^-2 m, against the gravity-gradient scale 3 l = 3000 and a tension force of ~1e4
+    assert np.max(np.abs(acc[:-1])) < 3.0 * floor
+    u = bowed[57:60] / np.linalg.norm(bowed[57:60])
+    assert abs(acc[-1] @ u) < 3.0 * floor
+    bow = beads.shape(bowed, 20)[1]
+    assert 2.0 < bow < 20.0  # m: the drag bows a 0.5 mm tether by metres
+    # started bowed, the beads stay near their equilibrium over the first day arc (no transverse ringing);
+    # started straight, they swing through the bow
+    ring = {}
+    for start in ("bowed", "straight"):
+        run = beads.integrate(m, sim, start=start)
+        ring[start] = max(abs(beads.shape(s, 20)[1] - bow) for s in run.states)
+    assert ring["bowed"] < 0.1 * bow < ring["straight"]
+
+
+def _no_drag_sim(n: int, orbits: float, zeta: float, lam: float, ea: float) -> Simulation:
+    return Simulation.from_scenario("paper_fig4", tether_model="beads", tether_segments=n,
+                                    tether_linear_density_kg_m=lam, tether_axial_stiffness_n=ea,
+                                    tether_damping_ratio=zeta, rho_day_kg_m3=0.0, rho_night_kg_m3=0.0,
+                                    initial_theta_deg=20.0, orbits=orbits)
+
+
+def _jacobi(m: beads.BeadModel, run: beads.BeadRun) -> np.ndarray:
+    rest = m.rest_lengths(1000.0)
+    return np.array([beads.jacobi(m, s, rest) for s in run.states])
+
+
+def test_jacobi_integral_conserved() -> None:
+    """(B3), no drag, damping or reel, 1 mm Dyneema N = 20, 1 orbit: constant to 1e-10 relative.
+
+    (benchmarks/bench_beads.py checks 1e-9 over 10 orbits.)
+    """
+    sim = _no_drag_sim(20, 1.0, 0.0, *tt.DYNEEMA[1e-3])
+    m = beads.BeadModel.from_sim(sim)
+    run = beads.integrate(m, sim, rtol=1e-10, atol_m=1e-6)
+    js = _jacobi(m, run)
+    assert np.max(np.abs(js - js[0])) < 1e-10 * np.max(np.abs(js))
+
+
+def test_damping_work_is_the_jacobi_loss() -> None:
+    """With dashpots the Jacobi integral falls by the integrated dashpot power, to 1e-10 of J (1e-5 of the loss)."""
+    sim = _no_drag_sim(4, 1.0, 0.5, 5e-3, 200.0)
+    m = beads.BeadModel.from_sim(sim)
+    run = beads.integrate(m, sim, rtol=1e-10, atol_m=1e-6)
+    js = _jacobi(m, run)
+    work = run.states[:, -1]
+    assert work[-1] > 1e-7 * np.max(np.abs(js))  # the dashpots take a measurable share
+    assert np.max(np.abs(js - js[0] + work)) < 1e-10 * np.max(np.abs(js))
