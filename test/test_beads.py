@@ -99,3 +99,31 @@ def test_damping_work_is_the_jacobi_loss() -> None:
     work = run.states[:, -1]
     assert work[-1] > 1e-7 * np.max(np.abs(js))  # the dashpots take a measurable share
     assert np.max(np.abs(js - js[0] + work)) < 1e-10 * np.max(np.abs(js))
+
+
+@pytest.mark.slow
+def test_stiff_light_limit_is_the_rigid_model() -> None:
+    """EA = 1e6 N, lambda = 1e-6 kg/m, N = 4, Hill gravity: theta within 1e-4 rad of the rigid model over 3 orbits.
+
+    The paper's case sits at its resonance, so differences grow over the orbits; the rigid reference carries
+    the same tether mass (its inertia ratio k_I).  benchmarks/bench_beads.py prints the table in N and EA.
+    """
+    orbits = 3.0
+    rigid = Simulation.from_scenario("paper_fig4", orbits=orbits, tether_linear_density_kg_m=1e-6).run()
+    sim = Simulation.from_scenario("paper_fig4", orbits=orbits, tether_model="beads", tether_segments=4,
+                                   tether_linear_density_kg_m=1e-6, tether_axial_stiffness_n=1e6)
+    run = beads.integrate(beads.BeadModel.from_sim(sim, hill=True), sim)
+    theta = np.interp(rigid.psi, run.psi, run.chord[:, 0])
+    assert np.max(np.abs(theta - rigid.theta)) < 1e-4
+    assert np.ptp(rigid.theta) > 0.5  # the libration grows: the comparison covers the resonance
+
+
+def test_simulation_run_reports_the_chord_and_the_shape() -> None:
+    """Simulation.run on beads: the chord starts at the rigid start angle; the shape and the bow in ``final``."""
+    sim = _dyneema_sim(20, 0.2)
+    res = sim.run()
+    assert res.theta[0] == pytest.approx(sim.theta_start, abs=1e-12)
+    assert res.length_m[0] == pytest.approx(1000.0, rel=1e-4)  # stretched by T L / EA
+    assert res.tether_shape_m is not None and res.tether_shape_m.shape == (21, 3)
+    assert np.allclose(res.tether_shape_m[0], 0.0)
+    assert 2.0 < (res.max_bow_m or 0.0) < 50.0

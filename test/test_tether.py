@@ -209,30 +209,3 @@ def test_bead_axial_mode() -> None:
         beta -= (beta * math.tan(beta) - ratio) / (math.tan(beta) + beta / math.cos(beta) ** 2)
     expect = beta / 1000.0 * math.sqrt(ea / lam) / m.omega_rad_s
     assert _x_frequencies(jac, n)[0] == pytest.approx(expect, rel=0.01)
-
-
-def _short_bead_run(zeta: float) -> tuple[beads.BeadModel, beads.BeadRun]:
-    sim = Simulation.from_scenario("paper_fig4", tether_model="beads", tether_segments=4,
-                                   tether_linear_density_kg_m=5e-3, tether_axial_stiffness_n=200.0,
-                                   tether_damping_ratio=zeta, rho_day_kg_m3=0.0, rho_night_kg_m3=0.0,
-                                   initial_theta_deg=20.0, orbits=0.25)
-    m = beads.BeadModel.from_sim(sim)
-    return m, beads.integrate(m, sim)
-
-
-def test_bead_jacobi_integral() -> None:
-    """(B3) without drag and damping: conserved over the run (to the integrator's tolerance)."""
-    m, run = _short_bead_run(0.0)
-    rest = m.rest_lengths(1000.0)
-    js = np.array([m.jacobi(s, rest) for s in run.states])
-    scale = np.max(np.abs(js))
-    assert np.max(np.abs(js - js[0])) / scale < 1e-7
-
-
-def test_bead_damping_work_is_the_jacobi_loss() -> None:
-    m, run = _short_bead_run(0.5)
-    rest = m.rest_lengths(1000.0)
-    js = np.array([m.jacobi(s, rest) for s in run.states])
-    work = run.states[:, -1]
-    assert work[-1] > 0.0  # the energy the dashpots took
-    assert np.max(np.abs(js - js[0] + work)) < 1e-6 * np.max(np.abs(js))

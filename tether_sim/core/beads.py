@@ -37,10 +37,16 @@ is conserved; with damping dJ/dt is minus the dashpot power, whose integral
 the run carries as an extra state (``damping_work_j``).
 
 Stiffness: the axial modes of a 20-segment Dyneema tether are ~1e5 times
-faster than the libration, so the run uses scipy's Radau IIA (implicit,
-L-stable, order 5) with a finite-difference Jacobian of the banded sparsity
-(each bead couples to its neighbours only): its steps follow the libration
-and the bow, not the axial period.  theta, phi and l reported are those of
+faster than the libration, so the run uses Radau IIA (implicit, L-stable,
+order 5), compiled for this system in
+:mod:`tether_sim.core.integrators.beads_radau`: Newton on the analytic,
+block-tridiagonal Jacobian (each bead couples to its neighbours only) costs
+O(N) per iteration, and the steps follow the libration and the bow, not the
+axial period.  The run starts bowed (:meth:`BeadModel.bowed_state`: the beads
+in quasi-static equilibrium under the initial drag about the rigid model's
+chord), so the transverse string modes start at rest instead of ringing
+through the run.  scipy's Radau on the same equations (``method="scipy"``)
+is the independent reference.  theta, phi and l reported are those of
 the chord from the main body to the subsatellite.
 """
 

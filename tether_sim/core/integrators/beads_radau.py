@@ -135,22 +135,27 @@ def _factor(a: complex, n: int, kpb: np.ndarray, kvb: np.ndarray, ginv: np.ndarr
 
 
 @njit(cache=True)
+def _reduced_rhs(a: complex, n: int, kvb: np.ndarray, f: np.ndarray, b: np.ndarray) -> None:
+    """b = f_v + (a I - Kv) f_r: the right-hand side of the position system."""
+    m = 3 * n
+    for j in range(n):
+        for r in range(3):
+            acc = f[m + 3 * j + r] + a * f[3 * j + r]
+            for k in range(max(0, 1 - j), min(3, n + 1 - j)):
+                c = j - 1 + k
+                for q in range(3):
+                    acc -= kvb[j, k, r, q] * f[3 * c + q]
+            b[3 * j + r] = acc
+
+
+@njit(cache=True)
 def _solve(a: complex, n: int, kvb: np.ndarray, ginv: np.ndarray, ev: np.ndarray, sl: np.ndarray,
            f: np.ndarray, out: np.ndarray) -> None:
     """(a I - J) out = f for the 6 n positions and velocities (``f``, ``out`` complex)."""
     m = 3 * n
     b = np.empty(m, dtype=np.complex128)
     w = np.empty(3, dtype=np.complex128)
-    for j in range(n):
-        for r in range(3):
-            acc = f[m + 3 * j + r] + a * f[3 * j + r]
-            for k in range(3):
-                c = j - 1 + k
-                if c < 0 or c >= n:
-                    continue
-                for q in range(3):
-                    acc -= kvb[j, k, r, q] * f[3 * c + q]
-            b[3 * j + r] = acc
+    _reduced_rhs(a, n, kvb, f, b)
     for j in range(n):  # forward: w_j = G_j^-1 (b_j - L_j w_{j-1})
         for r in range(3):
             acc = b[3 * j + r]
@@ -162,10 +167,7 @@ def _solve(a: complex, n: int, kvb: np.ndarray, ginv: np.ndarray, ev: np.ndarray
             out[3 * j + r] = ginv[j, r, 0] * w[0] + ginv[j, r, 1] * w[1] + ginv[j, r, 2] * w[2]
     for j in range(n - 2, -1, -1):  # back: x_j = w_j - E_j x_{j+1}
         for r in range(3):
-            acc = 0.0j
-            for q in range(3):
-                acc += ev[j, r, q] * out[3 * (j + 1) + q]
-            w[r] = acc
+            w[r] = ev[j, r, 0] * out[3 * j + 3] + ev[j, r, 1] * out[3 * j + 4] + ev[j, r, 2] * out[3 * j + 5]
         for r in range(3):
             out[3 * j + r] -= w[r]
     for i in range(m):
@@ -191,6 +193,208 @@ def _dense(y: np.ndarray, q: np.ndarray, x: float, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def _transformed_residuals(fst: np.ndarray, wz: np.ndarray, ar: float, ac: complex, m: int, fr: np.ndarray,
+                           fc: np.ndarray) -> bool:
+    """The Newton right-hand sides in the eigenbasis of A (TI F - mu W); False if a stage is not finite."""
+    finite = True
+    tc0 = _TI[1, 0] + 1j * _TI[2, 0]
+    tc1 = _TI[1, 1] + 1j * _TI[2, 1]
+    tc2 = _TI[1, 2] + 1j * _TI[2, 2]
+    for i in range(m):
+        a0 = fst[0, i]
+        a1 = fst[1, i]
+        a2 = fst[2, i]
+        if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(a2)):
+            finite = False
+        fr[i] = (a0 * _TI[0, 0] + a1 * _TI[0, 1] + a2 * _TI[0, 2]) - ar * wz[0, i]
+        fc[i] = (a0 * tc0 + a1 * tc1 + a2 * tc2) - ac * (wz[1, i] + 1j * wz[2, i])
+    return finite
+
+
+@njit(cache=True)
+def _newton(t: float, h: float, y: np.ndarray, z: np.ndarray, n: int, par: np.ndarray, inv_m: np.ndarray,
+            mu: np.ndarray, xp: np.ndarray, rp: np.ndarray, kp: np.ndarray, hill: bool, kvb: np.ndarray,
+            lu_r: tuple[np.ndarray, np.ndarray, np.ndarray], lu_c: tuple[np.ndarray, np.ndarray, np.ndarray],
+            scale: np.ndarray, newton_tol: float, fst: np.ndarray, rest: np.ndarray, damp: np.ndarray,
+            stats: np.ndarray) -> tuple[bool, int]:
+    """Simplified Newton on the collocation system from the guess ``z`` (updated): (converged, iterations)."""
+    dim = 6 * n + 1
+    m = 6 * n
+    ar = _MU_REAL / h
+    ac = _MU_COMPLEX / h
+    wz = np.empty((3, m))
+    for r in range(3):
+        for i in range(m):
+            wz[r, i] = _TI[r, 0] * z[0, i] + _TI[r, 1] * z[1, i] + _TI[r, 2] * z[2, i]
+    ystage = np.empty(dim)
+    fr = np.empty(m, dtype=np.complex128)
+    fc = np.empty(m, dtype=np.complex128)
+    dwr = np.empty(m, dtype=np.complex128)
+    dwc = np.empty(m, dtype=np.complex128)
+    dw_old = -1.0
+    for it in range(_NEWTON_MAXITER):
+        for s in range(3):
+            for i in range(dim):
+                ystage[i] = y[i] + z[s, i]
+            _fun(t + _C[s] * h, ystage, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, fst[s])
+        stats[2] += 3
+        if not _transformed_residuals(fst, wz, ar, ac, m, fr, fc):
+            return False, it + 1
+        _solve(ar + 0.0j, n, kvb, lu_r[0], lu_r[1], lu_r[2], fr, dwr)
+        _solve(ac, n, kvb, lu_c[0], lu_c[1], lu_c[2], fc, dwc)
+        acc = 0.0
+        for i in range(m):
+            d0 = dwr[i].real / scale[i]
+            d1 = dwc[i].real / scale[i]
+            d2 = dwc[i].imag / scale[i]
+            acc += d0 * d0 + d1 * d1 + d2 * d2
+        dw = math.sqrt(acc / (3 * m))
+        rate = dw / dw_old if dw_old > 0.0 else -1.0
+        if rate >= 0.0 and (rate >= 1.0 or rate ** (_NEWTON_MAXITER - it) / (1.0 - rate) * dw > newton_tol):
+            # stalled: converged if at the rounding floor of the stiff forces, below the tolerance
+            return dw < _NEWTON_FLOOR, it + 1
+        for i in range(m):
+            wz[0, i] += dwr[i].real
+            wz[1, i] += dwc[i].real
+            wz[2, i] += dwc[i].imag
+        for s in range(3):
+            for i in range(m):
+                z[s, i] = _T[s, 0] * wz[0, i] + _T[s, 1] * wz[1, i] + _T[s, 2] * wz[2, i]
+        if dw == 0.0 or (rate >= 0.0 and rate / (1.0 - rate) * dw < newton_tol):
+            return True, it + 1
+        dw_old = dw
+    return False, _NEWTON_MAXITER
+
+
+@njit(cache=True)
+def _error_norm(t: float, h: float, y: np.ndarray, z: np.ndarray, f0: np.ndarray, n: int, par: np.ndarray,
+                inv_m: np.ndarray, mu: np.ndarray, xp: np.ndarray, rp: np.ndarray, kp: np.ndarray, hill: bool,
+                kvb: np.ndarray, lu_r: tuple[np.ndarray, np.ndarray, np.ndarray], scale: np.ndarray,
+                refine: bool, rest: np.ndarray, damp: np.ndarray, stats: np.ndarray) -> float:
+    """RADAU5's error estimate (MU_REAL / h - J)^-1 (f(y_n) + Z^T E / h), refined once after a rejection."""
+    m = 6 * n
+    ar = _MU_REAL / h + 0.0j
+    ze = np.empty(m)
+    fr = np.empty(m, dtype=np.complex128)
+    err = np.empty(m, dtype=np.complex128)
+    for i in range(m):
+        ze[i] = (z[0, i] * _E[0] + z[1, i] * _E[1] + z[2, i] * _E[2]) / h
+        fr[i] = f0[i] + ze[i]
+    _solve(ar, n, kvb, lu_r[0], lu_r[1], lu_r[2], fr, err)
+    re = err.real.copy()
+    norm = _norm(re, scale, m)
+    if refine and norm > 1.0:
+        ystage = y.copy()
+        for i in range(m):
+            ystage[i] += re[i]
+        tmp = np.empty(y.size)
+        _fun(t, ystage, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, tmp)
+        stats[2] += 1
+        for i in range(m):
+            fr[i] = tmp[i] + ze[i]
+        _solve(ar, n, kvb, lu_r[0], lu_r[1], lu_r[2], fr, err)
+        re = err.real.copy()
+        norm = _norm(re, scale, m)
+    return norm
+
+
+@njit(cache=True)
+def _crossing(y: np.ndarray, q: np.ndarray, i: int) -> float:
+    """Fraction of the step where component ``i`` of the collocation polynomial changes sign (bisection)."""
+    lo = 0.0
+    hi = 1.0
+    glo = y[i]
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        gm = y[i] + q[i, 0] * mid + q[i, 1] * mid * mid + q[i, 2] * mid * mid * mid
+        if (gm < 0.0) == (glo < 0.0) and gm != 0.0:
+            lo = mid
+            glo = gm
+        else:
+            hi = mid
+        if hi - lo < 1e-15:
+            break
+    return hi
+
+
+@njit(cache=True)
+def _predict(h: float, h_old: float, err: float, err_old: float, safety: float) -> float:
+    """Step factor of the predictive (Gustafsson) controller, before the MIN/MAX clamps."""
+    mult = 1.0
+    if err_old > 0.0 and h_old > 0.0:
+        mult = h / h_old * (err_old / err) ** 0.25
+    return float(safety * min(1.0, mult) * err ** -0.25)
+
+
+@njit(cache=True)
+def _attempt(t: float, h: float, y: np.ndarray, y_new: np.ndarray, z: np.ndarray, f0: np.ndarray, n: int,
+             par: np.ndarray, inv_m: np.ndarray, mu: np.ndarray, xp: np.ndarray, rp: np.ndarray, kp: np.ndarray,
+             hill: bool, kpb: np.ndarray, kvb: np.ndarray, lu_r: tuple[np.ndarray, np.ndarray, np.ndarray],
+             lu_c: tuple[np.ndarray, np.ndarray, np.ndarray], guess: tuple[np.ndarray, np.ndarray, float],
+             rtol: float, atol: float, rejected: bool, fst: np.ndarray, rest: np.ndarray, damp: np.ndarray,
+             stats: np.ndarray) -> tuple[bool, float, int]:
+    """One try of a step of size ``h``: (Newton converged, error norm, Newton iterations); fills ``z``, ``y_new``.
+
+    ``guess``: the previous step's start, dense-output matrix and size (size <= 0: none, start from zero).
+    """
+    dim = 6 * n + 1
+    m = 6 * n
+    _factor(_MU_REAL / h + 0.0j, n, kpb, kvb, lu_r[0], lu_r[1], lu_r[2])
+    _factor(_MU_COMPLEX / h, n, kpb, kvb, lu_c[0], lu_c[1], lu_c[2])
+    stats[3] += 2
+    scale = np.empty(m)
+    for i in range(m):
+        scale[i] = atol + abs(y[i]) * rtol
+    z[:, :] = 0.0
+    y_prev, q_prev, h_prev = guess
+    if h_prev > 0.0:  # starting guess: the previous step's collocation polynomial, extrapolated
+        for s in range(3):
+            _dense(y_prev, q_prev, (t + _C[s] * h - (t - h_prev)) / h_prev, y_new)
+            for i in range(dim):
+                z[s, i] = y_new[i] - y[i]
+    newton_tol = max(10.0 * _EPS / rtol, min(0.03, rtol ** 0.5))
+    converged, n_iter = _newton(t, h, y, z, n, par, inv_m, mu, xp, rp, kp, hill, kvb, lu_r, lu_c, scale,
+                                newton_tol, fst, rest, damp, stats)
+    if not converged:
+        return False, math.inf, n_iter
+    if par[4] != 0.0:  # the damping work: quadrature of the dashpot power at the converged stages
+        for s in range(3):
+            _fun(t + _C[s] * h, y + z[s], n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, fst[s])
+        stats[2] += 3
+        for s in range(3):
+            z[s, m] = h * (_A[s, 0] * fst[0, m] + _A[s, 1] * fst[1, m] + _A[s, 2] * fst[2, m])
+    else:
+        z[0, m] = z[1, m] = z[2, m] = 0.0
+    for i in range(dim):
+        y_new[i] = y[i] + z[2, i]
+    for i in range(m):
+        scale[i] = atol + max(abs(y[i]), abs(y_new[i])) * rtol
+    err = _error_norm(t, h, y, z, f0, n, par, inv_m, mu, xp, rp, kp, hill, kvb, lu_r, scale, rejected, rest, damp,
+                      stats)
+    return True, err, n_iter
+
+
+@njit(cache=True)
+def _emit(t: float, h: float, y: np.ndarray, y_new: np.ndarray, q: np.ndarray, t_eval: np.ndarray, k_eval: int,
+          out_y: np.ndarray, i_sub: int, ev_t: np.ndarray, ev_y: np.ndarray, n_ev: int) -> tuple[int, int]:
+    """Samples in (t, t + h] and a horizontal crossing of the chord in the step: (next sample, events found)."""
+    t_new = t + h
+    while k_eval < t_eval.size and t_eval[k_eval] <= t_new + 1e-12 * max(1.0, abs(t_new)):
+        if t_eval[k_eval] >= t_new:
+            out_y[k_eval, :] = y_new
+        else:
+            _dense(y, q, (t_eval[k_eval] - t) / h, out_y[k_eval])
+        k_eval += 1
+    if (y[i_sub] < 0.0 <= y_new[i_sub] or y[i_sub] > 0.0 >= y_new[i_sub]) and y[i_sub] != 0.0:
+        x = _crossing(y, q, i_sub)
+        if n_ev < ev_t.size:
+            ev_t[n_ev] = t + x * h
+            _dense(y, q, x, ev_y[n_ev])
+        n_ev += 1
+    return k_eval, n_ev
+
+
+@njit(cache=True)
 def integrate_arc(y0: np.ndarray, t0: float, t1: float, t_eval: np.ndarray, h0: float, n: int, par: np.ndarray,
                   inv_m: np.ndarray, mu: np.ndarray, xp: np.ndarray, rp: np.ndarray, kp: np.ndarray, hill: bool,
                   rtol: float, atol: float, max_steps: int, out_y: np.ndarray, ev_t: np.ndarray,
@@ -203,48 +407,31 @@ def integrate_arc(y0: np.ndarray, t0: float, t1: float, t_eval: np.ndarray, h0: 
     size); ``stats`` accumulates steps, rejected steps, right-hand sides and factorisations.
     """
     dim = 6 * n + 1
-    m = 6 * n
     y = y0.copy()
     y_new = np.empty(dim)
     f0 = np.empty(dim)
     fst = np.empty((3, dim))
     z = np.zeros((3, dim))
-    wz = np.zeros((3, m))
-    dwr = np.empty(m, dtype=np.complex128)
-    dwc = np.empty(m, dtype=np.complex128)
-    fr = np.empty(m, dtype=np.complex128)
-    fc = np.empty(m, dtype=np.complex128)
-    ystage = np.empty(dim)
-    scale = np.empty(m)
-    err = np.empty(m)
     q = np.zeros((dim, 3))
-    q_old = np.zeros((dim, 3))
-    tmp = np.empty(dim)
     rest = np.empty(n)
     damp = np.empty(n)
     kpb = np.empty((n, 3, 3, 3))
     kvb = np.empty((n, 3, 3, 3))
-    ginv_r = np.empty((n, 3, 3), dtype=np.complex128)
-    ev_r = np.empty((n, 3, 3), dtype=np.complex128)
-    sl_r = np.empty((n, 3, 3), dtype=np.complex128)
-    ginv_c = np.empty((n, 3, 3), dtype=np.complex128)
-    ev_c = np.empty((n, 3, 3), dtype=np.complex128)
-    sl_c = np.empty((n, 3, 3), dtype=np.complex128)
-    newton_tol = max(10.0 * _EPS / rtol, min(0.03, rtol ** 0.5))
+    lu_r = (np.empty((n, 3, 3), dtype=np.complex128), np.empty((n, 3, 3), dtype=np.complex128),
+            np.empty((n, 3, 3), dtype=np.complex128))
+    lu_c = (np.empty((n, 3, 3), dtype=np.complex128), np.empty((n, 3, 3), dtype=np.complex128),
+            np.empty((n, 3, 3), dtype=np.complex128))
     t = t0
     h = min(h0, t1 - t0)
-    h_old = -1.0
     err_old = -1.0
-    have_old = False
-    y_old_step = y.copy()
+    guess = (y.copy(), np.zeros((dim, 3)), -1.0)
     k_eval = 0
     n_ev = 0
-    i_sub = 3 * n - 3
     _fun(t, y, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, f0)
     stats[2] += 1
-    steps = 0
+    steps0 = stats[0]
     while t < t1:
-        if steps >= max_steps:
+        if stats[0] - steps0 >= max_steps:
             return STATUS_MAX_STEPS, h, n_ev
         rate = _rest_and_damping(t, n, par, mu, rest, damp)
         _jac_blocks(y, n, par[0], inv_m, rest, rate, par[3], damp, par[5], hill, kpb, kvb)
@@ -254,167 +441,27 @@ def integrate_arc(y0: np.ndarray, t0: float, t1: float, t_eval: np.ndarray, h0: 
                 return STATUS_STEP_TOO_SMALL, h, n_ev
             if t + h > t1 or t1 - (t + h) < 1e-12 * max(1.0, abs(t1)):
                 h = t1 - t
-            ar = _MU_REAL / h
-            ac = _MU_COMPLEX / h
-            _factor(ar + 0.0j, n, kpb, kvb, ginv_r, ev_r, sl_r)
-            _factor(ac, n, kpb, kvb, ginv_c, ev_c, sl_c)
-            stats[3] += 2
-            for i in range(m):
-                scale[i] = atol + abs(y[i]) * rtol
-            # starting guess: the previous step's collocation polynomial, extrapolated
-            if have_old:
-                for s in range(3):
-                    xs = (t + _C[s] * h - (t - h_old)) / h_old
-                    _dense(y_old_step, q_old, xs, tmp)
-                    for i in range(dim):
-                        z[s, i] = tmp[i] - y[i]
-            else:
-                z[:, :] = 0.0
-            for r in range(3):
-                for i in range(m):
-                    wz[r, i] = _TI[r, 0] * z[0, i] + _TI[r, 1] * z[1, i] + _TI[r, 2] * z[2, i]
-            converged = False
-            dw_old = -1.0
-            n_iter = 0
-            for it in range(_NEWTON_MAXITER):
-                n_iter = it + 1
-                for s in range(3):
-                    for i in range(dim):
-                        ystage[i] = y[i] + z[s, i]
-                    _fun(t + _C[s] * h, ystage, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, fst[s])
-                stats[2] += 3
-                finite = True
-                for i in range(m):
-                    a0 = fst[0, i]
-                    a1 = fst[1, i]
-                    a2 = fst[2, i]
-                    if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(a2)):
-                        finite = False
-                    fr[i] = (a0 * _TI[0, 0] + a1 * _TI[0, 1] + a2 * _TI[0, 2]) - ar * wz[0, i]
-                    fc[i] = (a0 * (_TI[1, 0] + 1j * _TI[2, 0]) + a1 * (_TI[1, 1] + 1j * _TI[2, 1])
-                             + a2 * (_TI[1, 2] + 1j * _TI[2, 2])) - ac * (wz[1, i] + 1j * wz[2, i])
-                if not finite:
-                    break
-                _solve(ar + 0.0j, n, kvb, ginv_r, ev_r, sl_r, fr, dwr)
-                _solve(ac, n, kvb, ginv_c, ev_c, sl_c, fc, dwc)
-                acc = 0.0
-                for i in range(m):
-                    d0 = dwr[i].real / scale[i]
-                    d1 = dwc[i].real / scale[i]
-                    d2 = dwc[i].imag / scale[i]
-                    acc += d0 * d0 + d1 * d1 + d2 * d2
-                dw = math.sqrt(acc / (3 * m))
-                rate_n = dw / dw_old if dw_old > 0.0 else -1.0
-                if rate_n >= 0.0 and (rate_n >= 1.0 or
-                                      rate_n ** (_NEWTON_MAXITER - it) / (1.0 - rate_n) * dw > newton_tol):
-                    # stalled: converged if at the rounding floor of the stiff forces, below the tolerance
-                    converged = dw < _NEWTON_FLOOR
-                    break
-                for i in range(m):
-                    wz[0, i] += dwr[i].real
-                    wz[1, i] += dwc[i].real
-                    wz[2, i] += dwc[i].imag
-                for s in range(3):
-                    for i in range(m):
-                        z[s, i] = _T[s, 0] * wz[0, i] + _T[s, 1] * wz[1, i] + _T[s, 2] * wz[2, i]
-                if dw == 0.0 or (rate_n >= 0.0 and rate_n / (1.0 - rate_n) * dw < newton_tol):
-                    converged = True
-                    break
-                dw_old = dw
-            if not converged:
-                h *= 0.5
-                rejected = True
-                stats[1] += 1
-                continue
-            if par[4] != 0.0:  # the damping work: quadrature of the dashpot power at the converged stages
-                for s in range(3):
-                    for i in range(dim):
-                        ystage[i] = y[i] + z[s, i]
-                    _fun(t + _C[s] * h, ystage, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, fst[s])
-                stats[2] += 3
-                for s in range(3):
-                    z[s, m] = h * (_A[s, 0] * fst[0, m] + _A[s, 1] * fst[1, m] + _A[s, 2] * fst[2, m])
-            else:
-                z[0, m] = z[1, m] = z[2, m] = 0.0
-            for i in range(dim):
-                y_new[i] = y[i] + z[2, i]
-            for i in range(m):
-                scale[i] = atol + max(abs(y[i]), abs(y_new[i])) * rtol
-                ze = (z[0, i] * _E[0] + z[1, i] * _E[1] + z[2, i] * _E[2]) / h
-                fr[i] = f0[i] + ze
-            _solve(ar + 0.0j, n, kvb, ginv_r, ev_r, sl_r, fr, dwr)
-            for i in range(m):
-                err[i] = dwr[i].real
-            err_norm = _norm(err, scale, m)
+            converged, err_norm, n_iter = _attempt(t, h, y, y_new, z, f0, n, par, inv_m, mu, xp, rp, kp, hill, kpb,
+                                                   kvb, lu_r, lu_c, guess, rtol, atol, rejected, fst, rest, damp,
+                                                   stats)
             safety = _SAFETY * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
-            if rejected and err_norm > 1.0:
-                for i in range(m):
-                    ystage[i] = y[i] + err[i]
-                ystage[m] = y[m]
-                _fun(t, ystage, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, tmp)
-                stats[2] += 1
-                for i in range(m):
-                    ze = (z[0, i] * _E[0] + z[1, i] * _E[1] + z[2, i] * _E[2]) / h
-                    fr[i] = tmp[i] + ze
-                _solve(ar + 0.0j, n, kvb, ginv_r, ev_r, sl_r, fr, dwr)
-                for i in range(m):
-                    err[i] = dwr[i].real
-                err_norm = _norm(err, scale, m)
-            if err_norm > 1.0:
-                mult = 1.0
-                if err_old > 0.0 and h_old > 0.0:
-                    mult = h / h_old * (err_old / err_norm) ** 0.25
-                h *= max(_MIN_FACTOR, safety * min(1.0, mult) * err_norm ** -0.25)
-                rejected = True
-                stats[1] += 1
-                continue
-            break
-        # accepted: dense output, samples, crossings
+            if converged and err_norm <= 1.0:
+                break
+            h *= 0.5 if not converged else max(_MIN_FACTOR, _predict(h, guess[2], err_norm, err_old, safety))
+            rejected = True
+            stats[1] += 1
         for i in range(dim):
             for c in range(3):
                 q[i, c] = z[0, i] * _P[0, c] + z[1, i] * _P[1, c] + z[2, i] * _P[2, c]
-        t_new = t + h
-        while k_eval < t_eval.size and t_eval[k_eval] <= t_new + 1e-12 * max(1.0, abs(t_new)):
-            if t_eval[k_eval] >= t_new:
-                out_y[k_eval, :] = y_new
-            else:
-                _dense(y, q, (t_eval[k_eval] - t) / h, out_y[k_eval])
-            k_eval += 1
-        g0 = y[i_sub]
-        g1 = y_new[i_sub]
-        if (g0 < 0.0 <= g1 or g0 > 0.0 >= g1) and g0 != 0.0:
-            lo = 0.0
-            hi = 1.0
-            glo = g0
-            for _ in range(80):  # bisection on the collocation polynomial of the subsatellite's x
-                mid = 0.5 * (lo + hi)
-                gm = y[i_sub] + q[i_sub, 0] * mid + q[i_sub, 1] * mid * mid + q[i_sub, 2] * mid * mid * mid
-                if (gm < 0.0) == (glo < 0.0) and gm != 0.0:
-                    lo = mid
-                    glo = gm
-                else:
-                    hi = mid
-                if hi - lo < 1e-15:
-                    break
-            if n_ev < ev_t.size:
-                ev_t[n_ev] = t + hi * h
-                _dense(y, q, hi, ev_y[n_ev])
-            n_ev += 1
+        k_eval, n_ev = _emit(t, h, y, y_new, q, t_eval, k_eval, out_y, 3 * n - 3, ev_t, ev_y, n_ev)
         err_safe = max(err_norm, 1e-10)
-        mult = 1.0
-        if err_old > 0.0 and h_old > 0.0:
-            mult = h / h_old * (err_old / err_safe) ** 0.25
-        factor = min(_MAX_FACTOR, safety * min(1.0, mult) * err_safe ** -0.25)
-        y_old_step = y.copy()
-        q_old[:, :] = q
-        have_old = True
-        h_old = h
+        factor = min(_MAX_FACTOR, _predict(h, guess[2], err_safe, err_old, safety))
+        guess = (y.copy(), q.copy(), h)
         err_old = err_safe
         y[:] = y_new
-        t = t_new
+        t = t + h
         _fun(t, y, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, f0)
         stats[2] += 1
         stats[0] += 1
-        steps += 1
         h = h * factor
-    return STATUS_OK, h_old, n_ev
+    return STATUS_OK, guess[2], n_ev
