@@ -347,9 +347,10 @@ class BeadModel:
         (density ``rho_kg_m3``, inverse scale height ``kappa``), by Newton on the position block of the
         Jacobian (drag left out of it: the iteration converges linearly at the small ratio of the drag slope
         to the tension stiffness) until the largest acceleration falls below ``tol`` times the gravity-gradient
-        scale 3 l (rad^-2 m) or stops halving (the best iterate is returned): the rounding of the stiff elastic forces (EA / (L m omega^2)
-        times the spacing of doubles at l, ~1e-3 rad^-2 m for 0.5 mm Dyneema, N = 20) is a floor.
-        A straight start is not in equilibrium under a distributed drag: it would excite the transverse string modes (n pi / l sqrt(T / lambda), tens of omega), whose undamped
+        scale 3 l (rad^-2 m) or stops halving (the best iterate is returned): the rounding of the stiff
+        elastic forces (EA / (L m omega^2) times the spacing of doubles at l, ~1e-3 rad^-2 m for 0.5 mm
+        Dyneema, N = 20) is a floor.  A straight start is not in equilibrium under a distributed drag: it
+        would excite the transverse string modes (n pi / l sqrt(T / lambda), tens of omega), whose undamped
         ringing the integrator would have to follow for the whole run; letting the subsatellite's distance
         follow the bow keeps the tension (the axial modes) at rest too.
         """
