@@ -585,7 +585,7 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000, rtol: float =
             calls += arc.calls
             if sol.status != 0:
                 _fail(float(sol.t[-1]), str(sol.message))
-            ev_t, ev_y, ts, ys = list(sol.t_events[0]), list(sol.y_events[0]), sol.t, sol.y.T
+            ev_t, ev_y, ts, ys = np.asarray(sol.t_events[0]), np.asarray(sol.y_events[0]), sol.t, sol.y.T
         else:
             ts, ys, ev_t, ev_y, h = _radau_arc(model, y, a, b, t_eval, h, la, lb, total_a, mids[inside],
                                                rho_steps[inside], kappa_steps[inside], rtol, atol_m, stats)
