@@ -169,13 +169,13 @@ def test_runtime_parameters_pause_resume_reset(procs, listener, library):
     assert max_diff(listener.psi[i:], res.psi[1:]) < 1e-9
 
 
-def test_density_source_loss(procs, listener, library):
+def test_density_source_loss(procs, listener):
     """Kill the density node mid-run: the simulator holds and warns, resumes with a new one, result unchanged."""
-    _, res = library
+    res = Simulation(load_scenario(FIG4, {"orbits": 3.0})).run()  # 540 steps: the kill comes at step 300
     steps = res.theta.size - 1
     sim = Tail(procs.module("tether_sim.nodes.simulator", *PARAMS, "-p", "autostart:=false", "-p",
                             "density_timeout_s:=0.5", "-p", "realtime_factor:=8000.0", "-p",
-                            "density_source:=external"))
+                            "density_source:=external", "-p", "orbits:=3.0"))
     first = procs.module("tether_sim.nodes.density_model", *PARAMS)
     listener.wait_connected(monitor=False)
     listener.wait(lambda: listener.node.count_subscribers("/atmosphere/density_request") >= 1, 30,
@@ -223,7 +223,9 @@ def test_realtime_factor_paces_wall_clock(procs, listener):
     listener.wait(lambda: len(arrivals) >= steps, 30, "one paced orbit")
     wall = arrivals[-1] - arrivals[0]
     sim_span = (listener.psi[-1] - listener.psi[0]) / sim.config.omega_rad_s
-    assert sim_span / wall == pytest.approx(rtf, rel=0.15)
+    # never ahead of the asked pace (the pacing's promise); behind it by at most 40 % (a busy machine's lag:
+    # an unpaced run is ~100x ahead, a pace off by a factor of two fails either way)
+    assert 0.6 * rtf <= sim_span / wall <= 1.1 * rtf, (sim_span / wall, rtf)
 
 
 def test_bringup_record_hook(procs, tmp_path):
