@@ -127,3 +127,20 @@ def test_simulation_run_reports_the_chord_and_the_shape() -> None:
     assert res.tether_shape_m is not None and res.tether_shape_m.shape == (21, 3)
     assert np.allclose(res.tether_shape_m[0], 0.0)
     assert 2.0 < (res.max_bow_m or 0.0) < 50.0
+
+
+def test_advance_step_by_step_follows_the_whole_run() -> None:
+    """advance() over the run's steps (density held per step, as a lockstep simulator does) meets integrate()."""
+    sim = _dyneema_sim(4, 0.02)
+    m = beads.BeadModel.from_sim(sim)
+    whole = beads.integrate(m, sim)
+    pa, pb = sim.schedule.intervals()
+    rho = sim._step_densities(pa, pb)
+    y = beads.start_state(m, sim)
+    assert np.array_equal(y, whole.states[0])
+    total = sim.length_start_m
+    for k in range(pa.size):
+        y, total, _, calls = beads.advance(m, y, float(pa[k]), float(pb[k]), float(rho[k]), 0.0, 0.0, 0.0, total)
+        assert calls > 0
+    assert pb[-1] == pytest.approx(whole.psi[-1], abs=1e-12)
+    assert np.max(np.abs(y[:12] - whole.states[-1][:12])) < 1e-5  # m: both to the integration tolerance

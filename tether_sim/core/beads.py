@@ -61,7 +61,8 @@ from numba import njit
 from scipy.integrate import solve_ivp
 from scipy.sparse import csc_matrix, lil_matrix
 
-__all__ = ["BeadModel", "BeadRun", "chord", "jacobi", "RTOL", "ATOL_M"]
+__all__ = ["BeadModel", "BeadRun", "chord", "jacobi", "integrate", "start_state", "advance", "shape", "segment_lengths",
+           "RTOL", "ATOL_M", "METHODS"]
 
 RTOL = 1e-8
 """Relative tolerance of the Radau integration."""
@@ -553,16 +554,8 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000, rtol: float =
     rho_steps = sim._step_densities(pa, pb)
     kappa_steps = sim._kappa(mids)
     edges = np.concatenate([[sim.psi_start], sim.switches(), [sim.psi_end]])
-    la0, lb0 = sim.law_coefficients(sim.psi_start)
     total = sim.length_start_m
-    y = model.initial_state(sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start, total,
-                            la0 + lb0 * total, _rigid_tension_n(sim, la0, lb0))
-    if start == "bowed":
-        first = (mids > edges[0]) & (mids < edges[1])
-        y = model.bowed_state(y, sim.psi_start, float(rho_steps[first][0]), float(kappa_steps[first][0]),
-                              la0 + lb0 * total)
-    elif start != "straight":
-        raise ValueError(f"start must be bowed or straight, not {start!r}")
+    y = start_state(model, sim, start, float(rho_steps[0]), float(kappa_steps[0]))
     out_psi = [sim.psi_start]
     out_y = [y.copy()]
     out_rest = [total]
@@ -613,6 +606,44 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000, rtol: float =
     run = BeadRun(np.array(out_psi), chords, ten, states, np.array(out_rest), crossings, slack, calls)
     run.steps, run.rejected = int(stats[0]), int(stats[1])
     return run
+
+
+def start_state(model: BeadModel, sim: Any, start: str = "bowed", rho_kg_m3: float | None = None,
+                kappa: float | None = None) -> np.ndarray:
+    """The state :func:`integrate` starts ``sim`` from (positions m, velocities m/rad, damping work J).
+
+    ``start``: ``bowed`` (:meth:`BeadModel.bowed_state` under the density ``rho_kg_m3`` and inverse scale
+    height ``kappa``, by default those of the run's first step) or ``straight`` (:meth:`BeadModel.initial_state`).
+    """
+    la0, lb0 = sim.law_coefficients(sim.psi_start)
+    total = sim.length_start_m
+    y = model.initial_state(sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start, total,
+                            la0 + lb0 * total, _rigid_tension_n(sim, la0, lb0))
+    if start == "straight":
+        return y
+    if start != "bowed":
+        raise ValueError(f"start must be bowed or straight, not {start!r}")
+    if rho_kg_m3 is None or kappa is None:
+        pa, pb = sim.schedule.intervals()
+        rho_kg_m3 = float(sim._step_densities(pa[:1], pb[:1])[0]) if rho_kg_m3 is None else rho_kg_m3
+        kappa = float(sim._kappa(0.5 * (pa[:1] + pb[:1]))[0]) if kappa is None else kappa
+    return model.bowed_state(y, sim.psi_start, rho_kg_m3, kappa, la0 + lb0 * total)
+
+
+def advance(model: BeadModel, y: np.ndarray, psi_a: float, psi_b: float, rho_kg_m3: float, kappa: float, la: float,
+            lb: float, total_a: float, rtol: float = RTOL,
+            atol_m: float = ATOL_M) -> tuple[np.ndarray, float, list[tuple[float, np.ndarray]], int]:
+    """(B1)-(B2) from Psi ``psi_a`` to ``psi_b`` with the density and 1/H held (one step of a lockstep run).
+
+    The length law l' = la + lb l runs from the rest length ``total_a`` (m).  Returns (state at ``psi_b``, rest
+    length there m, [(Psi, state) of every horizontal crossing of the chord], right-hand-side calls).
+    """
+    stats = np.zeros(4, dtype=np.int64)
+    mid = np.array([0.5 * (psi_a + psi_b)])
+    _, ys, ev_t, ev_y, _ = _radau_arc(model, y, psi_a, psi_b, np.array([psi_b]), psi_b - psi_a, la, lb, total_a, mid,
+                                      np.array([rho_kg_m3]), np.array([kappa]), rtol, atol_m, stats)
+    events = [(float(te), ye.copy()) for te, ye in zip(ev_t, ev_y)]
+    return ys[-1].copy(), _rest_total(total_a, la, lb, psi_b, psi_a), events, int(stats[2])
 
 
 def _fail(psi: float, why: str) -> None:
