@@ -93,9 +93,12 @@ def main() -> None:
     rfc = rigid.first_crossing.orbit if rigid.first_crossing else math.nan
     print(f"  first crossing: beads {fc:.5f}, rigid {rfc:.5f}; max bow {beads.shape(run.states[-1], 20)[1]:.2f} m "
           f"(end)")
-    straight, t_straight = run_beads(sim, start="straight")
-    print(f"  started straight: {t_straight:.2f} s, {straight.steps} steps, first crossing "
-          f"{first_crossing_orbit(straight, sim.psi_start):.5f}  [load {load()}]")
+    try:
+        straight, t_straight = run_beads(sim, start="straight")
+        print(f"  started straight: {t_straight:.2f} s, {straight.steps} steps, first crossing "
+              f"{first_crossing_orbit(straight, sim.psi_start):.5f}  [load {load()}]")
+    except IntegrationError as exc:
+        print(f"  started straight: {exc}")
 
     if not args.no_reference:
         ref_tol = {"rtol": 1e-9, "atol_m": 1e-5}
