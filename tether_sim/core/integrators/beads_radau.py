@@ -22,7 +22,8 @@ import math
 import numpy as np
 from numba import njit
 
-from tether_sim.core.beads import _jac_blocks, _rhs
+from tether_sim.core.beads_kernels import jacobian_blocks as _jac_blocks
+from tether_sim.core.beads_kernels import rhs as _rhs
 from tether_sim.core.integrators import radau_tableau as rt
 
 __all__ = ["integrate_arc", "PAR_SIZE", "STATUS_OK", "STATUS_STEP_TOO_SMALL", "STATUS_MAX_STEPS"]
