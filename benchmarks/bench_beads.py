@@ -10,7 +10,7 @@ N = 20, target 1e-9 relative), the damping work against the Jacobi loss, and the
 with Hill gravity against the rigid model, 3 orbits, a table in N and EA).
 
     PYTHONPATH=. python benchmarks/bench_beads.py [--orbits 10] [--scipy-orbits 0.25] [--no-reference]
-        [--no-limit-table]
+        [--no-limit-table] [--run-only]
 """
 
 from __future__ import annotations
@@ -62,6 +62,7 @@ def main() -> None:
     ap.add_argument("--scipy-orbits", type=float, default=0.25)
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--no-limit-table", action="store_true")
+    ap.add_argument("--run-only", action="store_true", help="the baselines and the run, nothing after")
     args = ap.parse_args()
     print(f"load average at start: {load()}")
     run_beads(bead_sim(20, 0.01))  # compile / warm the kernels
@@ -93,6 +94,9 @@ def main() -> None:
     rfc = rigid.first_crossing.orbit if rigid.first_crossing else math.nan
     print(f"  first crossing: beads {fc:.5f}, rigid {rfc:.5f}; max bow {beads.shape(run.states[-1], 20)[1]:.2f} m "
           f"(end)")
+    if args.run_only:
+        print(f"load average at end: {load()}")
+        return
     try:
         straight, t_straight = run_beads(sim, start="straight")
         print(f"  started straight: {t_straight:.2f} s, {straight.steps} steps, first crossing "
