@@ -10,7 +10,7 @@ N = 20, target 1e-9 relative), the damping work against the Jacobi loss, and the
 with Hill gravity against the rigid model, 3 orbits, a table in N and EA).
 
     PYTHONPATH=. python benchmarks/bench_beads.py [--orbits 10] [--scipy-orbits 0.25] [--no-reference]
-        [--no-limit-table] [--run-only]
+        [--reference-segments 40] [--no-limit-table] [--run-only]
 """
 
 from __future__ import annotations
@@ -61,6 +61,7 @@ def main() -> None:
     ap.add_argument("--orbits", type=float, default=10.0)
     ap.add_argument("--scipy-orbits", type=float, default=0.25)
     ap.add_argument("--no-reference", action="store_true")
+    ap.add_argument("--reference-segments", type=int, default=40)
     ap.add_argument("--no-limit-table", action="store_true")
     ap.add_argument("--run-only", action="store_true", help="the baselines and the run, nothing after")
     args = ap.parse_args()
@@ -107,11 +108,13 @@ def main() -> None:
     if not args.no_reference:
         ref_tol = {"rtol": 1e-9, "atol_m": 1e-5}
         tight, t_tight = run_beads(sim, **ref_tol)
-        ref, t_ref = run_beads(bead_sim(40, args.orbits), **ref_tol)
+        nr = args.reference_segments
+        ref, t_ref = run_beads(bead_sim(nr, args.orbits), **ref_tol)
         orbit = (run.psi - sim.psi_start) / TWO_PI
-        print(f"reference N = 40 (rtol 1e-9, atol 1e-5 m): {t_ref:.1f} s; N = 20 at that tolerance {t_tight:.1f} s"
+        print(f"reference N = {nr} (rtol 1e-9, atol 1e-5 m): {t_ref:.1f} s; N = 20 at that tolerance {t_tight:.1f} s"
               f"  [load {load()}]")
-        for name, other in (("N = 20 vs N = 20 tight (integration)", tight), ("N = 20 vs N = 40 tight (total)", ref)):
+        pairs = (("N = 20 vs N = 20 tight (integration)", tight), (f"N = 20 vs N = {nr} tight (total)", ref))
+        for name, other in pairs:
             d = np.abs(run.chord[:, 0] - other.chord[:, 0])
             cols = "  ".join(f"<= {k:g} orbits {np.max(d[orbit <= k]):.2e}" for k in (1, 3, 5, args.orbits))
             dl = np.max(np.abs(run.chord[:, 4] - other.chord[:, 4]))
