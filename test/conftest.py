@@ -54,26 +54,39 @@ _ROS_FIXTURES = {"domain_id", "ros_env", "procs"}
 
 # Compiles every numba kernel once into its on-disk cache before the tests start: on a fresh clone the
 # cache is empty, and node processes of both xdist workers would otherwise compile the same kernels at the
-# same time inside their tests' time limits.
-_WARM_UP = """
+# same time inside their tests' time limits.  Three processes at once, each with kernels of its own (the
+# paper's path and the batch lanes; the extended model; the beads): a cold compile of all of them takes
+# minutes of CPU.
+_WARM_UP = ("""
 import numpy as np
 from tether_sim import Simulation, simulate_batch
-for name, extra in (("paper_fig4", {}), ("paper_fig4", {"density_model": "smooth"}), ("retrieve_160km", {})):
-    sim = Simulation.from_scenario(name, orbits=0.3, **extra)
+for extra in ({}, {"density_model": "smooth"}):
+    sim = Simulation.from_scenario("paper_fig4", orbits=0.3, **extra)
     sim.run()
-    st = sim.stepper()
-    st.advance(1.0e-9)
+    sim.stepper().advance(1.0e-9)
 one = np.ones(4)
 for threads in (False, True):
     simulate_batch(one * 1.79, one * 2.6, one * 2.4, 0.5, np.radians(2.0), threads=threads)
-"""
+""", """
+from tether_sim import Simulation
+sim = Simulation.from_scenario("retrieve_160km", orbits=0.3)
+sim.run()
+sim.stepper().advance(1.0e-9)
+""", """
+from tether_sim import Simulation
+Simulation.from_scenario("paper_fig4", orbits=0.01, tether_model="beads", tether_segments=2,
+                         tether_linear_density_kg_m=1e-3).run()
+""")
 
 
 def pytest_configure(config: pytest.Config) -> None:
     """Warm the numba cache once per test run (in the controlling process, not in each xdist worker)."""
     if hasattr(config, "workerinput") or os.environ.get("TETHER_SIM_TEST_NO_WARM_UP"):
         return
-    subprocess.run([sys.executable, "-c", _WARM_UP], check=True, timeout=600, cwd=REPO)
+    procs = [subprocess.Popen([sys.executable, "-c", code], cwd=REPO) for code in _WARM_UP]
+    for p in procs:
+        if p.wait(timeout=900) != 0:
+            raise pytest.UsageError(f"the numba warm-up failed (exit {p.returncode}): see its output above")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
