@@ -498,3 +498,40 @@ def shape(y: np.ndarray, n: int) -> tuple[np.ndarray, float]:
     u = pos[-1] / np.linalg.norm(pos[-1])
     off = pos - np.outer(pos @ u, u)
     return pos, float(np.max(np.linalg.norm(off, axis=1)))
+
+
+# --- step by step: the hook of the ROS simulator's lockstep (core/stepper.py) ------------------------------------
+def start_state(model: BeadModel, sim: Any) -> np.ndarray:
+    """The bead state :func:`integrate` starts ``sim`` from (positions m, velocities m/rad, damping work J)."""
+    la0, lb0 = sim.law_coefficients(sim.psi_start)
+    total = sim.length_start_m
+    return model.initial_state(sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start, total,
+                               la0 + lb0 * total, _rigid_tension_n(sim, la0, lb0))
+
+
+def advance(model: BeadModel, y: np.ndarray, psi_a: float, psi_b: float, rho: float, kappa: float, la: float,
+            lb: float, total_a: float) -> tuple[np.ndarray, float, list[tuple[float, np.ndarray]], int]:
+    """(B1)-(B2) from Psi ``psi_a`` to ``psi_b`` with the step's density ``rho`` (kg/m^3) and 1/H ``kappa`` held
+    (the lockstep's one density per step), the length law (la, lb) from the rest length ``total_a`` (m).
+
+    Returns (state at ``psi_b``, rest length there m, [(Psi, state) of every zero of the subsatellite's radial x:
+    the chord's crossings of the horizontal], right-hand-side calls).
+    """
+    buf = np.empty(6 * model.n + 1)
+    jbuf = np.empty((6 * model.n + 1, 6 * model.n + 1))
+    mid = np.array([0.5 * (psi_a + psi_b)])
+    arc = _Arc(model, psi_a, la, lb, total_a, mid, np.array([rho]), np.array([kappa]), buf, jbuf)
+    sol = solve_ivp(arc.fun, (psi_a, psi_b), y, method="Radau", t_eval=[psi_b], events=arc.radial, rtol=RTOL,
+                    atol=ATOL_M, jac=arc.jac)
+    if sol.status != 0:
+        from tether_sim.core.results import IntegrationError
+        raise IntegrationError(f"the bead tether's integration failed at Psi = {sol.t[-1]:.6g}: {sol.message}")
+    events = [(float(te), ye) for te, ye in zip(sol.t_events[0], sol.y_events[0])]
+    return sol.y[:, -1].copy(), _rest_total(total_a, la, lb, psi_b, psi_a), events, arc.calls
+
+
+def segment_tensions_n(model: BeadModel, y: np.ndarray, total_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(length m, elastic tension N (B2 without the dashpot; 0 when slack)) of every segment, main body first."""
+    rest = model.rest_lengths(total_m)
+    length = segment_lengths(y, model.n)
+    return length, np.maximum(0.0, model.ea_n * (length - rest) / rest)

@@ -414,9 +414,6 @@ class Simulation:
 
     def stepper(self) -> Stepper:
         """A step-at-a-time view of this run with the same schedule (for the ROS simulator)."""
-        if self.tether.model == "beads":
-            raise ParameterError("tether_model", "beads runs whole (Simulation.run), not step by step: the ROS "
-                                 "simulator takes tether_model rigid (with tether mass, drag and drag_altitude)")
         return Stepper(self)
 
 

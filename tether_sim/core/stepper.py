@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tether_sim.core import beads
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
 from tether_sim.core.integrators import taylor_adaptive
@@ -37,7 +38,10 @@ class Stepper:
     limits).  A paper-model step (in-plane, constant length) is the Taylor
     arithmetic of :meth:`Simulation.run` (two-level density: the adaptive step
     covering the step's end, carried from one call to the next, and its
-    crossings reported with the step that holds them); any other an RK8 step of
+    crossings reported with the step that holds them); a beads tether a
+    step of :func:`tether_sim.core.beads.advance` with the step's density held
+    (theta, phi and l those of the chord, ``bead_positions_m`` and
+    ``segment_tensions_n`` the shape; no reel command); any other an RK8 step of
     :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack tether)
     ``done`` is true and ``advance`` raises, as scipy's solvers do.
     """
@@ -60,6 +64,8 @@ class Stepper:
         self._adaptive = not sim.extended and sim.model.width_rad == 0.0
         self._st = np.zeros(8)
         self._cbuf = np.empty((3, taylor_adaptive.CROSS_ROOM))
+        self.beads = beads.BeadModel.from_sim(sim) if sim.tether.model == "beads" else None
+        """The bead tether of a ``tether_model: beads`` run (None: rigid)."""
         self.reset()
 
     def reset(self) -> None:
@@ -80,7 +86,51 @@ class Stepper:
         self._ad_valid = False
         self._pending: list[tuple[float, float, float]] = []
         a, b = self.peek() if not self.done else (self.psi, self.psi)
+        if self.beads is not None:
+            self._bead_y = beads.start_state(self.beads, s)
+            self._rest_total_m = s.length_start_m
+            self._set_chord()
+            return
         self.tension_n = self._tension(self.sim.model.step_density(a, b), la, lb)
+
+    def _set_chord(self) -> None:
+        """theta, phi, l (and rates) of the chord and the subsatellite segment's tension from the bead state."""
+        assert self.beads is not None
+        th, self.theta_prime, self.phi, self.phi_prime, self.length_m, self.length_prime = beads.chord(
+            self._bead_y, self.beads.n)
+        self.theta = th if self.steps == 0 else self.theta + math.remainder(th - self.theta, 2.0 * math.pi)
+        self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
+        self.segment_lengths_m, self.segment_tensions_n = beads.segment_tensions_n(self.beads, self._bead_y,
+                                                                                   self._rest_total_m)
+        self.tension_n = float(self.segment_tensions_n[-1])
+
+    @property
+    def bead_positions_m(self) -> np.ndarray:
+        """(N + 1, 3) main body, inner beads and subsatellite in (radial, along-track, normal), m (beads runs)."""
+        if self.beads is None:
+            raise ParameterError("tether_model", "bead positions exist for tether_model beads only")
+        return beads.shape(self._bead_y, self.beads.n)[0]
+
+    def _beads_advance(self, rho: float, psi_a: float, psi_b: float) -> list[Event]:
+        """One step of the bead tether (:func:`tether_sim.core.beads.advance`), its chord's crossings."""
+        assert self.beads is not None
+        sim = self.sim
+        la, lb = sim.law_coefficients(psi_a)
+        kappa = float(sim._kappa(np.array([0.5 * (psi_a + psi_b)]))[0])
+        y, self._rest_total_m, events, _calls = beads.advance(self.beads, self._bead_y, psi_a, psi_b, rho, kappa,
+                                                              la, lb, self._rest_total_m)
+        if not np.all(np.isfinite(y)):
+            raise IntegrationError(f"the bead integration diverged at step {self.steps + 1}: lower step_deg")
+        found: list[Event] = []
+        for te, ye in events:  # the crossing's horizontal as in beads.integrate: theta unwrapped from the last
+            th, thp = beads.chord(ye, self.beads.n)[:2]
+            th = self.theta + math.remainder(th - self.theta, 2.0 * math.pi)
+            found.append(sim._crossing(te, 0.5 * math.pi + math.pi * round((th - 0.5 * math.pi) / math.pi), thp))
+        self._bead_y = y
+        self.psi = psi_b
+        self.steps += 1
+        self._set_chord()
+        return found
 
     def _tension(self, rho: float, la: float, lb: float) -> float:
         q = self.sim.step_q(self.psi, self.psi, rho, la, lb)
@@ -167,6 +217,11 @@ class Stepper:
             raise ParameterError("length_rate_cmd_m_s", f"must be a finite reel rate, got {length_rate_cmd_m_s!r}")
         sim = self.sim
         psi_a, psi_b = self.peek()
+        if self.beads is not None:
+            if length_rate_cmd_m_s is not None:
+                raise ParameterError("tether_model", "beads runs take the scenario's length law only (no reel "
+                                     "command): use tether_model rigid with a controller")
+            return self._beads_advance(rho, psi_a, psi_b)
         # the Taylor kernel steps by its arc's equal step, the extended model from psi_a to psi_b (as their runs do)
         h = psi_b - psi_a if sim.extended else sim.schedule.arc_step(self.steps)
         if length_rate_cmd_m_s is None:
