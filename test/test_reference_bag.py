@@ -37,8 +37,8 @@ OVERRIDES = {"realtime_factor": 0.0}  # as `make reference-bag` runs it
 WALL_TIME_DRIVEN = {topics.DIAGNOSTICS, topics.SCENE, topics.DENSITY_REQUEST}
 """Counts that depend on wall time or retries (diagnostics once a second, scenes when samples pause, a request
 sent again after a timeout), not on the run."""
-NOT_IN_BRINGUP = {"controller"}
-"""Publishers of TOPICS that a plain bringup (no --controller) does not run."""
+NOT_IN_BRINGUP = {"controller", topics.BEADS_PUBLISHER}
+"""Publishers of TOPICS that a plain bringup (no --controller, a rigid tether) does not run."""
 
 
 def _read(bag: Path) -> tuple[dict[str, str], Counter[str], dict[str, list[bytes]]]:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 __all__ = ["Topic", "TOPICS", "BY_NAME", "DEPTH", "STATE_DEPTH", "EVENT_DEPTH", "LATCHED", "types",
            "THETA", "THETA_RATE", "PSI", "DRAG", "CLOCK", "SCENARIO", "DENSITY", "DENSITY_STAMPED",
            "DENSITY_REQUEST", "IS_DAY", "CROSSING", "DIAGNOSTICS", "JOINT_STATES", "REEL_RATE_CMD", "SCENE", "SLACK",
-           "OUT_OF_PLANE",
+           "OUT_OF_PLANE", "BEADS", "SEGMENTS", "BEADS_PUBLISHER", "SEGMENT_NAME", "segment_names",
            "JOINT_NAMES"]
 
 STATE_DEPTH = 5000
@@ -29,6 +29,15 @@ DEPTH = {"state": STATE_DEPTH, "event": EVENT_DEPTH, "static": 1, "diagnostics":
 
 JOINT_NAMES = ("in_plane_libration", "out_of_plane_libration", "tether_length")
 """Joint names of /tether/joint_states (and of the URDF): theta, phi, l."""
+SEGMENT_NAME = "segment_{}"
+"""Name of segment j (1 = the main body's, N = the subsatellite's) on /tether/segments and /tether/slack."""
+BEADS_PUBLISHER = "simulator (tether_model beads)"
+"""Publisher of the topics a beads run adds (a rigid run has no such writer)."""
+
+
+def segment_names(n: int) -> list[str]:
+    """Names of the N segments of a beads tether, main body's first."""
+    return [SEGMENT_NAME.format(j) for j in range(1, n + 1)]
 
 
 @dataclass(frozen=True)
@@ -72,6 +81,8 @@ REEL_RATE_CMD = "/tether/reel_rate_cmd"
 SCENE = "/tether/scene"
 SLACK = "/tether/slack"
 OUT_OF_PLANE = "/tether/out_of_plane"
+BEADS = "/tether/beads"
+SEGMENTS = "/tether/segments"
 
 TOPICS: tuple[Topic, ...] = (
     Topic(JOINT_STATES, "sensor_msgs/msg/JointState", "state", "simulator",
@@ -105,7 +116,8 @@ TOPICS: tuple[Topic, ...] = (
           "stamp = sim time"),
     Topic(SLACK, "geometry_msgs/msg/PointStamped", "event", "monitor",
           "the tether went slack (tension <= 0): point.x = orbit, point.y = tension N, point.z = length m; "
-          "stamp = sim time"),
+          "stamp = sim time; header.frame_id 'orbit' for the whole tether, 'segment_<j>' for segment j of a beads "
+          "tether going slack (point.y, point.z: that segment's tension and length)"),
     Topic(OUT_OF_PLANE, "geometry_msgs/msg/PointStamped", "event", "monitor",
           "|phi| rose above out_of_plane_warn_deg: point.x = orbit, point.y = phi rad, point.z = threshold rad; "
           "stamp = sim time"),
@@ -115,7 +127,15 @@ TOPICS: tuple[Topic, ...] = (
           "commanded reel rate: name [tether_length], velocity [dl/dt m/s]; header.stamp = the stamp of the "
           "/tether/joint_states sample it answers"),
     Topic(SCENE, "visualization_msgs/msg/MarkerArray", "state", "scene (viz)",
-          "3D scene in frame orbit_frame: main body, tether, subsatellite, local vertical/horizontal, sun"),
+          "3D scene in frame orbit_frame: main body, tether (through its beads, with the chord and the largest "
+          "bow, for a beads run), subsatellite, local vertical/horizontal, sun"),
+    Topic(BEADS, "geometry_msgs/msg/PoseArray", "state", BEADS_PUBLISHER,
+          "the bead tether's shape with every /tether/joint_states sample: poses = main body, inner beads, "
+          "subsatellite (positions m from the main body in frame orbit_frame, orientation identity); header.stamp "
+          "= sim time of the sample"),
+    Topic(SEGMENTS, "sensor_msgs/msg/JointState", "state", BEADS_PUBLISHER,
+          "the bead tether's segments with every /tether/joint_states sample: names segment_1 (main body's) .. "
+          "segment_N, position = length m, effort = elastic tension N (0: slack); header as /tether/joint_states"),
 )
 
 BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}

@@ -111,9 +111,12 @@ class Stepper:
             raise ParameterError("tether_model", "bead positions exist for tether_model beads only")
         return beads.shape(self._bead_y, self.beads.n)[0]
 
-    def _beads_advance(self, rho: float, psi_a: float, psi_b: float) -> list[Event]:
+    def _beads_advance(self, rho: float, psi_a: float, psi_b: float, cmd: float | None) -> list[Event]:
         """One step of the bead tether (:func:`tether_sim.core.beads.advance`), its chord's crossings."""
         assert self.beads is not None
+        if cmd is not None:
+            raise ParameterError("tether_model", "beads runs take the scenario's length law only (no reel "
+                                 "command): use tether_model rigid with a controller")
         sim = self.sim
         la, lb = sim.law_coefficients(psi_a)
         kappa = float(sim._kappa(np.array([0.5 * (psi_a + psi_b)]))[0])
@@ -218,10 +221,7 @@ class Stepper:
         sim = self.sim
         psi_a, psi_b = self.peek()
         if self.beads is not None:
-            if length_rate_cmd_m_s is not None:
-                raise ParameterError("tether_model", "beads runs take the scenario's length law only (no reel "
-                                     "command): use tether_model rigid with a controller")
-            return self._beads_advance(rho, psi_a, psi_b)
+            return self._beads_advance(rho, psi_a, psi_b, length_rate_cmd_m_s)
         # the Taylor kernel steps by its arc's equal step, the extended model from psi_a to psi_b (as their runs do)
         h = psi_b - psi_a if sim.extended else sim.schedule.arc_step(self.steps)
         if length_rate_cmd_m_s is None:

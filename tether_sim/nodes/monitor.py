@@ -6,8 +6,9 @@ Run alone::
     python -m tether_sim.nodes.monitor
 
 Input: /tether/joint_states (one whole sample per message, stamp = sim time: paired by
-stamp, so it works with any middleware and with a replayed bag) and /tether/scenario
-(omega).  Events: /tether/horizontal_crossing, /tether/slack, /tether/out_of_plane
+stamp, so it works with any middleware and with a replayed bag), /tether/scenario
+(omega) and, for a beads tether, /tether/segments (a slack segment is a /tether/slack event
+with ``header.frame_id`` the segment's name).  Events: /tether/horizontal_crossing, /tether/slack, /tether/out_of_plane
 (transient local).  A message it cannot use is ignored with a throttled warning, and so is a
 sample that is not the run's own: the run is identified by the run id in ``header.frame_id``
 (:mod:`tether_sim.protocol.run`), and its stamps advance along the run's schedule
@@ -70,6 +71,7 @@ class MonitorNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
         self._js_sub = self.create_subscription(JointState, qos.JOINT_STATES, self._on_joint_state, qos.STATE_QOS)
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_QOS)
+        self.create_subscription(JointState, qos.SEGMENTS, self._on_segments, qos.STATE_QOS)
         add_parameter_callbacks(self, lambda params: answer_set_parameters(self._values, params),
                                 self._after_set_parameters)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady_clock())
@@ -116,6 +118,14 @@ class MonitorNode(Node):
             self._ignore(qos.JOINT_STATES, reason)
         self._handle(events)
 
+    def _on_segments(self, msg: JointState) -> None:
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        events, reason = self.watch.on_segments(ns, list(msg.name), list(msg.effort), list(msg.position),
+                                                run=msg.header.frame_id, now_s=time.monotonic())
+        if reason:
+            self._ignore(qos.SEGMENTS, reason)
+        self._handle(events)
+
     def _on_scenario(self, msg: String) -> None:
         try:
             doc = json.loads(msg.data[:MAX_SCENARIO_CHARS]) if len(msg.data) <= MAX_SCENARIO_CHARS else None
@@ -137,7 +147,7 @@ class MonitorNode(Node):
     def _flag(self, ev: Event) -> None:
         out = PointStamped()
         out.header.stamp = sim_time_msg(ev.time_s)
-        out.header.frame_id = "orbit"
+        out.header.frame_id = ev.segment or "orbit"  # a beads tether's slack segment: its name
         out.point.x, out.point.y, out.point.z = ev.orbit, ev.value, ev.ref
         where = f"at orbit {ev.orbit:.4f} (during orbit {math.floor(ev.orbit) + 1}), t = {ev.time_s:.1f} s"
         if ev.kind is EventKind.CROSSING:
@@ -149,7 +159,8 @@ class MonitorNode(Node):
                 f"{'increasing' if ev.value > 0 else 'decreasing'}) {where}")
         elif ev.kind is EventKind.SLACK:
             self._pubs[qos.SLACK].publish(out)
-            self.get_logger().warning(f"slack tether (tension {ev.value:.4g} N, length {ev.ref:.1f} m) {where}")
+            what = f"slack tether {ev.segment}" if ev.segment else "slack tether"
+            self.get_logger().warning(f"{what} (tension {ev.value:.4g} N, length {ev.ref:.1f} m) {where}")
         else:
             self._pubs[qos.OUT_OF_PLANE].publish(out)
             self.get_logger().warning(f"out-of-plane angle {math.degrees(ev.value):+.2f} deg beyond "

@@ -14,6 +14,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from tether_sim import topics as _t
 from tether_sim.topics import (
+    BEADS,
     CLOCK,
     CROSSING,
     DENSITY,
@@ -29,6 +30,7 @@ from tether_sim.topics import (
     REEL_RATE_CMD,
     SCENARIO,
     SCENE,
+    SEGMENTS,
     SLACK,
     STATE_DEPTH,
     THETA,
@@ -41,6 +43,7 @@ __all__ = [
     "REQUEST_DEPTH", "request_qos", "adapt_request",
     "THETA", "THETA_RATE", "PSI", "DRAG", "CLOCK", "SCENARIO", "DENSITY", "DENSITY_STAMPED", "DENSITY_REQUEST",
     "IS_DAY", "CROSSING", "DIAGNOSTICS", "JOINT_STATES", "REEL_RATE_CMD", "SCENE", "SLACK", "OUT_OF_PLANE",
+    "BEADS", "SEGMENTS",
 ]
 
 

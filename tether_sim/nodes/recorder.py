@@ -66,7 +66,7 @@ recorded by default."""
 LATCHED = topic_table.LATCHED
 """Topics the contract publishes transient local (subscribed transient local before any publisher is seen)."""
 
-SINGLE_PUBLISHER = frozenset(t.name for t in topic_table.TOPICS if t.publisher == "simulator")
+SINGLE_PUBLISHER = frozenset(t.name for t in topic_table.TOPICS if t.publisher.startswith("simulator"))
 """Topics one node of a run publishes: a second publisher is another run on the domain (warned at once)."""
 
 PREFIXES = ("/tether/", "/atmosphere/")

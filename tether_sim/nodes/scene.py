@@ -11,8 +11,12 @@ It listens to ``/tether/joint_states`` (theta, phi, l with the sim-time stamp) a
 (:mod:`tether_sim.protocol.scene`): main body, tether, subsatellite, local vertical and
 horizontal, the steady-state direction theta_0 of the current arc, the Sun direction, an
 orbit inset to scale (Earth, orbit, the Earth's shadow, the main body's place) and a text saying
-day or night.  Every marker's header.stamp is the sim time of the sample it draws; the markers keep
-their namespace and id from scene to scene, so each scene replaces the last.
+day or night.  For a beads tether (``/tether/beads``, the shape of the sample with the same stamp)
+the tether is drawn through its beads, with the chord main body -> subsatellite as a thin line,
+the bead of the largest bow highlighted and the bow written beside it; a scene drawn before its
+sample's shape came is drawn again when it comes.  Every marker's header.stamp is the sim time
+of the sample it draws; the markers keep their namespace and id from scene to scene, so each scene
+replaces the last.
 
 Cost: the joint-state subscription carries a DDS content filter on the stamp
 (``header.stamp.sec >= next due``, moved after every scene), so the samples between two scenes
@@ -37,7 +41,7 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point
+from geometry_msgs.msg import Point, PoseArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -52,7 +56,15 @@ from tether_sim.errors import TetherSimError
 from tether_sim.nodes import qos, runner
 from tether_sim.nodes.params import answer_set_parameters, check_update, declare_schema_parameters, schema_params
 from tether_sim.nodes.stamps import guard_time_source, steady_clock
-from tether_sim.protocol.scene import FRAME, SceneScenario, SceneState, parse_scenario, scene_state
+from tether_sim.protocol.scene import (
+    FRAME,
+    SceneScenario,
+    SceneState,
+    TetherShape,
+    parse_scenario,
+    scene_state,
+    tether_shape,
+)
 
 __all__ = ["SceneNode", "build_markers", "joint_values", "main"]
 
@@ -61,6 +73,8 @@ DECLARED_NAMES = ("scene_period_s",)
 
 SETTLE_S = 0.5
 """Wall seconds without a new sample after which the latest (undrawn) sample is drawn."""
+SHAPES_KEPT = 64
+"""Bead shapes kept (the latest, by stamp) for the scenes still to be drawn."""
 
 _IN, _OUT, _LEN = topics.JOINT_NAMES
 
@@ -198,8 +212,23 @@ def _add_inset(mk: _Markers, s: SceneState, l0: float, sun: ColorRGBA) -> None:
            static=(c, ro, l0))
 
 
-def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> MarkerArray:
-    """The MarkerArray of one scene (ROS messages only; every marker in :data:`FRAME`, stamped ``stamp``).
+def _add_beads(mk: _Markers, s: SceneState, l0: float, shape: TetherShape) -> None:
+    """A beads tether: the strip through its beads (in place of the straight tether), the chord, the bow."""
+    mk.markers[[m.ns for m in mk.markers].index("tether")].points = [_p(p) for p in shape.points_m]
+    mk.add("tether_chord", Marker.LINE_LIST, _color(1.0, 1.0, 1.0, 0.5), (0.002 * l0, 0.0, 0.0),
+           points=((0.0, 0.0, 0.0), s.subsatellite_m))
+    mk.add("tether_beads", Marker.SPHERE_LIST, _color(1.0, 0.55, 0.1), (0.015 * l0,) * 3,
+           points=shape.points_m[1:-1])
+    bow = shape.points_m[shape.bow_index]
+    mk.add("max_bow", Marker.SPHERE, _color(1.0, 0.2, 1.0), (0.03 * l0,) * 3, position=bow)
+    mk.add("max_bow_label", Marker.TEXT_VIEW_FACING, _color(1.0, 0.2, 1.0), (0.0, 0.0, 0.1 * l0),
+           position=(bow[0], bow[1], bow[2] + 0.1 * l0), text=f"bow {shape.bow_m:.2f} m")
+
+
+def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario, shape: TetherShape | None = None
+                  ) -> MarkerArray:
+    """The MarkerArray of one scene (ROS messages only; every marker in :data:`FRAME`, stamped ``stamp``);
+    ``shape``: a beads tether's (drawn through its beads, with its chord and bow, markers after the rigid ones).
 
     The markers that change only with the scenario are the same objects from call to call (restamped and
     renumbered here), so a returned array is valid until the next call: publish it, do not keep it."""
@@ -219,6 +248,8 @@ def build_markers(s: SceneState, stamp: Time, scenario: SceneScenario) -> Marker
            text=(f"{where}  orbit {s.orbit:.3f}  theta {math.degrees(s.theta_rad):+.1f} deg"
                  + (f"  phi {math.degrees(s.phi_rad):+.1f} deg" if s.phi_rad else "")
                  + (f"  l {s.length_m:.0f} m" if abs(s.length_m - l0) > 1e-9 * l0 else "")))
+    if shape is not None:
+        _add_beads(mk, s, l0, shape)
     for i, m in enumerate(mk.markers):
         m.id = i
     return MarkerArray(markers=mk.markers)
@@ -239,6 +270,9 @@ class SceneNode(Node):
         self._pub = self.create_publisher(MarkerArray, qos.SCENE, qos.TOPICS[qos.SCENE][1])
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.TOPICS[qos.SCENARIO][1])
         self._js_sub = self._subscribe_joint_states()
+        self.create_subscription(PoseArray, qos.BEADS, self._on_beads, qos.TOPICS[qos.BEADS][1])
+        self._shapes: dict[int, TetherShape] = {}  # stamp ns -> the beads tether's shape (the latest SHAPES_KEPT)
+        self._drawn: tuple[bytes, int, bool] | None = None  # the last scene: sample, stamp, drawn with its shape
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(SETTLE_S / 2, self._settle, clock=steady_clock())
         self._steady = steady_clock()
@@ -302,6 +336,8 @@ class SceneNode(Node):
             self.get_logger().warning(f"ignoring {qos.SCENARIO}: {exc}", throttle_duration_sec=5.0)
             return
         self._scenario = scenario
+        self._shapes.clear()
+        self._drawn = None
         self._next_ns = None  # a new run (or reset): draw its first sample
         self._last_ns = -1
         self._filter_from(0)
@@ -334,7 +370,9 @@ class SceneNode(Node):
         except (ValueError, TetherSimError, TypeError) as exc:
             self.get_logger().warning(f"ignoring a {qos.JOINT_STATES} message: {exc}", throttle_duration_sec=5.0)
             return
-        self._pub.publish(build_markers(state, _time(t_ns), scenario))
+        shape = self._shapes.get(t_ns)
+        self._pub.publish(build_markers(state, _time(t_ns), scenario, shape))
+        self._drawn = (data, t_ns, shape is not None)
         self.published += 1
         p = self.period_ns  # on a grid of the period in sim time: on average one scene per period
         self._next_ns = (t_ns // p + 1) * p if p > 0 else t_ns
@@ -342,6 +380,20 @@ class SceneNode(Node):
         if math.isfinite(scenario.end_s):
             sec = min(sec, int(scenario.end_s))  # the run's last sample gets through
         self._filter_from(sec)
+
+    def _on_beads(self, msg: PoseArray) -> None:
+        """A beads tether's shape: kept for the scene of its stamp (drawn again if that scene went out without)."""
+        t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        try:
+            shape = tether_shape([(p.position.x, p.position.y, p.position.z) for p in msg.poses])
+        except TetherSimError as exc:
+            self.get_logger().warning(f"ignoring a {qos.BEADS} message: {exc}", throttle_duration_sec=5.0)
+            return
+        self._shapes[t_ns] = shape
+        while len(self._shapes) > SHAPES_KEPT:
+            del self._shapes[next(iter(self._shapes))]
+        if self._drawn is not None and self._drawn[1] == t_ns and not self._drawn[2] and self._scenario is not None:
+            self._draw(self._drawn[0], t_ns, self._scenario)
 
     def _settle(self) -> None:
         """Draw the latest sample once the stream has paused (the end of a run, a pause)."""

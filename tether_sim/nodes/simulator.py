@@ -27,7 +27,7 @@ import uuid
 from collections.abc import Sequence
 from typing import Any
 
-from geometry_msgs.msg import PointStamped, Vector3Stamped
+from geometry_msgs.msg import Point, PointStamped, Pose, PoseArray, Vector3Stamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -53,8 +53,10 @@ from tether_sim.nodes.params import (
 from tether_sim.nodes.stamps import guard_time_source, sim_time_msg, stamp_ns, steady_clock
 from tether_sim.protocol.joint_state import joint_state_values
 from tether_sim.protocol.run import run_frame_id
+from tether_sim.protocol.scene import FRAME as ORBIT_FRAME
+from tether_sim.protocol.scene import to_orbit_frame
 from tether_sim.protocol.simulator import ActionKind, Lockstep, LockstepConfig, Request, scenario_document
-from tether_sim.topics import JOINT_NAMES
+from tether_sim.topics import JOINT_NAMES, segment_names
 
 __all__ = ["SimulatorNode", "sim_time_msg", "stamp_ns", "build", "main"]  # stamps re-exported
 
@@ -72,10 +74,14 @@ RUNTIME = {"realtime_factor", "publish_every", "density_timeout_s", "command_tim
 
 def build(values: dict[str, Any]) -> Simulation:
     """The full check of a value set (the run must be possible), as at start and on every parameter change."""
+    from tether_sim.errors import ParameterError
+
     f = values.get("realtime_factor", 0.0)
     if 0.0 < f < 1e-3:
-        from tether_sim.errors import ParameterError
         raise ParameterError("realtime_factor", f"must be 0 (full speed) or >= 0.001, got {f:g}")
+    if values.get("tether_model") == "beads" and values.get("reel_rate_source") == "command":
+        raise ParameterError("reel_rate_source", "must be schema for tether_model beads (a beads run follows the "
+                             "scenario's length law; a controller commands a rigid tether)")
     return Simulation(values)
 
 
@@ -101,6 +107,7 @@ class SimulatorNode(Node):
             (qos.THETA_RATE, Float64, qos.STATE_QOS), (qos.PSI, Float64, qos.STATE_QOS),
             (qos.DRAG, Vector3Stamped, qos.STATE_QOS), (qos.CLOCK, ClockMsg, qos.CLOCK_QOS),
             (qos.SCENARIO, String, qos.STATIC_QOS), (qos.DENSITY_REQUEST, PointStamped, qos.REQUEST_QOS))}
+        self._bead_writers()
         self.create_subscription(PointStamped, qos.DENSITY_STAMPED, self._on_density, qos.DENSITY_QOS)
         self.create_subscription(JointState, qos.REEL_RATE_CMD, self._on_command, qos.STATE_QOS)
         for name, cb in (("pause", self._srv_pause), ("resume", self._srv_resume), ("reset", self._srv_reset)):
@@ -135,6 +142,27 @@ class SimulatorNode(Node):
         return (f"run {self._run}: {p['orbits']:g} orbits, step <= {p['step_deg']:g} deg "
                 f"({self._sim.schedule.n_steps} steps), density model {p['density_model']}, "
                 f"realtime_factor {p['realtime_factor']:g}, density_source {p['density_source']}")
+
+    def _bead_writers(self) -> None:
+        """/tether/beads and /tether/segments exist while the run's tether is beads (a rigid run has no such writer)."""
+        for name, kind in ((qos.BEADS, PoseArray), (qos.SEGMENTS, JointState)):
+            if self._stepper.beads is not None and name not in self._pubs:
+                self._pubs[name] = self.create_publisher(kind, name, qos.STATE_QOS)
+            elif self._stepper.beads is None and name in self._pubs:
+                self.destroy_publisher(self._pubs.pop(name))
+
+    def _publish_beads(self, stamp: Any, frame_id: str) -> None:
+        """The bead shape in orbit_frame and the segments' lengths and tensions of the sample at ``stamp``."""
+        st = self._stepper
+        shape = PoseArray()
+        shape.header.stamp, shape.header.frame_id = stamp, ORBIT_FRAME
+        shape.poses = [Pose(position=Point(x=x, y=y, z=z)) for x, y, z in to_orbit_frame(st.psi, st.bead_positions_m)]
+        self._pubs[qos.BEADS].publish(shape)
+        seg = JointState(name=segment_names(len(st.segment_tensions_n)))
+        seg.header.stamp, seg.header.frame_id = stamp, frame_id
+        seg.position = [float(v) for v in st.segment_lengths_m]
+        seg.effort = [float(v) for v in st.segment_tensions_n]
+        self._pubs[qos.SEGMENTS].publish(seg)
 
     def _publish_scenario(self) -> None:
         doc = scenario_document(self._sim, self._values, self._run, self.run_id)
@@ -238,6 +266,8 @@ class SimulatorNode(Node):
         js = JointState(name=list(JOINT_NAMES))
         js.header.stamp = stamp
         js.header.frame_id = run_frame_id(self.run_id, self._run)  # the run identity (tether_sim.protocol.run)
+        if st.beads is not None:  # before the joint state: a scene drawing this sample has the shape already
+            self._publish_beads(stamp, js.header.frame_id)
         js.position, js.velocity, js.effort = joint_state_values(st, cfg, self._rho)
         self._pubs[qos.JOINT_STATES].publish(js)
         self.lock.published(stamp_ns(t), time.monotonic())
@@ -316,6 +346,7 @@ class SimulatorNode(Node):
             self._sim = Simulation(self._values)
             self._stepper = self._sim.stepper()
             self._physics_dirty = False
+            self._bead_writers()
         else:
             self._stepper.reset()
         self._run += 1

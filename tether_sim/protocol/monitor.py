@@ -16,6 +16,12 @@ otherwise it is ignored.  So foreign traffic never clears a latched ERROR, inven
 or hides one.  Samples that arrive before the scenario (which gives omega) wait, at most
 :data:`MAX_WAITING` of them.
 
+A beads tether's segments (/tether/segments, one message per sample: the lengths and
+elastic tensions of the run's segments, same stamp and run id as the sample) are watched
+too: a segment whose tension falls to 0 is a slack event naming the segment
+(:meth:`Watch.on_segments`); segments of another run or stamped at or before the last
+ones taken are ignored, and so are those that come before the scenario.
+
 Between consecutive samples the crossing of theta = pi/2 + k pi is the root of the
 cubic Hermite interpolant of (t, theta, dtheta/dt); at most
 :data:`MAX_CROSSINGS_PER_SAMPLE` crossings are located per pair of samples (a
@@ -35,10 +41,12 @@ from tether_sim.core.physics import TWO_PI
 from tether_sim.protocol.run import FOREIGN, NEW, RunFilter
 
 __all__ = ["Event", "EventKind", "Watch", "hermite_crossings", "MAX_WAITING", "MAX_CROSSINGS_PER_SAMPLE",
-           "OK", "WARN", "ERROR"]
+           "MAX_SEGMENTS", "OK", "WARN", "ERROR"]
 
 MAX_WAITING = 5000
 MAX_CROSSINGS_PER_SAMPLE = 8
+MAX_SEGMENTS = 200
+"""Most segments one /tether/segments message may carry (the schema's tether_segments limit)."""
 OK, WARN, ERROR = 0, 1, 2
 
 
@@ -100,7 +108,9 @@ class Event:
     """One flagged event of ``kind``, at sim time ``time_s`` (orbit ``orbit``).
 
     crossing: ``value`` = direction (+1 / -1), ``ref`` = horizontal crossed (rad);
-    slack: ``value`` = tension (N), ``ref`` = length (m); out_of_plane: ``value`` = phi (rad), ``ref`` = threshold.
+    slack: ``value`` = tension (N), ``ref`` = length (m) of the tether, or of the beads tether's segment
+    ``segment`` (its name, e.g. ``segment_3``; "" for the whole tether); out_of_plane: ``value`` = phi (rad),
+    ``ref`` = threshold.
     """
 
     kind: EventKind
@@ -108,6 +118,7 @@ class Event:
     orbit: float
     value: float
     ref: float
+    segment: str = ""
 
 
 class Watch:
@@ -128,6 +139,7 @@ class Watch:
         self.events: deque[Event] = deque(maxlen=10000)
         """The latest events flagged (bounded)."""
         self.dropped_waiting = 0
+        self._segments_run: str | None = None  # the run whose segments are watched (None: no beads tether seen)
         self._new_run()
 
     def _new_run(self) -> None:
@@ -140,6 +152,13 @@ class Watch:
         self.max_abs_theta = 0.0
         self.max_abs_phi = 0.0
         self.level = OK
+        self._new_segments()
+
+    def _new_segments(self) -> None:
+        self.slack_segments: set[str] = set()
+        """Names of the segments slack at the latest /tether/segments message."""
+        self.segment_slack_events = 0
+        self._segments_last_ns = -1
 
     # --- inputs --------------------------------------------------------------------------------------------
     def on_scenario(self, doc: Any, now_s: float = 0.0) -> tuple[list[Event], str | None]:
@@ -165,6 +184,7 @@ class Watch:
         self.end_ns = int(span_s * 1e9) + 1_000_000 if math.isfinite(span_s) and 0.0 <= span_s < 1e10 else None
         self.omega = omega
         self._announced = True
+        self._segments_last_ns = -1  # a new pass (a replay from the start) may begin at t = 0 again
         events: list[Event] = []
         while self.waiting:
             stamp, values, run, at = self.waiting.popleft()
@@ -183,6 +203,33 @@ class Watch:
             self.waiting.append((stamp_ns, values, run, now_s))
             return [], None
         return self._use(stamp_ns, values, run, now_s)
+
+    def on_segments(self, stamp_ns: int, names: list[str], tensions_n: list[float], lengths_m: list[float],
+                    run: str = "", now_s: float = 0.0) -> tuple[list[Event], str | None]:
+        """One /tether/segments message of run ``run``; (slack events of segments newly slack, why it was ignored)."""
+        if self.omega is None:
+            return [], "segments before /tether/scenario (omega unknown)"
+        if not (len(names) == len(tensions_n) == len(lengths_m) and 0 < len(names) <= MAX_SEGMENTS):
+            return [], (f"need 1 to {MAX_SEGMENTS} names with one length and one effort each, got {len(names)} "
+                        f"names, {len(lengths_m)} positions, {len(tensions_n)} efforts")
+        if self.runs.classify(run, now_s)[0] == FOREIGN:
+            return [], f"segments of run {run[:80]!r}, not the followed run ({self.runs.current!r})"
+        if run != self._segments_run:
+            self._segments_run = run
+            self._new_segments()
+        if stamp_ns <= self._segments_last_ns:
+            return [], None  # a duplicate or an earlier message
+        self._segments_last_ns = stamp_ns
+        t = stamp_ns * 1e-9
+        slack = {n for n, v in zip(names, tensions_n) if not v > 0.0}
+        events = [Event(EventKind.SLACK, t, t * self.omega / TWO_PI, float(v), float(ln), n)
+                  for n, v, ln in zip(names, tensions_n, lengths_m) if n in slack and n not in self.slack_segments]
+        self.slack_segments = slack
+        self.segment_slack_events += len(events)
+        self.events.extend(events)
+        if events and self.last is not None:
+            self.level = self._level(self.last[1][0])
+        return events, None
 
     # --- the watch -----------------------------------------------------------------------------------------
     def _use(self, stamp: int, values: tuple[float, ...], run: str = "",
@@ -238,7 +285,7 @@ class Watch:
         return events, None
 
     def _level(self, theta: float) -> int:
-        if self.crossings or self.slack_events:
+        if self.crossings or self.slack_events or self.segment_slack_events:
             return ERROR
         if abs(theta) > self.warn_angle_rad or self.out_of_plane:
             return WARN
@@ -253,7 +300,8 @@ class Watch:
         msg = {OK: "libration bounded",
                WARN: (f"|phi| above {math.degrees(self.out_of_plane_rad):g} deg" if self.out_of_plane else
                       f"|theta| above {math.degrees(self.warn_angle_rad):g} deg"),
-               ERROR: ("tether crossed the local horizontal" if self.crossings else "slack tether (tension <= 0)")
+               ERROR: ("tether crossed the local horizontal" if self.crossings else "slack tether (tension <= 0)"
+                       if self.slack_events else "slack tether segment (tension <= 0)")
                }[self.level]
         values = {"theta_deg": f"{math.degrees(theta):.4f}",
                   "max_abs_theta_deg": f"{math.degrees(self.max_abs_theta):.4f}",
@@ -261,5 +309,8 @@ class Watch:
                   "length_m": f"{length:.3f}", "tension_n": f"{tension:.6g}",
                   "orbit": f"{t * self.omega / TWO_PI:.5f}", "horizontal_crossings": str(self.crossings),
                   "slack_events": str(self.slack_events)}
+        if self._segments_run is not None:  # a beads tether
+            values["slack_segment_events"] = str(self.segment_slack_events)
+            values["slack_segments"] = ",".join(sorted(self.slack_segments, key=lambda n: (len(n), n)))
         return self.level, msg, values
 

@@ -48,7 +48,7 @@ from tether_sim.core.physics import TWO_PI
 from tether_sim.errors import ParameterError
 
 __all__ = ["FRAME", "INSET_RADIUS_TETHERS", "INSET_OFFSET_TETHERS", "SceneScenario", "SceneState", "scene_state",
-           "orbit_axes", "subsatellite_position", "parse_scenario"]
+           "orbit_axes", "subsatellite_position", "parse_scenario", "to_orbit_frame", "TetherShape", "tether_shape"]
 
 FRAME = "orbit_frame"
 """frame_id of every marker of the scene."""
@@ -162,6 +162,43 @@ def subsatellite_position(psi_rad: float, theta_rad: float, phi_rad: float, leng
     b = -length_m * math.cos(phi_rad) * math.cos(theta_rad)  # along u_r (nadir for theta = 0)
     n = length_m * math.sin(phi_rad)  # along u_n
     return (a * u_v[0] + b * u_r[0], a * u_v[1] + b * u_r[1], n)
+
+
+def to_orbit_frame(psi_rad: float, points_m: Any) -> list[Vec]:
+    """Points given in (radial, along-track, normal) of the main body's orbit (the bead model's axes,
+    :mod:`tether_sim.core.beads`) in orbit_frame at true anomaly ``psi_rad``, m."""
+    u_r, u_v, _ = orbit_axes(psi_rad)
+    return [(float(x * u_r[0] + y * u_v[0]), float(x * u_r[1] + y * u_v[1]), float(z)) for x, y, z in points_m]
+
+
+@dataclass(frozen=True)
+class TetherShape:
+    """A bead tether as drawn: its points (main body first, subsatellite last) and its largest bow."""
+
+    points_m: tuple[Vec, ...]
+    bow_m: float
+    """Largest distance of a bead from the chord main body -> subsatellite, m."""
+    bow_index: int
+    """The bead of the largest bow (0: the main body, i.e. no bow)."""
+
+
+def tether_shape(points_m: Any) -> TetherShape:
+    """The :class:`TetherShape` of bead positions in orbit_frame (at least the main body and the subsatellite);
+    ParameterError when fewer than two points or one is not finite."""
+    pts = tuple((float(p[0]), float(p[1]), float(p[2])) for p in points_m)
+    if len(pts) < 2 or not all(math.isfinite(c) for p in pts for c in p):
+        raise ParameterError("beads", f"need at least 2 finite positions, got {len(pts)}")
+    ex, ey, ez = (pts[-1][i] - pts[0][i] for i in range(3))
+    chord = math.sqrt(ex * ex + ey * ey + ez * ez) or 1.0
+    ux, uy, uz = ex / chord, ey / chord, ez / chord
+    best, where = 0.0, 0
+    for i, (x, y, z) in enumerate(pts):
+        dx, dy, dz = x - pts[0][0], y - pts[0][1], z - pts[0][2]
+        along = dx * ux + dy * uy + dz * uz
+        off = math.sqrt((dx - along * ux) ** 2 + (dy - along * uy) ** 2 + (dz - along * uz) ** 2)
+        if off > best:
+            best, where = off, i
+    return TetherShape(pts, best, where)
 
 
 def _day_weight(psi: float, psi1: float, width: float) -> float:
