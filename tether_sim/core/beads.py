@@ -525,7 +525,8 @@ def advance(model: BeadModel, y: np.ndarray, psi_a: float, psi_b: float, rho: fl
                     atol=ATOL_M, jac=arc.jac)
     if sol.status != 0:
         from tether_sim.core.results import IntegrationError
-        raise IntegrationError(f"the bead tether's integration failed at Psi = {sol.t[-1]:.6g}: {sol.message}")
+        raise IntegrationError(f"the bead tether's integration failed in the step from Psi = {psi_a:.6g}: "
+                               f"{sol.message}")
     events = [(float(te), ye) for te, ye in zip(sol.t_events[0], sol.y_events[0])]
     return sol.y[:, -1].copy(), _rest_total(total_a, la, lb, psi_b, psi_a), events, arc.calls
 
