@@ -24,9 +24,10 @@ from tether_sim.protocol.scene import (
 BEADS = {"tether_model": "beads", "tether_segments": 4, "tether_linear_density_kg_m": 4.6e-4,
          "tether_diameter_m": 1e-3}
 """A 1 mm tether of four segments (small N: the bead runs are the slow ones)."""
-SLACK = {**BEADS, "tether_diameter_m": 0.0, "length_rate_m_s": 100.0, "length_max_m": 5000.0, "step_deg": 1.0,
-         "orbits": 4.0 / 360.0}
-"""Paid out at 100 m/s, faster than the tether follows: every segment is slack at the fourth step (Psi = 4 deg)."""
+SLACK = {**BEADS, "tether_diameter_m": 0.0, "length_rate_m_s": 2.0, "length_max_m": 1000.2, "step_deg": 0.1,
+         "orbits": 0.19 / 360.0}
+"""Paid out at 2 m/s for 0.1 s, then the reel stops: the subsatellite stretches the tether (~60 N), rebounds, and
+every segment is slack at the end of the second step (2.8 s)."""
 THETA_TOL_RAD = 1e-9
 """Stepper against the library's bead run (one Radau solve per step against one per arc, rtol 1e-8): measured
 2e-12 rad over 0.05 orbit."""
@@ -148,9 +149,9 @@ def test_markers_of_a_beads_tether(short_beads):
     """The rigid markers stay as they are (same order, ids and points but the tether's); the tether goes through
     the beads; the chord, the beads, the bow and its label are added after."""
     from builtin_interfaces.msg import Time
+    from test_viz_scene import scenario_json
 
     from tether_sim.nodes.scene import build_markers
-    from test_viz_scene import scenario_json
 
     sim, res, (rows, shapes, _t) = short_beads
     sc = parse_scenario(scenario_json(sim))
@@ -177,7 +178,7 @@ def test_bringup_publishes_draws_flags_and_records_the_beads(procs, domain_id, t
     /tether/beads (orbit_frame, the sample's stamp, the Stepper's positions to 1e-9 m), its segments on
     /tether/segments, a /tether/slack event per segment naming it, scenes through the beads; the MCAP read back by
     rosbags and by tether_sim's reader gives the same shapes."""
-    from conftest import SCENARIOS, wait_for
+    from conftest import SCENARIOS
     from geometry_msgs.msg import PointStamped, PoseArray
     from rosutil import PlainNode, Tail
     from sensor_msgs.msg import JointState
