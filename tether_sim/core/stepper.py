@@ -11,6 +11,7 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from tether_sim.core import beads
 from tether_sim.core.integrators import extended as dynamics
@@ -39,7 +40,7 @@ class Stepper:
     arithmetic of :meth:`Simulation.run` (two-level density: the adaptive step
     covering the step's end, carried from one call to the next, and its
     crossings reported with the step that holds them); a beads tether a
-    step of :func:`tether_sim.core.beads.advance` with the step's density held
+    step of :func:`bead_advance` with the step's density held
     (theta, phi and l those of the chord, ``bead_positions_m`` and
     ``segment_tensions_n`` the shape; no reel command); any other an RK8 step of
     :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack tether)
@@ -87,7 +88,7 @@ class Stepper:
         self._pending: list[tuple[float, float, float]] = []
         a, b = self.peek() if not self.done else (self.psi, self.psi)
         if self.beads is not None:
-            self._bead_y = beads.start_state(self.beads, s)
+            self._bead_y = bead_start(self.beads, s)
             self._rest_total_m = s.length_start_m
             self._set_chord()
             return
@@ -100,7 +101,7 @@ class Stepper:
             self._bead_y, self.beads.n)
         self.theta = th if self.steps == 0 else self.theta + math.remainder(th - self.theta, 2.0 * math.pi)
         self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
-        self.segment_lengths_m, self.segment_tensions_n = beads.segment_tensions_n(self.beads, self._bead_y,
+        self.segment_lengths_m, self.segment_tensions_n = segment_tensions_n(self.beads, self._bead_y,
                                                                                    self._rest_total_m)
         self.tension_n = float(self.segment_tensions_n[-1])
 
@@ -112,7 +113,7 @@ class Stepper:
         return beads.shape(self._bead_y, self.beads.n)[0]
 
     def _beads_advance(self, rho: float, psi_a: float, psi_b: float, cmd: float | None) -> list[Event]:
-        """One step of the bead tether (:func:`tether_sim.core.beads.advance`), its chord's crossings."""
+        """One step of the bead tether (:func:`bead_advance`), its chord's crossings."""
         assert self.beads is not None
         if cmd is not None:
             raise ParameterError("tether_model", "beads runs take the scenario's length law only (no reel "
@@ -120,7 +121,7 @@ class Stepper:
         sim = self.sim
         la, lb = sim.law_coefficients(psi_a)
         kappa = float(sim._kappa(np.array([0.5 * (psi_a + psi_b)]))[0])
-        y, self._rest_total_m, events, _calls = beads.advance(self.beads, self._bead_y, psi_a, psi_b, rho, kappa,
+        y, self._rest_total_m, events, _calls = bead_advance(self.beads, self._bead_y, psi_a, psi_b, rho, kappa,
                                                               la, lb, self._rest_total_m)
         if not np.all(np.isfinite(y)):
             raise IntegrationError(f"the bead integration diverged at step {self.steps + 1}: lower step_deg")
@@ -277,3 +278,43 @@ class Stepper:
         self.steps += 1
         self.tension_n = self._tension(rho, la, lb)
         return found
+
+
+# --- the bead tether step by step (core/beads' model, right-hand side and Jacobian) --------------------------------
+# One Radau solve per schedule step, the step's density held (a lockstep run does not know the next step's):
+# beads.integrate solves each arc at once, so the two agree to the integration tolerance, not to the bit.
+def bead_start(model: beads.BeadModel, sim: Simulation) -> np.ndarray:
+    """The bead state :func:`tether_sim.core.beads.integrate` starts ``sim`` from (positions m, velocities m/rad,
+    damping work J)."""
+    la0, lb0 = sim.law_coefficients(sim.psi_start)
+    total = sim.length_start_m
+    return model.initial_state(sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start, total,
+                               la0 + lb0 * total, beads._rigid_tension_n(sim, la0, lb0))
+
+
+def bead_advance(model: beads.BeadModel, y: np.ndarray, psi_a: float, psi_b: float, rho: float, kappa: float,
+                 la: float, lb: float, total_a: float) -> tuple[np.ndarray, float, list[tuple[float, np.ndarray]], int]:
+    """(B1)-(B2) from Psi ``psi_a`` to ``psi_b`` with the step's density ``rho`` (kg/m^3) and 1/H ``kappa`` held
+    (the lockstep's one density per step), the length law (la, lb) from the rest length ``total_a`` (m).
+
+    Returns (state at ``psi_b``, rest length there m, [(Psi, state) of every zero of the subsatellite's radial x:
+    the chord's crossings of the horizontal], right-hand-side calls).
+    """
+    buf = np.empty(6 * model.n + 1)
+    jbuf = np.empty((6 * model.n + 1, 6 * model.n + 1))
+    mid = np.array([0.5 * (psi_a + psi_b)])
+    arc = beads._Arc(model, psi_a, la, lb, total_a, mid, np.array([rho]), np.array([kappa]), buf, jbuf)
+    sol = solve_ivp(arc.fun, (psi_a, psi_b), y, method="Radau", t_eval=[psi_b], events=arc.radial, rtol=beads.RTOL,
+                    atol=beads.ATOL_M, jac=arc.jac)
+    if sol.status != 0:
+        raise IntegrationError(f"the bead tether's integration failed in the step from Psi = {psi_a:.6g}: "
+                               f"{sol.message}")
+    events = [(float(te), ye) for te, ye in zip(sol.t_events[0], sol.y_events[0])]
+    return sol.y[:, -1].copy(), beads._rest_total(total_a, la, lb, psi_b, psi_a), events, arc.calls
+
+
+def segment_tensions_n(model: beads.BeadModel, y: np.ndarray, total_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(length m, elastic tension N (B2 without the dashpot; 0 when slack)) of every segment, main body first."""
+    rest = model.rest_lengths(total_m)
+    length = beads.segment_lengths(y, model.n)
+    return length, np.maximum(0.0, model.ea_n * (length - rest) / rest)
