@@ -198,8 +198,9 @@ def test_bringup_publishes_draws_flags_and_records_the_beads(procs, domain_id, t
         (qos.BEADS, PoseArray), (qos.SEGMENTS, JointState), (qos.SLACK, PointStamped), (qos.SCENE, MarkerArray),
         (qos.JOINT_STATES, JointState))]
     out = tmp_path / "beads"
+    # the initial sample waits for the five joint-state readers: recorder (and its theta), monitor, scene, probe
     params = [a for k, v in {**SLACK, "realtime_factor": 0.0, "scene_period_s": 0.0, "autostart": "false",
-                             "start_wait_s": 0.5}.items() for a in ("-p", f"{k}:={v}")]
+                             "start_wait_s": 0.5, "wait_for_subscribers": 5}.items() for a in ("-p", f"{k}:={v}")]
     proc = procs.module("tether_sim.nodes.bringup", "--record", str(out), "--exit-when-done", "--ros-args",
                         "--params-file", str(SCENARIOS / "paper_fig4.yaml"), *params)
     log = Tail(proc)
