@@ -39,11 +39,14 @@ class Stepper:
     limits).  A paper-model step (in-plane, constant length) is the Taylor
     arithmetic of :meth:`Simulation.run` (two-level density: the adaptive step
     covering the step's end, carried from one call to the next, and its
-    crossings reported with the step that holds them); a beads tether a
-    step of :func:`bead_advance` with the step's density held
-    (theta, phi and l those of the chord, ``bead_positions_m`` and
-    ``segment_tensions_n`` the shape; no reel command); any other an RK8 step of
-    :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack tether)
+    crossings reported with the step that holds them); a beads tether one
+    solve of :func:`bead_advance` per step with the step's density held, where
+    :meth:`Simulation.run` solves each arc at once (so the two agree to the
+    integration tolerance, not to the bit; theta, phi and l those of the chord,
+    ``bead_positions_m`` and ``segment_tensions_n`` the shape; no reel
+    command); any other an RK8 step of
+    :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack rigid
+    tether; a beads tether's slack segments carry no tension and the run goes on)
     ``done`` is true and ``advance`` raises, as scipy's solvers do.
     """
 
@@ -67,6 +70,10 @@ class Stepper:
         self._cbuf = np.empty((3, taylor_adaptive.CROSS_ROOM))
         self.beads = beads.BeadModel.from_sim(sim) if sim.tether.model == "beads" else None
         """The bead tether of a ``tether_model: beads`` run (None: rigid)."""
+        self.segment_lengths_m = np.empty(0)
+        """Length of every segment of a beads tether, main body's first, m (empty: rigid)."""
+        self.segment_tensions_n = np.empty(0)
+        """Elastic tension of every segment of a beads tether (0: slack), N (empty: rigid)."""
         self.reset()
 
     def reset(self) -> None:
