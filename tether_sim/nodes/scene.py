@@ -75,6 +75,8 @@ SETTLE_S = 0.5
 """Wall seconds without a new sample after which the latest (undrawn) sample is drawn."""
 SHAPES_KEPT = 64
 """Bead shapes kept (the latest, by stamp) for the scenes still to be drawn."""
+MAX_SHAPE_POINTS = 201
+"""Most poses a /tether/beads message may have (the schema's 200 segments and the main body)."""
 
 _IN, _OUT, _LEN = topics.JOINT_NAMES
 
@@ -384,6 +386,10 @@ class SceneNode(Node):
     def _on_beads(self, msg: PoseArray) -> None:
         """A beads tether's shape: kept for the scene of its stamp (drawn again if that scene went out without)."""
         t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if len(msg.poses) > MAX_SHAPE_POINTS:
+            self.get_logger().warning(f"ignoring a {qos.BEADS} message: {len(msg.poses)} poses, at most "
+                                      f"{MAX_SHAPE_POINTS}", throttle_duration_sec=5.0)
+            return
         try:
             shape = tether_shape([(p.position.x, p.position.y, p.position.z) for p in msg.poses])
         except TetherSimError as exc:
