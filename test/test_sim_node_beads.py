@@ -176,10 +176,11 @@ def test_markers_of_a_beads_tether(short_beads):
 def test_bringup_publishes_draws_flags_and_records_the_beads(procs, domain_id, tmp_path):
     """A beads run paid out until its segments go slack, in one bringup with --record: every sample's shape on
     /tether/beads (orbit_frame, the sample's stamp, the Stepper's positions to 1e-9 m), its segments on
-    /tether/segments, a /tether/slack event per segment naming it, scenes through the beads; the MCAP read back by
-    rosbags and by tether_sim's reader gives the same shapes."""
+    /tether/segments, a /tether/slack event per segment naming it, scenes through the beads; junk on both topics is
+    ignored with a warning (and recorded); the MCAP read back by rosbags and by tether_sim's reader gives the same
+    shapes."""
     from conftest import SCENARIOS
-    from geometry_msgs.msg import PointStamped, PoseArray
+    from geometry_msgs.msg import Point, PointStamped, Pose, PoseArray
     from rosutil import PlainNode, Tail
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import MarkerArray
@@ -207,6 +208,14 @@ def test_bringup_publishes_draws_flags_and_records_the_beads(procs, domain_id, t
     try:
         probe.wait(lambda: all(s.get_publisher_count() >= 1 for s in subs), 60, "the bringup's beads topics")
         log.wait("/tether/beads", 30)  # the recorder matched it too
+        # junk from another publisher: a shape with a non-finite bead, segments without their tensions
+        bad_shape, bad_segments = PoseArray(), JointState(name=["segment_1"], position=[1.0])
+        bad_shape.poses = [Pose(position=Point(x=math.nan)), Pose()]
+        junk = [(probe.node.create_publisher(PoseArray, qos.BEADS, qos.STATE_QOS), bad_shape),
+                (probe.node.create_publisher(JointState, qos.SEGMENTS, qos.STATE_QOS), bad_segments)]
+        probe.wait(lambda: all(p.get_subscription_count() >= 2 for p, _m in junk), 30, "the junk's readers")
+        for p, m in junk:
+            p.publish(m)
         from std_srvs.srv import Trigger
 
         client = probe.node.create_client(Trigger, "/simulator/resume")
@@ -218,15 +227,17 @@ def test_bringup_publishes_draws_flags_and_records_the_beads(procs, domain_id, t
     finally:
         probe.close()
     assert proc.returncode == 0, log.text()[-3000:]
+    assert log.count("ignoring a /tether/beads message") == 1 and log.count("ignoring a message on /tether/segments")
 
-    beads = got[qos.BEADS]
+    n = SLACK["tether_segments"]
+    beads = [m for m in got[qos.BEADS] if len(m.poses) == n + 1]  # not the junk (the probe hears its own)
     assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in beads] == stamps
     assert {m.header.frame_id for m in beads} == {"orbit_frame"}
     for m, w in zip(beads, want):
         assert np.allclose([(p.position.x, p.position.y, p.position.z) for p in m.poses], w, atol=1e-9, rtol=0)
     js = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec: m for m in got[qos.JOINT_STATES]}
     assert np.allclose([js[s].position[0] for s in stamps], rows[:, 1], atol=1e-12, rtol=0)
-    seg = got[qos.SEGMENTS]
+    seg = [m for m in got[qos.SEGMENTS] if len(m.effort) == n]
     assert [list(m.name) for m in seg] == [topics.segment_names(4)] * len(rows)
     assert np.allclose([list(m.effort) for m in seg], tensions, atol=1e-12, rtol=0)
     assert all(m.header.frame_id == js[stamps[0]].header.frame_id for m in seg)  # the run identity
@@ -247,15 +258,17 @@ def test_bringup_publishes_draws_flags_and_records_the_beads(procs, domain_id, t
         conns = [c for c in reader.connections if c.topic == qos.BEADS]
         assert [c.msgtype for c in conns] == ["geometry_msgs/msg/PoseArray"]
         recorded = [reader.deserialize(raw, c.msgtype) for c, _t, raw in reader.messages(connections=conns)]
+        assert len(recorded) == len(stamps) + 1  # the junk is recorded too (nothing recorded is lost)
+        recorded = [m for m in recorded if len(m.poses) == n + 1]
         assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in recorded] == stamps
         for m, w in zip(recorded, want):
             assert np.allclose([(p.position.x, p.position.y, p.position.z) for p in m.poses], w, atol=1e-9,
                                rtol=0)
         assert sum(1 for c, _t, _r in reader.messages(connections=[c for c in reader.connections
-                                                                  if c.topic == qos.SEGMENTS])) == len(rows)
+                                                                  if c.topic == qos.SEGMENTS])) == len(rows) + 1
     from tether_sim.bag import BagReader
 
     with BagReader(out) as r:
-        mine = [msg for _m, msg in r.decoded([qos.BEADS])]
+        mine = [msg for _m, msg in r.decoded([qos.BEADS]) if len(msg.poses) == n + 1]
     assert [[(p.position.x, p.position.y, p.position.z) for p in m.poses] for m in mine] == [
         [(p.position.x, p.position.y, p.position.z) for p in m.poses] for m in beads]
