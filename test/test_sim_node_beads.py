@@ -133,6 +133,7 @@ def test_watch_flags_each_segment_going_slack():
         "segment_2"]
     assert w.on_segments(5000, names, [0.0] * 3, [1.0] * 3, run="other#2:0")[1]  # another simulator: ignored
     assert w.on_segments(6000, names, [0.0] * 2, [1.0] * 3, run="sim#1:0")[1]  # malformed: ignored
+    assert w.on_segments(6000, names, [math.nan] * 3, [1.0] * 3, run="sim#1:0")[1]  # not finite: ignored
     assert w.on_sample(7000, 0.5, 0.0, run="sim#1:0") == ([], None)
     level, message, values = w.status()
     assert level == 2 and "segment" in message

@@ -212,6 +212,8 @@ class Watch:
         if not (len(names) == len(tensions_n) == len(lengths_m) and 0 < len(names) <= MAX_SEGMENTS):
             return [], (f"need 1 to {MAX_SEGMENTS} names with one length and one effort each, got {len(names)} "
                         f"names, {len(lengths_m)} positions, {len(tensions_n)} efforts")
+        if not all(math.isfinite(v) for v in (*tensions_n, *lengths_m)) or stamp_ns < 0:
+            return [], f"segments at {stamp_ns} ns are not finite"
         if self.runs.classify(run, now_s)[0] == FOREIGN:
             return [], f"segments of run {run[:80]!r}, not the followed run ({self.runs.current!r})"
         if run != self._segments_run:
