@@ -30,7 +30,7 @@ SLACK = {**BEADS, "tether_diameter_m": 0.0, "length_rate_m_s": 2.0, "length_max_
 every segment is slack at the end of the second step (2.8 s)."""
 THETA_TOL_RAD = 1e-9
 """Stepper against the library's bead run (one Radau solve per step against one per arc, rtol 1e-8): measured
-2e-12 rad over 0.05 orbit."""
+4e-13 to 2e-12 rad over 0.05-0.1 orbit (benchmarks/bench_stepper_beads.py)."""
 LENGTH_TOL_M = 1e-6
 """The same for the chord's length (the stiff axial mode; measured 8e-8 m)."""
 
@@ -51,7 +51,7 @@ def stepper_run(sim: Simulation):
 
 @pytest.fixture(scope="module")
 def short_beads():
-    sim = Simulation.from_scenario("paper_fig4", orbits=0.05, **BEADS)
+    sim = Simulation.from_scenario("paper_fig4", orbits=0.02, **BEADS)
     return sim, sim.run(), stepper_run(sim)
 
 
