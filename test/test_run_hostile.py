@@ -182,3 +182,108 @@ def test_a_hostile_publisher_beside_bringup_changes_nothing(procs, domain_id):
         assert k > 100  # (dropped by DDS before the monitor's queue: a content filter on the run id)
     finally:
         lst.close()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("node", ["monitor", pytest.param("controller", marks=pytest.mark.slow)])  # 20 s: its law
+def test_a_standalone_consumer_filters_foreign_runs_in_dds(procs, domain_id, node):
+    """A monitor (or controller) started alone learns the run id from /tether/scenario and sets a DDS content
+    filter on it: 20 foreign samples (other run ids, none, future stamps) after each of the run's own never reach
+    its callback (no warning about them), and the monitor flags exactly the run's 2 crossings."""
+    import contextlib
+    import json
+
+    from conftest import SCENARIOS
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosutil import Listener, Tail
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    from tether_sim import topics as T
+    from tether_sim.nodes import qos
+
+    args = ["--ros-args", "--params-file", str(SCENARIOS / "paper_fig4.yaml")]
+    log = Tail(procs.module(f"tether_sim.nodes.{node}", *args, *(["-p", "controller:=rupp"] if node == "controller"
+                                                                 else [])))
+    lst = Listener(domain_id)
+    try:
+        pub = lst.node.create_publisher(JointState, T.JOINT_STATES,
+                                        QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+        scn = lst.node.create_publisher(String, T.SCENARIO, qos.STATIC_QOS)
+        lst.wait(lambda: pub.get_subscription_count() > 0 and scn.get_subscription_count() > 0, 60, f"the {node}")
+        scn.publish(String(data=json.dumps(DOC)))
+        filtered = f"DDS passes only the samples of run {RUN!r}"
+
+        def only_the_run() -> bool:  # the node says when DDS filters on the run (and not on samples without id)
+            return any(line.endswith(filtered) for line in log.text().splitlines())
+
+
+        def sample(stamp_ns: int, theta: float, rate: float, frame: str) -> JointState:
+            m = JointState(name=list(T.JOINT_NAMES), position=[theta, 0.0, 1000.0], velocity=[rate, 0.0, 0.0],
+                           effort=[0.0, 0.0, 0.08])
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+            m.header.frame_id = frame
+            return m
+
+        # a second writer copying the run's frame_id, stamped 1 us after each of the run's samples: DDS passes
+        # it (the run id matches), the writer's GID does not
+        copier = lst.node.create_publisher(JointState, T.JOINT_STATES,
+                                           QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+        frames = ["", "/simulator#ffffffff:0", "x", RUN, "/simulator#0123abce:0"]
+        for i, (ns, th, r) in enumerate(SAMPLES):
+            pub.publish(sample(ns, th, r, OWN))
+            if i < 3:
+                continue
+            if i == 3:  # the run (and its writer) followed before the flood starts; a node that never filters
+                # in DDS is caught by the warnings below
+                with contextlib.suppress(AssertionError):
+                    lst.wait(only_the_run, 20, "the filter")
+                lst.hold(0.5)
+            if node == "monitor":
+                copier.publish(sample(ns + 1000, 1.6, 1.0, OWN))
+            for j in range(20):
+                # foreign: other ids, no id, a prefix of the run's id; future stamps (2^31 - 1 s)
+                pub.publish(sample([2**31 - 1, ns + 1000 * j + 1][j % 2] * (1 if j % 2 else 1_000_000_000), 1.6,
+                                   1.0, frames[(i + j) % len(frames)]))
+            lst.spin()
+        if node == "monitor":
+            lst.wait(lambda: log.count("tether crossed the local horizontal") >= CROSSINGS, 60, "the crossings")
+        else:
+            lst.wait(lambda: log.count("controller rupp") >= 1, 5, "the controller's start line")
+        lst.hold(2.5)  # a foreign sample reaching the callback would be warned about within this time
+        text = log.text()
+        assert log.count("tether crossed the local horizontal") == (CROSSINGS if node == "monitor" else 0), text
+        for foreign in ("sample of another run", "sample without a run id", "not of the scenario's simulator"):
+            assert foreign not in text, text[-3000:]
+        assert node != "monitor" or "from another writer" in text
+        assert "Traceback" not in text and only_the_run()
+    finally:
+        lst.close()
+
+
+def test_a_bare_run_id_is_not_the_runs_own_number():
+    """frame_id "<run_id>" (no ":<n>") is foreign to a followed "<run_id>:0", as DDS's LIKE '<run_id>:%' says."""
+    f = RunFilter()
+    assert f.classify(OWN, 0.0)[0] == NEW
+    f.follow(OWN, 0.0)
+    kind, why = f.classify(RUN, 0.1)
+    assert kind == FOREIGN and why is not None and "earlier run" in why
+    assert f.classify(OWN, 0.2)[0] == SAME
+
+
+def test_a_copy_of_the_run_id_from_another_writer_is_foreign():
+    """The writer (its GID) whose sample started the run is the run's; another writer of the same frame_id is
+    foreign until the run has been silent RUN_SILENCE_S (a replay of its bag after it ended)."""
+    w = _watch()
+    own, copy = b"\x01" * 16, b"\x02" * 16
+    events = []
+    for k, (ns, th, r) in enumerate(SAMPLES):
+        events += w.on_sample(ns, th, r, run=OWN, now_s=k * 0.01, publisher=own)[0]
+        ev, why = w.on_sample(ns + 1000, 1.6, 1.0, run=OWN, now_s=k * 0.01, publisher=copy)
+        assert ev == [] and why is not None and "another writer" in why
+    assert len([e for e in events if e.kind is EventKind.CROSSING]) == CROSSINGS
+    f = RunFilter()
+    f.follow(OWN, 0.0, own)
+    assert f.classify(OWN, 1.0, copy)[0] == FOREIGN and f.classify(OWN, 1.0, own)[0] == SAME
+    assert f.classify(OWN, 1.0)[0] == SAME  # no GID given (a middleware without one): the other rules decide
+    assert f.classify(OWN, 10.0, copy)[0] == SAME  # the run went silent: a replay of it is followed

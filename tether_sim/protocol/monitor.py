@@ -16,6 +16,12 @@ otherwise it is ignored.  So foreign traffic never clears a latched ERROR, inven
 or hides one.  Samples that arrive before the scenario (which gives omega) wait, at most
 :data:`MAX_WAITING` of them.
 
+A beads tether's segments (/tether/segments, one message per sample: the lengths and
+elastic tensions of the run's segments, same stamp and run id as the sample) are watched
+too: a segment whose tension falls to 0 is a slack event naming the segment
+(:meth:`Watch.on_segments`); segments of another run or stamped at or before the last
+ones taken are ignored, and so are those that come before the scenario.
+
 Between consecutive samples the crossing of theta = pi/2 + k pi is the root of the
 cubic Hermite interpolant of (t, theta, dtheta/dt); at most
 :data:`MAX_CROSSINGS_PER_SAMPLE` crossings are located per pair of samples (a
@@ -35,10 +41,12 @@ from tether_sim.core.physics import TWO_PI
 from tether_sim.protocol.run import FOREIGN, NEW, RunFilter
 
 __all__ = ["Event", "EventKind", "Watch", "hermite_crossings", "MAX_WAITING", "MAX_CROSSINGS_PER_SAMPLE",
-           "OK", "WARN", "ERROR"]
+           "MAX_SEGMENTS", "OK", "WARN", "ERROR"]
 
 MAX_WAITING = 5000
 MAX_CROSSINGS_PER_SAMPLE = 8
+MAX_SEGMENTS = 200
+"""Most segments one /tether/segments message may carry (the schema's tether_segments limit)."""
 OK, WARN, ERROR = 0, 1, 2
 
 
@@ -100,7 +108,9 @@ class Event:
     """One flagged event of ``kind``, at sim time ``time_s`` (orbit ``orbit``).
 
     crossing: ``value`` = direction (+1 / -1), ``ref`` = horizontal crossed (rad);
-    slack: ``value`` = tension (N), ``ref`` = length (m); out_of_plane: ``value`` = phi (rad), ``ref`` = threshold.
+    slack: ``value`` = tension (N), ``ref`` = length (m) of the tether, or of the beads tether's segment
+    ``segment`` (its name, e.g. ``segment_3``; "" for the whole tether); out_of_plane: ``value`` = phi (rad),
+    ``ref`` = threshold.
     """
 
     kind: EventKind
@@ -108,6 +118,7 @@ class Event:
     orbit: float
     value: float
     ref: float
+    segment: str = ""
 
 
 class Watch:
@@ -124,10 +135,11 @@ class Watch:
         self.ignored = 0
         """Samples ignored as not the run's own (another run, beyond its end, earlier than the last)."""
         self._announced = False  # a scenario came since the last sample: an earlier stamp is a new pass
-        self.waiting: deque[tuple[int, tuple[float, ...], str, float]] = deque(maxlen=MAX_WAITING)
+        self.waiting: deque[tuple[int, tuple[float, ...], str, float, bytes]] = deque(maxlen=MAX_WAITING)
         self.events: deque[Event] = deque(maxlen=10000)
         """The latest events flagged (bounded)."""
         self.dropped_waiting = 0
+        self._segments_run: str | None = None  # the run whose segments are watched (None: no beads tether seen)
         self._new_run()
 
     def _new_run(self) -> None:
@@ -140,6 +152,13 @@ class Watch:
         self.max_abs_theta = 0.0
         self.max_abs_phi = 0.0
         self.level = OK
+        self._new_segments()
+
+    def _new_segments(self) -> None:
+        self.slack_segments: set[str] = set()
+        """Names of the segments slack at the latest /tether/segments message."""
+        self.segment_slack_events = 0
+        self._segments_last_ns = -1
 
     # --- inputs --------------------------------------------------------------------------------------------
     def on_scenario(self, doc: Any, now_s: float = 0.0) -> tuple[list[Event], str | None]:
@@ -165,30 +184,62 @@ class Watch:
         self.end_ns = int(span_s * 1e9) + 1_000_000 if math.isfinite(span_s) and 0.0 <= span_s < 1e10 else None
         self.omega = omega
         self._announced = True
+        self._segments_last_ns = -1  # a new pass (a replay from the start) may begin at t = 0 again
         events: list[Event] = []
         while self.waiting:
-            stamp, values, run, at = self.waiting.popleft()
-            events += self._use(stamp, values, run, at)[0]
+            stamp, values, run, at, writer = self.waiting.popleft()
+            events += self._use(stamp, values, run, at, writer)[0]
         return events, None
 
     def on_sample(self, stamp_ns: int, theta: float, rate: float, phi: float = 0.0, length: float = math.nan,
-                  tension: float = math.nan, run: str = "", now_s: float = 0.0) -> tuple[list[Event], str | None]:
-        """One sample of run ``run`` (its frame_id) at wall time ``now_s``; (events, reason it was ignored or None)."""
+                  tension: float = math.nan, run: str = "", now_s: float = 0.0, publisher: bytes = b""
+                  ) -> tuple[list[Event], str | None]:
+        """One sample of run ``run`` (its frame_id) at wall time ``now_s`` from writer ``publisher`` (its GID);
+        (events, reason it was ignored or None)."""
         if not (math.isfinite(theta) and math.isfinite(rate) and math.isfinite(phi)) or stamp_ns < 0:
             return [], f"sample at {stamp_ns} ns is not finite (theta {theta!r}, rate {rate!r}, phi {phi!r})"
         values = (theta, rate, phi, length, tension)
         if self.omega is None:
             if len(self.waiting) == self.waiting.maxlen:
                 self.dropped_waiting += 1
-            self.waiting.append((stamp_ns, values, run, now_s))
+            self.waiting.append((stamp_ns, values, run, now_s, publisher))
             return [], None
-        return self._use(stamp_ns, values, run, now_s)
+        return self._use(stamp_ns, values, run, now_s, publisher)
+
+    def on_segments(self, stamp_ns: int, names: list[str], tensions_n: list[float], lengths_m: list[float],
+                    run: str = "", now_s: float = 0.0) -> tuple[list[Event], str | None]:
+        """One /tether/segments message of run ``run``; (slack events of segments newly slack, why it was ignored)."""
+        if self.omega is None:
+            return [], "segments before /tether/scenario (omega unknown)"
+        if not (len(names) == len(tensions_n) == len(lengths_m) and 0 < len(names) <= MAX_SEGMENTS):
+            return [], (f"need 1 to {MAX_SEGMENTS} names with one length and one effort each, got {len(names)} "
+                        f"names, {len(lengths_m)} positions, {len(tensions_n)} efforts")
+        if not all(math.isfinite(v) for v in (*tensions_n, *lengths_m)) or stamp_ns < 0:
+            return [], f"segments at {stamp_ns} ns are not finite"
+        if self.runs.classify(run, now_s)[0] == FOREIGN:
+            return [], f"segments of run {run[:80]!r}, not the followed run ({self.runs.current!r})"
+        if run != self._segments_run:
+            self._segments_run = run
+            self._new_segments()
+        if stamp_ns <= self._segments_last_ns:
+            return [], None  # a duplicate or an earlier message
+        self._segments_last_ns = stamp_ns
+        t = stamp_ns * 1e-9
+        slack = {n for n, v in zip(names, tensions_n) if not v > 0.0}
+        events = [Event(EventKind.SLACK, t, t * self.omega / TWO_PI, float(v), float(ln), n)
+                  for n, v, ln in zip(names, tensions_n, lengths_m) if n in slack and n not in self.slack_segments]
+        self.slack_segments = slack
+        self.segment_slack_events += len(events)
+        self.events.extend(events)
+        if events and self.last is not None:
+            self.level = self._level(self.last[1][0])
+        return events, None
 
     # --- the watch -----------------------------------------------------------------------------------------
     def _use(self, stamp: int, values: tuple[float, ...], run: str = "",
-             now_s: float = 0.0) -> tuple[list[Event], str | None]:
+             now_s: float = 0.0, publisher: bytes = b"") -> tuple[list[Event], str | None]:
         assert self.omega is not None
-        verdict, why = self.runs.classify(run, now_s)
+        verdict, why = self.runs.classify(run, now_s, publisher)
         if verdict == FOREIGN:
             self.ignored += 1
             return [], why
@@ -206,7 +257,7 @@ class Watch:
                     return [], (f"sample stamped {stamp} ns, before the run's last one ({self.last[0]} ns): not "
                                 "this run's (a new pass announces itself with /tether/scenario)")
                 self._new_run()  # a replay from the start, a loop
-        self.runs.follow(run, now_s)
+        self.runs.follow(run, now_s, publisher)
         self._announced = False
         theta, rate, phi, length, tension = values
         t = stamp * 1e-9
@@ -238,7 +289,7 @@ class Watch:
         return events, None
 
     def _level(self, theta: float) -> int:
-        if self.crossings or self.slack_events:
+        if self.crossings or self.slack_events or self.segment_slack_events:
             return ERROR
         if abs(theta) > self.warn_angle_rad or self.out_of_plane:
             return WARN
@@ -253,7 +304,8 @@ class Watch:
         msg = {OK: "libration bounded",
                WARN: (f"|phi| above {math.degrees(self.out_of_plane_rad):g} deg" if self.out_of_plane else
                       f"|theta| above {math.degrees(self.warn_angle_rad):g} deg"),
-               ERROR: ("tether crossed the local horizontal" if self.crossings else "slack tether (tension <= 0)")
+               ERROR: ("tether crossed the local horizontal" if self.crossings else "slack tether (tension <= 0)"
+                       if self.slack_events else "slack tether segment (tension <= 0)")
                }[self.level]
         values = {"theta_deg": f"{math.degrees(theta):.4f}",
                   "max_abs_theta_deg": f"{math.degrees(self.max_abs_theta):.4f}",
@@ -261,5 +313,8 @@ class Watch:
                   "length_m": f"{length:.3f}", "tension_n": f"{tension:.6g}",
                   "orbit": f"{t * self.omega / TWO_PI:.5f}", "horizontal_crossings": str(self.crossings),
                   "slack_events": str(self.slack_events)}
+        if self._segments_run is not None:  # a beads tether
+            values["slack_segment_events"] = str(self.segment_slack_events)
+            values["slack_segments"] = ",".join(sorted(self.slack_segments, key=lambda n: (len(n), n)))
         return self.level, msg, values
 
