@@ -35,7 +35,7 @@ from tether_sim.config.scenario import load_scenario
 from tether_sim.core.density import DensityModel, inverse_scale_height, make_model, run_span
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
-from tether_sim.core.integrators import taylor_run
+from tether_sim.core.integrators import extended_taylor, taylor_run
 from tether_sim.core.physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
 from tether_sim.core.results import Crossing, IntegrationError, SimResult, SlackEvent, State
 from tether_sim.core.schedule import Schedule, is_extended, length_limit_psi, next_switch, run_schedule
@@ -373,19 +373,66 @@ class Simulation:
                        self.length_start_m])
         return pa, pb, qs, y0
 
+    @functools.cached_property
+    def extended_taylor(self) -> bool:
+        """True when the extended model's run takes the adaptive Taylor steps of
+        :mod:`tether_sim.core.integrators.extended_taylor` (the paper's drag: no out-of-plane wind, no density
+        gradient along the tether, a massless tether without drag, a rigid tether) with parameters constant on
+        every arc of the schedule (a two-level density); False: the RK8 steps of
+        :mod:`tether_sim.core.integrators.extended`.  The Stepper takes the same steps."""
+        if not self.extended or self.tether.model == "beads" or self.schedule.n_steps == 0:
+            return False
+        _, _, qs, _ = self.extended_schedule()
+        first = self._arc_first_steps()
+        return extended_taylor.supported(qs) and bool(np.all(first[extended_taylor.arc_starts(qs)]))
+
+    def _arc_first_steps(self) -> np.ndarray:
+        """True at every step that starts an arc of the schedule."""
+        sched = self.schedule
+        first = np.zeros(sched.n_steps, dtype=np.bool_)
+        first[[sched.first_step(i) for i in range(len(sched.counts)) if sched.counts[i] > 0]] = True
+        return first
+
     def _run_extended(self, max_events: int, stop_on_crossing: bool = False) -> SimResult:
-        """The extended model's compiled run over the schedule (the arithmetic of Stepper.advance)."""
+        """The extended model's compiled run over the schedule (the arithmetic of Stepper.advance): adaptive
+        Taylor steps (:attr:`extended_taylor`) up to the step where the tension first reaches 0, RK8 steps
+        from there (which locate the slack event) and for the models the Taylor steps do not cover."""
         pa, pb, qs, y0 = self.extended_schedule()
         out_y = np.empty((pa.size + 1, dynamics.NSTATE))
         out_t = np.empty(pa.size + 1)
         x = [np.empty(max_events), np.empty(max_events, dtype=np.int64), np.empty(max_events),
              np.empty(max_events)]
+        max_abs = abs(float(y0[0]))
+        events: list[tuple[float, int, float, float]] = []
+        k = 0  # the RK8 steps start at step k
+        if self.extended_taylor:
+            n, nx, fail, max_abs = extended_taylor.run_steps(y0, pa, pb, qs, self._arc_first_steps(), out_y, out_t,
+                                                             x[0], x[2], x[3], True, stop_on_crossing)
+            k = pa.size if fail < 0 else fail
+            # the crossings of the samples kept (a failed step is the RK8 steps' to redo)
+            stop_at = pa[fail] if fail >= 0 else pb[n - 2] if stop_on_crossing and n >= 2 else math.inf
+            events = [(float(x[0][i]), dynamics.KIND_CROSSING, float(x[2][i]), float(x[3][i]))
+                      for i in range(min(nx, max_events)) if x[0][i] <= stop_at]
+            if fail < 0:
+                return self._extended_result(pa, pb, qs, y0, out_y, out_t, n, False, max_abs, events)
+        y_k = out_y[k].copy() if k > 0 else y0
+        t_k = out_t[k]  # the Taylor steps' T at the sample where the RK8 steps start
         try:
-            n, nx, slack, max_abs = dynamics.run(y0, pa, pb, qs, True, out_y, out_t, *x, stop_on_crossing)
+            n, nx, slack, mx = dynamics.run(y_k, pa[k:], pb[k:], qs[k:], True, out_y[k:], out_t[k:],
+                                            *[a[len(events):] for a in x], stop_on_crossing)
         except ValueError as exc:  # dynamics.SPIN_UP_MESSAGE: the substep bound
             raise IntegrationError(str(exc)) from None
+        if k > 0:
+            out_t[k] = t_k
+        max_abs = max(max_abs, mx)
+        events += [(float(x[0][i]), int(x[1][i]), float(x[2][i]), float(x[3][i]))
+                   for i in range(len(events), min(len(events) + nx, max_events))]
+        return self._extended_result(pa, pb, qs, y0, out_y, out_t, k + n, slack, max_abs, events)
+
+    def _extended_result(self, pa: np.ndarray, pb: np.ndarray, qs: np.ndarray, y0: np.ndarray, out_y: np.ndarray,
+                         out_t: np.ndarray, n: int, slack: bool, max_abs: float,
+                         events: list[tuple[float, int, float, float]]) -> SimResult:
         psi = np.concatenate([[self.psi_start], pb[:n - 1]])
-        events = [(float(x[0][i]), int(x[1][i]), float(x[2][i]), float(x[3][i])) for i in range(min(nx, max_events))]
         if slack:
             psi[-1] = next(e[0] for e in events if e[1] == dynamics.KIND_SLACK)
             out_t[n - 1] = min(out_t[n - 1], 0.0)  # the located zero of T, never a rounding above it

@@ -16,7 +16,7 @@ from scipy.integrate import solve_ivp
 from tether_sim.core import beads
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
-from tether_sim.core.integrators import taylor_adaptive, taylor_run
+from tether_sim.core.integrators import extended_taylor, taylor_adaptive, taylor_run
 from tether_sim.core.reel import ReelActuator
 from tether_sim.core.results import Event, IntegrationError, SlackEvent, State
 from tether_sim.errors import ParameterError
@@ -68,6 +68,14 @@ class Stepper:
         self._adaptive = not sim.extended and sim.model.width_rad == 0.0
         self._st = np.zeros(8)
         self._cbuf = np.empty((3, taylor_adaptive.CROSS_ROOM))
+        # the extended model's adaptive Taylor steps (Simulation.extended_taylor): the step covering the next
+        # sample and its series, carried from one call to the next, as extended_taylor.run_steps takes them
+        self._ext_taylor = sim.extended_taylor
+        self._et_st = np.zeros(extended_taylor.NST)
+        self._et_x = np.zeros((extended_taylor.NROWS, extended_taylor.ORDER + 2))
+        self._et_y = np.empty(dynamics.NSTATE)
+        self._et_ye = np.empty(dynamics.NSTATE)
+        self._et_row = np.empty(0)
         self.beads = beads.BeadModel.from_sim(sim) if sim.tether.model == "beads" else None
         """The bead tether of a ``tether_model: beads`` run (None: rigid)."""
         self.segment_lengths_m = np.empty(0)
@@ -92,6 +100,8 @@ class Stepper:
         self.slack: SlackEvent | None = None
         self.max_abs_theta = abs(self.theta)
         self._ad_valid = False
+        self._et_valid = False
+        self._et_rk8 = False  # the RK8 steps from a step whose Taylor sample or step end had T <= 0 on
         self._pending: list[tuple[float, float, float]] = []
         a, b = self.peek() if not self.done else (self.psi, self.psi)
         if self.beads is not None:
@@ -216,6 +226,48 @@ class Stepper:
         self.theta, self.theta_prime = float(th), float(w)
         self.max_abs_theta = float(st[taylor_adaptive.AD_MAX])
 
+    def _ext_taylor_advance(self, rho: float, psi_a: float, psi_b: float, la: float, lb: float) -> list[Event] | None:
+        """The sample at ``psi_b`` of :func:`extended_taylor.run_steps`: its very steps and polynomials (an arc
+        begins at its first step, or again when the step's parameters differ from the arc's, e.g. a density
+        from outside).  None when T <= 0 at the sample or a step end passed: the step and the rest of the
+        run are RK8 steps (which locate the slack event), as :meth:`Simulation.run` takes them."""
+        sim = self.sim
+        sched = sim.schedule
+        q = sim.step_q(psi_a, psi_b, rho, la, lb)
+        row = np.delete(q, 6)
+        arc = sched.arc_of_step(self.steps)
+        first = sched.first_step(arc)
+        _, b, n_arc, _ = sched.arc(arc)
+        st, x, cbuf, xs = self._et_st, self._et_x, self._cbuf, self._x
+        pending = list(self._pending)
+        if not self._et_valid or self.steps == first or not np.array_equal(row, self._et_row):
+            y = self._et_y
+            y[:] = (self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m)
+            nx = extended_taylor.arc_begin(st, x, y, cbuf, psi_a, b, q, *xs, 0)
+            pending += [(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, self.CAPACITY))]
+            self._et_row = row
+            self._et_valid = True
+        arc_last = self.steps == first + n_arc - 1
+        ye = self._et_ye
+        t, nx, taut = extended_taylor.sample_at(st, x, self._et_y, ye, cbuf, psi_b, arc_last, *xs, 0)
+        if not taut:
+            self._et_rk8 = True
+            self._et_valid = False
+            self._pending = []
+            return None
+        pending += [(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, self.CAPACITY))]
+        found = [sim._crossing(*p) for p in pending if arc_last or p[0] <= psi_b]
+        self._pending = [p for p in pending if not (arc_last or p[0] <= psi_b)]
+        self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in ye)
+        if not all(math.isfinite(v) for v in ye):
+            raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
+        self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
+        self.length_prime = la + lb * self.length_m
+        self.psi = psi_b
+        self.steps += 1
+        self.tension_n = t * sim.config.tension_scale_n_per_m
+        return found
+
     def _paper_slack(self, start: tuple[float, float, float], c: float, psi_a: float, psi_b: float,
                      found: list[Event]) -> float:
         """The slack event of a paper-model step (:func:`taylor_run.slack_in_step`, the search of
@@ -257,6 +309,13 @@ class Stepper:
                 self.reel.stop()  # a length limit stopped the reel within the step
         taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
                   and self.phi == 0.0 and self.phi_prime == 0.0)
+        if self._ext_taylor and not self._et_rk8 and length_rate_cmd_m_s is None:
+            done = self._ext_taylor_advance(rho, psi_a, psi_b, *segments[0][1:])
+            if done is not None:
+                return done
+        elif self._ext_taylor:
+            self._et_valid = False  # a commanded step: RK8, and the next Taylor step begins from its end
+            self._pending = []
         found: list[Event] = []
         start = (self.theta, self.theta_prime, self.max_abs_theta)
         if taylor and self._adaptive:

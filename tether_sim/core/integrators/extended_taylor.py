@@ -33,7 +33,7 @@ from tether_sim.core.integrators.extended import NSTATE, tension_scaled
 from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, STEP_MAX_RAD, may_cross, poly_reach, scan_crossings
 from tether_sim.core.physics import SNAP
 
-__all__ = ["ORDER", "supported", "series", "step_h", "run"]
+__all__ = ["ORDER", "supported", "series", "step_h", "arc_begin", "sample_at", "run_steps", "arc_starts", "run"]
 
 ORDER = 18
 """Taylor order of a step: truncation ~exp(-2 (n + 1)) of the step's scale.  On the benchmark's extended run
@@ -198,79 +198,146 @@ def _eval(x: np.ndarray, n: int, h: float, la: float, lb: float, ay: float, out:
     return a4 * (a3 * a3 + b3 * b3 * one * one + 3.0 * b3 * b3 * b1 * b1 - 1.0) - lb * (la + lb * a4) - ay * b3 * b0
 
 
-@njit(cache=True)
-def _same_arc(qs: np.ndarray, i: int, j: int) -> bool:
-    """Rows i and j of the schedule's parameters are equal but for q[6] (the step's start)."""
-    for c in range(qs.shape[1]):  # noqa: SIM110 - a compiled loop (numba has no generator in all())
-        if c != 6 and qs[i, c] != qs[j, c]:
-            return False
-    return True
+# the carried step (st): its start Psi, length, whether it ends its arc, the arc's end and parameters
+XA, HH, LAST, B, LA, LB, AY = range(7)
+NST = 7
 
 
 @njit(cache=True)
-def run(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, out_y: np.ndarray, out_t: np.ndarray,
-        x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray) -> tuple[int, bool, float]:
+def _take(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, x_psi: np.ndarray, x_val: np.ndarray,
+          x_w: np.ndarray, nx: int) -> int:
+    """The step from st[XA] at state ``y``: its series into x, its length (cut at the arc end) into st, its
+    crossings of the horizontal appended to x_* from index ``nx``; returns the new crossing count."""
+    n = ORDER
+    xa, b = st[XA], st[B]
+    series(y, st[LA], st[LB], st[AY], n, x)
+    h = step_h(x, n)
+    last = not xa + h < b - SNAP
+    if last:
+        h = b - xa
+    st[HH] = h
+    st[LAST] = 1.0 if last else 0.0
+    th1, _, r = poly_reach(x[TH], n, h)
+    if may_cross(y[0], r):
+        k = scan_crossings(x[TH], n, h, y[0], th1, cbuf[0], cbuf[1], cbuf[2])
+        for e in range(k):
+            if nx < x_psi.shape[0]:
+                x_psi[nx] = xa + cbuf[0, e]
+                x_val[nx] = cbuf[1, e]
+                x_w[nx] = cbuf[2, e]
+            nx += 1
+    return nx
+
+
+@njit(cache=True)
+def arc_begin(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, xa: float, b: float, q: np.ndarray,
+              x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray, nx: int) -> int:
+    """Begin the arc from ``xa`` to ``b`` with the parameter row ``q`` (extended.make_q's layout) at state
+    ``y``: its first step (:func:`_take`); returns the new crossing count."""
+    st[XA], st[B], st[LA], st[LB] = xa, b, q[0], q[1]
+    st[AY] = -q[2] * abs(q[3]) * q[3]
+    return _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
+
+
+@njit(cache=True)
+def sample_at(st: np.ndarray, x: np.ndarray, y: np.ndarray, ye: np.ndarray, cbuf: np.ndarray, psi_s: float,
+              arc_last: bool, x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray,
+              nx: int) -> tuple[float, int, bool]:
+    """The state at the sample ``psi_s`` into ``ye`` from the steps of the arc (taking the steps up to the one
+    covering it); ``arc_last``: the sample is the arc's end (the last step's own end, so the next arc starts
+    from it exactly).  Returns (T / (m omega^2) there, crossing count, taut: T > 0 at the sample and at every
+    step end passed).  The library run and the Stepper call this one function, sample by sample."""
+    n = ORDER
+    la, lb, ay = st[LA], st[LB], st[AY]
+    taut = True
+    while True:
+        xa, h, last = st[XA], st[HH], st[LAST] != 0.0
+        if last or psi_s <= xa + h:
+            break
+        if not _eval(x, n, h, la, lb, ay, y) > 0.0:
+            taut = False
+        if not math.isfinite(y[0]):
+            for c in range(NSTATE):
+                ye[c] = math.nan
+            return math.nan, nx, taut
+        st[XA] = xa + h
+        nx = _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
+    end = last and arc_last
+    t = _eval(x, n, h if end else psi_s - xa, la, lb, ay, ye)
+    if end:
+        for c in range(NSTATE):
+            y[c] = ye[c]
+    return t, nx, taut and t > 0.0
+
+
+@njit(cache=True)
+def run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, arc_first: np.ndarray,
+              out_y: np.ndarray, out_t: np.ndarray, x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray,
+              stop_on_slack: bool, stop_on_crossing: bool) -> tuple[int, int, int, float]:
     """extended.run's schedule (step i from psi_a[i] to psi_b[i] with qs[i]) by adaptive Taylor steps.
 
-    Consecutive steps with the same parameters (all but q[6], the step's start) form one arc; Taylor steps
-    end exactly at every arc end.  out_y[0] is y0 and out_y[i + 1] the state at psi_b[i]; out_t
-    T / (m omega^2) there.  Crossings go to x_* (Psi, theta, theta').  Returns (crossings found, taut:
-    False when the tension is <= 0 at a sample or a step end, max |theta| over the samples).
+    An arc starts at every step i with ``arc_first[i]`` (its parameters those of qs[i]); Taylor steps end
+    exactly at every arc end.  out_y[0] is y0 and out_y[i + 1] the state at psi_b[i]; out_t T / (m omega^2)
+    there.  Crossings go to x_* (Psi, theta, theta').  ``stop_on_slack``: end before the first step whose
+    sample or passed step end has T <= 0; ``stop_on_crossing``: end with the step whose interval holds the
+    first crossing.  Returns (samples written, crossings found, the first step with T <= 0 (-1: none),
+    max |theta| over the samples; nan when the state diverged).
     """
-    n = ORDER
-    x = np.zeros((NROWS, n + 2))
+    x = np.zeros((NROWS, ORDER + 2))
+    st = np.zeros(NST)
     y = y0.copy()
     ye = np.empty(NSTATE)
     cbuf = np.empty((3, CROSS_ROOM))
-    for i in range(NSTATE):
-        out_y[0, i] = y[i]
+    for c in range(NSTATE):
+        out_y[0, c] = y[c]
     out_t[0] = tension_scaled(0.0, y, qs[0])
-    taut = out_t[0] > 0.0
+    fail = -1 if out_t[0] > 0.0 else 0
     max_abs = abs(y[0])
     nx = 0
     m = psi_a.shape[0]
-    i = 0
-    while i < m:
-        j = i  # the arc: steps i .. j - 1 share their parameters
-        while j < m and _same_arc(qs, i, j):
-            j += 1
-        q = qs[i]
-        la, lb = q[0], q[1]
-        wy = q[3]
-        ay = -q[2] * abs(wy) * wy
-        xa = psi_a[i]
-        b = psi_b[j - 1]
-        sample = i
-        while True:
-            series(y, la, lb, ay, n, x)
-            h = step_h(x, n)
-            last = not xa + h < b - SNAP
-            if last:
-                h = b - xa
-            th1, w1, r = poly_reach(x[TH], n, h)
-            if may_cross(y[0], r):
-                k = scan_crossings(x[TH], n, h, y[0], th1, cbuf[0], cbuf[1], cbuf[2])
-                for e in range(k):
-                    if nx < x_psi.shape[0]:
-                        x_psi[nx] = xa + cbuf[0, e]
-                        x_val[nx] = cbuf[1, e]
-                        x_w[nx] = cbuf[2, e]
-                    nx += 1
-            xe = b if last else xa + h
-            while sample < j and (psi_b[sample] <= xe or (last and sample == j - 1)):
-                t = _eval(x, n, h if last and sample == j - 1 else psi_b[sample] - xa, la, lb, ay, ye)
-                for c in range(NSTATE):
-                    out_y[sample + 1, c] = ye[c]
-                out_t[sample + 1] = t
-                taut = taut and t > 0.0
-                max_abs = max(max_abs, abs(ye[0]))
-                sample += 1
-            if not _eval(x, n, h, la, lb, ay, y) > 0.0:
-                taut = False
-            if last or not math.isfinite(y[0]):
-                break
-            xa = xe
-        if not math.isfinite(y[0]):
-            return nx, taut, math.nan
-        i = j
-    return nx, taut, max_abs
+    j = 0
+    for s in range(m):
+        if s == 0 or arc_first[s]:
+            j = s + 1
+            while j < m and not arc_first[j]:
+                j += 1
+            nx = arc_begin(st, x, y, cbuf, psi_a[s], psi_b[j - 1], qs[s], x_psi, x_val, x_w, nx)
+        t, nx, taut = sample_at(st, x, y, ye, cbuf, psi_b[s], s == j - 1, x_psi, x_val, x_w, nx)
+        if not taut and fail < 0:
+            fail = s
+            if stop_on_slack:
+                return s + 1, nx, fail, max_abs
+        for c in range(NSTATE):
+            out_y[s + 1, c] = ye[c]
+        out_t[s + 1] = t
+        max_abs = max(max_abs, abs(ye[0]))
+        if not math.isfinite(ye[0]):
+            return s + 2, nx, fail, math.nan
+        if stop_on_crossing and nx > 0 and x_psi[0] <= psi_b[s]:
+            return s + 2, nx, fail, max_abs
+    return m + 1, nx, fail, max_abs
+
+
+def arc_starts(qs: np.ndarray, first: np.ndarray | None = None) -> np.ndarray:
+    """Where an arc starts: step 0, every step whose parameters (all but q[6], the step's start) differ from
+    the previous step's, and the steps ``first`` (e.g. a schedule's arc starts)."""
+    a = np.zeros(qs.shape[0], dtype=np.bool_)
+    if a.size:
+        a[0] = True
+        cols = [c for c in range(qs.shape[1]) if c != 6]
+        a[1:] = np.any(qs[1:, cols] != qs[:-1, cols], axis=1)
+    if first is not None:
+        a[first] = True
+    return a
+
+
+def run(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, out_y: np.ndarray, out_t: np.ndarray,
+        x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray) -> tuple[int, bool, float]:
+    """:func:`run_steps` over the arcs of equal parameters (:func:`arc_starts`), through to the end.
+
+    Returns (crossings found, taut: False when the tension is <= 0 at a sample or a step end, max |theta| over
+    the samples).
+    """
+    _, nx, fail, max_abs = run_steps(y0, psi_a, psi_b, qs, arc_starts(qs), out_y, out_t, x_psi, x_val, x_w,
+                                     False, False)
+    return nx, fail < 0, max_abs
