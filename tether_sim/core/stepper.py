@@ -101,6 +101,7 @@ class Stepper:
         self.max_abs_theta = abs(self.theta)
         self._ad_valid = False
         self._et_valid = False
+        self._et_last: tuple[float, ...] = ()
         self._et_rk8 = False  # the RK8 steps from a step whose Taylor sample or step end had T <= 0 on
         self._pending: list[tuple[float, float, float]] = []
         a, b = self.peek() if not self.done else (self.psi, self.psi)
@@ -240,9 +241,17 @@ class Stepper:
         _, b, n_arc, _ = sched.arc(arc)
         st, x, cbuf, xs = self._et_st, self._et_x, self._cbuf, self._x
         pending = list(self._pending)
-        if not self._et_valid or self.steps == first or not np.array_equal(row, self._et_row):
+        now = (self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m)
+        moved = now != self._et_last  # a state set from outside: a new arc from it
+        if moved or not self._et_valid or self.steps == first or not np.array_equal(row, self._et_row):
             y = self._et_y
-            y[:] = (self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m)
+            y[:] = now
+            if (moved or self.steps == 0) and not dynamics.tension_scaled(0.0, y, q) > 0.0:
+                self._et_rk8 = True  # slack where the step starts: the RK8 step's event there
+                self._et_valid = False
+                self._pending = []
+                return None
+            pending = [] if moved else pending
             nx = extended_taylor.arc_begin(st, x, y, cbuf, psi_a, b, q, *xs, 0)
             pending += [(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, self.CAPACITY))]
             self._et_row = row
@@ -259,6 +268,7 @@ class Stepper:
         found = [sim._crossing(*p) for p in pending if arc_last or p[0] <= psi_b]
         self._pending = [p for p in pending if not (arc_last or p[0] <= psi_b)]
         self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in ye)
+        self._et_last = (self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m)
         if not all(math.isfinite(v) for v in ye):
             raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
         self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
