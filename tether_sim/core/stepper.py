@@ -15,8 +15,8 @@ from scipy.integrate import solve_ivp
 
 from tether_sim.core import beads
 from tether_sim.core.integrators import extended as dynamics
-from tether_sim.core.integrators import taylor as kernels
 from tether_sim.core.integrators import extended_taylor, taylor_adaptive, taylor_run
+from tether_sim.core.integrators import taylor as kernels
 from tether_sim.core.reel import ReelActuator
 from tether_sim.core.results import Event, IntegrationError, SlackEvent, State
 from tether_sim.errors import ParameterError
@@ -265,7 +265,7 @@ class Stepper:
             self._pending = []
             return None
         pending += [(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, self.CAPACITY))]
-        found = [sim._crossing(*p) for p in pending if arc_last or p[0] <= psi_b]
+        found: list[Event] = [sim._crossing(*p) for p in pending if arc_last or p[0] <= psi_b]
         self._pending = [p for p in pending if not (arc_last or p[0] <= psi_b)]
         self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in ye)
         self._et_last = (self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m)
@@ -291,6 +291,36 @@ class Stepper:
         found[:] = [e for e in found if e.psi_rad <= psi_s] + [self.slack]
         self._pending = []
         return psi_s
+
+    def _rk8_advance(self, rho: float, psi_a: float, psi_b: float, segments: list[tuple[float, float, float]],
+                     found: list[Event]) -> tuple[float, float, float]:
+        """The RK8 steps of :func:`extended.advance` over the (length of Psi, la, lb) pieces of a step, its events
+        into ``found``; (the step's end Psi (the slack point if it went slack), la, lb of the last piece)."""
+        sim = self.sim
+        self._ad_valid = False
+        y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
+        x0 = psi_a
+        la = lb = 0.0
+        for hh, la, lb in segments:
+            q = sim.step_q(x0, x0 + hh, rho, la, lb)
+            try:
+                m, stop = dynamics.advance(y, x0, hh, q, *self._ex, self._work, self._ws)
+            except ValueError as exc:  # dynamics.SPIN_UP_MESSAGE: the substep bound
+                raise IntegrationError(str(exc)) from None
+            for i in range(m):
+                if self._ex[1][i] == dynamics.KIND_CROSSING:
+                    found.append(sim._crossing(x0 + self._ex[0][i], self._ex[2][i], self._ex[3][i]))
+            if stop >= 0.0:
+                psi_b = x0 + stop
+                self.slack = sim._slack(psi_b, float(y[1]), float(y[0]), float(y[4]))
+                found.append(self.slack)
+                break
+            x0 += hh
+        self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in y)
+        self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
+        if not all(math.isfinite(v) for v in y):
+            raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
+        return psi_b, la, lb
 
     def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
         """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
@@ -345,29 +375,7 @@ class Stepper:
         if taylor:
             psi_b = self._paper_slack(start, c, psi_a, psi_b, found)
         else:
-            self._ad_valid = False
-            y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
-            x0 = psi_a
-            la = lb = 0.0
-            for hh, la, lb in segments:
-                q = sim.step_q(x0, x0 + hh, rho, la, lb)
-                try:
-                    m, stop = dynamics.advance(y, x0, hh, q, *self._ex, self._work, self._ws)
-                except ValueError as exc:  # dynamics.SPIN_UP_MESSAGE: the substep bound
-                    raise IntegrationError(str(exc)) from None
-                for i in range(m):
-                    if self._ex[1][i] == dynamics.KIND_CROSSING:
-                        found.append(sim._crossing(x0 + self._ex[0][i], self._ex[2][i], self._ex[3][i]))
-                if stop >= 0.0:
-                    psi_b = x0 + stop
-                    self.slack = sim._slack(psi_b, float(y[1]), float(y[0]), float(y[4]))
-                    found.append(self.slack)
-                    break
-                x0 += hh
-            self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in y)
-            self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
-            if not all(math.isfinite(v) for v in y):
-                raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
+            psi_b, la, lb = self._rk8_advance(rho, psi_a, psi_b, segments, found)
         self.length_prime = la + lb * self.length_m
         self.psi = psi_b
         self.steps += 1
