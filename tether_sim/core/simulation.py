@@ -15,10 +15,16 @@ the results are the classes of :mod:`tether_sim.core.results`.  The paper's
 model (constant length, in-plane, paper drag) is integrated by the
 Taylor-series kernel of :mod:`tether_sim.core.integrators.taylor`: with a
 two-level density in adaptive steps cut at the switches, the samples taken
-from the steps' polynomials; with a smooth blend one step per interval.  A
-step with a reel rate, out-of-plane motion or a beyond-the-paper drag is one
-of the RK8 integrator of :mod:`tether_sim.core.integrators.extended`
-(equations E1-E3 there).
+from the steps' polynomials; with a smooth blend one step per interval.  The
+extended model (equations E1-E3 of :mod:`tether_sim.core.integrators.extended`:
+a reel law, out-of-plane motion) with the paper's drag and a two-level density
+takes the adaptive Taylor steps of
+:mod:`tether_sim.core.integrators.extended_taylor` (cut at the switches and the
+length limit, samples from the steps' polynomials) up to the step where the
+tension reaches 0; that step and the rest, and every run beyond the paper's
+drag (an out-of-plane wind, a density gradient along the tether, the tether's
+mass or drag, a smooth blend, a density per step), take the RK8 steps of
+:mod:`tether_sim.core.integrators.extended` (:attr:`Simulation.extended_taylor`).
 """
 
 from __future__ import annotations
@@ -379,7 +385,8 @@ class Simulation:
         :mod:`tether_sim.core.integrators.extended_taylor` (the paper's drag: no out-of-plane wind, no density
         gradient along the tether, a massless tether without drag, a rigid tether) with parameters constant on
         every arc of the schedule (a two-level density); False: the RK8 steps of
-        :mod:`tether_sim.core.integrators.extended`.  The Stepper takes the same steps."""
+        :mod:`tether_sim.core.integrators.extended`.  The Stepper takes the same steps.  Setting it False on a
+        Simulation (before its run or stepper) takes the RK8 steps (a reference, the benchmark's baseline)."""
         if not self.extended or self.tether.model == "beads" or self.schedule.n_steps == 0:
             return False
         _, _, qs, _ = self.extended_schedule()

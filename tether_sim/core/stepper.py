@@ -44,8 +44,13 @@ class Stepper:
     :meth:`Simulation.run` solves each arc at once (so the two agree to the
     integration tolerance, not to the bit; theta, phi and l those of the chord,
     ``bead_positions_m`` and ``segment_tensions_n`` the shape; no reel
-    command); any other an RK8 step of
-    :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack rigid
+    command); an extended-model step of a run on the Taylor steps
+    (:attr:`Simulation.extended_taylor`, no reel command) the sample of
+    :func:`extended_taylor.sample_at <tether_sim.core.integrators.extended_taylor.sample_at>`
+    (the adaptive steps of the library run, carried from one call to the next;
+    from a step where T <= 0 at a sample or a step end on, RK8 steps, which
+    locate the slack event, as in :meth:`Simulation.run`); any other an RK8 step
+    of :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack rigid
     tether; a beads tether's slack segments carry no tension and the run goes on)
     ``done`` is true and ``advance`` raises, as scipy's solvers do.
     """

@@ -17,9 +17,11 @@ Samples are the covering step's polynomial; crossings of the horizontal are the 
 polynomial, with the exact exclusion and the scan of the paper's adaptive path
 (:func:`~tether_sim.core.integrators.taylor_adaptive.may_cross`, ``scan_crossings``).
 
-:func:`supported` says whether a schedule's parameter rows are of this form; :func:`run` reports a tension
-<= 0 at a sample or a step end instead of locating a slack event, so a caller that needs the event runs the
-RK8 path.
+:func:`supported` says whether a schedule's parameter rows are of this form.  :func:`sample_at` takes the
+steps up to one sample (the library run, :func:`run_steps`, and the ROS path's Stepper call it sample by
+sample, so the two take the very same steps); it reports a tension <= 0 at the sample or a step end passed
+instead of locating a slack event: the library run and the Stepper take RK8 steps from that step on, which
+locate it.
 """
 
 from __future__ import annotations
