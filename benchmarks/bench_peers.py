@@ -24,10 +24,11 @@ Workloads:
    trajectories, scaled to 10,000.
 4. The extended model (out-of-plane phi, a reel law, two-level density):
    paper_fig4 with 5 deg out of plane and a 1 cm/s deployment, theta at every
-   sample; tether_sim's fixed-step RK8 (core/integrators/extended.py, the
-   library's run) and its adaptive Taylor kernel (extended_taylor.py, same
-   schedule and samples) against heyoka on the same equations (E1), (E2),
-   l' = la.
+   sample; tether_sim's library run (``Simulation.run``: the adaptive Taylor
+   steps of extended_taylor.py, schedule built in the run), its Taylor kernel
+   alone on the schedule built once, and its fixed-step RK8
+   (core/integrators/extended.py, ``Simulation.extended_taylor = False``)
+   against heyoka on the same equations (E1), (E2), l' = la.
 
 Timings are interleaved (each repeat runs every contender once, in turn) and
 the fastest repeat is kept: the least disturbed by other load on a shared
@@ -343,8 +344,11 @@ class ExtendedTaylor:
 
 def extended_workload(repeat: int) -> None:
     sim = Simulation.from_scenario("paper_fig4", **EXTENDED)
-    assert sim.extended and sim.params["length_law"] == "rate"
-    res = sim.run()
+    assert sim.extended and sim.params["length_law"] == "rate" and sim.extended_taylor
+    rk8 = Simulation.from_scenario("paper_fig4", **EXTENDED)
+    rk8.extended_taylor = False  # the RK8 steps
+    lib = sim.run()
+    res = rk8.run()
     edges = np.concatenate([[sim.psi_start], sim.switches(), [sim.psi_end]])
     arcs = [(a, b, sim.config.drag_scale_m(sim.model.density(0.5 * (a + b)))) for a, b in zip(edges[:-1], edges[1:])]
     samples = res.psi
@@ -370,21 +374,27 @@ def extended_workload(repeat: int) -> None:
     th_tay, x_tay = et.run()
     print(f"    accuracy: tether_sim (RK8, fixed {sim.params['step_deg']:g} deg) max |theta error| "
           f"{np.max(np.abs(res.theta - th_ref)):.1e} rad, {xerr(x_ts)}")
+    print(f"              tether_sim (the library's run, Taylor) max |theta error| "
+          f"{np.max(np.abs(lib.theta - th_ref)):.1e} rad, {xerr([c.psi_rad for c in lib.crossings])}; against "
+          f"RK8 theta {np.max(np.abs(lib.theta - res.theta)):.1e} rad, phi {np.max(np.abs(lib.phi - res.phi)):.1e} "
+          f"rad")
     print(f"              tether_sim (Taylor, extended_taylor) max |theta error| "
           f"{np.max(np.abs(th_tay - th_ref)):.1e} rad, {xerr(x_tay)}; against RK8 "
           f"{np.max(np.abs(th_tay - res.theta)):.1e} rad")
     print(f"              heyoka tol {HEYOKA_TOL:g}  max |theta error| {np.max(np.abs(th_hy - th_ref)):.1e} rad, "
           f"{xerr(he.crossings)}")
-    t = interleaved({"tether_sim": sim.run, "taylor": et.run, "schedule": sim.extended_schedule,
+    t = interleaved({"tether_sim": sim.run, "rk8": rk8.run, "taylor": et.run, "schedule": sim.extended_schedule,
                      "heyoka": lambda: he.run(sim, arcs, grid)}, repeat)
-    print(f"    time (fastest of {repeat} interleaved): tether_sim Simulation.run (RK8) "
-          f"{t['tether_sim'] * 1e3:.3f} ms; "
+    print(f"    time (fastest of {repeat} interleaved): tether_sim Simulation.run (Taylor) "
+          f"{t['tether_sim'] * 1e3:.3f} ms; RK8 {t['rk8'] * 1e3:.3f} ms; "
           f"extended_taylor.run {t['taylor'] * 1e3:.3f} ms on the schedule built once (building it, "
           f"Simulation.extended_schedule: {t['schedule'] * 1e3:.3f} ms); heyoka propagate_grid "
           f"{t['heyoka'] * 1e3:.3f} ms on its arcs and grid built once")
-    print(f"    RK8 (the library's run): tether_sim / heyoka = {t['tether_sim'] / t['heyoka']:.2f}x")
-    print("    Taylor (extended_taylor, not the library's run):")
-    print(ratio_line("extended", t["taylor"], t["heyoka"]))
+    print("    the library's run (Simulation.run, Taylor steps, schedule built in the run):")
+    print(ratio_line("extended", t["tether_sim"], t["heyoka"]))
+    print(f"    the Taylor kernel alone (extended_taylor.run, schedule built once): tether_sim / heyoka = "
+          f"{t['taylor'] / t['heyoka']:.2f}x")
+    print(f"    RK8 (Simulation.extended_taylor = False): tether_sim / heyoka = {t['rk8'] / t['heyoka']:.2f}x")
 
 
 def ratio_line(name: str, t_ts: float, t_hy: float) -> str:
