@@ -338,14 +338,7 @@ class Simulation:
         mid = 0.5 * (np.concatenate([[psi[0]], psi[:-1]]) + psi)
         if n > 1:
             mid[0] = mid[1]
-        dm = self.model
-        if type(dm).density is DensityModel.density and type(dm).day_weight is DensityModel.day_weight:
-            wgt = np.empty(n)  # the models of the paper path: their day_weight compiled, same bits, ~100x faster
-            kernels.day_weights(mid, dm.psi1, dm.width_rad, wgt)
-            rho = dm.rho_night + (dm.rho_day - dm.rho_night) * wgt
-        else:
-            rho = dm.step_density_array(mid)
-        d0 = self.config.drag_scale_m(rho)
+        d0 = self.config.drag_scale_m(self._densities_at(mid))
         return np.asarray(self.config.tension_scale_n_per_m * (
             l0 * ((1.0 + w) ** 2 + 3.0 * np.cos(theta) ** 2 - 1.0) + d0 * np.sin(theta)))
 
@@ -356,7 +349,16 @@ class Simulation:
                                    "or initial_theta_rate_rad_s")
 
     def _step_densities(self, psi_a: np.ndarray, psi_b: np.ndarray) -> np.ndarray:
-        return self.model.step_density_array(0.5 * (psi_a + psi_b))
+        return self._densities_at(0.5 * (psi_a + psi_b))
+
+    def _densities_at(self, mid: np.ndarray) -> np.ndarray:
+        """The density model at the step midpoints ``mid``, kg/m^3 (:meth:`DensityModel.step_density`'s values)."""
+        dm = self.model
+        if type(dm).density is DensityModel.density and type(dm).day_weight is DensityModel.day_weight:
+            wgt = np.empty(mid.size)  # the two-level and smooth models: their day_weight compiled, same bits
+            kernels.day_weights(mid, dm.psi1, dm.width_rad, wgt)
+            return np.asarray(dm.rho_night + (dm.rho_day - dm.rho_night) * wgt)
+        return dm.step_density_array(mid)
 
     def extended_schedule(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(psi_a, psi_b, parameter rows, initial state) of the extended model's compiled run: step i from
