@@ -17,9 +17,10 @@ Samples are the covering step's polynomial; crossings of the horizontal are the 
 polynomial, with the exact exclusion and the scan of the paper's adaptive path
 (:func:`~tether_sim.core.integrators.taylor_adaptive.may_cross`, ``scan_crossings``).
 
-:func:`supported` says whether a schedule's parameter rows are of this form.  :func:`sample_at` takes the
-steps up to one sample (the library run, :func:`run_steps`, and the ROS path's Stepper call it sample by
-sample, so the two take the very same steps); it reports a tension <= 0 at the sample or a step end passed
+:func:`supported` says whether a schedule's parameter rows are of this form.  :func:`run_steps` (the library
+run) takes the steps arc by arc and :func:`sample_at` (the ROS path's Stepper) the steps up to one sample,
+both from :func:`arc_begin` and the same step function with the same operations in the same order, so the two
+give the same bits (test_extended_taylor.py checks it); both report a tension <= 0 at the sample or a step end passed
 instead of locating a slack event: the library run and the Stepper take RK8 steps from that step on, which
 locate it.
 """
@@ -248,7 +249,7 @@ def sample_at(st: np.ndarray, x: np.ndarray, y: np.ndarray, ye: np.ndarray, cbuf
     """The state at the sample ``psi_s`` into ``ye`` from the steps of the arc (taking the steps up to the one
     covering it); ``arc_last``: the sample is the arc's end (the last step's own end, so the next arc starts
     from it exactly).  Returns (T / (m omega^2) there, crossing count, taut: T > 0 at the sample and at every
-    step end passed).  The library run and the Stepper call this one function, sample by sample."""
+    step end passed).  The operations of :func:`run_steps` for that sample."""
     n = ORDER
     la, lb, ay = st[LA], st[LB], st[AY]
     taut = True
@@ -272,6 +273,16 @@ def sample_at(st: np.ndarray, x: np.ndarray, y: np.ndarray, ye: np.ndarray, cbuf
     return t, nx, taut and t > 0.0
 
 
+@njit(cache=True, inline="always")
+def _put(out_y: np.ndarray, out_t: np.ndarray, i: int, ye: np.ndarray, t: float, y: np.ndarray, end: bool) -> None:
+    """Sample i: the state ``ye`` and T ``t``; at an arc's end also the next arc's start ``y``."""
+    for c in range(NSTATE):
+        out_y[i, c] = ye[c]
+        if end:
+            y[c] = ye[c]
+    out_t[i] = t
+
+
 @njit(cache=True)
 def run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, arc_first: np.ndarray,
               out_y: np.ndarray, out_t: np.ndarray, x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray,
@@ -285,7 +296,8 @@ def run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarr
     first crossing.  Returns (samples written, crossings found, the first step with T <= 0 (-1: none),
     max |theta| over the samples; nan when the state diverged).
     """
-    x = np.zeros((NROWS, ORDER + 2))
+    n = ORDER
+    x = np.zeros((NROWS, n + 2))
     st = np.zeros(NST)
     y = y0.copy()
     ye = np.empty(NSTATE)
@@ -297,26 +309,43 @@ def run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarr
     max_abs = abs(y[0])
     nx = 0
     m = psi_a.shape[0]
-    j = 0
-    for s in range(m):
-        if s == 0 or arc_first[s]:
-            j = s + 1
-            while j < m and not arc_first[j]:
-                j += 1
-            nx = arc_begin(st, x, y, cbuf, psi_a[s], psi_b[j - 1], qs[s], x_psi, x_val, x_w, nx)
-        t, nx, taut = sample_at(st, x, y, ye, cbuf, psi_b[s], s == j - 1, x_psi, x_val, x_w, nx)
-        if not taut and fail < 0:
-            fail = s
-            if stop_on_slack:
-                return s + 1, nx, fail, max_abs
-        for c in range(NSTATE):
-            out_y[s + 1, c] = ye[c]
-        out_t[s + 1] = t
-        max_abs = max(max_abs, abs(ye[0]))
-        if not math.isfinite(ye[0]):
-            return s + 2, nx, fail, math.nan
-        if stop_on_crossing and nx > 0 and x_psi[0] <= psi_b[s]:
-            return s + 2, nx, fail, max_abs
+    s = 0
+    while s < m:
+        j = s + 1  # the arc: steps s .. j - 1
+        while j < m and not arc_first[j]:
+            j += 1
+        # the steps and samples of sample_at, one arc at a time (the same operations in the same order)
+        nx = arc_begin(st, x, y, cbuf, psi_a[s], psi_b[j - 1], qs[s], x_psi, x_val, x_w, nx)
+        la, lb, ay = st[LA], st[LB], st[AY]
+        xa = psi_a[s]
+        while True:
+            h, last = st[HH], st[LAST] != 0.0
+            xe = xa + h
+            while s < j and (last or psi_b[s] <= xe):
+                end = last and s == j - 1
+                t = _eval(x, n, h if end else psi_b[s] - xa, la, lb, ay, ye)
+                if not t > 0.0 and fail < 0:
+                    fail = s
+                    if stop_on_slack:
+                        return s + 1, nx, fail, max_abs
+                _put(out_y, out_t, s + 1, ye, t, y, end)
+                max_abs = max(max_abs, abs(ye[0]))
+                if not math.isfinite(ye[0]):
+                    return s + 2, nx, fail, math.nan
+                s += 1
+                if stop_on_crossing and nx > 0 and x_psi[0] <= psi_b[s - 1]:
+                    return s + 1, nx, fail, max_abs
+            if last:
+                break
+            if not _eval(x, n, h, la, lb, ay, y) > 0.0 and fail < 0:
+                fail = s
+                if stop_on_slack:
+                    return s + 1, nx, fail, max_abs
+            if not math.isfinite(y[0]):
+                _put(out_y, out_t, s + 1, y, math.nan, y, False)
+                return s + 2, nx, fail, math.nan
+            xa = st[XA] = xe
+            nx = _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
     return m + 1, nx, fail, max_abs
 
 
