@@ -16,13 +16,18 @@ Workloads:
 2. Fig. 4, final state and crossings only (``taylor.run`` without samples).
 3. The batch of ``benchmarks/bench_core.py`` (10,000 parameter sets,
    altitude 140-220 km, 12 orbits): crossing yes/no (first crossing) and the
-   final state.  tether_sim: ``simulate_batch`` (numba threads over the cores);
-   heyoka: ``taylor_adaptive_batch`` with its recommended SIMD width, one
-   thread; scipy: a random sample of trajectories, scaled to 10,000.
+   final state.  tether_sim: ``simulate_batch`` (4 lock-step lanes; numba
+   threads over the cores, and one thread); heyoka: ``taylor_adaptive_batch``
+   with its recommended SIMD width, one integrator per Python thread on every
+   core (heyoka releases the GIL while integrating), and one thread.  The
+   goal's ratio has both on all cores.  scipy: a random sample of
+   trajectories, scaled to 10,000.
 4. The extended model (out-of-plane phi, a reel law, two-level density):
    paper_fig4 with 5 deg out of plane and a 1 cm/s deployment, theta at every
-   sample; tether_sim's fixed-step RK8 (core/integrators/extended.py) against
-   heyoka on the same equations (E1), (E2), l' = la.
+   sample; tether_sim's fixed-step RK8 (core/integrators/extended.py, the
+   library's run) and its adaptive Taylor kernel (extended_taylor.py, same
+   schedule and samples) against heyoka on the same equations (E1), (E2),
+   l' = la.
 
 Timings are interleaved (each repeat runs every contender once, in turn) and
 the fastest repeat is kept: the least disturbed by other load on a shared
@@ -40,6 +45,7 @@ import math
 import os
 import platform
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -59,7 +65,8 @@ except ImportError:  # pragma: no cover - the benchmark's own dependency
     raise SystemExit("bench_peers.py needs heyoka: pip install -r requirements-bench.txt (make bench does)") from None
 
 from tether_sim.core.batch import simulate_batch  # noqa: E402
-from tether_sim.core.integrators import taylor_run  # noqa: E402
+from tether_sim.core.integrators import extended_taylor, taylor_run  # noqa: E402
+from tether_sim.core.integrators.taylor_lanes import LANES  # noqa: E402
 from tether_sim.core.simulation import Simulation  # noqa: E402
 
 HEYOKA_TOL = 1e-14
@@ -85,14 +92,18 @@ def interleaved(fns: dict[str, Callable[[], object]], repeat: int) -> dict[str, 
     return best
 
 
-def interleaved_cpu(fns: dict[str, Callable[[], object]], repeat: int) -> dict[str, float]:
-    """As :func:`interleaved` with the calling thread's CPU time (s): not counting time the thread waits for a core."""
+def interleaved_cpu(fns: dict[str, Callable[[], object]], repeat: int,
+                    clock: Callable[[], float] = time.thread_time) -> dict[str, float]:
+    """As :func:`interleaved` with the calling thread's CPU time (s): not counting time the thread waits for a core.
+
+    ``clock=time.process_time``: the CPU time of all the process's threads (numba's, or heyoka's Python threads).
+    """
     best = {k: math.inf for k in fns}
     for _ in range(repeat):
         for k, fn in fns.items():
-            t0 = time.thread_time()
+            t0 = clock()
             fn()
-            best[k] = min(best[k], time.thread_time() - t0)
+            best[k] = min(best[k], clock() - t0)
     return best
 
 
@@ -154,6 +165,27 @@ class HeyokaBatch:
 
         self.ta = hy.taylor_adaptive_batch(sys_, np.zeros((2, size)), pars=np.zeros((1, size)), tol=HEYOKA_TOL,
                                            nt_events=[hy.nt_event_batch(ev, cb)])
+
+    def run_threads(self, others: list[HeyokaBatch], psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray,
+                    orbits: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`run` with the sets split between this integrator and ``others``, one Python thread each.
+
+        heyoka releases the GIL while it integrates (the event callbacks take it back), so the threads run on
+        separate cores: heyoka on as many cores as tether_sim's numba threads.
+        """
+        parts = np.array_split(np.arange(psi1.size), 1 + len(others))
+        results: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = [(np.empty(0),) * 3] * len(parts)
+
+        def work(i: int, hb: HeyokaBatch) -> None:
+            ix = parts[i]
+            results[i] = hb.run(psi1[ix], c_day[ix], c_night[ix], orbits)
+
+        threads = [threading.Thread(target=work, args=(i, hb)) for i, hb in enumerate([self, *others])]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        return tuple(np.concatenate([r[j] for r in results]) for j in range(3))  # type: ignore[return-value]
 
     def run(self, psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orbits: float
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -292,6 +324,23 @@ class HeyokaExtended:
         return np.concatenate(out).astype(float)
 
 
+class ExtendedTaylor:
+    """The extended run by tether_sim's adaptive Taylor kernel on the library's schedule (built once, as
+    heyoka's arcs and grid are): theta at every sample (the schedule's step ends), T there, the crossings."""
+
+    def __init__(self, sim: Simulation):
+        self.pa, self.pb, self.qs, self.y0 = sim.extended_schedule()
+        assert extended_taylor.supported(self.qs)
+        self.out_y = np.empty((self.pa.size + 1, 5))
+        self.out_t = np.empty(self.pa.size + 1)
+        self.xs = [np.empty(64) for _ in range(3)]
+
+    def run(self) -> tuple[np.ndarray, list[float]]:
+        nx, taut, _ = extended_taylor.run(self.y0, self.pa, self.pb, self.qs, self.out_y, self.out_t, *self.xs)
+        assert taut and nx <= 64
+        return self.out_y[:, 0], list(self.xs[0][:nx])
+
+
 def extended_workload(repeat: int) -> None:
     sim = Simulation.from_scenario("paper_fig4", **EXTENDED)
     assert sim.extended and sim.params["length_law"] == "rate"
@@ -317,14 +366,25 @@ def extended_workload(repeat: int) -> None:
             return f"{len(x)} crossings (ref {len(ref.crossings)})"
         return f"{len(x)} crossings, max crossing error {np.max(np.abs(np.subtract(x, ref.crossings))):.1e} rad"
 
+    et = ExtendedTaylor(sim)
+    th_tay, x_tay = et.run()
     print(f"    accuracy: tether_sim (RK8, fixed {sim.params['step_deg']:g} deg) max |theta error| "
           f"{np.max(np.abs(res.theta - th_ref)):.1e} rad, {xerr(x_ts)}")
+    print(f"              tether_sim (Taylor, extended_taylor) max |theta error| "
+          f"{np.max(np.abs(th_tay - th_ref)):.1e} rad, {xerr(x_tay)}; against RK8 "
+          f"{np.max(np.abs(th_tay - res.theta)):.1e} rad")
     print(f"              heyoka tol {HEYOKA_TOL:g}  max |theta error| {np.max(np.abs(th_hy - th_ref)):.1e} rad, "
           f"{xerr(he.crossings)}")
-    t = interleaved({"tether_sim": sim.run, "heyoka": lambda: he.run(sim, arcs, grid)}, repeat)
-    print(f"    time (fastest of {repeat} interleaved): tether_sim Simulation.run {t['tether_sim'] * 1e3:.3f} ms, "
-          f"heyoka propagate_grid {t['heyoka'] * 1e3:.3f} ms")
-    print(ratio_line("extended", t["tether_sim"], t["heyoka"]))
+    t = interleaved({"tether_sim": sim.run, "taylor": et.run, "schedule": sim.extended_schedule,
+                     "heyoka": lambda: he.run(sim, arcs, grid)}, repeat)
+    print(f"    time (fastest of {repeat} interleaved): tether_sim Simulation.run (RK8) "
+          f"{t['tether_sim'] * 1e3:.3f} ms; "
+          f"extended_taylor.run {t['taylor'] * 1e3:.3f} ms on the schedule built once (building it, "
+          f"Simulation.extended_schedule: {t['schedule'] * 1e3:.3f} ms); heyoka propagate_grid "
+          f"{t['heyoka'] * 1e3:.3f} ms on its arcs and grid built once")
+    print(f"    RK8 (the library's run): tether_sim / heyoka = {t['tether_sim'] / t['heyoka']:.2f}x")
+    print("    Taylor (extended_taylor, not the library's run):")
+    print(ratio_line("extended", t["taylor"], t["heyoka"]))
 
 
 def ratio_line(name: str, t_ts: float, t_hy: float) -> str:
@@ -437,25 +497,40 @@ def main() -> None:
           f"{np.max(np.abs(b.theta_end[lib] - th_hy_b[lib])):.1e} rad")
     print(f"    scipy sample ({idx.size}): crossing yes/no agrees with tether_sim on "
           f"{int(np.sum(np.isnan(sc[:, 0]) == np.isnan(b.first_crossing_psi[idx])))}/{idx.size}")
+    cores = os.cpu_count() or 1
+    hb_more = [HeyokaBatch(simd) for _ in range(cores - 1)]
+    f_hy2, th_hy2, _ = hb.run_threads(hb_more, psi1, c_day, c_night, ORBITS_BATCH)
+    print(f"    heyoka on {cores} threads: crossing yes/no as on one on "
+          f"{int(np.sum(np.isnan(f_hy2) == np.isnan(f_hy)))}/{args.batch}, final theta max |diff| "
+          f"{np.max(np.abs(th_hy2 - th_hy_b)):.1e} rad")
     t = interleaved({"tether_sim threads": lambda: simulate_batch(psi1, c_day, c_night, ORBITS_BATCH),
                      "tether_sim serial": lambda: simulate_batch(psi1, c_day, c_night, ORBITS_BATCH, threads=False),
+                     "heyoka threads": lambda: hb.run_threads(hb_more, psi1, c_day, c_night, ORBITS_BATCH),
                      "heyoka": lambda: hb.run(psi1, c_day, c_night, ORBITS_BATCH)}, args.batch_repeat)
     t_sc = interleaved({"scipy": lambda: [scipy_final(psi1[i], c_day[i], c_night[i], ORBITS_BATCH) for i in idx]},
                        1)["scipy"] / idx.size * args.batch
-    print(f"    time (fastest of {args.batch_repeat} interleaved): tether_sim simulate_batch "
-          f"{t['tether_sim threads']:.3f} s "
-          f"(numba threads, {os.cpu_count()} cores) / {t['tether_sim serial']:.3f} s (serial), heyoka "
-          f"taylor_adaptive_batch ({simd} lanes, 1 thread) {t['heyoka']:.3f} s, scipy DOP853 {t_sc:.0f} s "
-          f"(scaled from {idx.size})")
-    print(ratio_line("batch", t["tether_sim threads"], t["heyoka"]))
+    print(f"    time (fastest of {args.batch_repeat} interleaved, wall): tether_sim simulate_batch "
+          f"{t['tether_sim threads']:.3f} s ({LANES} lanes, numba threads on {cores} cores) / "
+          f"{t['tether_sim serial']:.3f} s ({LANES} lanes, 1 thread); heyoka taylor_adaptive_batch ({simd} lanes) "
+          f"{t['heyoka threads']:.3f} s ({cores} Python threads, one integrator each) / {t['heyoka']:.3f} s "
+          f"(1 thread); scipy DOP853 {t_sc:.0f} s (scaled from {idx.size})")
+    print(f"    both on {cores} cores:")
+    print(ratio_line("batch", t["tether_sim threads"], t["heyoka threads"]))
+    print(f"    both on 1 core: tether_sim / heyoka = {t['tether_sim serial'] / t['heyoka']:.2f}x")
     cpu = interleaved_cpu({"tether_sim serial": lambda: simulate_batch(psi1, c_day, c_night, ORBITS_BATCH,
                                                                        threads=False),
                            "heyoka": lambda: hb.run(psi1, c_day, c_night, ORBITS_BATCH)}, args.batch_repeat)
     print(f"    CPU time of the one thread (least disturbed by other load): tether_sim serial "
-          f"{cpu['tether_sim serial']:.3f} s, heyoka {cpu['heyoka']:.3f} s: serial tether_sim / heyoka = "
-          f"{cpu['tether_sim serial'] / cpu['heyoka']:.2f}x (threads on {os.cpu_count()} free cores: about half)")
-    print(f"    serial tether_sim / heyoka = {t['tether_sim serial'] / t['heyoka']:.2f}x; "
-          f"scipy / tether_sim = {t_sc / t['tether_sim threads']:.0f}x")
+          f"{cpu['tether_sim serial']:.3f} s, heyoka {cpu['heyoka']:.3f} s: tether_sim / heyoka = "
+          f"{cpu['tether_sim serial'] / cpu['heyoka']:.2f}x")
+    cpu2 = interleaved_cpu({"tether_sim threads": lambda: simulate_batch(psi1, c_day, c_night, ORBITS_BATCH),
+                            "heyoka threads": lambda: hb.run_threads(hb_more, psi1, c_day, c_night, ORBITS_BATCH)},
+                           args.batch_repeat, time.process_time)
+    print(f"    CPU time of all threads, {cores} each: tether_sim {cpu2['tether_sim threads']:.3f} s, heyoka "
+          f"{cpu2['heyoka threads']:.3f} s: tether_sim / heyoka = "
+          f"{cpu2['tether_sim threads'] / cpu2['heyoka threads']:.2f}x (the wall ratio on {cores} free cores when "
+          "both keep every core busy)")
+    print(f"    scipy / tether_sim = {t_sc / t['tether_sim threads']:.0f}x")
     extended_workload(args.repeat)
     print(f"\nload average at end: {load()}")
 
