@@ -37,10 +37,16 @@ is conserved; with damping dJ/dt is minus the dashpot power, whose integral
 the run carries as an extra state (``damping_work_j``).
 
 Stiffness: the axial modes of a 20-segment Dyneema tether are ~1e5 times
-faster than the libration, so the run uses scipy's Radau IIA (implicit,
-L-stable, order 5) with a finite-difference Jacobian of the banded sparsity
-(each bead couples to its neighbours only): its steps follow the libration
-and the bow, not the axial period.  theta, phi and l reported are those of
+faster than the libration, so the run uses Radau IIA (implicit, L-stable,
+order 5), compiled for this system in
+:mod:`tether_sim.core.integrators.beads_radau`: Newton on the analytic,
+block-tridiagonal Jacobian (each bead couples to its neighbours only) costs
+O(N) per iteration, and the steps follow the libration and the bow, not the
+axial period.  The run starts bowed (:meth:`BeadModel.bowed_state`: the beads
+in quasi-static equilibrium under the initial drag about the rigid model's
+chord), so the transverse string modes start at rest instead of ringing
+through the run.  scipy's Radau on the same equations (``method="scipy"``)
+is the independent reference.  theta, phi and l reported are those of
 the chord from the main body to the subsatellite.
 """
 
@@ -51,173 +57,20 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 from scipy.integrate import solve_ivp
-from scipy.sparse import csc_matrix, lil_matrix
+from scipy.sparse import csc_matrix
 
-__all__ = ["BeadModel", "BeadRun", "chord", "jacobi", "RTOL", "ATOL_M"]
+from tether_sim.core.beads_kernels import chord, segment_lengths, shape
+from tether_sim.core.beads_kernels import jacobian as _jac
+from tether_sim.core.beads_kernels import rhs as _rhs
+
+__all__ = ["BeadModel", "BeadRun", "chord", "jacobi", "integrate", "start_state", "advance", "shape", "segment_lengths",
+           "RTOL", "ATOL_M", "METHODS"]
 
 RTOL = 1e-8
 """Relative tolerance of the Radau integration."""
 ATOL_M = 1e-4
 """Absolute tolerance of positions (m) and velocities (m/rad)."""
-
-
-@njit(cache=True)
-def _rhs(psi: float, y: np.ndarray, n: int, big_r: float, inv_m: np.ndarray, m_sub_ratio: float,
-         rest: np.ndarray, rest_rate0: float, ea: float, damp: np.ndarray, omega: float, d0: float,
-         dt: float, kappa: float, wy: float, wz_amp: float, u_off: float, hill: bool, out: np.ndarray) -> None:
-    """(B1)-(B2): y = (positions (n, 3), velocities (n, 3), damping work J); ``out`` the derivative.
-
-    Forces are over omega^2 (kg m); ``inv_m`` 1/m_j; ``d0`` the subsatellite's drag scale (m, rho C_D A R^2/2m,
-    per unit of its own mass: ``m_sub_ratio`` = m / m_N); ``dt`` = rho C_Dt d R^2 / 2 (kg/m^2 m: force per length
-    over omega^2 per |w_n| w_n); ``rest_rate0`` dL_1/dPsi.
-    """
-    wz = wz_amp * math.cos(psi + u_off) if wz_amp != 0.0 else 0.0
-    f = np.zeros((n, 3))
-    power = 0.0
-    px, py, pz, vx0, vy0, vz0 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    for j in range(n):
-        x, yy, z = y[3 * j], y[3 * j + 1], y[3 * j + 2]
-        vx, vy, vz = y[3 * n + 3 * j], y[3 * n + 3 * j + 1], y[3 * n + 3 * j + 2]
-        dx, dy, dz = x - px, yy - py, z - pz
-        d = math.sqrt(dx * dx + dy * dy + dz * dz)
-        ux, uy, uz = dx / d, dy / d, dz / d
-        e = d - rest[j]
-        tension = 0.0
-        if e > 0.0:
-            edot = ux * (vx - vx0) + uy * (vy - vy0) + uz * (vz - vz0) - (rest_rate0 if j == 0 else 0.0)
-            el = ea * e / rest[j]
-            tension = el + damp[j] * omega * edot
-            if tension < 0.0:
-                tension = 0.0
-            power += (tension - el) * edot
-        tension /= omega * omega
-        if j > 0:
-            f[j - 1, 0] += tension * ux
-            f[j - 1, 1] += tension * uy
-            f[j - 1, 2] += tension * uz
-        f[j, 0] -= tension * ux
-        f[j, 1] -= tension * uy
-        f[j, 2] -= tension * uz
-        if dt != 0.0:
-            wr = uy * wy + uz * wz
-            nx, ny, nz = -wr * ux, wy - wr * uy, wz - wr * uz
-            wn = math.sqrt(nx * nx + ny * ny + nz * nz)
-            scale = dt * (math.exp(-kappa * 0.5 * (x + px)) if kappa != 0.0 else 1.0) * wn * d * 0.5
-            if j > 0:
-                f[j - 1, 0] -= scale * nx
-                f[j - 1, 1] -= scale * ny
-                f[j - 1, 2] -= scale * nz
-            f[j, 0] -= scale * nx
-            f[j, 1] -= scale * ny
-            f[j, 2] -= scale * nz
-        px, py, pz, vx0, vy0, vz0 = x, yy, z, vx, vy, vz
-    # the subsatellite's own drag (per unit of its mass m: scaled to bead n's mass by m_sub_ratio)
-    xs = y[3 * n - 3]
-    w = math.sqrt(wy * wy + wz * wz)
-    a = d0 * (math.exp(-kappa * xs) if kappa != 0.0 else 1.0) * w * m_sub_ratio
-    for j in range(n):
-        x, yy, z = y[3 * j], y[3 * j + 1], y[3 * j + 2]
-        vx, vy, vz = y[3 * n + 3 * j], y[3 * n + 3 * j + 1], y[3 * n + 3 * j + 2]
-        if hill:
-            gx, gy, gz = 3.0 * x, 0.0, -z
-        else:
-            eps = (2.0 * x + (x * x + yy * yy + z * z) / big_r) / big_r
-            q3 = math.exp(-1.5 * math.log1p(eps))  # (R / rho)^3
-            gx = big_r * -math.expm1(-1.5 * math.log1p(eps)) - q3 * x + x
-            gy = yy - q3 * yy
-            gz = -q3 * z
-        im = inv_m[j]
-        out[3 * j] = vx
-        out[3 * j + 1] = vy
-        out[3 * j + 2] = vz
-        out[3 * n + 3 * j] = 2.0 * vy + gx + f[j, 0] * im
-        out[3 * n + 3 * j + 1] = -2.0 * vx + gy + f[j, 1] * im
-        out[3 * n + 3 * j + 2] = gz + f[j, 2] * im
-    out[3 * n * 2 - 2] -= a * wy
-    out[3 * n * 2 - 1] -= a * wz
-    out[6 * n] = power
-
-
-@njit(cache=True)
-def _jac(y: np.ndarray, n: int, big_r: float, inv_m: np.ndarray, rest: np.ndarray, rest_rate0: float, ea: float,
-         damp: np.ndarray, omega: float, hill: bool, out: np.ndarray) -> None:
-    """The Jacobian of (B1)-(B2) without the drag (small and not stiff: Radau's Newton needs no more)."""
-    out[:, :] = 0.0
-    om2 = omega * omega
-    for j in range(n):
-        for a in range(3):
-            out[3 * j + a, 3 * n + 3 * j + a] = 1.0
-        out[3 * n + 3 * j, 3 * n + 3 * j + 1] = 2.0
-        out[3 * n + 3 * j + 1, 3 * n + 3 * j] = -2.0
-        x, yy, z = y[3 * j], y[3 * j + 1], y[3 * j + 2]
-        if hill:
-            out[3 * n + 3 * j, 3 * j] += 3.0
-            out[3 * n + 3 * j + 2, 3 * j + 2] -= 1.0
-        else:
-            px, py, pz = big_r + x, yy, z
-            rr = math.sqrt(px * px + py * py + pz * pz)
-            q3 = (big_r / rr) ** 3
-            ph = (px / rr, py / rr, pz / rr)
-            for a in range(3):
-                for b in range(3):
-                    out[3 * n + 3 * j + a, 3 * j + b] -= q3 * ((1.0 if a == b else 0.0) - 3.0 * ph[a] * ph[b])
-            out[3 * n + 3 * j, 3 * j] += 1.0
-            out[3 * n + 3 * j + 1, 3 * j + 1] += 1.0
-    px, py, pz, vx0, vy0, vz0 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    gd = np.empty((3, 3))
-    gv = np.empty((3, 3))
-    for j in range(n):
-        x, yy, z = y[3 * j], y[3 * j + 1], y[3 * j + 2]
-        vx, vy, vz = y[3 * n + 3 * j], y[3 * n + 3 * j + 1], y[3 * n + 3 * j + 2]
-        dv = (vx - vx0, vy - vy0, vz - vz0)
-        dx, dy, dz = x - px, yy - py, z - pz
-        px, py, pz, vx0, vy0, vz0 = x, yy, z, vx, vy, vz
-        d = math.sqrt(dx * dx + dy * dy + dz * dz)
-        u = (dx / d, dy / d, dz / d)
-        e = d - rest[j]
-        if e <= 0.0:
-            continue
-        k = ea / rest[j]
-        cw = damp[j] * omega
-        edot = u[0] * dv[0] + u[1] * dv[1] + u[2] * dv[2] - (rest_rate0 if j == 0 else 0.0)
-        tension = k * e + cw * edot
-        if tension <= 0.0:
-            continue
-        # d(edot)/dD = (I - u u^T) dv / d
-        ud = u[0] * dv[0] + u[1] * dv[1] + u[2] * dv[2]
-        pdv = (dv[0] - ud * u[0], dv[1] - ud * u[1], dv[2] - ud * u[2])
-        for a in range(3):
-            for b in range(3):
-                proj = (1.0 if a == b else 0.0) - u[a] * u[b]
-                gd[a, b] = (tension * proj / d + u[a] * (k * u[b] + cw * pdv[b] / d)) / om2
-                gv[a, b] = cw * u[a] * u[b] / om2
-        for a in range(3):
-            for b in range(3):
-                out[3 * n + 3 * j + a, 3 * j + b] -= gd[a, b] * inv_m[j]
-                out[3 * n + 3 * j + a, 3 * n + 3 * j + b] -= gv[a, b] * inv_m[j]
-                if j > 0:
-                    out[3 * n + 3 * j + a, 3 * (j - 1) + b] += gd[a, b] * inv_m[j]
-                    out[3 * n + 3 * j + a, 3 * n + 3 * (j - 1) + b] += gv[a, b] * inv_m[j]
-                    out[3 * n + 3 * (j - 1) + a, 3 * (j - 1) + b] -= gd[a, b] * inv_m[j - 1]
-                    out[3 * n + 3 * (j - 1) + a, 3 * n + 3 * (j - 1) + b] -= gv[a, b] * inv_m[j - 1]
-                    out[3 * n + 3 * (j - 1) + a, 3 * j + b] += gd[a, b] * inv_m[j - 1]
-                    out[3 * n + 3 * (j - 1) + a, 3 * n + 3 * j + b] += gv[a, b] * inv_m[j - 1]
-
-
-def chord(y: np.ndarray, n: int) -> tuple[float, float, float, float, float, float]:
-    """(theta, theta', phi, phi', l, l') of the chord main body -> subsatellite (the rigid model's angles)."""
-    x, yy, z = y[3 * n - 3: 3 * n]
-    vx, vy, vz = y[6 * n - 3: 6 * n]
-    ln = math.sqrt(x * x + yy * yy + z * z)
-    lp = (x * vx + yy * vy + z * vz) / ln
-    rho2 = x * x + yy * yy
-    theta = math.atan2(-yy, -x)
-    theta_p = (x * vy - yy * vx) / rho2
-    phi = math.asin(z / ln)
-    phi_p = (vz - z * lp / ln) / math.sqrt(rho2)
-    return theta, theta_p, phi, phi_p, ln, lp
 
 
 @dataclass
@@ -258,13 +111,24 @@ class BeadModel:
                    p["tether_drag_coefficient"] * p["tether_diameter_m"] * cfg.orbit_radius_m ** 2 / 2.0,
                    sim.wind, hill)
 
-    def damping(self, rest: np.ndarray) -> np.ndarray:
-        """c_j of (B2), N s/m."""
+    def reduced_masses(self) -> np.ndarray:
+        """mu_j of (B2): the reduced mass of segment j's end beads (the main body's end fixed), kg."""
         m = self.masses_kg
         mu = np.empty(self.n)
         mu[0] = m[0]
         mu[1:] = m[:-1] * m[1:] / (m[:-1] + m[1:])
-        return np.asarray(2.0 * self.zeta * np.sqrt(self.ea_n / rest * mu))
+        return mu
+
+    def damping(self, rest: np.ndarray) -> np.ndarray:
+        """c_j of (B2), N s/m."""
+        return np.asarray(2.0 * self.zeta * np.sqrt(self.ea_n / rest * self.reduced_masses()))
+
+    def arc_parameters(self, a: float, la: float, lb: float, total_a: float) -> np.ndarray:
+        """The parameter vector of :func:`tether_sim.core.integrators.beads_radau.integrate_arc` per unit density."""
+        wy, wz_amp, u_off = self.wind
+        return np.array([self.radius_m, self.mass_sub_kg / self.masses_kg[-1], self.rest0_m, self.ea_n, self.zeta,
+                         self.omega_rad_s, self.drag_scale_m_per_rho, self.tether_drag_per_rho, wy, wz_amp, u_off,
+                         a, la, lb, total_a])
 
     def rest_lengths(self, total_m: float) -> np.ndarray:
         """Rest length of every segment for a whole tether of ``total_m`` (the reel takes up the first), m."""
@@ -296,21 +160,63 @@ class BeadModel:
         vel = s[:, None] * (d_theta * theta_p + d_phi * phi_p) + length_p * rhat
         return np.concatenate([pos.ravel(), vel.ravel(), [0.0]])
 
-    def sparsity(self) -> Any:
-        """The Jacobian's pattern: bead j's acceleration depends on beads j-1, j, j+1 (positions and rates)."""
+    def bowed_state(self, y: np.ndarray, psi: float, rho_kg_m3: float, kappa: float, rest_rate: float,
+                    tol: float = 1e-12, max_iter: int = 50) -> np.ndarray:
+        """``y`` with the beads moved to their quasi-static equilibrium about the same chord: a bowed start.
+
+        The chord's direction and every velocity stay those of ``y`` (the rigid model's start); the positions
+        of beads 1..N-1 and the subsatellite's distance along the chord solve (B1) with zero acceleration
+        (the subsatellite's along the chord only) under the gravity, the tensions and the drag at ``psi``
+        (density ``rho_kg_m3``, inverse scale height ``kappa``), by Newton on the position block of the
+        Jacobian (drag left out of it: the iteration converges linearly at the small ratio of the drag slope
+        to the tension stiffness) until the largest acceleration falls below ``tol`` times the gravity-gradient
+        scale 3 l (rad^-2 m) or stops halving (the best iterate is returned): the rounding of the stiff
+        elastic forces (EA / (L m omega^2) times the spacing of doubles at l, ~1e-3 rad^-2 m for 0.5 mm
+        Dyneema, N = 20) is a floor.  A straight start is not in equilibrium under a distributed drag: it
+        would excite the transverse string modes (n pi / l sqrt(T / lambda), tens of omega), whose undamped
+        ringing the integrator would have to follow for the whole run; letting the subsatellite's distance
+        follow the bow keeps the tension (the axial modes) at rest too.
+        """
         n = self.n
-        jac = lil_matrix((6 * n + 1, 6 * n + 1), dtype=np.int8)
-        for j in range(n):
-            for k in range(max(0, j - 1), min(n, j + 2)):
-                for a in range(3):
-                    for b in range(3):
-                        jac[3 * n + 3 * j + a, 3 * k + b] = 1
-                        jac[3 * n + 3 * j + a, 3 * n + 3 * k + b] = 1
-            for a in range(3):
-                jac[3 * j + a, 3 * n + 3 * j + a] = 1
-        jac[6 * n, :6 * n] = 1
-        # the subsatellite's drag depends on its altitude; the wind on nothing of the state
-        return jac.tocsc()
+        if n < 2:
+            return y.copy()
+        y = y.copy()
+        total = float(np.sum(self.rest_lengths(self.rest0_m * n)))
+        rest = self.rest_lengths(total)
+        damp = self.damping(rest)
+        inv_m = 1.0 / self.masses_kg
+        wy, wz_amp, u_off = self.wind
+        out = np.empty(6 * n + 1)
+        jac = np.empty((6 * n + 1, 6 * n + 1))
+        inner = np.arange(3 * (n - 1))
+        sub = np.arange(3 * (n - 1), 3 * n)
+        u = y[sub] / np.linalg.norm(y[sub])
+        scale = 3.0 * total
+        k = 3 * (n - 1)
+        mat = np.empty((k + 1, k + 1))
+        best, best_y, stalled = math.inf, y, 0
+        for _ in range(max_iter):
+            _rhs(psi, y, n, self.radius_m, inv_m, self.mass_sub_kg / self.masses_kg[-1], rest, rest_rate, self.ea_n,
+                 damp, self.omega_rad_s, self.drag_scale_m_per_rho * rho_kg_m3, self.tether_drag_per_rho * rho_kg_m3,
+                 kappa, wy, wz_amp, u_off, self.hill, out)
+            res = np.concatenate([out[3 * n + inner], [u @ out[3 * n + sub]]])
+            size = float(np.max(np.abs(res)))
+            if size < best:
+                stalled = stalled + 1 if size > 0.5 * best else 0
+                best, best_y = size, y.copy()
+            else:
+                stalled += 1
+            if size < tol * scale or stalled >= 3:
+                break
+            _jac(y, n, self.radius_m, inv_m, rest, rest_rate, self.ea_n, damp, self.omega_rad_s, self.hill, jac)
+            mat[:k, :k] = jac[np.ix_(3 * n + inner, inner)]
+            mat[:k, k] = jac[np.ix_(3 * n + inner, sub)] @ u
+            mat[k, :k] = u @ jac[np.ix_(3 * n + sub, inner)]
+            mat[k, k] = u @ jac[np.ix_(3 * n + sub, sub)] @ u
+            dx = np.linalg.solve(mat, res)
+            y[inner] -= dx[:k]
+            y[sub] -= dx[k] * u
+        return best_y
 
     def jacobi(self, y: np.ndarray, rest: np.ndarray) -> float:
         """(B3) in J (kg m^2 / s^2), constant length."""
@@ -354,6 +260,10 @@ class BeadRun:
     slack_samples: int
     """Samples with at least one slack segment."""
     rhs_calls: int
+    steps: int = 0
+    """Accepted steps of the compiled integrator (0 for scipy's)."""
+    rejected: int = 0
+    """Rejected steps (error or Newton) of the compiled integrator."""
 
 
 def _rigid_tension_n(sim: Any, la: float, lb: float) -> float:
@@ -425,22 +335,33 @@ def _tensions(model: BeadModel, states: np.ndarray, rest_totals: list[float]) ->
     return ten, slack
 
 
-def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
+METHODS = ("radau", "scipy")
+"""Integrators of :func:`integrate`: the compiled Radau IIA of :mod:`tether_sim.core.integrators.beads_radau`
+(the run's), scipy's Radau with the same analytic Jacobian (sparse LU; the independent reference)."""
+
+MAX_STEPS_PER_ARC = 5_000_000
+"""Steps one arc may take before the compiled integrator gives up."""
+
+
+def integrate(model: BeadModel, sim: Any, max_events: int = 10000, rtol: float = RTOL, atol_m: float = ATOL_M,
+              method: str = "radau", start: str = "bowed") -> BeadRun:
     """Integrate (B1)-(B2) over the run of ``sim`` arc by arc (between its switches), sampling at step ends.
 
     The density inside an arc interpolates the step densities of the library's rule (the value at each
-    step's midpoint) linearly: on the paper's two-level arcs it is the arc's constant level.
+    step's midpoint) linearly: on the paper's two-level arcs it is the arc's constant level.  ``method``:
+    one of :data:`METHODS`; ``start``: ``bowed`` (the inner beads in quasi-static equilibrium, see
+    :meth:`BeadModel.bowed_state`) or ``straight`` (:meth:`BeadModel.initial_state`).
     """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, not {method!r}")
     n = model.n
     pa, pb = sim.schedule.intervals()
     mids = 0.5 * (pa + pb)
     rho_steps = sim._step_densities(pa, pb)
     kappa_steps = sim._kappa(mids)
     edges = np.concatenate([[sim.psi_start], sim.switches(), [sim.psi_end]])
-    la0, lb0 = sim.law_coefficients(sim.psi_start)
     total = sim.length_start_m
-    y = model.initial_state(sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start, total,
-                            la0 + lb0 * total, _rigid_tension_n(sim, la0, lb0))
+    y = start_state(model, sim, start, float(rho_steps[0]), float(kappa_steps[0]))
     out_psi = [sim.psi_start]
     out_y = [y.copy()]
     out_rest = [total]
@@ -449,52 +370,112 @@ def integrate(model: BeadModel, sim: Any, max_events: int = 10000) -> BeadRun:
     theta_prev = chord(y, n)[0]
     buf = np.empty(6 * n + 1)
     jbuf = np.empty((6 * n + 1, 6 * n + 1))
+    h = 1e-4
+    stats = np.zeros(4, dtype=np.int64)
     for a, b in zip(edges[:-1], edges[1:]):
         la, lb = sim.law_coefficients(a)
         total_a = total
         inside = (mids > a) & (mids < b)
-        arc = _Arc(model, a, la, lb, total_a, mids[inside], rho_steps[inside], kappa_steps[inside], buf, jbuf)
         t_eval = pb[(pb > a + 1e-12) & (pb <= b + 1e-12)]
-        sol = solve_ivp(arc.fun, (a, b), y, method="Radau", t_eval=t_eval, events=arc.radial, rtol=RTOL,
-                        atol=ATOL_M, jac=arc.jac)
-        calls += arc.calls
-        if sol.status != 0:
-            from tether_sim.core.results import IntegrationError
-            raise IntegrationError(f"the bead tether's integration failed at Psi = {sol.t[-1]:.6g}: {sol.message}")
-        for te, ye in zip(sol.t_events[0], sol.y_events[0]):
+        if method == "scipy":
+            arc = _Arc(model, a, la, lb, total_a, mids[inside], rho_steps[inside], kappa_steps[inside], buf, jbuf)
+            sol = solve_ivp(arc.fun, (a, b), y, method="Radau", t_eval=t_eval, events=arc.radial, rtol=rtol,
+                            atol=atol_m, jac=arc.jac)
+            calls += arc.calls
+            if sol.status != 0:
+                _fail(float(sol.t[-1]), str(sol.message))
+            ev_t, ev_y, ts, ys = np.asarray(sol.t_events[0]), np.asarray(sol.y_events[0]), sol.t, sol.y.T
+        else:
+            ts, ys, ev_t, ev_y, h = _radau_arc(model, y, a, b, t_eval, h, la, lb, total_a, mids[inside],
+                                               rho_steps[inside], kappa_steps[inside], rtol, atol_m, stats)
+        for te, ye in zip(ev_t, ev_y):
             th, thp = chord(ye, n)[:2]
             th = theta_prev + math.remainder(th - theta_prev, 2.0 * math.pi)
             target = 0.5 * math.pi + math.pi * round((th - 0.5 * math.pi) / math.pi)
             if len(crossings) < max_events:
                 crossings.append((float(te), target, thp))
-        for k in range(sol.t.size):
-            t = float(sol.t[k])
+        for k in range(len(ts)):
+            t = float(ts[k])
             out_psi.append(t)
-            out_y.append(sol.y[:, k].copy())
+            out_y.append(ys[k].copy())
             out_rest.append(_rest_total(total_a, la, lb, t, a))
-            th = chord(sol.y[:, k], n)[0]
+            th = chord(ys[k], n)[0]
             theta_prev = theta_prev + math.remainder(th - theta_prev, 2.0 * math.pi)
-        y = sol.y[:, -1].copy()
+        y = np.array(ys[-1], dtype=float)
         total = _rest_total(total_a, la, lb, b, a)
+    if method == "radau":
+        calls = int(stats[2])
     states = np.array(out_y)
     chords = np.array([chord(st, n) for st in states])
     chords[:, 0] = np.unwrap(chords[:, 0])
     ten, slack = _tensions(model, states, out_rest)
-    return BeadRun(np.array(out_psi), chords, ten, states, np.array(out_rest), crossings, slack, calls)
+    run = BeadRun(np.array(out_psi), chords, ten, states, np.array(out_rest), crossings, slack, calls)
+    run.steps, run.rejected = int(stats[0]), int(stats[1])
+    return run
 
 
-def segment_lengths(y: np.ndarray, n: int) -> np.ndarray:
-    """|r_j - r_{j-1}| of every segment, m."""
-    pos = y[:3 * n].reshape(n, 3)
-    return np.asarray(np.linalg.norm(np.diff(np.vstack([np.zeros(3), pos]), axis=0), axis=1))
+def start_state(model: BeadModel, sim: Any, start: str = "bowed", rho_kg_m3: float | None = None,
+                kappa: float | None = None) -> np.ndarray:
+    """The state :func:`integrate` starts ``sim`` from (positions m, velocities m/rad, damping work J).
 
-
-def shape(y: np.ndarray, n: int) -> tuple[np.ndarray, float]:
-    """(bead positions (n + 1, 3) from the main body, in (radial, along-track, normal) m; the largest bow m).
-
-    The bow is the largest distance of a bead from the chord main body -> subsatellite.
+    ``start``: ``bowed`` (:meth:`BeadModel.bowed_state` under the density ``rho_kg_m3`` and inverse scale
+    height ``kappa``, by default those of the run's first step) or ``straight`` (:meth:`BeadModel.initial_state`).
     """
-    pos = np.vstack([np.zeros(3), y[:3 * n].reshape(n, 3)])
-    u = pos[-1] / np.linalg.norm(pos[-1])
-    off = pos - np.outer(pos @ u, u)
-    return pos, float(np.max(np.linalg.norm(off, axis=1)))
+    la0, lb0 = sim.law_coefficients(sim.psi_start)
+    total = sim.length_start_m
+    y = model.initial_state(sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start, total,
+                            la0 + lb0 * total, _rigid_tension_n(sim, la0, lb0))
+    if start == "straight":
+        return y
+    if start != "bowed":
+        raise ValueError(f"start must be bowed or straight, not {start!r}")
+    if rho_kg_m3 is None or kappa is None:
+        pa, pb = sim.schedule.intervals()
+        rho_kg_m3 = float(sim._step_densities(pa[:1], pb[:1])[0]) if rho_kg_m3 is None else rho_kg_m3
+        kappa = float(sim._kappa(0.5 * (pa[:1] + pb[:1]))[0]) if kappa is None else kappa
+    return model.bowed_state(y, sim.psi_start, rho_kg_m3, kappa, la0 + lb0 * total)
+
+
+def advance(model: BeadModel, y: np.ndarray, psi_a: float, psi_b: float, rho_kg_m3: float, kappa: float, la: float,
+            lb: float, total_a: float, rtol: float = RTOL,
+            atol_m: float = ATOL_M) -> tuple[np.ndarray, float, list[tuple[float, np.ndarray]], int]:
+    """(B1)-(B2) from Psi ``psi_a`` to ``psi_b`` with the density and 1/H held (one step of a lockstep run).
+
+    The length law l' = la + lb l runs from the rest length ``total_a`` (m).  Returns (state at ``psi_b``, rest
+    length there m, [(Psi, state) of every horizontal crossing of the chord], right-hand-side calls).
+    """
+    stats = np.zeros(4, dtype=np.int64)
+    mid = np.array([0.5 * (psi_a + psi_b)])
+    _, ys, ev_t, ev_y, _ = _radau_arc(model, y, psi_a, psi_b, np.array([psi_b]), psi_b - psi_a, la, lb, total_a, mid,
+                                      np.array([rho_kg_m3]), np.array([kappa]), rtol, atol_m, stats)
+    events = [(float(te), ye.copy()) for te, ye in zip(ev_t, ev_y)]
+    return ys[-1].copy(), _rest_total(total_a, la, lb, psi_b, psi_a), events, int(stats[2])
+
+
+def _fail(psi: float, why: str) -> None:
+    from tether_sim.core.results import IntegrationError
+    raise IntegrationError(f"the bead tether's integration failed at Psi = {psi:.6g}: {why}")
+
+
+def _radau_arc(model: BeadModel, y: np.ndarray, a: float, b: float, t_eval: np.ndarray, h: float, la: float,
+               lb: float, total_a: float, xp: np.ndarray, rp: np.ndarray, kp: np.ndarray, rtol: float, atol: float,
+               stats: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """One arc by :func:`tether_sim.core.integrators.beads_radau.integrate_arc`: (t, y at t, events, step)."""
+    from tether_sim.core.integrators import beads_radau
+
+    t_eval = np.ascontiguousarray(t_eval, dtype=float)
+    if t_eval.size == 0 or t_eval[-1] < b - 1e-12:
+        t_eval = np.append(t_eval, b)
+    dim = 6 * model.n + 1
+    out_y = np.empty((t_eval.size, dim))
+    ev_t = np.empty(1000)
+    ev_y = np.empty((1000, dim))
+    status, h_last, n_ev = beads_radau.integrate_arc(
+        np.ascontiguousarray(y, dtype=float), a, b, t_eval, h, model.n, model.arc_parameters(a, la, lb, total_a),
+        1.0 / model.masses_kg, model.reduced_masses(), np.ascontiguousarray(xp), np.ascontiguousarray(rp),
+        np.ascontiguousarray(kp), model.hill, rtol, atol, MAX_STEPS_PER_ARC, out_y, ev_t, ev_y, stats)
+    if status != beads_radau.STATUS_OK:
+        why = "step size too small" if status == beads_radau.STATUS_STEP_TOO_SMALL else "too many steps"
+        _fail(a, why)
+    k = min(n_ev, ev_t.size)
+    return t_eval, out_y, ev_t[:k], ev_y[:k], h_last
