@@ -11,12 +11,11 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from tether_sim.core import beads
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import taylor as kernels
-from tether_sim.core.integrators import taylor_adaptive
+from tether_sim.core.integrators import taylor_adaptive, taylor_run
 from tether_sim.core.reel import ReelActuator
 from tether_sim.core.results import Event, IntegrationError, SlackEvent, State
 from tether_sim.errors import ParameterError
@@ -40,7 +39,7 @@ class Stepper:
     arithmetic of :meth:`Simulation.run` (two-level density: the adaptive step
     covering the step's end, carried from one call to the next, and its
     crossings reported with the step that holds them); a beads tether one
-    solve of :func:`bead_advance` per step with the step's density held, where
+    solve of :func:`tether_sim.core.beads.advance` per step with the step's density held, where
     :meth:`Simulation.run` solves each arc at once (so the two agree to the
     integration tolerance, not to the bit; theta, phi and l those of the chord,
     ``bead_positions_m`` and ``segment_tensions_n`` the shape; no reel
@@ -95,7 +94,7 @@ class Stepper:
         self._pending: list[tuple[float, float, float]] = []
         a, b = self.peek() if not self.done else (self.psi, self.psi)
         if self.beads is not None:
-            self._bead_y = bead_start(self.beads, s)
+            self._bead_y = beads.start_state(self.beads, s)
             self._rest_total_m = s.length_start_m
             self._set_chord()
             return
@@ -120,7 +119,7 @@ class Stepper:
         return beads.shape(self._bead_y, self.beads.n)[0]
 
     def _beads_advance(self, rho: float, psi_a: float, psi_b: float, cmd: float | None) -> list[Event]:
-        """One step of the bead tether (:func:`bead_advance`), its chord's crossings."""
+        """One step of the bead tether (:func:`tether_sim.core.beads.advance`), its chord's crossings."""
         assert self.beads is not None
         if cmd is not None:
             raise ParameterError("tether_model", "beads runs take the scenario's length law only (no reel "
@@ -128,7 +127,7 @@ class Stepper:
         sim = self.sim
         la, lb = sim.law_coefficients(psi_a)
         kappa = float(sim._kappa(np.array([0.5 * (psi_a + psi_b)]))[0])
-        y, self._rest_total_m, events, _calls = bead_advance(self.beads, self._bead_y, psi_a, psi_b, rho, kappa,
+        y, self._rest_total_m, events, _calls = beads.advance(self.beads, self._bead_y, psi_a, psi_b, rho, kappa,
                                                               la, lb, self._rest_total_m)
         if not np.all(np.isfinite(y)):
             raise IntegrationError(f"the bead integration diverged at step {self.steps + 1}: lower step_deg")
@@ -146,7 +145,9 @@ class Stepper:
     def _tension(self, rho: float, la: float, lb: float) -> float:
         q = self.sim.step_q(self.psi, self.psi, rho, la, lb)
         y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
-        return float(dynamics.tension_scaled(0.0, y, q)) * self.sim.config.tension_scale_n_per_m
+        t = float(dynamics.tension_scaled(0.0, y, q)) * self.sim.config.tension_scale_n_per_m
+        # at the slack event: the located zero of T, never a rounding above it (a slack sample reads slack)
+        return min(t, 0.0) if self.slack is not None else t
 
     @property
     def done(self) -> bool:
@@ -178,7 +179,7 @@ class Stepper:
     def _segments(self, h: float, cmd: float) -> list[tuple[float, float]]:
         """(length of Psi, la) pieces of a commanded step: the command, then 0 once a length limit is reached."""
         la = cmd / self.sim.config.omega_rad_s
-        lim = self.sim.length_max_m if la > 0 else self.sim.length_min_m
+        lim = min(self.sim.length_max_m, self.sim.length_room_m) if la > 0 else self.sim.length_min_m
         if la == 0.0:
             return [(h, 0.0)]
         room = (lim - self.length_m) / la  # Psi until the limit (<= 0: already there)
@@ -214,18 +215,36 @@ class Stepper:
         self.theta, self.theta_prime = float(th), float(w)
         self.max_abs_theta = float(st[taylor_adaptive.AD_MAX])
 
-    def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
-        """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
+    def _paper_slack(self, start: tuple[float, float, float], c: float, psi_a: float, psi_b: float,
+                     found: list[Event]) -> float:
+        """The slack event of a paper-model step (:func:`taylor_run.slack_in_step`, the search of
+        :meth:`Simulation.run`): the state set to it, its crossings after it dropped; the step's end Psi."""
+        x, th, w, mx = taylor_run.slack_in_step(start[0], start[1], c, psi_b - psi_a, self.theta, self.theta_prime)
+        if x < 0.0:
+            return psi_b
+        psi_s = psi_a + float(x)
+        self.theta, self.theta_prime, self.max_abs_theta = float(th), float(w), max(start[2], float(mx))
+        self.slack = self.sim._slack(psi_s, self.theta_prime, self.theta, self.length_m)
+        found[:] = [e for e in found if e.psi_rad <= psi_s] + [self.slack]
+        self._pending = []
+        return psi_s
 
-        ``length_rate_cmd_m_s``: a commanded reel rate dl/dt (m/s), held over the step (None: the scenario's
-        length law).
-        """
+    def _check_advance(self, rho: float, length_rate_cmd_m_s: float | None) -> None:
+        """Refuse a step after the end, a density that is not one, a reel command that is not finite."""
         if self.done:
             raise RuntimeError("Stepper.advance after the run is done (end reached or tether slack): reset() first")
         if rho < 0 or not math.isfinite(rho):
             raise ParameterError("density", f"must be a finite density >= 0 kg/m^3, got {rho!r}")
         if length_rate_cmd_m_s is not None and not math.isfinite(length_rate_cmd_m_s):
             raise ParameterError("length_rate_cmd_m_s", f"must be a finite reel rate, got {length_rate_cmd_m_s!r}")
+
+    def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
+        """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
+
+        ``length_rate_cmd_m_s``: a commanded reel rate dl/dt (m/s), held over the step (None: the scenario's
+        length law).
+        """
+        self._check_advance(rho, length_rate_cmd_m_s)
         sim = self.sim
         psi_a, psi_b = self.peek()
         if self.beads is not None:
@@ -242,6 +261,7 @@ class Stepper:
         taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
                   and self.phi == 0.0 and self.phi_prime == 0.0)
         found: list[Event] = []
+        start = (self.theta, self.theta_prime, self.max_abs_theta)
         if taylor and self._adaptive:
             c = sim.config.drag_parameter_at_length(rho, self.length_m)
             self._adaptive_advance(c, psi_a, psi_b, found)
@@ -256,6 +276,8 @@ class Stepper:
                       for i in range(min(nx, self.CAPACITY))]
             self.theta, self.theta_prime = float(th1), float(w1)
             la = lb = 0.0
+        if taylor:
+            psi_b = self._paper_slack(start, c, psi_a, psi_b, found)
         else:
             self._ad_valid = False
             y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
@@ -286,38 +308,6 @@ class Stepper:
         self.tension_n = self._tension(rho, la, lb)
         return found
 
-
-# --- the bead tether step by step (core/beads' model, right-hand side and Jacobian) --------------------------------
-# One Radau solve per schedule step, the step's density held (a lockstep run does not know the next step's):
-# beads.integrate solves each arc at once, so the two agree to the integration tolerance, not to the bit.
-def bead_start(model: beads.BeadModel, sim: Simulation) -> np.ndarray:
-    """The bead state :func:`tether_sim.core.beads.integrate` starts ``sim`` from (positions m, velocities m/rad,
-    damping work J)."""
-    la0, lb0 = sim.law_coefficients(sim.psi_start)
-    total = sim.length_start_m
-    return model.initial_state(sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start, total,
-                               la0 + lb0 * total, beads._rigid_tension_n(sim, la0, lb0))
-
-
-def bead_advance(model: beads.BeadModel, y: np.ndarray, psi_a: float, psi_b: float, rho: float, kappa: float,
-                 la: float, lb: float, total_a: float) -> tuple[np.ndarray, float, list[tuple[float, np.ndarray]], int]:
-    """(B1)-(B2) from Psi ``psi_a`` to ``psi_b`` with the step's density ``rho`` (kg/m^3) and 1/H ``kappa`` held
-    (the lockstep's one density per step), the length law (la, lb) from the rest length ``total_a`` (m).
-
-    Returns (state at ``psi_b``, rest length there m, [(Psi, state) of every zero of the subsatellite's radial x:
-    the chord's crossings of the horizontal], right-hand-side calls).
-    """
-    buf = np.empty(6 * model.n + 1)
-    jbuf = np.empty((6 * model.n + 1, 6 * model.n + 1))
-    mid = np.array([0.5 * (psi_a + psi_b)])
-    arc = beads._Arc(model, psi_a, la, lb, total_a, mid, np.array([rho]), np.array([kappa]), buf, jbuf)
-    sol = solve_ivp(arc.fun, (psi_a, psi_b), y, method="Radau", t_eval=[psi_b], events=arc.radial, rtol=beads.RTOL,
-                    atol=beads.ATOL_M, jac=arc.jac)
-    if sol.status != 0:
-        raise IntegrationError(f"the bead tether's integration failed in the step from Psi = {psi_a:.6g}: "
-                               f"{sol.message}")
-    events = [(float(te), ye) for te, ye in zip(sol.t_events[0], sol.y_events[0])]
-    return sol.y[:, -1].copy(), beads._rest_total(total_a, la, lb, psi_b, psi_a), events, arc.calls
 
 
 def segment_tensions_n(model: beads.BeadModel, y: np.ndarray, total_m: float) -> tuple[np.ndarray, np.ndarray]:
