@@ -15,10 +15,16 @@ the results are the classes of :mod:`tether_sim.core.results`.  The paper's
 model (constant length, in-plane, paper drag) is integrated by the
 Taylor-series kernel of :mod:`tether_sim.core.integrators.taylor`: with a
 two-level density in adaptive steps cut at the switches, the samples taken
-from the steps' polynomials; with a smooth blend one step per interval.  A
-step with a reel rate, out-of-plane motion or a beyond-the-paper drag is one
-of the RK8 integrator of :mod:`tether_sim.core.integrators.extended`
-(equations E1-E3 there).
+from the steps' polynomials; with a smooth blend one step per interval.  The
+extended model (equations E1-E3 of :mod:`tether_sim.core.integrators.extended`:
+a reel law, out-of-plane motion) with the paper's drag and a two-level density
+takes the adaptive Taylor steps of
+:mod:`tether_sim.core.integrators.extended_taylor` (cut at the switches and the
+length limit, samples from the steps' polynomials) up to the step where the
+tension reaches 0; that step and the rest, and every run beyond the paper's
+drag (an out-of-plane wind, a density gradient along the tether, the tether's
+mass or drag, a smooth blend, a density per step), take the RK8 steps of
+:mod:`tether_sim.core.integrators.extended` (:attr:`Simulation.extended_taylor`).
 """
 
 from __future__ import annotations
@@ -34,8 +40,8 @@ from tether_sim.config.run_config import RunConfig
 from tether_sim.config.scenario import load_scenario
 from tether_sim.core.density import DensityModel, inverse_scale_height, make_model, run_span
 from tether_sim.core.integrators import extended as dynamics
+from tether_sim.core.integrators import extended_taylor, taylor_run
 from tether_sim.core.integrators import taylor as kernels
-from tether_sim.core.integrators import taylor_run
 from tether_sim.core.physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
 from tether_sim.core.results import Crossing, IntegrationError, SimResult, SlackEvent, State
 from tether_sim.core.schedule import Schedule, is_extended, length_limit_psi, next_switch, run_schedule
@@ -332,14 +338,7 @@ class Simulation:
         mid = 0.5 * (np.concatenate([[psi[0]], psi[:-1]]) + psi)
         if n > 1:
             mid[0] = mid[1]
-        dm = self.model
-        if type(dm).density is DensityModel.density and type(dm).day_weight is DensityModel.day_weight:
-            wgt = np.empty(n)  # the models of the paper path: their day_weight compiled, same bits, ~100x faster
-            kernels.day_weights(mid, dm.psi1, dm.width_rad, wgt)
-            rho = dm.rho_night + (dm.rho_day - dm.rho_night) * wgt
-        else:
-            rho = dm.step_density_array(mid)
-        d0 = self.config.drag_scale_m(rho)
+        d0 = self.config.drag_scale_m(self._densities_at(mid))
         return np.asarray(self.config.tension_scale_n_per_m * (
             l0 * ((1.0 + w) ** 2 + 3.0 * np.cos(theta) ** 2 - 1.0) + d0 * np.sin(theta)))
 
@@ -350,7 +349,16 @@ class Simulation:
                                    "or initial_theta_rate_rad_s")
 
     def _step_densities(self, psi_a: np.ndarray, psi_b: np.ndarray) -> np.ndarray:
-        return self.model.step_density_array(0.5 * (psi_a + psi_b))
+        return self._densities_at(0.5 * (psi_a + psi_b))
+
+    def _densities_at(self, mid: np.ndarray) -> np.ndarray:
+        """The density model at the step midpoints ``mid``, kg/m^3 (:meth:`DensityModel.step_density`'s values)."""
+        dm = self.model
+        if type(dm).density is DensityModel.density and type(dm).day_weight is DensityModel.day_weight:
+            wgt = np.empty(mid.size)  # the two-level and smooth models: their day_weight compiled, same bits
+            kernels.day_weights(mid, dm.psi1, dm.width_rad, wgt)
+            return np.asarray(dm.rho_night + (dm.rho_day - dm.rho_night) * wgt)
+        return dm.step_density_array(mid)
 
     def extended_schedule(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(psi_a, psi_b, parameter rows, initial state) of the extended model's compiled run: step i from
@@ -373,19 +381,67 @@ class Simulation:
                        self.length_start_m])
         return pa, pb, qs, y0
 
+    @functools.cached_property
+    def extended_taylor(self) -> bool:
+        """True when the extended model's run takes the adaptive Taylor steps of
+        :mod:`tether_sim.core.integrators.extended_taylor` (the paper's drag: no out-of-plane wind, no density
+        gradient along the tether, a massless tether without drag, a rigid tether) with parameters constant on
+        every arc of the schedule (a two-level density); False: the RK8 steps of
+        :mod:`tether_sim.core.integrators.extended`.  The Stepper takes the same steps.  Setting it False on a
+        Simulation (before its run or stepper) takes the RK8 steps (a reference, the benchmark's baseline)."""
+        if not self.extended or self.tether.model == "beads" or self.schedule.n_steps == 0:
+            return False
+        _, _, qs, _ = self.extended_schedule()
+        first = self._arc_first_steps()
+        return extended_taylor.supported(qs) and bool(np.all(first[extended_taylor.arc_starts(qs)]))
+
+    def _arc_first_steps(self) -> np.ndarray:
+        """True at every step that starts an arc of the schedule."""
+        sched = self.schedule
+        first = np.zeros(sched.n_steps, dtype=np.bool_)
+        first[[sched.first_step(i) for i in range(len(sched.counts)) if sched.counts[i] > 0]] = True
+        return first
+
     def _run_extended(self, max_events: int, stop_on_crossing: bool = False) -> SimResult:
-        """The extended model's compiled run over the schedule (the arithmetic of Stepper.advance)."""
+        """The extended model's compiled run over the schedule (the arithmetic of Stepper.advance): adaptive
+        Taylor steps (:attr:`extended_taylor`) up to the step where the tension first reaches 0, RK8 steps
+        from there (which locate the slack event) and for the models the Taylor steps do not cover."""
         pa, pb, qs, y0 = self.extended_schedule()
         out_y = np.empty((pa.size + 1, dynamics.NSTATE))
         out_t = np.empty(pa.size + 1)
         x = [np.empty(max_events), np.empty(max_events, dtype=np.int64), np.empty(max_events),
              np.empty(max_events)]
+        max_abs = abs(float(y0[0]))
+        events: list[tuple[float, int, float, float]] = []
+        k = 0  # the RK8 steps start at step k
+        if self.extended_taylor:
+            n, nx, fail, max_abs = extended_taylor.run_steps(y0, pa, pb, qs, self._arc_first_steps(), out_y, out_t,
+                                                             x[0], x[2], x[3], True, stop_on_crossing)
+            k = pa.size if fail < 0 else fail
+            # the crossings of the samples kept (a failed step is the RK8 steps' to redo)
+            stop_at = pa[fail] if fail >= 0 else pb[n - 2] if stop_on_crossing and n >= 2 else math.inf
+            events = [(float(x[0][i]), dynamics.KIND_CROSSING, float(x[2][i]), float(x[3][i]))
+                      for i in range(min(nx, max_events)) if x[0][i] <= stop_at]
+            if fail < 0:
+                return self._extended_result(pa, pb, qs, y0, out_y, out_t, n, False, max_abs, events)
+        y_k = out_y[k].copy() if k > 0 else y0
+        t_k = out_t[k]  # the Taylor steps' T at the sample where the RK8 steps start
         try:
-            n, nx, slack, max_abs = dynamics.run(y0, pa, pb, qs, True, out_y, out_t, *x, stop_on_crossing)
+            n, nx, slack, mx = dynamics.run(y_k, pa[k:], pb[k:], qs[k:], True, out_y[k:], out_t[k:],
+                                            *[a[len(events):] for a in x], stop_on_crossing)
         except ValueError as exc:  # dynamics.SPIN_UP_MESSAGE: the substep bound
             raise IntegrationError(str(exc)) from None
+        if k > 0:
+            out_t[k] = t_k
+        max_abs = max(max_abs, mx)
+        events += [(float(x[0][i]), int(x[1][i]), float(x[2][i]), float(x[3][i]))
+                   for i in range(len(events), min(len(events) + nx, max_events))]
+        return self._extended_result(pa, pb, qs, y0, out_y, out_t, k + n, slack, max_abs, events)
+
+    def _extended_result(self, pa: np.ndarray, pb: np.ndarray, qs: np.ndarray, y0: np.ndarray, out_y: np.ndarray,
+                         out_t: np.ndarray, n: int, slack: bool, max_abs: float,
+                         events: list[tuple[float, int, float, float]]) -> SimResult:
         psi = np.concatenate([[self.psi_start], pb[:n - 1]])
-        events = [(float(x[0][i]), int(x[1][i]), float(x[2][i]), float(x[3][i])) for i in range(min(nx, max_events))]
         if slack:
             psi[-1] = next(e[0] for e in events if e[1] == dynamics.KIND_SLACK)
             out_t[n - 1] = min(out_t[n - 1], 0.0)  # the located zero of T, never a rounding above it
@@ -461,9 +517,6 @@ class Simulation:
 
     def stepper(self) -> Stepper:
         """A step-at-a-time view of this run with the same schedule (for the ROS simulator)."""
-        if self.tether.model == "beads":
-            raise ParameterError("tether_model", "beads runs whole (Simulation.run), not step by step: the ROS "
-                                 "simulator takes tether_model rigid (with tether mass, drag and drag_altitude)")
         return Stepper(self)
 
 

@@ -12,9 +12,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tether_sim.core import beads
 from tether_sim.core.integrators import extended as dynamics
+from tether_sim.core.integrators import extended_taylor, taylor_adaptive, taylor_run
 from tether_sim.core.integrators import taylor as kernels
-from tether_sim.core.integrators import taylor_adaptive, taylor_run
 from tether_sim.core.reel import ReelActuator
 from tether_sim.core.results import Event, IntegrationError, SlackEvent, State
 from tether_sim.errors import ParameterError
@@ -37,8 +38,19 @@ class Stepper:
     limits).  A paper-model step (in-plane, constant length) is the Taylor
     arithmetic of :meth:`Simulation.run` (two-level density: the adaptive step
     covering the step's end, carried from one call to the next, and its
-    crossings reported with the step that holds them); any other an RK8 step of
-    :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack tether)
+    crossings reported with the step that holds them); a beads tether one
+    solve of :func:`tether_sim.core.beads.advance` per step with the step's density held, where
+    :meth:`Simulation.run` solves each arc at once (so the two agree to the
+    integration tolerance, not to the bit; theta, phi and l those of the chord,
+    ``bead_positions_m`` and ``segment_tensions_n`` the shape; no reel
+    command); an extended-model step of a run on the Taylor steps
+    (:attr:`Simulation.extended_taylor`, no reel command) the sample of
+    :func:`extended_taylor.sample_at <tether_sim.core.integrators.extended_taylor.sample_at>`
+    (the adaptive steps of the library run, carried from one call to the next;
+    from a step where T <= 0 at a sample or a step end on, RK8 steps, which
+    locate the slack event, as in :meth:`Simulation.run`); any other an RK8 step
+    of :mod:`tether_sim.core.integrators.extended`.  After the last step (or a slack rigid
+    tether; a beads tether's slack segments carry no tension and the run goes on)
     ``done`` is true and ``advance`` raises, as scipy's solvers do.
     """
 
@@ -60,6 +72,20 @@ class Stepper:
         self._adaptive = not sim.extended and sim.model.width_rad == 0.0
         self._st = np.zeros(8)
         self._cbuf = np.empty((3, taylor_adaptive.CROSS_ROOM))
+        # the extended model's adaptive Taylor steps (Simulation.extended_taylor): the step covering the next
+        # sample and its series, carried from one call to the next, as extended_taylor.run_steps takes them
+        self._ext_taylor = sim.extended_taylor
+        self._et_st = np.zeros(extended_taylor.NST)
+        self._et_x = np.zeros((extended_taylor.NROWS, extended_taylor.ORDER + 2))
+        self._et_y = np.empty(dynamics.NSTATE)
+        self._et_ye = np.empty(dynamics.NSTATE)
+        self._et_row = np.empty(0)
+        self.beads = beads.BeadModel.from_sim(sim) if sim.tether.model == "beads" else None
+        """The bead tether of a ``tether_model: beads`` run (None: rigid)."""
+        self.segment_lengths_m = np.empty(0)
+        """Length of every segment of a beads tether, main body's first, m (empty: rigid)."""
+        self.segment_tensions_n = np.empty(0)
+        """Elastic tension of every segment of a beads tether (0: slack), N (empty: rigid)."""
         self.reset()
 
     def reset(self) -> None:
@@ -78,9 +104,59 @@ class Stepper:
         self.slack: SlackEvent | None = None
         self.max_abs_theta = abs(self.theta)
         self._ad_valid = False
+        self._et_valid = False
+        self._et_last: tuple[float, ...] = ()
+        self._et_rk8 = False  # the RK8 steps from a step whose Taylor sample or step end had T <= 0 on
         self._pending: list[tuple[float, float, float]] = []
         a, b = self.peek() if not self.done else (self.psi, self.psi)
+        if self.beads is not None:
+            self._bead_y = beads.start_state(self.beads, s)
+            self._rest_total_m = s.length_start_m
+            self._set_chord()
+            return
         self.tension_n = self._tension(self.sim.model.step_density(a, b), la, lb)
+
+    def _set_chord(self) -> None:
+        """theta, phi, l (and rates) of the chord and the subsatellite segment's tension from the bead state."""
+        assert self.beads is not None
+        th, self.theta_prime, self.phi, self.phi_prime, self.length_m, self.length_prime = beads.chord(
+            self._bead_y, self.beads.n)
+        self.theta = th if self.steps == 0 else self.theta + math.remainder(th - self.theta, 2.0 * math.pi)
+        self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
+        self.segment_lengths_m, self.segment_tensions_n = segment_tensions_n(self.beads, self._bead_y,
+                                                                                   self._rest_total_m)
+        self.tension_n = float(self.segment_tensions_n[-1])
+
+    @property
+    def bead_positions_m(self) -> np.ndarray:
+        """(N + 1, 3) main body, inner beads and subsatellite in (radial, along-track, normal), m (beads runs)."""
+        if self.beads is None:
+            raise ParameterError("tether_model", "bead positions exist for tether_model beads only")
+        return beads.shape(self._bead_y, self.beads.n)[0]
+
+    def _beads_advance(self, rho: float, psi_a: float, psi_b: float, cmd: float | None) -> list[Event]:
+        """One step of the bead tether (:func:`tether_sim.core.beads.advance`), its chord's crossings."""
+        assert self.beads is not None
+        if cmd is not None:
+            raise ParameterError("tether_model", "beads runs take the scenario's length law only (no reel "
+                                 "command): use tether_model rigid with a controller")
+        sim = self.sim
+        la, lb = sim.law_coefficients(psi_a)
+        kappa = float(sim._kappa(np.array([0.5 * (psi_a + psi_b)]))[0])
+        y, self._rest_total_m, events, _calls = beads.advance(self.beads, self._bead_y, psi_a, psi_b, rho, kappa,
+                                                              la, lb, self._rest_total_m)
+        if not np.all(np.isfinite(y)):
+            raise IntegrationError(f"the bead integration diverged at step {self.steps + 1}: lower step_deg")
+        found: list[Event] = []
+        for te, ye in events:  # the crossing's horizontal as in beads.integrate: theta unwrapped from the last
+            th, thp = beads.chord(ye, self.beads.n)[:2]
+            th = self.theta + math.remainder(th - self.theta, 2.0 * math.pi)
+            found.append(sim._crossing(te, 0.5 * math.pi + math.pi * round((th - 0.5 * math.pi) / math.pi), thp))
+        self._bead_y = y
+        self.psi = psi_b
+        self.steps += 1
+        self._set_chord()
+        return found
 
     def _tension(self, rho: float, la: float, lb: float) -> float:
         q = self.sim.step_q(self.psi, self.psi, rho, la, lb)
@@ -155,6 +231,57 @@ class Stepper:
         self.theta, self.theta_prime = float(th), float(w)
         self.max_abs_theta = float(st[taylor_adaptive.AD_MAX])
 
+    def _ext_taylor_advance(self, rho: float, psi_a: float, psi_b: float, la: float, lb: float) -> list[Event] | None:
+        """The sample at ``psi_b`` of :func:`extended_taylor.run_steps`: its very steps and polynomials (an arc
+        begins at its first step, or again when the step's parameters differ from the arc's, e.g. a density
+        from outside).  None when T <= 0 at the sample or a step end passed: the step and the rest of the
+        run are RK8 steps (which locate the slack event), as :meth:`Simulation.run` takes them."""
+        sim = self.sim
+        sched = sim.schedule
+        q = sim.step_q(psi_a, psi_b, rho, la, lb)
+        row = np.delete(q, 6)
+        arc = sched.arc_of_step(self.steps)
+        first = sched.first_step(arc)
+        _, b, n_arc, _ = sched.arc(arc)
+        st, x, cbuf, xs = self._et_st, self._et_x, self._cbuf, self._x
+        pending = list(self._pending)
+        now = (self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m)
+        moved = now != self._et_last  # a state set from outside: a new arc from it
+        if moved or not self._et_valid or self.steps == first or not np.array_equal(row, self._et_row):
+            y = self._et_y
+            y[:] = now
+            if (moved or self.steps == 0) and not dynamics.tension_scaled(0.0, y, q) > 0.0:
+                self._et_rk8 = True  # slack where the step starts: the RK8 step's event there
+                self._et_valid = False
+                self._pending = []
+                return None
+            pending = [] if moved else pending
+            nx = extended_taylor.arc_begin(st, x, y, cbuf, psi_a, b, q, *xs, 0)
+            pending += [(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, self.CAPACITY))]
+            self._et_row = row
+            self._et_valid = True
+        arc_last = self.steps == first + n_arc - 1
+        ye = self._et_ye
+        t, nx, taut = extended_taylor.sample_at(st, x, self._et_y, ye, cbuf, psi_b, arc_last, *xs, 0)
+        if not taut:
+            self._et_rk8 = True
+            self._et_valid = False
+            self._pending = []
+            return None
+        pending += [(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, self.CAPACITY))]
+        found: list[Event] = [sim._crossing(*p) for p in pending if arc_last or p[0] <= psi_b]
+        self._pending = [p for p in pending if not (arc_last or p[0] <= psi_b)]
+        self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in ye)
+        self._et_last = (self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m)
+        if not all(math.isfinite(v) for v in ye):
+            raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
+        self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
+        self.length_prime = la + lb * self.length_m
+        self.psi = psi_b
+        self.steps += 1
+        self.tension_n = t * sim.config.tension_scale_n_per_m
+        return found
+
     def _paper_slack(self, start: tuple[float, float, float], c: float, psi_a: float, psi_b: float,
                      found: list[Event]) -> float:
         """The slack event of a paper-model step (:func:`taylor_run.slack_in_step`, the search of
@@ -169,20 +296,56 @@ class Stepper:
         self._pending = []
         return psi_s
 
-    def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
-        """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
+    def _rk8_advance(self, rho: float, psi_a: float, psi_b: float, segments: list[tuple[float, float, float]],
+                     found: list[Event]) -> tuple[float, float, float]:
+        """The RK8 steps of :func:`extended.advance` over the (length of Psi, la, lb) pieces of a step, its events
+        into ``found``; (the step's end Psi (the slack point if it went slack), la, lb of the last piece)."""
+        sim = self.sim
+        self._ad_valid = False
+        y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
+        x0 = psi_a
+        la = lb = 0.0
+        for hh, la, lb in segments:
+            q = sim.step_q(x0, x0 + hh, rho, la, lb)
+            try:
+                m, stop = dynamics.advance(y, x0, hh, q, *self._ex, self._work, self._ws)
+            except ValueError as exc:  # dynamics.SPIN_UP_MESSAGE: the substep bound
+                raise IntegrationError(str(exc)) from None
+            for i in range(m):
+                if self._ex[1][i] == dynamics.KIND_CROSSING:
+                    found.append(sim._crossing(x0 + self._ex[0][i], self._ex[2][i], self._ex[3][i]))
+            if stop >= 0.0:
+                psi_b = x0 + stop
+                self.slack = sim._slack(psi_b, float(y[1]), float(y[0]), float(y[4]))
+                found.append(self.slack)
+                break
+            x0 += hh
+        self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in y)
+        self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
+        if not all(math.isfinite(v) for v in y):
+            raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
+        return psi_b, la, lb
 
-        ``length_rate_cmd_m_s``: a commanded reel rate dl/dt (m/s), held over the step (None: the scenario's
-        length law).
-        """
+    def _check_advance(self, rho: float, length_rate_cmd_m_s: float | None) -> None:
+        """Refuse a step after the end, a density that is not one, a reel command that is not finite."""
         if self.done:
             raise RuntimeError("Stepper.advance after the run is done (end reached or tether slack): reset() first")
         if rho < 0 or not math.isfinite(rho):
             raise ParameterError("density", f"must be a finite density >= 0 kg/m^3, got {rho!r}")
         if length_rate_cmd_m_s is not None and not math.isfinite(length_rate_cmd_m_s):
             raise ParameterError("length_rate_cmd_m_s", f"must be a finite reel rate, got {length_rate_cmd_m_s!r}")
+
+    def advance(self, rho: float, length_rate_cmd_m_s: float | None = None) -> list[Event]:
+        """Integrate the next step with density ``rho`` (kg/m^3); returns its events (crossings, slack).
+
+        ``length_rate_cmd_m_s``: a commanded reel rate dl/dt (m/s), held over the step (None: the scenario's
+        length law).
+        """
+        self._check_advance(rho, length_rate_cmd_m_s)
         sim = self.sim
         psi_a, psi_b = self.peek()
+        if self.beads is not None:
+            return self._beads_advance(rho, psi_a, psi_b, length_rate_cmd_m_s)
         # the Taylor kernel steps by its arc's equal step, the extended model from psi_a to psi_b (as their runs do)
         h = psi_b - psi_a if sim.extended else sim.schedule.arc_step(self.steps)
         if length_rate_cmd_m_s is None:
@@ -194,6 +357,13 @@ class Stepper:
                 self.reel.stop()  # a length limit stopped the reel within the step
         taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
                   and self.phi == 0.0 and self.phi_prime == 0.0)
+        if self._ext_taylor and not self._et_rk8 and length_rate_cmd_m_s is None:
+            done = self._ext_taylor_advance(rho, psi_a, psi_b, *segments[0][1:])
+            if done is not None:
+                return done
+        elif self._ext_taylor:
+            self._et_valid = False  # a commanded step: RK8, and the next Taylor step begins from its end
+            self._pending = []
         found: list[Event] = []
         start = (self.theta, self.theta_prime, self.max_abs_theta)
         if taylor and self._adaptive:
@@ -213,31 +383,17 @@ class Stepper:
         if taylor:
             psi_b = self._paper_slack(start, c, psi_a, psi_b, found)
         else:
-            self._ad_valid = False
-            y = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
-            x0 = psi_a
-            la = lb = 0.0
-            for hh, la, lb in segments:
-                q = sim.step_q(x0, x0 + hh, rho, la, lb)
-                try:
-                    m, stop = dynamics.advance(y, x0, hh, q, *self._ex, self._work, self._ws)
-                except ValueError as exc:  # dynamics.SPIN_UP_MESSAGE: the substep bound
-                    raise IntegrationError(str(exc)) from None
-                for i in range(m):
-                    if self._ex[1][i] == dynamics.KIND_CROSSING:
-                        found.append(sim._crossing(x0 + self._ex[0][i], self._ex[2][i], self._ex[3][i]))
-                if stop >= 0.0:
-                    psi_b = x0 + stop
-                    self.slack = sim._slack(psi_b, float(y[1]), float(y[0]), float(y[4]))
-                    found.append(self.slack)
-                    break
-                x0 += hh
-            self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in y)
-            self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
-            if not all(math.isfinite(v) for v in y):
-                raise IntegrationError(f"the integration diverged at step {self.steps + 1}: lower step_deg")
+            psi_b, la, lb = self._rk8_advance(rho, psi_a, psi_b, segments, found)
         self.length_prime = la + lb * self.length_m
         self.psi = psi_b
         self.steps += 1
         self.tension_n = self._tension(rho, la, lb)
         return found
+
+
+
+def segment_tensions_n(model: beads.BeadModel, y: np.ndarray, total_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(length m, elastic tension N (B2 without the dashpot; 0 when slack)) of every segment, main body first."""
+    rest = model.rest_lengths(total_m)
+    length = beads.segment_lengths(y, model.n)
+    return length, np.maximum(0.0, model.ea_n * (length - rest) / rest)
