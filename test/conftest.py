@@ -54,9 +54,9 @@ _ROS_FIXTURES = {"domain_id", "ros_env", "procs"}
 
 # Compiles every numba kernel once into its on-disk cache before the tests start: on a fresh clone the
 # cache is empty, and node processes of both xdist workers would otherwise compile the same kernels at the
-# same time inside their tests' time limits.  Three processes at once, each with kernels of its own (the
-# paper's path and the batch lanes; the extended model; the beads): a cold compile of all of them takes
-# minutes of CPU.
+# same time inside their tests' time limits.  Four processes at once, each with kernels of its own (the
+# paper's path and the batch lanes; the extended model; the beads; the sensor and estimator): a cold
+# compile of all of them takes minutes of CPU.
 _WARM_UP = ("""
 import numpy as np
 from tether_sim import Simulation, simulate_batch
@@ -76,6 +76,11 @@ sim.stepper().advance(1.0e-9)
 from tether_sim import Simulation
 Simulation.from_scenario("paper_fig4", orbits=0.01, tether_model="beads", tether_segments=2,
                          tether_linear_density_kg_m=1e-3).run()
+""", """
+import contextlib, io
+from tether_sim.cli.main import main
+with contextlib.redirect_stdout(io.StringIO()):
+    main(["simulate", "--scenario", "realistic", "--orbits", "0.05", "--json"])
 """)
 
 
