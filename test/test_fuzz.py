@@ -23,6 +23,7 @@ from hypothesis import strategies as st
 from tether_sim.cli.main import build_parser, main
 from tether_sim.config.scenario import load_yaml, rcl_scalar
 from tether_sim.config.schema import PARAMS, validate
+from tether_sim.core.simulation import Simulation
 from tether_sim.errors import ParameterError, TetherSimError
 from tether_sim.studies.sweep import SweepSpec, check_workers
 from tether_sim.studies.sweep_map import SweepResult
@@ -242,8 +243,8 @@ GRID = ["nan", "inf", "-inf", "0", "-1", "1e308", "-1e308", "1e-320", "abc", ""]
 # with simulate being tried there.
 SCHEMA_OPTIONS = {"--" + p.name.replace("_", "-") for p in PARAMS} | {"--rho-day", "--rho-night", "--scenario"}
 FREE_TEXT = {"--title"}  # any text is a valid title (and costs a drawing): left to the random tests
-# Known slow, not a traceback (core): retrieval at 1 m/s to the 1 m minimum spins theta up to ~1e5 rad and the
-# adaptive integrator takes ~60 s for 0.3 orbit. Tried by test_retrieval_to_the_minimum_length_is_prompt.
+# Known slow, not a traceback (core): retrieval at 1 m/s to the 1 m minimum spins theta up to ~1e5 rad (the
+# RK8 steps refuse it, the Taylor steps follow it). Tried by test_retrieval_to_the_minimum_length_is_prompt.
 KNOWN_SLOW = {("simulate", "--length-rate-m-s", "-1")}
 
 
@@ -272,6 +273,12 @@ def test_every_option_with_every_hostile_value(command, tmp_path):
 
 
 def test_retrieval_to_the_minimum_length_is_prompt():
-    """A 1 m/s retrieval to length_min_m = 1 m spins theta up to ~6e5 rad (it took ~60 s): bounded substeps."""
-    rc, _, err = run_cli(["simulate", "--orbits", "0.3", "--step-deg", "10", "--length-rate-m-s=-1"])
-    assert rc == 2 and "spins faster than 300 turns per step" in err and err.count("\n") == 1, err
+    """A 1 m/s retrieval to length_min_m = 1 m spins theta up to ~6e5 rad: the Taylor steps follow it to the
+    minimum length within the test's time limit (the RK8 steps refuse it in one line, bounded substeps)."""
+    rc, out, err = run_cli(["simulate", "--orbits", "0.3", "--step-deg", "10", "--length-rate-m-s=-1"])
+    assert rc == 0 and err == "" and "Final: l = 1.00 m" in out, (rc, err)
+    sim = Simulation.from_scenario("paper_fig4", orbits=0.3, step_deg=10.0, length_law="rate",
+                                   length_rate_m_s=-1.0)
+    sim.extended_taylor = False
+    with pytest.raises(TetherSimError, match="spins faster than 300 turns per step"):
+        sim.run()

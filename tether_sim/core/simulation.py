@@ -47,15 +47,13 @@ from tether_sim.core.results import Crossing, IntegrationError, SimResult, Slack
 from tether_sim.core.schedule import Schedule, is_extended, length_limit_psi, next_switch, run_schedule
 from tether_sim.core.stepper import Stepper
 from tether_sim.core.tether import TetherPhysics
+from tether_sim.core.validity import MIN_SUBSATELLITE_ALTITUDE_M, check_taut_above_ground
 from tether_sim.errors import ParameterError
 
 __all__ = ["Simulation", "MAX_SAMPLES", "MIN_SUBSATELLITE_ALTITUDE_M", "MAX_EXTENDED_STEPS"]
 
 MAX_SAMPLES = 20_000_000
 """Largest number of recorded samples a run may ask for (160 MB per array); more is a ParameterError."""
-MIN_SUBSATELLITE_ALTITUDE_M = 80_000.0
-"""Lowest altitude the subsatellite may reach, m: below about 80 km (the mesopause) the drag of the orbit's
-density and a rigid tether describe nothing; a run whose tether reaches lower is refused."""
 MAX_EXTENDED_STEPS = 2_000_000
 """Largest schedule of the extended model (about 1 GB of state, schedule and parameters at the limit)."""
 
@@ -141,43 +139,7 @@ class Simulation:
         self.theta_prime_start = cfg.initial_theta_rate_rad_s / self.config.omega_rad_s
         self.length_room_m = cfg["altitude_km"] * 1000.0 - MIN_SUBSATELLITE_ALTITUDE_M
         """The longest tether the model describes, m: the subsatellite :data:`MIN_SUBSATELLITE_ALTITUDE_M` up."""
-        self._check_taut_above_ground()
-
-    def _check_taut_above_ground(self) -> None:
-        """Refuse a run the rigid-tether model cannot describe (one line naming the field):
-
-        * the longest tether the scenario's length law reaches in the run (``tether_length_m``, or up to
-          ``length_max_m``) must leave the subsatellite at least :data:`MIN_SUBSATELLITE_ALTITUDE_M` above the
-          ground (the density is the orbit's, and nothing orbits below it);
-        * the tether must be taut at the start: tension (Eq. E3) > 0; a tether that pushes is not a rigid rod.
-        Slack later in the run is the slack event (:class:`SlackEvent`), which ends the run.
-        """
-        p, om, l0 = self.params, self.config.omega_rad_s, self.length_start_m
-        reach, field_name = l0, "tether_length_m"
-        if self.length_rate_m_s > 0.0:
-            span = self.psi_end - self.psi_start
-            if self.psi_length_limit < self.psi_end:
-                reach = self.length_max_m
-            elif self.length_law == "rate":
-                reach = l0 + self.length_rate_m_s / om * span
-            else:
-                reach = l0 * math.exp(min(700.0, self.length_rate_m_s / l0 / om * span))
-            field_name = "length_max_m" if reach > l0 else field_name
-        room = self.length_room_m
-        if not reach <= room:
-            raise ParameterError(field_name, f"a {reach:.4g} m tether at altitude {p['altitude_km']:g} km puts the "
-                                 f"subsatellite below {MIN_SUBSATELLITE_ALTITUDE_M / 1000:g} km (the model needs "
-                                 f"l <= {max(room, 0.0):.4g} m)" + (": lower length_max_m or length_rate_m_s"
-                                                                     if field_name == "length_max_m" else ""))
-        la, lb = self.law_coefficients(self.psi_start)
-        rho = self.model.step_density(self.psi_start, min(self.psi_start + self.step_rad, self.psi_end))
-        y = np.array([self.theta_start, self.theta_prime_start, self.phi_start, self.phi_prime_start, l0])
-        tension = float(dynamics.tension_scaled(0.0, y, self.step_q(self.psi_start, self.psi_start, rho, la, lb))
-                        ) * self.config.tension_scale_n_per_m
-        if not tension > 0.0:
-            raise ParameterError("length_rate_m_s" if self.length_rate_m_s != 0.0 else "initial_theta_rate_rad_s",
-                                 f"the tether starts slack: tension {tension:.4g} N <= 0 at t = 0 (Eq. E3), "
-                                 "the rigid-tether model needs it taut")
+        check_taut_above_ground(self)
 
     def command_floor_reason(self, length_m: float, rate_m_s: float, dt_s: float) -> str | None:
         """Why a commanded reel rate held for ``dt_s`` from ``length_m`` is refused: it would take the tether past
