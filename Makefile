@@ -52,8 +52,9 @@ docs: venv
 	$(BIN)/mkdocs build --strict -d build/site
 
 # Everything: lint, then every test (DDS, subprocess and fuzz tiers included).
+# Three xdist workers on 2 cores: the DDS tests wait on discovery and paced runs, which a third worker fills.
 test: lint
-	$(BIN)/python -m pytest -ra -n 2
+	$(BIN)/python -m pytest -ra -n 3
 
 # The inner loop: no DDS, no child process per case, the fuzz tier at its small profile (well under a minute).
 test-fast: venv

@@ -111,13 +111,13 @@ def check_complete_bag(path: Path, res, what: str) -> BagReader:
 
 
 def test_bringup_records_every_message_at_the_default_rate(procs, listener, tmp_path):
-    """Recorder in the bringup's executor (one process); --exit-when-done closes the bag cleanly.  Nine orbits:
-    the first crossing (orbit 8.58) is in the bag."""
-    sim, res = library(orbits=9.0)
+    """Recorder in the bringup's executor (one process); --exit-when-done closes the bag cleanly.  Nine orbits
+    in 6-degree steps: the first crossing (orbit 8.58) is in the bag."""
+    sim, res = library(orbits=9.0, step_deg=6.0)
     assert res.crossings
     bag = tmp_path / "fig4"
     proc = procs.module("tether_sim.nodes.bringup", "--record", str(bag), "--exit-when-done",
-                        *ros_args(autostart="false", orbits=9.0))
+                        *ros_args(autostart="false", orbits=9.0, step_deg=6.0))
     log = Tail(proc)
     wait_recorder_subscribed(listener)
     wait_recorder_matched(log)

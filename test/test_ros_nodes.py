@@ -81,12 +81,16 @@ def test_bringup_single_process(procs, listener, library):
     assert [c.point.x for c in late] == [c.point.x for c in listener.crossings]
 
 
-def test_multi_process(procs, listener, library):
-    """Simulator, density model and monitor in three processes give the same result."""
-    sim = Tail(procs.module("tether_sim.nodes.simulator", *PARAMS, "-p", "autostart:=false", "-p",
+def test_multi_process(procs, listener):
+    """Simulator, density model and monitor in three processes give the same result (6-degree steps over the
+    nine orbits of the first crossing: a quarter of Fig. 4's steps, the same crossing)."""
+    coarse = ["-p", "step_deg:=6.0", "-p", "orbits:=9.0"]
+    sim_lib = Simulation(load_scenario(FIG4, {"step_deg": 6.0, "orbits": 9.0}))
+    library = (sim_lib, sim_lib.run())
+    sim = Tail(procs.module("tether_sim.nodes.simulator", *PARAMS, *coarse, "-p", "autostart:=false", "-p",
                             "altitude_kmm:=1.0"))  # a typo: ROS would ignore it silently, the simulator warns
-    procs.module("tether_sim.nodes.density_model", *PARAMS)
-    procs.module("tether_sim.nodes.monitor", *PARAMS)
+    procs.module("tether_sim.nodes.density_model", *PARAMS, *coarse)
+    procs.module("tether_sim.nodes.monitor", *PARAMS, *coarse)
     listener.wait_connected()
     listener.wait(lambda: listener.node.count_subscribers("/atmosphere/density_request") >= 1, 30,
                   "the density model")
