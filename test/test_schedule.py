@@ -107,6 +107,7 @@ def test_announced_steps_equal_the_library_run_for_random_parameters(values):
     assert Schedule.of_run(sim.params).edges.tolist() == sim.schedule.edges.tolist()
 
 
+@pytest.mark.slow  # heavy for `make test-fast`'s inner loop; `make test` runs it
 @settings(max_examples=10)  # each example steps a whole run through the Stepper, one Python call per step
 @given(PARAMETERS)
 def test_the_stepper_peeks_the_schedule(values):

@@ -13,6 +13,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from tether_sim.config.scenario import load_scenario
 from tether_sim.control import make_controller
@@ -95,6 +96,7 @@ def test_realistic_closed_loop_is_seeded_and_sees_only_estimates():
     assert closed_loop_metrics(r1)["crossings"] == 0
 
 
+@pytest.mark.slow  # heavy for `make test-fast`'s inner loop; `make test` runs it
 def test_simulate_json_reports_the_estimator():
     out = subprocess.run([sys.executable, "-m", "tether_sim.cli.main", "simulate", "--controller", "robust",
                           "--sensing", "realistic", "--seed", "2", "--orbits", "0.5", "--reel-lag-s", "2",
