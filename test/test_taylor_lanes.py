@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from tether_sim.core.batch import simulate_batch
-from tether_sim.core.integrators import taylor_lanes, taylor_run
+from tether_sim.core.integrators import batch_slack, taylor_lanes, taylor_run
 from tether_sim.core.integrators.taylor import TWO_PI
 
 
@@ -37,25 +37,33 @@ def _sets(n: int) -> tuple[np.ndarray, ...]:
     return theta0, w0, psi0, psi0 + TWO_PI * orbits, psi1, c_day, c_night, width, step
 
 
-def _run(kernel: Callable[..., None], args: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+def _run(kernel: Callable[..., None], args: tuple[np.ndarray, ...], slack: bool = False) -> tuple[np.ndarray, ...]:
+    """The kernel's outputs (first crossing, crossings, theta, theta', max |theta|[, slack Psi])."""
     n = args[0].size
-    out = [np.full(n, -7.0) for _ in range(4)]
+    out = [np.full(n, -7.0) for _ in range(5)]
     ncross = np.full(n, -7, dtype=np.int64)
-    kernel(*args, out[0], ncross, out[1], out[2], out[3])
-    return out[0], ncross, out[1], out[2], out[3]
+    kernel(*args, out[0], ncross, out[1], out[2], out[3], *out[4:] if slack else ())
+    return (out[0], ncross, out[1], out[2], out[3], *out[4:]) if slack else (out[0], ncross, *out[1:4])
 
 
 @pytest.mark.parametrize("n", [1, 3, 8, 9, 203])
 def test_lanes_equal_the_single_runs_bit_for_bit(n: int) -> None:
+    """Taut sets: the scalar batch (run_batch); slack ones (kicks through the horizontal): the single run with
+    its slack search, which ends there (test_batch_slack.py)."""
     args = tuple(a[:n].copy() for a in _sets(max(n, 10)))
     ref = _run(taylor_run.run_batch, args)
     assert np.all(ref[1] >= 0)
     for kernel in (taylor_lanes.run_batch_lanes, taylor_lanes.run_batch_lanes_threads):
-        got = _run(kernel, args)
+        got = _run(kernel, args, slack=True)
+        taut = np.isnan(got[5])
         for a, b in zip(ref, got):
-            assert np.array_equal(a, b, equal_nan=True), kernel.__name__
+            assert np.array_equal(a[taut], b[taut], equal_nan=True), kernel.__name__
+        for k in np.flatnonzero(~taut):
+            one = batch_slack.single_with_slack(*(a[k] for a in args))
+            assert np.array_equal(np.array([g[k] for g in got], float), np.array(one, float), equal_nan=True)
     if n == 203:  # the mix holds what it is meant to hold
         assert np.sum(ref[1] > 0) > 20 and np.sum(ref[1] == 0) > 20 and np.max(ref[1]) > 4
+        assert 0 < np.sum(~taut) < 20
 
 
 def test_series_lanes_equal_the_scalar_series() -> None:
@@ -85,6 +93,7 @@ def test_simulate_batch_takes_the_lanes_and_keeps_the_single_run() -> None:
     args = (th0, np.zeros(9), -psi1, -psi1 + 9 * TWO_PI, psi1, c_day, c_night, np.zeros(9),
             np.full(9, math.radians(10.0)))
     ref = _run(taylor_run.run_batch, args)
+    assert not np.any(b.slack)
     for r in (b, b1):
         assert np.array_equal(r.first_crossing_psi, ref[0], equal_nan=True)
         assert np.array_equal(r.n_crossings, ref[1])

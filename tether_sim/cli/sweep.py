@@ -80,7 +80,8 @@ def _text(summary: dict[str, Any]) -> str:
              f"{g['ballistic'][2]} C_D A/(m l) {g['ballistic'][0]:.3g}-{g['ballistic'][1]:.3g} m^2/(kg m), "
              f"{summary['orbits']:g} orbits, density {summary['density_model']}",
              f"Points: {summary['points']}; crossed {summary['crossed']}, no crossing {summary['no_crossing']}, "
-             f"no steady state (C_i >= 3) {summary['no_steady_state']}"]
+             f"no steady state (C_i >= 3) {summary['no_steady_state']}; slack tether (run ended at tension 0) "
+             f"{summary['slack']}"]
     f = summary["fastest_crossing"]
     if f:
         lines.append(f"Fastest crossing: orbit {f['orbit']:.3f} at h = {f['altitude_km']:.1f} km, "

@@ -33,6 +33,12 @@ def simulate_batch(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orb
     Two-level sets run in lock-step lanes (:mod:`~tether_sim.core.integrators.taylor_lanes`), each equal
     to its single run to the bit.  ``threads`` spreads the trajectories over the cores (numba threads; same
     numbers); pass False inside worker processes or threads of your own.
+
+    A member whose tension reaches 0 (Eq. E3) ends there as its single run does
+    (:mod:`~tether_sim.core.integrators.batch_slack`): ``slack_psi`` holds the event, the crossings and
+    max |theta| stop there and the end state is the state there.  A member that starts slack is not refused
+    (one bad set does not end a sweep, where :class:`~tether_sim.core.simulation.Simulation` refuses the run):
+    it is flagged with ``slack_psi = psi0``, no crossing, its start as the end state.
     """
     psi1 = np.asarray(psi1, dtype=float)
     shape = psi1.shape
@@ -53,7 +59,8 @@ def simulate_batch(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orb
     out = [np.empty(k) for _ in range(5)]
     ncross = np.empty(k, dtype=np.int64)
     kernel = taylor_lanes.run_batch_lanes_threads if threads and k > 1 else taylor_lanes.run_batch_lanes
-    kernel(th0, wf, p0, pend, psi1f, cdf, cnf, widthf, stepf, out[0], ncross, out[1], out[2], out[3])
-    first_psi, th_end, w_end, mx = out[0], out[1], out[2], out[3]
+    kernel(th0, wf, p0, pend, psi1f, cdf, cnf, widthf, stepf, out[0], ncross, out[1], out[2], out[3], out[4])
+    first_psi, th_end, w_end, mx, slack = out
     return BatchResult(first_psi.reshape(shape), ((first_psi - p0) / kernels.TWO_PI).reshape(shape),
-                       ncross.reshape(shape), th_end.reshape(shape), w_end.reshape(shape), mx.reshape(shape))
+                       ncross.reshape(shape), th_end.reshape(shape), w_end.reshape(shape), mx.reshape(shape),
+                       slack.reshape(shape), ((slack - p0) / kernels.TWO_PI).reshape(shape))

@@ -206,3 +206,12 @@ class BatchResult:
     theta_prime_end: np.ndarray
     max_abs_theta: np.ndarray
     """Largest |theta| over the run, rad."""
+    slack_psi: np.ndarray
+    """True anomaly of the slack event (tension 0, where the run ends), rad (NaN: taut throughout)."""
+    slack_orbit: np.ndarray
+    """Orbits from the start to the slack event (NaN: taut throughout)."""
+
+    @property
+    def slack(self) -> np.ndarray:
+        """True where the tether went slack (the member's results end at its slack event)."""
+        return np.isfinite(self.slack_psi)

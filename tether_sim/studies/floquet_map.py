@@ -50,7 +50,7 @@ def _tethers_on(res: SweepResult, b: np.ndarray, r: np.ndarray) -> dict[str, Any
                            "no_steady_state": int(np.sum(~good & np.isfinite(b))),
                            "crossed": 0, "no_crossing": 0, "median_crossing_orbit": None}
     if good.any():
-        fc, _ = run_chunk(res.psi1[good], c1[good], c2[good], res.orbits, math.radians(res.params["step_deg"]), 0.0)
+        fc, _, _ = run_chunk(res.psi1[good], c1[good], c2[good], res.orbits, math.radians(res.params["step_deg"]), 0.0)
         out["crossed"] = int(np.sum(np.isfinite(fc)))
         out["no_crossing"] = int(np.sum(~np.isfinite(fc)))
         if np.isfinite(fc).any():

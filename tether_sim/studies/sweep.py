@@ -172,7 +172,7 @@ ChunkTask = tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float]
 
 
 def _execute(tasks: Sequence[ChunkTask], sizes: Sequence[int], workers: int, dask_scheduler: str | Any | None,
-             bar: Any, dask_timeout_s: float = 10.0) -> list[tuple[np.ndarray, np.ndarray]]:
+             bar: Any, dask_timeout_s: float = 10.0) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Run ``run_chunk(*task)`` for every task: here, on local processes or on a dask cluster."""
     results: list[Any] = [None] * len(tasks)
     if dask_scheduler is not None:
@@ -271,11 +271,14 @@ def run_sweep(spec: SweepSpec, *, workers: int = 1, dask_scheduler: str | Any | 
         bar.close()
     first = np.full(shape[0] * shape[1], np.nan)
     mx = np.full(shape[0] * shape[1], np.nan)
-    for s, (f, m) in zip(slices, parts):
+    slack = np.full(shape[0] * shape[1], np.nan)
+    for s, (f, m, sl) in zip(slices, parts):
         first[idx[s]] = f
         mx[idx[s]] = m
+        slack[idx[s]] = sl
     first = first.reshape(shape)
     mx = mx.reshape(shape)
     status = np.where(~ok, STATUS_NO_STEADY_STATE, np.where(np.isnan(first), STATUS_NO_CROSSING, STATUS_CROSSED))
     return SweepResult(spec.altitude_km.copy(), spec.ballistic.copy(), rho_day, rho_night, psi1, c_day, c_night,
-                       first, mx, status.astype(np.int8), orbits, dict(p), spec.scale_height_km)
+                       first, mx, status.astype(np.int8), orbits, dict(p), spec.scale_height_km,
+                       slack.reshape(shape))

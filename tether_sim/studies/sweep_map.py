@@ -48,14 +48,15 @@ def available_memory_bytes() -> int:
 
 
 def run_chunk(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orbits: float, step_rad: float,
-              width_rad: float, threads: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """One chunk of points on the batch core: (first_crossing_orbit, max_abs_theta) (module level: picklable).
+              width_rad: float, threads: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One chunk of points on the batch core: (first_crossing_orbit, max_abs_theta, slack_orbit) (module level:
+    picklable).  A point whose tether goes slack ends there (:func:`~tether_sim.core.batch.simulate_batch`).
 
     ``threads`` only where one chunk runs at a time in this process (worker
     processes and dask threads already fill the cores).
     """
     r = simulate_batch(psi1, c_day, c_night, orbits, step_rad, width_rad=width_rad, threads=threads)
-    return r.first_crossing_orbit, r.max_abs_theta
+    return r.first_crossing_orbit, r.max_abs_theta, r.slack_orbit
 
 
 @dataclass
@@ -70,13 +71,26 @@ class SweepResult:
     c_day: np.ndarray
     c_night: np.ndarray
     first_crossing_orbit: np.ndarray
-    """Orbits from the start to the first horizontal crossing; NaN: none in the run or no steady state."""
+    """Orbits from the start to the first horizontal crossing; NaN: none in the run (before a slack event) or no
+    steady state."""
     max_abs_theta: np.ndarray
-    """Largest |theta| over the run, rad (NaN where there is no steady state)."""
+    """Largest |theta| over the run (up to a slack event), rad (NaN where there is no steady state)."""
     status: np.ndarray
     orbits: float
     params: dict[str, Any] = field(default_factory=dict)
     scale_height_km: float = DEFAULT_SCALE_HEIGHT_KM
+    slack_orbit: np.ndarray | None = None
+    """Orbits from the start to the slack event (tension 0: the point's run ends there); NaN: taut throughout or
+    no steady state.  None given: NaN everywhere (a map made without it)."""
+
+    def __post_init__(self) -> None:
+        if self.slack_orbit is None:
+            self.slack_orbit = np.full(self.c_day.shape, np.nan)
+
+    @property
+    def slack(self) -> np.ndarray:
+        """True at the points whose tether went slack (their crossings and max |theta| end there)."""
+        return np.isfinite(np.asarray(self.slack_orbit))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -117,11 +131,13 @@ class SweepResult:
             "orbits_to_crossing_capped": self.orbits_to_crossing.ravel(),
             "max_abs_theta_deg": np.degrees(self.max_abs_theta).ravel(),
             "status": self.status.ravel().astype(float),
+            "slack_orbit": np.asarray(self.slack_orbit).ravel(),
         }
         return list(cols), np.column_stack(list(cols.values()))
 
     def write_csv(self, path: str | Path) -> Path:
-        """Every point as CSV (status: 0 no crossing, 1 crossed, 2 no steady state; NaN: not applicable)."""
+        """Every point as CSV (status: 0 no crossing, 1 crossed, 2 no steady state; slack_orbit: the slack event,
+        NaN: taut; NaN: not applicable)."""
         names, data = self.table()
         path = Path(path)
         try:
@@ -143,6 +159,7 @@ class SweepResult:
                                     c_day=self.c_day, c_night=self.c_night,
                                     first_crossing_orbit=self.first_crossing_orbit,
                                     max_abs_theta=self.max_abs_theta, status=self.status, orbits=self.orbits,
+                                    slack_orbit=np.asarray(self.slack_orbit),
                                     scale_height_km=self.scale_height_km, params_json=json.dumps(self.params))
         except OSError as exc:
             raise ParameterError("npz_path", f"cannot write {path}: {exc.strerror or exc}") from None
@@ -181,7 +198,7 @@ class SweepResult:
                 missing = [k for k in _NPZ_FIELDS + _NPZ_SCALARS if f"{k}.npy" not in members]
                 if missing:
                     raise bad(f"missing {', '.join(missing)}")
-                arrays = {k: z[k] for k in _NPZ_FIELDS + _NPZ_SCALARS}
+                arrays = {k: z[k] for k in _NPZ_FIELDS + _NPZ_SCALARS + _NPZ_OPTIONAL if f"{k}.npy" in members}
         except ParameterError:
             raise
         except (OSError, EOFError, ValueError, KeyError, IndexError, TypeError, zipfile.BadZipFile, zlib.error,
@@ -208,8 +225,13 @@ class SweepResult:
         sh = a["scale_height_km"]
         if sh.shape != () or sh.dtype.kind not in "fiu" or not (math.isfinite(float(sh)) and float(sh) >= 0):
             raise bad("scale_height_km must be one number >= 0")
+        slack = None
+        if "slack_orbit" in a:
+            slack = _real(a, bad, "slack_orbit", 2)
+            if slack.shape != (n, m) or not np.all(np.isnan(slack) | ((slack >= 0) & (slack <= float(orbits)))):
+                raise bad(f"slack_orbit must be ({n}, {m}) values in [0, orbits] or NaN")
         return cls(**out, status=st.astype(np.int8), orbits=float(orbits), params=_checked_params(a, bad),
-                   scale_height_km=float(sh))
+                   scale_height_km=float(sh), slack_orbit=slack)
 
     def summary(self) -> dict[str, Any]:
         """Counts, the fastest crossing and the Eq. (10) range, for --json."""
@@ -225,6 +247,7 @@ class SweepResult:
             "crossed": int(np.sum(st == STATUS_CROSSED)),
             "no_crossing": int(np.sum(st == STATUS_NO_CROSSING)),
             "no_steady_state": int(np.sum(st == STATUS_NO_STEADY_STATE)),
+            "slack": int(np.sum(self.slack)),
             "fastest_crossing": None,
         }
         if self.params.get("density_model") != "nrlmsis":
@@ -241,6 +264,7 @@ class SweepResult:
 _NPZ_FIELDS = ("altitude_km", "ballistic", "rho_day", "rho_night", "psi1", "c_day", "c_night",
                "first_crossing_orbit", "max_abs_theta", "status")
 _NPZ_SCALARS = ("orbits", "params_json", "scale_height_km")
+_NPZ_OPTIONAL = ("slack_orbit",)
 _STATUSES = (STATUS_NO_CROSSING, STATUS_CROSSED, STATUS_NO_STEADY_STATE)
 
 

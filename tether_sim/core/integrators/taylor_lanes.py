@@ -11,7 +11,10 @@ A lane whose trajectory ends takes the next one of the batch, so the lanes stay 
 
 Every lane makes the arithmetic of :func:`~tether_sim.core.integrators.taylor_adaptive.run_adaptive` (the
 series' operations in the same order, each step's rest by the same function), so a batch member equals the
-single run to the bit.  Smooth-blend members (width > 0) take the scalar run.
+single run to the bit.  Each step is also certified taut from its series
+(:func:`~tether_sim.core.integrators.batch_slack.step_taut`); a member with a step it cannot certify, and every
+smooth-blend member (width > 0), is the single run with its samples and their slack search
+(:func:`~tether_sim.core.integrators.batch_slack.single_with_slack`), which ends at a slack event.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import numpy as np
 from numba import njit, prange
 from numba.core import config
 
+from tether_sim.core.integrators.batch_slack import single_with_slack, step_taut
 from tether_sim.core.integrators.taylor import MAX_CROSSINGS_BATCH, day_weight
 from tether_sim.core.integrators.taylor_adaptive import (
     AD_C,
@@ -40,7 +44,6 @@ from tether_sim.core.integrators.taylor_adaptive import (
     adaptive_cut,
     adaptive_h_last,
 )
-from tether_sim.core.integrators.taylor_run import run
 from tether_sim.core.physics import SNAP
 from tether_sim.core.schedule import arc_steps
 
@@ -176,24 +179,19 @@ def _arc_start(st: np.ndarray, psi: float, theta: float, w: float, psi_end: floa
 def _scalar_one(k: int, theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray,
                 psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray, step: np.ndarray,
                 first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray,
-                max_abs: np.ndarray) -> None:
-    """Trajectory ``k`` by the single run (a smooth blend, or a run too short for a step)."""
-    dummy = np.empty(1)
-    xb = np.empty((3, MAX_CROSSINGS_BATCH))
-    _, nx, th, w, mx = run(theta0[k], w0[k], psi0[k], psi_end[k], psi1[k], c_day[k], c_night[k], width[k],
-                           step[k], False, dummy, dummy, dummy, xb[0], xb[1], xb[2])
-    first_psi[k] = xb[0, 0] if nx > 0 else np.nan
-    n_cross[k] = nx
-    theta_end[k] = th
-    w_end[k] = w
-    max_abs[k] = mx
+                max_abs: np.ndarray, slack_psi: np.ndarray) -> None:
+    """Trajectory ``k`` by the single run with its slack search (:func:`single_with_slack`)."""
+    out = single_with_slack(theta0[k], w0[k], psi0[k], psi_end[k], psi1[k], c_day[k], c_night[k], width[k],
+                            step[k])
+    first_psi[k], n_cross[k], theta_end[k], w_end[k], max_abs[k], slack_psi[k] = out
 
 
 @njit(cache=True)
 def _take(q: int, nxt: int, hi: int, st: np.ndarray, bend: np.ndarray, traj: np.ndarray, nx: np.ndarray,
           theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray, psi1: np.ndarray,
           c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray, step: np.ndarray, first_psi: np.ndarray,
-          n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray, max_abs: np.ndarray) -> int:
+          n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray, max_abs: np.ndarray,
+          slack_psi: np.ndarray) -> int:
     """Lane ``q`` takes the next two-level trajectory from ``nxt`` (others run whole on the way); the new ``nxt``.
 
     ``traj[q]`` is the trajectory taken, or -1 when none is left below ``hi``.
@@ -204,7 +202,7 @@ def _take(q: int, nxt: int, hi: int, st: np.ndarray, bend: np.ndarray, traj: np.
         nxt += 1
         if width[k] != 0.0 or not psi0[k] < psi_end[k] - SNAP:
             _scalar_one(k, theta0, w0, psi0, psi_end, psi1, c_day, c_night, width, step, first_psi, n_cross,
-                        theta_end, w_end, max_abs)
+                        theta_end, w_end, max_abs, slack_psi)
             continue
         st[q, :] = 0.0
         st[q, AD_MAX] = abs(theta0[k])
@@ -219,7 +217,7 @@ def _take(q: int, nxt: int, hi: int, st: np.ndarray, bend: np.ndarray, traj: np.
 def run_lanes(lo: int, hi: int, theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray,
               psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray, step: np.ndarray,
               first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray,
-              max_abs: np.ndarray) -> None:
+              max_abs: np.ndarray, slack_psi: np.ndarray) -> None:
     """Trajectories ``lo`` .. ``hi - 1`` of a batch (the arrays of :func:`run_batch_lanes`), LANES at a time."""
     st = np.zeros((LANES, 8))
     bend = np.zeros(LANES)
@@ -245,7 +243,7 @@ def run_lanes(lo: int, hi: int, theta0: np.ndarray, w0: np.ndarray, psi0: np.nda
     busy = 0
     for q in range(LANES):
         nxt = _take(q, nxt, hi, st, bend, traj, nx, theta0, w0, psi0, psi_end, psi1, c_day, c_night, width, step,
-                    first_psi, n_cross, theta_end, w_end, max_abs)
+                    first_psi, n_cross, theta_end, w_end, max_abs, slack_psi)
         busy += traj[q] >= 0
     while busy > 0:
         for q in range(LANES):  # an idle lane keeps its last inputs: its series is built and not read
@@ -265,12 +263,19 @@ def run_lanes(lo: int, hi: int, theta0: np.ndarray, w0: np.ndarray, psi0: np.nda
                 ul[i] = u4[i, q]
             sq = st[q]
             nx[q] = adaptive_close(sq, ul, cbuf, h4[q], th4[q], w4[q], r4[q], xb[q, 0], xb[q, 1], xb[q, 2], nx[q])
+            k = traj[q]
+            if not step_taut(u4, s4, co4, q, h4[q], sq[AD_C], sq[AD_W1], r4[q]):  # g may reach 0: the single run
+                _scalar_one(k, theta0, w0, psi0, psi_end, psi1, c_day, c_night, width, step, first_psi, n_cross,
+                            theta_end, w_end, max_abs, slack_psi)
+                nxt = _take(q, nxt, hi, st, bend, traj, nx, theta0, w0, psi0, psi_end, psi1, c_day, c_night, width,
+                            step, first_psi, n_cross, theta_end, w_end, max_abs, slack_psi)
+                busy -= traj[q] < 0
+                continue
             if sq[AD_XE] < bend[q]:  # the arc goes on: the next step starts at this one's end
                 sq[AD_X] = sq[AD_XE]
                 sq[AD_TH0] = sq[AD_TH1]
                 sq[AD_W0] = sq[AD_W1]
                 continue
-            k = traj[q]
             if bend[q] < psi_end[k] - SNAP:  # the next arc
                 bend[q] = _arc_start(sq, bend[q], sq[AD_TH1], sq[AD_W1], psi_end[k], psi1[k], c_day[k], c_night[k],
                                      step[k])
@@ -280,8 +285,9 @@ def run_lanes(lo: int, hi: int, theta0: np.ndarray, w0: np.ndarray, psi0: np.nda
             theta_end[k] = sq[AD_TH1]
             w_end[k] = sq[AD_W1]
             max_abs[k] = sq[AD_MAX]
+            slack_psi[k] = np.nan
             nxt = _take(q, nxt, hi, st, bend, traj, nx, theta0, w0, psi0, psi_end, psi1, c_day, c_night, width,
-                        step, first_psi, n_cross, theta_end, w_end, max_abs)
+                        step, first_psi, n_cross, theta_end, w_end, max_abs, slack_psi)
             busy -= traj[q] < 0
 
 
@@ -289,17 +295,19 @@ def run_lanes(lo: int, hi: int, theta0: np.ndarray, w0: np.ndarray, psi0: np.nda
 def run_batch_lanes(theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray, psi1: np.ndarray,
                     c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray, step: np.ndarray,
                     first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray, w_end: np.ndarray,
-                    max_abs: np.ndarray) -> None:
-    """:func:`~tether_sim.core.integrators.taylor_run.run_batch` in lanes, one thread (same results, bit for bit)."""
+                    max_abs: np.ndarray, slack_psi: np.ndarray) -> None:
+    """Every trajectory of a batch in lanes, one thread: each as its single run
+    (:func:`~tether_sim.core.integrators.batch_slack.single_with_slack`, bit for bit); ``slack_psi`` its slack
+    event (NaN: taut)."""
     run_lanes(0, theta0.shape[0], theta0, w0, psi0, psi_end, psi1, c_day, c_night, width, step, first_psi, n_cross,
-              theta_end, w_end, max_abs)
+              theta_end, w_end, max_abs, slack_psi)
 
 
 @njit(cache=True, parallel=True)
 def run_batch_lanes_threads(theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray, psi_end: np.ndarray,
                             psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, width: np.ndarray,
                             step: np.ndarray, first_psi: np.ndarray, n_cross: np.ndarray, theta_end: np.ndarray,
-                            w_end: np.ndarray, max_abs: np.ndarray) -> None:
+                            w_end: np.ndarray, max_abs: np.ndarray, slack_psi: np.ndarray) -> None:
     """:func:`run_batch_lanes` spread over the cores: chunks of _CHUNK trajectories as numba thread tasks.
 
     Call it from one thread at a time: numba's default threading layer is not re-entrant.
@@ -308,4 +316,4 @@ def run_batch_lanes_threads(theta0: np.ndarray, w0: np.ndarray, psi0: np.ndarray
     chunks = (n + _CHUNK - 1) // _CHUNK
     for i in prange(chunks):
         run_lanes(i * _CHUNK, min((i + 1) * _CHUNK, n), theta0, w0, psi0, psi_end, psi1, c_day, c_night, width,
-                  step, first_psi, n_cross, theta_end, w_end, max_abs)
+                  step, first_psi, n_cross, theta_end, w_end, max_abs, slack_psi)
