@@ -214,4 +214,5 @@ class BatchResult:
     @property
     def slack(self) -> np.ndarray:
         """True where the tether went slack (the member's results end at its slack event)."""
-        return np.isfinite(self.slack_psi)
+        out: np.ndarray = np.isfinite(self.slack_psi)
+        return out

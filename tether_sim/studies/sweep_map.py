@@ -90,7 +90,8 @@ class SweepResult:
     @property
     def slack(self) -> np.ndarray:
         """True at the points whose tether went slack (their crossings and max |theta| end there)."""
-        return np.isfinite(np.asarray(self.slack_orbit))
+        out: np.ndarray = np.isfinite(np.asarray(self.slack_orbit))
+        return out
 
     @property
     def shape(self) -> tuple[int, int]:
