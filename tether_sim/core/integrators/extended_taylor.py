@@ -33,6 +33,7 @@ import numpy as np
 from numba import njit
 
 from tether_sim.core.integrators.extended import NSTATE, tension_scaled
+from tether_sim.core.integrators.taylor_tension import first_dip
 from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, STEP_MAX_RAD, may_cross, poly_reach, scan_crossings
 from tether_sim.core.physics import SNAP
 
@@ -218,6 +219,9 @@ def _take(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, x_psi:
     last = not xa + h < b - SNAP
     if last:
         h = b - xa
+    dip = first_dip(x, n, h, st[LA], st[LB], st[AY], W, V, L, S, C, CP, O2, CC)
+    if dip < h:  # T reaches 0 inside the step (taylor_tension): it ends there, where the run sees the slack
+        h, last = dip, False
     st[HH] = h
     st[LAST] = 1.0 if last else 0.0
     th1, _, r = poly_reach(x[TH], n, h)
