@@ -94,9 +94,10 @@ def test_the_interval_bound_is_below_the_tension_in_its_box() -> None:
         low = tt.tension_low(w, v, ln, s, c, cp, *d, la, lb, ay)
         for _ in range(5):
             e = rng.uniform(-1, 1, 6) * d
-            ww, vv, ll, ss, cc, pp = w + e[0], v + e[1], ln + e[2], np.clip(s + e[3], -1, 1), np.clip(c + e[4], -1, 1), \
-                np.clip(cp + e[5], -1, 1)
-            t = ll * (vv * vv + pp * pp * (1 + ww) ** 2 + 3 * pp * pp * cc * cc - 1) - lb * (la + lb * ll) - ay * pp * ss
+            ww, vv, ll = w + e[0], v + e[1], ln + e[2]
+            ss, cc, pp = (float(np.clip(z, -1, 1)) for z in (s + e[3], c + e[4], cp + e[5]))
+            t = (ll * (vv * vv + pp * pp * (1 + ww) ** 2 + 3 * pp * pp * cc * cc - 1) - lb * (la + lb * ll)
+                 - ay * pp * ss)
             assert t >= low - 1e-9 * abs(t)
 
 

@@ -33,8 +33,8 @@ import numpy as np
 from numba import njit
 
 from tether_sim.core.integrators.extended import NSTATE, tension_scaled
-from tether_sim.core.integrators.taylor_tension import first_dip
 from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, STEP_MAX_RAD, may_cross, poly_reach, scan_crossings
+from tether_sim.core.integrators.taylor_tension import first_dip
 from tether_sim.core.physics import SNAP
 
 __all__ = ["ORDER", "supported", "series", "step_h", "arc_begin", "sample_at", "run_steps", "arc_starts", "run"]
