@@ -6,7 +6,8 @@ compiled batch core (:func:`tether_sim.core.batch.simulate_batch`).  The
 points are cut into chunks that run in this process, in local worker
 processes (``workers``) or on a dask.distributed cluster
 (``dask_scheduler``); every point is independent, so the numbers do not
-depend on how the grid is split.
+depend on how the grid is split.  A point whose tension reaches 0 ends there
+(its ``slack_orbit``; crossings and max |theta| up to it), as its single run.
 
 Densities
 ---------
