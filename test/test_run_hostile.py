@@ -287,3 +287,54 @@ def test_a_copy_of_the_run_id_from_another_writer_is_foreign():
     assert f.classify(OWN, 1.0, copy)[0] == FOREIGN and f.classify(OWN, 1.0, own)[0] == SAME
     assert f.classify(OWN, 1.0)[0] == SAME  # no GID given (a middleware without one): the other rules decide
     assert f.classify(OWN, 10.0, copy)[0] == SAME  # the run went silent: a replay of it is followed
+
+
+@pytest.mark.ros
+def test_a_standalone_monitor_filters_in_dds_from_the_scenario_on(procs, domain_id):
+    """A standalone monitor narrows its DDS filter as soon as the scenario names the run (before any sample): a
+    flood of foreign samples sent before the run's first sample never reaches its callback, and the run's own
+    give exactly its 2 crossings (a stream without run ids after such a scenario: test_replay.py)."""
+    import json
+
+    from conftest import SCENARIOS
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosutil import Listener, Tail
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    from tether_sim import topics as T
+    from tether_sim.nodes import qos
+
+    log = Tail(procs.module("tether_sim.nodes.monitor", "--ros-args", "--params-file",
+                            str(SCENARIOS / "paper_fig4.yaml")))
+    lst = Listener(domain_id)
+    try:
+        pub = lst.node.create_publisher(JointState, T.JOINT_STATES,
+                                        QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+        scn = lst.node.create_publisher(String, T.SCENARIO, qos.STATIC_QOS)
+        lst.wait(lambda: pub.get_subscription_count() > 0 and scn.get_subscription_count() > 0, 60, "the monitor")
+        scn.publish(String(data=json.dumps(DOC)))
+        named = f"DDS passes only the samples of run {RUN!r} and those without a run id"
+        lst.wait(lambda: named in log.text(), 20, "the filter on the scenario's run")
+
+        def sample(stamp_ns: int, theta: float, rate: float, frame: str) -> JointState:
+            m = JointState(name=list(T.JOINT_NAMES), position=[theta, 0.0, 1000.0], velocity=[rate, 0.0, 0.0],
+                           effort=[0.0, 0.0, 0.08])
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+            m.header.frame_id = frame
+            return m
+
+        for j in range(200):  # before the run's first sample: other runs, future stamps
+            pub.publish(sample(SAMPLES[0][0] + 1000 * j + 1, 1.6, 1.0, f"/simulator#{j % 7:08x}:0"))
+        lst.spin()
+        for ns, th, r in SAMPLES:
+            pub.publish(sample(ns, th, r, OWN))
+        lst.spin()
+        lst.wait(lambda: log.count("tether crossed the local horizontal") >= CROSSINGS, 60, "the crossings")
+        lst.hold(2.0)  # a foreign sample reaching the callback would be warned about within this time
+        text = log.text()
+        assert log.count("tether crossed the local horizontal") == CROSSINGS, text
+        assert "not of the scenario's simulator" not in text and "sample of another run" not in text, text[-3000:]
+        assert "Traceback" not in text
+    finally:
+        lst.close()
