@@ -5,15 +5,13 @@ The :class:`~tether_sim.protocol.run.RunFilter` decides in Python which run a no
 step with it, so the samples of any other run are dropped by the middleware before they reach the
 subscription's keep-last queue (a flood of foreign samples cannot push the run's own out of it) and cost the
 executor nothing.  The filter is ``header.frame_id LIKE '<run_id>:%'`` for the run followed (bringup: its own
-simulator, pinned before the run starts; alone: the run the node follows, from its first sample on), the same
-``OR header.frame_id = ''`` for the run the accepted /tether/scenario names before a sample of it came
-(samples without a run id may be its own: an older bag such as bags/reference carries the run id in its
-scenario only; a strict RunFilter refuses them), and matches every sample (``'%'``) while nothing is followed
-or named, or once the followed run has been silent for ``RunFilter.silence_s`` (then any run may be followed,
-as the RunFilter says).  A change of the filter loses none of the samples it passes (measured: 3000 of 3000
-in a burst, the change made in a callback; a scenario-named filter before a stream at full speed, 7 of 7
-bursts complete).  A middleware without content filters gets a plain subscription and the RunFilter alone
-decides.
+simulator, pinned before the run starts; alone: the run the node follows, from its first sample on) and
+matches every sample (``'%'``) while nothing is followed or once the followed run has been silent for
+``RunFilter.silence_s`` (then any run may be followed, as the RunFilter says).  The scenario's run id alone
+does not narrow it: a filter changed right after the writer matched, before its first sample came, lost a
+whole replayed stream now and then (measured: 3 of 7 replays of bags/reference delivered no sample), while a
+change once samples flow loses none (3000 of 3000 in a burst, the change made in a callback).  A middleware
+without content filters gets a plain subscription and the RunFilter alone decides.
 """
 
 from __future__ import annotations
@@ -99,9 +97,7 @@ class RunSubscription:
             return r.pinned, False
         if r.source:
             return (None, True) if now_s - r.last_seen_s > r.silence_s else (r.source, False)
-        if r.expected:  # the scenario's run before a sample of it: its samples and those without a run id
-            return r.expected, not r.strict
-        return None, True  # nothing with a run id followed or named: every sample (see the module docstring)
+        return None, True  # nothing with a run id followed yet: every sample (see the module docstring)
 
     def update(self) -> None:
         """Set the filter to what the RunFilter follows (nothing when it already is)."""
