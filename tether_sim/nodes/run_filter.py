@@ -8,10 +8,12 @@ executor nothing.  The filter is ``header.frame_id LIKE '<run_id>:%'`` for the r
 simulator, pinned before the run starts; alone: the run the node follows, from its first sample on) and
 matches every sample (``'%'``) while nothing is followed or once the followed run has been silent for
 ``RunFilter.silence_s`` (then any run may be followed, as the RunFilter says).  The scenario's run id alone
-does not narrow it: a filter changed right after the writer matched, before its first sample came, lost a
-whole replayed stream now and then (measured: 3 of 7 replays of bags/reference delivered no sample), while a
-change once samples flow loses none (3000 of 3000 in a burst, the change made in a callback).  A middleware
-without content filters gets a plain subscription and the RunFilter alone decides.
+does not narrow it: with Fast DDS, a change of the filter while a writer's reliable burst is in flight can
+stall that writer's stream to this reader (the rest of the burst never arrives, the writer's acks never
+complete; measured with bursts of 2173 samples at full speed: a change when the scenario arrived, in the
+burst, stalled 1 to 3 of 8, a change at the first sample 1 of 16), and a replay at rate 0 publishes its
+scenario inside the burst.  A middleware without content filters gets a plain subscription and the
+RunFilter alone decides.
 """
 
 from __future__ import annotations
