@@ -129,18 +129,43 @@ def test_simulation_run_reports_the_chord_and_the_shape() -> None:
     assert 2.0 < (res.max_bow_m or 0.0) < 50.0
 
 
-def test_advance_step_by_step_follows_the_whole_run() -> None:
-    """advance() over the run's steps (density held per step, as a lockstep simulator does) meets integrate()."""
-    sim = _dyneema_sim(4, 0.02)
+def test_advance_step_by_step_is_the_whole_run_to_the_bit() -> None:
+    """advance() over the run's steps (density held per step, the carry handed on, as the Stepper does) gives
+    integrate()'s bits: every sample's state and every crossing, over 0.62 orbit (across the day/night switch)."""
+    sim = _dyneema_sim(4, 0.62, 1e-3)
     m = beads.BeadModel.from_sim(sim)
     whole = beads.integrate(m, sim)
+    assert sim.switches().size == 1 and whole.steps > sim.schedule.n_steps
     pa, pb = sim.schedule.intervals()
     rho = sim._step_densities(pa, pb)
     y = beads.start_state(m, sim)
     assert np.array_equal(y, whole.states[0])
-    total = sim.length_start_m
+    total, carry, events = sim.length_start_m, beads.Carry.new(4), []
     for k in range(pa.size):
-        y, total, _, calls = beads.advance(m, y, float(pa[k]), float(pb[k]), float(rho[k]), 0.0, 0.0, 0.0, total)
-        assert calls > 0
-    assert pb[-1] == pytest.approx(whole.psi[-1], abs=1e-12)
-    assert np.max(np.abs(y[:12] - whole.states[-1][:12])) < 1e-5  # m: both to the integration tolerance
+        y, total, ev, calls = beads.advance(m, y, float(pa[k]), float(pb[k]), float(rho[k]), 0.0, 0.0, 0.0, total,
+                                            carry)
+        events += [te for te, _ in ev]
+        assert calls > 0 and np.array_equal(y, whole.states[k + 1])
+    assert events == [c[0] for c in whole.crossings]
+    assert carry.stats[0] == whole.steps
+
+
+def test_step_ends_leave_no_sliver_step() -> None:
+    """N = 8, EA 1e6 N, lambda 1e-6 kg/m (axial modes ~1e7 omega): the run passes the day/night switch.
+
+    A step cut at a schedule step's end by rounding short of it left a ~1e-16 rad step to take, whose size the
+    next step inherited ("step size too small" at the switch); the cut ends the step at its end and hands on
+    the controller's step.
+    """
+    sim = Simulation.from_scenario("paper_fig4", orbits=0.65, tether_model="beads", tether_segments=8,
+                                   tether_linear_density_kg_m=1e-6, tether_axial_stiffness_n=1e6)
+    m = beads.BeadModel.from_sim(sim, hill=True)
+    pa, pb = sim.schedule.intervals()
+    rho = sim._step_densities(pa, pb)
+    y, total, carry = beads.start_state(m, sim), sim.length_start_m, beads.Carry.new(8)
+    smallest = np.inf
+    for k in range(pa.size):
+        y, total, _, _ = beads.advance(m, y, float(pa[k]), float(pb[k]), float(rho[k]), 0.0, 0.0, 0.0, total, carry)
+        smallest = min(smallest, carry.state[0])
+    assert pb[-1] > sim.switches()[0]
+    assert smallest > 1e-7  # rad: the carried step stays the controller's, never a sliver

@@ -64,13 +64,24 @@ from tether_sim.core.beads_kernels import chord, segment_lengths, shape
 from tether_sim.core.beads_kernels import jacobian as _jac
 from tether_sim.core.beads_kernels import rhs as _rhs
 
-__all__ = ["BeadModel", "BeadRun", "chord", "jacobi", "integrate", "start_state", "advance", "shape", "segment_lengths",
-           "RTOL", "ATOL_M", "METHODS"]
+__all__ = ["BeadModel", "BeadRun", "Carry", "chord", "jacobi", "integrate", "start_state", "advance", "shape",
+           "segment_lengths", "segment_tensions", "unwrap", "crossing_target", "step_kappas", "shortest_rest_m",
+           "RTOL", "ATOL_M", "MIN_FIRST_SEGMENT", "METHODS"]
+
+TWO_PI = 2.0 * math.pi
 
 RTOL = 1e-8
 """Relative tolerance of the Radau integration."""
 ATOL_M = 1e-4
 """Absolute tolerance of positions (m) and velocities (m/rad)."""
+MIN_FIRST_SEGMENT = 0.1
+"""The reel takes up the deployer-side segment down to this fraction of the other segments' rest length."""
+
+
+def shortest_rest_m(model: BeadModel) -> float:
+    """The shortest rest length of the whole tether the reel may take it to (m): segment 1 at
+    :data:`MIN_FIRST_SEGMENT` of the others' rest length (the beads are not re-cut as the tether is reeled)."""
+    return (model.n - 1 + MIN_FIRST_SEGMENT) * model.rest0_m
 
 
 @dataclass
@@ -123,12 +134,14 @@ class BeadModel:
         """c_j of (B2), N s/m."""
         return np.asarray(2.0 * self.zeta * np.sqrt(self.ea_n / rest * self.reduced_masses()))
 
-    def arc_parameters(self, a: float, la: float, lb: float, total_a: float) -> np.ndarray:
-        """The parameter vector of :func:`tether_sim.core.integrators.beads_radau.integrate_arc` per unit density."""
+    def step_parameters(self, a: float, la: float, lb: float, total_a: float, rho_kg_m3: float,
+                        kappa: float) -> np.ndarray:
+        """The parameter vector of :func:`tether_sim.core.integrators.beads_radau.advance_step` for a step from
+        ``a`` with the length law la, lb from the rest length ``total_a`` (m), density and 1/H held."""
         wy, wz_amp, u_off = self.wind
         return np.array([self.radius_m, self.mass_sub_kg / self.masses_kg[-1], self.rest0_m, self.ea_n, self.zeta,
                          self.omega_rad_s, self.drag_scale_m_per_rho, self.tether_drag_per_rho, wy, wz_amp, u_off,
-                         a, la, lb, total_a])
+                         a, la, lb, total_a, rho_kg_m3, kappa])
 
     def rest_lengths(self, total_m: float) -> np.ndarray:
         """Rest length of every segment for a whole tether of ``total_m`` (the reel takes up the first), m."""
@@ -277,36 +290,30 @@ def _rigid_tension_n(sim: Any, la: float, lb: float) -> float:
 
 
 def _rest_total(total_a: float, la: float, lb: float, t: float, a: float) -> float:
-    """Rest length of the whole tether at ``t`` on an arc that starts at ``a`` with ``total_a`` (m)."""
+    """Rest length of the whole tether at ``t`` on a step that starts at ``a`` with ``total_a`` (m)."""
     return total_a * math.exp(lb * (t - a)) if lb != 0.0 else total_a + la * (t - a)
 
 
 class _Arc:
-    """(B1)-(B2) on one arc for solve_ivp: right-hand side, sparse Jacobian, the chord's crossing event."""
+    """(B1)-(B2) on one step for solve_ivp: right-hand side, sparse Jacobian, the chord's crossing event."""
 
-    def __init__(self, model: BeadModel, a: float, la: float, lb: float, total_a: float, xp: np.ndarray,
-                 rp: np.ndarray, kp: np.ndarray, buf: np.ndarray, jbuf: np.ndarray) -> None:
+    def __init__(self, model: BeadModel, a: float, la: float, lb: float, total_a: float, rho: float, kappa: float,
+                 buf: np.ndarray, jbuf: np.ndarray) -> None:
         self.model, self.a, self.la, self.lb, self.total_a = model, a, la, lb, total_a
-        self.xp, self.rp, self.kp, self.buf, self.jbuf = xp, rp, kp, buf, jbuf
+        self.rho, self.kappa, self.buf, self.jbuf = rho, kappa, buf, jbuf
         self.inv_m, self.ratio = 1.0 / model.masses_kg, model.mass_sub_kg / model.masses_kg[-1]
         self.calls = 0
 
     def fun(self, t: float, yy: np.ndarray) -> np.ndarray:
-        """dy/dPsi at ``t``, with the density and kappa interpolated between the step midpoints."""
-        m, n, a, la, lb, total_a = self.model, self.model.n, self.a, self.la, self.lb, self.total_a
+        """dy/dPsi at ``t``, with the step's density and kappa held."""
+        m, n, r = self.model, self.model.n, self.rho
         self.calls += 1
-        r = float(np.interp(t, self.xp, self.rp))
-        kappa = float(np.interp(t, self.xp, self.kp))
-        if lb != 0.0:
-            tot = total_a * math.exp(lb * (t - a))
-            rate = lb * tot
-        else:
-            tot = total_a + la * (t - a)
-            rate = la
+        tot = _rest_total(self.total_a, self.la, self.lb, t, self.a)
         rest = m.rest_lengths(tot)
         wy, wz_amp, u_off = m.wind
-        _rhs(t, yy, n, m.radius_m, self.inv_m, self.ratio, rest, rate, m.ea_n, m.damping(rest), m.omega_rad_s,
-             m.drag_scale_m_per_rho * r, m.tether_drag_per_rho * r, kappa, wy, wz_amp, u_off, m.hill, self.buf)
+        _rhs(t, yy, n, m.radius_m, self.inv_m, self.ratio, rest, self.lb * tot if self.lb != 0.0 else self.la,
+             m.ea_n, m.damping(rest), m.omega_rad_s, m.drag_scale_m_per_rho * r, m.tether_drag_per_rho * r,
+             self.kappa, wy, wz_amp, u_off, m.hill, self.buf)
         return self.buf.copy()
 
     def jac(self, t: float, yy: np.ndarray) -> csc_matrix:
@@ -323,94 +330,110 @@ class _Arc:
         return float(yy[3 * self.model.n - 3])
 
 
-def _tensions(model: BeadModel, states: np.ndarray, rest_totals: list[float]) -> tuple[np.ndarray, int]:
-    """(tension of the subsatellite's segment at every sample (N), samples with a slack segment)."""
-    ten = np.empty(states.shape[0])
-    slack = 0
-    for i, st in enumerate(states):
-        rest = model.rest_lengths(rest_totals[i])
-        e = segment_lengths(st, model.n) - rest
-        ten[i] = max(0.0, model.ea_n * e[-1] / rest[-1])
-        slack += int(np.any(e <= 0.0))
-    return ten, slack
+def segment_tensions(model: BeadModel, y: np.ndarray, total_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(length m, elastic tension N (B2 without the dashpot; 0 when slack)) of every segment, main body first."""
+    rest = model.rest_lengths(total_m)
+    length = segment_lengths(y, model.n)
+    return length, np.maximum(0.0, model.ea_n * (length - rest) / rest)
 
+
+def unwrap(theta_prev: float, theta: float) -> float:
+    """``theta`` (rad) moved by whole turns to the branch nearest ``theta_prev`` (unchanged when it is nearest)."""
+    return theta + TWO_PI * round((theta_prev - theta) / TWO_PI)
+
+
+def crossing_target(theta_prev: float, y: np.ndarray, n: int) -> tuple[float, float]:
+    """(the horizontal theta = pi/2 + k pi the chord of ``y`` crosses, its theta'), unwrapped from ``theta_prev``."""
+    th, thp = chord(y, n)[:2]
+    th = unwrap(theta_prev, th)
+    return 0.5 * math.pi + math.pi * round((th - 0.5 * math.pi) / math.pi), thp
+
+
+def step_kappas(sim: Any) -> np.ndarray:
+    """1/H of every step of the run's schedule (1/m), as :func:`integrate` and the Stepper take them."""
+    pa, pb = sim.schedule.intervals()
+    return np.asarray(sim._kappa(0.5 * (pa + pb)), dtype=float)
+
+
+@dataclass
+class Carry:
+    """What one bead step hands the next (:func:`advance`): step size, controller memory, the last polynomial."""
+
+    state: np.ndarray
+    y_prev: np.ndarray
+    q_prev: np.ndarray
+    ev_t: np.ndarray
+    ev_y: np.ndarray
+    stats: np.ndarray
+    """Accepted steps, rejected steps, right-hand sides, factorisations so far."""
+
+    @classmethod
+    def new(cls, n: int) -> Carry:
+        """The carry of a run's first step (start step 1e-4 rad)."""
+        from tether_sim.core.integrators import beads_radau
+
+        state, y_prev, q_prev = beads_radau.new_carry(n)
+        return cls(state, y_prev, q_prev, np.empty(64), np.empty((64, 6 * n + 1)), np.zeros(4, dtype=np.int64))
 
 METHODS = ("radau", "scipy")
 """Integrators of :func:`integrate`: the compiled Radau IIA of :mod:`tether_sim.core.integrators.beads_radau`
 (the run's), scipy's Radau with the same analytic Jacobian (sparse LU; the independent reference)."""
 
-MAX_STEPS_PER_ARC = 5_000_000
-"""Steps one arc may take before the compiled integrator gives up."""
+MAX_STEPS_PER_STEP = 5_000_000
+"""Integrator steps one schedule step may take before the compiled integrator gives up."""
 
 
 def integrate(model: BeadModel, sim: Any, max_events: int = 10000, rtol: float = RTOL, atol_m: float = ATOL_M,
               method: str = "radau", start: str = "bowed") -> BeadRun:
-    """Integrate (B1)-(B2) over the run of ``sim`` arc by arc (between its switches), sampling at step ends.
+    """Integrate (B1)-(B2) over the run of ``sim`` step by step of its schedule, sampling at step ends.
 
-    The density inside an arc interpolates the step densities of the library's rule (the value at each
-    step's midpoint) linearly: on the paper's two-level arcs it is the arc's constant level.  ``method``:
-    one of :data:`METHODS`; ``start``: ``bowed`` (the inner beads in quasi-static equilibrium, see
+    Each step holds the density of the library's rule (the value at its midpoint) and its 1/H, and is one
+    call of :func:`advance` with the carry of the step before: the very arithmetic of a lockstep run
+    (:class:`tether_sim.core.stepper.Stepper`), so both give the same bits.  ``method``: one of
+    :data:`METHODS`; ``start``: ``bowed`` (the inner beads in quasi-static equilibrium, see
     :meth:`BeadModel.bowed_state`) or ``straight`` (:meth:`BeadModel.initial_state`).
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, not {method!r}")
     n = model.n
     pa, pb = sim.schedule.intervals()
-    mids = 0.5 * (pa + pb)
     rho_steps = sim._step_densities(pa, pb)
-    kappa_steps = sim._kappa(mids)
-    edges = np.concatenate([[sim.psi_start], sim.switches(), [sim.psi_end]])
+    kappa_steps = step_kappas(sim)
     total = sim.length_start_m
-    y = start_state(model, sim, start, float(rho_steps[0]), float(kappa_steps[0]))
-    out_psi = [sim.psi_start]
-    out_y = [y.copy()]
-    out_rest = [total]
+    y = start_state(model, sim, start)
+    out_psi, out_y, out_rest = [sim.psi_start], [y.copy()], [total]
     crossings: list[tuple[float, float, float]] = []
-    calls = 0
     theta_prev = chord(y, n)[0]
-    buf = np.empty(6 * n + 1)
-    jbuf = np.empty((6 * n + 1, 6 * n + 1))
-    h = 1e-4
-    stats = np.zeros(4, dtype=np.int64)
-    for a, b in zip(edges[:-1], edges[1:]):
+    carry = Carry.new(n)
+    bufs = (np.empty(6 * n + 1), np.empty((6 * n + 1, 6 * n + 1)))
+    calls = 0
+    for k in range(pa.size):
+        a, b = float(pa[k]), float(pb[k])
         la, lb = sim.law_coefficients(a)
-        total_a = total
-        inside = (mids > a) & (mids < b)
-        t_eval = pb[(pb > a + 1e-12) & (pb <= b + 1e-12)]
         if method == "scipy":
-            arc = _Arc(model, a, la, lb, total_a, mids[inside], rho_steps[inside], kappa_steps[inside], buf, jbuf)
-            sol = solve_ivp(arc.fun, (a, b), y, method="Radau", t_eval=t_eval, events=arc.radial, rtol=rtol,
-                            atol=atol_m, jac=arc.jac)
-            calls += arc.calls
-            if sol.status != 0:
-                _fail(float(sol.t[-1]), str(sol.message))
-            ev_t, ev_y, ts, ys = np.asarray(sol.t_events[0]), np.asarray(sol.y_events[0]), sol.t, sol.y.T
+            y, total_b, events, c = _scipy_step(model, y, a, b, float(rho_steps[k]), float(kappa_steps[k]), la, lb,
+                                                total, rtol, atol_m, bufs)
         else:
-            ts, ys, ev_t, ev_y, h = _radau_arc(model, y, a, b, t_eval, h, la, lb, total_a, mids[inside],
-                                               rho_steps[inside], kappa_steps[inside], rtol, atol_m, stats)
-        for te, ye in zip(ev_t, ev_y):
-            th, thp = chord(ye, n)[:2]
-            th = theta_prev + math.remainder(th - theta_prev, 2.0 * math.pi)
-            target = 0.5 * math.pi + math.pi * round((th - 0.5 * math.pi) / math.pi)
+            y, total_b, events, c = advance(model, y, a, b, float(rho_steps[k]), float(kappa_steps[k]), la, lb,
+                                            total, carry, rtol, atol_m)
+        calls += c
+        for te, ye in events:
             if len(crossings) < max_events:
-                crossings.append((float(te), target, thp))
-        for k in range(len(ts)):
-            t = float(ts[k])
-            out_psi.append(t)
-            out_y.append(ys[k].copy())
-            out_rest.append(_rest_total(total_a, la, lb, t, a))
-            th = chord(ys[k], n)[0]
-            theta_prev = theta_prev + math.remainder(th - theta_prev, 2.0 * math.pi)
-        y = np.array(ys[-1], dtype=float)
-        total = _rest_total(total_a, la, lb, b, a)
-    if method == "radau":
-        calls = int(stats[2])
+                crossings.append((te, *crossing_target(theta_prev, ye, n)))
+        total = total_b
+        out_psi.append(b)
+        out_y.append(y)
+        out_rest.append(total)
+        theta_prev = unwrap(theta_prev, chord(y, n)[0])
     states = np.array(out_y)
     chords = np.array([chord(st, n) for st in states])
-    chords[:, 0] = np.unwrap(chords[:, 0])
-    ten, slack = _tensions(model, states, out_rest)
+    th = chords[:, 0]
+    for i in range(1, th.size):  # unwrapped sample by sample, as the Stepper does
+        th[i] = unwrap(th[i - 1], th[i])
+    ten = np.array([segment_tensions(model, st, r)[1][-1] for st, r in zip(states, out_rest)])
+    slack = sum(int(np.any(segment_lengths(st, n) <= model.rest_lengths(r))) for st, r in zip(states, out_rest))
     run = BeadRun(np.array(out_psi), chords, ten, states, np.array(out_rest), crossings, slack, calls)
-    run.steps, run.rejected = int(stats[0]), int(stats[1])
+    run.steps, run.rejected = int(carry.stats[0]), int(carry.stats[1])
     return run
 
 
@@ -437,45 +460,42 @@ def start_state(model: BeadModel, sim: Any, start: str = "bowed", rho_kg_m3: flo
 
 
 def advance(model: BeadModel, y: np.ndarray, psi_a: float, psi_b: float, rho_kg_m3: float, kappa: float, la: float,
-            lb: float, total_a: float, rtol: float = RTOL,
+            lb: float, total_a: float, carry: Carry | None = None, rtol: float = RTOL,
             atol_m: float = ATOL_M) -> tuple[np.ndarray, float, list[tuple[float, np.ndarray]], int]:
-    """(B1)-(B2) from Psi ``psi_a`` to ``psi_b`` with the density and 1/H held (one step of a lockstep run).
+    """(B1)-(B2) from Psi ``psi_a`` to ``psi_b`` with the density and 1/H held (one step of a run).
 
-    The length law l' = la + lb l runs from the rest length ``total_a`` (m).  Returns (state at ``psi_b``, rest
-    length there m, [(Psi, state) of every horizontal crossing of the chord], right-hand-side calls).
+    The length law l' = la + lb l runs from the rest length ``total_a`` (m).  ``carry``: the :class:`Carry` of
+    the run's step before (updated; None: a first step).  Returns (state at ``psi_b``, rest length there m,
+    [(Psi, state) of every horizontal crossing of the chord], right-hand-side calls).
     """
-    stats = np.zeros(4, dtype=np.int64)
-    mid = np.array([0.5 * (psi_a + psi_b)])
-    _, ys, ev_t, ev_y, _ = _radau_arc(model, y, psi_a, psi_b, np.array([psi_b]), psi_b - psi_a, la, lb, total_a, mid,
-                                      np.array([rho_kg_m3]), np.array([kappa]), rtol, atol_m, stats)
-    events = [(float(te), ye.copy()) for te, ye in zip(ev_t, ev_y)]
-    return ys[-1].copy(), _rest_total(total_a, la, lb, psi_b, psi_a), events, int(stats[2])
+    from tether_sim.core.integrators import beads_radau
+
+    c = Carry.new(model.n) if carry is None else carry
+    calls0 = int(c.stats[2])
+    yb = np.array(y, dtype=float)
+    par = model.step_parameters(psi_a, la, lb, total_a, rho_kg_m3, kappa)
+    status, n_ev = beads_radau.advance_step(yb, psi_a, psi_b, model.n, par, 1.0 / model.masses_kg,
+                                            model.reduced_masses(), model.hill, rtol, atol_m, MAX_STEPS_PER_STEP,
+                                            c.state, c.y_prev, c.q_prev, c.ev_t, c.ev_y, c.stats)
+    if status != beads_radau.STATUS_OK:
+        _fail(psi_a, "step size too small" if status == beads_radau.STATUS_STEP_TOO_SMALL else "too many steps")
+    events = [(float(c.ev_t[i]), c.ev_y[i].copy()) for i in range(min(n_ev, c.ev_t.size))]
+    return yb, _rest_total(total_a, la, lb, psi_b, psi_a), events, int(c.stats[2]) - calls0
+
+
+def _scipy_step(model: BeadModel, y: np.ndarray, a: float, b: float, rho: float, kappa: float, la: float, lb: float,
+                total_a: float, rtol: float, atol: float,
+                bufs: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, float, list[tuple[float, np.ndarray]], int]:
+    """:func:`advance` by scipy's Radau (the independent reference; no carry: each step starts afresh)."""
+    arc = _Arc(model, a, la, lb, total_a, rho, kappa, *bufs)
+    sol = solve_ivp(arc.fun, (a, b), y, method="Radau", t_eval=[b], events=arc.radial, rtol=rtol, atol=atol,
+                    jac=arc.jac)
+    if sol.status != 0:
+        _fail(float(sol.t[-1]), str(sol.message))
+    events = [(float(te), np.array(ye)) for te, ye in zip(sol.t_events[0], sol.y_events[0])]
+    return np.array(sol.y[:, -1]), _rest_total(total_a, la, lb, b, a), events, arc.calls
 
 
 def _fail(psi: float, why: str) -> None:
     from tether_sim.core.results import IntegrationError
-    raise IntegrationError(f"the bead tether's integration failed at Psi = {psi:.6g}: {why}")
-
-
-def _radau_arc(model: BeadModel, y: np.ndarray, a: float, b: float, t_eval: np.ndarray, h: float, la: float,
-               lb: float, total_a: float, xp: np.ndarray, rp: np.ndarray, kp: np.ndarray, rtol: float, atol: float,
-               stats: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-    """One arc by :func:`tether_sim.core.integrators.beads_radau.integrate_arc`: (t, y at t, events, step)."""
-    from tether_sim.core.integrators import beads_radau
-
-    t_eval = np.ascontiguousarray(t_eval, dtype=float)
-    if t_eval.size == 0 or t_eval[-1] < b - 1e-12:
-        t_eval = np.append(t_eval, b)
-    dim = 6 * model.n + 1
-    out_y = np.empty((t_eval.size, dim))
-    ev_t = np.empty(1000)
-    ev_y = np.empty((1000, dim))
-    status, h_last, n_ev = beads_radau.integrate_arc(
-        np.ascontiguousarray(y, dtype=float), a, b, t_eval, h, model.n, model.arc_parameters(a, la, lb, total_a),
-        1.0 / model.masses_kg, model.reduced_masses(), np.ascontiguousarray(xp), np.ascontiguousarray(rp),
-        np.ascontiguousarray(kp), model.hill, rtol, atol, MAX_STEPS_PER_ARC, out_y, ev_t, ev_y, stats)
-    if status != beads_radau.STATUS_OK:
-        why = "step size too small" if status == beads_radau.STATUS_STEP_TOO_SMALL else "too many steps"
-        _fail(a, why)
-    k = min(n_ev, ev_t.size)
-    return t_eval, out_y, ev_t[:k], ev_y[:k], h_last
+    raise IntegrationError(f"the bead tether's integration failed in the step from Psi = {psi:.6g}: {why}")

@@ -242,10 +242,7 @@ class Simulation:
         ``stop_at_first_crossing`` (extended model without a controller): end with the step of the first
         crossing of the horizontal (the reel map's question is only whether there is one).
         """
-        if self.tether.model == "beads":
-            if controller is not None:
-                raise ParameterError("tether_model", "beads runs take the scenario's length law only (no "
-                                     "controller): use tether_model rigid with a controller")
+        if self.tether.model == "beads" and controller is None:
             return self._run_beads(max_crossings)
         if controller is not None:
             return self._run_stepper(controller, max_crossings)

@@ -39,11 +39,10 @@ class Stepper:
     arithmetic of :meth:`Simulation.run` (two-level density: the adaptive step
     covering the step's end, carried from one call to the next, and its
     crossings reported with the step that holds them); a beads tether one
-    solve of :func:`tether_sim.core.beads.advance` per step with the step's density held, where
-    :meth:`Simulation.run` solves each arc at once (so the two agree to the
-    integration tolerance, not to the bit; theta, phi and l those of the chord,
-    ``bead_positions_m`` and ``segment_tensions_n`` the shape; no reel
-    command); an extended-model step of a run on the Taylor steps
+    solve of :func:`tether_sim.core.beads.advance` per step with the step's density held and the
+    integrator's carry handed on, as :meth:`Simulation.run` steps it (the same bits; theta, phi and l those
+    of the chord, ``bead_positions_m`` and ``segment_tensions_n`` the shape; a reel command pays out or
+    takes up the deployer-side segment); an extended-model step of a run on the Taylor steps
     (:attr:`Simulation.extended_taylor`, no reel command) the sample of
     :func:`extended_taylor.sample_at <tether_sim.core.integrators.extended_taylor.sample_at>`
     (the adaptive steps of the library run, carried from one call to the next;
@@ -86,6 +85,7 @@ class Stepper:
         """Length of every segment of a beads tether, main body's first, m (empty: rigid)."""
         self.segment_tensions_n = np.empty(0)
         """Elastic tension of every segment of a beads tether (0: slack), N (empty: rigid)."""
+        self._bead_kappas = beads.step_kappas(sim) if self.beads is not None else np.empty(0)
         self.reset()
 
     def reset(self) -> None:
@@ -112,6 +112,7 @@ class Stepper:
         if self.beads is not None:
             self._bead_y = beads.start_state(self.beads, s)
             self._rest_total_m = s.length_start_m
+            self._bead_carry = beads.Carry.new(self.beads.n)
             self._set_chord()
             return
         self.tension_n = self._tension(self.sim.model.step_density(a, b), la, lb)
@@ -121,10 +122,10 @@ class Stepper:
         assert self.beads is not None
         th, self.theta_prime, self.phi, self.phi_prime, self.length_m, self.length_prime = beads.chord(
             self._bead_y, self.beads.n)
-        self.theta = th if self.steps == 0 else self.theta + math.remainder(th - self.theta, 2.0 * math.pi)
+        self.theta = th if self.steps == 0 else beads.unwrap(self.theta, th)
         self.max_abs_theta = max(self.max_abs_theta, abs(self.theta))
-        self.segment_lengths_m, self.segment_tensions_n = segment_tensions_n(self.beads, self._bead_y,
-                                                                                   self._rest_total_m)
+        self.segment_lengths_m, self.segment_tensions_n = beads.segment_tensions(self.beads, self._bead_y,
+                                                                                 self._rest_total_m)
         self.tension_n = float(self.segment_tensions_n[-1])
 
     @property
@@ -135,23 +136,34 @@ class Stepper:
         return beads.shape(self._bead_y, self.beads.n)[0]
 
     def _beads_advance(self, rho: float, psi_a: float, psi_b: float, cmd: float | None) -> list[Event]:
-        """One step of the bead tether (:func:`tether_sim.core.beads.advance`), its chord's crossings."""
+        """One step of the bead tether (:func:`tether_sim.core.beads.advance`, the carry of the step before: the
+        arithmetic of :func:`beads.integrate <tether_sim.core.beads.integrate>`), its chord's crossings.
+
+        A commanded reel rate (R1) changes the deployer-side segment's rest length at that rate, held over the
+        step; the reel stops where the tether's rest length reaches a length limit or leaves that segment
+        shorter than :data:`tether_sim.core.beads.MIN_FIRST_SEGMENT` of its rest length at the start.
+        """
         assert self.beads is not None
-        if cmd is not None:
-            raise ParameterError("tether_model", "beads runs take the scenario's length law only (no reel "
-                                 "command): use tether_model rigid with a controller")
         sim = self.sim
-        la, lb = sim.law_coefficients(psi_a)
-        kappa = float(sim._kappa(np.array([0.5 * (psi_a + psi_b)]))[0])
-        y, self._rest_total_m, events, _calls = beads.advance(self.beads, self._bead_y, psi_a, psi_b, rho, kappa,
-                                                              la, lb, self._rest_total_m)
+        kappa = float(self._bead_kappas[self.steps])
+        if cmd is None:
+            pieces = [(psi_b - psi_a, *sim.law_coefficients(psi_a))]
+        else:
+            rate = self.reel.apply(float(cmd), (psi_b - psi_a) / sim.config.omega_rad_s)
+            floor = max(sim.length_min_m, beads.shortest_rest_m(self.beads))
+            pieces = [(hh, la, 0.0) for hh, la in self._segments(psi_b - psi_a, rate, self._rest_total_m, floor)]
+            if len(pieces) > 1 or (rate != 0.0 and pieces[0][1] == 0.0):
+                self.reel.stop()
+        found: list[Event] = []
+        y, x0 = self._bead_y, psi_a
+        for i, (hh, la, lb) in enumerate(pieces):
+            x1 = psi_b if i == len(pieces) - 1 else x0 + hh
+            y, self._rest_total_m, events, _calls = beads.advance(self.beads, y, x0, x1, rho, kappa, la, lb,
+                                                                  self._rest_total_m, self._bead_carry)
+            found += [sim._crossing(te, *beads.crossing_target(self.theta, ye, self.beads.n)) for te, ye in events]
+            x0 = x1
         if not np.all(np.isfinite(y)):
             raise IntegrationError(f"the bead integration diverged at step {self.steps + 1}: lower step_deg")
-        found: list[Event] = []
-        for te, ye in events:  # the crossing's horizontal as in beads.integrate: theta unwrapped from the last
-            th, thp = beads.chord(ye, self.beads.n)[:2]
-            th = self.theta + math.remainder(th - self.theta, 2.0 * math.pi)
-            found.append(sim._crossing(te, 0.5 * math.pi + math.pi * round((th - 0.5 * math.pi) / math.pi), thp))
         self._bead_y = y
         self.psi = psi_b
         self.steps += 1
@@ -192,13 +204,16 @@ class Stepper:
         sched = self.sim.schedule
         return sched.interval(min(self.steps, sched.n_steps - 1)) if sched.n_steps else (self.psi, self.psi)
 
-    def _segments(self, h: float, cmd: float) -> list[tuple[float, float]]:
-        """(length of Psi, la) pieces of a commanded step: the command, then 0 once a length limit is reached."""
+    def _segments(self, h: float, cmd: float, length_m: float | None = None,
+                  floor_m: float | None = None) -> list[tuple[float, float]]:
+        """(length of Psi, la) pieces of a commanded step: the command, then 0 once a length limit is reached
+        (the tether's ``length_m``, by default the current length; ``floor_m``, by default ``length_min_m``)."""
         la = cmd / self.sim.config.omega_rad_s
-        lim = min(self.sim.length_max_m, self.sim.length_room_m) if la > 0 else self.sim.length_min_m
+        lim = min(self.sim.length_max_m, self.sim.length_room_m) if la > 0 else (
+            self.sim.length_min_m if floor_m is None else floor_m)
         if la == 0.0:
             return [(h, 0.0)]
-        room = (lim - self.length_m) / la  # Psi until the limit (<= 0: already there)
+        room = (lim - (self.length_m if length_m is None else length_m)) / la  # Psi until the limit (<= 0: there)
         if room <= 1e-12 * h:
             return [(h, 0.0)]
         if room >= h:
@@ -389,11 +404,3 @@ class Stepper:
         self.steps += 1
         self.tension_n = self._tension(rho, la, lb)
         return found
-
-
-
-def segment_tensions_n(model: beads.BeadModel, y: np.ndarray, total_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """(length m, elastic tension N (B2 without the dashpot; 0 when slack)) of every segment, main body first."""
-    rest = model.rest_lengths(total_m)
-    length = beads.segment_lengths(y, model.n)
-    return length, np.maximum(0.0, model.ea_n * (length - rest) / rest)

@@ -79,9 +79,6 @@ def build(values: dict[str, Any]) -> Simulation:
     f = values.get("realtime_factor", 0.0)
     if 0.0 < f < 1e-3:
         raise ParameterError("realtime_factor", f"must be 0 (full speed) or >= 0.001, got {f:g}")
-    if values.get("tether_model") == "beads" and values.get("reel_rate_source") == "command":
-        raise ParameterError("reel_rate_source", "must be schema for tether_model beads (a beads run follows the "
-                             "scenario's length law; a controller commands a rigid tether)")
     return Simulation(values)
 
 

@@ -11,8 +11,11 @@ a bead feels its neighbours only) the velocity part eliminates,
 
 a block-tridiagonal system of 3 n unknowns solved by block elimination (Thomas) in O(n).  W enters no
 right-hand side: its stages are the quadrature h A P(Y) of the dashpot power.  The error estimate, the
-step-size control (predictive, Gustafsson) and the dense output (the collocation polynomial: samples and
-the chord's horizontal crossings, where the subsatellite's radial coordinate is 0) are those of RADAU5.
+step-size control (predictive, Gustafsson) and the dense output (the collocation
+polynomial: the Newton guess of the next step and the chord's horizontal crossings, where the subsatellite's
+radial coordinate is 0) are those of RADAU5.
+A run is stepped one schedule step per call (:func:`advance_step`, the density of the step held), the step
+size, the controller's memory and the last collocation polynomial carried from call to call.
 """
 
 from __future__ import annotations
@@ -26,14 +29,16 @@ from tether_sim.core.beads_kernels import jacobian_blocks as _jac_blocks
 from tether_sim.core.beads_kernels import rhs as _rhs
 from tether_sim.core.integrators import radau_tableau as rt
 
-__all__ = ["integrate_arc", "PAR_SIZE", "STATUS_OK", "STATUS_STEP_TOO_SMALL", "STATUS_MAX_STEPS"]
+__all__ = ["advance_step", "new_carry", "PAR_SIZE", "STATUS_OK", "STATUS_STEP_TOO_SMALL", "STATUS_MAX_STEPS"]
 
 STATUS_OK = 0
 STATUS_STEP_TOO_SMALL = 1
 STATUS_MAX_STEPS = 2
 
-PAR_SIZE = 15
-"""Length of the arc's parameter vector ``par`` (see :func:`integrate_arc`)."""
+PAR_SIZE = 17
+"""Length of the step's parameter vector ``par`` (see :func:`advance_step`)."""
+CARRY_SIZE = 4
+"""Length of the carry vector: the next step size, the controller's last step and error, the last step's size."""
 
 _C = rt.C
 _A = rt.A
@@ -74,13 +79,12 @@ def _rest_and_damping(t: float, n: int, par: np.ndarray, mu: np.ndarray, rest: n
 
 
 @njit(cache=True)
-def _fun(t: float, y: np.ndarray, n: int, par: np.ndarray, inv_m: np.ndarray, mu: np.ndarray, xp: np.ndarray,
-         rp: np.ndarray, kp: np.ndarray, hill: bool, rest: np.ndarray, damp: np.ndarray, out: np.ndarray) -> None:
-    """dy/dPsi at ``t``: the density and kappa interpolated linearly between the step midpoints ``xp``."""
+def _fun(t: float, y: np.ndarray, n: int, par: np.ndarray, inv_m: np.ndarray, mu: np.ndarray, hill: bool,
+         rest: np.ndarray, damp: np.ndarray, out: np.ndarray) -> None:
+    """dy/dPsi at ``t``, with the step's density ``par[15]`` and 1/H ``par[16]`` held."""
     rate = _rest_and_damping(t, n, par, mu, rest, damp)
-    r = np.interp(t, xp, rp)
-    kappa = np.interp(t, xp, kp)
-    _rhs(t, y, n, par[0], inv_m, par[1], rest, rate, par[3], damp, par[5], par[6] * r, par[7] * r, kappa,
+    r = par[15]
+    _rhs(t, y, n, par[0], inv_m, par[1], rest, rate, par[3], damp, par[5], par[6] * r, par[7] * r, par[16],
          par[8], par[9], par[10], hill, out)
 
 
@@ -214,7 +218,7 @@ def _transformed_residuals(fst: np.ndarray, wz: np.ndarray, ar: float, ac: compl
 
 @njit(cache=True)
 def _newton(t: float, h: float, y: np.ndarray, z: np.ndarray, n: int, par: np.ndarray, inv_m: np.ndarray,
-            mu: np.ndarray, xp: np.ndarray, rp: np.ndarray, kp: np.ndarray, hill: bool, kvb: np.ndarray,
+            mu: np.ndarray, hill: bool, kvb: np.ndarray,
             lu_r: tuple[np.ndarray, np.ndarray, np.ndarray], lu_c: tuple[np.ndarray, np.ndarray, np.ndarray],
             scale: np.ndarray, newton_tol: float, fst: np.ndarray, rest: np.ndarray, damp: np.ndarray,
             stats: np.ndarray) -> tuple[bool, int]:
@@ -237,7 +241,7 @@ def _newton(t: float, h: float, y: np.ndarray, z: np.ndarray, n: int, par: np.nd
         for s in range(3):
             for i in range(dim):
                 ystage[i] = y[i] + z[s, i]
-            _fun(t + _C[s] * h, ystage, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, fst[s])
+            _fun(t + _C[s] * h, ystage, n, par, inv_m, mu, hill, rest, damp, fst[s])
         stats[2] += 3
         if not _transformed_residuals(fst, wz, ar, ac, m, fr, fc):
             return False, it + 1
@@ -269,9 +273,9 @@ def _newton(t: float, h: float, y: np.ndarray, z: np.ndarray, n: int, par: np.nd
 
 @njit(cache=True)
 def _error_norm(t: float, h: float, y: np.ndarray, z: np.ndarray, f0: np.ndarray, n: int, par: np.ndarray,
-                inv_m: np.ndarray, mu: np.ndarray, xp: np.ndarray, rp: np.ndarray, kp: np.ndarray, hill: bool,
-                kvb: np.ndarray, lu_r: tuple[np.ndarray, np.ndarray, np.ndarray], scale: np.ndarray,
-                refine: bool, rest: np.ndarray, damp: np.ndarray, stats: np.ndarray) -> float:
+                inv_m: np.ndarray, mu: np.ndarray, hill: bool, kvb: np.ndarray,
+                lu_r: tuple[np.ndarray, np.ndarray, np.ndarray], scale: np.ndarray, refine: bool, rest: np.ndarray,
+                damp: np.ndarray, stats: np.ndarray) -> float:
     """RADAU5's error estimate (MU_REAL / h - J)^-1 (f(y_n) + Z^T E / h), refined once after a rejection."""
     m = 6 * n
     ar = _MU_REAL / h + 0.0j
@@ -289,7 +293,7 @@ def _error_norm(t: float, h: float, y: np.ndarray, z: np.ndarray, f0: np.ndarray
         for i in range(m):
             ystage[i] += re[i]
         tmp = np.empty(y.size)
-        _fun(t, ystage, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, tmp)
+        _fun(t, ystage, n, par, inv_m, mu, hill, rest, damp, tmp)
         stats[2] += 1
         for i in range(m):
             fr[i] = tmp[i] + ze[i]
@@ -329,9 +333,9 @@ def _predict(h: float, h_old: float, err: float, err_old: float, safety: float) 
 
 @njit(cache=True)
 def _attempt(t: float, h: float, y: np.ndarray, y_new: np.ndarray, z: np.ndarray, f0: np.ndarray, n: int,
-             par: np.ndarray, inv_m: np.ndarray, mu: np.ndarray, xp: np.ndarray, rp: np.ndarray, kp: np.ndarray,
-             hill: bool, kpb: np.ndarray, kvb: np.ndarray, lu_r: tuple[np.ndarray, np.ndarray, np.ndarray],
-             lu_c: tuple[np.ndarray, np.ndarray, np.ndarray], guess: tuple[np.ndarray, np.ndarray, float],
+             par: np.ndarray, inv_m: np.ndarray, mu: np.ndarray, hill: bool, kpb: np.ndarray, kvb: np.ndarray,
+             lu_r: tuple[np.ndarray, np.ndarray, np.ndarray], lu_c: tuple[np.ndarray, np.ndarray, np.ndarray],
+             guess: tuple[np.ndarray, np.ndarray, float],
              rtol: float, atol: float, rejected: bool, fst: np.ndarray, rest: np.ndarray, damp: np.ndarray,
              stats: np.ndarray) -> tuple[bool, float, int]:
     """One try of a step of size ``h``: (Newton converged, error norm, Newton iterations); fills ``z``, ``y_new``.
@@ -354,13 +358,13 @@ def _attempt(t: float, h: float, y: np.ndarray, y_new: np.ndarray, z: np.ndarray
             for i in range(dim):
                 z[s, i] = y_new[i] - y[i]
     newton_tol = max(10.0 * _EPS / rtol, min(0.03, rtol ** 0.5))
-    converged, n_iter = _newton(t, h, y, z, n, par, inv_m, mu, xp, rp, kp, hill, kvb, lu_r, lu_c, scale,
+    converged, n_iter = _newton(t, h, y, z, n, par, inv_m, mu, hill, kvb, lu_r, lu_c, scale,
                                 newton_tol, fst, rest, damp, stats)
     if not converged:
         return False, math.inf, n_iter
     if par[4] != 0.0:  # the damping work: quadrature of the dashpot power at the converged stages
         for s in range(3):
-            _fun(t + _C[s] * h, y + z[s], n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, fst[s])
+            _fun(t + _C[s] * h, y + z[s], n, par, inv_m, mu, hill, rest, damp, fst[s])
         stats[2] += 3
         for s in range(3):
             z[s, m] = h * (_A[s, 0] * fst[0, m] + _A[s, 1] * fst[1, m] + _A[s, 2] * fst[2, m])
@@ -370,45 +374,46 @@ def _attempt(t: float, h: float, y: np.ndarray, y_new: np.ndarray, z: np.ndarray
         y_new[i] = y[i] + z[2, i]
     for i in range(m):
         scale[i] = atol + max(abs(y[i]), abs(y_new[i])) * rtol
-    err = _error_norm(t, h, y, z, f0, n, par, inv_m, mu, xp, rp, kp, hill, kvb, lu_r, scale, rejected, rest, damp,
-                      stats)
+    err = _error_norm(t, h, y, z, f0, n, par, inv_m, mu, hill, kvb, lu_r, scale, rejected, rest, damp, stats)
     return True, err, n_iter
 
 
 @njit(cache=True)
-def _emit(t: float, h: float, y: np.ndarray, y_new: np.ndarray, q: np.ndarray, t_eval: np.ndarray, k_eval: int,
-          out_y: np.ndarray, i_sub: int, ev_t: np.ndarray, ev_y: np.ndarray, n_ev: int) -> tuple[int, int]:
-    """Samples in (t, t + h] and a horizontal crossing of the chord in the step: (next sample, events found)."""
-    t_new = t + h
-    while k_eval < t_eval.size and t_eval[k_eval] <= t_new + 1e-12 * max(1.0, abs(t_new)):
-        if t_eval[k_eval] >= t_new:
-            out_y[k_eval, :] = y_new
-        else:
-            _dense(y, q, (t_eval[k_eval] - t) / h, out_y[k_eval])
-        k_eval += 1
+def _emit(t: float, h: float, y: np.ndarray, y_new: np.ndarray, q: np.ndarray, i_sub: int, ev_t: np.ndarray,
+          ev_y: np.ndarray, n_ev: int) -> int:
+    """A horizontal crossing of the chord in the step (t, t + h] into ``ev_t``/``ev_y``: events found."""
     if (y[i_sub] < 0.0 <= y_new[i_sub] or y[i_sub] > 0.0 >= y_new[i_sub]) and y[i_sub] != 0.0:
         x = _crossing(y, q, i_sub)
         if n_ev < ev_t.size:
             ev_t[n_ev] = t + x * h
             _dense(y, q, x, ev_y[n_ev])
         n_ev += 1
-    return k_eval, n_ev
+    return n_ev
+
+
+def new_carry(n: int, h0: float = 1e-4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The carry of a run's first step: (h0, no controller memory, no previous step), y_prev, q_prev."""
+    dim = 6 * n + 1
+    return np.array([h0, -1.0, -1.0, -1.0]), np.zeros(dim), np.zeros((dim, 3))
 
 
 @njit(cache=True)
-def integrate_arc(y0: np.ndarray, t0: float, t1: float, t_eval: np.ndarray, h0: float, n: int, par: np.ndarray,
-                  inv_m: np.ndarray, mu: np.ndarray, xp: np.ndarray, rp: np.ndarray, kp: np.ndarray, hill: bool,
-                  rtol: float, atol: float, max_steps: int, out_y: np.ndarray, ev_t: np.ndarray,
-                  ev_y: np.ndarray, stats: np.ndarray) -> tuple[int, float, int]:
-    """Integrate (B1)-(B2) from ``t0`` to ``t1``; returns (status, the last accepted step, events found).
+def advance_step(y: np.ndarray, t0: float, t1: float, n: int, par: np.ndarray, inv_m: np.ndarray, mu: np.ndarray,
+                 hill: bool, rtol: float, atol: float, max_steps: int, carry: np.ndarray, y_prev: np.ndarray,
+                 q_prev: np.ndarray, ev_t: np.ndarray, ev_y: np.ndarray, stats: np.ndarray) -> tuple[int, int]:
+    """Integrate (B1)-(B2) from ``t0`` to ``t1`` (``y`` updated in place); returns (status, events found).
 
     ``par``: R, m / m_N, L_0, EA, zeta, omega, C_D A R^2 / 2m, C_Dt d R^2 / 2, the wind (w_y, w_z amplitude,
-    its phase), the arc's start, the length law (l' = la + lb l) and the tether's rest length at the start.
-    ``out_y[k]`` receives y at ``t_eval[k]`` (in (t0, t1]); ``ev_t``/``ev_y`` the crossings (up to their
-    size); ``stats`` accumulates steps, rejected steps, right-hand sides and factorisations.
+    its phase), the step's start, the length law (l' = la + lb l), the tether's rest length at the start, the
+    step's density and 1/H.  ``carry`` (in and out: a run's steps chain through it, so stepping a run in
+    one call per schedule step is one integration): the next step size, the controller's last step and error
+    (<= 0: none), the size of the last accepted step, whose start and dense-output matrix are ``y_prev`` and
+    ``q_prev`` (<= 0: none; the Newton guess of the next step extrapolates it).  The last step is cut at ``t1``
+    (within 1e-12 relative, so no sliver is left); a cut step leaves the controller's proposal and memory as
+    they were.  ``ev_t``/``ev_y`` receive the chord's horizontal crossings (up to their size); ``stats``
+    accumulates steps, rejected steps, right-hand sides and factorisations.
     """
     dim = 6 * n + 1
-    y = y0.copy()
     y_new = np.empty(dim)
     f0 = np.empty(dim)
     fst = np.empty((3, dim))
@@ -423,46 +428,57 @@ def integrate_arc(y0: np.ndarray, t0: float, t1: float, t_eval: np.ndarray, h0: 
     lu_c = (np.empty((n, 3, 3), dtype=np.complex128), np.empty((n, 3, 3), dtype=np.complex128),
             np.empty((n, 3, 3), dtype=np.complex128))
     t = t0
-    h = min(h0, t1 - t0)
-    err_old = -1.0
-    guess = (y.copy(), np.zeros((dim, 3)), -1.0)
-    k_eval = 0
+    h = carry[0]
+    snap = 1e-12 * max(1.0, abs(t1))
     n_ev = 0
-    _fun(t, y, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, f0)
+    _fun(t, y, n, par, inv_m, mu, hill, rest, damp, f0)
     stats[2] += 1
     steps0 = stats[0]
-    while t < t1:
+    while t1 - t > snap:
         if stats[0] - steps0 >= max_steps:
-            return STATUS_MAX_STEPS, h, n_ev
+            return STATUS_MAX_STEPS, n_ev
         rate = _rest_and_damping(t, n, par, mu, rest, damp)
         _jac_blocks(y, n, par[0], inv_m, rest, rate, par[3], damp, par[5], hill, kpb, kvb)
         rejected = False
+        h_prop = h
         while True:  # attempts of one step
             if h < 1e-12 * max(1.0, abs(t)):
-                return STATUS_STEP_TOO_SMALL, h, n_ev
-            if t + h > t1 or t1 - (t + h) < 1e-12 * max(1.0, abs(t1)):
+                return STATUS_STEP_TOO_SMALL, n_ev
+            last = t + h >= t1 - snap
+            if last:
                 h = t1 - t
-            converged, err_norm, n_iter = _attempt(t, h, y, y_new, z, f0, n, par, inv_m, mu, xp, rp, kp, hill, kpb,
-                                                   kvb, lu_r, lu_c, guess, rtol, atol, rejected, fst, rest, damp,
-                                                   stats)
+            # the previous polynomial guesses the stages while it is not extrapolated past the step growth bound
+            h_guess = carry[3] if carry[3] > 0.0 and h <= _MAX_FACTOR * carry[3] else -1.0
+            converged, err_norm, n_iter = _attempt(t, h, y, y_new, z, f0, n, par, inv_m, mu, hill, kpb, kvb, lu_r,
+                                                   lu_c, (y_prev, q_prev, h_guess), rtol, atol, rejected, fst,
+                                                   rest, damp, stats)
             safety = _SAFETY * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
             if converged and err_norm <= 1.0:
                 break
-            h *= 0.5 if not converged else max(_MIN_FACTOR, _predict(h, guess[2], err_norm, err_old, safety))
+            h *= 0.5 if not converged else max(_MIN_FACTOR, _predict(h, carry[1], err_norm, carry[2], safety))
             rejected = True
             stats[1] += 1
         for i in range(dim):
             for c in range(3):
                 q[i, c] = z[0, i] * _P[0, c] + z[1, i] * _P[1, c] + z[2, i] * _P[2, c]
-        k_eval, n_ev = _emit(t, h, y, y_new, q, t_eval, k_eval, out_y, 3 * n - 3, ev_t, ev_y, n_ev)
+        n_ev = _emit(t, h, y, y_new, q, 3 * n - 3, ev_t, ev_y, n_ev)
         err_safe = max(err_norm, 1e-10)
-        factor = min(_MAX_FACTOR, _predict(h, guess[2], err_safe, err_old, safety))
-        guess = (y.copy(), q.copy(), h)
-        err_old = err_safe
+        h_next = h * min(_MAX_FACTOR, _predict(h, carry[1], err_safe, carry[2], safety))
+        if last and h < h_prop and not rejected:  # cut at t1: the controller's proposal stands
+            h_next = max(h_next, h_prop)
+        else:
+            carry[1] = h
+            carry[2] = err_safe
+        y_prev[:] = y
+        q_prev[:, :] = q
+        carry[3] = h
         y[:] = y_new
-        t = t + h
-        _fun(t, y, n, par, inv_m, mu, xp, rp, kp, hill, rest, damp, f0)
-        stats[2] += 1
         stats[0] += 1
-        h = h * factor
-    return STATUS_OK, guess[2], n_ev
+        h = h_next
+        if last:
+            break
+        t = t + carry[3]
+        _fun(t, y, n, par, inv_m, mu, hill, rest, damp, f0)
+        stats[2] += 1
+    carry[0] = h
+    return STATUS_OK, n_ev
