@@ -169,3 +169,47 @@ def test_step_ends_leave_no_sliver_step() -> None:
         smallest = min(smallest, carry.state[0])
     assert pb[-1] > sim.switches()[0]
     assert smallest > 1e-7  # rad: the carried step stays the controller's, never a sliver
+
+
+def _reeled(rate_m_s: float, orbits: float) -> tuple[Simulation, list[tuple[float, float, float, float]]]:
+    """A 1 mm tether of 4 segments (no tether drag: no bow) paid out / taken up at ``rate_m_s`` from the start (the
+    length law moves the start with the reel) by commands to the Stepper: (expected rest length l0 + integral of
+    the rate (floored), the rest length, the chord, the sum of the segments' extensions) at every step end."""
+    sim = Simulation.from_scenario("paper_fig4", orbits=orbits, tether_model="beads", tether_segments=4,
+                                   length_rate_m_s=rate_m_s, tether_linear_density_kg_m=4.6e-4,
+                                   tether_axial_stiffness_n=4e4)
+    st = sim.stepper()
+    assert st.beads is not None
+    om, expect, rows = sim.config.omega_rad_s, sim.length_start_m, []
+    while not st.done:
+        a, b = st.peek()
+        st.advance(sim.model.step_density(a, b), rate_m_s)
+        expect = max(expect + rate_m_s * (b - a) / om, beads.shortest_rest_m(st.beads))
+        ext = st.segment_lengths_m - st.beads.rest_lengths(st._rest_total_m)
+        rows.append((expect, st._rest_total_m, st.length_m, float(np.sum(ext))))
+    return sim, rows
+
+
+def test_reel_commands_pay_out_the_deployer_segment_and_the_chord_follows() -> None:
+    """0.5 m/s for 0.05 orbit: the rest length is l0 + the integral of the rate (1e-9 m), the chord that within
+    twice the tether's stretch (sum of the extensions, ~2 mm: the axial ringing about it); the other segments
+    keep their rest length."""
+    _, rows = _reeled(0.5, 0.05)
+    arr = np.array(rows)
+    assert arr[-1, 1] - 1000.0 > 100.0  # m paid out
+    assert np.max(np.abs(arr[:, 1] - arr[:, 0])) < 1e-9
+    assert np.all(arr[:, 3] > 0.0)  # taut throughout
+    assert np.all(np.abs(arr[:, 2] - arr[:, 0]) < 2.0 * arr[:, 3])
+
+
+def test_reel_commands_stop_at_the_shortest_deployer_segment() -> None:
+    """Taken up at 0.5 m/s, the deployer-side segment stops at MIN_FIRST_SEGMENT of the others (775 m for four
+    segments of 250 m) and the reel stays there; the chord follows the rest length until then."""
+    sim, rows = _reeled(-0.5, 0.1)
+    arr = np.array(rows)
+    floor = (3 + beads.MIN_FIRST_SEGMENT) * 250.0
+    assert np.max(np.abs(arr[:, 1] - arr[:, 0])) < 1e-9
+    stopped = arr[:, 1] == floor
+    assert stopped[-1] and np.all(stopped[np.argmax(stopped):])
+    before = ~stopped
+    assert np.all(np.abs(arr[before, 2] - arr[before, 0]) < 2.0 * arr[before, 3])

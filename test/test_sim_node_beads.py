@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from tether_sim import topics
+from tether_sim.core import beads
 from tether_sim.core.simulation import Simulation
 from tether_sim.errors import ParameterError
 from tether_sim.protocol.monitor import EventKind, Watch
@@ -28,12 +29,6 @@ SLACK = {**BEADS, "tether_diameter_m": 0.0, "length_rate_m_s": 2.0, "length_max_
          "orbits": 0.19 / 360.0}
 """Paid out at 2 m/s for 0.1 s, then the reel stops: the subsatellite stretches the tether (~60 N), rebounds, and
 every segment is slack at the end of the second step (2.8 s)."""
-THETA_TOL_RAD = 1e-9
-"""Stepper against the library's bead run (one Radau solve per step against one per arc, rtol 1e-8): measured
-4e-13 to 2e-12 rad over 0.05-0.1 orbit (benchmarks/bench_stepper_beads.py)."""
-LENGTH_TOL_M = 1e-6
-"""The same for the chord's length (the stiff axial mode; measured 8e-8 m)."""
-
 
 def stepper_run(sim: Simulation):
     """Every sample of the Stepper with the library's step densities: rows (psi, theta, theta', phi, phi', l, l',
@@ -55,28 +50,31 @@ def short_beads():
     return sim, sim.run(), stepper_run(sim)
 
 
-def test_stepper_follows_the_library_bead_run(short_beads):
-    """Same schedule, the chord's theta, phi and l within the stated tolerances, the final shape within 1e-5 m."""
+def test_stepper_is_the_library_bead_run_to_the_bit(short_beads):
+    """Same schedule, the same bits: the chord's theta, phi, l, the tension and every sample's bead positions."""
     sim, res, (rows, shapes, _t) = short_beads
     assert rows.shape[0] == res.psi.size
     assert np.array_equal(rows[:, 0], res.psi)
-    assert np.max(np.abs(rows[:, 1] - res.theta)) < THETA_TOL_RAD
-    assert np.max(np.abs(rows[:, 3] - res.phi)) < THETA_TOL_RAD
-    assert np.max(np.abs(rows[:, 5] - res.length_m)) < LENGTH_TOL_M
-    assert np.max(np.abs(shapes[-1] - res.tether_shape_m)) < 1e-5
+    for col, ref in ((1, res.theta), (3, res.phi), (5, res.length_m), (7, res.tension_n)):
+        assert np.array_equal(rows[:, col], ref)
+    run = beads.integrate(beads.BeadModel.from_sim(sim), sim)
+    assert all(np.array_equal(s, beads.shape(y, BEADS["tether_segments"])[0]) for s, y in zip(shapes, run.states))
+    assert np.array_equal(shapes[-1], res.tether_shape_m)
     assert shapes[0].shape == (BEADS["tether_segments"] + 1, 3)
 
 
-def test_stepper_of_beads_refuses_a_reel_command():
-    sim = Simulation.from_scenario("paper_fig4", orbits=0.01, **BEADS)
-    st = sim.stepper()
-    a, b = st.peek()
-    with pytest.raises(ParameterError, match="tether_model"):
-        st.advance(sim.model.step_density(a, b), 0.5)
+def test_stepper_of_beads_takes_reel_commands():
+    """A commanded reel rate is the scenario's rate law to the bit (same start, same steps); the simulator node
+    takes ``reel_rate_source: command`` with beads."""
+    sim = Simulation.from_scenario("paper_fig4", orbits=0.01, length_rate_m_s=0.5, **BEADS)
+    law = sim.run()
+    cmd = sim.run(controller=lambda state: 0.5)
+    assert np.array_equal(cmd.psi, law.psi) and np.array_equal(cmd.theta, law.theta)
+    assert np.array_equal(cmd.length_m, law.length_m)
+    assert cmd.length_m[-1] - cmd.length_m[0] == pytest.approx(0.5 * (cmd.time_s[-1]), rel=1e-3)
     from tether_sim.nodes.simulator import build
 
-    with pytest.raises(ParameterError, match="reel_rate_source"):
-        build({**sim.params, "reel_rate_source": "command"})
+    assert build({**sim.params, "reel_rate_source": "command"}).tether.model == "beads"
 
 
 def test_rigid_stepper_has_no_beads():
