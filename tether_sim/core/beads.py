@@ -24,9 +24,10 @@ Drag: the subsatellite as in the rigid model at its own altitude; segment
 j carries 1/2 rho(h_j) C_Dt d (R omega)^2 |w_n| w_n |r_j - r_{j-1}|, half to
 each end bead, w_n the wind normal to the segment and h_j the altitude of
 its midpoint (``drag_altitude``, as the rigid model).  The reel pays out at
-the main body: the deployer-side segment's rest length is
-L(Psi) - (N - 1) L_0 / N while the others keep L_0 / N (the reeled material's
-mass belongs to the main body; the bead masses stay those of the start).
+the main body (the length law, or a commanded rate in the Stepper): the deployer-side segment's
+rest length is L(Psi) - (N - 1) L_0 / N while the others keep L_0 / N (the reeled material's
+mass belongs to the main body; the bead masses stay those of the start, and the reel stops at
+:data:`MIN_FIRST_SEGMENT` of L_0 / N: the beads are not re-cut).
 
 Without drag, damping and reel, the Jacobi integral
 
@@ -36,18 +37,16 @@ Without drag, damping and reel, the Jacobi integral
 is conserved; with damping dJ/dt is minus the dashpot power, whose integral
 the run carries as an extra state (``damping_work_j``).
 
-Stiffness: the axial modes of a 20-segment Dyneema tether are ~1e5 times
-faster than the libration, so the run uses Radau IIA (implicit, L-stable,
-order 5), compiled for this system in
-:mod:`tether_sim.core.integrators.beads_radau`: Newton on the analytic,
-block-tridiagonal Jacobian (each bead couples to its neighbours only) costs
-O(N) per iteration, and the steps follow the libration and the bow, not the
-axial period.  The run starts bowed (:meth:`BeadModel.bowed_state`: the beads
-in quasi-static equilibrium under the initial drag about the rigid model's
-chord), so the transverse string modes start at rest instead of ringing
-through the run.  scipy's Radau on the same equations (``method="scipy"``)
-is the independent reference.  theta, phi and l reported are those of
-the chord from the main body to the subsatellite.
+Stiffness: the axial modes of a 20-segment Dyneema tether are ~1e5 times faster than the libration, so the run
+uses Radau IIA (implicit, L-stable, order 5), compiled for this system in
+:mod:`tether_sim.core.integrators.beads_radau`: Newton on the analytic, block-tridiagonal Jacobian (each bead
+couples to its neighbours only) costs O(N) per iteration, and the steps follow the libration and the bow, not
+the axial period. A run is one call per schedule step with the step's density held and the integrator's state
+carried (:func:`advance`), lockstep or not. The run starts bowed (:meth:`BeadModel.bowed_state`: the beads in
+quasi-static equilibrium under the initial drag about the rigid model's chord), so the transverse string modes
+start at rest instead of ringing through the run. scipy's Radau on the same equations (``method="scipy"``) is
+the independent reference. theta, phi and l reported are those of the chord from the main body to the
+subsatellite.
 """
 
 from __future__ import annotations
@@ -67,8 +66,6 @@ from tether_sim.core.beads_kernels import rhs as _rhs
 __all__ = ["BeadModel", "BeadRun", "Carry", "chord", "jacobi", "integrate", "start_state", "advance", "shape",
            "segment_lengths", "segment_tensions", "unwrap", "crossing_target", "step_kappas", "shortest_rest_m",
            "RTOL", "ATOL_M", "MIN_FIRST_SEGMENT", "METHODS"]
-
-TWO_PI = 2.0 * math.pi
 
 RTOL = 1e-8
 """Relative tolerance of the Radau integration."""
@@ -339,7 +336,7 @@ def segment_tensions(model: BeadModel, y: np.ndarray, total_m: float) -> tuple[n
 
 def unwrap(theta_prev: float, theta: float) -> float:
     """``theta`` (rad) moved by whole turns to the branch nearest ``theta_prev`` (unchanged when it is nearest)."""
-    return theta + TWO_PI * round((theta_prev - theta) / TWO_PI)
+    return theta + math.tau * round((theta_prev - theta) / math.tau)
 
 
 def crossing_target(theta_prev: float, y: np.ndarray, n: int) -> tuple[float, float]:
