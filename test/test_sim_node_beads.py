@@ -271,3 +271,38 @@ def test_bringup_publishes_draws_flags_and_records_the_beads(procs, domain_id, t
         mine = [msg for _m, msg in r.decoded([qos.BEADS]) if len(msg.poses) == n + 1]
     assert [[(p.position.x, p.position.y, p.position.z) for p in m.poses] for m in mine] == [
         [(p.position.x, p.position.y, p.position.z) for p in m.poses] for m in beads]
+
+
+def test_bringup_with_the_controller_reels_the_beads_tether_as_the_library(procs, domain_id):
+    """bringup --controller robust, tether_model beads: the controller's /tether/reel_rate_cmd pays out and takes
+    up the deployer-side segment over DDS, every joint-state sample the bits of Simulation.run(controller=law)."""
+    from conftest import SCENARIOS
+    from rosutil import Listener, Tail
+    from sensor_msgs.msg import JointState
+
+    from tether_sim.config.scenario import load_scenario
+    from tether_sim.control import make_controller
+    from tether_sim.nodes import qos
+
+    fig4 = str(SCENARIOS / "paper_fig4.yaml")
+    over = {**BEADS, "orbits": 0.05}
+    params = load_scenario(fig4, {**over, "controller": "robust"})
+    lib = Simulation(params).run(controller=make_controller("robust", params))
+    assert np.ptp(lib.length_m) > 10.0  # m: the law does reel
+    lst = Listener(domain_id)
+    got: list = []
+    lst.node.create_subscription(JointState, qos.JOINT_STATES, got.append, qos.STATE_QOS)
+    args = [a for k, v in {**over, "realtime_factor": 0.0, "autostart": "false"}.items() for a in ("-p", f"{k}:={v}")]
+    log = Tail(procs.module("tether_sim.nodes.bringup", "--controller", "robust", "--no-scene", "--no-monitor",
+                            "--exit-when-done", "--ros-args", "--params-file", fig4, *args))
+    try:
+        lst.wait_connected(monitor=False)
+        assert lst.call("/simulator/resume").success
+        lst.wait(lambda: len(got) >= lib.theta.size, 60, f"{lib.theta.size} joint_states samples")
+        lst.hold(0.3)
+    finally:
+        lst.close()
+    assert len(got) == lib.theta.size, log.text()[-2000:]
+    assert np.array_equal([m.position[0] for m in got], lib.theta)
+    assert np.array_equal([m.position[2] for m in got], lib.length_m)
+    assert "no reel-rate command" not in log.text() and "Traceback" not in log.text()
