@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tether_sim.core import beads
+from tether_sim.core import beads, beads_kernels
 from tether_sim.core import tether as tt
 from tether_sim.core.simulation import Simulation
 
@@ -213,3 +213,61 @@ def test_reel_commands_stop_at_the_shortest_deployer_segment() -> None:
     assert stopped[-1] and np.all(stopped[np.argmax(stopped):])
     before = ~stopped
     assert np.all(np.abs(arr[before, 2] - arr[before, 0]) < 2.0 * arr[before, 3])
+
+
+def _jolted(zeta: float) -> tuple[beads.BeadModel, Simulation, np.ndarray]:
+    """0.5 mm Dyneema, N = 20, no drag, hanging straight; bead 10 moved out by 1 cm: segment 10 stretched by 1 cm
+    (2.6 N), segment 11 slack by 1 cm."""
+    lam, ea = tt.DYNEEMA[0.5e-3]
+    sim = Simulation.from_scenario("paper_fig4", orbits=0.01, tether_model="beads", tether_segments=20,
+                                   tether_linear_density_kg_m=lam, tether_axial_stiffness_n=ea,
+                                   tether_damping_ratio=zeta, rho_day_kg_m3=0.0, rho_night_kg_m3=0.0,
+                                   initial_theta_deg=0.0)
+    m = beads.BeadModel.from_sim(sim)
+    y = beads.start_state(m, sim, "straight")
+    y[27] += 0.01
+    return m, sim, y
+
+
+@pytest.mark.parametrize("zeta", [0.05, 0.5])
+def test_a_damped_segment_going_taut_does_not_stop_the_run(zeta: float) -> None:
+    """The jolted tether rings, its segments going slack and taut, and settles (zeta > 0) to the hanging stretch.
+
+    With the Kelvin-Voigt dashpot switched on at e = 0 the tension jumps by c e' there and the run stopped at
+    its first step ("step size too small"); the dashpot engages over DASHPOT_RAMP_STRAIN.
+    """
+    m, sim, y = _jolted(zeta)
+    pa, pb = sim.schedule.intervals()
+    total, carry = sim.length_start_m, beads.Carry.new(20)
+    for k in range(pa.size):
+        y, total, _, _ = beads.advance(m, y, float(pa[k]), float(pb[k]), 0.0, 0.0, 0.0, 0.0, total, carry)
+    e = beads.segment_lengths(y, 20) - m.rest_lengths(total)
+    assert np.ptp(e) < 0.01 * np.mean(e) and 2e-4 < np.mean(e) < 5e-4  # m: settled, taut, T L / EA
+
+
+def test_jacobian_of_the_dashpot_ramp_is_its_derivative() -> None:
+    """The analytic Jacobian blocks against central differences of (B1)-(B2) for a segment inside the dashpot's
+    ramp (e = DASHPOT_RAMP_STRAIN L / 2, stretching) and the others taut, zeta 0.5: within 1e-6 of the largest
+    entry."""
+    m, sim, y = _jolted(0.5)
+    n, rest = 20, m.rest_lengths(sim.length_start_m)
+    seg = y[27:30] - y[24:27]
+    target = rest[9] * (1.0 + 0.5 * beads_kernels.DASHPOT_RAMP_STRAIN)
+    y[27:30] = y[24:27] + seg * target / np.linalg.norm(seg)  # bead 10 put inside segment 10's ramp
+    y[87:90] += 0.5 * seg / np.linalg.norm(seg)  # and moving outward along it
+    args = (n, m.radius_m, 1.0 / m.masses_kg, m.mass_sub_kg / m.masses_kg[-1], rest, 0.0, m.ea_n, m.damping(rest),
+            m.omega_rad_s, 0.0, 0.0, 0.0, *m.wind, False)
+    jac = np.empty((6 * n + 1, 6 * n + 1))
+    beads._jac(y, n, m.radius_m, 1.0 / m.masses_kg, rest, 0.0, m.ea_n, m.damping(rest), m.omega_rad_s, False, jac)
+    num = np.empty_like(jac)
+    hi, lo = np.empty(6 * n + 1), np.empty(6 * n + 1)
+    for i in range(6 * n):
+        step = 1e-6 if i < 3 * n else 1e-4
+        yp, ym = y.copy(), y.copy()
+        yp[i] += step
+        ym[i] -= step
+        beads._rhs(0.0, yp, *args, hi)
+        beads._rhs(0.0, ym, *args, lo)
+        num[:, i] = (hi - lo) / (2.0 * step)
+    rows = slice(3 * n, 6 * n)
+    assert np.max(np.abs(jac[rows, :6 * n] - num[rows, :6 * n])) < 1e-6 * np.max(np.abs(jac[rows, :6 * n]))

@@ -16,10 +16,11 @@ right; its linearisation is the Hill field 3x, 0, -z of the rigid model).
 Segment j (beads j-1 and j, rest length L_j, extension e_j = |r_j - r_{j-1}| - L_j)
 pulls both ends with
 
-    (B2) T_j = max(0, EA e_j / L_j + c_j omega e_j')  if e_j > 0, else 0   (tension only: slack carries none)
+    (B2) T_j = max(0, EA e_j / L_j + c_j omega e_j' r_j)  if e_j > 0, else 0   (tension only: slack carries none)
 
 c_j = 2 zeta sqrt(EA / L_j * mu_j), mu_j the reduced mass of its beads (zeta:
-``tether_damping_ratio``, the damping ratio of the segment's axial mode).
+``tether_damping_ratio``, the damping ratio of the segment's axial mode); r_j = min(1, e_j / (eps L_j)),
+eps = :data:`~tether_sim.core.beads_kernels.DASHPOT_RAMP_STRAIN`, engages the dashpot without a jump.
 Drag: the subsatellite as in the rigid model at its own altitude; segment
 j carries 1/2 rho(h_j) C_Dt d (R omega)^2 |w_n| w_n |r_j - r_{j-1}|, half to
 each end bead, w_n the wind normal to the segment and h_j the altitude of

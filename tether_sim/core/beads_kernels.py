@@ -12,7 +12,13 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["rhs", "jacobian_blocks", "jacobian", "chord", "segment_lengths", "shape"]
+__all__ = ["rhs", "jacobian_blocks", "jacobian", "chord", "segment_lengths", "shape", "DASHPOT_RAMP_STRAIN"]
+
+DASHPOT_RAMP_STRAIN = 1e-6
+"""The dashpot of (B2) engages over the first e / L_j < this of a segment's strain: c e' min(1, e / (this L_j)),
+so a segment going taut meets no jump of its tension (c e' would be one, and Radau would have to straddle it
+with steps of ~1e-12 rad).  The tension differs from the Kelvin-Voigt law's by at most c |e'| there, nowhere
+else; the working strain of a Dyneema tether at 160 km (~7e-6 for 0.5 mm) is beyond it."""
 
 
 @njit(cache=True)
@@ -40,7 +46,7 @@ def rhs(psi: float, y: np.ndarray, n: int, big_r: float, inv_m: np.ndarray, m_su
         if e > 0.0:
             edot = ux * (vx - vx0) + uy * (vy - vy0) + uz * (vz - vz0) - (rest_rate0 if j == 0 else 0.0)
             el = ea * e / rest[j]
-            tension = el + damp[j] * omega * edot
+            tension = el + damp[j] * omega * edot * min(1.0, e / (DASHPOT_RAMP_STRAIN * rest[j]))
             if tension < 0.0:
                 tension = 0.0
             power += (tension - el) * edot
@@ -137,7 +143,10 @@ def jacobian_blocks(y: np.ndarray, n: int, big_r: float, inv_m: np.ndarray, rest
         k = ea / rest[j]
         cw = damp[j] * omega
         edot = u[0] * dv[0] + u[1] * dv[1] + u[2] * dv[2] - (rest_rate0 if j == 0 else 0.0)
-        tension = k * e + cw * edot
+        ramp_len = DASHPOT_RAMP_STRAIN * rest[j]
+        ramp = min(1.0, e / ramp_len)
+        slope = cw * edot / ramp_len if e < ramp_len else 0.0  # d(c e' ramp)/de
+        tension = k * e + cw * edot * ramp
         if tension <= 0.0:
             continue
         # d(edot)/dD = (I - u u^T) dv / d
@@ -146,8 +155,8 @@ def jacobian_blocks(y: np.ndarray, n: int, big_r: float, inv_m: np.ndarray, rest
         for a in range(3):
             for b in range(3):
                 proj = (1.0 if a == b else 0.0) - u[a] * u[b]
-                gd[a, b] = (tension * proj / d + u[a] * (k * u[b] + cw * pdv[b] / d)) / om2
-                gv[a, b] = cw * u[a] * u[b] / om2
+                gd[a, b] = (tension * proj / d + u[a] * ((k + slope) * u[b] + cw * ramp * pdv[b] / d)) / om2
+                gv[a, b] = cw * ramp * u[a] * u[b] / om2
         for a in range(3):
             for b in range(3):
                 kp[j, 1, a, b] -= gd[a, b] * inv_m[j]
