@@ -3,14 +3,15 @@
 Fig. 4 system (msg_configs/paper_fig4.yaml) with a 0.5 mm Dyneema-class tether (tether_sim.core.tether.DYNEEMA)
 as beads, N = 20, ``--orbits`` orbits by the compiled Radau IIA (core/integrators/beads_radau.py), against
 baselines measured in the same run: the rigid tether with the same mass and drag, and scipy's Radau (sparse
-LU, the same equations, a straight start) over ``--scipy-orbits``.  Then the error of that run against a
+LU, the same equations, a straight start) over ``--scipy-orbits``; the straight start without and with
+damping (zeta 0.05) over ``--straight-orbits``.  Then the error of that run against a
 reference (N = 40 at rtol 1e-9, atol 1e-5 m, and N = 20 at the same tolerance to separate the integration
 error from the discretisation), the Jacobi integral (B3) over the whole run without drag (1 mm Dyneema,
 N = 20, target 1e-9 relative), the damping work against the Jacobi loss, and the stiff light limit (beads
 with Hill gravity against the rigid model, 3 orbits, a table in N and EA).
 
-    PYTHONPATH=. python benchmarks/bench_beads.py [--orbits 10] [--scipy-orbits 0.25] [--no-reference]
-        [--reference-segments 40] [--no-limit-table] [--run-only]
+    PYTHONPATH=. python benchmarks/bench_beads.py [--orbits 10] [--scipy-orbits 0.25] [--straight-orbits 1.5]
+        [--no-reference] [--reference-segments 40] [--no-limit-table] [--run-only]
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--orbits", type=float, default=10.0)
     ap.add_argument("--scipy-orbits", type=float, default=0.25)
+    ap.add_argument("--straight-orbits", type=float, default=1.5, help="span of the straight-start runs")
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--reference-segments", type=int, default=40)
     ap.add_argument("--no-limit-table", action="store_true")
@@ -98,12 +100,15 @@ def main() -> None:
     if args.run_only:
         print(f"load average at end: {load()}")
         return
-    try:
-        straight, t_straight = run_beads(sim, start="straight")
-        print(f"  started straight: {t_straight:.2f} s, {straight.steps} steps, first crossing "
-              f"{first_crossing_orbit(straight, sim.psi_start):.5f}  [load {load()}]")
-    except IntegrationError as exc:
-        print(f"  started straight: {exc}")
+    for zeta in (0.0, 0.05):  # a straight start rings; undamped, its segment modes must be resolved (slow)
+        try:
+            straight, t_straight = run_beads(bead_sim(20, args.straight_orbits, tether_damping_ratio=zeta),
+                                             start="straight")
+            print(f"  started straight, zeta {zeta:g}, {args.straight_orbits:g} orbits: {t_straight:.2f} s, "
+                  f"{straight.steps} steps, first crossing {first_crossing_orbit(straight, sim.psi_start):.5f}  "
+                  f"[load {load()}]")
+        except IntegrationError as exc:
+            print(f"  started straight, zeta {zeta:g}: {exc}")
 
     if not args.no_reference:
         ref_tol = {"rtol": 1e-9, "atol_m": 1e-5}

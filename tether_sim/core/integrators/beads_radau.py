@@ -53,6 +53,9 @@ _MIN_FACTOR = rt.MIN_FACTOR
 _MAX_FACTOR = rt.MAX_FACTOR
 _SAFETY = rt.SAFETY
 _EPS = 2.220446049250313e-16
+_STEP_FLOOR = 1e-13
+"""The smallest step relative to |Psi| (~450 rounding units of Psi): a segment of a ringing tether snapping taut
+at m/s needs steps of ~1e-10 rad at Psi ~ 30."""
 _NEWTON_FLOOR = 1e-2
 """Newton corrections (in units of the error tolerance) accepted when the iteration stalls: the rounding of
 an axial force EA e / L, e = |r_j - r_{j-1}| - L of positions ~1 km, puts a floor under the stage accuracy
@@ -442,7 +445,7 @@ def advance_step(y: np.ndarray, t0: float, t1: float, n: int, par: np.ndarray, i
         rejected = False
         h_prop = h
         while True:  # attempts of one step
-            if h < 1e-12 * max(1.0, abs(t)):
+            if h < _STEP_FLOOR * max(1.0, abs(t)):
                 return STATUS_STEP_TOO_SMALL, n_ev
             last = t + h >= t1 - snap
             if last:
