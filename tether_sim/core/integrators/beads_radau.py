@@ -394,6 +394,13 @@ def _emit(t: float, h: float, y: np.ndarray, y_new: np.ndarray, q: np.ndarray, i
     return n_ev
 
 
+@njit(cache=True)
+def _lu_buffers(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The block elimination's pivots, E_j and L_j of one system (see :func:`_factor`)."""
+    return (np.empty((n, 3, 3), dtype=np.complex128), np.empty((n, 3, 3), dtype=np.complex128),
+            np.empty((n, 3, 3), dtype=np.complex128))
+
+
 def new_carry(n: int, h0: float = 1e-4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The carry of a run's first step: (h0, no controller memory, no previous step), y_prev, q_prev."""
     dim = 6 * n + 1
@@ -417,19 +424,10 @@ def advance_step(y: np.ndarray, t0: float, t1: float, n: int, par: np.ndarray, i
     accumulates steps, rejected steps, right-hand sides and factorisations.
     """
     dim = 6 * n + 1
-    y_new = np.empty(dim)
-    f0 = np.empty(dim)
-    fst = np.empty((3, dim))
-    z = np.zeros((3, dim))
-    q = np.zeros((dim, 3))
-    rest = np.empty(n)
-    damp = np.empty(n)
-    kpb = np.empty((n, 3, 3, 3))
-    kvb = np.empty((n, 3, 3, 3))
-    lu_r = (np.empty((n, 3, 3), dtype=np.complex128), np.empty((n, 3, 3), dtype=np.complex128),
-            np.empty((n, 3, 3), dtype=np.complex128))
-    lu_c = (np.empty((n, 3, 3), dtype=np.complex128), np.empty((n, 3, 3), dtype=np.complex128),
-            np.empty((n, 3, 3), dtype=np.complex128))
+    y_new, f0, fst, z, q, rest, damp = np.empty(dim), np.empty(dim), np.empty((3, dim)), np.zeros((3, dim)), \
+        np.zeros((dim, 3)), np.empty(n), np.empty(n)
+    kpb, kvb = np.empty((n, 3, 3, 3)), np.empty((n, 3, 3, 3))
+    lu_r, lu_c = _lu_buffers(n), _lu_buffers(n)
     t = t0
     h = carry[0]
     snap = 1e-12 * max(1.0, abs(t1))
