@@ -1,0 +1,430 @@
+"""Adaptive Taylor integrator of the rigid tether in the orbit plane with its own mass and drag and the drag at
+the subsatellite's altitude (numba, no ROS).
+
+The equations of :mod:`tether_sim.core.integrators.extended` at phi = phi' = 0 with no out-of-plane wind (the
+motion then stays in the plane), the tether terms of :mod:`tether_sim.core.tether`::
+
+    theta'' = -2 g (1 + theta') + cos(theta) [K (A E / l + D sigma cos(theta) F1(X)) - 3 sin(theta)]    (1'')
+    l'      = la + lb l,        T / (m omega^2) = l ((1 + theta')^2 + 3 cos^2(theta) - 1) - lb l' + A E sin(theta)
+
+with K = 1 / k_I = 1 / (1 + mu l / 3) and g = (I'/I) / 2 = l'/l + (mu / 6) l' K (the tether paid out at the
+main body), X = kappa l cos(theta), E = exp(X) (E_s, the subsatellite's density factor), F1(X) =
+int_0^1 u e^{X u} du (the tether drag's moment), A = d0 |wy| wy and D = dt |wy| wy (extended.make_q's q[2],
+q[8], q[3]) and sigma = sign(cos(theta)): the tether's drag C_t |cos theta| cos theta 2 F1 of (1').  At phi = 0
+this is (E1) with |w_n| = |wy| |cos(theta)|; with mu = kappa = dt = 0 it is the paper's Eq. (1).
+
+Series (coefficient k of every row from the rows below k, as in
+:mod:`tether_sim.core.integrators.extended_taylor`): sin/cos of theta; 1/l and 1/k_I as quotients (R l = 1,
+K k_I = 1); E by the exponential's recurrence E' = X' E; F1(X) as the Gauss-Jacobi sum sum_i w_i exp(u_i X)
+(weight u on [0, 1]; NODES nodes chosen per arc from the bound |X| <= kappa l_max, relative error below
+4e-16; none at kappa = 0, where F1 = 1/2 exactly and E = 1): the recurrence of x F1' = e^x - 2 F1 divides by
+X(t_0), which vanishes at every horizontal.  sigma is constant over a step: with tether drag a step ends at
+the first crossing of the horizontal (cos(theta) = 0, the crossing event), so the next step starts with the
+other sign (and theta moved by ulps to the crossing's far side, so the step does not find it again); sigma of
+any other step is the sign of cos(theta) just after its start (cos theta_0 - DEDUP sin theta_0 theta'_0).  At a
+constant length the rows of l, 1/l, K and g are constants (:func:`_series_fixed`).
+
+The step rule, the crossing exclusion and scan and the loops are those of extended_taylor
+(:func:`~tether_sim.core.integrators.extended_taylor.step_h`, ``may_cross``, ``scan_crossings``):
+:func:`run_steps` (the library run) and :func:`sample_at` (the Stepper) take the same steps with the same
+operations in the same order, so the two give the same bits; both report a tension <= 0 at a sample or a step
+end passed (the RK8 steps locate the slack event).  Out-of-plane motion, an out-of-plane wind, a density that
+changes within an arc (a smooth blend, NRLMSIS) and |X| > X_MAX stay on the RK8 steps (:func:`supported`).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from types import ModuleType
+
+import numpy as np
+from numba import njit
+
+from tether_sim.core.integrators import extended_taylor
+from tether_sim.core.integrators.extended import NSTATE, tension_scaled
+from tether_sim.core.integrators.extended_taylor import ORDER, step_h
+from tether_sim.core.integrators.taylor import horizontal_index
+from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, may_cross, poly_reach, scan_crossings
+from tether_sim.core.physics import SNAP
+
+__all__ = ["ORDER", "NROWS", "NST", "X_MAX", "DEDUP", "supported", "kernel_for", "nodes_for", "series",
+           "arc_begin", "sample_at", "run_steps"]
+
+# Gauss-Jacobi nodes u_i and weights w_i of int_0^1 u f(u) du, 3 to 7 nodes (scipy.special.roots_jacobi(n, 0, 1)
+# mapped to [0, 1]); X_LIMITS[n - 3]: the largest |X| where sum w_i exp(u_i X) is within 4e-16 of F1(X)
+_NODES = np.zeros((5, 7))
+_WEIGHTS = np.zeros((5, 7))
+for _i, (_u, _w) in enumerate((
+        ((0.212340538239153, 0.5905331355592653, 0.9114120404872961),
+         (0.06982697990145416, 0.2292411063595863, 0.20093191373895955)),
+        ((0.13975986434378057, 0.41640956763108317, 0.7231569863618762, 0.9428958038854823),
+         (0.031180970950008054, 0.12984754760823247, 0.20346456801027146, 0.135506913431488)),
+        ((0.09853508579882636, 0.3045357266463638, 0.5620251897526138, 0.8019865821263918, 0.9601901429485313),
+         (0.015747914521692236, 0.0739088700726166, 0.14638698708466977, 0.16717463809436955,
+          0.09678159022665181)),
+        ((0.0730543286802589, 0.23076613796994544, 0.44132848122844986, 0.6630153097188457, 0.8519214003315156,
+          0.9706835728402151),
+         (0.008738301813609562, 0.04395516555050898, 0.09866115089065525, 0.14079255378819888,
+          0.13554249723151876, 0.0723103307255086)),
+        ((0.05626256053692219, 0.18024069173689228, 0.3526247171131696, 0.5471536263305554, 0.7342101772154106,
+          0.8853209468390957, 0.9775206135612875),
+         (0.005214362202807406, 0.027408356721873438, 0.06638469646549146, 0.1071250656958736,
+          0.12739089729958833, 0.11050925819087469, 0.05596736342349109)))):
+    _NODES[_i, :len(_u)] = _u
+    _WEIGHTS[_i, :len(_w)] = _w
+_X_LIMITS = np.array([0.025, 0.15, 0.45, 1.0, 1.4])
+X_MAX = float(_X_LIMITS[-1])
+"""Largest |kappa l| the Taylor steps take (l / H: a 35 km tether at H = 25 km); beyond it the RK8 steps."""
+DEDUP = 1e-12
+"""rad of Psi: sigma of a step is the sign of cos(theta) this far after its start (to first order)."""
+
+# rows of the work array: the states (the layout of extended_taylor, PH and V zero), then the series
+TH, W, PH, V, L = 0, 1, 2, 3, 4
+S, C, E, F1, CF, VV, Z, R, K, LK, G, F, RE, M, LC = range(5, 20)
+EU = 20  # the NODES_MAX rows exp(u_i X)
+NODES_MAX = 7
+NROWS = EU + NODES_MAX
+
+# the carried step (st): start Psi, length, last-of-arc, the arc's end and parameters, sigma, starts at a cut,
+# the crossing it starts at
+XA, HH, LAST, B, LA, LB, AA, KAP, DD, MU, SIG, CUT, NN, CT = range(14)
+NST = 14
+
+
+def supported(qs: np.ndarray, y0: np.ndarray, length_max_m: float) -> bool:
+    """True when the run (extended.make_q's rows ``qs``, initial state ``y0``, longest tether ``length_max_m``)
+    is the in-plane rigid tether with a density factor, tether drag or tether mass: phi = phi' = 0, no
+    out-of-plane wind (q[4]), some q[7] (kappa), q[8] (dt) or q[9] (mu), |kappa| l_max <= X_MAX."""
+    return bool(qs.shape[0] > 0 and y0[2] == 0.0 and y0[3] == 0.0 and np.all(qs[:, 4] == 0.0)
+                and np.any(qs[:, 7:10] != 0.0) and np.max(np.abs(qs[:, 7])) * length_max_m <= X_MAX)
+
+
+def kernel_for(qs: np.ndarray, y0: np.ndarray, length_max_m: float) -> ModuleType | None:
+    """The adaptive Taylor kernel whose equations cover the run (extended_taylor for the paper's drag, this one
+    for the in-plane rigid tether with its own terms), or None: the RK8 steps."""
+    if extended_taylor.supported(qs):
+        return extended_taylor
+    return sys.modules[__name__] if supported(qs, y0, length_max_m) else None
+
+
+@njit(cache=True)
+def nodes_for(x_bound: float) -> int:
+    """Gauss nodes of F1 for |X| <= ``x_bound`` (0 when X is 0: F1 = 1/2 exactly); at most NODES_MAX."""
+    if x_bound == 0.0:
+        return 0
+    for i in range(_X_LIMITS.shape[0]):
+        if x_bound <= _X_LIMITS[i]:
+            return i + 3
+    return NODES_MAX
+
+
+@njit(cache=True, inline="always")
+def _exp_rows(x: np.ndarray, k: int, a: float, nn: int, src: int) -> None:
+    """Coefficient k >= 1 of E = exp(a row_src) and of the node rows exp(u_i a row_src), F1 their sum."""
+    acc = 0.0
+    for j in range(1, k + 1):
+        acc += j * x[src, j] * x[E, k - j]
+    x[E, k] = a * acc / k
+    f = 0.0
+    base = nn - 3
+    for i in range(nn):
+        acc = 0.0
+        for j in range(1, k + 1):
+            acc += j * x[src, j] * x[EU + i, k - j]
+        x[EU + i, k] = a * _NODES[base, i] * acc / k
+        f += _WEIGHTS[base, i] * x[EU + i, k]
+    x[F1, k] = f
+
+
+@njit(cache=True, inline="always")
+def _exp_start(x: np.ndarray, x0: float, nn: int) -> None:
+    """Coefficient 0 of E, the node rows and F1 at X = x0 (no nodes: E = 1, F1 = 1/2)."""
+    x[E, 0] = math.exp(x0) if nn > 0 else 1.0
+    f = 0.0 if nn > 0 else 0.5
+    for i in range(nn):
+        x[EU + i, 0] = math.exp(_NODES[nn - 3, i] * x0)
+        f += _WEIGHTS[nn - 3, i] * x[EU + i, 0]
+    x[F1, 0] = f
+
+
+@njit(cache=True, inline="always")
+def _sincos(x: np.ndarray, k: int) -> None:
+    """Coefficient k >= 1 of sin and cos of theta."""
+    a_s = a_c = 0.0
+    for j in range(1, k + 1):
+        jth = j * x[TH, j]
+        a_s += jth * x[C, k - j]
+        a_c += jth * x[S, k - j]
+    x[S, k] = a_s / k
+    x[C, k] = -a_c / k
+
+
+@njit(cache=True, inline="always")
+def _prod(x: np.ndarray, k: int, a: int, b: int) -> float:
+    """Coefficient k of the product of rows a and b."""
+    acc = 0.0
+    for j in range(k + 1):
+        acc += x[a, j] * x[b, k - j]
+    return acc
+
+
+@njit(cache=True)
+def _series_fixed(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
+    """The series of (1'') at a constant length: 1/l, K and a = kappa l are numbers, g = 0."""
+    l0 = y[4]
+    kk = 1.0 / (1.0 + st[MU] * l0 / 3.0)
+    ar = kk * st[AA] / l0
+    dk = kk * st[DD] * st[SIG]
+    a = st[KAP] * l0
+    nn = int(st[NN])
+    for k in range(n + 2):
+        x[L, k] = 0.0
+    x[TH, 0], x[W, 0], x[L, 0] = y[0], y[1], l0
+    x[S, 0], x[C, 0] = math.sin(y[0]), math.cos(y[0])
+    _exp_start(x, a * x[C, 0], nn)
+    for k in range(n):
+        if k > 0:
+            _sincos(x, k)
+            if nn > 0:
+                _exp_rows(x, k, a, nn, C)
+            else:
+                x[E, k] = 0.0
+                x[F1, k] = 0.0
+        x[CF, k] = _prod(x, k, C, F1) if nn > 0 else 0.5 * x[C, k]
+        x[VV, k] = ar * x[E, k] + dk * x[CF, k] - 3.0 * x[S, k]
+        x[Z, k] = _prod(x, k, C, VV)
+        k1 = k + 1.0
+        x[TH, k + 1] = x[W, k] / k1
+        x[W, k + 1] = x[Z, k] / k1
+
+
+@njit(cache=True)
+def _series_reel(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
+    """The series of (1'') with l' = la + lb l: R = 1/l, K = 1/k_I, LK = l' K, G = g, F = g (1 + theta'),
+    LC = l cos(theta) (X / kappa), RE = R E, M = A RE + D sigma CF, then the torque."""
+    la, lb, mu, kap = st[LA], st[LB], st[MU], st[KAP]
+    aa, ds = st[AA], st[DD] * st[SIG]
+    nn = int(st[NN])
+    x[TH, 0], x[W, 0], x[L, 0] = y[0], y[1], y[4]
+    x[S, 0], x[C, 0] = math.sin(y[0]), math.cos(y[0])
+    x[R, 0] = 1.0 / y[4]
+    ki0 = 1.0 + mu * y[4] / 3.0
+    x[K, 0] = 1.0 / ki0
+    x[LC, 0] = y[4] * x[C, 0]  # l cos(theta): X / kappa
+    _exp_start(x, kap * x[LC, 0], nn)
+    for k in range(n):
+        if k > 0:
+            _sincos(x, k)
+            acc_r = acc_k = 0.0
+            for j in range(1, k + 1):
+                acc_r += x[L, j] * x[R, k - j]
+                acc_k += x[L, j] * x[K, k - j]
+            x[R, k] = -acc_r / y[4]
+            x[K, k] = -(mu / 3.0) * acc_k / ki0
+            x[LC, k] = _prod(x, k, L, C)
+            if nn > 0:
+                _exp_rows(x, k, kap, nn, LC)
+            else:
+                x[E, k] = 0.0
+                x[F1, k] = 0.0
+        # LK = l' K, l' = la + lb l
+        x[LK, k] = lb * _prod(x, k, L, K) + la * x[K, k]
+        x[G, k] = la * x[R, k] + (mu / 6.0) * x[LK, k] + (lb if k == 0 else 0.0)
+        acc = 0.0
+        for j in range(k + 1):
+            acc += x[G, j] * (x[W, k - j] + (1.0 if k == j else 0.0))
+        x[F, k] = acc
+        x[RE, k] = _prod(x, k, R, E)
+        x[CF, k] = _prod(x, k, C, F1)
+        x[M, k] = aa * x[RE, k] + ds * x[CF, k]
+        x[VV, k] = _prod(x, k, K, M) - 3.0 * x[S, k]
+        x[Z, k] = _prod(x, k, C, VV)
+        k1 = k + 1.0
+        x[TH, k + 1] = x[W, k] / k1
+        x[W, k + 1] = (x[Z, k] - 2.0 * x[F, k]) / k1
+        x[L, k + 1] = ((la + lb * x[L, 0]) if k == 0 else lb * x[L, k]) / k1
+
+
+@njit(cache=True)
+def series(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
+    """Fill x[TH, W, L, 0..n] (rows PH, V stay 0) with the Taylor coefficients of (1'') from the state ``y``
+    and the carried step's parameters ``st`` (sigma: st[SIG])."""
+    if st[LA] == 0.0 and st[LB] == 0.0:
+        _series_fixed(y, st, n, x)
+    else:
+        _series_reel(y, st, n, x)
+
+
+@njit(cache=True)
+def _eval(x: np.ndarray, n: int, h: float, st: np.ndarray, out: np.ndarray) -> float:
+    """The state at offset ``h`` into ``out`` (phi = phi' = 0) and T / (m omega^2) there (E3 in the plane)."""
+    a0, a1, a4, b0, b1, e = x[TH, n], x[W, n], x[L, n], x[S, n], x[C, n], x[E, n]
+    for k in range(n - 1, -1, -1):
+        a0 = a0 * h + x[TH, k]
+        a1 = a1 * h + x[W, k]
+        a4 = a4 * h + x[L, k]
+        b0 = b0 * h + x[S, k]
+        b1 = b1 * h + x[C, k]
+        e = e * h + x[E, k]
+    out[TH], out[W], out[PH], out[V], out[L] = a0, a1, 0.0, 0.0, a4
+    one = 1.0 + a1
+    la, lb = st[LA], st[LB]
+    return a4 * (one * one + 3.0 * b1 * b1 - 1.0) - lb * (la + lb * a4) + st[AA] * e * b0
+
+
+@njit(cache=True)
+def _far_side(st: np.ndarray, y: np.ndarray) -> None:
+    """theta of a step that starts at the crossing st[CT] moved (by ulps) to the side theta' takes it to, so the
+    step's scan does not find that crossing again; sigma flipped."""
+    st[SIG] = -st[SIG]
+    if y[1] == 0.0:
+        return
+    up = y[1] > 0.0
+    want = horizontal_index(st[CT] + (1e-9 if up else -1e-9))
+    for _ in range(8):
+        if horizontal_index(y[0]) == want:
+            break
+        y[0] = np.nextafter(y[0], math.inf if up else -math.inf)
+
+
+@njit(cache=True)
+def _take(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, x_psi: np.ndarray, x_val: np.ndarray,
+          x_w: np.ndarray, nx: int) -> int:
+    """The step from st[XA] at state ``y``: its series into x, its length (cut at the arc end and, with tether
+    drag, at its first crossing) into st, its crossings appended to x_* from ``nx``; the new crossing count."""
+    n = ORDER
+    xa, b = st[XA], st[B]
+    if st[CUT] != 0.0:  # the step starts at the crossing that ended the last one: on its far side, the other sign
+        _far_side(st, y)
+    else:
+        st[SIG] = 1.0 if math.cos(y[0]) - DEDUP * math.sin(y[0]) * y[1] >= 0.0 else -1.0
+    st[CUT] = 0.0
+    series(y, st, n, x)
+    h = step_h(x, n)
+    last = not xa + h < b - SNAP
+    if last:
+        h = b - xa
+    th1, _, r = poly_reach(x[TH], n, h)
+    if may_cross(y[0], r):
+        k = scan_crossings(x[TH], n, h, y[0], th1, cbuf[0], cbuf[1], cbuf[2])
+        if st[DD] != 0.0 and k > 0:  # |cos theta|: the step ends at its first crossing
+            k = 1
+            if cbuf[0, 0] < h:
+                h = cbuf[0, 0]
+                last = False
+                st[CUT], st[CT] = 1.0, cbuf[1, 0]
+        for e in range(k):
+            if nx < x_psi.shape[0]:
+                x_psi[nx] = xa + cbuf[0, e]
+                x_val[nx] = cbuf[1, e]
+                x_w[nx] = cbuf[2, e]
+            nx += 1
+    st[HH] = h
+    st[LAST] = 1.0 if last else 0.0
+    return nx
+
+
+@njit(cache=True)
+def arc_begin(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, xa: float, b: float, q: np.ndarray,
+              x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray, nx: int) -> int:
+    """Begin the arc from ``xa`` to ``b`` with the parameter row ``q`` (extended.make_q's layout) at state
+    ``y``: the Gauss nodes for the arc's longest tether, its first step (:func:`_take`); the new crossing count."""
+    st[XA], st[B], st[LA], st[LB] = xa, b, q[0], q[1]
+    st[AA] = q[2] * abs(q[3]) * q[3]
+    st[KAP], st[DD], st[MU] = q[7], q[8] * abs(q[3]) * q[3], q[9]
+    span = b - xa
+    l_end = y[4] + q[0] * span if q[1] == 0.0 else y[4] * math.exp(q[1] * span)
+    st[NN] = nodes_for(abs(q[7]) * max(y[4], l_end) * (1.0 + 1e-9))
+    st[CUT] = 0.0
+    return _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
+
+
+@njit(cache=True)
+def sample_at(st: np.ndarray, x: np.ndarray, y: np.ndarray, ye: np.ndarray, cbuf: np.ndarray, psi_s: float,
+              arc_last: bool, x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray,
+              nx: int) -> tuple[float, int, bool]:
+    """The state at the sample ``psi_s`` into ``ye`` from the steps of the arc (extended_taylor.sample_at's
+    contract: (T / (m omega^2) there, crossing count, taut)); the operations of :func:`run_steps`."""
+    n = ORDER
+    taut = True
+    while True:
+        xa, h, last = st[XA], st[HH], st[LAST] != 0.0
+        if last or psi_s <= xa + h:
+            break
+        if not _eval(x, n, h, st, y) > 0.0:
+            taut = False
+        if not math.isfinite(y[0]):
+            for c in range(NSTATE):
+                ye[c] = math.nan
+            return math.nan, nx, taut
+        st[XA] = xa + h
+        nx = _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
+    end = last and arc_last
+    t = _eval(x, n, h if end else psi_s - xa, st, ye)
+    if end:
+        for c in range(NSTATE):
+            y[c] = ye[c]
+    return t, nx, taut and t > 0.0
+
+
+@njit(cache=True)
+def run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, arc_first: np.ndarray,
+              out_y: np.ndarray, out_t: np.ndarray, x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray,
+              stop_on_slack: bool, stop_on_crossing: bool) -> tuple[int, int, int, float]:
+    """extended_taylor.run_steps's contract (arguments, samples, returns) for (1'')."""
+    n = ORDER
+    x = np.zeros((NROWS, n + 2))
+    st = np.zeros(NST)
+    y = y0.copy()
+    ye = np.empty(NSTATE)
+    cbuf = np.empty((3, CROSS_ROOM))
+    for c in range(NSTATE):
+        out_y[0, c] = y[c]
+    out_t[0] = tension_scaled(0.0, y, qs[0])
+    fail = -1 if out_t[0] > 0.0 else 0
+    max_abs = abs(y[0])
+    nx = 0
+    m = psi_a.shape[0]
+    s = 0
+    while s < m:
+        j = s + 1  # the arc: steps s .. j - 1
+        while j < m and not arc_first[j]:
+            j += 1
+        nx = arc_begin(st, x, y, cbuf, psi_a[s], psi_b[j - 1], qs[s], x_psi, x_val, x_w, nx)
+        xa = psi_a[s]
+        while True:
+            h, last = st[HH], st[LAST] != 0.0
+            xe = xa + h
+            while s < j and (last or psi_b[s] <= xe):
+                end = last and s == j - 1
+                t = _eval(x, n, h if end else psi_b[s] - xa, st, ye)
+                if not t > 0.0 and fail < 0:
+                    fail = s
+                    if stop_on_slack:
+                        return s + 1, nx, fail, max_abs
+                for c in range(NSTATE):
+                    out_y[s + 1, c] = ye[c]
+                    if end:
+                        y[c] = ye[c]
+                out_t[s + 1] = t
+                max_abs = max(max_abs, abs(ye[0]))
+                if not math.isfinite(ye[0]):
+                    return s + 2, nx, fail, math.nan
+                s += 1
+                if stop_on_crossing and nx > 0 and x_psi[0] <= psi_b[s - 1]:
+                    return s + 1, nx, fail, max_abs
+            if last:
+                break
+            if not _eval(x, n, h, st, y) > 0.0 and fail < 0:
+                fail = s
+                if stop_on_slack:
+                    return s + 1, nx, fail, max_abs
+            if not math.isfinite(y[0]):
+                for c in range(NSTATE):
+                    out_y[s + 1, c] = y[c]
+                out_t[s + 1] = math.nan
+                return s + 2, nx, fail, math.nan
+            xa = st[XA] = xe
+            nx = _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
+    return m + 1, nx, fail, max_abs
