@@ -17,14 +17,16 @@ Taylor-series kernel of :mod:`tether_sim.core.integrators.taylor`: with a
 two-level density in adaptive steps cut at the switches, the samples taken
 from the steps' polynomials; with a smooth blend one step per interval.  The
 extended model (equations E1-E3 of :mod:`tether_sim.core.integrators.extended`:
-a reel law, out-of-plane motion) with the paper's drag and a two-level density
-takes the adaptive Taylor steps of
-:mod:`tether_sim.core.integrators.extended_taylor` (cut at the switches and the
-length limit, samples from the steps' polynomials) up to the step where the
-tension reaches 0; that step and the rest, and every run beyond the paper's
-drag (an out-of-plane wind, a density gradient along the tether, the tether's
-mass or drag, a smooth blend, a density per step), take the RK8 steps of
-:mod:`tether_sim.core.integrators.extended` (:attr:`Simulation.extended_taylor`).
+a reel law, out-of-plane motion) with a two-level density takes adaptive Taylor
+steps (cut at the switches and the length limit, samples from the steps'
+polynomials) up to the step where the tension reaches 0: those of
+:mod:`tether_sim.core.integrators.extended_taylor` with the paper's drag, those
+of :mod:`tether_sim.core.integrators.rigid_tether_taylor` in the orbit plane
+with the tether's mass, its drag or the density at the subsatellite's altitude;
+that step and the rest, and every other run (out-of-plane motion with those
+tether terms, an out-of-plane wind, a smooth blend, a density per step), take
+the RK8 steps of :mod:`tether_sim.core.integrators.extended`
+(:attr:`Simulation.taylor_kernel`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable, Mapping
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -40,7 +43,7 @@ from tether_sim.config.run_config import RunConfig
 from tether_sim.config.scenario import load_scenario
 from tether_sim.core.density import DensityModel, inverse_scale_height, make_model, run_span
 from tether_sim.core.integrators import extended as dynamics
-from tether_sim.core.integrators import extended_taylor, taylor_run
+from tether_sim.core.integrators import extended_taylor, rigid_tether_taylor, taylor_run
 from tether_sim.core.integrators import taylor as kernels
 from tether_sim.core.physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
 from tether_sim.core.results import Crossing, IntegrationError, SimResult, SlackEvent, State
@@ -345,17 +348,26 @@ class Simulation:
 
     @functools.cached_property
     def extended_taylor(self) -> bool:
-        """True when the extended model's run takes the adaptive Taylor steps of
-        :mod:`tether_sim.core.integrators.extended_taylor` (the paper's drag: no out-of-plane wind, no density
-        gradient along the tether, a massless tether without drag, a rigid tether) with parameters constant on
-        every arc of the schedule (a two-level density); False: the RK8 steps of
-        :mod:`tether_sim.core.integrators.extended`.  The Stepper takes the same steps.  Setting it False on a
-        Simulation (before its run or stepper) takes the RK8 steps (a reference, the benchmark's baseline)."""
+        """True when the extended model's run takes the adaptive Taylor steps of :attr:`taylor_kernel`; False:
+        the RK8 steps of :mod:`tether_sim.core.integrators.extended`.  The Stepper takes the same steps.  Setting
+        it False on a Simulation (before its run or stepper) takes the RK8 steps (a reference, the benchmark's
+        baseline)."""
+        return self.taylor_kernel is not None
+
+    @functools.cached_property
+    def taylor_kernel(self) -> ModuleType | None:
+        """The Taylor kernel of an extended run whose parameters are constant on every arc of the schedule (a
+        two-level density): :mod:`~tether_sim.core.integrators.extended_taylor` (the paper's drag: no
+        out-of-plane wind, no density gradient, a massless tether without drag) or
+        :mod:`~tether_sim.core.integrators.rigid_tether_taylor` (in the plane, with the tether's mass, drag and
+        the density at the subsatellite's altitude); None: RK8 (beads, and every other extended run)."""
         if not self.extended or self.tether.model == "beads" or self.schedule.n_steps == 0:
-            return False
-        _, _, qs, _ = self.extended_schedule()
-        first = self._arc_first_steps()
-        return extended_taylor.supported(qs) and bool(np.all(first[extended_taylor.arc_starts(qs)]))
+            return None
+        _, _, qs, y0 = self.extended_schedule()
+        if not np.all(self._arc_first_steps()[extended_taylor.arc_starts(qs)]):
+            return None
+        longest = max(self.length_start_m, self.length_max_m if self.length_rate_m_s > 0.0 else 0.0)
+        return rigid_tether_taylor.kernel_for(qs, y0, longest)
 
     def _arc_first_steps(self) -> np.ndarray:
         """True at every step that starts an arc of the schedule."""
@@ -377,8 +389,8 @@ class Simulation:
         events: list[tuple[float, int, float, float]] = []
         k = 0  # the RK8 steps start at step k
         if self.extended_taylor:
-            n, nx, fail, max_abs = extended_taylor.run_steps(y0, pa, pb, qs, self._arc_first_steps(), out_y, out_t,
-                                                             x[0], x[2], x[3], True, stop_on_crossing)
+            n, nx, fail, max_abs = self.taylor_kernel.run_steps(y0, pa, pb, qs, self._arc_first_steps(), out_y,
+                                                                out_t, x[0], x[2], x[3], True, stop_on_crossing)
             k = pa.size if fail < 0 else fail
             # the crossings of the samples kept (a failed step is the RK8 steps' to redo)
             stop_at = pa[fail] if fail >= 0 else pb[n - 2] if stop_on_crossing and n >= 2 else math.inf

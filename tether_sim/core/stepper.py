@@ -44,8 +44,11 @@ class Stepper:
     integration tolerance, not to the bit; theta, phi and l those of the chord,
     ``bead_positions_m`` and ``segment_tensions_n`` the shape; no reel
     command); an extended-model step of a run on the Taylor steps
-    (:attr:`Simulation.extended_taylor`, no reel command) the sample of
-    :func:`extended_taylor.sample_at <tether_sim.core.integrators.extended_taylor.sample_at>`
+    (:attr:`Simulation.extended_taylor`, no reel command) the sample of the kernel's ``sample_at``
+    (:attr:`Simulation.taylor_kernel`: :func:`extended_taylor.sample_at
+    <tether_sim.core.integrators.extended_taylor.sample_at>` or :func:`rigid_tether_taylor.sample_at
+    <tether_sim.core.integrators.rigid_tether_taylor.sample_at>`; a state set out of the plane of the latter
+    and the rest of the run: RK8 steps)
     (the adaptive steps of the library run, carried from one call to the next;
     from a step where T <= 0 at a sample or a step end on, RK8 steps, which
     locate the slack event, as in :meth:`Simulation.run`); any other an RK8 step
@@ -75,8 +78,9 @@ class Stepper:
         # the extended model's adaptive Taylor steps (Simulation.extended_taylor): the step covering the next
         # sample and its series, carried from one call to the next, as extended_taylor.run_steps takes them
         self._ext_taylor = sim.extended_taylor
-        self._et_st = np.zeros(extended_taylor.NST)
-        self._et_x = np.zeros((extended_taylor.NROWS, extended_taylor.ORDER + 2))
+        kern = self._kern = sim.taylor_kernel if self._ext_taylor else extended_taylor
+        self._et_st = np.zeros(kern.NST)
+        self._et_x = np.zeros((kern.NROWS, kern.ORDER + 2))
         self._et_y = np.empty(dynamics.NSTATE)
         self._et_ye = np.empty(dynamics.NSTATE)
         self._et_row = np.empty(0)
@@ -232,7 +236,7 @@ class Stepper:
         self.max_abs_theta = float(st[taylor_adaptive.AD_MAX])
 
     def _ext_taylor_advance(self, rho: float, psi_a: float, psi_b: float, la: float, lb: float) -> list[Event] | None:
-        """The sample at ``psi_b`` of :func:`extended_taylor.run_steps`: its very steps and polynomials (an arc
+        """The sample at ``psi_b`` of the Taylor kernel's ``run_steps``: its very steps and polynomials (an arc
         begins at its first step, or again when the step's parameters differ from the arc's, e.g. a density
         from outside).  None when T <= 0 at the sample or a step end passed: the step and the rest of the
         run are RK8 steps (which locate the slack event), as :meth:`Simulation.run` takes them."""
@@ -250,19 +254,21 @@ class Stepper:
         if moved or not self._et_valid or self.steps == first or not np.array_equal(row, self._et_row):
             y = self._et_y
             y[:] = now
-            if (moved or self.steps == 0) and not dynamics.tension_scaled(0.0, y, q) > 0.0:
-                self._et_rk8 = True  # slack where the step starts: the RK8 step's event there
+            # slack where the step starts (the RK8 step's event there), or out of the plane of an in-plane kernel
+            if ((moved or self.steps == 0) and not dynamics.tension_scaled(0.0, y, q) > 0.0) or not (
+                    self._kern is extended_taylor or self.phi == self.phi_prime == 0.0):
+                self._et_rk8 = True
                 self._et_valid = False
                 self._pending = []
                 return None
             pending = [] if moved else pending
-            nx = extended_taylor.arc_begin(st, x, y, cbuf, psi_a, b, q, *xs, 0)
+            nx = self._kern.arc_begin(st, x, y, cbuf, psi_a, b, q, *xs, 0)
             pending += [(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, self.CAPACITY))]
             self._et_row = row
             self._et_valid = True
         arc_last = self.steps == first + n_arc - 1
         ye = self._et_ye
-        t, nx, taut = extended_taylor.sample_at(st, x, self._et_y, ye, cbuf, psi_b, arc_last, *xs, 0)
+        t, nx, taut = self._kern.sample_at(st, x, self._et_y, ye, cbuf, psi_b, arc_last, *xs, 0)
         if not taut:
             self._et_rk8 = True
             self._et_valid = False

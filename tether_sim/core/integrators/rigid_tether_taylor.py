@@ -259,17 +259,25 @@ def series(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
 @njit(cache=True)
 def _eval(x: np.ndarray, n: int, h: float, st: np.ndarray, out: np.ndarray) -> float:
     """The state at offset ``h`` into ``out`` (phi = phi' = 0) and T / (m omega^2) there (E3 in the plane)."""
-    a0, a1, a4, b0, b1, e = x[TH, n], x[W, n], x[L, n], x[S, n], x[C, n], x[E, n]
+    la, lb = st[LA], st[LB]
+    a0, a1, b0, b1 = x[TH, n], x[W, n], x[S, n], x[C, n]
     for k in range(n - 1, -1, -1):
         a0 = a0 * h + x[TH, k]
         a1 = a1 * h + x[W, k]
-        a4 = a4 * h + x[L, k]
         b0 = b0 * h + x[S, k]
         b1 = b1 * h + x[C, k]
-        e = e * h + x[E, k]
+    a4 = x[L, 0]
+    if la != 0.0 or lb != 0.0:
+        a4 = x[L, n]
+        for k in range(n - 1, -1, -1):
+            a4 = a4 * h + x[L, k]
+    e = 1.0
+    if st[NN] != 0.0:
+        e = x[E, n]
+        for k in range(n - 1, -1, -1):
+            e = e * h + x[E, k]
     out[TH], out[W], out[PH], out[V], out[L] = a0, a1, 0.0, 0.0, a4
     one = 1.0 + a1
-    la, lb = st[LA], st[LB]
     return a4 * (one * one + 3.0 * b1 * b1 - 1.0) - lb * (la + lb * a4) + st[AA] * e * b0
 
 
