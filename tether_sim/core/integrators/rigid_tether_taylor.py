@@ -17,7 +17,7 @@ Series (coefficient k of every row from the rows below k, as in
 :mod:`tether_sim.core.integrators.extended_taylor`): sin/cos of theta; 1/l and 1/k_I as quotients (R l = 1,
 K k_I = 1); E by the exponential's recurrence E' = X' E; F1(X) as the Gauss-Jacobi sum sum_i w_i exp(u_i X)
 (weight u on [0, 1]; NODES nodes chosen per arc from the bound |X| <= kappa l_max, relative error below
-4e-16; none at kappa = 0, where F1 = 1/2 exactly and E = 1): the recurrence of x F1' = e^x - 2 F1 divides by
+4e-16; none at kappa = 0, where F1 = 1/2 exactly and E = 1, or without tether drag): the recurrence of x F1' = e^x - 2 F1 divides by
 X(t_0), which vanishes at every horizontal.  sigma is constant over a step: with tether drag a step ends at
 the first crossing of the horizontal (cos(theta) = 0, the crossing event), so the next step starts with the
 other sign (and theta moved by ulps to the crossing's far side, so the step does not find it again); sigma of
@@ -121,26 +121,26 @@ def nodes_for(x_bound: float) -> int:
 
 @njit(cache=True, inline="always")
 def _exp_rows(x: np.ndarray, k: int, a: float, nn: int, src: int) -> None:
-    """Coefficient k >= 1 of E = exp(a row_src) and of the node rows exp(u_i a row_src), F1 their sum."""
+    """Coefficient k >= 1 of E = exp(a row_src) and of the nn node rows exp(u_i a row_src), F1 their sum (no
+    nodes: F1 = 1/2, coefficient 0)."""
     acc = 0.0
     for j in range(1, k + 1):
         acc += j * x[src, j] * x[E, k - j]
     x[E, k] = a * acc / k
     f = 0.0
-    base = nn - 3
     for i in range(nn):
         acc = 0.0
         for j in range(1, k + 1):
             acc += j * x[src, j] * x[EU + i, k - j]
-        x[EU + i, k] = a * _NODES[base, i] * acc / k
-        f += _WEIGHTS[base, i] * x[EU + i, k]
+        x[EU + i, k] = a * _NODES[nn - 3, i] * acc / k
+        f += _WEIGHTS[nn - 3, i] * x[EU + i, k]
     x[F1, k] = f
 
 
 @njit(cache=True, inline="always")
-def _exp_start(x: np.ndarray, x0: float, nn: int) -> None:
-    """Coefficient 0 of E, the node rows and F1 at X = x0 (no nodes: E = 1, F1 = 1/2)."""
-    x[E, 0] = math.exp(x0) if nn > 0 else 1.0
+def _exp_start(x: np.ndarray, x0: float, ke: bool, nn: int) -> None:
+    """Coefficient 0 of E (1 without a density gradient), the node rows and F1 at X = x0 (no nodes: 1/2)."""
+    x[E, 0] = math.exp(x0) if ke else 1.0
     f = 0.0 if nn > 0 else 0.5
     for i in range(nn):
         x[EU + i, 0] = math.exp(_NODES[nn - 3, i] * x0)
@@ -171,32 +171,68 @@ def _prod(x: np.ndarray, k: int, a: int, b: int) -> float:
 
 @njit(cache=True)
 def _series_fixed(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
-    """The series of (1'') at a constant length: 1/l, K and a = kappa l are numbers, g = 0."""
+    """The series of (1'') at a constant length (1/l, K and a = kappa l are numbers, g = 0): VV = K A E / l +
+    K D sigma CF - 3 sin, CF = cos F1, theta'' = cos VV.  The interior sums (j = 1 .. k-1) of every row share
+    one loop, as in taylor.series."""
     l0 = y[4]
     kk = 1.0 / (1.0 + st[MU] * l0 / 3.0)
     ar = kk * st[AA] / l0
     dk = kk * st[DD] * st[SIG]
     a = st[KAP] * l0
     nn = int(st[NN])
-    for k in range(n + 2):
+    ke = a != 0.0
+    base = max(nn - 3, 0)
+    for k in range(1, n + 2):
         x[L, k] = 0.0
     x[TH, 0], x[W, 0], x[L, 0] = y[0], y[1], l0
-    x[S, 0], x[C, 0] = math.sin(y[0]), math.cos(y[0])
-    _exp_start(x, a * x[C, 0], nn)
-    for k in range(n):
-        if k > 0:
-            _sincos(x, k)
-            if nn > 0:
-                _exp_rows(x, k, a, nn, C)
-            else:
-                x[E, k] = 0.0
-                x[F1, k] = 0.0
-        x[CF, k] = _prod(x, k, C, F1) if nn > 0 else 0.5 * x[C, k]
-        x[VV, k] = ar * x[E, k] + dk * x[CF, k] - 3.0 * x[S, k]
-        x[Z, k] = _prod(x, k, C, VV)
+    s0, c0 = math.sin(y[0]), math.cos(y[0])
+    x[S, 0], x[C, 0] = s0, c0
+    _exp_start(x, a * c0, ke, nn)
+    e0, f0 = x[E, 0], x[F1, 0]
+    x[CF, 0] = cf0 = c0 * f0
+    x[VV, 0] = v0 = ar * e0 + dk * cf0 - 3.0 * s0
+    x[Z, 0] = c0 * v0
+    x[TH, 1] = y[1]
+    x[W, 1] = x[Z, 0]
+    acc = np.zeros(NODES_MAX)
+    for k in range(1, n):
+        a_s = a_c = a_z = a_e = a_cf = 0.0
+        for i in range(nn):
+            acc[i] = 0.0
+        for j in range(1, k):
+            i = k - j
+            jt = j * x[TH, j]
+            cj = x[C, j]
+            a_s += jt * x[C, i]
+            a_c += jt * x[S, i]
+            a_z += cj * x[VV, i]
+            if ke:
+                jc = j * cj
+                a_e += jc * x[E, i]
+                if nn > 0:
+                    a_cf += cj * x[F1, i]
+                    for m in range(nn):
+                        acc[m] += jc * x[EU + m, i]
+        kt = k * x[TH, k]
+        sk = x[S, k] = (a_s + kt * c0) / k
+        ck = x[C, k] = -(a_c + kt * s0) / k
+        kc = k * ck
+        ek = x[E, k] = a * (a_e + kc * e0) / k if ke else 0.0
+        if nn > 0:
+            fk = 0.0
+            for m in range(nn):
+                eu = x[EU + m, k] = a * _NODES[base, m] * (acc[m] + kc * x[EU + m, 0]) / k
+                fk += _WEIGHTS[base, m] * eu
+            x[F1, k] = fk
+            cfk = x[CF, k] = a_cf + c0 * fk + ck * f0
+        else:
+            x[F1, k] = 0.0
+            cfk = x[CF, k] = ck * f0
+        vk = x[VV, k] = ar * ek + dk * cfk - 3.0 * sk
+        zk = x[Z, k] = a_z + c0 * vk + ck * v0
         k1 = k + 1.0
         x[TH, k + 1] = x[W, k] / k1
-        x[W, k + 1] = x[Z, k] / k1
+        x[W, k + 1] = zk / k1
 
 
 @njit(cache=True)
@@ -212,7 +248,7 @@ def _series_reel(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
     ki0 = 1.0 + mu * y[4] / 3.0
     x[K, 0] = 1.0 / ki0
     x[LC, 0] = y[4] * x[C, 0]  # l cos(theta): X / kappa
-    _exp_start(x, kap * x[LC, 0], nn)
+    _exp_start(x, kap * x[LC, 0], kap != 0.0, nn)
     for k in range(n):
         if k > 0:
             _sincos(x, k)
@@ -223,7 +259,7 @@ def _series_reel(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
             x[R, k] = -acc_r / y[4]
             x[K, k] = -(mu / 3.0) * acc_k / ki0
             x[LC, k] = _prod(x, k, L, C)
-            if nn > 0:
+            if kap != 0.0:
                 _exp_rows(x, k, kap, nn, LC)
             else:
                 x[E, k] = 0.0
@@ -256,23 +292,24 @@ def series(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
         _series_reel(y, st, n, x)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into the sample loops
 def _eval(x: np.ndarray, n: int, h: float, st: np.ndarray, out: np.ndarray) -> float:
     """The state at offset ``h`` into ``out`` (phi = phi' = 0) and T / (m omega^2) there (E3 in the plane)."""
     la, lb = st[LA], st[LB]
-    a0, a1, b0, b1 = x[TH, n], x[W, n], x[S, n], x[C, n]
+    r0, r1, r2, r3 = x[TH], x[W], x[S], x[C]  # row views: the 2-d index costs a third of the loop
+    a0, a1, b0, b1 = r0[n], r1[n], r2[n], r3[n]
     for k in range(n - 1, -1, -1):
-        a0 = a0 * h + x[TH, k]
-        a1 = a1 * h + x[W, k]
-        b0 = b0 * h + x[S, k]
-        b1 = b1 * h + x[C, k]
+        a0 = a0 * h + r0[k]
+        a1 = a1 * h + r1[k]
+        b0 = b0 * h + r2[k]
+        b1 = b1 * h + r3[k]
     a4 = x[L, 0]
     if la != 0.0 or lb != 0.0:
         a4 = x[L, n]
         for k in range(n - 1, -1, -1):
             a4 = a4 * h + x[L, k]
     e = 1.0
-    if st[NN] != 0.0:
+    if st[KAP] != 0.0:
         e = x[E, n]
         for k in range(n - 1, -1, -1):
             e = e * h + x[E, k]
@@ -343,7 +380,7 @@ def arc_begin(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, xa
     st[KAP], st[DD], st[MU] = q[7], q[8] * abs(q[3]) * q[3], q[9]
     span = b - xa
     l_end = y[4] + q[0] * span if q[1] == 0.0 else y[4] * math.exp(q[1] * span)
-    st[NN] = nodes_for(abs(q[7]) * max(y[4], l_end) * (1.0 + 1e-9))
+    st[NN] = nodes_for(abs(q[7]) * max(y[4], l_end) * (1.0 + 1e-9)) if q[8] != 0.0 else 0
     st[CUT] = 0.0
     return _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
 
