@@ -6,7 +6,14 @@ free-molecular cylinder), with the drag at the main body and at each body's own 
 ballistic parameter of (10'); run times against the paper's rigid run; the beads model (core/beads.py) and
 its error against a finer reference.  Prints a table and writes docs/img/tether.png.
 
+The speed table (``--speed``; ``--speed-only`` skips the rest) times Simulation.run of paper_fig4 over its orbits
+for the paper's rigid massless tether, 0.5 and 1 mm Dyneema (mass and drag), drag at the subsatellite's altitude
+and both, each on the Taylor steps the library takes (core/integrators/rigid_tether_taylor.py) and on the RK8
+steps (``Simulation.extended_taylor = False``), all in one interleaved loop, with the ratios to the paper's run
+(goal: <= 1.5x) and the load average before and after.
+
     PYTHONPATH=. python benchmarks/bench_tether.py [--beads-orbits 3] [--no-beads] [--limit-table]
+    PYTHONPATH=. python benchmarks/bench_tether.py --speed-only [--repeat 40]
 """
 
 from __future__ import annotations
@@ -52,13 +59,66 @@ def resonant_ballistic(sim: Simulation, rho: float) -> float:
     return 2.0 * c / (rho * r * r)
 
 
+SPEED_GOAL = 1.5
+"""Rigid tether with mass and drag: within 1.5x of the paper's rigid run (Simulation.run, the same orbits)."""
+
+
+def speed_table(orbits: float, repeat: int) -> None:
+    """The interleaved timing of the module docstring: median of ``repeat`` rounds per run."""
+    cases: list[tuple[str, dict[str, Any]]] = [("paper (rigid, massless)", {})]
+    for d in (0.5e-3, 1.0e-3):
+        cases.append((f"{d * 1e3:g} mm Dyneema", dyneema(d)))
+    cases.append(("drag at subsatellite altitude", {"drag_altitude": "subsatellite"}))
+    for d in (0.5e-3, 1.0e-3):
+        cases.append((f"{d * 1e3:g} mm Dyneema, drag at subsatellite", {**dyneema(d), "drag_altitude": "subsatellite"}))
+    sims: dict[str, Simulation] = {}
+    for name, kw in cases:
+        sims[name] = Simulation.from_scenario("paper_fig4", orbits=orbits, **kw)
+        if kw:
+            rk8 = sims[name + " [RK8]"] = Simulation.from_scenario("paper_fig4", orbits=orbits, **kw)
+            rk8.extended_taylor = False
+    for sim in sims.values():
+        sim.run()  # compile / warm
+    times: dict[str, list[float]] = {k: [] for k in sims}
+    load0 = Path("/proc/loadavg").read_text().split()[:3]
+    for _ in range(repeat):
+        for k, sim in sims.items():
+            t0 = time.perf_counter()
+            sim.run()
+            times[k].append(time.perf_counter() - t0)
+    load1 = Path("/proc/loadavg").read_text().split()[:3]
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    base = med[cases[0][0]]
+    print(f"speed: Simulation.run of paper_fig4, {orbits:g} orbits, median of {repeat} interleaved rounds, "
+          f"load {load0} -> {load1}")
+    print(f"{'run':44s} {'kernel':>20s} {'ms':>8s} {'x paper':>8s} {'RK8 ms':>8s} {'x paper':>8s}")
+    for name, kw in cases:
+        kern = sims[name].taylor_kernel
+        kname = "paper Taylor" if not kw else kern.__name__.rsplit(".", 1)[-1] if kern else "RK8"
+        line = f"{name:44s} {kname:>20s} {med[name] * 1e3:8.3f} {med[name] / base:8.2f}"
+        if kw:
+            r = med[name + " [RK8]"]
+            line += f" {r * 1e3:8.3f} {r / base:8.2f}"
+        print(line)
+    worst = max(med[n] for n, kw in cases if kw) / base
+    print(f"worst tether run / paper run = {worst:.2f}x (goal <= {SPEED_GOAL:g}x: "
+          f"{'met' if worst <= SPEED_GOAL else 'NOT met'})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--orbits", type=float, default=10.0)
     ap.add_argument("--beads-orbits", type=float, default=3.0)
     ap.add_argument("--no-beads", action="store_true")
     ap.add_argument("--limit-table", action="store_true", help="beads vs rigid in the stiff light limit")
+    ap.add_argument("--speed", action="store_true", help="also the interleaved speed table")
+    ap.add_argument("--speed-only", action="store_true", help="only the interleaved speed table")
+    ap.add_argument("--repeat", type=int, default=40, help="rounds of the speed table")
     args = ap.parse_args()
+    if args.speed or args.speed_only:
+        speed_table(args.orbits, args.repeat)
+        if args.speed_only:
+            return
     print(f"load average: {Path('/proc/loadavg').read_text().split()[:3]}")
     cases: list[tuple[str, dict[str, Any]]] = [("paper (rigid, massless)", {})]
     cases.append(("paper, drag at subsatellite altitude", {"drag_altitude": "subsatellite"}))

@@ -389,8 +389,9 @@ class Simulation:
         events: list[tuple[float, int, float, float]] = []
         k = 0  # the RK8 steps start at step k
         if self.extended_taylor:
-            n, nx, fail, max_abs = self.taylor_kernel.run_steps(y0, pa, pb, qs, self._arc_first_steps(), out_y,
-                                                                out_t, x[0], x[2], x[3], True, stop_on_crossing)
+            kern = self.taylor_kernel or extended_taylor
+            n, nx, fail, max_abs = kern.run_steps(y0, pa, pb, qs, self._arc_first_steps(), out_y, out_t, x[0], x[2],
+                                                  x[3], True, stop_on_crossing)
             k = pa.size if fail < 0 else fail
             # the crossings of the samples kept (a failed step is the RK8 steps' to redo)
             stop_at = pa[fail] if fail >= 0 else pb[n - 2] if stop_on_crossing and n >= 2 else math.inf

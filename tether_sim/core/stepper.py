@@ -78,7 +78,7 @@ class Stepper:
         # the extended model's adaptive Taylor steps (Simulation.extended_taylor): the step covering the next
         # sample and its series, carried from one call to the next, as extended_taylor.run_steps takes them
         self._ext_taylor = sim.extended_taylor
-        kern = self._kern = sim.taylor_kernel if self._ext_taylor else extended_taylor
+        kern = self._kern = (sim.taylor_kernel if self._ext_taylor else None) or extended_taylor
         self._et_st = np.zeros(kern.NST)
         self._et_x = np.zeros((kern.NROWS, kern.ORDER + 2))
         self._et_y = np.empty(dynamics.NSTATE)

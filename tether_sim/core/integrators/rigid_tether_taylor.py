@@ -16,20 +16,22 @@ this is (E1) with |w_n| = |wy| |cos(theta)|; with mu = kappa = dt = 0 it is the 
 Series (coefficient k of every row from the rows below k, as in
 :mod:`tether_sim.core.integrators.extended_taylor`): sin/cos of theta; 1/l and 1/k_I as quotients (R l = 1,
 K k_I = 1); E by the exponential's recurrence E' = X' E; F1(X) as the Gauss-Jacobi sum sum_i w_i exp(u_i X)
-(weight u on [0, 1]; NODES nodes chosen per arc from the bound |X| <= kappa l_max, relative error below
-4e-16; none at kappa = 0, where F1 = 1/2 exactly and E = 1, or without tether drag): the recurrence of x F1' = e^x - 2 F1 divides by
-X(t_0), which vanishes at every horizontal.  sigma is constant over a step: with tether drag a step ends at
-the first crossing of the horizontal (cos(theta) = 0, the crossing event), so the next step starts with the
-other sign (and theta moved by ulps to the crossing's far side, so the step does not find it again); sigma of
-any other step is the sign of cos(theta) just after its start (cos theta_0 - DEDUP sin theta_0 theta'_0).  At a
-constant length the rows of l, 1/l, K and g are constants (:func:`_series_fixed`).
+(weight u on [0, 1]; 3 to NODES_MAX nodes chosen per arc from the bound |X| <= kappa l_max, relative error
+below 4e-16; none at kappa = 0, where F1 = 1/2 exactly and E = 1, or without tether drag): the recurrence of
+x F1' = e^x - 2 F1 divides by X(t_0), which vanishes at every horizontal.  sigma is constant over a step:
+with tether drag a step ends at the first crossing of the horizontal (cos(theta) = 0, the crossing event), so
+the next step starts with the other sign (and theta moved by ulps to the crossing's far side, so the step does
+not find it again); sigma of any other step is the sign of cos(theta) just after its start (cos theta_0 -
+DEDUP sin theta_0 theta'_0).  At a constant length the rows of l, 1/l, K and g are constants
+(:func:`_series_fixed`).
 
 The step rule, the crossing exclusion and scan and the loops are those of extended_taylor
 (:func:`~tether_sim.core.integrators.extended_taylor.step_h`, ``may_cross``, ``scan_crossings``):
 :func:`run_steps` (the library run) and :func:`sample_at` (the Stepper) take the same steps with the same
 operations in the same order, so the two give the same bits; both report a tension <= 0 at a sample or a step
 end passed (the RK8 steps locate the slack event).  Out-of-plane motion, an out-of-plane wind, a density that
-changes within an arc (a smooth blend, NRLMSIS) and |X| > X_MAX stay on the RK8 steps (:func:`supported`).
+changes within an arc (a smooth blend, NRLMSIS along the track) and |X| > X_MAX stay on the RK8 steps
+(:func:`supported`; NRLMSIS's day and night densities are constant on the arcs and take these steps).
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ from numba import njit
 
 from tether_sim.core.integrators import extended_taylor
 from tether_sim.core.integrators.extended import NSTATE, tension_scaled
-from tether_sim.core.integrators.extended_taylor import ORDER, step_h
+from tether_sim.core.integrators.extended_taylor import ORDER, _put, step_h
 from tether_sim.core.integrators.taylor import horizontal_index
 from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, may_cross, poly_reach, scan_crossings
 from tether_sim.core.physics import SNAP
@@ -448,11 +450,7 @@ def run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarr
                     fail = s
                     if stop_on_slack:
                         return s + 1, nx, fail, max_abs
-                for c in range(NSTATE):
-                    out_y[s + 1, c] = ye[c]
-                    if end:
-                        y[c] = ye[c]
-                out_t[s + 1] = t
+                _put(out_y, out_t, s + 1, ye, t, y, end)
                 max_abs = max(max_abs, abs(ye[0]))
                 if not math.isfinite(ye[0]):
                     return s + 2, nx, fail, math.nan
@@ -466,9 +464,7 @@ def run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarr
                 if stop_on_slack:
                     return s + 1, nx, fail, max_abs
             if not math.isfinite(y[0]):
-                for c in range(NSTATE):
-                    out_y[s + 1, c] = y[c]
-                out_t[s + 1] = math.nan
+                _put(out_y, out_t, s + 1, y, math.nan, y, False)
                 return s + 2, nx, fail, math.nan
             xa = st[XA] = xe
             nx = _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
