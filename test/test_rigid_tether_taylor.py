@@ -120,13 +120,14 @@ def test_against_scipy_rk8_and_the_stepper(name: str) -> None:
     assert xr.size == x.size and (x.size == 0 or np.max(np.abs(xr - x)) < 1e-7)
 
 
-def test_gauss_sum_of_f1_and_its_nodes() -> None:
-    """sum w_i exp(u_i X) within 1e-15 of tether.moment's F1(X) (both rounded; the sum is within 4e-16 of
-    the exact F1) up to each node count's bound (nodes_for), X of both signs."""
+def test_gauss_radau_sum_of_f1_and_its_nodes() -> None:
+    """sum w_i exp(u_i X) (the last node u = 1) within 1e-15 of tether.moment's F1(X) (both rounded; the sum is
+    within 4e-16 of the exact F1) up to each node count's bound (nodes_for), X of both signs."""
     for x in np.concatenate([np.linspace(-rtt.X_MAX, rtt.X_MAX, 56), [1e-9, -1e-9]]):
         nn = rtt.nodes_for(abs(float(x)))
         assert 3 <= nn <= rtt.NODES_MAX
-        u, w = rtt._NODES[nn - 3, :nn], rtt._WEIGHTS[nn - 3, :nn]
+        u = np.append(rtt._NODES[nn - 3, :nn - 1], 1.0)
+        w = np.append(rtt._WEIGHTS[nn - 3, :nn - 1], rtt._W_END[nn - 3])
         exact = tt.moment(1, float(x))
         assert abs(float(np.sum(w * np.exp(u * x))) - exact) < 1e-15 * exact, x
     assert rtt.nodes_for(0.0) == 0
@@ -135,7 +136,7 @@ def test_gauss_sum_of_f1_and_its_nodes() -> None:
 def test_dispatch_of_the_kernels() -> None:
     """In the plane with a tether term and densities constant on the arcs (two-level, NRLMSIS day and night):
     this kernel; the paper's drag: extended_taylor; out of the plane, a smooth blend, NRLMSIS along the track
-    (a density per step), a 36-40 km tether at H = 25 km (|X| > X_MAX): RK8; the defaults: the paper's Taylor
+    (a density per step), a 36-40 km tether at H = 22 km (|X| > X_MAX): RK8; the defaults: the paper's Taylor
     kernel, not the extended model."""
     assert not Simulation.from_scenario("paper_fig4").extended
     assert Simulation.from_scenario("deploy_160km", orbits=0.2).taylor_kernel is extended_taylor

@@ -15,9 +15,10 @@ this is (E1) with |w_n| = |wy| |cos(theta)|; with mu = kappa = dt = 0 it is the 
 
 Series (coefficient k of every row from the rows below k, as in
 :mod:`tether_sim.core.integrators.extended_taylor`): sin/cos of theta; 1/l and 1/k_I as quotients (R l = 1,
-K k_I = 1); E by the exponential's recurrence E' = X' E; F1(X) as the Gauss-Jacobi sum sum_i w_i exp(u_i X)
-(weight u on [0, 1]; 3 to NODES_MAX nodes chosen per arc from the bound |X| <= kappa l_max, relative error
-below 4e-16; none at kappa = 0, where F1 = 1/2 exactly and E = 1, or without tether drag): the recurrence of
+K k_I = 1); E by the exponential's recurrence E' = X' E; F1(X) as the Gauss-Radau sum sum_i w_i exp(u_i X)
+(weight u on [0, 1], the node u = 1 being E itself; 3 to NODES_MAX nodes chosen per arc from the bound
+|X| <= kappa l_max, relative error below 4e-16; none at kappa = 0, where F1 = 1/2 exactly and E = 1, or
+without tether drag): the recurrence of
 x F1' = e^x - 2 F1 divides by X(t_0), which vanishes at every horizontal.  sigma is constant over a step:
 with tether drag a step ends at the first crossing of the horizontal (cos(theta) = 0, the crossing event), so
 the next step starts with the other sign (and theta moved by ulps to the crossing's far side, so the step does
@@ -53,38 +54,39 @@ from tether_sim.core.physics import SNAP
 __all__ = ["ORDER", "NROWS", "NST", "X_MAX", "DEDUP", "supported", "kernel_for", "nodes_for", "series",
            "arc_begin", "sample_at", "run_steps"]
 
-# Gauss-Jacobi nodes u_i and weights w_i of int_0^1 u f(u) du, 3 to 7 nodes (scipy.special.roots_jacobi(n, 0, 1)
-# mapped to [0, 1]); X_LIMITS[n - 3]: the largest |X| where sum w_i exp(u_i X) is within 4e-16 of F1(X)
-_NODES = np.zeros((5, 7))
-_WEIGHTS = np.zeros((5, 7))
+# Gauss-Radau nodes of int_0^1 u f(u) du with the node u = 1 fixed (its row is E itself): n = 3 .. 7 nodes, the
+# n - 1 free ones (roots of the Jacobi polynomial P_{n-1}^{(1,1)} mapped to [0, 1]) with their weights, and the
+# weight of u = 1 (exact for polynomials of degree 2n - 2); _X_LIMITS[n - 3]: the largest |X| where
+# sum w_i exp(u_i X) is within 4e-16 of F1(X) (measured against the exact series)
+_NODES = np.zeros((5, 6))
+_WEIGHTS = np.zeros((5, 6))
+_W_END = np.array([0.08333333333333337, 0.05000000000000002, 0.03333333333333333, 0.023809523809523763,
+                   0.01785714285714289])
 for _i, (_u, _w) in enumerate((
-        ((0.212340538239153, 0.5905331355592653, 0.9114120404872961),
-         (0.06982697990145416, 0.2292411063595863, 0.20093191373895955)),
-        ((0.13975986434378057, 0.41640956763108317, 0.7231569863618762, 0.9428958038854823),
-         (0.031180970950008054, 0.12984754760823247, 0.20346456801027146, 0.135506913431488)),
-        ((0.09853508579882636, 0.3045357266463638, 0.5620251897526138, 0.8019865821263918, 0.9601901429485313),
-         (0.015747914521692236, 0.0739088700726166, 0.14638698708466977, 0.16717463809436955,
-          0.09678159022665181)),
-        ((0.0730543286802589, 0.23076613796994544, 0.44132848122844986, 0.6630153097188457, 0.8519214003315156,
-          0.9706835728402151),
-         (0.008738301813609562, 0.04395516555050898, 0.09866115089065525, 0.14079255378819888,
-          0.13554249723151876, 0.0723103307255086)),
-        ((0.05626256053692219, 0.18024069173689228, 0.3526247171131696, 0.5471536263305554, 0.7342101772154106,
-          0.8853209468390957, 0.9775206135612875),
-         (0.005214362202807406, 0.027408356721873438, 0.06638469646549146, 0.1071250656958736,
-          0.12739089729958833, 0.11050925819087469, 0.05596736342349109)))):
+        ((0.27639320225002106, 0.7236067977499789), (0.1151638342708421, 0.30150283239582454)),
+        ((0.17267316464601146, 0.5, 0.8273268353539885), (0.0470054725980809, 0.17777777777777776,
+                                                         0.22521674962414134)),
+        ((0.11747233803526769, 0.3573842417596775, 0.6426157582403225, 0.8825276619647323),
+         (0.02223016900205193, 0.09914882018041624, 0.17828036833732686, 0.16700730914687165)),
+        ((0.08488805186071646, 0.2655756032646429, 0.5, 0.7344243967353571, 0.9151119481392835),
+         (0.011749611932412881, 0.05733052003576627, 0.12190476190476185, 0.15854217056916514,
+          0.1266634117483701)),
+        ((0.06412992574519671, 0.2041499092834288, 0.3953503910487606, 0.6046496089512394, 0.7958500907165712,
+          0.9358700742548033),
+         (0.006756223220456048, 0.0348200833625132, 0.08153287287990951, 0.12469652444944244, 0.135741262879239,
+          0.0985958903512969)))):
     _NODES[_i, :len(_u)] = _u
     _WEIGHTS[_i, :len(_w)] = _w
-_X_LIMITS = np.array([0.025, 0.15, 0.45, 1.0, 1.4])
+_X_LIMITS = np.array([0.007, 0.075, 0.3, 0.7, 1.3])
 X_MAX = float(_X_LIMITS[-1])
-"""Largest |kappa l| the Taylor steps take (l / H: a 35 km tether at H = 25 km); beyond it the RK8 steps."""
+"""Largest |kappa l| the Taylor steps take (l / H: a 28 km tether at H = 22 km); beyond it the RK8 steps."""
 DEDUP = 1e-12
 """rad of Psi: sigma of a step is the sign of cos(theta) this far after its start (to first order)."""
 
 # rows of the work array: the states (the layout of extended_taylor, PH and V zero), then the series
 TH, W, PH, V, L = 0, 1, 2, 3, 4
 S, C, E, F1, CF, VV, Z, R, K, LK, G, F, RE, M, LC = range(5, 20)
-EU = 20  # the NODES_MAX rows exp(u_i X)
+EU = 20  # the NODES_MAX - 1 rows exp(u_i X) of the free nodes
 NODES_MAX = 7
 NROWS = EU + NODES_MAX
 
@@ -112,7 +114,7 @@ def kernel_for(qs: np.ndarray, y0: np.ndarray, length_max_m: float) -> ModuleTyp
 
 @njit(cache=True)
 def nodes_for(x_bound: float) -> int:
-    """Gauss nodes of F1 for |X| <= ``x_bound`` (0 when X is 0: F1 = 1/2 exactly); at most NODES_MAX."""
+    """Gauss-Radau nodes of F1 for |X| <= ``x_bound`` (0 when X is 0: F1 = 1/2 exactly); at most NODES_MAX."""
     if x_bound == 0.0:
         return 0
     for i in range(_X_LIMITS.shape[0]):
@@ -123,14 +125,17 @@ def nodes_for(x_bound: float) -> int:
 
 @njit(cache=True, inline="always")
 def _exp_rows(x: np.ndarray, k: int, a: float, nn: int, src: int) -> None:
-    """Coefficient k >= 1 of E = exp(a row_src) and of the nn node rows exp(u_i a row_src), F1 their sum (no
-    nodes: F1 = 1/2, coefficient 0)."""
+    """Coefficient k >= 1 of E = exp(a row_src) and of the nn - 1 free node rows exp(u_i a row_src), F1 the
+    weighted sum with E (no nodes: F1 = 1/2, coefficient 0)."""
     acc = 0.0
     for j in range(1, k + 1):
         acc += j * x[src, j] * x[E, k - j]
     x[E, k] = a * acc / k
-    f = 0.0
-    for i in range(nn):
+    if nn == 0:
+        x[F1, k] = 0.0
+        return
+    f = _W_END[nn - 3] * x[E, k]
+    for i in range(nn - 1):
         acc = 0.0
         for j in range(1, k + 1):
             acc += j * x[src, j] * x[EU + i, k - j]
@@ -143,8 +148,8 @@ def _exp_rows(x: np.ndarray, k: int, a: float, nn: int, src: int) -> None:
 def _exp_start(x: np.ndarray, x0: float, ke: bool, nn: int) -> None:
     """Coefficient 0 of E (1 without a density gradient), the node rows and F1 at X = x0 (no nodes: 1/2)."""
     x[E, 0] = math.exp(x0) if ke else 1.0
-    f = 0.0 if nn > 0 else 0.5
-    for i in range(nn):
+    f = _W_END[nn - 3] * x[E, 0] if nn > 0 else 0.5
+    for i in range(nn - 1):
         x[EU + i, 0] = math.exp(_NODES[nn - 3, i] * x0)
         f += _WEIGHTS[nn - 3, i] * x[EU + i, 0]
     x[F1, 0] = f
@@ -199,7 +204,7 @@ def _series_fixed(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
     acc = np.zeros(NODES_MAX)
     for k in range(1, n):
         a_s = a_c = a_z = a_e = a_cf = 0.0
-        for i in range(nn):
+        for i in range(nn - 1):
             acc[i] = 0.0
         for j in range(1, k):
             i = k - j
@@ -213,7 +218,7 @@ def _series_fixed(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
                 a_e += jc * x[E, i]
                 if nn > 0:
                     a_cf += cj * x[F1, i]
-                    for m in range(nn):
+                    for m in range(nn - 1):
                         acc[m] += jc * x[EU + m, i]
         kt = k * x[TH, k]
         sk = x[S, k] = (a_s + kt * c0) / k
@@ -221,8 +226,8 @@ def _series_fixed(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
         kc = k * ck
         ek = x[E, k] = a * (a_e + kc * e0) / k if ke else 0.0
         if nn > 0:
-            fk = 0.0
-            for m in range(nn):
+            fk = _W_END[base] * ek
+            for m in range(nn - 1):
                 eu = x[EU + m, k] = a * _NODES[base, m] * (acc[m] + kc * x[EU + m, 0]) / k
                 fk += _WEIGHTS[base, m] * eu
             x[F1, k] = fk
@@ -376,7 +381,8 @@ def _take(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, x_psi:
 def arc_begin(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, xa: float, b: float, q: np.ndarray,
               x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray, nx: int) -> int:
     """Begin the arc from ``xa`` to ``b`` with the parameter row ``q`` (extended.make_q's layout) at state
-    ``y``: the Gauss nodes for the arc's longest tether, its first step (:func:`_take`); the new crossing count."""
+    ``y``: the Gauss-Radau nodes for the arc's longest tether, its first step (:func:`_take`); the new crossing
+    count."""
     st[XA], st[B], st[LA], st[LB] = xa, b, q[0], q[1]
     st[AA] = q[2] * abs(q[3]) * q[3]
     st[KAP], st[DD], st[MU] = q[7], q[8] * abs(q[3]) * q[3], q[9]
