@@ -180,7 +180,7 @@ def _prod(x: np.ndarray, k: int, a: int, b: int) -> float:
 def _series_fixed(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
     """The series of (1'') at a constant length (1/l, K and a = kappa l are numbers, g = 0): VV = K A E / l +
     K D sigma CF - 3 sin, CF = cos F1, theta'' = cos VV.  The interior sums (j = 1 .. k-1) of every row share
-    one loop, as in taylor.series."""
+    one loop, as in taylor.series (:func:`_fixed_plain` without a density gradient, :func:`_fixed_dense`)."""
     l0 = y[4]
     kk = 1.0 / (1.0 + st[MU] * l0 / 3.0)
     ar = kk * st[AA] / l0
@@ -188,19 +188,52 @@ def _series_fixed(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
     a = st[KAP] * l0
     nn = int(st[NN])
     ke = a != 0.0
-    base = max(nn - 3, 0)
+    lr = x[L]
     for k in range(1, n + 2):
-        x[L, k] = 0.0
-    x[TH, 0], x[W, 0], x[L, 0] = y[0], y[1], l0
+        lr[k] = 0.0
+    x[TH, 0], x[W, 0], lr[0] = y[0], y[1], l0
     s0, c0 = math.sin(y[0]), math.cos(y[0])
     x[S, 0], x[C, 0] = s0, c0
     _exp_start(x, a * c0, ke, nn)
-    e0, f0 = x[E, 0], x[F1, 0]
-    x[CF, 0] = cf0 = c0 * f0
-    x[VV, 0] = v0 = ar * e0 + dk * cf0 - 3.0 * s0
-    x[Z, 0] = c0 * v0
+    x[CF, 0] = cf0 = c0 * x[F1, 0]
+    x[VV, 0] = v0 = ar * x[E, 0] + dk * cf0 - 3.0 * s0
     x[TH, 1] = y[1]
-    x[W, 1] = x[Z, 0]
+    x[W, 1] = c0 * v0
+    if ke:
+        _fixed_dense(x, n, ar, dk, a, nn)
+    else:
+        _fixed_plain(x, n, 0.5 * dk)
+
+
+@njit(cache=True, inline="always")
+def _fixed_plain(x: np.ndarray, n: int, hd: float) -> None:
+    """Coefficients 1 .. n-1 of sin, cos, VV = ar + hd cos - 3 sin (hd = K D sigma / 2) and theta'' = cos VV."""
+    th, wr, sr, cr, vr = x[TH], x[W], x[S], x[C], x[VV]
+    s0, c0, v0 = sr[0], cr[0], vr[0]
+    for k in range(1, n):
+        a_s = a_c = a_z = 0.0
+        for j in range(1, k):
+            i = k - j
+            jt = j * th[j]
+            cj = cr[j]
+            a_s += jt * cr[i]
+            a_c += jt * sr[i]
+            a_z += cj * vr[i]
+        kt = k * th[k]
+        sk = sr[k] = (a_s + kt * c0) / k
+        ck = cr[k] = -(a_c + kt * s0) / k
+        vk = vr[k] = hd * ck - 3.0 * sk
+        k1 = k + 1.0
+        th[k + 1] = wr[k] / k1
+        wr[k + 1] = (a_z + c0 * vk + ck * v0) / k1
+
+
+@njit(cache=True, inline="always")
+def _fixed_dense(x: np.ndarray, n: int, ar: float, dk: float, a: float, nn: int) -> None:
+    """Coefficients 1 .. n-1 with the density factor E = exp(a cos) and (nn > 0) F1(a cos) by its nodes."""
+    th, wr, sr, cr, vr, er, fr = x[TH], x[W], x[S], x[C], x[VV], x[E], x[F1]
+    s0, c0, v0, e0, f0 = sr[0], cr[0], vr[0], er[0], fr[0]
+    base = max(nn - 3, 0)
     acc = np.zeros(NODES_MAX)
     for k in range(1, n):
         a_s = a_c = a_z = a_e = a_cf = 0.0
@@ -208,38 +241,35 @@ def _series_fixed(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
             acc[i] = 0.0
         for j in range(1, k):
             i = k - j
-            jt = j * x[TH, j]
-            cj = x[C, j]
-            a_s += jt * x[C, i]
-            a_c += jt * x[S, i]
-            a_z += cj * x[VV, i]
-            if ke:
-                jc = j * cj
-                a_e += jc * x[E, i]
-                if nn > 0:
-                    a_cf += cj * x[F1, i]
-                    for m in range(nn - 1):
-                        acc[m] += jc * x[EU + m, i]
-        kt = k * x[TH, k]
-        sk = x[S, k] = (a_s + kt * c0) / k
-        ck = x[C, k] = -(a_c + kt * s0) / k
+            jt = j * th[j]
+            cj = cr[j]
+            jc = j * cj
+            a_s += jt * cr[i]
+            a_c += jt * sr[i]
+            a_z += cj * vr[i]
+            a_e += jc * er[i]
+            a_cf += cj * fr[i]
+            for m in range(nn - 1):
+                acc[m] += jc * x[EU + m, i]
+        kt = k * th[k]
+        sk = sr[k] = (a_s + kt * c0) / k
+        ck = cr[k] = -(a_c + kt * s0) / k
         kc = k * ck
-        ek = x[E, k] = a * (a_e + kc * e0) / k if ke else 0.0
+        ek = er[k] = a * (a_e + kc * e0) / k
+        cfk = ck * f0
         if nn > 0:
             fk = _W_END[base] * ek
             for m in range(nn - 1):
                 eu = x[EU + m, k] = a * _NODES[base, m] * (acc[m] + kc * x[EU + m, 0]) / k
                 fk += _WEIGHTS[base, m] * eu
-            x[F1, k] = fk
-            cfk = x[CF, k] = a_cf + c0 * fk + ck * f0
+            cfk += a_cf + c0 * fk
         else:
-            x[F1, k] = 0.0
-            cfk = x[CF, k] = ck * f0
-        vk = x[VV, k] = ar * ek + dk * cfk - 3.0 * sk
-        zk = x[Z, k] = a_z + c0 * vk + ck * v0
+            fk = 0.0
+        fr[k] = fk
+        vk = vr[k] = ar * ek + dk * cfk - 3.0 * sk
         k1 = k + 1.0
-        x[TH, k + 1] = x[W, k] / k1
-        x[W, k + 1] = zk / k1
+        th[k + 1] = wr[k] / k1
+        wr[k + 1] = (a_z + c0 * vk + ck * v0) / k1
 
 
 @njit(cache=True)
