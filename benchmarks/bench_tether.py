@@ -9,8 +9,9 @@ its error against a finer reference.  Prints a table and writes docs/img/tether.
 The speed table (``--speed``; ``--speed-only`` skips the rest) times Simulation.run of paper_fig4 over its orbits
 for the paper's rigid massless tether, 0.5 and 1 mm Dyneema (mass and drag), drag at the subsatellite's altitude
 and both, each on the Taylor steps the library takes (core/integrators/rigid_tether_taylor.py) and on the RK8
-steps (``Simulation.extended_taylor = False``), all in one interleaved loop, with the ratios to the paper's run
-(goal: <= 1.5x) and the load average before and after.
+steps (``Simulation.extended_taylor = False``), and the compiled kernels alone on their prebuilt schedules (the
+paper's taylor_run.run, rigid_tether_taylor.run_steps), all in one interleaved loop, with the ratios to the
+paper's run (goal: <= 1.5x) and the load average before and after.
 
     PYTHONPATH=. python benchmarks/bench_tether.py [--beads-orbits 3] [--no-beads] [--limit-table]
     PYTHONPATH=. python benchmarks/bench_tether.py --speed-only [--repeat 40]
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +30,7 @@ import numpy as np
 
 from tether_sim.core import beads
 from tether_sim.core import tether as tt
+from tether_sim.core.integrators import taylor_run
 from tether_sim.core.results import SimResult
 from tether_sim.core.simulation import Simulation
 
@@ -77,32 +80,55 @@ def speed_table(orbits: float, repeat: int) -> None:
         if kw:
             rk8 = sims[name + " [RK8]"] = Simulation.from_scenario("paper_fig4", orbits=orbits, **kw)
             rk8.extended_taylor = False
-    for sim in sims.values():
-        sim.run()  # compile / warm
-    times: dict[str, list[float]] = {k: [] for k in sims}
+    calls: dict[str, Callable[[], Any]] = {k: sim.run for k, sim in sims.items()}
+    for name, kw in cases:  # the kernels alone, schedule and arrays built beforehand
+        calls[name + " [kernel]"] = _kernel_call(sims[name], bool(kw))
+    for f in calls.values():
+        f()  # compile / warm
+    times: dict[str, list[float]] = {k: [] for k in calls}
     load0 = Path("/proc/loadavg").read_text().split()[:3]
     for _ in range(repeat):
-        for k, sim in sims.items():
+        for k, f in calls.items():
             t0 = time.perf_counter()
-            sim.run()
+            f()
             times[k].append(time.perf_counter() - t0)
     load1 = Path("/proc/loadavg").read_text().split()[:3]
     med = {k: float(np.median(v)) for k, v in times.items()}
     base = med[cases[0][0]]
     print(f"speed: Simulation.run of paper_fig4, {orbits:g} orbits, median of {repeat} interleaved rounds, "
           f"load {load0} -> {load1}")
-    print(f"{'run':44s} {'kernel':>20s} {'ms':>8s} {'x paper':>8s} {'RK8 ms':>8s} {'x paper':>8s}")
+    kbase = med[cases[0][0] + " [kernel]"]
+    print(f"{'run':44s} {'kernel':>20s} {'ms':>8s} {'x paper':>8s} {'RK8 ms':>8s} {'x paper':>8s} "
+          f"{'kernel ms':>9s} {'x paper kernel':>14s}")
     for name, kw in cases:
         kern = sims[name].taylor_kernel
         kname = "paper Taylor" if not kw else kern.__name__.rsplit(".", 1)[-1] if kern else "RK8"
         line = f"{name:44s} {kname:>20s} {med[name] * 1e3:8.3f} {med[name] / base:8.2f}"
-        if kw:
-            r = med[name + " [RK8]"]
-            line += f" {r * 1e3:8.3f} {r / base:8.2f}"
+        r = med.get(name + " [RK8]", math.nan)
+        kt = med[name + " [kernel]"]
+        line += f" {r * 1e3:8.3f} {r / base:8.2f} {kt * 1e3:9.3f} {kt / kbase:14.2f}"
         print(line)
     worst = max(med[n] for n, kw in cases if kw) / base
     print(f"worst tether run / paper run = {worst:.2f}x (goal <= {SPEED_GOAL:g}x: "
-          f"{'met' if worst <= SPEED_GOAL else 'NOT met'})")
+          f"{'met' if worst <= SPEED_GOAL else 'NOT met'}); kernels alone: worst "
+          f"{max(med[n + ' [kernel]'] for n, kw in cases if kw) / base:.2f}x the paper's whole run")
+
+
+def _kernel_call(sim: Simulation, extended: bool) -> Callable[[], Any]:
+    """The run's compiled kernel alone on its prebuilt schedule (the paper's taylor_run.run, or the extended
+    run's Taylor kernel's run_steps)."""
+    if not extended:
+        out = [np.empty(sim._max_samples()) for _ in range(3)]
+        xs = [np.empty(10000) for _ in range(3)]
+        args = (sim.theta_start, sim.theta_prime_start, sim.psi_start, sim.psi_end, sim.psi1, sim.c_day,
+                sim.c_night, sim.model.width_rad, sim.step_rad, True, *out, *xs)
+        return lambda: taylor_run.run(*args)
+    pa, pb, qs, y0 = sim.extended_schedule()
+    kern = sim.taylor_kernel
+    assert kern is not None
+    ext = (y0, pa, pb, qs, sim._arc_first_steps(), np.empty((pa.size + 1, 5)), np.empty(pa.size + 1),
+           np.empty(10000), np.empty(10000), np.empty(10000), True, False)
+    return lambda: kern.run_steps(*ext)
 
 
 def main() -> None:

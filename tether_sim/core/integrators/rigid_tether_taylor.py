@@ -234,11 +234,8 @@ def _fixed_dense(x: np.ndarray, n: int, ar: float, dk: float, a: float, nn: int)
     th, wr, sr, cr, vr, er, fr = x[TH], x[W], x[S], x[C], x[VV], x[E], x[F1]
     s0, c0, v0, e0, f0 = sr[0], cr[0], vr[0], er[0], fr[0]
     base = max(nn - 3, 0)
-    acc = np.zeros(NODES_MAX)
     for k in range(1, n):
         a_s = a_c = a_z = a_e = a_cf = 0.0
-        for i in range(nn - 1):
-            acc[i] = 0.0
         for j in range(1, k):
             i = k - j
             jt = j * th[j]
@@ -249,8 +246,6 @@ def _fixed_dense(x: np.ndarray, n: int, ar: float, dk: float, a: float, nn: int)
             a_z += cj * vr[i]
             a_e += jc * er[i]
             a_cf += cj * fr[i]
-            for m in range(nn - 1):
-                acc[m] += jc * x[EU + m, i]
         kt = k * th[k]
         sk = sr[k] = (a_s + kt * c0) / k
         ck = cr[k] = -(a_c + kt * s0) / k
@@ -260,7 +255,11 @@ def _fixed_dense(x: np.ndarray, n: int, ar: float, dk: float, a: float, nn: int)
         if nn > 0:
             fk = _W_END[base] * ek
             for m in range(nn - 1):
-                eu = x[EU + m, k] = a * _NODES[base, m] * (acc[m] + kc * x[EU + m, 0]) / k
+                ur = x[EU + m]
+                am = kc * ur[0]
+                for j in range(1, k):
+                    am += j * cr[j] * ur[k - j]
+                eu = ur[k] = a * _NODES[base, m] * am / k
                 fk += _WEIGHTS[base, m] * eu
             cfk += a_cf + c0 * fk
         else:
