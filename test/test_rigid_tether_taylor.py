@@ -160,3 +160,27 @@ def test_a_state_set_out_of_the_plane_takes_rk8_steps() -> None:
         a, b = st.peek()
         st.advance(sim.model.step_density(a, b))
     assert st._et_rk8 and st.phi != 0.0
+
+
+def test_a_slack_tether_with_mass_falls_back_to_rk8_on_both_paths() -> None:
+    """A tether with mass swung to slack (test_slack's start): the Taylor steps stop before the step whose
+    sample has T <= 0, RK8 locates the event there, and the Stepper gives the same bits and event."""
+    omega = Simulation.from_scenario("paper_fig4").config.omega_rad_s
+    swing = {"orbits": 0.2, "tether_linear_density_kg_m": 0.005, "initial_theta_deg": 0.0,
+             "initial_theta_rate_rad_s": -2.0 * omega}
+    sim = Simulation.from_scenario("paper_fig4", **swing)
+    assert sim.taylor_kernel is rtt
+    res = sim.run()
+    assert len(res.slack_events) == 1 and res.tension_n[-1] <= 0.0 and np.all(res.tension_n[:-1] > 0.0)
+    st = sim.stepper()
+    rows = [st._row()]
+    while not st.done:
+        a, b = st.peek()
+        st.advance(sim.model.step_density(a, b))
+        rows.append(st._row())
+    arr = np.array(rows)
+    assert st.slack is not None and st.slack.psi_rad == res.slack_events[0].psi_rad
+    assert np.array_equal(arr[:, 1], res.theta) and np.array_equal(arr[:, 0], res.psi)
+    rk8 = Simulation.from_scenario("paper_fig4", **swing)
+    rk8.extended_taylor = False
+    assert abs(rk8.run().slack_events[0].psi_rad - res.slack_events[0].psi_rad) < 1e-11
