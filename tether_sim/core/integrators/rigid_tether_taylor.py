@@ -47,6 +47,10 @@ from numba import njit
 from tether_sim.core.integrators import extended_taylor
 from tether_sim.core.integrators.extended import NSTATE, tension_scaled
 from tether_sim.core.integrators.extended_taylor import ORDER, _put, step_h
+from tether_sim.core.integrators.f1_radau_tableau import NODES as _NODES
+from tether_sim.core.integrators.f1_radau_tableau import W_END as _W_END
+from tether_sim.core.integrators.f1_radau_tableau import WEIGHTS as _WEIGHTS
+from tether_sim.core.integrators.f1_radau_tableau import X_LIMITS as _X_LIMITS
 from tether_sim.core.integrators.taylor import horizontal_index
 from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, may_cross, poly_reach, scan_crossings
 from tether_sim.core.physics import SNAP
@@ -54,30 +58,6 @@ from tether_sim.core.physics import SNAP
 __all__ = ["ORDER", "NROWS", "NST", "X_MAX", "DEDUP", "supported", "kernel_for", "nodes_for", "series",
            "arc_begin", "sample_at", "run_steps"]
 
-# Gauss-Radau nodes of int_0^1 u f(u) du with the node u = 1 fixed (its row is E itself): n = 3 .. 7 nodes, the
-# n - 1 free ones (roots of the Jacobi polynomial P_{n-1}^{(1,1)} mapped to [0, 1]) with their weights, and the
-# weight of u = 1 (exact for polynomials of degree 2n - 2); _X_LIMITS[n - 3]: the largest |X| where
-# sum w_i exp(u_i X) is within 4e-16 of F1(X) (measured against the exact series)
-_NODES = np.zeros((5, 6))
-_WEIGHTS = np.zeros((5, 6))
-_W_END = np.array([0.08333333333333337, 0.05000000000000002, 0.03333333333333333, 0.023809523809523763,
-                   0.01785714285714289])
-for _i, (_u, _w) in enumerate((
-        ((0.27639320225002106, 0.7236067977499789), (0.1151638342708421, 0.30150283239582454)),
-        ((0.17267316464601146, 0.5, 0.8273268353539885), (0.0470054725980809, 0.17777777777777776,
-                                                         0.22521674962414134)),
-        ((0.11747233803526769, 0.3573842417596775, 0.6426157582403225, 0.8825276619647323),
-         (0.02223016900205193, 0.09914882018041624, 0.17828036833732686, 0.16700730914687165)),
-        ((0.08488805186071646, 0.2655756032646429, 0.5, 0.7344243967353571, 0.9151119481392835),
-         (0.011749611932412881, 0.05733052003576627, 0.12190476190476185, 0.15854217056916514,
-          0.1266634117483701)),
-        ((0.06412992574519671, 0.2041499092834288, 0.3953503910487606, 0.6046496089512394, 0.7958500907165712,
-          0.9358700742548033),
-         (0.006756223220456048, 0.0348200833625132, 0.08153287287990951, 0.12469652444944244, 0.135741262879239,
-          0.0985958903512969)))):
-    _NODES[_i, :len(_u)] = _u
-    _WEIGHTS[_i, :len(_w)] = _w
-_X_LIMITS = np.array([0.007, 0.075, 0.3, 0.7, 1.3])
 X_MAX = float(_X_LIMITS[-1])
 """Largest |kappa l| the Taylor steps take (l / H: a 28 km tether at H = 22 km); beyond it the RK8 steps."""
 DEDUP = 1e-12
