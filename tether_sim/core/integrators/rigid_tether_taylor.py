@@ -212,10 +212,13 @@ def _fixed_plain(x: np.ndarray, n: int, hd: float) -> None:
 def _fixed_dense(x: np.ndarray, n: int, ar: float, dk: float, a: float, nn: int) -> None:
     """Coefficients 1 .. n-1 with the density factor E = exp(a cos) and (nn > 0) F1(a cos) by its nodes."""
     th, wr, sr, cr, vr, er, fr = x[TH], x[W], x[S], x[C], x[VV], x[E], x[F1]
+    u0, u1, u2 = x[EU], x[EU + 1], x[EU + 2]  # up to three free nodes' sums share the loop (|X| <= 0.075)
     s0, c0, v0, e0, f0 = sr[0], cr[0], vr[0], er[0], fr[0]
     base = max(nn - 3, 0)
+    fused = nn - 1 <= 3
+    acc = np.zeros(3)
     for k in range(1, n):
-        a_s = a_c = a_z = a_e = a_cf = 0.0
+        a_s = a_c = a_z = a_e = a_cf = b0 = b1 = b2 = 0.0
         for j in range(1, k):
             i = k - j
             jt = j * th[j]
@@ -226,6 +229,10 @@ def _fixed_dense(x: np.ndarray, n: int, ar: float, dk: float, a: float, nn: int)
             a_z += cj * vr[i]
             a_e += jc * er[i]
             a_cf += cj * fr[i]
+            b0 += jc * u0[i]
+            b1 += jc * u1[i]
+            b2 += jc * u2[i]
+        acc[0], acc[1], acc[2] = b0, b1, b2
         kt = k * th[k]
         sk = sr[k] = (a_s + kt * c0) / k
         ck = cr[k] = -(a_c + kt * s0) / k
@@ -237,8 +244,11 @@ def _fixed_dense(x: np.ndarray, n: int, ar: float, dk: float, a: float, nn: int)
             for m in range(nn - 1):
                 ur = x[EU + m]
                 am = kc * ur[0]
-                for j in range(1, k):
-                    am += j * cr[j] * ur[k - j]
+                if fused:
+                    am += acc[m]
+                else:
+                    for j in range(1, k):
+                        am += j * cr[j] * ur[k - j]
                 eu = ur[k] = a * _NODES[base, m] * am / k
                 fk += _WEIGHTS[base, m] * eu
             cfk += a_cf + c0 * fk
