@@ -45,12 +45,9 @@ import numpy as np
 from numba import njit
 
 from tether_sim.core.integrators import extended_taylor
+from tether_sim.core.integrators import f1_radau_tableau as radau
 from tether_sim.core.integrators.extended import NSTATE, tension_scaled
 from tether_sim.core.integrators.extended_taylor import ORDER, _put, step_h
-from tether_sim.core.integrators.f1_radau_tableau import NODES as _NODES
-from tether_sim.core.integrators.f1_radau_tableau import W_END as _W_END
-from tether_sim.core.integrators.f1_radau_tableau import WEIGHTS as _WEIGHTS
-from tether_sim.core.integrators.f1_radau_tableau import X_LIMITS as _X_LIMITS
 from tether_sim.core.integrators.taylor import horizontal_index
 from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, may_cross, poly_reach, scan_crossings
 from tether_sim.core.physics import SNAP
@@ -58,6 +55,7 @@ from tether_sim.core.physics import SNAP
 __all__ = ["ORDER", "NROWS", "NST", "X_MAX", "DEDUP", "supported", "kernel_for", "nodes_for", "series",
            "arc_begin", "sample_at", "run_steps"]
 
+_NODES, _WEIGHTS, _W_END, _X_LIMITS = radau.NODES, radau.WEIGHTS, radau.W_END, radau.X_LIMITS
 X_MAX = float(_X_LIMITS[-1])
 """Largest |kappa l| the Taylor steps take (l / H: a 28 km tether at H = 22 km); beyond it the RK8 steps."""
 DEDUP = 1e-12
@@ -70,8 +68,7 @@ EU = 20  # the NODES_MAX - 1 rows exp(u_i X) of the free nodes
 NODES_MAX = 7
 NROWS = EU + NODES_MAX
 
-# the carried step (st): start Psi, length, last-of-arc, the arc's end and parameters, sigma, starts at a cut,
-# the crossing it starts at
+# the carried step (st): start Psi, length, last-of-arc, the arc's end and parameters, sigma, cut, its crossing
 XA, HH, LAST, B, LA, LB, AA, KAP, DD, MU, SIG, CUT, NN, CT = range(14)
 NST = 14
 
@@ -193,9 +190,7 @@ def _fixed_plain(x: np.ndarray, n: int, hd: float) -> None:
     for k in range(1, n):
         a_s = a_c = a_z = 0.0
         for j in range(1, k):
-            i = k - j
-            jt = j * th[j]
-            cj = cr[j]
+            i, jt, cj = k - j, j * th[j], cr[j]
             a_s += jt * cr[i]
             a_c += jt * sr[i]
             a_z += cj * vr[i]
@@ -219,19 +214,25 @@ def _fixed_dense(x: np.ndarray, n: int, ar: float, dk: float, a: float, nn: int)
     acc = np.zeros(3)
     for k in range(1, n):
         a_s = a_c = a_z = a_e = a_cf = b0 = b1 = b2 = 0.0
-        for j in range(1, k):
-            i = k - j
-            jt = j * th[j]
-            cj = cr[j]
-            jc = j * cj
-            a_s += jt * cr[i]
-            a_c += jt * sr[i]
-            a_z += cj * vr[i]
-            a_e += jc * er[i]
-            a_cf += cj * fr[i]
-            b0 += jc * u0[i]
-            b1 += jc * u1[i]
-            b2 += jc * u2[i]
+        if nn == 0:  # E only (no tether drag)
+            for j in range(1, k):
+                i, jt, cj = k - j, j * th[j], cr[j]
+                a_s += jt * cr[i]
+                a_c += jt * sr[i]
+                a_z += cj * vr[i]
+                a_e += j * cj * er[i]
+        else:
+            for j in range(1, k):
+                i, jt, cj = k - j, j * th[j], cr[j]
+                jc = j * cj
+                a_s += jt * cr[i]
+                a_c += jt * sr[i]
+                a_z += cj * vr[i]
+                a_e += jc * er[i]
+                a_cf += cj * fr[i]
+                b0 += jc * u0[i]
+                b1 += jc * u1[i]
+                b2 += jc * u2[i]
         acc[0], acc[1], acc[2] = b0, b1, b2
         kt = k * th[k]
         sk = sr[k] = (a_s + kt * c0) / k
