@@ -77,7 +77,7 @@ def series(theta: float, w: float, c: float, n: int, u: np.ndarray, s: np.ndarra
     Uses k s_k = sum_j j u_j c_{k-j}, k c_k = -sum_j j u_j s_{k-j} for the
     series of sin/cos(theta), and u_{k+2} = (C c_k - 3 (s*c)_k) / ((k+1)(k+2)).
     The interior terms of the three sums share one loop (s_k, c_k enter (s*c)_k only at its ends), so
-    the three accumulations run side by side.
+    the three accumulations run side by side; the step is latency-bound on the chain of these sums.
     """
     u[0] = theta
     u[1] = w
@@ -86,12 +86,18 @@ def series(theta: float, w: float, c: float, n: int, u: np.ndarray, s: np.ndarra
     s[0] = s0
     co[0] = c0
     u[2] = (c * c0 - 3.0 * (s0 * c0)) / 2.0
+    sp = s0  # s_{k-1}, c_{k-1} in registers: the j = 1 term (1 * u_1 is u_1) needs them first
+    cp = c0
     for k in range(1, n - 1):
         ku = k * u[k]
         ss = ku * c0
         cc = ku * s0
         pp = 0.0
-        for j in range(1, k):
+        if k > 1:
+            ss += w * cp
+            cc += w * sp
+            pp += s[1] * cp
+        for j in range(2, k):
             ju = j * u[j]
             cj = co[k - j]
             ss += ju * cj
@@ -101,6 +107,8 @@ def series(theta: float, w: float, c: float, n: int, u: np.ndarray, s: np.ndarra
         ck = -cc / k
         s[k] = sk
         co[k] = ck
+        sp = sk
+        cp = ck
         pp += s0 * ck + sk * c0
         u[k + 2] = (c * ck - 3.0 * pp) / ((k + 1) * (k + 2))
 

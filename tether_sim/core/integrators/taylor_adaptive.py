@@ -20,7 +20,7 @@ from tether_sim.core.schedule import arc_steps
 
 __all__ = ["ADAPTIVE_ORDER", "CROSS_ROOM", "STEP_MAX_RAD", "AD_X", "AD_XE", "AD_TH0", "AD_W0", "AD_TH1", "AD_W1",
            "AD_C", "AD_MAX", "adaptive_h", "reach", "poly_reach", "may_cross", "scan_crossings", "adaptive_step",
-           "adaptive_finish", "adaptive_h_last", "adaptive_cut", "adaptive_close",
+           "adaptive_finish", "adaptive_h_last", "adaptive_cut", "cut", "adaptive_close", "close",
            "adaptive_begin", "adaptive_to", "run_adaptive"]
 
 
@@ -218,25 +218,38 @@ def adaptive_finish(st: np.ndarray, u: np.ndarray, cbuf: np.ndarray, b: float, x
 def adaptive_cut(st: np.ndarray, h: float, b: float) -> float:
     """The step's length: ``h`` from st[AD_X], cut to end exactly at the arc's end ``b`` when it would reach it
     (also a non-finite ``h``: it ends the arc); st[AD_XE] set to the step's end."""
-    x = st[AD_X]
-    if not x + h < b - SNAP:
-        st[AD_XE] = b
-        return b - x
-    st[AD_XE] = x + h
+    h, st[AD_XE] = cut(st[AD_X], h, b)
     return h
+
+
+@njit(cache=True)
+def cut(x: float, h: float, b: float) -> tuple[float, float]:
+    """(length, end) of a step of length ``h`` from ``x`` cut to end exactly at the arc's end ``b`` when it would
+    reach it (also a non-finite ``h``: it ends the arc)."""
+    if not x + h < b - SNAP:
+        return b - x, b
+    return h, x + h
 
 
 @njit(cache=True)
 def adaptive_close(st: np.ndarray, u: np.ndarray, cbuf: np.ndarray, h: float, th1: float, w1: float, r: float,
                    x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray, nx: int) -> int:
     """The rest of :func:`adaptive_finish` once the step's length and :func:`poly_reach` are known: end state,
-    crossings, max |theta|."""
-    n = ADAPTIVE_ORDER
-    x = st[AD_X]
-    th0 = st[AD_TH0]
-    w0 = st[AD_W0]
+    crossings, max |theta| (:func:`close`)."""
     st[AD_TH1] = th1
     st[AD_W1] = w1
+    nx, st[AD_MAX] = close(u, cbuf, st[AD_X], h, st[AD_TH0], st[AD_W0], th1, w1, r, st[AD_MAX], x_psi, x_theta, x_w,
+                           nx)
+    return nx
+
+
+@njit(cache=True)
+def close(u: np.ndarray, cbuf: np.ndarray, x: float, h: float, th0: float, w0: float, th1: float, w1: float,
+          r: float, mx: float, x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray, nx: int) -> tuple[int, float]:
+    """(crossing count, max |theta|) after the step of length ``h`` from ``x`` (state th0, w0 to th1, w1, reach
+    ``r``): its crossings appended to ``x_*`` from ``nx`` (the count goes on past their size), ``mx`` raised
+    to its max |theta|.  ``cbuf`` (3 x CROSS_ROOM) is scratch for the step's crossings."""
+    n = ADAPTIVE_ORDER
     if may_cross(th0, r):  # the exact exclusion: most steps stop here
         cx, cth, cw = cbuf[0], cbuf[1], cbuf[2]
         m = scan_crossings(u, n, h, th0, th1, cx, cth, cw)
@@ -246,11 +259,9 @@ def adaptive_close(st: np.ndarray, u: np.ndarray, cbuf: np.ndarray, h: float, th
                 x_theta[nx] = cth[q]
                 x_w[nx] = cw[q]
             nx += 1
-    mx = st[AD_MAX]
     if w0 * w1 < 0.0 and abs(th0) + r > mx:  # a turning point inside the step that may set a new max |theta|
         mx = max(mx, abs(_turning_theta_newton(u, n, h, w0, w1)))
-    st[AD_MAX] = max(mx, abs(th1))
-    return nx
+    return nx, max(mx, abs(th1))
 
 
 @njit(cache=True)
@@ -296,10 +307,10 @@ def run_adaptive(theta: float, w: float, psi0: float, psi_end: float, psi1: floa
     :func:`~tether_sim.core.schedule.steps_in` equal intervals <= ``step``, theta and theta' there from the
     polynomial of the adaptive step covering them.
     """
+    n = ADAPTIVE_ORDER
     u = np.empty(ORDER_MAX + 2)
     s = np.empty(ORDER_MAX + 2)
     co = np.empty(ORDER_MAX + 2)
-    st = np.zeros(8)
     cbuf = np.empty((3, CROSS_ROOM))
     if record:
         out_psi[0] = psi0
@@ -307,40 +318,42 @@ def run_adaptive(theta: float, w: float, psi0: float, psi_end: float, psi1: floa
         out_w[0] = w
     i = 1
     nx = 0
-    st[AD_MAX] = abs(theta)
+    mx = abs(theta)
     psi = psi0
+    # the steps of adaptive_begin / adaptive_step with the step's record in locals (the same operations in the
+    # same order as the Stepper's, without a round trip through memory on the chain from one step to the next)
     while psi < psi_end - SNAP:
         b, nsteps = arc_steps(psi, psi_end, psi1, step)
-        h = (b - psi) / nsteps
-        c = c_night + (c_day - c_night) * day_weight(psi + 0.5 * h, psi1, 0.0)
-        nx = adaptive_begin(st, u, s, co, cbuf, psi, theta, w, c, b, x_psi, x_theta, x_w, nx)
+        hs = (b - psi) / nsteps
+        c = c_night + (c_day - c_night) * day_weight(psi + 0.5 * hs, psi1, 0.0)
+        mx = max(mx, abs(theta))
+        x = psi
         j = 1  # the next sample of the arc (the samples of adaptive_to, evaluated step by step)
         while True:
+            series(theta, w, c, n, u, s, co)
+            h, xe = cut(x, adaptive_h(u, n), b)
+            th1, w1, r = poly_reach(u, n, h)
+            nx, mx = close(u, cbuf, x, h, theta, w, th1, w1, r, mx, x_psi, x_theta, x_w, nx)
             if record:
-                xs = st[AD_X]
-                xe = st[AD_XE]
                 while j < nsteps:
-                    p = psi + j * h
+                    p = psi + j * hs
                     if p > xe:
                         break
-                    th, wj = poly(u, ADAPTIVE_ORDER, p - xs)
+                    th, wj = poly(u, n, p - x)
                     out_psi[i] = p
                     out_theta[i] = th
                     out_w[i] = wj
                     i += 1
                     j += 1
-            if st[AD_XE] >= b:
+            theta = th1
+            w = w1
+            if xe >= b:
                 break
-            st[AD_X] = st[AD_XE]
-            st[AD_TH0] = st[AD_TH1]
-            st[AD_W0] = st[AD_W1]
-            nx = adaptive_step(st, u, s, co, cbuf, b, x_psi, x_theta, x_w, nx)
-        theta = st[AD_TH1]
-        w = st[AD_W1]
+            x = xe
         if record:
             out_psi[i] = b
             out_theta[i] = theta
             out_w[i] = w
             i += 1
         psi = b
-    return i, nx, theta, w, st[AD_MAX]
+    return i, nx, theta, w, mx
