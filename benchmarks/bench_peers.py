@@ -332,13 +332,15 @@ class ExtendedTaylor:
     def __init__(self, sim: Simulation):
         self.pa, self.pb, self.qs, self.y0 = sim.extended_schedule()
         assert extended_taylor.supported(self.qs)
+        self.first = extended_taylor.arc_starts(self.qs)  # where the parameters change: with the schedule
         self.out_y = np.empty((self.pa.size + 1, 5))
         self.out_t = np.empty(self.pa.size + 1)
         self.xs = [np.empty(64) for _ in range(3)]
 
     def run(self) -> tuple[np.ndarray, list[float]]:
-        nx, taut, _ = extended_taylor.run(self.y0, self.pa, self.pb, self.qs, self.out_y, self.out_t, *self.xs)
-        assert taut and nx <= 64
+        _, nx, fail, _ = extended_taylor.run_steps(self.y0, self.pa, self.pb, self.qs, self.first, self.out_y,
+                                                   self.out_t, *self.xs, False, False)
+        assert fail < 0 and nx <= 64
         return self.out_y[:, 0], list(self.xs[0][:nx])
 
 

@@ -305,7 +305,7 @@ class Simulation:
             l0 * ((1.0 + w) ** 2 + 3.0 * np.cos(theta) ** 2 - 1.0) + d0 * np.sin(theta)))
 
     def _check_finite(self, theta: np.ndarray, w: np.ndarray) -> None:
-        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(w))):
+        if not (np.isfinite(theta).all() and np.isfinite(w).all()):
             bad = int(np.argmin(np.isfinite(theta) & np.isfinite(w)))
             raise IntegrationError(f"the integration diverged (non-finite theta at sample {bad}): lower step_deg "
                                    "or initial_theta_rate_rad_s")
@@ -324,7 +324,13 @@ class Simulation:
 
     def extended_schedule(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(psi_a, psi_b, parameter rows, initial state) of the extended model's compiled run: step i from
-        psi_a[i] to psi_b[i] with the row qs[i] (extended.make_q's layout), from (theta, theta', phi, phi', l)."""
+        psi_a[i] to psi_b[i] with the row qs[i] (extended.make_q's layout), from (theta, theta', phi, phi', l).
+
+        A function of the configuration alone, built once (read-only arrays), as :attr:`schedule` is."""
+        return self._extended_rows
+
+    @functools.cached_property
+    def _extended_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         pa, pb = self.schedule.intervals()
         rho = self._step_densities(pa, pb)
         # the parameter rows of step_q / law_coefficients, built at once (the same operations, the same bits)
@@ -341,6 +347,8 @@ class Simulation:
         qs[:, 9] = self.tether.mu_per_m
         y0 = np.array([self.theta_start, self.theta_prime_start, self.phi_start, self.phi_prime_start,
                        self.length_start_m])
+        qs.setflags(write=False)
+        y0.setflags(write=False)
         return pa, pb, qs, y0
 
     @functools.cached_property
@@ -354,14 +362,16 @@ class Simulation:
         if not self.extended or self.tether.model == "beads" or self.schedule.n_steps == 0:
             return False
         _, _, qs, _ = self.extended_schedule()
-        first = self._arc_first_steps()
+        first = self._arc_first_steps
         return extended_taylor.supported(qs) and bool(np.all(first[extended_taylor.arc_starts(qs)]))
 
+    @functools.cached_property
     def _arc_first_steps(self) -> np.ndarray:
-        """True at every step that starts an arc of the schedule."""
+        """True at every step that starts an arc of the schedule (read-only)."""
         sched = self.schedule
         first = np.zeros(sched.n_steps, dtype=np.bool_)
         first[[sched.first_step(i) for i in range(len(sched.counts)) if sched.counts[i] > 0]] = True
+        first.setflags(write=False)
         return first
 
     def _run_extended(self, max_events: int, stop_on_crossing: bool = False) -> SimResult:
@@ -369,7 +379,7 @@ class Simulation:
         Taylor steps (:attr:`extended_taylor`) up to the step where the tension first reaches 0, RK8 steps
         from there (which locate the slack event) and for the models the Taylor steps do not cover."""
         pa, pb, qs, y0 = self.extended_schedule()
-        out_y = np.empty((pa.size + 1, dynamics.NSTATE))
+        out_y = np.empty((dynamics.NSTATE, pa.size + 1)).T  # by columns: the result's arrays are its views
         out_t = np.empty(pa.size + 1)
         x = [np.empty(max_events), np.empty(max_events, dtype=np.int64), np.empty(max_events),
              np.empty(max_events)]
@@ -377,7 +387,7 @@ class Simulation:
         events: list[tuple[float, int, float, float]] = []
         k = 0  # the RK8 steps start at step k
         if self.extended_taylor:
-            n, nx, fail, max_abs = extended_taylor.run_steps(y0, pa, pb, qs, self._arc_first_steps(), out_y, out_t,
+            n, nx, fail, max_abs = extended_taylor.run_steps(y0, pa, pb, qs, self._arc_first_steps, out_y, out_t,
                                                              x[0], x[2], x[3], True, stop_on_crossing)
             k = pa.size if fail < 0 else fail
             # the crossings of the samples kept (a failed step is the RK8 steps' to redo)
@@ -409,10 +419,12 @@ class Simulation:
             out_t[n - 1] = min(out_t[n - 1], 0.0)  # the located zero of T, never a rounding above it
         y = out_y[:n]
         self._check_finite(y[:, 0], y[:, 1])
-        lr = qs[:n - 1, 0] + qs[:n - 1, 1] * y[1:, 4]
-        lr0 = qs[0][0] + qs[0][1] * y0[4]
-        res = self._result(psi, y, np.concatenate([[lr0], lr]) * self.config.omega_rad_s,
-                           out_t[:n] * self.config.tension_scale_n_per_m, float(max_abs))
+        lr = np.empty(n)  # l' = la + lb l of the step ending at each sample (sample 0: the first step's)
+        lr[0] = qs[0][0] + qs[0][1] * y0[4]
+        np.multiply(qs[:n - 1, 1], y[1:, 4], out=lr[1:])
+        lr[1:] += qs[:n - 1, 0]
+        lr *= self.config.omega_rad_s
+        res = self._result(psi, y, lr, out_t[:n] * self.config.tension_scale_n_per_m, float(max_abs))
         for e in events:
             self._add_event(res, e)
         return res
@@ -435,9 +447,9 @@ class Simulation:
 
     def _result(self, psi: np.ndarray, y: np.ndarray, lrate: np.ndarray, tension: np.ndarray,
                 max_abs: float) -> SimResult:
-        return SimResult(psi, y[:, 0].copy(), y[:, 1].copy(), self.config.omega_rad_s, self.psi_start,
-                         max_abs_theta=max_abs, phi=y[:, 2].copy(), phi_prime=y[:, 3].copy(),
-                         length_m=y[:, 4].copy(), length_rate_m_s=lrate, tension_values=tension)
+        col = [np.ascontiguousarray(y[:, i]) for i in range(5)]  # a copy only of a column stored by rows
+        return SimResult(psi, col[0], col[1], self.config.omega_rad_s, self.psi_start, max_abs_theta=max_abs,
+                         phi=col[2], phi_prime=col[3], length_m=col[4], length_rate_m_s=lrate, tension_values=tension)
 
     def _add_event(self, res: SimResult, e: tuple[float, int, float, float], length_m: float = math.nan) -> None:
         psi, kind, val, w = e

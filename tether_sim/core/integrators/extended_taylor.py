@@ -93,8 +93,9 @@ def series(y: np.ndarray, la: float, lb: float, ay: float, n: int, x: np.ndarray
     """Fill x[TH..L, 0..n] with the Taylor coefficients of the state ``y`` (theta, theta', phi, phi', l).
 
     Coefficient k of every product, quotient and sin/cos pair is its interior sum (j = 1 .. k-1: only
-    coefficients below k) plus its end terms; the interior sums of all of them share one loop (independent
-    accumulators), and the end terms follow in the order the equations need them.
+    coefficients below k) plus its end terms; the interior sums share three loops (independent accumulators
+    side by side, grouped by the rows they read), and the end terms follow in the order the equations need
+    them.
     """
     _series_start(y, la, lb, ay, x)
     one0 = 1.0 + y[1]
@@ -102,29 +103,35 @@ def series(y: np.ndarray, la: float, lb: float, ay: float, n: int, x: np.ndarray
     l0, v0, r0, g0, t0, d0, e0 = y[4], y[3], x[R, 0], x[G, 0], x[T, 0], x[D, 0], x[E, 0]
     p0, spcp0, h0, m0 = x[P1, 0], x[SPCP, 0], x[H, 0], x[M, 0]
     for k in range(1, n):
-        a_s = a_c = a_sp = a_cp = a_r = a_t = a_d = a_e = a_tv = 0.0
-        a_f1 = a_sc = a_gv = a_o2 = a_cc = a_spcp = a_hs = a_m = a_n = 0.0
+        # three loops of 5-7 accumulators each: the 18 of one loop spill out of the registers (1.4x slower)
+        a_s = a_c = a_sc = a_cc = a_m = a_o2 = a_f1 = 0.0
         for j in range(1, k):
             i = k - j
             jth = j * x[TH, j]
-            jph = j * x[PH, j]
             a_s += jth * x[C, i]
             a_c += jth * x[S, i]
+            a_sc += x[S, j] * x[C, i]
+            a_cc += x[C, j] * x[C, i]
+            a_m += x[SP, j] * x[S, i]
+            a_o2 += x[W, j] * x[W, i]
+            a_f1 += x[P1, j] * x[W, i]
+        a_sp = a_cp = a_spcp = a_t = a_d = a_hs = 0.0
+        for j in range(1, k):
+            i = k - j
+            jph = j * x[PH, j]
             a_sp += jph * x[CP, i]
             a_cp += jph * x[SP, i]
-            a_r += x[L, j] * x[R, i]
+            a_spcp += x[SP, j] * x[CP, i]
             a_t += x[T, j] * x[CP, i]
             a_d += x[L, j] * x[CP, i]
+            a_hs += x[H, j] * x[SPCP, i]
+        a_r = a_e = a_tv = a_gv = a_n = 0.0
+        for j in range(1, k):
+            i = k - j
+            a_r += x[L, j] * x[R, i]
             a_e += x[E, j] * x[D, i]
             a_tv += x[T, j] * x[V, i]
-            a_f1 += x[P1, j] * x[W, i]
-            a_sc += x[S, j] * x[C, i]
             a_gv += x[G, j] * x[V, i]
-            a_o2 += x[W, j] * x[W, i]
-            a_cc += x[C, j] * x[C, i]
-            a_spcp += x[SP, j] * x[CP, i]
-            a_hs += x[H, j] * x[SPCP, i]
-            a_m += x[SP, j] * x[S, i]
             a_n += x[M, j] * x[R, i]
         sk = x[S, k] = (a_s + k * x[TH, k] * c0) / k
         ck = x[C, k] = -(a_c + k * x[TH, k] * s0) / k
