@@ -13,10 +13,10 @@ Workloads:
 
 1. Fig. 4 (paper_fig4, 12 orbits): theta at every recorded sample of
    ``Simulation.run()`` (2,173 on the 2-degree grid) and every crossing.
-2. Fig. 4, final state and crossings only (``taylor.run`` without samples).
+2. Fig. 4, final state and crossings only (``taylor_run.run`` without samples).
 3. The batch of ``benchmarks/bench_core.py`` (10,000 parameter sets,
    altitude 140-220 km, 12 orbits): crossing yes/no (first crossing) and the
-   final state.  tether_sim: ``simulate_batch`` (4 lock-step lanes; numba
+   final state.  tether_sim: ``simulate_batch`` (lock-step lanes; numba
    threads over the cores, and one thread); heyoka: ``taylor_adaptive_batch``
    with its recommended SIMD width, one integrator per Python thread on every
    core (heyoka releases the GIL while integrating), and one thread.  The
@@ -25,18 +25,38 @@ Workloads:
 4. The extended model (out-of-plane phi, a reel law, two-level density):
    paper_fig4 with 5 deg out of plane and a 1 cm/s deployment, theta at every
    sample; tether_sim's library run (``Simulation.run``: the adaptive Taylor
-   steps of extended_taylor.py, schedule built in the run), its Taylor kernel
-   alone on the schedule built once, and its fixed-step RK8
+   steps of extended_taylor.py), its Taylor kernel alone
+   (``extended_taylor.run_steps``), and its fixed-step RK8
    (core/integrators/extended.py, ``Simulation.extended_taylor = False``)
    against heyoka on the same equations (E1), (E2), l' = la.
 
-Timings are interleaved (each repeat runs every contender once, in turn) and
-the fastest repeat is kept: the least disturbed by other load on a shared
-machine.  The load average is printed at the start and the end.
+What each timed call does (and what it leaves out):
+
+- heyoka (1, 2, 4): from Python, set the time and state and reset the event
+  cooldowns, then arc by arc set the parameter (C, or d0 and la) and call
+  ``propagate_grid`` on the arc's samples (1, 4; it returns their states) or
+  ``propagate_until`` the arc's end (2); the crossings are collected by the
+  event callback.  Left out: the JIT compilation and the arcs and sample
+  grid (switch angles, the samples of each arc), built once before timing.
+- tether_sim [1] ``Simulation.run``: one compiled call that finds the arcs
+  (the switches one by one) and takes the steps, the samples from the steps'
+  polynomials; then the slack check over the samples, the result object
+  (arrays, crossings as objects).  Nothing prepared outside but the
+  Simulation (its configuration) and the numba compilation.
+- tether_sim [2] ``taylor_run.run``: the same compiled call without samples
+  (arcs found inside it, crossings and the final state).
+- tether_sim [4] ``Simulation.run``: allocate the output, one compiled call
+  over the schedule's steps (samples at every step end from the steps'
+  polynomials, the tension there, crossings), the result object (columns,
+  the reel rate, the tension in N, crossings as objects).  Left out: the
+  schedule and its parameter rows, a function of the configuration built once
+  per Simulation (``Simulation.extended_schedule``; its build time is
+  printed), as heyoka's arcs and grid are.  The kernel alone
+  (``run_steps`` on those rows) leaves out the allocation and the result.
 
 heyoka is a benchmark-only dependency (requirements-bench.txt, ``make bench``)::
 
-    .venv/bin/python benchmarks/bench_peers.py [--repeat 30] [--batch-repeat 3] [--sample 40]
+    .venv/bin/python benchmarks/bench_peers.py [--repeat 30] [--batch-repeat 3] [--sample 40] [--no-batch]
 """
 
 from __future__ import annotations
@@ -254,7 +274,7 @@ def scipy_final(psi1: float, c_day: float, c_night: float, orbits: float) -> tup
 
 # --- tether_sim ---------------------------------------------------------------------------------------------
 def ts_final(sim: Simulation, xs: list[np.ndarray]) -> tuple[int, float, float]:
-    """The Fig. 4 run without samples: (crossings, theta_end, theta'_end) from ``taylor.run``."""
+    """The Fig. 4 run without samples: (crossings, theta_end, theta'_end) from ``taylor_run.run``."""
     dummy = np.empty(1)
     _, nx, th, w, _ = taylor_run.run(sim.theta_start, sim.theta_prime_start, sim.psi_start, sim.psi_end, sim.psi1,
                                   sim.c_day, sim.c_night, sim.model.width_rad, sim.step_rad, False, dummy, dummy,
@@ -327,7 +347,8 @@ class HeyokaExtended:
 
 class ExtendedTaylor:
     """The extended run by tether_sim's adaptive Taylor kernel on the library's schedule (built once, as
-    heyoka's arcs and grid are): theta at every sample (the schedule's step ends), T there, the crossings."""
+    heyoka's arcs and grid are): theta at every sample (the schedule's step ends), T there, the crossings;
+    no allocation, no result object."""
 
     def __init__(self, sim: Simulation):
         self.pa, self.pb, self.qs, self.y0 = sim.extended_schedule()
@@ -385,16 +406,17 @@ def extended_workload(repeat: int) -> None:
           f"{np.max(np.abs(th_tay - res.theta)):.1e} rad")
     print(f"              heyoka tol {HEYOKA_TOL:g}  max |theta error| {np.max(np.abs(th_hy - th_ref)):.1e} rad, "
           f"{xerr(he.crossings)}")
-    t = interleaved({"tether_sim": sim.run, "rk8": rk8.run, "taylor": et.run, "schedule": sim.extended_schedule,
+    build = type(sim)._extended_rows.func  # the schedule rows' build itself (Simulation caches its result)
+    t = interleaved({"tether_sim": sim.run, "rk8": rk8.run, "taylor": et.run, "schedule": lambda: build(sim),
                      "heyoka": lambda: he.run(sim, arcs, grid)}, repeat)
     print(f"    time (fastest of {repeat} interleaved): tether_sim Simulation.run (Taylor) "
           f"{t['tether_sim'] * 1e3:.3f} ms; RK8 {t['rk8'] * 1e3:.3f} ms; "
-          f"extended_taylor.run {t['taylor'] * 1e3:.3f} ms on the schedule built once (building it, "
-          f"Simulation.extended_schedule: {t['schedule'] * 1e3:.3f} ms); heyoka propagate_grid "
-          f"{t['heyoka'] * 1e3:.3f} ms on its arcs and grid built once")
-    print("    the library's run (Simulation.run, Taylor steps, schedule built in the run):")
+          f"extended_taylor.run_steps {t['taylor'] * 1e3:.3f} ms; heyoka propagate_grid "
+          f"{t['heyoka'] * 1e3:.3f} ms.  Built once before, outside the timings: heyoka's arcs and grid, "
+          f"tether_sim's schedule rows (Simulation.extended_schedule, {t['schedule'] * 1e3:.3f} ms to build)")
+    print("    the library's run (Simulation.run, Taylor steps, result object included):")
     print(ratio_line("extended", t["tether_sim"], t["heyoka"]))
-    print(f"    the Taylor kernel alone (extended_taylor.run, schedule built once): tether_sim / heyoka = "
+    print(f"    the Taylor kernel alone (extended_taylor.run_steps, no allocation or result): tether_sim / heyoka = "
           f"{t['taylor'] / t['heyoka']:.2f}x")
     print(f"    RK8 (Simulation.extended_taylor = False): tether_sim / heyoka = {t['rk8'] / t['heyoka']:.2f}x")
 
@@ -413,6 +435,7 @@ def main() -> None:
     ap.add_argument("--sample", type=int, default=40, help="scipy trajectories timed for the batch (scaled)")
     ap.add_argument("--batch", type=int, default=N_BATCH, help="parameter sets of the batch")
     ap.add_argument("--only-extended", action="store_true", help="run workload 4 only")
+    ap.add_argument("--no-batch", action="store_true", help="leave out workload 3 (the batch)")
     args = ap.parse_args()
     if args.only_extended:
         print(f"load average at start: {load()}")
@@ -485,12 +508,19 @@ def main() -> None:
     print(f"              scipy      {acc(None, x_sc_final)}")
     t = interleaved({"tether_sim": lambda: ts_final(sim, xs), "heyoka": lambda: hs.fig4(sim, arcs, None)}, args.repeat)
     t_sc = interleaved({"scipy": lambda: scipy_fig4(sim, arcs, None)}, max(3, args.repeat // 10))["scipy"]
-    print(f"    time (fastest of {args.repeat} interleaved): tether_sim taylor.run {t['tether_sim'] * 1e3:.3f} ms, "
+    print(f"    time (fastest of {args.repeat} interleaved): tether_sim taylor_run.run {t['tether_sim'] * 1e3:.3f} ms, "
           f"heyoka propagate_until {t['heyoka'] * 1e3:.3f} ms, scipy DOP853 {t_sc * 1e3:.1f} ms")
     print(ratio_line("fig4 final", t["tether_sim"], t["heyoka"]))
     print(f"    scipy / tether_sim = {t_sc / t['tether_sim']:.0f}x")
 
-    # --- 3: batch -----------------------------------------------------------------------------------------
+    if not args.no_batch:
+        batch_workload(args)
+    extended_workload(args.repeat)
+    print(f"\nload average at end: {load()}")
+
+
+def batch_workload(args: argparse.Namespace) -> None:
+    """Workload 3: the 10,000-set batch."""
     psi1, c_day, c_night = batch_sets(args.batch)
     simd = hy.recommended_simd_size()
     t0 = time.perf_counter()
@@ -543,8 +573,6 @@ def main() -> None:
           f"{cpu2['tether_sim threads'] / cpu2['heyoka threads']:.2f}x (the wall ratio on {cores} free cores when "
           "both keep every core busy)")
     print(f"    scipy / tether_sim = {t_sc / t['tether_sim threads']:.0f}x")
-    extended_workload(args.repeat)
-    print(f"\nload average at end: {load()}")
 
 
 if __name__ == "__main__":
