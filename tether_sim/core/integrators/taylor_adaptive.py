@@ -222,7 +222,7 @@ def adaptive_cut(st: np.ndarray, h: float, b: float) -> float:
     return h
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cut(x: float, h: float, b: float) -> tuple[float, float]:
     """(length, end) of a step of length ``h`` from ``x`` cut to end exactly at the arc's end ``b`` when it would
     reach it (also a non-finite ``h``: it ends the arc)."""
@@ -243,7 +243,7 @@ def adaptive_close(st: np.ndarray, u: np.ndarray, cbuf: np.ndarray, h: float, th
     return nx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def close(u: np.ndarray, cbuf: np.ndarray, x: float, h: float, th0: float, w0: float, th1: float, w1: float,
           r: float, mx: float, x_psi: np.ndarray, x_theta: np.ndarray, x_w: np.ndarray, nx: int) -> tuple[int, float]:
     """(crossing count, max |theta|) after the step of length ``h`` from ``x`` (state th0, w0 to th1, w1, reach
