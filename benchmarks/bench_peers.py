@@ -406,8 +406,7 @@ def extended_workload(repeat: int) -> None:
           f"{np.max(np.abs(th_tay - res.theta)):.1e} rad")
     print(f"              heyoka tol {HEYOKA_TOL:g}  max |theta error| {np.max(np.abs(th_hy - th_ref)):.1e} rad, "
           f"{xerr(he.crossings)}")
-    build = type(sim)._extended_rows.func  # the schedule rows' build itself (Simulation caches its result)
-    t = interleaved({"tether_sim": sim.run, "rk8": rk8.run, "taylor": et.run, "schedule": lambda: build(sim),
+    t = interleaved({"tether_sim": sim.run, "rk8": rk8.run, "taylor": et.run, "schedule": sim._build_extended_rows,
                      "heyoka": lambda: he.run(sim, arcs, grid)}, repeat)
     print(f"    time (fastest of {repeat} interleaved): tether_sim Simulation.run (Taylor) "
           f"{t['tether_sim'] * 1e3:.3f} ms; RK8 {t['rk8'] * 1e3:.3f} ms; "

@@ -324,13 +324,15 @@ class Simulation:
 
     def extended_schedule(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(psi_a, psi_b, parameter rows, initial state) of the extended model's compiled run: step i from
-        psi_a[i] to psi_b[i] with the row qs[i] (extended.make_q's layout), from (theta, theta', phi, phi', l).
-
-        A function of the configuration alone, built once (read-only arrays), as :attr:`schedule` is."""
+        psi_a[i] to psi_b[i] with the row qs[i] (extended.make_q's layout), from (theta, theta', phi, phi', l);
+        a function of the configuration, built on the first call and kept (read-only), as :attr:`schedule` is."""
         return self._extended_rows
 
     @functools.cached_property
     def _extended_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return self._build_extended_rows()
+
+    def _build_extended_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         pa, pb = self.schedule.intervals()
         rho = self._step_densities(pa, pb)
         # the parameter rows of step_q / law_coefficients, built at once (the same operations, the same bits)
@@ -347,8 +349,8 @@ class Simulation:
         qs[:, 9] = self.tether.mu_per_m
         y0 = np.array([self.theta_start, self.theta_prime_start, self.phi_start, self.phi_prime_start,
                        self.length_start_m])
-        qs.setflags(write=False)
-        y0.setflags(write=False)
+        for a in (qs, y0):
+            a.setflags(write=False)
         return pa, pb, qs, y0
 
     @functools.cached_property
@@ -361,7 +363,7 @@ class Simulation:
         Simulation (before its run or stepper) takes the RK8 steps (a reference, the benchmark's baseline)."""
         if not self.extended or self.tether.model == "beads" or self.schedule.n_steps == 0:
             return False
-        _, _, qs, _ = self.extended_schedule()
+        _, _, qs, _ = self._build_extended_rows()  # not kept: a Stepper alone (a ROS run) never needs the rows
         first = self._arc_first_steps
         return extended_taylor.supported(qs) and bool(np.all(first[extended_taylor.arc_starts(qs)]))
 

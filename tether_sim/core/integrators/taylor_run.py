@@ -33,6 +33,9 @@ from tether_sim.core.integrators.taylor import (
 )
 from tether_sim.core.integrators.taylor_adaptive import run_adaptive
 
+# numba keys the disk cache of a function on its own file's stamp only: after a change to a kernel called from
+# here (taylor.py, taylor_adaptive.py), clear __pycache__/*.nbi and *.nbc, or these run the cached old code
+
 __all__ = ["run", "run_batch", "run_batch_threads", "tension_ratio", "slack_in_step", "first_slack", "SLACK_TOL"]
 
 SLACK_TOL = 1e-10
