@@ -44,7 +44,13 @@ What each timed call does (and what it leaves out):
   (arrays, crossings as objects).  Nothing prepared outside but the
   Simulation (its configuration) and the numba compilation.
 - tether_sim [2] ``taylor_run.run``: the same compiled call without samples
-  (arcs found inside it, crossings and the final state).
+  (arcs found inside it, crossings and the final state).  heyoka's 24 arcs
+  are 24 Python calls; [2] also prints what those calls cost alone (the same
+  calls on arcs of zero length) and the ratio without them, an estimate of
+  kernel against kernel (heyoka's fixed cost per call is in both).  The
+  switches as heyoka terminal events (cos(t) = cos(psi1), the parameter set
+  in the callback) in one ``propagate_until`` took longer (215 steps, 1.35x
+  the per-arc calls), so the per-arc calls are the heyoka driver here.
 - tether_sim [4] ``Simulation.run``: allocate the output, one compiled call
   over the schedule's steps (samples at every step end from the steps'
   polynomials, the tension there, crossings), the result object (columns,
@@ -155,16 +161,19 @@ class HeyokaScalar:
         self.ta.reset_cooldowns()
         self.crossings = []
 
-    def fig4(self, sim: Simulation, arcs: list[tuple[float, float, bool]], grid_per_arc: list[np.ndarray] | None
-             ) -> np.ndarray | None:
-        """Arc by arc; theta at every sample (``grid_per_arc``: each arc's samples in (a, b], its end last)."""
+    def fig4(self, sim: Simulation, arcs: list[tuple[float, float, bool]], grid_per_arc: list[np.ndarray] | None,
+             calls_only: bool = False) -> np.ndarray | None:
+        """Arc by arc; theta at every sample (``grid_per_arc``: each arc's samples in (a, b], its end last).
+
+        ``calls_only`` (without samples): the same Python calls with every arc ending where the run starts (no
+        step taken): what the driver costs beside the integration."""
         self.reset(sim.psi_start, sim.theta_start, sim.theta_prime_start)
         ta = self.ta
         out = [np.array([sim.theta_start])] if grid_per_arc is not None else None
         for i, (_a, b, day) in enumerate(arcs):
             ta.pars[0] = self.fp(sim.c_day if day else sim.c_night)
             if grid_per_arc is None:
-                ta.propagate_until(self.fp(b))
+                ta.propagate_until(self.fp(sim.psi_start if calls_only else b))
             else:
                 g = grid_per_arc[i]
                 res = ta.propagate_grid(np.concatenate([[ta.time], g]).astype(self.fp))
@@ -505,11 +514,16 @@ def main() -> None:
     print(f"              heyoka     final theta error {abs(th_end_hy - th_end_ref):.1e} rad, "
           f"{acc(None, hs.crossings)}")
     print(f"              scipy      {acc(None, x_sc_final)}")
-    t = interleaved({"tether_sim": lambda: ts_final(sim, xs), "heyoka": lambda: hs.fig4(sim, arcs, None)}, args.repeat)
+    t = interleaved({"tether_sim": lambda: ts_final(sim, xs), "heyoka": lambda: hs.fig4(sim, arcs, None),
+                     "heyoka calls": lambda: hs.fig4(sim, arcs, None, calls_only=True)}, args.repeat)
     t_sc = interleaved({"scipy": lambda: scipy_fig4(sim, arcs, None)}, max(3, args.repeat // 10))["scipy"]
     print(f"    time (fastest of {args.repeat} interleaved): tether_sim taylor_run.run {t['tether_sim'] * 1e3:.3f} ms, "
           f"heyoka propagate_until {t['heyoka'] * 1e3:.3f} ms, scipy DOP853 {t_sc * 1e3:.1f} ms")
     print(ratio_line("fig4 final", t["tether_sim"], t["heyoka"]))
+    hy_kernel = max(t["heyoka"] - t["heyoka calls"], 1e-12)
+    print(f"    of heyoka's time, its {len(arcs)} arcs' Python calls alone (the same calls, no step) take "
+          f"{t['heyoka calls'] * 1e3:.3f} ms (tether_sim: one compiled call); without them (an estimate of kernel "
+          f"against kernel): tether_sim / heyoka = {t['tether_sim'] / hy_kernel:.2f}x")
     print(f"    scipy / tether_sim = {t_sc / t['tether_sim']:.0f}x")
 
     if not args.no_batch:
