@@ -176,7 +176,7 @@ class HeyokaScalar:
                 ta.propagate_until(self.fp(sim.psi_start if calls_only else b))
             else:
                 g = grid_per_arc[i]
-                res = ta.propagate_grid(np.concatenate([[ta.time], g]).astype(self.fp))
+                res = ta.propagate_grid(np.concatenate([[ta.time], g[:0] if calls_only else g]).astype(self.fp))
                 out.append(res[-1][1:, 0])  # type: ignore[union-attr]
         return None if out is None else np.concatenate(out).astype(float)
 
@@ -335,9 +335,10 @@ class HeyokaExtended:
                                      tol=fp_type(tol), fp_type=fp_type,
                                      nt_events=[hy.nt_event(hy.cos(th), cb, fp_type=fp_type)])
 
-    def run(self, sim: Simulation, arcs: list[tuple[float, float, float]], grid_per_arc: list[np.ndarray]
-            ) -> np.ndarray:
-        """theta at every sample, arc by arc (``arcs``: start, end, d0 of each arc)."""
+    def run(self, sim: Simulation, arcs: list[tuple[float, float, float]], grid_per_arc: list[np.ndarray],
+            calls_only: bool = False) -> np.ndarray:
+        """theta at every sample, arc by arc (``arcs``: start, end, d0 of each arc); ``calls_only``: the same
+        calls with each arc's grid its start alone (no step)."""
         ta = self.ta
         ta.time = self.fp(sim.psi_start)
         ta.state[:] = np.array([sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start,
@@ -349,7 +350,7 @@ class HeyokaExtended:
         for (_a, _b, d0), g in zip(arcs, grid_per_arc):
             ta.pars[0] = self.fp(d0)
             ta.pars[1] = self.fp(la)
-            res = ta.propagate_grid(np.concatenate([[ta.time], g]).astype(self.fp))
+            res = ta.propagate_grid(np.concatenate([[ta.time], g[:0] if calls_only else g]).astype(self.fp))
             out.append(res[-1][1:, 0])
         return np.concatenate(out).astype(float)
 
@@ -416,7 +417,8 @@ def extended_workload(repeat: int) -> None:
     print(f"              heyoka tol {HEYOKA_TOL:g}  max |theta error| {np.max(np.abs(th_hy - th_ref)):.1e} rad, "
           f"{xerr(he.crossings)}")
     t = interleaved({"tether_sim": sim.run, "rk8": rk8.run, "taylor": et.run, "schedule": sim._build_extended_rows,
-                     "heyoka": lambda: he.run(sim, arcs, grid)}, repeat)
+                     "heyoka": lambda: he.run(sim, arcs, grid),
+                     "heyoka calls": lambda: he.run(sim, arcs, grid, calls_only=True)}, repeat)
     print(f"    time (fastest of {repeat} interleaved): tether_sim Simulation.run (Taylor) "
           f"{t['tether_sim'] * 1e3:.3f} ms; RK8 {t['rk8'] * 1e3:.3f} ms; "
           f"extended_taylor.run_steps {t['taylor'] * 1e3:.3f} ms; heyoka propagate_grid "
@@ -426,6 +428,10 @@ def extended_workload(repeat: int) -> None:
     print(ratio_line("extended", t["tether_sim"], t["heyoka"]))
     print(f"    the Taylor kernel alone (extended_taylor.run_steps, no allocation or result): tether_sim / heyoka = "
           f"{t['taylor'] / t['heyoka']:.2f}x")
+    hy_kernel = max(t["heyoka"] - t["heyoka calls"], 1e-12)
+    print(f"    of heyoka's time, its {len(arcs)} arcs' Python calls alone (the same calls, no step) take "
+          f"{t['heyoka calls'] * 1e3:.3f} ms; without them (an estimate of kernel against kernel): tether_sim "
+          f"kernel / heyoka = {t['taylor'] / hy_kernel:.2f}x")
     print(f"    RK8 (Simulation.extended_taylor = False): tether_sim / heyoka = {t['rk8'] / t['heyoka']:.2f}x")
 
 

@@ -261,7 +261,7 @@ class Simulation:
                                        self.model.width_rad)
         if slack[0] >= 0:
             return self._paper_slack_result(out, slack, xs, min(nx, max_crossings))
-        psi, theta, w = out[0][:n].copy(), out[1][:n].copy(), out[2][:n].copy()
+        psi, theta, w = out[0][:n], out[1][:n], out[2][:n]  # views: the buffers hold n + a few samples
         self._check_finite(theta, w)
         res = SimResult(psi, theta, w, self.config.omega_rad_s, self.psi_start, max_abs_theta=float(max_abs))
         res.crossings = [self._crossing(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, max_crossings))]
