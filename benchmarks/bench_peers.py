@@ -108,14 +108,23 @@ def load() -> str:
     return ", ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def interleaved(fns: dict[str, Callable[[], object]], repeat: int) -> dict[str, float]:
-    """Fastest wall time (s) of each function over ``repeat`` rounds, every round calling each once in turn."""
+def interleaved(fns: dict[str, Callable[[], object]], repeat: int, min_span_s: float = 0.0) -> dict[str, float]:
+    """Fastest wall time (s) of each function over ``repeat`` rounds, every round calling each once in turn.
+
+    ``min_span_s``: go on with more rounds until the rounds span at least this long (a workload of 0.1 ms
+    would otherwise see 30 rounds inside one time slice of another process).  The rounds run are under
+    the key "rounds".
+    """
     best = {k: math.inf for k in fns}
-    for _ in range(repeat):
+    rounds = 0
+    t_start = time.perf_counter()
+    while rounds < repeat or time.perf_counter() - t_start < min_span_s:
         for k, fn in fns.items():
             t0 = time.perf_counter()
             fn()
             best[k] = min(best[k], time.perf_counter() - t0)
+        rounds += 1
+    best["rounds"] = rounds
     return best
 
 
@@ -375,7 +384,7 @@ class ExtendedTaylor:
         return self.out_y[:, 0], list(self.xs[0][:nx])
 
 
-def extended_workload(repeat: int) -> None:
+def extended_workload(repeat: int, min_span_s: float = 0.0) -> None:
     sim = Simulation.from_scenario("paper_fig4", **EXTENDED)
     assert sim.extended and sim.params["length_law"] == "rate" and sim.extended_taylor
     rk8 = Simulation.from_scenario("paper_fig4", **EXTENDED)
@@ -418,8 +427,8 @@ def extended_workload(repeat: int) -> None:
           f"{xerr(he.crossings)}")
     t = interleaved({"tether_sim": sim.run, "rk8": rk8.run, "taylor": et.run, "schedule": sim._build_extended_rows,
                      "heyoka": lambda: he.run(sim, arcs, grid),
-                     "heyoka calls": lambda: he.run(sim, arcs, grid, calls_only=True)}, repeat)
-    print(f"    time (fastest of {repeat} interleaved): tether_sim Simulation.run (Taylor) "
+                     "heyoka calls": lambda: he.run(sim, arcs, grid, calls_only=True)}, repeat, min_span_s)
+    print(f"    time (fastest of {t['rounds']:.0f} interleaved): tether_sim Simulation.run (Taylor) "
           f"{t['tether_sim'] * 1e3:.3f} ms; RK8 {t['rk8'] * 1e3:.3f} ms; "
           f"extended_taylor.run_steps {t['taylor'] * 1e3:.3f} ms; heyoka propagate_grid "
           f"{t['heyoka'] * 1e3:.3f} ms.  Built once before, outside the timings: heyoka's arcs and grid, "
@@ -446,6 +455,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description="tether_sim vs heyoka vs scipy DOP853")
     ap.add_argument("--repeat", type=int, default=30, help="interleaved rounds of the Fig. 4 timings")
     ap.add_argument("--batch-repeat", type=int, default=3, help="interleaved rounds of the batch timings")
+    ap.add_argument("--min-span", type=float, default=2.0,
+                    help="s: more rounds of the Fig. 4 and extended timings until they span at least this long")
     ap.add_argument("--sample", type=int, default=40, help="scipy trajectories timed for the batch (scaled)")
     ap.add_argument("--batch", type=int, default=N_BATCH, help="parameter sets of the batch")
     ap.add_argument("--only-extended", action="store_true", help="run workload 4 only")
@@ -453,7 +464,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.only_extended:
         print(f"load average at start: {load()}")
-        extended_workload(args.repeat)
+        extended_workload(args.repeat, args.min_span)
         print(f"\nload average at end: {load()}")
         return
 
@@ -506,9 +517,10 @@ def main() -> None:
     print(f"    accuracy: tether_sim {acc(res.theta, x_ts)}")
     print(f"              heyoka     {acc(th_hy, x_hy)}")
     print(f"              scipy      {acc(th_sc, x_sc)}")
-    t = interleaved({"tether_sim": sim.run, "heyoka": lambda: hs.fig4(sim, arcs, grid)}, args.repeat)
+    t = interleaved({"tether_sim": sim.run, "heyoka": lambda: hs.fig4(sim, arcs, grid)}, args.repeat, args.min_span)
     t_sc = interleaved({"scipy": lambda: scipy_fig4(sim, arcs, grid)}, max(3, args.repeat // 10))["scipy"]
-    print(f"    time (fastest of {args.repeat} interleaved): tether_sim Simulation.run {t['tether_sim'] * 1e3:.3f} ms, "
+    print(f"    time (fastest of {t['rounds']:.0f} interleaved): tether_sim Simulation.run "
+          f"{t['tether_sim'] * 1e3:.3f} ms, "
           f"heyoka propagate_grid {t['heyoka'] * 1e3:.3f} ms, scipy DOP853 {t_sc * 1e3:.1f} ms")
     print(ratio_line("fig4 samples", t["tether_sim"], t["heyoka"]))
     print(f"    scipy / tether_sim = {t_sc / t['tether_sim']:.0f}x")
@@ -521,9 +533,10 @@ def main() -> None:
           f"{acc(None, hs.crossings)}")
     print(f"              scipy      {acc(None, x_sc_final)}")
     t = interleaved({"tether_sim": lambda: ts_final(sim, xs), "heyoka": lambda: hs.fig4(sim, arcs, None),
-                     "heyoka calls": lambda: hs.fig4(sim, arcs, None, calls_only=True)}, args.repeat)
+                     "heyoka calls": lambda: hs.fig4(sim, arcs, None, calls_only=True)}, args.repeat, args.min_span)
     t_sc = interleaved({"scipy": lambda: scipy_fig4(sim, arcs, None)}, max(3, args.repeat // 10))["scipy"]
-    print(f"    time (fastest of {args.repeat} interleaved): tether_sim taylor_run.run {t['tether_sim'] * 1e3:.3f} ms, "
+    print(f"    time (fastest of {t['rounds']:.0f} interleaved): tether_sim taylor_run.run "
+          f"{t['tether_sim'] * 1e3:.3f} ms, "
           f"heyoka propagate_until {t['heyoka'] * 1e3:.3f} ms, scipy DOP853 {t_sc * 1e3:.1f} ms")
     print(ratio_line("fig4 final", t["tether_sim"], t["heyoka"]))
     hy_kernel = max(t["heyoka"] - t["heyoka calls"], 1e-12)
@@ -534,7 +547,7 @@ def main() -> None:
 
     if not args.no_batch:
         batch_workload(args)
-    extended_workload(args.repeat)
+    extended_workload(args.repeat, args.min_span)
     print(f"\nload average at end: {load()}")
 
 
