@@ -42,10 +42,10 @@ import numpy as np
 from tether_sim.config.run_config import RunConfig
 from tether_sim.config.scenario import load_scenario
 from tether_sim.core.density import DensityModel, inverse_scale_height, make_model, run_span
+from tether_sim.core.derived import derived_quantities
 from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import extended_taylor, rigid_tether_taylor, taylor_run
 from tether_sim.core.integrators import taylor as kernels
-from tether_sim.core.derived import derived_quantities
 from tether_sim.core.physics import TWO_PI, TetherConfig, steady_angle
 from tether_sim.core.results import Crossing, IntegrationError, SimResult, SlackEvent, State
 from tether_sim.core.schedule import Schedule, is_extended, length_limit_psi, next_switch, run_schedule
