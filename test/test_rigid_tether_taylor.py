@@ -58,7 +58,7 @@ def _horizontal(_t: float, y: np.ndarray, *_a: float) -> float:
 def _scipy_run(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
     """(theta at every sample, crossing Psi) by DOP853 arc by arc, restarted at every crossing."""
     pa, pb, qs, y0 = sim.extended_schedule()
-    first = np.flatnonzero(sim._arc_first_steps()).tolist() + [pa.size]
+    first = np.flatnonzero(sim._arc_first_steps).tolist() + [pa.size]
     theta = [y0[0]]
     crossings: list[float] = []
     y = y0[[0, 1, 4]].copy()
