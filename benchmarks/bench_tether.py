@@ -126,7 +126,7 @@ def _kernel_call(sim: Simulation, extended: bool) -> Callable[[], Any]:
     pa, pb, qs, y0 = sim.extended_schedule()
     kern = sim.taylor_kernel
     assert kern is not None
-    ext = (y0, pa, pb, qs, sim._arc_first_steps(), np.empty((pa.size + 1, 5)), np.empty(pa.size + 1),
+    ext = (y0, pa, pb, qs, sim._arc_first_steps, np.empty((pa.size + 1, 5)), np.empty(pa.size + 1),
            np.empty(10000), np.empty(10000), np.empty(10000), True, False)
     return lambda: kern.run_steps(*ext)
 
