@@ -12,6 +12,7 @@ import pytest
 from tether_sim.core import beads, beads_kernels
 from tether_sim.core import tether as tt
 from tether_sim.core.simulation import Simulation
+from tether_sim.errors import ParameterError
 
 
 def _dyneema_sim(n: int, orbits: float, d_m: float = 0.5e-3, **extra: object) -> Simulation:
@@ -176,7 +177,7 @@ def _reeled(rate_m_s: float, orbits: float) -> tuple[Simulation, list[tuple[floa
     length law moves the start with the reel) by commands to the Stepper: (expected rest length l0 + integral of
     the rate (floored), the rest length, the chord, the sum of the segments' extensions) at every step end."""
     sim = Simulation.from_scenario("paper_fig4", orbits=orbits, tether_model="beads", tether_segments=4,
-                                   length_rate_m_s=rate_m_s, tether_linear_density_kg_m=4.6e-4,
+                                   length_rate_m_s=rate_m_s, length_min_m=775.0, tether_linear_density_kg_m=4.6e-4,
                                    tether_axial_stiffness_n=4e4)
     st = sim.stepper()
     assert st.beads is not None
@@ -204,7 +205,11 @@ def test_reel_commands_pay_out_the_deployer_segment_and_the_chord_follows() -> N
 
 def test_reel_commands_stop_at_the_shortest_deployer_segment() -> None:
     """Taken up at 0.5 m/s, the deployer-side segment stops at MIN_FIRST_SEGMENT of the others (775 m for four
-    segments of 250 m) and the reel stays there; the chord follows the rest length until then."""
+    segments of 250 m) and the reel stays there; the chord follows the rest length until then.  A length law
+    taking the tether shorter is refused, naming length_min_m."""
+    with pytest.raises(ParameterError, match="length_min_m"):
+        Simulation.from_scenario("paper_fig4", tether_model="beads", tether_segments=4, length_rate_m_s=-0.5,
+                                 length_min_m=774.0, tether_linear_density_kg_m=4.6e-4)
     sim, rows = _reeled(-0.5, 0.1)
     arr = np.array(rows)
     floor = (3 + beads.MIN_FIRST_SEGMENT) * 250.0

@@ -119,6 +119,13 @@ class Simulation:
         if self.tether.model == "beads" and cfg["tether_linear_density_kg_m"] == 0.0 and cfg["tether_segments"] > 1:
             raise ParameterError("tether_linear_density_kg_m", "must be > 0 for tether_model beads with "
                                  "tether_segments > 1 (massless inner beads have no dynamics)")
+        if self.tether.model == "beads" and cfg.length_rate_m_s < 0.0:
+            from tether_sim.core.beads import MIN_FIRST_SEGMENT  # the reel takes up the deployer-side segment only
+            n_seg = cfg["tether_segments"]
+            if cfg.length_min_m < (n_seg - 1 + MIN_FIRST_SEGMENT) * cfg.tether_length_m / n_seg:
+                raise ParameterError("length_min_m", f"must be >= {n_seg - 1 + MIN_FIRST_SEGMENT:g} / {n_seg} of "
+                                     "tether_length_m for a beads tether taken up (the reel shortens only the "
+                                     "deployer-side segment)")
         # theta_0 of the initial arc: C at the middle of the arc the run starts on (the day arc's centre for the
         # paper's start), so a smooth blend centred on the start switch does not halve the start density
         if self.extended:
