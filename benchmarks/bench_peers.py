@@ -13,10 +13,10 @@ Workloads:
 
 1. Fig. 4 (paper_fig4, 12 orbits): theta at every recorded sample of
    ``Simulation.run()`` (2,173 on the 2-degree grid) and every crossing.
-2. Fig. 4, final state and crossings only (``taylor.run`` without samples).
+2. Fig. 4, final state and crossings only (``taylor_run.run`` without samples).
 3. The batch of ``benchmarks/bench_core.py`` (10,000 parameter sets,
    altitude 140-220 km, 12 orbits): crossing yes/no (first crossing) and the
-   final state.  tether_sim: ``simulate_batch`` (4 lock-step lanes; numba
+   final state.  tether_sim: ``simulate_batch`` (lock-step lanes; numba
    threads over the cores, and one thread); heyoka: ``taylor_adaptive_batch``
    with its recommended SIMD width, one integrator per Python thread on every
    core (heyoka releases the GIL while integrating), and one thread.  The
@@ -25,18 +25,44 @@ Workloads:
 4. The extended model (out-of-plane phi, a reel law, two-level density):
    paper_fig4 with 5 deg out of plane and a 1 cm/s deployment, theta at every
    sample; tether_sim's library run (``Simulation.run``: the adaptive Taylor
-   steps of extended_taylor.py, schedule built in the run), its Taylor kernel
-   alone on the schedule built once, and its fixed-step RK8
+   steps of extended_taylor.py), its Taylor kernel alone
+   (``extended_taylor.run_steps``), and its fixed-step RK8
    (core/integrators/extended.py, ``Simulation.extended_taylor = False``)
    against heyoka on the same equations (E1), (E2), l' = la.
 
-Timings are interleaved (each repeat runs every contender once, in turn) and
-the fastest repeat is kept: the least disturbed by other load on a shared
-machine.  The load average is printed at the start and the end.
+What each timed call does (and what it leaves out):
+
+- heyoka (1, 2, 4): from Python, set the time and state and reset the event
+  cooldowns, then arc by arc set the parameter (C, or d0 and la) and call
+  ``propagate_grid`` on the arc's samples (1, 4; it returns their states) or
+  ``propagate_until`` the arc's end (2); the crossings are collected by the
+  event callback.  Left out: the JIT compilation and the arcs and sample
+  grid (switch angles, the samples of each arc), built once before timing.
+- tether_sim [1] ``Simulation.run``: one compiled call that finds the arcs
+  (the switches one by one) and takes the steps, the samples from the steps'
+  polynomials; then the slack check over the samples, the result object
+  (arrays, crossings as objects).  Nothing prepared outside but the
+  Simulation (its configuration) and the numba compilation.
+- tether_sim [2] ``taylor_run.run``: the same compiled call without samples
+  (arcs found inside it, crossings and the final state).  heyoka's 24 arcs
+  are 24 Python calls; [2] also prints what those calls cost alone (the same
+  calls on arcs of zero length) and the ratio without them, an estimate of
+  kernel against kernel (heyoka's fixed cost per call is in both).  The
+  switches as heyoka terminal events (cos(t) = cos(psi1), the parameter set
+  in the callback) in one ``propagate_until`` took longer (215 steps, 1.35x
+  the per-arc calls), so the per-arc calls are the heyoka driver here.
+- tether_sim [4] ``Simulation.run``: allocate the output, one compiled call
+  over the schedule's steps (samples at every step end from the steps'
+  polynomials, the tension there, crossings), the result object (columns,
+  the reel rate, the tension in N, crossings as objects).  Left out: the
+  schedule and its parameter rows, a function of the configuration built once
+  per Simulation (``Simulation.extended_schedule``; its build time is
+  printed), as heyoka's arcs and grid are.  The kernel alone
+  (``run_steps`` on those rows) leaves out the allocation and the result.
 
 heyoka is a benchmark-only dependency (requirements-bench.txt, ``make bench``)::
 
-    .venv/bin/python benchmarks/bench_peers.py [--repeat 30] [--batch-repeat 3] [--sample 40]
+    .venv/bin/python benchmarks/bench_peers.py [--repeat 30] [--batch-repeat 3] [--sample 40] [--no-batch]
 """
 
 from __future__ import annotations
@@ -82,14 +108,23 @@ def load() -> str:
     return ", ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def interleaved(fns: dict[str, Callable[[], object]], repeat: int) -> dict[str, float]:
-    """Fastest wall time (s) of each function over ``repeat`` rounds, every round calling each once in turn."""
+def interleaved(fns: dict[str, Callable[[], object]], repeat: int, min_span_s: float = 0.0) -> dict[str, float]:
+    """Fastest wall time (s) of each function over ``repeat`` rounds, every round calling each once in turn.
+
+    ``min_span_s``: go on with more rounds until the rounds span at least this long (a workload of 0.1 ms
+    would otherwise see 30 rounds inside one time slice of another process).  The rounds run are under
+    the key "rounds".
+    """
     best = {k: math.inf for k in fns}
-    for _ in range(repeat):
+    rounds = 0
+    t_start = time.perf_counter()
+    while rounds < repeat or time.perf_counter() - t_start < min_span_s:
         for k, fn in fns.items():
             t0 = time.perf_counter()
             fn()
             best[k] = min(best[k], time.perf_counter() - t0)
+        rounds += 1
+    best["rounds"] = rounds
     return best
 
 
@@ -135,19 +170,22 @@ class HeyokaScalar:
         self.ta.reset_cooldowns()
         self.crossings = []
 
-    def fig4(self, sim: Simulation, arcs: list[tuple[float, float, bool]], grid_per_arc: list[np.ndarray] | None
-             ) -> np.ndarray | None:
-        """Arc by arc; theta at every sample (``grid_per_arc``: each arc's samples in (a, b], its end last)."""
+    def fig4(self, sim: Simulation, arcs: list[tuple[float, float, bool]], grid_per_arc: list[np.ndarray] | None,
+             calls_only: bool = False) -> np.ndarray | None:
+        """Arc by arc; theta at every sample (``grid_per_arc``: each arc's samples in (a, b], its end last).
+
+        ``calls_only`` (without samples): the same Python calls with every arc ending where the run starts (no
+        step taken): what the driver costs beside the integration."""
         self.reset(sim.psi_start, sim.theta_start, sim.theta_prime_start)
         ta = self.ta
         out = [np.array([sim.theta_start])] if grid_per_arc is not None else None
         for i, (_a, b, day) in enumerate(arcs):
             ta.pars[0] = self.fp(sim.c_day if day else sim.c_night)
             if grid_per_arc is None:
-                ta.propagate_until(self.fp(b))
+                ta.propagate_until(self.fp(sim.psi_start if calls_only else b))
             else:
                 g = grid_per_arc[i]
-                res = ta.propagate_grid(np.concatenate([[ta.time], g]).astype(self.fp))
+                res = ta.propagate_grid(np.concatenate([[ta.time], g[:0] if calls_only else g]).astype(self.fp))
                 out.append(res[-1][1:, 0])  # type: ignore[union-attr]
         return None if out is None else np.concatenate(out).astype(float)
 
@@ -254,7 +292,7 @@ def scipy_final(psi1: float, c_day: float, c_night: float, orbits: float) -> tup
 
 # --- tether_sim ---------------------------------------------------------------------------------------------
 def ts_final(sim: Simulation, xs: list[np.ndarray]) -> tuple[int, float, float]:
-    """The Fig. 4 run without samples: (crossings, theta_end, theta'_end) from ``taylor.run``."""
+    """The Fig. 4 run without samples: (crossings, theta_end, theta'_end) from ``taylor_run.run``."""
     dummy = np.empty(1)
     _, nx, th, w, _ = taylor_run.run(sim.theta_start, sim.theta_prime_start, sim.psi_start, sim.psi_end, sim.psi1,
                                   sim.c_day, sim.c_night, sim.model.width_rad, sim.step_rad, False, dummy, dummy,
@@ -306,9 +344,10 @@ class HeyokaExtended:
                                      tol=fp_type(tol), fp_type=fp_type,
                                      nt_events=[hy.nt_event(hy.cos(th), cb, fp_type=fp_type)])
 
-    def run(self, sim: Simulation, arcs: list[tuple[float, float, float]], grid_per_arc: list[np.ndarray]
-            ) -> np.ndarray:
-        """theta at every sample, arc by arc (``arcs``: start, end, d0 of each arc)."""
+    def run(self, sim: Simulation, arcs: list[tuple[float, float, float]], grid_per_arc: list[np.ndarray],
+            calls_only: bool = False) -> np.ndarray:
+        """theta at every sample, arc by arc (``arcs``: start, end, d0 of each arc); ``calls_only``: the same
+        calls with each arc's grid its start alone (no step)."""
         ta = self.ta
         ta.time = self.fp(sim.psi_start)
         ta.state[:] = np.array([sim.theta_start, sim.theta_prime_start, sim.phi_start, sim.phi_prime_start,
@@ -320,29 +359,32 @@ class HeyokaExtended:
         for (_a, _b, d0), g in zip(arcs, grid_per_arc):
             ta.pars[0] = self.fp(d0)
             ta.pars[1] = self.fp(la)
-            res = ta.propagate_grid(np.concatenate([[ta.time], g]).astype(self.fp))
+            res = ta.propagate_grid(np.concatenate([[ta.time], g[:0] if calls_only else g]).astype(self.fp))
             out.append(res[-1][1:, 0])
         return np.concatenate(out).astype(float)
 
 
 class ExtendedTaylor:
     """The extended run by tether_sim's adaptive Taylor kernel on the library's schedule (built once, as
-    heyoka's arcs and grid are): theta at every sample (the schedule's step ends), T there, the crossings."""
+    heyoka's arcs and grid are): theta at every sample (the schedule's step ends), T there, the crossings;
+    no allocation, no result object."""
 
     def __init__(self, sim: Simulation):
         self.pa, self.pb, self.qs, self.y0 = sim.extended_schedule()
         assert extended_taylor.supported(self.qs)
+        self.first = extended_taylor.arc_starts(self.qs)  # where the parameters change: with the schedule
         self.out_y = np.empty((self.pa.size + 1, 5))
         self.out_t = np.empty(self.pa.size + 1)
         self.xs = [np.empty(64) for _ in range(3)]
 
     def run(self) -> tuple[np.ndarray, list[float]]:
-        nx, taut, _ = extended_taylor.run(self.y0, self.pa, self.pb, self.qs, self.out_y, self.out_t, *self.xs)
-        assert taut and nx <= 64
+        _, nx, fail, _ = extended_taylor.run_steps(self.y0, self.pa, self.pb, self.qs, self.first, self.out_y,
+                                                   self.out_t, *self.xs, False, False)
+        assert fail < 0 and nx <= 64
         return self.out_y[:, 0], list(self.xs[0][:nx])
 
 
-def extended_workload(repeat: int) -> None:
+def extended_workload(repeat: int, min_span_s: float = 0.0) -> None:
     sim = Simulation.from_scenario("paper_fig4", **EXTENDED)
     assert sim.extended and sim.params["length_law"] == "rate" and sim.extended_taylor
     rk8 = Simulation.from_scenario("paper_fig4", **EXTENDED)
@@ -383,17 +425,22 @@ def extended_workload(repeat: int) -> None:
           f"{np.max(np.abs(th_tay - res.theta)):.1e} rad")
     print(f"              heyoka tol {HEYOKA_TOL:g}  max |theta error| {np.max(np.abs(th_hy - th_ref)):.1e} rad, "
           f"{xerr(he.crossings)}")
-    t = interleaved({"tether_sim": sim.run, "rk8": rk8.run, "taylor": et.run, "schedule": sim.extended_schedule,
-                     "heyoka": lambda: he.run(sim, arcs, grid)}, repeat)
-    print(f"    time (fastest of {repeat} interleaved): tether_sim Simulation.run (Taylor) "
+    t = interleaved({"tether_sim": sim.run, "rk8": rk8.run, "taylor": et.run, "schedule": sim._build_extended_rows,
+                     "heyoka": lambda: he.run(sim, arcs, grid),
+                     "heyoka calls": lambda: he.run(sim, arcs, grid, calls_only=True)}, repeat, min_span_s)
+    print(f"    time (fastest of {t['rounds']:.0f} interleaved): tether_sim Simulation.run (Taylor) "
           f"{t['tether_sim'] * 1e3:.3f} ms; RK8 {t['rk8'] * 1e3:.3f} ms; "
-          f"extended_taylor.run {t['taylor'] * 1e3:.3f} ms on the schedule built once (building it, "
-          f"Simulation.extended_schedule: {t['schedule'] * 1e3:.3f} ms); heyoka propagate_grid "
-          f"{t['heyoka'] * 1e3:.3f} ms on its arcs and grid built once")
-    print("    the library's run (Simulation.run, Taylor steps, schedule built in the run):")
+          f"extended_taylor.run_steps {t['taylor'] * 1e3:.3f} ms; heyoka propagate_grid "
+          f"{t['heyoka'] * 1e3:.3f} ms.  Built once before, outside the timings: heyoka's arcs and grid, "
+          f"tether_sim's schedule rows (Simulation.extended_schedule, {t['schedule'] * 1e3:.3f} ms to build)")
+    print("    the library's run (Simulation.run, Taylor steps, result object included):")
     print(ratio_line("extended", t["tether_sim"], t["heyoka"]))
-    print(f"    the Taylor kernel alone (extended_taylor.run, schedule built once): tether_sim / heyoka = "
+    print(f"    the Taylor kernel alone (extended_taylor.run_steps, no allocation or result): tether_sim / heyoka = "
           f"{t['taylor'] / t['heyoka']:.2f}x")
+    hy_kernel = max(t["heyoka"] - t["heyoka calls"], 1e-12)
+    print(f"    of heyoka's time, its {len(arcs)} arcs' Python calls alone (the same calls, no step) take "
+          f"{t['heyoka calls'] * 1e3:.3f} ms; without them (an estimate of kernel against kernel): tether_sim "
+          f"kernel / heyoka = {t['taylor'] / hy_kernel:.2f}x")
     print(f"    RK8 (Simulation.extended_taylor = False): tether_sim / heyoka = {t['rk8'] / t['heyoka']:.2f}x")
 
 
@@ -408,13 +455,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description="tether_sim vs heyoka vs scipy DOP853")
     ap.add_argument("--repeat", type=int, default=30, help="interleaved rounds of the Fig. 4 timings")
     ap.add_argument("--batch-repeat", type=int, default=3, help="interleaved rounds of the batch timings")
+    ap.add_argument("--min-span", type=float, default=2.0,
+                    help="s: more rounds of the Fig. 4 and extended timings until they span at least this long")
     ap.add_argument("--sample", type=int, default=40, help="scipy trajectories timed for the batch (scaled)")
     ap.add_argument("--batch", type=int, default=N_BATCH, help="parameter sets of the batch")
     ap.add_argument("--only-extended", action="store_true", help="run workload 4 only")
+    ap.add_argument("--no-batch", action="store_true", help="leave out workload 3 (the batch)")
     args = ap.parse_args()
     if args.only_extended:
         print(f"load average at start: {load()}")
-        extended_workload(args.repeat)
+        extended_workload(args.repeat, args.min_span)
         print(f"\nload average at end: {load()}")
         return
 
@@ -467,9 +517,10 @@ def main() -> None:
     print(f"    accuracy: tether_sim {acc(res.theta, x_ts)}")
     print(f"              heyoka     {acc(th_hy, x_hy)}")
     print(f"              scipy      {acc(th_sc, x_sc)}")
-    t = interleaved({"tether_sim": sim.run, "heyoka": lambda: hs.fig4(sim, arcs, grid)}, args.repeat)
+    t = interleaved({"tether_sim": sim.run, "heyoka": lambda: hs.fig4(sim, arcs, grid)}, args.repeat, args.min_span)
     t_sc = interleaved({"scipy": lambda: scipy_fig4(sim, arcs, grid)}, max(3, args.repeat // 10))["scipy"]
-    print(f"    time (fastest of {args.repeat} interleaved): tether_sim Simulation.run {t['tether_sim'] * 1e3:.3f} ms, "
+    print(f"    time (fastest of {t['rounds']:.0f} interleaved): tether_sim Simulation.run "
+          f"{t['tether_sim'] * 1e3:.3f} ms, "
           f"heyoka propagate_grid {t['heyoka'] * 1e3:.3f} ms, scipy DOP853 {t_sc * 1e3:.1f} ms")
     print(ratio_line("fig4 samples", t["tether_sim"], t["heyoka"]))
     print(f"    scipy / tether_sim = {t_sc / t['tether_sim']:.0f}x")
@@ -481,14 +532,27 @@ def main() -> None:
     print(f"              heyoka     final theta error {abs(th_end_hy - th_end_ref):.1e} rad, "
           f"{acc(None, hs.crossings)}")
     print(f"              scipy      {acc(None, x_sc_final)}")
-    t = interleaved({"tether_sim": lambda: ts_final(sim, xs), "heyoka": lambda: hs.fig4(sim, arcs, None)}, args.repeat)
+    t = interleaved({"tether_sim": lambda: ts_final(sim, xs), "heyoka": lambda: hs.fig4(sim, arcs, None),
+                     "heyoka calls": lambda: hs.fig4(sim, arcs, None, calls_only=True)}, args.repeat, args.min_span)
     t_sc = interleaved({"scipy": lambda: scipy_fig4(sim, arcs, None)}, max(3, args.repeat // 10))["scipy"]
-    print(f"    time (fastest of {args.repeat} interleaved): tether_sim taylor.run {t['tether_sim'] * 1e3:.3f} ms, "
+    print(f"    time (fastest of {t['rounds']:.0f} interleaved): tether_sim taylor_run.run "
+          f"{t['tether_sim'] * 1e3:.3f} ms, "
           f"heyoka propagate_until {t['heyoka'] * 1e3:.3f} ms, scipy DOP853 {t_sc * 1e3:.1f} ms")
     print(ratio_line("fig4 final", t["tether_sim"], t["heyoka"]))
+    hy_kernel = max(t["heyoka"] - t["heyoka calls"], 1e-12)
+    print(f"    of heyoka's time, its {len(arcs)} arcs' Python calls alone (the same calls, no step) take "
+          f"{t['heyoka calls'] * 1e3:.3f} ms (tether_sim: one compiled call); without them (an estimate of kernel "
+          f"against kernel): tether_sim / heyoka = {t['tether_sim'] / hy_kernel:.2f}x")
     print(f"    scipy / tether_sim = {t_sc / t['tether_sim']:.0f}x")
 
-    # --- 3: batch -----------------------------------------------------------------------------------------
+    if not args.no_batch:
+        batch_workload(args)
+    extended_workload(args.repeat, args.min_span)
+    print(f"\nload average at end: {load()}")
+
+
+def batch_workload(args: argparse.Namespace) -> None:
+    """Workload 3: the 10,000-set batch."""
     psi1, c_day, c_night = batch_sets(args.batch)
     simd = hy.recommended_simd_size()
     t0 = time.perf_counter()
@@ -541,8 +605,6 @@ def main() -> None:
           f"{cpu2['tether_sim threads'] / cpu2['heyoka threads']:.2f}x (the wall ratio on {cores} free cores when "
           "both keep every core busy)")
     print(f"    scipy / tether_sim = {t_sc / t['tether_sim threads']:.0f}x")
-    extended_workload(args.repeat)
-    print(f"\nload average at end: {load()}")
 
 
 if __name__ == "__main__":
