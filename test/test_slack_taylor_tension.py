@@ -70,6 +70,25 @@ def test_a_dip_between_two_samples_inside_one_taylor_step_is_the_slack_event() -
     assert [e.psi_rad for e in events] == pytest.approx([want], abs=1e-10)
 
 
+@pytest.mark.parametrize("step_deg", [10.0, 1.0])
+def test_the_dip_is_the_slack_event_at_coarse_and_fine_samples(step_deg: float) -> None:
+    """At 10-deg samples the RK8 steps from the schedule step holding the dip sample T too sparsely to see it;
+    the event is the zero the Taylor polynomials hold, on the library run and the Stepper alike (to the bit)."""
+    want = _swing(2.0).run().slack_events[0].psi_rad
+    sim = _swing(step_deg, initial_phi_deg=1e-12)
+    r = sim.run()
+    assert [e.psi_rad for e in r.slack_events] == pytest.approx([want], abs=1e-10)
+    assert r.tension_n[-1] <= 0.0 < r.tension_n[:-1].min() and r.psi[-1] == r.slack_events[0].psi_rad
+    st = sim.stepper()
+    events = []
+    while not st.done:
+        a, b = st.peek()
+        events += [e for e in st.advance(sim.model.step_density(a, b)) if isinstance(e, SlackEvent)]
+    assert events == r.slack_events
+    assert (st.theta, st.theta_prime, st.phi, st.length_m) == (r.theta[-1], r.theta_prime[-1], r.phi[-1],
+                                                              r.length_m[-1])
+
+
 def test_the_tension_of_the_check_is_the_samples_tension_to_the_bit() -> None:
     rng = np.random.default_rng(4)
     n = et.ORDER

@@ -17,7 +17,7 @@ from tether_sim.core.integrators import extended as dynamics
 from tether_sim.core.integrators import extended_taylor, taylor_adaptive, taylor_run
 from tether_sim.core.integrators import taylor as kernels
 from tether_sim.core.reel import ReelActuator
-from tether_sim.core.results import Event, IntegrationError, SlackEvent, State
+from tether_sim.core.results import Crossing, Event, IntegrationError, SlackEvent, State
 from tether_sim.errors import ParameterError
 
 if TYPE_CHECKING:
@@ -317,6 +317,22 @@ class Stepper:
         self._pending = []
         return psi_s
 
+    def _taylor_slack(self, y: np.ndarray, q: np.ndarray, psi_a: float, psi_b: float, max_abs: float,
+                      found: list[Event]) -> float:
+        """The slack event of the step the RK8 steps took over when their samples of T missed the dip the Taylor
+        steps hold (:func:`extended_taylor.slack_in_step`, as :meth:`Simulation.run` locates it): the state set
+        to it, the crossings after it dropped; the step's end Psi."""
+        ys = np.empty(dynamics.NSTATE)
+        z = float(extended_taylor.slack_in_step(y, psi_b - psi_a, q, ys))
+        if z < 0.0:
+            return psi_b
+        psi_s = psi_a + z
+        self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m = (float(v) for v in ys)
+        self.max_abs_theta = max(max_abs, abs(self.theta))
+        self.slack = self.sim._slack(psi_s, self.theta_prime, self.theta, self.length_m)
+        found[:] = [e for e in found if isinstance(e, Crossing) and e.psi_rad <= psi_s] + [self.slack]
+        return psi_s
+
     def _rk8_advance(self, rho: float, psi_a: float, psi_b: float, segments: list[tuple[float, float, float]],
                      found: list[Event]) -> tuple[float, float, float]:
         """The RK8 steps of :func:`extended.advance` over the (length of Psi, la, lb) pieces of a step, its events
@@ -378,15 +394,18 @@ class Stepper:
                 self.reel.stop()  # a length limit stopped the reel within the step
         taylor = (not sim.extended and len(segments) == 1 and segments[0][1] == 0.0 and segments[0][2] == 0.0
                   and self.phi == 0.0 and self.phi_prime == 0.0)
+        handover = False
         if self._ext_taylor and not self._et_rk8 and length_rate_cmd_m_s is None:
             done = self._ext_taylor_advance(rho, psi_a, psi_b, *segments[0][1:])
             if done is not None:
                 return done
+            handover = self._kern is extended_taylor  # the step whose Taylor steps hold T <= 0
         elif self._ext_taylor:
             self._et_valid = False  # a commanded step: RK8, and the next Taylor step begins from its end
             self._pending = []
         found: list[Event] = []
         start = (self.theta, self.theta_prime, self.max_abs_theta)
+        y_a = np.array([self.theta, self.theta_prime, self.phi, self.phi_prime, self.length_m])
         if taylor and self._adaptive:
             c = sim.config.drag_parameter_at_length(rho, self.length_m)
             self._adaptive_advance(c, psi_a, psi_b, found)
@@ -404,7 +423,10 @@ class Stepper:
         if taylor:
             psi_b = self._paper_slack(start, c, psi_a, psi_b, found)
         else:
+            h_b = psi_b
             psi_b, la, lb = self._rk8_advance(rho, psi_a, psi_b, segments, found)
+            if handover and self.slack is None:
+                psi_b = self._taylor_slack(y_a, sim.step_q(psi_a, h_b, rho, la, lb), psi_a, h_b, start[2], found)
         self.length_prime = la + lb * self.length_m
         self.psi = psi_b
         self.steps += 1

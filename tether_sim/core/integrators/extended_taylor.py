@@ -37,7 +37,8 @@ from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, STEP_MAX_RAD
 from tether_sim.core.integrators.taylor_tension import first_dip
 from tether_sim.core.physics import SNAP
 
-__all__ = ["ORDER", "supported", "series", "step_h", "arc_begin", "sample_at", "run_steps", "arc_starts", "run"]
+__all__ = ["ORDER", "supported", "series", "step_h", "arc_begin", "sample_at", "run_steps", "arc_starts", "run",
+           "slack_in_step"]
 
 ORDER = 18
 """Taylor order of a step: truncation ~exp(-2 (n + 1)) of the step's scale.  On the benchmark's extended run
@@ -383,3 +384,30 @@ def run(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, ou
     _, nx, fail, max_abs = run_steps(y0, psi_a, psi_b, qs, arc_starts(qs), out_y, out_t, x_psi, x_val, x_w,
                                      False, False)
     return nx, fail < 0, max_abs
+
+
+@njit(cache=True)
+def slack_in_step(y0: np.ndarray, h_step: float, q: np.ndarray, out: np.ndarray) -> float:
+    """The first zero of T / (m omega^2) on [0, ``h_step``] by fresh Taylor steps from ``y0`` with the parameter
+    row ``q`` (each step's :func:`~tether_sim.core.integrators.taylor_tension.first_dip`, as :func:`_take`
+    checks it): its offset, the state there into ``out``; -1.0 when the step stays taut.  The slack event of a
+    step the RK8 steps took over from these steps when their samples of T miss a dip the polynomials hold."""
+    n = ORDER
+    la, lb, ay = q[0], q[1], -q[2] * abs(q[3]) * q[3]
+    x = np.zeros((NROWS, n + 2))
+    y = y0.copy()
+    xa = 0.0
+    while True:
+        series(y, la, lb, ay, n, x)
+        h = step_h(x, n)
+        last = not xa + h < h_step - SNAP
+        if last:
+            h = h_step - xa
+        dip = first_dip(x, n, h, la, lb, ay, W, V, L, S, C, CP, O2, CC)
+        t = _eval(x, n, dip, la, lb, ay, out)
+        if dip < h or not t > 0.0:
+            return xa + dip
+        if last or not math.isfinite(out[0]):
+            return -1.0
+        y[:] = out
+        xa += h
