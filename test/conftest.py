@@ -55,8 +55,8 @@ _ROS_FIXTURES = {"domain_id", "ros_env", "procs"}
 # Compiles every numba kernel once into its on-disk cache before the tests start: on a fresh clone the
 # cache is empty, and node processes of both xdist workers would otherwise compile the same kernels at the
 # same time inside their tests' time limits.  Four processes at once, each with kernels of its own (the
-# paper's path and the batch lanes; the extended model; the beads; the sensor and estimator): a cold
-# compile of all of them takes minutes of CPU.
+# paper's path and the batch lanes; the extended model and the rigid tether; the beads; the sensor and
+# estimator): a cold compile of all of them takes minutes of CPU.
 _WARM_UP = ("""
 import numpy as np
 from tether_sim import Simulation, simulate_batch
@@ -69,9 +69,11 @@ for threads in (False, True):
     simulate_batch(one * 1.79, one * 2.6, one * 2.4, 0.5, np.radians(2.0), threads=threads)
 """, """
 from tether_sim import Simulation
-sim = Simulation.from_scenario("retrieve_160km", orbits=0.3)
-sim.run()
-sim.stepper().advance(1.0e-9)
+for name, extra in (("retrieve_160km", {}), ("paper_fig4", {"tether_diameter_m": 5e-4, "drag_altitude": "subsatellite",
+                                                       "tether_linear_density_kg_m": 1.1e-4})):
+    sim = Simulation.from_scenario(name, orbits=0.3, **extra)
+    sim.run()
+    sim.stepper().advance(1.0e-9)
 """, """
 from tether_sim import Simulation
 Simulation.from_scenario("paper_fig4", orbits=0.01, tether_model="beads", tether_segments=2,
