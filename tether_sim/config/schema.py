@@ -120,7 +120,7 @@ DENSITY_MODELS = ("two_level", "nrlmsis", "smooth", "nrlmsis_track")
 ORBIT_MODELS = ("ecliptic", "inclined")
 SHADOW_MODELS = ("cylindrical", "conical")
 LENGTH_LAWS = ("rate", "exponential")
-CONTROLLERS = ("none", "rupp", "robust", "mpc")
+CONTROLLERS = ("none", "rupp", "robust", "mpc", "adaptive")
 DRAG_ALTITUDES = ("main_body", "subsatellite")
 TETHER_MODELS = ("rigid", "beads")
 
@@ -219,7 +219,8 @@ PARAMS: tuple[Param, ...] = (
     # --- libration control by reel rate (tether_sim.control; CLI --controller, the controller node) ---
     Param("controller", str, "none", "", "Reel-rate control law: none (the scenario's own length law), rupp "
           "(classical Rupp-type length/libration-rate law), robust (H-infinity worst-case design with day/night "
-          "preview), mpc (receding-horizon min-max reel schedule over the density band, control/mpc.py)",
+          "preview), mpc (receding-horizon min-max reel schedule over the density band, control/mpc.py), adaptive (robust "
+          "with its band re-centred on the measured drag, control/adaptive.py)",
           choices=CONTROLLERS, group="control"),
     Param("controller_max_reel_rate_m_s", float, 0.2, "m/s", "Largest reel rate |dl/dt| the controller commands",
           0.0, 100.0, exclusive_min=True, group="control"),

@@ -20,6 +20,7 @@ from typing import Any
 
 from tether_sim.config.run_config import RunConfig
 from tether_sim.config.schema import CONTROLLERS
+from tether_sim.control.adaptive import AdaptiveLaw
 from tether_sim.control.laws import ControlLaw, ReelLimits, RuppLaw
 from tether_sim.control.mpc import MinMaxMPCLaw
 from tether_sim.control.robust import RobustLaw
@@ -27,12 +28,13 @@ from tether_sim.control.sensing import SensedLaw
 from tether_sim.errors import ParameterError
 
 __all__ = ["CONTROLLERS", "make_controller", "design_params", "ControlLaw", "ReelLimits", "RobustLaw", "RuppLaw",
-           "MinMaxMPCLaw", "SensedLaw"]
+           "MinMaxMPCLaw", "AdaptiveLaw", "SensedLaw"]
 
 DESIGN = {"design_drag_coefficient": "drag_coefficient", "design_mass_kg": "mass_kg", "design_area_m2": "area_m2"}
 """Design-model overrides and the plant parameter each replaces in the law's model (NaN: the plant's)."""
 
-_LAWS: dict[str, type[ControlLaw]] = {"rupp": RuppLaw, "robust": RobustLaw, "mpc": MinMaxMPCLaw}
+_LAWS: dict[str, type[ControlLaw]] = {"rupp": RuppLaw, "robust": RobustLaw, "mpc": MinMaxMPCLaw,
+                                  "adaptive": AdaptiveLaw}
 
 
 def design_params(params: RunConfig | Mapping[str, Any]) -> RunConfig:

@@ -211,6 +211,12 @@ class LibrationEKF:
         self.psi, self.length_m, self.length_rate_m_s, self.stamp_s = (float(v) for v in clock)
         self.updates += block.shape[0]
 
+    def drag(self) -> tuple[float, float] | None:
+        """(kappa, its standard deviation) of the last sample fused: C of Eq. (2) at l_s (None: no sample)."""
+        if self.x is None:
+            return None
+        return float(self.x[2]), math.sqrt(max(float(self.p[2, 2]), 0.0))
+
     def estimate(self, psi: float) -> tuple[float, float, float, float] | None:
         """(theta, theta' per rad, l m, dl/dt m/s) predicted to ``psi``, the filter unchanged (None: no sample)."""
         if self.x is None:

@@ -175,6 +175,8 @@ class ControlLaw:
     """Base of the laws: limits, the plant constants, and the per-run memory."""
 
     name = "base"
+    FILTER_DENSITY = False
+    """Behind a sensor and filter, take the density from the filter (:attr:`filter_density`), not from the step."""
 
     def __init__(self, params: RunConfig | Mapping[str, Any]):
         self.params = RunConfig.from_mapping(params)
@@ -209,6 +211,9 @@ class ControlLaw:
         self.rho_spread: dict[bool, float] = {}  # (max - min) / mean of the estimates of the last arc of a type
         self._prev_day: bool | None = None
         self.last_command_m_s = 0.0
+        self.filter_density: float | None = None
+        """The density a filter estimated for this call (kg/m^3, NaN: none yet), set by the caller before each call
+        in place of :class:`DensityEstimator`'s (:class:`~tether_sim.control.sensing.SensedLaw`); None: the step's."""
 
     def arc_spread(self) -> float:
         """(max - min) / mean of the density estimates of the arc in progress (0 with fewer than two)."""
@@ -248,6 +253,8 @@ class ControlLaw:
         """The reel-rate command for ``state`` within the limits, m/s."""
         theta_prime = state.theta_rate_rad_s / self.omega
         est = self.estimator.update(state.psi_rad, state.theta_rad, theta_prime, state.length_m)
+        if self.filter_density is not None:  # a filter's density replaces the step's (NaN: none usable yet)
+            est = self.filter_density
         if est is not None and self._prev_day is not None and math.isfinite(est) and est > 0:
             self.rho_hat[self._prev_day] = est
             self.rho_last = est

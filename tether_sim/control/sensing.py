@@ -21,8 +21,11 @@ from tether_sim.control.estimator import LibrationEKF
 from tether_sim.control.laws import ControlLaw, LawInput, StateLike
 from tether_sim.control.sensor import SampleStream, SensorModel
 
-__all__ = ["SensedLaw"]
+__all__ = ["SensedLaw", "FILTER_DENSITY_RSD"]
 
+FILTER_DENSITY_RSD = 0.02
+"""Largest relative standard deviation of the EKF's kappa that a law taking the filter's density uses (one to
+three steps after a day/night switch, where (E1) raised its variance; 1 to 4 % off the arc's density then)."""
 
 
 class SensedLaw:
@@ -70,10 +73,20 @@ class SensedLaw:
             return 0.0
         th, w, length, lrate = est
         om = self.law.omega
+        if self.law.FILTER_DENSITY:
+            self.law.filter_density = self.filter_density()
         self._err.append((th - state.theta_rad, w * om - state.theta_rate_rad_s, length - state.length_m))
         u = float(self.law(LawInput(psi, t, th, w * om, length, lrate)))
         self.last_command_m_s = u
         return u
+
+    def filter_density(self) -> float:
+        """The EKF's density in the design model's terms, kg/m^3: kappa l_s / k_rho of (E1), NaN until its
+        relative standard deviation is at most FILTER_DENSITY_RSD (the first samples of an arc)."""
+        drag = self.ekf.drag()
+        if drag is None or not drag[0] > 0.0 or drag[1] > FILTER_DENSITY_RSD * drag[0]:
+            return math.nan
+        return drag[0] * self.ekf.l_s / self.law.k_rho
 
     def errors(self) -> dict[str, float]:
         """RMS estimation errors over the commands so far: theta (deg), dtheta/dt (rad/s), length (m)."""
