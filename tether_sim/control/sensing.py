@@ -23,7 +23,7 @@ from tether_sim.control.sensor import SampleStream, SensorModel
 
 __all__ = ["SensedLaw", "FILTER_DENSITY_RSD"]
 
-FILTER_DENSITY_RSD = 0.02
+FILTER_DENSITY_RSD = 0.002
 """Largest relative standard deviation of the EKF's kappa that a law taking the filter's density uses (one to
 three steps after a day/night switch, where (E1) raised its variance; 1 to 4 % off the arc's density then)."""
 
