@@ -243,14 +243,16 @@ def test_simulator_refuses_bad_commands_with_a_warning(procs, states):
     assert "Traceback" not in sim.text()
 
 
-def test_bringup_realistic_sensing_equals_the_library_for_a_seed(procs, states):
-    """bringup --controller robust --sensing realistic (sensor and EKF in the controller node, the lagging
-    reel in the simulator): the same seed gives the library's closed loop to 1e-9 rad."""
+@pytest.mark.parametrize("law", ["robust", pytest.param("adaptive", marks=pytest.mark.slow)])
+def test_bringup_realistic_sensing_equals_the_library_for_a_seed(procs, states, law):
+    """bringup --controller LAW --sensing realistic (sensor and EKF in the controller node, the lagging
+    reel in the simulator): the same seed gives the library's closed loop to 1e-9 rad (adaptive: the law
+    takes the EKF's density)."""
     real = str(SCENARIOS / "realistic.yaml")
     params = load_scenario(real, {"orbits": 0.3, "seed": 11})
     sim = Simulation(params)
-    lib = sim.run(controller=make_controller("robust", sim.params))
-    log = Tail(procs.module("tether_sim.nodes.bringup", "--controller", "robust", "--sensing", "realistic",
+    lib = sim.run(controller=make_controller(law, sim.params))
+    log = Tail(procs.module("tether_sim.nodes.bringup", "--controller", law, "--sensing", "realistic",
                             "--no-scene", "--no-monitor", "--exit-when-done", "--ros-args", "--params-file", real,
                             "-p", "realtime_factor:=0.0", "-p", "autostart:=false", "-p", "orbits:=0.3",
                             "-p", "seed:=11"))
