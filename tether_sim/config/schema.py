@@ -219,8 +219,8 @@ PARAMS: tuple[Param, ...] = (
     # --- libration control by reel rate (tether_sim.control; CLI --controller, the controller node) ---
     Param("controller", str, "none", "", "Reel-rate control law: none (the scenario's own length law), rupp "
           "(classical Rupp-type length/libration-rate law), robust (H-infinity worst-case design with day/night "
-          "preview), mpc (receding-horizon min-max reel schedule over the density band, control/mpc.py), adaptive (robust "
-          "with its band re-centred on the measured drag, control/adaptive.py)",
+          "preview), mpc (receding-horizon min-max reel schedule over the density band, control/mpc.py), "
+          "adaptive (robust with its band re-centred on the measured drag, control/adaptive.py)",
           choices=CONTROLLERS, group="control"),
     Param("controller_max_reel_rate_m_s", float, 0.2, "m/s", "Largest reel rate |dl/dt| the controller commands",
           0.0, 100.0, exclusive_min=True, group="control"),
