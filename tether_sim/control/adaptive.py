@@ -30,12 +30,16 @@ from collections.abc import Mapping
 from typing import Any
 
 from tether_sim.control.laws import StateLike
-from tether_sim.control.robust import RobustLaw
+from tether_sim.control.robust import SCHEDULE_MIN_STEP, RobustLaw
 
 __all__ = ["AdaptiveLaw", "band_scale"]
 
 SCALE_TOL = 0.01
 """Relative change of the band scale s of (A1) below which the law keeps its current scale."""
+SCHEDULE_HYSTERESIS = 0.5
+"""While the law tracks (P1), it keeps doing so down to this fraction of SCHEDULE_MIN_STEP: filtered arc densities
+whose step sits at the threshold would otherwise switch between (P1) and (H3) from arc to arc (a 6 deg
+transient each time on the realistic grid)."""
 
 
 def band_scale(rho_obs: list[float], rho_min: float, rho_max: float) -> float:
@@ -66,6 +70,7 @@ class AdaptiveLaw(RobustLaw):
         if hasattr(self, "_base"):
             self.rescale(1.0)
         self.scale = 1.0
+        self._tracking = False
 
     def rescale(self, scale: float) -> None:
         """Set the band scale s of (A1): l_r, the nominal density and the C_i guard's density follow."""
@@ -77,10 +82,15 @@ class AdaptiveLaw(RobustLaw):
         self.schedule = None
         self._schedule_key = None
 
+    def schedule_min_step(self) -> float:
+        """SCHEDULE_MIN_STEP, and SCHEDULE_HYSTERESIS times it while a schedule is tracked."""
+        return SCHEDULE_MIN_STEP * (SCHEDULE_HYSTERESIS if self._tracking else 1.0)
+
     def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
         """The robust law's rate on the band re-centred on the arc densities measured so far, m/s."""
         obs = [r for r in self.rho_arc.values() if math.isfinite(r) and r > 0.0]
         s = band_scale(obs, *self._band)
         if abs(s / self.scale - 1.0) > SCALE_TOL:
             self.rescale(s)
+        self._tracking = self.periodic_schedule(state.psi_rad) is not None
         return super().raw_rate(state, theta_prime, day)

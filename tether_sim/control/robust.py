@@ -244,7 +244,7 @@ class RobustLaw(ControlLaw):
         day_now = arcs[0]
         if day_now in self.rho_open and self._arc_estimates:  # this arc's own opening estimate, once it has one
             rho_d, rho_n = (self.rho_open[True], rho_n) if day_now else (rho_d, self.rho_open[False])
-        if abs(math.log(rho_d / rho_n)) < SCHEDULE_MIN_STEP:
+        if abs(math.log(rho_d / rho_n)) < self.schedule_min_step():
             return None
         _, _, day_arc, night_arc = arcs
         key = (rho_d, rho_n, steps_in(day_arc, self.step_rad), steps_in(night_arc, self.step_rad))
@@ -256,6 +256,10 @@ class RobustLaw(ControlLaw):
         self._schedule_key = key
         self.schedule_solves += 1
         return self.schedule
+
+    def schedule_min_step(self) -> float:
+        """The least |ln(rho_d / rho_n)| for which (P1) is tracked: SCHEDULE_MIN_STEP."""
+        return SCHEDULE_MIN_STEP
 
     def solve_schedule(self, rho_day: float, rho_night: float, day_arc_rad: float, night_arc_rad: float,
                        start: PeriodicOrbit | None = None) -> PeriodicOrbit | None:
