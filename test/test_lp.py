@@ -7,6 +7,7 @@ sparsity, drifting coefficients and bounds) equals linprog's to 1e-9, from a war
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy import sparse
 from scipy.optimize import linprog
 
@@ -57,3 +58,21 @@ def test_cold_lps_are_linprogs_own():
     got = cold.solve(cost, a_ub, b_ub, a_eq, b_eq, lo, hi)
     ref = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]), method="highs")
     assert got.status == 0 and np.array_equal(got.x, ref.x)
+
+
+@pytest.mark.slow  # ~1 s of LP runs on purpose
+def test_the_time_limit_is_each_lps_own():
+    """HiGHS counts its time limit on the instance's whole run time: a long SLP must not starve its late LPs."""
+    limit = 0.25
+    warm = WarmLP(limit)
+    rng = np.random.default_rng(3)
+    n = 1500
+    a_ub = sparse.random(1000, n, density=0.005, random_state=4, format="csr")
+    spent, k = 0.0, 0
+    while spent < 3 * limit:  # LPs of ~10-50 ms each, solved until the instance ran three limits in total
+        warm._basis = None  # cold: each LP takes its full time
+        got = warm.solve(rng.standard_normal(n), a_ub, np.ones(1000), sparse.csr_matrix((0, n)), np.zeros(0),
+                         -np.ones(n), np.ones(n))
+        assert got.status == 0, f"LP {k} failed after {spent:.3f} s of runs"
+        spent = warm._highs.getRunTime()
+        k += 1

@@ -46,7 +46,6 @@ class WarmLP:
         self._hs = highspy
         self._highs = highspy.Highs()
         self._highs.setOptionValue("output_flag", False)
-        self._highs.setOptionValue("time_limit", self.time_limit_s)
 
     def solve(self, cost: np.ndarray, a_ub: sparse.spmatrix, b_ub: np.ndarray, a_eq: sparse.spmatrix,
               b_eq: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> LPResult:
@@ -72,6 +71,8 @@ class WarmLP:
         h = self._highs
         h.passModel(lp)
         warm = self._basis is not None and self._shape == a.shape
+        # HiGHS's time limit counts the instance's whole run time, not this run's: each LP gets its own
+        h.setOptionValue("time_limit", h.getRunTime() + self.time_limit_s)
         h.setOptionValue("presolve", "off" if warm else "choose")
         if warm:
             h.setBasis(self._basis)
