@@ -9,7 +9,10 @@ Sections (each optional, all by default):
 * ``grid``: N x N constant (day, night) pairs of the band [0.8e-9, 1.25e-9] kg/m^3 (goal: N = 17), each run
   with realistic sensing (seed = its index), the realistic reel, and a model mismatch drawn per run
   (design C_D = plant x U(0.8, 1.2), design m = plant x U(0.9, 1.1), plant density level x U(0.7, 1.3)
-  beyond the band): goal <= 5 deg peak to peak after orbit 2, no crossing, |theta| < 75 deg, |dl/dt| <= 0.2.
+  beyond the band): goal <= 5 deg peak to peak after orbit 2, no crossing, |theta| < 75 deg, |dl/dt| <= 0.2
+  (``--grid-law adaptive``: the law that re-centres its band on the measured drag, control/adaptive.py).
+* ``fork``: the causal fork bound (P3, control/causal.py) on a history and its one-arc variants: the least
+  worst case any causal law can have on them, beside each one's clairvoyant bound (P2).
 * ``adversary``: differential evolution over per-arc histories (``--orbits`` orbits) for each law of
   ``--laws`` (perfect sensing), then the clairvoyant bound (P2) on the worst history found, started from the
   law's own schedule: goal <= 10 deg and <= 1.5 x the bound.
@@ -82,9 +85,38 @@ def grid_cases(n: int, seed: int = 20, law: str = "robust", band: tuple[float, f
     return cases
 
 
+def fork_section(args: argparse.Namespace) -> dict[str, Any]:
+    """(P3) on the history ``--history`` and its copies with one arc each (``--flips``: 2 x orbit + night) moved
+    to the band's other edge, from ``--fork-law``'s schedule on the history; each leaf's (P2) from the same."""
+    from tether_sim.control.causal import fork_bound
+    from tether_sim.control.clairvoyant import clairvoyant_bound
+    from tether_sim.control.uncertainty import run_case
+
+    base = np.array(json.loads(args.history), float) if args.history else WORST_HISTORY[: args.orbits]
+    orbits = {"orbits": float(len(base))}
+    leaves = [base]
+    for a in (int(v) for v in args.flips.split(",")):
+        h = base.copy()
+        h[a // 2, a % 2] = 1.25e-9 if base[a // 2, a % 2] < 1e-9 else 0.8e-9
+        leaves.append(h)
+    t0 = time.perf_counter()
+    res, m = run_case(args.fork_law, orbits, history=base)
+    u0 = res.length_rate_m_s[1:]
+    p2 = [clairvoyant_bound(h, u0, orbits, max_iter=args.bound_iter, check=False).pp_deg for h in leaves]
+    f = fork_bound(leaves, [u0] * len(leaves), orbits, max_iter=args.bound_iter)
+    out = {"law": args.fork_law, "law_pp_deg": m["pp_deg"], "leaves_kg_m3": [h.tolist() for h in leaves],
+           "p2_deg": p2, "p3_deg": f.pp_deg, "p3_each_deg": f.pp_each_deg, "p3_replay_deg": f.replay_pp_deg,
+           "p3_iterations": f.iterations, "ratio_p3_to_max_p2": f.pp_deg / max(p2), "wall_s": time.perf_counter() - t0}
+    print(f"fork: {args.fork_law} {m['pp_deg']:.2f} deg on the history; (P2) per leaf "
+          f"{', '.join(f'{v:.2f}' for v in p2)} deg; (P3) {f.pp_deg:.2f} deg ({f.iterations} SLP iterations), "
+          f"{out['ratio_p3_to_max_p2']:.2f} x the largest (P2)", flush=True)
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sections", default="fig4,grid,history,adversary")
+    ap.add_argument("--sections", default="fig4,grid,history,adversary", help="any of fig4,speed,grid,history,"
+                    "fork,adversary")
     ap.add_argument("--grid", type=int, default=17)
     ap.add_argument("--grid-law", default="robust", help="the law of the grid section")
     ap.add_argument("--band", default=None, help="LO,HI: the design band of the grid's law, kg/m^3 (default: the "
@@ -95,6 +127,10 @@ def main() -> int:
     ap.add_argument("--popsize", type=int, default=1)
     ap.add_argument("--maxiter", type=int, default=1)
     ap.add_argument("--bound-iter", type=int, default=40)
+    ap.add_argument("--history", default=None, help="fork section: JSON [[day, night], ...] kg/m^3 (default: "
+                    "the known worst history's first --orbits orbits)")
+    ap.add_argument("--flips", default="4,7,10,13", help="fork section: the arcs (2 x orbit + night) of the leaves")
+    ap.add_argument("--fork-law", default="mpc", help="fork section: the law whose schedule starts the SLPs")
     ap.add_argument("--json", dest="json_path", default=None)
     args = ap.parse_args()
     sections = args.sections.split(",")
@@ -184,6 +220,8 @@ def main() -> int:
             print(f"adversary {law}: worst found {r.score_deg:.2f} deg ({r.evaluations} runs), clairvoyant bound "
                   f"{b.pp_deg:.2f} deg (replayed {b.replay_pp_deg:.2f}), regret {entry['regret_deg']:.2f} deg, "
                   f"ratio {entry['ratio']:.2f}", flush=True)
+    if "fork" in sections:
+        out["fork"] = fork_section(args)
     out["loadavg_end"] = Path("/proc/loadavg").read_text().split()[:3]
     print("load average", out["loadavg_start"], "->", out["loadavg_end"])
     if args.json_path:
