@@ -17,14 +17,16 @@ Taylor-series kernel of :mod:`tether_sim.core.integrators.taylor`: with a
 two-level density in adaptive steps cut at the switches, the samples taken
 from the steps' polynomials; with a smooth blend one step per interval.  The
 extended model (equations E1-E3 of :mod:`tether_sim.core.integrators.extended`:
-a reel law, out-of-plane motion) with the paper's drag and a two-level density
-takes the adaptive Taylor steps of
-:mod:`tether_sim.core.integrators.extended_taylor` (cut at the switches and the
-length limit, samples from the steps' polynomials) up to the step where the
-tension reaches 0; that step and the rest, and every run beyond the paper's
-drag (an out-of-plane wind, a density gradient along the tether, the tether's
-mass or drag, a smooth blend, a density per step), take the RK8 steps of
-:mod:`tether_sim.core.integrators.extended` (:attr:`Simulation.extended_taylor`).
+a reel law, out-of-plane motion) with a two-level density takes adaptive Taylor
+steps (cut at the switches and the length limit, samples from the steps'
+polynomials) up to the step where the tension reaches 0: those of
+:mod:`tether_sim.core.integrators.extended_taylor` with the paper's drag, those
+of :mod:`tether_sim.core.integrators.rigid_tether_taylor` in the orbit plane
+with the tether's mass, its drag or the density at the subsatellite's altitude;
+that step and the rest, and every other run (out-of-plane motion with those
+tether terms, an out-of-plane wind, a smooth blend, a density per step), take
+the RK8 steps of :mod:`tether_sim.core.integrators.extended`
+(:attr:`Simulation.taylor_kernel`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable, Mapping
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -39,10 +42,11 @@ import numpy as np
 from tether_sim.config.run_config import RunConfig
 from tether_sim.config.scenario import load_scenario
 from tether_sim.core.density import DensityModel, inverse_scale_height, make_model, run_span
+from tether_sim.core.derived import derived_quantities
 from tether_sim.core.integrators import extended as dynamics
-from tether_sim.core.integrators import extended_taylor, taylor_run
+from tether_sim.core.integrators import extended_taylor, rigid_tether_taylor, taylor_run
 from tether_sim.core.integrators import taylor as kernels
-from tether_sim.core.physics import TWO_PI, TetherConfig, libration_frequency, steady_angle
+from tether_sim.core.physics import TWO_PI, TetherConfig, steady_angle
 from tether_sim.core.results import Crossing, IntegrationError, SimResult, SlackEvent, State
 from tether_sim.core.schedule import Schedule, is_extended, length_limit_psi, next_switch, run_schedule
 from tether_sim.core.stepper import Stepper
@@ -205,29 +209,7 @@ class Simulation:
 
     def summary(self) -> dict[str, Any]:
         """Derived quantities of the configuration (Eqs. 2-10), for reports and JSON."""
-        cfg = self.config
-        return {
-            "orbit_radius_m": cfg.orbit_radius_m,
-            "omega_rad_s": cfg.omega_rad_s,
-            "period_s": cfg.period_s,
-            "psi1_deg": math.degrees(self.psi1),
-            "psi2_deg": math.degrees(self.psi2),
-            **self.model.describe(),
-            "C_day": self.c_day,
-            "C_night": self.c_night,
-            "theta0_day_deg": math.degrees(steady_angle(self.c_day)) if self.c_day < 3 else None,
-            "theta0_night_deg": math.degrees(steady_angle(self.c_night)) if self.c_night < 3 else None,
-            "p_day": libration_frequency(self.c_day) if self.c_day < 3 else None,
-            "p_night": libration_frequency(self.c_night) if self.c_night < 3 else None,
-            "ballistic": cfg.ballistic,
-            "required_ballistic_day": cfg.required_ballistic(self.model.rho_day) if self.model.rho_day > 0 else None,
-            "required_ballistic_night": (cfg.required_ballistic(self.model.rho_night)
-                                         if self.model.rho_night > 0 else None),
-            "extended_model": self.extended,
-            "orbit_model": self.geometry.model,
-            "beta_deg_at_start": math.degrees(self.geometry.beta0),
-            "eclipse_fraction_first_orbit": self.geometry.eclipse_fraction(self.psi_start, 3600),
-        }
+        return derived_quantities(self)
 
     def _max_samples(self) -> int:
         arcs = 2 * (int(self.params.orbits) + 2)
@@ -261,7 +243,7 @@ class Simulation:
                                        self.model.width_rad)
         if slack[0] >= 0:
             return self._paper_slack_result(out, slack, xs, min(nx, max_crossings))
-        psi, theta, w = out[0][:n].copy(), out[1][:n].copy(), out[2][:n].copy()
+        psi, theta, w = out[0][:n], out[1][:n], out[2][:n]  # views: the buffers hold n + a few samples
         self._check_finite(theta, w)
         res = SimResult(psi, theta, w, self.config.omega_rad_s, self.psi_start, max_abs_theta=float(max_abs))
         res.crossings = [self._crossing(xs[0][i], xs[1][i], xs[2][i]) for i in range(min(nx, max_crossings))]
@@ -305,7 +287,7 @@ class Simulation:
             l0 * ((1.0 + w) ** 2 + 3.0 * np.cos(theta) ** 2 - 1.0) + d0 * np.sin(theta)))
 
     def _check_finite(self, theta: np.ndarray, w: np.ndarray) -> None:
-        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(w))):
+        if not (np.isfinite(theta).all() and np.isfinite(w).all()):
             bad = int(np.argmin(np.isfinite(theta) & np.isfinite(w)))
             raise IntegrationError(f"the integration diverged (non-finite theta at sample {bad}): lower step_deg "
                                    "or initial_theta_rate_rad_s")
@@ -324,7 +306,15 @@ class Simulation:
 
     def extended_schedule(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(psi_a, psi_b, parameter rows, initial state) of the extended model's compiled run: step i from
-        psi_a[i] to psi_b[i] with the row qs[i] (extended.make_q's layout), from (theta, theta', phi, phi', l)."""
+        psi_a[i] to psi_b[i] with the row qs[i] (extended.make_q's layout), from (theta, theta', phi, phi', l);
+        a function of the configuration, built on the first call and kept (read-only), as :attr:`schedule` is."""
+        return self._extended_rows
+
+    @functools.cached_property
+    def _extended_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return self._build_extended_rows()
+
+    def _build_extended_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         pa, pb = self.schedule.intervals()
         rho = self._step_densities(pa, pb)
         # the parameter rows of step_q / law_coefficients, built at once (the same operations, the same bits)
@@ -341,27 +331,40 @@ class Simulation:
         qs[:, 9] = self.tether.mu_per_m
         y0 = np.array([self.theta_start, self.theta_prime_start, self.phi_start, self.phi_prime_start,
                        self.length_start_m])
+        for a in (qs, y0):
+            a.setflags(write=False)
         return pa, pb, qs, y0
 
     @functools.cached_property
     def extended_taylor(self) -> bool:
-        """True when the extended model's run takes the adaptive Taylor steps of
-        :mod:`tether_sim.core.integrators.extended_taylor` (the paper's drag: no out-of-plane wind, no density
-        gradient along the tether, a massless tether without drag, a rigid tether) with parameters constant on
-        every arc of the schedule (a two-level density); False: the RK8 steps of
-        :mod:`tether_sim.core.integrators.extended`.  The Stepper takes the same steps.  Setting it False on a
-        Simulation (before its run or stepper) takes the RK8 steps (a reference, the benchmark's baseline)."""
-        if not self.extended or self.tether.model == "beads" or self.schedule.n_steps == 0:
-            return False
-        _, _, qs, _ = self.extended_schedule()
-        first = self._arc_first_steps()
-        return extended_taylor.supported(qs) and bool(np.all(first[extended_taylor.arc_starts(qs)]))
+        """True when the extended model's run takes the adaptive Taylor steps of :attr:`taylor_kernel`; False:
+        the RK8 steps of :mod:`tether_sim.core.integrators.extended`.  The Stepper takes the same steps.  Setting
+        it False on a Simulation (before its run or stepper) takes the RK8 steps (a reference, the benchmark's
+        baseline)."""
+        return self.taylor_kernel is not None
 
+    @functools.cached_property
+    def taylor_kernel(self) -> ModuleType | None:
+        """The Taylor kernel of an extended run whose parameters are constant on every arc of the schedule (a
+        two-level density): :mod:`~tether_sim.core.integrators.extended_taylor` (the paper's drag: no
+        out-of-plane wind, no density gradient, a massless tether without drag) or
+        :mod:`~tether_sim.core.integrators.rigid_tether_taylor` (in the plane, with the tether's mass, drag and
+        the density at the subsatellite's altitude); None: RK8 (beads, and every other extended run)."""
+        if not self.extended or self.tether.model == "beads" or self.schedule.n_steps == 0:
+            return None
+        _, _, qs, y0 = self._build_extended_rows()  # not kept: a Stepper alone (a ROS run) never needs the rows
+        if not np.all(self._arc_first_steps[extended_taylor.arc_starts(qs)]):
+            return None
+        longest = max(self.length_start_m, self.length_max_m if self.length_rate_m_s > 0.0 else 0.0)
+        return rigid_tether_taylor.kernel_for(qs, y0, longest)
+
+    @functools.cached_property
     def _arc_first_steps(self) -> np.ndarray:
-        """True at every step that starts an arc of the schedule."""
+        """True at every step that starts an arc of the schedule (read-only)."""
         sched = self.schedule
         first = np.zeros(sched.n_steps, dtype=np.bool_)
         first[[sched.first_step(i) for i in range(len(sched.counts)) if sched.counts[i] > 0]] = True
+        first.setflags(write=False)
         return first
 
     def _run_extended(self, max_events: int, stop_on_crossing: bool = False) -> SimResult:
@@ -369,7 +372,7 @@ class Simulation:
         Taylor steps (:attr:`extended_taylor`) up to the step where the tension first reaches 0, RK8 steps
         from there (which locate the slack event) and for the models the Taylor steps do not cover."""
         pa, pb, qs, y0 = self.extended_schedule()
-        out_y = np.empty((pa.size + 1, dynamics.NSTATE))
+        out_y = np.empty((dynamics.NSTATE, pa.size + 1)).T  # by columns: the result's arrays are its views
         out_t = np.empty(pa.size + 1)
         x = [np.empty(max_events), np.empty(max_events, dtype=np.int64), np.empty(max_events),
              np.empty(max_events)]
@@ -377,8 +380,9 @@ class Simulation:
         events: list[tuple[float, int, float, float]] = []
         k = 0  # the RK8 steps start at step k
         if self.extended_taylor:
-            n, nx, fail, max_abs = extended_taylor.run_steps(y0, pa, pb, qs, self._arc_first_steps(), out_y, out_t,
-                                                             x[0], x[2], x[3], True, stop_on_crossing)
+            kern = self.taylor_kernel or extended_taylor
+            n, nx, fail, max_abs = kern.run_steps(y0, pa, pb, qs, self._arc_first_steps, out_y, out_t, x[0], x[2],
+                                                  x[3], True, stop_on_crossing)
             k = pa.size if fail < 0 else fail
             # the crossings of the samples kept (a failed step is the RK8 steps' to redo)
             stop_at = pa[fail] if fail >= 0 else pb[n - 2] if stop_on_crossing and n >= 2 else math.inf
@@ -409,10 +413,12 @@ class Simulation:
             out_t[n - 1] = min(out_t[n - 1], 0.0)  # the located zero of T, never a rounding above it
         y = out_y[:n]
         self._check_finite(y[:, 0], y[:, 1])
-        lr = qs[:n - 1, 0] + qs[:n - 1, 1] * y[1:, 4]
-        lr0 = qs[0][0] + qs[0][1] * y0[4]
-        res = self._result(psi, y, np.concatenate([[lr0], lr]) * self.config.omega_rad_s,
-                           out_t[:n] * self.config.tension_scale_n_per_m, float(max_abs))
+        lr = np.empty(n)  # l' = la + lb l of the step ending at each sample (sample 0: the first step's)
+        lr[0] = qs[0][0] + qs[0][1] * y0[4]
+        np.multiply(qs[:n - 1, 1], y[1:, 4], out=lr[1:])
+        lr[1:] += qs[:n - 1, 0]
+        lr *= self.config.omega_rad_s
+        res = self._result(psi, y, lr, out_t[:n] * self.config.tension_scale_n_per_m, float(max_abs))
         for e in events:
             self._add_event(res, e)
         return res
@@ -435,9 +441,9 @@ class Simulation:
 
     def _result(self, psi: np.ndarray, y: np.ndarray, lrate: np.ndarray, tension: np.ndarray,
                 max_abs: float) -> SimResult:
-        return SimResult(psi, y[:, 0].copy(), y[:, 1].copy(), self.config.omega_rad_s, self.psi_start,
-                         max_abs_theta=max_abs, phi=y[:, 2].copy(), phi_prime=y[:, 3].copy(),
-                         length_m=y[:, 4].copy(), length_rate_m_s=lrate, tension_values=tension)
+        col = [np.ascontiguousarray(y[:, i]) for i in range(5)]  # a copy only of a column stored by rows
+        return SimResult(psi, col[0], col[1], self.config.omega_rad_s, self.psi_start, max_abs_theta=max_abs,
+                         phi=col[2], phi_prime=col[3], length_m=col[4], length_rate_m_s=lrate, tension_values=tension)
 
     def _add_event(self, res: SimResult, e: tuple[float, int, float, float], length_m: float = math.nan) -> None:
         psi, kind, val, w = e
