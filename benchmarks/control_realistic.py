@@ -87,7 +87,7 @@ def grid_cases(n: int, seed: int = 20, law: str = "robust", band: tuple[float, f
 
 def fork_section(args: argparse.Namespace) -> dict[str, Any]:
     """(P3) on the history ``--history`` and its copies with one arc each (``--flips``: 2 x orbit + night) moved
-    to the band's other edge, from ``--fork-law``'s schedule on the history; each leaf's (P2) from the same."""
+    to the band's other edge, each from ``--fork-law``'s own schedule on it; each leaf's (P2) from the same."""
     from tether_sim.control.causal import fork_bound
     from tether_sim.control.clairvoyant import clairvoyant_bound
     from tether_sim.control.uncertainty import run_case
@@ -100,10 +100,13 @@ def fork_section(args: argparse.Namespace) -> dict[str, Any]:
         h[a // 2, a % 2] = 1.25e-9 if base[a // 2, a % 2] < 1e-9 else 0.8e-9
         leaves.append(h)
     t0 = time.perf_counter()
-    res, m = run_case(args.fork_law, orbits, history=base)
-    u0 = res.length_rate_m_s[1:]
-    p2 = [clairvoyant_bound(h, u0, orbits, max_iter=args.bound_iter, check=False).pp_deg for h in leaves]
-    f = fork_bound(leaves, [u0] * len(leaves), orbits, max_iter=args.bound_iter)
+    # each leaf from the law's own schedule on it: a causal law's, so they agree over every common past (one
+    # history's schedule is a poor start on another: the variants' SLPs then stay next to a crossing)
+    runs = [run_case(args.fork_law, orbits, history=h) for h in leaves]
+    m = runs[0][1]
+    starts = [res.length_rate_m_s[1:] for res, _ in runs]
+    p2 = [clairvoyant_bound(h, u, orbits, max_iter=args.bound_iter, check=False).pp_deg for h, u in zip(leaves, starts)]
+    f = fork_bound(leaves, starts, orbits, max_iter=args.bound_iter)
     out = {"law": args.fork_law, "law_pp_deg": m["pp_deg"], "leaves_kg_m3": [h.tolist() for h in leaves],
            "p2_deg": p2, "p3_deg": f.pp_deg, "p3_each_deg": f.pp_each_deg, "p3_replay_deg": f.replay_pp_deg,
            "p3_iterations": f.iterations, "ratio_p3_to_max_p2": f.pp_deg / max(p2), "wall_s": time.perf_counter() - t0}
