@@ -21,6 +21,7 @@ from scipy.integrate import solve_ivp
 
 from tether_sim.core import tether as tt
 from tether_sim.core.integrators import extended_taylor
+from tether_sim.core.integrators import f1_radau_tableau as radau
 from tether_sim.core.integrators import rigid_tether_taylor as rtt
 from tether_sim.core.results import Crossing
 from tether_sim.core.simulation import Simulation
@@ -120,17 +121,23 @@ def test_against_scipy_rk8_and_the_stepper(name: str) -> None:
     assert xr.size == x.size and (x.size == 0 or np.max(np.abs(xr - x)) < 1e-7)
 
 
-def test_gauss_radau_sum_of_f1_and_its_nodes() -> None:
-    """sum w_i exp(u_i X) (the last node u = 1) within 1e-15 of tether.moment's F1(X) (both rounded; the sum is
-    within 4e-16 of the exact F1) up to each node count's bound (nodes_for), X of both signs."""
+def test_the_f1_rules_and_their_bounds() -> None:
+    """ALPHA + BETA X + W_END exp(X) + sum w_i exp(u_i X) within 1e-15 of tether.moment's F1(X) (both rounded;
+    the rule is within 4e-16 of the exact F1) up to each rule's bound (nodes_for), X of both signs; the rules
+    exact for the moments int u u^m du = 1 / (m + 2), m <= 2 J + 2."""
     for x in np.concatenate([np.linspace(-rtt.X_MAX, rtt.X_MAX, 56), [1e-9, -1e-9]]):
-        nn = rtt.nodes_for(abs(float(x)))
-        assert 3 <= nn <= rtt.NODES_MAX
-        u = np.append(rtt._NODES[nn - 3, :nn - 1], 1.0)
-        w = np.append(rtt._WEIGHTS[nn - 3, :nn - 1], rtt._W_END[nn - 3])
+        nj = rtt.nodes_for(abs(float(x)))
+        assert radau.FREE_MIN <= nj <= rtt.NODES_MAX
+        r = nj - radau.FREE_MIN
+        u, w = radau.NODES[r, :nj], radau.WEIGHTS[r, :nj]
+        rule = radau.ALPHA[r] + radau.BETA[r] * x + radau.W_END[r] * math.exp(x) + float(np.sum(w * np.exp(u * x)))
         exact = tt.moment(1, float(x))
-        assert abs(float(np.sum(w * np.exp(u * x))) - exact) < 1e-15 * exact, x
-    assert rtt.nodes_for(0.0) == 0
+        assert abs(rule - exact) < 1e-15 * exact, x
+        for m in range(2 * nj + 3):
+            mom = radau.W_END[r] + float(np.sum(w * u**m)) + (radau.ALPHA[r] if m == 0 else 0.0)
+            mom += radau.BETA[r] if m == 1 else 0.0
+            assert abs(mom - 1.0 / (m + 2)) < 1e-15, (nj, m)
+    assert rtt.nodes_for(0.0) == -1
 
 
 def test_dispatch_of_the_kernels() -> None:

@@ -55,17 +55,20 @@ from tether_sim.core.physics import SNAP
 __all__ = ["ORDER", "NROWS", "NST", "X_MAX", "DEDUP", "supported", "kernel_for", "nodes_for", "series",
            "arc_begin", "sample_at", "run_steps"]
 
-_NODES, _WEIGHTS, _W_END, _X_LIMITS = radau.NODES, radau.WEIGHTS, radau.W_END, radau.X_LIMITS
+_NODES, _WEIGHTS, _X_LIMITS = radau.NODES, radau.WEIGHTS, radau.X_LIMITS
+_ALPHA, _BETA, _W_END, _FREE = radau.ALPHA, radau.BETA, radau.W_END, radau.FREE_MIN
 X_MAX = float(_X_LIMITS[-1])
-"""Largest |kappa l| the Taylor steps take (l / H: a 28 km tether at H = 22 km); beyond it the RK8 steps."""
+"""Largest |kappa l| the Taylor steps take (l / H: a 31 km tether at H = 22 km); beyond it the RK8 steps."""
 DEDUP = 1e-12
 """rad of Psi: sigma of a step is the sign of cos(theta) this far after its start (to first order)."""
+_RECIP = np.array([0.0] + [1.0 / k for k in range(1, ORDER + 2)])
+"""1 / k (a product in the coefficients' recurrences: no division on the chain from one order to the next)."""
 
 # rows of the work array: the states (the layout of extended_taylor, PH and V zero), then the series
 TH, W, PH, V, L = 0, 1, 2, 3, 4
 S, C, E, F1, CF, VV, Z, R, K, LK, G, F, RE, M, LC = range(5, 20)
-EU = 20  # the NODES_MAX - 1 rows exp(u_i X) of the free nodes
-NODES_MAX = 7
+EU = 20  # the NODES_MAX rows exp(u_i X) of the free nodes
+NODES_MAX = int(_NODES.shape[1])
 NROWS = EU + NODES_MAX
 
 # the carried step (st): start Psi, length, last-of-arc, the arc's end and parameters, sigma, cut, its crossing
@@ -91,44 +94,50 @@ def kernel_for(qs: np.ndarray, y0: np.ndarray, length_max_m: float) -> ModuleTyp
 
 @njit(cache=True)
 def nodes_for(x_bound: float) -> int:
-    """Gauss-Radau nodes of F1 for |X| <= ``x_bound`` (0 when X is 0: F1 = 1/2 exactly); at most NODES_MAX."""
+    """Free nodes of the F1 rule for |X| <= ``x_bound`` (FREE_MIN .. NODES_MAX; -1 when X is 0: F1 = 1/2
+    exactly)."""
     if x_bound == 0.0:
-        return 0
+        return -1
     for i in range(_X_LIMITS.shape[0]):
         if x_bound <= _X_LIMITS[i]:
-            return i + 3
+            return i + _FREE
     return NODES_MAX
 
 
 @njit(cache=True, inline="always")
-def _exp_rows(x: np.ndarray, k: int, a: float, nn: int, src: int) -> None:
-    """Coefficient k >= 1 of E = exp(a row_src) and of the nn - 1 free node rows exp(u_i a row_src), F1 the
-    weighted sum with E (no nodes: F1 = 1/2, coefficient 0)."""
+def _exp_rows(x: np.ndarray, k: int, a: float, nj: int, src: int) -> None:
+    """Coefficient k >= 1 of E = exp(a row_src), of the nj free node rows exp(u_i a row_src) and of F1 (their
+    rule with the slope a row_src at u = 0; no nodes: F1 = 1/2, coefficient 0)."""
     acc = 0.0
     for j in range(1, k + 1):
         acc += j * x[src, j] * x[E, k - j]
     x[E, k] = a * acc / k
-    if nn == 0:
+    if nj < 0:
         x[F1, k] = 0.0
         return
-    f = _W_END[nn - 3] * x[E, k]
-    for i in range(nn - 1):
+    r = nj - _FREE
+    f = _BETA[r] * a * x[src, k] + _W_END[r] * x[E, k]
+    for i in range(nj):
         acc = 0.0
         for j in range(1, k + 1):
             acc += j * x[src, j] * x[EU + i, k - j]
-        x[EU + i, k] = a * _NODES[nn - 3, i] * acc / k
-        f += _WEIGHTS[nn - 3, i] * x[EU + i, k]
+        x[EU + i, k] = a * _NODES[r, i] * acc / k
+        f += _WEIGHTS[r, i] * x[EU + i, k]
     x[F1, k] = f
 
 
 @njit(cache=True, inline="always")
-def _exp_start(x: np.ndarray, x0: float, ke: bool, nn: int) -> None:
+def _exp_start(x: np.ndarray, x0: float, ke: bool, nj: int) -> None:
     """Coefficient 0 of E (1 without a density gradient), the node rows and F1 at X = x0 (no nodes: 1/2)."""
     x[E, 0] = math.exp(x0) if ke else 1.0
-    f = _W_END[nn - 3] * x[E, 0] if nn > 0 else 0.5
-    for i in range(nn - 1):
-        x[EU + i, 0] = math.exp(_NODES[nn - 3, i] * x0)
-        f += _WEIGHTS[nn - 3, i] * x[EU + i, 0]
+    if nj < 0:
+        x[F1, 0] = 0.5
+        return
+    r = nj - _FREE
+    f = _ALPHA[r] + _BETA[r] * x0 + _W_END[r] * x[E, 0]
+    for i in range(nj):
+        x[EU + i, 0] = math.exp(_NODES[r, i] * x0)
+        f += _WEIGHTS[r, i] * x[EU + i, 0]
     x[F1, 0] = f
 
 
@@ -156,30 +165,39 @@ def _prod(x: np.ndarray, k: int, a: int, b: int) -> float:
 @njit(cache=True)
 def _series_fixed(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
     """The series of (1'') at a constant length (1/l, K and a = kappa l are numbers, g = 0): VV = K A E / l +
-    K D sigma CF - 3 sin, CF = cos F1, theta'' = cos VV.  The interior sums (j = 1 .. k-1) of every row share
-    one loop, as in taylor.series (:func:`_fixed_plain` without a density gradient, :func:`_fixed_dense`)."""
+    K D sigma CF - 3 sin, CF = cos F1, theta'' = cos VV.
+
+    The interior sums (j = 1 .. k-1) of every row share one loop, as in taylor.series (:func:`_fixed_plain`
+    without a density gradient, :func:`_fixed_e` without tether drag, :func:`_fixed_two` with the two free
+    nodes of the first F1 rule, :func:`_fixed_nodes`); the loop runs from j = k - 1 down, so the terms of the
+    coefficients of order k - 1, the last computed, come last and the sums of order k run while those are
+    being finished.
+    """
     l0 = y[4]
     kk = 1.0 / (1.0 + st[MU] * l0 / 3.0)
     ar = kk * st[AA] / l0
     dk = kk * st[DD] * st[SIG]
     a = st[KAP] * l0
-    nn = int(st[NN])
-    ke = a != 0.0
+    nj = int(st[NN])
     lr = x[L]
     for k in range(1, n + 2):
         lr[k] = 0.0
     x[TH, 0], x[W, 0], lr[0] = y[0], y[1], l0
     s0, c0 = math.sin(y[0]), math.cos(y[0])
     x[S, 0], x[C, 0] = s0, c0
-    _exp_start(x, a * c0, ke, nn)
+    _exp_start(x, a * c0, a != 0.0, nj)
     x[CF, 0] = cf0 = c0 * x[F1, 0]
     x[VV, 0] = v0 = ar * x[E, 0] + dk * cf0 - 3.0 * s0
     x[TH, 1] = y[1]
     x[W, 1] = c0 * v0
-    if ke:
-        _fixed_dense(x, n, ar, dk, a, nn)
-    else:
+    if a == 0.0:
         _fixed_plain(x, n, 0.5 * dk)
+    elif nj < 0:
+        _fixed_e(x, n, ar, a)
+    elif nj == _FREE:
+        _fixed_two(x, n, ar, dk, a)
+    else:
+        _fixed_nodes(x, n, ar, dk, a, nj)
 
 
 @njit(cache=True, inline="always")
@@ -189,77 +207,107 @@ def _fixed_plain(x: np.ndarray, n: int, hd: float) -> None:
     s0, c0, v0 = sr[0], cr[0], vr[0]
     for k in range(1, n):
         a_s = a_c = a_z = 0.0
-        for j in range(1, k):
+        for j in range(k - 1, 0, -1):
             i, jt, cj = k - j, j * th[j], cr[j]
             a_s += jt * cr[i]
             a_c += jt * sr[i]
             a_z += cj * vr[i]
-        kt = k * th[k]
-        sk = sr[k] = (a_s + kt * c0) / k
-        ck = cr[k] = -(a_c + kt * s0) / k
+        kt, rk, r1 = k * th[k], _RECIP[k], _RECIP[k + 1]
+        sk = sr[k] = (a_s + kt * c0) * rk
+        ck = cr[k] = -(a_c + kt * s0) * rk
         vk = vr[k] = hd * ck - 3.0 * sk
-        k1 = k + 1.0
-        th[k + 1] = wr[k] / k1
-        wr[k + 1] = (a_z + c0 * vk + ck * v0) / k1
+        th[k + 1] = wr[k] * r1
+        wr[k + 1] = (a_z + ck * v0 + c0 * vk) * r1
 
 
 @njit(cache=True, inline="always")
-def _fixed_dense(x: np.ndarray, n: int, ar: float, dk: float, a: float, nn: int) -> None:
-    """Coefficients 1 .. n-1 with the density factor E = exp(a cos) and (nn > 0) F1(a cos) by its nodes."""
-    th, wr, sr, cr, vr, er, fr = x[TH], x[W], x[S], x[C], x[VV], x[E], x[F1]
-    u0, u1, u2 = x[EU], x[EU + 1], x[EU + 2]  # up to three free nodes' sums share the loop (|X| <= 0.075)
-    s0, c0, v0, e0, f0 = sr[0], cr[0], vr[0], er[0], fr[0]
-    base = max(nn - 3, 0)
-    fused = nn - 1 <= 3
-    acc = np.zeros(3)
+def _fixed_e(x: np.ndarray, n: int, ar: float, a: float) -> None:
+    """Coefficients 1 .. n-1 with the density factor E = exp(a cos), no tether drag: VV = ar E - 3 sin."""
+    th, wr, sr, cr, vr, er = x[TH], x[W], x[S], x[C], x[VV], x[E]
+    s0, c0, v0, e0 = sr[0], cr[0], vr[0], er[0]
     for k in range(1, n):
-        a_s = a_c = a_z = a_e = a_cf = b0 = b1 = b2 = 0.0
-        if nn == 0:  # E only (no tether drag)
-            for j in range(1, k):
-                i, jt, cj = k - j, j * th[j], cr[j]
-                a_s += jt * cr[i]
-                a_c += jt * sr[i]
-                a_z += cj * vr[i]
-                a_e += j * cj * er[i]
-        else:
-            for j in range(1, k):
-                i, jt, cj = k - j, j * th[j], cr[j]
-                jc = j * cj
-                a_s += jt * cr[i]
-                a_c += jt * sr[i]
-                a_z += cj * vr[i]
-                a_e += jc * er[i]
-                a_cf += cj * fr[i]
-                b0 += jc * u0[i]
-                b1 += jc * u1[i]
-                b2 += jc * u2[i]
-        acc[0], acc[1], acc[2] = b0, b1, b2
-        kt = k * th[k]
-        sk = sr[k] = (a_s + kt * c0) / k
-        ck = cr[k] = -(a_c + kt * s0) / k
+        a_s = a_c = a_z = a_e = 0.0
+        for j in range(k - 1, 0, -1):
+            i, jt, cj = k - j, j * th[j], cr[j]
+            a_s += jt * cr[i]
+            a_c += jt * sr[i]
+            a_z += cj * vr[i]
+            a_e += j * cj * er[i]
+        kt, rk, r1 = k * th[k], _RECIP[k], _RECIP[k + 1]
+        sk = sr[k] = (a_s + kt * c0) * rk
+        ck = cr[k] = -(a_c + kt * s0) * rk
+        ek = er[k] = a * (a_e + k * ck * e0) * rk
+        vk = vr[k] = ar * ek - 3.0 * sk
+        th[k + 1] = wr[k] * r1
+        wr[k + 1] = (a_z + ck * v0 + c0 * vk) * r1
+
+
+@njit(cache=True, inline="always")
+def _fixed_two(x: np.ndarray, n: int, ar: float, dk: float, a: float) -> None:
+    """Coefficients 1 .. n-1 with E = exp(a cos) and F1(a cos) by the rule of FREE_MIN = 2 free nodes (|X| <=
+    0.075: a 1.65 km tether at H = 22 km), every sum in the one loop."""
+    th, wr, sr, cr, vr, er, fr, p, q = x[TH], x[W], x[S], x[C], x[VV], x[E], x[F1], x[EU], x[EU + 1]
+    s0, c0, v0, e0, f0, p0, q0 = sr[0], cr[0], vr[0], er[0], fr[0], p[0], q[0]
+    ab, we, wp, wq = a * _BETA[0], _W_END[0], _WEIGHTS[0, 0], _WEIGHTS[0, 1]
+    ap, aq = a * _NODES[0, 0], a * _NODES[0, 1]
+    for k in range(1, n):
+        a_s = a_c = a_z = a_e = a_f = a_p = a_q = 0.0
+        for j in range(k - 1, 0, -1):
+            i, jt, cj = k - j, j * th[j], cr[j]
+            jc = j * cj
+            a_s += jt * cr[i]
+            a_c += jt * sr[i]
+            a_z += cj * vr[i]
+            a_e += jc * er[i]
+            a_f += cj * fr[i]
+            a_p += jc * p[i]
+            a_q += jc * q[i]
+        kt, rk, r1 = k * th[k], _RECIP[k], _RECIP[k + 1]
+        sk = sr[k] = (a_s + kt * c0) * rk
+        ck = cr[k] = -(a_c + kt * s0) * rk
         kc = k * ck
-        ek = er[k] = a * (a_e + kc * e0) / k
-        cfk = ck * f0
-        if nn > 0:
-            fk = _W_END[base] * ek
-            for m in range(nn - 1):
-                ur = x[EU + m]
-                am = kc * ur[0]
-                if fused:
-                    am += acc[m]
-                else:
-                    for j in range(1, k):
-                        am += j * cr[j] * ur[k - j]
-                eu = ur[k] = a * _NODES[base, m] * am / k
-                fk += _WEIGHTS[base, m] * eu
-            cfk += a_cf + c0 * fk
-        else:
-            fk = 0.0
+        ek = er[k] = a * (a_e + kc * e0) * rk
+        pk = p[k] = ap * (a_p + kc * p0) * rk
+        qk = q[k] = aq * (a_q + kc * q0) * rk
+        fk = fr[k] = ab * ck + we * ek + wp * pk + wq * qk
+        vk = vr[k] = ar * ek - 3.0 * sk + dk * (a_f + ck * f0 + c0 * fk)
+        th[k + 1] = wr[k] * r1
+        wr[k + 1] = (a_z + ck * v0 + c0 * vk) * r1
+
+
+@njit(cache=True, inline="always")
+def _fixed_nodes(x: np.ndarray, n: int, ar: float, dk: float, a: float, nj: int) -> None:
+    """Coefficients 1 .. n-1 with E = exp(a cos) and F1(a cos) by its rule of nj > FREE_MIN free nodes (each
+    node's sum in a loop of its own)."""
+    th, wr, sr, cr, vr, er, fr = x[TH], x[W], x[S], x[C], x[VV], x[E], x[F1]
+    s0, c0, v0, e0, f0 = sr[0], cr[0], vr[0], er[0], fr[0]
+    r = nj - _FREE
+    for k in range(1, n):
+        a_s = a_c = a_z = a_e = a_f = 0.0
+        for j in range(k - 1, 0, -1):
+            i, jt, cj = k - j, j * th[j], cr[j]
+            a_s += jt * cr[i]
+            a_c += jt * sr[i]
+            a_z += cj * vr[i]
+            a_e += j * cj * er[i]
+            a_f += cj * fr[i]
+        kt, rk, r1 = k * th[k], _RECIP[k], _RECIP[k + 1]
+        sk = sr[k] = (a_s + kt * c0) * rk
+        ck = cr[k] = -(a_c + kt * s0) * rk
+        kc = k * ck
+        ek = er[k] = a * (a_e + kc * e0) * rk
+        fk = a * _BETA[r] * ck + _W_END[r] * ek
+        for m in range(nj):
+            ur = x[EU + m]
+            am = 0.0
+            for j in range(k - 1, 0, -1):
+                am += j * cr[j] * ur[k - j]
+            uk = ur[k] = a * _NODES[r, m] * (am + kc * ur[0]) * rk
+            fk += _WEIGHTS[r, m] * uk
         fr[k] = fk
-        vk = vr[k] = ar * ek + dk * cfk - 3.0 * sk
-        k1 = k + 1.0
-        th[k + 1] = wr[k] / k1
-        wr[k + 1] = (a_z + c0 * vk + ck * v0) / k1
+        vk = vr[k] = ar * ek - 3.0 * sk + dk * (a_f + ck * f0 + c0 * fk)
+        th[k + 1] = wr[k] * r1
+        wr[k + 1] = (a_z + ck * v0 + c0 * vk) * r1
 
 
 @njit(cache=True)
@@ -268,14 +316,14 @@ def _series_reel(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
     LC = l cos(theta) (X / kappa), RE = R E, M = A RE + D sigma CF, then the torque."""
     la, lb, mu, kap = st[LA], st[LB], st[MU], st[KAP]
     aa, ds = st[AA], st[DD] * st[SIG]
-    nn = int(st[NN])
+    nj = int(st[NN])
     x[TH, 0], x[W, 0], x[L, 0] = y[0], y[1], y[4]
     x[S, 0], x[C, 0] = math.sin(y[0]), math.cos(y[0])
     x[R, 0] = 1.0 / y[4]
     ki0 = 1.0 + mu * y[4] / 3.0
     x[K, 0] = 1.0 / ki0
     x[LC, 0] = y[4] * x[C, 0]  # l cos(theta): X / kappa
-    _exp_start(x, kap * x[LC, 0], kap != 0.0, nn)
+    _exp_start(x, kap * x[LC, 0], kap != 0.0, nj)
     for k in range(n):
         if k > 0:
             _sincos(x, k)
@@ -287,7 +335,7 @@ def _series_reel(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
             x[K, k] = -(mu / 3.0) * acc_k / ki0
             x[LC, k] = _prod(x, k, L, C)
             if kap != 0.0:
-                _exp_rows(x, k, kap, nn, LC)
+                _exp_rows(x, k, kap, nj, LC)
             else:
                 x[E, k] = 0.0
                 x[F1, k] = 0.0
@@ -408,7 +456,7 @@ def arc_begin(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, xa
     st[KAP], st[DD], st[MU] = q[7], q[8] * abs(q[3]) * q[3], q[9]
     span = b - xa
     l_end = y[4] + q[0] * span if q[1] == 0.0 else y[4] * math.exp(q[1] * span)
-    st[NN] = nodes_for(abs(q[7]) * max(y[4], l_end) * (1.0 + 1e-9)) if q[8] != 0.0 else 0
+    st[NN] = nodes_for(abs(q[7]) * max(y[4], l_end) * (1.0 + 1e-9)) if q[8] != 0.0 else -1
     st[CUT] = 0.0
     return _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
 
