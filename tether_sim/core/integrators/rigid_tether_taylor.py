@@ -61,6 +61,7 @@ X_MAX = float(_X_LIMITS[-1])
 """Largest |kappa l| the Taylor steps take (l / H: a 31 km tether at H = 22 km); beyond it the RK8 steps."""
 DEDUP = 1e-12
 """rad of Psi: sigma of a step is the sign of cos(theta) this far after its start (to first order)."""
+assert ORDER % 2 == 0  # _eval's split of the polynomials into even and odd parts
 _RECIP = np.array([0.0] + [1.0 / k for k in range(1, ORDER + 2)])
 """1 / k (a product in the coefficients' recurrences: no division on the chain from one order to the next)."""
 
@@ -191,6 +192,9 @@ def _series_fixed(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
     x[TH, 1] = y[1]
     x[W, 1] = c0 * v0
     if a == 0.0:
+        er = x[E]
+        for k in range(1, n + 1):
+            er[k] = 0.0
         _fixed_plain(x, n, 0.5 * dk)
     elif nj < 0:
         _fixed_e(x, n, ar, a)
@@ -369,25 +373,30 @@ def series(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
 
 @njit(cache=True, inline="always")  # inlined into the sample loops
 def _eval(x: np.ndarray, n: int, h: float, st: np.ndarray, out: np.ndarray) -> float:
-    """The state at offset ``h`` into ``out`` (phi = phi' = 0) and T / (m omega^2) there (E3 in the plane)."""
+    """The state at offset ``h`` into ``out`` (phi = phi' = 0) and T / (m omega^2) there (E3 in the plane).
+
+    The rows of theta, theta', sin, cos, l and E (the rows of l at a constant length and of E at kappa = 0 hold
+    their constants) as p(h) = P_even(h^2) + h P_odd(h^2) (n even), the twelve Horner chains side by side in one
+    loop: half the latency of one Horner chain of degree n."""
     la, lb = st[LA], st[LB]
-    r0, r1, r2, r3 = x[TH], x[W], x[S], x[C]  # row views: the 2-d index costs a third of the loop
-    a0, a1, b0, b1 = r0[n], r1[n], r2[n], r3[n]
-    for k in range(n - 1, -1, -1):
-        a0 = a0 * h + r0[k]
-        a1 = a1 * h + r1[k]
-        b0 = b0 * h + r2[k]
-        b1 = b1 * h + r3[k]
-    a4 = x[L, 0]
-    if la != 0.0 or lb != 0.0:
-        a4 = x[L, n]
-        for k in range(n - 1, -1, -1):
-            a4 = a4 * h + x[L, k]
-    e = 1.0
-    if st[KAP] != 0.0:
-        e = x[E, n]
-        for k in range(n - 1, -1, -1):
-            e = e * h + x[E, k]
+    h2 = h * h
+    r0, r1, r2, r3, r4, r5 = x[TH], x[W], x[S], x[C], x[L], x[E]  # row views: the 2-d index costs a third
+    e0, e1, e2, e3, e4, e5 = r0[n], r1[n], r2[n], r3[n], r4[n], r5[n]
+    o0 = o1 = o2 = o3 = o4 = o5 = 0.0
+    for k in range(n - 2, -1, -2):
+        e0 = e0 * h2 + r0[k]
+        o0 = o0 * h2 + r0[k + 1]
+        e1 = e1 * h2 + r1[k]
+        o1 = o1 * h2 + r1[k + 1]
+        e2 = e2 * h2 + r2[k]
+        o2 = o2 * h2 + r2[k + 1]
+        e3 = e3 * h2 + r3[k]
+        o3 = o3 * h2 + r3[k + 1]
+        e4 = e4 * h2 + r4[k]
+        o4 = o4 * h2 + r4[k + 1]
+        e5 = e5 * h2 + r5[k]
+        o5 = o5 * h2 + r5[k + 1]
+    a0, a1, b0, b1, a4, e = e0 + h * o0, e1 + h * o1, e2 + h * o2, e3 + h * o3, e4 + h * o4, e5 + h * o5
     out[TH], out[W], out[PH], out[V], out[L] = a0, a1, 0.0, 0.0, a4
     one = 1.0 + a1
     return a4 * (one * one + 3.0 * b1 * b1 - 1.0) - lb * (la + lb * a4) + st[AA] * e * b0
