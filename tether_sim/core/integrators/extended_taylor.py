@@ -28,6 +28,8 @@ locate it.
 from __future__ import annotations
 
 import math
+from types import FunctionType
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -36,7 +38,7 @@ from tether_sim.core.integrators.extended import NSTATE, tension_scaled
 from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, STEP_MAX_RAD, may_cross, poly_reach, scan_crossings
 from tether_sim.core.physics import SNAP
 
-__all__ = ["ORDER", "supported", "series", "step_h", "arc_begin", "sample_at", "run_steps", "arc_starts", "run"]
+__all__ = ["ORDER", "supported", "series", "step_h", "arc_begin", "sample_at", "kernel_run_steps", "run_steps", "arc_starts", "run"]
 
 ORDER = 18
 """Taylor order of a step: truncation ~exp(-2 (n + 1)) of the step's scale.  On the benchmark's extended run
@@ -184,13 +186,20 @@ def step_h(x: np.ndarray, n: int) -> float:
     return math.exp(log_rho) * _SAFETY
 
 
+# the carried step (st): its start Psi, length, whether it ends its arc, the arc's end and parameters
+XA, HH, LAST, B, LA, LB, AY = range(7)
+NST = 7
+
+
 @njit(cache=True)
-def _eval(x: np.ndarray, n: int, h: float, la: float, lb: float, ay: float, out: np.ndarray) -> float:
-    """The state at offset ``h`` from the step start into ``out`` and T / (m omega^2) there (Eq. E3).
+def _eval(x: np.ndarray, n: int, h: float, st: np.ndarray, out: np.ndarray) -> float:
+    """The state at offset ``h`` from the step start into ``out`` and T / (m omega^2) there (Eq. E3); the arc's
+    parameters from the carried step ``st``.
 
     Horner on the five state rows and the sin/cos rows side by side; T from the sin/cos polynomials (no
     libm call per sample; they agree with sin and cos of the state to the series' accuracy).
     """
+    la, lb, ay = st[LA], st[LB], st[AY]
     a0, a1, a2, a3, a4 = x[TH, n], x[W, n], x[PH, n], x[V, n], x[L, n]
     b0, b1, b2, b3 = x[S, n], x[C, n], x[SP, n], x[CP, n]
     for k in range(n - 1, -1, -1):
@@ -206,11 +215,6 @@ def _eval(x: np.ndarray, n: int, h: float, la: float, lb: float, ay: float, out:
     out[TH], out[W], out[PH], out[V], out[L] = a0, a1, a2, a3, a4
     one = 1.0 + a1
     return a4 * (a3 * a3 + b3 * b3 * one * one + 3.0 * b3 * b3 * b1 * b1 - 1.0) - lb * (la + lb * a4) - ay * b3 * b0
-
-
-# the carried step (st): its start Psi, length, whether it ends its arc, the arc's end and parameters
-XA, HH, LAST, B, LA, LB, AY = range(7)
-NST = 7
 
 
 @njit(cache=True)
@@ -258,13 +262,12 @@ def sample_at(st: np.ndarray, x: np.ndarray, y: np.ndarray, ye: np.ndarray, cbuf
     from it exactly).  Returns (T / (m omega^2) there, crossing count, taut: T > 0 at the sample and at every
     step end passed).  The operations of :func:`run_steps` for that sample."""
     n = ORDER
-    la, lb, ay = st[LA], st[LB], st[AY]
     taut = True
     while True:
         xa, h, last = st[XA], st[HH], st[LAST] != 0.0
         if last or psi_s <= xa + h:
             break
-        if not _eval(x, n, h, la, lb, ay, y) > 0.0:
+        if not _eval(x, n, h, st, y) > 0.0:
             taut = False
         if not math.isfinite(y[0]):
             for c in range(NSTATE):
@@ -273,7 +276,7 @@ def sample_at(st: np.ndarray, x: np.ndarray, y: np.ndarray, ye: np.ndarray, cbuf
         st[XA] = xa + h
         nx = _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
     end = last and arc_last
-    t = _eval(x, n, h if end else psi_s - xa, la, lb, ay, ye)
+    t = _eval(x, n, h if end else psi_s - xa, st, ye)
     if end:
         for c in range(NSTATE):
             y[c] = ye[c]
@@ -290,10 +293,9 @@ def _put(out_y: np.ndarray, out_t: np.ndarray, i: int, ye: np.ndarray, t: float,
     out_t[i] = t
 
 
-@njit(cache=True)
-def run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, arc_first: np.ndarray,
-              out_y: np.ndarray, out_t: np.ndarray, x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray,
-              stop_on_slack: bool, stop_on_crossing: bool) -> tuple[int, int, int, float]:
+def _run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, arc_first: np.ndarray,
+               out_y: np.ndarray, out_t: np.ndarray, x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray,
+               stop_on_slack: bool, stop_on_crossing: bool) -> tuple[int, int, int, float]:
     """extended.run's schedule (step i from psi_a[i] to psi_b[i] with qs[i]) by adaptive Taylor steps.
 
     An arc starts at every step i with ``arc_first[i]`` (its parameters those of qs[i]); Taylor steps end
@@ -323,14 +325,13 @@ def run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarr
             j += 1
         # the steps and samples of sample_at, one arc at a time (the same operations in the same order)
         nx = arc_begin(st, x, y, cbuf, psi_a[s], psi_b[j - 1], qs[s], x_psi, x_val, x_w, nx)
-        la, lb, ay = st[LA], st[LB], st[AY]
         xa = psi_a[s]
         while True:
             h, last = st[HH], st[LAST] != 0.0
             xe = xa + h
             while s < j and (last or psi_b[s] <= xe):
                 end = last and s == j - 1
-                t = _eval(x, n, h if end else psi_b[s] - xa, la, lb, ay, ye)
+                t = _eval(x, n, h if end else psi_b[s] - xa, st, ye)
                 if not t > 0.0 and fail < 0:
                     fail = s
                     if stop_on_slack:
@@ -344,7 +345,7 @@ def run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarr
                     return s + 1, nx, fail, max_abs
             if last:
                 break
-            if not _eval(x, n, h, la, lb, ay, y) > 0.0 and fail < 0:
+            if not _eval(x, n, h, st, y) > 0.0 and fail < 0:
                 fail = s
                 if stop_on_slack:
                     return s + 1, nx, fail, max_abs
@@ -354,6 +355,23 @@ def run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarr
             xa = st[XA] = xe
             nx = _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
     return m + 1, nx, fail, max_abs
+
+
+def kernel_run_steps(kernel: dict[str, Any]) -> Any:
+    """The compiled :func:`_run_steps` of the Taylor kernel whose module namespace is ``kernel``: the one loop
+    with that module's arc_begin, _take, _eval (the contract of this module's: the carried step's XA, HH,
+    LAST in st[0:3]), NROWS and NST as its globals.  It is a function of that module (its file, its name
+    run_steps), so numba caches it there and keys the cache on that file and on this loop's bytecode (a
+    compiled caller taking the kernel's functions as values, or a closure over them, gets a new cache entry in
+    every process)."""
+    names = ("arc_begin", "_take", "_eval", "NROWS", "NST", "__name__", "__file__")
+    code = _run_steps.__code__.replace(co_filename=kernel["__file__"], co_name="run_steps", co_qualname="run_steps")
+    fn = FunctionType(code, {**_run_steps.__globals__, **{k: kernel[k] for k in names}}, "run_steps")
+    fn.__doc__ = _run_steps.__doc__
+    return njit(cache=True)(fn)
+
+
+run_steps = kernel_run_steps(globals())
 
 
 def arc_starts(qs: np.ndarray, first: np.ndarray | None = None) -> np.ndarray:

@@ -46,10 +46,10 @@ from numba import njit
 
 from tether_sim.core.integrators import extended_taylor
 from tether_sim.core.integrators import f1_radau_tableau as radau
-from tether_sim.core.integrators.extended import NSTATE, tension_scaled
-from tether_sim.core.integrators.extended_taylor import ORDER, _put, step_h
+from tether_sim.core.integrators.extended import NSTATE
+from tether_sim.core.integrators.extended_taylor import ORDER, step_h
 from tether_sim.core.integrators.taylor import horizontal_index
-from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, may_cross, poly_reach, scan_crossings
+from tether_sim.core.integrators.taylor_adaptive import may_cross, poly_reach, scan_crossings
 from tether_sim.core.physics import SNAP
 
 __all__ = ["ORDER", "NROWS", "NST", "X_MAX", "DEDUP", "supported", "kernel_for", "nodes_for", "series",
@@ -498,57 +498,6 @@ def sample_at(st: np.ndarray, x: np.ndarray, y: np.ndarray, ye: np.ndarray, cbuf
     return t, nx, taut and t > 0.0
 
 
-@njit(cache=True)
-def run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, arc_first: np.ndarray,
-              out_y: np.ndarray, out_t: np.ndarray, x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray,
-              stop_on_slack: bool, stop_on_crossing: bool) -> tuple[int, int, int, float]:
-    """extended_taylor.run_steps's contract (arguments, samples, returns) for (1'')."""
-    n = ORDER
-    x = np.zeros((NROWS, n + 2))
-    st = np.zeros(NST)
-    y = y0.copy()
-    ye = np.empty(NSTATE)
-    cbuf = np.empty((3, CROSS_ROOM))
-    for c in range(NSTATE):
-        out_y[0, c] = y[c]
-    out_t[0] = tension_scaled(0.0, y, qs[0])
-    fail = -1 if out_t[0] > 0.0 else 0
-    max_abs = abs(y[0])
-    nx = 0
-    m = psi_a.shape[0]
-    s = 0
-    while s < m:
-        j = s + 1  # the arc: steps s .. j - 1
-        while j < m and not arc_first[j]:
-            j += 1
-        nx = arc_begin(st, x, y, cbuf, psi_a[s], psi_b[j - 1], qs[s], x_psi, x_val, x_w, nx)
-        xa = psi_a[s]
-        while True:
-            h, last = st[HH], st[LAST] != 0.0
-            xe = xa + h
-            while s < j and (last or psi_b[s] <= xe):
-                end = last and s == j - 1
-                t = _eval(x, n, h if end else psi_b[s] - xa, st, ye)
-                if not t > 0.0 and fail < 0:
-                    fail = s
-                    if stop_on_slack:
-                        return s + 1, nx, fail, max_abs
-                _put(out_y, out_t, s + 1, ye, t, y, end)
-                max_abs = max(max_abs, abs(ye[0]))
-                if not math.isfinite(ye[0]):
-                    return s + 2, nx, fail, math.nan
-                s += 1
-                if stop_on_crossing and nx > 0 and x_psi[0] <= psi_b[s - 1]:
-                    return s + 1, nx, fail, max_abs
-            if last:
-                break
-            if not _eval(x, n, h, st, y) > 0.0 and fail < 0:
-                fail = s
-                if stop_on_slack:
-                    return s + 1, nx, fail, max_abs
-            if not math.isfinite(y[0]):
-                _put(out_y, out_t, s + 1, y, math.nan, y, False)
-                return s + 2, nx, fail, math.nan
-            xa = st[XA] = xe
-            nx = _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
-    return m + 1, nx, fail, max_abs
+run_steps = extended_taylor.kernel_run_steps(globals())
+"""extended_taylor.run_steps's contract (arguments, samples, returns) for (1''): the one loop with this module's
+steps (:func:`~tether_sim.core.integrators.extended_taylor.kernel_run_steps`)."""
