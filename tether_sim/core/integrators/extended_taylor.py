@@ -38,7 +38,8 @@ from tether_sim.core.integrators.extended import NSTATE, tension_scaled
 from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, STEP_MAX_RAD, may_cross, poly_reach, scan_crossings
 from tether_sim.core.physics import SNAP
 
-__all__ = ["ORDER", "supported", "series", "step_h", "arc_begin", "sample_at", "kernel_run_steps", "run_steps", "arc_starts", "run"]
+__all__ = ["ORDER", "supported", "series", "step_h", "arc_begin", "sample_at", "kernel_run_steps", "run_steps",
+           "arc_starts", "run"]
 
 ORDER = 18
 """Taylor order of a step: truncation ~exp(-2 (n + 1)) of the step's scale.  On the benchmark's extended run

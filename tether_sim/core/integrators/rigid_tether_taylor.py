@@ -14,20 +14,20 @@ q[8], q[3]) and sigma = sign(cos(theta)): the tether's drag C_t |cos theta| cos 
 this is (E1) with |w_n| = |wy| |cos(theta)|; with mu = kappa = dt = 0 it is the paper's Eq. (1).
 
 Series (coefficient k of every row from the rows below k, as in
-:mod:`tether_sim.core.integrators.extended_taylor`): sin/cos of theta; 1/l and 1/k_I as quotients (R l = 1,
-K k_I = 1); E by the exponential's recurrence E' = X' E; F1(X) as the Gauss-Radau sum sum_i w_i exp(u_i X)
-(weight u on [0, 1], the node u = 1 being E itself; 3 to NODES_MAX nodes chosen per arc from the bound
-|X| <= kappa l_max, relative error below 4e-16; none at kappa = 0, where F1 = 1/2 exactly and E = 1, or
-without tether drag): the recurrence of
-x F1' = e^x - 2 F1 divides by X(t_0), which vanishes at every horizontal.  sigma is constant over a step:
-with tether drag a step ends at the first crossing of the horizontal (cos(theta) = 0, the crossing event), so
-the next step starts with the other sign (and theta moved by ulps to the crossing's far side, so the step does
-not find it again); sigma of any other step is the sign of cos(theta) just after its start (cos theta_0 -
-DEDUP sin theta_0 theta'_0).  At a constant length the rows of l, 1/l, K and g are constants
-(:func:`_series_fixed`).
+:mod:`tether_sim.core.integrators.extended_taylor`): sin/cos of theta; 1/l and 1/k_I as quotients (R l = 1, K k_I
+= 1); E by the exponential's recurrence E' = X' E; F1(X) by a rule of f1_radau_tableau (ALPHA + BETA X + W_END E +
+sum_i w_i exp(u_i X): the value and slope at u = 0 cost no series, the node u = 1 is E itself; FREE_MIN to
+NODES_MAX free nodes per arc from |X| <= kappa l_max, relative error below 4e-16; none at kappa = 0, where F1 =
+1/2 exactly and E = 1, or without tether drag): the recurrence of x F1' = e^x - 2 F1 divides by X(t_0), which
+vanishes at every horizontal. sigma is constant over a step: with tether drag a step ends at the first crossing of
+the horizontal (cos(theta) = 0, the crossing event), so the next step starts with the other sign (and theta moved
+by ulps to the crossing's far side, so the step does not find it again); sigma of any other step is the sign of
+cos(theta) just after its start (cos theta_0 - DEDUP sin theta_0 theta'_0). At a constant length the rows of l,
+1/l, K and g are constants (:func:`_series_fixed`).
 
-The step rule, the crossing exclusion and scan and the loops are those of extended_taylor
-(:func:`~tether_sim.core.integrators.extended_taylor.step_h`, ``may_cross``, ``scan_crossings``):
+The step rule, the crossing exclusion and scan and the library run's loop are those of extended_taylor
+(:func:`~tether_sim.core.integrators.extended_taylor.step_h`, ``may_cross``, ``scan_crossings``,
+``kernel_run_steps``):
 :func:`run_steps` (the library run) and :func:`sample_at` (the Stepper) take the same steps with the same
 operations in the same order, so the two give the same bits; both report a tension <= 0 at a sample or a step
 end passed (the RK8 steps locate the slack event).  Out-of-plane motion, an out-of-plane wind, a density that
@@ -62,8 +62,7 @@ X_MAX = float(_X_LIMITS[-1])
 DEDUP = 1e-12
 """rad of Psi: sigma of a step is the sign of cos(theta) this far after its start (to first order)."""
 assert ORDER % 2 == 0  # _eval's split of the polynomials into even and odd parts
-_RECIP = np.array([0.0] + [1.0 / k for k in range(1, ORDER + 2)])
-"""1 / k (a product in the coefficients' recurrences: no division on the chain from one order to the next)."""
+_RECIP = np.array([0.0] + [1.0 / k for k in range(1, ORDER + 2)])  # 1 / k: no division from order to order
 
 # rows of the work array: the states (the layout of extended_taylor, PH and V zero), then the series
 TH, W, PH, V, L = 0, 1, 2, 3, 4
@@ -166,14 +165,10 @@ def _prod(x: np.ndarray, k: int, a: int, b: int) -> float:
 @njit(cache=True)
 def _series_fixed(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
     """The series of (1'') at a constant length (1/l, K and a = kappa l are numbers, g = 0): VV = K A E / l +
-    K D sigma CF - 3 sin, CF = cos F1, theta'' = cos VV.
-
-    The interior sums (j = 1 .. k-1) of every row share one loop, as in taylor.series (:func:`_fixed_plain`
-    without a density gradient, :func:`_fixed_e` without tether drag, :func:`_fixed_two` with the two free
-    nodes of the first F1 rule, :func:`_fixed_nodes`); the loop runs from j = k - 1 down, so the terms of the
-    coefficients of order k - 1, the last computed, come last and the sums of order k run while those are
-    being finished.
-    """
+    K D sigma CF - 3 sin, CF = cos F1, theta'' = cos VV.  The interior sums (j = 1 .. k-1) of the rows share one
+    loop (:func:`_fixed_plain` without a density gradient, :func:`_fixed_e` without tether drag,
+    :func:`_fixed_two`, :func:`_fixed_nodes`) from j = k - 1 down: the terms of order k - 1, computed last,
+    come last, so the sums of order k run while those are being finished."""
     l0 = y[4]
     kk = 1.0 / (1.0 + st[MU] * l0 / 3.0)
     ar = kk * st[AA] / l0
@@ -458,7 +453,7 @@ def _take(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, x_psi:
 def arc_begin(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, xa: float, b: float, q: np.ndarray,
               x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray, nx: int) -> int:
     """Begin the arc from ``xa`` to ``b`` with the parameter row ``q`` (extended.make_q's layout) at state
-    ``y``: the Gauss-Radau nodes for the arc's longest tether, its first step (:func:`_take`); the new crossing
+    ``y``: the F1 rule for the arc's longest tether, its first step (:func:`_take`); the new crossing
     count."""
     st[XA], st[B], st[LA], st[LB] = xa, b, q[0], q[1]
     st[AA] = q[2] * abs(q[3]) * q[3]
