@@ -23,6 +23,13 @@ def _swing(step_deg: float, **over: float) -> Simulation:
                                     initial_theta_rate_rad_s=W0 * OMEGA, **over)
 
 
+def _carried(la: float, lb: float, ay: float) -> np.ndarray:
+    """The carried-step record _eval reads the arc's parameters from."""
+    st = np.zeros(et.NST)
+    st[et.LA], st[et.LB], st[et.AY] = la, lb, ay
+    return st
+
+
 def _steps(sim: Simulation):
     """The extended Taylor steps of the run's first arc: (start Psi, length, series) each."""
     pa, pb, qs, y0 = sim.extended_schedule()
@@ -36,7 +43,7 @@ def _steps(sim: Simulation):
         h = min(et.step_h(x, n), pb[-1] - xa)
         yield xa, h, x, (la, lb, ay)
         ye = np.empty(et.NSTATE)
-        et._eval(x, n, h, la, lb, ay, ye)
+        et._eval(x, n, h, _carried(la, lb, ay), ye)
         y, xa = ye, xa + h
 
 
@@ -100,7 +107,7 @@ def test_the_tension_of_the_check_is_the_samples_tension_to_the_bit() -> None:
         et.series(y, la, lb, ay, n, x)
         for t in rng.uniform(0, et.step_h(x, n), 5):
             ye = np.empty(et.NSTATE)
-            assert tt.tension_at(x, n, t, la, lb, ay, *ROWS) == et._eval(x, n, t, la, lb, ay, ye)
+            assert tt.tension_at(x, n, t, la, lb, ay, *ROWS) == et._eval(x, n, t, _carried(la, lb, ay), ye)
 
 
 def test_the_interval_bound_is_below_the_tension_in_its_box() -> None:

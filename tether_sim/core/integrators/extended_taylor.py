@@ -39,8 +39,8 @@ from tether_sim.core.integrators.taylor_adaptive import CROSS_ROOM, STEP_MAX_RAD
 from tether_sim.core.integrators.taylor_tension import first_dip
 from tether_sim.core.physics import SNAP
 
-__all__ = ["ORDER", "supported", "series", "step_h", "arc_begin", "sample_at", "kernel_run_steps", "run_steps",
-           "arc_starts", "run", "slack_in_step"]
+__all__ = ["ORDER", "supported", "series", "step_h", "arc_begin", "sample_at", "kernel_run_steps", "kernel_sample_at",
+           "run_steps", "arc_starts", "run", "slack_in_step"]
 
 ORDER = 18
 """Taylor order of a step: truncation ~exp(-2 (n + 1)) of the step's scale.  On the benchmark's extended run
@@ -258,8 +258,7 @@ def arc_begin(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, xa
     return _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
 
 
-@njit(cache=True)
-def sample_at(st: np.ndarray, x: np.ndarray, y: np.ndarray, ye: np.ndarray, cbuf: np.ndarray, psi_s: float,
+def _sample_at(st: np.ndarray, x: np.ndarray, y: np.ndarray, ye: np.ndarray, cbuf: np.ndarray, psi_s: float,
               arc_last: bool, x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray,
               nx: int) -> tuple[float, int, bool]:
     """The state at the sample ``psi_s`` into ``ye`` from the steps of the arc (taking the steps up to the one
@@ -362,21 +361,32 @@ def _run_steps(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndar
     return m + 1, nx, fail, max_abs
 
 
-def kernel_run_steps(kernel: dict[str, Any]) -> Any:
-    """The compiled :func:`_run_steps` of the Taylor kernel whose module namespace is ``kernel``: the one loop
-    with that module's arc_begin, _take, _eval (the contract of this module's: the carried step's XA, HH,
-    LAST in st[0:3]), NROWS and NST as its globals.  It is a function of that module (its file, its name
-    run_steps), so numba caches it there and keys the cache on that file and on this loop's bytecode (a
-    compiled caller taking the kernel's functions as values, or a closure over them, gets a new cache entry in
-    every process)."""
+def _for_kernel(loop: Any, kernel: dict[str, Any], name: str) -> Any:
+    """The compiled ``loop`` (:func:`_run_steps` or :func:`_sample_at`) of the Taylor kernel whose module
+    namespace is ``kernel``: the one loop with that module's arc_begin, _take, _eval (the contract of this
+    module's: the carried step's XA, HH, LAST in st[0:3]), NROWS and NST as its globals.  It is a function of
+    that module (its file, its ``name``), so numba caches it there and keys the cache on that file and on the
+    loop's bytecode (a compiled caller taking the kernel's functions as values, or a closure over them, gets a
+    new cache entry in every process)."""
     names = ("arc_begin", "_take", "_eval", "NROWS", "NST", "__name__", "__file__")
-    code = _run_steps.__code__.replace(co_filename=kernel["__file__"], co_name="run_steps", co_qualname="run_steps")
-    fn = FunctionType(code, {**_run_steps.__globals__, **{k: kernel[k] for k in names}}, "run_steps")
-    fn.__doc__ = _run_steps.__doc__
+    code = loop.__code__.replace(co_filename=kernel["__file__"], co_name=name, co_qualname=name)
+    fn = FunctionType(code, {**loop.__globals__, **{k: kernel[k] for k in names}}, name)
+    fn.__doc__ = loop.__doc__
     return njit(cache=True)(fn)
 
 
+def kernel_run_steps(kernel: dict[str, Any]) -> Any:
+    """:func:`run_steps` of the Taylor kernel whose module namespace is ``kernel`` (:func:`_for_kernel`)."""
+    return _for_kernel(_run_steps, kernel, "run_steps")
+
+
+def kernel_sample_at(kernel: dict[str, Any]) -> Any:
+    """:func:`sample_at` of the Taylor kernel whose module namespace is ``kernel`` (:func:`_for_kernel`)."""
+    return _for_kernel(_sample_at, kernel, "sample_at")
+
+
 run_steps = kernel_run_steps(globals())
+sample_at = kernel_sample_at(globals())
 
 
 def arc_starts(qs: np.ndarray, first: np.ndarray | None = None) -> np.ndarray:
@@ -413,6 +423,8 @@ def slack_in_step(y0: np.ndarray, h_step: float, q: np.ndarray, out: np.ndarray)
     n = ORDER
     la, lb, ay = q[0], q[1], -q[2] * abs(q[3]) * q[3]
     x = np.zeros((NROWS, n + 2))
+    st = np.zeros(NST)
+    st[LA], st[LB], st[AY] = la, lb, ay
     y = y0.copy()
     xa = 0.0
     while True:
@@ -422,7 +434,7 @@ def slack_in_step(y0: np.ndarray, h_step: float, q: np.ndarray, out: np.ndarray)
         if last:
             h = h_step - xa
         dip = first_dip(x, n, h, la, lb, ay, W, V, L, S, C, CP, O2, CC)
-        t = _eval(x, n, dip, la, lb, ay, out)
+        t = _eval(x, n, dip, st, out)
         if dip < h or not t > 0.0:
             return xa + dip
         if last or not math.isfinite(out[0]):

@@ -46,7 +46,6 @@ from numba import njit
 
 from tether_sim.core.integrators import extended_taylor
 from tether_sim.core.integrators import f1_radau_tableau as radau
-from tether_sim.core.integrators.extended import NSTATE
 from tether_sim.core.integrators.extended_taylor import ORDER, step_h
 from tether_sim.core.integrators.taylor import horizontal_index
 from tether_sim.core.integrators.taylor_adaptive import may_cross, poly_reach, scan_crossings
@@ -465,33 +464,10 @@ def arc_begin(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, xa
     return _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
 
 
-@njit(cache=True)
-def sample_at(st: np.ndarray, x: np.ndarray, y: np.ndarray, ye: np.ndarray, cbuf: np.ndarray, psi_s: float,
-              arc_last: bool, x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray,
-              nx: int) -> tuple[float, int, bool]:
-    """The state at the sample ``psi_s`` into ``ye`` from the steps of the arc (extended_taylor.sample_at's
-    contract: (T / (m omega^2) there, crossing count, taut)); the operations of :func:`run_steps`."""
-    n = ORDER
-    taut = True
-    while True:
-        xa, h, last = st[XA], st[HH], st[LAST] != 0.0
-        if last or psi_s <= xa + h:
-            break
-        if not _eval(x, n, h, st, y) > 0.0:
-            taut = False
-        if not math.isfinite(y[0]):
-            for c in range(NSTATE):
-                ye[c] = math.nan
-            return math.nan, nx, taut
-        st[XA] = xa + h
-        nx = _take(st, x, y, cbuf, x_psi, x_val, x_w, nx)
-    end = last and arc_last
-    t = _eval(x, n, h if end else psi_s - xa, st, ye)
-    if end:
-        for c in range(NSTATE):
-            y[c] = ye[c]
-    return t, nx, taut and t > 0.0
-
+sample_at = extended_taylor.kernel_sample_at(globals())
+"""extended_taylor.sample_at's contract (the state at a sample; T / (m omega^2) there, crossing count, taut) for
+(1''): the one loop with this module's steps
+(:func:`~tether_sim.core.integrators.extended_taylor.kernel_sample_at`)."""
 
 run_steps = extended_taylor.kernel_run_steps(globals())
 """extended_taylor.run_steps's contract (arguments, samples, returns) for (1''): the one loop with this module's
