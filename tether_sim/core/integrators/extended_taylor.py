@@ -40,7 +40,7 @@ from tether_sim.core.integrators.taylor_tension import first_dip
 from tether_sim.core.physics import SNAP
 
 __all__ = ["ORDER", "supported", "series", "step_h", "arc_begin", "sample_at", "kernel_run_steps", "kernel_sample_at",
-           "run_steps", "arc_starts", "run", "slack_in_step"]
+           "run_steps", "arc_starts", "run", "slack_in_step", "record_crossings"]
 
 ORDER = 18
 """Taylor order of a step: truncation ~exp(-2 (n + 1)) of the step's scale.  On the benchmark's extended run
@@ -239,12 +239,21 @@ def _take(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, x_psi:
     th1, _, r = poly_reach(x[TH], n, h)
     if may_cross(y[0], r):
         k = scan_crossings(x[TH], n, h, y[0], th1, cbuf[0], cbuf[1], cbuf[2])
-        for e in range(k):
-            if nx < x_psi.shape[0]:
-                x_psi[nx] = xa + cbuf[0, e]
-                x_val[nx] = cbuf[1, e]
-                x_w[nx] = cbuf[2, e]
-            nx += 1
+        nx = record_crossings(cbuf, k, xa, x_psi, x_val, x_w, nx)
+    return nx
+
+
+@njit(cache=True, inline="always")
+def record_crossings(cbuf: np.ndarray, k: int, xa: float, x_psi: np.ndarray, x_val: np.ndarray, x_w: np.ndarray,
+                     nx: int) -> int:
+    """The ``k`` crossings a step from ``xa`` found (cbuf's offsets, values, rates) into the crossing arrays, as
+    far as they reach (the count goes on); returns the new count."""
+    for e in range(k):
+        if nx < x_psi.shape[0]:
+            x_psi[nx] = xa + cbuf[0, e]
+            x_val[nx] = cbuf[1, e]
+            x_w[nx] = cbuf[2, e]
+        nx += 1
     return nx
 
 

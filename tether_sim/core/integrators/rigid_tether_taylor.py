@@ -46,7 +46,7 @@ from numba import njit
 
 from tether_sim.core.integrators import extended_taylor
 from tether_sim.core.integrators import f1_radau_tableau as radau
-from tether_sim.core.integrators.extended_taylor import ORDER, step_h
+from tether_sim.core.integrators.extended_taylor import ORDER, record_crossings, step_h
 from tether_sim.core.integrators.taylor import horizontal_index
 from tether_sim.core.integrators.taylor_adaptive import may_cross, poly_reach, scan_crossings
 from tether_sim.core.physics import SNAP
@@ -437,12 +437,7 @@ def _take(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, x_psi:
                 h = cbuf[0, 0]
                 last = False
                 st[CUT], st[CT] = 1.0, cbuf[1, 0]
-        for e in range(k):
-            if nx < x_psi.shape[0]:
-                x_psi[nx] = xa + cbuf[0, e]
-                x_val[nx] = cbuf[1, e]
-                x_w[nx] = cbuf[2, e]
-            nx += 1
+        nx = record_crossings(cbuf, k, xa, x_psi, x_val, x_w, nx)
     st[HH] = h
     st[LAST] = 1.0 if last else 0.0
     return nx
