@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy_reference import cartesian_reference, rhs
 
-from tether_sim.core.results import Crossing, SlackEvent
+from tether_sim.core.results import Crossing, IntegrationError, SlackEvent
 from tether_sim.core.simulation import Simulation
 from tether_sim.errors import ParameterError
 
@@ -278,3 +278,12 @@ def test_the_simulator_refuses_a_command_beyond_the_floor_with_a_warning(procs, 
         assert "Traceback" not in sim.text()
     finally:
         node.close()
+
+
+def test_a_diverged_extended_run_is_one_error_not_a_slack_event() -> None:
+    """A retrieval that spins the tether up until the RK8 state is NaN (T is then not > 0 either) ends in one
+    IntegrationError naming the divergence, never in a lookup of a slack event that was not found."""
+    sim = Simulation({"altitude_km": 140.0, "orbits": 1.0, "step_deg": 1.0, "length_rate_m_s": -1.0,
+                      "corotating_atmosphere": True})
+    with pytest.raises(IntegrationError, match="diverged"):
+        sim.run()

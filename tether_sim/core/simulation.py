@@ -418,11 +418,11 @@ class Simulation:
                          out_t: np.ndarray, n: int, slack: bool, max_abs: float,
                          events: list[tuple[float, int, float, float]]) -> SimResult:
         psi = np.concatenate([[self.psi_start], pb[:n - 1]])
+        y = out_y[:n]
+        self._check_finite(y[:, 0], y[:, 1])  # first: a diverged run reads as "not taut" without a slack event
         if slack:
             psi[-1] = next(e[0] for e in events if e[1] == dynamics.KIND_SLACK)
             out_t[n - 1] = min(out_t[n - 1], 0.0)  # the located zero of T, never a rounding above it
-        y = out_y[:n]
-        self._check_finite(y[:, 0], y[:, 1])
         lr = np.empty(n)  # l' = la + lb l of the step ending at each sample (sample 0: the first step's)
         lr[0] = qs[0][0] + qs[0][1] * y0[4]
         np.multiply(qs[:n - 1, 1], y[1:, 4], out=lr[1:])
