@@ -18,7 +18,6 @@ RunFilter alone decides.
 
 from __future__ import annotations
 
-import contextlib
 import time
 from collections.abc import Callable
 from typing import Any
@@ -26,6 +25,7 @@ from typing import Any
 from rclpy.node import Node
 
 from tether_sim.nodes.stamps import steady_clock
+from tether_sim.protocol.dds_filter import FilterPolicy, Handover, Want, like_pattern
 from tether_sim.protocol.run import RunFilter
 
 __all__ = ["RunSubscription", "FILTER", "filter_parameter", "filter_parameters", "publisher_gid"]
@@ -34,7 +34,7 @@ FILTER = "header.frame_id LIKE %0 OR header.frame_id = %1"
 """The content filter expression (DDS SQL): %0 the quoted LIKE pattern of the run, %1 '' where a sample
 without a run id may still be the run's (nothing with a run id followed yet), else the pattern again."""
 CHECK_PERIOD_S = 1.0
-"""How often the filter is compared with the RunFilter (a silent run opens it again), s."""
+"""How often the filter is compared with the policy (a silent run opens it again) and a handover checked, s."""
 
 
 def publisher_gid(info: Any) -> bytes:
@@ -46,9 +46,7 @@ def publisher_gid(info: Any) -> bytes:
 
 def filter_parameter(run_id: str | None) -> str:
     """The LIKE pattern (quoted) that matches the samples of every run of simulator ``run_id`` (None: all)."""
-    if not run_id:
-        return "'%'"
-    return "'" + run_id.replace("%", "_") + ":%'"  # '%' in an id: '_' matches it (and any one character)
+    return "'" + like_pattern(run_id) + "'" if run_id else "'%'"
 
 
 def filter_parameters(run_id: str | None, without_id: bool) -> list[str]:
@@ -61,61 +59,115 @@ def filter_parameters(run_id: str | None, without_id: bool) -> list[str]:
 class RunSubscription:
     """``node``'s subscription to ``topic`` whose DDS content filter follows ``runs`` (see the module docstring).
 
-    ``callback(msg, publisher)`` gets each sample with its writer's GID (:func:`publisher_gid`).  Call
-    :meth:`update` after the RunFilter changed (a sample taken, a scenario accepted, a pin); a steady
-    timer calls it too, so a followed run that falls silent opens the filter again.
+    ``callback(msg, publisher)`` gets each sample with its writer's GID (:func:`publisher_gid`), once and in its
+    writer's order, also while the filter changes.  :meth:`update` is called after each sample and by a steady
+    timer; the nodes call it after the RunFilter changed otherwise (a scenario accepted, a pin).
     """
 
     def __init__(self, node: Node, msg_type: Any, topic: str, callback: Callable[[Any, bytes], None], profile: Any,
                  runs: RunFilter):
-        self.node, self.runs = node, runs
-
-        def take(msg: Any, info: Any) -> None:  # rclpy passes the message info to a two-argument callback
-            callback(msg, publisher_gid(info))
-
-        self.state: tuple[str | None, bool] = (None, True)
-        """What the filter passes: (run_id, None: every sample; samples without a run id too)."""
+        self.node, self.msg_type, self.topic, self.profile, self.callback = node, msg_type, topic, profile, callback
+        self.policy = FilterPolicy(runs)
+        self.state: Want = self.policy.initial()
+        """What the filter of :attr:`subscription` passes: (run_id, None: every sample; samples without a run
+        id too)."""
+        self.handover: Handover[tuple[Any, bytes]] | None = None
+        self.old: Any = None
+        """The subscription being replaced during a handover (None otherwise)."""
+        self.changes = 0
+        """How many times the filter changed (each a new subscription)."""
         self.filtered = False
         """Whether DDS filters (False: a middleware without content filters; the RunFilter alone decides)."""
         self.subscription: Any = None
-        with contextlib.suppress(Exception):  # a middleware without content filters: a plain subscription
-            from rclpy.subscription_content_filter_options import ContentFilterOptions
-
-            sub = node.create_subscription(msg_type, topic, take, profile, content_filter_options=(
-                ContentFilterOptions(filter_expression=FILTER, expression_parameters=filter_parameters(None, True))))
-            if sub.is_cft_enabled:
-                self.subscription, self.filtered = sub, True
-            else:
-                node.destroy_subscription(sub)
-        if self.subscription is None:
-            self.subscription = node.create_subscription(msg_type, topic, take, profile)
-        if self.filtered:
+        try:
+            self.subscription = self._create(self.state)
+            self.filtered = bool(self.subscription.is_cft_enabled)
+        except Exception:  # noqa: BLE001 -- a middleware without content filters: a plain subscription
+            self.subscription = None
+        if not self.filtered:
+            if self.subscription is not None:
+                node.destroy_subscription(self.subscription)
+            self.state = (None, True)
+            self.subscription = node.create_subscription(msg_type, topic, self._taker(False), profile)
+        else:
             node.create_timer(CHECK_PERIOD_S, self.update, clock=steady_clock())
+            if self.state[0] is not None:
+                self._log()
 
-    def wanted(self, now_s: float) -> tuple[str | None, bool]:
-        """(the run_id the filter should pass now, None: every sample; whether samples without a run id pass)."""
-        r = self.runs
-        if r.pinned:  # samples without a run id are never the pinned run's
-            return r.pinned, False
-        if r.source:
-            return (None, True) if now_s - r.last_seen_s > r.silence_s else (r.source, False)
-        return None, True  # nothing with a run id followed yet: every sample (see the module docstring)
+    @property
+    def runs(self) -> RunFilter:
+        """The RunFilter followed."""
+        return self.policy.runs
+
+    @runs.setter
+    def runs(self, runs: RunFilter) -> None:
+        self.policy.runs = runs
+
+    def _taker(self, new: bool) -> Callable[[Any, Any], None]:
+        def take(msg: Any, info: Any) -> None:  # rclpy passes the message info to a two-argument callback
+            self._take(msg, info, new)
+
+        return take
+
+    def _create(self, want: Want) -> Any:
+        from rclpy.subscription_content_filter_options import ContentFilterOptions
+
+        return self.node.create_subscription(self.msg_type, self.topic, self._taker(True), self.profile,
+                                             content_filter_options=ContentFilterOptions(
+                                                 filter_expression=FILTER,
+                                                 expression_parameters=filter_parameters(*want)))
+
+    def _take(self, msg: Any, info: Any, new: bool) -> None:
+        gid = publisher_gid(info)
+        h = self.handover
+        if h is None:
+            items = [(msg, gid)]
+        else:
+            seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
+            if not isinstance(seq, int) or seq <= 0:  # no sequence numbers: the new subscription alone, at once
+                items = h.finish() + ([(msg, gid)] if new else [])
+            elif new:
+                items = h.from_new(gid, seq, str(msg.header.frame_id), (msg, gid))
+            else:
+                items = h.from_old(gid, seq, (msg, gid), time.monotonic())
+        for m, g in items:
+            self.callback(m, g)
+        self.update()
+
+    def _end_handover(self) -> None:
+        h = self.handover
+        if h is None:
+            return
+        for m, g in h.done(time.monotonic(), lambda: (self.subscription.get_publisher_count()
+                                                       >= self.old.get_publisher_count())):
+            self.callback(m, g)
+        if h.finished:
+            self.node.destroy_subscription(self.old)
+            self.old, self.handover = None, None
 
     def update(self) -> None:
-        """Set the filter to what the RunFilter follows (nothing when it already is)."""
+        """End a handover whose streams joined; start one when the policy wants another filter."""
         if not self.filtered:
             return
-        want = self.wanted(time.monotonic())
+        self._end_handover()
+        if self.handover is not None:
+            return  # one change at a time: the next sample or tick tries again
+        want = self.policy.wanted(time.monotonic())
         if want == self.state or (want[0] is not None and ("'" in want[0] or "\\" in want[0])):
             return  # an id DDS SQL cannot quote: the RunFilter alone decides
         try:
-            self.subscription.set_content_filter(FILTER, filter_parameters(*want))
+            new = self._create(want)
         except Exception as exc:  # noqa: BLE001 -- keep the samples coming; the RunFilter still decides
-            self.node.get_logger().warning(f"content filter on {self.subscription.topic_name} failed ({exc}): "
-                                           "every sample is looked at", throttle_duration_sec=5.0)
+            self.node.get_logger().warning(f"content filter on {self.topic} failed ({exc}): the filter stays",
+                                           throttle_duration_sec=5.0)
             return
-        self.state = want
-        run_id = want[0]
-        self.node.get_logger().info(f"{self.subscription.topic_name}: DDS passes "
+        self.handover = Handover(self.state, time.monotonic())
+        self.old, self.subscription, self.state = self.subscription, new, want
+        self.changes += 1
+        self._log()
+
+    def _log(self) -> None:
+        run_id, without_id = self.state
+        self.node.get_logger().info(f"{self.topic}: DDS passes "
                                     + (f"only the samples of run {run_id!r}" if run_id else "every run's samples")
-                                    + (" and those without a run id" if run_id and want[1] else ""))
+                                    + (" and those without a run id" if run_id and without_id else ""))

@@ -68,6 +68,8 @@ class RunFilter:
         self.last_seen_s = -math.inf
         self.publisher = b""
         """The GID of the followed run's writer (b"": not known)."""
+        self.foreign = 0
+        """How many samples :meth:`classify` took for foreign (a consumer's DDS filter narrows after one)."""
 
     @property
     def current(self) -> str:
@@ -84,8 +86,10 @@ class RunFilter:
         verdict, why = self._classify(frame_id, now_s)
         if (verdict != FOREIGN and publisher and self.publisher and publisher != self.publisher and self.source
                 and split_run(frame_id)[0] == self.source and now_s - self.last_seen_s <= self.silence_s):
-            return FOREIGN, (f"sample of run {frame_id[:80]!r} from another writer ({publisher.hex()[:32]}) than "
-                             "the run's: a copy of its run id on this domain?")
+            verdict, why = FOREIGN, (f"sample of run {frame_id[:80]!r} from another writer "
+                                     f"({publisher.hex()[:32]}) than the run's: a copy of its run id on this domain?")
+        if verdict == FOREIGN:
+            self.foreign += 1
         return verdict, why
 
     def _classify(self, frame_id: str, now_s: float) -> tuple[str, str | None]:

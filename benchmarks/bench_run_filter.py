@@ -1,0 +1,126 @@
+"""DDS content filter of a consumer's /tether/joint_states (not a test): how often a change of the filter while a
+writer's reliable burst is in flight stalls that writer's stream (``nodes/run_filter.py``).
+
+::
+
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=62 .venv/bin/python benchmarks/bench_run_filter.py \\
+        [--bursts 20] [--samples 2173] [--modes open,handover,set]
+
+A ``RunSubscription`` (with its RunFilter, silence 0.5 s) in this process; a child process makes one fresh
+writer per burst and publishes ``--samples`` samples of a new run at full speed (the Fig. 4 run at 0.5 deg has
+2173), then waits for every ack.  Modes:
+
+* ``open``: the run's samples only; the filter is never changed (the common case);
+* ``handover``: one sample of another run after the run's first: the filter narrows to the run in the burst,
+  by a second subscription and a handover (``RunSubscription``);
+* ``set``: the same sample, the filter narrowed in place (``set_content_filter`` on the subscription).
+
+Per mode: bursts stalled (not every sample delivered, or the writer's acks incomplete after 10 s), samples
+delivered twice or out of order, foreign samples that reached the callback.  Aim: 0 stalled in every mode the
+nodes use (open, handover).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/, for _common
+import _common  # noqa: E402
+
+_common.loopback_only("bench_run_filter")
+
+TOPIC = "/bench/joint_states"
+
+
+def main() -> int:
+    ap = _common.arg_parser(__doc__)
+    ap.add_argument("--bursts", type=int, default=20)
+    ap.add_argument("--samples", type=int, default=2173)
+    ap.add_argument("--modes", default="open,handover,set")
+    args = ap.parse_args()
+
+    from sensor_msgs.msg import JointState
+
+    from tether_sim.nodes import qos
+    from tether_sim.nodes.run_filter import FILTER, RunSubscription, filter_parameters
+    from tether_sim.protocol.dds_filter import OPEN
+    from tether_sim.protocol.run import FOREIGN, RunFilter, split_run
+
+    class SetInPlace(RunSubscription):
+        """The filter changed in place, with set_content_filter (the comparison)."""
+
+        def update(self) -> None:
+            want = self.policy.wanted(time.monotonic())
+            if want != self.state:
+                self.subscription.set_content_filter(FILTER, filter_parameters(*want))
+                self.state = want
+                self.changes += 1
+
+    print(f"load {open('/proc/loadavg').read().split()[:3]}", flush=True)
+    child = subprocess.Popen([sys.executable, str(Path(__file__).parent / "_run_filter_publisher.py"),
+                              str(_common.REPO), TOPIC], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    assert child.stdin is not None and child.stdout is not None
+    assert child.stdout.readline().strip() == "ready"
+    ctx, node, executor = _common.open_node("bench_run_filter")
+    spin = lambda cond, timeout, what: _common.spin_until(executor, cond, timeout, what,  # noqa: E731
+                                                          prog="bench_run_filter", period=0.05)
+    try:
+        for mode in args.modes.split(","):
+            runs = RunFilter(silence_s=0.5)
+            got: dict[int, list[int]] = {}
+            foreign = [0]
+
+            def take(msg: JointState, publisher: bytes, runs: RunFilter = runs) -> None:
+                now = time.monotonic()
+                if runs.classify(msg.header.frame_id, now, publisher)[0] == FOREIGN:
+                    foreign[0] += 1
+                    return
+                runs.follow(msg.header.frame_id, now, publisher)
+                k = int(split_run(msg.header.frame_id)[0].rpartition("#")[2])
+                got.setdefault(k, []).append(msg.header.stamp.sec)
+
+            cls = SetInPlace if mode == "set" else RunSubscription
+            sub = cls(node, JointState, TOPIC, take, qos.STATE_QOS, runs)
+            stalled = disordered = 0
+            t0 = time.monotonic()
+            for k in range(args.bursts):
+                spin(lambda: (sub.state == OPEN and sub.handover is None  # noqa: B023 -- this mode's
+                              and time.monotonic() - runs.last_seen_s > runs.silence_s), 30, "the filter to open")
+                child.stdin.write(f"{k} {args.samples} {0 if mode == 'open' else 1}\n")
+                child.stdin.flush()
+                line = [""]
+
+                def acked() -> bool:
+                    import select
+
+                    if select.select([child.stdout], [], [], 0)[0]:
+                        line[0] = child.stdout.readline().strip()
+                    return bool(line[0])
+
+                spin(acked, 60, f"burst {k}")
+                deadline = time.monotonic() + 2.0  # the rest in this process's queue
+                spin(lambda: len(got.get(k, [])) >= args.samples or time.monotonic() > deadline, 5, "the rest")
+                seen = got.get(k, [])
+                ok = line[0].endswith("True") and len(seen) == args.samples
+                stalled += not ok
+                disordered += seen != sorted(set(seen))
+                if not ok:
+                    print(f"  {mode} burst {k}: {len(seen)} of {args.samples} delivered, {line[0]}", flush=True)
+            if sub.handover is not None or sub.old is not None:
+                node.destroy_subscription(sub.old)
+            node.destroy_subscription(sub.subscription)
+            print(f"{mode}: {stalled} of {args.bursts} bursts stalled, {disordered} with a sample twice or out of "
+                  f"order, {foreign[0]} foreign samples reached the callback, {sub.changes} filter changes, "
+                  f"{time.monotonic() - t0:.0f} s; load {open('/proc/loadavg').read().split()[:3]}", flush=True)
+    finally:
+        child.stdin.close()
+        child.wait(20)
+        _common.close_node(ctx, node, executor)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
