@@ -25,6 +25,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/, for _common
@@ -33,6 +34,36 @@ import _common  # noqa: E402
 _common.loopback_only("bench_run_filter")
 
 TOPIC = "/bench/joint_states"
+
+
+def _load() -> str:
+    with open("/proc/loadavg") as f:
+        return " ".join(f.read().split()[:3])
+
+
+class _Burst:
+    """What one burst of run ``bench#k`` delivered (``wanted`` samples)."""
+
+    def __init__(self, k: int, wanted: int, got: dict[int, list[int]], child: subprocess.Popen[str]):
+        self.k, self.wanted, self.got, self.child = k, wanted, got, child
+        self.line = ""
+        self.progress = (0, time.monotonic())
+
+    def acked(self) -> bool:
+        """The writer's line (``burst K acked True|False``) has come."""
+        import select
+
+        assert self.child.stdout is not None
+        if not self.line and select.select([self.child.stdout], [], [], 0)[0]:
+            self.line = self.child.stdout.readline().strip()
+        return bool(self.line)
+
+    def delivered(self) -> bool:
+        """Every sample, or nothing more for 3 s (the rest of this process's queue taken)."""
+        n = len(self.got.get(self.k, []))
+        if n > self.progress[0]:
+            self.progress = (n, time.monotonic())
+        return n >= self.wanted or time.monotonic() - self.progress[1] > 3.0
 
 
 def main() -> int:
@@ -59,62 +90,64 @@ def main() -> int:
                 self.state = want
                 self.changes += 1
 
-    print(f"load {open('/proc/loadavg').read().split()[:3]}", flush=True)
+    class Consumer:
+        """The run's samples a RunFilter follows, by burst: ``got[k]`` the stamps of run ``bench#k``."""
+
+        def __init__(self) -> None:
+            self.runs = RunFilter(silence_s=0.5)
+            self.got: dict[int, list[int]] = {}
+            self.foreign = 0
+
+        def take(self, msg: JointState, publisher: bytes) -> None:
+            now = time.monotonic()
+            if self.runs.classify(msg.header.frame_id, now, publisher)[0] == FOREIGN:
+                self.foreign += 1
+                return
+            self.runs.follow(msg.header.frame_id, now, publisher)
+            k = int(split_run(msg.header.frame_id)[0].rpartition("#")[2])
+            self.got.setdefault(k, []).append(msg.header.stamp.sec)
+
+    print(f"load {_load()}", flush=True)
     child = subprocess.Popen([sys.executable, str(Path(__file__).parent / "_run_filter_publisher.py"),
                               str(_common.REPO), TOPIC], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     assert child.stdin is not None and child.stdout is not None
     assert child.stdout.readline().strip() == "ready"
     ctx, node, executor = _common.open_node("bench_run_filter")
-    spin = lambda cond, timeout, what: _common.spin_until(executor, cond, timeout, what,  # noqa: E731
-                                                          prog="bench_run_filter", period=0.05)
+
+    def spin(cond: Callable[[], bool], timeout: float, what: str) -> None:
+        _common.spin_until(executor, cond, timeout, what, prog="bench_run_filter", period=0.05)
+
     try:
         for mode in args.modes.split(","):
-            runs = RunFilter(silence_s=0.5)
-            got: dict[int, list[int]] = {}
-            foreign = [0]
+            c = Consumer()
+            sub = (SetInPlace if mode == "set" else RunSubscription)(node, JointState, TOPIC, c.take,
+                                                                      qos.STATE_QOS, c.runs)
 
-            def take(msg: JointState, publisher: bytes, runs: RunFilter = runs) -> None:
-                now = time.monotonic()
-                if runs.classify(msg.header.frame_id, now, publisher)[0] == FOREIGN:
-                    foreign[0] += 1
-                    return
-                runs.follow(msg.header.frame_id, now, publisher)
-                k = int(split_run(msg.header.frame_id)[0].rpartition("#")[2])
-                got.setdefault(k, []).append(msg.header.stamp.sec)
+            def ready(sub: RunSubscription = sub, runs: RunFilter = c.runs) -> bool:
+                return (sub.state == OPEN and sub.handover is None
+                        and time.monotonic() - runs.last_seen_s > runs.silence_s)
 
-            cls = SetInPlace if mode == "set" else RunSubscription
-            sub = cls(node, JointState, TOPIC, take, qos.STATE_QOS, runs)
             stalled = disordered = 0
             t0 = time.monotonic()
             for k in range(args.bursts):
-                spin(lambda: (sub.state == OPEN and sub.handover is None  # noqa: B023 -- this mode's
-                              and time.monotonic() - runs.last_seen_s > runs.silence_s), 30, "the filter to open")
+                spin(ready, 30, "the filter to open")
                 child.stdin.write(f"{k} {args.samples} {0 if mode == 'open' else 1}\n")
                 child.stdin.flush()
-                line = [""]
-
-                def acked() -> bool:
-                    import select
-
-                    if select.select([child.stdout], [], [], 0)[0]:
-                        line[0] = child.stdout.readline().strip()
-                    return bool(line[0])
-
-                spin(acked, 60, f"burst {k}")
-                deadline = time.monotonic() + 2.0  # the rest in this process's queue
-                spin(lambda: len(got.get(k, [])) >= args.samples or time.monotonic() > deadline, 5, "the rest")
-                seen = got.get(k, [])
-                ok = line[0].endswith("True") and len(seen) == args.samples
+                b = _Burst(k, args.samples, c.got, child)
+                spin(b.acked, 60, f"burst {k}")
+                spin(b.delivered, 600, "the rest")
+                seen = c.got.get(k, [])
+                ok = b.line.endswith("True") and len(seen) == args.samples
                 stalled += not ok
                 disordered += seen != sorted(set(seen))
                 if not ok:
-                    print(f"  {mode} burst {k}: {len(seen)} of {args.samples} delivered, {line[0]}", flush=True)
-            if sub.handover is not None or sub.old is not None:
+                    print(f"  {mode} burst {k}: {len(seen)} of {args.samples} delivered, {b.line}", flush=True)
+            if sub.old is not None:
                 node.destroy_subscription(sub.old)
             node.destroy_subscription(sub.subscription)
             print(f"{mode}: {stalled} of {args.bursts} bursts stalled, {disordered} with a sample twice or out of "
-                  f"order, {foreign[0]} foreign samples reached the callback, {sub.changes} filter changes, "
-                  f"{time.monotonic() - t0:.0f} s; load {open('/proc/loadavg').read().split()[:3]}", flush=True)
+                  f"order, {c.foreign} foreign samples reached the callback, {sub.changes} filter changes, "
+                  f"{time.monotonic() - t0:.0f} s; load {_load()}", flush=True)
     finally:
         child.stdin.close()
         child.wait(20)

@@ -187,9 +187,10 @@ def test_a_hostile_publisher_beside_bringup_changes_nothing(procs, domain_id):
 @pytest.mark.ros
 @pytest.mark.parametrize("node", ["monitor", pytest.param("controller", marks=pytest.mark.slow)])  # 20 s: its law
 def test_a_standalone_consumer_filters_foreign_runs_in_dds(procs, domain_id, node):
-    """A monitor (or controller) started alone learns the run id from /tether/scenario and sets a DDS content
-    filter on it: 20 foreign samples (other run ids, none, future stamps) after each of the run's own never reach
-    its callback (no warning about them), and the monitor flags exactly the run's 2 crossings."""
+    """A monitor (or controller) started alone follows the run the scenario names with its DDS content filter
+    open; the first foreign sample narrows the filter to the run (in the run's stream, by a handover): 20 foreign
+    samples (other run ids, none, future stamps) after each of the run's own never reach its callback (only the
+    first is warned about), and the monitor flags exactly the run's 2 crossings (no sample lost in the change)."""
     import contextlib
     import json
 
@@ -234,8 +235,9 @@ def test_a_standalone_consumer_filters_foreign_runs_in_dds(procs, domain_id, nod
             pub.publish(sample(ns, th, r, OWN))
             if i < 3:
                 continue
-            if i == 3:  # the run (and its writer) followed before the flood starts; a node that never filters
-                # in DDS is caught by the warnings below
+            if i == 3:  # the run (and its writer) followed; one foreign sample narrows the filter before the flood
+                # starts; a node that never filters in DDS is caught by the warnings below
+                pub.publish(sample(ns + 1, 1.6, 1.0, "/simulator#ffffffff:0"))
                 with contextlib.suppress(AssertionError):
                     lst.wait(only_the_run, 20, "the filter")
                 lst.hold(0.5)
@@ -250,10 +252,19 @@ def test_a_standalone_consumer_filters_foreign_runs_in_dds(procs, domain_id, nod
             lst.wait(lambda: log.count("tether crossed the local horizontal") >= CROSSINGS, 60, "the crossings")
         else:
             lst.wait(lambda: log.count("controller rupp") >= 1, 5, "the controller's start line")
-        lst.hold(2.5)  # a foreign sample reaching the callback would be warned about within this time
+        # past the warnings' throttle (monitor 2 s, controller 5 s) from the first one, within the run's 5 s of
+        # silence: foreign samples that reach the callback now are warned about once more
+        last = SAMPLES[-1][0]
+        for k in range(11 if node == "controller" else 5):
+            pub.publish(sample(last + (k + 1) * 1000, SAMPLES[-1][1], SAMPLES[-1][2], OWN))  # the run goes on
+            for j in range(20):
+                pub.publish(sample(last + (k + 1) * 1000 + j + 1, 1.6, 1.0, frames[j % len(frames)]))
+            lst.hold(0.5)
+        lst.hold(1.0)
         text = log.text()
         assert log.count("tether crossed the local horizontal") == (CROSSINGS if node == "monitor" else 0), text
-        for foreign in ("sample of another run", "sample without a run id", "not of the scenario's simulator"):
+        assert log.count("sample of another run") == 1, text[-3000:]  # the one that narrowed the filter
+        for foreign in ("sample without a run id", "not of the scenario's simulator"):
             assert foreign not in text, text[-3000:]
         assert node != "monitor" or "from another writer" in text
         assert "Traceback" not in text and only_the_run()

@@ -88,8 +88,9 @@ def make_nodes(args: argparse.Namespace, **node_kwargs: Any) -> list[Node]:
             from tether_sim.nodes.recorder import Recorder  # the recorder (and MCAP) only when asked for
 
             recorder = Recorder(output=args.record, **node_kwargs)
-        nodes.append(SimulatorNode(**sim_kwargs))
-        _add_others(args, nodes, node_kwargs)
+        simulator = SimulatorNode(**sim_kwargs)
+        nodes.append(simulator)
+        _add_others(args, nodes, node_kwargs, simulator.run_id)
     except BaseException:
         for n in reversed(nodes + ([recorder] if recorder is not None else [])):
             n.destroy_node()
@@ -126,11 +127,12 @@ def foreign_publishers(nodes: Sequence[Node]) -> dict[str, int]:
     return out
 
 
-def _add_others(args: argparse.Namespace, nodes: list[Node], node_kwargs: dict[str, Any]) -> None:
+def _add_others(args: argparse.Namespace, nodes: list[Node], node_kwargs: dict[str, Any], run_id: str) -> None:
+    """The nodes beside the simulator; the monitor and the controller follow the runs of ``run_id``."""
     if not args.no_density:
         nodes.append(DensityModelNode(**node_kwargs))
     if not args.no_monitor:
-        nodes.append(MonitorNode(**node_kwargs))
+        nodes.append(MonitorNode(follow_run_id=run_id, **node_kwargs))  # its DDS filter set at creation
     if not args.no_scene:
         from tether_sim.nodes.scene import SceneNode
 
@@ -149,7 +151,7 @@ def _add_others(args: argparse.Namespace, nodes: list[Node], node_kwargs: dict[s
             Parameter("controller", Parameter.Type.STRING, args.controller)]
         if getattr(args, "sensing", None) is not None:
             kw["parameter_overrides"].append(Parameter("sensing", Parameter.Type.STRING, args.sensing))
-        nodes.append(ControllerNode(**kw))
+        nodes.append(ControllerNode(follow_run_id=run_id, **kw))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -67,7 +67,8 @@ WARN_PERIOD_S = 5.0
 class ControllerNode(Node):
     """Subscribes to the stamped state, publishes the reel-rate command of the configured law."""
 
-    def __init__(self, **node_kwargs: Any):
+    def __init__(self, follow_run_id: str | None = None, **node_kwargs: Any):
+        """``follow_run_id``: answer only the runs of that simulator from the start (:meth:`follow_only`)."""
         # python-control and slycot are imported with the first node, not with the module (``--help`` is quick)
         from tether_sim.protocol.controller import LENGTH, ControllerSession
 
@@ -78,6 +79,8 @@ class ControllerNode(Node):
         self._values = declare_schema_parameters(self, CONTROLLER_GROUPS, names=_EXTRA, build=ControllerSession)
         self.session = ControllerSession(self._values)
         self._pub = self.create_publisher(JointState, qos.REEL_RATE_CMD, qos.STATE_QOS)
+        if follow_run_id:
+            self.session.runs.pin(follow_run_id)  # before the subscription: its filter is set at creation
         self._js = RunSubscription(self, JointState, qos.JOINT_STATES, self._on_sample, qos.STATE_QOS,
                                    self.session.runs)  # DDS drops the samples of other runs (nodes/run_filter.py)
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_QOS)

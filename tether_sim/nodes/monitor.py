@@ -61,7 +61,8 @@ WARN_PERIOD_S = 2.0
 class MonitorNode(Node):
     """Horizontal-crossing, slack and out-of-plane events (transient local) and libration diagnostics."""
 
-    def __init__(self, **node_kwargs: Any):
+    def __init__(self, follow_run_id: str | None = None, **node_kwargs: Any):
+        """``follow_run_id``: watch only the runs of that simulator from the start (:meth:`follow_only`)."""
         super().__init__("monitor", **node_kwargs)
         guard_time_source(self)  # no foreign clock needed (tether_sim.nodes.stamps)
         self._values = declare_schema_parameters(self, (), names=DECLARED_NAMES)
@@ -70,6 +71,8 @@ class MonitorNode(Node):
         self._pubs = {t: self.create_publisher(PointStamped, t, qos.EVENT_QOS)
                       for t in (qos.CROSSING, qos.SLACK, qos.OUT_OF_PLANE)}
         self._pub_diag = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
+        if follow_run_id:
+            self.watch.runs.pin(follow_run_id)  # before the subscription: its filter is set at creation
         self._js = RunSubscription(self, JointState, qos.JOINT_STATES, self._on_joint_state, qos.STATE_QOS,
                                    self.watch.runs)  # DDS drops the samples of other runs (nodes/run_filter.py)
         self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_QOS)

@@ -18,6 +18,7 @@ from the publication sequence number of each writer (its GID).
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Callable
 from typing import Generic, TypeVar
@@ -49,8 +50,12 @@ def passes(want: Want, frame_id: str) -> bool:
     run_id, without_id = want
     if run_id is None or (without_id and frame_id == ""):
         return True
-    rx = "".join(".*" if c == "%" else "." if c == "_" else re.escape(c) for c in like_pattern(run_id))
-    return re.fullmatch(rx, frame_id, re.DOTALL) is not None
+    return _like(like_pattern(run_id)).fullmatch(frame_id) is not None
+
+
+@functools.lru_cache(maxsize=16)
+def _like(pattern: str) -> re.Pattern[str]:
+    return re.compile("".join(".*" if c == "%" else "." if c == "_" else re.escape(c) for c in pattern), re.DOTALL)
 
 
 class FilterPolicy:
