@@ -142,9 +142,12 @@ def main() -> int:
                 disordered += seen != sorted(set(seen))
                 if not ok:
                     print(f"  {mode} burst {k}: {len(seen)} of {args.samples} delivered, {b.line}", flush=True)
-            if sub.old is not None:
-                node.destroy_subscription(sub.old)
-            node.destroy_subscription(sub.subscription)
+                bad = [i for i in range(1, len(seen)) if seen[i] <= seen[i - 1]]
+                if bad:
+                    i = bad[0]
+                    print(f"  {mode} burst {k}: {len(bad)} out of order, the first at {i}: "
+                          f"{seen[max(0, i - 3):i + 3]}", flush=True)
+            sub.destroy()
             print(f"{mode}: {stalled} of {args.bursts} bursts stalled, {disordered} with a sample twice or out of "
                   f"order, {c.foreign} foreign samples reached the callback, {sub.changes} filter changes, "
                   f"{time.monotonic() - t0:.0f} s; load {_load()}", flush=True)

@@ -79,6 +79,7 @@ class RunSubscription:
         self.filtered = False
         """Whether DDS filters (False: a middleware without content filters; the RunFilter alone decides)."""
         self.subscription: Any = None
+        self.timer: Any = None
         try:
             self.subscription = self._create(self.state)
             self.filtered = bool(self.subscription.is_cft_enabled)
@@ -90,9 +91,17 @@ class RunSubscription:
             self.state = (None, True)
             self.subscription = node.create_subscription(msg_type, topic, self._taker(False), profile)
         else:
-            node.create_timer(CHECK_PERIOD_S, self.update, clock=steady_clock())
+            self.timer = node.create_timer(CHECK_PERIOD_S, self.update, clock=steady_clock())
             if self.state[0] is not None:
                 self._log()
+
+    def destroy(self) -> None:
+        """Destroy the subscriptions and the timer (the node goes on)."""
+        for entity, destroy in ((self.timer, self.node.destroy_timer), (self.old, self.node.destroy_subscription),
+                                (self.subscription, self.node.destroy_subscription)):
+            if entity is not None:
+                destroy(entity)
+        self.timer = self.old = self.subscription = self.handover = None
 
     @property
     def runs(self) -> RunFilter:
