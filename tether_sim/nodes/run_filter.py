@@ -89,7 +89,7 @@ class RunSubscription:
             if self.subscription is not None:
                 node.destroy_subscription(self.subscription)
             self.state = (None, True)
-            self.subscription = node.create_subscription(msg_type, topic, self._taker(False), profile)
+            self.subscription = node.create_subscription(msg_type, topic, self._taker(self.generation), profile)
         else:
             self.timer = node.create_timer(CHECK_PERIOD_S, self.update, clock=steady_clock())
             if self.state[0] is not None:
@@ -112,21 +112,36 @@ class RunSubscription:
     def runs(self, runs: RunFilter) -> None:
         self.policy.runs = runs
 
-    def _taker(self, new: bool) -> Callable[[Any, Any], None]:
+    def _taker(self, generation: int) -> Callable[[Any, Any], None]:
         def take(msg: Any, info: Any) -> None:  # rclpy passes the message info to a two-argument callback
-            self._take(msg, info, new)
+            self._take(msg, info, generation == self.generation)
 
         return take
+
+    def _create_next(self, want: Want) -> Any:
+        """The subscription of the next generation (its taker knows it by its number)."""
+        self.changes += 1
+        try:
+            return self._create(want)
+        except BaseException:
+            self.changes -= 1
+            raise
 
     def _create(self, want: Want) -> Any:
         from rclpy.subscription_content_filter_options import ContentFilterOptions
 
-        return self.node.create_subscription(self.msg_type, self.topic, self._taker(True), self.profile,
+        return self.node.create_subscription(self.msg_type, self.topic, self._taker(self.changes), self.profile,
                                              content_filter_options=ContentFilterOptions(
                                                  filter_expression=FILTER,
                                                  expression_parameters=filter_parameters(*want)))
 
+    @property
+    def generation(self) -> int:
+        """The number of :attr:`subscription` (0 the first, then +1 at each change of the filter)."""
+        return self.changes
+
     def _take(self, msg: Any, info: Any, new: bool) -> None:
+        """A sample taken by the current subscription (``new``) or by the one it replaces."""
         gid = publisher_gid(info)
         h = self.handover
         if h is None:
@@ -165,14 +180,13 @@ class RunSubscription:
         if want == self.state or (want[0] is not None and ("'" in want[0] or "\\" in want[0])):
             return  # an id DDS SQL cannot quote: the RunFilter alone decides
         try:
-            new = self._create(want)
+            new = self._create_next(want)
         except Exception as exc:  # noqa: BLE001 -- keep the samples coming; the RunFilter still decides
             self.node.get_logger().warning(f"content filter on {self.topic} failed ({exc}): the filter stays",
                                            throttle_duration_sec=5.0)
             return
         self.handover = Handover(self.state, time.monotonic())
         self.old, self.subscription, self.state = self.subscription, new, want
-        self.changes += 1
         self._log()
 
     def _log(self) -> None:
