@@ -168,6 +168,7 @@ class RunSubscription:
         if h.finished:
             self.node.destroy_subscription(self.old)
             self.old, self.handover = None, None
+            self._log()  # only now does DDS pass only what the new filter passes
 
     def update(self) -> None:
         """End a handover whose streams joined; start one when the policy wants another filter."""
@@ -187,7 +188,6 @@ class RunSubscription:
             return
         self.handover = Handover(self.state, time.monotonic())
         self.old, self.subscription, self.state = self.subscription, new, want
-        self._log()
 
     def _log(self) -> None:
         run_id, without_id = self.state
