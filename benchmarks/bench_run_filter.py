@@ -56,6 +56,8 @@ class _Burst:
         assert self.child.stdout is not None
         if not self.line and select.select([self.child.stdout], [], [], 0)[0]:
             self.line = self.child.stdout.readline().strip()
+        if not self.line and self.child.poll() is not None:  # a stalled writer's process can crash at its end
+            self.line = f"publisher died ({self.child.returncode})"
         return bool(self.line)
 
     def delivered(self) -> bool:
@@ -108,10 +110,13 @@ def main() -> int:
             self.got.setdefault(k, []).append(msg.header.stamp.sec)
 
     print(f"load {_load()}", flush=True)
-    child = subprocess.Popen([sys.executable, str(Path(__file__).parent / "_run_filter_publisher.py"),
+    def publisher() -> subprocess.Popen[str]:
+        p = subprocess.Popen([sys.executable, str(Path(__file__).parent / "_run_filter_publisher.py"),
                               str(_common.REPO), TOPIC], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    assert child.stdin is not None and child.stdout is not None
-    assert child.stdout.readline().strip() == "ready"
+        assert p.stdout is not None and p.stdout.readline().strip() == "ready"
+        return p
+
+    child = publisher()
     ctx, node, executor = _common.open_node("bench_run_filter")
 
     def spin(cond: Callable[[], bool], timeout: float, what: str) -> None:
@@ -131,6 +136,9 @@ def main() -> int:
             t0 = time.monotonic()
             for k in range(args.bursts):
                 spin(ready, 30, "the filter to open")
+                if child.poll() is not None:
+                    child = publisher()
+                assert child.stdin is not None
                 child.stdin.write(f"{k} {args.samples} {0 if mode == 'open' else 1}\n")
                 child.stdin.flush()
                 b = _Burst(k, args.samples, c.got, child)
@@ -152,8 +160,9 @@ def main() -> int:
                   f"order, {c.foreign} foreign samples reached the callback, {sub.changes} filter changes, "
                   f"{time.monotonic() - t0:.0f} s; load {_load()}", flush=True)
     finally:
-        child.stdin.close()
-        child.wait(20)
+        if child.stdin is not None and child.poll() is None:
+            child.stdin.close()
+            child.wait(20)
         _common.close_node(ctx, node, executor)
     return 0
 
