@@ -1,19 +1,33 @@
 """The /tether/joint_states subscription of a consumer (monitor, controller) that follows one run, with a DDS
 content filter on the run identity: :class:`RunSubscription`.
 
-The :class:`~tether_sim.protocol.run.RunFilter` decides in Python which run a node follows; this keeps DDS in
-step with it, so the samples of any other run are dropped by the middleware before they reach the
+The :class:`~tether_sim.protocol.run.RunFilter` decides in Python which samples are the run's; the filter is
+flood protection only: the samples of other runs are dropped by the middleware before they reach the
 subscription's keep-last queue (a flood of foreign samples cannot push the run's own out of it) and cost the
-executor nothing.  The filter is ``header.frame_id LIKE '<run_id>:%'`` for the run followed (bringup: its own
-simulator, pinned before the run starts; alone: the run the node follows, from its first sample on) and
-matches every sample (``'%'``) while nothing is followed or once the followed run has been silent for
-``RunFilter.silence_s`` (then any run may be followed, as the RunFilter says).  The scenario's run id alone
-does not narrow it: with Fast DDS, a change of the filter while a writer's reliable burst is in flight can
-stall that writer's stream to this reader (the rest of the burst never arrives, the writer's acks never
-complete; measured with bursts of 2173 samples at full speed: a change when the scenario arrived, in the
-burst, stalled 1 to 3 of 8, a change at the first sample 1 of 16), and a replay at rate 0 publishes its
-scenario inside the burst.  A middleware without content filters gets a plain subscription and the
-RunFilter alone decides.
+executor nothing.  The filter is ``header.frame_id LIKE '<run_id>:%'`` for the run followed, or ``'%'`` (every
+sample); when it is set and changed is :class:`~tether_sim.protocol.dds_filter.FilterPolicy`'s: pinned from the
+subscription's creation in bringup (its own simulator's id is known before the node is made), open for a node
+alone until a foreign sample has reached the RunFilter, then narrowed to the followed run, and open again once
+that run has been silent ``RunFilter.silence_s``.  A run alone on its domain never changes the filter.
+
+A change creates a second subscription with the new filter (set at its creation) and destroys the first once
+the second's stream has joined it (:class:`~tether_sim.protocol.dds_filter.Handover`: each sample delivered
+once, in its writer's order, by the writers' publication sequence numbers); the filter's parameters are never
+changed in place.  With Fast DDS (rclpy kilted wheels, Fast DDS 3.2), a change in place of a subscription's
+filter while a writer's reliable burst is in flight can stall that writer's stream to it: the rest of the
+burst never arrives and the writer's acks never complete.  ``benchmarks/bench_run_filter.py`` counts it (a
+fresh writer per burst of 2173 samples at full speed, one foreign sample after the first, the filter narrowed
+in that burst and opened again after it; load average 10 to 13 on 2 cores): changed in place, 2 of 20 bursts
+stalled (their writers' processes crashed at their end); by a second subscription, 0 of 20 (no sample twice
+or out of order); never changed (no foreign sample), 0 of 20 and 0 of 24.  A bare rclpy subscriber counted
+the same: changed in place at the run's first sample, 1 and 3 of 16 bursts stalled; when the scenario
+arrived in the burst, 1 to 3 of 8; never changed, 0 of 12.
+
+While a change is under way (until the old subscription's stream reaches the new one's first sample, or the
+old one has taken nothing for ``HANDOVER_QUIET_S`` and the new one has matched its writers), the old filter
+still passes what it passed; the node logs the new filter once the old subscription is gone.  A middleware
+without content filters (or without publication sequence numbers: the change is then made at once) gets a
+plain subscription and the RunFilter alone decides.
 """
 
 from __future__ import annotations
