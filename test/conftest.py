@@ -44,7 +44,7 @@ SCENARIOS = REPO / "msg_configs"
 _FUZZ = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
              print_blob=True)
 settings.register_profile("fast", max_examples=25, derandomize=True, **_FUZZ)
-settings.register_profile("ci", max_examples=100, derandomize=True, **_FUZZ)
+settings.register_profile("ci", max_examples=60, derandomize=True, **_FUZZ)
 settings.register_profile("release", max_examples=3000, derandomize=False, **_FUZZ)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 

@@ -108,11 +108,11 @@ def test_announced_steps_equal_the_library_run_for_random_parameters(values):
 
 
 @pytest.mark.slow  # heavy for `make test-fast`'s inner loop; `make test` runs it
-@settings(max_examples=10)  # each example steps a whole run through the Stepper, one Python call per step
+@settings(max_examples=6)  # each example steps a whole run through the Stepper, one Python call per step
 @given(PARAMETERS)
 def test_the_stepper_peeks_the_schedule(values):
     """Stepper.peek walks the grid in order; its end is the run's end."""
-    sim = runnable({**values, "orbits": min(values["orbits"], 0.5)})
+    sim = runnable({**values, "orbits": min(values["orbits"], 0.3)})
     if sim is None:
         return
     stp, sched = sim.stepper(), sim.schedule

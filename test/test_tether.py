@@ -11,6 +11,7 @@ import sys
 import numpy as np
 import pytest
 from scipy.integrate import quad
+from test_cli import Run, cli
 
 from tether_sim.core import beads
 from tether_sim.core import tether as tt
@@ -117,9 +118,9 @@ def test_inverse_scale_height_of_nrlmsis_is_its_own() -> None:
     assert sim.model.rho_day * math.exp(kappa * 1000.0) == pytest.approx(low, rel=1e-12)
 
 
-def _cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([PY, "-m", "tether_sim.cli.main", "simulate", "--scenario", "paper_fig4", *args],
-                          capture_output=True, text=True, timeout=120)
+def _cli(*args: str) -> Run:
+    """``tether-sim simulate --scenario paper_fig4 ARGS`` in this process (`--help` below runs the console)."""
+    return cli("simulate", "--scenario", "paper_fig4", *args)
 
 
 def test_cli_options_exist_with_units() -> None:

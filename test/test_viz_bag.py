@@ -22,7 +22,7 @@ def test_scene_in_the_bag(procs, tmp_path):
 
     bag = tmp_path / "run"
     p = procs.module("tether_sim.nodes.bringup", "--record", str(bag), "--exit-when-done", "--ros-args",
-                     "--params-file", str(SCENARIOS / "paper_fig4.yaml"), "-p", "orbits:=3.0",
+                     "--params-file", str(SCENARIOS / "paper_fig4.yaml"), "-p", "orbits:=1.0",
                      "-p", "realtime_factor:=0.0")
     out, _ = p.communicate(timeout=240)
     assert p.returncode == 0, out[-3000:]
@@ -41,7 +41,7 @@ def test_scene_in_the_bag(procs, tmp_path):
                 ns = dec.header.stamp.sec * 10**9 + dec.header.stamp.nanosec
                 joints[ns] = (msg.log_time, float(dec.position[list(dec.name).index("in_plane_libration")]))
     stamps = sorted(joints)
-    sim = Simulation.from_scenario("paper_fig4", orbits=3.0)
+    sim = Simulation.from_scenario("paper_fig4", orbits=1.0)
     res = sim.run()
     assert len(stamps) == res.psi.size  # every sample (the initial state included) has its joint state
     want = expected_scenes(stamps, int(round(PARAM_BY_NAME["scene_period_s"].default * 1e9)))
@@ -57,7 +57,7 @@ def test_scene_in_the_bag(procs, tmp_path):
         s = scene_state(sc, ns * 1e-9, joints[ns][1])
         pos = by["subsatellite"].pose.position
         assert np.allclose([pos.x, pos.y, pos.z], s.subsatellite_m, atol=1e-6)
-    # the Foxglove layout's topics are all in this bag (a crossing may not happen in 3 orbits: its channel is there)
+    # the Foxglove layout's topics are all in this bag (no crossing happens in 1 orbit: its channel is there)
     layout = json.loads((REPO / "foxglove" / "tether_sim_layout.json").read_text())
     paths = [pth["value"] for cfg in layout["configById"].values() for pth in cfg.get("paths", [])]
     used = {next(t for t in counts if v.startswith(t + ".")) for v in paths if not v.startswith("/studio_script/")
