@@ -54,16 +54,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
+from scipy.sparse import csc_matrix
 
 from tether_sim.core.beads_kernels import chord, segment_lengths, shape
 from tether_sim.core.beads_kernels import jacobian as _jac
 from tether_sim.core.beads_kernels import rhs as _rhs
-
-if TYPE_CHECKING:
-    from scipy.sparse import csc_matrix
 
 __all__ = ["BeadModel", "BeadRun", "Carry", "chord", "jacobi", "integrate", "start_state", "advance", "shape",
            "segment_lengths", "segment_tensions", "unwrap", "crossing_target", "step_kappas", "shortest_rest_m",
@@ -322,8 +320,6 @@ class _Arc:
         rest = m.rest_lengths(tot)
         _jac(yy, m.n, m.radius_m, self.inv_m, rest, lb * tot if lb != 0.0 else la, m.ea_n, m.damping(rest),
              m.omega_rad_s, m.hill, self.jbuf)
-        from scipy.sparse import csc_matrix  # scipy's reference path only: every run and node starts without it
-
         return csc_matrix(self.jbuf)
 
     def radial(self, t: float, yy: np.ndarray) -> float:
@@ -488,7 +484,7 @@ def _scipy_step(model: BeadModel, y: np.ndarray, a: float, b: float, rho: float,
                 total_a: float, rtol: float, atol: float,
                 bufs: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, float, list[tuple[float, np.ndarray]], int]:
     """:func:`advance` by scipy's Radau (the independent reference; no carry: each step starts afresh)."""
-    from scipy.integrate import solve_ivp  # the reference path only (scipy.integrate costs ~1 s of every start-up)
+    from scipy.integrate import solve_ivp  # here: scipy.integrate costs about 1 s of every run's start-up
 
     arc = _Arc(model, a, la, lb, total_a, rho, kappa, *bufs)
     sol = solve_ivp(arc.fun, (a, b), y, method="Radau", t_eval=[b], events=arc.radial, rtol=rtol, atol=atol,
