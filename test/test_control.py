@@ -315,6 +315,7 @@ def test_periodic_schedule_needs_the_whole_rate():
     assert sched is None or sched.pp_deg > 5.0
 
 
+@pytest.mark.slow  # two 8-orbit closed loops: `make test` only
 def test_worst_history_robust_no_worse_than_classical():
     _, rob = run_case("robust", {"orbits": 8.0}, history=WORST_HISTORY)
     _, cls = run_case("rupp", {"orbits": 8.0}, history=WORST_HISTORY)
