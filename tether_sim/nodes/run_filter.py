@@ -94,6 +94,8 @@ class RunSubscription:
         """Whether DDS filters (False: a middleware without content filters; the RunFilter alone decides)."""
         self.subscription: Any = None
         self.timer: Any = None
+        self.refused: Want | None = None
+        """A filter the middleware refused: not asked for again until another change is made."""
         try:
             self.subscription = self._create(self.state)
             self.filtered = bool(self.subscription.is_cft_enabled)
@@ -192,16 +194,16 @@ class RunSubscription:
         if self.handover is not None:
             return  # one change at a time: the next sample or tick tries again
         want = self.policy.wanted(time.monotonic())
-        if want == self.state or (want[0] is not None and ("'" in want[0] or "\\" in want[0])):
+        if want in (self.state, self.refused) or (want[0] is not None and ("'" in want[0] or "\\" in want[0])):
             return  # an id DDS SQL cannot quote: the RunFilter alone decides
         try:
             new = self._create_next(want)
         except Exception as exc:  # noqa: BLE001 -- keep the samples coming; the RunFilter still decides
-            self.node.get_logger().warning(f"content filter on {self.topic} failed ({exc}): the filter stays",
-                                           throttle_duration_sec=5.0)
+            self.refused = want  # not tried again for every sample
+            self.node.get_logger().warning(f"content filter on {self.topic} failed ({exc}): the filter stays")
             return
         self.handover = Handover(self.state, time.monotonic())
-        self.old, self.subscription, self.state = self.subscription, new, want
+        self.old, self.subscription, self.state, self.refused = self.subscription, new, want, None
 
     def _log(self) -> None:
         run_id, without_id = self.state
