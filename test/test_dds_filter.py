@@ -122,6 +122,20 @@ def test_the_handover_delivers_each_sample_once_in_its_writers_order(seed, narro
     assert set(out) <= {s for s in stream if passes(old_f, s[2])} | set(stream[join_at:])
 
 
+def test_the_streams_join_when_the_old_one_is_ahead_or_just_behind():
+    """The old subscription takes each sample first (the usual order in one executor): the first sample the new
+    one takes ends the handover; the new one first: it is held until the old one has taken the one before."""
+    g = b"\x01" * 16
+    ahead: Handover[int] = Handover(OPEN, 0.0)
+    assert ahead.from_old(g, 1, 1, 0.0) == [1] and ahead.from_old(g, 2, 2, 0.0) == [2]
+    assert ahead.from_new(g, 2, OWN, 2) == [] and ahead.finished
+    assert ahead.from_new(g, 3, OWN, 3) == [3] and ahead.from_old(g, 3, 3, 0.0) == []
+    behind: Handover[int] = Handover(OPEN, 0.0)
+    assert behind.from_old(g, 1, 1, 0.0) == [1]
+    assert behind.from_new(g, 3, OWN, 3) == [] and behind.from_new(g, 4, OWN, 4) == [] and not behind.finished
+    assert behind.from_old(g, 2, 2, 0.0) == [2, 3, 4] and behind.finished
+
+
 def test_a_quiet_old_subscription_ends_the_handover_once_the_new_one_matched():
     h: Handover[int] = Handover(OPEN, 0.0)
     assert h.done(HANDOVER_QUIET_S / 2, lambda: True) == [] and not h.finished

@@ -116,6 +116,8 @@ class Handover(Generic[T]):
         """(writer GID, whether the old filter passes the samples) -> the highest publication sequence number
         delivered (a writer's samples the old filter passes and those it does not are two streams)."""
         self.held: list[tuple[bytes, int, T]] = []
+        self.first_new: dict[bytes, int] = {}
+        """Writer GID -> the first sequence number the new subscription took of the samples the old one passes."""
         self.old_taken_s = now_s
         self.finished = False
 
@@ -138,6 +140,7 @@ class Handover(Generic[T]):
         if self.finished or not old:  # after the join, or never the old one's
             self._deliver((gid, old), seq, item, out)
             return out
+        self.first_new.setdefault(gid, seq)
         if seq > self.last.get((gid, True), 0):
             self.held.append((gid, seq, item))
         if len(self.held) > HANDOVER_MAX:
@@ -145,13 +148,11 @@ class Handover(Generic[T]):
         return self._joined()
 
     def _joined(self) -> list[T]:
-        """Everything held, once the old stream of every held writer has reached the first held sample."""
-        if not self.held or self.finished:
+        """Everything held, once the old stream of every writer the new one took (of the samples the old filter
+        passes) has reached the new one's first sample of it (ahead of the new one, or just behind)."""
+        if not self.first_new or self.finished:
             return []
-        first: dict[bytes, int] = {}
-        for gid, seq, _ in self.held:
-            first[gid] = min(seq, first.get(gid, seq))
-        if all(self.last.get((gid, True), 0) + 1 >= seq for gid, seq in first.items()):
+        if all(self.last.get((gid, True), 0) + 1 >= seq for gid, seq in self.first_new.items()):
             return self.finish()
         return []
 
