@@ -17,17 +17,20 @@ changed in place.  With Fast DDS (rclpy kilted wheels, Fast DDS 3.2), a change i
 filter while a writer's reliable burst is in flight can stall that writer's stream to it: the rest of the
 burst never arrives and the writer's acks never complete.  ``benchmarks/bench_run_filter.py`` counts it (a
 fresh writer per burst of 2173 samples at full speed, one foreign sample after the first, the filter narrowed
-in that burst and opened again after it; load average 10 to 13 on 2 cores): changed in place, 2 of 20 bursts
+in that burst and opened again after it; load average 9 to 13 on 2 cores): changed in place, 2 of 20 bursts
 stalled (their writers' processes crashed at their end); by a second subscription, 0 of 20 (no sample twice
-or out of order); never changed (no foreign sample), 0 of 20 and 0 of 24.  A bare rclpy subscriber counted
-the same: changed in place at the run's first sample, 1 and 3 of 16 bursts stalled; when the scenario
-arrived in the burst, 1 to 3 of 8; never changed, 0 of 12.
+or out of order); never changed (no foreign sample), 0 of 20 and 0 of 24.  A standalone monitor beside 20
+Fig. 4 runs of ``bringup --no-monitor`` (realtime_factor 0), each with a foreign writer from the run's first
+sample on, narrowed the filter in each run (the change took 24 to 106 ms) and flagged all 4 crossings of
+each.  A bare rclpy subscriber counted the same: changed in place at the run's first sample, 1 and 3 of 16
+bursts stalled; when the scenario arrived in the burst, 1 to 3 of 8; never changed, 0 of 12.
 
 While a change is under way (until the old subscription's stream reaches the new one's first sample, or the
 old one has taken nothing for ``HANDOVER_QUIET_S`` and the new one has matched its writers), the old filter
-still passes what it passed; the node logs the new filter once the old subscription is gone.  A middleware
-without content filters (or without publication sequence numbers: the change is then made at once) gets a
-plain subscription and the RunFilter alone decides.
+still passes what it passed; the node logs the new filter once the old subscription is gone.  With a
+middleware that gives no publication sequence numbers a change is made at once (the old subscription goes at
+the first sample after it); one without content filters gets a plain subscription and the RunFilter alone
+decides.
 """
 
 from __future__ import annotations
