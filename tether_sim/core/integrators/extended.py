@@ -48,14 +48,18 @@ tableau) as a fixed-step method on the library's schedule (steps no longer
 than ``step_deg``, ending at every switch), each step cut into substeps so
 that |theta'| h and |phi'| h stay below MAX_PHASE_STEP rad (fast rotation).
 Events (horizontal crossings theta = pi/2 + k pi and a slack tether T <= 0)
-are detected on a quintic Hermite interpolant of the substep and located by
-the Illinois method on the integrator itself (a fresh RK8 step from the
-substep start to the trial point), so they carry the integrator's accuracy.
-A slack tether ends the run at the located event: the dumbbell model (a
-rigid tether) does not hold past it.  A substep that starts with T <= 0 (a
-state or reel rate given from outside, or a dip between two event samples)
-is the slack event at its start, so a tension that crosses zero is never
-integrated on.
+are detected on a quintic Hermite interpolant of the substep (EVENT_SAMPLES
+points) and located by the Illinois method on the integrator itself (a fresh
+RK8 step from the substep start to the trial point), so they carry the
+integrator's accuracy.  A dip of T below 0 and back between two samples is
+found from the samples' shape: a sample that is a local minimum of T and low
+against the samples' second difference (DIP_TRIGGER) starts Brent's
+minimisation of T between its neighbours on the integrator's trials, and a
+trial with T <= 0 brackets the zero (taut runs never pass there).  A slack
+tether ends the run at the located event: the dumbbell model (a rigid
+tether) does not hold past it.  A substep that starts with T <= 0 (a state
+or reel rate given from outside) is the slack event at its start, so a
+tension that crosses zero is never integrated on.
 """
 
 from __future__ import annotations
@@ -65,8 +69,11 @@ import math
 import numpy as np
 from numba import njit
 
+from tether_sim.core.integrators import brent
 from tether_sim.core.integrators.dop853_tableau import A12, C12, B
+from tether_sim.core.integrators.hermite import hermite5 as _hermite5
 from tether_sim.core.integrators.taylor import horizontal_index
+from tether_sim.core.integrators.taylor_tension import TENSION_TOL
 from tether_sim.core.physics import HALF_PI
 from tether_sim.core.tether import moment
 
@@ -81,6 +88,10 @@ MAX_SUBSTEPS = 20000
 SPIN_UP_MESSAGE = ("the tether spins faster than 300 turns per step (a retrieval spun it up): shorten the "
                    "retrieval (length_min_m, length_rate_m_s) or the run (orbits)")
 EVENT_SAMPLES = 8
+DIP_TRIGGER = 1.0
+"""A sample of T that is a local minimum of a substep's samples and at most DIP_TRIGGER times their second
+difference there starts the search for a dip between its neighbours (:func:`_dip`): a dip to 0 leaves the
+nearest sample at about an eighth of it."""
 KIND_CROSSING = 0
 KIND_SLACK = 1
 
@@ -180,32 +191,6 @@ def rk8(x0: float, y: np.ndarray, h: float, q: np.ndarray, k: np.ndarray, tmp: n
 
 
 @njit(cache=True)
-def _hermite5(t: float, h: float, p0: float, d0: float, a0: float, p1: float, d1: float, a1: float
-              ) -> tuple[float, float]:
-    """Quintic Hermite interpolant (value, derivative) from value, first and second derivative at both ends."""
-    s = t / h
-    s2 = s * s
-    s3 = s2 * s
-    s4 = s3 * s
-    s5 = s4 * s
-    h00 = 1 - 10 * s3 + 15 * s4 - 6 * s5
-    h10 = s - 6 * s3 + 8 * s4 - 3 * s5
-    h20 = 0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5
-    h01 = 10 * s3 - 15 * s4 + 6 * s5
-    h11 = -4 * s3 + 7 * s4 - 3 * s5
-    h21 = 0.5 * s3 - s4 + 0.5 * s5
-    val = h00 * p0 + h * h10 * d0 + h * h * h20 * a0 + h01 * p1 + h * h11 * d1 + h * h * h21 * a1
-    g00 = (-30 * s2 + 60 * s3 - 30 * s4)
-    g10 = (1 - 18 * s2 + 32 * s3 - 15 * s4)
-    g20 = (s - 4.5 * s2 + 6 * s3 - 2.5 * s4)
-    g01 = (30 * s2 - 60 * s3 + 30 * s4)
-    g11 = (-12 * s2 + 28 * s3 - 15 * s4)
-    g21 = (1.5 * s2 - 4 * s3 + 2.5 * s4)
-    der = (g00 * p0 + h * g10 * d0 + h * h * g20 * a0 + g01 * p1 + h * g11 * d1 + h * h * g21 * a1) / h
-    return val, der
-
-
-@njit(cache=True)
 def _event_g(kind: int, target: float, x0: float, y: np.ndarray, q: np.ndarray) -> float:
     if kind == KIND_CROSSING:
         return y[0] - target
@@ -254,11 +239,46 @@ def _record(ex_x: np.ndarray, ex_kind: np.ndarray, ex_val: np.ndarray, ex_w: np.
     return n_ex
 
 
+@njit(cache=True)
+def _dip(xs: float, y: np.ndarray, q: np.ndarray, k: np.ndarray, tmp: np.ndarray, yt: np.ndarray, t_start: float,
+         a: float, b: float, curv: float) -> tuple[float, float]:
+    """(lo, hi) offsets with T(lo) > 0 >= T(hi) at the first trial of Brent's minimisation of T on [a, b] that
+    reaches T <= 0 (each trial a fresh RK8 step from (xs, y)), or (-1, -1): the minimum stays above 0 down to
+    a bracket where a hidden dip is shallower than TENSION_TOL l (``curv``, the samples' estimate of |T''|:
+    curv w^2 / 8 below it at width w), the resolution of the Taylor steps' scan (taylor_tension.first_dip)."""
+    if a > 0.0:
+        rk8(xs, y, a, q, k, tmp, yt)
+        if not tension_scaled(xs + a, yt, q) > 0.0:  # slack where the interpolant was not: the zero is before a
+            return 0.0, a
+    bs = np.empty(brent.NBRENT)
+    u = brent.begin(bs, a, b, 0.25 * math.sqrt(8.0 * TENSION_TOL * abs(y[4]) / max(curv, 1e-300)) + 1e-15)
+    lo = a
+    for i in range(200):
+        if not u == u:  # the minimum is located: taut
+            break
+        rk8(xs, y, u, q, k, tmp, yt)
+        fu = tension_scaled(xs + u, yt, q)
+        if not fu > 0.0:  # the nearest trial on its left (T > 0 at every trial so far)
+            for z in (bs[brent.X], bs[brent.W], bs[brent.V]):
+                if i > 0 and lo < z < u:
+                    lo = z
+            return lo, u
+        if i == 0:
+            brent.first(bs, fu)
+        else:
+            brent.update(bs, u, fu)
+        u = brent.propose(bs)
+    return -1.0, -1.0
+
+
 @njit(cache=True, inline="always")  # inlined into substep: no call in the hot loop
 def _slack_bracket(xs: float, y: np.ndarray, y1: np.ndarray, h: float, q: np.ndarray, f0: np.ndarray,
-                   f1: np.ndarray, yt: np.ndarray, t_start: float) -> tuple[float, float]:
-    """(lo, hi) offsets where T/(m omega^2) first falls to 0 on the Hermite interpolant, or (-1, -1)."""
-    g_prev = t_start
+                   f1: np.ndarray, k: np.ndarray, tmp: np.ndarray, yt: np.ndarray, t_start: float
+                   ) -> tuple[float, float]:
+    """(lo, hi) offsets where T/(m omega^2) first falls to 0: a sign change of T on the Hermite interpolant, or
+    a dip between two samples (:func:`_dip` between the neighbours of a sample that is a local minimum at most
+    DIP_TRIGGER times the samples' second difference there); (-1, -1) when the substep stays taut."""
+    g2 = g1 = t_start  # T at the samples i - 2 and i - 1
     for i in range(1, EVENT_SAMPLES + 1):
         t = h * i / EVENT_SAMPLES
         if i == EVENT_SAMPLES:
@@ -270,9 +290,22 @@ def _slack_bracket(xs: float, y: np.ndarray, y1: np.ndarray, h: float, q: np.nda
             ll, _ = _hermite5(t, h, y[4], f0[4], q[1] * f0[4], y1[4], f1[4], q[1] * f1[4])
             yt[0], yt[1], yt[2], yt[3], yt[4] = th, dth, ph, dph, ll
         g = tension_scaled(xs + t, yt, q)
-        if g <= 0.0 < g_prev:
+        if g <= 0.0 < g1:
             return h * (i - 1) / EVENT_SAMPLES, t
-        g_prev = g
+        if i >= 2:
+            d2 = g2 - 2.0 * g1 + g
+            a = -1.0
+            if i == 2 and t_start <= g1 and t_start <= DIP_TRIGGER * abs(d2):  # lowest at the start
+                a, b = 0.0, h / EVENT_SAMPLES
+            elif g1 <= g2 and g1 <= g and g1 <= DIP_TRIGGER * d2:  # a local minimum at sample i - 1
+                a, b = h * (i - 2) / EVENT_SAMPLES, t
+            elif i == EVENT_SAMPLES and g <= g1 and g <= DIP_TRIGGER * abs(d2):  # lowest at the end
+                a, b = h * (i - 1) / EVENT_SAMPLES, t
+            if a >= 0.0:
+                lo, hi = _dip(xs, y, q, k, tmp, yt, t_start, a, b, abs(d2) * (EVENT_SAMPLES / h) ** 2)
+                if hi >= 0.0:
+                    return lo, hi
+        g2, g1 = g1, g
     return -1.0, -1.0
 
 
@@ -342,7 +375,7 @@ def substep(xs: float, y: np.ndarray, h: float, q: np.ndarray, ex_x: np.ndarray,
     t_start = tension_scaled(xs, y, q)
     if not t_start > 0.0:  # slack where the substep starts (a run's start, a commanded reel rate): the event here
         return _record(ex_x, ex_kind, ex_val, ex_w, n_ex, xs, KIND_SLACK, t_start, y[1]), xs
-    slack_lo, slack_hi = _slack_bracket(xs, y, y1, h, q, f0, f1, yt, t_start)
+    slack_lo, slack_hi = _slack_bracket(xs, y, y1, h, q, f0, f1, k, tmp, yt, t_start)
     x_stop = h
     if slack_hi > 0.0:
         x_stop, slack_hi = _slack_stop(xs, y, h, q, k, tmp, yt, t_start, slack_lo, slack_hi)
