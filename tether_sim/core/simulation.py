@@ -406,8 +406,8 @@ class Simulation:
         events += [(float(x[0][i]), int(x[1][i]), float(x[2][i]), float(x[3][i]))
                    for i in range(len(events), min(len(events) + nx, max_events))]
         ys = np.empty(dynamics.NSTATE)  # the RK8 steps missed a dip of T the Taylor steps hold in step k: its zero
-        if self.taylor_kernel is extended_taylor and not (slack and n == 2) and (
-                z := extended_taylor.slack_in_step(y_k, pb[k] - pa[k], qs[k], ys)) >= 0.0:
+        if self.extended_taylor and not (slack and n == 2) and (
+                z := kern.slack_in_step(y_k, pb[k] - pa[k], qs[k], ys)) >= 0.0:
             out_y[k + 1], out_t[k + 1], n, slack, mx = ys, dynamics.tension_scaled(z, ys, qs[k]), 2, True, abs(ys[0])
             events = [e for e in events if e[0] <= pa[k] + z and e[1] == dynamics.KIND_CROSSING] + [
                 (pa[k] + z, dynamics.KIND_SLACK, out_t[k + 1], ys[1])]

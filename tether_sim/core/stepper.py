@@ -320,10 +320,10 @@ class Stepper:
     def _taylor_slack(self, y: np.ndarray, q: np.ndarray, psi_a: float, psi_b: float, max_abs: float,
                       found: list[Event]) -> float:
         """The slack event of the step the RK8 steps took over when their samples of T missed the dip the Taylor
-        steps hold (:func:`extended_taylor.slack_in_step`, as :meth:`Simulation.run` locates it): the state set
+        steps hold (the kernel's ``slack_in_step``, as :meth:`Simulation.run` locates it): the state set
         to it, the crossings after it dropped; the step's end Psi."""
         ys = np.empty(dynamics.NSTATE)
-        z = float(extended_taylor.slack_in_step(y, psi_b - psi_a, q, ys))
+        z = float(self._kern.slack_in_step(y, psi_b - psi_a, q, ys))
         if z < 0.0:
             return psi_b
         psi_s = psi_a + z
@@ -399,7 +399,7 @@ class Stepper:
             done = self._ext_taylor_advance(rho, psi_a, psi_b, *segments[0][1:])
             if done is not None:
                 return done
-            handover = self._kern is extended_taylor  # the step whose Taylor steps hold T <= 0
+            handover = True  # the step whose Taylor steps hold T <= 0
         elif self._ext_taylor:
             self._et_valid = False  # a commanded step: RK8, and the next Taylor step begins from its end
             self._pending = []

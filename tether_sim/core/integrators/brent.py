@@ -83,5 +83,5 @@ def update(st: np.ndarray, u: float, fu: float) -> None:
         st[B] = u
     if fu <= fw or w == x:
         st[V], st[W], st[FV], st[FW] = w, u, fw, fu
-    elif fu <= fv or v == x or v == w:
+    elif fu <= fv or v in (x, w):
         st[V], st[FV] = u, fu

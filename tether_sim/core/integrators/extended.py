@@ -254,7 +254,7 @@ def _dip(xs: float, y: np.ndarray, q: np.ndarray, k: np.ndarray, tmp: np.ndarray
     u = brent.begin(bs, a, b, 0.25 * math.sqrt(8.0 * TENSION_TOL * abs(y[4]) / max(curv, 1e-300)) + 1e-15)
     lo = a
     for i in range(200):
-        if not u == u:  # the minimum is located: taut
+        if math.isnan(u):  # the minimum is located: taut
             break
         rk8(xs, y, u, q, k, tmp, yt)
         fu = tension_scaled(xs + u, yt, q)

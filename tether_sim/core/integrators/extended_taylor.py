@@ -40,7 +40,7 @@ from tether_sim.core.integrators.taylor_tension import first_dip
 from tether_sim.core.physics import SNAP
 
 __all__ = ["ORDER", "supported", "series", "step_h", "arc_begin", "sample_at", "kernel_run_steps", "kernel_sample_at",
-           "run_steps", "arc_starts", "run", "slack_in_step", "record_crossings"]
+           "kernel_slack_in_step", "run_steps", "arc_starts", "run", "slack_in_step", "record_crossings"]
 
 ORDER = 18
 """Taylor order of a step: truncation ~exp(-2 (n + 1)) of the step's scale.  On the benchmark's extended run
@@ -423,30 +423,33 @@ def run(y0: np.ndarray, psi_a: np.ndarray, psi_b: np.ndarray, qs: np.ndarray, ou
     return nx, fail < 0, max_abs
 
 
-@njit(cache=True)
-def slack_in_step(y0: np.ndarray, h_step: float, q: np.ndarray, out: np.ndarray) -> float:
+def _slack_in_step(y0: np.ndarray, h_step: float, q: np.ndarray, out: np.ndarray) -> float:
     """The first zero of T / (m omega^2) on [0, ``h_step``] by fresh Taylor steps from ``y0`` with the parameter
-    row ``q`` (each step's :func:`~tether_sim.core.integrators.taylor_tension.first_dip`, as :func:`_take`
-    checks it): its offset, the state there into ``out``; -1.0 when the step stays taut.  The slack event of a
-    step the RK8 steps took over from these steps when their samples of T miss a dip the polynomials hold."""
+    row ``q`` (one arc: :func:`arc_begin`, then :func:`_take`, whose check of T inside each step ends the step at
+    its first zero): its offset, the state there into ``out``; -1.0 when the step stays taut.  The slack event
+    of a step the RK8 steps took over from these steps when their samples of T miss a dip the polynomials
+    hold."""
     n = ORDER
-    la, lb, ay = q[0], q[1], -q[2] * abs(q[3]) * q[3]
     x = np.zeros((NROWS, n + 2))
     st = np.zeros(NST)
-    st[LA], st[LB], st[AY] = la, lb, ay
     y = y0.copy()
-    xa = 0.0
+    cbuf = np.empty((3, CROSS_ROOM))
+    xc = np.empty(CROSS_ROOM)  # the steps' crossings: not kept
+    arc_begin(st, x, y, cbuf, 0.0, h_step, q, xc, xc, xc, 0)
     while True:
-        series(y, la, lb, ay, n, x)
-        h = step_h(x, n)
-        last = not xa + h < h_step - SNAP
-        if last:
-            h = h_step - xa
-        dip = first_dip(x, n, h, la, lb, ay, W, V, L, S, C, CP, O2, CC)
-        t = _eval(x, n, dip, st, out)
-        if dip < h or not t > 0.0:
-            return xa + dip
+        h, last = st[HH], st[LAST] != 0.0
+        if not _eval(x, n, h, st, out) > 0.0:
+            return st[XA] + h
         if last or not math.isfinite(out[0]):
             return -1.0
         y[:] = out
-        xa += h
+        st[XA] += h
+        _take(st, x, y, cbuf, xc, xc, xc, 0)
+
+
+def kernel_slack_in_step(kernel: dict[str, Any]) -> Any:
+    """:func:`slack_in_step` of the Taylor kernel whose module namespace is ``kernel`` (:func:`_for_kernel`)."""
+    return _for_kernel(_slack_in_step, kernel, "slack_in_step")
+
+
+slack_in_step = kernel_slack_in_step(globals())

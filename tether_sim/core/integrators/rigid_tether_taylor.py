@@ -44,7 +44,7 @@ from types import ModuleType
 import numpy as np
 from numba import njit
 
-from tether_sim.core.integrators import extended_taylor
+from tether_sim.core.integrators import extended_taylor, rigid_tension
 from tether_sim.core.integrators import f1_radau_tableau as radau
 from tether_sim.core.integrators.extended_taylor import ORDER, record_crossings, step_h
 from tether_sim.core.integrators.taylor import horizontal_index
@@ -52,7 +52,7 @@ from tether_sim.core.integrators.taylor_adaptive import may_cross, poly_reach, s
 from tether_sim.core.physics import SNAP
 
 __all__ = ["ORDER", "NROWS", "NST", "X_MAX", "DEDUP", "supported", "kernel_for", "nodes_for", "series",
-           "arc_begin", "sample_at", "run_steps"]
+           "arc_begin", "sample_at", "run_steps", "slack_in_step"]
 
 _NODES, _WEIGHTS, _X_LIMITS = radau.NODES, radau.WEIGHTS, radau.X_LIMITS
 _ALPHA, _BETA, _W_END, _FREE = radau.ALPHA, radau.BETA, radau.W_END, radau.FREE_MIN
@@ -367,33 +367,10 @@ def series(y: np.ndarray, st: np.ndarray, n: int, x: np.ndarray) -> None:
 
 @njit(cache=True, inline="always")  # inlined into the sample loops
 def _eval(x: np.ndarray, n: int, h: float, st: np.ndarray, out: np.ndarray) -> float:
-    """The state at offset ``h`` into ``out`` (phi = phi' = 0) and T / (m omega^2) there (E3 in the plane).
-
-    The rows of theta, theta', sin, cos, l and E (the rows of l at a constant length and of E at kappa = 0 hold
-    their constants) as p(h) = P_even(h^2) + h P_odd(h^2) (n even), the twelve Horner chains side by side in one
-    loop: half the latency of one Horner chain of degree n."""
-    la, lb = st[LA], st[LB]
-    h2 = h * h
-    r0, r1, r2, r3, r4, r5 = x[TH], x[W], x[S], x[C], x[L], x[E]  # row views: the 2-d index costs a third
-    e0, e1, e2, e3, e4, e5 = r0[n], r1[n], r2[n], r3[n], r4[n], r5[n]
-    o0 = o1 = o2 = o3 = o4 = o5 = 0.0
-    for k in range(n - 2, -1, -2):
-        e0 = e0 * h2 + r0[k]
-        o0 = o0 * h2 + r0[k + 1]
-        e1 = e1 * h2 + r1[k]
-        o1 = o1 * h2 + r1[k + 1]
-        e2 = e2 * h2 + r2[k]
-        o2 = o2 * h2 + r2[k + 1]
-        e3 = e3 * h2 + r3[k]
-        o3 = o3 * h2 + r3[k + 1]
-        e4 = e4 * h2 + r4[k]
-        o4 = o4 * h2 + r4[k + 1]
-        e5 = e5 * h2 + r5[k]
-        o5 = o5 * h2 + r5[k + 1]
-    a0, a1, b0, b1, a4, e = e0 + h * o0, e1 + h * o1, e2 + h * o2, e3 + h * o3, e4 + h * o4, e5 + h * o5
-    out[TH], out[W], out[PH], out[V], out[L] = a0, a1, 0.0, 0.0, a4
-    one = 1.0 + a1
-    return a4 * (one * one + 3.0 * b1 * b1 - 1.0) - lb * (la + lb * a4) + st[AA] * e * b0
+    """The state at offset ``h`` into ``out`` (phi = phi' = 0) and T / (m omega^2) there (E3 in the plane):
+    :func:`rigid_tension.tension` on the rows of theta, theta', sin, cos, l and E (the rows of l at a constant
+    length and of E at kappa = 0 hold their constants)."""
+    return rigid_tension.tension(x[TH], x[W], x[S], x[C], x[L], x[E], n, h, st[LA], st[LB], st[AA], out)
 
 
 @njit(cache=True)
@@ -428,6 +405,9 @@ def _take(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, x_psi:
     last = not xa + h < b - SNAP
     if last:
         h = b - xa
+    dip = rigid_tension.first_dip(x[TH], x[W], x[S], x[C], x[L], x[E], n, h, st[LA], st[LB], st[AA])
+    if dip < h:  # T reaches 0 inside the step (rigid_tension): it ends there, where the run sees the slack
+        h, last = dip, False
     th1, _, r = poly_reach(x[TH], n, h)
     if may_cross(y[0], r):
         k = scan_crossings(x[TH], n, h, y[0], th1, cbuf[0], cbuf[1], cbuf[2])
@@ -467,3 +447,8 @@ sample_at = extended_taylor.kernel_sample_at(globals())
 run_steps = extended_taylor.kernel_run_steps(globals())
 """extended_taylor.run_steps's contract (arguments, samples, returns) for (1''): the one loop with this module's
 steps (:func:`~tether_sim.core.integrators.extended_taylor.kernel_run_steps`)."""
+
+slack_in_step = extended_taylor.kernel_slack_in_step(globals())
+"""extended_taylor.slack_in_step's contract (the first zero of T in one schedule step by fresh Taylor steps) for
+(1''): the one loop with this module's steps
+(:func:`~tether_sim.core.integrators.extended_taylor.kernel_slack_in_step`)."""
