@@ -57,7 +57,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.sparse import csc_matrix
 
 from tether_sim.core.beads_kernels import chord, segment_lengths, shape
@@ -485,6 +484,8 @@ def _scipy_step(model: BeadModel, y: np.ndarray, a: float, b: float, rho: float,
                 total_a: float, rtol: float, atol: float,
                 bufs: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, float, list[tuple[float, np.ndarray]], int]:
     """:func:`advance` by scipy's Radau (the independent reference; no carry: each step starts afresh)."""
+    from scipy.integrate import solve_ivp  # here: scipy.integrate costs about 1 s of every run's start-up
+
     arc = _Arc(model, a, la, lb, total_a, rho, kappa, *bufs)
     sol = solve_ivp(arc.fun, (a, b), y, method="Radau", t_eval=[b], events=arc.radial, rtol=rtol, atol=atol,
                     jac=arc.jac)
