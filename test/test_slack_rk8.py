@@ -49,7 +49,8 @@ def _swing(name: str, step_deg: float) -> Simulation:
 
 def _reference(sim: Simulation) -> tuple[float, float]:
     """(Psi of the first zero of T, min of T) by scipy's DOP853 (rtol 1e-13) over the run's schedule (each step
-    with its parameter row), T scanned on the dense output at 40 points per step of DOP853."""
+    with its parameter row): T scanned on the dense output at 40 points per step of DOP853, the zero polished by
+    brentq where each trial is a fresh solve_ivp from the start of the DOP853 step holding it."""
     pa, pb, qs, y0 = sim.extended_schedule()
     y, low = y0.copy(), math.inf
     for a, b, q in zip(pa, pb, qs):
@@ -59,16 +60,20 @@ def _reference(sim: Simulation) -> tuple[float, float]:
             return out
 
         sol = solve_ivp(f, (a, b), y, method="DOP853", rtol=1e-13, atol=1e-12, dense_output=True)
-
-        def tension(x: float, a: float = a, q: np.ndarray = q, sol: Any = sol) -> float:
-            return float(dynamics.tension_scaled(x - a, sol.sol(x), q))
-
-        for x0, x1 in zip(sol.t[:-1], sol.t[1:]):
+        for i, (x0, x1) in enumerate(zip(sol.t[:-1], sol.t[1:])):
             xs = np.linspace(x0, x1, 41)
-            g = np.array([tension(x) for x in xs])
+            g = np.array([dynamics.tension_scaled(x - a, sol.sol(x), q) for x in xs])
             low = min(low, float(g.min()))
             if (g <= 0.0).any():
                 j = int(np.argmax(g <= 0.0))
+
+                def tension(x: float, a: float = a, q: np.ndarray = q, x0: float = x0, i: int = i,
+                            f: Any = f, sol: Any = sol) -> float:
+                    if x == x0:
+                        return float(dynamics.tension_scaled(x0 - a, sol.y[:, i], q))
+                    end = solve_ivp(f, (x0, x), sol.y[:, i], method="DOP853", rtol=1e-13, atol=1e-12).y[:, -1]
+                    return float(dynamics.tension_scaled(x - a, end, q))
+
                 return brentq(tension, xs[j - 1], xs[j], xtol=1e-15, rtol=1e-15), low
         y = sol.y[:, -1]
     raise AssertionError("the reference stays taut")

@@ -32,8 +32,9 @@ The step rule, the crossing exclusion and scan and the library run's loop are th
 operations in the same order, so the two give the same bits.  A step ends at the first zero of T inside it
 (:func:`~tether_sim.core.integrators.rigid_tension.first_dip`, a dip between samples included); both report a
 tension <= 0 at a sample or a step end passed, the RK8 steps locate the slack event from that schedule step, and
-when they miss a dip the polynomials hold, :func:`slack_in_step` gives its zero.  Out-of-plane motion, an out-of-plane wind, a density that
-changes within an arc (a smooth blend, NRLMSIS along the track) and |X| > X_MAX stay on the RK8 steps
+when they miss a dip the polynomials hold, :func:`slack_in_step` gives its zero.  Out-of-plane motion, an
+out-of-plane wind, a density that changes within an arc (a smooth blend, NRLMSIS along the track) and
+|X| > X_MAX stay on the RK8 steps
 (:func:`supported`; NRLMSIS's day and night densities are constant on the arcs and take these steps).
 """
 
