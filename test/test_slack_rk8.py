@@ -115,3 +115,25 @@ def test_brent_locates_a_minimum_by_reverse_communication() -> None:
         trials += 1
     want = minimize_scalar(f, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1e-12}).x
     assert st[brent.X] == pytest.approx(want, abs=1e-8) and trials < 30
+
+
+@pytest.mark.parametrize("name", ["rk8_only", "tether_mass", "tether_drag"])
+def test_the_taylor_kernels_slack_in_step_gives_the_zero_of_its_schedule_step(name: str) -> None:
+    """The hand-over of a step the RK8 steps took from the Taylor steps: each kernel's slack_in_step from the
+    state at the start of the schedule step holding the dip gives its zero (and -1 on the step before it)."""
+    sim = _swing(name, 10.0)
+    kern = sim.taylor_kernel
+    assert kern is not None
+    want, _ = _reference(sim)
+    r = sim.run()
+    pa, pb, qs, _ = sim.extended_schedule()
+    k = int(np.searchsorted(pb, want))
+    out = np.empty(dynamics.NSTATE)
+    for i, taut in ((k - 1, True), (k, False)):
+        y = np.array([r.theta[i], r.theta_prime[i], r.phi[i], r.phi_prime[i], r.length_m[i]])
+        z = kern.slack_in_step(y, pb[i] - pa[i], qs[i], out)
+        if taut:
+            assert z == -1.0
+        else:
+            assert pa[i] + z == pytest.approx(want, abs=1e-10)
+            assert abs(dynamics.tension_scaled(z, out, qs[i])) < 1e-12 * out[4]  # the zero (to the series' rounding)
