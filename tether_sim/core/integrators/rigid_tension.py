@@ -6,7 +6,8 @@ factor E = exp(kappa l cos theta) on the drag at the subsatellite) from the step
     T = l ((1 + theta')^2 + 3 cos^2(theta) - 1) - lb (la + lb l) + A E sin(theta)
 
 :func:`tension` is the kernel's evaluation of a sample (so a zero found here is a sample's zero to the bit);
-:func:`first_dip` finds a point of a step where T <= 0 even when T is positive at both ends, as
+:func:`low` bounds T over a step and :func:`first_dip` finds a point of a step it does not certify where
+T <= 0 even when T is positive at both ends, as
 :func:`~tether_sim.core.integrators.taylor_tension.first_dip` does for the paper's drag: an interval bound from
 each series' reach first, then the scan of pieces certified by the linear interpolant's error bound (|T''| from
 the series of T), halved down to the resolution TENSION_TOL l, and bisection on a piece that holds T <= 0.
@@ -17,10 +18,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from tether_sim.core.integrators.taylor_adaptive import reach
 from tether_sim.core.integrators.taylor_tension import TENSION_TOL, _mul, tension_low
 
-__all__ = ["tension", "first_dip"]
+__all__ = ["tension", "low", "first_dip"]
 
 _STACK = 64
 _BUDGET = 4096  # evaluations per step at most (T hugging 0 over a long stretch): then the step passes as taut
@@ -56,19 +56,26 @@ def tension(r0: np.ndarray, r1: np.ndarray, r2: np.ndarray, r3: np.ndarray, r4: 
     return a4 * (one * one + 3.0 * b1 * b1 - 1.0) - lb * (la + lb * a4) + aa * e * b0
 
 
-@njit(cache=True)
-def _low(r1: np.ndarray, r2: np.ndarray, r3: np.ndarray, r4: np.ndarray, r5: np.ndarray, n: int, h: float, la: float,
-         lb: float, aa: float) -> float:
-    """A lower bound of T over the step (interval arithmetic on each row's reach; taylor_tension.tension_low with
-    phi = 0 and the drag term A E sin(theta) over the box of E and sin)."""
-    ds, de = reach(r2, n, h), reach(r5, n, h)
-    low = tension_low(r1[0], 0.0, r4[0], r2[0], r3[0], 1.0, reach(r1, n, h), 0.0, reach(r4, n, h), ds,
-                      reach(r3, n, h), 0.0, la, lb, 0.0)
+@njit(cache=True, inline="always")  # inlined into the kernel's step: one per step
+def low(r1: np.ndarray, r2: np.ndarray, r3: np.ndarray, r4: np.ndarray, r5: np.ndarray, n: int, h: float,
+        la: float, lb: float, aa: float) -> float:
+    """A lower bound of T over a step of length ``h`` (rows of theta', sin, cos, l and E): interval arithmetic
+    on each row's reach sum |x_k| h^k (the five sums side by side in one loop), taylor_tension.tension_low with
+    phi = 0 and the drag term A E sin(theta) over the box of E and sin."""
+    dw, ds, dc, dl, de = abs(r1[n]), abs(r2[n]), abs(r3[n]), abs(r4[n]), abs(r5[n])
+    for k in range(n - 1, 0, -1):
+        dw = dw * h + abs(r1[k])
+        ds = ds * h + abs(r2[k])
+        dc = dc * h + abs(r3[k])
+        dl = dl * h + abs(r4[k])
+        de = de * h + abs(r5[k])
+    dw, ds, dc, dl, de = dw * h, ds * h, dc * h, dl * h, de * h
+    bound = tension_low(r1[0], 0.0, r4[0], r2[0], r3[0], 1.0, dw, 0.0, dl, ds, dc, 0.0, la, lb, 0.0)
     z0, z1 = max(r2[0] - ds, -1.0), min(r2[0] + ds, 1.0)
     u0, u1 = r5[0] - de, r5[0] + de
     p_lo = min(min(u0 * z0, u0 * z1), min(u1 * z0, u1 * z1))
     p_hi = max(max(u0 * z0, u0 * z1), max(u1 * z0, u1 * z1))
-    return low + min(aa * p_lo, aa * p_hi)
+    return bound + min(aa * p_lo, aa * p_hi)
 
 
 @njit(cache=True)
@@ -91,12 +98,11 @@ def _curvature(r1: np.ndarray, r2: np.ndarray, r3: np.ndarray, r4: np.ndarray, r
 def first_dip(r0: np.ndarray, r1: np.ndarray, r2: np.ndarray, r3: np.ndarray, r4: np.ndarray, r5: np.ndarray, n: int,
               h: float, la: float, lb: float, aa: float) -> float:
     """An offset in (0, h) where T <= 0 by :func:`tension` (rows as there), the first the scan
-    meets; ``h`` when the step is taut (or T <= 0 already at its start).  The scan of
+    meets; ``h`` when the step is taut (or T <= 0 already at its start).  For a step :func:`low` does not
+    certify (the kernel asks only then).  The scan of
     :func:`~tether_sim.core.integrators.taylor_tension.first_dip`: a piece is taut when min(T(a), T(b)) >
     e^2 M / 8 (e its width, M the bound of :func:`_curvature`), else halved until that holds, e^2 M / 8 falls
     below TENSION_TOL l, or an end has T <= 0 (then bisection to the zero)."""
-    if _low(r1, r2, r3, r4, r5, n, h, la, lb, aa) > 0.0:
-        return h  # the usual case: certified over the whole step
     out = np.empty(5)
     t0 = tension(r0, r1, r2, r3, r4, r5, n, 0.0, la, lb, aa, out)
     if not t0 > 0.0:

@@ -408,9 +408,10 @@ def _take(st: np.ndarray, x: np.ndarray, y: np.ndarray, cbuf: np.ndarray, x_psi:
     last = not xa + h < b - SNAP
     if last:
         h = b - xa
-    dip = rigid_tension.first_dip(x[TH], x[W], x[S], x[C], x[L], x[E], n, h, st[LA], st[LB], st[AA])
-    if dip < h:  # T reaches 0 inside the step (rigid_tension): it ends there, where the run sees the slack
-        h, last = dip, False
+    if not rigid_tension.low(x[W], x[S], x[C], x[L], x[E], n, h, st[LA], st[LB], st[AA]) > 0.0:
+        dip = rigid_tension.first_dip(x[TH], x[W], x[S], x[C], x[L], x[E], n, h, st[LA], st[LB], st[AA])
+        if dip < h:  # T reaches 0 inside the step (rigid_tension): it ends there, where the run sees the slack
+            h, last = dip, False
     th1, _, r = poly_reach(x[TH], n, h)
     if may_cross(y[0], r):
         k = scan_crossings(x[TH], n, h, y[0], th1, cbuf[0], cbuf[1], cbuf[2])
