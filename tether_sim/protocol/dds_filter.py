@@ -107,7 +107,9 @@ class Handover(Generic[T]):
     The old one's samples are delivered as they come.  The new one's samples the old filter passes are held
     back until the old one's stream of that writer reaches them (then each is delivered once, in sequence
     order); those it does not pass come only through the new one and are delivered at once.  :meth:`done`
-    says when the old subscription may go.
+    says when the old subscription may go.  A writer that appears during the handover and is matched by the
+    new subscription before the old one can lose its samples from before the old one's first (the old
+    stream is taken as the reference).
     """
 
     def __init__(self, old: Want, now_s: float):
