@@ -14,13 +14,16 @@ text layout.  A bag that cannot be read raises BagError, which
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from tether_sim.bag import BagReader
-from tether_sim.bag.report import bag_info, libration_arrays, plot_bag, write_csv
 from tether_sim.cli.options import dump_json
+
+if TYPE_CHECKING:
+    from tether_sim.bag import BagReader
+    from tether_sim.bag.report import bag_info, libration_arrays, plot_bag, write_csv
 
 __all__ = ["NAME", "HELP", "add_arguments", "run", "plot_kind_arguments", "plot_kind_run", "bag_info", "write_csv",
            "plot_bag", "libration_arrays"]
@@ -28,8 +31,23 @@ __all__ = ["NAME", "HELP", "add_arguments", "run", "plot_kind_arguments", "plot_
 NAME = "bag"
 HELP = "Recorded runs (rosbag2 MCAP bags): info, export --csv, plot"
 
+_REPORT = ("bag_info", "write_csv", "plot_bag", "libration_arrays")
+"""The analysis names this module re-exports from :mod:`tether_sim.bag.report` (numpy), loaded on first use
+so that building the parser loads neither numpy nor the bag reader."""
+
+
+def __getattr__(name: str) -> Any:
+    """The re-exported names of :data:`_REPORT`, imported on first use (PEP 562)."""
+    if name not in _REPORT:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module("tether_sim.bag.report"), name)
+    globals()[name] = value
+    return value
+
 
 def _open(args: argparse.Namespace) -> BagReader:
+    from tether_sim.bag import BagReader
+
     return BagReader(args.bag, recover=getattr(args, "recover", False)).open()
 
 
@@ -90,6 +108,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``tether-sim bag``; returns the exit status."""
+    from tether_sim.bag.report import bag_info, plot_bag, write_csv
+
     reader = _open(args)
     if args.bag_command == "info":
         info = bag_info(reader)

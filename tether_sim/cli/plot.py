@@ -12,8 +12,6 @@ import argparse
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 from tether_sim.cli import bag as bag_command
 from tether_sim.cli.options import add_output_options, add_param_options, dump_json, input_path, params_from_args
 from tether_sim.config.schema import PARAM_BY_NAME
@@ -51,6 +49,8 @@ def _density_args(p: argparse.ArgumentParser) -> None:
 
 
 def _density_run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from tether_sim.core.density import msis_density
     from tether_sim.plots.figures import plot_density
 
@@ -131,6 +131,8 @@ def _cut_args(p: argparse.ArgumentParser) -> None:
 
 
 def _cut_run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from tether_sim.plots.figures import plot_cut
     from tether_sim.studies.scans import cut_report
 

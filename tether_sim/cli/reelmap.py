@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import math
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from tether_sim.cli.options import add_param_options, dump_json, params_from_args
 from tether_sim.errors import ParameterError
-from tether_sim.plots.figures import plot_reel_maps
-from tether_sim.studies.reelmap import MODES, reel_map
+from tether_sim.studies.constants import MODES
+
+if TYPE_CHECKING:  # numpy and the map's runs (numba kernels) load when the command runs
+    import numpy as np
 
 __all__ = ["NAME", "HELP", "add_arguments", "run"]
 
@@ -20,6 +21,8 @@ HELP = "Deployment/retrieval map: reel rates that keep the libration bounded, ov
 
 def _span(text: str, name: str, log: bool) -> np.ndarray:
     """``lo:hi:n`` (n values, linear or logarithmic) or a comma list."""
+    import numpy as np
+
     try:
         if ":" in text:
             lo, hi, n = text.split(":")
@@ -56,6 +59,9 @@ def run(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     alts = _span(args.altitudes, "altitudes", log=False)
     rates = _span(args.rates, "rates", log=True)
+    from tether_sim.plots.figures import plot_reel_maps
+    from tether_sim.studies.reelmap import reel_map
+
     modes = MODES if args.mode == "both" else (args.mode,)
     maps = []
     for mode in modes:

@@ -9,7 +9,6 @@ import argparse
 from typing import Any
 
 from tether_sim.cli.options import add_param_options, dump_json, params_from_args
-from tether_sim.studies.scans import resonance_report
 
 __all__ = ["NAME", "HELP", "add_arguments", "run", "text_report"]
 
@@ -37,6 +36,9 @@ def text_report(rep: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Print the resonance report; returns the exit status."""
-    rep = resonance_report(params_from_args(args), args.order)
+    params = params_from_args(args)
+    from tether_sim.studies.scans import resonance_report  # the batch kernels: only when the command runs
+
+    rep = resonance_report(params, args.order)
     print(dump_json(rep) if args.json else text_report(rep))
     return 0

@@ -5,14 +5,16 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from tether_sim.cli.options import add_param_options, dump_json, output_path, params_from_args
-from tether_sim.core.results import SimResult
-from tether_sim.core.simulation import Simulation
 from tether_sim.errors import ParameterError
+
+if TYPE_CHECKING:  # numpy and the run (numba kernels) load when a command runs, not when the parser is built
+    import numpy as np
+
+    from tether_sim.core.results import SimResult
+    from tether_sim.core.simulation import Simulation
 
 __all__ = ["NAME", "HELP", "add_arguments", "run", "report", "text_report", "write_csv"]
 
@@ -30,6 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def write_csv(path: str, result: SimResult) -> None:
     """Every sample of ``result`` as CSV with a unit in every column name."""
+    import numpy as np
+
     cols = [result.psi, result.orbit, result.time_s, result.theta, result.theta_rate, result.phi,
             result.phi_rate, result.length_m, result.length_rate_m_s, result.tension_n]
     table = np.column_stack([np.full(result.psi.size, np.nan) if c is None else c for c in cols])
@@ -49,6 +53,8 @@ def _last(a: np.ndarray | None) -> float:
 
 def report(sim: Simulation, result: SimResult) -> dict[str, Any]:
     """The JSON-able summary of a run."""
+    import numpy as np
+
     first = result.first_crossing
     return {
         "parameters": sim.params,
@@ -122,7 +128,10 @@ def text_report(rep: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``tether-sim simulate``; returns the exit status."""
-    sim = Simulation(params_from_args(args))
+    params = params_from_args(args)  # a bad value is refused before the run's modules load
+    from tether_sim.core.simulation import Simulation
+
+    sim = Simulation(params)
     # --controller NAME (schema parameter `controller`): a reel-rate law of tether_sim.control closes the loop
     controller = None
     if sim.params["controller"] != "none":

@@ -6,12 +6,14 @@ import argparse
 import math
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tether_sim.cli.options import add_param_options, dump_json, output_path, params_from_args
-from tether_sim.core.density import DEFAULT_SCALE_HEIGHT_KM
-from tether_sim.studies.sweep import SweepSpec, check_workers, run_sweep
-from tether_sim.studies.sweep_map import SweepResult
+from tether_sim.config.schema import DEFAULT_SCALE_HEIGHT_KM
+
+if TYPE_CHECKING:  # the sweep pulls numpy and the batch kernels: loaded when the command runs
+    from tether_sim.studies.sweep import SweepSpec
+    from tether_sim.studies.sweep_map import SweepResult
 
 __all__ = ["NAME", "HELP", "add_arguments", "run", "spec_from_args", "SCHEMA_GROUPS"]
 
@@ -68,6 +70,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def spec_from_args(args: argparse.Namespace) -> SweepSpec:
     """The checked grid from the options (every bad value is a ParameterError before any work)."""
     params = params_from_args(args)
+    from tether_sim.studies.sweep import SweepSpec, check_workers
+
     check_workers(args.workers, args.chunk_points)
     return SweepSpec.from_ranges(params, (args.altitude_km_min, args.altitude_km_max, args.altitude_points),
                                  (args.ballistic_min, args.ballistic_max, args.ballistic_points),
@@ -105,9 +109,10 @@ def _text(summary: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``tether-sim sweep``; returns the exit status."""
-    from tether_sim.plots.figures import plot_floquet, plot_sweep
-
     spec = spec_from_args(args)
+    from tether_sim.plots.figures import plot_floquet, plot_sweep
+    from tether_sim.studies.sweep import check_workers, run_sweep
+
     progress = {"auto": None, "on": True, "off": False}[args.progress]
     workers = check_workers(args.workers, args.chunk_points)
     if workers < args.workers:

@@ -29,6 +29,7 @@ __all__ = [
     "SHADOW_MODELS",
     "LENGTH_LAWS",
     "CONTROLLERS",
+    "DEFAULT_SCALE_HEIGHT_KM",
     "defaults",
     "validate",
     "json_safe",
@@ -123,6 +124,9 @@ LENGTH_LAWS = ("rate", "exponential")
 CONTROLLERS = ("none", "rupp", "robust", "mpc", "adaptive")
 DRAG_ALTITUDES = ("main_body", "subsatellite")
 TETHER_MODELS = ("rigid", "beads")
+DEFAULT_SCALE_HEIGHT_KM = 22.0
+"""Scale height (km) that carries the two-level densities to other altitudes (NRLMSIS's near 160 km): the
+default of ``density_scale_height_km`` and of the altitude sweeps (:mod:`tether_sim.core.density`)."""
 
 PARAMS: tuple[Param, ...] = (
     # --- orbit and tether (paper, Nomenclature and Eqs. 2-3) ---
@@ -183,8 +187,8 @@ PARAMS: tuple[Param, ...] = (
     Param("drag_altitude", str, "main_body", "", "Where the density acts: main_body (paper: every drag at the "
           "orbit altitude) or subsatellite (the subsatellite, each tether element and each bead at its own "
           "altitude, through the density model's local scale height)", choices=DRAG_ALTITUDES, group="tether"),
-    Param("density_scale_height_km", float, 22.0, "km", "Scale height carrying the two_level and smooth "
-          "densities below the orbit (drag_altitude subsatellite; the NRLMSIS models use their own)",
+    Param("density_scale_height_km", float, DEFAULT_SCALE_HEIGHT_KM, "km", "Scale height carrying the two_level "
+          "and smooth densities below the orbit (drag_altitude subsatellite; the NRLMSIS models use their own)",
           1.0, 1000.0, group="tether"),
     Param("tether_linear_density_kg_m", float, 0.0, "kg/m", "Tether mass per length lambda (0: massless, the "
           "paper); the tether may weigh at most 10 times the subsatellite", 0.0, 10.0, group="tether"),

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from tether_sim.config.run_config import RunConfig
-from tether_sim.config.schema import PARAM_BY_NAME
+from tether_sim.config.schema import DEFAULT_SCALE_HEIGHT_KM, PARAM_BY_NAME
 from tether_sim.core.ephemeris import parse_epoch, subsolar_point
 from tether_sim.core.orbit import OrbitGeometry
 from tether_sim.core.physics import TetherConfig, day_weight, shadow_angles
@@ -171,7 +171,6 @@ class Nrlmsis(TwoLevel):
         self.altitude_km = altitude_km
 
 
-DEFAULT_SCALE_HEIGHT_KM = 22.0
 SCALE_HEIGHT_RANGE_KM = (1.0, 1000.0)
 """Scale heights a sweep may use (0 aside): thinner than 1 km is no atmosphere, and exp(-dh/H) would overflow."""
 
@@ -184,7 +183,6 @@ def check_scale_height(scale_height_km: Any) -> float:
         raise ParameterError("scale_height_km", f"must be 0 (constant densities) or in [{lo:g}, {hi:g}] km, "
                              f"got {scale_height_km!r}")
     return float(scale_height_km)
-"""Scale height (km) that carries the two-level densities to other altitudes (NRLMSIS's near 160 km)."""
 
 
 def densities_at_altitude(params: Mapping[str, Any], altitude_km: float | np.ndarray,

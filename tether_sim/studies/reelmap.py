@@ -32,10 +32,10 @@ from tether_sim.core.density import DEFAULT_SCALE_HEIGHT_KM, densities_at_altitu
 from tether_sim.core.physics import TetherConfig, steady_angle
 from tether_sim.core.simulation import Simulation
 from tether_sim.errors import ParameterError
+from tether_sim.studies.constants import MODES
 
 __all__ = ["ReelMap", "reel_map", "cell_params", "MODES", "MAX_CELLS"]
 
-MODES = ("deploy", "retrieve")
 MAX_CELLS = 20000
 
 MAX_ORBITS = float(PARAM_BY_NAME["orbits"].maximum or math.inf)

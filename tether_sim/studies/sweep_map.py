@@ -19,7 +19,6 @@ from typing import Any
 import numpy as np
 
 from tether_sim.config.schema import validate
-from tether_sim.core.batch import simulate_batch
 from tether_sim.core.density import DEFAULT_SCALE_HEIGHT_KM
 from tether_sim.core.physics import libration_frequency, required_ballistic
 from tether_sim.errors import ParameterError, clip
@@ -55,6 +54,8 @@ def run_chunk(psi1: np.ndarray, c_day: np.ndarray, c_night: np.ndarray, orbits: 
     ``threads`` only where one chunk runs at a time in this process (worker
     processes and dask threads already fill the cores).
     """
+    from tether_sim.core.batch import simulate_batch  # the compiled kernels: not needed to check a grid
+
     r = simulate_batch(psi1, c_day, c_night, orbits, step_rad, width_rad=width_rad, threads=threads)
     return r.first_crossing_orbit, r.max_abs_theta, r.slack_orbit
 
