@@ -43,11 +43,11 @@ from tether_sim.nodes.stamps import stamp_ns
 __all__ = ["build_parser", "make_nodes", "main"]
 
 DRAIN_S = 0.5
+"""With --exit-when-done: how long the executor keeps serving callbacks after the last step, s."""
 DRAIN_MAX_S = 30.0
 """With --exit-when-done: the longest wait for a monitor still behind the last sample, s."""
 FOREIGN_CHECK_S = 2.0
 """How often the bringup looks for other publishers of the run's topics on the domain, s (wall)."""
-"""With --exit-when-done: how long the executor keeps serving callbacks after the last step, s."""
 
 
 def build_parser() -> argparse.ArgumentParser:
