@@ -18,6 +18,7 @@ from conftest import SCENARIOS, wait_for
 from geometry_msgs.msg import PointStamped
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from rclpy.duration import Duration
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from rosutil import PlainNode, Tail
@@ -121,3 +122,36 @@ def test_raw_payloads_on_every_input_topic_kill_no_node(procs, domain_id, tmp_pa
     assert sum(counts.values()) >= 40 and set(counts) == set(INPUTS), counts
     r = BagReader(bag).open()
     assert r.complete and r.topics[T.JOINT_STATES].message_count > 10
+
+
+def test_a_raw_scenario_from_another_writer_leaves_the_bringup_monitor_its_simulators(domain_id):
+    """/tether/scenario is keep-last 1: a payload of another writer that reaches the monitor's reader before the
+    executor first takes replaces the simulator's latched sample; bringup hands the monitor its scenario too."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.publisher import Publisher
+    from rosutil import PlainNode
+
+    from tether_sim.nodes.bringup import build_parser, make_nodes
+    from tether_sim.nodes.monitor import MonitorNode
+
+    own, hostile = PlainNode(domain_id, "bringup_host"), PlainNode(domain_id, "hostile_scenario")
+    nodes = make_nodes(build_parser().parse_args(["--no-scene", "--no-density"]), context=own.ctx)
+    executor = SingleThreadedExecutor(context=own.ctx)
+    try:
+        monitor = next(n for n in nodes if isinstance(n, MonitorNode))
+        pub: Publisher = hostile.node.create_publisher(String, T.SCENARIO, qos.STATIC_QOS)
+        hostile.wait(lambda: pub.get_subscription_count() >= 1, 30, "the monitor's scenario reader")
+        latched = next(p for p in nodes[0].publishers if p.topic_name == T.SCENARIO)
+        assert latched.wait_for_all_acked(Duration(seconds=10)), "the simulator's scenario in the monitor's reader"
+        pub.publish(b"\x00\x01\x00\x00\xff\xff\xff\x7f")  # a string of 2^31 - 1 characters: never deserialized
+        assert pub.wait_for_all_acked(Duration(seconds=10)), "the payload acknowledged by every reader"
+        for n in nodes:
+            executor.add_node(n)
+        wait_for(lambda: monitor.watch.omega is not None, 5, "the monitor's scenario",
+                 poll=lambda: executor.spin_once(timeout_sec=0.05))
+    finally:
+        executor.shutdown()
+        for n in reversed(nodes):
+            n.destroy_node()
+        own.close()
+        hostile.close()

@@ -101,6 +101,9 @@ def make_nodes(args: argparse.Namespace, **node_kwargs: Any) -> list[Node]:
         follow_only = getattr(n, "follow_only", None)
         if callable(follow_only):
             follow_only(sim.run_id)
+        if isinstance(n, MonitorNode):  # its scenario in-process too: another writer on the topic can replace
+            sim.scenario_listeners.append(n.take_scenario)  # the latched sample before the monitor takes it
+            n.take_scenario(sim.scenario)
     return nodes + ([recorder] if recorder is not None else [])
 
 
