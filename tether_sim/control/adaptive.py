@@ -31,6 +31,7 @@ from typing import Any
 
 from tether_sim.control.laws import StateLike
 from tether_sim.control.robust import SCHEDULE_MIN_STEP, RobustLaw
+from tether_sim.core.reel import ReelActuator
 
 __all__ = ["AdaptiveLaw", "band_scale"]
 
@@ -85,6 +86,13 @@ class AdaptiveLaw(RobustLaw):
     def schedule_min_step(self) -> float:
         """SCHEDULE_MIN_STEP, and SCHEDULE_HYSTERESIS times it while a schedule is tracked."""
         return SCHEDULE_MIN_STEP * (SCHEDULE_HYSTERESIS if self._tracking else 1.0)
+
+    def schedule_reel(self) -> ReelActuator | None:
+        """The plant's reel (R1) from the run's ``reel_*`` parameters (None when it follows the command exactly):
+        (P1) plans its commands through the reel's lag and acceleration limit, so the tracked schedule is one the
+        reel can follow."""
+        reel = ReelActuator.from_params(self.params)
+        return None if reel.passthrough else reel
 
     def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
         """The robust law's rate on the band re-centred on the arc densities measured so far, m/s."""

@@ -44,6 +44,7 @@ from scipy import sparse
 from scipy.optimize import linprog
 
 from tether_sim.control.model import rhs
+from tether_sim.core.reel import ReelActuator
 from tether_sim.core.schedule import steps_in
 
 __all__ = ["PeriodicOrbit", "periodic_optimum"]
@@ -77,6 +78,14 @@ class PeriodicOrbit:
     rho_kg_m3: tuple[float, float]
     """(day, night) densities the schedule was computed for."""
     iterations: int
+    command_m_s: np.ndarray | None = None
+    """(N,): the reel command of each step whose mean rate through the reel (R1) is ``u_m_s`` (None: an ideal reel,
+    the command is the rate)."""
+
+    @property
+    def feedforward_m_s(self) -> np.ndarray:
+        """(N,): what to command at each step: :attr:`command_m_s`, or the rate itself for an ideal reel."""
+        return self.u_m_s if self.command_m_s is None else self.command_m_s
 
     @property
     def n_night(self) -> int:
@@ -209,7 +218,7 @@ def _start_guess(k_rho: float, rho_day: float, rho_night: float, n: int, n_day: 
                  start: PeriodicOrbit | None) -> tuple[np.ndarray, np.ndarray]:
     """(x_0, u) to start from: ``start``'s schedule when it has the same steps, else the equilibrium guess."""
     if start is not None and start.u_m_s.size == n and start.n_day == n_day:
-        return start.x[0].copy(), np.clip(start.u_m_s, -max_rate_m_s, max_rate_m_s)
+        return start.x[0].copy(), np.clip(start.feedforward_m_s, -max_rate_m_s, max_rate_m_s)
     length = k_rho * math.sqrt(rho_day * rho_night) / (3.0 * math.sin(theta_guess_rad))
     length = min(max(length, min_length_m), max_length_m)
     return np.array([theta_guess_rad, 0.0, math.log(length)]), np.zeros(n)
@@ -229,17 +238,43 @@ def _jacobians(xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray,
     return a_k, b_k
 
 
+def _reel_means(reel: ReelActuator, c: np.ndarray, dt_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(R1) on a periodic command: the mean rate of each step and its derivatives by this step's and the last one's
+    command (finite differences).  The reel reaches each command within the step (the ramp of a full reversal,
+    0.4 m/s at 0.05 m/s^2, is 8 s of a ~30 s step, then ~10 lag times), so the last command is its start rate."""
+    eps = 1e-7
+
+    def mean(prev: float, cmd: float, dt: float) -> float:
+        reel.reset(prev)
+        return reel.apply(cmd, dt)
+
+    u, g_c, g_p = np.empty(c.size), np.empty(c.size), np.empty(c.size)
+    for k in range(c.size):
+        prev, cmd, dt = float(c[k - 1]), float(c[k]), float(dt_s[k])
+        u[k] = mean(prev, cmd, dt)
+        g_c[k] = (mean(prev, cmd + eps, dt) - u[k]) / eps
+        g_p[k] = (mean(prev + eps, cmd, dt) - u[k]) / eps
+    return u, g_c, g_p
+
+
 def _solve_lp(lp: _LP, xs: np.ndarray, u: np.ndarray, a_k: np.ndarray, b_k: np.ndarray, radius: float,
-              lam_lo: float, lam_hi: float, max_rate_m_s: float) -> Any:
-    """The LP of the perturbation about (``xs``, ``u``) in the trust region ``radius`` (scipy's result)."""
+              lam_lo: float, lam_hi: float, max_rate_m_s: float,
+              reel_grad: tuple[np.ndarray, np.ndarray] | None = None) -> Any:
+    """The LP of the perturbation about (``xs``, ``u``) in the trust region ``radius`` (scipy's result).
+
+    With ``reel_grad`` = (d mean / d command, d mean / d last command) of :func:`_reel_means`, ``u`` are the
+    commands and the step maps take their mean rate through the reel."""
     n, iu, it, nv = lp.n, lp.iu, lp.it, lp.nv
     vals_d = np.empty((n, 3, 5))
     vals_d[:, :, 0] = 1.0
     vals_d[:, :, 1:4] = -a_k
-    vals_d[:, :, 4] = -b_k
-    a_eq = sparse.coo_matrix((np.concatenate([vals_d.ravel(), lp.vals_p]),
-                              (np.concatenate([lp.rows_d, lp.rows_p]),
-                               np.concatenate([lp.cols_d.ravel(), lp.cols_p]))),
+    vals_d[:, :, 4] = -b_k if reel_grad is None else -b_k * reel_grad[0][:, None]
+    parts = [(vals_d.ravel(), lp.rows_d, lp.cols_d.ravel()), (lp.vals_p, lp.rows_p, lp.cols_p)]
+    if reel_grad is not None:  # the last step's command enters this step's mean rate (periodic: step -1 is n - 1)
+        kk = np.repeat(np.arange(n), 3)
+        parts.append(((-b_k * reel_grad[1][:, None]).ravel(), np.arange(3 * n), iu + (kk - 1) % n))
+    a_eq = sparse.coo_matrix((np.concatenate([v for v, _, _ in parts]),
+                              (np.concatenate([r for _, r, _ in parts]), np.concatenate([c for _, _, c in parts]))),
                              shape=(3 * n + 3, nv)).tocsr()
     b_eq = np.concatenate([np.zeros(3 * n), xs[0] - xs[-1]])
     b_ub = np.concatenate([-xs[:-1, 0], xs[:-1, 0], lp.band_rhs])
@@ -268,7 +303,8 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
                      night_arc_rad: float, step_rad: float, max_rate_m_s: float, min_length_m: float,
                      max_length_m: float, theta_guess_rad: float, max_iter: int = 60,
                      start: PeriodicOrbit | None = None,
-                     theta_band_rad: tuple[float, float] = (-math.inf, math.inf)) -> PeriodicOrbit | None:
+                     theta_band_rad: tuple[float, float] = (-math.inf, math.inf),
+                     reel: ReelActuator | None = None) -> PeriodicOrbit | None:
     """Solve (P1) from the equilibrium at ``theta_guess_rad`` (or from ``start``); None when none was found.
 
     ``k_rho`` = C l / rho (m^4/kg), ``omega`` the orbit rate (rad/s).  The start guess holds theta at
@@ -276,6 +312,10 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
     the same arcs) warm-starts a re-solve after the densities change.  ``theta_band_rad`` keeps the angle
     within (lo, hi) (an L1 penalty like the periodicity): without it a small day/night step has schedules of
     ~0 peak to peak at many mean angles, and the search drifts among them.
+
+    ``reel`` (a lagging, acceleration-limited reel (R1), its parameters only are read): the variables are the
+    commands, |command| <= ``max_rate_m_s``, and every step holds the mean rate (R1) makes of its command after
+    the last one, so the schedule pays for the travel each reversal loses (the result's ``command_m_s``).
     """
     n_day, n_night = steps_in(day_arc_rad, step_rad), steps_in(night_arc_rad, step_rad)
     n = n_day + n_night
@@ -286,24 +326,37 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
     if not 0.0 < min_length_m <= max_length_m:
         return None  # no length satisfies both (the C_i guard asks for more tether than there is)
     lam_lo, lam_hi = math.log(min_length_m), math.log(max_length_m)
-    xs = _simulate(x0, u, c_l, h, omega)
+    lag = None if reel is None or reel.passthrough else ReelActuator(reel.tau_s, reel.max_rate_m_s,
+                                                                       reel.max_accel_m_s2)
+    dt_s = h / omega
+
+    def through_reel(cmd: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+        if lag is None:
+            return cmd, None
+        mean, g_c, g_p = _reel_means(lag, cmd, dt_s)
+        return mean, (g_c, g_p)
+
+    u_mean, grad = through_reel(u)  # u: the commands (the rates themselves for an ideal reel)
+    xs = _simulate(x0, u_mean, c_l, h, omega)
     best = _merit(xs, theta_band_rad)
     radius = 0.05
     lp = _lp_structure(n, theta_band_rad)
     iterations = 0
     for iterations in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
-        a_k, b_k = _jacobians(xs, u, c_l, h, omega)
-        res = _solve_lp(lp, xs, u, a_k, b_k, radius, lam_lo, lam_hi, max_rate_m_s)
+        a_k, b_k = _jacobians(xs, u_mean, c_l, h, omega)
+        res = _solve_lp(lp, xs, u, a_k, b_k, radius, lam_lo, lam_hi, max_rate_m_s, grad)
         if res.status != 0:
             radius *= 0.5
         else:
             x0_new = xs[0] + res.x[:3]
             u_new = np.clip(u + res.x[lp.iu:lp.it], -max_rate_m_s, max_rate_m_s)
-            xs_new = _simulate(x0_new, u_new, c_l, h, omega)
+            mean_new, grad_new = through_reel(u_new)
+            xs_new = _simulate(x0_new, mean_new, c_l, h, omega)
             merit = _merit(xs_new, theta_band_rad)
             if merit < best - 1e-9:
                 gain = best - merit
                 xs, u, best = xs_new, u_new, merit
+                u_mean, grad = mean_new, grad_new
                 radius = min(1.5 * radius, 0.2)
                 if best < GOOD_ENOUGH_RAD or (gain < 1e-6 and radius >= 0.2):
                     break
@@ -314,4 +367,5 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
     # a schedule only when it is one: periodic and within the limits (else the search found none from here)
     if not _is_schedule(xs, min_length_m, max_length_m):
         return None
-    return PeriodicOrbit(xs, u, h, n_day, (float(rho_day), float(rho_night)), iterations)
+    return PeriodicOrbit(xs, u_mean, h, n_day, (float(rho_day), float(rho_night)), iterations,
+                         None if lag is None else u)

@@ -20,6 +20,7 @@ from tether_sim.control.laws import ControlLaw, StateLike
 from tether_sim.control.model import DesignModel
 from tether_sim.control.periodic import PeriodicOrbit, periodic_optimum
 from tether_sim.core.physics import SNAP
+from tether_sim.core.reel import ReelActuator
 from tether_sim.core.schedule import steps_in
 from tether_sim.errors import ParameterError
 
@@ -261,6 +262,10 @@ class RobustLaw(ControlLaw):
         """The least |ln(rho_d / rho_n)| for which (P1) is tracked: SCHEDULE_MIN_STEP."""
         return SCHEDULE_MIN_STEP
 
+    def schedule_reel(self) -> ReelActuator | None:
+        """The reel (R1) that (P1) plans through: None, an ideal reel (the command is the rate)."""
+        return None
+
     def solve_schedule(self, rho_day: float, rho_night: float, day_arc_rad: float, night_arc_rad: float,
                        start: PeriodicOrbit | None = None) -> PeriodicOrbit | None:
         """(P1) within this law's limits (rate, length, the C_i guard) about theta_r; None outside the region.
@@ -275,7 +280,8 @@ class RobustLaw(ControlLaw):
         sched = periodic_optimum(
             self.k_rho, self.omega, rho_day, rho_night, day_arc_rad, night_arc_rad, self.step_rad,
             lim.max_rate_m_s, max(lim.min_length_m, lim.guard_length_m(self.rho_guard())), lim.max_length_m,
-            self.theta_r, start=start, theta_band_rad=(self.theta_r - band, self.theta_r + band))
+            self.theta_r, start=start, theta_band_rad=(self.theta_r - band, self.theta_r + band),
+            reel=self.schedule_reel())
         if sched is not None and not np.max(np.abs(sched.x[:, 0] - self.theta_r)) <= region:
             return None
         return sched
@@ -306,7 +312,7 @@ class RobustLaw(ControlLaw):
             xr = sched.x[j]
             dx = (state.theta_rad - xr[0], theta_prime - xr[1], math.log(state.length_m) - xr[2])
             v = TRACK_GAIN * float(self._k[0] * dx[0] + self._k[1] * dx[1] + self._k[2] * dx[2])
-            return float(sched.u_m_s[j]) + v * self.omega * state.length_m
+            return float(sched.feedforward_m_s[j]) + v * self.omega * state.length_m
         x = (state.theta_rad - self.theta_r, theta_prime, math.log(state.length_m / self.l_ref))
         v = float(self._k[0] * x[0] + self._k[1] * x[1] + self._k[2] * x[2]) + self.feedforward(state.psi_rad, day)
         return v * self.omega * state.length_m
