@@ -13,8 +13,8 @@ the law plans the reel rates over the rest of this arc and the next two arcs on 
                the rest of this arc, the first step of the next arc, the first step of the one after
                among the scenarios that share the next arc's density)                         (M1)
 
-by a few sequential LPs (HiGHS through :func:`scipy.optimize.linprog`) about the last plan, until a step
-gains less than SLP_TOL_RAD.  Only this arc's steps and each future arc's first are executed before the next
+by at most SLP_ITERATIONS sequential LPs (HiGHS through :func:`scipy.optimize.linprog`) about the last plan, until a
+step gains less than SLP_TOL_RAD.  Only this arc's steps and each future arc's first are executed before the next
 plan, so the future arcs are planned on merged steps (FUTURE_BLOCK steps held at one rate after the first):
 the LPs are ~2x smaller.  Between plans
 the law holds the plan of the scenario that comes true (the measured density of each arc picks the branch
@@ -41,7 +41,10 @@ from tether_sim.core.schedule import steps_in
 
 __all__ = ["MinMaxMPCLaw"]
 
-SLP_ITERATIONS = 6
+SLP_ITERATIONS = 15
+"""Most SLP iterations of a plan.  The plans are not converged at 6: on the 4-orbit worst history of the band
+(1.25e-9 by day, 0.8e-9 by night) 6 / 15 / 30 gave 6.64 / 3.64 / 3.64 deg peak to peak, on the 8-orbit one
+7.71 / 6.56 deg at 6 / 15 (benchmarks/control_realistic.py, the history's clairvoyant bounds 2.34 and 4.82 deg)."""
 SLP_TOL_RAD = 1e-5
 """An SLP step that improves the merit by less than this ends the plan's iterations (~6e-4 deg)."""
 FUTURE_BLOCK = 4
