@@ -272,19 +272,30 @@ class RobustLaw(ControlLaw):
 
         The schedule is kept only inside the region where Delta_1 is bounded (REGION: |theta - theta_r| <=
         0.1 rad), where the tracking feedback is the certified design; the band of (P1) is a penalty, so a
-        schedule can leave it.
+        schedule can leave it.  With a reel to plan through (:meth:`schedule_reel`) the ideal reel's schedule is
+        solved first and then refined through the reel from it (the reversals cost little travel, so it is a start
+        near the optimum; from the equilibrium guess the SLP through the reel missed schedules the ideal one
+        finds); the ideal one is kept when the refinement finds none.
         """
         lim = self.limits
         region = self.design.region[0]
         band = SCHEDULE_BAND * region  # inside the region: an optimum pressed against the band's edge is kept
-        sched = periodic_optimum(
-            self.k_rho, self.omega, rho_day, rho_night, day_arc_rad, night_arc_rad, self.step_rad,
-            lim.max_rate_m_s, max(lim.min_length_m, lim.guard_length_m(self.rho_guard())), lim.max_length_m,
-            self.theta_r, start=start, theta_band_rad=(self.theta_r - band, self.theta_r + band),
-            reel=self.schedule_reel())
-        if sched is not None and not np.max(np.abs(sched.x[:, 0] - self.theta_r)) <= region:
-            return None
-        return sched
+
+        def solve(first: PeriodicOrbit | None, reel: ReelActuator | None) -> PeriodicOrbit | None:
+            sched = periodic_optimum(
+                self.k_rho, self.omega, rho_day, rho_night, day_arc_rad, night_arc_rad, self.step_rad,
+                lim.max_rate_m_s, max(lim.min_length_m, lim.guard_length_m(self.rho_guard())), lim.max_length_m,
+                self.theta_r, start=first, theta_band_rad=(self.theta_r - band, self.theta_r + band), reel=reel)
+            if sched is not None and not np.max(np.abs(sched.x[:, 0] - self.theta_r)) <= region:
+                return None
+            return sched
+
+        ideal = solve(start, None)
+        reel = self.schedule_reel()
+        if ideal is None or reel is None:
+            return ideal
+        lagged = solve(ideal, reel)
+        return ideal if lagged is None else lagged
 
     def feedforward(self, psi: float, day: bool) -> float:
         """v_ff of (H3) from the remembered arc densities (0 before any estimate)."""
