@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 from tether_sim.config.scenario import load_scenario
@@ -69,6 +70,7 @@ def test_an_ideal_reel_plans_the_rates_themselves():
     assert rob_real.schedule_reel() is None  # the robust law tracks the rates whatever the reel
 
 
+@pytest.mark.slow  # three (P1) solves and an orbit of DOP853: ~5 s unloaded, ~40 s at load 10
 def test_a_lagging_reel_schedule_closes_through_the_reel_and_the_ideal_one_does_not():
     ada, rob, arcs = _laws(**REEL)
     reel = ada.schedule_reel()
