@@ -124,9 +124,11 @@ def test_raw_payloads_on_every_input_topic_kill_no_node(procs, domain_id, tmp_pa
     assert r.complete and r.topics[T.JOINT_STATES].message_count > 10
 
 
-def test_a_raw_scenario_from_another_writer_leaves_the_bringup_monitor_its_simulators(domain_id):
-    """/tether/scenario is keep-last 1: a payload of another writer that reaches the monitor's reader before the
-    executor first takes replaces the simulator's latched sample; bringup hands the monitor its scenario too."""
+@pytest.mark.parametrize("alone", [False, True], ids=["bringup", "standalone"])
+def test_a_raw_scenario_from_another_writer_leaves_the_monitor_its_simulators(domain_id, alone):
+    """A payload of another writer that reaches the monitor's /tether/scenario reader before the executor first
+    takes does not replace the simulator's latched sample: the reader keeps 16 (a keep-last 1 reader lost it),
+    and bringup hands its monitor the scenario in-process too."""
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.publisher import Publisher
     from rosutil import PlainNode
@@ -135,7 +137,10 @@ def test_a_raw_scenario_from_another_writer_leaves_the_bringup_monitor_its_simul
     from tether_sim.nodes.monitor import MonitorNode
 
     own, hostile = PlainNode(domain_id, "bringup_host"), PlainNode(domain_id, "hostile_scenario")
-    nodes = make_nodes(build_parser().parse_args(["--no-scene", "--no-density"]), context=own.ctx)
+    flags = ["--no-scene", "--no-density"] + (["--no-monitor"] if alone else [])
+    nodes = make_nodes(build_parser().parse_args(flags), context=own.ctx)
+    if alone:  # its own node, as `ros2 run tether_sim monitor` beside the run: no hand-off
+        nodes.append(MonitorNode(context=own.ctx, namespace="alone"))
     executor = SingleThreadedExecutor(context=own.ctx)
     try:
         monitor = next(n for n in nodes if isinstance(n, MonitorNode))

@@ -83,7 +83,7 @@ class ControllerNode(Node):
             self.session.runs.pin(follow_run_id)  # before the subscription: its filter is set at creation
         self._js = RunSubscription(self, JointState, qos.JOINT_STATES, self._on_sample, qos.STATE_QOS,
                                    self.session.runs)  # DDS drops the samples of other runs (nodes/run_filter.py)
-        self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_QOS)
+        self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_READER_QOS)
         add_parameter_callbacks(self, self._on_set_parameters, self._after_set_parameters)
         self.published = 0
         self.get_logger().info(f"controller {self._values['controller']}: answering {qos.JOINT_STATES} on "

@@ -75,7 +75,7 @@ class MonitorNode(Node):
             self.watch.runs.pin(follow_run_id)  # before the subscription: its filter is set at creation
         self._js = RunSubscription(self, JointState, qos.JOINT_STATES, self._on_joint_state, qos.STATE_QOS,
                                    self.watch.runs)  # DDS drops the samples of other runs (nodes/run_filter.py)
-        self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_QOS)
+        self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_READER_QOS)
         self.create_subscription(JointState, qos.SEGMENTS, self._on_segments, qos.STATE_QOS)
         add_parameter_callbacks(self, lambda params: answer_set_parameters(self._values, params),
                                 self._after_set_parameters)

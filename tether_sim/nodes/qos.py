@@ -39,7 +39,7 @@ from tether_sim.topics import (
 
 __all__ = [
     "STATE_DEPTH", "STATE_QOS", "CLOCK_QOS", "DENSITY_QOS", "REQUEST_QOS", "EVENT_QOS", "EVENT_DEPTH",
-    "STATIC_QOS", "DIAGNOSTICS_QOS", "PROFILES", "TOPICS",
+    "STATIC_QOS", "STATIC_READER_QOS", "DIAGNOSTICS_QOS", "PROFILES", "TOPICS",
     "REQUEST_DEPTH", "request_qos", "adapt_request",
     "THETA", "THETA_RATE", "PSI", "DRAG", "CLOCK", "SCENARIO", "DENSITY", "DENSITY_STAMPED", "DENSITY_REQUEST",
     "IS_DAY", "CROSSING", "DIAGNOSTICS", "JOINT_STATES", "REEL_RATE_CMD", "SCENE", "SLACK", "OUT_OF_PLANE",
@@ -69,6 +69,10 @@ EVENT_QOS = PROFILES["event"]
 """Events (/tether/horizontal_crossing): reliable, transient local, depth 100: late subscribers get past events."""
 STATIC_QOS = PROFILES["static"]
 """Static information (/tether/scenario): reliable, transient local, depth 1 (the latest)."""
+STATIC_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=16, reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""A consumer's /tether/scenario subscription: STATIC_QOS with room for 16 samples, so another writer's
+latched or fresh sample taken in the same spin does not replace the run's own before it is read."""
 DIAGNOSTICS_QOS = PROFILES["diagnostics"]
 """/diagnostics: the ROS default profile (reliable, volatile, depth 10), as diagnostic_aggregator expects."""
 

@@ -270,7 +270,7 @@ class SceneNode(Node):
         # add a /clock subscription, i.e. one more executor callback per sample
         self._values = declare_schema_parameters(self, (), names=DECLARED_NAMES)
         self._pub = self.create_publisher(MarkerArray, qos.SCENE, qos.TOPICS[qos.SCENE][1])
-        self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.TOPICS[qos.SCENARIO][1])
+        self.create_subscription(String, qos.SCENARIO, self._on_scenario, qos.STATIC_READER_QOS)
         self._js_sub = self._subscribe_joint_states()
         self.create_subscription(PoseArray, qos.BEADS, self._on_beads, qos.TOPICS[qos.BEADS][1])
         self._shapes: dict[int, TetherShape] = {}  # stamp ns -> the beads tether's shape (the latest SHAPES_KEPT)
