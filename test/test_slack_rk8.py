@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
+from test_slack_taylor_tension import assert_the_slack_event
 
 from tether_sim.core.integrators import brent, rigid_tether_taylor
 from tether_sim.core.integrators import extended as dynamics
-from tether_sim.core.results import SlackEvent
 from tether_sim.core.simulation import Simulation
 
 OMEGA = Simulation.from_scenario("paper_fig4").config.omega_rad_s
@@ -86,17 +86,7 @@ def test_the_dip_is_the_slack_event_at_coarse_and_fine_samples(name: str, step_d
     want, low = _reference(sim)
     length = sim.length_start_m
     assert -2e-5 * length < low < 0.0  # a shallow dip: T comes back (the reference's scan passes through it)
-    r = sim.run()
-    assert [e.psi_rad for e in r.slack_events] == pytest.approx([want], abs=1e-10)
-    assert r.tension_n[-1] <= 0.0 < r.tension_n[:-1].min() and r.psi[-1] == r.slack_events[0].psi_rad
-    st = sim.stepper()
-    events = []
-    while not st.done:
-        a, b = st.peek()
-        events += [e for e in st.advance(sim.model.step_density(a, b)) if isinstance(e, SlackEvent)]
-    assert events == r.slack_events
-    assert (st.theta, st.theta_prime, st.phi, st.length_m) == (r.theta[-1], r.theta_prime[-1], r.phi[-1],
-                                                              r.length_m[-1])
+    assert_the_slack_event(sim, want)
 
 
 def test_brent_locates_a_minimum_by_reverse_communication() -> None:

@@ -82,7 +82,12 @@ def test_the_dip_is_the_slack_event_at_coarse_and_fine_samples(step_deg: float) 
     """At 10-deg samples the RK8 steps from the schedule step holding the dip sample T too sparsely to see it;
     the event is the zero the Taylor polynomials hold, on the library run and the Stepper alike (to the bit)."""
     want = _swing(2.0).run().slack_events[0].psi_rad
-    sim = _swing(step_deg, initial_phi_deg=1e-12)
+    assert_the_slack_event(_swing(step_deg, initial_phi_deg=1e-12), want)
+
+
+def assert_the_slack_event(sim: Simulation, want: float) -> None:
+    """The run's one slack event is at ``want`` (1e-10 rad), taut before it, the run's end; the Stepper (no reel
+    command) gives the same events and end state to the bit."""
     r = sim.run()
     assert [e.psi_rad for e in r.slack_events] == pytest.approx([want], abs=1e-10)
     assert r.tension_n[-1] <= 0.0 < r.tension_n[:-1].min() and r.psi[-1] == r.slack_events[0].psi_rad
