@@ -49,3 +49,15 @@ def test_watch_reset_and_duplicates():
     assert w.on_sample(10**8, 1.7, 1.0)[0] == []  # duplicate
     w.on_sample(0, 1.5, 1.0)  # stamp back: a new run
     assert w.crossings == 0 and len(w.on_sample(10**8, 1.7, 1.0)[0]) == 1
+
+
+def test_a_foreign_sample_that_waited_for_the_scenario_says_why_it_was_ignored():
+    """Samples before the scenario wait; judged once it comes, a foreign one among them keeps its reason."""
+    w = Watch(math.radians(75.0), math.radians(30.0))
+    assert w.on_sample(0, 0.1, 0.0, run="/simulator#0123abcd:0") == ([], None)
+    assert w.on_sample(10**9, 0.2, 0.0, run="/simulator#ffffffff:0") == ([], None)  # waits, like the run's own
+    evs, why = w.on_scenario({"derived": {"omega_rad_s": 1e-3}, "run_id": "/simulator#0123abcd", "run": 0})
+    assert why is None and w.last is not None and w.last[0] == 0
+    assert len(w.waited_ignored) == 1 and "another run '/simulator#ffffffff:0'" in w.waited_ignored[0]
+    w.on_scenario({"derived": {"omega_rad_s": 1e-3}, "run_id": "/simulator#0123abcd", "run": 0})
+    assert w.waited_ignored == []

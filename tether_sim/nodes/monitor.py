@@ -149,6 +149,8 @@ class MonitorNode(Node):
         events, reason = self.watch.on_scenario(doc, now_s=time.monotonic())
         if reason:
             self._ignore(qos.SCENARIO, reason)
+        for why in self.watch.waited_ignored:  # samples that came before the scenario, judged now
+            self._ignore(qos.JOINT_STATES, why)
         self._js.update()
         self._handle(events)
 

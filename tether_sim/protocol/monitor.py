@@ -139,6 +139,8 @@ class Watch:
         self.events: deque[Event] = deque(maxlen=10000)
         """The latest events flagged (bounded)."""
         self.dropped_waiting = 0
+        self.waited_ignored: list[str] = []
+        """Why each sample that waited for the last accepted scenario was ignored (at most MAX_WAITING)."""
         self._segments_run: str | None = None  # the run whose segments are watched (None: no beads tether seen)
         self._new_run()
 
@@ -186,9 +188,13 @@ class Watch:
         self._announced = True
         self._segments_last_ns = -1  # a new pass (a replay from the start) may begin at t = 0 again
         events: list[Event] = []
+        self.waited_ignored = []
         while self.waiting:
             stamp, values, run, at, writer = self.waiting.popleft()
-            events += self._use(stamp, values, run, at, writer)[0]
+            evs, why = self._use(stamp, values, run, at, writer)
+            events += evs
+            if why:
+                self.waited_ignored.append(why)
         return events, None
 
     def on_sample(self, stamp_ns: int, theta: float, rate: float, phi: float = 0.0, length: float = math.nan,
