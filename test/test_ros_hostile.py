@@ -127,8 +127,7 @@ def test_raw_payloads_on_every_input_topic_kill_no_node(procs, domain_id, tmp_pa
 @pytest.mark.parametrize("alone", [False, True], ids=["bringup", "standalone"])
 def test_a_raw_scenario_from_another_writer_leaves_the_monitor_its_simulators(domain_id, alone):
     """A payload of another writer that reaches the monitor's /tether/scenario reader before the executor first
-    takes does not replace the simulator's latched sample: the reader keeps 16 (a keep-last 1 reader lost it),
-    and bringup hands its monitor the scenario in-process too."""
+    takes does not replace the simulator's latched sample: the reader keeps 16 (a keep-last 1 reader lost it)."""
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.publisher import Publisher
     from rosutil import PlainNode

@@ -95,15 +95,6 @@ def make_nodes(args: argparse.Namespace, **node_kwargs: Any) -> list[Node]:
         for n in reversed(nodes + ([recorder] if recorder is not None else [])):
             n.destroy_node()
         raise
-    sim = nodes[0]
-    assert isinstance(sim, SimulatorNode)
-    for n in nodes:  # follow this launch's simulator only (tether_sim.protocol.run)
-        follow_only = getattr(n, "follow_only", None)
-        if callable(follow_only):
-            follow_only(sim.run_id)
-        if isinstance(n, MonitorNode):  # its scenario in-process too: another writer on the topic can replace
-            sim.scenario_listeners.append(n.take_scenario)  # the latched sample before the monitor takes it
-            n.take_scenario(sim.scenario)
     return nodes + ([recorder] if recorder is not None else [])
 
 

@@ -86,11 +86,6 @@ class MonitorNode(Node):
         self.crossings: list[tuple[float, float, int, float]] = []
         """Crossings flagged (the latest 10000): (orbit, horizontal rad, direction, sim time s)."""
 
-    def take_scenario(self, msg: String) -> None:
-        """A /tether/scenario message handed over in-process (bringup: its simulator's, see
-        :attr:`~tether_sim.nodes.simulator.SimulatorNode.scenario_listeners`); as one taken from DDS."""
-        self._on_scenario(msg)
-
     def follow_only(self, run_id: str) -> None:
         """Watch only the runs of simulator ``run_id`` (bringup: its own), in DDS too."""
         self.watch.runs.pin(run_id)

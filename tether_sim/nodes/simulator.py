@@ -24,7 +24,7 @@ import json
 import math
 import time
 import uuid
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 from geometry_msgs.msg import Point, PointStamped, Pose, PoseArray, Vector3Stamped
@@ -117,11 +117,6 @@ class SimulatorNode(Node):
         self._kick = self.create_guard_condition(self._pump)
         v = self._values
         self.run_id = f"{self.get_fully_qualified_name()}#{uuid.uuid4().hex[:8]}"
-        self.scenario = String()
-        """The /tether/scenario message of the current run (the latest published)."""
-        self.scenario_listeners: list[Callable[[String], None]] = []
-        """Called with each /tether/scenario message as it is published (bringup: the nodes of its process, which
-        the latched DDS sample can miss: any other writer of the topic replaces it in a keep-last 1 reader)."""
         self.lock = Lockstep(self.run_id, time.monotonic(), LockstepConfig.from_values(v), running=bool(v["autostart"]))
         self._publish_scenario()
         self.get_logger().info(f"{self._describe()}; "
@@ -168,10 +163,7 @@ class SimulatorNode(Node):
 
     def _publish_scenario(self) -> None:
         doc = scenario_document(self._sim, self._values, self._run, self.run_id)
-        self.scenario = String(data=json.dumps(doc))
-        self._pubs[qos.SCENARIO].publish(self.scenario)
-        for listener in self.scenario_listeners:
-            listener(self.scenario)
+        self._pubs[qos.SCENARIO].publish(String(data=json.dumps(doc)))
 
     def _next_step(self) -> tuple[float, float, float, float]:
         a, b = self._stepper.peek()
