@@ -25,6 +25,7 @@ and the length limits are those of every law (:class:`ReelLimits`).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -50,6 +51,18 @@ SLP_TOL_RAD = 1e-5
 FUTURE_BLOCK = 4
 """Steps of a future arc merged into one planning step (after its first, which stays a step of its own)."""
 TERMINAL_WEIGHT = 0.5
+TERMINAL = "rate"
+"""The terminal measure e_s: "rate" |theta'_N|, or "amplitude" the linearised free-libration amplitude about the
+equilibrium of the scenario's last density at the end length, |theta_N - theta_eq(l_N)| + |theta'_N| / p (M2)."""
+TERMINAL_BAND = 0.0
+"""With "amplitude": the fraction alpha of it that the band must hold, theta_eq +- alpha e_s in [t_lo, t_hi] (M2)."""
+NON_ANTICIPATIVE_ARC = False
+"""Whether the scenarios that share the next arc's density share their rates over all of it (not only its
+successor's first step): the plan then knows no more in the next arc than the law will."""
+REPLANS = 1
+"""Plans per arc: the first when the arc's density is measured, the others at equal fractions of the rest."""
+ARCS_AHEAD = 2
+"""Future arcs of the horizon: 2^ARCS_AHEAD scenarios of the band's edges."""
 LP_TIME_LIMIT_S = 30.0
 
 
@@ -78,7 +91,7 @@ class MinMaxMPCLaw(RobustLaw):
             return None
         parts = [np.full(n0, h)]
         i = e.index(b) if b in e else -1
-        for j in range(2):
+        for j in range(ARCS_AHEAD):
             if i < 0 or i + j + 1 >= len(e):
                 break
             lo, hi = e[i + j], e[i + j + 1]
@@ -95,17 +108,19 @@ class MinMaxMPCLaw(RobustLaw):
         h = np.concatenate(parts)
         seen = [r for r in self.rho_hat.values() if math.isfinite(r)]
         lo_r, hi_r = min([self.rho_band[0], *seen]), max([self.rho_band[1], *seen])
-        scen, c_l, n1 = _scenarios(parts, n0, rho_now, lo_r, hi_r, self.k_rho)
+        scen, c_l = _scenarios(parts, n0, rho_now, lo_r, hi_r, self.k_rho)
+        n1 = parts[1].size if len(parts) > 1 else 0
         lim = self.limits
         umax = lim.max_rate_m_s
         lam_lo = math.log(max(lim.min_length_m, lim.guard_length_m(self.rho_guard())))
         lam_hi = math.log(lim.max_length_m)
         # the start guess: the robust feedback steering each scenario to its equilibrium length (l_r rho / rho_n)
-        u, xs = self._rollout(x_now, c_l, h, umax, n0, n1)
-        tree = _tree_lp(h.size, len(scen), n0, n1)
+        tree = _tree_lp(len(scen), [part.size for part in parts])
+        u, xs = self._rollout(x_now, c_l, h, umax, tree.triples)
         past = self._late_theta
         radius = 0.1
-        m_best = _merit(xs, past, lam_lo, lam_hi) + 1e3  # the start need not be non-anticipative: any LP step is better
+        # the start need not be non-anticipative: any LP step is better
+        m_best = _merit(xs, past, lam_lo, lam_hi, c_l[:, -1]) + 1e3
         # cold LPs: from a warm basis these degenerate LPs gave other optimal vertices, whose plans held the
         # angle worse (the 8-orbit worst history: 7.40 against 6.23 deg) in the same time (69 against 74 s)
         warm = WarmLP(LP_TIME_LIMIT_S, warm=False)
@@ -117,7 +132,7 @@ class MinMaxMPCLaw(RobustLaw):
             du = np.array([res.x[s * tree.per + tree.nx:(s + 1) * tree.per] for s in range(tree.ns)])
             u_new = np.clip(u + du, -umax, umax)
             xs_new = np.array([_simulate(x_now, u_new[s], c_l[s], h, self.omega) for s in range(tree.ns)])
-            m_new = _merit(xs_new, past, lam_lo, lam_hi)
+            m_new = _merit(xs_new, past, lam_lo, lam_hi, c_l[:, -1])
             if m_new < m_best - 1e-9:
                 gain = m_best - m_new
                 u, xs, m_best = u_new, xs_new, m_new
@@ -138,16 +153,18 @@ class MinMaxMPCLaw(RobustLaw):
         h_f = np.concatenate(fine)
         xs_f = np.array([_simulate(x_now, u_f[s], c_f[s], h_f, self.omega) for s in range(tree.ns)])
         return {"u": u_f, "x": xs_f, "scen": scen, "n0": n0, "n1": int(counts[n0:n0 + n1].sum()), "psi": psi,
-                "j": 0, "pp_deg": math.degrees(float(np.ptp(xs_f[:, 1:, 0])))}
+                "j": 0, "pp_deg": math.degrees(float(np.ptp(xs_f[:, 1:, 0]))),
+                "replan": {round(n0 * i / REPLANS) for i in range(1, REPLANS)} if n0 >= 2 * REPLANS else set()}
 
-    def _rollout(self, x_now: np.ndarray, c_l: np.ndarray, h: np.ndarray, umax: float, n0: int, n1: int
-                 ) -> tuple[np.ndarray, np.ndarray]:
+    def _rollout(self, x_now: np.ndarray, c_l: np.ndarray, h: np.ndarray, umax: float,
+                 triples: list[tuple[int, int, int]]) -> tuple[np.ndarray, np.ndarray]:
         """Rates and states of the H-infinity feedback on every scenario of the design model (the SLP start),
         non-anticipative: where the branches cannot differ yet they take the rate of the first that can."""
         ns, n = c_l.shape
         u = np.zeros((ns, n))
         xs = np.empty((ns, n + 1, 3))
         k = self._k
+        lead = {(sc, j): t for sc, t, j in triples}
         for s in range(ns):
             x = x_now.copy()
             xs[s, 0] = x
@@ -155,10 +172,8 @@ class MinMaxMPCLaw(RobustLaw):
                 lam = x[2] - math.log(self.l_ref * c_l[s, j] / (self.k_rho * self.rho_nominal))
                 v = float(k[0] * (x[0] - self.theta_r) + k[1] * x[1] + k[2] * lam)
                 u[s, j] = min(max(v * self.omega * math.exp(x[2]), -umax), umax)
-                if s > 0 and j <= n0:
-                    u[s, j] = u[0, j]
-                elif ns == 4 and s in (1, 3) and j == n0 + n1:
-                    u[s, j] = u[s - 1, j]
+                if (s, j) in lead:
+                    u[s, j] = u[lead[s, j], j]
                 x = _simulate(x, u[s, j:j + 1], c_l[s, j:j + 1], h[j:j + 1], self.omega)[1]
                 xs[s, j + 1] = x
         return u, xs
@@ -173,7 +188,7 @@ class MinMaxMPCLaw(RobustLaw):
             return 0
         lo, hi = scen[0][0], scen[-1][0]
         a = 0 if abs(math.log(self.rho_last / lo)) <= abs(math.log(self.rho_last / hi)) else 1
-        return a if len(scen) == 2 else 2 * a
+        return a * (len(scen) // 2)
 
     def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
         """The min-max plan's rate before the limits, m/s (re-planned when an arc's density is measured)."""
@@ -181,9 +196,13 @@ class MinMaxMPCLaw(RobustLaw):
         if (psi - self.grid.psi_start) / (2.0 * math.pi) >= 2.0 - 1e-12:
             self._late_theta.append(state.theta_rad)
         x_now = np.array([state.theta_rad, theta_prime, math.log(state.length_m)])
-        if len(self._arc_estimates) == 1 and self.rho_last is not None:  # this arc's density just measured
+        p = self.plan
+        again = REPLANS > 1 and p is not None and 0 < p["j"] < p["n0"] and p["j"] in p["replan"]
+        if (len(self._arc_estimates) == 1 or again) and self.rho_last is not None:  # this arc's density measured
             plan = self._solve(x_now, psi, self.rho_last)
             if plan is not None:
+                if again and p is not None:  # the arc's remaining re-plan points, counted from this plan
+                    plan["replan"] = {k - p["j"] for k in p["replan"] if k > p["j"]}
                 self.plan = plan
                 self.plans += 1
         p = self.plan
@@ -216,19 +235,23 @@ def _coarsen(part: np.ndarray, block: int) -> np.ndarray:
 
 
 def _scenarios(parts: list[np.ndarray], n0: int, rho_now: float, lo_r: float, hi_r: float,
-               k_rho: float) -> tuple[list[tuple[float, float]], np.ndarray, int]:
-    """(the scenarios' densities of the next two arcs, C l of every scenario and step, steps of the next arc)."""
+               k_rho: float) -> tuple[list[tuple[float, ...]], np.ndarray]:
+    """(the scenarios' densities of the future arcs, C l of every scenario and step).
+
+    Every combination of the band's edges over the future arcs, the first arc's the most significant binary
+    digit of the scenario's index (so the scenarios that share the first j arcs are blocks of 2^(m - j));
+    without a future arc the one scenario of the density now."""
     n = sum(part.size for part in parts)
-    n1 = parts[1].size if len(parts) > 1 else 0
-    scen = [(r1, r2) for r1 in (lo_r, hi_r) for r2 in (lo_r, hi_r)] if len(parts) > 2 else \
-        [(r1, r1) for r1 in (lo_r, hi_r)] if len(parts) > 1 else [(rho_now, rho_now)]
+    scen: list[tuple[float, ...]] = list(itertools.product((lo_r, hi_r), repeat=len(parts) - 1)) or [(rho_now,)]
     c_l = np.empty((len(scen), n))
-    for s, (r1, r2) in enumerate(scen):
+    for s, arcs in enumerate(scen):
         c_l[s, :n0] = rho_now
-        c_l[s, n0:n0 + n1] = r1
-        c_l[s, n0 + n1:] = r2
+        o = n0
+        for part, r in zip(parts[1:], arcs):
+            c_l[s, o:o + part.size] = r
+            o += part.size
     c_l *= k_rho
-    return scen, c_l, n1
+    return scen, c_l
 
 
 @dataclass(frozen=True)
@@ -255,8 +278,10 @@ class _Tree:
     v_na: list[float]
 
 
-def _tree_lp(n: int, ns: int, n0: int, n1: int) -> _Tree:
-    """The LP of a plan of ``n`` steps on ``ns`` scenarios, all but the step maps' Jacobians and the bounds."""
+def _tree_lp(ns: int, sizes: list[int]) -> _Tree:
+    """The LP of a plan on ``ns`` scenarios whose arcs have ``sizes`` planning steps (this arc's rest first),
+    all but the step maps' Jacobians and the bounds."""
+    n = sum(sizes)
     nx = 3 * (n + 1)
     per = nx + n
     it = ns * per
@@ -265,7 +290,7 @@ def _tree_lp(n: int, ns: int, n0: int, n1: int) -> _Tree:
     cost = np.zeros(nv)
     cost[it], cost[it + 1] = 1.0, -1.0
     cost[ie:] = TERMINAL_WEIGHT
-    # inequality rows: theta_{s,k} + d - t_hi <= 0, t_lo - theta - d <= 0, +-theta'_N - e_s <= 0
+    # inequality rows: theta_{s,k} + d - t_hi <= 0, t_lo - theta - d <= 0 (the terminal rows: _terminal_rows)
     r_ub, c_ub, v_ub = [], [], []
     row = 0
     kk = np.arange(1, n + 1)
@@ -275,18 +300,9 @@ def _tree_lp(n: int, ns: int, n0: int, n1: int) -> _Tree:
         c_ub += [base + 3 * kk, np.full(n, it), base + 3 * kk, np.full(n, it + 1)]
         v_ub += [np.ones(n), -np.ones(n), -np.ones(n), np.ones(n)]
         row += 2 * n
-        for sign in (1.0, -1.0):
-            r_ub += [np.array([row, row])]
-            c_ub += [np.array([base + 3 * n + 1, ie + s])]
-            v_ub += [np.array([sign, -1.0])]
-            row += 1
     a_ub = sparse.coo_matrix((np.concatenate(v_ub), (np.concatenate(r_ub), np.concatenate(c_ub))),
                              shape=(row, nv)).tocsr()
-    # non-anticipativity: u_s = u_0 over this arc and the next arc's first step; the third arc's first
-    # step equal between the scenarios sharing the next arc's density
-    triples = [(sc, 0, k) for sc in range(1, ns) for k in range(min(n0 + 1, n))]
-    if ns == 4 and n0 + n1 < n:
-        triples += [(1, 0, n0 + n1), (3, 2, n0 + n1)]
+    triples = _non_anticipativity(ns, sizes)
     rn = len(triples)
     r_na = [i for i in range(rn) for _ in (0, 1)]
     c_na = [c for sc, t, k in triples for c in (sc * per + nx + k, t * per + nx + k)]
@@ -294,14 +310,85 @@ def _tree_lp(n: int, ns: int, n0: int, n1: int) -> _Tree:
     return _Tree(n, ns, nx, per, it, ie, nv, cost, a_ub, triples, r_na, c_na, v_na)
 
 
-def _merit(xs: np.ndarray, past: list[float], lam_lo: float, lam_hi: float) -> float:
-    """The plan's nonlinear merit: peak to peak (with the extremes of ``past``), terminal rates, length excess."""
+def _equilibrium(lam: np.ndarray, c_end: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(theta_eq, d theta_eq / d ln l, p) at the log lengths ``lam`` for C l = ``c_end``: sin theta_eq = C / 3 and
+    the free-libration frequency p = sqrt(3) cos theta_eq per radian of orbit (the linearisation of (C1))."""
+    s = np.clip(c_end / (3.0 * np.exp(lam)), 0.0, 0.99)
+    th = np.arcsin(s)
+    return th, -np.tan(th), math.sqrt(3.0) * np.cos(th)
+
+
+def _terminal(xs: np.ndarray, c_end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(e_s, theta_eq,s) of every scenario's end state (M2): |theta'_N|, or the L1 free-libration amplitude."""
+    th_n, w_n, lam_n = xs[:, -1, 0], xs[:, -1, 1], xs[:, -1, 2]
+    if TERMINAL == "rate":
+        return np.abs(w_n), th_n
+    th_eq, _, p = _equilibrium(lam_n, c_end)
+    return np.abs(th_n - th_eq) + np.abs(w_n) / p, th_eq
+
+
+def _terminal_rows(tree: _Tree, xs: np.ndarray, c_end: np.ndarray) -> tuple[sparse.csr_matrix, np.ndarray]:
+    """The terminal inequality rows about ``xs`` (M2): e_s above the linearised measure, and with "amplitude"
+    and TERMINAL_BAND > 0 theta_eq +- alpha e_s inside [t_lo, t_hi]."""
+    n, ns, per, it, ie = tree.n, tree.ns, tree.per, tree.it, tree.ie
+    rows: list[list[tuple[int, float]]] = []
+    rhs: list[float] = []
+    for s in range(ns):
+        th_c, w_c, lam_c = s * per + 3 * n, s * per + 3 * n + 1, s * per + 3 * n + 2
+        th_n, w_n, lam_n = (float(v) for v in xs[s, -1])
+        if TERMINAL == "rate":
+            for sign in (1.0, -1.0):
+                rows.append([(w_c, sign), (ie + s, -1.0)])
+                rhs.append(-sign * w_n)
+            continue
+        th_eq, g, p = (float(v[0]) for v in _equilibrium(np.array([lam_n]), c_end[s:s + 1]))
+        for s1 in (1.0, -1.0):
+            for s2 in (1.0, -1.0):
+                rows.append([(th_c, s1), (lam_c, -s1 * g), (w_c, s2 / p), (ie + s, -1.0)])
+                rhs.append(-(s1 * (th_n - th_eq) + s2 * w_n / p))
+        if TERMINAL_BAND > 0.0:
+            rows.append([(lam_c, g), (ie + s, TERMINAL_BAND), (it, -1.0)])
+            rhs.append(-th_eq)
+            rows.append([(lam_c, -g), (ie + s, TERMINAL_BAND), (it + 1, 1.0)])
+            rhs.append(th_eq)
+    r = [i for i, row in enumerate(rows) for _ in row]
+    c = [j for row in rows for j, _ in row]
+    v = [a for row in rows for _, a in row]
+    return sparse.coo_matrix((v, (r, c)), shape=(len(rows), tree.nv)).tocsr(), np.array(rhs)
+
+
+def _non_anticipativity(ns: int, sizes: list[int]) -> list[tuple[int, int, int]]:
+    """(s, t, k): u_s[k] = u_t[k] wherever scenario s cannot differ from t yet (M1): every scenario over this
+    arc and the first step of the next; after that, the scenarios sharing the first j future arcs (a block of
+    2^(m - j), led by its first) at the first step of arc j + 1, and with NON_ANTICIPATIVE_ARC over all of arc j."""
+    n, n0 = sum(sizes), sizes[0]
+    m = max(ns.bit_length() - 1, 0)
+    triples = [(sc, 0, k) for sc in range(1, ns) for k in range(min(n0 + 1, n))]
+    start = n0
+    for j in range(1, m):
+        nxt = start + sizes[j]  # arc j + 1's first step
+        if nxt >= n:
+            break
+        block = 1 << (m - j)
+        first = start + 1 if NON_ANTICIPATIVE_ARC else nxt
+        triples += [(sc, sc - sc % block, k) for k in range(first, nxt + 1) for sc in range(ns) if sc % block]
+        start = nxt
+    return triples
+
+
+def _merit(xs: np.ndarray, past: list[float], lam_lo: float, lam_hi: float, c_end: np.ndarray) -> float:
+    """The plan's nonlinear merit: peak to peak (with the extremes of ``past`` and with TERMINAL_BAND the held
+    part of the terminal amplitude), the terminal measure (M2), length excess."""
     th = xs[:, 1:, 0]
     top, bot = float(th.max()), float(th.min())
     if past:
         top, bot = max(top, max(past)), min(bot, min(past))
+    e, th_eq = _terminal(xs, c_end)
+    if TERMINAL != "rate" and TERMINAL_BAND > 0.0:
+        top = max(top, float((th_eq + TERMINAL_BAND * e).max()))
+        bot = min(bot, float((th_eq - TERMINAL_BAND * e).min()))
     viol = float(np.maximum(0.0, xs[:, :, 2] - lam_hi).sum() + np.maximum(0.0, lam_lo - xs[:, :, 2]).sum())
-    return top - bot + TERMINAL_WEIGHT * float(np.abs(xs[:, -1, 1]).sum()) + 50.0 * viol
+    return top - bot + TERMINAL_WEIGHT * float(e.sum()) + 50.0 * viol
 
 
 def _equality_rows(tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray,
@@ -340,8 +427,9 @@ def _solve_lp(warm: WarmLP, tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.
     """The LP of the perturbation about (``xs``, ``u``) in the trust region ``radius`` (from ``warm``'s last basis)."""
     ns, nx, per, it, ie, nv = tree.ns, tree.nx, tree.per, tree.it, tree.ie, tree.nv
     a_eq, b_eq = _equality_rows(tree, xs, u, c_l, h, omega)
-    b_ub = np.concatenate([np.concatenate([-xs[s, 1:, 0], xs[s, 1:, 0], [-xs[s, -1, 1], xs[s, -1, 1]]])
-                           for s in range(ns)])
+    a_t, b_t = _terminal_rows(tree, xs, c_l[:, -1])
+    a_ub = sparse.vstack([tree.a_ub, a_t], format="csr")
+    b_ub = np.concatenate([*(np.concatenate([-xs[s, 1:, 0], xs[s, 1:, 0]]) for s in range(ns)), b_t])
     lo = np.full(nv, -np.inf)
     hi = np.full(nv, np.inf)
     for s in range(ns):
@@ -356,4 +444,4 @@ def _solve_lp(warm: WarmLP, tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.
         hi[it + 1] = min(past)  # t_lo below the lowest angle already reached after orbit 2
         lo[it] = max(past)
     lo[ie:] = 0.0
-    return warm.solve(tree.cost, tree.a_ub, b_ub, a_eq, b_eq, lo, hi)
+    return warm.solve(tree.cost, a_ub, b_ub, a_eq, b_eq, lo, hi)
