@@ -134,6 +134,9 @@ def main() -> int:
                     "the known worst history's first --orbits orbits)")
     ap.add_argument("--flips", default="4,7,10,13", help="fork section: the arcs (2 x orbit + night) of the leaves")
     ap.add_argument("--fork-law", default="mpc", help="fork section: the law whose schedule starts the SLPs")
+    ap.add_argument("--init-histories", default=None, help="adversary section: JSON list of histories [[[day, "
+                    "night], ...], ...] kg/m^3 seeded into the initial population beside the known worst one (each "
+                    "cut or held to --orbits orbits)")
     ap.add_argument("--json", dest="json_path", default=None)
     args = ap.parse_args()
     sections = args.sections.split(",")
@@ -208,8 +211,8 @@ def main() -> int:
         for law in args.laws.split(","):
             t0 = time.perf_counter()
             adv = Adversary(law, orbits=args.orbits)
-            r = adv.search(popsize=args.popsize, maxiter=args.maxiter, init_histories=[WORST_HISTORY],
-                           workers=args.workers)
+            seeded = [WORST_HISTORY, *(np.array(h, float) for h in json.loads(args.init_histories or "[]"))]
+            r = adv.search(popsize=args.popsize, maxiter=args.maxiter, init_histories=seeded, workers=args.workers)
             res, m = run_case(law, {"orbits": float(args.orbits)}, history=r.history)
             b = clairvoyant_bound(r.history, res.length_rate_m_s[1:], {"orbits": float(args.orbits)},
                                   max_iter=args.bound_iter)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from tether_sim.config.scenario import load_scenario
+from tether_sim.control import mpc
 from tether_sim.control.mpc import MinMaxMPCLaw
 from tether_sim.control.periodic import _simulate
 from tether_sim.control.uncertainty import run_case
@@ -43,3 +44,39 @@ def test_mpc_beats_the_robust_law_on_a_varying_history():
     _, m_rob = run_case("robust", extra, history=HISTORY)
     assert m_mpc["crossings"] == 0 and m_mpc["peak_rate_m_s"] <= 0.2 + 1e-12
     assert m_mpc["pp_deg"] < m_rob["pp_deg"]
+
+
+def test_non_anticipativity_ties_the_scenarios_that_share_their_past():
+    # 3 future arcs (8 scenarios, the first arc the most significant bit) of 2 planning steps, this arc 3
+    sizes = [3, 2, 2, 2]
+    triples = mpc._non_anticipativity(8, sizes)
+    assert {(s, k) for s, t, k in triples if t == 0 and k <= 3} == {(s, k) for s in range(1, 8) for k in range(4)}
+    # arc 2's first step (5): equal within each half; arc 3's first (7): within each pair
+    assert {(s, t) for s, t, k in triples if k == 5} == {(1, 0), (2, 0), (3, 0), (5, 4), (6, 4), (7, 4)}
+    assert {(s, t) for s, t, k in triples if k == 7} == {(1, 0), (3, 2), (5, 4), (7, 6)}
+    assert not [k for _, _, k in triples if k in (4, 6)]
+
+
+def test_the_terminal_amplitude_is_that_of_the_free_libration_of_the_model():
+    # (M2) against the design model (C1) itself: from theta_eq + delta at rest, the reel still, the angle
+    # swings by delta about theta_eq, and a quarter period later theta' / p is delta (linear, 2 % at 0.01 rad)
+    p = load_scenario("paper_fig4", {"controller": "mpc", "orbits": 2.0})
+    law = MinMaxMPCLaw(Simulation(p).params)
+    c_l = law.k_rho * 1.0e-9
+    lam = math.log(1100.0)
+    th_eq, _, freq = (float(v[0]) for v in mpc._equilibrium(np.array([lam]), np.array([c_l])))
+    assert math.isclose(math.sin(th_eq), c_l / 1100.0 / 3.0, rel_tol=1e-12)
+    delta = 0.01
+    n = 400
+    h = np.full(n, 2.0 * math.pi / freq / n)  # one linear period
+    xs = _simulate(np.array([th_eq + delta, 0.0, lam]), np.zeros(n), np.full(n, c_l), h, law.omega)
+    assert np.max(np.abs(xs[:, 0] - th_eq)) == pytest.approx(delta, rel=0.02)
+    assert abs(xs[n // 4, 1]) / freq == pytest.approx(delta, rel=0.02)
+    old = mpc.TERMINAL
+    try:
+        mpc.TERMINAL = "amplitude"
+        e, eq = mpc._terminal(xs[None, [0, n // 4]], np.array([c_l]))
+        assert e[0] == pytest.approx(abs(xs[n // 4, 0] - th_eq) + abs(xs[n // 4, 1]) / freq, rel=1e-12)
+        assert eq[0] == pytest.approx(th_eq, rel=1e-12)
+    finally:
+        mpc.TERMINAL = old

@@ -61,6 +61,12 @@ NON_ANTICIPATIVE_ARC = False
 successor's first step): the plan then knows no more in the next arc than the law will."""
 REPLANS = 1
 """Plans per arc: the first when the arc's density is measured, the others at equal fractions of the rest."""
+SCENARIO_WEIGHT = 0.0
+"""Weight beta of the scenarios' mean own peak to peak beside the band (M1): without it the plan is indifferent
+to any motion inside the band, which holds the extremes already reached."""
+REGRET_WEIGHT = 0.0
+"""Weight of the worst regret max_s (own band_s - c_s) in place of that share of the band, c_s each scenario's
+own clairvoyant band from the state now (M3): the plan then hedges only as far as hedging buys band."""
 ARCS_AHEAD = 2
 """Future arcs of the horizon: 2^ARCS_AHEAD scenarios of the band's edges."""
 LP_TIME_LIMIT_S = 30.0
@@ -118,29 +124,12 @@ class MinMaxMPCLaw(RobustLaw):
         tree = _tree_lp(len(scen), [part.size for part in parts])
         u, xs = self._rollout(x_now, c_l, h, umax, tree.triples)
         past = self._late_theta
-        radius = 0.1
-        # the start need not be non-anticipative: any LP step is better
-        m_best = _merit(xs, past, lam_lo, lam_hi, c_l[:, -1]) + 1e3
-        # cold LPs: from a warm basis these degenerate LPs gave other optimal vertices, whose plans held the
-        # angle worse (the 8-orbit worst history: 7.40 against 6.23 deg) in the same time (69 against 74 s)
-        warm = WarmLP(LP_TIME_LIMIT_S, warm=False)
-        for _ in range(SLP_ITERATIONS):
-            res = _solve_lp(warm, tree, xs, u, c_l, h, self.omega, lam_lo, lam_hi, umax, radius, past)
-            if res.status != 0:
-                radius *= 0.5
-                continue
-            du = np.array([res.x[s * tree.per + tree.nx:(s + 1) * tree.per] for s in range(tree.ns)])
-            u_new = np.clip(u + du, -umax, umax)
-            xs_new = np.array([_simulate(x_now, u_new[s], c_l[s], h, self.omega) for s in range(tree.ns)])
-            m_new = _merit(xs_new, past, lam_lo, lam_hi, c_l[:, -1])
-            if m_new < m_best - 1e-9:
-                gain = m_best - m_new
-                u, xs, m_best = u_new, xs_new, m_new
-                radius = min(2.0 * radius, 0.4)
-                if gain < SLP_TOL_RAD:
-                    break
-            else:
-                radius *= 0.5
+        ref = None
+        if REGRET_WEIGHT > 0.0:  # each scenario's own clairvoyant plan from here (no past, nothing shared)
+            one = _tree_lp(1, [part.size for part in parts], own=False)
+            ref = np.array([float(np.ptp(self._slp(one, x_now, u[s:s + 1], xs[s:s + 1], c_l[s:s + 1], h, umax,
+                                                    lam_lo, lam_hi, [], None)[1][0, 1:, 0])) for s in range(len(scen))])
+        u, xs = self._slp(tree, x_now, u, xs, c_l, h, umax, lam_lo, lam_hi, past, ref)
         if any(abs(u[sc, k] - u[t, k]) > 1e-9 for sc, t, k in tree.triples):
             return None  # no LP step made the branches agree where they must
         for sc, t, k in tree.triples:  # equal within the LP's tolerance: the very same rate
@@ -155,6 +144,35 @@ class MinMaxMPCLaw(RobustLaw):
         return {"u": u_f, "x": xs_f, "scen": scen, "n0": n0, "n1": int(counts[n0:n0 + n1].sum()), "psi": psi,
                 "j": 0, "pp_deg": math.degrees(float(np.ptp(xs_f[:, 1:, 0]))),
                 "replan": {round(n0 * i / REPLANS) for i in range(1, REPLANS)} if n0 >= 2 * REPLANS else set()}
+
+    def _slp(self, tree: _Tree, x_now: np.ndarray, u: np.ndarray, xs: np.ndarray, c_l: np.ndarray, h: np.ndarray,
+             umax: float, lam_lo: float, lam_hi: float, past: list[float], ref: np.ndarray | None
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """At most SLP_ITERATIONS LPs about the plan (u, xs) in a trust region: the best plan found by the merit."""
+        radius = 0.1
+        # the start need not be non-anticipative: any LP step is better
+        m_best = _merit(xs, past, lam_lo, lam_hi, c_l[:, -1], ref) + 1e3
+        # cold LPs: from a warm basis these degenerate LPs gave other optimal vertices, whose plans held the
+        # angle worse (the 8-orbit worst history: 7.40 against 6.23 deg) in the same time (69 against 74 s)
+        warm = WarmLP(LP_TIME_LIMIT_S, warm=False)
+        for _ in range(SLP_ITERATIONS):
+            res = _solve_lp(warm, tree, xs, u, c_l, h, self.omega, lam_lo, lam_hi, umax, radius, past, ref)
+            if res.status != 0:
+                radius *= 0.5
+                continue
+            du = np.array([res.x[s * tree.per + tree.nx:(s + 1) * tree.per] for s in range(tree.ns)])
+            u_new = np.clip(u + du, -umax, umax)
+            xs_new = np.array([_simulate(x_now, u_new[s], c_l[s], h, self.omega) for s in range(tree.ns)])
+            m_new = _merit(xs_new, past, lam_lo, lam_hi, c_l[:, -1], ref)
+            if m_new < m_best - 1e-9:
+                gain = m_best - m_new
+                u, xs, m_best = u_new, xs_new, m_new
+                radius = min(2.0 * radius, 0.4)
+                if gain < SLP_TOL_RAD:
+                    break
+            else:
+                radius *= 0.5
+        return u, xs
 
     def _rollout(self, x_now: np.ndarray, c_l: np.ndarray, h: np.ndarray, umax: float,
                  triples: list[tuple[int, int, int]]) -> tuple[np.ndarray, np.ndarray]:
@@ -268,6 +286,8 @@ class _Tree:
     per: int
     it: int
     ie: int
+    ib: int
+    ir: int
     nv: int
     cost: np.ndarray
     a_ub: sparse.csr_matrix
@@ -278,7 +298,7 @@ class _Tree:
     v_na: list[float]
 
 
-def _tree_lp(ns: int, sizes: list[int]) -> _Tree:
+def _tree_lp(ns: int, sizes: list[int], own: bool = True) -> _Tree:
     """The LP of a plan on ``ns`` scenarios whose arcs have ``sizes`` planning steps (this arc's rest first),
     all but the step maps' Jacobians and the bounds."""
     n = sum(sizes)
@@ -286,10 +306,16 @@ def _tree_lp(ns: int, sizes: list[int]) -> _Tree:
     per = nx + n
     it = ns * per
     ie = it + 2
-    nv = ie + ns
+    ib = ie + ns
+    own = own and (SCENARIO_WEIGHT > 0.0 or REGRET_WEIGHT > 0.0)
+    ir = ib + (2 * ns if own else 0)
+    nv = ir + (1 if own and REGRET_WEIGHT > 0.0 else 0)
     cost = np.zeros(nv)
-    cost[it], cost[it + 1] = 1.0, -1.0
-    cost[ie:] = TERMINAL_WEIGHT
+    band = 1.0 - REGRET_WEIGHT if nv > ir else 1.0
+    cost[it], cost[it + 1] = band, -band
+    cost[ie:ib] = TERMINAL_WEIGHT
+    cost[ib:ir:2], cost[ib + 1:ir:2] = SCENARIO_WEIGHT / ns, -SCENARIO_WEIGHT / ns
+    cost[ir:] = REGRET_WEIGHT
     # inequality rows: theta_{s,k} + d - t_hi <= 0, t_lo - theta - d <= 0 (the terminal rows: _terminal_rows)
     r_ub, c_ub, v_ub = [], [], []
     row = 0
@@ -300,6 +326,12 @@ def _tree_lp(ns: int, sizes: list[int]) -> _Tree:
         c_ub += [base + 3 * kk, np.full(n, it), base + 3 * kk, np.full(n, it + 1)]
         v_ub += [np.ones(n), -np.ones(n), -np.ones(n), np.ones(n)]
         row += 2 * n
+    for s in range(ns if own else 0):  # each scenario's own band (hi_s, lo_s): the same rows
+        base = s * per
+        r_ub += [np.arange(row, row + n)] * 2 + [np.arange(row + n, row + 2 * n)] * 2
+        c_ub += [base + 3 * kk, np.full(n, ib + 2 * s), base + 3 * kk, np.full(n, ib + 2 * s + 1)]
+        v_ub += [np.ones(n), -np.ones(n), -np.ones(n), np.ones(n)]
+        row += 2 * n
     a_ub = sparse.coo_matrix((np.concatenate(v_ub), (np.concatenate(r_ub), np.concatenate(c_ub))),
                              shape=(row, nv)).tocsr()
     triples = _non_anticipativity(ns, sizes)
@@ -307,7 +339,7 @@ def _tree_lp(ns: int, sizes: list[int]) -> _Tree:
     r_na = [i for i in range(rn) for _ in (0, 1)]
     c_na = [c for sc, t, k in triples for c in (sc * per + nx + k, t * per + nx + k)]
     v_na = [1.0, -1.0] * rn
-    return _Tree(n, ns, nx, per, it, ie, nv, cost, a_ub, triples, r_na, c_na, v_na)
+    return _Tree(n, ns, nx, per, it, ie, ib, ir, nv, cost, a_ub, triples, r_na, c_na, v_na)
 
 
 def _equilibrium(lam: np.ndarray, c_end: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -376,7 +408,8 @@ def _non_anticipativity(ns: int, sizes: list[int]) -> list[tuple[int, int, int]]
     return triples
 
 
-def _merit(xs: np.ndarray, past: list[float], lam_lo: float, lam_hi: float, c_end: np.ndarray) -> float:
+def _merit(xs: np.ndarray, past: list[float], lam_lo: float, lam_hi: float, c_end: np.ndarray,
+           ref: np.ndarray | None) -> float:
     """The plan's nonlinear merit: peak to peak (with the extremes of ``past`` and with TERMINAL_BAND the held
     part of the terminal amplitude), the terminal measure (M2), length excess."""
     th = xs[:, 1:, 0]
@@ -388,7 +421,10 @@ def _merit(xs: np.ndarray, past: list[float], lam_lo: float, lam_hi: float, c_en
         top = max(top, float((th_eq + TERMINAL_BAND * e).max()))
         bot = min(bot, float((th_eq - TERMINAL_BAND * e).min()))
     viol = float(np.maximum(0.0, xs[:, :, 2] - lam_hi).sum() + np.maximum(0.0, lam_lo - xs[:, :, 2]).sum())
-    return top - bot + TERMINAL_WEIGHT * float(e.sum()) + 50.0 * viol
+    own = SCENARIO_WEIGHT * float(np.ptp(th, axis=1).mean()) if SCENARIO_WEIGHT > 0.0 else 0.0
+    if ref is not None:  # the worst regret against each scenario's clairvoyant plan in place of part of the band
+        own += REGRET_WEIGHT * (float((np.ptp(th, axis=1) - ref).max()) - (top - bot))
+    return top - bot + own + TERMINAL_WEIGHT * float(e.sum()) + 50.0 * viol
 
 
 def _equality_rows(tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray,
@@ -423,13 +459,21 @@ def _equality_rows(tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, 
 
 
 def _solve_lp(warm: WarmLP, tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray,
-              omega: float, lam_lo: float, lam_hi: float, umax: float, radius: float, past: list[float]) -> LPResult:
+              omega: float, lam_lo: float, lam_hi: float, umax: float, radius: float, past: list[float],
+              ref: np.ndarray | None) -> LPResult:
     """The LP of the perturbation about (``xs``, ``u``) in the trust region ``radius`` (from ``warm``'s last basis)."""
     ns, nx, per, it, ie, nv = tree.ns, tree.nx, tree.per, tree.it, tree.ie, tree.nv
     a_eq, b_eq = _equality_rows(tree, xs, u, c_l, h, omega)
     a_t, b_t = _terminal_rows(tree, xs, c_l[:, -1])
     a_ub = sparse.vstack([tree.a_ub, a_t], format="csr")
-    b_ub = np.concatenate([*(np.concatenate([-xs[s, 1:, 0], xs[s, 1:, 0]]) for s in range(ns)), b_t])
+    band = [np.concatenate([-xs[s, 1:, 0], xs[s, 1:, 0]]) for s in range(ns)]
+    b_ub = np.concatenate([*band, *(band if tree.ir > tree.ib else []), b_t])
+    if tree.nv > tree.ir and ref is not None:  # hi_s - lo_s - r <= the scenario's clairvoyant band
+        rows = sparse.coo_matrix(([1.0, -1.0, -1.0] * ns, ([s for s in range(ns) for _ in range(3)],
+                                  [c for s in range(ns) for c in (tree.ib + 2 * s, tree.ib + 2 * s + 1, tree.ir)])),
+                                 shape=(ns, nv))
+        a_ub = sparse.vstack([a_ub, rows], format="csr")
+        b_ub = np.concatenate([b_ub, ref])
     lo = np.full(nv, -np.inf)
     hi = np.full(nv, np.inf)
     for s in range(ns):
