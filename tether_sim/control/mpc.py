@@ -67,6 +67,8 @@ to any motion inside the band, which holds the extremes already reached."""
 REGRET_WEIGHT = 0.0
 """Weight of the worst regret max_s (own band_s - c_s) in place of that share of the band, c_s each scenario's
 own clairvoyant band from the state now (M3): the plan then hedges only as far as hedging buys band."""
+SCENARIO_SPREAD = 1.0
+"""The scenarios' densities kappa of the way (in log) from this arc's density to the band's edges (M1)."""
 ARCS_AHEAD = 2
 """Future arcs of the horizon: 2^ARCS_AHEAD scenarios of the band's edges."""
 LP_TIME_LIMIT_S = 30.0
@@ -114,6 +116,8 @@ class MinMaxMPCLaw(RobustLaw):
         h = np.concatenate(parts)
         seen = [r for r in self.rho_hat.values() if math.isfinite(r)]
         lo_r, hi_r = min([self.rho_band[0], *seen]), max([self.rho_band[1], *seen])
+        if SCENARIO_SPREAD < 1.0:  # the edges' pull on the plan, as a fraction of the way from the density now
+            lo_r, hi_r = rho_now * (lo_r / rho_now) ** SCENARIO_SPREAD, rho_now * (hi_r / rho_now) ** SCENARIO_SPREAD
         scen, c_l = _scenarios(parts, n0, rho_now, lo_r, hi_r, self.k_rho)
         n1 = parts[1].size if len(parts) > 1 else 0
         lim = self.limits
