@@ -51,10 +51,20 @@ def test_non_anticipativity_ties_the_scenarios_that_share_their_past():
     sizes = [3, 2, 2, 2]
     triples = mpc._non_anticipativity(8, sizes)
     assert {(s, k) for s, t, k in triples if t == 0 and k <= 3} == {(s, k) for s in range(1, 8) for k in range(4)}
-    # arc 2's first step (5): equal within each half; arc 3's first (7): within each pair
-    assert {(s, t) for s, t, k in triples if k == 5} == {(1, 0), (2, 0), (3, 0), (5, 4), (6, 4), (7, 4)}
-    assert {(s, t) for s, t, k in triples if k == 7} == {(1, 0), (3, 2), (5, 4), (7, 6)}
-    assert not [k for _, _, k in triples if k in (4, 6)]
+    # the rest of arc 1 (4) and arc 2's first step (5): equal within each half (the same arc-1 density);
+    # the rest of arc 2 (6) and arc 3's first (7): within each pair; arc 3's rest (8) is free
+    for k in (4, 5):
+        assert {(s, t) for s, t, j in triples if j == k} == {(1, 0), (2, 0), (3, 0), (5, 4), (6, 4), (7, 4)}
+    for k in (6, 7):
+        assert {(s, t) for s, t, j in triples if j == k} == {(1, 0), (3, 2), (5, 4), (7, 6)}
+    assert not [k for _, _, k in triples if k >= 8]
+    # only the first steps when the plan may know the next arc's successor in it
+    old = mpc.NON_ANTICIPATIVE_ARC
+    try:
+        mpc.NON_ANTICIPATIVE_ARC = False
+        assert sorted({k for _, _, k in mpc._non_anticipativity(8, sizes)}) == [0, 1, 2, 3, 5, 7]
+    finally:
+        mpc.NON_ANTICIPATIVE_ARC = old
 
 
 def test_the_terminal_amplitude_is_that_of_the_free_libration_of_the_model():
@@ -75,8 +85,7 @@ def test_the_terminal_amplitude_is_that_of_the_free_libration_of_the_model():
     old = mpc.TERMINAL
     try:
         mpc.TERMINAL = "amplitude"
-        e, eq = mpc._terminal(xs[None, [0, n // 4]], np.array([c_l]))
+        e = mpc._terminal(xs[None, [0, n // 4]], np.array([c_l]))
         assert e[0] == pytest.approx(abs(xs[n // 4, 0] - th_eq) + abs(xs[n // 4, 1]) / freq, rel=1e-12)
-        assert eq[0] == pytest.approx(th_eq, rel=1e-12)
     finally:
         mpc.TERMINAL = old

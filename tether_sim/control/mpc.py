@@ -5,13 +5,20 @@ the law plans the reel rates over the rest of this arc and the next two arcs on 
 (the RK4 step maps of control/periodic.py) against every density of the next two arcs at the band's edges
 (4 scenarios; the band widened to every density measured so far)::
 
-    minimise   t_hi - t_lo + W_T sum_s |theta'_{s,N}|
+    minimise   t_hi - t_lo + W_T sum_s e_s
     subject to x_{s,k+1} = F_k(x_{s,k}, u_{s,k}; rho_s,k),  x_{s,0} = the state now,
                t_lo <= theta_{s,k} <= t_hi  (and the extremes already reached after orbit 2),
                |u_{s,k}| <= u_max,  l_lo <= l_{s,k} <= l_max,
                u_{s,k} equal across scenarios where they cannot yet differ (non-anticipativity:
-               the rest of this arc, the first step of the next arc, the first step of the one after
-               among the scenarios that share the next arc's density)                         (M1)
+               the rest of this arc and the first step of the next for all; the rest of the next
+               arc and the first step of the one after among the scenarios that share the next
+               arc's density)                                                                  (M1)
+
+    e_s >= |theta_{s,N} - theta_eq(l_{s,N}; rho_s,N)| + |theta'_{s,N}| / p,
+    sin theta_eq = C_N / 3,  p = sqrt(3) cos theta_eq                                           (M2)
+
+(M2) is the L1 amplitude of the free libration, linearised about the equilibrium of the scenario's last
+density, that the plan hands on past its horizon (:func:`_terminal`; ``TERMINAL = "rate"``: |theta'_N|).
 
 by at most SLP_ITERATIONS sequential LPs (HiGHS through :func:`scipy.optimize.linprog`) about the last plan, until a
 step gains less than SLP_TOL_RAD.  Only this arc's steps and each future arc's first are executed before the next
@@ -51,24 +58,13 @@ SLP_TOL_RAD = 1e-5
 FUTURE_BLOCK = 4
 """Steps of a future arc merged into one planning step (after its first, which stays a step of its own)."""
 TERMINAL_WEIGHT = 0.5
-TERMINAL = "rate"
-"""The terminal measure e_s: "rate" |theta'_N|, or "amplitude" the linearised free-libration amplitude about the
-equilibrium of the scenario's last density at the end length, |theta_N - theta_eq(l_N)| + |theta'_N| / p (M2)."""
-TERMINAL_BAND = 0.0
-"""With "amplitude": the fraction alpha of it that the band must hold, theta_eq +- alpha e_s in [t_lo, t_hi] (M2)."""
-NON_ANTICIPATIVE_ARC = False
-"""Whether the scenarios that share the next arc's density share their rates over all of it (not only its
-successor's first step): the plan then knows no more in the next arc than the law will."""
-REPLANS = 1
-"""Plans per arc: the first when the arc's density is measured, the others at equal fractions of the rest."""
-SCENARIO_WEIGHT = 0.0
-"""Weight beta of the scenarios' mean own peak to peak beside the band (M1): without it the plan is indifferent
-to any motion inside the band, which holds the extremes already reached."""
-REGRET_WEIGHT = 0.0
-"""Weight of the worst regret max_s (own band_s - c_s) in place of that share of the band, c_s each scenario's
-own clairvoyant band from the state now (M3): the plan then hedges only as far as hedging buys band."""
-SCENARIO_SPREAD = 1.0
-"""The scenarios' densities kappa of the way (in log) from this arc's density to the band's edges (M1)."""
+TERMINAL = "amplitude"
+"""The terminal measure e_s (M2): "amplitude" the linearised free-libration amplitude about the equilibrium of the
+scenario's last density at the end length, |theta_N - theta_eq(l_N)| + |theta'_N| / p, or "rate" |theta'_N|.
+On the band's 8-orbit worst history of the rate's law (below) "amplitude" gave 6.14 against 7.09 deg."""
+NON_ANTICIPATIVE_ARC = True
+"""Whether the scenarios that share a future arc's density share their rates over all of it (not only its
+successor's first step): the plan then knows no more in that arc than the law will (M1)."""
 ARCS_AHEAD = 2
 """Future arcs of the horizon: 2^ARCS_AHEAD scenarios of the band's edges."""
 LP_TIME_LIMIT_S = 30.0
@@ -116,8 +112,6 @@ class MinMaxMPCLaw(RobustLaw):
         h = np.concatenate(parts)
         seen = [r for r in self.rho_hat.values() if math.isfinite(r)]
         lo_r, hi_r = min([self.rho_band[0], *seen]), max([self.rho_band[1], *seen])
-        if SCENARIO_SPREAD < 1.0:  # the edges' pull on the plan, as a fraction of the way from the density now
-            lo_r, hi_r = rho_now * (lo_r / rho_now) ** SCENARIO_SPREAD, rho_now * (hi_r / rho_now) ** SCENARIO_SPREAD
         scen, c_l = _scenarios(parts, n0, rho_now, lo_r, hi_r, self.k_rho)
         n1 = parts[1].size if len(parts) > 1 else 0
         lim = self.limits
@@ -127,13 +121,7 @@ class MinMaxMPCLaw(RobustLaw):
         # the start guess: the robust feedback steering each scenario to its equilibrium length (l_r rho / rho_n)
         tree = _tree_lp(len(scen), [part.size for part in parts])
         u, xs = self._rollout(x_now, c_l, h, umax, tree.triples)
-        past = self._late_theta
-        ref = None
-        if REGRET_WEIGHT > 0.0:  # each scenario's own clairvoyant plan from here (no past, nothing shared)
-            one = _tree_lp(1, [part.size for part in parts], own=False)
-            ref = np.array([float(np.ptp(self._slp(one, x_now, u[s:s + 1], xs[s:s + 1], c_l[s:s + 1], h, umax,
-                                                    lam_lo, lam_hi, [], None)[1][0, 1:, 0])) for s in range(len(scen))])
-        u, xs = self._slp(tree, x_now, u, xs, c_l, h, umax, lam_lo, lam_hi, past, ref)
+        u, xs = self._slp(tree, x_now, u, xs, c_l, h, umax, lam_lo, lam_hi, self._late_theta)
         if any(abs(u[sc, k] - u[t, k]) > 1e-9 for sc, t, k in tree.triples):
             return None  # no LP step made the branches agree where they must
         for sc, t, k in tree.triples:  # equal within the LP's tolerance: the very same rate
@@ -146,28 +134,26 @@ class MinMaxMPCLaw(RobustLaw):
         h_f = np.concatenate(fine)
         xs_f = np.array([_simulate(x_now, u_f[s], c_f[s], h_f, self.omega) for s in range(tree.ns)])
         return {"u": u_f, "x": xs_f, "scen": scen, "n0": n0, "n1": int(counts[n0:n0 + n1].sum()), "psi": psi,
-                "j": 0, "pp_deg": math.degrees(float(np.ptp(xs_f[:, 1:, 0]))),
-                "replan": {round(n0 * i / REPLANS) for i in range(1, REPLANS)} if n0 >= 2 * REPLANS else set()}
+                "j": 0, "pp_deg": math.degrees(float(np.ptp(xs_f[:, 1:, 0])))}
 
     def _slp(self, tree: _Tree, x_now: np.ndarray, u: np.ndarray, xs: np.ndarray, c_l: np.ndarray, h: np.ndarray,
-             umax: float, lam_lo: float, lam_hi: float, past: list[float], ref: np.ndarray | None
-             ) -> tuple[np.ndarray, np.ndarray]:
+             umax: float, lam_lo: float, lam_hi: float, past: list[float]) -> tuple[np.ndarray, np.ndarray]:
         """At most SLP_ITERATIONS LPs about the plan (u, xs) in a trust region: the best plan found by the merit."""
         radius = 0.1
         # the start need not be non-anticipative: any LP step is better
-        m_best = _merit(xs, past, lam_lo, lam_hi, c_l[:, -1], ref) + 1e3
+        m_best = _merit(xs, past, lam_lo, lam_hi, c_l[:, -1]) + 1e3
         # cold LPs: from a warm basis these degenerate LPs gave other optimal vertices, whose plans held the
         # angle worse (the 8-orbit worst history: 7.40 against 6.23 deg) in the same time (69 against 74 s)
         warm = WarmLP(LP_TIME_LIMIT_S, warm=False)
         for _ in range(SLP_ITERATIONS):
-            res = _solve_lp(warm, tree, xs, u, c_l, h, self.omega, lam_lo, lam_hi, umax, radius, past, ref)
+            res = _solve_lp(warm, tree, xs, u, c_l, h, self.omega, lam_lo, lam_hi, umax, radius, past)
             if res.status != 0:
                 radius *= 0.5
                 continue
             du = np.array([res.x[s * tree.per + tree.nx:(s + 1) * tree.per] for s in range(tree.ns)])
             u_new = np.clip(u + du, -umax, umax)
             xs_new = np.array([_simulate(x_now, u_new[s], c_l[s], h, self.omega) for s in range(tree.ns)])
-            m_new = _merit(xs_new, past, lam_lo, lam_hi, c_l[:, -1], ref)
+            m_new = _merit(xs_new, past, lam_lo, lam_hi, c_l[:, -1])
             if m_new < m_best - 1e-9:
                 gain = m_best - m_new
                 u, xs, m_best = u_new, xs_new, m_new
@@ -218,13 +204,9 @@ class MinMaxMPCLaw(RobustLaw):
         if (psi - self.grid.psi_start) / (2.0 * math.pi) >= 2.0 - 1e-12:
             self._late_theta.append(state.theta_rad)
         x_now = np.array([state.theta_rad, theta_prime, math.log(state.length_m)])
-        p = self.plan
-        again = REPLANS > 1 and p is not None and 0 < p["j"] < p["n0"] and p["j"] in p["replan"]
-        if (len(self._arc_estimates) == 1 or again) and self.rho_last is not None:  # this arc's density measured
+        if len(self._arc_estimates) == 1 and self.rho_last is not None:  # this arc's density just measured
             plan = self._solve(x_now, psi, self.rho_last)
             if plan is not None:
-                if again and p is not None:  # the arc's remaining re-plan points, counted from this plan
-                    plan["replan"] = {k - p["j"] for k in p["replan"] if k > p["j"]}
                 self.plan = plan
                 self.plans += 1
         p = self.plan
@@ -290,8 +272,6 @@ class _Tree:
     per: int
     it: int
     ie: int
-    ib: int
-    ir: int
     nv: int
     cost: np.ndarray
     a_ub: sparse.csr_matrix
@@ -302,7 +282,7 @@ class _Tree:
     v_na: list[float]
 
 
-def _tree_lp(ns: int, sizes: list[int], own: bool = True) -> _Tree:
+def _tree_lp(ns: int, sizes: list[int]) -> _Tree:
     """The LP of a plan on ``ns`` scenarios whose arcs have ``sizes`` planning steps (this arc's rest first),
     all but the step maps' Jacobians and the bounds."""
     n = sum(sizes)
@@ -310,16 +290,10 @@ def _tree_lp(ns: int, sizes: list[int], own: bool = True) -> _Tree:
     per = nx + n
     it = ns * per
     ie = it + 2
-    ib = ie + ns
-    own = own and (SCENARIO_WEIGHT > 0.0 or REGRET_WEIGHT > 0.0)
-    ir = ib + (2 * ns if own else 0)
-    nv = ir + (1 if own and REGRET_WEIGHT > 0.0 else 0)
+    nv = ie + ns
     cost = np.zeros(nv)
-    band = 1.0 - REGRET_WEIGHT if nv > ir else 1.0
-    cost[it], cost[it + 1] = band, -band
-    cost[ie:ib] = TERMINAL_WEIGHT
-    cost[ib:ir:2], cost[ib + 1:ir:2] = SCENARIO_WEIGHT / ns, -SCENARIO_WEIGHT / ns
-    cost[ir:] = REGRET_WEIGHT
+    cost[it], cost[it + 1] = 1.0, -1.0
+    cost[ie:] = TERMINAL_WEIGHT
     # inequality rows: theta_{s,k} + d - t_hi <= 0, t_lo - theta - d <= 0 (the terminal rows: _terminal_rows)
     r_ub, c_ub, v_ub = [], [], []
     row = 0
@@ -330,12 +304,6 @@ def _tree_lp(ns: int, sizes: list[int], own: bool = True) -> _Tree:
         c_ub += [base + 3 * kk, np.full(n, it), base + 3 * kk, np.full(n, it + 1)]
         v_ub += [np.ones(n), -np.ones(n), -np.ones(n), np.ones(n)]
         row += 2 * n
-    for s in range(ns if own else 0):  # each scenario's own band (hi_s, lo_s): the same rows
-        base = s * per
-        r_ub += [np.arange(row, row + n)] * 2 + [np.arange(row + n, row + 2 * n)] * 2
-        c_ub += [base + 3 * kk, np.full(n, ib + 2 * s), base + 3 * kk, np.full(n, ib + 2 * s + 1)]
-        v_ub += [np.ones(n), -np.ones(n), -np.ones(n), np.ones(n)]
-        row += 2 * n
     a_ub = sparse.coo_matrix((np.concatenate(v_ub), (np.concatenate(r_ub), np.concatenate(c_ub))),
                              shape=(row, nv)).tocsr()
     triples = _non_anticipativity(ns, sizes)
@@ -343,7 +311,7 @@ def _tree_lp(ns: int, sizes: list[int], own: bool = True) -> _Tree:
     r_na = [i for i in range(rn) for _ in (0, 1)]
     c_na = [c for sc, t, k in triples for c in (sc * per + nx + k, t * per + nx + k)]
     v_na = [1.0, -1.0] * rn
-    return _Tree(n, ns, nx, per, it, ie, ib, ir, nv, cost, a_ub, triples, r_na, c_na, v_na)
+    return _Tree(n, ns, nx, per, it, ie, nv, cost, a_ub, triples, r_na, c_na, v_na)
 
 
 def _equilibrium(lam: np.ndarray, c_end: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -354,19 +322,19 @@ def _equilibrium(lam: np.ndarray, c_end: np.ndarray) -> tuple[np.ndarray, np.nda
     return th, -np.tan(th), math.sqrt(3.0) * np.cos(th)
 
 
-def _terminal(xs: np.ndarray, c_end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(e_s, theta_eq,s) of every scenario's end state (M2): |theta'_N|, or the L1 free-libration amplitude."""
+def _terminal(xs: np.ndarray, c_end: np.ndarray) -> np.ndarray:
+    """e_s of every scenario's end state (M2): the L1 free-libration amplitude, or |theta'_N|."""
     th_n, w_n, lam_n = xs[:, -1, 0], xs[:, -1, 1], xs[:, -1, 2]
     if TERMINAL == "rate":
-        return np.abs(w_n), th_n
+        return np.asarray(np.abs(w_n))
     th_eq, _, p = _equilibrium(lam_n, c_end)
-    return np.abs(th_n - th_eq) + np.abs(w_n) / p, th_eq
+    return np.asarray(np.abs(th_n - th_eq) + np.abs(w_n) / p)
 
 
 def _terminal_rows(tree: _Tree, xs: np.ndarray, c_end: np.ndarray) -> tuple[sparse.csr_matrix, np.ndarray]:
-    """The terminal inequality rows about ``xs`` (M2): e_s above the linearised measure, and with "amplitude"
-    and TERMINAL_BAND > 0 theta_eq +- alpha e_s inside [t_lo, t_hi]."""
-    n, ns, per, it, ie = tree.n, tree.ns, tree.per, tree.it, tree.ie
+    """The terminal inequality rows about ``xs`` (M2): e_s above the measure linearised about the end states
+    (theta_eq moves with the length by d theta_eq / d ln l; p is held at the guess's)."""
+    n, ns, per, ie = tree.n, tree.ns, tree.per, tree.ie
     rows: list[list[tuple[int, float]]] = []
     rhs: list[float] = []
     for s in range(ns):
@@ -382,11 +350,6 @@ def _terminal_rows(tree: _Tree, xs: np.ndarray, c_end: np.ndarray) -> tuple[spar
             for s2 in (1.0, -1.0):
                 rows.append([(th_c, s1), (lam_c, -s1 * g), (w_c, s2 / p), (ie + s, -1.0)])
                 rhs.append(-(s1 * (th_n - th_eq) + s2 * w_n / p))
-        if TERMINAL_BAND > 0.0:
-            rows.append([(lam_c, g), (ie + s, TERMINAL_BAND), (it, -1.0)])
-            rhs.append(-th_eq)
-            rows.append([(lam_c, -g), (ie + s, TERMINAL_BAND), (it + 1, 1.0)])
-            rhs.append(th_eq)
     r = [i for i, row in enumerate(rows) for _ in row]
     c = [j for row in rows for j, _ in row]
     v = [a for row in rows for _, a in row]
@@ -412,23 +375,16 @@ def _non_anticipativity(ns: int, sizes: list[int]) -> list[tuple[int, int, int]]
     return triples
 
 
-def _merit(xs: np.ndarray, past: list[float], lam_lo: float, lam_hi: float, c_end: np.ndarray,
-           ref: np.ndarray | None) -> float:
-    """The plan's nonlinear merit: peak to peak (with the extremes of ``past`` and with TERMINAL_BAND the held
-    part of the terminal amplitude), the terminal measure (M2), length excess."""
+def _merit(xs: np.ndarray, past: list[float], lam_lo: float, lam_hi: float, c_end: np.ndarray) -> float:
+    """The plan's nonlinear merit: peak to peak (with the extremes of ``past``), the terminal measure (M2), the
+    length excess."""
     th = xs[:, 1:, 0]
     top, bot = float(th.max()), float(th.min())
     if past:
         top, bot = max(top, max(past)), min(bot, min(past))
-    e, th_eq = _terminal(xs, c_end)
-    if TERMINAL != "rate" and TERMINAL_BAND > 0.0:
-        top = max(top, float((th_eq + TERMINAL_BAND * e).max()))
-        bot = min(bot, float((th_eq - TERMINAL_BAND * e).min()))
+    e = _terminal(xs, c_end)
     viol = float(np.maximum(0.0, xs[:, :, 2] - lam_hi).sum() + np.maximum(0.0, lam_lo - xs[:, :, 2]).sum())
-    own = SCENARIO_WEIGHT * float(np.ptp(th, axis=1).mean()) if SCENARIO_WEIGHT > 0.0 else 0.0
-    if ref is not None:  # the worst regret against each scenario's clairvoyant plan in place of part of the band
-        own += REGRET_WEIGHT * (float((np.ptp(th, axis=1) - ref).max()) - (top - bot))
-    return top - bot + own + TERMINAL_WEIGHT * float(e.sum()) + 50.0 * viol
+    return top - bot + TERMINAL_WEIGHT * float(e.sum()) + 50.0 * viol
 
 
 def _equality_rows(tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray,
@@ -463,21 +419,13 @@ def _equality_rows(tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, 
 
 
 def _solve_lp(warm: WarmLP, tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray,
-              omega: float, lam_lo: float, lam_hi: float, umax: float, radius: float, past: list[float],
-              ref: np.ndarray | None) -> LPResult:
+              omega: float, lam_lo: float, lam_hi: float, umax: float, radius: float, past: list[float]) -> LPResult:
     """The LP of the perturbation about (``xs``, ``u``) in the trust region ``radius`` (from ``warm``'s last basis)."""
     ns, nx, per, it, ie, nv = tree.ns, tree.nx, tree.per, tree.it, tree.ie, tree.nv
     a_eq, b_eq = _equality_rows(tree, xs, u, c_l, h, omega)
     a_t, b_t = _terminal_rows(tree, xs, c_l[:, -1])
     a_ub = sparse.vstack([tree.a_ub, a_t], format="csr")
-    band = [np.concatenate([-xs[s, 1:, 0], xs[s, 1:, 0]]) for s in range(ns)]
-    b_ub = np.concatenate([*band, *(band if tree.ir > tree.ib else []), b_t])
-    if tree.nv > tree.ir and ref is not None:  # hi_s - lo_s - r <= the scenario's clairvoyant band
-        rows = sparse.coo_matrix(([1.0, -1.0, -1.0] * ns, ([s for s in range(ns) for _ in range(3)],
-                                  [c for s in range(ns) for c in (tree.ib + 2 * s, tree.ib + 2 * s + 1, tree.ir)])),
-                                 shape=(ns, nv))
-        a_ub = sparse.vstack([a_ub, rows], format="csr")
-        b_ub = np.concatenate([b_ub, ref])
+    b_ub = np.concatenate([*(np.concatenate([-xs[s, 1:, 0], xs[s, 1:, 0]]) for s in range(ns)), b_t])
     lo = np.full(nv, -np.inf)
     hi = np.full(nv, np.inf)
     for s in range(ns):
