@@ -34,9 +34,9 @@ from tether_sim.nodes.simulator import DECLARED_NAMES
 BAG = REPO / "bags" / "reference" / "paper_fig4"
 SCENARIO = SCENARIOS / "paper_fig4.yaml"
 OVERRIDES = {"realtime_factor": 0.0}  # as `make reference-bag` runs it
-WALL_TIME_DRIVEN = {topics.DIAGNOSTICS, topics.SCENE, topics.DENSITY_REQUEST}
+WALL_TIME_DRIVEN = {topics.DIAGNOSTICS, topics.SCENE, topics.DENSITY_REQUEST, topics.DENSITY_STAMPED}
 """Counts that depend on wall time or retries (diagnostics once a second, scenes when samples pause, a request
-sent again after a timeout), not on the run."""
+sent again after a timeout and its answer), not on the run."""
 NOT_IN_BRINGUP = {"controller", topics.BEADS_PUBLISHER}
 """Publishers of TOPICS that a plain bringup (no --controller, a rigid tether) does not run."""
 
@@ -89,7 +89,8 @@ def test_counts_of_the_schedule_driven_topics_equal_the_library_run(bag, library
         assert counts[topic] >= 1, topic
         want.pop(topic, None)
     assert {t: counts[t] for t in want} == want
-    assert counts[topics.DENSITY_REQUEST] >= steps  # one per step at least (retries add more)
+    for topic in (topics.DENSITY_REQUEST, topics.DENSITY_STAMPED):
+        assert counts[topic] >= steps, topic  # one per step at least (retries add more)
 
 
 def test_recorded_scenario_and_scene_are_what_the_code_makes_today(bag):

@@ -256,15 +256,11 @@ def test_replacement_density_source(procs, listener):
         stepper.advance(rho)
         expected.append(stepper.theta)
     pub = listener.node.create_publisher(PointStamped, qos.DENSITY_STAMPED, qos.DENSITY_QOS)
-    answered: set[tuple[str, float]] = set()
 
-    def answer(req: PointStamped) -> None:
-        key = (req.header.frame_id, req.point.z)
-        if key not in answered:  # one answer per request (re-sends are not answered again)
-            answered.add(key)
-            out = PointStamped(header=req.header)  # the request's identity: stamp, requester id, number
-            out.point.x, out.point.y, out.point.z = rho, 0.5 * (req.point.x + req.point.y), req.point.z
-            pub.publish(out)
+    def answer(req: PointStamped) -> None:  # every request, re-sends included (the contract)
+        out = PointStamped(header=req.header)  # the request's identity: stamp, requester id, number
+        out.point.x, out.point.y, out.point.z = rho, 0.5 * (req.point.x + req.point.y), req.point.z
+        pub.publish(out)
 
     listener.node.create_subscription(PointStamped, qos.DENSITY_REQUEST, answer, qos.REQUEST_QOS)
     procs.module("tether_sim.nodes.simulator", *PARAMS, "-p", "autostart:=false", "-p", "orbits:=2.0", "-p",
@@ -274,6 +270,36 @@ def test_replacement_density_source(procs, listener):
     steps = len(expected)
     listener.wait(lambda: len(listener.theta) >= steps, 60, "the replaced run")
     assert max_diff(listener.theta, expected) < 1e-9
+
+
+def test_density_model_answers_a_resend(procs, listener):
+    """An answer written before the reply writer matched the requester's reader is lost (volatile): the
+    density model answers the re-send again, while its display topic keeps one sample per request."""
+    from geometry_msgs.msg import PointStamped
+    from std_msgs.msg import Float64
+
+    from tether_sim.nodes import qos
+
+    node = listener.node
+    shown: list[float] = []
+    display = node.create_subscription(Float64, qos.DENSITY, lambda m: shown.append(m.data), qos.DENSITY_QOS)
+    req_pub = node.create_publisher(PointStamped, qos.DENSITY_REQUEST, qos.REQUEST_QOS)
+    procs.module("tether_sim.nodes.density_model", *PARAMS)
+    listener.wait(lambda: req_pub.get_subscription_count() >= 1 and display.get_publisher_count() >= 1, 30,
+                  "the density model")
+    req = PointStamped()
+    req.header.frame_id = "probe-run"
+    req.point.x, req.point.y, req.point.z = 0.0, 0.01, 0.0
+    req_pub.publish(req)
+    listener.wait(lambda: len(shown) == 1, 20, "the first answer (on the display topic)")
+    replies: list[PointStamped] = []
+    reply_sub = node.create_subscription(PointStamped, qos.DENSITY_STAMPED, replies.append, qos.DENSITY_QOS)
+    listener.wait(lambda: reply_sub.get_publisher_count() >= 1, 30, "the reply writer")
+    req_pub.publish(req)  # the requester's re-send of the request it never saw answered
+    listener.wait(lambda: len(replies) >= 1, 20, "the answer to the re-send")
+    assert (replies[0].header.frame_id, replies[0].point.z, replies[0].point.x) == ("probe-run", 0.0, shown[0])
+    listener.hold(0.3)
+    assert len(shown) == 1, "the display topic repeated a request's density"
 
 
 @pytest.mark.parametrize("model", ["smooth", "nrlmsis"])

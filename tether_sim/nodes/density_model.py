@@ -9,15 +9,16 @@ Density-source contract (what any replacement must do):
 * subscribe to ``/atmosphere/density_request`` (geometry_msgs/PointStamped, reliable,
   volatile; ``point.x`` / ``point.y`` = Psi at the start / end of the step, rad,
   ``point.z`` = request number, ``header.frame_id`` = the requester's run id);
-* answer each (run id, request number) once with one geometry_msgs/PointStamped on
+* answer every request, re-sends included, with one geometry_msgs/PointStamped on
   ``/atmosphere/density_stamped``: the request's header (stamp and frame_id) and
   ``point.z`` copied, ``point.x`` = the density at the step's midpoint
   ``(point.x + point.y) / 2`` (kg/m^3, as :meth:`DensityModel.step_density`),
-  ``point.y`` = that midpoint; the simulator re-sends a request that stays open, and
-  takes only the reply that carries its run id and the open number.
+  ``point.y`` = that midpoint; the simulator re-sends a request that stays open (an
+  answer written before the source's writer matched its reader is lost), takes only the
+  reply that carries its run id and the open number, and drops a late duplicate silently.
 
 This node also publishes ``/atmosphere/density`` (std_msgs/Float64) and
-``/atmosphere/is_day`` (std_msgs/Bool) for every answered request.  Requests it cannot
+``/atmosphere/is_day`` (std_msgs/Bool) once per (run id, request number).  Requests it cannot
 use (a Psi that is not finite, end before start, beyond 1e9 rad) are ignored with a
 throttled warning.  Parameters are checked as the simulator checks them (C_i < 3 for
 both densities).  Use the same parameter file as the simulator so both agree on the
@@ -58,7 +59,7 @@ DECLARED_GROUPS = ("physics", "atmosphere")
 """The schema groups this node declares."""
 
 MAX_REQUESTERS = 64
-"""Requesters remembered for the one-answer-per-request rule (least recently seen dropped first)."""
+"""Requesters remembered for the display topics' one sample per request (least recently seen dropped first)."""
 MAX_PSI_RAD = 1e9
 
 
@@ -102,16 +103,18 @@ class DensityModelNode(Node):
                                       f"within +-{MAX_PSI_RAD:g} rad, got ({a!r}, {b!r}, number {req.point.z!r})",
                                       throttle_duration_sec=2.0)
             return
+        rho = self._model.step_density(a, b)
+        out = PointStamped(header=req.header)
+        out.point.x, out.point.y, out.point.z = rho, 0.5 * (a + b), req.point.z
+        # A re-send is answered again: the first answer may have gone out before this writer matched the
+        # simulator's (volatile) reader, and the simulator drops a late duplicate silently.
+        self._pub.publish(out)
         if self._answered.get(key) == req.point.z:
-            return  # a re-send of a request already answered: one answer per request
+            return  # the display topics carry one sample per request
         self._answered[key] = req.point.z
         self._answered.move_to_end(key)
         while len(self._answered) > MAX_REQUESTERS:
             self._answered.popitem(last=False)
-        rho = self._model.step_density(a, b)
-        out = PointStamped(header=req.header)
-        out.point.x, out.point.y, out.point.z = rho, 0.5 * (a + b), req.point.z
-        self._pub.publish(out)
         self._pub_density.publish(Float64(data=rho))
         self._pub_day.publish(Bool(data=self._model.is_day(0.5 * (a + b))))
 
