@@ -20,6 +20,18 @@ are the arc densities the law keeps (:attr:`ControlLaw.rho_arc`: the mean of the
 type, the first estimate of one in progress; in a realistic run these come from the EKF's estimated states,
 whose drag state kappa is the same product, :mod:`tether_sim.control.estimator`).  s is applied when it
 moves by more than SCALE_TOL; the periodic schedule (P1) is then solved again for the new guard.
+
+Behind a filter (``sensing: realistic``) the first steps of each arc have no usable density (its kappa variance,
+raised at the switch, is above :data:`~tether_sim.control.sensing.FILTER_DENSITY_RSD`): the filter is still
+splitting the density step between kappa and theta', and its theta' is off by up to 0.02 (ten times its
+steady error).  Fed back on a saturated arc of (P1), that costs tether travel the schedule has no rate left to
+win back.  While it tracks (P1) the law therefore uses for those steps its own prediction from the last state it
+used, through the design model (C1) at the arc's schedule density and the reel (R1) driven by its own commands::
+
+    x_{k+1} = F_k(x_k, r_k),  r_k = mean rate of (R1) over step k for the command u_k after u_{k-1}       (A2)
+
+with F_k the step map of (P1) (:func:`~tether_sim.control.periodic.step_state`), for at most PREDICT_MAX_STEPS
+steps in a row; the filter's estimate is used again as soon as its density is usable.
 """
 
 from __future__ import annotations
@@ -29,7 +41,9 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from tether_sim.control.laws import StateLike
+from tether_sim.control.entry import EntryPlan, entry_plan
+from tether_sim.control.laws import LawInput, StateLike
+from tether_sim.control.periodic import step_state
 from tether_sim.control.robust import SCHEDULE_MIN_STEP, RobustLaw
 from tether_sim.core.reel import ReelActuator
 
@@ -41,6 +55,8 @@ SCHEDULE_HYSTERESIS = 0.5
 """While the law tracks (P1), it keeps doing so down to this fraction of SCHEDULE_MIN_STEP: filtered arc densities
 whose step sits at the threshold would otherwise switch between (P1) and (H3) from arc to arc (a 6 deg
 transient each time on the realistic grid)."""
+PREDICT_MAX_STEPS = 30
+"""Most steps in a row that the prediction (A2) replaces the filter's estimate (a quarter orbit at 2 deg)."""
 
 
 def band_scale(rho_obs: list[float], rho_min: float, rho_max: float) -> float:
@@ -72,6 +88,13 @@ class AdaptiveLaw(RobustLaw):
             self.rescale(1.0)
         self.scale = 1.0
         self._tracking = False
+        reel = self.schedule_reel()
+        self._reel = None if reel is None else ReelActuator(reel.tau_s, reel.max_rate_m_s, reel.max_accel_m_s2)
+        self._used: tuple[float, tuple[float, float, float], float] | None = None
+        self._predicted = 0
+        self.predicted_steps = 0
+        self.entry: EntryPlan | None = None
+        self._entry_for: object | None = None
 
     def rescale(self, scale: float) -> None:
         """Set the band scale s of (A1): l_r, the nominal density and the C_i guard's density follow."""
@@ -101,4 +124,49 @@ class AdaptiveLaw(RobustLaw):
         if abs(s / self.scale - 1.0) > SCALE_TOL:
             self.rescale(s)
         self._tracking = self.periodic_schedule(state.psi_rad) is not None
+        state, theta_prime = self._tracked_state(state, theta_prime, day)
+        plan = self._entry(state, theta_prime)
+        k = None if plan is None else plan.step(state.psi_rad)
+        if plan is not None and k is not None:
+            return self.track(state, theta_prime, plan.x[k], float(plan.u_m_s[k]))
         return super().raw_rate(state, theta_prime, day)
+
+    def _entry(self, state: StateLike, theta_prime: float) -> EntryPlan | None:
+        """The entry plan (E2) onto the schedule tracked, planned at the first step of each new schedule."""
+        sched = self.schedule if self._tracking else None
+        if sched is None or sched is self._entry_for:
+            return self.entry if sched is not None else None
+        self._entry_for = sched
+        self.entry = None
+        arcs = self._arcs(state.psi_rad)
+        if arcs is None:
+            return None
+        lim = self.limits
+        self.entry = entry_plan(sched, (state.theta_rad, theta_prime, math.log(state.length_m)),
+                                sched.index(arcs[0], arcs[1]), state.psi_rad, self.k_rho, self.omega,
+                                lim.max_rate_m_s, max(lim.min_length_m, lim.guard_length_m(self.rho_guard())),
+                                lim.max_length_m, reel=self._reel, command_m_s=self.last_command_m_s)
+        return self.entry
+
+    def _tracked_state(self, state: StateLike, theta_prime: float, day: bool) -> tuple[StateLike, float]:
+        """The state the tracking feedback uses: the filter's, or the prediction (A2) while its density is unusable."""
+        psi = state.psi_rad
+        x = (state.theta_rad, theta_prime, math.log(state.length_m))
+        used, self._used = self._used, None
+        # the reel's mean rate over the last step, from the commands the law gave it (R1)
+        rate = self.last_command_m_s
+        if used is not None and self._reel is not None:
+            rate = self._reel.apply(rate, (psi - used[0]) / self.omega)
+        fd = self.filter_density
+        sched = self.schedule
+        if (self._tracking and sched is not None and used is not None and fd is not None and math.isnan(fd)
+                and self._predicted < PREDICT_MAX_STEPS):
+            x = step_state(used[1], rate, used[2], psi - used[0], self.omega)
+            self._predicted += 1
+            self.predicted_steps += 1
+            state = LawInput(psi, 0.0, x[0], x[1] * self.omega, math.exp(x[2]), rate)
+        else:
+            self._predicted = 0
+        rho = sched.rho_kg_m3[0 if day else 1] if sched is not None else math.nan
+        self._used = (psi, x, self.k_rho * rho)
+        return state, x[1]

@@ -47,7 +47,7 @@ from tether_sim.control.model import rhs
 from tether_sim.core.reel import ReelActuator
 from tether_sim.core.schedule import steps_in
 
-__all__ = ["PeriodicOrbit", "periodic_optimum"]
+__all__ = ["PeriodicOrbit", "periodic_optimum", "step_state"]
 
 RK4_SUBSTEPS = 4
 """RK4 substeps per schedule step (2 deg): the step map to ~1e-10 rad, far below what the LP resolves."""
@@ -155,6 +155,14 @@ def _simulate(x0: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, ome
             lam += hh / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
         xs[k + 1] = th, w, lam
     return xs
+
+
+def step_state(x0: tuple[float, float, float], rate_m_s: float, c_l: float, h_rad: float,
+               omega: float) -> tuple[float, float, float]:
+    """x = (theta, theta', ln l) after one step of (C1) (F_k of (P1)): the rate ``rate_m_s`` held over ``h_rad``
+    of Psi, ``c_l`` = k_rho rho (C times l)."""
+    xs = _simulate(np.asarray(x0, float), np.array([rate_m_s]), np.array([c_l]), np.array([h_rad]), omega)
+    return float(xs[1, 0]), float(xs[1, 1]), float(xs[1, 2])
 
 
 def _merit(xs: np.ndarray, band: tuple[float, float]) -> float:

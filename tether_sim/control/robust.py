@@ -313,6 +313,13 @@ class RobustLaw(ControlLaw):
         w_nxt = math.log(nxt / self.rho_nominal)
         return float(w_cur * (g[n1] - g[0]) + w_nxt * (g[n2] - g[n1]) + w_cur * (g[n] - g[n2]))
 
+    def track(self, state: StateLike, theta_prime: float, x_ref: np.ndarray, feedforward_m_s: float) -> float:
+        """The rate that tracks a reference: ``feedforward_m_s`` plus TRACK_GAIN times the feedback on the deviation
+        from ``x_ref`` = (theta, theta', ln l) at this step, m/s."""
+        dx = (state.theta_rad - x_ref[0], theta_prime - x_ref[1], math.log(state.length_m) - x_ref[2])
+        v = TRACK_GAIN * float(self._k[0] * dx[0] + self._k[1] * dx[1] + self._k[2] * dx[2])
+        return feedforward_m_s + v * self.omega * state.length_m
+
     def raw_rate(self, state: StateLike, theta_prime: float, day: bool) -> float:
         """The (H3) rate before the limits, m/s: the schedule of (P1) plus feedback, or the feedback alone."""
         arcs = self._arcs(state.psi_rad)
@@ -320,10 +327,7 @@ class RobustLaw(ControlLaw):
         if sched is not None and arcs is not None:
             # track (P1): its rate plus the feedback on the deviation from its state at this point of the arc
             j = sched.index(arcs[0], arcs[1])
-            xr = sched.x[j]
-            dx = (state.theta_rad - xr[0], theta_prime - xr[1], math.log(state.length_m) - xr[2])
-            v = TRACK_GAIN * float(self._k[0] * dx[0] + self._k[1] * dx[1] + self._k[2] * dx[2])
-            return float(sched.feedforward_m_s[j]) + v * self.omega * state.length_m
+            return self.track(state, theta_prime, sched.x[j], float(sched.feedforward_m_s[j]))
         x = (state.theta_rad - self.theta_r, theta_prime, math.log(state.length_m / self.l_ref))
         v = float(self._k[0] * x[0] + self._k[1] * x[1] + self._k[2] * x[2]) + self.feedforward(state.psi_rad, day)
         return v * self.omega * state.length_m
