@@ -41,10 +41,13 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from tether_sim.control.entry import EntryPlan, entry_plan
 from tether_sim.control.laws import LawInput, StateLike
 from tether_sim.control.periodic import step_state
 from tether_sim.control.robust import SCHEDULE_MIN_STEP, RobustLaw
+from tether_sim.control.tracking import periodic_lqr, plan_lqr
 from tether_sim.core.reel import ReelActuator
 
 __all__ = ["AdaptiveLaw", "band_scale"]
@@ -94,6 +97,8 @@ class AdaptiveLaw(RobustLaw):
         self._predicted = 0
         self.predicted_steps = 0
         self.entry: EntryPlan | None = None
+        self._gains: tuple[np.ndarray, np.ndarray] | None = None
+        self._plan_gains: np.ndarray | None = None
         self._entry_for: object | None = None
 
     def rescale(self, scale: float) -> None:
@@ -128,24 +133,52 @@ class AdaptiveLaw(RobustLaw):
         plan = self._entry(state, theta_prime)
         k = None if plan is None else plan.step(state.psi_rad)
         if plan is not None and k is not None:
-            return self.track(state, theta_prime, plan.x[k], float(plan.u_m_s[k]))
+            gain = None if self._plan_gains is None else self._plan_gains[k]
+            return self._follow(state, theta_prime, plan.x[k], float(plan.u_m_s[k]), gain)
         return super().raw_rate(state, theta_prime, day)
 
+    def track(self, state: StateLike, theta_prime: float, x_ref: np.ndarray, feedforward_m_s: float) -> float:
+        """The rate that tracks the schedule's ``x_ref`` at this step: with the periodic LQR of (T2) once an entry
+        plan (E2) has brought the state near the schedule, else the robust law's tracking, m/s."""
+        sched = self.schedule
+        arcs = self._arcs(state.psi_rad)
+        gain = None
+        if (sched is not None and self.entry is not None and self._gains is not None and sched is self._entry_for
+                and arcs is not None):
+            gain = self._gains[0][sched.index(arcs[0], arcs[1])]
+        return self._follow(state, theta_prime, x_ref, feedforward_m_s, gain)
+
+    def _follow(self, state: StateLike, theta_prime: float, x_ref: np.ndarray, feedforward_m_s: float,
+                gain: np.ndarray | None) -> float:
+        """``feedforward_m_s`` - K dx with the LQR gain ``gain`` of (T2), or the robust law's tracking without one."""
+        if gain is None:
+            return super().track(state, theta_prime, x_ref, feedforward_m_s)
+        dx = (state.theta_rad - x_ref[0], theta_prime - x_ref[1], math.log(state.length_m) - x_ref[2])
+        return feedforward_m_s - float(gain[0] * dx[0] + gain[1] * dx[1] + gain[2] * dx[2])
+
     def _entry(self, state: StateLike, theta_prime: float) -> EntryPlan | None:
-        """The entry plan (E2) onto the schedule tracked, planned at the first step of each new schedule."""
+        """The entry plan (E2) onto the schedule tracked, planned at the first step of each new schedule, and the
+        LQR gains of (T2) along it and along the schedule."""
         sched = self.schedule if self._tracking else None
-        if sched is None or sched is self._entry_for:
-            return self.entry if sched is not None else None
+        if sched is None:
+            return None
+        if sched is self._entry_for:
+            return self.entry
         self._entry_for = sched
         self.entry = None
+        self._plan_gains = None
         arcs = self._arcs(state.psi_rad)
         if arcs is None:
             return None
         lim = self.limits
-        self.entry = entry_plan(sched, (state.theta_rad, theta_prime, math.log(state.length_m)),
-                                sched.index(arcs[0], arcs[1]), state.psi_rad, self.k_rho, self.omega,
-                                lim.max_rate_m_s, max(lim.min_length_m, lim.guard_length_m(self.rho_guard())),
-                                lim.max_length_m, reel=self._reel, command_m_s=self.last_command_m_s)
+        j0 = sched.index(arcs[0], arcs[1])
+        self.entry = entry_plan(sched, (state.theta_rad, theta_prime, math.log(state.length_m)), j0, state.psi_rad,
+                                self.k_rho, self.omega, lim.max_rate_m_s,
+                                max(lim.min_length_m, lim.guard_length_m(self.rho_guard())), lim.max_length_m,
+                                reel=self._reel, command_m_s=self.last_command_m_s)
+        if self.entry is not None:
+            self._gains = periodic_lqr(sched, self.k_rho, self.omega, lim.max_rate_m_s)
+            self._plan_gains = plan_lqr(self.entry, self._gains[1][j0], self.omega, lim.max_rate_m_s)
         return self.entry
 
     def _tracked_state(self, state: StateLike, theta_prime: float, day: bool) -> tuple[StateLike, float]:

@@ -51,6 +51,14 @@ class EntryPlan:
     """sum_k of the angle's excursion beyond the schedule's range (the first term of (E2))."""
     residual: float
     """|x_H - x*_{j0 + H}|_1."""
+    phase: np.ndarray
+    """(H,): the schedule's step at the same point of the orbit as each step of the plan."""
+    rate_m_s: np.ndarray
+    """(H,): the mean rate of each step through the reel (R1) (``u_m_s`` for an ideal reel), m/s."""
+    c_l: np.ndarray
+    """(H,): k_rho rho of each step (C times l)."""
+    h_rad: np.ndarray
+    """(H,): the step lengths in Psi."""
 
     def step(self, psi: float) -> int | None:
         """The plan's step that starts at ``psi`` (within 1e-6 rad), None outside the plan."""
@@ -168,9 +176,10 @@ def entry_plan(orbit: PeriodicOrbit, x0: tuple[float, float, float], j0: int, ps
         if radius < 1e-4:
             break
     lengths = np.exp(xs[:, 2])
-    # the LP holds the linearised lengths to the limits: the nonlinear ones may cross them by a few micrometres
-    if (not np.all(np.isfinite(xs)) or best[2] > MAX_END_RESIDUAL or lengths.min() < min_length_m * (1 - 1e-6)
-            or lengths.max() > max_length_m * (1 + 1e-6)):
+    # the LP holds the linearised lengths to the limits: the nonlinear ones may cross them by millimetres (the law's
+    # clip holds the limits; 1e-5 of the C_i guard's length changes C_i by 1e-5)
+    if (not np.all(np.isfinite(xs)) or best[2] > MAX_END_RESIDUAL or lengths.min() < min_length_m * (1 - 1e-5)
+            or lengths.max() > max_length_m * (1 + 1e-5)):
         return None
     psi = psi0 + np.concatenate([[0.0], np.cumsum(h)])
-    return EntryPlan(psi, xs, u, best[1], best[2])
+    return EntryPlan(psi, xs, u, best[1], best[2], idx, u_mean, c_l, h)
