@@ -8,6 +8,7 @@ step maps; the reel's rates come from a fresh :class:`ReelActuator` played step 
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -16,9 +17,11 @@ from scipy.integrate import solve_ivp
 
 from tether_sim.config.scenario import load_scenario
 from tether_sim.control.adaptive import AdaptiveLaw
+from tether_sim.control.entry import MAX_END_RESIDUAL, entry_plan
 from tether_sim.control.model import rhs
-from tether_sim.control.periodic import PeriodicOrbit, periodic_optimum
+from tether_sim.control.periodic import PeriodicOrbit, _jacobians, periodic_optimum, step_state
 from tether_sim.control.robust import RobustLaw
+from tether_sim.control.tracking import periodic_lqr
 from tether_sim.core.reel import ReelActuator
 from tether_sim.core.simulation import Simulation
 
@@ -89,3 +92,74 @@ def test_a_lagging_reel_schedule_closes_through_the_reel_and_the_ideal_one_does_
     gap = np.abs(_orbit_end(ideal, lost, ada.k_rho, ada.omega) - ideal.x[0]).sum()
     assert gap > 1e-4  # 3.7e-3 on the band's corner
 
+
+
+@functools.lru_cache(maxsize=1)
+def _schedule() -> tuple[AdaptiveLaw, PeriodicOrbit]:
+    """The ideal reel's (P1) schedule of DAY/NIGHT for the adaptive law (solved once for this module's tests)."""
+    ada, _, arcs = _laws()
+    sched = ada.solve_schedule(DAY, NIGHT, arcs[2], arcs[3])
+    assert sched is not None
+    return ada, sched
+
+
+def _c1_end(x0: np.ndarray, rates: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: float) -> np.ndarray:
+    """(C1) from ``x0`` with each step's rate held (DOP853, rtol 1e-11): independent of the RK4 step maps."""
+    y = np.asarray(x0, float)
+    for u, cl, hh in zip(rates, c_l, h):
+        def f(_psi, z, u=u, cl=cl):
+            length = math.exp(z[2])
+            lam = u / (omega * length)
+            return [z[1], rhs(z[0], z[1], cl / length, lam), lam]
+
+        y = solve_ivp(f, (0.0, hh), y, method="DOP853", rtol=1e-11, atol=1e-13).y[:, -1]
+    return y
+
+
+def test_step_state_is_one_step_of_c1():
+    ada, sched = _schedule()
+    x0, u, h = sched.x[5], float(sched.u_m_s[5]), float(sched.h_rad[5])
+    c_l = ada.k_rho * DAY
+    got = step_state((float(x0[0]), float(x0[1]), float(x0[2])), u, c_l, h, ada.omega)
+    ref = _c1_end(x0, np.array([u]), np.array([c_l]), np.array([h]), ada.omega)
+    assert np.max(np.abs(np.array(got) - ref)) < 1e-9  # RK4 with 4 substeps of a 2 deg step: ~1e-11
+
+
+def test_entry_plan_ends_on_the_periodic_orbit():
+    ada, sched = _schedule()
+    j0 = sched.n_day + 10  # in the night arc, off the schedule by 0.5 deg, 0.02 in theta' and 0.5 % of length
+    x0 = sched.x[j0] + np.array([math.radians(0.5), 0.02, 0.005])
+    lim = ada.limits
+    plan = entry_plan(sched, (float(x0[0]), float(x0[1]), float(x0[2])), j0, 1.0, ada.k_rho, ada.omega,
+                      lim.max_rate_m_s, lim.guard_length_m(), lim.max_length_m)
+    assert plan is not None and plan.residual <= MAX_END_RESIDUAL
+    n = sched.u_m_s.size
+    assert plan.u_m_s.size == 2 * n and np.array_equal(plan.phase, (j0 + np.arange(2 * n)) % n)
+    assert np.max(np.abs(plan.u_m_s)) <= lim.max_rate_m_s + 1e-15
+    assert plan.step(plan.psi_rad[3]) == 3 and plan.step(plan.psi_rad[-1]) is None
+    # played by scipy from the same start, the plan's rates end on the schedule's state at the same phase
+    end = _c1_end(x0, plan.u_m_s, plan.c_l, plan.h_rad, ada.omega)
+    assert np.abs(end - sched.x[j0]).sum() < 2 * MAX_END_RESIDUAL
+    # and the first orbit's angle leaves the schedule's range less than the start's offset suggests
+    assert np.degrees(plan.excursion_rad) < 0.5 * n
+
+
+def test_the_periodic_lqr_damps_the_deviation_the_free_orbit_keeps():
+    ada, _, arcs = _laws()
+    day, night = 0.8e-9, 1.25e-9  # the band's corner: (P1) needs the full rate for much of the orbit
+    sched = ada.solve_schedule(day, night, arcs[2], arcs[3])
+    assert sched is not None
+    gains, ps = periodic_lqr(sched, ada.k_rho, ada.omega, ada.limits.max_rate_m_s)
+    n = sched.u_m_s.size
+    assert gains.shape == (n, 3) and ps.shape == (n, 3, 3)
+    saturated = np.abs(sched.feedforward_m_s) >= 0.999999 * ada.limits.max_rate_m_s
+    assert saturated.any() and not np.any(gains[saturated])  # no authority counted on at the limit
+    rho = np.where(np.arange(n) < sched.n_day, day, night)
+    a_k, b_k = _jacobians(sched.x, sched.u_m_s, ada.k_rho * rho, sched.h_rad, ada.omega)
+    free, closed = np.eye(3), np.eye(3)
+    for k in range(n):
+        free = a_k[k] @ free
+        closed = (a_k[k] - np.outer(b_k[k], gains[k])) @ closed
+    # the libration about the schedule is undamped to first order; the LQR's orbit map contracts
+    assert np.max(np.abs(np.linalg.eigvals(free))) > 0.99
+    assert np.max(np.abs(np.linalg.eigvals(closed))) < 0.9

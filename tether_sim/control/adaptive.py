@@ -32,6 +32,12 @@ used, through the design model (C1) at the arc's schedule density and the reel (
 
 with F_k the step map of (P1) (:func:`~tether_sim.control.periodic.step_state`), for at most PREDICT_MAX_STEPS
 steps in a row; the filter's estimate is used again as soon as its density is usable.
+
+Onto each new schedule the law enters by the entry plan (E2) of :mod:`tether_sim.control.entry` (two orbits from
+the state at the first step it tracks, ending on the schedule), and it follows the plan and then the schedule with
+the periodic LQR (T1)/(T2) of :mod:`tether_sim.control.tracking` (its gains along the plan from the schedule's
+periodic solution at the plan's end).  The LQR is a design for small deviations: when no entry plan is found the
+law keeps the robust law's tracking (TRACK_GAIN times the H-infinity gain of (C3)).
 """
 
 from __future__ import annotations

@@ -11,10 +11,11 @@ can on the way::
     subject to x_{k+1} = F_{j0 + k}(x_k, u_k)  ((C1) over step j0 + k of (P1), RK4),  x_0 = the state now,
                |u_k| <= u_max,  l_min <= l_k <= l_max,  k = 0 .. H - 1 (H = one orbit of steps)      (E2)
 
-with [theta_min, theta_max] the schedule's range of angle and x* the schedule's states.  (E2) is solved by the
-sequential linear programming of (P1) (linearised step maps, an LP in a trust region, a step kept when the
-nonlinear merit falls).  The plan is planned with the rate as the command (an ideal reel); the law's feedback
-takes up what the reel's lag changes.
+with [theta_min, theta_max] the schedule's range of angle and x* the schedule's states; H is two orbits of steps
+(from a degree and 1 % off, one orbit at 0.2 m/s ends up to 1e-2 from the schedule, two end on it).  (E2) is solved
+by the sequential linear programming of (P1) (linearised step maps, an LP in a trust region, a step kept when the
+nonlinear merit falls), through the lagging reel (R1) as (P1) is when a reel is given: each step holds the mean
+rate the reel makes of its command after the last one, the first step's after the command the reel has now.
 """
 
 from __future__ import annotations
@@ -127,8 +128,11 @@ def entry_plan(orbit: PeriodicOrbit, x0: tuple[float, float, float], j0: int, ps
                omega: float, max_rate_m_s: float, min_length_m: float, max_length_m: float,
                orbits: int = 2, reel: ReelActuator | None = None, command_m_s: float = 0.0,
                max_iter: int = 30) -> EntryPlan | None:
-    """Solve (E2) from ``x0`` at step ``j0`` of ``orbit`` (Psi ``psi0``) over one orbit; None when no plan ends on
-    the schedule within MAX_END_RESIDUAL or the start is outside the length limits."""
+    """Solve (E2) from ``x0`` at step ``j0`` of ``orbit`` (Psi ``psi0``) over ``orbits`` orbits; None when no plan ends
+    on the schedule within MAX_END_RESIDUAL or the start is outside the length limits.
+
+    ``reel`` (its parameters only are read): plan the commands through (R1), the reel now following
+    ``command_m_s``; None: the commands are the rates."""
     n_orb = orbit.u_m_s.size
     idx = (j0 + np.arange(orbits * n_orb)) % n_orb
     h = orbit.h_rad[idx]

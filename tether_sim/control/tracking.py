@@ -30,10 +30,11 @@ __all__ = ["THETA_SCALE_RAD", "periodic_lqr", "plan_lqr"]
 THETA_SCALE_RAD = float(np.radians(0.1))
 """Angle deviation of (T1) that costs as much as the full reel rate: 0.1 deg, a fiftieth of the 5 deg goal."""
 RATE_SCALE = 0.01
-"""theta' deviation (1/rad) of (T1): the angle's rate at which 0.1 deg builds up in 0.01 rad of Psi... per radian."""
+"""theta' deviation (dtheta/dPsi) of (T1): the rate at which 0.1 deg builds up in a sixth of a radian of Psi."""
 LENGTH_SCALE = 0.01
 """ln l deviation of (T1): 1 % of length."""
 RICCATI_ORBITS = 20
+"""Most orbits of the backward recursion (T2) (it settles to 1e-9 of P in a few)."""
 SATURATED = 1.0 - 1e-6
 """A step whose rate is within this fraction of the limit counts as saturated (b_k = 0 in (T2))."""
 
