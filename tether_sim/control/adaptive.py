@@ -64,10 +64,6 @@ SCHEDULE_HYSTERESIS = 0.5
 """While the law tracks (P1), it keeps doing so down to this fraction of SCHEDULE_MIN_STEP: filtered arc densities
 whose step sits at the threshold would otherwise switch between (P1) and (H3) from arc to arc (a 6 deg
 transient each time on the realistic grid)."""
-ARC_AGREE = 0.01
-"""Completed arcs of a type whose mean densities agree within this (relative) are averaged for (P1) (A3)."""
-ADAPTIVE_SCHEDULE_TOL = 0.001
-"""Relative move of the averaged density (A3) that solves (P1) again (the robust law's is SCHEDULE_TOL)."""
 PREDICT_MAX_STEPS = 30
 """Most steps in a row that the prediction (A2) replaces the filter's estimate (a quarter orbit at 2 deg)."""
 
@@ -109,7 +105,6 @@ class AdaptiveLaw(RobustLaw):
         self.entry: EntryPlan | None = None
         self._gains: tuple[np.ndarray, np.ndarray] | None = None
         self._plan_gains: np.ndarray | None = None
-        self._arc_means: dict[bool, list[float]] = {True: [], False: []}
         self._entry_for: object | None = None
 
     def rescale(self, scale: float) -> None:
@@ -139,8 +134,6 @@ class AdaptiveLaw(RobustLaw):
         s = band_scale(obs, *self._band)
         if abs(s / self.scale - 1.0) > SCALE_TOL:
             self.rescale(s)
-        if self._prev_day is not None and day != self._prev_day and self._prev_day in self.rho_spread:
-            self._arc_completed(self._prev_day)
         self._tracking = self.periodic_schedule(state.psi_rad) is not None
         state, theta_prime = self._tracked_state(state, theta_prime, day)
         plan = self._entry(state, theta_prime)
@@ -149,29 +142,6 @@ class AdaptiveLaw(RobustLaw):
             gain = None if self._plan_gains is None else self._plan_gains[k]
             return self._follow(state, theta_prime, plan.x[k], float(plan.u_m_s[k]), gain)
         return super().raw_rate(state, theta_prime, day)
-
-    def _arc_completed(self, day: bool) -> None:
-        """Keep the mean density of the arc just completed for (A3), after the run of arcs of its type that agree."""
-        rho = self.rho_arc[day]
-        means = self._arc_means[day]
-        if means and abs(rho / (math.fsum(means) / len(means)) - 1.0) > ARC_AGREE:
-            means.clear()  # the density moved: start the average again
-        means.append(rho)
-
-    def schedule_densities(self, day_now: bool) -> tuple[float, float]:
-        """(day, night) densities for (P1), (A3): per arc type the average of the completed arcs' means that agree
-        within ARC_AGREE; the robust law's (the last arc's mean or the arc in progress's opening estimate) for a type
-        without such a run, or when the arc in progress opened more than ARC_AGREE off the average."""
-        rho = list(super().schedule_densities(day_now))
-        for i, day in enumerate((True, False)):
-            means = self._arc_means[day]
-            if means and abs(rho[i] / (math.fsum(means) / len(means)) - 1.0) <= ARC_AGREE:
-                rho[i] = math.fsum(means) / len(means)
-        return rho[0], rho[1]
-
-    def schedule_tol(self) -> float:
-        """ADAPTIVE_SCHEDULE_TOL: the averages of (A3) settle, and a saturated schedule needs them to 0.1 %."""
-        return ADAPTIVE_SCHEDULE_TOL
 
     def track(self, state: StateLike, theta_prime: float, x_ref: np.ndarray, feedforward_m_s: float) -> float:
         """The rate that tracks the schedule's ``x_ref`` at this step: with the periodic LQR of (T2) once an entry

@@ -241,31 +241,22 @@ class RobustLaw(ControlLaw):
         # the track varies by ~20 % within an arc; a two-level model or a density history by ~1e-3)
         if not self.rho_spread or max([*self.rho_spread.values(), self.arc_spread()]) > SCHEDULE_MAX_SPREAD:
             return None
-        rho_d, rho_n = self.schedule_densities(arcs[0])
+        rho_d, rho_n = self.rho_arc[True], self.rho_arc[False]
+        day_now = arcs[0]
+        if day_now in self.rho_open and self._arc_estimates:  # this arc's own opening estimate, once it has one
+            rho_d, rho_n = (self.rho_open[True], rho_n) if day_now else (rho_d, self.rho_open[False])
         if abs(math.log(rho_d / rho_n)) < self.schedule_min_step():
             return None
         _, _, day_arc, night_arc = arcs
         key = (rho_d, rho_n, steps_in(day_arc, self.step_rad), steps_in(night_arc, self.step_rad))
         old = self._schedule_key
-        if old is not None and old[2:] == key[2:] and all(abs(x / y - 1.0) < self.schedule_tol()
+        if old is not None and old[2:] == key[2:] and all(abs(x / y - 1.0) < SCHEDULE_TOL
                                                           for x, y in zip(key[:2], old[:2])):
             return self.schedule
         self.schedule = self.solve_schedule(rho_d, rho_n, day_arc, night_arc, start=self.schedule)
         self._schedule_key = key
         self.schedule_solves += 1
         return self.schedule
-
-    def schedule_densities(self, day_now: bool) -> tuple[float, float]:
-        """(day, night) densities (P1) is solved for: the last completed arcs' means, the arc in progress's own
-        opening estimate in place of its type's once it has one."""
-        rho_d, rho_n = self.rho_arc[True], self.rho_arc[False]
-        if day_now in self.rho_open and self._arc_estimates:  # this arc's own opening estimate, once it has one
-            rho_d, rho_n = (self.rho_open[True], rho_n) if day_now else (rho_d, self.rho_open[False])
-        return rho_d, rho_n
-
-    def schedule_tol(self) -> float:
-        """Relative move of a density estimate that solves (P1) again: SCHEDULE_TOL."""
-        return SCHEDULE_TOL
 
     def schedule_min_step(self) -> float:
         """The least |ln(rho_d / rho_n)| for which (P1) is tracked: SCHEDULE_MIN_STEP."""
