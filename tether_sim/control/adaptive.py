@@ -97,8 +97,7 @@ class AdaptiveLaw(RobustLaw):
             self.rescale(1.0)
         self.scale = 1.0
         self._tracking = False
-        reel = self.schedule_reel()
-        self._reel = None if reel is None else ReelActuator(reel.tau_s, reel.max_rate_m_s, reel.max_accel_m_s2)
+        self._reel = self.schedule_reel()  # a reel of its own at rest: the prediction (A2) drives it
         self._used: tuple[float, tuple[float, float, float], float] | None = None
         self._predicted = 0
         self.predicted_steps = 0

@@ -1,15 +1,15 @@
-"""The entry manoeuvre onto a periodic schedule (P1): one orbit of reel rates from a state off the schedule (no ROS).
+"""The entry manoeuvre onto a periodic schedule (P1): reel rates over whole orbits from a state off it (no ROS).
 
 A law that starts tracking the periodic schedule of :mod:`tether_sim.control.periodic` does so from wherever the
 transient before it left the tether, typically a degree and 1 % of length off.  Feedback alone takes two orbits
 to close that, and on a schedule that needs the whole reel rate most of the orbit it cannot win the length back
-within the saturated arcs.  The entry plan is the reel schedule over the next orbit (the schedule's own steps,
+within the saturated arcs.  The entry plan is the reel schedule over the next orbits (the schedule's own steps,
 densities and limits) that ends on the periodic orbit and keeps the angle as close to the schedule's range as it
 can on the way::
 
     minimise   sum_k max(0, theta_k - theta_max, theta_min - theta_k) + W_END |x_H - x*_{j0 + H}|_1
     subject to x_{k+1} = F_{j0 + k}(x_k, u_k)  ((C1) over step j0 + k of (P1), RK4),  x_0 = the state now,
-               |u_k| <= u_max,  l_min <= l_k <= l_max,  k = 0 .. H - 1 (H = one orbit of steps)      (E2)
+               |u_k| <= u_max,  l_min <= l_k <= l_max,  k = 0 .. H - 1 (H steps: whole orbits)      (E2)
 
 with [theta_min, theta_max] the schedule's range of angle and x* the schedule's states; H is two orbits of steps
 (from a degree and 1 % off, one orbit at 0.2 m/s ends up to 1e-2 from the schedule, two end on it).  (E2) is solved
@@ -138,15 +138,14 @@ def entry_plan(orbit: PeriodicOrbit, x0: tuple[float, float, float], j0: int, ps
     h = orbit.h_rad[idx]
     rho = np.where(idx < orbit.n_day, orbit.rho_kg_m3[0], orbit.rho_kg_m3[1])
     c_l = k_rho * rho
-    target = orbit.x[j0].copy()  # x* after one orbit: the schedule is periodic
+    target = orbit.x[j0].copy()  # x* after whole orbits: the schedule is periodic
     lo_th, hi_th = float(orbit.x[:-1, 0].min()), float(orbit.x[:-1, 0].max())
     if not min_length_m * (1 - 1e-9) <= math.exp(x0[2]) <= max_length_m * (1 + 1e-9):
         return None
     lam = (math.log(min_length_m), math.log(max_length_m))
     u = np.clip(orbit.feedforward_m_s[idx], -max_rate_m_s, max_rate_m_s)
     start = np.asarray(x0, float)
-    lag = None if reel is None or reel.passthrough else ReelActuator(reel.tau_s, reel.max_rate_m_s,
-                                                                       reel.max_accel_m_s2)
+    lag = None if reel is None or reel.passthrough else reel.fresh()
 
     def through_reel(cmd: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
         if lag is None:

@@ -334,8 +334,7 @@ def periodic_optimum(k_rho: float, omega: float, rho_day: float, rho_night: floa
     if not 0.0 < min_length_m <= max_length_m:
         return None  # no length satisfies both (the C_i guard asks for more tether than there is)
     lam_lo, lam_hi = math.log(min_length_m), math.log(max_length_m)
-    lag = None if reel is None or reel.passthrough else ReelActuator(reel.tau_s, reel.max_rate_m_s,
-                                                                       reel.max_accel_m_s2)
+    lag = None if reel is None or reel.passthrough else reel.fresh()
     dt_s = h / omega
 
     def through_reel(cmd: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:

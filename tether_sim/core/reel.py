@@ -43,6 +43,10 @@ class ReelActuator:
         return cls(params.get("reel_lag_s", 0.0), params.get("reel_max_rate_m_s", 0.0),
                    params.get("reel_max_accel_m_s2", 0.0))
 
+    def fresh(self) -> ReelActuator:
+        """A reel with these parameters at rest (a planner's own copy: this reel's state is left alone)."""
+        return ReelActuator(self.tau_s, self.max_rate_m_s, self.max_accel_m_s2)
+
     def reset(self, rate_m_s: float = 0.0) -> None:
         """Start from the reel rate ``rate_m_s``."""
         self.rate_m_s = float(rate_m_s)
