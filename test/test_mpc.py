@@ -89,3 +89,14 @@ def test_the_terminal_amplitude_is_that_of_the_free_libration_of_the_model():
         assert e[0] == pytest.approx(abs(xs[n // 4, 0] - th_eq) + abs(xs[n // 4, 1]) / freq, rel=1e-12)
     finally:
         mpc.TERMINAL = old
+
+
+def test_the_compiled_step_maps_are_those_of_the_periodic_schedule_to_the_bit():
+    from tether_sim.control import periodic
+    from tether_sim.control.mpc_kernels import _simulate as compiled
+
+    rng = np.random.default_rng(6)
+    for n in (1, 7, 150):
+        x0 = np.array([rng.uniform(0.2, 1.2), rng.normal(0.0, 0.05), math.log(rng.uniform(900.0, 1200.0))])
+        u, c_l, h = rng.uniform(-0.2, 0.2, n), rng.uniform(600.0, 1500.0, n), rng.uniform(0.01, 0.04, n)
+        assert np.array_equal(compiled(x0, u, c_l, h, 1.2e-3), periodic._simulate(x0, u, c_l, h, 1.2e-3))

@@ -43,7 +43,8 @@ from scipy import sparse
 
 from tether_sim.control.laws import StateLike
 from tether_sim.control.lp import LPResult, WarmLP
-from tether_sim.control.periodic import _jacobians, _simulate
+from tether_sim.control.mpc_kernels import _simulate
+from tether_sim.control.periodic import _jacobians
 from tether_sim.control.robust import TRACK_GAIN, RobustLaw
 from tether_sim.core.schedule import steps_in
 
