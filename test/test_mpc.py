@@ -93,7 +93,7 @@ def test_the_terminal_amplitude_is_that_of_the_free_libration_of_the_model():
 
 def test_the_compiled_step_maps_are_those_of_the_periodic_schedule_to_the_bit():
     from tether_sim.control import periodic
-    from tether_sim.control.mpc_kernels import _simulate as compiled
+    from tether_sim.control.kernels import _simulate as compiled
 
     rng = np.random.default_rng(6)
     for n in (1, 7, 150):

@@ -29,10 +29,11 @@ from scipy import sparse
 
 from tether_sim.config.run_config import RunConfig
 from tether_sim.config.scenario import load_scenario
+from tether_sim.control.kernels import _simulate
 from tether_sim.control.laws import ReelLimits
 from tether_sim.control.lp import LPResult, WarmLP
 from tether_sim.control.metrics import SETTLE_ORBITS, closed_loop_metrics
-from tether_sim.control.periodic import _jacobians, _simulate
+from tether_sim.control.periodic import _jacobians
 from tether_sim.control.uncertainty import DensityHistory
 from tether_sim.core.physics import TetherConfig
 from tether_sim.core.results import SimResult

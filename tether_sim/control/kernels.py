@@ -1,6 +1,7 @@
-"""The compiled step maps of the min-max plan (M1) of control/mpc.py (no ROS).
+"""The compiled step maps of (C1) for the plans (M1) of control/mpc.py and (P2) of control/clairvoyant.py (no ROS).
 
-The plan's rollouts are sequential, ~1e4 short calls per 8-orbit run: in Python they take ~20 % of the run.
+Their rollouts are sequential: an mpc plan makes ~1e4 short ones per 8-orbit run, (P2) two of the whole history per
+SLP iteration, which in Python take ~30 % of an mpc run.
 """
 
 from __future__ import annotations
