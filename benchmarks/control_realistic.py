@@ -11,6 +11,10 @@ Sections (each optional, all by default):
   (design C_D = plant x U(0.8, 1.2), design m = plant x U(0.9, 1.1), plant density level x U(0.7, 1.3)
   beyond the band): goal <= 5 deg peak to peak after orbit 2, no crossing, |theta| < 75 deg, |dl/dt| <= 0.2
   (``--grid-law adaptive``: the law that re-centres its band on the measured drag, control/adaptive.py).
+* ``mpcspeed``: mpc on an 8-orbit history (H8B, the worst a 32-run search found for it) and the clairvoyant bound
+  (P2) on it (``--bound-iter`` iterations), with the compiled step maps of control/kernels.py against the same
+  with periodic.py's Python ones (the baseline, measured in the same run): the ratios, and whether the peak to
+  peak and the bound are the same to the bit.
 * ``fork``: the causal fork bound (P3, control/causal.py) on a history and its one-arc variants: the least
   worst case any causal law can have on them, beside each one's clairvoyant bound (P2).
 * ``adversary``: differential evolution over per-arc histories (``--orbits`` orbits) for each law of
@@ -39,6 +43,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from tether_sim.config.scenario import load_scenario  # noqa: E402
 from tether_sim.control.metrics import closed_loop_metrics  # noqa: E402
 
+H8B = np.array([[0.8, 0.8], [0.8, 1.25], [1.25, 0.8], [0.8, 1.25], [0.8, 0.8], [0.8, 0.8], [0.8, 0.8],
+                [0.8, 1.25]]) * 1e-9
+"""mpc's worst 8-orbit history of a 32-run adversary (6.57 deg, least known bound 4.63 deg)."""
 WORST_HISTORY = np.array([[0.9125, 1.1375], [0.9125, 0.8], [1.25, 0.8], [1.25, 0.8], [1.25, 1.25], [1.1375, 0.8],
                           [0.8, 1.25], [0.8, 1.25]]) * 1e-9
 C3_RHO = 1.276e-9
@@ -85,6 +92,36 @@ def grid_cases(n: int, seed: int = 20, law: str = "robust", band: tuple[float, f
     return cases
 
 
+def mpc_speed_section(args: argparse.Namespace) -> dict[str, Any]:
+    """mpc and (P2) on H8B with the compiled step maps, then with periodic.py's Python ones (the baseline)."""
+    from tether_sim.control import clairvoyant, kernels, mpc, periodic
+    from tether_sim.control.uncertainty import run_case
+
+    orbits = {"orbits": float(len(H8B))}
+    run_case("mpc", {"orbits": 0.6})  # numba's caches and the synthesis outside the timing
+    rows: dict[str, dict[str, float]] = {}
+    try:
+        for tag, f in (("compiled", kernels._simulate), ("python", periodic._simulate)):
+            mpc._simulate = clairvoyant._simulate = f  # type: ignore[attr-defined]
+            t0 = time.perf_counter()
+            res, m = run_case("mpc", orbits, history=H8B)
+            t1 = time.perf_counter()
+            b = clairvoyant.clairvoyant_bound(H8B, res.length_rate_m_s[1:], orbits, max_iter=args.bound_iter,
+                                              check=False)
+            rows[tag] = {"mpc_s": t1 - t0, "mpc_pp_deg": m["pp_deg"], "bound_s": time.perf_counter() - t1,
+                         "bound_pp_deg": b.pp_deg}
+    finally:
+        mpc._simulate = clairvoyant._simulate = kernels._simulate  # type: ignore[attr-defined]
+    c, p = rows["compiled"], rows["python"]
+    out = {**rows, "mpc_ratio": p["mpc_s"] / c["mpc_s"], "bound_ratio": p["bound_s"] / c["bound_s"],
+           "identical": c["mpc_pp_deg"] == p["mpc_pp_deg"] and c["bound_pp_deg"] == p["bound_pp_deg"]}
+    print(f"mpcspeed: mpc on H8B {c['mpc_s']:.1f} s against {p['mpc_s']:.1f} s with the Python step maps "
+          f"(ratio {out['mpc_ratio']:.2f}), (P2) {c['bound_s']:.1f} s against {p['bound_s']:.1f} s (ratio "
+          f"{out['bound_ratio']:.2f}); {c['mpc_pp_deg']:.4f} and {c['bound_pp_deg']:.4f} deg, "
+          f"{'bit-identical' if out['identical'] else 'NOT identical'}", flush=True)
+    return out
+
+
 def fork_section(args: argparse.Namespace) -> dict[str, Any]:
     """(P3) on the history ``--history`` and its copies with one arc each (``--flips``: 2 x orbit + night) moved
     to the band's other edge, each from ``--fork-law``'s own schedule on it; each leaf's (P2) from the same."""
@@ -119,7 +156,7 @@ def fork_section(args: argparse.Namespace) -> dict[str, Any]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sections", default="fig4,grid,history,adversary", help="any of fig4,speed,grid,history,"
-                    "fork,adversary")
+                    "mpcspeed,fork,adversary")
     ap.add_argument("--grid", type=int, default=17)
     ap.add_argument("--grid-law", default="robust", help="the law of the grid section")
     ap.add_argument("--band", default=None, help="LO,HI: the design band of the grid's law, kg/m^3 (default: the "
@@ -226,6 +263,8 @@ def main() -> int:
             print(f"adversary {law}: worst found {r.score_deg:.2f} deg ({r.evaluations} runs), clairvoyant bound "
                   f"{b.pp_deg:.2f} deg (replayed {b.replay_pp_deg:.2f}), regret {entry['regret_deg']:.2f} deg, "
                   f"ratio {entry['ratio']:.2f}", flush=True)
+    if "mpcspeed" in sections:
+        out["mpcspeed"] = mpc_speed_section(args)
     if "fork" in sections:
         out["fork"] = fork_section(args)
     out["loadavg_end"] = Path("/proc/loadavg").read_text().split()[:3]
