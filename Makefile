@@ -13,7 +13,7 @@ endif
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export PYTHONDONTWRITEBYTECODE :=
 
-.PHONY: venv demo lint docs test test-fast test-fuzz bench clean reference-bag
+.PHONY: venv demo lint docs warm-up test test-fast test-fuzz bench clean reference-bag
 
 venv: $(STAMP)
 
@@ -51,10 +51,15 @@ lint: venv
 docs: venv
 	$(BIN)/mkdocs build --strict -d build/site
 
-# Everything: lint, then every test (DDS, subprocess and fuzz tiers included).
+# Everything: lint, then every test (DDS, subprocess and fuzz tiers included). Lint runs beside the numba
+# warm-up (test/warm_up.py: a cold compile of every kernel, a minute on a fresh clone), which pytest then skips.
 # Three xdist workers on 2 cores: the DDS tests wait on discovery and paced runs, which a third worker fills.
-test: lint
-	$(BIN)/python -m pytest -ra -n 3
+test: venv
+	$(MAKE) --no-print-directory -j2 lint warm-up
+	TETHER_SIM_TEST_NO_WARM_UP=1 $(BIN)/python -m pytest -ra -n 3
+
+warm-up: venv
+	$(BIN)/python test/warm_up.py
 
 # The inner loop: no DDS, no child process per case, the fuzz tier at its small profile (well under a minute).
 test-fast: venv

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
+from warm_up import warm_up
 
 from tether_sim.rosenv import apply_loopback
 
@@ -52,48 +53,15 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 _ROS_FIXTURES = {"domain_id", "ros_env", "procs"}
 
 
-# Compiles every numba kernel once into its on-disk cache before the tests start: on a fresh clone the
-# cache is empty, and node processes of both xdist workers would otherwise compile the same kernels at the
-# same time inside their tests' time limits.  Four processes at once, each with kernels of its own (the
-# paper's path and the batch lanes; the extended model and the rigid tether; the beads; the sensor and
-# estimator): a cold compile of all of them takes minutes of CPU.
-_WARM_UP = ("""
-import numpy as np
-from tether_sim import Simulation, simulate_batch
-for extra in ({}, {"density_model": "smooth"}):
-    sim = Simulation.from_scenario("paper_fig4", orbits=0.3, **extra)
-    sim.run()
-    sim.stepper().advance(1.0e-9)
-one = np.ones(4)
-for threads in (False, True):
-    simulate_batch(one * 1.79, one * 2.6, one * 2.4, 0.5, np.radians(2.0), threads=threads)
-""", """
-from tether_sim import Simulation
-for name, extra in (("retrieve_160km", {}), ("paper_fig4", {"tether_diameter_m": 5e-4, "drag_altitude": "subsatellite",
-                                                       "tether_linear_density_kg_m": 1.1e-4})):
-    sim = Simulation.from_scenario(name, orbits=0.3, **extra)
-    sim.run()
-    sim.stepper().advance(1.0e-9)
-""", """
-from tether_sim import Simulation
-Simulation.from_scenario("paper_fig4", orbits=0.01, tether_model="beads", tether_segments=2,
-                         tether_linear_density_kg_m=1e-3).run()
-""", """
-import contextlib, io
-from tether_sim.cli.main import main
-with contextlib.redirect_stdout(io.StringIO()):
-    main(["simulate", "--scenario", "realistic", "--orbits", "0.05", "--json"])
-""")
-
-
 def pytest_configure(config: pytest.Config) -> None:
-    """Warm the numba cache once per test run (in the controlling process, not in each xdist worker)."""
+    """Warm the numba cache once per test run (in the controlling process, not in each xdist worker).
+
+    TETHER_SIM_TEST_NO_WARM_UP skips it: `make test` has already run test/warm_up.py beside lint."""
     if hasattr(config, "workerinput") or os.environ.get("TETHER_SIM_TEST_NO_WARM_UP"):
         return
-    procs = [subprocess.Popen([sys.executable, "-c", code], cwd=REPO) for code in _WARM_UP]
-    for p in procs:
-        if p.wait(timeout=900) != 0:
-            raise pytest.UsageError(f"the numba warm-up failed (exit {p.returncode}): see its output above")
+    problem = warm_up()
+    if problem:
+        raise pytest.UsageError(problem)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
