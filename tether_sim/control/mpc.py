@@ -71,7 +71,10 @@ ARCS_AHEAD = 2
 LP_TIME_LIMIT_S = 30.0
 OWN_BAND_WEIGHT = 0.0
 """Weight of the own peak to peak of the scenarios of OWN_BAND (their own t_hi - t_lo) beside the band of all:
-a tie-breaker among the plans of the same worst case (0: none, the LP without these rows)."""
+a tie-breaker among the plans of the same worst case (0: none, the LP without these rows).  It does not take
+the hedge away.  At 0.05, on a constant 0.8e-9, the 4-orbit F5 and the 8-orbit worst histories of the 32- and
+16-run adversaries (H8B of benchmarks/control_realistic.py, and H8), "nominal" gave 5.942 / 5.973 / 6.614 /
+6.499 deg and "all" 5.936 / 5.968 / 6.511 / 6.441 deg, against 5.937 / 5.989 / 6.571 / 6.414 deg without."""
 OWN_BAND = "nominal"
 """The scenarios whose own band OWN_BAND_WEIGHT weighs: "nominal" the one whose future arcs all stay at the band
 edge nearest the density just measured, "all" every scenario."""
@@ -149,8 +152,9 @@ class MinMaxMPCLaw(RobustLaw):
         radius = 0.1
         # the start need not be non-anticipative: any LP step is better
         m_best = _merit(xs, past, lam_lo, lam_hi, c_l[:, -1], tree.own) + 1e3
-        # cold LPs: from a warm basis these degenerate LPs gave other optimal vertices, whose plans held the
-        # angle worse (the 8-orbit worst history: 7.40 against 6.23 deg) in the same time (69 against 74 s)
+        # cold LPs: from a warm basis these degenerate LPs give other optimal vertices (the same optimum to 1e-13,
+        # rates up to the trust radius apart), whose plans hold the angle otherwise: on the 8-orbit worst
+        # histories of OWN_BAND_WEIGHT 7.18 against 6.41 and 6.54 against 6.57 deg (a warm LP takes ~0.4 of a cold one)
         warm = WarmLP(LP_TIME_LIMIT_S, warm=False)
         for _ in range(SLP_ITERATIONS):
             res = _solve_lp(warm, tree, xs, u, c_l, h, self.omega, lam_lo, lam_hi, umax, radius, past)
