@@ -2,8 +2,8 @@
 
 On a fresh clone the cache is empty, and node processes of both xdist workers would otherwise compile the
 same kernels at the same time inside their tests' time limits.  Four processes at once, each with kernels of
-its own (the paper's path and the batch lanes; the extended model and the rigid tether; the beads; the sensor
-and estimator): a cold compile of all of them takes minutes of CPU.
+its own (the paper's path and the batch lanes; the extended model and the rigid tether; the beads and the
+control plans' step maps; the sensor and estimator): a cold compile of all of them takes minutes of CPU.
 """
 
 from __future__ import annotations
@@ -35,6 +35,9 @@ for name, extra in (("retrieve_160km", {}), ("paper_fig4", {"tether_diameter_m":
 from tether_sim import Simulation
 Simulation.from_scenario("paper_fig4", orbits=0.01, tether_model="beads", tether_segments=2,
                          tether_linear_density_kg_m=1e-3).run()
+import numpy as np
+from tether_sim.control.kernels import _simulate
+_simulate(np.array([0.9, 0.0, 0.0]), np.zeros(2), np.full(2, 2.4), np.full(2, 0.01), 1.0)
 """, """
 import contextlib, io
 from tether_sim.cli.main import main
