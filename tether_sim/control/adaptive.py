@@ -51,10 +51,11 @@ import numpy as np
 
 from tether_sim.control.entry import EntryPlan, entry_plan
 from tether_sim.control.laws import LawInput, StateLike
-from tether_sim.control.periodic import step_state
+from tether_sim.control.periodic import PeriodicOrbit, step_state
 from tether_sim.control.robust import SCHEDULE_MIN_STEP, RobustLaw
 from tether_sim.control.tracking import periodic_lqr, plan_lqr
 from tether_sim.core.reel import ReelActuator
+from tether_sim.core.schedule import steps_in
 
 __all__ = ["AdaptiveLaw", "band_scale"]
 
@@ -64,6 +65,17 @@ SCHEDULE_HYSTERESIS = 0.5
 """While the law tracks (P1), it keeps doing so down to this fraction of SCHEDULE_MIN_STEP: filtered arc densities
 whose step sits at the threshold would otherwise switch between (P1) and (H3) from arc to arc (a 6 deg
 transient each time on the realistic grid)."""
+ARC_AGREE = 0.01
+"""Completed arcs of a type whose mean densities agree within this (relative) are averaged for (P1) (A3)."""
+FINE_TOL = 0.001
+"""Relative move of the averaged densities (A3) that solves (P1) again, for the first FINE_SOLVES solves of a run (the
+robust law's SCHEDULE_TOL after them): on the realistic grid's worst pair the schedule holds the rate limit for most
+of the orbit, and 0.1 to 0.5 % of density error costs 0.1 to 1 deg there."""
+FINE_SOLVES = 4
+"""Solves of (P1) in a run that use FINE_TOL (each one costs a (P1) solve and an entry plan (E2))."""
+GUARD_TOL = 0.01
+"""While a schedule is tracked, the C_i guard holds at the densest density it was planned for (A4) until the filter's
+latest density estimate is above that by more than this (relative)."""
 PREDICT_MAX_STEPS = 30
 """Most steps in a row that the prediction (A2) replaces the filter's estimate (a quarter orbit at 2 deg)."""
 
@@ -105,6 +117,8 @@ class AdaptiveLaw(RobustLaw):
         self._gains: tuple[np.ndarray, np.ndarray] | None = None
         self._plan_gains: np.ndarray | None = None
         self._entry_for: object | None = None
+        self._plan_rho: tuple[float, float] | None = None
+        self._arc_means: dict[bool, list[float]] = {True: [], False: []}
 
     def rescale(self, scale: float) -> None:
         """Set the band scale s of (A1): l_r, the nominal density and the C_i guard's density follow."""
@@ -120,6 +134,56 @@ class AdaptiveLaw(RobustLaw):
         """SCHEDULE_MIN_STEP, and SCHEDULE_HYSTERESIS times it while a schedule is tracked."""
         return SCHEDULE_MIN_STEP * (SCHEDULE_HYSTERESIS if self._tracking else 1.0)
 
+    def rho_guard(self) -> float:
+        """Density of the C_i guard (A4): while (P1) is planned or tracked, the densest of the band's top and the
+        schedule's densities, or the robust law's (the densest latest estimate) once that is GUARD_TOL above it."""
+        base = super().rho_guard()
+        rho = self._plan_rho
+        if rho is None and self._tracking and self.schedule is not None:
+            rho = self.schedule.rho_kg_m3
+        if rho is None:
+            return base
+        return max(self.limits.rho_guard_kg_m3, *rho, base / (1.0 + GUARD_TOL))
+
+    def solve_schedule(self, rho_day: float, rho_night: float, day_arc_rad: float, night_arc_rad: float,
+                       start: PeriodicOrbit | None = None) -> PeriodicOrbit | None:
+        """(P1) of the robust law with the guard (A4) at these densities; when a solve again finds none, the schedule
+        ``start`` it started from is kept if it has the same steps."""
+        self._plan_rho = (rho_day, rho_night)
+        try:
+            sched = super().solve_schedule(rho_day, rho_night, day_arc_rad, night_arc_rad, start=start)
+        finally:
+            self._plan_rho = None
+        n = steps_in(day_arc_rad, self.step_rad) + steps_in(night_arc_rad, self.step_rad)
+        if sched is None and start is not None and start.u_m_s.size == n:
+            return start
+        return sched
+
+    def _arc_completed(self, day: bool) -> None:
+        """Keep the mean density of the arc just completed for (A3), after the run of arcs of its type that agree."""
+        rho = self.rho_arc[day]
+        means = self._arc_means[day]
+        if means and abs(rho / (math.fsum(means) / len(means)) - 1.0) > ARC_AGREE:
+            means.clear()  # the density moved: start the average again
+        means.append(rho)
+
+    def schedule_densities(self, day_now: bool) -> tuple[float, float]:
+        """(day, night) densities for (P1), (A3): per arc type the average of the completed arcs' means that agree
+        within ARC_AGREE; the robust law's (the last arc's mean or the arc in progress's opening estimate) for a type
+        without such a run, or when the arc in progress opened more than ARC_AGREE off the average."""
+        rho = list(super().schedule_densities(day_now))
+        for i, day in enumerate((True, False)):
+            means = self._arc_means[day]
+            if means:
+                avg = math.fsum(means) / len(means)
+                if abs(rho[i] / avg - 1.0) <= ARC_AGREE:
+                    rho[i] = avg
+        return rho[0], rho[1]
+
+    def schedule_tol(self) -> float:
+        """FINE_TOL for the first FINE_SOLVES solves of (P1), the robust law's SCHEDULE_TOL after them."""
+        return FINE_TOL if self.schedule_solves < FINE_SOLVES else super().schedule_tol()
+
     def schedule_reel(self) -> ReelActuator | None:
         """The plant's reel (R1) from the run's ``reel_*`` parameters (None when it follows the command exactly):
         (P1) plans its commands through the reel's lag and acceleration limit, so the tracked schedule is one the
@@ -133,6 +197,8 @@ class AdaptiveLaw(RobustLaw):
         s = band_scale(obs, *self._band)
         if abs(s / self.scale - 1.0) > SCALE_TOL:
             self.rescale(s)
+        if self._prev_day is not None and day != self._prev_day and self._prev_day in self.rho_spread:
+            self._arc_completed(self._prev_day)
         self._tracking = self.periodic_schedule(state.psi_rad) is not None
         state, theta_prime = self._tracked_state(state, theta_prime, day)
         plan = self._entry(state, theta_prime)
@@ -179,7 +245,7 @@ class AdaptiveLaw(RobustLaw):
         j0 = sched.index(arcs[0], arcs[1])
         self.entry = entry_plan(sched, (state.theta_rad, theta_prime, math.log(state.length_m)), j0, state.psi_rad,
                                 self.k_rho, self.omega, lim.max_rate_m_s,
-                                max(lim.min_length_m, lim.guard_length_m(self.rho_guard())), lim.max_length_m,
+                                self.schedule_min_length_m(), lim.max_length_m,
                                 reel=self._reel, command_m_s=self.last_command_m_s)
         if self.entry is not None:
             self._gains = periodic_lqr(sched, self.k_rho, self.omega, lim.max_rate_m_s)

@@ -241,16 +241,13 @@ class RobustLaw(ControlLaw):
         # the track varies by ~20 % within an arc; a two-level model or a density history by ~1e-3)
         if not self.rho_spread or max([*self.rho_spread.values(), self.arc_spread()]) > SCHEDULE_MAX_SPREAD:
             return None
-        rho_d, rho_n = self.rho_arc[True], self.rho_arc[False]
-        day_now = arcs[0]
-        if day_now in self.rho_open and self._arc_estimates:  # this arc's own opening estimate, once it has one
-            rho_d, rho_n = (self.rho_open[True], rho_n) if day_now else (rho_d, self.rho_open[False])
+        rho_d, rho_n = self.schedule_densities(arcs[0])
         if abs(math.log(rho_d / rho_n)) < self.schedule_min_step():
             return None
         _, _, day_arc, night_arc = arcs
         key = (rho_d, rho_n, steps_in(day_arc, self.step_rad), steps_in(night_arc, self.step_rad))
         old = self._schedule_key
-        if old is not None and old[2:] == key[2:] and all(abs(x / y - 1.0) < SCHEDULE_TOL
+        if old is not None and old[2:] == key[2:] and all(abs(x / y - 1.0) < self.schedule_tol()
                                                           for x, y in zip(key[:2], old[:2])):
             return self.schedule
         self.schedule = self.solve_schedule(rho_d, rho_n, day_arc, night_arc, start=self.schedule)
@@ -258,9 +255,26 @@ class RobustLaw(ControlLaw):
         self.schedule_solves += 1
         return self.schedule
 
+    def schedule_densities(self, day_now: bool) -> tuple[float, float]:
+        """(day, night) densities (P1) is solved for: the last completed arcs' means, the arc in progress's own
+        opening estimate in place of its type's once it has one."""
+        rho_d, rho_n = self.rho_arc[True], self.rho_arc[False]
+        if day_now in self.rho_open and self._arc_estimates:  # this arc's own opening estimate, once it has one
+            rho_d, rho_n = (self.rho_open[True], rho_n) if day_now else (rho_d, self.rho_open[False])
+        return rho_d, rho_n
+
+    def schedule_tol(self) -> float:
+        """Relative move of a density estimate that solves (P1) again: SCHEDULE_TOL."""
+        return SCHEDULE_TOL
+
     def schedule_min_step(self) -> float:
         """The least |ln(rho_d / rho_n)| for which (P1) is tracked: SCHEDULE_MIN_STEP."""
         return SCHEDULE_MIN_STEP
+
+    def schedule_min_length_m(self) -> float:
+        """Shortest length (P1) plans for: the length limit, or the C_i guard's length at :meth:`rho_guard`, m."""
+        lim = self.limits
+        return max(lim.min_length_m, lim.guard_length_m(self.rho_guard()))
 
     def schedule_reel(self) -> ReelActuator | None:
         """The reel (R1) that (P1) plans through: None, an ideal reel (the command is the rate)."""
@@ -284,7 +298,7 @@ class RobustLaw(ControlLaw):
         def solve(first: PeriodicOrbit | None, reel: ReelActuator | None) -> PeriodicOrbit | None:
             sched = periodic_optimum(
                 self.k_rho, self.omega, rho_day, rho_night, day_arc_rad, night_arc_rad, self.step_rad,
-                lim.max_rate_m_s, max(lim.min_length_m, lim.guard_length_m(self.rho_guard())), lim.max_length_m,
+                lim.max_rate_m_s, self.schedule_min_length_m(), lim.max_length_m,
                 self.theta_r, start=first, theta_band_rad=(self.theta_r - band, self.theta_r + band), reel=reel)
             if sched is not None and not np.max(np.abs(sched.x[:, 0] - self.theta_r)) <= region:
                 return None
