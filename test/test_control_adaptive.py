@@ -14,9 +14,10 @@ import pytest
 
 from tether_sim.config.scenario import load_scenario
 from tether_sim.control import make_controller
-from tether_sim.control.adaptive import AdaptiveLaw, band_scale
+from tether_sim.control.adaptive import FINE_SOLVES, FINE_TOL, GUARD_TOL, AdaptiveLaw, band_scale
 from tether_sim.control.metrics import closed_loop_metrics
-from tether_sim.control.robust import RobustLaw
+from tether_sim.control.periodic import PeriodicOrbit
+from tether_sim.control.robust import SCHEDULE_TOL, RobustLaw
 from tether_sim.core.simulation import Simulation
 
 LO, HI = 0.8e-9, 1.25e-9
@@ -64,6 +65,51 @@ def test_inside_the_band_the_adaptive_law_is_the_robust_law():
             assert law.scale == 1.0
     assert np.array_equal(runs[0].theta, runs[1].theta)
     assert np.array_equal(runs[0].length_m, runs[1].length_m)
+
+
+def _paper_law() -> AdaptiveLaw:
+    return AdaptiveLaw(Simulation(load_scenario("paper_fig4", {"controller": "adaptive"})).params)
+
+
+def test_the_schedule_densities_are_the_average_of_the_completed_arcs_that_agree():
+    law = _paper_law()
+    law.rho_arc = {True: 1.0e-9, False: 1.3e-9}
+    assert law.schedule_densities(True) == (1.0e-9, 1.3e-9)  # no completed arc yet: the robust law's
+    for rho in (1.000e-9, 1.004e-9, 0.999e-9):  # three day arcs within ARC_AGREE
+        law.rho_arc[True] = rho
+        law._arc_completed(True)
+    day, night = law.schedule_densities(False)
+    assert day == pytest.approx(1.001e-9, rel=1e-12) and night == 1.3e-9
+    # the arc in progress opens within ARC_AGREE of the average: the average stays
+    law.rho_open, law._arc_estimates = {True: 1.006e-9}, [1.006e-9]
+    assert law.schedule_densities(True)[0] == pytest.approx(1.001e-9, rel=1e-12)
+    # it opens 2 % off: the density moved, the robust law's opening estimate is planned for
+    law.rho_open, law._arc_estimates = {True: 1.021e-9}, [1.021e-9]
+    assert law.schedule_densities(True)[0] == 1.021e-9
+    # an arc 3 % off starts the average again
+    law.rho_arc[True] = 1.031e-9
+    law._arc_completed(True)
+    law._arc_estimates = []
+    assert law.schedule_densities(True)[0] == 1.031e-9
+    assert law.schedule_tol() == FINE_TOL
+    law.schedule_solves = FINE_SOLVES
+    assert law.schedule_tol() == SCHEDULE_TOL
+
+
+def test_the_guard_holds_at_the_tracked_schedules_densities():
+    law, rob = _paper_law(), RobustLaw(Simulation(load_scenario("paper_fig4", {"controller": "robust"})).params)
+    n = 180
+    law.schedule = PeriodicOrbit(np.zeros((n + 1, 3)), np.zeros(n), np.full(n, 2 * math.pi / n), 90,
+                                 (1.0e-9, 1.3e-9), 1)
+    for latest in (1.295e-9, 1.305e-9, 1.3e-9 * (1 + GUARD_TOL) * 1.001):
+        law.rho_hat = rob.rho_hat = {True: 1.0e-9, False: latest}
+        assert rob.rho_guard() == latest  # the robust law's: the densest latest estimate
+        law._tracking = False
+        assert law.rho_guard() == latest
+        law._tracking = True  # (A4): the schedule's night density until the estimate is GUARD_TOL above it
+        expect = 1.3e-9 if latest <= 1.3e-9 * (1 + GUARD_TOL) else latest / (1 + GUARD_TOL)
+        assert law.rho_guard() == pytest.approx(expect, rel=1e-12)
+        assert law.rho_guard() >= law.limits.rho_guard_kg_m3
 
 
 @pytest.mark.slow  # two 8-orbit realistic runs: ~2 s unloaded, ~10 s at load 8
