@@ -33,6 +33,22 @@ used, through the design model (C1) at the arc's schedule density and the reel (
 with F_k the step map of (P1) (:func:`~tether_sim.control.periodic.step_state`), for at most PREDICT_MAX_STEPS
 steps in a row; the filter's estimate is used again as soon as its density is usable.
 
+Behind a filter the arc densities that (P1) is solved for are each arc's mean of the filter's estimates, 0.1 to 0.5 %
+off from arc to arc (the sensor's noise and its 0.05 deg bias): per arc type the law plans for the average of the
+completed arcs whose means agree within ARC_AGREE (a density that moves by more starts the average again)::
+
+    rho_P1 = (1/n) sum_{i<=n} rho_arc,i   over the last n completed arcs of the type that agree            (A3)
+
+and solves (P1) again when that average moves by more than FINE_TOL, for the first FINE_SOLVES solves of a run
+(then by the robust law's SCHEDULE_TOL).  A re-solve that finds no schedule keeps the one tracked.  The schedule
+sits on the C_i guard's length for part of the orbit; the robust law's guard follows the filter's latest estimate,
+whose noise (+-0.2 %) moves the guard's length by metres, so that the feedback cannot shorten to the schedule's
+length there.  While (P1) is planned or tracked the guard's density is therefore the schedule's own::
+
+    rho_guard = max(rho_max s, rho_day,P1, rho_night,P1, rho_latest / (1 + GUARD_TOL))                     (A4)
+
+(the latest estimate takes over once it is GUARD_TOL above the plan's).
+
 Onto each new schedule the law enters by the entry plan (E2) of :mod:`tether_sim.control.entry` (two orbits from
 the state at the first step it tracks, ending on the schedule), and it follows the plan and then the schedule with
 the periodic LQR (T1)/(T2) of :mod:`tether_sim.control.tracking` (its gains along the plan from the schedule's
