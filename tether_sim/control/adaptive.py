@@ -33,8 +33,9 @@ used, through the design model (C1) at the arc's schedule density and the reel (
 with F_k the step map of (P1) (:func:`~tether_sim.control.periodic.step_state`), for at most PREDICT_MAX_STEPS
 steps in a row; the filter's estimate is used again as soon as its density is usable.
 
-Behind a filter the arc densities that (P1) is solved for are each arc's mean of the filter's estimates, 0.1 to 0.5 %
-off from arc to arc (the sensor's noise and its 0.05 deg bias): per arc type the law plans for the average of the
+Behind a filter the arc densities that (P1) is solved for are arc means of the filter's estimates: those of the first
+arcs are 0.1 to 0.5 % off (the filter converging), later ones within about 0.02 % of each other (the sensor's
+0.05 deg bias adds about 0.1 % to all of them).  Per arc type the law plans for the average of the
 completed arcs whose means agree within ARC_AGREE (a density that moves by more starts the average again)::
 
     rho_P1 = (1/n) sum_{i<=n} rho_arc,i   over the last n completed arcs of the type that agree            (A3)
