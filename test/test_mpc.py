@@ -91,7 +91,8 @@ def test_the_terminal_amplitude_is_that_of_the_free_libration_of_the_model():
         mpc.TERMINAL = old
 
 
-def test_the_compiled_step_maps_are_those_of_the_periodic_schedule_to_the_bit():
+def test_the_compiled_step_maps_are_the_vectorised_step_maps_of_the_jacobians_to_the_bit():
+    """The rollouts (control/kernels.py) and the step map the SLPs linearise (periodic._step) are one model."""
     from tether_sim.control import periodic
     from tether_sim.control.kernels import _simulate as compiled
 
@@ -99,4 +100,8 @@ def test_the_compiled_step_maps_are_those_of_the_periodic_schedule_to_the_bit():
     for n in (1, 7, 150):
         x0 = np.array([rng.uniform(0.2, 1.2), rng.normal(0.0, 0.05), math.log(rng.uniform(900.0, 1200.0))])
         u, c_l, h = rng.uniform(-0.2, 0.2, n), rng.uniform(600.0, 1500.0, n), rng.uniform(0.01, 0.04, n)
-        assert np.array_equal(compiled(x0, u, c_l, h, 1.2e-3), periodic._simulate(x0, u, c_l, h, 1.2e-3))
+        xs = compiled(x0, u, c_l, h, 1.2e-3)
+        x = x0[None, :]
+        for k in range(n):
+            x = periodic._step(x, u[k:k + 1], c_l[k:k + 1], h[k:k + 1], 1.2e-3)
+            assert np.array_equal(xs[k + 1], x[0]), k

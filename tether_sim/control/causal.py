@@ -29,9 +29,10 @@ import numpy as np
 from scipy import sparse
 
 from tether_sim.control.clairvoyant import LENGTH_PENALTY, LP_TIME_LIMIT_S, _lp_structure, _setup, replay
+from tether_sim.control.kernels import _simulate
 from tether_sim.control.lp import WarmLP
 from tether_sim.control.metrics import SETTLE_ORBITS
-from tether_sim.control.periodic import _jacobians, _simulate
+from tether_sim.control.periodic import _jacobians
 
 __all__ = ["ForkBound", "fork_bound", "shared_steps"]
 

@@ -27,7 +27,8 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
-from tether_sim.control.periodic import LP_TIME_LIMIT_S, PeriodicOrbit, _jacobians, _reel_means, _simulate
+from tether_sim.control.kernels import _simulate
+from tether_sim.control.periodic import LP_TIME_LIMIT_S, PeriodicOrbit, _jacobians, _reel_means
 from tether_sim.core.reel import ReelActuator
 
 __all__ = ["EntryPlan", "entry_plan"]

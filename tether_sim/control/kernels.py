@@ -1,7 +1,10 @@
-"""The compiled step maps of (C1) for the plans (M1) of control/mpc.py and (P2) of control/clairvoyant.py (no ROS).
+"""The compiled step maps of (C1): the rollouts of every reel-schedule plan (no ROS).
 
-Their rollouts are sequential: an mpc plan makes ~1e4 short ones per 8-orbit run, (P2) two of the whole history per
-SLP iteration, which in Python take ~30 % of an mpc run.
+(P1) and (E2) of control/periodic.py and control/entry.py, (M1) of control/mpc.py, (P2) of control/clairvoyant.py
+and (P3) of control/causal.py.  Their rollouts are sequential: an mpc plan makes ~1e4 short ones per 8-orbit run,
+(P2) two of the whole history per SLP iteration, which in plain Python are ~30 % of an mpc run.  The arithmetic is that
+of control/periodic.py's vectorised ``_step`` (used for the Jacobians), in the same order, so a rollout here and
+``_step`` on one state give the same bits.
 """
 
 from __future__ import annotations
@@ -11,15 +14,16 @@ import math
 import numpy as np
 from numba import njit
 
-from tether_sim.control.periodic import RK4_SUBSTEPS
+__all__ = ["RK4_SUBSTEPS", "_simulate"]
 
-__all__ = ["_simulate"]
+RK4_SUBSTEPS = 4
+"""RK4 substeps per schedule step (2 deg): the step map to ~1e-10 rad, far below what the LP resolves."""
 
 
 @njit(cache=True)
 def _simulate(x0: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: float) -> np.ndarray:
-    """The states at every step end from ``x0`` on (C1): control/periodic.py's RK4 step maps (its ``_simulate``)
-    compiled: the very same arithmetic in the same order, so the states are bit-identical."""
+    """The states at every step end from ``x0`` on (C1): RK4_SUBSTEPS classical RK4 substeps per step, rate
+    ``u`` (m/s) held over the step, ``c_l`` = k_rho rho (C times l), ``h`` the steps in Psi (rad)."""
     xs = np.empty((u.size + 1, 3))
     xs[0] = x0
     th, w, lam = x0[0], x0[1], x0[2]

@@ -43,14 +43,13 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
+from tether_sim.control.kernels import RK4_SUBSTEPS, _simulate
 from tether_sim.control.model import rhs
 from tether_sim.core.reel import ReelActuator
 from tether_sim.core.schedule import steps_in
 
 __all__ = ["PeriodicOrbit", "periodic_optimum", "step_state"]
 
-RK4_SUBSTEPS = 4
-"""RK4 substeps per schedule step (2 deg): the step map to ~1e-10 rad, far below what the LP resolves."""
 LP_TIME_LIMIT_S = 30.0
 """HiGHS time limit per LP, a safeguard only (a timed-out LP counts as failed): the LPs take ~50 ms, and a
 limit that can be reached would make the schedule depend on the machine's load (the controller node and the
@@ -126,35 +125,6 @@ def _step(x: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: f
         k4 = f(x + hh[..., None] * k3)
         x = x + hh[..., None] / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x
-
-
-def _simulate(x0: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray, omega: float) -> np.ndarray:
-    """The states at every step end from ``x0``: :func:`_step`'s RK4 written on scalars.
-
-    The same arithmetic as :func:`_step` on a (1, 3) array, kept separate because this part is sequential
-    and numpy's per-call overhead on one state made it ~7x slower (1.7 s against 0.23 s of a corner solve).
-    """
-    xs = np.empty((u.size + 1, 3))
-    xs[0] = x0
-    th, w, lam = (float(v) for v in x0)
-    for k in range(u.size):
-        uk, ck, hh = float(u[k]), float(c_l[k]), float(h[k]) / RK4_SUBSTEPS
-
-        def f(a: float, b: float, c: float, uk: float = uk, ck: float = ck) -> tuple[float, float, float]:
-            length = math.exp(c)
-            lr = uk / (omega * length)
-            return b, float(rhs(a, b, ck / length, lr)), lr
-
-        for _ in range(RK4_SUBSTEPS):
-            k1 = f(th, w, lam)
-            k2 = f(th + 0.5 * hh * k1[0], w + 0.5 * hh * k1[1], lam + 0.5 * hh * k1[2])
-            k3 = f(th + 0.5 * hh * k2[0], w + 0.5 * hh * k2[1], lam + 0.5 * hh * k2[2])
-            k4 = f(th + hh * k3[0], w + hh * k3[1], lam + hh * k3[2])
-            th += hh / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-            w += hh / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-            lam += hh / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-        xs[k + 1] = th, w, lam
-    return xs
 
 
 def step_state(x0: tuple[float, float, float], rate_m_s: float, c_l: float, h_rad: float,
