@@ -69,15 +69,6 @@ successor's first step): the plan then knows no more in that arc than the law wi
 ARCS_AHEAD = 2
 """Future arcs of the horizon: 2^ARCS_AHEAD scenarios of the band's edges."""
 LP_TIME_LIMIT_S = 30.0
-OWN_BAND_WEIGHT = 0.0
-"""Weight of the own peak to peak of the scenarios of OWN_BAND (their own t_hi - t_lo) beside the band of all:
-a tie-breaker among the plans of the same worst case (0: none, the LP without these rows).  It does not take
-the hedge away.  At 0.05, on a constant 0.8e-9, the 4-orbit F5 and the 8-orbit worst histories of the 32- and
-16-run adversaries (H8B of benchmarks/control_realistic.py, and H8), "nominal" gave 5.942 / 5.973 / 6.614 /
-6.499 deg and "all" 5.936 / 5.968 / 6.511 / 6.441 deg, against 5.937 / 5.989 / 6.571 / 6.414 deg without."""
-OWN_BAND = "nominal"
-"""The scenarios whose own band OWN_BAND_WEIGHT weighs: "nominal" the one whose future arcs all stay at the band
-edge nearest the density just measured, "all" every scenario."""
 
 
 class MinMaxMPCLaw(RobustLaw):
@@ -129,7 +120,7 @@ class MinMaxMPCLaw(RobustLaw):
         lam_lo = math.log(max(lim.min_length_m, lim.guard_length_m(self.rho_guard())))
         lam_hi = math.log(lim.max_length_m)
         # the start guess: the robust feedback steering each scenario to its equilibrium length (l_r rho / rho_n)
-        tree = _tree_lp(len(scen), [part.size for part in parts], _own(len(scen), rho_now, lo_r, hi_r))
+        tree = _tree_lp(len(scen), [part.size for part in parts])
         u, xs = self._rollout(x_now, c_l, h, umax, tree.triples)
         u, xs = self._slp(tree, x_now, u, xs, c_l, h, umax, lam_lo, lam_hi, self._late_theta)
         if any(abs(u[sc, k] - u[t, k]) > 1e-9 for sc, t, k in tree.triples):
@@ -151,10 +142,10 @@ class MinMaxMPCLaw(RobustLaw):
         """At most SLP_ITERATIONS LPs about the plan (u, xs) in a trust region: the best plan found by the merit."""
         radius = 0.1
         # the start need not be non-anticipative: any LP step is better
-        m_best = _merit(xs, past, lam_lo, lam_hi, c_l[:, -1], tree.own) + 1e3
+        m_best = _merit(xs, past, lam_lo, lam_hi, c_l[:, -1]) + 1e3
         # cold LPs: from a warm basis these degenerate LPs give other optimal vertices (the same optimum to 1e-13,
-        # rates up to the trust radius apart), whose plans hold the angle otherwise: on the 8-orbit worst
-        # histories of OWN_BAND_WEIGHT 7.18 against 6.41 and 6.54 against 6.57 deg (a warm LP takes ~0.4 of a cold one)
+        # rates up to the trust radius apart), whose plans hold the angle otherwise: on two 8-orbit worst
+        # histories 7.18 against 6.41 and 6.54 against 6.57 deg (a warm LP takes ~0.4 of a cold one)
         warm = WarmLP(LP_TIME_LIMIT_S, warm=False)
         for _ in range(SLP_ITERATIONS):
             res = _solve_lp(warm, tree, xs, u, c_l, h, self.omega, lam_lo, lam_hi, umax, radius, past)
@@ -164,7 +155,7 @@ class MinMaxMPCLaw(RobustLaw):
             du = np.array([res.x[s * tree.per + tree.nx:(s + 1) * tree.per] for s in range(tree.ns)])
             u_new = np.clip(u + du, -umax, umax)
             xs_new = np.array([_simulate(x_now, u_new[s], c_l[s], h, self.omega) for s in range(tree.ns)])
-            m_new = _merit(xs_new, past, lam_lo, lam_hi, c_l[:, -1], tree.own)
+            m_new = _merit(xs_new, past, lam_lo, lam_hi, c_l[:, -1])
             if m_new < m_best - 1e-9:
                 gain = m_best - m_new
                 u, xs, m_best = u_new, xs_new, m_new
@@ -235,16 +226,6 @@ class MinMaxMPCLaw(RobustLaw):
         return float(p["u"][s, j]) + v * self.omega * state.length_m
 
 
-def _own(ns: int, rho_now: float, lo_r: float, hi_r: float) -> tuple[int, ...]:
-    """The scenarios whose own band the plan weighs (OWN_BAND, none without OWN_BAND_WEIGHT): the nominal one is
-    0 (every future arc at lo_r) or ns - 1 (at hi_r), the edge nearest ``rho_now`` in log."""
-    if OWN_BAND_WEIGHT <= 0.0 or ns < 2:
-        return ()
-    if OWN_BAND == "all":
-        return tuple(range(ns))
-    return (0,) if abs(math.log(rho_now / lo_r)) <= abs(math.log(rho_now / hi_r)) else (ns - 1,)
-
-
 def _block_counts(m: int, block: int) -> np.ndarray:
     """Steps in each planning step of an arc of ``m`` steps: its first alone, then ``block`` at a time."""
     if m <= 1:
@@ -284,7 +265,7 @@ class _Tree:
     """What the LPs of one (M1) plan share: sizes, variable offsets, cost, inequality rows, non-anticipativity.
 
     Per scenario s (offset s * per): dx_0..dx_n (nx = 3 (n + 1)), du (n); then t_hi, t_lo (it, it + 1) and
-    the terminal-rate excess e_s (ie + s); then t_hi_j, t_lo_j of each scenario of ``own`` (ib + 2 j, ib + 2 j + 1).
+    the terminal-rate excess e_s (ie + s).
     """
 
     n: int
@@ -301,11 +282,9 @@ class _Tree:
     r_na: list[int]
     c_na: list[int]
     v_na: list[float]
-    own: tuple[int, ...] = ()
-    ib: int = 0
 
 
-def _tree_lp(ns: int, sizes: list[int], own: tuple[int, ...] = ()) -> _Tree:
+def _tree_lp(ns: int, sizes: list[int]) -> _Tree:
     """The LP of a plan on ``ns`` scenarios whose arcs have ``sizes`` planning steps (this arc's rest first),
     all but the step maps' Jacobians and the bounds."""
     n = sum(sizes)
@@ -313,12 +292,10 @@ def _tree_lp(ns: int, sizes: list[int], own: tuple[int, ...] = ()) -> _Tree:
     per = nx + n
     it = ns * per
     ie = it + 2
-    ib = ie + ns
-    nv = ib + 2 * len(own)
+    nv = ie + ns
     cost = np.zeros(nv)
     cost[it], cost[it + 1] = 1.0, -1.0
-    cost[ie:ib] = TERMINAL_WEIGHT
-    cost[ib::2], cost[ib + 1::2] = OWN_BAND_WEIGHT, -OWN_BAND_WEIGHT
+    cost[ie:] = TERMINAL_WEIGHT
     # inequality rows: theta_{s,k} + d - t_hi <= 0, t_lo - theta - d <= 0 (the terminal rows: _terminal_rows)
     r_ub, c_ub, v_ub = [], [], []
     row = 0
@@ -329,12 +306,6 @@ def _tree_lp(ns: int, sizes: list[int], own: tuple[int, ...] = ()) -> _Tree:
         c_ub += [base + 3 * kk, np.full(n, it), base + 3 * kk, np.full(n, it + 1)]
         v_ub += [np.ones(n), -np.ones(n), -np.ones(n), np.ones(n)]
         row += 2 * n
-    for j, s in enumerate(own):  # the same rows on the scenario's own t_hi_j, t_lo_j
-        base = s * per
-        r_ub += [np.arange(row, row + n)] * 2 + [np.arange(row + n, row + 2 * n)] * 2
-        c_ub += [base + 3 * kk, np.full(n, ib + 2 * j), base + 3 * kk, np.full(n, ib + 2 * j + 1)]
-        v_ub += [np.ones(n), -np.ones(n), -np.ones(n), np.ones(n)]
-        row += 2 * n
     a_ub = sparse.coo_matrix((np.concatenate(v_ub), (np.concatenate(r_ub), np.concatenate(c_ub))),
                              shape=(row, nv)).tocsr()
     triples = _non_anticipativity(ns, sizes)
@@ -342,7 +313,7 @@ def _tree_lp(ns: int, sizes: list[int], own: tuple[int, ...] = ()) -> _Tree:
     r_na = [i for i in range(rn) for _ in (0, 1)]
     c_na = [c for sc, t, k in triples for c in (sc * per + nx + k, t * per + nx + k)]
     v_na = [1.0, -1.0] * rn
-    return _Tree(n, ns, nx, per, it, ie, nv, cost, a_ub, triples, r_na, c_na, v_na, tuple(own), ib)
+    return _Tree(n, ns, nx, per, it, ie, nv, cost, a_ub, triples, r_na, c_na, v_na)
 
 
 def _equilibrium(lam: np.ndarray, c_end: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -406,20 +377,16 @@ def _non_anticipativity(ns: int, sizes: list[int]) -> list[tuple[int, int, int]]
     return triples
 
 
-def _merit(xs: np.ndarray, past: list[float], lam_lo: float, lam_hi: float, c_end: np.ndarray,
-           own: tuple[int, ...] = ()) -> float:
+def _merit(xs: np.ndarray, past: list[float], lam_lo: float, lam_hi: float, c_end: np.ndarray) -> float:
     """The plan's nonlinear merit: peak to peak (with the extremes of ``past``), the terminal measure (M2), the
-    own bands of the scenarios ``own``, the length excess."""
+    length excess."""
     th = xs[:, 1:, 0]
     top, bot = float(th.max()), float(th.min())
     if past:
         top, bot = max(top, max(past)), min(bot, min(past))
     e = _terminal(xs, c_end)
     viol = float(np.maximum(0.0, xs[:, :, 2] - lam_hi).sum() + np.maximum(0.0, lam_lo - xs[:, :, 2]).sum())
-    m = top - bot + TERMINAL_WEIGHT * float(e.sum()) + 50.0 * viol
-    if own:
-        m += OWN_BAND_WEIGHT * float(np.ptp(th[list(own)], axis=1).sum())
-    return m
+    return top - bot + TERMINAL_WEIGHT * float(e.sum()) + 50.0 * viol
 
 
 def _equality_rows(tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.ndarray, h: np.ndarray,
@@ -460,7 +427,7 @@ def _solve_lp(warm: WarmLP, tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.
     a_eq, b_eq = _equality_rows(tree, xs, u, c_l, h, omega)
     a_t, b_t = _terminal_rows(tree, xs, c_l[:, -1])
     a_ub = sparse.vstack([tree.a_ub, a_t], format="csr")
-    b_ub = np.concatenate([*(np.concatenate([-xs[s, 1:, 0], xs[s, 1:, 0]]) for s in (*range(ns), *tree.own)), b_t])
+    b_ub = np.concatenate([*(np.concatenate([-xs[s, 1:, 0], xs[s, 1:, 0]]) for s in range(ns)), b_t])
     lo = np.full(nv, -np.inf)
     hi = np.full(nv, np.inf)
     for s in range(ns):
@@ -474,5 +441,5 @@ def _solve_lp(warm: WarmLP, tree: _Tree, xs: np.ndarray, u: np.ndarray, c_l: np.
     if past:
         hi[it + 1] = min(past)  # t_lo below the lowest angle already reached after orbit 2
         lo[it] = max(past)
-    lo[ie:tree.ib] = 0.0
+    lo[ie:] = 0.0
     return warm.solve(tree.cost, a_ub, b_ub, a_eq, b_eq, lo, hi)
