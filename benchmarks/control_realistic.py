@@ -13,8 +13,8 @@ Sections (each optional, all by default):
   (``--grid-law adaptive``: the law that re-centres its band on the measured drag, control/adaptive.py).
 * ``mpcspeed``: mpc on an 8-orbit history (H8B, the worst a 32-run search found for it) and the clairvoyant bound
   (P2) on it (``--bound-iter`` iterations), with the compiled step maps of control/kernels.py against the same
-  with periodic.py's Python ones (the baseline, measured in the same run): the ratios, and whether the peak to
-  peak and the bound are the same to the bit.
+  source run by CPython (numba's ``py_func``; the baseline, measured in the same run): the ratios, and whether
+  the peak to peak and the bound are the same to the bit.
 * ``fork``: the causal fork bound (P3, control/causal.py) on a history and its one-arc variants: the least
   worst case any causal law can have on them, beside each one's clairvoyant bound (P2).
 * ``adversary``: differential evolution over per-arc histories (``--orbits`` orbits) for each law of
@@ -93,15 +93,17 @@ def grid_cases(n: int, seed: int = 20, law: str = "robust", band: tuple[float, f
 
 
 def mpc_speed_section(args: argparse.Namespace) -> dict[str, Any]:
-    """mpc and (P2) on H8B with the compiled step maps, then with periodic.py's Python ones (the baseline)."""
-    from tether_sim.control import clairvoyant, kernels, mpc, periodic
+    """mpc and (P2) on H8B with the compiled step maps, then with their source run by CPython (the baseline)."""
+    from tether_sim.control import clairvoyant, kernels, mpc
     from tether_sim.control.uncertainty import run_case
 
     orbits = {"orbits": float(len(H8B))}
     run_case("mpc", {"orbits": 0.6})  # numba's caches and the synthesis outside the timing
     rows: dict[str, dict[str, float]] = {}
+    compiled, compiled_f = kernels._simulate, kernels._f
     try:
-        for tag, f in (("compiled", kernels._simulate), ("python", periodic._simulate)):
+        for tag, f, f_rhs in (("compiled", compiled, compiled_f), ("python", compiled.py_func, compiled_f.py_func)):
+            kernels._f = f_rhs  # py_func looks its callee up in the module at each call
             mpc._simulate = clairvoyant._simulate = f  # type: ignore[attr-defined]
             t0 = time.perf_counter()
             res, m = run_case("mpc", orbits, history=H8B)
@@ -111,7 +113,8 @@ def mpc_speed_section(args: argparse.Namespace) -> dict[str, Any]:
             rows[tag] = {"mpc_s": t1 - t0, "mpc_pp_deg": m["pp_deg"], "bound_s": time.perf_counter() - t1,
                          "bound_pp_deg": b.pp_deg}
     finally:
-        mpc._simulate = clairvoyant._simulate = kernels._simulate  # type: ignore[attr-defined]
+        kernels._f = compiled_f
+        mpc._simulate = clairvoyant._simulate = compiled  # type: ignore[attr-defined]
     c, p = rows["compiled"], rows["python"]
     out = {**rows, "mpc_ratio": p["mpc_s"] / c["mpc_s"], "bound_ratio": p["bound_s"] / c["bound_s"],
            "identical": c["mpc_pp_deg"] == p["mpc_pp_deg"] and c["bound_pp_deg"] == p["bound_pp_deg"]}
